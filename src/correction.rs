@@ -1,0 +1,1 @@
+//! correction (in progress)

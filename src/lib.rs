@@ -1,0 +1,15 @@
+//! ocray: a headless volume ray caster with exact opacity correction.
+//!
+//! The maths (`correction`, `shading`, `tf`) are pure functions shared by
+//! every backend; `render` holds the backend interface and view set-up;
+//! `cpu` is the multi-threaded reference renderer.
+#![deny(missing_docs)]
+
+pub mod correction;
+pub mod cpu;
+pub mod image;
+pub mod image_io;
+pub mod render;
+pub mod shading;
+pub mod tf;
+pub mod volume;

@@ -1,0 +1,1 @@
+//! shading (in progress)

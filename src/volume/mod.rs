@@ -1,0 +1,316 @@
+//! Volumes: typed voxel storage (held once, in the stored type), dims,
+//! spacing, value range, and the loaders for raw, NRRD and NIfTI files.
+
+mod load;
+mod nifti;
+mod nrrd;
+pub mod phantom;
+mod raw;
+
+pub use load::{load, Endian, LoadError, LoadOptions};
+
+use std::sync::OnceLock;
+
+/// A stored voxel type.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum DType {
+    /// Unsigned 8-bit.
+    U8,
+    /// Unsigned 16-bit.
+    U16,
+    /// Signed 16-bit.
+    I16,
+    /// IEEE float32.
+    F32,
+}
+
+impl DType {
+    /// Parses `u8|u16|i16|f32` and the long forms `uint8|uint16|int16|float32`.
+    pub fn parse(name: &str) -> Option<DType> {
+        match name.to_ascii_lowercase().as_str() {
+            "u8" | "uint8" | "uchar" | "uint8_t" => Some(DType::U8),
+            "u16" | "uint16" | "ushort" | "uint16_t" => Some(DType::U16),
+            "i16" | "int16" | "short" | "int16_t" => Some(DType::I16),
+            "f32" | "float32" | "float" => Some(DType::F32),
+            _ => None,
+        }
+    }
+
+    /// Bytes per voxel.
+    pub fn size(self) -> usize {
+        match self {
+            DType::U8 => 1,
+            DType::U16 | DType::I16 => 2,
+            DType::F32 => 4,
+        }
+    }
+
+    /// The short name (`u8`, `u16`, `i16`, `f32`).
+    pub fn name(self) -> &'static str {
+        match self {
+            DType::U8 => "u8",
+            DType::U16 => "u16",
+            DType::I16 => "i16",
+            DType::F32 => "f32",
+        }
+    }
+}
+
+impl std::fmt::Display for DType {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The voxel array in its stored type, x fastest, then y, then z.
+#[derive(Clone, Debug)]
+pub enum Voxels {
+    /// Unsigned 8-bit voxels.
+    U8(Vec<u8>),
+    /// Unsigned 16-bit voxels.
+    U16(Vec<u16>),
+    /// Signed 16-bit voxels.
+    I16(Vec<i16>),
+    /// Float voxels (always finite).
+    F32(Vec<f32>),
+}
+
+impl Voxels {
+    /// Number of voxels.
+    pub fn len(&self) -> usize {
+        match self {
+            Voxels::U8(v) => v.len(),
+            Voxels::U16(v) => v.len(),
+            Voxels::I16(v) => v.len(),
+            Voxels::F32(v) => v.len(),
+        }
+    }
+
+    /// True when there are no voxels.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The stored type.
+    pub fn dtype(&self) -> DType {
+        match self {
+            Voxels::U8(_) => DType::U8,
+            Voxels::U16(_) => DType::U16,
+            Voxels::I16(_) => DType::I16,
+            Voxels::F32(_) => DType::F32,
+        }
+    }
+
+    /// The stored values as little-endian bytes (for checksums).
+    pub fn to_le_bytes(&self) -> Vec<u8> {
+        match self {
+            Voxels::U8(v) => v.clone(),
+            Voxels::U16(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            Voxels::I16(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            Voxels::F32(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+        }
+    }
+}
+
+/// A linear map `value = slope·stored + inter`, applied in f32 (NIfTI's
+/// `scl_slope` / `scl_inter`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Scaling {
+    /// Multiplier.
+    pub slope: f32,
+    /// Offset.
+    pub inter: f32,
+}
+
+/// A scalar voxel type the renderers can read.
+pub trait Voxel: Copy + Send + Sync + 'static {
+    /// The stored value as f32 (exact for u8, u16, i16, f32).
+    fn to_f32(self) -> f32;
+}
+
+impl Voxel for u8 {
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        self as f32
+    }
+}
+impl Voxel for u16 {
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        self as f32
+    }
+}
+impl Voxel for i16 {
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        self as f32
+    }
+}
+impl Voxel for f32 {
+    #[inline(always)]
+    fn to_f32(self) -> f32 {
+        self
+    }
+}
+
+/// Errors building a volume from parts.
+#[derive(Debug, thiserror::Error)]
+pub enum VolumeError {
+    /// The voxel count does not match the dims.
+    #[error("dims {0}x{1}x{2} need {3} voxels, got {4}")]
+    CountMismatch(usize, usize, usize, usize, usize),
+    /// A dimension is zero.
+    #[error("dims {0}x{1}x{2}: every dimension must be at least 1")]
+    ZeroDim(usize, usize, usize),
+    /// A spacing is not positive and finite.
+    #[error("spacing {0} {1} {2}: every spacing must be positive and finite")]
+    BadSpacing(f64, f64, f64),
+    /// A float voxel is NaN or infinite.
+    #[error("voxel ({0}, {1}, {2}) is {3}: float volumes must be finite")]
+    NonFinite(usize, usize, usize, f32),
+}
+
+/// A rectilinear volume.
+#[derive(Debug)]
+pub struct Volume {
+    dims: [usize; 3],
+    spacing: [f64; 3],
+    voxels: Voxels,
+    scaling: Option<Scaling>,
+    range: OnceLock<(f64, f64)>,
+}
+
+impl Volume {
+    /// Builds a volume, checking the voxel count, spacing and (for f32)
+    /// finiteness.
+    pub fn new(dims: [usize; 3], spacing: [f64; 3], voxels: Voxels) -> Result<Volume, VolumeError> {
+        let [x, y, z] = dims;
+        if x == 0 || y == 0 || z == 0 {
+            return Err(VolumeError::ZeroDim(x, y, z));
+        }
+        let n = x
+            .checked_mul(y)
+            .and_then(|v| v.checked_mul(z))
+            .ok_or(VolumeError::CountMismatch(x, y, z, usize::MAX, voxels.len()))?;
+        if voxels.len() != n {
+            return Err(VolumeError::CountMismatch(x, y, z, n, voxels.len()));
+        }
+        if spacing.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+            return Err(VolumeError::BadSpacing(spacing[0], spacing[1], spacing[2]));
+        }
+        if let Voxels::F32(v) = &voxels {
+            if let Some(i) = v.iter().position(|f| !f.is_finite()) {
+                return Err(VolumeError::NonFinite(i % x, (i / x) % y, i / (x * y), v[i]));
+            }
+        }
+        Ok(Volume { dims, spacing, voxels, scaling: None, range: OnceLock::new() })
+    }
+
+    /// Sets a value scaling (NIfTI `scl_slope` / `scl_inter`); values become
+    /// `slope·stored + inter` in f32.
+    pub fn with_scaling(mut self, scaling: Option<Scaling>) -> Volume {
+        self.scaling = scaling.filter(|s| !(s.slope == 1.0 && s.inter == 0.0) && s.slope != 0.0);
+        self.range = OnceLock::new();
+        self
+    }
+
+    /// `[X, Y, Z]`.
+    pub fn dims(&self) -> [usize; 3] {
+        self.dims
+    }
+
+    /// Physical spacing `[sx, sy, sz]`.
+    pub fn spacing(&self) -> [f64; 3] {
+        self.spacing
+    }
+
+    /// Replaces the spacing (user override).
+    pub fn set_spacing(&mut self, spacing: [f64; 3]) -> Result<(), VolumeError> {
+        if spacing.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+            return Err(VolumeError::BadSpacing(spacing[0], spacing[1], spacing[2]));
+        }
+        self.spacing = spacing;
+        Ok(())
+    }
+
+    /// The stored voxels.
+    pub fn voxels(&self) -> &Voxels {
+        &self.voxels
+    }
+
+    /// The value scaling, if any.
+    pub fn scaling(&self) -> Option<Scaling> {
+        self.scaling
+    }
+
+    /// The stored type.
+    pub fn dtype(&self) -> DType {
+        self.voxels.dtype()
+    }
+
+    /// Number of voxels.
+    pub fn len(&self) -> usize {
+        self.voxels.len()
+    }
+
+    /// Always false: a volume has at least one voxel.
+    pub fn is_empty(&self) -> bool {
+        self.voxels.is_empty()
+    }
+
+    /// Linear index of `(x, y, z)`.
+    #[inline]
+    pub fn index(&self, x: usize, y: usize, z: usize) -> usize {
+        x + self.dims[0] * (y + self.dims[1] * z)
+    }
+
+    /// The value at a linear index (scaling applied), as f64.
+    pub fn value_at(&self, i: usize) -> f64 {
+        let stored = match &self.voxels {
+            Voxels::U8(v) => v[i] as f32,
+            Voxels::U16(v) => v[i] as f32,
+            Voxels::I16(v) => v[i] as f32,
+            Voxels::F32(v) => v[i],
+        };
+        self.apply_scaling(stored) as f64
+    }
+
+    /// Applies the scaling (if any) to a stored value, in f32.
+    #[inline]
+    pub fn apply_scaling(&self, stored: f32) -> f32 {
+        match self.scaling {
+            Some(s) => s.slope * stored + s.inter,
+            None => stored,
+        }
+    }
+
+    /// Minimum and maximum value (scaling applied), computed once.
+    pub fn value_range(&self) -> (f64, f64) {
+        *self.range.get_or_init(|| {
+            fn mm<T: Voxel>(v: &[T]) -> (f32, f32) {
+                v.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &x| {
+                    let f = x.to_f32();
+                    (lo.min(f), hi.max(f))
+                })
+            }
+            let (lo, hi) = match &self.voxels {
+                Voxels::U8(v) => mm(v),
+                Voxels::U16(v) => mm(v),
+                Voxels::I16(v) => mm(v),
+                Voxels::F32(v) => mm(v),
+            };
+            let (a, b) = (self.apply_scaling(lo) as f64, self.apply_scaling(hi) as f64);
+            (a.min(b), a.max(b))
+        })
+    }
+
+    /// SPEC 1's default normalisation: `0, 255` for unscaled u8, else the
+    /// data's own minimum and maximum.
+    pub fn default_lo_hi(&self) -> (f64, f64) {
+        if self.dtype() == DType::U8 && self.scaling.is_none() {
+            (0.0, 255.0)
+        } else {
+            self.value_range()
+        }
+    }
+}
