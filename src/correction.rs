@@ -1,1 +1,456 @@
-//! correction (in progress)
+//! Opacity correction (SPEC 4): the four modes as pure functions on one
+//! cell's classified opacities, in f32 (rendering) and f64 (checking).
+//!
+//! `alphas[0]` is the entry-face sample; `l` is the cell's length in unit
+//! steps (1 for axis-aligned views).
+
+use std::fmt;
+use std::str::FromStr;
+
+/// A correction mode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Correction {
+    /// No correction: over-composites at N > 1.
+    None,
+    /// `1 - (1 - α)^(L/N)` per sample.
+    Classic,
+    /// Correct-to-first with the paper's second-order (quadratic) fit.
+    CtfQuadratic,
+    /// Correct-to-first with the exact root.
+    Ctf,
+}
+
+impl Correction {
+    /// Every mode, in SPEC order.
+    pub const ALL: [Correction; 4] =
+        [Correction::None, Correction::Classic, Correction::CtfQuadratic, Correction::Ctf];
+
+    /// The CLI / conformance name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Correction::None => "none",
+            Correction::Classic => "classic",
+            Correction::CtfQuadratic => "ctf-quadratic",
+            Correction::Ctf => "ctf",
+        }
+    }
+
+    /// True for the modes that scale the whole cell by one factor `p`.
+    pub fn is_ctf(self) -> bool {
+        matches!(self, Correction::Ctf | Correction::CtfQuadratic)
+    }
+}
+
+impl fmt::Display for Correction {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Correction {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Correction::ALL
+            .into_iter()
+            .find(|c| c.name() == s)
+            .ok_or_else(|| format!("unknown correction '{s}': use none, classic, ctf-quadratic or ctf"))
+    }
+}
+
+/// Classic correction of one opacity, f32: `-expm1(log1p(-α)·L/N)`.
+#[inline]
+pub fn classic_f32(alpha: f32, exponent: f32) -> f32 {
+    if alpha <= 0.0 {
+        return 0.0;
+    }
+    if alpha >= 1.0 {
+        return 1.0;
+    }
+    (-((-alpha).ln_1p() * exponent).exp_m1()).clamp(0.0, 1.0)
+}
+
+/// Classic correction of one opacity, f64.
+#[inline]
+pub fn classic_f64(alpha: f64, exponent: f64) -> f64 {
+    if alpha <= 0.0 {
+        return 0.0;
+    }
+    if alpha >= 1.0 {
+        return 1.0;
+    }
+    (-((-alpha).ln_1p() * exponent).exp_m1()).clamp(0.0, 1.0)
+}
+
+/// The paper's quadratic CTF factor, f64: the smaller root of
+/// `e2·p² - e1·p + A = 0` in its rationalised form.
+pub fn ctf_quadratic_p_f64(alphas: &[f64], l: f64) -> f64 {
+    let (e1, e2) = sym_sums_f64(alphas);
+    if e1 <= 0.0 {
+        return 0.0;
+    }
+    let a = -(l * (-alphas[0]).ln_1p()).exp_m1();
+    let d = e1 * e1 - 4.0 * e2 * a;
+    if d < 0.0 {
+        return e1 / (2.0 * e2);
+    }
+    2.0 * a / (e1 + d.sqrt())
+}
+
+/// The paper's quadratic CTF factor, f32.
+pub fn ctf_quadratic_p_f32(alphas: &[f32], l: f32) -> f32 {
+    let (e1, e2) = sym_sums_f32(alphas);
+    if e1 <= 0.0 {
+        return 0.0;
+    }
+    let a = entry_target_f32(alphas[0], l);
+    let d = e1 * e1 - 4.0 * e2 * a;
+    if d < 0.0 {
+        return e1 / (2.0 * e2);
+    }
+    2.0 * a / (e1 + d.sqrt())
+}
+
+/// `A = 1 - (1 - α_1)^L` in f32 (exact `α_1` when `L = 1`).
+#[inline]
+fn entry_target_f32(a1: f32, l: f32) -> f32 {
+    if l == 1.0 {
+        a1
+    } else {
+        -(l * (-a1).ln_1p()).exp_m1()
+    }
+}
+
+/// First and second elementary symmetric sums, f64.
+fn sym_sums_f64(a: &[f64]) -> (f64, f64) {
+    // e2 = Σ_{i<j} a_i a_j, accumulated with the running prefix sum.
+    let (mut e1, mut e2) = (0.0, 0.0);
+    for &x in a {
+        e2 += e1 * x;
+        e1 += x;
+    }
+    (e1, e2)
+}
+
+/// First and second elementary symmetric sums, f32.
+fn sym_sums_f32(a: &[f32]) -> (f32, f32) {
+    let (mut e1, mut e2) = (0.0f32, 0.0f32);
+    for &x in a {
+        e2 = e1.mul_add(x, e2);
+        e1 += x;
+    }
+    (e1, e2)
+}
+
+/// The exact CTF factor, f64: the root of `Π (1 - p·α_j) = (1 - α_1)^L` in
+/// `[0, 1/max α]`, by Newton on the log form, safeguarded by bisection.
+pub fn ctf_p_f64(alphas: &[f64], l: f64) -> f64 {
+    let a1 = alphas[0];
+    if a1 <= 0.0 {
+        return 0.0;
+    }
+    let amax = alphas.iter().cloned().fold(0.0, f64::max);
+    let upper = 1.0 / amax;
+    if a1 >= 1.0 {
+        // (1 - α_1)^L = 0: the first sample to become opaque is the max.
+        return upper;
+    }
+    let target = l * (-a1).ln_1p();
+    // g(p) = Σ log1p(-p α_j) - target: falls monotonically, concave.
+    let g = |p: f64| -> (f64, f64) {
+        let (mut v, mut d) = (-target, 0.0);
+        for &a in alphas {
+            let q = 1.0 - p * a;
+            v += (-p * a).ln_1p();
+            d -= a / q;
+        }
+        (v, d)
+    };
+    let e1: f64 = alphas.iter().sum();
+    let (mut lo, mut hi) = (0.0, upper);
+    // First-order guess A/e1 lies left of the root (Weierstrass product
+    // inequality), so the bracket stays valid.
+    let mut p = (-target.exp_m1() / e1).min(upper);
+    for _ in 0..100 {
+        let (v, d) = g(p);
+        if v == 0.0 {
+            return p;
+        }
+        if v > 0.0 {
+            lo = p;
+        } else {
+            hi = p;
+        }
+        let mut next = p - v / d;
+        if !(next > lo && next < hi) || !next.is_finite() {
+            next = 0.5 * (lo + hi);
+        }
+        if (next - p).abs() <= 1e-15 * p.abs() || hi - lo <= 1e-15 * hi {
+            return next;
+        }
+        p = next;
+    }
+    p
+}
+
+/// The exact CTF factor, f32: same method; stops at f32 resolution.
+pub fn ctf_p_f32(alphas: &[f32], l: f32) -> f32 {
+    let a1 = alphas[0];
+    if a1 <= 0.0 {
+        return 0.0;
+    }
+    let mut amax = 0.0f32;
+    let mut e1 = 0.0f32;
+    for &a in alphas {
+        amax = amax.max(a);
+        e1 += a;
+    }
+    let upper = 1.0 / amax;
+    if a1 >= 1.0 {
+        return upper;
+    }
+    if alphas.len() == 1 && l == 1.0 {
+        return 1.0;
+    }
+    let target = l * (-a1).ln_1p();
+    let (mut lo, mut hi) = (0.0f32, upper);
+    // The quadratic fit is already close to the root, so Newton needs one
+    // or two steps from it; the bracket keeps a bad start harmless.
+    let mut p = ctf_quadratic_p_f32(alphas, l);
+    if !(p > 0.0 && p < upper) {
+        p = (entry_target_f32(a1, l) / e1).min(upper);
+    }
+    for _ in 0..40 {
+        let (mut v, mut d) = (-target, 0.0f32);
+        for &a in alphas {
+            let pa = p * a;
+            v += (-pa).ln_1p();
+            d -= a / (1.0 - pa);
+        }
+        if v == 0.0 {
+            return p;
+        }
+        if v > 0.0 {
+            lo = p;
+        } else {
+            hi = p;
+        }
+        let mut next = p - v / d;
+        if !(next > lo && next < hi) || !next.is_finite() {
+            next = 0.5 * (lo + hi);
+        }
+        if (next - p).abs() <= 2e-7 * p || hi - lo <= 2e-7 * hi {
+            return next;
+        }
+        p = next;
+    }
+    p
+}
+
+/// Corrects one cell's opacities in place, f32 (the rendering path).
+/// `alphas.len()` is N.
+pub fn correct_cell_f32(mode: Correction, alphas: &mut [f32], l: f32) {
+    let n = alphas.len();
+    if n == 0 || (n == 1 && l == 1.0) {
+        return;
+    }
+    match mode {
+        Correction::None => {}
+        Correction::Classic => {
+            let e = l / n as f32;
+            for a in alphas.iter_mut() {
+                *a = classic_f32(*a, e);
+            }
+        }
+        Correction::CtfQuadratic | Correction::Ctf => {
+            let p = if mode == Correction::Ctf {
+                ctf_p_f32(alphas, l)
+            } else {
+                ctf_quadratic_p_f32(alphas, l)
+            };
+            for a in alphas.iter_mut() {
+                *a = (p * *a).clamp(0.0, 1.0);
+            }
+        }
+    }
+}
+
+/// Corrects one cell's opacities in place, f64 (the checking path).
+pub fn correct_cell_f64(mode: Correction, alphas: &mut [f64], l: f64) {
+    let n = alphas.len();
+    if n == 0 || (n == 1 && l == 1.0) {
+        return;
+    }
+    match mode {
+        Correction::None => {}
+        Correction::Classic => {
+            let e = l / n as f64;
+            for a in alphas.iter_mut() {
+                *a = classic_f64(*a, e);
+            }
+        }
+        Correction::CtfQuadratic | Correction::Ctf => {
+            let p = if mode == Correction::Ctf {
+                ctf_p_f64(alphas, l)
+            } else {
+                ctf_quadratic_p_f64(alphas, l)
+            };
+            for a in alphas.iter_mut() {
+                *a = (p * *a).clamp(0.0, 1.0);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small deterministic generator (no dependency needed).
+    fn lcg(state: &mut u64) -> f64 {
+        *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (*state >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    fn cells(n: usize, count: usize) -> Vec<Vec<f64>> {
+        let mut st = 42u64 + n as u64;
+        let mut out = vec![];
+        for i in 0..count {
+            let scale = [1.0, 0.1, 0.01, 0.999][i % 4];
+            out.push((0..n).map(|_| lcg(&mut st) * scale).collect());
+        }
+        // Edge cases: homogeneous, opaque entry, tiny, zero entry.
+        out.push(vec![0.5; n]);
+        out.push(vec![1e-6; n]);
+        let mut v = vec![0.3; n];
+        v[0] = 1.0;
+        out.push(v);
+        let mut v = vec![0.7; n];
+        v[0] = 0.0;
+        out.push(v);
+        out
+    }
+
+    #[test]
+    fn n1_is_identity_in_every_mode() {
+        for mode in Correction::ALL {
+            for a in [0.0f32, 1e-7, 0.1, 0.5, 0.999, 1.0] {
+                let mut v = [a];
+                correct_cell_f32(mode, &mut v, 1.0);
+                assert_eq!(v[0], a, "{mode} f32 at {a}");
+                let mut w = [a as f64];
+                correct_cell_f64(mode, &mut w, 1.0);
+                assert_eq!(w[0], a as f64, "{mode} f64 at {a}");
+            }
+        }
+    }
+
+    #[test]
+    fn ctf_root_f64_restores_unit_sampling_opacity() {
+        for n in [2usize, 3, 5, 8, 16] {
+            for l in [1.0, 0.7, 1.6] {
+                for cell in cells(n, 200) {
+                    let p = ctf_p_f64(&cell, l);
+                    assert!(p >= 0.0 && p * cell.iter().cloned().fold(0.0, f64::max) <= 1.0 + 1e-12);
+                    let prod: f64 = cell.iter().map(|a| 1.0 - p * a).product();
+                    let want = (1.0 - cell[0]).powf(l);
+                    let err = (prod - want).abs();
+                    assert!(err <= 1e-6 * want.max(1e-300) || err < 1e-15, "n={n} l={l} {cell:?}: {prod} vs {want}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn ctf_root_f32_is_close_to_f64() {
+        for n in [2usize, 5, 8] {
+            for cell in cells(n, 300) {
+                let c32: Vec<f32> = cell.iter().map(|&a| a as f32).collect();
+                let c64: Vec<f64> = c32.iter().map(|&a| a as f64).collect();
+                let p64 = ctf_p_f64(&c64, 1.0);
+                let p32 = ctf_p_f32(&c32, 1.0) as f64;
+                assert!((p32 - p64).abs() <= 2e-6 * p64.max(1e-30) + 1e-12, "n={n} {cell:?}: {p32} vs {p64}");
+            }
+        }
+    }
+
+    #[test]
+    fn ctf_for_l1_lies_in_unit_interval() {
+        for cell in cells(5, 500) {
+            let p = ctf_p_f64(&cell, 1.0);
+            assert!((0.0..=1.0 + 1e-12).contains(&p), "{cell:?}: {p}");
+        }
+    }
+
+    #[test]
+    fn quadratic_is_exact_for_n2() {
+        for cell in cells(2, 500) {
+            let q = ctf_quadratic_p_f64(&cell, 1.0);
+            let p = ctf_p_f64(&cell, 1.0);
+            assert!((q - p).abs() <= 1e-9 * p.max(1e-30) + 1e-15, "{cell:?}: {q} vs {p}");
+        }
+    }
+
+    #[test]
+    fn quadratic_f32_rationalised_form_is_accurate_for_small_alpha() {
+        let cell = [1e-4f32, 2e-4, 1.5e-4, 1e-4, 3e-4];
+        let c64: Vec<f64> = cell.iter().map(|&a| a as f64).collect();
+        let q32 = ctf_quadratic_p_f32(&cell, 1.0) as f64;
+        let q64 = ctf_quadratic_p_f64(&c64, 1.0);
+        assert!((q32 - q64).abs() < 1e-6 * q64, "{q32} vs {q64}");
+    }
+
+    #[test]
+    fn classic_reproduces_unit_opacity_on_homogeneous_cells() {
+        for n in [2usize, 3, 5, 10] {
+            for a in [0.01, 0.1, 0.5, 0.9, 0.999] {
+                let mut v = vec![a; n];
+                correct_cell_f64(Correction::Classic, &mut v, 1.0);
+                let t: f64 = v.iter().map(|x| 1.0 - x).product();
+                assert!((t - (1.0 - a)).abs() < 1e-12, "n={n} a={a}");
+                let mut w = vec![a as f32; n];
+                correct_cell_f32(Correction::Classic, &mut w, 1.0);
+                let t: f64 = w.iter().map(|&x| 1.0 - x as f64).product();
+                assert!((t - (1.0 - a)).abs() < 1e-6, "f32 n={n} a={a}");
+            }
+        }
+    }
+
+    #[test]
+    fn ctf_equals_classic_on_homogeneous_cells() {
+        for a in [0.05, 0.3, 0.8] {
+            let mut c = vec![a; 5];
+            let mut k = c.clone();
+            correct_cell_f64(Correction::Ctf, &mut c, 1.0);
+            correct_cell_f64(Correction::Classic, &mut k, 1.0);
+            for (x, y) in c.iter().zip(&k) {
+                assert!((x - y).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn transparent_entry_sample_kills_the_cell() {
+        let mut v = [0.0f32, 0.9, 0.9];
+        correct_cell_f32(Correction::Ctf, &mut v, 1.0);
+        assert_eq!(v, [0.0; 3]);
+        let mut v = [0.0f32, 0.9, 0.9];
+        correct_cell_f32(Correction::CtfQuadratic, &mut v, 1.0);
+        assert_eq!(v, [0.0; 3]);
+    }
+
+    #[test]
+    fn opaque_entry_sample_stays_opaque() {
+        let mut v = [1.0f64, 0.2, 0.4];
+        correct_cell_f64(Correction::Ctf, &mut v, 1.0);
+        let t: f64 = v.iter().map(|x| 1.0 - x).product();
+        assert!(t.abs() < 1e-12);
+    }
+
+    #[test]
+    fn names_round_trip() {
+        for m in Correction::ALL {
+            assert_eq!(m.name().parse::<Correction>().unwrap(), m);
+        }
+        assert!("ctf2".parse::<Correction>().is_err());
+    }
+}

@@ -9,6 +9,7 @@ pub mod correction;
 pub mod cpu;
 pub mod image;
 pub mod image_io;
+pub mod reference;
 pub mod render;
 pub mod shading;
 pub mod tf;

@@ -1,1 +1,134 @@
-//! shading (in progress)
+//! Shading (SPEC 5): lattice gradients by central differences and two-sided
+//! Blinn-Phong with a headlight.
+
+/// Blinn-Phong coefficients.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Phong {
+    /// Ambient.
+    pub ka: f32,
+    /// Diffuse.
+    pub kd: f32,
+    /// Specular.
+    pub ks: f32,
+    /// Specular exponent.
+    pub shininess: f32,
+}
+
+impl Default for Phong {
+    fn default() -> Phong {
+        Phong { ka: 0.2, kd: 0.7, ks: 0.3, shininess: 20.0 }
+    }
+}
+
+/// Below this gradient magnitude a sample counts as flat (SPEC 5).
+pub const FLAT_GRADIENT: f32 = 1e-6;
+
+/// One gradient component at a lattice point from its neighbours along one
+/// axis: central difference inside, one-sided at a face, 0 on an axis of
+/// length 1. `prev` / `next` are `None` outside the lattice.
+#[inline]
+pub fn gradient_component(prev: Option<f32>, here: f32, next: Option<f32>, h: f32) -> f32 {
+    match (prev, next) {
+        (Some(p), Some(n)) => (n - p) / (2.0 * h),
+        (None, Some(n)) => (n - here) / h,
+        (Some(p), None) => (here - p) / h,
+        (None, None) => 0.0,
+    }
+}
+
+/// f64 version of [`gradient_component`].
+#[inline]
+pub fn gradient_component_f64(prev: Option<f64>, here: f64, next: Option<f64>, h: f64) -> f64 {
+    match (prev, next) {
+        (Some(p), Some(n)) => (n - p) / (2.0 * h),
+        (None, Some(n)) => (n - here) / h,
+        (Some(p), None) => (here - p) / h,
+        (None, None) => 0.0,
+    }
+}
+
+/// `x^e`, exact repeated squaring for small integer `e` (the default 20),
+/// else `powf`.
+#[inline]
+pub fn pow_shininess(x: f32, e: f32) -> f32 {
+    if e == 20.0 {
+        let x2 = x * x;
+        let x4 = x2 * x2;
+        let x16 = x4 * x4 * x4 * x4;
+        x16 * x4
+    } else {
+        x.powf(e)
+    }
+}
+
+/// Shades a colour given the interpolated gradient `g` and the light axis
+/// component index: `|n·l| = |g_axis| / |g|` for a unit axis `l`.
+#[inline]
+pub fn shade_axis(rgb: [f32; 3], g: [f32; 3], axis: usize, ph: &Phong) -> [f32; 3] {
+    let len = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+    if len < FLAT_GRADIENT {
+        let f = ph.ka + ph.kd;
+        return [rgb[0] * f, rgb[1] * f, rgb[2] * f];
+    }
+    let d = (g[axis].abs() / len).min(1.0);
+    let diff = ph.ka + ph.kd * d;
+    let spec = ph.ks * pow_shininess(d, ph.shininess);
+    [rgb[0] * diff + spec, rgb[1] * diff + spec, rgb[2] * diff + spec]
+}
+
+/// f64 Blinn-Phong with a headlight along the unit vector `l`.
+pub fn shade_f64(rgb: [f64; 3], g: [f64; 3], l: [f64; 3], ph: &Phong) -> [f64; 3] {
+    let len = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+    if len < FLAT_GRADIENT as f64 {
+        let f = (ph.ka + ph.kd) as f64;
+        return [rgb[0] * f, rgb[1] * f, rgb[2] * f];
+    }
+    let d = ((g[0] * l[0] + g[1] * l[1] + g[2] * l[2]) / len).abs().min(1.0);
+    let diff = ph.ka as f64 + ph.kd as f64 * d;
+    let spec = ph.ks as f64 * d.powf(ph.shininess as f64);
+    [rgb[0] * diff + spec, rgb[1] * diff + spec, rgb[2] * diff + spec]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gradient_differences() {
+        assert_eq!(gradient_component(Some(1.0), 2.0, Some(5.0), 2.0), 1.0);
+        assert_eq!(gradient_component(None, 2.0, Some(5.0), 1.0), 3.0);
+        assert_eq!(gradient_component(Some(1.0), 2.0, None, 0.5), 2.0);
+        assert_eq!(gradient_component(None, 2.0, None, 1.0), 0.0);
+    }
+
+    #[test]
+    fn headlight_facing_gradient_gets_full_diffuse_and_specular() {
+        let ph = Phong::default();
+        let c = shade_axis([0.5, 0.5, 0.5], [0.0, 0.0, -3.0], 2, &ph);
+        assert!((c[0] - (0.5 * 0.9 + 0.3)).abs() < 1e-6);
+        // Perpendicular gradient: ambient only.
+        let c = shade_axis([0.5, 0.5, 0.5], [2.0, 0.0, 0.0], 2, &ph);
+        assert!((c[0] - 0.1).abs() < 1e-6);
+        // Flat: ka + kd.
+        let c = shade_axis([1.0, 0.0, 0.0], [0.0, 0.0, 0.0], 2, &ph);
+        assert!((c[0] - 0.9).abs() < 1e-6 && c[1] == 0.0);
+    }
+
+    #[test]
+    fn f32_and_f64_shading_agree() {
+        let ph = Phong::default();
+        for g in [[0.3f32, -0.2, 0.5], [1.0, 1.0, 1.0], [0.0, 1e-3, -2e-3]] {
+            let a = shade_axis([0.2, 0.6, 0.9], g, 2, &ph);
+            let b = shade_f64(
+                [0.2, 0.6, 0.9],
+                [g[0] as f64, g[1] as f64, g[2] as f64],
+                [0.0, 0.0, 1.0],
+                &ph,
+            );
+            for c in 0..3 {
+                assert!((a[c] as f64 - b[c]).abs() < 1e-6);
+            }
+        }
+        assert!((pow_shininess(0.9, 20.0) - 0.9f32.powf(20.0)).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,134 @@
+//! Classification for the CPU renderer: the exact value → RGBA maps used by
+//! the tile march.
+//!
+//! Integer volumes use a table: the N samples of a cell between stored
+//! values `v0` and `v1` have the values `((N-j)·v0 + j·v1)/N`, so the
+//! integer `q = (N-j)·v0 + j·v1` indexes a table of RGBA evaluated once in
+//! f64 (exactly SPEC 2's TF, no lookup-table approximation). Float volumes
+//! evaluate the TF per sample, segment by segment.
+
+use crate::correction::{classic_f32, classic_f64, Correction};
+use crate::render::Normalise;
+use crate::tf::TransferFunction;
+use crate::volume::Scaling;
+
+/// Largest table (entries) the integer path builds; beyond it the float
+/// path is used.
+pub const MAX_TABLE: usize = 1 << 20;
+
+/// RGBA per integer sample numerator `q`, structure of arrays.
+#[derive(Debug)]
+pub struct IntTable {
+    /// `N · stored_min`: subtracted from `q`.
+    pub qmin: i32,
+    /// Red.
+    pub r: Vec<f32>,
+    /// Green.
+    pub g: Vec<f32>,
+    /// Blue.
+    pub b: Vec<f32>,
+    /// Opacity: corrected for `classic`, raw otherwise.
+    pub a: Vec<f32>,
+}
+
+impl IntTable {
+    /// Builds the table for stored values in `[smin, smax]`, or `None`
+    /// when it would exceed [`MAX_TABLE`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn build(
+        smin: i32,
+        smax: i32,
+        n: usize,
+        scaling: Option<Scaling>,
+        norm: Normalise,
+        tf: &TransferFunction,
+        mode: Correction,
+        l: f64,
+    ) -> Option<IntTable> {
+        let len = (smax as i64 - smin as i64) * n as i64 + 1;
+        if len <= 0 || len as usize > MAX_TABLE {
+            return None;
+        }
+        let len = len as usize;
+        let mut t = IntTable {
+            qmin: smin * n as i32,
+            r: vec![0.0; len],
+            g: vec![0.0; len],
+            b: vec![0.0; len],
+            a: vec![0.0; len],
+        };
+        let bake_classic = mode == Correction::Classic && !(n == 1 && l == 1.0);
+        for q in 0..len {
+            let stored = smin as f64 + q as f64 / n as f64;
+            let v = match scaling {
+                Some(s) => s.slope as f64 * stored + s.inter as f64,
+                None => stored,
+            };
+            let rgba = tf.eval(norm.s_f64(v));
+            t.r[q] = rgba[0] as f32;
+            t.g[q] = rgba[1] as f32;
+            t.b[q] = rgba[2] as f32;
+            t.a[q] = if bake_classic { classic_f64(rgba[3], l / n as f64) as f32 } else { rgba[3] as f32 };
+        }
+        Some(t)
+    }
+}
+
+/// A TF as segments for per-sample evaluation in f32: segment `i` starts at
+/// `start[i]` with value `base[i]` and slope `slope[i]` per channel.
+#[derive(Debug)]
+pub struct TfSegments {
+    /// Breakpoints; the segment index of `s` is the number of them `<= s`.
+    pub breaks: Vec<f32>,
+    /// Segment start positions.
+    pub start: Vec<f32>,
+    /// Value at the start, per channel.
+    pub base: Vec<[f32; 4]>,
+    /// Slope per channel.
+    pub slope: Vec<[f32; 4]>,
+}
+
+impl TfSegments {
+    /// Segments of `tf`: one constant segment before the first point, one
+    /// per pair of points, one constant after the last.
+    pub fn new(tf: &TransferFunction) -> TfSegments {
+        let pts = tf.points();
+        let mut seg = TfSegments { breaks: vec![], start: vec![], base: vec![], slope: vec![] };
+        let to32 = |c: [f64; 4]| [c[0] as f32, c[1] as f32, c[2] as f32, c[3] as f32];
+        seg.start.push(f32::NEG_INFINITY);
+        seg.base.push(to32(pts[0].rgba));
+        seg.slope.push([0.0; 4]);
+        for i in 0..pts.len() {
+            seg.breaks.push(pts[i].s as f32);
+            seg.start.push(pts[i].s as f32);
+            seg.base.push(to32(pts[i].rgba));
+            let mut sl = [0.0f32; 4];
+            if i + 1 < pts.len() && pts[i + 1].s > pts[i].s {
+                let w = pts[i + 1].s - pts[i].s;
+                for c in 0..4 {
+                    sl[c] = ((pts[i + 1].rgba[c] - pts[i].rgba[c]) / w) as f32;
+                }
+            }
+            seg.slope.push(sl);
+        }
+        seg
+    }
+
+    /// RGBA at `s` (already clamped to `[0, 1]`).
+    #[inline]
+    pub fn eval(&self, s: f32) -> [f32; 4] {
+        let i = self.breaks.partition_point(|&b| b <= s);
+        let (b, sl) = (self.base[i], self.slope[i]);
+        if i == 0 {
+            return b;
+        }
+        let d = s - self.start[i];
+        [sl[0].mul_add(d, b[0]), sl[1].mul_add(d, b[1]), sl[2].mul_add(d, b[2]), sl[3].mul_add(d, b[3])]
+    }
+}
+
+/// Classic correction of one f32 opacity (for the float path).
+#[inline]
+pub fn classic(alpha: f32, exponent: f32) -> f32 {
+    classic_f32(alpha, exponent)
+}

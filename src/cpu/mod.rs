@@ -1,0 +1,190 @@
+//! The multi-threaded CPU renderer: the reference the GPU is checked against.
+//!
+//! Slice order, as in the paper: a worker takes a tile of rays and marches
+//! it cell by cell; per cell it forms the N samples of every ray of the tile
+//! (structure of arrays, so the inner loops vectorise), classifies, corrects,
+//! shades and composites. Empty cells of a tile (TF opacity zero over the
+//! cell's value range) are skipped; that never changes a bit of the image.
+//! Each ray's arithmetic is independent of the tiling, so the image is
+//! bit-identical for any thread count.
+
+mod classify;
+mod tile;
+
+pub use classify::{IntTable, TfSegments, MAX_TABLE};
+
+use crate::correction::Correction;
+use crate::image::Image;
+use crate::render::{Backend, Frame, Normalise, Region, RenderError, RenderParams, Stats, ViewGeometry};
+use crate::tf::TransferFunction;
+use crate::volume::{Scaling, Volume, Voxel, Voxels};
+use rayon::prelude::*;
+use std::sync::Arc;
+use std::time::Instant;
+use tile::{Classifier, TileJob};
+
+/// Tile width (image columns) and height (rows) of one work item.
+pub const TILE: (usize, usize) = (32, 8);
+
+/// The CPU backend. Keeps its classification tables between calls, so
+/// repeated frames with the same TF and settings skip the set-up.
+#[derive(Default)]
+pub struct CpuBackend {
+    cache: Option<(TableKey, Arc<IntTable>, Option<Arc<Vec<f32>>>)>,
+    pool: Option<(usize, rayon::ThreadPool)>,
+}
+
+/// What an integer table depends on.
+#[derive(Clone, Debug, PartialEq)]
+struct TableKey {
+    smin: i32,
+    smax: i32,
+    n: usize,
+    scaling: Option<(u32, u32)>,
+    lo: u64,
+    hi: u64,
+    tf: TransferFunction,
+    mode: Correction,
+}
+
+impl CpuBackend {
+    /// A new backend.
+    pub fn new() -> CpuBackend {
+        CpuBackend::default()
+    }
+
+    fn table(
+        &mut self,
+        key: TableKey,
+        scaling: Option<Scaling>,
+        norm: Normalise,
+        tf: &TransferFunction,
+    ) -> Option<(Arc<IntTable>, Option<Arc<Vec<f32>>>)> {
+        if let Some((k, t, p)) = &self.cache {
+            if *k == key {
+                return Some((t.clone(), p.clone()));
+            }
+        }
+        let t = Arc::new(IntTable::build(key.smin, key.smax, key.n, scaling, norm, tf, key.mode, 1.0)?);
+        // u8-sized value ranges also get a per-cell table of the CTF factor,
+        // indexed by the cell's two stored values.
+        let p = if key.mode.is_ctf() && key.n > 1 && (key.smax - key.smin) < 256 {
+            Some(Arc::new(tile::ctf_pair_table(&t, key.smin, key.smax, key.n, key.mode)))
+        } else {
+            None
+        };
+        self.cache = Some((key, t.clone(), p.clone()));
+        Some((t, p))
+    }
+
+    fn pool(&mut self, threads: Option<usize>) -> Result<&rayon::ThreadPool, RenderError> {
+        let want = threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+        if want == 0 {
+            return Err(RenderError::Params("--threads must be at least 1".into()));
+        }
+        if self.pool.as_ref().map(|(n, _)| *n) != Some(want) {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(want)
+                .build()
+                .map_err(|e| RenderError::Backend(format!("cannot start {want} threads: {e}")))?;
+            self.pool = Some((want, pool));
+        }
+        Ok(&self.pool.as_ref().map(|(_, p)| p).expect("pool was just set"))
+    }
+}
+
+/// Stored min and max of an integer voxel array.
+fn stored_range<T: Voxel>(v: &[T]) -> (f32, f32) {
+    v.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| (a.min(x.to_f32()), b.max(x.to_f32())))
+}
+
+impl Backend for CpuBackend {
+    fn name(&self) -> &str {
+        "cpu"
+    }
+
+    fn render(&mut self, vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Result<Frame, RenderError> {
+        let start = Instant::now();
+        let (full_w, full_h) = p.validate(vol)?;
+        let region = p.region_or_full(vol);
+        let geo = ViewGeometry::new(p.view, vol.dims(), vol.spacing());
+        let (lo, hi) = p.lo_hi(vol);
+        let norm = Normalise { lo, hi };
+        let n = p.oversample;
+
+        // Integer volumes use the exact q-table when it is small enough.
+        let int_range = match vol.voxels() {
+            Voxels::U8(_) => Some((0, 255)),
+            Voxels::U16(v) => Some(stored_range(v)).map(|(a, b)| (a as i32, b as i32)),
+            Voxels::I16(v) => Some(stored_range(v)).map(|(a, b)| (a as i32, b as i32)),
+            Voxels::F32(_) => None,
+        };
+        let mut tables = None;
+        if let Some((smin, smax)) = int_range {
+            let key = TableKey {
+                smin,
+                smax,
+                n,
+                scaling: vol.scaling().map(|s| (s.slope.to_bits(), s.inter.to_bits())),
+                lo: lo.to_bits(),
+                hi: hi.to_bits(),
+                tf: tf.clone(),
+                mode: p.correction,
+            };
+            tables = self.table(key, vol.scaling(), norm, tf);
+        }
+        let classifier = match tables {
+            Some((t, pairs)) => Classifier::Table { table: t, pairs },
+            None => Classifier::Float { seg: TfSegments::new(tf) },
+        };
+
+        let job = TileJob::new(vol, tf, p, geo, norm, classifier);
+        let tiles: Vec<Region> = tiles_of(region);
+        let pool = self.pool(p.threads)?;
+        let results: Vec<(Vec<[f32; 4]>, u64)> = pool.install(|| {
+            tiles
+                .par_iter()
+                .map(|t| match vol.voxels() {
+                    Voxels::U8(v) => job.run(v, *t),
+                    Voxels::U16(v) => job.run(v, *t),
+                    Voxels::I16(v) => job.run(v, *t),
+                    Voxels::F32(v) => job.run(v, *t),
+                })
+                .collect()
+        });
+
+        let mut image = Image::new(region.width, region.height);
+        let mut skipped = 0;
+        for (t, (px, sk)) in tiles.iter().zip(results) {
+            skipped += sk;
+            for row in 0..t.height {
+                let dst = (t.y - region.y + row) * region.width + (t.x - region.x);
+                image.pixels[dst..dst + t.width].copy_from_slice(&px[row * t.width..(row + 1) * t.width]);
+            }
+        }
+        let cells = geo.depth.len.saturating_sub(1) as u64;
+        let stats = Stats {
+            seconds: start.elapsed().as_secs_f64(),
+            samples: cells * n as u64 * (region.width * region.height) as u64,
+            cells_skipped: skipped,
+        };
+        Ok(Frame { image, region, full_width: full_w, full_height: full_h, stats })
+    }
+}
+
+/// Splits a region into tiles of at most [`TILE`].
+fn tiles_of(r: Region) -> Vec<Region> {
+    let mut out = vec![];
+    let mut y = r.y;
+    while y < r.y + r.height {
+        let h = TILE.1.min(r.y + r.height - y);
+        let mut x = r.x;
+        while x < r.x + r.width {
+            let w = TILE.0.min(r.x + r.width - x);
+            out.push(Region { x, y, width: w, height: h });
+            x += w;
+        }
+        y += h;
+    }
+    out
+}

@@ -1,0 +1,471 @@
+//! One tile of rays marched cell by cell (the inner loops of the CPU
+//! renderer). Buffers are structure-of-arrays over the tile's rays.
+
+use super::classify::{classic, IntTable, TfSegments};
+use crate::correction::{ctf_p_f32, ctf_quadratic_p_f32, Correction};
+use crate::render::{Normalise, Region, RenderParams, ViewGeometry, ERT_THRESHOLD};
+use crate::shading::{gradient_component, pow_shininess, Phong, FLAT_GRADIENT};
+use crate::tf::TransferFunction;
+use crate::volume::{Scaling, Volume, Voxel};
+use rayon::prelude::*;
+use std::sync::Arc;
+
+/// How samples become RGBA.
+pub enum Classifier {
+    /// Integer volumes: the exact q-table, and for small value ranges the
+    /// per-cell CTF factor table indexed by the cell's two stored values.
+    Table {
+        /// RGBA per sample numerator.
+        table: Arc<IntTable>,
+        /// CTF factor per `(v0 - smin)·(range) + (v1 - smin)`.
+        pairs: Option<Arc<Vec<f32>>>,
+    },
+    /// Float volumes (or integer ranges too wide for a table).
+    Float {
+        /// The TF as f32 segments.
+        seg: TfSegments,
+    },
+}
+
+/// Everything a tile needs, shared read-only by all workers.
+pub struct TileJob<'a> {
+    tf: &'a TransferFunction,
+    geo: ViewGeometry,
+    norm: Normalise,
+    /// f32 normalisation `s = (v - lo)·inv` (or the step where hi == lo).
+    lo32: f32,
+    inv32: f32,
+    step: bool,
+    scaling: Option<Scaling>,
+    n: usize,
+    mode: Correction,
+    shading: bool,
+    phong: Phong,
+    ert: bool,
+    skipping: bool,
+    classifier: Classifier,
+    smin: i32,
+    span: usize,
+}
+
+/// Per-tile scratch buffers.
+struct Scratch {
+    vi: [Vec<i32>; 2],
+    vf: [Vec<f32>; 2],
+    sr: Vec<f32>,
+    sg: Vec<f32>,
+    sb: Vec<f32>,
+    sa: Vec<f32>,
+    grad: [[Vec<f32>; 3]; 2],
+    ir: Vec<f32>,
+    ig: Vec<f32>,
+    ib: Vec<f32>,
+    tt: Vec<f32>,
+}
+
+impl<'a> TileJob<'a> {
+    /// Prepares a job.
+    pub fn new(
+        vol: &Volume,
+        tf: &'a TransferFunction,
+        p: &RenderParams,
+        geo: ViewGeometry,
+        norm: Normalise,
+        classifier: Classifier,
+    ) -> TileJob<'a> {
+        let (smin, span) = match &classifier {
+            Classifier::Table { table, pairs } => {
+                let smin = table.qmin / p.oversample as i32;
+                let span = match pairs {
+                    Some(v) => (v.len() as f64).sqrt().round() as usize,
+                    None => 0,
+                };
+                (smin, span)
+            }
+            Classifier::Float { .. } => (0, 0),
+        };
+        TileJob {
+            tf,
+            geo,
+            norm,
+            lo32: norm.lo as f32,
+            inv32: if norm.hi != norm.lo { (1.0 / (norm.hi - norm.lo)) as f32 } else { 0.0 },
+            step: norm.hi == norm.lo,
+            scaling: vol.scaling(),
+            n: p.oversample,
+            mode: p.correction,
+            shading: p.shading,
+            phong: p.phong,
+            ert: p.ert,
+            skipping: p.skipping,
+            classifier,
+            smin,
+            span,
+        }
+    }
+
+    /// Scaled value of a stored voxel, f32.
+    #[inline]
+    fn value<T: Voxel>(&self, x: T) -> f32 {
+        match self.scaling {
+            Some(s) => s.slope * x.to_f32() + s.inter,
+            None => x.to_f32(),
+        }
+    }
+
+    /// Normalised, clamped scalar of a value, f32.
+    #[inline]
+    fn s_of(&self, v: f32) -> f32 {
+        if self.step {
+            if v > self.lo32 {
+                1.0
+            } else {
+                0.0
+            }
+        } else {
+            ((v - self.lo32) * self.inv32).clamp(0.0, 1.0)
+        }
+    }
+
+    /// Loads slice `m` of the tile: stored integers (table path) or scaled
+    /// floats, and returns the stored min and max.
+    fn load<T: Voxel>(&self, data: &[T], t: Region, m: usize, vi: &mut [i32], vf: &mut [f32]) -> (f32, f32) {
+        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+        let table = matches!(self.classifier, Classifier::Table { .. });
+        let cs = self.geo.col.stride;
+        for row in 0..t.height {
+            let base = self.geo.voxel(t.x, t.y + row, m) as isize;
+            let o = row * t.width;
+            for c in 0..t.width {
+                let x = data[(base + c as isize * cs) as usize].to_f32();
+                lo = lo.min(x);
+                hi = hi.max(x);
+                if table {
+                    vi[o + c] = x as i32;
+                } else {
+                    vf[o + c] = self.value_f32(x);
+                }
+            }
+        }
+        (lo, hi)
+    }
+
+    #[inline]
+    fn value_f32(&self, x: f32) -> f32 {
+        match self.scaling {
+            Some(s) => s.slope * x + s.inter,
+            None => x,
+        }
+    }
+
+    /// True when the TF is transparent over the stored range `[lo, hi]`.
+    fn empty(&self, lo: f32, hi: f32) -> bool {
+        let a = self.norm.s_f64(self.value_f32(lo) as f64);
+        let b = self.norm.s_f64(self.value_f32(hi) as f64);
+        self.tf.max_opacity(a, b) == 0.0
+    }
+
+    /// Gradients (column, row, depth components) of the tile's rays at
+    /// lattice slice `m`.
+    fn gradients<T: Voxel>(&self, data: &[T], t: Region, m: usize, g: &mut [Vec<f32>; 3]) {
+        let geo = &self.geo;
+        let s = |c: usize, r: usize, k: usize| self.s_of(self.value(data[geo.voxel(c, r, k)]));
+        let (w, h, d) = (geo.col.len, geo.row.len, geo.depth.len);
+        let (hc, hr, hd) = (geo.col.spacing as f32, geo.row.spacing as f32, geo.depth.spacing as f32);
+        for row in 0..t.height {
+            let r = t.y + row;
+            for cc in 0..t.width {
+                let c = t.x + cc;
+                let here = s(c, r, m);
+                let i = row * t.width + cc;
+                g[0][i] = gradient_component(
+                    (c > 0).then(|| s(c - 1, r, m)),
+                    here,
+                    (c + 1 < w).then(|| s(c + 1, r, m)),
+                    hc,
+                );
+                g[1][i] = gradient_component(
+                    (r > 0).then(|| s(c, r - 1, m)),
+                    here,
+                    (r + 1 < h).then(|| s(c, r + 1, m)),
+                    hr,
+                );
+                g[2][i] = gradient_component(
+                    (m > 0).then(|| s(c, r, m - 1)),
+                    here,
+                    (m + 1 < d).then(|| s(c, r, m + 1)),
+                    hd,
+                );
+            }
+        }
+    }
+
+    /// Renders one tile; returns its pixels (`[I_r, I_g, I_b, 1 - T]`) and
+    /// the number of ray-cells skipped.
+    pub fn run<T: Voxel>(&self, data: &[T], t: Region) -> (Vec<[f32; 4]>, u64) {
+        let rays = t.width * t.height;
+        let n = self.n;
+        let depth = self.geo.depth.len;
+        let mut sc = Scratch {
+            vi: [vec![0; rays], vec![0; rays]],
+            vf: [vec![0.0; rays], vec![0.0; rays]],
+            sr: vec![0.0; rays * n],
+            sg: vec![0.0; rays * n],
+            sb: vec![0.0; rays * n],
+            sa: vec![0.0; rays * n],
+            grad: [
+                [vec![0.0; rays], vec![0.0; rays], vec![0.0; rays]],
+                [vec![0.0; rays], vec![0.0; rays], vec![0.0; rays]],
+            ],
+            ir: vec![0.0; rays],
+            ig: vec![0.0; rays],
+            ib: vec![0.0; rays],
+            tt: vec![1.0; rays],
+        };
+        let mut skipped = 0u64;
+        if depth >= 2 {
+            let [vi0, vi1] = &mut sc.vi;
+            let [vf0, vf1] = &mut sc.vf;
+            let mut range0 = self.load(data, t, 0, vi0, vf0);
+            let mut cur = 0usize; // which of the pair holds slice m
+            let mut grad_slice: Option<usize> = None; // slice held by grad[cur]
+            for m in 0..depth - 1 {
+                let nxt = 1 - cur;
+                let range1 = {
+                    let (vi, vf) = if nxt == 1 { (&mut *vi1, &mut *vf1) } else { (&mut *vi0, &mut *vf0) };
+                    self.load(data, t, m + 1, vi, vf)
+                };
+                if self.ert && sc.tt.iter().all(|&x| x < ERT_THRESHOLD) {
+                    break;
+                }
+                let lo = range0.0.min(range1.0);
+                let hi = range0.1.max(range1.1);
+                if self.skipping && self.empty(lo, hi) {
+                    skipped += rays as u64;
+                } else {
+                    let (v0i, v1i, v0f, v1f) = if cur == 0 {
+                        (&vi0[..], &vi1[..], &vf0[..], &vf1[..])
+                    } else {
+                        (&vi1[..], &vi0[..], &vf1[..], &vf0[..])
+                    };
+                    self.classify(v0i, v1i, v0f, v1f, rays, &mut sc.sr, &mut sc.sg, &mut sc.sb, &mut sc.sa);
+                    if self.mode.is_ctf() && n > 1 {
+                        self.ctf(v0i, v1i, rays, &mut sc.sa);
+                    }
+                    if self.shading {
+                        let [ga, gb] = &mut sc.grad;
+                        let (g0, g1) = if cur == 0 { (ga, gb) } else { (gb, ga) };
+                        if grad_slice != Some(m) {
+                            self.gradients(data, t, m, g0);
+                        }
+                        self.gradients(data, t, m + 1, g1);
+                        grad_slice = Some(m + 1);
+                        shade(n, rays, g0, g1, &self.phong, &mut sc.sr, &mut sc.sg, &mut sc.sb);
+                    }
+                    composite(
+                        n,
+                        rays,
+                        self.ert,
+                        &sc.sr,
+                        &sc.sg,
+                        &sc.sb,
+                        &sc.sa,
+                        &mut sc.ir,
+                        &mut sc.ig,
+                        &mut sc.ib,
+                        &mut sc.tt,
+                    );
+                }
+                range0 = range1;
+                cur = nxt;
+            }
+        }
+        let px = (0..rays).map(|i| [sc.ir[i], sc.ig[i], sc.ib[i], 1.0 - sc.tt[i]]).collect();
+        (px, skipped)
+    }
+
+    /// Classifies the N samples of every ray of the cell.
+    #[allow(clippy::too_many_arguments)]
+    fn classify(
+        &self,
+        v0i: &[i32],
+        v1i: &[i32],
+        v0f: &[f32],
+        v1f: &[f32],
+        rays: usize,
+        sr: &mut [f32],
+        sg: &mut [f32],
+        sb: &mut [f32],
+        sa: &mut [f32],
+    ) {
+        let n = self.n;
+        match &self.classifier {
+            Classifier::Table { table, .. } => {
+                let len = table.a.len();
+                let (tr, tg, tb, ta) = (&table.r[..len], &table.g[..len], &table.b[..len], &table.a[..len]);
+                for j in 0..n {
+                    let (wa, wb) = ((n - j) as i32, j as i32);
+                    let o = j * rays;
+                    let (r, g, b, a) =
+                        (&mut sr[o..o + rays], &mut sg[o..o + rays], &mut sb[o..o + rays], &mut sa[o..o + rays]);
+                    for i in 0..rays {
+                        let q = (wa * v0i[i] + wb * v1i[i] - table.qmin) as usize;
+                        r[i] = tr[q];
+                        g[i] = tg[q];
+                        b[i] = tb[q];
+                        a[i] = ta[q];
+                    }
+                }
+            }
+            Classifier::Float { seg } => {
+                let classic_e = (self.mode == Correction::Classic && n > 1).then_some(1.0 / n as f32);
+                for j in 0..n {
+                    let w = j as f32 / n as f32;
+                    let o = j * rays;
+                    for i in 0..rays {
+                        let v = w.mul_add(v1f[i] - v0f[i], v0f[i]);
+                        let c = seg.eval(self.s_of(v));
+                        sr[o + i] = c[0];
+                        sg[o + i] = c[1];
+                        sb[o + i] = c[2];
+                        sa[o + i] = match classic_e {
+                            Some(e) => classic(c[3], e),
+                            None => c[3],
+                        };
+                    }
+                }
+            }
+        }
+    }
+
+    /// Scales every ray's N opacities by its CTF factor.
+    fn ctf(&self, v0i: &[i32], v1i: &[i32], rays: usize, sa: &mut [f32]) {
+        let n = self.n;
+        let pairs = match &self.classifier {
+            Classifier::Table { pairs: Some(p), .. } => Some(p),
+            _ => None,
+        };
+        let mut cell = vec![0.0f32; n];
+        for i in 0..rays {
+            if sa[i] <= 0.0 {
+                // A transparent entry sample: p = 0 (SPEC 4).
+                for j in 0..n {
+                    sa[j * rays + i] = 0.0;
+                }
+                continue;
+            }
+            let p = match pairs {
+                Some(tab) => tab[(v0i[i] - self.smin) as usize * self.span + (v1i[i] - self.smin) as usize],
+                None => {
+                    for j in 0..n {
+                        cell[j] = sa[j * rays + i];
+                    }
+                    cell_factor(self.mode, &cell)
+                }
+            };
+            for j in 0..n {
+                let a = &mut sa[j * rays + i];
+                *a = (p * *a).clamp(0.0, 1.0);
+            }
+        }
+    }
+}
+
+/// The CTF factor of one cell (exact or quadratic), L = 1.
+#[inline]
+fn cell_factor(mode: Correction, cell: &[f32]) -> f32 {
+    if mode == Correction::Ctf {
+        ctf_p_f32(cell, 1.0)
+    } else {
+        ctf_quadratic_p_f32(cell, 1.0)
+    }
+}
+
+/// The CTF factor for every pair of stored values `(v0, v1)` of a small
+/// integer range, using the same f32 maths as the per-ray path (so both
+/// give the same bits).
+pub fn ctf_pair_table(t: &IntTable, smin: i32, smax: i32, n: usize, mode: Correction) -> Vec<f32> {
+    let span = (smax - smin + 1) as usize;
+    let mut out = vec![0.0f32; span * span];
+    out.par_chunks_mut(span).enumerate().for_each(|(a, row)| {
+        let v0 = smin + a as i32;
+        let mut cell = vec![0.0f32; n];
+        for (b, slot) in row.iter_mut().enumerate() {
+            let v1 = smin + b as i32;
+            for (j, c) in cell.iter_mut().enumerate() {
+                let q = (n - j) as i32 * v0 + j as i32 * v1 - t.qmin;
+                *c = t.a[q as usize];
+            }
+            *slot = if cell[0] <= 0.0 { 0.0 } else { cell_factor(mode, &cell) };
+        }
+    });
+    out
+}
+
+/// Blinn-Phong on every sample, gradients interpolated between the faces.
+#[allow(clippy::too_many_arguments)]
+fn shade(
+    n: usize,
+    rays: usize,
+    g0: &[Vec<f32>; 3],
+    g1: &[Vec<f32>; 3],
+    ph: &Phong,
+    sr: &mut [f32],
+    sg: &mut [f32],
+    sb: &mut [f32],
+) {
+    let flat = ph.ka + ph.kd;
+    for j in 0..n {
+        let w = j as f32 / n as f32;
+        let o = j * rays;
+        for i in 0..rays {
+            let gx = w.mul_add(g1[0][i] - g0[0][i], g0[0][i]);
+            let gy = w.mul_add(g1[1][i] - g0[1][i], g0[1][i]);
+            let gz = w.mul_add(g1[2][i] - g0[2][i], g0[2][i]);
+            let len = (gx * gx + gy * gy + gz * gz).sqrt();
+            let (diff, spec) = if len < FLAT_GRADIENT {
+                (flat, 0.0)
+            } else {
+                let d = (gz.abs() / len).min(1.0);
+                (ph.kd.mul_add(d, ph.ka), ph.ks * pow_shininess(d, ph.shininess))
+            };
+            sr[o + i] = sr[o + i].mul_add(diff, spec);
+            sg[o + i] = sg[o + i].mul_add(diff, spec);
+            sb[o + i] = sb[o + i].mul_add(diff, spec);
+        }
+    }
+}
+
+/// Front-to-back composition of the cell's N samples, early ray
+/// termination checked before every sample.
+#[allow(clippy::too_many_arguments)]
+fn composite(
+    n: usize,
+    rays: usize,
+    ert: bool,
+    sr: &[f32],
+    sg: &[f32],
+    sb: &[f32],
+    sa: &[f32],
+    ir: &mut [f32],
+    ig: &mut [f32],
+    ib: &mut [f32],
+    tt: &mut [f32],
+) {
+    let thr = if ert { ERT_THRESHOLD } else { 0.0 };
+    for j in 0..n {
+        let o = j * rays;
+        let (r, g, b, a) = (&sr[o..o + rays], &sg[o..o + rays], &sb[o..o + rays], &sa[o..o + rays]);
+        let (ir, ig, ib, tt) = (&mut ir[..rays], &mut ig[..rays], &mut ib[..rays], &mut tt[..rays]);
+        for i in 0..rays {
+            let t = tt[i];
+            // A stopped ray takes α' = 0, which leaves I and T bit for bit.
+            let al = if t < thr { 0.0 } else { a[i] };
+            let w = t * al;
+            ir[i] = w.mul_add(r[i], ir[i]);
+            ig[i] = w.mul_add(g[i], ig[i]);
+            ib[i] = w.mul_add(b[i], ib[i]);
+            tt[i] = t * (1.0 - al);
+        }
+    }
+}

@@ -1,0 +1,166 @@
+//! The CPU renderer against the f64 reference, and its exactness properties:
+//! skipping and thread count never change a bit, regions are crops, ERT's
+//! bound (SPEC 9).
+
+use ocray::correction::Correction;
+use ocray::cpu::CpuBackend;
+use ocray::reference::render_f64;
+use ocray::render::{Backend, Region, RenderParams, View};
+use ocray::tf::{ControlPoint, TransferFunction};
+use ocray::volume::{Volume, Voxels};
+
+fn lcg(st: &mut u64) -> f64 {
+    *st = st.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    (*st >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// A smooth blob with noise, values in [0, 1].
+fn field(dims: [usize; 3], seed: u64) -> Vec<f64> {
+    let mut st = seed;
+    let c = dims.map(|d| (d as f64 - 1.0) / 2.0);
+    let mut out = Vec::with_capacity(dims[0] * dims[1] * dims[2]);
+    for z in 0..dims[2] {
+        for y in 0..dims[1] {
+            for x in 0..dims[0] {
+                let d = ((x as f64 - c[0]) / dims[0] as f64).powi(2)
+                    + ((y as f64 - c[1]) / dims[1] as f64).powi(2)
+                    + ((z as f64 - c[2]) / dims[2] as f64).powi(2);
+                let v = (1.0 - 3.0 * d).clamp(0.0, 1.0) * 0.85 + 0.15 * lcg(&mut st);
+                out.push(v.clamp(0.0, 1.0));
+            }
+        }
+    }
+    out
+}
+
+fn volume(kind: &str, dims: [usize; 3]) -> Volume {
+    let f = field(dims, 7);
+    let vox = match kind {
+        "u8" => Voxels::U8(f.iter().map(|v| (v * 255.0).round() as u8).collect()),
+        "u16" => Voxels::U16(f.iter().map(|v| (v * 3000.0).round() as u16).collect()),
+        "i16" => Voxels::I16(f.iter().map(|v| (v * 2000.0 - 1000.0).round() as i16).collect()),
+        _ => Voxels::F32(f.iter().map(|v| *v as f32 * 4.0 - 1.0).collect()),
+    };
+    Volume::new(dims, [1.0, 0.8, 1.3], vox).unwrap()
+}
+
+fn tf() -> TransferFunction {
+    let p = |s: f64, r: f64, g: f64, b: f64, a: f64| ControlPoint { s, rgba: [r, g, b, a] };
+    TransferFunction::from_points(vec![
+        p(0.0, 0.0, 0.0, 0.0, 0.0),
+        p(0.3, 0.0, 0.0, 0.0, 0.0),
+        p(0.45, 0.9, 0.4, 0.2, 0.05),
+        p(0.6, 0.2, 0.8, 0.3, 0.3),
+        p(0.6, 0.3, 0.3, 0.9, 0.1),
+        p(0.8, 1.0, 1.0, 1.0, 0.6),
+        p(1.0, 1.0, 0.9, 0.8, 0.9),
+    ])
+    .unwrap()
+}
+
+fn max_diff(a: &[[f32; 4]], b: &[[f32; 4]]) -> f32 {
+    assert_eq!(a.len(), b.len());
+    a.iter().zip(b).flat_map(|(x, y)| (0..4).map(move |c| (x[c] - y[c]).abs())).fold(0.0, f32::max)
+}
+
+#[test]
+fn cpu_matches_f64_reference_all_types_modes_views() {
+    let tf = tf();
+    let mut be = CpuBackend::new();
+    for kind in ["u8", "u16", "i16", "f32"] {
+        let vol = volume(kind, [13, 11, 9]);
+        for view in View::ALL {
+            for mode in Correction::ALL {
+                for (n, shading) in [(1, false), (3, true), (5, false)] {
+                    let p = RenderParams { oversample: n, correction: mode, shading, ert: false, view, ..Default::default() };
+                    let got = be.render(&vol, &tf, &p).unwrap();
+                    let want = render_f64(&vol, &tf, &p).unwrap();
+                    let d = max_diff(&got.image.pixels, &want.pixels);
+                    let tol = if mode == Correction::Ctf { 2e-5 } else { 1e-5 };
+                    assert!(d <= tol, "{kind} {view} {mode} N={n} shading={shading}: {d}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn skipping_and_threads_never_change_a_bit() {
+    let tf = tf();
+    for kind in ["u8", "u16", "f32"] {
+        let vol = volume(kind, [70, 40, 24]);
+        for mode in [Correction::Classic, Correction::Ctf] {
+            for shading in [false, true] {
+                let base = RenderParams { oversample: 4, correction: mode, shading, ..Default::default() };
+                let a = CpuBackend::new().render(&vol, &tf, &base).unwrap();
+                let b = CpuBackend::new()
+                    .render(&vol, &tf, &RenderParams { skipping: false, ..base.clone() })
+                    .unwrap();
+                let c = CpuBackend::new()
+                    .render(&vol, &tf, &RenderParams { threads: Some(1), ..base.clone() })
+                    .unwrap();
+                let d = CpuBackend::new()
+                    .render(&vol, &tf, &RenderParams { threads: Some(3), ..base.clone() })
+                    .unwrap();
+                assert!(a.stats.cells_skipped > 0, "the test volume should have empty cells");
+                assert_eq!(b.stats.cells_skipped, 0);
+                assert!(a.image == b.image, "{kind} {mode}: skipping changed the image");
+                assert!(a.image == c.image && a.image == d.image, "{kind} {mode}: thread count changed the image");
+            }
+        }
+    }
+}
+
+#[test]
+fn region_is_a_crop_of_the_full_image() {
+    let tf = tf();
+    let vol = volume("u8", [50, 37, 20]);
+    let full = CpuBackend::new().render(&vol, &tf, &RenderParams::default()).unwrap();
+    let r = Region { x: 7, y: 5, width: 33, height: 19 };
+    let part = CpuBackend::new().render(&vol, &tf, &RenderParams { region: Some(r), ..Default::default() }).unwrap();
+    for y in 0..r.height {
+        for x in 0..r.width {
+            assert_eq!(part.image.pixels[y * r.width + x], full.image.pixels[(y + r.y) * 50 + x + r.x]);
+        }
+    }
+    let bad = RenderParams { region: Some(Region { x: 40, y: 0, width: 20, height: 5 }), ..Default::default() };
+    assert!(CpuBackend::new().render(&vol, &tf, &bad).is_err());
+}
+
+#[test]
+fn ert_stays_within_spec_bound() {
+    // Dense and opaque: rays terminate early.
+    let p = |s: f64, a: f64| ControlPoint { s, rgba: [1.0, 0.8, 0.6, a] };
+    let tf = TransferFunction::from_points(vec![p(0.0, 0.2), p(1.0, 0.9)]).unwrap();
+    let vol = volume("u8", [24, 20, 40]);
+    for mode in Correction::ALL {
+        for shading in [false, true] {
+            let base = RenderParams { oversample: 3, correction: mode, shading, ..Default::default() };
+            let on = CpuBackend::new().render(&vol, &tf, &base).unwrap();
+            let off = CpuBackend::new().render(&vol, &tf, &RenderParams { ert: false, ..base.clone() }).unwrap();
+            // max |C|: rgb ≤ 1 times (ka + kd) plus ks.
+            let cmax = if shading { 1.2 } else { 1.0 };
+            let d = max_diff(&on.image.pixels, &off.image.pixels);
+            assert!(d <= 1e-4 * cmax + 1e-6, "{mode} shading={shading}: {d}");
+            assert!(d > 0.0 || mode == Correction::None, "ERT should have changed something");
+            let reference = render_f64(&vol, &tf, &base).unwrap();
+            let dr = max_diff(&on.image.pixels, &reference.pixels);
+            assert!(dr <= 2e-5 + 1e-4 * cmax, "{mode}: vs f64 with ERT {dr}");
+        }
+    }
+}
+
+#[test]
+fn single_slice_is_background() {
+    let vol = Volume::new([4, 3, 1], [1.0; 3], Voxels::U8(vec![200; 12])).unwrap();
+    let f = CpuBackend::new().render(&vol, &tf(), &RenderParams::default()).unwrap();
+    assert!(f.image.pixels.iter().all(|p| *p == [0.0; 4]));
+    assert_eq!(f.stats.samples, 0);
+}
+
+#[test]
+fn n_zero_is_an_error() {
+    let vol = volume("u8", [4, 4, 4]);
+    let e = CpuBackend::new().render(&vol, &tf(), &RenderParams { oversample: 0, ..Default::default() });
+    assert!(e.unwrap_err().to_string().contains("at least 1"));
+}
