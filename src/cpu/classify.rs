@@ -132,3 +132,85 @@ impl TfSegments {
 pub fn classic(alpha: f32, exponent: f32) -> f32 {
     classic_f32(alpha, exponent)
 }
+
+/// Whole cells pre-composited, for unshaded integer volumes whose stored
+/// range spans at most 256 values: the N samples of a cell depend only on
+/// its two stored values, so a table indexed by the pair holds the cell's
+/// colour `I` and transparency `T`, composited and corrected in f64. A ray
+/// then does one lookup and one composite per cell instead of N.
+#[derive(Debug)]
+pub struct CellTable {
+    /// Number of stored values (`smax - smin + 1`); the index of a cell is
+    /// `(v0 - smin)·span + (v1 - smin)`.
+    pub span: usize,
+    /// Composited colour, red.
+    pub r: Vec<f32>,
+    /// Composited colour, green.
+    pub g: Vec<f32>,
+    /// Composited colour, blue.
+    pub b: Vec<f32>,
+    /// Transparency of the cell.
+    pub t: Vec<f32>,
+}
+
+/// Largest stored range (values) the cell table covers.
+pub const MAX_CELL_SPAN: usize = 256;
+
+impl CellTable {
+    /// Builds the table, or `None` for ranges wider than [`MAX_CELL_SPAN`].
+    pub fn build(
+        smin: i32,
+        smax: i32,
+        n: usize,
+        scaling: Option<Scaling>,
+        norm: Normalise,
+        tf: &TransferFunction,
+        mode: Correction,
+    ) -> Option<CellTable> {
+        use rayon::prelude::*;
+        let span = (smax as i64 - smin as i64 + 1) as usize;
+        if span > MAX_CELL_SPAN {
+            return None;
+        }
+        let value = |stored: f64| match scaling {
+            Some(s) => s.slope as f64 * stored + s.inter as f64,
+            None => stored,
+        };
+        let rows: Vec<Vec<[f32; 4]>> = (0..span)
+            .into_par_iter()
+            .map(|a| {
+                let v0 = (smin + a as i32) as f64;
+                let mut alphas = vec![0.0f64; n];
+                let mut rgb = vec![[0.0f64; 3]; n];
+                (0..span)
+                    .map(|b| {
+                        let v1 = (smin + b as i32) as f64;
+                        for j in 0..n {
+                            let w = j as f64 / n as f64;
+                            let c = tf.eval(norm.s_f64(value((1.0 - w) * v0 + w * v1)));
+                            rgb[j] = [c[0], c[1], c[2]];
+                            alphas[j] = c[3];
+                        }
+                        crate::correction::correct_cell_f64(mode, &mut alphas, 1.0);
+                        let (mut i, mut t) = ([0.0f64; 3], 1.0f64);
+                        for j in 0..n {
+                            for k in 0..3 {
+                                i[k] += t * alphas[j] * rgb[j][k];
+                            }
+                            t *= 1.0 - alphas[j];
+                        }
+                        [i[0] as f32, i[1] as f32, i[2] as f32, t as f32]
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut out = CellTable { span, r: vec![], g: vec![], b: vec![], t: vec![] };
+        for c in rows.into_iter().flatten() {
+            out.r.push(c[0]);
+            out.g.push(c[1]);
+            out.b.push(c[2]);
+            out.t.push(c[3]);
+        }
+        Some(out)
+    }
+}

@@ -11,7 +11,7 @@
 mod classify;
 mod tile;
 
-pub use classify::{IntTable, TfSegments, MAX_TABLE};
+pub use classify::{CellTable, IntTable, TfSegments, MAX_CELL_SPAN, MAX_TABLE};
 
 use crate::correction::Correction;
 use crate::image::Image;
@@ -31,6 +31,7 @@ pub const TILE: (usize, usize) = (32, 8);
 #[derive(Default)]
 pub struct CpuBackend {
     cache: Option<(TableKey, Arc<IntTable>, Option<Arc<Vec<f32>>>)>,
+    cell_cache: Option<(TableKey, Arc<CellTable>)>,
     pool: Option<(usize, rayon::ThreadPool)>,
 }
 
@@ -77,6 +78,17 @@ impl CpuBackend {
         Some((t, p))
     }
 
+    fn cells(&mut self, key: TableKey, scaling: Option<Scaling>, norm: Normalise, tf: &TransferFunction) -> Option<Arc<CellTable>> {
+        if let Some((k, c)) = &self.cell_cache {
+            if *k == key {
+                return Some(c.clone());
+            }
+        }
+        let c = Arc::new(CellTable::build(key.smin, key.smax, key.n, scaling, norm, tf, key.mode)?);
+        self.cell_cache = Some((key, c.clone()));
+        Some(c)
+    }
+
     fn pool(&mut self, threads: Option<usize>) -> Result<&rayon::ThreadPool, RenderError> {
         let want = threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
         if want == 0 {
@@ -120,6 +132,7 @@ impl Backend for CpuBackend {
             Voxels::F32(_) => None,
         };
         let mut tables = None;
+        let mut cells = None;
         if let Some((smin, smax)) = int_range {
             let key = TableKey {
                 smin,
@@ -131,11 +144,16 @@ impl Backend for CpuBackend {
                 tf: tf.clone(),
                 mode: p.correction,
             };
-            tables = self.table(key, vol.scaling(), norm, tf);
+            if !p.shading && (smax - smin) < MAX_CELL_SPAN as i32 {
+                cells = self.cells(key, vol.scaling(), norm, tf).map(|c| (c, smin));
+            } else {
+                tables = self.table(key, vol.scaling(), norm, tf);
+            }
         }
-        let classifier = match tables {
-            Some((t, pairs)) => Classifier::Table { table: t, pairs },
-            None => Classifier::Float { seg: TfSegments::new(tf) },
+        let classifier = match (cells, tables) {
+            (Some((cells, smin)), _) => Classifier::Cells { cells, smin },
+            (None, Some((t, pairs))) => Classifier::Table { table: t, pairs },
+            (None, None) => Classifier::Float { seg: TfSegments::new(tf) },
         };
 
         let job = TileJob::new(vol, tf, p, geo, norm, classifier);

@@ -1,7 +1,7 @@
 //! One tile of rays marched cell by cell (the inner loops of the CPU
 //! renderer). Buffers are structure-of-arrays over the tile's rays.
 
-use super::classify::{classic, IntTable, TfSegments};
+use super::classify::{classic, CellTable, IntTable, TfSegments};
 use crate::correction::{ctf_p_f32, ctf_quadratic_p_f32, Correction};
 use crate::render::{Normalise, Region, RenderParams, ViewGeometry, ERT_THRESHOLD};
 use crate::shading::{gradient_component, pow_shininess, Phong, FLAT_GRADIENT};
@@ -19,6 +19,14 @@ pub enum Classifier {
         table: Arc<IntTable>,
         /// CTF factor per `(v0 - smin)·(range) + (v1 - smin)`.
         pairs: Option<Arc<Vec<f32>>>,
+    },
+    /// Unshaded integer volumes of at most 256 stored values: whole cells
+    /// pre-composited (one lookup per ray and cell).
+    Cells {
+        /// The cell table.
+        cells: Arc<CellTable>,
+        /// Smallest stored value.
+        smin: i32,
     },
     /// Float volumes (or integer ranges too wide for a table).
     Float {
@@ -82,6 +90,7 @@ impl<'a> TileJob<'a> {
                 };
                 (smin, span)
             }
+            Classifier::Cells { cells, smin } => (*smin, cells.span),
             Classifier::Float { .. } => (0, 0),
         };
         TileJob {
@@ -131,7 +140,7 @@ impl<'a> TileJob<'a> {
     /// floats, and returns the stored min and max.
     fn load<T: Voxel>(&self, data: &[T], t: Region, m: usize, vi: &mut [i32], vf: &mut [f32]) -> (f32, f32) {
         let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-        let table = matches!(self.classifier, Classifier::Table { .. });
+        let table = !matches!(self.classifier, Classifier::Float { .. });
         let cs = self.geo.col.stride;
         for row in 0..t.height {
             let base = self.geo.voxel(t.x, t.y + row, m) as isize;
@@ -248,6 +257,12 @@ impl<'a> TileJob<'a> {
                     } else {
                         (&vi1[..], &vi0[..], &vf1[..], &vf0[..])
                     };
+                    if let Classifier::Cells { cells, .. } = &self.classifier {
+                        self.composite_cells(cells, v0i, v1i, &mut sc.ir, &mut sc.ig, &mut sc.ib, &mut sc.tt);
+                        range0 = range1;
+                        cur = nxt;
+                        continue;
+                    }
                     self.classify(v0i, v1i, v0f, v1f, rays, &mut sc.sr, &mut sc.sg, &mut sc.sb, &mut sc.sa);
                     if self.mode.is_ctf() && n > 1 {
                         self.ctf(v0i, v1i, rays, &mut sc.sa);
@@ -284,6 +299,39 @@ impl<'a> TileJob<'a> {
         (px, skipped)
     }
 
+    /// Composites one pre-composited cell per ray. Early ray termination
+    /// is checked per cell here: a ray that reached `T < 1e-4` stops, which
+    /// stays within SPEC 9's allowance (what follows adds < 1e-4·max|C|).
+    #[allow(clippy::too_many_arguments)]
+    fn composite_cells(
+        &self,
+        cells: &CellTable,
+        v0i: &[i32],
+        v1i: &[i32],
+        ir: &mut [f32],
+        ig: &mut [f32],
+        ib: &mut [f32],
+        tt: &mut [f32],
+    ) {
+        let thr = if self.ert { ERT_THRESHOLD } else { 0.0 };
+        let len = cells.t.len();
+        let (cr, cg, cb, ct) = (&cells.r[..len], &cells.g[..len], &cells.b[..len], &cells.t[..len]);
+        let (span, smin) = (self.span as i32, self.smin);
+        let rays = tt.len();
+        let (v0i, v1i, ir, ig, ib) = (&v0i[..rays], &v1i[..rays], &mut ir[..rays], &mut ig[..rays], &mut ib[..rays]);
+        for i in 0..rays {
+            let k = ((v0i[i] - smin) * span + (v1i[i] - smin)) as usize;
+            let t = tt[i];
+            if t < thr {
+                continue;
+            }
+            ir[i] = t.mul_add(cr[k], ir[i]);
+            ig[i] = t.mul_add(cg[k], ig[i]);
+            ib[i] = t.mul_add(cb[k], ib[i]);
+            tt[i] = t * ct[k];
+        }
+    }
+
     /// Classifies the N samples of every ray of the cell.
     #[allow(clippy::too_many_arguments)]
     fn classify(
@@ -317,6 +365,7 @@ impl<'a> TileJob<'a> {
                     }
                 }
             }
+            Classifier::Cells { .. } => unreachable!("cells are composited whole"),
             Classifier::Float { seg } => {
                 let classic_e = (self.mode == Correction::Classic && n > 1).then_some(1.0 / n as f32);
                 for j in 0..n {
