@@ -1,1 +1,443 @@
-//! (filled in by the image I/O work)
+//! Image files (SPEC 8): 8-bit PNG (RGB over the background, or RGBA with
+//! straight colour) and NumPy `.npy` float32 for exact comparisons; reading
+//! `.npy` for the conformance suite's expected images.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::image::Image;
+
+/// Why an image could not be written or read; the message names the path.
+#[derive(Debug, thiserror::Error)]
+pub enum ImageIoError {
+    /// The file system refused.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// The PNG encoder refused.
+    #[error("{}: cannot write PNG: {source}", path.display())]
+    Png {
+        /// The file.
+        path: PathBuf,
+        /// The encoder's error.
+        source: image::ImageError,
+    },
+    /// The extension names no format this writes.
+    #[error("{}: unknown image format {ext}: use .png or .npy", path.display())]
+    UnknownFormat {
+        /// The file.
+        path: PathBuf,
+        /// The extension quoted with its dot (`'.jpg'`), or `(no extension)`.
+        ext: String,
+    },
+    /// The image cannot be stored as asked (size, pixel count).
+    #[error("{}: {problem}", path.display())]
+    BadImage {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        problem: String,
+    },
+    /// A `.npy` file this cannot read.
+    #[error("{}: not a readable .npy file: {problem}", path.display())]
+    Npy {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        problem: String,
+    },
+}
+
+/// SPEC 8's 8-bit quantisation `floor(255·clamp(c, 0, 1) + 0.5)`, computed
+/// in f64 so the rounding is exactly the formula's for every f32 input.
+/// NaN gives 0.
+pub fn quantize(c: f32) -> u8 {
+    if c.is_nan() {
+        return 0;
+    }
+    let c = f64::from(c).clamp(0.0, 1.0);
+    // In [0.5, 255.5], so the cast cannot saturate.
+    (255.0 * c + 0.5).floor() as u8
+}
+
+/// Checks the pixel count against the size, so a malformed image is an
+/// error and not a panic or a garbled file.
+fn check_size(path: &Path, img: &Image) -> Result<(), ImageIoError> {
+    let n = img.width.checked_mul(img.height);
+    if n != Some(img.pixels.len()) {
+        return Err(ImageIoError::BadImage {
+            path: path.to_path_buf(),
+            problem: format!(
+                "the image holds {} pixels, not {} × {}",
+                img.pixels.len(),
+                img.width,
+                img.height
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Writes an 8-bit PNG: RGB `I + T·background` (`rgba == false`), or RGBA
+/// with straight colour `I / (1 - T)` and alpha `1 - T` (SPEC 8), each
+/// channel quantised by [`quantize`].
+pub fn write_png(
+    path: &Path,
+    img: &Image,
+    background: [f32; 3],
+    rgba: bool,
+) -> Result<(), ImageIoError> {
+    check_size(path, img)?;
+    let bad = |problem: String| ImageIoError::BadImage {
+        path: path.to_path_buf(),
+        problem,
+    };
+    let (w, h) = match (u32::try_from(img.width), u32::try_from(img.height)) {
+        (Ok(w), Ok(h)) if w > 0 && h > 0 => (w, h),
+        _ => {
+            return Err(bad(format!(
+                "a PNG cannot be {} × {} pixels",
+                img.width, img.height
+            )))
+        }
+    };
+    let (pixels, channels, colour) = if rgba {
+        (img.straight(), 4, image::ExtendedColorType::Rgba8)
+    } else {
+        (
+            img.over_background(background),
+            3,
+            image::ExtendedColorType::Rgb8,
+        )
+    };
+    let bytes: Vec<u8> = pixels
+        .iter()
+        .flat_map(|p| p[..channels].iter().map(|&c| quantize(c)))
+        .collect();
+    let file = std::fs::File::create(path).map_err(|source| ImageIoError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut out = std::io::BufWriter::new(file);
+    let encoder = image::codecs::png::PngEncoder::new(&mut out);
+    image::ImageEncoder::write_image(encoder, &bytes, w, h, colour).map_err(|source| {
+        ImageIoError::Png {
+            path: path.to_path_buf(),
+            source,
+        }
+    })?;
+    out.flush().map_err(|source| ImageIoError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// The `.npy` header (magic, version 1.0, length, dict padded with spaces
+/// and a newline so the data starts on a 64-byte boundary, as NumPy writes).
+fn npy_header(shape: &[usize]) -> Vec<u8> {
+    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+    let shape = if dims.len() == 1 {
+        format!("({},)", dims[0])
+    } else {
+        format!("({})", dims.join(", "))
+    };
+    let mut dict = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': {shape}, }}");
+    // 10 bytes of magic, version and length before the dict.
+    let total = (10 + dict.len() + 1).div_ceil(64) * 64;
+    while 10 + dict.len() + 1 < total {
+        dict.push(' ');
+    }
+    dict.push('\n');
+    let mut out = Vec::with_capacity(total);
+    out.extend_from_slice(b"\x93NUMPY\x01\x00");
+    // A shape of three numbers keeps the dict far below u16::MAX.
+    out.extend_from_slice(&(dict.len() as u16).to_le_bytes());
+    out.extend_from_slice(dict.as_bytes());
+    out
+}
+
+/// Writes NumPy `.npy` (v1.0, `<f4`, C order) of shape `(height, width, 4)`:
+/// colour `I + T·background` and alpha `1 - T`, unclamped (SPEC 8).
+pub fn write_npy(path: &Path, img: &Image, background: [f32; 3]) -> Result<(), ImageIoError> {
+    check_size(path, img)?;
+    let mut bytes = npy_header(&[img.height, img.width, 4]);
+    bytes.reserve(img.pixels.len() * 16);
+    for p in img.over_background(background) {
+        for c in p {
+            bytes.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    std::fs::write(path, bytes).map_err(|source| ImageIoError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Reads a NumPy `.npy` file of little-endian `<f4` or `<f8` (converted to
+/// f32), C order, header version 1, 2 or 3: its shape and its values.
+pub fn read_npy(path: &Path) -> Result<(Vec<usize>, Vec<f32>), ImageIoError> {
+    let bytes = std::fs::read(path).map_err(|source| ImageIoError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse_npy(&bytes).map_err(|problem| ImageIoError::Npy {
+        path: path.to_path_buf(),
+        problem,
+    })
+}
+
+/// Element types `read_npy` accepts.
+#[derive(Clone, Copy)]
+enum Dtype {
+    F4,
+    F8,
+}
+
+/// Parses `.npy` bytes.
+fn parse_npy(bytes: &[u8]) -> Result<(Vec<usize>, Vec<f32>), String> {
+    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
+        return Err("no NumPy magic at the start".into());
+    }
+    let (major, minor) = (bytes[6], bytes[7]);
+    let (header_len, start): (usize, usize) = match major {
+        1 => (usize::from(u16::from_le_bytes([bytes[8], bytes[9]])), 10),
+        2 | 3 => {
+            if bytes.len() < 12 {
+                return Err("truncated header".into());
+            }
+            let n = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
+            (usize::try_from(n).map_err(|_| "header too long")?, 12)
+        }
+        _ => {
+            return Err(format!(
+                "format version {major}.{minor} (this reads 1, 2 and 3)"
+            ))
+        }
+    };
+    let end = start
+        .checked_add(header_len)
+        .filter(|&e| e <= bytes.len())
+        .ok_or("truncated header")?;
+    // Versions 1 and 2 are latin-1, 3 UTF-8; the keys and values read here
+    // are ASCII either way.
+    let header = std::str::from_utf8(&bytes[start..end]).map_err(|_| "the header is not text")?;
+    let dict = parse_dict(header)?;
+
+    let mut descr = None;
+    let mut fortran = None;
+    let mut shape = None;
+    for (key, value) in dict {
+        match (key.as_str(), value) {
+            ("descr", Lit::Str(d)) => descr = Some(d),
+            ("fortran_order", Lit::Bool(b)) => fortran = Some(b),
+            ("shape", Lit::Tuple(t)) => shape = Some(t),
+            (k @ ("descr" | "fortran_order" | "shape"), _) => {
+                return Err(format!("'{k}' has the wrong type"))
+            }
+            _ => {}
+        }
+    }
+    let descr = descr.ok_or("the header has no 'descr'")?;
+    let shape = shape.ok_or("the header has no 'shape'")?;
+    if fortran.ok_or("the header has no 'fortran_order'")? {
+        return Err("Fortran-order arrays are not supported (save in C order)".into());
+    }
+    let dtype = match descr.as_str() {
+        "<f4" => Dtype::F4,
+        "<f8" => Dtype::F8,
+        other => return Err(format!("dtype '{other}' (this reads '<f4' and '<f8')")),
+    };
+    let count = shape
+        .iter()
+        .try_fold(1usize, |n, &d| n.checked_mul(d))
+        .ok_or("the shape overflows")?;
+    let size = match dtype {
+        Dtype::F4 => 4,
+        Dtype::F8 => 8,
+    };
+    let data = &bytes[end..];
+    if count.checked_mul(size) != Some(data.len()) {
+        return Err(format!(
+            "shape {shape:?} needs {count} values of {size} bytes, the file holds {} bytes of data",
+            data.len()
+        ));
+    }
+    let values = match dtype {
+        Dtype::F4 => data
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect(),
+        Dtype::F8 => data
+            .chunks_exact(8)
+            .map(|b| f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]) as f32)
+            .collect(),
+    };
+    Ok((shape, values))
+}
+
+/// The Python literals an `.npy` header dict holds.
+enum Lit {
+    Str(String),
+    Bool(bool),
+    Tuple(Vec<usize>),
+}
+
+/// Parses the header's Python dict literal: string keys; string, `True` /
+/// `False` or tuple-of-integers values; trailing commas allowed.
+fn parse_dict(text: &str) -> Result<Vec<(String, Lit)>, String> {
+    let mut p = Cursor {
+        s: text.trim().as_bytes(),
+        i: 0,
+    };
+    p.expect(b'{')?;
+    let mut out = Vec::new();
+    loop {
+        p.skip_ws();
+        if p.eat(b'}') {
+            break;
+        }
+        let key = p.string()?;
+        p.skip_ws();
+        p.expect(b':')?;
+        p.skip_ws();
+        let value = match p.peek() {
+            Some(b'\'' | b'"') => Lit::Str(p.string()?),
+            Some(b'(') => Lit::Tuple(p.tuple()?),
+            _ => {
+                let word = p.word();
+                match word.as_str() {
+                    "True" => Lit::Bool(true),
+                    "False" => Lit::Bool(false),
+                    other => return Err(format!("unexpected '{other}' in the header")),
+                }
+            }
+        };
+        out.push((key, value));
+        p.skip_ws();
+        if !p.eat(b',') {
+            p.skip_ws();
+            p.expect(b'}')?;
+            break;
+        }
+    }
+    Ok(out)
+}
+
+/// A byte cursor over the header text.
+struct Cursor<'a> {
+    s: &'a [u8],
+    i: usize,
+}
+
+impl Cursor<'_> {
+    fn peek(&self) -> Option<u8> {
+        self.s.get(self.i).copied()
+    }
+    fn skip_ws(&mut self) {
+        while self.peek().is_some_and(|c| c.is_ascii_whitespace()) {
+            self.i += 1;
+        }
+    }
+    fn eat(&mut self, c: u8) -> bool {
+        if self.peek() == Some(c) {
+            self.i += 1;
+            true
+        } else {
+            false
+        }
+    }
+    fn expect(&mut self, c: u8) -> Result<(), String> {
+        if self.eat(c) {
+            Ok(())
+        } else {
+            Err(format!(
+                "malformed header: expected '{}' at byte {}",
+                c as char, self.i
+            ))
+        }
+    }
+    /// A quoted string without escapes (none occur in NumPy's keys or dtypes).
+    fn string(&mut self) -> Result<String, String> {
+        let quote = match self.peek() {
+            Some(q @ (b'\'' | b'"')) => q,
+            _ => {
+                return Err(format!(
+                    "malformed header: expected a string at byte {}",
+                    self.i
+                ))
+            }
+        };
+        self.i += 1;
+        let from = self.i;
+        while self.peek().is_some_and(|c| c != quote) {
+            self.i += 1;
+        }
+        let text = String::from_utf8_lossy(&self.s[from..self.i]).into_owned();
+        self.expect(quote)?;
+        Ok(text)
+    }
+    fn word(&mut self) -> String {
+        let from = self.i;
+        while self
+            .peek()
+            .is_some_and(|c| c.is_ascii_alphanumeric() || c == b'_')
+        {
+            self.i += 1;
+        }
+        String::from_utf8_lossy(&self.s[from..self.i]).into_owned()
+    }
+    /// `()`, `(3,)`, `(2, 3)` and the like.
+    fn tuple(&mut self) -> Result<Vec<usize>, String> {
+        self.expect(b'(')?;
+        let mut dims = Vec::new();
+        loop {
+            self.skip_ws();
+            if self.eat(b')') {
+                return Ok(dims);
+            }
+            let word = self.word();
+            // NumPy on some platforms wrote `3L`.
+            let digits = word.strip_suffix('L').unwrap_or(&word);
+            dims.push(
+                digits
+                    .parse()
+                    .map_err(|_| format!("bad shape entry '{word}'"))?,
+            );
+            self.skip_ws();
+            if !self.eat(b',') {
+                self.skip_ws();
+                self.expect(b')')?;
+                return Ok(dims);
+            }
+        }
+    }
+}
+
+/// Writes `.png` (see [`write_png`]) or `.npy` (see [`write_npy`]; `rgba`
+/// does not apply) by the file's extension, case-insensitively.
+pub fn write_image(
+    path: &Path,
+    img: &Image,
+    background: [f32; 3],
+    rgba: bool,
+) -> Result<(), ImageIoError> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("png") => write_png(path, img, background, rgba),
+        Some("npy") => write_npy(path, img, background),
+        _ => Err(ImageIoError::UnknownFormat {
+            path: path.to_path_buf(),
+            ext: match path.extension() {
+                Some(e) => format!("'.{}'", e.to_string_lossy()),
+                None => "(no extension)".into(),
+            },
+        }),
+    }
+}

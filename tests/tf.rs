@@ -1,0 +1,533 @@
+//! Transfer functions: parsing (SPEC JSON and ParaView), validation
+//! errors, exact evaluation with steps, `max_opacity`, presets.
+
+use std::path::PathBuf;
+
+use ocray::tf::{
+    load, parse_str, preset, presets, ControlPoint, TfError, TfValues, TransferFunction,
+};
+
+/// `../shared` next to the repository (SPEC 9's layout).
+fn shared(rel: &str) -> PathBuf {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join("shared")
+        .join(rel);
+    assert!(
+        p.exists(),
+        "{} is missing: these tests read ../shared",
+        p.display()
+    );
+    p
+}
+
+fn pts(list: &[[f64; 5]]) -> Vec<ControlPoint> {
+    list.iter()
+        .map(|p| ControlPoint {
+            s: p[0],
+            rgba: [p[1], p[2], p[3], p[4]],
+        })
+        .collect()
+}
+
+fn tf(list: &[[f64; 5]]) -> TransferFunction {
+    TransferFunction::from_points(pts(list)).expect("valid test TF")
+}
+
+fn close(a: [f64; 4], b: [f64; 4], tol: f64) -> bool {
+    a.iter().zip(&b).all(|(x, y)| (x - y).abs() <= tol)
+}
+
+/// 0, 1/n, ..., 1, plus every control point and its neighbours 1e-9 away.
+fn probes(t: &TransferFunction, n: usize) -> Vec<f64> {
+    let mut s: Vec<f64> = (0..=n).map(|i| i as f64 / n as f64).collect();
+    for p in t.points() {
+        s.extend([p.s - 1e-9, p.s, p.s + 1e-9]);
+    }
+    s.retain(|x| (0.0..=1.0).contains(x));
+    s
+}
+
+fn assert_same(a: &TransferFunction, b: &TransferFunction, tol: f64) {
+    for s in probes(a, 10_000).into_iter().chain(probes(b, 10)) {
+        let (x, y) = (a.eval(s), b.eval(s));
+        assert!(close(x, y, tol), "at s = {s}: {x:?} vs {y:?}");
+    }
+}
+
+fn err(text: &str) -> TfError {
+    match parse_str(text, 0.0, 255.0) {
+        Ok(t) => panic!("accepted {text}: {t:?}"),
+        Err(e) => e,
+    }
+}
+
+#[test]
+fn every_conformance_and_peer_tf_loads() {
+    for dir in ["conformance/tfs", "peers/tfs"] {
+        let mut n = 0;
+        for entry in std::fs::read_dir(shared(dir)).expect("tfs folder") {
+            let path = entry.expect("entry").path();
+            if path.extension().is_some_and(|e| e == "json") {
+                let t = load(&path, 0.0, 255.0).unwrap_or_else(|e| panic!("{e}"));
+                assert!(!t.points().is_empty());
+                n += 1;
+            }
+        }
+        assert!(n >= 2, "{dir}: only {n} TFs");
+    }
+}
+
+#[test]
+fn spec_file_is_read_exactly() {
+    let t = load(&shared("conformance/tfs/phantom.json"), 0.0, 255.0).expect("phantom");
+    let want = pts(&[
+        [0.00, 0.0, 0.0, 0.0, 0.00],
+        [0.25, 0.0, 0.0, 0.0, 0.00],
+        [0.39, 0.3, 0.6, 1.0, 0.06],
+        [0.50, 0.3, 0.6, 1.0, 0.00],
+        [0.65, 0.0, 0.0, 0.0, 0.00],
+        [0.78, 1.0, 0.4, 0.2, 0.60],
+        [1.00, 1.0, 0.4, 0.2, 0.60],
+    ]);
+    assert_eq!(t.points(), &want[..]);
+    // lo, hi do not touch positions in s.
+    assert_eq!(
+        load(&shared("conformance/tfs/phantom.json"), 7.0, 9.0).expect("phantom"),
+        t
+    );
+}
+
+#[test]
+fn paraview_phantom_equals_phantom() {
+    let spec = load(&shared("conformance/tfs/phantom.json"), 0.0, 255.0).expect("phantom");
+    let pv = load(&shared("conformance/tfs/paraview_phantom.json"), 0.0, 255.0).expect("paraview");
+    assert_eq!(pv.points().len(), spec.points().len());
+    // Same colours and opacities exactly; positions x/255 round to the
+    // nearest double of 0.39 etc. or one ulp off it.
+    for (a, b) in pv.points().iter().zip(spec.points()) {
+        assert_eq!(a.rgba, b.rgba);
+        assert!(
+            (a.s - b.s).abs() <= 2.0 * f64::EPSILON,
+            "{} vs {}",
+            a.s,
+            b.s
+        );
+    }
+    assert_same(&pv, &spec, 1e-12);
+}
+
+#[test]
+fn paraview_merges_colour_and_opacity_breakpoints() {
+    // Colour at x = 0, 100; opacity at 0, 50, 100: colour is interpolated at 50.
+    let text = r#"{"RGBPoints": [0, 0, 0, 0, 100, 1, 0.5, 0],
+                   "Points": [0, 0, 0.5, 0, 50, 0.8, 0.5, 0, 100, 0.2, 0.5, 0]}"#;
+    let t = parse_str(text, 0.0, 100.0).expect("merge");
+    let want = tf(&[
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.5, 0.5, 0.25, 0.0, 0.8],
+        [1.0, 1.0, 0.5, 0.0, 0.2],
+    ]);
+    assert_same(&t, &want, 1e-15);
+    assert_eq!(t.points().len(), 3);
+}
+
+#[test]
+fn paraview_without_points_is_opaque() {
+    let t = parse_str(r#"{"RGBPoints": [0, 0, 0, 0, 10, 1, 1, 1]}"#, 0.0, 10.0).expect("no Points");
+    for s in [0.0, 0.3, 1.0] {
+        assert_eq!(t.eval(s)[3], 1.0);
+        assert!((t.eval(s)[0] - s).abs() < 1e-15);
+    }
+}
+
+#[test]
+fn paraview_list_takes_first_and_warnings_do_not_fail() {
+    let text = r#"[{"ColorSpace": "Diverging", "RGBPoints": [0, 0, 0, 0, 1, 1, 1, 1],
+                    "Points": [0, 0, 0.3, 0.2, 1, 1, 0.5, 0]},
+                   {"RGBPoints": [0, 1, 0, 0, 1, 1, 0, 0]}]"#;
+    let t = parse_str(text, 0.0, 1.0).expect("list");
+    assert_eq!(t.eval(1.0), [1.0, 1.0, 1.0, 1.0]);
+    let (_, warnings) = TransferFunction::parse_with_warnings(text, None, 0.0, 1.0).expect("list");
+    assert_eq!(warnings.len(), 2, "{warnings:?}");
+    assert!(warnings.iter().any(|w| w.contains("Diverging")));
+    assert!(warnings
+        .iter()
+        .any(|w| w.contains("midpoint") && w.contains("point 1")));
+    let (_, none) = TransferFunction::parse_with_warnings(
+        &std::fs::read_to_string(shared("conformance/tfs/paraview_phantom.json")).expect("read"),
+        None,
+        0.0,
+        255.0,
+    )
+    .expect("phantom");
+    assert!(none.is_empty(), "{none:?}");
+}
+
+#[test]
+fn paraview_steps_stay_right_continuous() {
+    // Colour steps at x = 50, opacity steps at x = 70 (both from ParaView's
+    // repeated x).
+    let text = r#"{"RGBPoints": [0, 0, 0, 0, 50, 0, 0, 0, 50, 1, 1, 1, 100, 1, 1, 1],
+                   "Points": [0, 0.1, 0.5, 0, 70, 0.1, 0.5, 0, 70, 0.9, 0.5, 0, 100, 0.9, 0.5, 0]}"#;
+    let t = parse_str(text, 0.0, 100.0).expect("steps");
+    assert_eq!(t.eval(0.5), [1.0, 1.0, 1.0, 0.1]);
+    assert_eq!(t.eval(0.5 - 1e-12), [0.0, 0.0, 0.0, 0.1]);
+    assert_eq!(t.eval(0.7), [1.0, 1.0, 1.0, 0.9]);
+    assert_eq!(t.eval(0.7 - 1e-12), [1.0, 1.0, 1.0, 0.1]);
+    assert_eq!(t.max_opacity(0.0, 0.7 - 1e-9), 0.1);
+    assert_eq!(t.max_opacity(0.0, 0.7), 0.9);
+}
+
+#[test]
+fn paraview_inverted_ramp() {
+    // lo = 100, hi = 0: s = 1 - x/100. Colour rises with x, so falls with s.
+    let text = r#"{"RGBPoints": [0, 0, 0, 0, 100, 1, 1, 1],
+                   "Points": [0, 0, 0.5, 0, 40, 0.2, 0.5, 0, 40, 0.6, 0.5, 0, 100, 1, 0.5, 0]}"#;
+    let t = parse_str(text, 100.0, 0.0).expect("inverted");
+    let s = t.points().iter().map(|p| p.s).collect::<Vec<_>>();
+    assert!(s.windows(2).all(|w| w[0] <= w[1]), "{s:?}");
+    for x in [0.0, 10.0, 39.0, 41.0, 75.0, 100.0] {
+        let v = t.eval(1.0 - x / 100.0);
+        let a = if x < 40.0 {
+            0.2 * x / 40.0
+        } else {
+            0.6 + 0.4 * (x - 40.0) / 60.0
+        };
+        assert!(
+            (v[0] - x / 100.0).abs() < 1e-12 && (v[3] - a).abs() < 1e-12,
+            "x = {x}: {v:?}"
+        );
+    }
+    // At the step (s = 0.6) the smaller-x (larger-s) side holds.
+    assert!((t.eval(0.6)[3] - 0.2).abs() < 1e-12);
+    assert!((t.eval(0.6 - 1e-9)[3] - 0.6).abs() < 1e-6);
+}
+
+#[test]
+fn paraview_points_outside_range_are_clipped() {
+    // x from -100 to 300 mapped with 0..200: s from -0.5 to 1.5.
+    let text = r#"{"RGBPoints": [-100, 0, 0, 0, 300, 1, 1, 1],
+                   "Points": [-100, 0, 0.5, 0, 100, 1, 0.5, 0, 300, 0, 0.5, 0]}"#;
+    let t = parse_str(text, 0.0, 200.0).expect("clip");
+    assert_eq!(t.points().first().map(|p| p.s), Some(0.0));
+    assert_eq!(t.points().last().map(|p| p.s), Some(1.0));
+    for i in 0..=100 {
+        let s = i as f64 / 100.0;
+        let x = 200.0 * s;
+        let a = if x <= 100.0 {
+            (x + 100.0) / 200.0
+        } else {
+            (300.0 - x) / 200.0
+        };
+        let want = [
+            (x + 100.0) / 400.0,
+            (x + 100.0) / 400.0,
+            (x + 100.0) / 400.0,
+            a,
+        ];
+        assert!(
+            close(t.eval(s), want, 1e-12),
+            "s = {s}: {:?} vs {want:?}",
+            t.eval(s)
+        );
+    }
+    // Entirely outside: constant.
+    let t = parse_str(
+        r#"{"RGBPoints": [300, 0.2, 0.4, 0.6, 400, 1, 1, 1]}"#,
+        0.0,
+        200.0,
+    )
+    .expect("above");
+    assert_eq!(t.points().len(), 1);
+    assert_eq!(t.eval(0.5), [0.2, 0.4, 0.6, 1.0]);
+}
+
+#[test]
+fn paraview_needs_a_range() {
+    let e = err_range(r#"{"RGBPoints": [0, 0, 0, 0]}"#, 5.0, 5.0);
+    assert!(matches!(e.problem(), TfError::BadRange { .. }), "{e}");
+    assert!(e.to_string().contains("lo == hi"), "{e}");
+}
+
+fn err_range(text: &str, lo: f64, hi: f64) -> TfError {
+    parse_str(text, lo, hi).expect_err("bad range accepted")
+}
+
+#[test]
+fn tf_values_override_the_format() {
+    // SPEC points read as data values 0..200: s = x/200.
+    let text = r#"{"points": [[0, 0, 0, 0, 0], [100, 1, 1, 1, 1]]}"#;
+    let (t, _) = TransferFunction::parse_with_warnings(text, Some(TfValues::Data), 0.0, 200.0)
+        .expect("data");
+    assert_eq!(t.eval(0.25), [0.5, 0.5, 0.5, 0.5]);
+    assert_eq!(t.eval(0.75), [1.0, 1.0, 1.0, 1.0]);
+    assert!(
+        parse_str(text, 0.0, 200.0).is_err(),
+        "s = 100 is outside [0, 1]"
+    );
+    assert_eq!("data".parse::<TfValues>(), Ok(TfValues::Data));
+    assert_eq!("s".parse::<TfValues>(), Ok(TfValues::S));
+    assert!("x".parse::<TfValues>().is_err());
+}
+
+#[test]
+fn bad_files_are_rejected_with_the_point_named() {
+    let e = err(r#"{"points": [[0, 0, 0, 0, 0], [0.4, 0, 0, 0, 0], [0.2, 0, 0, 0, 0]]}"#);
+    assert!(
+        matches!(
+            e,
+            TfError::Unsorted {
+                index: 3,
+                prev_index: 2,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    assert_eq!(
+        e.to_string(),
+        "point 3 (s = 0.2) is before point 2 (s = 0.4): points must be sorted by s"
+    );
+
+    let e = err(r#"{"points": [[0, 0, 0, 0, 0], [0.5, 0, 0, 0, 1.5]]}"#);
+    assert_eq!(e.to_string(), "point 2: opacity 1.5 is outside [0, 1]");
+    let e = err(r#"{"points": [[0, 0, -0.1, 0, 0]]}"#);
+    assert_eq!(e.to_string(), "point 1: green -0.1 is outside [0, 1]");
+    let e = err(r#"{"points": [[1.2, 0, 0, 0, 0]]}"#);
+    assert_eq!(e.to_string(), "point 1: s 1.2 is outside [0, 1]");
+
+    assert!(matches!(err(r#"{"points": []}"#), TfError::Empty));
+    assert_eq!(err(r#"{"points": []}"#).to_string(), "no control points");
+    assert!(matches!(err(r#"{"RGBPoints": []}"#), TfError::Empty));
+
+    for text in [
+        "",
+        "{",
+        "points: 1",
+        r#"{"points": [[0, 0, 0, 0, NaN]]}"#,
+        r#"{"points": [[0, 0, 0, 0, 1e400]]}"#,
+    ] {
+        let e = err(text);
+        assert!(matches!(e, TfError::NotJson(_)), "{text}: {e:?}");
+        assert!(e.to_string().starts_with("not JSON: "), "{e}");
+    }
+
+    let e = err(r#"{"points": [[0, 0, 0, 0, "NaN"]]}"#);
+    assert_eq!(e.to_string(), "point 1: opacity is \"NaN\", not a number");
+    let e = err(r#"{"points": [[0, 0, 0, 0]]}"#);
+    assert!(
+        e.to_string().starts_with("point 1: expected 5 numbers"),
+        "{e}"
+    );
+    assert!(matches!(err("[]"), TfError::Format(_)));
+    assert!(matches!(err("{}"), TfError::Format(_)));
+    assert!(matches!(err("3"), TfError::Format(_)));
+
+    let e = err(r#"{"RGBPoints": [0, 0, 0, 0, 200, 0, 2, 0]}"#);
+    assert_eq!(
+        e.to_string(),
+        "RGBPoints point 2: green 2 is outside [0, 1]"
+    );
+    let e = err(r#"{"RGBPoints": [0, 0, 0, 0, 200, 0, 1, 0, 100, 0, 0, 0]}"#);
+    assert_eq!(
+        e.to_string(),
+        "RGBPoints point 3 (x = 100) is before RGBPoints point 2 (x = 200): points must be sorted by x"
+    );
+    let e = err(r#"{"RGBPoints": [0, 0, 0, 0], "Points": [0, 1.5, 0.5, 0]}"#);
+    assert_eq!(
+        e.to_string(),
+        "Points point 1: opacity 1.5 is outside [0, 1]"
+    );
+    let e = err(r#"{"RGBPoints": [0, 0, 0, 0, 1]}"#);
+    assert!(e.to_string().contains("multiple of 4"), "{e}");
+}
+
+#[test]
+fn nan_and_infinity_are_named() {
+    let e = TransferFunction::from_points(pts(&[
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.5, 0.0, f64::NAN, 0.0, 0.0],
+    ]))
+    .expect_err("NaN accepted");
+    assert_eq!(e.to_string(), "point 2: green is NaN, not a finite number");
+    let e = TransferFunction::from_points(pts(&[[f64::INFINITY, 0.0, 0.0, 0.0, 0.0]]))
+        .expect_err("inf accepted");
+    assert_eq!(e.to_string(), "point 1: s is inf, not a finite number");
+    // NaN s must not slip through the sortedness check either.
+    let e = TransferFunction::from_points(pts(&[
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [f64::NAN, 0.0, 0.0, 0.0, 0.0],
+    ]))
+    .expect_err("NaN s accepted");
+    assert!(matches!(e, TfError::NotFinite { index: 2, .. }), "{e:?}");
+    assert!(TransferFunction::from_points(Vec::new()).is_err());
+}
+
+#[test]
+fn errors_from_files_name_the_file() {
+    let dir = std::env::temp_dir().join(format!("ocray-tf-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("tf.json");
+    std::fs::write(
+        &path,
+        r#"{"points": [[0, 0, 0, 0, 0], [0.4, 0, 0, 0, 0], [0.2, 0, 0, 0, 0]]}"#,
+    )
+    .expect("write");
+    let e = load(&path, 0.0, 1.0).expect_err("unsorted accepted");
+    assert_eq!(
+        e.to_string(),
+        format!(
+            "{}: point 3 (s = 0.2) is before point 2 (s = 0.4): points must be sorted by s",
+            path.display()
+        )
+    );
+    assert!(matches!(e.problem(), TfError::Unsorted { .. }));
+    std::fs::write(&path, "not json").expect("write");
+    let e = load(&path, 0.0, 1.0).expect_err("text accepted");
+    assert!(
+        e.to_string()
+            .starts_with(&format!("{}: not JSON: ", path.display())),
+        "{e}"
+    );
+    assert!(!e.to_string().contains('\n'));
+    let missing = dir.join("missing.json");
+    let e = load(&missing, 0.0, 1.0).expect_err("missing file accepted");
+    assert!(
+        e.to_string()
+            .starts_with(&format!("{}: cannot read: ", missing.display())),
+        "{e}"
+    );
+
+    // Warnings name the file too.
+    std::fs::write(&path, r#"{"ColorSpace": "Lab", "RGBPoints": [0, 0, 0, 0]}"#).expect("write");
+    let (_, w) = TransferFunction::load_with_warnings(&path, None, 0.0, 1.0).expect("Lab");
+    assert_eq!(w.len(), 1);
+    assert!(
+        w[0].starts_with(&format!("{}: ColorSpace 'Lab'", path.display())),
+        "{w:?}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn eval_is_exact_at_and_between_points() {
+    // Dyadic positions, so the weights are exact in f64.
+    let t = tf(&[[0.25, 0.0, 0.25, 1.0, 0.0], [0.75, 1.0, 0.75, 0.0, 0.5]]);
+    assert_eq!(t.eval(0.25), [0.0, 0.25, 1.0, 0.0]);
+    assert_eq!(t.eval(0.75), [1.0, 0.75, 0.0, 0.5]);
+    assert_eq!(t.eval(0.5), [0.5, 0.5, 0.5, 0.25]);
+    assert_eq!(t.eval(0.375), [0.25, 0.375, 0.75, 0.125]);
+    // Constant beyond the ends.
+    assert_eq!(t.eval(0.0), t.eval(0.25));
+    assert_eq!(t.eval(1.0), t.eval(0.75));
+    for i in 0..=40 {
+        let s = 0.25 + 0.5 * i as f64 / 40.0;
+        let w = (s - 0.25) / 0.5;
+        assert!(
+            close(t.eval(s), [w, 0.25 + 0.5 * w, 1.0 - w, 0.5 * w], 1e-15),
+            "s = {s}"
+        );
+    }
+}
+
+#[test]
+fn steps_are_right_continuous() {
+    let t = tf(&[
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.5, 0.0, 0.0, 0.0, 0.2],
+        [0.5, 1.0, 1.0, 1.0, 0.8],
+        [1.0, 1.0, 1.0, 1.0, 0.8],
+    ]);
+    assert_eq!(t.eval(0.5), [1.0, 1.0, 1.0, 0.8]);
+    assert!(close(t.eval(0.5 - 1e-12), [0.0, 0.0, 0.0, 0.2], 1e-11));
+    // A step at s = 0 and one at s = 1.
+    let t = tf(&[
+        [0.0, 0.0, 0.0, 0.0, 0.1],
+        [0.0, 0.0, 0.0, 0.0, 0.3],
+        [1.0, 0.0, 0.0, 0.0, 0.5],
+        [1.0, 0.0, 0.0, 0.0, 0.9],
+    ]);
+    assert_eq!(t.eval(0.0)[3], 0.3);
+    assert_eq!(t.eval(1.0)[3], 0.9);
+    assert!((t.eval(1.0 - 1e-12)[3] - 0.5).abs() < 1e-11);
+    // Three points on one s: the last holds.
+    let t = tf(&[
+        [0.5, 0.0, 0.0, 0.0, 0.1],
+        [0.5, 0.0, 0.0, 0.0, 0.7],
+        [0.5, 0.0, 0.0, 0.0, 0.4],
+    ]);
+    assert_eq!(t.eval(0.5)[3], 0.4);
+    assert_eq!(t.eval(0.4)[3], 0.1);
+}
+
+#[test]
+fn max_opacity_over_intervals() {
+    let t = tf(&[
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.3, 0.0, 0.0, 0.0, 0.0],
+        [0.4, 0.0, 0.0, 0.0, 0.6],
+        [0.5, 0.0, 0.0, 0.0, 0.0],
+        [0.7, 0.0, 0.0, 0.0, 0.0],
+        [0.7, 0.0, 0.0, 0.0, 0.9],
+        [0.8, 0.0, 0.0, 0.0, 0.1],
+    ]);
+    assert_eq!(t.max_opacity(0.0, 0.3), 0.0);
+    assert_eq!(t.max_opacity(0.5, 0.7 - 1e-9), 0.0);
+    assert_eq!(t.max_opacity(0.2, 0.45), 0.6);
+    assert_eq!(t.max_opacity(0.45, 0.2), 0.6);
+    assert!((t.max_opacity(0.32, 0.35) - 0.3).abs() < 1e-12);
+    // The step's upper value counts at its own s, the lower one only left of it.
+    assert_eq!(t.max_opacity(0.7, 0.7), 0.9);
+    assert_eq!(t.max_opacity(0.6, 0.7), 0.9);
+    assert!((t.max_opacity(0.75, 1.0) - 0.5).abs() < 1e-12);
+    assert_eq!(t.max_opacity(0.9, 1.0), 0.1);
+}
+
+#[test]
+fn to_json_round_trips() {
+    for name in presets().iter().map(|p| p.name) {
+        let t = preset(name).expect("preset");
+        let text = t.to_json();
+        assert_eq!(
+            parse_str(&text, 0.0, 1.0).expect("round trip"),
+            t,
+            "{name}:\n{text}"
+        );
+    }
+    let t = tf(&[
+        [0.0, 0.1, 0.2, 0.3, 1e-20],
+        [1.0 / 3.0, 1.0, 1.0, 1.0, 0.123456789012345],
+    ]);
+    assert_eq!(parse_str(&t.to_json(), 0.0, 1.0).expect("round trip"), t);
+}
+
+#[test]
+fn presets_are_valid_and_equal_their_files() {
+    let names: Vec<&str> = presets().iter().map(|p| p.name).collect();
+    for want in ["grey-ramp", "phantom", "ct-bone", "mri-brain", "engine"] {
+        assert!(names.contains(&want), "{want} missing from {names:?}");
+    }
+    for p in presets() {
+        assert!(p.tf().is_some(), "{} invalid", p.name);
+        assert!(!p.description.is_empty());
+        assert_eq!(preset(p.name), p.tf());
+    }
+    assert!(preset("no-such").is_none());
+    for (name, file) in [
+        ("grey-ramp", "conformance/tfs/ramp.json"),
+        ("phantom", "conformance/tfs/phantom.json"),
+        ("ct-bone", "conformance/tfs/ct.json"),
+        ("mri-brain", "conformance/tfs/brain.json"),
+        ("engine", "peers/tfs/engine.json"),
+    ] {
+        let from_file = load(&shared(file), 0.0, 1.0).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(preset(name), Some(from_file), "{name} vs {file}");
+    }
+    // grey-ramp: rgb = s.
+    let g = preset("grey-ramp").expect("grey-ramp");
+    for s in [0.0, 0.25, 1.0] {
+        let v = g.eval(s);
+        assert!(v[0] == s && v[1] == s && v[2] == s && v[3] <= 0.3);
+    }
+}
