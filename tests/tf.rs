@@ -102,18 +102,10 @@ fn spec_file_is_read_exactly() {
 fn paraview_phantom_equals_phantom() {
     let spec = load(&shared("conformance/tfs/phantom.json"), 0.0, 255.0).expect("phantom");
     let pv = load(&shared("conformance/tfs/paraview_phantom.json"), 0.0, 255.0).expect("paraview");
-    assert_eq!(pv.points().len(), spec.points().len());
-    // Same colours and opacities exactly; positions x/255 round to the
-    // nearest double of 0.39 etc. or one ulp off it.
-    for (a, b) in pv.points().iter().zip(spec.points()) {
-        assert_eq!(a.rgba, b.rgba);
-        assert!(
-            (a.s - b.s).abs() <= 2.0 * f64::EPSILON,
-            "{} vs {}",
-            a.s,
-            b.s
-        );
-    }
+    // x/255 rounds to exactly the doubles of 0.25, 0.39, 0.5, 0.65, 0.78
+    // (checked), and the colour and opacity lists share every x, so the
+    // merge gives the same seven points bit for bit.
+    assert_eq!(pv, spec);
     assert_same(&pv, &spec, 1e-12);
 }
 

@@ -617,11 +617,8 @@ fn eval_lr<const N: usize>(list: &[(f64, [f64; N])], x: f64) -> ([f64; N], [f64;
     } else {
         let (a, b) = (&list[first_ge - 1], &list[first_ge]);
         let t = (x - a.0) / (b.0 - a.0);
-        let mut out = [0.0; N];
-        for c in 0..N {
-            out[c] = a.1[c] + t * (b.1[c] - a.1[c]);
-        }
-        out
+        // The same formula as `TransferFunction::eval`.
+        std::array::from_fn(|c| a.1[c] + t * (b.1[c] - a.1[c]))
     };
     (v, v)
 }
