@@ -226,7 +226,7 @@ fn check_unit(
 
 /// Parses a TF from JSON text in either accepted format (see the module
 /// docs), ParaView positions mapped with `lo, hi`. Warnings are dropped;
-/// use [`parse_str_with_warnings`] to show them.
+/// use [`TransferFunction::parse_with_warnings`] to show them.
 pub fn parse_str(text: &str, lo: f64, hi: f64) -> Result<TransferFunction, TfError> {
     parse_str_with_warnings(text, lo, hi).map(|(tf, _)| tf)
 }
@@ -260,7 +260,7 @@ pub fn parse_str_as(
         // SPEC JSON in `s`: taken as written, so every rule of SPEC 2 (s in
         // [0, 1] too) is checked against the file's own point numbers.
         (TfValues::S, false) => breaks.spec_points(),
-        (TfValues::S, true) => breaks.merge_map(0.0, 1.0)?,
+        (TfValues::S, true) => breaks.merge_map(0.0, 1.0),
         (TfValues::Data, _) => {
             if !lo.is_finite() || !hi.is_finite() {
                 return Err(TfError::BadRange {
@@ -276,7 +276,7 @@ pub fn parse_str_as(
                     why: "lo == hi leaves no range",
                 });
             }
-            breaks.merge_map(lo, hi)?
+            breaks.merge_map(lo, hi)
         }
     };
     let tf = TransferFunction::from_points(points)?;
@@ -335,8 +335,11 @@ pub fn to_json(tf: &TransferFunction) -> String {
 // `mod.rs` re-exports only `load`, `parse_str`, `TfError` and `TfValues`;
 // these methods make the rest reachable through the public type.
 impl TransferFunction {
-    /// [`parse_str_as`]: parses JSON text, positions read as `values`
-    /// (`None`: the format's own), returning the TF and its warnings.
+    /// Parses JSON text in either format with its positions read as
+    /// `values` (`None`: each format's own, `s` for SPEC JSON and data
+    /// values for ParaView; [`TfValues::Data`] maps them with `lo, hi`),
+    /// returning the TF and one-line warnings about ParaView features read
+    /// as linear RGB (midpoint, sharpness, `ColorSpace`).
     pub fn parse_with_warnings(
         text: &str,
         values: Option<TfValues>,
@@ -346,8 +349,8 @@ impl TransferFunction {
         parse_str_as(text, values, lo, hi)
     }
 
-    /// [`load_as`]: loads a TF file, positions read as `values` (`None`:
-    /// the format's own), returning the TF and its warnings.
+    /// Loads a TF file as [`TransferFunction::parse_with_warnings`] parses
+    /// text; errors and warnings name the path.
     pub fn load_with_warnings(
         path: &Path,
         values: Option<TfValues>,
@@ -357,7 +360,8 @@ impl TransferFunction {
         load_as(path, values, lo, hi)
     }
 
-    /// [`to_json`]: the TF as SPEC JSON.
+    /// The TF as SPEC JSON, one point a line; parsing it gives the same TF
+    /// exactly (floats print as the shortest decimal that reads back).
     pub fn to_json(&self) -> String {
         to_json(self)
     }
@@ -638,7 +642,7 @@ impl Breaks {
 
     /// Merges colour and opacity breakpoints, maps `x` to `s` with
     /// `lo, hi` (`lo != hi`) and clips to `s ∈ [0, 1]`.
-    fn merge_map(&self, lo: f64, hi: f64) -> Result<Vec<ControlPoint>, TfError> {
+    fn merge_map(&self, lo: f64, hi: f64) -> Vec<ControlPoint> {
         let opacity: Vec<(f64, [f64; 1])> = self.opacity.iter().map(|&(x, a)| (x, [a])).collect();
         let mut xs: Vec<f64> = self
             .colour
@@ -679,7 +683,7 @@ impl Breaks {
             // pair reversed too, so the smaller-x side holds at the step.
             points.reverse();
         }
-        Ok(clip_unit(points))
+        clip_unit(points)
     }
 }
 
