@@ -5,6 +5,7 @@
 //! `cpu` is the multi-threaded reference renderer.
 #![deny(missing_docs)]
 
+pub mod conformance;
 pub mod correction;
 pub mod cpu;
 pub mod image;

@@ -5,7 +5,9 @@
 mod parse;
 mod presets;
 
-pub use parse::{load, parse_str, TfError, TfValues};
+pub use parse::{
+    load, load_as, load_with_warnings, parse_str, parse_str_as, parse_str_with_warnings, to_json, validate, TfError, TfValues,
+};
 pub use presets::{preset, presets, Preset};
 
 /// One control point: a normalised scalar `s` and its RGBA.
@@ -54,11 +56,7 @@ impl TransferFunction {
                 let (a, b) = (&pts[i], &pts[i + 1]);
                 // a.s <= s < b.s, so b.s > a.s and the weight is in [0, 1).
                 let t = (s - a.s) / (b.s - a.s);
-                let mut out = [0.0; 4];
-                for c in 0..4 {
-                    out[c] = a.rgba[c] + t * (b.rgba[c] - a.rgba[c]);
-                }
-                out
+                std::array::from_fn(|c| a.rgba[c] + t * (b.rgba[c] - a.rgba[c]))
             }
         }
     }

@@ -1,0 +1,140 @@
+//! The conformance suite runner (`../shared/conformance/cases.json`): every
+//! case rendered by a backend and compared with its float64 image.
+
+use crate::correction::Correction;
+use crate::image_io::read_npy;
+use crate::render::{Backend, RenderParams, View};
+use crate::tf::{self, TfValues};
+use crate::volume::{self, DType, LoadOptions};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// One case of `cases.json`.
+#[derive(Clone, Debug, Deserialize)]
+pub struct Case {
+    /// Case name.
+    pub name: String,
+    /// Raw volume path, relative to the suite folder.
+    pub volume: String,
+    /// `[X, Y, Z]`.
+    pub dims: [usize; 3],
+    /// Voxel type name.
+    pub dtype: String,
+    /// Spacing.
+    pub spacing: [f64; 3],
+    /// TF file, relative to the suite folder.
+    pub tf: String,
+    /// `s` or `data`.
+    pub tf_values: String,
+    /// Over-sampling.
+    #[serde(rename = "N")]
+    pub n: usize,
+    /// Correction name.
+    pub correction: String,
+    /// Shading on.
+    pub shading: bool,
+    /// ERT on.
+    pub ert: bool,
+    /// View name.
+    pub view: String,
+    /// Background colour.
+    pub background: [f32; 3],
+    /// Normalisation low end.
+    pub lo: f64,
+    /// Normalisation high end.
+    pub hi: f64,
+    /// Expected `.npy`, relative to the suite folder.
+    pub expected: String,
+    /// Expected width.
+    pub image_width: usize,
+    /// Expected height.
+    pub image_height: usize,
+    /// Max absolute difference per channel.
+    pub tolerance: f64,
+}
+
+#[derive(Deserialize)]
+struct Suite {
+    cases: Vec<Case>,
+}
+
+/// The outcome of one case.
+#[derive(Clone, Debug)]
+pub struct CaseResult {
+    /// Case name.
+    pub name: String,
+    /// Largest absolute difference per channel (infinite on a shape
+    /// mismatch or a non-finite value).
+    pub max_diff: f64,
+    /// Allowed difference.
+    pub tolerance: f64,
+    /// Why the case could not run or failed outright.
+    pub error: Option<String>,
+}
+
+impl CaseResult {
+    /// True when the case passed.
+    pub fn passed(&self) -> bool {
+        self.error.is_none() && self.max_diff <= self.tolerance
+    }
+}
+
+/// Reads `cases.json`; returns the suite folder and the cases.
+pub fn load_cases(path: &Path) -> Result<(PathBuf, Vec<Case>), String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let suite: Suite = serde_json::from_str(&text).map_err(|e| format!("{}: not a conformance suite: {e}", path.display()))?;
+    let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    Ok((base, suite.cases))
+}
+
+/// The render parameters a case asks for.
+pub fn case_params(case: &Case) -> Result<RenderParams, String> {
+    Ok(RenderParams {
+        oversample: case.n,
+        correction: case.correction.parse::<Correction>()?,
+        shading: case.shading,
+        ert: case.ert,
+        view: case.view.parse::<View>()?,
+        background: case.background,
+        lo: Some(case.lo),
+        hi: Some(case.hi),
+        ..RenderParams::default()
+    })
+}
+
+/// Renders one case with `backend` and compares it with the expected image.
+pub fn run_case(backend: &mut dyn Backend, base: &Path, case: &Case) -> CaseResult {
+    let mut result = CaseResult { name: case.name.clone(), max_diff: f64::INFINITY, tolerance: case.tolerance, error: None };
+    match compare(backend, base, case) {
+        Ok(d) => result.max_diff = d,
+        Err(e) => result.error = Some(e),
+    }
+    result
+}
+
+fn compare(backend: &mut dyn Backend, base: &Path, case: &Case) -> Result<f64, String> {
+    let dtype = DType::parse(&case.dtype).ok_or_else(|| format!("unknown dtype '{}'", case.dtype))?;
+    let opts = LoadOptions { dims: Some(case.dims), dtype: Some(dtype), spacing: Some(case.spacing), ..Default::default() };
+    let vol = volume::load(&base.join(&case.volume), &opts).map_err(|e| e.to_string())?;
+    let values: TfValues = case.tf_values.parse()?;
+    let (tf, _warnings) = tf::load_as(&base.join(&case.tf), Some(values), case.lo, case.hi).map_err(|e| e.to_string())?;
+    let params = case_params(case)?;
+    let frame = backend.render(&vol, &tf, &params).map_err(|e| e.to_string())?;
+    let (shape, want) = read_npy(&base.join(&case.expected)).map_err(|e| e.to_string())?;
+    let img = &frame.image;
+    if shape != [case.image_height, case.image_width, 4] || img.width != case.image_width || img.height != case.image_height {
+        return Err(format!(
+            "shape: rendered {}x{}, expected {shape:?} (case says {}x{})",
+            img.width, img.height, case.image_width, case.image_height
+        ));
+    }
+    let got = img.over_background(case.background);
+    let mut max = 0.0f64;
+    for (g, w) in got.iter().flatten().zip(&want) {
+        if !g.is_finite() {
+            return Err("rendered a non-finite value".into());
+        }
+        max = max.max((*g as f64 - *w as f64).abs());
+    }
+    Ok(max)
+}
