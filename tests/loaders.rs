@@ -160,6 +160,108 @@ fn t2w_nifti_int16() {
     );
 }
 
+/// The remaining files of `data/` with a voxel checksum in its README.
+#[test]
+fn other_data_files() {
+    let table: [(&str, [usize; 3], DType, &str); 14] = [
+        (
+            "neghip_64x64x64_uint8.raw",
+            [64, 64, 64],
+            DType::U8,
+            "72cfeacbc7e5d6612198a169a3f2d6df09d78f67506ffa83b0f34498d9d85872",
+        ),
+        (
+            "headsq_64x64x93_uint16.raw",
+            [64, 64, 93],
+            DType::U16,
+            "74011a3339b1a56ca85c8c6920a46c0f80bddcc660bd9f78512888e06c496ce3",
+        ),
+        (
+            "cthead_256x256x113_uint16.raw",
+            [256, 256, 113],
+            DType::U16,
+            "7ce8199e34d638e028c9c26b2792932465c713749dd51c9341e473d6431216ba",
+        ),
+        (
+            "brainsmall_128x128x84_uint8.raw",
+            [128, 128, 84],
+            DType::U8,
+            "fc152775a71953ec853c18c76c19c5865309163f78f0930ea7f6ca671e8db207",
+        ),
+        (
+            "headmrvolume_48x62x42_uint8.raw",
+            [48, 62, 42],
+            DType::U8,
+            "714ff5b2db59d3867675d0f2419c24a71ed234985b39dc1ea83ee7d72110de4b",
+        ),
+        (
+            "ironprot_68x68x68_uint8.raw",
+            [68, 68, 68],
+            DType::U8,
+            "e55377a16495bebf926293ad9b79205b6c47ce45f73186dfeb79c980de58899f",
+        ),
+        (
+            "hydrogen3d_64x64x64_float32.raw",
+            [64, 64, 64],
+            DType::F32,
+            "789756a94c4e8b43d04f7f89455f568d2fdb8dcb2d2170b75e078edc1b56d0b2",
+        ),
+        (
+            "chris_t1.nii.gz",
+            [188, 256, 190],
+            DType::U8,
+            "3cbd43bedee296279873520fe6a5edbebacbb8a7aa3ad00bb92454af18b10742",
+        ),
+        (
+            "Iguana.nii.gz",
+            [210, 256, 179],
+            DType::U8,
+            "eeaf934b88e1032fb85c4e6b1d309d933fb215d23ba8fe7e682abe01435826c7",
+        ),
+        (
+            "inia19-t1-brain.nii.gz",
+            [168, 206, 128],
+            DType::F32,
+            "34841b19cac5b768811debeaddaa4f174b41679ec65475db145b6bfcf84b4a6a",
+        ),
+        (
+            "fuel-zfplossy_64x64x64_uint8.raw",
+            [64, 64, 64],
+            DType::U8,
+            "27c41cf079e7bd8d2f5f3fd98a2a5629146a96e0f3f2fec776b54f1933628054",
+        ),
+        (
+            "hydrogen_atom-zfplossy_128x128x128_uint8.raw",
+            [128, 128, 128],
+            DType::U8,
+            "c23704f51c9977e75afceda66ec23ffdf965e36901d14f821fa1051b419f4f11",
+        ),
+        (
+            "silicium-zfplossy_98x34x34_uint8.raw",
+            [98, 34, 34],
+            DType::U8,
+            "cbb1ca167f0e6d5a9a9a2e0205c01df92e7a0cab7c6ef164445c0bf8e72e1ec8",
+        ),
+        (
+            "lobster-zfplossy_301x324x56_uint8.raw",
+            [301, 324, 56],
+            DType::U8,
+            "0ac44e383806f88cdc634b5b2b2073854425d7c06e70dcf0d7a89c8d65286913",
+        ),
+    ];
+    for (name, dims, dtype, sha) in table {
+        let v = load_data(name);
+        assert_eq!((v.dims(), v.dtype()), (dims, dtype), "{name}");
+        assert_eq!(voxel_sha(&v), sha, "{name}");
+    }
+    assert_close(load_data("Iguana.nii.gz").spacing(), [0.1018; 3], 1e-4);
+    assert_close(
+        load_data("inia19-t1-brain.nii.gz").spacing(),
+        [0.5; 3],
+        1e-6,
+    );
+}
+
 #[test]
 fn spacing_override_applies_to_every_format() {
     let opts = LoadOptions {

@@ -2,7 +2,8 @@
 //! as `v[x, y, z]`; the affine is ignored (SPEC 1).
 
 use super::load::{
-    count_rest, finish, read_voxels, skip, voxel_count, Endian, LoadError, LoadOptions, StreamError,
+    byte_count, count_rest, finish, read_voxels, skip, voxel_count, Endian, LoadError, LoadOptions,
+    StreamError,
 };
 use super::{DType, Scaling, Volume};
 use flate2::read::MultiGzDecoder;
@@ -217,7 +218,7 @@ fn read_stream(
         ));
     }
     let n = voxel_count(path, h.dims).map_err(|e| e.msg)?;
-    let expected = super::load::byte_count(path, n, h.dtype).map_err(|e| e.msg)?;
+    let expected = byte_count(path, n, h.dtype).map_err(|e| e.msg)?;
     let voxels = read_voxels(r, h.dtype, n, h.endian).map_err(|e| match e {
         StreamError::Io(e) => io(e),
         StreamError::Short(m) => {

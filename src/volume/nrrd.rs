@@ -365,8 +365,7 @@ fn read_data(path: &Path, h: &Header, l: &Layout) -> Result<super::Voxels, LoadE
         File::open(data_file).map_err(|e| err(format!("cannot read the data file: {e}")))?,
     );
     if detached.is_none() {
-        super::load::skip(&mut file, h.data_start)
-            .map_err(|e| err(format!("cannot read the data: {e}")))?;
+        skip(&mut file, h.data_start).map_err(|e| err(format!("cannot read the data: {e}")))?;
     }
     skip_lines(&mut file, h.line_skip).map_err(err)?;
     match l.encoding {
