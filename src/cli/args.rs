@@ -1,0 +1,216 @@
+//! Options shared by the commands that load a volume and render it.
+
+use super::{CliError, CliResult};
+use clap::{Args, ValueEnum};
+use ocray::correction::Correction;
+use ocray::render::{RenderParams, View};
+use ocray::tf::{self, TransferFunction};
+use ocray::volume::{self, phantom, DType, Endian, LoadOptions, Volume};
+use std::path::{Path, PathBuf};
+
+/// on / off switches.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum OnOff {
+    /// Enabled.
+    On,
+    /// Disabled.
+    Off,
+}
+
+impl OnOff {
+    fn get(self) -> bool {
+        self == OnOff::On
+    }
+}
+
+/// Byte order names.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum EndianArg {
+    /// Little-endian.
+    Little,
+    /// Big-endian.
+    Big,
+}
+
+/// How to read a volume.
+#[derive(Args, Debug, Clone)]
+pub struct VolumeArgs {
+    /// Raw volume size (not needed when the name says it, e.g. engine_256x256x128_uint8.raw).
+    #[arg(long, num_args = 3, value_names = ["X", "Y", "Z"])]
+    pub dims: Option<Vec<usize>>,
+    /// Raw voxel type: u8|u16|i16|f32 (or uint8, uint16, int16, float32).
+    #[arg(long)]
+    pub dtype: Option<String>,
+    /// Raw byte order.
+    #[arg(long, value_enum, default_value = "little")]
+    pub endian: EndianArg,
+    /// Bytes to skip at the start of a raw file.
+    #[arg(long, default_value_t = 0, value_name = "BYTES")]
+    pub header: u64,
+    /// Physical voxel spacing (overrides the file's).
+    #[arg(long, num_args = 3, value_names = ["SX", "SY", "SZ"])]
+    pub spacing: Option<Vec<f64>>,
+}
+
+impl VolumeArgs {
+    /// Loads `path` with these options.
+    pub fn load(&self, path: &Path) -> CliResult<Volume> {
+        let dtype = match &self.dtype {
+            Some(d) => Some(DType::parse(d).ok_or_else(|| {
+                CliError::input(format!("{}: unknown dtype '{d}': use u8, u16, i16 or f32", path.display()))
+            })?),
+            None => None,
+        };
+        let opts = LoadOptions {
+            dims: self.dims.as_ref().map(|d| [d[0], d[1], d[2]]),
+            dtype,
+            endian: match self.endian {
+                EndianArg::Little => Endian::Little,
+                EndianArg::Big => Endian::Big,
+            },
+            header: self.header,
+            spacing: self.spacing.as_ref().map(|s| [s[0], s[1], s[2]]),
+        };
+        volume::load(path, &opts).map_err(CliError::input)
+    }
+}
+
+/// How to render.
+#[derive(Args, Debug, Clone)]
+pub struct RenderOpts {
+    /// Transfer function file (SPEC JSON or ParaView colour map).
+    #[arg(long, value_name = "FILE", conflicts_with = "tf_preset")]
+    pub tf: Option<PathBuf>,
+    /// Built-in transfer function (see `ocray presets`).
+    #[arg(long, value_name = "NAME")]
+    pub tf_preset: Option<String>,
+    /// Samples per cell (over-sampling rate N ≥ 1).
+    #[arg(short = 'N', long = "oversample", value_name = "N")]
+    pub oversample: Option<usize>,
+    /// Opacity correction: none|classic|ctf-quadratic|ctf.
+    #[arg(long)]
+    pub correction: Option<String>,
+    /// Blinn-Phong shading.
+    #[arg(long, value_enum, default_value = "on")]
+    pub shading: OnOff,
+    /// Early ray termination (T < 1e-4).
+    #[arg(long, value_enum, default_value = "on")]
+    pub ert: OnOff,
+    /// Empty-space skipping (never changes the image).
+    #[arg(long, value_enum, default_value = "on")]
+    pub skipping: OnOff,
+    /// View direction: +z|-z|+x|-x|+y|-y.
+    #[arg(long, default_value = "+z", allow_hyphen_values = true)]
+    pub view: String,
+    /// Background colour, three numbers in [0, 1].
+    #[arg(long, value_name = "R,G,B", default_value = "0,0,0")]
+    pub background: String,
+    /// Value mapped to s = 0 (negative: --lo=-1000).
+    #[arg(long, value_name = "V")]
+    pub lo: Option<f64>,
+    /// Value mapped to s = 1.
+    #[arg(long, value_name = "V")]
+    pub hi: Option<f64>,
+    /// Rendering backend.
+    #[arg(long, default_value = "cpu")]
+    pub backend: String,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "T")]
+    pub threads: Option<usize>,
+}
+
+impl RenderOpts {
+    /// The parameters, with `default_n` / `default_mode` where not given.
+    pub fn params(&self, default_n: usize, default_mode: Correction) -> CliResult<RenderParams> {
+        let correction = match &self.correction {
+            Some(c) => c.parse::<Correction>().map_err(CliError::input)?,
+            None => default_mode,
+        };
+        let view = self.view.parse::<View>().map_err(CliError::input)?;
+        let background = parse_rgb(&self.background)?;
+        if self.threads == Some(0) {
+            return Err(CliError::input("--threads must be at least 1"));
+        }
+        let oversample = self.oversample.unwrap_or(default_n);
+        if oversample == 0 {
+            return Err(CliError::input("-N must be at least 1, got 0"));
+        }
+        Ok(RenderParams {
+            oversample,
+            correction,
+            shading: self.shading.get(),
+            ert: self.ert.get(),
+            skipping: self.skipping.get(),
+            view,
+            background,
+            lo: self.lo,
+            hi: self.hi,
+            threads: self.threads,
+            ..RenderParams::default()
+        })
+    }
+
+    /// The transfer function for `vol` (ParaView files map data values
+    /// with the normalisation in effect); warnings go to stderr.
+    pub fn transfer_function(&self, vol: &Volume, params: &RenderParams, default: &str) -> CliResult<TransferFunction> {
+        let (lo, hi) = params.lo_hi(vol);
+        if let Some(path) = &self.tf {
+            let (tf, warnings) = tf::load_with_warnings(path, lo, hi).map_err(CliError::input)?;
+            for w in warnings {
+                eprintln!("ocray: warning: {}: {w}", path.display());
+            }
+            return Ok(tf);
+        }
+        let name = self.tf_preset.as_deref().unwrap_or(default);
+        tf::preset(name).ok_or_else(|| {
+            let names: Vec<&str> = tf::presets().iter().map(|p| p.name).collect();
+            CliError::input(format!("unknown preset '{name}': use one of {}", names.join(", ")))
+        })
+    }
+
+    /// The backend named by `--backend`.
+    pub fn backend(&self) -> CliResult<Box<dyn ocray::render::Backend>> {
+        make_backend(&self.backend)
+    }
+
+    /// A short name of the TF for summaries.
+    pub fn tf_name(&self, default: &str) -> String {
+        match (&self.tf, &self.tf_preset) {
+            (Some(p), _) => p.display().to_string(),
+            (None, Some(n)) => format!("preset:{n}"),
+            (None, None) => format!("preset:{default}"),
+        }
+    }
+}
+
+/// A backend by name.
+pub fn make_backend(name: &str) -> CliResult<Box<dyn ocray::render::Backend>> {
+    match name {
+        "cpu" => Ok(Box::new(ocray::cpu::CpuBackend::new())),
+        "vulkan" => Err(CliError::input("backend 'vulkan' is not available in this build yet: use --backend cpu")),
+        other => Err(CliError::input(format!("unknown backend '{other}': use cpu"))),
+    }
+}
+
+/// Parses `R,G,B` with each in [0, 1].
+pub fn parse_rgb(text: &str) -> CliResult<[f32; 3]> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    let bad = || CliError::input(format!("--background '{text}': expected R,G,B with each in [0, 1]"));
+    if parts.len() != 3 {
+        return Err(bad());
+    }
+    let mut out = [0.0f32; 3];
+    for (o, p) in out.iter_mut().zip(parts) {
+        let v: f32 = p.parse().map_err(|_| bad())?;
+        if !(0.0..=1.0).contains(&v) {
+            return Err(bad());
+        }
+        *o = v;
+    }
+    Ok(out)
+}
+
+/// The built-in default scene: the paper's Figure 1 phantom, 256³.
+pub fn default_scene() -> Volume {
+    phantom::figure1([256, 256, 256])
+}

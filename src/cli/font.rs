@@ -1,0 +1,1 @@
+//! A tiny bitmap font (being written).

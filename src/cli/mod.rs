@@ -1,0 +1,101 @@
+//! Commands, argument parsing and exit codes: 2 for bad input (one line on
+//! stderr), 1 for an internal failure, 0 otherwise.
+
+mod args;
+mod compare;
+mod conformance;
+mod font;
+mod info;
+mod render;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// A failed command: bad input (exit 2) or an internal failure (exit 1).
+#[derive(Debug)]
+pub enum CliError {
+    /// The user's input is wrong.
+    Input(String),
+    /// Something failed that the user did not cause.
+    Internal(String),
+}
+
+impl CliError {
+    /// A bad-input error.
+    pub fn input(msg: impl std::fmt::Display) -> CliError {
+        CliError::Input(msg.to_string())
+    }
+}
+
+/// Result of a command.
+pub type CliResult<T> = Result<T, CliError>;
+
+const EXAMPLES: &str = "\
+Examples:
+  ocray render                                   # the paper's Figure 1 phantom -> ocray.png
+  ocray render ../shared/data/engine_256x256x128_uint8.raw --tf-preset engine -N 5 -o engine.png
+  ocray render head.nii.gz --tf-preset ct-bone --view=-y --correction classic -o a.png -o a.npy
+  ocray render vol.bin --dims 256 256 128 --dtype u16 --endian big --lo=-1000 --hi 3000 -o v.png
+  ocray info ../shared/data/tooth.nrrd
+  ocray compare ../shared/data/mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz --tf-preset mri-brain -N 5 -o panel.png
+  ocray conformance ../shared/conformance/cases.json --backend cpu
+  ocray presets";
+
+/// ocray: a headless volume ray caster with exact opacity correction.
+#[derive(Parser)]
+#[command(name = "ocray", version, about, after_help = EXAMPLES)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a volume (or, with none, the built-in Figure 1 phantom) to PNG / .npy.
+    #[command(after_help = EXAMPLES)]
+    Render(render::RenderArgs),
+    /// Print a volume's dims, type, spacing, value range and histogram.
+    Info(info::InfoArgs),
+    /// The paper's Figures 5 and 7 in one picture: none, classic, CTF and |classic - CTF|.
+    Compare(compare::CompareArgs),
+    /// Run the conformance suite and print PASS/FAIL per case.
+    Conformance(conformance::ConformanceArgs),
+    /// List the built-in transfer-function presets.
+    Presets,
+}
+
+/// Runs the command line.
+pub fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = e.exit_code();
+            let _ = e.print();
+            // clap uses 2 for usage errors and 0 for --help / --version.
+            return ExitCode::from(code.clamp(0, 255) as u8);
+        }
+    };
+    let result = match cli.command {
+        Command::Render(a) => render::run(a),
+        Command::Info(a) => info::run(a),
+        Command::Compare(a) => compare::run(a),
+        Command::Conformance(a) => conformance::run(a),
+        Command::Presets => {
+            for p in ocray::tf::presets() {
+                println!("{:<12} {}", p.name, p.description);
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+    };
+    match result {
+        Ok(code) => code,
+        Err(CliError::Input(m)) => {
+            eprintln!("ocray: error: {m}");
+            ExitCode::from(2)
+        }
+        Err(CliError::Internal(m)) => {
+            eprintln!("ocray: internal error: {m}");
+            ExitCode::from(1)
+        }
+    }
+}

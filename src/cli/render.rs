@@ -1,0 +1,113 @@
+//! `ocray render`.
+
+use super::args::{default_scene, RenderOpts, VolumeArgs};
+use super::{CliError, CliResult};
+use clap::Args;
+use ocray::correction::Correction;
+use ocray::image_io::write_image;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Arguments of `ocray render`.
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    /// Volume file (raw, .nrrd/.nhdr, .nii/.nii.gz); none renders the built-in Figure 1 phantom.
+    pub volume: Option<PathBuf>,
+    #[command(flatten)]
+    pub vol: VolumeArgs,
+    #[command(flatten)]
+    pub opts: RenderOpts,
+    /// Output image, .png or .npy (repeatable). Default: ocray.png.
+    #[arg(short = 'o', long = "output", value_name = "OUT")]
+    pub outputs: Vec<PathBuf>,
+    /// Write RGBA PNGs (straight colour, alpha 1 - T) instead of RGB over the background.
+    #[arg(long)]
+    pub rgba: bool,
+    /// Print a one-line JSON summary instead of the human one.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `ocray render`.
+pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
+    // The default scene is the paper's Figure 1 at N = 5 with CTF.
+    let (vol, default_n, default_tf, name) = match &a.volume {
+        Some(p) => (a.vol.load(p)?, 1, "grey-ramp", p.display().to_string()),
+        None => (default_scene(), 5, "phantom", "built-in Figure 1 phantom (256^3)".to_string()),
+    };
+    let params = a.opts.params(default_n, Correction::Ctf)?;
+    let tf = a.opts.transfer_function(&vol, &params, default_tf)?;
+    let mut backend = a.opts.backend()?;
+    let outputs = if a.outputs.is_empty() { vec![PathBuf::from("ocray.png")] } else { a.outputs.clone() };
+    for o in &outputs {
+        let ext = o.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+        if ext != "png" && ext != "npy" {
+            return Err(CliError::input(format!("{}: unknown image format: use .png or .npy", o.display())));
+        }
+    }
+    let frame = backend.render(&vol, &tf, &params).map_err(|e| match e {
+        ocray::render::RenderError::Params(m) => CliError::Input(m),
+        other => CliError::Internal(other.to_string()),
+    })?;
+    for o in &outputs {
+        write_image(o, &frame.image, params.background, a.rgba).map_err(CliError::input)?;
+    }
+    let s = &frame.stats;
+    let (lo, hi) = params.lo_hi(&vol);
+    if a.json {
+        let d = vol.dims();
+        let summary = serde_json::json!({
+            "command": "render",
+            "volume": name,
+            "dims": d,
+            "dtype": vol.dtype().name(),
+            "spacing": vol.spacing(),
+            "lo": lo,
+            "hi": hi,
+            "tf": a.opts.tf_name(default_tf),
+            "N": params.oversample,
+            "correction": params.correction.name(),
+            "shading": params.shading,
+            "ert": params.ert,
+            "skipping": params.skipping,
+            "view": params.view.name(),
+            "background": params.background,
+            "backend": backend.name(),
+            "threads": params.threads,
+            "width": frame.image.width,
+            "height": frame.image.height,
+            "seconds": s.seconds,
+            "samples": s.samples,
+            "samples_per_s": s.samples_per_second(),
+            "cells_skipped": s.cells_skipped,
+            "outputs": outputs.iter().map(|o| o.display().to_string()).collect::<Vec<_>>(),
+        });
+        println!("{summary}");
+    } else {
+        let d = vol.dims();
+        println!(
+            "rendered {name} ({}x{}x{} {}), view {}, N={}, {}, shading {}, {}x{} px",
+            d[0],
+            d[1],
+            d[2],
+            vol.dtype(),
+            params.view,
+            params.oversample,
+            params.correction,
+            if params.shading { "on" } else { "off" },
+            frame.image.width,
+            frame.image.height
+        );
+        println!(
+            "render time {:.4} s, {:.3e} samples/s ({} samples, backend {})",
+            s.seconds,
+            s.samples_per_second(),
+            s.samples,
+            backend.name()
+        );
+        for o in &outputs {
+            println!("wrote {}", o.display());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
