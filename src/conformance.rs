@@ -82,7 +82,8 @@ impl CaseResult {
 /// Reads `cases.json`; returns the suite folder and the cases.
 pub fn load_cases(path: &Path) -> Result<(PathBuf, Vec<Case>), String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let suite: Suite = serde_json::from_str(&text).map_err(|e| format!("{}: not a conformance suite: {e}", path.display()))?;
+    let suite: Suite =
+        serde_json::from_str(&text).map_err(|e| format!("{}: not a conformance suite: {e}", path.display()))?;
     let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
     Ok((base, suite.cases))
 }
@@ -104,7 +105,8 @@ pub fn case_params(case: &Case) -> Result<RenderParams, String> {
 
 /// Renders one case with `backend` and compares it with the expected image.
 pub fn run_case(backend: &mut dyn Backend, base: &Path, case: &Case) -> CaseResult {
-    let mut result = CaseResult { name: case.name.clone(), max_diff: f64::INFINITY, tolerance: case.tolerance, error: None };
+    let mut result =
+        CaseResult { name: case.name.clone(), max_diff: f64::INFINITY, tolerance: case.tolerance, error: None };
     match compare(backend, base, case) {
         Ok(d) => result.max_diff = d,
         Err(e) => result.error = Some(e),
@@ -114,15 +116,20 @@ pub fn run_case(backend: &mut dyn Backend, base: &Path, case: &Case) -> CaseResu
 
 fn compare(backend: &mut dyn Backend, base: &Path, case: &Case) -> Result<f64, String> {
     let dtype = DType::parse(&case.dtype).ok_or_else(|| format!("unknown dtype '{}'", case.dtype))?;
-    let opts = LoadOptions { dims: Some(case.dims), dtype: Some(dtype), spacing: Some(case.spacing), ..Default::default() };
+    let opts =
+        LoadOptions { dims: Some(case.dims), dtype: Some(dtype), spacing: Some(case.spacing), ..Default::default() };
     let vol = volume::load(&base.join(&case.volume), &opts).map_err(|e| e.to_string())?;
     let values: TfValues = case.tf_values.parse()?;
-    let (tf, _warnings) = tf::load_as(&base.join(&case.tf), Some(values), case.lo, case.hi).map_err(|e| e.to_string())?;
+    let (tf, _warnings) =
+        tf::load_as(&base.join(&case.tf), Some(values), case.lo, case.hi).map_err(|e| e.to_string())?;
     let params = case_params(case)?;
     let frame = backend.render(&vol, &tf, &params).map_err(|e| e.to_string())?;
     let (shape, want) = read_npy(&base.join(&case.expected)).map_err(|e| e.to_string())?;
     let img = &frame.image;
-    if shape != [case.image_height, case.image_width, 4] || img.width != case.image_width || img.height != case.image_height {
+    if shape != [case.image_height, case.image_width, 4]
+        || img.width != case.image_width
+        || img.height != case.image_height
+    {
         return Err(format!(
             "shape: rendered {}x{}, expected {shape:?} (case says {}x{})",
             img.width, img.height, case.image_width, case.image_height

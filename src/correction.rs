@@ -22,8 +22,7 @@ pub enum Correction {
 
 impl Correction {
     /// Every mode, in SPEC order.
-    pub const ALL: [Correction; 4] =
-        [Correction::None, Correction::Classic, Correction::CtfQuadratic, Correction::Ctf];
+    pub const ALL: [Correction; 4] = [Correction::None, Correction::Classic, Correction::CtfQuadratic, Correction::Ctf];
 
     /// The CLI / conformance name.
     pub fn name(self) -> &'static str {
@@ -181,7 +180,7 @@ pub fn ctf_p_f64(alphas: &[f64], l: f64) -> f64 {
             hi = p;
         }
         let mut next = p - v / d;
-        if !(next > lo && next < hi) || !next.is_finite() {
+        if !(next > lo && next < hi && next.is_finite()) {
             next = 0.5 * (lo + hi);
         }
         if (next - p).abs() <= 1e-15 * p.abs() || hi - lo <= 1e-15 * hi {
@@ -235,7 +234,7 @@ pub fn ctf_p_f32(alphas: &[f32], l: f32) -> f32 {
             hi = p;
         }
         let mut next = p - v / d;
-        if !(next > lo && next < hi) || !next.is_finite() {
+        if !(next > lo && next < hi && next.is_finite()) {
             next = 0.5 * (lo + hi);
         }
         if (next - p).abs() <= 2e-7 * p || hi - lo <= 2e-7 * hi {
@@ -262,11 +261,7 @@ pub fn correct_cell_f32(mode: Correction, alphas: &mut [f32], l: f32) {
             }
         }
         Correction::CtfQuadratic | Correction::Ctf => {
-            let p = if mode == Correction::Ctf {
-                ctf_p_f32(alphas, l)
-            } else {
-                ctf_quadratic_p_f32(alphas, l)
-            };
+            let p = if mode == Correction::Ctf { ctf_p_f32(alphas, l) } else { ctf_quadratic_p_f32(alphas, l) };
             for a in alphas.iter_mut() {
                 *a = (p * *a).clamp(0.0, 1.0);
             }
@@ -289,11 +284,7 @@ pub fn correct_cell_f64(mode: Correction, alphas: &mut [f64], l: f64) {
             }
         }
         Correction::CtfQuadratic | Correction::Ctf => {
-            let p = if mode == Correction::Ctf {
-                ctf_p_f64(alphas, l)
-            } else {
-                ctf_quadratic_p_f64(alphas, l)
-            };
+            let p = if mode == Correction::Ctf { ctf_p_f64(alphas, l) } else { ctf_quadratic_p_f64(alphas, l) };
             for a in alphas.iter_mut() {
                 *a = (p * *a).clamp(0.0, 1.0);
             }

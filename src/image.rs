@@ -34,13 +34,7 @@ impl Image {
     pub fn straight(&self) -> Vec<[f32; 4]> {
         self.pixels
             .iter()
-            .map(|p| {
-                if p[3] > 0.0 {
-                    [p[0] / p[3], p[1] / p[3], p[2] / p[3], p[3]]
-                } else {
-                    [0.0, 0.0, 0.0, 0.0]
-                }
-            })
+            .map(|p| if p[3] > 0.0 { [p[0] / p[3], p[1] / p[3], p[2] / p[3], p[3]] } else { [0.0, 0.0, 0.0, 0.0] })
             .collect()
     }
 }

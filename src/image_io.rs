@@ -71,12 +71,7 @@ fn check_size(path: &Path, img: &Image) -> Result<(), ImageIoError> {
     if n != Some(img.pixels.len()) {
         return Err(ImageIoError::BadImage {
             path: path.to_path_buf(),
-            problem: format!(
-                "the image holds {} pixels, not {} × {}",
-                img.pixels.len(),
-                img.width,
-                img.height
-            ),
+            problem: format!("the image holds {} pixels, not {} × {}", img.pixels.len(), img.width, img.height),
         });
     }
     Ok(())
@@ -85,66 +80,32 @@ fn check_size(path: &Path, img: &Image) -> Result<(), ImageIoError> {
 /// Writes an 8-bit PNG: RGB `I + T·background` (`rgba == false`), or RGBA
 /// with straight colour `I / (1 - T)` and alpha `1 - T` (SPEC 8), each
 /// channel quantised by [`quantize`].
-pub fn write_png(
-    path: &Path,
-    img: &Image,
-    background: [f32; 3],
-    rgba: bool,
-) -> Result<(), ImageIoError> {
+pub fn write_png(path: &Path, img: &Image, background: [f32; 3], rgba: bool) -> Result<(), ImageIoError> {
     check_size(path, img)?;
-    let bad = |problem: String| ImageIoError::BadImage {
-        path: path.to_path_buf(),
-        problem,
-    };
+    let bad = |problem: String| ImageIoError::BadImage { path: path.to_path_buf(), problem };
     let (w, h) = match (u32::try_from(img.width), u32::try_from(img.height)) {
         (Ok(w), Ok(h)) if w > 0 && h > 0 => (w, h),
-        _ => {
-            return Err(bad(format!(
-                "a PNG cannot be {} × {} pixels",
-                img.width, img.height
-            )))
-        }
+        _ => return Err(bad(format!("a PNG cannot be {} × {} pixels", img.width, img.height))),
     };
     let (pixels, channels, colour) = if rgba {
         (img.straight(), 4, image::ExtendedColorType::Rgba8)
     } else {
-        (
-            img.over_background(background),
-            3,
-            image::ExtendedColorType::Rgb8,
-        )
+        (img.over_background(background), 3, image::ExtendedColorType::Rgb8)
     };
-    let bytes: Vec<u8> = pixels
-        .iter()
-        .flat_map(|p| p[..channels].iter().map(|&c| quantize(c)))
-        .collect();
-    let file = std::fs::File::create(path).map_err(|source| ImageIoError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes: Vec<u8> = pixels.iter().flat_map(|p| p[..channels].iter().map(|&c| quantize(c))).collect();
+    let file = std::fs::File::create(path).map_err(|source| ImageIoError::Io { path: path.to_path_buf(), source })?;
     let mut out = std::io::BufWriter::new(file);
     let encoder = image::codecs::png::PngEncoder::new(&mut out);
-    image::ImageEncoder::write_image(encoder, &bytes, w, h, colour).map_err(|source| {
-        ImageIoError::Png {
-            path: path.to_path_buf(),
-            source,
-        }
-    })?;
-    out.flush().map_err(|source| ImageIoError::Io {
-        path: path.to_path_buf(),
-        source,
-    })
+    image::ImageEncoder::write_image(encoder, &bytes, w, h, colour)
+        .map_err(|source| ImageIoError::Png { path: path.to_path_buf(), source })?;
+    out.flush().map_err(|source| ImageIoError::Io { path: path.to_path_buf(), source })
 }
 
 /// The `.npy` header (magic, version 1.0, length, dict padded with spaces
 /// and a newline so the data starts on a 64-byte boundary, as NumPy writes).
 fn npy_header(shape: &[usize]) -> Vec<u8> {
     let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
-    let shape = if dims.len() == 1 {
-        format!("({},)", dims[0])
-    } else {
-        format!("({})", dims.join(", "))
-    };
+    let shape = if dims.len() == 1 { format!("({},)", dims[0]) } else { format!("({})", dims.join(", ")) };
     let mut dict = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': {shape}, }}");
     // 10 bytes of magic, version and length before the dict.
     let total = (10 + dict.len() + 1).div_ceil(64) * 64;
@@ -171,23 +132,14 @@ pub fn write_npy(path: &Path, img: &Image, background: [f32; 3]) -> Result<(), I
             bytes.extend_from_slice(&c.to_le_bytes());
         }
     }
-    std::fs::write(path, bytes).map_err(|source| ImageIoError::Io {
-        path: path.to_path_buf(),
-        source,
-    })
+    std::fs::write(path, bytes).map_err(|source| ImageIoError::Io { path: path.to_path_buf(), source })
 }
 
 /// Reads a NumPy `.npy` file of little-endian `<f4` or `<f8` (converted to
 /// f32), C order, header version 1, 2 or 3: its shape and its values.
 pub fn read_npy(path: &Path) -> Result<(Vec<usize>, Vec<f32>), ImageIoError> {
-    let bytes = std::fs::read(path).map_err(|source| ImageIoError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    parse_npy(&bytes).map_err(|problem| ImageIoError::Npy {
-        path: path.to_path_buf(),
-        problem,
-    })
+    let bytes = std::fs::read(path).map_err(|source| ImageIoError::Io { path: path.to_path_buf(), source })?;
+    parse_npy(&bytes).map_err(|problem| ImageIoError::Npy { path: path.to_path_buf(), problem })
 }
 
 /// Element types `read_npy` accepts.
@@ -212,16 +164,9 @@ fn parse_npy(bytes: &[u8]) -> Result<(Vec<usize>, Vec<f32>), String> {
             let n = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
             (usize::try_from(n).map_err(|_| "header too long")?, 12)
         }
-        _ => {
-            return Err(format!(
-                "format version {major}.{minor} (this reads 1, 2 and 3)"
-            ))
-        }
+        _ => return Err(format!("format version {major}.{minor} (this reads 1, 2 and 3)")),
     };
-    let end = start
-        .checked_add(header_len)
-        .filter(|&e| e <= bytes.len())
-        .ok_or("truncated header")?;
+    let end = start.checked_add(header_len).filter(|&e| e <= bytes.len()).ok_or("truncated header")?;
     // Versions 1 and 2 are latin-1, 3 UTF-8; the keys and values read here
     // are ASCII either way.
     let header = std::str::from_utf8(&bytes[start..end]).map_err(|_| "the header is not text")?;
@@ -235,9 +180,7 @@ fn parse_npy(bytes: &[u8]) -> Result<(Vec<usize>, Vec<f32>), String> {
             ("descr", Lit::Str(d)) => descr = Some(d),
             ("fortran_order", Lit::Bool(b)) => fortran = Some(b),
             ("shape", Lit::Tuple(t)) => shape = Some(t),
-            (k @ ("descr" | "fortran_order" | "shape"), _) => {
-                return Err(format!("'{k}' has the wrong type"))
-            }
+            (k @ ("descr" | "fortran_order" | "shape"), _) => return Err(format!("'{k}' has the wrong type")),
             _ => {}
         }
     }
@@ -251,10 +194,7 @@ fn parse_npy(bytes: &[u8]) -> Result<(Vec<usize>, Vec<f32>), String> {
         "<f8" => Dtype::F8,
         other => return Err(format!("dtype '{other}' (this reads '<f4' and '<f8')")),
     };
-    let count = shape
-        .iter()
-        .try_fold(1usize, |n, &d| n.checked_mul(d))
-        .ok_or("the shape overflows")?;
+    let count = shape.iter().try_fold(1usize, |n, &d| n.checked_mul(d)).ok_or("the shape overflows")?;
     let size = match dtype {
         Dtype::F4 => 4,
         Dtype::F8 => 8,
@@ -267,10 +207,7 @@ fn parse_npy(bytes: &[u8]) -> Result<(Vec<usize>, Vec<f32>), String> {
         ));
     }
     let values = match dtype {
-        Dtype::F4 => data
-            .chunks_exact(4)
-            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-            .collect(),
+        Dtype::F4 => data.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect(),
         Dtype::F8 => data
             .chunks_exact(8)
             .map(|b| f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]) as f32)
@@ -289,10 +226,7 @@ enum Lit {
 /// Parses the header's Python dict literal: string keys; string, `True` /
 /// `False` or tuple-of-integers values; trailing commas allowed.
 fn parse_dict(text: &str) -> Result<Vec<(String, Lit)>, String> {
-    let mut p = Cursor {
-        s: text.trim().as_bytes(),
-        i: 0,
-    };
+    let mut p = Cursor { s: text.trim().as_bytes(), i: 0 };
     p.expect(b'{')?;
     let mut out = Vec::new();
     loop {
@@ -354,22 +288,14 @@ impl Cursor<'_> {
         if self.eat(c) {
             Ok(())
         } else {
-            Err(format!(
-                "malformed header: expected '{}' at byte {}",
-                c as char, self.i
-            ))
+            Err(format!("malformed header: expected '{}' at byte {}", c as char, self.i))
         }
     }
     /// A quoted string without escapes (none occur in NumPy's keys or dtypes).
     fn string(&mut self) -> Result<String, String> {
         let quote = match self.peek() {
             Some(q @ (b'\'' | b'"')) => q,
-            _ => {
-                return Err(format!(
-                    "malformed header: expected a string at byte {}",
-                    self.i
-                ))
-            }
+            _ => return Err(format!("malformed header: expected a string at byte {}", self.i)),
         };
         self.i += 1;
         let from = self.i;
@@ -382,10 +308,7 @@ impl Cursor<'_> {
     }
     fn word(&mut self) -> String {
         let from = self.i;
-        while self
-            .peek()
-            .is_some_and(|c| c.is_ascii_alphanumeric() || c == b'_')
-        {
+        while self.peek().is_some_and(|c| c.is_ascii_alphanumeric() || c == b'_') {
             self.i += 1;
         }
         String::from_utf8_lossy(&self.s[from..self.i]).into_owned()
@@ -402,11 +325,7 @@ impl Cursor<'_> {
             let word = self.word();
             // NumPy on some platforms wrote `3L`.
             let digits = word.strip_suffix('L').unwrap_or(&word);
-            dims.push(
-                digits
-                    .parse()
-                    .map_err(|_| format!("bad shape entry '{word}'"))?,
-            );
+            dims.push(digits.parse().map_err(|_| format!("bad shape entry '{word}'"))?);
             self.skip_ws();
             if !self.eat(b',') {
                 self.skip_ws();
@@ -419,16 +338,8 @@ impl Cursor<'_> {
 
 /// Writes `.png` (see [`write_png`]) or `.npy` (see [`write_npy`]; `rgba`
 /// does not apply) by the file's extension, case-insensitively.
-pub fn write_image(
-    path: &Path,
-    img: &Image,
-    background: [f32; 3],
-    rgba: bool,
-) -> Result<(), ImageIoError> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
+pub fn write_image(path: &Path, img: &Image, background: [f32; 3], rgba: bool) -> Result<(), ImageIoError> {
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     match ext.as_deref() {
         Some("png") => write_png(path, img, background, rgba),
         Some("npy") => write_npy(path, img, background),

@@ -143,10 +143,8 @@ impl ViewGeometry {
     /// Linear voxel index of view coordinates.
     #[inline]
     pub fn voxel(&self, col: usize, row: usize, m: usize) -> usize {
-        (self.origin
-            + col as isize * self.col.stride
-            + row as isize * self.row.stride
-            + m as isize * self.depth.stride) as usize
+        (self.origin + col as isize * self.col.stride + row as isize * self.row.stride + m as isize * self.depth.stride)
+            as usize
     }
 }
 

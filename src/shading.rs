@@ -119,12 +119,7 @@ mod tests {
         let ph = Phong::default();
         for g in [[0.3f32, -0.2, 0.5], [1.0, 1.0, 1.0], [0.0, 1e-3, -2e-3]] {
             let a = shade_axis([0.2, 0.6, 0.9], g, 2, &ph);
-            let b = shade_f64(
-                [0.2, 0.6, 0.9],
-                [g[0] as f64, g[1] as f64, g[2] as f64],
-                [0.0, 0.0, 1.0],
-                &ph,
-            );
+            let b = shade_f64([0.2, 0.6, 0.9], [g[0] as f64, g[1] as f64, g[2] as f64], [0.0, 0.0, 1.0], &ph);
             for c in 0..3 {
                 assert!((a[c] as f64 - b[c]).abs() < 1e-6);
             }

@@ -14,7 +14,13 @@ fn all_conformance_cases_pass_on_cpu() {
     for case in &cases {
         let r = run_case(&mut be, &base, case);
         if !r.passed() {
-            failed.push(format!("{}: max diff {:e} > {:e} {}", r.name, r.max_diff, r.tolerance, r.error.unwrap_or_default()));
+            failed.push(format!(
+                "{}: max diff {:e} > {:e} {}",
+                r.name,
+                r.max_diff,
+                r.tolerance,
+                r.error.unwrap_or_default()
+            ));
         }
     }
     assert!(failed.is_empty(), "{} failed:\n{}", failed.len(), failed.join("\n"));

@@ -72,7 +72,14 @@ fn cpu_matches_f64_reference_all_types_modes_views() {
         for view in View::ALL {
             for mode in Correction::ALL {
                 for (n, shading) in [(1, false), (3, true), (5, false)] {
-                    let p = RenderParams { oversample: n, correction: mode, shading, ert: false, view, ..Default::default() };
+                    let p = RenderParams {
+                        oversample: n,
+                        correction: mode,
+                        shading,
+                        ert: false,
+                        view,
+                        ..Default::default()
+                    };
                     let got = be.render(&vol, &tf, &p).unwrap();
                     let want = render_f64(&vol, &tf, &p).unwrap();
                     let d = max_diff(&got.image.pixels, &want.pixels);
@@ -93,15 +100,11 @@ fn skipping_and_threads_never_change_a_bit() {
             for shading in [false, true] {
                 let base = RenderParams { oversample: 4, correction: mode, shading, ..Default::default() };
                 let a = CpuBackend::new().render(&vol, &tf, &base).unwrap();
-                let b = CpuBackend::new()
-                    .render(&vol, &tf, &RenderParams { skipping: false, ..base.clone() })
-                    .unwrap();
-                let c = CpuBackend::new()
-                    .render(&vol, &tf, &RenderParams { threads: Some(1), ..base.clone() })
-                    .unwrap();
-                let d = CpuBackend::new()
-                    .render(&vol, &tf, &RenderParams { threads: Some(3), ..base.clone() })
-                    .unwrap();
+                let b = CpuBackend::new().render(&vol, &tf, &RenderParams { skipping: false, ..base.clone() }).unwrap();
+                let c =
+                    CpuBackend::new().render(&vol, &tf, &RenderParams { threads: Some(1), ..base.clone() }).unwrap();
+                let d =
+                    CpuBackend::new().render(&vol, &tf, &RenderParams { threads: Some(3), ..base.clone() }).unwrap();
                 assert!(a.stats.cells_skipped > 0, "the test volume should have empty cells");
                 assert_eq!(b.stats.cells_skipped, 0);
                 assert!(a.image == b.image, "{kind} {mode}: skipping changed the image");

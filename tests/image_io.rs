@@ -68,11 +68,7 @@ fn png_rgb_is_colour_over_background() {
     let want = img.over_background(bg);
     for (i, p) in want.iter().enumerate() {
         let got = rgb.get_pixel((i % 3) as u32, (i / 3) as u32).0;
-        assert_eq!(
-            got,
-            [quantize(p[0]), quantize(p[1]), quantize(p[2])],
-            "pixel {i}"
-        );
+        assert_eq!(got, [quantize(p[0]), quantize(p[1]), quantize(p[2])], "pixel {i}");
     }
     // Spot checks by hand: transparent shows the background; pixel 1 is
     // 0.25 + 0.5·0.2 = 0.35 → 89, 0.125 + 0.2 = 0.325 → 83, 0.0625 + 0.5 → 143.
@@ -95,16 +91,7 @@ fn png_rgba_is_straight_colour_with_alpha() {
     let want = img.straight();
     for (i, p) in want.iter().enumerate() {
         let got = rgba.get_pixel((i % 3) as u32, (i / 3) as u32).0;
-        assert_eq!(
-            got,
-            [
-                quantize(p[0]),
-                quantize(p[1]),
-                quantize(p[2]),
-                quantize(p[3])
-            ],
-            "pixel {i}"
-        );
+        assert_eq!(got, [quantize(p[0]), quantize(p[1]), quantize(p[2]), quantize(p[3])], "pixel {i}");
     }
     // Background ignored; transparent → all 0; pixel 1: 0.5, 0.25, 0.125, α 0.5.
     assert_eq!(rgba.get_pixel(0, 0).0, [0, 0, 0, 0]);
@@ -125,10 +112,7 @@ fn npy_round_trip() {
     assert_eq!((10 + header_len) % 64, 0, "data not 64-byte aligned");
     assert_eq!(bytes.len(), 10 + header_len + 3 * 2 * 4 * 4);
     let header = std::str::from_utf8(&bytes[10..10 + header_len]).expect("ascii");
-    assert!(
-        header.contains("'descr': '<f4'") && header.contains("'shape': (2, 3, 4)"),
-        "{header}"
-    );
+    assert!(header.contains("'descr': '<f4'") && header.contains("'shape': (2, 3, 4)"), "{header}");
     assert!(header.ends_with('\n'));
 
     let (shape, data) = read_npy(&path).expect("read back");
@@ -169,72 +153,24 @@ fn npy_bytes(major: u8, dict: &str, data: &[u8]) -> Vec<u8> {
 fn npy_reads_f8_and_v2_and_rejects_others() {
     let dir = temp_dir("npy-read");
     let path = dir.join("a.npy");
-    let f8: Vec<u8> = [1.5f64, -2.25, 1e-3]
-        .iter()
-        .flat_map(|v| v.to_le_bytes())
-        .collect();
-    std::fs::write(
-        &path,
-        npy_bytes(
-            2,
-            "{'descr': '<f8', 'fortran_order': False, 'shape': (3,), }\n",
-            &f8,
-        ),
-    )
-    .expect("write");
+    let f8: Vec<u8> = [1.5f64, -2.25, 1e-3].iter().flat_map(|v| v.to_le_bytes()).collect();
+    std::fs::write(&path, npy_bytes(2, "{'descr': '<f8', 'fortran_order': False, 'shape': (3,), }\n", &f8))
+        .expect("write");
     let (shape, data) = read_npy(&path).expect("f8 v2");
     assert_eq!(shape, vec![3]);
     assert_eq!(data, vec![1.5f32, -2.25, 1e-3f64 as f32]);
 
     let f4: Vec<u8> = [7.0f32].iter().flat_map(|v| v.to_le_bytes()).collect();
-    std::fs::write(
-        &path,
-        npy_bytes(
-            1,
-            "{\"shape\": (), \"fortran_order\": False, \"descr\": \"<f4\"}",
-            &f4,
-        ),
-    )
-    .expect("write");
+    std::fs::write(&path, npy_bytes(1, "{\"shape\": (), \"fortran_order\": False, \"descr\": \"<f4\"}", &f4))
+        .expect("write");
     assert_eq!(read_npy(&path).expect("scalar"), (vec![], vec![7.0]));
 
     let cases: [(Vec<u8>, &str); 7] = [
-        (
-            npy_bytes(
-                1,
-                "{'descr': '>f4', 'fortran_order': False, 'shape': (1,), }",
-                &f4,
-            ),
-            "dtype '>f4'",
-        ),
-        (
-            npy_bytes(
-                1,
-                "{'descr': '<i2', 'fortran_order': False, 'shape': (2,), }",
-                &f4,
-            ),
-            "dtype '<i2'",
-        ),
-        (
-            npy_bytes(
-                1,
-                "{'descr': '<f4', 'fortran_order': True, 'shape': (1,), }",
-                &f4,
-            ),
-            "Fortran",
-        ),
-        (
-            npy_bytes(
-                1,
-                "{'descr': '<f4', 'fortran_order': False, 'shape': (2,), }",
-                &f4,
-            ),
-            "needs 2 values",
-        ),
-        (
-            npy_bytes(1, "{'descr': '<f4', 'shape': (1,), }", &f4),
-            "fortran_order",
-        ),
+        (npy_bytes(1, "{'descr': '>f4', 'fortran_order': False, 'shape': (1,), }", &f4), "dtype '>f4'"),
+        (npy_bytes(1, "{'descr': '<i2', 'fortran_order': False, 'shape': (2,), }", &f4), "dtype '<i2'"),
+        (npy_bytes(1, "{'descr': '<f4', 'fortran_order': True, 'shape': (1,), }", &f4), "Fortran"),
+        (npy_bytes(1, "{'descr': '<f4', 'fortran_order': False, 'shape': (2,), }", &f4), "needs 2 values"),
+        (npy_bytes(1, "{'descr': '<f4', 'shape': (1,), }", &f4), "fortran_order"),
         (npy_bytes(4, "{}", &[]), "version 4"),
         (b"PK\x03\x04 not numpy".to_vec(), "magic"),
     ];
@@ -243,18 +179,12 @@ fn npy_reads_f8_and_v2_and_rejects_others() {
         let e = read_npy(&path).expect_err(want);
         assert!(matches!(e, ImageIoError::Npy { .. }), "{e:?}");
         let msg = e.to_string();
-        assert!(
-            msg.starts_with(&path.display().to_string()) && msg.contains(want),
-            "{msg} lacks {want}"
-        );
+        assert!(msg.starts_with(&path.display().to_string()) && msg.contains(want), "{msg} lacks {want}");
     }
     std::fs::write(&path, &b"\x93NUMPY\x01\x00\xff\x00{"[..]).expect("write");
     assert!(read_npy(&path).is_err());
     let e = read_npy(&dir.join("missing.npy")).expect_err("missing");
-    assert!(
-        matches!(e, ImageIoError::Io { .. }) && e.to_string().contains("missing.npy"),
-        "{e}"
-    );
+    assert!(matches!(e, ImageIoError::Io { .. }) && e.to_string().contains("missing.npy"), "{e}");
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -265,19 +195,12 @@ fn bad_images_and_formats_are_errors() {
     let e = write_image(&dir.join("x.jpg"), &img, [0.0; 3], false).expect_err("jpg");
     assert_eq!(
         e.to_string(),
-        format!(
-            "{}: unknown image format '.jpg': use .png or .npy",
-            dir.join("x.jpg").display()
-        )
+        format!("{}: unknown image format '.jpg': use .png or .npy", dir.join("x.jpg").display())
     );
     let e = write_image(&dir.join("x"), &img, [0.0; 3], false).expect_err("none");
     assert!(e.to_string().contains("(no extension)"), "{e}");
 
-    let short = Image {
-        width: 4,
-        height: 2,
-        pixels: vec![[0.0; 4]; 3],
-    };
+    let short = Image { width: 4, height: 2, pixels: vec![[0.0; 4]; 3] };
     for name in ["s.png", "s.npy"] {
         let e = write_image(&dir.join(name), &short, [0.0; 3], false).expect_err("short");
         assert!(matches!(e, ImageIoError::BadImage { .. }), "{e:?}");
@@ -287,18 +210,9 @@ fn bad_images_and_formats_are_errors() {
     assert!(write_png(&dir.join("e.png"), &empty, [0.0; 3], false).is_err());
     // An empty .npy is a valid array.
     write_npy(&dir.join("e.npy"), &empty, [0.0; 3]).expect("empty npy");
-    assert_eq!(
-        read_npy(&dir.join("e.npy")).expect("read"),
-        (vec![0, 0, 4], vec![])
-    );
+    assert_eq!(read_npy(&dir.join("e.npy")).expect("read"), (vec![0, 0, 4], vec![]));
 
-    let e = write_png(
-        &dir.join("no-such-dir").join("a.png"),
-        &img,
-        [0.0; 3],
-        false,
-    )
-    .expect_err("no dir");
+    let e = write_png(&dir.join("no-such-dir").join("a.png"), &img, [0.0; 3], false).expect_err("no dir");
     assert!(e.to_string().contains("no-such-dir"), "{e}");
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -306,10 +220,8 @@ fn bad_images_and_formats_are_errors() {
 #[test]
 fn reads_conformance_expected_images() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/conformance");
-    let cases: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(root.join("cases.json")).expect("cases.json"),
-    )
-    .expect("JSON");
+    let cases: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join("cases.json")).expect("cases.json")).expect("JSON");
     let cases = cases["cases"].as_array().expect("cases");
     assert!(!cases.is_empty());
     for case in cases {
@@ -322,9 +234,6 @@ fn reads_conformance_expected_images() {
         assert_eq!(data.len(), h * w * 4);
         assert!(data.iter().all(|v| v.is_finite()), "{name}");
         // Alpha is 1 - T, in [0, 1].
-        assert!(
-            data.chunks(4).all(|p| (0.0..=1.0).contains(&p[3])),
-            "{name}"
-        );
+        assert!(data.chunks(4).all(|p| (0.0..=1.0).contains(&p[3])), "{name}");
     }
 }

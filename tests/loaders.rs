@@ -59,14 +59,8 @@ fn expect_err(path: &Path, opts: &LoadOptions, needles: &[&str]) -> LoadError {
         Err(e) => e,
     };
     let text = err.to_string();
-    let file = path
-        .file_name()
-        .map(|f| f.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    assert!(
-        text.contains(&file),
-        "error does not name the file {file}: {text}"
-    );
+    let file = path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+    assert!(text.contains(&file), "error does not name the file {file}: {text}");
     for n in needles {
         assert!(text.contains(n), "error lacks '{n}': {text}");
     }
@@ -81,10 +75,7 @@ fn engine_raw_from_name() {
     assert_eq!(v.dims(), [256, 256, 128]);
     assert_eq!(v.dtype(), DType::U8);
     assert_eq!(v.spacing(), [1.0; 3]);
-    assert_eq!(
-        voxel_sha(&v),
-        "15cf29cdde69cd6c8b5ab9eeef4d1bb21f276056da4111cb5069ebfbe5b6ff90"
-    );
+    assert_eq!(voxel_sha(&v), "15cf29cdde69cd6c8b5ab9eeef4d1bb21f276056da4111cb5069ebfbe5b6ff90");
 }
 
 #[test]
@@ -93,10 +84,7 @@ fn tooth_nrrd_attached() {
     assert_eq!(v.dims(), [103, 94, 161]);
     assert_eq!(v.dtype(), DType::U8);
     assert_eq!(v.spacing(), [1.0; 3]);
-    assert_eq!(
-        voxel_sha(&v),
-        "1ae7d4681ad9b58c3778af0742f3c585354625a6aed232a181c93c669522172e"
-    );
+    assert_eq!(voxel_sha(&v), "1ae7d4681ad9b58c3778af0742f3c585354625a6aed232a181c93c669522172e");
 }
 
 #[test]
@@ -105,10 +93,7 @@ fn nucleon_nrrd_detached() {
     assert_eq!(v.dims(), [41, 41, 41]);
     assert_eq!(v.dtype(), DType::U8);
     assert_eq!(v.spacing(), [1.0; 3]);
-    assert_eq!(
-        voxel_sha(&v),
-        "6fe2992a994f6150d7300c3c5a143ba9e8aa4bb9f38c77ce0d9b512ebd286c60"
-    );
+    assert_eq!(voxel_sha(&v), "6fe2992a994f6150d7300c3c5a143ba9e8aa4bb9f38c77ce0d9b512ebd286c60");
 }
 
 #[test]
@@ -118,10 +103,7 @@ fn mni_nifti_gz() {
     assert_eq!(v.dtype(), DType::U8);
     assert_close(v.spacing(), [1.0; 3], 1e-6);
     assert!(v.scaling().is_none());
-    assert_eq!(
-        voxel_sha(&v),
-        "93f07d06eb443f305f93ecce3d695d2c02c1928dde60047fec3144656f4b55f7"
-    );
+    assert_eq!(voxel_sha(&v), "93f07d06eb443f305f93ecce3d695d2c02c1928dde60047fec3144656f4b55f7");
 }
 
 #[test]
@@ -130,13 +112,8 @@ fn ct_avm_nifti_scaled() {
     assert_eq!(v.dims(), [256, 242, 154]);
     assert_eq!(v.dtype(), DType::U8);
     assert_close(v.spacing(), [0.7199, 0.7209, 1.0], 1e-4);
-    assert_eq!(
-        voxel_sha(&v),
-        "a629f906cde0ff1916e62fb487e3975f6bbbc4c190fa329e306bf8fc5d11b71e"
-    );
-    let s = v
-        .scaling()
-        .unwrap_or_else(|| panic!("CT_AVM has scl_slope 2.2086"));
+    assert_eq!(voxel_sha(&v), "a629f906cde0ff1916e62fb487e3975f6bbbc4c190fa329e306bf8fc5d11b71e");
+    let s = v.scaling().unwrap_or_else(|| panic!("CT_AVM has scl_slope 2.2086"));
     assert!((s.slope - 2.2086).abs() < 1e-4, "slope {}", s.slope);
     assert_eq!(s.inter, 0.0);
     // Stored 0..255, so values 0..255·slope.
@@ -154,10 +131,7 @@ fn t2w_nifti_int16() {
     assert_close(v.spacing(), [1.0, 1.0, 2.0], 1e-4);
     assert!(v.scaling().is_none());
     assert_eq!(v.value_range(), (0.0, 4095.0));
-    assert_eq!(
-        voxel_sha(&v),
-        "70351051a53d5416121cb054e0275d063f411caafa3736d06d8618093946c733"
-    );
+    assert_eq!(voxel_sha(&v), "70351051a53d5416121cb054e0275d063f411caafa3736d06d8618093946c733");
 }
 
 /// The remaining files of `data/` with a voxel checksum in its README.
@@ -255,19 +229,12 @@ fn other_data_files() {
         assert_eq!(voxel_sha(&v), sha, "{name}");
     }
     assert_close(load_data("Iguana.nii.gz").spacing(), [0.1018; 3], 1e-4);
-    assert_close(
-        load_data("inia19-t1-brain.nii.gz").spacing(),
-        [0.5; 3],
-        1e-6,
-    );
+    assert_close(load_data("inia19-t1-brain.nii.gz").spacing(), [0.5; 3], 1e-6);
 }
 
 #[test]
 fn spacing_override_applies_to_every_format() {
-    let opts = LoadOptions {
-        spacing: Some([0.5, 2.0, 3.0]),
-        ..Default::default()
-    };
+    let opts = LoadOptions { spacing: Some([0.5, 2.0, 3.0]), ..Default::default() };
     for name in ["tooth.nrrd", "CT_AVM.nii.gz", "neghip_64x64x64_uint8.raw"] {
         let v = load(&Path::new(DATA).join(name), &opts).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(v.spacing(), [0.5, 2.0, 3.0], "{name}");
@@ -280,36 +247,20 @@ fn spacing_override_applies_to_every_format() {
 fn conformance_volumes() {
     let text = std::fs::read_to_string(Path::new(CONFORMANCE).join("cases.json"))
         .unwrap_or_else(|e| panic!("cases.json: {e}"));
-    let cases: serde_json::Value =
-        serde_json::from_str(&text).unwrap_or_else(|e| panic!("cases.json: {e}"));
-    let vols = cases["volumes"]
-        .as_object()
-        .unwrap_or_else(|| panic!("cases.json has no volumes"));
+    let cases: serde_json::Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("cases.json: {e}"));
+    let vols = cases["volumes"].as_object().unwrap_or_else(|| panic!("cases.json has no volumes"));
     let mut seen = Vec::new();
     for (name, meta) in vols {
         let path = Path::new(CONFORMANCE).join(meta["path"].as_str().unwrap_or_default());
         let v = load(&path, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
         let dims: Vec<usize> = meta["dims"]
             .as_array()
-            .map(|a| {
-                a.iter()
-                    .filter_map(|d| d.as_u64())
-                    .map(|d| d as usize)
-                    .collect()
-            })
+            .map(|a| a.iter().filter_map(|d| d.as_u64()).map(|d| d as usize).collect())
             .unwrap_or_default();
         assert_eq!(v.dims().to_vec(), dims, "{name}");
-        assert_eq!(
-            v.dtype().name(),
-            meta["dtype"].as_str().unwrap_or_default(),
-            "{name}"
-        );
+        assert_eq!(v.dtype().name(), meta["dtype"].as_str().unwrap_or_default(), "{name}");
         assert_eq!(v.spacing(), [1.0; 3], "{name}: raw files carry no spacing");
-        assert_eq!(
-            voxel_sha(&v),
-            meta["sha256"].as_str().unwrap_or_default(),
-            "{name}"
-        );
+        assert_eq!(voxel_sha(&v), meta["sha256"].as_str().unwrap_or_default(), "{name}");
         seen.push(v.dtype());
     }
     for t in [DType::U8, DType::U16, DType::I16, DType::F32] {
@@ -319,11 +270,8 @@ fn conformance_volumes() {
 
 #[test]
 fn conformance_i16_has_negative_values() {
-    let v = load(
-        &Path::new(CONFORMANCE).join("volumes/signed_24x20x16_i16.raw"),
-        &LoadOptions::default(),
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
+    let v = load(&Path::new(CONFORMANCE).join("volumes/signed_24x20x16_i16.raw"), &LoadOptions::default())
+        .unwrap_or_else(|e| panic!("{e}"));
     assert!(v.value_range().0 < 0.0);
 }
 
@@ -334,27 +282,19 @@ fn phantom_256_matches_data_file() {
     let v = phantom::figure1([256, 256, 256]);
     assert_eq!(v.dims(), [256; 3]);
     assert_eq!(v.dtype(), DType::U8);
-    assert_eq!(
-        voxel_sha(&v),
-        "f8b65821d196050b9a2daccfdb61fb11dd4eb1af1e565e32f72807c06f156a06"
-    );
+    assert_eq!(voxel_sha(&v), "f8b65821d196050b9a2daccfdb61fb11dd4eb1af1e565e32f72807c06f156a06");
 }
 
 #[test]
 fn phantom_40x36x32_matches_conformance() {
     let v = phantom::figure1([40, 36, 32]);
-    assert_eq!(
-        voxel_sha(&v),
-        "ae110710b6f2353d23757ce3bb59ab40fccf0b54bfee8821289dea1c882bd124"
-    );
+    assert_eq!(voxel_sha(&v), "ae110710b6f2353d23757ce3bb59ab40fccf0b54bfee8821289dea1c882bd124");
 }
 
 #[test]
 fn phantom_values() {
     let v = phantom::figure1([64, 64, 64]);
-    let Voxels::U8(d) = v.voxels() else {
-        panic!("phantom is u8")
-    };
+    let Voxels::U8(d) = v.voxels() else { panic!("phantom is u8") };
     assert_eq!(d[v.index(0, 0, 0)], 0, "corner is background");
     assert!(d.contains(&100) && d.contains(&200));
 }
@@ -374,29 +314,14 @@ fn u16_bytes(vals: &[u16], endian: Endian) -> Vec<u8> {
 fn raw_big_endian_u16_round_trip() {
     let vals: Vec<u16> = (0..2 * 3 * 4).map(|i| (i * 2749 + 1) as u16).collect();
     let path = write_temp("be.raw", &u16_bytes(&vals, Endian::Big));
-    let opts = LoadOptions {
-        dims: Some([2, 3, 4]),
-        dtype: Some(DType::U16),
-        endian: Endian::Big,
-        ..Default::default()
-    };
+    let opts =
+        LoadOptions { dims: Some([2, 3, 4]), dtype: Some(DType::U16), endian: Endian::Big, ..Default::default() };
     let v = load(&path, &opts).unwrap_or_else(|e| panic!("{e}"));
-    let Voxels::U16(got) = v.voxels() else {
-        panic!("expected u16")
-    };
+    let Voxels::U16(got) = v.voxels() else { panic!("expected u16") };
     assert_eq!(got, &vals);
     // The same bytes read little-endian are byte-swapped.
-    let le = load(
-        &path,
-        &LoadOptions {
-            endian: Endian::Little,
-            ..opts
-        },
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
-    let Voxels::U16(swapped) = le.voxels() else {
-        panic!("expected u16")
-    };
+    let le = load(&path, &LoadOptions { endian: Endian::Little, ..opts }).unwrap_or_else(|e| panic!("{e}"));
+    let Voxels::U16(swapped) = le.voxels() else { panic!("expected u16") };
     assert_eq!(swapped[1], vals[1].swap_bytes());
 }
 
@@ -405,71 +330,28 @@ fn raw_header_skip() {
     let mut bytes = b"HEADER!".to_vec();
     bytes.extend(0u8..27);
     let path = write_temp("skip_3x3x3_u8.raw", &bytes);
-    let v = load(
-        &path,
-        &LoadOptions {
-            header: 7,
-            ..Default::default()
-        },
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
-    let Voxels::U8(got) = v.voxels() else {
-        panic!("expected u8")
-    };
+    let v = load(&path, &LoadOptions { header: 7, ..Default::default() }).unwrap_or_else(|e| panic!("{e}"));
+    let Voxels::U8(got) = v.voxels() else { panic!("expected u8") };
     assert_eq!(got, &(0u8..27).collect::<Vec<_>>());
 }
 
 #[test]
 fn raw_options_override_name() {
     let path = write_temp("vol_4x4x4_u8.raw", &[7u8; 64]);
-    let opts = LoadOptions {
-        dtype: Some(DType::U16),
-        ..Default::default()
-    };
-    expect_err(
-        &path,
-        &opts,
-        &["truncated", "expected 128 bytes", "found 64", "4x4x4 u16"],
-    );
-    let opts = LoadOptions {
-        dims: Some([2, 4, 8]),
-        ..Default::default()
-    };
-    assert_eq!(
-        load(&path, &opts)
-            .map(|v| v.dims())
-            .unwrap_or_else(|e| panic!("{e}")),
-        [2, 4, 8]
-    );
-    let opts = LoadOptions {
-        dims: Some([4, 4, 2]),
-        dtype: Some(DType::I16),
-        ..Default::default()
-    };
-    assert_eq!(
-        load(&path, &opts)
-            .map(|v| v.dtype())
-            .unwrap_or_else(|e| panic!("{e}")),
-        DType::I16
-    );
+    let opts = LoadOptions { dtype: Some(DType::U16), ..Default::default() };
+    expect_err(&path, &opts, &["truncated", "expected 128 bytes", "found 64", "4x4x4 u16"]);
+    let opts = LoadOptions { dims: Some([2, 4, 8]), ..Default::default() };
+    assert_eq!(load(&path, &opts).map(|v| v.dims()).unwrap_or_else(|e| panic!("{e}")), [2, 4, 8]);
+    let opts = LoadOptions { dims: Some([4, 4, 2]), dtype: Some(DType::I16), ..Default::default() };
+    assert_eq!(load(&path, &opts).map(|v| v.dtype()).unwrap_or_else(|e| panic!("{e}")), DType::I16);
 }
 
 #[test]
 fn raw_short_type_names() {
     let path = write_temp("f_2x2x2_f32.raw", &[0u8; 32]);
-    assert_eq!(
-        load(&path, &LoadOptions::default())
-            .map(|v| v.dtype())
-            .unwrap_or_else(|e| panic!("{e}")),
-        DType::F32
-    );
+    assert_eq!(load(&path, &LoadOptions::default()).map(|v| v.dtype()).unwrap_or_else(|e| panic!("{e}")), DType::F32);
     let path = write_temp("s_2x2x2_int16.raw", &[0u8; 16]);
-    assert_eq!(
-        load(&path, &LoadOptions::default())
-            .map(|v| v.dtype())
-            .unwrap_or_else(|e| panic!("{e}")),
-        DType::I16
-    );
+    assert_eq!(load(&path, &LoadOptions::default()).map(|v| v.dtype()).unwrap_or_else(|e| panic!("{e}")), DType::I16);
 }
 
 // --------------------------------------------------------------- raw errors
@@ -477,45 +359,21 @@ fn raw_short_type_names() {
 #[test]
 fn raw_truncated() {
     let path = write_temp("trunc_4x4x4_u8.raw", &[0u8; 60]);
-    expect_err(
-        &path,
-        &LoadOptions::default(),
-        &[
-            "truncated",
-            "expected 64 bytes after a 0-byte header",
-            "found 60",
-        ],
-    );
+    expect_err(&path, &LoadOptions::default(), &["truncated", "expected 64 bytes after a 0-byte header", "found 60"]);
 }
 
 #[test]
 fn raw_oversized() {
     let path = write_temp("big_4x4x4_u16.raw", &[0u8; 130]);
-    expect_err(
-        &path,
-        &LoadOptions::default(),
-        &["oversized", "expected 128 bytes", "found 130"],
-    );
+    expect_err(&path, &LoadOptions::default(), &["oversized", "expected 128 bytes", "found 130"]);
 }
 
 #[test]
 fn raw_dims_not_matching() {
     let path = write_temp("nodims.raw", &[0u8; 64]);
-    let opts = LoadOptions {
-        dims: Some([5, 5, 5]),
-        dtype: Some(DType::U8),
-        ..Default::default()
-    };
-    expect_err(
-        &path,
-        &opts,
-        &["truncated", "expected 125 bytes", "found 64", "5x5x5"],
-    );
-    let opts = LoadOptions {
-        dims: Some([2, 2, 2]),
-        dtype: Some(DType::U8),
-        ..Default::default()
-    };
+    let opts = LoadOptions { dims: Some([5, 5, 5]), dtype: Some(DType::U8), ..Default::default() };
+    expect_err(&path, &opts, &["truncated", "expected 125 bytes", "found 64", "5x5x5"]);
+    let opts = LoadOptions { dims: Some([2, 2, 2]), dtype: Some(DType::U8), ..Default::default() };
     expect_err(&path, &opts, &["oversized", "expected 8 bytes", "found 64"]);
 }
 
@@ -523,10 +381,7 @@ fn raw_dims_not_matching() {
 fn raw_missing_dims_or_type() {
     let path = write_temp("plain.raw", &[0u8; 8]);
     expect_err(&path, &LoadOptions::default(), &["--dims"]);
-    let opts = LoadOptions {
-        dims: Some([2, 2, 2]),
-        ..Default::default()
-    };
+    let opts = LoadOptions { dims: Some([2, 2, 2]), ..Default::default() };
     expect_err(&path, &opts, &["--dtype"]);
 }
 
@@ -539,14 +394,7 @@ fn raw_unknown_dtype() {
 #[test]
 fn raw_header_beyond_end() {
     let path = write_temp("hdr_2x2x2_u8.raw", &[0u8; 8]);
-    expect_err(
-        &path,
-        &LoadOptions {
-            header: 100,
-            ..Default::default()
-        },
-        &["header of 100 bytes", "beyond the end"],
-    );
+    expect_err(&path, &LoadOptions { header: 100, ..Default::default() }, &["header of 100 bytes", "beyond the end"]);
 }
 
 #[test]
@@ -572,14 +420,7 @@ fn raw_nan_rejected() {
 // -------------------------------------------------------------------- NIfTI
 
 /// A minimal NIfTI-1 single-file header (352 bytes, vox_offset 352).
-fn nifti_header(
-    dims: [i16; 3],
-    datatype: i16,
-    bitpix: i16,
-    pixdim: [f32; 3],
-    slope: f32,
-    big: bool,
-) -> Vec<u8> {
+fn nifti_header(dims: [i16; 3], datatype: i16, bitpix: i16, pixdim: [f32; 3], slope: f32, big: bool) -> Vec<u8> {
     let mut h = vec![0u8; 352];
     let put = |h: &mut Vec<u8>, at: usize, b: &[u8]| h[at..at + b.len()].copy_from_slice(b);
     let i32b = |v: i32| {
@@ -628,15 +469,9 @@ fn nifti_big_endian_u16_plain() {
     let path = write_temp("be.nii", &bytes);
     let v = load(&path, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(v.dims(), [2, 3, 4]);
-    assert_eq!(
-        v.spacing(),
-        [0.5, 1.0, 1.0],
-        "non-positive or NaN pixdim becomes 1"
-    );
+    assert_eq!(v.spacing(), [0.5, 1.0, 1.0], "non-positive or NaN pixdim becomes 1");
     assert!(v.scaling().is_none(), "slope 0 means no scaling");
-    let Voxels::U16(got) = v.voxels() else {
-        panic!("expected u16")
-    };
+    let Voxels::U16(got) = v.voxels() else { panic!("expected u16") };
     assert_eq!(got, &vals);
 }
 
@@ -679,10 +514,7 @@ fn nifti_truncated_gzip_stream() {
     let gz = gzip(&bytes);
     let path = write_temp("cut.nii.gz", &gz[..gz.len() - 20]);
     let err = expect_err(&path, &LoadOptions::default(), &[]);
-    assert!(
-        err.msg.contains("corrupt gzip data") || err.msg.contains("truncated"),
-        "{err}"
-    );
+    assert!(err.msg.contains("corrupt gzip data") || err.msg.contains("truncated"), "{err}");
 }
 
 #[test]
@@ -690,17 +522,9 @@ fn nifti_truncated_data() {
     let mut bytes = nifti_header([4, 4, 4], 4, 16, [1.0; 3], 1.0, false);
     bytes.extend([0u8; 100]);
     let path = write_temp("short.nii", &bytes);
-    expect_err(
-        &path,
-        &LoadOptions::default(),
-        &["truncated", "expected 128 bytes", "found 100"],
-    );
+    expect_err(&path, &LoadOptions::default(), &["truncated", "expected 128 bytes", "found 100"]);
     let path = write_temp("short.nii.gz", &gzip(&bytes));
-    expect_err(
-        &path,
-        &LoadOptions::default(),
-        &["truncated", "expected 128 bytes", "found 100"],
-    );
+    expect_err(&path, &LoadOptions::default(), &["truncated", "expected 128 bytes", "found 100"]);
 }
 
 #[test]
@@ -723,11 +547,7 @@ fn nifti_unsupported_datatype() {
     let mut bytes = nifti_header([2, 2, 2], 64, 64, [1.0; 3], 1.0, false);
     bytes.extend([0u8; 64]);
     let path = write_temp("f64.nii", &bytes);
-    expect_err(
-        &path,
-        &LoadOptions::default(),
-        &["unsupported NIfTI datatype 64 (float64)"],
-    );
+    expect_err(&path, &LoadOptions::default(), &["unsupported NIfTI datatype 64 (float64)"]);
 }
 
 #[test]
@@ -758,9 +578,7 @@ fn nrrd_gzip_big_endian_i16() {
     let v = load(&path, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(v.dims(), [2, 3, 4]);
     assert_eq!(v.spacing(), [0.5, 2.0, 3.0]);
-    let Voxels::I16(got) = v.voxels() else {
-        panic!("expected i16")
-    };
+    let Voxels::I16(got) = v.voxels() else { panic!("expected i16") };
     assert_eq!(got, &vals);
 }
 
@@ -769,10 +587,7 @@ fn nrrd_detached_with_skips() {
     let mut data = b"line one\nline two\nXXXX".to_vec();
     data.extend(0u8..8);
     let data_path = write_temp("payload.bin", &data);
-    let file = data_path
-        .file_name()
-        .map(|f| f.to_string_lossy().into_owned())
-        .unwrap_or_default();
+    let file = data_path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
     let header = format!(
         "NRRD0005\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nspacings: 1 2 nan\n\
          data file: {file}\nline skip: 2\nbyte skip: 4\nencoding: raw\n"
@@ -781,9 +596,7 @@ fn nrrd_detached_with_skips() {
     std::fs::write(&path, header).unwrap_or_else(|e| panic!("{e}"));
     let v = load(&path, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(v.spacing(), [1.0, 2.0, 1.0]);
-    let Voxels::U8(got) = v.voxels() else {
-        panic!("expected u8")
-    };
+    let Voxels::U8(got) = v.voxels() else { panic!("expected u8") };
     assert_eq!(got, &(0u8..8).collect::<Vec<_>>());
 }
 
@@ -801,55 +614,22 @@ fn nrrd_corrupt_gzip() {
 fn nrrd_truncated_and_trailing() {
     let header = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: raw\n\n";
     let path = write_temp("short.nrrd", &nrrd(header, &[0u8; 50]));
-    expect_err(
-        &path,
-        &LoadOptions::default(),
-        &["truncated", "expected 64 bytes", "found 50"],
-    );
+    expect_err(&path, &LoadOptions::default(), &["truncated", "expected 64 bytes", "found 50"]);
     let path = write_temp("long.nrrd", &nrrd(header, &[0u8; 70]));
-    expect_err(
-        &path,
-        &LoadOptions::default(),
-        &["trailing data", "6 bytes"],
-    );
-    let path = write_temp(
-        "longgz.nrrd",
-        &nrrd(&header.replace("raw", "gzip"), &gzip(&[0u8; 70])),
-    );
-    expect_err(
-        &path,
-        &LoadOptions::default(),
-        &["trailing data", "6 bytes"],
-    );
+    expect_err(&path, &LoadOptions::default(), &["trailing data", "6 bytes"]);
+    let path = write_temp("longgz.nrrd", &nrrd(&header.replace("raw", "gzip"), &gzip(&[0u8; 70])));
+    expect_err(&path, &LoadOptions::default(), &["trailing data", "6 bytes"]);
 }
 
 #[test]
 fn nrrd_header_errors() {
     let cases: [(&str, &str); 7] = [
-        (
-            "NRRD0004\ntype: double\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n\n",
-            "unsupported NRRD type 'double'",
-        ),
-        (
-            "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 1 1 1\nencoding: bzip2\n\n",
-            "unsupported NRRD encoding 'bzip2'",
-        ),
-        (
-            "NRRD0004\ntype: uchar\ndimension: 2\nsizes: 1 1\nencoding: raw\n\n",
-            "unsupported NRRD dimension 2",
-        ),
-        (
-            "NRRD0004\ntype: uchar\ndimension: 3\nencoding: raw\n\n",
-            "missing required NRRD field 'sizes'",
-        ),
-        (
-            "NRRD0004\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n\n",
-            "missing required NRRD field 'type'",
-        ),
-        (
-            "NRRD0004\ntype: short\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n\n",
-            "missing NRRD field 'endian'",
-        ),
+        ("NRRD0004\ntype: double\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n\n", "unsupported NRRD type 'double'"),
+        ("NRRD0004\ntype: uchar\ndimension: 3\nsizes: 1 1 1\nencoding: bzip2\n\n", "unsupported NRRD encoding 'bzip2'"),
+        ("NRRD0004\ntype: uchar\ndimension: 2\nsizes: 1 1\nencoding: raw\n\n", "unsupported NRRD dimension 2"),
+        ("NRRD0004\ntype: uchar\ndimension: 3\nencoding: raw\n\n", "missing required NRRD field 'sizes'"),
+        ("NRRD0004\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n\n", "missing required NRRD field 'type'"),
+        ("NRRD0004\ntype: short\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n\n", "missing NRRD field 'endian'"),
         ("P5\n2 2\n255\n", "not a NRRD file"),
     ];
     for (i, (header, needle)) in cases.iter().enumerate() {
@@ -860,12 +640,7 @@ fn nrrd_header_errors() {
 
 #[test]
 fn nrrd_missing_data_file() {
-    let header =
-        "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 1 1 1\nencoding: raw\ndatafile: nowhere.raw\n";
+    let header = "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 1 1 1\nencoding: raw\ndatafile: nowhere.raw\n";
     let path = write_temp("lost.nhdr", header.as_bytes());
-    expect_err(
-        &path,
-        &LoadOptions::default(),
-        &["cannot read the data file"],
-    );
+    expect_err(&path, &LoadOptions::default(), &["cannot read the data file"]);
 }

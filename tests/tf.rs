@@ -3,31 +3,17 @@
 
 use std::path::PathBuf;
 
-use ocray::tf::{
-    load, parse_str, preset, presets, ControlPoint, TfError, TfValues, TransferFunction,
-};
+use ocray::tf::{load, parse_str, preset, presets, ControlPoint, TfError, TfValues, TransferFunction};
 
 /// `../shared` next to the repository (SPEC 9's layout).
 fn shared(rel: &str) -> PathBuf {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("..")
-        .join("shared")
-        .join(rel);
-    assert!(
-        p.exists(),
-        "{} is missing: these tests read ../shared",
-        p.display()
-    );
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join("shared").join(rel);
+    assert!(p.exists(), "{} is missing: these tests read ../shared", p.display());
     p
 }
 
 fn pts(list: &[[f64; 5]]) -> Vec<ControlPoint> {
-    list.iter()
-        .map(|p| ControlPoint {
-            s: p[0],
-            rgba: [p[1], p[2], p[3], p[4]],
-        })
-        .collect()
+    list.iter().map(|p| ControlPoint { s: p[0], rgba: [p[1], p[2], p[3], p[4]] }).collect()
 }
 
 fn tf(list: &[[f64; 5]]) -> TransferFunction {
@@ -92,10 +78,7 @@ fn spec_file_is_read_exactly() {
     ]);
     assert_eq!(t.points(), &want[..]);
     // lo, hi do not touch positions in s.
-    assert_eq!(
-        load(&shared("conformance/tfs/phantom.json"), 7.0, 9.0).expect("phantom"),
-        t
-    );
+    assert_eq!(load(&shared("conformance/tfs/phantom.json"), 7.0, 9.0).expect("phantom"), t);
 }
 
 #[test]
@@ -115,11 +98,7 @@ fn paraview_merges_colour_and_opacity_breakpoints() {
     let text = r#"{"RGBPoints": [0, 0, 0, 0, 100, 1, 0.5, 0],
                    "Points": [0, 0, 0.5, 0, 50, 0.8, 0.5, 0, 100, 0.2, 0.5, 0]}"#;
     let t = parse_str(text, 0.0, 100.0).expect("merge");
-    let want = tf(&[
-        [0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.5, 0.5, 0.25, 0.0, 0.8],
-        [1.0, 1.0, 0.5, 0.0, 0.2],
-    ]);
+    let want = tf(&[[0.0, 0.0, 0.0, 0.0, 0.0], [0.5, 0.5, 0.25, 0.0, 0.8], [1.0, 1.0, 0.5, 0.0, 0.2]]);
     assert_same(&t, &want, 1e-15);
     assert_eq!(t.points().len(), 3);
 }
@@ -143,9 +122,7 @@ fn paraview_list_takes_first_and_warnings_do_not_fail() {
     let (_, warnings) = TransferFunction::parse_with_warnings(text, None, 0.0, 1.0).expect("list");
     assert_eq!(warnings.len(), 2, "{warnings:?}");
     assert!(warnings.iter().any(|w| w.contains("Diverging")));
-    assert!(warnings
-        .iter()
-        .any(|w| w.contains("midpoint") && w.contains("point 1")));
+    assert!(warnings.iter().any(|w| w.contains("midpoint") && w.contains("point 1")));
     let (_, none) = TransferFunction::parse_with_warnings(
         &std::fs::read_to_string(shared("conformance/tfs/paraview_phantom.json")).expect("read"),
         None,
@@ -181,15 +158,8 @@ fn paraview_inverted_ramp() {
     assert!(s.windows(2).all(|w| w[0] <= w[1]), "{s:?}");
     for x in [0.0, 10.0, 39.0, 41.0, 75.0, 100.0] {
         let v = t.eval(1.0 - x / 100.0);
-        let a = if x < 40.0 {
-            0.2 * x / 40.0
-        } else {
-            0.6 + 0.4 * (x - 40.0) / 60.0
-        };
-        assert!(
-            (v[0] - x / 100.0).abs() < 1e-12 && (v[3] - a).abs() < 1e-12,
-            "x = {x}: {v:?}"
-        );
+        let a = if x < 40.0 { 0.2 * x / 40.0 } else { 0.6 + 0.4 * (x - 40.0) / 60.0 };
+        assert!((v[0] - x / 100.0).abs() < 1e-12 && (v[3] - a).abs() < 1e-12, "x = {x}: {v:?}");
     }
     // At the step (s = 0.6) the smaller-x (larger-s) side holds.
     assert!((t.eval(0.6)[3] - 0.2).abs() < 1e-12);
@@ -207,30 +177,12 @@ fn paraview_points_outside_range_are_clipped() {
     for i in 0..=100 {
         let s = i as f64 / 100.0;
         let x = 200.0 * s;
-        let a = if x <= 100.0 {
-            (x + 100.0) / 200.0
-        } else {
-            (300.0 - x) / 200.0
-        };
-        let want = [
-            (x + 100.0) / 400.0,
-            (x + 100.0) / 400.0,
-            (x + 100.0) / 400.0,
-            a,
-        ];
-        assert!(
-            close(t.eval(s), want, 1e-12),
-            "s = {s}: {:?} vs {want:?}",
-            t.eval(s)
-        );
+        let a = if x <= 100.0 { (x + 100.0) / 200.0 } else { (300.0 - x) / 200.0 };
+        let want = [(x + 100.0) / 400.0, (x + 100.0) / 400.0, (x + 100.0) / 400.0, a];
+        assert!(close(t.eval(s), want, 1e-12), "s = {s}: {:?} vs {want:?}", t.eval(s));
     }
     // Entirely outside: constant.
-    let t = parse_str(
-        r#"{"RGBPoints": [300, 0.2, 0.4, 0.6, 400, 1, 1, 1]}"#,
-        0.0,
-        200.0,
-    )
-    .expect("above");
+    let t = parse_str(r#"{"RGBPoints": [300, 0.2, 0.4, 0.6, 400, 1, 1, 1]}"#, 0.0, 200.0).expect("above");
     assert_eq!(t.points().len(), 1);
     assert_eq!(t.eval(0.5), [0.2, 0.4, 0.6, 1.0]);
 }
@@ -250,14 +202,10 @@ fn err_range(text: &str, lo: f64, hi: f64) -> TfError {
 fn tf_values_override_the_format() {
     // SPEC points read as data values 0..200: s = x/200.
     let text = r#"{"points": [[0, 0, 0, 0, 0], [100, 1, 1, 1, 1]]}"#;
-    let (t, _) = TransferFunction::parse_with_warnings(text, Some(TfValues::Data), 0.0, 200.0)
-        .expect("data");
+    let (t, _) = TransferFunction::parse_with_warnings(text, Some(TfValues::Data), 0.0, 200.0).expect("data");
     assert_eq!(t.eval(0.25), [0.5, 0.5, 0.5, 0.5]);
     assert_eq!(t.eval(0.75), [1.0, 1.0, 1.0, 1.0]);
-    assert!(
-        parse_str(text, 0.0, 200.0).is_err(),
-        "s = 100 is outside [0, 1]"
-    );
+    assert!(parse_str(text, 0.0, 200.0).is_err(), "s = 100 is outside [0, 1]");
     assert_eq!("data".parse::<TfValues>(), Ok(TfValues::Data));
     assert_eq!("s".parse::<TfValues>(), Ok(TfValues::S));
     assert!("x".parse::<TfValues>().is_err());
@@ -266,21 +214,8 @@ fn tf_values_override_the_format() {
 #[test]
 fn bad_files_are_rejected_with_the_point_named() {
     let e = err(r#"{"points": [[0, 0, 0, 0, 0], [0.4, 0, 0, 0, 0], [0.2, 0, 0, 0, 0]]}"#);
-    assert!(
-        matches!(
-            e,
-            TfError::Unsorted {
-                index: 3,
-                prev_index: 2,
-                ..
-            }
-        ),
-        "{e:?}"
-    );
-    assert_eq!(
-        e.to_string(),
-        "point 3 (s = 0.2) is before point 2 (s = 0.4): points must be sorted by s"
-    );
+    assert!(matches!(e, TfError::Unsorted { index: 3, prev_index: 2, .. }), "{e:?}");
+    assert_eq!(e.to_string(), "point 3 (s = 0.2) is before point 2 (s = 0.4): points must be sorted by s");
 
     let e = err(r#"{"points": [[0, 0, 0, 0, 0], [0.5, 0, 0, 0, 1.5]]}"#);
     assert_eq!(e.to_string(), "point 2: opacity 1.5 is outside [0, 1]");
@@ -293,13 +228,7 @@ fn bad_files_are_rejected_with_the_point_named() {
     assert_eq!(err(r#"{"points": []}"#).to_string(), "no control points");
     assert!(matches!(err(r#"{"RGBPoints": []}"#), TfError::Empty));
 
-    for text in [
-        "",
-        "{",
-        "points: 1",
-        r#"{"points": [[0, 0, 0, 0, NaN]]}"#,
-        r#"{"points": [[0, 0, 0, 0, 1e400]]}"#,
-    ] {
+    for text in ["", "{", "points: 1", r#"{"points": [[0, 0, 0, 0, NaN]]}"#, r#"{"points": [[0, 0, 0, 0, 1e400]]}"#] {
         let e = err(text);
         assert!(matches!(e, TfError::NotJson(_)), "{text}: {e:?}");
         assert!(e.to_string().starts_with("not JSON: "), "{e}");
@@ -308,50 +237,34 @@ fn bad_files_are_rejected_with_the_point_named() {
     let e = err(r#"{"points": [[0, 0, 0, 0, "NaN"]]}"#);
     assert_eq!(e.to_string(), "point 1: opacity is \"NaN\", not a number");
     let e = err(r#"{"points": [[0, 0, 0, 0]]}"#);
-    assert!(
-        e.to_string().starts_with("point 1: expected 5 numbers"),
-        "{e}"
-    );
+    assert!(e.to_string().starts_with("point 1: expected 5 numbers"), "{e}");
     assert!(matches!(err("[]"), TfError::Format(_)));
     assert!(matches!(err("{}"), TfError::Format(_)));
     assert!(matches!(err("3"), TfError::Format(_)));
 
     let e = err(r#"{"RGBPoints": [0, 0, 0, 0, 200, 0, 2, 0]}"#);
-    assert_eq!(
-        e.to_string(),
-        "RGBPoints point 2: green 2 is outside [0, 1]"
-    );
+    assert_eq!(e.to_string(), "RGBPoints point 2: green 2 is outside [0, 1]");
     let e = err(r#"{"RGBPoints": [0, 0, 0, 0, 200, 0, 1, 0, 100, 0, 0, 0]}"#);
     assert_eq!(
         e.to_string(),
         "RGBPoints point 3 (x = 100) is before RGBPoints point 2 (x = 200): points must be sorted by x"
     );
     let e = err(r#"{"RGBPoints": [0, 0, 0, 0], "Points": [0, 1.5, 0.5, 0]}"#);
-    assert_eq!(
-        e.to_string(),
-        "Points point 1: opacity 1.5 is outside [0, 1]"
-    );
+    assert_eq!(e.to_string(), "Points point 1: opacity 1.5 is outside [0, 1]");
     let e = err(r#"{"RGBPoints": [0, 0, 0, 0, 1]}"#);
     assert!(e.to_string().contains("multiple of 4"), "{e}");
 }
 
 #[test]
 fn nan_and_infinity_are_named() {
-    let e = TransferFunction::from_points(pts(&[
-        [0.0, 0.0, 0.0, 0.0, 0.0],
-        [0.5, 0.0, f64::NAN, 0.0, 0.0],
-    ]))
-    .expect_err("NaN accepted");
+    let e = TransferFunction::from_points(pts(&[[0.0, 0.0, 0.0, 0.0, 0.0], [0.5, 0.0, f64::NAN, 0.0, 0.0]]))
+        .expect_err("NaN accepted");
     assert_eq!(e.to_string(), "point 2: green is NaN, not a finite number");
-    let e = TransferFunction::from_points(pts(&[[f64::INFINITY, 0.0, 0.0, 0.0, 0.0]]))
-        .expect_err("inf accepted");
+    let e = TransferFunction::from_points(pts(&[[f64::INFINITY, 0.0, 0.0, 0.0, 0.0]])).expect_err("inf accepted");
     assert_eq!(e.to_string(), "point 1: s is inf, not a finite number");
     // NaN s must not slip through the sortedness check either.
-    let e = TransferFunction::from_points(pts(&[
-        [0.0, 0.0, 0.0, 0.0, 0.0],
-        [f64::NAN, 0.0, 0.0, 0.0, 0.0],
-    ]))
-    .expect_err("NaN s accepted");
+    let e = TransferFunction::from_points(pts(&[[0.0, 0.0, 0.0, 0.0, 0.0], [f64::NAN, 0.0, 0.0, 0.0, 0.0]]))
+        .expect_err("NaN s accepted");
     assert!(matches!(e, TfError::NotFinite { index: 2, .. }), "{e:?}");
     assert!(TransferFunction::from_points(Vec::new()).is_err());
 }
@@ -361,44 +274,26 @@ fn errors_from_files_name_the_file() {
     let dir = std::env::temp_dir().join(format!("ocray-tf-test-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let path = dir.join("tf.json");
-    std::fs::write(
-        &path,
-        r#"{"points": [[0, 0, 0, 0, 0], [0.4, 0, 0, 0, 0], [0.2, 0, 0, 0, 0]]}"#,
-    )
-    .expect("write");
+    std::fs::write(&path, r#"{"points": [[0, 0, 0, 0, 0], [0.4, 0, 0, 0, 0], [0.2, 0, 0, 0, 0]]}"#).expect("write");
     let e = load(&path, 0.0, 1.0).expect_err("unsorted accepted");
     assert_eq!(
         e.to_string(),
-        format!(
-            "{}: point 3 (s = 0.2) is before point 2 (s = 0.4): points must be sorted by s",
-            path.display()
-        )
+        format!("{}: point 3 (s = 0.2) is before point 2 (s = 0.4): points must be sorted by s", path.display())
     );
     assert!(matches!(e.problem(), TfError::Unsorted { .. }));
     std::fs::write(&path, "not json").expect("write");
     let e = load(&path, 0.0, 1.0).expect_err("text accepted");
-    assert!(
-        e.to_string()
-            .starts_with(&format!("{}: not JSON: ", path.display())),
-        "{e}"
-    );
+    assert!(e.to_string().starts_with(&format!("{}: not JSON: ", path.display())), "{e}");
     assert!(!e.to_string().contains('\n'));
     let missing = dir.join("missing.json");
     let e = load(&missing, 0.0, 1.0).expect_err("missing file accepted");
-    assert!(
-        e.to_string()
-            .starts_with(&format!("{}: cannot read: ", missing.display())),
-        "{e}"
-    );
+    assert!(e.to_string().starts_with(&format!("{}: cannot read: ", missing.display())), "{e}");
 
     // Warnings name the file too.
     std::fs::write(&path, r#"{"ColorSpace": "Lab", "RGBPoints": [0, 0, 0, 0]}"#).expect("write");
     let (_, w) = TransferFunction::load_with_warnings(&path, None, 0.0, 1.0).expect("Lab");
     assert_eq!(w.len(), 1);
-    assert!(
-        w[0].starts_with(&format!("{}: ColorSpace 'Lab'", path.display())),
-        "{w:?}"
-    );
+    assert!(w[0].starts_with(&format!("{}: ColorSpace 'Lab'", path.display())), "{w:?}");
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -416,10 +311,7 @@ fn eval_is_exact_at_and_between_points() {
     for i in 0..=40 {
         let s = 0.25 + 0.5 * i as f64 / 40.0;
         let w = (s - 0.25) / 0.5;
-        assert!(
-            close(t.eval(s), [w, 0.25 + 0.5 * w, 1.0 - w, 0.5 * w], 1e-15),
-            "s = {s}"
-        );
+        assert!(close(t.eval(s), [w, 0.25 + 0.5 * w, 1.0 - w, 0.5 * w], 1e-15), "s = {s}");
     }
 }
 
@@ -444,11 +336,7 @@ fn steps_are_right_continuous() {
     assert_eq!(t.eval(1.0)[3], 0.9);
     assert!((t.eval(1.0 - 1e-12)[3] - 0.5).abs() < 1e-11);
     // Three points on one s: the last holds.
-    let t = tf(&[
-        [0.5, 0.0, 0.0, 0.0, 0.1],
-        [0.5, 0.0, 0.0, 0.0, 0.7],
-        [0.5, 0.0, 0.0, 0.0, 0.4],
-    ]);
+    let t = tf(&[[0.5, 0.0, 0.0, 0.0, 0.1], [0.5, 0.0, 0.0, 0.0, 0.7], [0.5, 0.0, 0.0, 0.0, 0.4]]);
     assert_eq!(t.eval(0.5)[3], 0.4);
     assert_eq!(t.eval(0.4)[3], 0.1);
 }
@@ -481,16 +369,9 @@ fn to_json_round_trips() {
     for name in presets().iter().map(|p| p.name) {
         let t = preset(name).expect("preset");
         let text = t.to_json();
-        assert_eq!(
-            parse_str(&text, 0.0, 1.0).expect("round trip"),
-            t,
-            "{name}:\n{text}"
-        );
+        assert_eq!(parse_str(&text, 0.0, 1.0).expect("round trip"), t, "{name}:\n{text}");
     }
-    let t = tf(&[
-        [0.0, 0.1, 0.2, 0.3, 1e-20],
-        [1.0 / 3.0, 1.0, 1.0, 1.0, 0.123456789012345],
-    ]);
+    let t = tf(&[[0.0, 0.1, 0.2, 0.3, 1e-20], [1.0 / 3.0, 1.0, 1.0, 1.0, 0.123456789012345]]);
     assert_eq!(parse_str(&t.to_json(), 0.0, 1.0).expect("round trip"), t);
 }
 

@@ -53,7 +53,7 @@ struct Cli {
 enum Command {
     /// Render a volume (or, with none, the built-in Figure 1 phantom) to PNG / .npy.
     #[command(after_help = EXAMPLES)]
-    Render(render::RenderArgs),
+    Render(Box<render::RenderArgs>),
     /// Print a volume's dims, type, spacing, value range and histogram.
     Info(info::InfoArgs),
     /// The paper's Figures 5 and 7 in one picture: none, classic, CTF and |classic - CTF|.
@@ -76,7 +76,7 @@ pub fn main() -> ExitCode {
         }
     };
     let result = match cli.command {
-        Command::Render(a) => render::run(a),
+        Command::Render(a) => render::run(*a),
         Command::Info(a) => info::run(a),
         Command::Compare(a) => compare::run(a),
         Command::Conformance(a) => conformance::run(a),

@@ -105,9 +105,7 @@ impl TfSegments {
             let mut sl = [0.0f32; 4];
             if i + 1 < pts.len() && pts[i + 1].s > pts[i].s {
                 let w = pts[i + 1].s - pts[i].s;
-                for c in 0..4 {
-                    sl[c] = ((pts[i + 1].rgba[c] - pts[i].rgba[c]) / w) as f32;
-                }
+                sl = std::array::from_fn(|c| ((pts[i + 1].rgba[c] - pts[i].rgba[c]) / w) as f32);
             }
             seg.slope.push(sl);
         }

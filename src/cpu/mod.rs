@@ -30,10 +30,13 @@ pub const TILE: (usize, usize) = (32, 8);
 /// repeated frames with the same TF and settings skip the set-up.
 #[derive(Default)]
 pub struct CpuBackend {
-    cache: Option<(TableKey, Arc<IntTable>, Option<Arc<Vec<f32>>>)>,
+    cache: Option<(TableKey, Tables)>,
     cell_cache: Option<(TableKey, Arc<CellTable>)>,
     pool: Option<(usize, rayon::ThreadPool)>,
 }
+
+/// The q-table and, for small ranges, the per-pair CTF factors.
+type Tables = (Arc<IntTable>, Option<Arc<Vec<f32>>>);
 
 /// What an integer table depends on.
 #[derive(Clone, Debug, PartialEq)]
@@ -60,10 +63,10 @@ impl CpuBackend {
         scaling: Option<Scaling>,
         norm: Normalise,
         tf: &TransferFunction,
-    ) -> Option<(Arc<IntTable>, Option<Arc<Vec<f32>>>)> {
-        if let Some((k, t, p)) = &self.cache {
+    ) -> Option<Tables> {
+        if let Some((k, t)) = &self.cache {
             if *k == key {
-                return Some((t.clone(), p.clone()));
+                return Some(t.clone());
             }
         }
         let t = Arc::new(IntTable::build(key.smin, key.smax, key.n, scaling, norm, tf, key.mode, 1.0)?);
@@ -74,11 +77,17 @@ impl CpuBackend {
         } else {
             None
         };
-        self.cache = Some((key, t.clone(), p.clone()));
+        self.cache = Some((key, (t.clone(), p.clone())));
         Some((t, p))
     }
 
-    fn cells(&mut self, key: TableKey, scaling: Option<Scaling>, norm: Normalise, tf: &TransferFunction) -> Option<Arc<CellTable>> {
+    fn cells(
+        &mut self,
+        key: TableKey,
+        scaling: Option<Scaling>,
+        norm: Normalise,
+        tf: &TransferFunction,
+    ) -> Option<Arc<CellTable>> {
         if let Some((k, c)) = &self.cell_cache {
             if *k == key {
                 return Some(c.clone());
@@ -101,7 +110,7 @@ impl CpuBackend {
                 .map_err(|e| RenderError::Backend(format!("cannot start {want} threads: {e}")))?;
             self.pool = Some((want, pool));
         }
-        Ok(&self.pool.as_ref().map(|(_, p)| p).expect("pool was just set"))
+        Ok(self.pool.as_ref().map(|(_, p)| p).expect("pool was just set"))
     }
 }
 

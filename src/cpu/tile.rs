@@ -187,24 +187,12 @@ impl<'a> TileJob<'a> {
                 let c = t.x + cc;
                 let here = s(c, r, m);
                 let i = row * t.width + cc;
-                g[0][i] = gradient_component(
-                    (c > 0).then(|| s(c - 1, r, m)),
-                    here,
-                    (c + 1 < w).then(|| s(c + 1, r, m)),
-                    hc,
-                );
-                g[1][i] = gradient_component(
-                    (r > 0).then(|| s(c, r - 1, m)),
-                    here,
-                    (r + 1 < h).then(|| s(c, r + 1, m)),
-                    hr,
-                );
-                g[2][i] = gradient_component(
-                    (m > 0).then(|| s(c, r, m - 1)),
-                    here,
-                    (m + 1 < d).then(|| s(c, r, m + 1)),
-                    hd,
-                );
+                g[0][i] =
+                    gradient_component((c > 0).then(|| s(c - 1, r, m)), here, (c + 1 < w).then(|| s(c + 1, r, m)), hc);
+                g[1][i] =
+                    gradient_component((r > 0).then(|| s(c, r - 1, m)), here, (r + 1 < h).then(|| s(c, r + 1, m)), hr);
+                g[2][i] =
+                    gradient_component((m > 0).then(|| s(c, r, m - 1)), here, (m + 1 < d).then(|| s(c, r, m + 1)), hd);
             }
         }
     }
@@ -278,16 +266,7 @@ impl<'a> TileJob<'a> {
                         shade(n, rays, g0, g1, &self.phong, &mut sc.sr, &mut sc.sg, &mut sc.sb);
                     }
                     composite(
-                        n,
-                        rays,
-                        self.ert,
-                        &sc.sr,
-                        &sc.sg,
-                        &sc.sb,
-                        &sc.sa,
-                        &mut sc.ir,
-                        &mut sc.ig,
-                        &mut sc.ib,
+                        n, rays, self.ert, &sc.sr, &sc.sg, &sc.sb, &sc.sa, &mut sc.ir, &mut sc.ig, &mut sc.ib,
                         &mut sc.tt,
                     );
                 }

@@ -6,7 +6,8 @@ mod parse;
 mod presets;
 
 pub use parse::{
-    load, load_as, load_with_warnings, parse_str, parse_str_as, parse_str_with_warnings, to_json, validate, TfError, TfValues,
+    load, load_as, load_with_warnings, parse_str, parse_str_as, parse_str_with_warnings, to_json, validate, TfError,
+    TfValues,
 };
 pub use presets::{preset, presets, Preset};
 

@@ -121,10 +121,7 @@ impl TfError {
 
     /// Wraps the error with the file it came from.
     pub fn in_file(self, path: &Path) -> TfError {
-        TfError::File {
-            path: path.to_path_buf(),
-            source: Box::new(self),
-        }
+        TfError::File { path: path.to_path_buf(), source: Box::new(self) }
     }
 }
 
@@ -199,27 +196,12 @@ pub fn validate(points: &[ControlPoint]) -> Result<(), TfError> {
 }
 
 /// Checks one component: finite, then in `[0, 1]`. `i` is 0-based.
-fn check_unit(
-    list: &'static str,
-    i: usize,
-    component: &'static str,
-    value: f64,
-) -> Result<(), TfError> {
+fn check_unit(list: &'static str, i: usize, component: &'static str, value: f64) -> Result<(), TfError> {
     if !value.is_finite() {
-        return Err(TfError::NotFinite {
-            list,
-            index: i + 1,
-            component,
-            value,
-        });
+        return Err(TfError::NotFinite { list, index: i + 1, component, value });
     }
     if !(0.0..=1.0).contains(&value) {
-        return Err(TfError::OutOfRange {
-            list,
-            index: i + 1,
-            component,
-            value,
-        });
+        return Err(TfError::OutOfRange { list, index: i + 1, component, value });
     }
     Ok(())
 }
@@ -234,11 +216,7 @@ pub fn parse_str(text: &str, lo: f64, hi: f64) -> Result<TransferFunction, TfErr
 /// Like [`parse_str`], also returning warnings (one line each) about parts
 /// of a ParaView file read differently from ParaView: a midpoint other than
 /// 0.5, a sharpness other than 0, or a `ColorSpace` other than `RGB`.
-pub fn parse_str_with_warnings(
-    text: &str,
-    lo: f64,
-    hi: f64,
-) -> Result<(TransferFunction, Vec<String>), TfError> {
+pub fn parse_str_with_warnings(text: &str, lo: f64, hi: f64) -> Result<(TransferFunction, Vec<String>), TfError> {
     parse_str_as(text, None, lo, hi)
 }
 
@@ -263,18 +241,10 @@ pub fn parse_str_as(
         (TfValues::S, true) => breaks.merge_map(0.0, 1.0),
         (TfValues::Data, _) => {
             if !lo.is_finite() || !hi.is_finite() {
-                return Err(TfError::BadRange {
-                    lo,
-                    hi,
-                    why: "the bounds must be finite",
-                });
+                return Err(TfError::BadRange { lo, hi, why: "the bounds must be finite" });
             }
             if lo == hi {
-                return Err(TfError::BadRange {
-                    lo,
-                    hi,
-                    why: "lo == hi leaves no range",
-                });
+                return Err(TfError::BadRange { lo, hi, why: "lo == hi leaves no range" });
             }
             breaks.merge_map(lo, hi)
         }
@@ -290,11 +260,7 @@ pub fn load(path: &Path, lo: f64, hi: f64) -> Result<TransferFunction, TfError> 
 
 /// Loads a TF file with warnings (see [`parse_str_with_warnings`]); errors
 /// and warnings name the path.
-pub fn load_with_warnings(
-    path: &Path,
-    lo: f64,
-    hi: f64,
-) -> Result<(TransferFunction, Vec<String>), TfError> {
+pub fn load_with_warnings(path: &Path, lo: f64, hi: f64) -> Result<(TransferFunction, Vec<String>), TfError> {
     load_as(path, None, lo, hi)
 }
 
@@ -308,10 +274,7 @@ pub fn load_as(
 ) -> Result<(TransferFunction, Vec<String>), TfError> {
     let text = std::fs::read_to_string(path).map_err(|e| TfError::Io(e).in_file(path))?;
     let (tf, warnings) = parse_str_as(&text, values, lo, hi).map_err(|e| e.in_file(path))?;
-    let warnings = warnings
-        .into_iter()
-        .map(|w| format!("{}: {w}", path.display()))
-        .collect();
+    let warnings = warnings.into_iter().map(|w| format!("{}: {w}", path.display())).collect();
     Ok((tf, warnings))
 }
 
@@ -322,12 +285,7 @@ pub fn to_json(tf: &TransferFunction) -> String {
     let lines: Vec<String> = tf
         .points()
         .iter()
-        .map(|p| {
-            format!(
-                "  [{}, {}, {}, {}, {}]",
-                p.s, p.rgba[0], p.rgba[1], p.rgba[2], p.rgba[3]
-            )
-        })
+        .map(|p| format!("  [{}, {}, {}, {}, {}]", p.s, p.rgba[0], p.rgba[1], p.rgba[2], p.rgba[3]))
         .collect();
     format!("{{\"points\": [\n{}\n]}}\n", lines.join(",\n"))
 }
@@ -387,8 +345,7 @@ fn read_layout(json: &Value) -> Result<(Breaks, bool, Vec<String>), TfError> {
     };
     let Value::Object(map) = obj else {
         return Err(TfError::Format(
-            "expected a JSON object: {\"points\": [[s, r, g, b, a], ...]} or a ParaView colour map"
-                .into(),
+            "expected a JSON object: {\"points\": [[s, r, g, b, a], ...]} or a ParaView colour map".into(),
         ));
     };
     if let Some(points) = map.get("points") {
@@ -398,18 +355,14 @@ fn read_layout(json: &Value) -> Result<(Breaks, bool, Vec<String>), TfError> {
         let (breaks, warnings) = read_paraview(map)?;
         return Ok((breaks, true, warnings));
     }
-    Err(TfError::Format(
-        "no \"points\" (SPEC JSON) and no \"RGBPoints\" (ParaView colour map)".into(),
-    ))
+    Err(TfError::Format("no \"points\" (SPEC JSON) and no \"RGBPoints\" (ParaView colour map)".into()))
 }
 
 /// Reads SPEC JSON's `points`, checking each point's components (with the
 /// file's point numbers) so the later steps only see numbers in `[0, 1]`.
 fn read_spec(points: &Value) -> Result<Breaks, TfError> {
     let Value::Array(list) = points else {
-        return Err(TfError::Format(
-            "\"points\" must be a list of [s, r, g, b, a]".into(),
-        ));
+        return Err(TfError::Format("\"points\" must be a list of [s, r, g, b, a]".into()));
     };
     if list.is_empty() {
         return Err(TfError::Empty);
@@ -451,19 +404,15 @@ fn read_paraview(map: &serde_json::Map<String, Value>) -> Result<(Breaks, Vec<St
     if let Some(space) = map.get("ColorSpace") {
         match space.as_str() {
             Some("RGB") => {}
-            Some(other) => warnings.push(format!(
-                "ColorSpace '{other}' is not RGB: colours are interpolated as linear RGB"
-            )),
-            None => warnings.push(format!(
-                "ColorSpace {} is not a name: colours are interpolated as linear RGB",
-                describe(space)
-            )),
+            Some(other) => {
+                warnings.push(format!("ColorSpace '{other}' is not RGB: colours are interpolated as linear RGB"))
+            }
+            None => warnings
+                .push(format!("ColorSpace {} is not a name: colours are interpolated as linear RGB", describe(space))),
         }
     }
     let Some(rgb) = map.get("RGBPoints") else {
-        return Err(TfError::Format(
-            "a ParaView colour map needs \"RGBPoints\"".into(),
-        ));
+        return Err(TfError::Format("a ParaView colour map needs \"RGBPoints\"".into()));
     };
     let rgb = flat(rgb, "RGBPoints", "(x, r, g, b)", 4)?;
     if rgb.is_empty() {
@@ -497,10 +446,7 @@ fn read_paraview(map: &serde_json::Map<String, Value>) -> Result<(Breaks, Vec<St
                 "Points {} {}: a midpoint other than 0.5 or a sharpness other than 0 is read as \
                  linear interpolation",
                 if odd.len() == 1 { "point" } else { "points" },
-                odd.iter()
-                    .map(|n| n.to_string())
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                odd.iter().map(|n| n.to_string()).collect::<Vec<_>>().join(", ")
             ));
         }
         // An empty `Points` list is as good as none: opacity 1.
@@ -511,9 +457,7 @@ fn read_paraview(map: &serde_json::Map<String, Value>) -> Result<(Breaks, Vec<St
 /// A flat list of numbers in groups of `width`.
 fn flat(v: &Value, key: &str, shape: &str, width: usize) -> Result<Vec<[f64; 4]>, TfError> {
     let Value::Array(items) = v else {
-        return Err(TfError::Format(format!(
-            "\"{key}\" must be a flat list of {shape}"
-        )));
+        return Err(TfError::Format(format!("\"{key}\" must be a flat list of {shape}")));
     };
     if items.len() % width != 0 {
         return Err(TfError::Format(format!(
@@ -521,16 +465,9 @@ fn flat(v: &Value, key: &str, shape: &str, width: usize) -> Result<Vec<[f64; 4]>
             items.len()
         )));
     }
-    let names = if key == "RGBPoints" {
-        ["x", "red", "green", "blue"]
-    } else {
-        ["x", "opacity", "midpoint", "sharpness"]
-    };
-    let list = if key == "RGBPoints" {
-        "RGBPoints point"
-    } else {
-        "Points point"
-    };
+    let names =
+        if key == "RGBPoints" { ["x", "red", "green", "blue"] } else { ["x", "opacity", "midpoint", "sharpness"] };
+    let list = if key == "RGBPoints" { "RGBPoints point" } else { "Points point" };
     items
         .chunks(width)
         .enumerate()
@@ -546,25 +483,11 @@ fn flat(v: &Value, key: &str, shape: &str, width: usize) -> Result<Vec<[f64; 4]>
 
 /// A JSON number as f64 (serde_json rejects NaN and overflowing literals
 /// as not JSON, so a number here is finite; checked anyway).
-fn number(
-    v: &Value,
-    list: &'static str,
-    i: usize,
-    component: &'static str,
-) -> Result<f64, TfError> {
+fn number(v: &Value, list: &'static str, i: usize, component: &'static str) -> Result<f64, TfError> {
     match v.as_f64() {
         Some(x) if x.is_finite() => Ok(x),
-        Some(x) => Err(TfError::NotFinite {
-            list,
-            index: i + 1,
-            component,
-            value: x,
-        }),
-        None => Err(TfError::Format(format!(
-            "{list} {}: {component} is {}, not a number",
-            i + 1,
-            describe(v)
-        ))),
+        Some(x) => Err(TfError::NotFinite { list, index: i + 1, component, value: x }),
+        None => Err(TfError::Format(format!("{list} {}: {component} is {}, not a number", i + 1, describe(v)))),
     }
 }
 
@@ -579,23 +502,12 @@ fn describe(v: &Value) -> String {
 }
 
 /// Positions must not decrease (equal = a step).
-fn check_sorted(
-    list: &'static str,
-    coord: &'static str,
-    xs: impl Iterator<Item = f64>,
-) -> Result<(), TfError> {
+fn check_sorted(list: &'static str, coord: &'static str, xs: impl Iterator<Item = f64>) -> Result<(), TfError> {
     let mut prev: Option<f64> = None;
     for (i, x) in xs.enumerate() {
         if let Some(p) = prev {
             if x < p {
-                return Err(TfError::Unsorted {
-                    list,
-                    coord,
-                    index: i + 1,
-                    value: x,
-                    prev_index: i,
-                    prev_value: p,
-                });
+                return Err(TfError::Unsorted { list, coord, index: i + 1, value: x, prev_index: i, prev_value: p });
             }
         }
         prev = Some(x);
@@ -633,10 +545,7 @@ impl Breaks {
         self.colour
             .iter()
             .zip(&self.opacity)
-            .map(|(c, a)| ControlPoint {
-                s: c.0,
-                rgba: [c.1[0], c.1[1], c.1[2], a.1],
-            })
+            .map(|(c, a)| ControlPoint { s: c.0, rgba: [c.1[0], c.1[1], c.1[2], a.1] })
             .collect()
     }
 
@@ -644,12 +553,7 @@ impl Breaks {
     /// `lo, hi` (`lo != hi`) and clips to `s ∈ [0, 1]`.
     fn merge_map(&self, lo: f64, hi: f64) -> Vec<ControlPoint> {
         let opacity: Vec<(f64, [f64; 1])> = self.opacity.iter().map(|&(x, a)| (x, [a])).collect();
-        let mut xs: Vec<f64> = self
-            .colour
-            .iter()
-            .map(|c| c.0)
-            .chain(opacity.iter().map(|a| a.0))
-            .collect();
+        let mut xs: Vec<f64> = self.colour.iter().map(|c| c.0).chain(opacity.iter().map(|a| a.0)).collect();
         xs.sort_by(f64::total_cmp);
         xs.dedup();
 
@@ -658,11 +562,7 @@ impl Breaks {
         let mut merged: Vec<(f64, [f64; 4])> = Vec::with_capacity(xs.len() * 2);
         for &x in &xs {
             let (cl, cr) = eval_lr(&self.colour, x);
-            let (al, ar) = if opacity.is_empty() {
-                ([1.0], [1.0])
-            } else {
-                eval_lr(&opacity, x)
-            };
+            let (al, ar) = if opacity.is_empty() { ([1.0], [1.0]) } else { eval_lr(&opacity, x) };
             let left = [cl[0], cl[1], cl[2], al[0]];
             let right = [cr[0], cr[1], cr[2], ar[0]];
             merged.push((x, left));
@@ -671,13 +571,8 @@ impl Breaks {
             }
         }
 
-        let mut points: Vec<ControlPoint> = merged
-            .into_iter()
-            .map(|(x, rgba)| ControlPoint {
-                s: (x - lo) / (hi - lo),
-                rgba,
-            })
-            .collect();
+        let mut points: Vec<ControlPoint> =
+            merged.into_iter().map(|(x, rgba)| ControlPoint { s: (x - lo) / (hi - lo), rgba }).collect();
         if hi < lo {
             // s decreases with x; reversing keeps the order of each step's
             // pair reversed too, so the smaller-x side holds at the step.
@@ -703,27 +598,14 @@ fn clip_unit(points: Vec<ControlPoint>) -> Vec<ControlPoint> {
     if !below && !above {
         return points;
     }
-    let mut kept: Vec<ControlPoint> = points
-        .iter()
-        .copied()
-        .filter(|p| (0.0..=1.0).contains(&p.s))
-        .collect();
+    let mut kept: Vec<ControlPoint> = points.iter().copied().filter(|p| (0.0..=1.0).contains(&p.s)).collect();
     // With a point on s = 0 kept, the function on [0, first kept) is that
     // point's; without one, the dropped points shaped it.
     if below && kept.first().is_none_or(|p| p.s > 0.0) {
-        kept.insert(
-            0,
-            ControlPoint {
-                s: 0.0,
-                rgba: eval_points(&points, 0.0),
-            },
-        );
+        kept.insert(0, ControlPoint { s: 0.0, rgba: eval_points(&points, 0.0) });
     }
     if above && kept.last().is_none_or(|p| p.s < 1.0) {
-        kept.push(ControlPoint {
-            s: 1.0,
-            rgba: eval_points(&points, 1.0),
-        });
+        kept.push(ControlPoint { s: 1.0, rgba: eval_points(&points, 1.0) });
     }
     kept
 }

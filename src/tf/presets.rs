@@ -19,14 +19,7 @@ impl Preset {
     /// The preset as a transfer function; `None` only if its points were
     /// invalid, which the tests rule out.
     pub fn tf(&self) -> Option<TransferFunction> {
-        let points = self
-            .points
-            .iter()
-            .map(|p| ControlPoint {
-                s: p[0],
-                rgba: [p[1], p[2], p[3], p[4]],
-            })
-            .collect();
+        let points = self.points.iter().map(|p| ControlPoint { s: p[0], rgba: [p[1], p[2], p[3], p[4]] }).collect();
         TransferFunction::from_points(points).ok()
     }
 }
@@ -85,11 +78,7 @@ static PRESETS: [Preset; 5] = [
         description: "grey rising with s, opacity 0 to 0.3 (the default for a volume)",
         points: GREY_RAMP,
     },
-    Preset {
-        name: "phantom",
-        description: "the built-in phantom's TF (the default scene)",
-        points: PHANTOM,
-    },
+    Preset { name: "phantom", description: "the built-in phantom's TF (the default scene)", points: PHANTOM },
     Preset {
         name: "ct-bone",
         description: "CT normalised by min..max: transparent air, faint skin, opaque white bone",

@@ -48,10 +48,7 @@ pub struct LoadError {
 impl LoadError {
     /// A new error for `path`.
     pub fn new(path: &Path, msg: impl Into<String>) -> LoadError {
-        LoadError {
-            path: path.to_path_buf(),
-            msg: msg.into(),
-        }
+        LoadError { path: path.to_path_buf(), msg: msg.into() }
     }
 }
 
@@ -65,10 +62,7 @@ enum Format {
 
 /// Chooses the format from the file name (case-insensitive extension).
 fn detect(path: &Path) -> Format {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().to_ascii_lowercase())
-        .unwrap_or_default();
+    let name = path.file_name().map(|n| n.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
     if name.ends_with(".nrrd") || name.ends_with(".nhdr") {
         Format::Nrrd
     } else if name.ends_with(".nii") || name.ends_with(".nii.gz") {
@@ -106,10 +100,7 @@ pub(super) fn finish(
 pub(super) fn voxel_count(path: &Path, dims: [usize; 3]) -> Result<usize, LoadError> {
     let [x, y, z] = dims;
     if x == 0 || y == 0 || z == 0 {
-        return Err(LoadError::new(
-            path,
-            format!("dims {x}x{y}x{z}: every dimension must be at least 1"),
-        ));
+        return Err(LoadError::new(path, format!("dims {x}x{y}x{z}: every dimension must be at least 1")));
     }
     x.checked_mul(y)
         .and_then(|v| v.checked_mul(z))
@@ -153,35 +144,12 @@ fn fill(r: &mut impl Read, buf: &mut [u8]) -> io::Result<usize> {
 
 /// Reads exactly `n` voxels of `dtype` in `endian` byte order from `r`,
 /// streaming in chunks of at most `CHUNK` bytes.
-pub(super) fn read_voxels(
-    r: &mut impl Read,
-    dtype: DType,
-    n: usize,
-    endian: Endian,
-) -> Result<Voxels, StreamError> {
+pub(super) fn read_voxels(r: &mut impl Read, dtype: DType, n: usize, endian: Endian) -> Result<Voxels, StreamError> {
     Ok(match dtype {
         DType::U8 => Voxels::U8(read_u8(r, n)?),
-        DType::U16 => Voxels::U16(read_typed(
-            r,
-            n,
-            endian,
-            u16::from_le_bytes,
-            u16::from_be_bytes,
-        )?),
-        DType::I16 => Voxels::I16(read_typed(
-            r,
-            n,
-            endian,
-            i16::from_le_bytes,
-            i16::from_be_bytes,
-        )?),
-        DType::F32 => Voxels::F32(read_typed(
-            r,
-            n,
-            endian,
-            f32::from_le_bytes,
-            f32::from_be_bytes,
-        )?),
+        DType::U16 => Voxels::U16(read_typed(r, n, endian, u16::from_le_bytes, u16::from_be_bytes)?),
+        DType::I16 => Voxels::I16(read_typed(r, n, endian, i16::from_le_bytes, i16::from_be_bytes)?),
+        DType::F32 => Voxels::F32(read_typed(r, n, endian, f32::from_le_bytes, f32::from_be_bytes)?),
     })
 }
 

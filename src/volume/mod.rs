@@ -188,10 +188,13 @@ impl Volume {
         if x == 0 || y == 0 || z == 0 {
             return Err(VolumeError::ZeroDim(x, y, z));
         }
-        let n = x
-            .checked_mul(y)
-            .and_then(|v| v.checked_mul(z))
-            .ok_or(VolumeError::CountMismatch(x, y, z, usize::MAX, voxels.len()))?;
+        let n = x.checked_mul(y).and_then(|v| v.checked_mul(z)).ok_or(VolumeError::CountMismatch(
+            x,
+            y,
+            z,
+            usize::MAX,
+            voxels.len(),
+        ))?;
         if voxels.len() != n {
             return Err(VolumeError::CountMismatch(x, y, z, n, voxels.len()));
         }

@@ -2,8 +2,7 @@
 //! as `v[x, y, z]`; the affine is ignored (SPEC 1).
 
 use super::load::{
-    byte_count, count_rest, finish, read_voxels, skip, voxel_count, Endian, LoadError, LoadOptions,
-    StreamError,
+    byte_count, count_rest, finish, read_voxels, skip, voxel_count, Endian, LoadError, LoadOptions, StreamError,
 };
 use super::{DType, Scaling, Volume};
 use flate2::read::MultiGzDecoder;
@@ -85,10 +84,7 @@ fn detect_endian(b: &[u8; HEADER_LEN]) -> Result<Endian, String> {
     } else if i32::from_le_bytes(raw) == 540 || i32::from_be_bytes(raw) == 540 {
         Err("NIfTI-2 files are not supported (sizeof_hdr 540)".into())
     } else {
-        Err(format!(
-            "not a NIfTI-1 file: sizeof_hdr is {}, expected 348",
-            i32::from_le_bytes(raw)
-        ))
+        Err(format!("not a NIfTI-1 file: sizeof_hdr is {}, expected 348", i32::from_le_bytes(raw)))
     }
 }
 
@@ -96,14 +92,8 @@ fn detect_endian(b: &[u8; HEADER_LEN]) -> Result<Endian, String> {
 fn check_magic(b: &[u8; HEADER_LEN]) -> Result<(), String> {
     match &b[344..348] {
         b"n+1\0" => Ok(()),
-        b"ni1\0" => Err(
-            "NIfTI header/image pair (magic \"ni1\") is not supported: use a single .nii file"
-                .into(),
-        ),
-        m => Err(format!(
-            "bad NIfTI magic {:?} (expected \"n+1\")",
-            String::from_utf8_lossy(m)
-        )),
+        b"ni1\0" => Err("NIfTI header/image pair (magic \"ni1\") is not supported: use a single .nii file".into()),
+        m => Err(format!("bad NIfTI magic {:?} (expected \"n+1\")", String::from_utf8_lossy(m))),
     }
 }
 
@@ -117,18 +107,12 @@ fn parse_dims(f: &Fields) -> Result<[usize; 3], String> {
     };
     if !ok {
         let used = &dim[1..=(dim[0].clamp(0, 7) as usize)];
-        return Err(format!(
-            "unsupported NIfTI dims {used:?} (dim[0] = {}): only 3-D volumes",
-            dim[0]
-        ));
+        return Err(format!("unsupported NIfTI dims {used:?} (dim[0] = {}): only 3-D volumes", dim[0]));
     }
     let mut out = [0usize; 3];
     for (o, &d) in out.iter_mut().zip(&dim[1..4]) {
         if d < 1 {
-            return Err(format!(
-                "bad NIfTI dims {:?}: every dimension must be at least 1",
-                &dim[1..4]
-            ));
+            return Err(format!("bad NIfTI dims {:?}: every dimension must be at least 1", &dim[1..4]));
         }
         *o = d as usize;
     }
@@ -141,10 +125,7 @@ fn parse_dtype(f: &Fields) -> Result<DType, String> {
         4 => Ok(DType::I16),
         512 => Ok(DType::U16),
         16 => Ok(DType::F32),
-        c => Err(format!(
-            "unsupported NIfTI datatype {c} ({})",
-            datatype_name(c)
-        )),
+        c => Err(format!("unsupported NIfTI datatype {c} ({})", datatype_name(c))),
     }
 }
 
@@ -153,9 +134,7 @@ fn parse_dtype(f: &Fields) -> Result<DType, String> {
 fn parse_offset(f: &Fields) -> Result<u64, String> {
     let v = f.f32(108);
     if !(v.is_finite() && v >= HEADER_LEN as f32 && v.fract() == 0.0) {
-        return Err(format!(
-            "bad NIfTI vox_offset {v} (expected a whole number >= 348)"
-        ));
+        return Err(format!("bad NIfTI vox_offset {v} (expected a whole number >= 348)"));
     }
     Ok(v as u64)
 }
@@ -191,11 +170,7 @@ fn parse_header(b: &[u8; HEADER_LEN]) -> Result<Header, String> {
 }
 
 /// Reads the header and voxels from the (decompressed) stream.
-fn read_stream(
-    path: &Path,
-    r: &mut impl Read,
-    gz: bool,
-) -> Result<(Header, super::Voxels), String> {
+fn read_stream(path: &Path, r: &mut impl Read, gz: bool) -> Result<(Header, super::Voxels), String> {
     let io = |e: std::io::Error| {
         if gz {
             format!("corrupt gzip data: {e}")
@@ -206,16 +181,11 @@ fn read_stream(
     let mut b = [0u8; HEADER_LEN];
     let got = read_up_to(r, &mut b).map_err(io)?;
     if got < HEADER_LEN {
-        return Err(format!(
-            "truncated: NIfTI header needs 348 bytes, found {got}"
-        ));
+        return Err(format!("truncated: NIfTI header needs 348 bytes, found {got}"));
     }
     let h = parse_header(&b)?;
     if !skip(r, h.vox_offset - HEADER_LEN as u64).map_err(io)? {
-        return Err(format!(
-            "truncated: data ended before vox_offset {}",
-            h.vox_offset
-        ));
+        return Err(format!("truncated: data ended before vox_offset {}", h.vox_offset));
     }
     let n = voxel_count(path, h.dims).map_err(|e| e.msg)?;
     let expected = byte_count(path, n, h.dtype).map_err(|e| e.msg)?;
@@ -252,15 +222,11 @@ fn read_up_to(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
 /// Loads a NIfTI-1 volume (`.nii`, or gzip-compressed `.nii.gz`, decoded
 /// as a stream).
 pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
-    let file =
-        File::open(path).map_err(|e| LoadError::new(path, format!("cannot read the file: {e}")))?;
+    let file = File::open(path).map_err(|e| LoadError::new(path, format!("cannot read the file: {e}")))?;
     let mut reader = BufReader::new(file);
     // Trust the content as well as the name: a gzip stream starts 1f 8b.
-    let magic = reader
-        .fill_buf()
-        .map_err(|e| LoadError::new(path, format!("cannot read the file: {e}")))?;
-    let gz = magic.starts_with(&[0x1f, 0x8b])
-        || path.to_string_lossy().to_ascii_lowercase().ends_with(".gz");
+    let magic = reader.fill_buf().map_err(|e| LoadError::new(path, format!("cannot read the file: {e}")))?;
+    let gz = magic.starts_with(&[0x1f, 0x8b]) || path.to_string_lossy().to_ascii_lowercase().ends_with(".gz");
     let (h, voxels) = if gz {
         read_stream(path, &mut MultiGzDecoder::new(reader), true)
     } else {

@@ -3,8 +3,7 @@
 //! scalar volumes of u8, u16, i16 or f32.
 
 use super::load::{
-    byte_count, count_rest, finish, read_voxels, skip, voxel_count, Endian, LoadError, LoadOptions,
-    StreamError,
+    byte_count, count_rest, finish, read_voxels, skip, voxel_count, Endian, LoadError, LoadOptions, StreamError,
 };
 use super::{DType, Volume};
 use flate2::read::MultiGzDecoder;
@@ -42,23 +41,13 @@ struct Header {
 
 /// Parses the `type` field.
 fn parse_type(v: &str) -> Result<DType, String> {
-    let norm = v
-        .split_whitespace()
-        .collect::<Vec<_>>()
-        .join(" ")
-        .to_ascii_lowercase();
+    let norm = v.split_whitespace().collect::<Vec<_>>().join(" ").to_ascii_lowercase();
     match norm.as_str() {
         "uchar" | "unsigned char" | "uint8" | "uint8_t" => Ok(DType::U8),
-        "ushort" | "unsigned short" | "unsigned short int" | "uint16" | "uint16_t" => {
-            Ok(DType::U16)
-        }
-        "short" | "short int" | "signed short" | "signed short int" | "int16" | "int16_t" => {
-            Ok(DType::I16)
-        }
+        "ushort" | "unsigned short" | "unsigned short int" | "uint16" | "uint16_t" => Ok(DType::U16),
+        "short" | "short int" | "signed short" | "signed short int" | "int16" | "int16_t" => Ok(DType::I16),
         "float" => Ok(DType::F32),
-        _ => Err(format!(
-            "unsupported NRRD type '{v}' (supported: uchar, ushort, short, float)"
-        )),
+        _ => Err(format!("unsupported NRRD type '{v}' (supported: uchar, ushort, short, float)")),
     }
 }
 
@@ -66,9 +55,7 @@ fn parse_encoding(v: &str) -> Result<Encoding, String> {
     match v.to_ascii_lowercase().as_str() {
         "raw" => Ok(Encoding::Raw),
         "gzip" | "gz" => Ok(Encoding::Gzip),
-        _ => Err(format!(
-            "unsupported NRRD encoding '{v}' (supported: raw, gzip)"
-        )),
+        _ => Err(format!("unsupported NRRD encoding '{v}' (supported: raw, gzip)")),
     }
 }
 
@@ -88,11 +75,7 @@ fn three<T: std::str::FromStr>(field: &str, v: &str) -> Result<[T; 3], String> {
         return Err(bad());
     }
     let mut vals = parts.into_iter().map(|p| p.parse::<T>().map_err(|_| bad()));
-    Ok([
-        vals.next().ok_or_else(bad)??,
-        vals.next().ok_or_else(bad)??,
-        vals.next().ok_or_else(bad)??,
-    ])
+    Ok([vals.next().ok_or_else(bad)??, vals.next().ok_or_else(bad)??, vals.next().ok_or_else(bad)??])
 }
 
 /// A spacing the volume can use: unknown (`nan`) or unusable ones become 1.
@@ -108,21 +91,15 @@ fn usable(s: f64) -> f64 {
 /// length of its direction vector.
 fn parse_directions(v: &str) -> Result<[f64; 3], String> {
     let bad = || format!("bad NRRD 'space directions: {v}' (expected three vectors like (1,0,0))");
-    let vectors: Vec<&str> = v
-        .split(')')
-        .map(str::trim)
-        .filter(|s| !s.is_empty())
-        .collect();
+    let vectors: Vec<&str> = v.split(')').map(str::trim).filter(|s| !s.is_empty()).collect();
     if vectors.len() != 3 {
         return Err(bad());
     }
     let mut out = [1.0; 3];
     for (o, vec) in out.iter_mut().zip(vectors) {
         let inner = vec.strip_prefix('(').ok_or_else(bad)?;
-        let comps = inner
-            .split(',')
-            .map(|c| c.trim().parse::<f64>().map_err(|_| bad()))
-            .collect::<Result<Vec<_>, _>>()?;
+        let comps =
+            inner.split(',').map(|c| c.trim().parse::<f64>().map_err(|_| bad())).collect::<Result<Vec<_>, _>>()?;
         if comps.is_empty() {
             return Err(bad());
         }
@@ -147,26 +124,17 @@ impl Header {
         match field.to_ascii_lowercase().as_str() {
             "type" => self.dtype = Some(parse_type(v)?),
             "dimension" => {
-                self.dimension = Some(
-                    v.parse()
-                        .map_err(|_| format!("bad NRRD 'dimension: {v}'"))?,
-                );
+                self.dimension = Some(v.parse().map_err(|_| format!("bad NRRD 'dimension: {v}'"))?);
             }
             "sizes" => {
-                let parsed = v
-                    .split_whitespace()
-                    .map(str::parse)
-                    .collect::<Result<Vec<usize>, _>>();
-                self.sizes =
-                    Some(parsed.map_err(|_| format!("bad NRRD 'sizes: {v}' (expected integers)"))?);
+                let parsed = v.split_whitespace().map(str::parse).collect::<Result<Vec<usize>, _>>();
+                self.sizes = Some(parsed.map_err(|_| format!("bad NRRD 'sizes: {v}' (expected integers)"))?);
             }
             "endian" => self.endian = Some(parse_endian(v)?),
             "encoding" => self.encoding = Some(parse_encoding(v)?),
             "spacings" => self.spacing = Some(three::<f64>("spacings", v)?.map(usable)),
             // `spacings` is the explicit field; directions only fill a gap.
-            "space directions" if self.spacing.is_none() => {
-                self.spacing = Some(parse_directions(v)?)
-            }
+            "space directions" if self.spacing.is_none() => self.spacing = Some(parse_directions(v)?),
             "datafile" | "data file" => self.data_file = Some(v.to_string()),
             "byte skip" | "byteskip" => self.byte_skip = parse_skip("byte skip", v)?,
             "line skip" | "lineskip" => self.line_skip = parse_skip("line skip", v)?,
@@ -179,11 +147,8 @@ impl Header {
 /// Reads one header line (without the line ending); `None` at end of file.
 fn read_line(r: &mut impl BufRead, pos: &mut u64) -> Result<Option<String>, String> {
     let mut buf = Vec::new();
-    let n = r
-        .by_ref()
-        .take(MAX_LINE)
-        .read_until(b'\n', &mut buf)
-        .map_err(|e| format!("cannot read the header: {e}"))?;
+    let n =
+        r.by_ref().take(MAX_LINE).read_until(b'\n', &mut buf).map_err(|e| format!("cannot read the header: {e}"))?;
     if n == 0 {
         return Ok(None);
     }
@@ -200,14 +165,10 @@ fn read_line(r: &mut impl BufRead, pos: &mut u64) -> Result<Option<String>, Stri
 fn parse_header(r: &mut impl BufRead) -> Result<Header, String> {
     let mut pos = 0;
     let magic = read_line(r, &mut pos)?.unwrap_or_default();
-    let version = magic
-        .strip_prefix("NRRD000")
-        .filter(|v| v.len() == 1 && v.chars().all(|c| c.is_ascii_digit()));
+    let version = magic.strip_prefix("NRRD000").filter(|v| v.len() == 1 && v.chars().all(|c| c.is_ascii_digit()));
     if version.is_none() {
         let shown: String = magic.chars().take(16).collect();
-        return Err(format!(
-            "not a NRRD file: first line is '{shown}', expected NRRD000x"
-        ));
+        return Err(format!("not a NRRD file: first line is '{shown}', expected NRRD000x"));
     }
     let mut h = Header::default();
     while let Some(line) = read_line(r, &mut pos)? {
@@ -247,29 +208,16 @@ fn layout(h: &Header) -> Result<Layout, String> {
     let dims = match h.sizes.as_deref() {
         None => return Err("missing required NRRD field 'sizes'".into()),
         Some(&[x, y, z]) => [x, y, z],
-        Some(other) => {
-            return Err(format!(
-                "bad NRRD 'sizes' {other:?} (expected 3 values for a 3-D volume)"
-            ))
-        }
+        Some(other) => return Err(format!("bad NRRD 'sizes' {other:?} (expected 3 values for a 3-D volume)")),
     };
     let encoding = h.encoding.ok_or("missing required NRRD field 'encoding'")?;
     // NRRD requires `endian` only where the byte order matters.
     let endian = match (h.endian, dtype.size()) {
         (Some(e), _) => e,
         (None, 1) => Endian::Little,
-        (None, s) => {
-            return Err(format!(
-                "missing NRRD field 'endian' (required for the {s}-byte type {dtype})"
-            ))
-        }
+        (None, s) => return Err(format!("missing NRRD field 'endian' (required for the {s}-byte type {dtype})")),
     };
-    Ok(Layout {
-        dims,
-        dtype,
-        endian,
-        encoding,
-    })
+    Ok(Layout { dims, dtype, endian, encoding })
 }
 
 /// Where the payload lives: the header file itself or a detached file
@@ -279,30 +227,20 @@ fn data_path(header_path: &Path, h: &Header) -> Result<Option<PathBuf>, String> 
         return Ok(None);
     };
     if name.starts_with("LIST") || name.split_whitespace().count() > 1 {
-        return Err(format!(
-            "unsupported NRRD data file '{name}' (only a single file)"
-        ));
+        return Err(format!("unsupported NRRD data file '{name}' (only a single file)"));
     }
     let p = Path::new(name);
     let dir = header_path.parent().unwrap_or(Path::new(""));
-    Ok(Some(if p.is_absolute() {
-        p.to_path_buf()
-    } else {
-        dir.join(p)
-    }))
+    Ok(Some(if p.is_absolute() { p.to_path_buf() } else { dir.join(p) }))
 }
 
 /// Skips `line skip` lines of the data file.
 fn skip_lines(r: &mut impl BufRead, lines: u64) -> Result<(), String> {
     for i in 0..lines {
         let mut sink = Vec::new();
-        let n = r
-            .read_until(b'\n', &mut sink)
-            .map_err(|e| format!("cannot read the data: {e}"))?;
+        let n = r.read_until(b'\n', &mut sink).map_err(|e| format!("cannot read the data: {e}"))?;
         if n == 0 {
-            return Err(format!(
-                "truncated: data ended after {i} of {lines} skipped lines"
-            ));
+            return Err(format!("truncated: data ended after {i} of {lines} skipped lines"));
         }
     }
     Ok(())
@@ -310,12 +248,7 @@ fn skip_lines(r: &mut impl BufRead, lines: u64) -> Result<(), String> {
 
 /// Reads the payload from `r` (positioned at the data): `byte skip`, the
 /// voxels, and a check that nothing follows them.
-fn read_payload(
-    r: &mut impl Read,
-    h: &Header,
-    l: &Layout,
-    gz: bool,
-) -> Result<super::Voxels, String> {
+fn read_payload(r: &mut impl Read, h: &Header, l: &Layout, gz: bool) -> Result<super::Voxels, String> {
     let n = voxel_count(Path::new(""), l.dims).map_err(|e| e.msg)?;
     let expected = byte_count(Path::new(""), n, l.dtype).map_err(|e| e.msg)?;
     let io = |e: std::io::Error| {
@@ -326,26 +259,18 @@ fn read_payload(
         }
     };
     if !skip(r, h.byte_skip).map_err(io)? {
-        return Err(format!(
-            "truncated: data ended within the {}-byte 'byte skip'",
-            h.byte_skip
-        ));
+        return Err(format!("truncated: data ended within the {}-byte 'byte skip'", h.byte_skip));
     }
     let voxels = read_voxels(r, l.dtype, n, l.endian).map_err(|e| match e {
         StreamError::Io(e) => io(e),
         StreamError::Short(m) => {
             let [x, y, z] = l.dims;
-            format!(
-                "truncated: expected {expected} bytes of {x}x{y}x{z} {} voxel data, found {m}",
-                l.dtype
-            )
+            format!("truncated: expected {expected} bytes of {x}x{y}x{z} {} voxel data, found {m}", l.dtype)
         }
     })?;
     let extra = count_rest(r).map_err(io)?;
     if extra > 0 {
-        return Err(format!(
-            "trailing data: {extra} bytes after the {expected} bytes of voxel data"
-        ));
+        return Err(format!("trailing data: {extra} bytes after the {expected} bytes of voxel data"));
     }
     Ok(voxels)
 }
@@ -361,9 +286,7 @@ fn read_data(path: &Path, h: &Header, l: &Layout) -> Result<super::Voxels, LoadE
         Some(d) => LoadError::new(path, format!("data file {}: {m}", d.display())),
         None => LoadError::new(path, m),
     };
-    let mut file = BufReader::new(
-        File::open(data_file).map_err(|e| err(format!("cannot read the data file: {e}")))?,
-    );
+    let mut file = BufReader::new(File::open(data_file).map_err(|e| err(format!("cannot read the data file: {e}")))?);
     if detached.is_none() {
         skip(&mut file, h.data_start).map_err(|e| err(format!("cannot read the data: {e}")))?;
     }
@@ -378,18 +301,11 @@ fn read_data(path: &Path, h: &Header, l: &Layout) -> Result<super::Voxels, LoadE
 /// Loads a NRRD volume; spacing from `spacings` or the lengths of the
 /// `space directions` vectors (1 where absent).
 pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
-    let file =
-        File::open(path).map_err(|e| LoadError::new(path, format!("cannot read the file: {e}")))?;
+    let file = File::open(path).map_err(|e| LoadError::new(path, format!("cannot read the file: {e}")))?;
     let header = parse_header(&mut BufReader::new(file)).map_err(|m| LoadError::new(path, m))?;
     let layout = layout(&header).map_err(|m| LoadError::new(path, m))?;
     let voxels = read_data(path, &header, &layout)?;
-    finish(
-        path,
-        layout.dims,
-        header.spacing.unwrap_or([1.0; 3]),
-        voxels,
-        opts,
-    )
+    finish(path, layout.dims, header.spacing.unwrap_or([1.0; 3]), voxels, opts)
 }
 
 #[cfg(test)]

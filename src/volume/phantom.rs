@@ -37,25 +37,13 @@ impl Scene {
         let thickness = 0.06 * d;
         let offset = [0.06 * d, -0.04 * d, 0.03 * d];
         let (z, y) = (30f64.to_radians(), 15f64.to_radians());
-        let rz = [
-            [z.cos(), -z.sin(), 0.0],
-            [z.sin(), z.cos(), 0.0],
-            [0.0, 0.0, 1.0],
-        ];
-        let ry = [
-            [y.cos(), 0.0, y.sin()],
-            [0.0, 1.0, 0.0],
-            [-y.sin(), 0.0, y.cos()],
-        ];
+        let rz = [[z.cos(), -z.sin(), 0.0], [z.sin(), z.cos(), 0.0], [0.0, 0.0, 1.0]];
+        let ry = [[y.cos(), 0.0, y.sin()], [0.0, 1.0, 0.0], [-y.sin(), 0.0, y.cos()]];
         Scene {
             centre,
             shell_mid: outer - thickness / 2.0,
             shell_half: thickness / 2.0,
-            bar_centre: [
-                centre[0] + offset[0],
-                centre[1] + offset[1],
-                centre[2] + offset[2],
-            ],
+            bar_centre: [centre[0] + offset[0], centre[1] + offset[1], centre[2] + offset[2]],
             bar_half: [0.55 * d / 2.0, 0.12 * d / 2.0, 0.08 * d / 2.0],
             bar_rot: mat_mul(rz, ry),
         }
@@ -112,21 +100,15 @@ fn mat_mul(a: [[f64; 3]; 3], b: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
 /// When a dimension is zero (the volume would be empty).
 pub fn figure1(dims: [usize; 3]) -> Volume {
     let [nx, ny, nz] = dims;
-    assert!(
-        nx > 0 && ny > 0 && nz > 0,
-        "phantom dims must be at least 1, got {nx}x{ny}x{nz}"
-    );
+    assert!(nx > 0 && ny > 0 && nz > 0, "phantom dims must be at least 1, got {nx}x{ny}x{nz}");
     let scene = Scene::new(dims);
     let mut voxels = vec![0u8; nx * ny * nz];
-    voxels
-        .par_chunks_mut(nx * ny)
-        .enumerate()
-        .for_each(|(z, slice)| {
-            for (y, row) in slice.chunks_mut(nx).enumerate() {
-                for (x, v) in row.iter_mut().enumerate() {
-                    *v = scene.value([x as f64, y as f64, z as f64]);
-                }
+    voxels.par_chunks_mut(nx * ny).enumerate().for_each(|(z, slice)| {
+        for (y, row) in slice.chunks_mut(nx).enumerate() {
+            for (x, v) in row.iter_mut().enumerate() {
+                *v = scene.value([x as f64, y as f64, z as f64]);
             }
-        });
+        }
+    });
     Volume::new(dims, [1.0; 3], Voxels::U8(voxels)).expect("phantom dims and voxel count agree")
 }

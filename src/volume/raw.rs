@@ -1,9 +1,7 @@
 //! Headerless raw volumes: dims and type from the options or from a file
 //! name of the form `name_XxYxZ_type.raw`.
 
-use super::load::{
-    byte_count, finish, read_voxels, voxel_count, LoadError, LoadOptions, StreamError,
-};
+use super::load::{byte_count, finish, read_voxels, voxel_count, LoadError, LoadOptions, StreamError};
 use super::{DType, Volume};
 use std::fs::File;
 use std::io::{BufReader, Seek, SeekFrom};
@@ -27,20 +25,13 @@ fn parse_dims(token: &str) -> Option<[usize; 3]> {
 /// Reads `_XxYxZ_type` from the end of the file stem. The type token is kept
 /// only when dims precede it, so `brain_scan.raw` says nothing.
 fn parse_name(path: &Path) -> NameInfo {
-    let stem = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let parts: Vec<&str> = stem.split('_').collect();
     match parts.as_slice() {
-        [.., dims, ty] if parse_dims(dims).is_some() => NameInfo {
-            dims: parse_dims(dims),
-            dtype: Some(ty.to_string()),
-        },
-        [.., dims] if parse_dims(dims).is_some() => NameInfo {
-            dims: parse_dims(dims),
-            dtype: None,
-        },
+        [.., dims, ty] if parse_dims(dims).is_some() => {
+            NameInfo { dims: parse_dims(dims), dtype: Some(ty.to_string()) }
+        }
+        [.., dims] if parse_dims(dims).is_some() => NameInfo { dims: parse_dims(dims), dtype: None },
         _ => NameInfo::default(),
     }
 }
@@ -48,18 +39,18 @@ fn parse_name(path: &Path) -> NameInfo {
 /// Dims and type: explicit options win over the name.
 fn resolve(path: &Path, opts: &LoadOptions) -> Result<([usize; 3], DType), LoadError> {
     let name = parse_name(path);
-    let dims = opts.dims.or(name.dims).ok_or_else(|| {
-        LoadError::new(
-            path,
-            "raw file needs --dims X Y Z (or a file name like name_XxYxZ_type.raw)",
-        )
-    })?;
+    let dims = opts
+        .dims
+        .or(name.dims)
+        .ok_or_else(|| LoadError::new(path, "raw file needs --dims X Y Z (or a file name like name_XxYxZ_type.raw)"))?;
     let dtype = match (opts.dtype, &name.dtype) {
         (Some(t), _) => t,
         (None, Some(token)) => DType::parse(token).ok_or_else(|| {
             LoadError::new(
                 path,
-                format!("unknown dtype '{token}' in the file name (expected uint8|uint16|int16|float32 or u8|u16|i16|f32)"),
+                format!(
+                    "unknown dtype '{token}' in the file name (expected uint8|uint16|int16|float32 or u8|u16|i16|f32)"
+                ),
             )
         })?,
         (None, None) => {
@@ -80,10 +71,7 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError>
     let len = file.metadata().map_err(io_err)?.len();
     let header = opts.header;
     if header > len {
-        return Err(LoadError::new(
-            path,
-            format!("header of {header} bytes is beyond the end of the {len}-byte file"),
-        ));
+        return Err(LoadError::new(path, format!("header of {header} bytes is beyond the end of the {len}-byte file")));
     }
     let found = len - header;
     let what = format!("{}x{}x{} {dtype}", dims[0], dims[1], dims[2]);
@@ -100,15 +88,11 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError>
         ));
     }
     file.seek(SeekFrom::Start(header)).map_err(io_err)?;
-    let voxels =
-        read_voxels(&mut BufReader::new(file), dtype, n, opts.endian).map_err(|e| match e {
-            StreamError::Io(e) => io_err(e),
-            // The size was checked, so only a file shrinking under us gets here.
-            StreamError::Short(m) => LoadError::new(
-                path,
-                format!("truncated: expected {expected} bytes, read {m}"),
-            ),
-        })?;
+    let voxels = read_voxels(&mut BufReader::new(file), dtype, n, opts.endian).map_err(|e| match e {
+        StreamError::Io(e) => io_err(e),
+        // The size was checked, so only a file shrinking under us gets here.
+        StreamError::Short(m) => LoadError::new(path, format!("truncated: expected {expected} bytes, read {m}")),
+    })?;
     finish(path, dims, [1.0; 3], voxels, opts)
 }
 
