@@ -54,6 +54,8 @@ pub struct TileJob<'a> {
     classifier: Classifier,
     smin: i32,
     span: usize,
+    /// Normalised scalar per stored integer value (from `.0`), for shading.
+    s_lut: Option<(i32, Vec<f32>)>,
 }
 
 /// Per-tile scratch buffers.
@@ -110,7 +112,28 @@ impl<'a> TileJob<'a> {
             classifier,
             smin,
             span,
+            s_lut: None,
         }
+        .with_s_lut(vol)
+    }
+
+    /// Adds the scalar lookup for integer volumes of up to 65536 values.
+    fn with_s_lut(mut self, vol: &Volume) -> TileJob<'a> {
+        if !self.shading || matches!(self.classifier, Classifier::Float { .. }) {
+            return self;
+        }
+        let (lo, hi) = match vol.voxels() {
+            crate::volume::Voxels::U8(_) => (0i32, 255i32),
+            crate::volume::Voxels::U16(v) => int_range(v),
+            crate::volume::Voxels::I16(v) => int_range(v),
+            crate::volume::Voxels::F32(_) => return self,
+        };
+        if (hi - lo) as usize >= 1 << 16 {
+            return self;
+        }
+        let lut = (lo..=hi).map(|x| self.s_of(self.value_f32(x as f32))).collect();
+        self.s_lut = Some((lo, lut));
+        self
     }
 
     /// Scaled value of a stored voxel, f32.
@@ -139,21 +162,42 @@ impl<'a> TileJob<'a> {
     /// Loads slice `m` of the tile: stored integers (table path) or scaled
     /// floats, and returns the stored min and max.
     fn load<T: Voxel>(&self, data: &[T], t: Region, m: usize, vi: &mut [i32], vf: &mut [f32]) -> (f32, f32) {
-        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
         let table = !matches!(self.classifier, Classifier::Float { .. });
         let cs = self.geo.col.stride;
+        let w = t.width;
+        if table {
+            let (mut lo, mut hi) = (i32::MAX, i32::MIN);
+            for row in 0..t.height {
+                let base = self.geo.voxel(t.x, t.y + row, m);
+                let out = &mut vi[row * w..(row + 1) * w];
+                // Rows along +x are contiguous: a plain slice loop vectorises.
+                if cs == 1 {
+                    for (o, x) in out.iter_mut().zip(&data[base..base + w]) {
+                        let v = x.to_f32() as i32;
+                        *o = v;
+                        lo = lo.min(v);
+                        hi = hi.max(v);
+                    }
+                } else {
+                    for (c, o) in out.iter_mut().enumerate() {
+                        let v = data[(base as isize + c as isize * cs) as usize].to_f32() as i32;
+                        *o = v;
+                        lo = lo.min(v);
+                        hi = hi.max(v);
+                    }
+                }
+            }
+            return (lo as f32, hi as f32);
+        }
+        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
         for row in 0..t.height {
             let base = self.geo.voxel(t.x, t.y + row, m) as isize;
-            let o = row * t.width;
-            for c in 0..t.width {
+            let out = &mut vf[row * w..(row + 1) * w];
+            for (c, o) in out.iter_mut().enumerate() {
                 let x = data[(base + c as isize * cs) as usize].to_f32();
                 lo = lo.min(x);
                 hi = hi.max(x);
-                if table {
-                    vi[o + c] = x as i32;
-                } else {
-                    vf[o + c] = self.value_f32(x);
-                }
+                *o = self.value_f32(x);
             }
         }
         (lo, hi)
@@ -174,25 +218,61 @@ impl<'a> TileJob<'a> {
         self.tf.max_opacity(a, b) == 0.0
     }
 
-    /// Gradients (column, row, depth components) of the tile's rays at
-    /// lattice slice `m`.
-    fn gradients<T: Voxel>(&self, data: &[T], t: Region, m: usize, g: &mut [Vec<f32>; 3]) {
+    /// Normalised scalars of slice `k` over the tile plus a one-voxel
+    /// border (`(w + 2) × (h + 2)`, 0 outside the lattice).
+    fn fill_slab<T: Voxel>(&self, data: &[T], t: Region, k: usize, out: &mut [f32]) {
         let geo = &self.geo;
-        let s = |c: usize, r: usize, k: usize| self.s_of(self.value(data[geo.voxel(c, r, k)]));
+        let (w, h) = (geo.col.len as isize, geo.row.len as isize);
+        let pw = t.width + 2;
+        for pr in 0..t.height + 2 {
+            let r = t.y as isize + pr as isize - 1;
+            let line = &mut out[pr * pw..(pr + 1) * pw];
+            if r < 0 || r >= h {
+                line.fill(0.0);
+                continue;
+            }
+            for (pc, o) in line.iter_mut().enumerate() {
+                let c = t.x as isize + pc as isize - 1;
+                *o = if c < 0 || c >= w {
+                    0.0
+                } else {
+                    let x = data[geo.voxel(c as usize, r as usize, k)];
+                    match &self.s_lut {
+                        Some((smin, lut)) => lut[(x.to_f32() as i32 - smin) as usize],
+                        None => self.s_of(self.value(x)),
+                    }
+                }
+            }
+        }
+    }
+
+    /// Gradients (column, row, depth components) of the tile's rays at
+    /// lattice slice `m`, from the slabs of slices `m - 1 … m + 1`.
+    fn gradients<T: Voxel>(&self, data: &[T], t: Region, m: usize, slabs: &mut Slabs, g: &mut [Vec<f32>; 3]) {
+        let geo = &self.geo;
         let (w, h, d) = (geo.col.len, geo.row.len, geo.depth.len);
         let (hc, hr, hd) = (geo.col.spacing as f32, geo.row.spacing as f32, geo.depth.spacing as f32);
+        let lo = m.saturating_sub(1);
+        let hi = (m + 1).min(d - 1);
+        for k in lo..=hi {
+            slabs.ensure(k, lo, |out| self.fill_slab(data, t, k, out));
+        }
+        let here_s = slabs.get(m);
+        let prev_s = (m > 0).then(|| slabs.get(m - 1));
+        let next_s = (m + 1 < d).then(|| slabs.get(m + 1));
+        let pw = t.width + 2;
         for row in 0..t.height {
             let r = t.y + row;
             for cc in 0..t.width {
                 let c = t.x + cc;
-                let here = s(c, r, m);
+                let p = (row + 1) * pw + cc + 1;
+                let here = here_s[p];
                 let i = row * t.width + cc;
                 g[0][i] =
-                    gradient_component((c > 0).then(|| s(c - 1, r, m)), here, (c + 1 < w).then(|| s(c + 1, r, m)), hc);
+                    gradient_component((c > 0).then(|| here_s[p - 1]), here, (c + 1 < w).then(|| here_s[p + 1]), hc);
                 g[1][i] =
-                    gradient_component((r > 0).then(|| s(c, r - 1, m)), here, (r + 1 < h).then(|| s(c, r + 1, m)), hr);
-                g[2][i] =
-                    gradient_component((m > 0).then(|| s(c, r, m - 1)), here, (m + 1 < d).then(|| s(c, r, m + 1)), hd);
+                    gradient_component((r > 0).then(|| here_s[p - pw]), here, (r + 1 < h).then(|| here_s[p + pw]), hr);
+                g[2][i] = gradient_component(prev_s.map(|s| s[p]), here, next_s.map(|s| s[p]), hd);
             }
         }
     }
@@ -220,6 +300,7 @@ impl<'a> TileJob<'a> {
             tt: vec![1.0; rays],
         };
         let mut skipped = 0u64;
+        let mut slabs = Slabs::new((t.width + 2) * (t.height + 2), self.shading);
         if depth >= 2 {
             let [vi0, vi1] = &mut sc.vi;
             let [vf0, vf1] = &mut sc.vf;
@@ -259,9 +340,9 @@ impl<'a> TileJob<'a> {
                         let [ga, gb] = &mut sc.grad;
                         let (g0, g1) = if cur == 0 { (ga, gb) } else { (gb, ga) };
                         if grad_slice != Some(m) {
-                            self.gradients(data, t, m, g0);
+                            self.gradients(data, t, m, &mut slabs, g0);
                         }
-                        self.gradients(data, t, m + 1, g1);
+                        self.gradients(data, t, m + 1, &mut slabs, g1);
                         grad_slice = Some(m + 1);
                         shade(n, rays, g0, g1, &self.phong, &mut sc.sr, &mut sc.sg, &mut sc.sb);
                     }
@@ -399,6 +480,44 @@ impl<'a> TileJob<'a> {
     }
 }
 
+/// Stored min and max of an integer array.
+fn int_range<T: Voxel>(v: &[T]) -> (i32, i32) {
+    v.iter().fold((i32::MAX, i32::MIN), |(a, b), &x| (a.min(x.to_f32() as i32), b.max(x.to_f32() as i32)))
+}
+
+/// A ring of the last few border-padded scalar slabs of a tile, so each
+/// lattice slice is normalised once for all the gradients that need it.
+pub struct Slabs {
+    tags: [Option<usize>; 4],
+    data: [Vec<f32>; 4],
+}
+
+impl Slabs {
+    /// A ring of slabs of `len` values (empty when shading is off).
+    fn new(len: usize, used: bool) -> Slabs {
+        let len = if used { len } else { 0 };
+        Slabs { tags: [None; 4], data: std::array::from_fn(|_| vec![0.0; len]) }
+    }
+
+    /// Makes sure slice `k` is held, evicting a slice below `keep_from`.
+    fn ensure(&mut self, k: usize, keep_from: usize, fill: impl FnOnce(&mut [f32])) {
+        if self.tags.contains(&Some(k)) {
+            return;
+        }
+        let slot = (0..4)
+            .find(|&i| self.tags[i].is_none_or(|t| t < keep_from))
+            .expect("a ring of 4 holds the 3 slices a gradient needs");
+        fill(&mut self.data[slot]);
+        self.tags[slot] = Some(k);
+    }
+
+    /// The slab of slice `k` (must be held).
+    fn get(&self, k: usize) -> &[f32] {
+        let i = self.tags.iter().position(|&t| t == Some(k)).expect("slab was ensured");
+        &self.data[i]
+    }
+}
+
 /// The CTF factor of one cell (exact or quadratic), L = 1.
 #[inline]
 fn cell_factor(mode: Correction, cell: &[f32]) -> f32 {
@@ -442,24 +561,47 @@ fn shade(
     sg: &mut [f32],
     sb: &mut [f32],
 ) {
+    // Pick the power function outside the loop: inside, a vectorised loop
+    // would evaluate both branches and call powf for every sample.
+    if ph.shininess == 20.0 {
+        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| pow_shininess(d, 20.0));
+    } else {
+        let e = ph.shininess;
+        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| d.powf(e));
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn shade_with(
+    n: usize,
+    rays: usize,
+    g0: &[Vec<f32>; 3],
+    g1: &[Vec<f32>; 3],
+    ph: &Phong,
+    sr: &mut [f32],
+    sg: &mut [f32],
+    sb: &mut [f32],
+    pow: impl Fn(f32) -> f32,
+) {
     let flat = ph.ka + ph.kd;
+    let (g0x, g0y, g0z) = (&g0[0][..rays], &g0[1][..rays], &g0[2][..rays]);
+    let (g1x, g1y, g1z) = (&g1[0][..rays], &g1[1][..rays], &g1[2][..rays]);
     for j in 0..n {
         let w = j as f32 / n as f32;
         let o = j * rays;
+        let (r, g, b) = (&mut sr[o..o + rays], &mut sg[o..o + rays], &mut sb[o..o + rays]);
         for i in 0..rays {
-            let gx = w.mul_add(g1[0][i] - g0[0][i], g0[0][i]);
-            let gy = w.mul_add(g1[1][i] - g0[1][i], g0[1][i]);
-            let gz = w.mul_add(g1[2][i] - g0[2][i], g0[2][i]);
+            let gx = w.mul_add(g1x[i] - g0x[i], g0x[i]);
+            let gy = w.mul_add(g1y[i] - g0y[i], g0y[i]);
+            let gz = w.mul_add(g1z[i] - g0z[i], g0z[i]);
             let len = (gx * gx + gy * gy + gz * gz).sqrt();
-            let (diff, spec) = if len < FLAT_GRADIENT {
-                (flat, 0.0)
-            } else {
-                let d = (gz.abs() / len).min(1.0);
-                (ph.kd.mul_add(d, ph.ka), ph.ks * pow_shininess(d, ph.shininess))
-            };
-            sr[o + i] = sr[o + i].mul_add(diff, spec);
-            sg[o + i] = sg[o + i].mul_add(diff, spec);
-            sb[o + i] = sb[o + i].mul_add(diff, spec);
+            let d = (gz.abs() / len).min(1.0);
+            let (diff, spec) =
+                if len < FLAT_GRADIENT { (flat, 0.0) } else { (ph.kd.mul_add(d, ph.ka), ph.ks * pow(d)) };
+            r[i] = r[i].mul_add(diff, spec);
+            g[i] = g[i].mul_add(diff, spec);
+            b[i] = b[i].mul_add(diff, spec);
         }
     }
 }
