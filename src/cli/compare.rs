@@ -1,11 +1,280 @@
-//! `ocray compare` (being written).
-use super::CliResult;
+//! `ocray compare`: the paper's Figures 5 and 7 in one picture. The same
+//! volume, view, N and transfer function rendered without correction, with
+//! the classic correction and with CTF, next to the scaled absolute
+//! difference |classic - CTF|.
+
+use super::args::{RenderOpts, VolumeArgs};
+use super::font::{draw_text, text_height, text_width};
+use super::{CliError, CliResult};
 use clap::Args;
+use ocray::correction::Correction;
+use ocray::image::Image;
+use ocray::image_io::quantize;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+
+const ABOUT: &str = "\
+Renders VOLUME three times with the same view, N (default 5) and transfer function
+(default preset grey-ramp): corrections none, classic and ctf. A fourth panel shows
+|classic - ctf| of the colour over the background (max over RGB per pixel), scaled by
+--scale K or, by default, by the factor that maps the largest difference to 1.
+--correction is not accepted here: compare always renders all three modes.";
+
 /// Arguments of `ocray compare`.
 #[derive(Args, Debug)]
-pub struct CompareArgs {}
+#[command(after_help = ABOUT)]
+pub struct CompareArgs {
+    /// Volume file (raw, .nrrd/.nhdr, .nii/.nii.gz).
+    pub volume: PathBuf,
+    #[command(flatten)]
+    pub vol: VolumeArgs,
+    #[command(flatten)]
+    pub opts: RenderOpts,
+    /// Output panel, a .png file.
+    #[arg(
+        short = 'o',
+        long = "output",
+        value_name = "OUT",
+        default_value = "compare.png"
+    )]
+    pub output: PathBuf,
+    /// Factor for the difference panel (default: 1 / the largest difference).
+    #[arg(long, value_name = "K")]
+    pub scale: Option<f32>,
+}
+
+/// The three rendered modes, in panel order.
+const MODES: [(Correction, &str); 3] = [
+    (Correction::None, "NONE"),
+    (Correction::Classic, "CLASSIC"),
+    (Correction::Ctf, "CTF"),
+];
+
+/// Panels narrower than this are magnified so the labels fit.
+const MIN_PANEL_WIDTH: usize = 160;
+/// Pixels between panels.
+const GAP: usize = 4;
+/// The label strip's and the gaps' colour: dark, so white text stands out.
+const STRIP: [u8; 3] = [32, 32, 32];
+/// Label colour.
+const TEXT: [u8; 3] = [255, 255, 255];
+
 /// Runs `ocray compare`.
-pub fn run(_a: CompareArgs) -> CliResult<ExitCode> {
-    Err(super::CliError::Internal("compare is not built yet".into()))
+pub fn run(a: CompareArgs) -> CliResult<ExitCode> {
+    // Check everything the user gave before the (slow) renders.
+    if a.opts.correction.is_some() {
+        return Err(CliError::input(
+            "compare renders none, classic and ctf itself: drop --correction",
+        ));
+    }
+    let ext = a
+        .output
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if ext.as_deref() != Some("png") {
+        return Err(CliError::input(format!(
+            "{}: compare writes a PNG: use a .png output name",
+            a.output.display()
+        )));
+    }
+    if let Some(k) = a.scale {
+        if !(k.is_finite() && k > 0.0) {
+            return Err(CliError::input(format!(
+                "--scale must be a positive number, got {k}"
+            )));
+        }
+    }
+    let vol = a.vol.load(&a.volume)?;
+    let mut params = a.opts.params(5, Correction::None)?;
+    let tf = a.opts.transfer_function(&vol, &params, "grey-ramp")?;
+    let mut backend = a.opts.backend()?;
+
+    let mut images: Vec<Image> = Vec::with_capacity(MODES.len());
+    let d = vol.dims();
+    println!(
+        "compare {} ({}x{}x{} {}), view {}, N={}, tf {}, shading {}",
+        a.volume.display(),
+        d[0],
+        d[1],
+        d[2],
+        vol.dtype(),
+        params.view,
+        params.oversample,
+        a.opts.tf_name("grey-ramp"),
+        if params.shading { "on" } else { "off" },
+    );
+    for (mode, _) in MODES {
+        params.correction = mode;
+        let frame = backend.render(&vol, &tf, &params).map_err(|e| match e {
+            ocray::render::RenderError::Params(m) => CliError::Input(m),
+            other => CliError::Internal(other.to_string()),
+        })?;
+        let img = frame.image;
+        let mean_alpha = if img.pixels.is_empty() {
+            0.0
+        } else {
+            img.pixels.iter().map(|p| f64::from(p[3])).sum::<f64>() / img.pixels.len() as f64
+        };
+        println!(
+            "  {:<8} render {:.4} s, mean alpha {:.4}",
+            mode.name(),
+            frame.stats.seconds,
+            mean_alpha
+        );
+        images.push(img);
+    }
+
+    let [none, classic, ctf] = match <[Image; 3]>::try_from(images) {
+        Ok(v) => v,
+        Err(_) => return Err(CliError::Internal("expected three renders".into())),
+    };
+    let (w, h) = (none.width, none.height);
+    if [&classic, &ctf]
+        .iter()
+        .any(|i| i.width != w || i.height != h)
+        || w == 0
+        || h == 0
+    {
+        return Err(CliError::Internal(format!(
+            "the three renders differ in size or are empty ({w}x{h})"
+        )));
+    }
+    let bg = params.background;
+    let [none_c, classic_c, ctf_c] = [&none, &classic, &ctf].map(|i| i.over_background(bg));
+    // Per pixel the largest channel difference: the one a viewer sees.
+    let diff: Vec<f32> = classic_c
+        .iter()
+        .zip(&ctf_c)
+        .map(|(p, q)| (0..3).map(|c| (p[c] - q[c]).abs()).fold(0.0f32, f32::max))
+        .collect();
+    let max_diff = diff.iter().copied().fold(0.0f32, f32::max);
+    println!("  max |classic - ctf| = {max_diff:.6} (colour over the background, max over RGB)");
+    let scale = match a.scale {
+        Some(k) => k,
+        // Capped so a subnormal difference cannot give an infinite factor.
+        None if max_diff > 0.0 => (1.0 / max_diff).min(1e30),
+        None => 1.0,
+    };
+    if max_diff == 0.0 {
+        println!("  classic and ctf are identical (difference panel black)");
+    }
+    println!("  difference panel scaled x{}", scale_text(scale));
+
+    let to_rgb = |px: &[[f32; 4]]| -> Vec<[u8; 3]> {
+        px.iter()
+            .map(|p| [quantize(p[0]), quantize(p[1]), quantize(p[2])])
+            .collect()
+    };
+    let diff_rgb: Vec<[u8; 3]> = diff
+        .iter()
+        .map(|&v| {
+            let g = quantize(v * scale);
+            [g, g, g]
+        })
+        .collect();
+    let panels = [
+        to_rgb(&none_c),
+        to_rgb(&classic_c),
+        to_rgb(&ctf_c),
+        diff_rgb,
+    ];
+    let labels = [
+        MODES[0].1.to_string(),
+        MODES[1].1.to_string(),
+        MODES[2].1.to_string(),
+        format!("|CLASSIC-CTF| x{}", scale_text(scale)),
+    ];
+    let (buf, cw, ch) = compose(&panels, &labels, w, h)?;
+    write_rgb_png(&a.output, &buf, cw, ch)?;
+    println!("wrote {} ({cw}x{ch} px)", a.output.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The scale as the label shows it: about three significant digits.
+fn scale_text(k: f32) -> String {
+    if k >= 1e6 {
+        format!("{k:.2e}")
+    } else if k >= 100.0 {
+        format!("{k:.0}")
+    } else if k >= 10.0 {
+        format!("{k:.1}")
+    } else {
+        format!("{k:.2}")
+    }
+}
+
+/// Lays the `w` × `h` panels side by side, each magnified to at least
+/// [`MIN_PANEL_WIDTH`] and under its label strip; returns the RGB8 buffer
+/// and its size.
+fn compose(
+    panels: &[Vec<[u8; 3]>],
+    labels: &[String],
+    w: usize,
+    h: usize,
+) -> CliResult<(Vec<u8>, usize, usize)> {
+    if w == 0 || panels.iter().any(|p| p.len() != w * h) {
+        return Err(CliError::Internal(format!(
+            "a panel does not hold {w}x{h} pixels"
+        )));
+    }
+    let mag = MIN_PANEL_WIDTH.div_ceil(w).max(1);
+    let (pw, ph) = (w * mag, h * mag);
+    // The largest text size at which every label fits its panel, up to 3.
+    let widest = labels.iter().map(|l| text_width(l, 1)).max().unwrap_or(0);
+    let ts = pw
+        .saturating_sub(8)
+        .checked_div(widest)
+        .unwrap_or(1)
+        .clamp(1, 3);
+    let pad = 3 * ts;
+    let strip_h = text_height(ts) + 2 * pad;
+    let n = panels.len();
+    let cw = n * pw + (n - 1) * GAP;
+    let ch = strip_h + ph;
+    let bytes = cw
+        .checked_mul(ch)
+        .and_then(|p| p.checked_mul(3))
+        .filter(|&b| b <= 1 << 31)
+        .ok_or_else(|| CliError::input(format!("the panel would be {cw}x{ch} px: too large")))?;
+    let mut buf: Vec<u8> = STRIP.iter().copied().cycle().take(bytes).collect();
+    for (i, (panel, label)) in panels.iter().zip(labels).enumerate() {
+        let x0 = i * (pw + GAP);
+        for y in 0..ph {
+            let row = &panel[(y / mag) * w..(y / mag + 1) * w];
+            let o = 3 * ((strip_h + y) * cw + x0);
+            for (x, px) in buf[o..o + 3 * pw].chunks_exact_mut(3).enumerate() {
+                px.copy_from_slice(&row[x / mag]);
+            }
+        }
+        // Centre the label. Panels are at least MIN_PANEL_WIDTH wide and the
+        // labels at most ~21 characters (125 px at size 1), so they fit.
+        let tw = text_width(label, ts);
+        let tx = x0 + pw.saturating_sub(tw) / 2;
+        draw_text(&mut buf, cw, tx, pad, label, TEXT, ts);
+    }
+    Ok((buf, cw, ch))
+}
+
+/// Writes an RGB8 buffer as PNG; a failure (no such folder, no permission)
+/// is the user's to fix, so it is an input error naming the file.
+fn write_rgb_png(path: &Path, buf: &[u8], w: usize, h: usize) -> CliResult<()> {
+    let (w32, h32) = match (u32::try_from(w), u32::try_from(h)) {
+        (Ok(a), Ok(b)) => (a, b),
+        _ => {
+            return Err(CliError::input(format!(
+                "{}: image too large",
+                path.display()
+            )))
+        }
+    };
+    image::save_buffer_with_format(
+        path,
+        buf,
+        w32,
+        h32,
+        image::ExtendedColorType::Rgb8,
+        image::ImageFormat::Png,
+    )
+    .map_err(|e| CliError::input(format!("{}: cannot write PNG: {e}", path.display())))
 }
