@@ -2,14 +2,16 @@
 //!
 //! The maths (`correction`, `shading`, `tf`) are pure functions shared by
 //! every backend; `render` holds the backend interface and view set-up;
-//! `cpu` is the multi-threaded reference renderer.
+//! `cpu` is the multi-threaded reference renderer; `gpu` the Vulkan backend.
 #![deny(missing_docs)]
 
 pub mod conformance;
 pub mod correction;
 pub mod cpu;
+pub mod gpu;
 pub mod image;
 pub mod image_io;
+pub mod profile;
 pub mod reference;
 pub mod render;
 pub mod shading;

@@ -338,6 +338,8 @@ pub struct Frame {
     pub full_height: usize,
     /// Timing and counts.
     pub stats: Stats,
+    /// Per-stage device timings (GPU backends).
+    pub profile: Option<crate::profile::Profile>,
 }
 
 /// One interface for every backend (CPU, Vulkan, cluster).

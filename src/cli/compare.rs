@@ -31,12 +31,7 @@ pub struct CompareArgs {
     #[command(flatten)]
     pub opts: RenderOpts,
     /// Output panel, a .png file.
-    #[arg(
-        short = 'o',
-        long = "output",
-        value_name = "OUT",
-        default_value = "compare.png"
-    )]
+    #[arg(short = 'o', long = "output", value_name = "OUT", default_value = "compare.png")]
     pub output: PathBuf,
     /// Factor for the difference panel (default: 1 / the largest difference).
     #[arg(long, value_name = "K")]
@@ -44,11 +39,8 @@ pub struct CompareArgs {
 }
 
 /// The three rendered modes, in panel order.
-const MODES: [(Correction, &str); 3] = [
-    (Correction::None, "NONE"),
-    (Correction::Classic, "CLASSIC"),
-    (Correction::Ctf, "CTF"),
-];
+const MODES: [(Correction, &str); 3] =
+    [(Correction::None, "NONE"), (Correction::Classic, "CLASSIC"), (Correction::Ctf, "CTF")];
 
 /// Panels narrower than this are magnified so the labels fit.
 const MIN_PANEL_WIDTH: usize = 160;
@@ -63,26 +55,15 @@ const TEXT: [u8; 3] = [255, 255, 255];
 pub fn run(a: CompareArgs) -> CliResult<ExitCode> {
     // Check everything the user gave before the (slow) renders.
     if a.opts.correction.is_some() {
-        return Err(CliError::input(
-            "compare renders none, classic and ctf itself: drop --correction",
-        ));
+        return Err(CliError::input("compare renders none, classic and ctf itself: drop --correction"));
     }
-    let ext = a
-        .output
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
+    let ext = a.output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     if ext.as_deref() != Some("png") {
-        return Err(CliError::input(format!(
-            "{}: compare writes a PNG: use a .png output name",
-            a.output.display()
-        )));
+        return Err(CliError::input(format!("{}: compare writes a PNG: use a .png output name", a.output.display())));
     }
     if let Some(k) = a.scale {
         if !(k.is_finite() && k > 0.0) {
-            return Err(CliError::input(format!(
-                "--scale must be a positive number, got {k}"
-            )));
+            return Err(CliError::input(format!("--scale must be a positive number, got {k}")));
         }
     }
     let vol = a.vol.load(&a.volume)?;
@@ -116,12 +97,7 @@ pub fn run(a: CompareArgs) -> CliResult<ExitCode> {
         } else {
             img.pixels.iter().map(|p| f64::from(p[3])).sum::<f64>() / img.pixels.len() as f64
         };
-        println!(
-            "  {:<8} render {:.4} s, mean alpha {:.4}",
-            mode.name(),
-            frame.stats.seconds,
-            mean_alpha
-        );
+        println!("  {:<8} render {:.4} s, mean alpha {:.4}", mode.name(), frame.stats.seconds, mean_alpha);
         images.push(img);
     }
 
@@ -130,24 +106,14 @@ pub fn run(a: CompareArgs) -> CliResult<ExitCode> {
         Err(_) => return Err(CliError::Internal("expected three renders".into())),
     };
     let (w, h) = (none.width, none.height);
-    if [&classic, &ctf]
-        .iter()
-        .any(|i| i.width != w || i.height != h)
-        || w == 0
-        || h == 0
-    {
-        return Err(CliError::Internal(format!(
-            "the three renders differ in size or are empty ({w}x{h})"
-        )));
+    if [&classic, &ctf].iter().any(|i| i.width != w || i.height != h) || w == 0 || h == 0 {
+        return Err(CliError::Internal(format!("the three renders differ in size or are empty ({w}x{h})")));
     }
     let bg = params.background;
     let [none_c, classic_c, ctf_c] = [&none, &classic, &ctf].map(|i| i.over_background(bg));
     // Per pixel the largest channel difference: the one a viewer sees.
-    let diff: Vec<f32> = classic_c
-        .iter()
-        .zip(&ctf_c)
-        .map(|(p, q)| (0..3).map(|c| (p[c] - q[c]).abs()).fold(0.0f32, f32::max))
-        .collect();
+    let diff: Vec<f32> =
+        classic_c.iter().zip(&ctf_c).map(|(p, q)| (0..3).map(|c| (p[c] - q[c]).abs()).fold(0.0f32, f32::max)).collect();
     let max_diff = diff.iter().copied().fold(0.0f32, f32::max);
     println!("  max |classic - ctf| = {max_diff:.6} (colour over the background, max over RGB)");
     let scale = match a.scale {
@@ -162,9 +128,7 @@ pub fn run(a: CompareArgs) -> CliResult<ExitCode> {
     println!("  difference panel scaled x{}", scale_text(scale));
 
     let to_rgb = |px: &[[f32; 4]]| -> Vec<[u8; 3]> {
-        px.iter()
-            .map(|p| [quantize(p[0]), quantize(p[1]), quantize(p[2])])
-            .collect()
+        px.iter().map(|p| [quantize(p[0]), quantize(p[1]), quantize(p[2])]).collect()
     };
     let diff_rgb: Vec<[u8; 3]> = diff
         .iter()
@@ -173,12 +137,7 @@ pub fn run(a: CompareArgs) -> CliResult<ExitCode> {
             [g, g, g]
         })
         .collect();
-    let panels = [
-        to_rgb(&none_c),
-        to_rgb(&classic_c),
-        to_rgb(&ctf_c),
-        diff_rgb,
-    ];
+    let panels = [to_rgb(&none_c), to_rgb(&classic_c), to_rgb(&ctf_c), diff_rgb];
     let labels = [
         MODES[0].1.to_string(),
         MODES[1].1.to_string(),
@@ -207,26 +166,15 @@ fn scale_text(k: f32) -> String {
 /// Lays the `w` × `h` panels side by side, each magnified to at least
 /// [`MIN_PANEL_WIDTH`] and under its label strip; returns the RGB8 buffer
 /// and its size.
-fn compose(
-    panels: &[Vec<[u8; 3]>],
-    labels: &[String],
-    w: usize,
-    h: usize,
-) -> CliResult<(Vec<u8>, usize, usize)> {
+fn compose(panels: &[Vec<[u8; 3]>], labels: &[String], w: usize, h: usize) -> CliResult<(Vec<u8>, usize, usize)> {
     if w == 0 || panels.iter().any(|p| p.len() != w * h) {
-        return Err(CliError::Internal(format!(
-            "a panel does not hold {w}x{h} pixels"
-        )));
+        return Err(CliError::Internal(format!("a panel does not hold {w}x{h} pixels")));
     }
     let mag = MIN_PANEL_WIDTH.div_ceil(w).max(1);
     let (pw, ph) = (w * mag, h * mag);
     // The largest text size at which every label fits its panel, up to 3.
     let widest = labels.iter().map(|l| text_width(l, 1)).max().unwrap_or(0);
-    let ts = pw
-        .saturating_sub(8)
-        .checked_div(widest)
-        .unwrap_or(1)
-        .clamp(1, 3);
+    let ts = pw.saturating_sub(8).checked_div(widest).unwrap_or(1).clamp(1, 3);
     let pad = 3 * ts;
     let strip_h = text_height(ts) + 2 * pad;
     let n = panels.len();
@@ -261,20 +209,8 @@ fn compose(
 fn write_rgb_png(path: &Path, buf: &[u8], w: usize, h: usize) -> CliResult<()> {
     let (w32, h32) = match (u32::try_from(w), u32::try_from(h)) {
         (Ok(a), Ok(b)) => (a, b),
-        _ => {
-            return Err(CliError::input(format!(
-                "{}: image too large",
-                path.display()
-            )))
-        }
+        _ => return Err(CliError::input(format!("{}: image too large", path.display()))),
     };
-    image::save_buffer_with_format(
-        path,
-        buf,
-        w32,
-        h32,
-        image::ExtendedColorType::Rgb8,
-        image::ImageFormat::Png,
-    )
-    .map_err(|e| CliError::input(format!("{}: cannot write PNG: {e}", path.display())))
+    image::save_buffer_with_format(path, buf, w32, h32, image::ExtendedColorType::Rgb8, image::ImageFormat::Png)
+        .map_err(|e| CliError::input(format!("{}: cannot write PNG: {e}", path.display())))
 }

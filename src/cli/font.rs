@@ -13,9 +13,7 @@ pub const GLYPH_H: usize = 7;
 pub const ADVANCE: usize = GLYPH_W + 1;
 
 /// Drawn for characters the font lacks.
-const BOX: [u8; GLYPH_H] = [
-    0b11111, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b11111,
-];
+const BOX: [u8; GLYPH_H] = [0b11111, 0b10001, 0b10001, 0b10001, 0b10001, 0b10001, 0b11111];
 
 /// The rows of `c`'s glyph, top first; bit 4 is the leftmost column.
 fn glyph(c: char) -> [u8; GLYPH_H] {
@@ -95,15 +93,7 @@ pub fn text_height(scale: usize) -> usize {
 /// pixel, row-major), with its top-left corner at (`x`, `y`), each font
 /// pixel a `scale` × `scale` square of colour `rgb`. Pixels outside the
 /// image are clipped, so no position can panic.
-pub fn draw_text(
-    buf: &mut [u8],
-    width: usize,
-    x: usize,
-    y: usize,
-    text: &str,
-    rgb: [u8; 3],
-    scale: usize,
-) {
+pub fn draw_text(buf: &mut [u8], width: usize, x: usize, y: usize, text: &str, rgb: [u8; 3], scale: usize) {
     if width == 0 || scale == 0 {
         return;
     }

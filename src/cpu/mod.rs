@@ -195,7 +195,7 @@ impl Backend for CpuBackend {
             samples: cells * n as u64 * (region.width * region.height) as u64,
             cells_skipped: skipped,
         };
-        Ok(Frame { image, region, full_width: full_w, full_height: full_h, stats })
+        Ok(Frame { image, region, full_width: full_w, full_height: full_h, stats, profile: None })
     }
 }
 

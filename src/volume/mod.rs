@@ -178,7 +178,11 @@ pub struct Volume {
     voxels: Voxels,
     scaling: Option<Scaling>,
     range: OnceLock<(f64, f64)>,
+    id: u64,
 }
+
+/// Source of [`Volume::id`].
+static NEXT_ID: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
 
 impl Volume {
     /// Builds a volume, checking the voxel count, spacing and (for f32)
@@ -206,7 +210,8 @@ impl Volume {
                 return Err(VolumeError::NonFinite(i % x, (i / x) % y, i / (x * y), v[i]));
             }
         }
-        Ok(Volume { dims, spacing, voxels, scaling: None, range: OnceLock::new() })
+        let id = NEXT_ID.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        Ok(Volume { dims, spacing, voxels, scaling: None, range: OnceLock::new(), id })
     }
 
     /// Sets a value scaling (NIfTI `scl_slope` / `scl_inter`); values become
@@ -215,6 +220,12 @@ impl Volume {
         self.scaling = scaling.filter(|s| !(s.slope == 1.0 && s.inter == 0.0) && s.slope != 0.0);
         self.range = OnceLock::new();
         self
+    }
+
+    /// A number unique to this volume's voxels in this process, so a
+    /// backend can keep an uploaded copy between calls.
+    pub fn id(&self) -> u64 {
+        self.id
     }
 
     /// `[X, Y, Z]`.

@@ -1,0 +1,45 @@
+// Shading (SPEC 5): central differences and two-sided Blinn-Phong with a
+// headlight along the depth axis; mirrors src/shading.rs.
+#ifndef OCRAY_SHADING_GLSL
+#define OCRAY_SHADING_GLSL
+
+const float FLAT_GRADIENT = 1e-6;
+
+// One gradient component from the neighbours (has_prev / has_next say
+// whether they exist).
+float gradient_component(bool has_prev, float prev, float here, bool has_next, float next, float h) {
+    if (has_prev && has_next) {
+        return (next - prev) / (2.0 * h);
+    }
+    if (has_next) {
+        return (next - here) / h;
+    }
+    if (has_prev) {
+        return (here - prev) / h;
+    }
+    return 0.0;
+}
+
+float pow_shininess(float x, float e) {
+    if (e == 20.0) {
+        float x2 = x * x;
+        float x4 = x2 * x2;
+        float x16 = x4 * x4 * x4 * x4;
+        return x16 * x4;
+    }
+    return pow(x, e);
+}
+
+// g: gradient in (column, row, depth) components; phong = (ka, kd, ks, shininess).
+vec3 shade(vec3 rgb, vec3 g, vec4 phong) {
+    float len = sqrt(g.x * g.x + g.y * g.y + g.z * g.z);
+    if (len < FLAT_GRADIENT) {
+        return rgb * (phong.x + phong.y);
+    }
+    float d = min(abs(g.z) / len, 1.0);
+    float diff = fma(phong.y, d, phong.x);
+    float spec = phong.z * pow_shininess(d, phong.w);
+    return vec3(fma(rgb.r, diff, spec), fma(rgb.g, diff, spec), fma(rgb.b, diff, spec));
+}
+
+#endif

@@ -1,0 +1,77 @@
+//! The Vulkan backend (ash + gpu-allocator), headless compute only.
+//!
+//! One concept a file: `instance` (loader, validation, messenger), `device`
+//! (selection with reasons, logical device, allocator), `memory` (buffers),
+//! `command` (one-shot submission), `query` (timestamps), `pipeline`
+//! (compute pipelines and descriptor sets), `shaders` (SPIR-V from build.rs),
+//! `fused` (the resident-volume fast path). Every Vulkan object is owned by a
+//! type that releases it in `Drop`; `unsafe` lives only in this module.
+
+mod command;
+mod device;
+mod fused;
+mod instance;
+mod memory;
+mod pipeline;
+mod query;
+pub mod shaders;
+
+pub use device::{describe_devices, DeviceInfo};
+pub use fused::VulkanBackend;
+
+/// A Vulkan failure or refusal, with what was being done.
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    /// No usable Vulkan (loader missing, no device).
+    #[error("vulkan: {0}")]
+    Unavailable(String),
+    /// A device was refused: names the missing feature or limit.
+    #[error("vulkan device '{device}': {reason}")]
+    Refused {
+        /// Device name.
+        device: String,
+        /// What it lacks.
+        reason: String,
+    },
+    /// A Vulkan call failed.
+    #[error("vulkan: {what}: {result}")]
+    Call {
+        /// What was being done.
+        what: &'static str,
+        /// The result code.
+        result: ash::vk::Result,
+    },
+    /// The validation layer reported warnings or errors.
+    #[error("vulkan validation: {0}")]
+    Validation(String),
+    /// Anything else (allocation, parameters the device cannot do).
+    #[error("vulkan: {0}")]
+    Other(String),
+}
+
+/// Maps a Vulkan result to a [`GpuError::Call`] naming the call.
+pub(crate) fn vkr(what: &'static str) -> impl FnOnce(ash::vk::Result) -> GpuError {
+    move |result| GpuError::Call { what, result }
+}
+
+/// How to pick a device.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub enum DeviceChoice {
+    /// Discrete, then integrated, then virtual, then CPU (lavapipe).
+    #[default]
+    Best,
+    /// By index in `ocray devices`.
+    Index(usize),
+    /// The first device whose name contains this (case-insensitive).
+    Name(String),
+}
+
+impl DeviceChoice {
+    /// Parses `--device NAME|INDEX`.
+    pub fn parse(text: &str) -> DeviceChoice {
+        match text.parse::<usize>() {
+            Ok(i) => DeviceChoice::Index(i),
+            Err(_) => DeviceChoice::Name(text.to_string()),
+        }
+    }
+}

@@ -1,0 +1,131 @@
+//! Compute pipelines with one descriptor set of buffers.
+
+use super::device::Device;
+use super::memory::Buffer;
+use super::{vkr, GpuError};
+use ash::vk;
+use std::sync::Arc;
+
+/// A compute pipeline, its layout and one descriptor set.
+pub struct Compute {
+    device: Arc<Device>,
+    set_layout: vk::DescriptorSetLayout,
+    pub layout: vk::PipelineLayout,
+    pub pipeline: vk::Pipeline,
+    pool: vk::DescriptorPool,
+    pub set: vk::DescriptorSet,
+    kinds: Vec<vk::DescriptorType>,
+}
+
+impl Compute {
+    /// Builds a pipeline from SPIR-V whose set 0 has `kinds[i]` at binding i.
+    pub fn new(device: &Arc<Device>, spirv: &[u8], kinds: &[vk::DescriptorType]) -> Result<Compute, GpuError> {
+        let d = &device.raw;
+        let words = ash::util::read_spv(&mut std::io::Cursor::new(spirv))
+            .map_err(|e| GpuError::Other(format!("bad SPIR-V: {e}")))?;
+        let mut c = Compute {
+            device: device.clone(),
+            set_layout: vk::DescriptorSetLayout::null(),
+            layout: vk::PipelineLayout::null(),
+            pipeline: vk::Pipeline::null(),
+            pool: vk::DescriptorPool::null(),
+            set: vk::DescriptorSet::null(),
+            kinds: kinds.to_vec(),
+        };
+        let bindings: Vec<_> = kinds
+            .iter()
+            .enumerate()
+            .map(|(i, k)| {
+                vk::DescriptorSetLayoutBinding::default()
+                    .binding(i as u32)
+                    .descriptor_type(*k)
+                    .descriptor_count(1)
+                    .stage_flags(vk::ShaderStageFlags::COMPUTE)
+            })
+            .collect();
+        // SAFETY (this block): object creation on a live device; every
+        // handle is stored in `c` at once, so Drop releases what exists.
+        unsafe {
+            c.set_layout = d
+                .create_descriptor_set_layout(&vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings), None)
+                .map_err(vkr("creating a descriptor set layout"))?;
+            let layouts = [c.set_layout];
+            c.layout = d
+                .create_pipeline_layout(&vk::PipelineLayoutCreateInfo::default().set_layouts(&layouts), None)
+                .map_err(vkr("creating a pipeline layout"))?;
+            let module = d
+                .create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&words), None)
+                .map_err(vkr("creating a shader module"))?;
+            let stage = vk::PipelineShaderStageCreateInfo::default()
+                .stage(vk::ShaderStageFlags::COMPUTE)
+                .module(module)
+                .name(c"main");
+            let info = [vk::ComputePipelineCreateInfo::default().stage(stage).layout(c.layout)];
+            let made = d.create_compute_pipelines(vk::PipelineCache::null(), &info, None);
+            d.destroy_shader_module(module, None);
+            c.pipeline = made.map_err(|(_, e)| GpuError::Call { what: "creating a compute pipeline", result: e })?[0];
+            let mut sizes: Vec<vk::DescriptorPoolSize> = vec![];
+            for k in kinds {
+                match sizes.iter_mut().find(|s| s.ty == *k) {
+                    Some(s) => s.descriptor_count += 1,
+                    None => sizes.push(vk::DescriptorPoolSize { ty: *k, descriptor_count: 1 }),
+                }
+            }
+            c.pool = d
+                .create_descriptor_pool(&vk::DescriptorPoolCreateInfo::default().max_sets(1).pool_sizes(&sizes), None)
+                .map_err(vkr("creating a descriptor pool"))?;
+            c.set = d
+                .allocate_descriptor_sets(
+                    &vk::DescriptorSetAllocateInfo::default().descriptor_pool(c.pool).set_layouts(&layouts),
+                )
+                .map_err(vkr("allocating a descriptor set"))?[0];
+        }
+        Ok(c)
+    }
+
+    /// Points binding i at `buffers[i]` (whole buffers).
+    pub fn bind(&self, buffers: &[&Buffer]) {
+        let infos: Vec<[vk::DescriptorBufferInfo; 1]> = buffers
+            .iter()
+            .map(|b| [vk::DescriptorBufferInfo { buffer: b.raw, offset: 0, range: vk::WHOLE_SIZE }])
+            .collect();
+        let writes: Vec<_> = infos
+            .iter()
+            .enumerate()
+            .map(|(i, info)| {
+                vk::WriteDescriptorSet::default()
+                    .dst_set(self.set)
+                    .dst_binding(i as u32)
+                    .descriptor_type(self.kinds[i])
+                    .buffer_info(info)
+            })
+            .collect();
+        // SAFETY: the set is not in use by pending work (callers wait).
+        unsafe { self.device.raw.update_descriptor_sets(&writes, &[]) };
+    }
+
+    /// Records binding the pipeline and its set, and a dispatch.
+    pub fn dispatch(&self, cmd: vk::CommandBuffer, groups: [u32; 3]) {
+        let d = &self.device.raw;
+        // SAFETY: recording into a buffer in the recording state.
+        unsafe {
+            d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, self.pipeline);
+            d.cmd_bind_descriptor_sets(cmd, vk::PipelineBindPoint::COMPUTE, self.layout, 0, &[self.set], &[]);
+            d.cmd_dispatch(cmd, groups[0], groups[1], groups[2]);
+        }
+    }
+}
+
+impl Drop for Compute {
+    fn drop(&mut self) {
+        let d = &self.device.raw;
+        // SAFETY: no pending work uses these (submissions are waited on);
+        // destroying null handles is allowed.
+        unsafe {
+            d.destroy_pipeline(self.pipeline, None);
+            d.destroy_descriptor_pool(self.pool, None);
+            d.destroy_pipeline_layout(self.layout, None);
+            d.destroy_descriptor_set_layout(self.set_layout, None);
+        }
+    }
+}
