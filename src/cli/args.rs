@@ -8,6 +8,9 @@ use ocray::tf::{self, TransferFunction};
 use ocray::volume::{self, phantom, DType, Endian, LoadOptions, Volume};
 use std::path::{Path, PathBuf};
 
+/// Most worker threads `--threads` accepts (more only thrash the machine).
+pub const MAX_THREADS: usize = 1024;
+
 /// on / off switches.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum OnOff {
@@ -128,8 +131,10 @@ impl RenderOpts {
         };
         let view = self.view.parse::<View>().map_err(CliError::input)?;
         let background = parse_rgb(&self.background)?;
-        if self.threads == Some(0) {
-            return Err(CliError::input("--threads must be at least 1"));
+        if let Some(t) = self.threads {
+            if !(1..=MAX_THREADS).contains(&t) {
+                return Err(CliError::input(format!("--threads {t}: must be between 1 and {MAX_THREADS}")));
+            }
         }
         let oversample = self.oversample.unwrap_or(default_n);
         if oversample == 0 {

@@ -100,8 +100,8 @@ impl CpuBackend {
 
     fn pool(&mut self, threads: Option<usize>) -> Result<&rayon::ThreadPool, RenderError> {
         let want = threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
-        if want == 0 {
-            return Err(RenderError::Params("--threads must be at least 1".into()));
+        if want == 0 || want > 1024 {
+            return Err(RenderError::Params(format!("threads must be between 1 and 1024, got {want}")));
         }
         if self.pool.as_ref().map(|(n, _)| *n) != Some(want) {
             let pool = rayon::ThreadPoolBuilder::new()
