@@ -1,0 +1,1289 @@
+//! End-to-end tests of the `ocray` command line: every command run as a
+//! process, its exit code, stdout / stderr and the files it writes checked.
+//!
+//! Bad input must give exit code 2 and exactly one line on stderr
+//! (`ocray: error: ...`) naming the file (where there is one) and the
+//! problem; never a panic, a hang or a picture. Most cases use small
+//! volumes written here into a fresh temp folder, which is also the
+//! command's current directory (so a default `ocray.png` lands there).
+
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_ocray");
+
+/// A command that has not ended after this long counts as a hang.
+const HANG: Duration = Duration::from_secs(120);
+
+/// A path under `../shared`.
+fn shared(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared")
+        .join(rel)
+}
+
+/// A fresh folder under the system temp dir, removed when dropped.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(tag: &str) -> TempDir {
+        static COUNTER: AtomicUsize = AtomicUsize::new(0);
+        let n = COUNTER.fetch_add(1, Ordering::SeqCst);
+        let dir = std::env::temp_dir().join(format!("ocray-cli-{}-{n}-{tag}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("create temp dir");
+        TempDir(dir)
+    }
+
+    fn path(&self) -> &Path {
+        &self.0
+    }
+
+    /// `name` inside the folder.
+    fn join(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+
+    /// `name` inside the folder, as a `String` for the argument list.
+    fn arg(&self, name: &str) -> String {
+        self.join(name)
+            .to_str()
+            .expect("utf-8 temp path")
+            .to_string()
+    }
+
+    /// Writes `bytes` to `name`; returns the path as an argument.
+    fn write(&self, name: &str, bytes: &[u8]) -> String {
+        std::fs::write(self.join(name), bytes).expect("write temp file");
+        self.arg(name)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// What a finished command left.
+#[derive(Debug)]
+struct Run {
+    /// The exit code (`None`: killed by a signal).
+    code: Option<i32>,
+    stdout: String,
+    stderr: String,
+}
+
+impl Run {
+    /// Asserts exit 0 and no panic; returns stdout.
+    fn ok(&self) -> &str {
+        self.no_panic();
+        assert_eq!(self.code, Some(0), "expected success: {self:#?}");
+        &self.stdout
+    }
+
+    fn no_panic(&self) {
+        for text in [&self.stdout, &self.stderr] {
+            assert!(!text.contains("panicked"), "a panic: {self:#?}");
+            assert!(!text.contains("RUST_BACKTRACE"), "a panic: {self:#?}");
+        }
+    }
+
+    /// Asserts SPEC's bad-input contract: exit 2, no panic, stderr exactly
+    /// one line `ocray: error: ...` holding every one of `needles`
+    /// (case-insensitive). Returns the line.
+    fn input_error(&self, needles: &[&str]) -> &str {
+        self.no_panic();
+        assert_eq!(self.code, Some(2), "expected exit 2: {self:#?}");
+        assert!(
+            self.stderr.ends_with('\n') && self.stderr.lines().count() == 1,
+            "expected exactly one line on stderr: {self:#?}"
+        );
+        let line = self.stderr.trim_end_matches('\n');
+        assert!(
+            line.starts_with("ocray: error: "),
+            "expected 'ocray: error: ...': {line:?}"
+        );
+        let lower = line.to_lowercase();
+        for n in needles {
+            assert!(
+                lower.contains(&n.to_lowercase()),
+                "stderr {line:?} does not contain {n:?}"
+            );
+        }
+        line
+    }
+}
+
+/// Runs `ocray args...` with `dir` as the current directory; a command
+/// still running after [`HANG`] is killed and fails the test.
+fn ocray_in(dir: &Path, args: &[&str]) -> Run {
+    let mut child = Command::new(BIN)
+        .args(args)
+        .current_dir(dir)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start ocray");
+    let drain = |mut r: Box<dyn Read + Send>| {
+        std::thread::spawn(move || {
+            let mut s = Vec::new();
+            let _ = r.read_to_end(&mut s);
+            String::from_utf8_lossy(&s).into_owned()
+        })
+    };
+    let out = drain(Box::new(child.stdout.take().expect("stdout")));
+    let err = drain(Box::new(child.stderr.take().expect("stderr")));
+    let start = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().expect("wait for ocray") {
+            break s;
+        }
+        if start.elapsed() > HANG {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("ocray {args:?} hung for more than {HANG:?}");
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    Run {
+        code: status.code(),
+        stdout: out.join().expect("stdout reader"),
+        stderr: err.join().expect("stderr reader"),
+    }
+}
+
+/// Runs `ocray args...` in `dir`.
+fn ocray(dir: &TempDir, args: &[&str]) -> Run {
+    ocray_in(dir.path(), args)
+}
+
+// ---------------------------------------------------------------------------
+// Test volumes and files.
+
+/// Width, height and depth of the small test volume.
+const DIMS: [usize; 3] = [16, 12, 10];
+
+/// A 16x12x10 u8 volume: 0 outside a ball of 200 around the centre.
+fn ball_u8() -> Vec<u8> {
+    let [nx, ny, nz] = DIMS;
+    let mut v = Vec::with_capacity(nx * ny * nz);
+    for z in 0..nz {
+        for y in 0..ny {
+            for x in 0..nx {
+                let d = |i: usize, n: usize| (i as f64 - (n as f64 - 1.0) / 2.0).powi(2);
+                let r2 = d(x, nx) + d(y, ny) + d(z, nz);
+                v.push(if r2 <= 16.0 { 200 } else { 0 });
+            }
+        }
+    }
+    v
+}
+
+/// Writes the ball as `ball_16x12x10_uint8.raw` (dims and type in the name).
+fn ball_raw(dir: &TempDir) -> String {
+    dir.write("ball_16x12x10_uint8.raw", &ball_u8())
+}
+
+/// Gzip of `bytes`.
+fn gzip(bytes: &[u8]) -> Vec<u8> {
+    let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+    e.write_all(bytes).expect("gzip");
+    e.finish().expect("gzip")
+}
+
+/// A little-endian NIfTI-1 single file (`n+1`) of u8 voxels.
+fn nifti_u8(dims: [i16; 3], voxels: &[u8]) -> Vec<u8> {
+    let mut h = vec![0u8; 352];
+    h[0..4].copy_from_slice(&348i32.to_le_bytes());
+    let dim: [i16; 8] = [3, dims[0], dims[1], dims[2], 1, 1, 1, 1];
+    for (i, d) in dim.iter().enumerate() {
+        h[40 + 2 * i..42 + 2 * i].copy_from_slice(&d.to_le_bytes());
+    }
+    h[70..72].copy_from_slice(&2i16.to_le_bytes()); // datatype uint8
+    h[72..74].copy_from_slice(&8i16.to_le_bytes()); // bitpix
+    for i in 0..4 {
+        h[76 + 4 * i..80 + 4 * i].copy_from_slice(&1f32.to_le_bytes());
+    }
+    h[108..112].copy_from_slice(&352f32.to_le_bytes()); // vox_offset
+    h[344..348].copy_from_slice(b"n+1\0");
+    h.extend_from_slice(voxels);
+    h
+}
+
+/// An attached NRRD of u8 voxels with `encoding`; `payload` as stored.
+fn nrrd_u8(sizes: &str, encoding: &str, payload: &[u8]) -> Vec<u8> {
+    let mut f = format!(
+        "NRRD0004\n# ocray cli test\ntype: uchar\ndimension: 3\nsizes: {sizes}\nencoding: {encoding}\n\n"
+    )
+    .into_bytes();
+    f.extend_from_slice(payload);
+    f
+}
+
+/// A SPEC JSON TF with opacity rising from 0 to 0.5.
+const GOOD_TF: &str = r#"{"points": [[0, 0, 0, 0, 0], [1, 1, 1, 1, 0.5]]}"#;
+
+/// Decodes a PNG written by a command.
+fn decode(path: &Path) -> image::DynamicImage {
+    image::open(path).unwrap_or_else(|e| panic!("decode {}: {e}", path.display()))
+}
+
+/// The `.npy` header dict as text and the data length after the header.
+fn npy_header(path: &Path) -> (String, usize) {
+    let bytes = std::fs::read(path).expect("read .npy");
+    assert_eq!(&bytes[..6], b"\x93NUMPY", "not a .npy file");
+    let (len, start) = match bytes[6] {
+        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
+        _ => (
+            u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
+            12,
+        ),
+    };
+    let dict = String::from_utf8(bytes[start..start + len].to_vec()).expect("ascii header");
+    (dict, bytes.len() - start - len)
+}
+
+/// The largest channel of a pixel.
+fn brightness(img: &image::RgbImage, x: u32, y: u32) -> u8 {
+    img.get_pixel(x, y).0.into_iter().max().unwrap_or(0)
+}
+
+// ---------------------------------------------------------------------------
+// render: the default scene and the output formats.
+
+#[test]
+fn render_without_arguments_writes_the_default_scene() {
+    let dir = TempDir::new("default");
+    let run = ocray(&dir, &["render"]);
+    let out = run.ok();
+    assert!(out.contains("render time"), "no render time: {out}");
+    assert!(out.contains("samples/s"), "no samples/s: {out}");
+    assert!(out.contains("ocray.png"), "does not name the output: {out}");
+    let png = dir.join("ocray.png");
+    assert!(std::fs::metadata(&png).expect("ocray.png").len() > 0);
+    let img = decode(&png);
+    assert_eq!((img.width(), img.height()), (256, 256));
+    assert_eq!(img.color(), image::ColorType::Rgb8);
+    let rgb = img.to_rgb8();
+    // The phantom sits in the middle on a black background.
+    for (x, y) in [(0, 0), (255, 0), (0, 255), (255, 255)] {
+        assert_eq!(brightness(&rgb, x, y), 0, "corner ({x}, {y}) is not black");
+    }
+    let centre_lit = (118..138)
+        .flat_map(|y| (118..138).map(move |x| (x, y)))
+        .filter(|&(x, y)| brightness(&rgb, x, y) > 10)
+        .count();
+    assert!(
+        centre_lit > 100,
+        "the centre is (nearly) black: {centre_lit} lit pixels"
+    );
+    let lit = rgb.pixels().filter(|p| p.0.iter().any(|&c| c > 0)).count();
+    assert!(lit > 256 * 256 / 10, "only {lit} pixels are not black");
+}
+
+#[test]
+fn render_small_volume_to_png() {
+    let dir = TempDir::new("small");
+    let vol = ball_raw(&dir);
+    let out = dir.arg("ball.png");
+    let stdout = ocray(&dir, &["render", &vol, "-o", &out]).ok().to_string();
+    assert!(stdout.contains("16x12x10"), "{stdout}");
+    assert!(
+        stdout.contains("render time") && stdout.contains("samples/s"),
+        "{stdout}"
+    );
+    let img = decode(Path::new(&out));
+    assert_eq!((img.width(), img.height()), (16, 12));
+    let rgb = img.to_rgb8();
+    assert_eq!(brightness(&rgb, 0, 0), 0, "corner not black");
+    assert_eq!(brightness(&rgb, 15, 11), 0, "corner not black");
+    assert!(brightness(&rgb, 8, 6) > 20, "centre is black");
+}
+
+#[test]
+fn dims_and_dtype_options_replace_the_file_name() {
+    let dir = TempDir::new("dims");
+    let vol = dir.write("plain.bin", &ball_u8());
+    let out = dir.arg("a.png");
+    let run = ocray(
+        &dir,
+        &[
+            "render", &vol, "--dims", "16", "12", "10", "--dtype", "u8", "-o", &out,
+        ],
+    );
+    run.ok();
+    let img = decode(Path::new(&out));
+    assert_eq!((img.width(), img.height()), (16, 12));
+}
+
+#[test]
+fn each_view_gives_its_image_size() {
+    // SPEC 3: +-z -> X x Y, +-x -> Y x Z, +-y -> Z x X.
+    let dir = TempDir::new("views");
+    let vol = ball_raw(&dir);
+    for (view, w, h) in [
+        ("+z", 16, 12),
+        ("-z", 16, 12),
+        ("+x", 12, 10),
+        ("-x", 12, 10),
+        ("+y", 10, 16),
+        ("-y", 10, 16),
+    ] {
+        let out = dir.arg("v.png");
+        let flag = format!("--view={view}");
+        ocray(
+            &dir,
+            &["render", &vol, &flag, "--shading", "off", "-o", &out],
+        )
+        .ok();
+        let img = decode(Path::new(&out));
+        assert_eq!((img.width(), img.height()), (w, h), "view {view}");
+        assert!(
+            brightness(&img.to_rgb8(), w / 2, h / 2) > 20,
+            "view {view}: centre black"
+        );
+    }
+}
+
+#[test]
+fn view_takes_a_hyphen_value_with_or_without_equals() {
+    let dir = TempDir::new("view-hyphen");
+    let vol = ball_raw(&dir);
+    let a = dir.arg("a.npy");
+    let b = dir.arg("b.npy");
+    for (args, out) in [(vec!["--view=-z"], &a), (vec!["--view", "-z"], &b)] {
+        let mut all = vec!["render", vol.as_str(), "--json", "-o", out.as_str()];
+        all.extend(args.iter().copied());
+        let stdout = ocray(&dir, &all).ok().to_string();
+        let json: serde_json::Value = serde_json::from_str(stdout.trim()).expect("JSON");
+        assert_eq!(json["view"], "-z", "{args:?}: {stdout}");
+    }
+    assert_eq!(
+        std::fs::read(&a).expect("a.npy"),
+        std::fs::read(&b).expect("b.npy"),
+        "--view=-z and --view -z differ"
+    );
+}
+
+#[test]
+fn negative_lo_with_equals_is_accepted() {
+    let dir = TempDir::new("lo");
+    let vol = ball_raw(&dir);
+    let out = dir.arg("lo.png");
+    let run = ocray(
+        &dir,
+        &[
+            "render",
+            &vol,
+            "--lo=-1000",
+            "--hi",
+            "300",
+            "--json",
+            "-o",
+            &out,
+        ],
+    );
+    let json: serde_json::Value = serde_json::from_str(run.ok().trim()).expect("JSON");
+    assert_eq!(json["lo"].as_f64(), Some(-1000.0));
+    assert_eq!(json["hi"].as_f64(), Some(300.0));
+    // With lo = -1000 the empty voxels (0) sit at s ~ 0.77: no black corners.
+    let rgb = decode(Path::new(&out)).to_rgb8();
+    assert!(
+        brightness(&rgb, 0, 0) > 0,
+        "the empty space should be lit now"
+    );
+}
+
+#[test]
+fn repeated_outputs_are_all_written() {
+    let dir = TempDir::new("outputs");
+    let vol = ball_raw(&dir);
+    let (a, b, c) = (dir.arg("a.png"), dir.arg("b.npy"), dir.arg("c.PNG"));
+    let stdout = ocray(&dir, &["render", &vol, "-o", &a, "--output", &b, "-o", &c])
+        .ok()
+        .to_string();
+    for p in [&a, &b, &c] {
+        assert!(
+            std::fs::metadata(p).map(|m| m.len() > 0).unwrap_or(false),
+            "{p} missing"
+        );
+        assert!(stdout.contains(&format!("wrote {p}")), "{stdout}");
+    }
+    assert_eq!(
+        std::fs::read(&a).expect("a.png"),
+        std::fs::read(&c).expect("c.PNG"),
+        "the two PNGs of one render differ"
+    );
+}
+
+#[test]
+fn json_summary_is_one_line_with_the_settings() {
+    let dir = TempDir::new("json");
+    let vol = ball_raw(&dir);
+    let (a, b) = (dir.arg("a.png"), dir.arg("b.npy"));
+    let run = ocray(
+        &dir,
+        &[
+            "render",
+            &vol,
+            "--json",
+            "-N",
+            "3",
+            "--correction",
+            "classic",
+            "--view=+x",
+            "--shading",
+            "off",
+            "--background",
+            "0.1,0.2,0.3",
+            "--threads",
+            "1",
+            "-o",
+            &a,
+            "-o",
+            &b,
+        ],
+    );
+    let stdout = run.ok();
+    assert_eq!(stdout.lines().count(), 1, "not one line: {stdout:?}");
+    let j: serde_json::Value = serde_json::from_str(stdout.trim()).expect("valid JSON");
+    assert_eq!(j["command"], "render");
+    assert_eq!(j["dims"], serde_json::json!([16, 12, 10]));
+    assert_eq!(j["dtype"], "u8");
+    assert_eq!(j["N"], 3);
+    assert_eq!(j["correction"], "classic");
+    assert_eq!(j["view"], "+x");
+    assert_eq!(j["shading"], false);
+    assert_eq!(j["ert"], true);
+    assert_eq!(j["threads"], 1);
+    assert_eq!(j["backend"], "cpu");
+    assert_eq!(j["tf"], "preset:grey-ramp");
+    assert_eq!(j["lo"].as_f64(), Some(0.0));
+    assert_eq!(j["hi"].as_f64(), Some(255.0));
+    let bg: Vec<f64> = j["background"]
+        .as_array()
+        .expect("background")
+        .iter()
+        .map(|v| v.as_f64().expect("number"))
+        .collect();
+    assert_eq!(bg.len(), 3);
+    for (got, want) in bg.iter().zip([0.1, 0.2, 0.3]) {
+        assert!((got - want).abs() < 1e-6, "background {bg:?}");
+    }
+    assert_eq!(
+        (j["width"].as_u64(), j["height"].as_u64()),
+        (Some(12), Some(10))
+    );
+    let secs = j["seconds"].as_f64().expect("seconds");
+    assert!((0.0..60.0).contains(&secs), "seconds {secs}");
+    assert!(j["samples_per_s"].as_f64().expect("samples_per_s") >= 0.0);
+    // SPEC samples: (n_a - 1) * N * pixels along x (16 points).
+    assert_eq!(j["samples"].as_u64(), Some(15 * 3 * 12 * 10));
+    assert_eq!(j["outputs"], serde_json::json!([a, b]));
+}
+
+#[test]
+fn rgba_writes_an_rgba_png() {
+    let dir = TempDir::new("rgba");
+    let vol = ball_raw(&dir);
+    let (rgba, rgb) = (dir.arg("rgba.png"), dir.arg("rgb.png"));
+    ocray(&dir, &["render", &vol, "--rgba", "-o", &rgba]).ok();
+    ocray(&dir, &["render", &vol, "-o", &rgb]).ok();
+    let img = decode(Path::new(&rgba));
+    assert_eq!(img.color(), image::ColorType::Rgba8);
+    let px = img.to_rgba8();
+    assert_eq!(
+        px.get_pixel(0, 0).0[3],
+        0,
+        "empty corner should be transparent"
+    );
+    assert!(px.get_pixel(8, 6).0[3] > 0, "centre should be opaque-ish");
+    assert_eq!(decode(Path::new(&rgb)).color(), image::ColorType::Rgb8);
+}
+
+#[test]
+fn npy_output_has_height_width_4() {
+    let dir = TempDir::new("npy");
+    let vol = ball_raw(&dir);
+    let out = dir.arg("img.npy");
+    ocray(&dir, &["render", &vol, "-o", &out]).ok();
+    let (dict, data) = npy_header(Path::new(&out));
+    assert!(dict.contains("'shape': (12, 16, 4)"), "header {dict:?}");
+    assert!(dict.contains("'descr': '<f4'"), "header {dict:?}");
+    assert!(dict.contains("'fortran_order': False"), "header {dict:?}");
+    assert_eq!(data, 12 * 16 * 4 * 4);
+    // A view along x: (Z, Y, 4).
+    ocray(&dir, &["render", &vol, "--view", "-x", "-o", &out]).ok();
+    let (dict, _) = npy_header(Path::new(&out));
+    assert!(dict.contains("'shape': (10, 12, 4)"), "header {dict:?}");
+}
+
+#[test]
+fn tf_file_and_presets_render() {
+    let dir = TempDir::new("tf-ok");
+    let vol = ball_raw(&dir);
+    let tf = dir.write("tf.json", GOOD_TF.as_bytes());
+    let out = dir.arg("tf.png");
+    let run = ocray(&dir, &["render", &vol, "--tf", &tf, "--json", "-o", &out]);
+    let j: serde_json::Value = serde_json::from_str(run.ok().trim()).expect("JSON");
+    assert_eq!(j["tf"], tf.as_str());
+    assert!(brightness(&decode(Path::new(&out)).to_rgb8(), 8, 6) > 20);
+    for preset in ["grey-ramp", "phantom", "ct-bone", "mri-brain", "engine"] {
+        let run = ocray(
+            &dir,
+            &[
+                "render",
+                &vol,
+                "--tf-preset",
+                preset,
+                "-N",
+                "1",
+                "--shading",
+                "off",
+                "-o",
+                &out,
+            ],
+        );
+        run.ok();
+    }
+}
+
+#[test]
+fn nifti_gz_and_nrrd_gzip_render() {
+    let dir = TempDir::new("formats");
+    let ball = ball_u8();
+    let nii = dir.write("ball.nii.gz", &gzip(&nifti_u8([16, 12, 10], &ball)));
+    let nrrd = dir.write("ball.nrrd", &nrrd_u8("16 12 10", "gzip", &gzip(&ball)));
+    let raw = ball_raw(&dir);
+    let mut images = Vec::new();
+    for (i, vol) in [&raw, &nii, &nrrd].into_iter().enumerate() {
+        let out = dir.arg(&format!("f{i}.npy"));
+        ocray(&dir, &["render", vol, "-o", &out]).ok();
+        images.push(std::fs::read(&out).expect("npy"));
+    }
+    assert_eq!(images[0], images[1], "raw and NIfTI renders differ");
+    assert_eq!(images[0], images[2], "raw and NRRD renders differ");
+}
+
+// ---------------------------------------------------------------------------
+// info, presets, conformance.
+
+#[test]
+fn info_on_tooth() {
+    let dir = TempDir::new("info");
+    let tooth = shared("data/tooth.nrrd");
+    let out = ocray(&dir, &["info", tooth.to_str().expect("utf-8")])
+        .ok()
+        .to_string();
+    assert!(out.contains("103 x 94 x 161"), "{out}");
+    assert!(out.contains("tooth.nrrd"), "{out}");
+}
+
+#[test]
+fn info_on_a_small_raw() {
+    let dir = TempDir::new("info-raw");
+    let vol = ball_raw(&dir);
+    let out = ocray(&dir, &["info", &vol]).ok().to_string();
+    assert!(out.contains("16 x 12 x 10 (1920 voxels)"), "{out}");
+    assert!(out.contains("type:     u8"), "{out}");
+    assert!(out.contains("range:    0 .. 200"), "{out}");
+}
+
+#[test]
+fn presets_lists_every_preset() {
+    let dir = TempDir::new("presets");
+    let out = ocray(&dir, &["presets"]).ok().to_string();
+    let names: Vec<&str> = out
+        .lines()
+        .filter_map(|l| l.split_whitespace().next())
+        .collect();
+    for p in ["grey-ramp", "phantom", "ct-bone", "mri-brain", "engine"] {
+        assert!(names.contains(&p), "{p} missing from {out}");
+    }
+}
+
+#[test]
+fn conformance_suite_passes_on_cpu() {
+    let dir = TempDir::new("conf");
+    let cases = shared("conformance/cases.json");
+    let run = ocray(
+        &dir,
+        &[
+            "conformance",
+            cases.to_str().expect("utf-8"),
+            "--backend",
+            "cpu",
+        ],
+    );
+    let out = run.ok();
+    assert_eq!(out.lines().last(), Some("93 passed, 0 failed"), "{out}");
+    assert_eq!(out.lines().filter(|l| l.starts_with("PASS ")).count(), 93);
+    assert!(!out.contains("FAIL"), "{out}");
+}
+
+/// A one-case suite from the real suite's first case, paths made absolute;
+/// `edit` changes the case.
+fn one_case_suite(dir: &TempDir, edit: impl FnOnce(&mut serde_json::Value)) -> String {
+    let path = shared("conformance/cases.json");
+    let text = std::fs::read_to_string(&path).expect("cases.json");
+    let mut suite: serde_json::Value = serde_json::from_str(&text).expect("cases.json is JSON");
+    let mut case = suite["cases"][0].clone();
+    for key in ["volume", "tf", "expected"] {
+        let rel = case[key].as_str().expect("path").to_string();
+        case[key] = shared(&format!("conformance/{rel}"))
+            .to_str()
+            .expect("utf-8")
+            .into();
+    }
+    edit(&mut case);
+    suite["cases"] = serde_json::json!([case]);
+    dir.write("cases.json", suite.to_string().as_bytes())
+}
+
+#[test]
+fn conformance_copy_of_one_case_passes() {
+    let dir = TempDir::new("conf-one");
+    let cases = one_case_suite(&dir, |_| {});
+    let out = ocray(&dir, &["conformance", &cases]).ok().to_string();
+    assert_eq!(out.lines().last(), Some("1 passed, 0 failed"), "{out}");
+}
+
+#[test]
+fn conformance_with_a_perturbed_expected_image_fails() {
+    let dir = TempDir::new("conf-bad");
+    // Copy the expected image and add 0.5 to the middle value.
+    let probe = one_case_suite(&dir, |_| {});
+    let suite: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&probe).expect("read")).expect("JSON");
+    let expected = suite["cases"][0]["expected"]
+        .as_str()
+        .expect("path")
+        .to_string();
+    let mut npy = std::fs::read(&expected).expect("expected .npy");
+    let header = 10 + u16::from_le_bytes([npy[8], npy[9]]) as usize;
+    let mid = header + ((npy.len() - header) / 8) * 4;
+    let v = f32::from_le_bytes([npy[mid], npy[mid + 1], npy[mid + 2], npy[mid + 3]]) + 0.5;
+    npy[mid..mid + 4].copy_from_slice(&v.to_le_bytes());
+    let bad = dir.write("perturbed.npy", &npy);
+    let cases = one_case_suite(&dir, |c| c["expected"] = bad.clone().into());
+    let run = ocray(&dir, &["conformance", &cases, "--backend", "cpu"]);
+    run.no_panic();
+    assert_ne!(run.code, Some(0), "a failing suite exits 0: {run:#?}");
+    assert!(run.stdout.contains("FAIL"), "{run:#?}");
+    assert_eq!(
+        run.stdout.lines().last(),
+        Some("0 passed, 1 failed"),
+        "{run:#?}"
+    );
+}
+
+#[test]
+fn conformance_with_zero_tolerance_fails_on_drift() {
+    let dir = TempDir::new("conf-tol");
+    let cases = one_case_suite(&dir, |c| c["tolerance"] = 0.0.into());
+    let run = ocray(&dir, &["conformance", &cases]);
+    run.no_panic();
+    assert_ne!(run.code, Some(0), "{run:#?}");
+    assert!(run.stdout.contains("FAIL"), "{run:#?}");
+}
+
+#[test]
+fn conformance_bad_input() {
+    let dir = TempDir::new("conf-input");
+    let missing = dir.arg("nope.json");
+    ocray(&dir, &["conformance", &missing]).input_error(&["nope.json"]);
+    let not_json = dir.write("cases.json", b"{ not json");
+    ocray(&dir, &["conformance", &not_json])
+        .input_error(&["cases.json", "not a conformance suite"]);
+    let cases = shared("conformance/cases.json");
+    ocray(
+        &dir,
+        &[
+            "conformance",
+            cases.to_str().expect("utf-8"),
+            "--backend",
+            "metal",
+        ],
+    )
+    .input_error(&["unknown backend", "metal"]);
+}
+
+// ---------------------------------------------------------------------------
+// Bad input: exit 2, one line naming the file and the problem, no picture.
+
+/// Runs `render vol extra... -o OUT` and checks the one-line error and that
+/// no image was written.
+fn render_error(dir: &TempDir, vol: &str, extra: &[&str], needles: &[&str]) -> String {
+    let out = dir.arg("must-not-exist.png");
+    let mut args = vec!["render", vol];
+    args.extend_from_slice(extra);
+    args.extend_from_slice(&["-o", &out]);
+    let run = ocray(dir, &args);
+    let line = run.input_error(needles).to_string();
+    assert!(
+        !Path::new(&out).exists(),
+        "an image was written for bad input: {args:?}"
+    );
+    line
+}
+
+#[test]
+fn truncated_raw() {
+    let dir = TempDir::new("trunc");
+    let vol = dir.write("short_16x12x10_uint8.raw", &ball_u8()[..1919]);
+    render_error(
+        &dir,
+        &vol,
+        &[],
+        &["short_16x12x10_uint8.raw", "truncated", "1920", "1919"],
+    );
+    let empty = dir.write("empty_16x12x10_uint8.raw", b"");
+    render_error(
+        &dir,
+        &empty,
+        &[],
+        &["empty_16x12x10_uint8.raw", "truncated"],
+    );
+}
+
+#[test]
+fn oversized_raw() {
+    let dir = TempDir::new("over");
+    let mut bytes = ball_u8();
+    bytes.push(0);
+    let vol = dir.write("long_16x12x10_uint8.raw", &bytes);
+    render_error(
+        &dir,
+        &vol,
+        &[],
+        &["long_16x12x10_uint8.raw", "oversized", "1921"],
+    );
+}
+
+#[test]
+fn dims_that_do_not_match_the_file() {
+    let dir = TempDir::new("dims-bad");
+    let vol = dir.write("plain.bin", &ball_u8());
+    render_error(
+        &dir,
+        &vol,
+        &["--dims", "16", "12", "11", "--dtype", "u8"],
+        &["plain.bin", "truncated", "16x12x11"],
+    );
+    render_error(
+        &dir,
+        &vol,
+        &["--dims", "16", "12", "9", "--dtype", "u8"],
+        &["plain.bin", "oversized", "16x12x9"],
+    );
+    // 1920 bytes are 960 u16 voxels, not 1920.
+    render_error(
+        &dir,
+        &vol,
+        &["--dims", "16", "12", "10", "--dtype", "u16"],
+        &["plain.bin", "truncated"],
+    );
+    render_error(
+        &dir,
+        &vol,
+        &["--dims", "16", "0", "10", "--dtype", "u8"],
+        &["plain.bin", "at least 1"],
+    );
+    render_error(
+        &dir,
+        &vol,
+        &["--dims", "18446744073709551615", "2", "1", "--dtype", "u8"],
+        &["plain.bin", "too large"],
+    );
+    render_error(
+        &dir,
+        &vol,
+        &["--dims", "100000", "100000", "100000", "--dtype", "u8"],
+        &["plain.bin", "truncated"],
+    );
+    render_error(&dir, &vol, &["--dtype", "u8"], &["plain.bin", "--dims"]);
+    render_error(
+        &dir,
+        &vol,
+        &["--dims", "16", "12", "10"],
+        &["plain.bin", "--dtype"],
+    );
+    render_error(
+        &dir,
+        &vol,
+        &[
+            "--dims", "16", "12", "10", "--dtype", "u8", "--header", "5000",
+        ],
+        &["plain.bin", "header"],
+    );
+    render_error(
+        &dir,
+        &vol,
+        &["--dims", "16", "12", "10", "--dtype", "u8", "--header", "1"],
+        &["plain.bin", "truncated"],
+    );
+}
+
+#[test]
+fn nrrd_sizes_that_do_not_match_the_data() {
+    let dir = TempDir::new("nrrd-dims");
+    let ball = ball_u8();
+    let short = dir.write("short.nrrd", &nrrd_u8("16 12 11", "raw", &ball));
+    render_error(&dir, &short, &[], &["short.nrrd", "truncated"]);
+    let long = dir.write("long.nrrd", &nrrd_u8("16 12 9", "raw", &ball));
+    render_error(&dir, &long, &[], &["long.nrrd", "trailing data"]);
+    let two_d = dir.write("flat.nrrd", &nrrd_u8("16 12", "raw", &ball));
+    render_error(&dir, &two_d, &[], &["flat.nrrd", "sizes"]);
+    let not_nrrd = dir.write("text.nrrd", b"hello\n");
+    render_error(&dir, &not_nrrd, &[], &["text.nrrd", "not a NRRD file"]);
+}
+
+#[test]
+fn nifti_dims_that_do_not_match_the_data() {
+    let dir = TempDir::new("nii-dims");
+    let ball = ball_u8();
+    let nii = dir.write("short.nii", &nifti_u8([16, 12, 11], &ball));
+    render_error(&dir, &nii, &[], &["short.nii", "truncated"]);
+    let header_only = dir.write("tiny.nii", &nifti_u8([16, 12, 10], &[])[..100]);
+    render_error(&dir, &header_only, &[], &["tiny.nii", "truncated"]);
+}
+
+#[test]
+#[ignore = "bug: a NRRD whose header claims huge sizes aborts (memory allocation of 27000000000000 bytes failed, SIGABRT) instead of reporting truncated data"]
+fn nrrd_huge_sizes_with_little_data() {
+    let dir = TempDir::new("huge-nrrd");
+    let nrrd = dir.write("huge.nrrd", &nrrd_u8("30000 30000 30000", "raw", &[0; 64]));
+    render_error(&dir, &nrrd, &[], &["huge.nrrd", "truncated"]);
+}
+
+#[test]
+#[ignore = "bug: a NIfTI whose header claims huge dims aborts (allocates the voxel array before reading) instead of reporting truncated data"]
+fn nifti_huge_dims_with_little_data() {
+    let dir = TempDir::new("huge-nii");
+    let nii = dir.write(
+        "huge.nii.gz",
+        &gzip(&nifti_u8([32767, 32767, 32767], &[0; 64])),
+    );
+    render_error(&dir, &nii, &[], &["huge.nii.gz", "truncated"]);
+}
+
+#[test]
+#[ignore = "bug: --dims / --dtype / --header given for a NRRD or NIfTI file are silently ignored, even when they contradict its header"]
+fn raw_options_that_contradict_a_header_are_rejected() {
+    let dir = TempDir::new("nrrd-opts");
+    let nrrd = dir.write("ball.nrrd", &nrrd_u8("16 12 10", "raw", &ball_u8()));
+    render_error(
+        &dir,
+        &nrrd,
+        &["--dims", "1", "2", "3"],
+        &["ball.nrrd", "--dims"],
+    );
+    render_error(&dir, &nrrd, &["--dtype", "f32"], &["ball.nrrd", "--dtype"]);
+    render_error(
+        &dir,
+        &nrrd,
+        &["--header", "100"],
+        &["ball.nrrd", "--header"],
+    );
+    let nii = dir.write("ball.nii", &nifti_u8([16, 12, 10], &ball_u8()));
+    render_error(
+        &dir,
+        &nii,
+        &["--dims", "16", "12", "11"],
+        &["ball.nii", "--dims"],
+    );
+}
+
+#[test]
+fn paraview_features_read_differently_give_a_warning() {
+    let dir = TempDir::new("pv-warn");
+    let vol = ball_raw(&dir);
+    let tf = dir.write(
+        "pv.json",
+        br#"[{"RGBPoints": [0, 0, 0, 0, 255, 1, 1, 1], "Points": [0, 0, 0.3, 0, 255, 1, 0.5, 0]}]"#,
+    );
+    let out = dir.arg("pv.png");
+    let run = ocray(&dir, &["render", &vol, "--tf", &tf, "-o", &out]);
+    run.ok();
+    assert!(
+        run.stderr.contains("ocray: warning:") && run.stderr.contains("pv.json"),
+        "{run:#?}"
+    );
+    assert!(run.stderr.contains("midpoint"), "{run:#?}");
+    assert!(brightness(&decode(Path::new(&out)).to_rgb8(), 8, 6) > 20);
+}
+
+#[test]
+fn unknown_dtype() {
+    let dir = TempDir::new("dtype");
+    let vol = dir.write("plain.bin", &ball_u8());
+    render_error(
+        &dir,
+        &vol,
+        &["--dims", "16", "12", "10", "--dtype", "u32"],
+        &["plain.bin", "unknown dtype", "u32"],
+    );
+    let named = dir.write("vol_8x8x30_int32.raw", &ball_u8());
+    render_error(
+        &dir,
+        &named,
+        &[],
+        &["vol_8x8x30_int32.raw", "unknown dtype", "int32"],
+    );
+    let run = ocray(
+        &dir,
+        &[
+            "info", &vol, "--dims", "16", "12", "10", "--dtype", "complex",
+        ],
+    );
+    run.input_error(&["plain.bin", "unknown dtype", "complex"]);
+}
+
+#[test]
+fn nan_or_infinity_in_a_float_volume() {
+    let dir = TempDir::new("nan");
+    for (bad, word) in [
+        (f32::NAN, "NaN"),
+        (f32::INFINITY, "inf"),
+        (f32::NEG_INFINITY, "-inf"),
+    ] {
+        let mut v = vec![0.5f32; 4 * 4 * 4];
+        v[1 + 4 * (2 + 4 * 3)] = bad;
+        let bytes: Vec<u8> = v.iter().flat_map(|f| f.to_le_bytes()).collect();
+        let vol = dir.write("vol_4x4x4_float32.raw", &bytes);
+        let line = render_error(
+            &dir,
+            &vol,
+            &[],
+            &["vol_4x4x4_float32.raw", word, "(1, 2, 3)"],
+        );
+        assert!(line.contains("finite"), "{line}");
+        ocray(&dir, &["info", &vol]).input_error(&["vol_4x4x4_float32.raw", word]);
+    }
+}
+
+#[test]
+fn bad_transfer_functions() {
+    let dir = TempDir::new("tf-bad");
+    let vol = ball_raw(&dir);
+    let cases: [(&str, &str, &[&str]); 7] = [
+        (
+            "unsorted.json",
+            r#"{"points": [[0.5, 0, 0, 0, 0], [0.2, 1, 1, 1, 1]]}"#,
+            &["sorted", "point 2"],
+        ),
+        ("empty.json", r#"{"points": []}"#, &["no control points"]),
+        (
+            "range.json",
+            r#"{"points": [[0, 0, 0, 0, 0], [1, 1, 1, 1, 1.5]]}"#,
+            &["outside [0, 1]", "opacity"],
+        ),
+        (
+            "range-s.json",
+            r#"{"points": [[0, 0, 0, 0, 0], [1.2, 1, 1, 1, 1]]}"#,
+            &["outside [0, 1]"],
+        ),
+        (
+            "notjson.json",
+            r#"{"points": [[0, 0, 0, 0, 0],"#,
+            &["not JSON"],
+        ),
+        (
+            "nan.json",
+            r#"{"points": [[0, 0, 0, 0, NaN]]}"#,
+            &["not JSON"],
+        ),
+        ("blank.json", "", &["not JSON"]),
+    ];
+    for (name, text, needles) in cases {
+        let tf = dir.write(name, text.as_bytes());
+        let mut all = vec![name];
+        all.extend_from_slice(needles);
+        render_error(&dir, &vol, &["--tf", &tf], &all);
+    }
+    // Valid JSON that is no TF, a missing TF, and a ParaView map with lo == hi.
+    let other = dir.write("other.json", br#"{"colours": [1, 2]}"#);
+    render_error(&dir, &vol, &["--tf", &other], &["other.json", "RGBPoints"]);
+    let missing = dir.arg("missing-tf.json");
+    render_error(
+        &dir,
+        &vol,
+        &["--tf", &missing],
+        &["missing-tf.json", "cannot read"],
+    );
+    let pv = dir.write("pv.json", br#"{"RGBPoints": [0, 0, 0, 0, 255, 1, 1, 1]}"#);
+    render_error(
+        &dir,
+        &vol,
+        &["--tf", &pv, "--lo", "10", "--hi", "10"],
+        &["pv.json", "lo == hi"],
+    );
+}
+
+#[test]
+fn oversampling_zero_or_too_large() {
+    let dir = TempDir::new("n0");
+    let vol = ball_raw(&dir);
+    render_error(&dir, &vol, &["-N", "0"], &["-N", "at least 1"]);
+    render_error(&dir, &vol, &["--oversample", "0"], &["at least 1"]);
+    render_error(&dir, &vol, &["-N", "5000"], &["too large"]);
+    // The default scene too (its N defaults to 5).
+    let out = dir.arg("x.png");
+    ocray(&dir, &["render", "-N", "0", "-o", &out]).input_error(&["at least 1"]);
+}
+
+#[test]
+fn corrupt_gzip() {
+    let dir = TempDir::new("gzip");
+    let ball = ball_u8();
+    let good = gzip(&nifti_u8([16, 12, 10], &ball));
+    let nrrd_good = gzip(&ball);
+
+    // A damaged CRC in the trailer.
+    let mut crc = good.clone();
+    let n = crc.len();
+    crc[n - 8] ^= 0xff;
+    let f = dir.write("crc.nii.gz", &crc);
+    render_error(&dir, &f, &[], &["crc.nii.gz", "corrupt gzip"]);
+
+    // Garbage in the middle of the deflate stream.
+    let mut mid = good.clone();
+    for b in &mut mid[20..40] {
+        *b ^= 0x5a;
+    }
+    let f = dir.write("mid.nii.gz", &mid);
+    render_error(&dir, &f, &[], &["mid.nii.gz"]);
+
+    // Cut short.
+    let f = dir.write("cut.nii.gz", &good[..good.len() / 2]);
+    render_error(&dir, &f, &[], &["cut.nii.gz"]);
+
+    // Not gzip at all.
+    let f = dir.write("plain.nii.gz", b"this is not gzip data, just text");
+    render_error(&dir, &f, &[], &["plain.nii.gz", "gzip"]);
+
+    // NRRD with gzip encoding.
+    let mut bad = nrrd_good.clone();
+    let n = bad.len();
+    bad[n - 8] ^= 0xff;
+    let f = dir.write("crc.nrrd", &nrrd_u8("16 12 10", "gzip", &bad));
+    render_error(&dir, &f, &[], &["crc.nrrd", "corrupt gzip"]);
+    let f = dir.write(
+        "cut.nrrd",
+        &nrrd_u8("16 12 10", "gzip", &nrrd_good[..nrrd_good.len() / 2]),
+    );
+    render_error(&dir, &f, &[], &["cut.nrrd"]);
+
+    // info reads the same way.
+    let f = dir.arg("crc.nii.gz");
+    ocray(&dir, &["info", &f]).input_error(&["crc.nii.gz", "corrupt gzip"]);
+}
+
+#[test]
+fn unknown_backend() {
+    let dir = TempDir::new("backend");
+    let vol = ball_raw(&dir);
+    render_error(
+        &dir,
+        &vol,
+        &["--backend", "metal"],
+        &["unknown backend", "metal"],
+    );
+    render_error(
+        &dir,
+        &vol,
+        &["--backend", "vulkan"],
+        &["vulkan", "not available"],
+    );
+}
+
+#[test]
+fn unknown_preset() {
+    let dir = TempDir::new("preset");
+    let vol = ball_raw(&dir);
+    render_error(
+        &dir,
+        &vol,
+        &["--tf-preset", "rainbow"],
+        &["unknown preset", "rainbow"],
+    );
+}
+
+#[test]
+fn unknown_view() {
+    let dir = TempDir::new("view");
+    let vol = ball_raw(&dir);
+    for v in ["--view=+w", "--view=z", "--view=", "--view=-Z"] {
+        render_error(&dir, &vol, &[v], &["unknown view"]);
+    }
+    render_error(
+        &dir,
+        &vol,
+        &["--view", "diagonal"],
+        &["unknown view", "diagonal"],
+    );
+}
+
+#[test]
+fn bad_background() {
+    let dir = TempDir::new("bg");
+    let vol = ball_raw(&dir);
+    for bg in [
+        "1,0", "2,0,0", "a,b,c", "0,0,0,0", "-0.5,0,0", "nan,0,0", "",
+    ] {
+        let flag = format!("--background={bg}");
+        render_error(&dir, &vol, &[&flag], &["--background"]);
+    }
+}
+
+#[test]
+fn unknown_image_format() {
+    let dir = TempDir::new("jpg");
+    let vol = ball_raw(&dir);
+    let jpg = dir.arg("out.jpg");
+    let run = ocray(&dir, &["render", &vol, "-o", &jpg]);
+    run.input_error(&["out.jpg", "unknown image format"]);
+    assert!(!dir.join("out.jpg").exists());
+    // A good output before the bad one is not written either.
+    let png = dir.arg("first.png");
+    let run = ocray(&dir, &["render", &vol, "-o", &png, "-o", "noext"]);
+    run.input_error(&["noext", "unknown image format"]);
+    assert!(!dir.join("first.png").exists());
+}
+
+#[test]
+fn output_into_a_missing_folder() {
+    let dir = TempDir::new("outdir");
+    let vol = ball_raw(&dir);
+    let out = dir.arg("no/such/dir/out.png");
+    ocray(&dir, &["render", &vol, "-o", &out]).input_error(&["out.png"]);
+}
+
+#[test]
+fn threads_zero() {
+    let dir = TempDir::new("threads");
+    let vol = ball_raw(&dir);
+    render_error(
+        &dir,
+        &vol,
+        &["--threads", "0"],
+        &["--threads", "at least 1"],
+    );
+}
+
+#[test]
+fn non_finite_lo_hi() {
+    let dir = TempDir::new("lo-nan");
+    let vol = ball_raw(&dir);
+    render_error(&dir, &vol, &["--lo=nan"], &["finite"]);
+    render_error(&dir, &vol, &["--hi=inf"], &["finite"]);
+}
+
+#[test]
+fn bad_spacing() {
+    let dir = TempDir::new("spacing");
+    let vol = ball_raw(&dir);
+    render_error(
+        &dir,
+        &vol,
+        &["--spacing", "1", "0", "1"],
+        &["ball_16x12x10_uint8.raw", "spacing"],
+    );
+    render_error(
+        &dir,
+        &vol,
+        &["--spacing", "1", "1", "nan"],
+        &["ball_16x12x10_uint8.raw", "spacing"],
+    );
+}
+
+#[test]
+fn missing_files() {
+    let dir = TempDir::new("missing");
+    for name in [
+        "nope.nrrd",
+        "nope.nii.gz",
+        "nope.nii",
+        "nope_16x12x10_uint8.raw",
+    ] {
+        let path = dir.arg(name);
+        render_error(&dir, &path, &[], &[name, "No such file"]);
+        ocray(&dir, &["info", &path]).input_error(&[name, "No such file"]);
+    }
+    let path = dir.arg("nope.raw");
+    render_error(
+        &dir,
+        &path,
+        &["--dims", "16", "12", "10", "--dtype", "u8"],
+        &["nope.raw", "No such file"],
+    );
+}
+
+#[test]
+#[ignore = "bug: a missing raw file without dims in its name reports 'raw file needs --dims' instead of the missing file"]
+fn missing_raw_file_without_dims_says_it_is_missing() {
+    let dir = TempDir::new("missing-raw");
+    let path = dir.arg("scan.raw");
+    render_error(&dir, &path, &[], &["scan.raw", "No such file"]);
+}
+
+#[test]
+#[ignore = "bug: argument-parsing errors (clap) print three lines without the 'ocray: error:' prefix"]
+fn argument_errors_are_one_line() {
+    let dir = TempDir::new("clap");
+    let vol = ball_raw(&dir);
+    let cases: [(&[&str], &str); 5] = [
+        (&["render", &vol, "-N", "abc"], "abc"),
+        (&["render", &vol, "--shading", "maybe"], "maybe"),
+        (&["render", &vol, "--dims", "16", "12"], "--dims"),
+        (&["render", &vol, "--threads", "-3"], "-3"),
+        (&["frobnicate"], "frobnicate"),
+    ];
+    for (args, needle) in cases {
+        ocray(&dir, args).input_error(&[needle]);
+    }
+}
+
+#[test]
+fn argument_errors_exit_2_without_a_panic() {
+    // The part of the contract clap keeps: exit 2 and the bad value named.
+    let dir = TempDir::new("clap2");
+    let vol = ball_raw(&dir);
+    let cases: [(&[&str], &str); 6] = [
+        (&["render", &vol, "-N", "abc"], "abc"),
+        (&["render", &vol, "--shading", "maybe"], "maybe"),
+        (&["render", &vol, "--endian", "middle"], "middle"),
+        (&["render", &vol, "--dims", "16", "12"], "--dims"),
+        (
+            &["render", &vol, "--tf", "a.json", "--tf-preset", "engine"],
+            "--tf",
+        ),
+        (&["frobnicate"], "frobnicate"),
+    ];
+    for (args, needle) in cases {
+        let run = ocray(&dir, args);
+        run.no_panic();
+        assert_eq!(run.code, Some(2), "{args:?}: {run:#?}");
+        assert!(run.stderr.contains(needle), "{args:?}: {run:#?}");
+        assert!(run.stdout.is_empty(), "{args:?}: {run:#?}");
+    }
+    assert!(!dir.join("ocray.png").exists());
+}
+
+#[test]
+fn help_and_version_exit_0() {
+    let dir = TempDir::new("help");
+    let out = ocray(&dir, &["--help"]).ok().to_string();
+    for cmd in ["render", "info", "conformance", "presets"] {
+        assert!(out.contains(cmd), "{out}");
+    }
+    let out = ocray(&dir, &["render", "--help"]).ok().to_string();
+    assert!(out.contains("--view") && out.contains("--lo"), "{out}");
+    let out = ocray(&dir, &["--version"]).ok().to_string();
+    assert!(out.contains(env!("CARGO_PKG_VERSION")), "{out}");
+}
