@@ -119,7 +119,9 @@ fn dense_tf() -> TransferFunction {
 fn files(shared: &Path, w: Workload) -> (PathBuf, Option<PathBuf>) {
     let d = shared.join("data");
     match w {
-        Workload::Phantom => (d.join("phantom_256x256x256_uint8.raw"), Some(shared.join("conformance/tfs/phantom.json"))),
+        Workload::Phantom => {
+            (d.join("phantom_256x256x256_uint8.raw"), Some(shared.join("conformance/tfs/phantom.json")))
+        }
         Workload::Engine => (d.join("engine_256x256x128_uint8.raw"), Some(shared.join("peers/tfs/engine.json"))),
         Workload::Mni => {
             (d.join("mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz"), Some(shared.join("peers/tfs/brain.json")))
@@ -364,7 +366,10 @@ fn run(a: &Args) -> Result<(), String> {
                         let c = match chk {
                             Some((mx, mean, _, _)) => {
                                 let tol = spec_tolerance(&tf, &p);
-                                format!("   {mx:>10.2e} {mean:>10.2e}  tol {tol:.2e} {}", if mx <= tol { "ok" } else { "FAIL" })
+                                format!(
+                                    "   {mx:>10.2e} {mean:>10.2e}  tol {tol:.2e} {}",
+                                    if mx <= tol { "ok" } else { "FAIL" }
+                                )
                             }
                             None => String::new(),
                         };

@@ -20,9 +20,7 @@ const HANG: Duration = Duration::from_secs(120);
 
 /// A path under `../shared`.
 fn shared(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared")
-        .join(rel)
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared").join(rel)
 }
 
 /// A fresh folder under the system temp dir, removed when dropped.
@@ -49,10 +47,7 @@ impl TempDir {
 
     /// `name` inside the folder, as a `String` for the argument list.
     fn arg(&self, name: &str) -> String {
-        self.join(name)
-            .to_str()
-            .expect("utf-8 temp path")
-            .to_string()
+        self.join(name).to_str().expect("utf-8 temp path").to_string()
     }
 
     /// Writes `bytes` to `name`; returns the path as an argument.
@@ -103,16 +98,10 @@ impl Run {
             "expected exactly one line on stderr: {self:#?}"
         );
         let line = self.stderr.trim_end_matches('\n');
-        assert!(
-            line.starts_with("ocray: error: "),
-            "expected 'ocray: error: ...': {line:?}"
-        );
+        assert!(line.starts_with("ocray: error: "), "expected 'ocray: error: ...': {line:?}");
         let lower = line.to_lowercase();
         for n in needles {
-            assert!(
-                lower.contains(&n.to_lowercase()),
-                "stderr {line:?} does not contain {n:?}"
-            );
+            assert!(lower.contains(&n.to_lowercase()), "stderr {line:?} does not contain {n:?}");
         }
         line
     }
@@ -150,11 +139,7 @@ fn ocray_in(dir: &Path, args: &[&str]) -> Run {
         }
         std::thread::sleep(Duration::from_millis(5));
     };
-    Run {
-        code: status.code(),
-        stdout: out.join().expect("stdout reader"),
-        stderr: err.join().expect("stderr reader"),
-    }
+    Run { code: status.code(), stdout: out.join().expect("stdout reader"), stderr: err.join().expect("stderr reader") }
 }
 
 /// Runs `ocray args...` in `dir`.
@@ -217,10 +202,9 @@ fn nifti_u8(dims: [i16; 3], voxels: &[u8]) -> Vec<u8> {
 
 /// An attached NRRD of u8 voxels with `encoding`; `payload` as stored.
 fn nrrd_u8(sizes: &str, encoding: &str, payload: &[u8]) -> Vec<u8> {
-    let mut f = format!(
-        "NRRD0004\n# ocray cli test\ntype: uchar\ndimension: 3\nsizes: {sizes}\nencoding: {encoding}\n\n"
-    )
-    .into_bytes();
+    let mut f =
+        format!("NRRD0004\n# ocray cli test\ntype: uchar\ndimension: 3\nsizes: {sizes}\nencoding: {encoding}\n\n")
+            .into_bytes();
     f.extend_from_slice(payload);
     f
 }
@@ -239,10 +223,7 @@ fn npy_header(path: &Path) -> (String, usize) {
     assert_eq!(&bytes[..6], b"\x93NUMPY", "not a .npy file");
     let (len, start) = match bytes[6] {
         1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
-        _ => (
-            u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
-            12,
-        ),
+        _ => (u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize, 12),
     };
     let dict = String::from_utf8(bytes[start..start + len].to_vec()).expect("ascii header");
     (dict, bytes.len() - start - len)
@@ -274,14 +255,9 @@ fn render_without_arguments_writes_the_default_scene() {
     for (x, y) in [(0, 0), (255, 0), (0, 255), (255, 255)] {
         assert_eq!(brightness(&rgb, x, y), 0, "corner ({x}, {y}) is not black");
     }
-    let centre_lit = (118..138)
-        .flat_map(|y| (118..138).map(move |x| (x, y)))
-        .filter(|&(x, y)| brightness(&rgb, x, y) > 10)
-        .count();
-    assert!(
-        centre_lit > 100,
-        "the centre is (nearly) black: {centre_lit} lit pixels"
-    );
+    let centre_lit =
+        (118..138).flat_map(|y| (118..138).map(move |x| (x, y))).filter(|&(x, y)| brightness(&rgb, x, y) > 10).count();
+    assert!(centre_lit > 100, "the centre is (nearly) black: {centre_lit} lit pixels");
     let lit = rgb.pixels().filter(|p| p.0.iter().any(|&c| c > 0)).count();
     assert!(lit > 256 * 256 / 10, "only {lit} pixels are not black");
 }
@@ -293,10 +269,7 @@ fn render_small_volume_to_png() {
     let out = dir.arg("ball.png");
     let stdout = ocray(&dir, &["render", &vol, "-o", &out]).ok().to_string();
     assert!(stdout.contains("16x12x10"), "{stdout}");
-    assert!(
-        stdout.contains("render time") && stdout.contains("samples/s"),
-        "{stdout}"
-    );
+    assert!(stdout.contains("render time") && stdout.contains("samples/s"), "{stdout}");
     let img = decode(Path::new(&out));
     assert_eq!((img.width(), img.height()), (16, 12));
     let rgb = img.to_rgb8();
@@ -310,12 +283,7 @@ fn dims_and_dtype_options_replace_the_file_name() {
     let dir = TempDir::new("dims");
     let vol = dir.write("plain.bin", &ball_u8());
     let out = dir.arg("a.png");
-    let run = ocray(
-        &dir,
-        &[
-            "render", &vol, "--dims", "16", "12", "10", "--dtype", "u8", "-o", &out,
-        ],
-    );
+    let run = ocray(&dir, &["render", &vol, "--dims", "16", "12", "10", "--dtype", "u8", "-o", &out]);
     run.ok();
     let img = decode(Path::new(&out));
     assert_eq!((img.width(), img.height()), (16, 12));
@@ -326,27 +294,14 @@ fn each_view_gives_its_image_size() {
     // SPEC 3: +-z -> X x Y, +-x -> Y x Z, +-y -> Z x X.
     let dir = TempDir::new("views");
     let vol = ball_raw(&dir);
-    for (view, w, h) in [
-        ("+z", 16, 12),
-        ("-z", 16, 12),
-        ("+x", 12, 10),
-        ("-x", 12, 10),
-        ("+y", 10, 16),
-        ("-y", 10, 16),
-    ] {
+    for (view, w, h) in [("+z", 16, 12), ("-z", 16, 12), ("+x", 12, 10), ("-x", 12, 10), ("+y", 10, 16), ("-y", 10, 16)]
+    {
         let out = dir.arg("v.png");
         let flag = format!("--view={view}");
-        ocray(
-            &dir,
-            &["render", &vol, &flag, "--shading", "off", "-o", &out],
-        )
-        .ok();
+        ocray(&dir, &["render", &vol, &flag, "--shading", "off", "-o", &out]).ok();
         let img = decode(Path::new(&out));
         assert_eq!((img.width(), img.height()), (w, h), "view {view}");
-        assert!(
-            brightness(&img.to_rgb8(), w / 2, h / 2) > 20,
-            "view {view}: centre black"
-        );
+        assert!(brightness(&img.to_rgb8(), w / 2, h / 2) > 20, "view {view}: centre black");
     }
 }
 
@@ -363,11 +318,7 @@ fn view_takes_a_hyphen_value_with_or_without_equals() {
         let json: serde_json::Value = serde_json::from_str(stdout.trim()).expect("JSON");
         assert_eq!(json["view"], "-z", "{args:?}: {stdout}");
     }
-    assert_eq!(
-        std::fs::read(&a).expect("a.npy"),
-        std::fs::read(&b).expect("b.npy"),
-        "--view=-z and --view -z differ"
-    );
+    assert_eq!(std::fs::read(&a).expect("a.npy"), std::fs::read(&b).expect("b.npy"), "--view=-z and --view -z differ");
 }
 
 #[test]
@@ -375,28 +326,13 @@ fn negative_lo_with_equals_is_accepted() {
     let dir = TempDir::new("lo");
     let vol = ball_raw(&dir);
     let out = dir.arg("lo.png");
-    let run = ocray(
-        &dir,
-        &[
-            "render",
-            &vol,
-            "--lo=-1000",
-            "--hi",
-            "300",
-            "--json",
-            "-o",
-            &out,
-        ],
-    );
+    let run = ocray(&dir, &["render", &vol, "--lo=-1000", "--hi", "300", "--json", "-o", &out]);
     let json: serde_json::Value = serde_json::from_str(run.ok().trim()).expect("JSON");
     assert_eq!(json["lo"].as_f64(), Some(-1000.0));
     assert_eq!(json["hi"].as_f64(), Some(300.0));
     // With lo = -1000 the empty voxels (0) sit at s ~ 0.77: no black corners.
     let rgb = decode(Path::new(&out)).to_rgb8();
-    assert!(
-        brightness(&rgb, 0, 0) > 0,
-        "the empty space should be lit now"
-    );
+    assert!(brightness(&rgb, 0, 0) > 0, "the empty space should be lit now");
 }
 
 #[test]
@@ -404,14 +340,9 @@ fn repeated_outputs_are_all_written() {
     let dir = TempDir::new("outputs");
     let vol = ball_raw(&dir);
     let (a, b, c) = (dir.arg("a.png"), dir.arg("b.npy"), dir.arg("c.PNG"));
-    let stdout = ocray(&dir, &["render", &vol, "-o", &a, "--output", &b, "-o", &c])
-        .ok()
-        .to_string();
+    let stdout = ocray(&dir, &["render", &vol, "-o", &a, "--output", &b, "-o", &c]).ok().to_string();
     for p in [&a, &b, &c] {
-        assert!(
-            std::fs::metadata(p).map(|m| m.len() > 0).unwrap_or(false),
-            "{p} missing"
-        );
+        assert!(std::fs::metadata(p).map(|m| m.len() > 0).unwrap_or(false), "{p} missing");
         assert!(stdout.contains(&format!("wrote {p}")), "{stdout}");
     }
     assert_eq!(
@@ -465,20 +396,13 @@ fn json_summary_is_one_line_with_the_settings() {
     assert_eq!(j["tf"], "preset:grey-ramp");
     assert_eq!(j["lo"].as_f64(), Some(0.0));
     assert_eq!(j["hi"].as_f64(), Some(255.0));
-    let bg: Vec<f64> = j["background"]
-        .as_array()
-        .expect("background")
-        .iter()
-        .map(|v| v.as_f64().expect("number"))
-        .collect();
+    let bg: Vec<f64> =
+        j["background"].as_array().expect("background").iter().map(|v| v.as_f64().expect("number")).collect();
     assert_eq!(bg.len(), 3);
     for (got, want) in bg.iter().zip([0.1, 0.2, 0.3]) {
         assert!((got - want).abs() < 1e-6, "background {bg:?}");
     }
-    assert_eq!(
-        (j["width"].as_u64(), j["height"].as_u64()),
-        (Some(12), Some(10))
-    );
+    assert_eq!((j["width"].as_u64(), j["height"].as_u64()), (Some(12), Some(10)));
     let secs = j["seconds"].as_f64().expect("seconds");
     assert!((0.0..60.0).contains(&secs), "seconds {secs}");
     assert!(j["samples_per_s"].as_f64().expect("samples_per_s") >= 0.0);
@@ -497,11 +421,7 @@ fn rgba_writes_an_rgba_png() {
     let img = decode(Path::new(&rgba));
     assert_eq!(img.color(), image::ColorType::Rgba8);
     let px = img.to_rgba8();
-    assert_eq!(
-        px.get_pixel(0, 0).0[3],
-        0,
-        "empty corner should be transparent"
-    );
+    assert_eq!(px.get_pixel(0, 0).0[3], 0, "empty corner should be transparent");
     assert!(px.get_pixel(8, 6).0[3] > 0, "centre should be opaque-ish");
     assert_eq!(decode(Path::new(&rgb)).color(), image::ColorType::Rgb8);
 }
@@ -534,21 +454,7 @@ fn tf_file_and_presets_render() {
     assert_eq!(j["tf"], tf.as_str());
     assert!(brightness(&decode(Path::new(&out)).to_rgb8(), 8, 6) > 20);
     for preset in ["grey-ramp", "phantom", "ct-bone", "mri-brain", "engine"] {
-        let run = ocray(
-            &dir,
-            &[
-                "render",
-                &vol,
-                "--tf-preset",
-                preset,
-                "-N",
-                "1",
-                "--shading",
-                "off",
-                "-o",
-                &out,
-            ],
-        );
+        let run = ocray(&dir, &["render", &vol, "--tf-preset", preset, "-N", "1", "--shading", "off", "-o", &out]);
         run.ok();
     }
 }
@@ -577,9 +483,7 @@ fn nifti_gz_and_nrrd_gzip_render() {
 fn info_on_tooth() {
     let dir = TempDir::new("info");
     let tooth = shared("data/tooth.nrrd");
-    let out = ocray(&dir, &["info", tooth.to_str().expect("utf-8")])
-        .ok()
-        .to_string();
+    let out = ocray(&dir, &["info", tooth.to_str().expect("utf-8")]).ok().to_string();
     assert!(out.contains("103 x 94 x 161"), "{out}");
     assert!(out.contains("tooth.nrrd"), "{out}");
 }
@@ -598,10 +502,7 @@ fn info_on_a_small_raw() {
 fn presets_lists_every_preset() {
     let dir = TempDir::new("presets");
     let out = ocray(&dir, &["presets"]).ok().to_string();
-    let names: Vec<&str> = out
-        .lines()
-        .filter_map(|l| l.split_whitespace().next())
-        .collect();
+    let names: Vec<&str> = out.lines().filter_map(|l| l.split_whitespace().next()).collect();
     for p in ["grey-ramp", "phantom", "ct-bone", "mri-brain", "engine"] {
         assert!(names.contains(&p), "{p} missing from {out}");
     }
@@ -611,15 +512,7 @@ fn presets_lists_every_preset() {
 fn conformance_suite_passes_on_cpu() {
     let dir = TempDir::new("conf");
     let cases = shared("conformance/cases.json");
-    let run = ocray(
-        &dir,
-        &[
-            "conformance",
-            cases.to_str().expect("utf-8"),
-            "--backend",
-            "cpu",
-        ],
-    );
+    let run = ocray(&dir, &["conformance", cases.to_str().expect("utf-8"), "--backend", "cpu"]);
     let out = run.ok();
     assert_eq!(out.lines().last(), Some("93 passed, 0 failed"), "{out}");
     assert_eq!(out.lines().filter(|l| l.starts_with("PASS ")).count(), 93);
@@ -635,10 +528,7 @@ fn one_case_suite(dir: &TempDir, edit: impl FnOnce(&mut serde_json::Value)) -> S
     let mut case = suite["cases"][0].clone();
     for key in ["volume", "tf", "expected"] {
         let rel = case[key].as_str().expect("path").to_string();
-        case[key] = shared(&format!("conformance/{rel}"))
-            .to_str()
-            .expect("utf-8")
-            .into();
+        case[key] = shared(&format!("conformance/{rel}")).to_str().expect("utf-8").into();
     }
     edit(&mut case);
     suite["cases"] = serde_json::json!([case]);
@@ -658,12 +548,8 @@ fn conformance_with_a_perturbed_expected_image_fails() {
     let dir = TempDir::new("conf-bad");
     // Copy the expected image and add 0.5 to the middle value.
     let probe = one_case_suite(&dir, |_| {});
-    let suite: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&probe).expect("read")).expect("JSON");
-    let expected = suite["cases"][0]["expected"]
-        .as_str()
-        .expect("path")
-        .to_string();
+    let suite: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&probe).expect("read")).expect("JSON");
+    let expected = suite["cases"][0]["expected"].as_str().expect("path").to_string();
     let mut npy = std::fs::read(&expected).expect("expected .npy");
     let header = 10 + u16::from_le_bytes([npy[8], npy[9]]) as usize;
     let mid = header + ((npy.len() - header) / 8) * 4;
@@ -675,11 +561,7 @@ fn conformance_with_a_perturbed_expected_image_fails() {
     run.no_panic();
     assert_ne!(run.code, Some(0), "a failing suite exits 0: {run:#?}");
     assert!(run.stdout.contains("FAIL"), "{run:#?}");
-    assert_eq!(
-        run.stdout.lines().last(),
-        Some("0 passed, 1 failed"),
-        "{run:#?}"
-    );
+    assert_eq!(run.stdout.lines().last(), Some("0 passed, 1 failed"), "{run:#?}");
 }
 
 #[test]
@@ -698,19 +580,10 @@ fn conformance_bad_input() {
     let missing = dir.arg("nope.json");
     ocray(&dir, &["conformance", &missing]).input_error(&["nope.json"]);
     let not_json = dir.write("cases.json", b"{ not json");
-    ocray(&dir, &["conformance", &not_json])
-        .input_error(&["cases.json", "not a conformance suite"]);
+    ocray(&dir, &["conformance", &not_json]).input_error(&["cases.json", "not a conformance suite"]);
     let cases = shared("conformance/cases.json");
-    ocray(
-        &dir,
-        &[
-            "conformance",
-            cases.to_str().expect("utf-8"),
-            "--backend",
-            "metal",
-        ],
-    )
-    .input_error(&["unknown backend", "metal"]);
+    ocray(&dir, &["conformance", cases.to_str().expect("utf-8"), "--backend", "metal"])
+        .input_error(&["unknown backend", "metal"]);
 }
 
 // ---------------------------------------------------------------------------
@@ -725,10 +598,7 @@ fn render_error(dir: &TempDir, vol: &str, extra: &[&str], needles: &[&str]) -> S
     args.extend_from_slice(&["-o", &out]);
     let run = ocray(dir, &args);
     let line = run.input_error(needles).to_string();
-    assert!(
-        !Path::new(&out).exists(),
-        "an image was written for bad input: {args:?}"
-    );
+    assert!(!Path::new(&out).exists(), "an image was written for bad input: {args:?}");
     line
 }
 
@@ -736,19 +606,9 @@ fn render_error(dir: &TempDir, vol: &str, extra: &[&str], needles: &[&str]) -> S
 fn truncated_raw() {
     let dir = TempDir::new("trunc");
     let vol = dir.write("short_16x12x10_uint8.raw", &ball_u8()[..1919]);
-    render_error(
-        &dir,
-        &vol,
-        &[],
-        &["short_16x12x10_uint8.raw", "truncated", "1920", "1919"],
-    );
+    render_error(&dir, &vol, &[], &["short_16x12x10_uint8.raw", "truncated", "1920", "1919"]);
     let empty = dir.write("empty_16x12x10_uint8.raw", b"");
-    render_error(
-        &dir,
-        &empty,
-        &[],
-        &["empty_16x12x10_uint8.raw", "truncated"],
-    );
+    render_error(&dir, &empty, &[], &["empty_16x12x10_uint8.raw", "truncated"]);
 }
 
 #[test]
@@ -757,68 +617,31 @@ fn oversized_raw() {
     let mut bytes = ball_u8();
     bytes.push(0);
     let vol = dir.write("long_16x12x10_uint8.raw", &bytes);
-    render_error(
-        &dir,
-        &vol,
-        &[],
-        &["long_16x12x10_uint8.raw", "oversized", "1921"],
-    );
+    render_error(&dir, &vol, &[], &["long_16x12x10_uint8.raw", "oversized", "1921"]);
 }
 
 #[test]
 fn dims_that_do_not_match_the_file() {
     let dir = TempDir::new("dims-bad");
     let vol = dir.write("plain.bin", &ball_u8());
-    render_error(
-        &dir,
-        &vol,
-        &["--dims", "16", "12", "11", "--dtype", "u8"],
-        &["plain.bin", "truncated", "16x12x11"],
-    );
-    render_error(
-        &dir,
-        &vol,
-        &["--dims", "16", "12", "9", "--dtype", "u8"],
-        &["plain.bin", "oversized", "16x12x9"],
-    );
+    render_error(&dir, &vol, &["--dims", "16", "12", "11", "--dtype", "u8"], &["plain.bin", "truncated", "16x12x11"]);
+    render_error(&dir, &vol, &["--dims", "16", "12", "9", "--dtype", "u8"], &["plain.bin", "oversized", "16x12x9"]);
     // 1920 bytes are 960 u16 voxels, not 1920.
-    render_error(
-        &dir,
-        &vol,
-        &["--dims", "16", "12", "10", "--dtype", "u16"],
-        &["plain.bin", "truncated"],
-    );
-    render_error(
-        &dir,
-        &vol,
-        &["--dims", "16", "0", "10", "--dtype", "u8"],
-        &["plain.bin", "at least 1"],
-    );
+    render_error(&dir, &vol, &["--dims", "16", "12", "10", "--dtype", "u16"], &["plain.bin", "truncated"]);
+    render_error(&dir, &vol, &["--dims", "16", "0", "10", "--dtype", "u8"], &["plain.bin", "at least 1"]);
     render_error(
         &dir,
         &vol,
         &["--dims", "18446744073709551615", "2", "1", "--dtype", "u8"],
         &["plain.bin", "too large"],
     );
-    render_error(
-        &dir,
-        &vol,
-        &["--dims", "100000", "100000", "100000", "--dtype", "u8"],
-        &["plain.bin", "truncated"],
-    );
+    render_error(&dir, &vol, &["--dims", "100000", "100000", "100000", "--dtype", "u8"], &["plain.bin", "truncated"]);
     render_error(&dir, &vol, &["--dtype", "u8"], &["plain.bin", "--dims"]);
+    render_error(&dir, &vol, &["--dims", "16", "12", "10"], &["plain.bin", "--dtype"]);
     render_error(
         &dir,
         &vol,
-        &["--dims", "16", "12", "10"],
-        &["plain.bin", "--dtype"],
-    );
-    render_error(
-        &dir,
-        &vol,
-        &[
-            "--dims", "16", "12", "10", "--dtype", "u8", "--header", "5000",
-        ],
+        &["--dims", "16", "12", "10", "--dtype", "u8", "--header", "5000"],
         &["plain.bin", "header"],
     );
     render_error(
@@ -854,7 +677,7 @@ fn nifti_dims_that_do_not_match_the_data() {
 }
 
 #[test]
-#[ignore = "bug: a NRRD whose header claims huge sizes aborts (memory allocation of 27000000000000 bytes failed, SIGABRT) instead of reporting truncated data"]
+
 fn nrrd_huge_sizes_with_little_data() {
     let dir = TempDir::new("huge-nrrd");
     let nrrd = dir.write("huge.nrrd", &nrrd_u8("30000 30000 30000", "raw", &[0; 64]));
@@ -862,58 +685,35 @@ fn nrrd_huge_sizes_with_little_data() {
 }
 
 #[test]
-#[ignore = "bug: a NIfTI whose header claims huge dims aborts (allocates the voxel array before reading) instead of reporting truncated data"]
+
 fn nifti_huge_dims_with_little_data() {
     let dir = TempDir::new("huge-nii");
-    let nii = dir.write(
-        "huge.nii.gz",
-        &gzip(&nifti_u8([32767, 32767, 32767], &[0; 64])),
-    );
+    let nii = dir.write("huge.nii.gz", &gzip(&nifti_u8([32767, 32767, 32767], &[0; 64])));
     render_error(&dir, &nii, &[], &["huge.nii.gz", "truncated"]);
 }
 
 #[test]
-#[ignore = "bug: --dims / --dtype / --header given for a NRRD or NIfTI file are silently ignored, even when they contradict its header"]
+
 fn raw_options_that_contradict_a_header_are_rejected() {
     let dir = TempDir::new("nrrd-opts");
     let nrrd = dir.write("ball.nrrd", &nrrd_u8("16 12 10", "raw", &ball_u8()));
-    render_error(
-        &dir,
-        &nrrd,
-        &["--dims", "1", "2", "3"],
-        &["ball.nrrd", "--dims"],
-    );
+    render_error(&dir, &nrrd, &["--dims", "1", "2", "3"], &["ball.nrrd", "--dims"]);
     render_error(&dir, &nrrd, &["--dtype", "f32"], &["ball.nrrd", "--dtype"]);
-    render_error(
-        &dir,
-        &nrrd,
-        &["--header", "100"],
-        &["ball.nrrd", "--header"],
-    );
+    render_error(&dir, &nrrd, &["--header", "100"], &["ball.nrrd", "--header"]);
     let nii = dir.write("ball.nii", &nifti_u8([16, 12, 10], &ball_u8()));
-    render_error(
-        &dir,
-        &nii,
-        &["--dims", "16", "12", "11"],
-        &["ball.nii", "--dims"],
-    );
+    render_error(&dir, &nii, &["--dims", "16", "12", "11"], &["ball.nii", "--dims"]);
 }
 
 #[test]
 fn paraview_features_read_differently_give_a_warning() {
     let dir = TempDir::new("pv-warn");
     let vol = ball_raw(&dir);
-    let tf = dir.write(
-        "pv.json",
-        br#"[{"RGBPoints": [0, 0, 0, 0, 255, 1, 1, 1], "Points": [0, 0, 0.3, 0, 255, 1, 0.5, 0]}]"#,
-    );
+    let tf = dir
+        .write("pv.json", br#"[{"RGBPoints": [0, 0, 0, 0, 255, 1, 1, 1], "Points": [0, 0, 0.3, 0, 255, 1, 0.5, 0]}]"#);
     let out = dir.arg("pv.png");
     let run = ocray(&dir, &["render", &vol, "--tf", &tf, "-o", &out]);
     run.ok();
-    assert!(
-        run.stderr.contains("ocray: warning:") && run.stderr.contains("pv.json"),
-        "{run:#?}"
-    );
+    assert!(run.stderr.contains("ocray: warning:") && run.stderr.contains("pv.json"), "{run:#?}");
     assert!(run.stderr.contains("midpoint"), "{run:#?}");
     assert!(brightness(&decode(Path::new(&out)).to_rgb8(), 8, 6) > 20);
 }
@@ -922,46 +722,22 @@ fn paraview_features_read_differently_give_a_warning() {
 fn unknown_dtype() {
     let dir = TempDir::new("dtype");
     let vol = dir.write("plain.bin", &ball_u8());
-    render_error(
-        &dir,
-        &vol,
-        &["--dims", "16", "12", "10", "--dtype", "u32"],
-        &["plain.bin", "unknown dtype", "u32"],
-    );
+    render_error(&dir, &vol, &["--dims", "16", "12", "10", "--dtype", "u32"], &["plain.bin", "unknown dtype", "u32"]);
     let named = dir.write("vol_8x8x30_int32.raw", &ball_u8());
-    render_error(
-        &dir,
-        &named,
-        &[],
-        &["vol_8x8x30_int32.raw", "unknown dtype", "int32"],
-    );
-    let run = ocray(
-        &dir,
-        &[
-            "info", &vol, "--dims", "16", "12", "10", "--dtype", "complex",
-        ],
-    );
+    render_error(&dir, &named, &[], &["vol_8x8x30_int32.raw", "unknown dtype", "int32"]);
+    let run = ocray(&dir, &["info", &vol, "--dims", "16", "12", "10", "--dtype", "complex"]);
     run.input_error(&["plain.bin", "unknown dtype", "complex"]);
 }
 
 #[test]
 fn nan_or_infinity_in_a_float_volume() {
     let dir = TempDir::new("nan");
-    for (bad, word) in [
-        (f32::NAN, "NaN"),
-        (f32::INFINITY, "inf"),
-        (f32::NEG_INFINITY, "-inf"),
-    ] {
+    for (bad, word) in [(f32::NAN, "NaN"), (f32::INFINITY, "inf"), (f32::NEG_INFINITY, "-inf")] {
         let mut v = vec![0.5f32; 4 * 4 * 4];
         v[1 + 4 * (2 + 4 * 3)] = bad;
         let bytes: Vec<u8> = v.iter().flat_map(|f| f.to_le_bytes()).collect();
         let vol = dir.write("vol_4x4x4_float32.raw", &bytes);
-        let line = render_error(
-            &dir,
-            &vol,
-            &[],
-            &["vol_4x4x4_float32.raw", word, "(1, 2, 3)"],
-        );
+        let line = render_error(&dir, &vol, &[], &["vol_4x4x4_float32.raw", word, "(1, 2, 3)"]);
         assert!(line.contains("finite"), "{line}");
         ocray(&dir, &["info", &vol]).input_error(&["vol_4x4x4_float32.raw", word]);
     }
@@ -972,32 +748,12 @@ fn bad_transfer_functions() {
     let dir = TempDir::new("tf-bad");
     let vol = ball_raw(&dir);
     let cases: [(&str, &str, &[&str]); 7] = [
-        (
-            "unsorted.json",
-            r#"{"points": [[0.5, 0, 0, 0, 0], [0.2, 1, 1, 1, 1]]}"#,
-            &["sorted", "point 2"],
-        ),
+        ("unsorted.json", r#"{"points": [[0.5, 0, 0, 0, 0], [0.2, 1, 1, 1, 1]]}"#, &["sorted", "point 2"]),
         ("empty.json", r#"{"points": []}"#, &["no control points"]),
-        (
-            "range.json",
-            r#"{"points": [[0, 0, 0, 0, 0], [1, 1, 1, 1, 1.5]]}"#,
-            &["outside [0, 1]", "opacity"],
-        ),
-        (
-            "range-s.json",
-            r#"{"points": [[0, 0, 0, 0, 0], [1.2, 1, 1, 1, 1]]}"#,
-            &["outside [0, 1]"],
-        ),
-        (
-            "notjson.json",
-            r#"{"points": [[0, 0, 0, 0, 0],"#,
-            &["not JSON"],
-        ),
-        (
-            "nan.json",
-            r#"{"points": [[0, 0, 0, 0, NaN]]}"#,
-            &["not JSON"],
-        ),
+        ("range.json", r#"{"points": [[0, 0, 0, 0, 0], [1, 1, 1, 1, 1.5]]}"#, &["outside [0, 1]", "opacity"]),
+        ("range-s.json", r#"{"points": [[0, 0, 0, 0, 0], [1.2, 1, 1, 1, 1]]}"#, &["outside [0, 1]"]),
+        ("notjson.json", r#"{"points": [[0, 0, 0, 0, 0],"#, &["not JSON"]),
+        ("nan.json", r#"{"points": [[0, 0, 0, 0, NaN]]}"#, &["not JSON"]),
         ("blank.json", "", &["not JSON"]),
     ];
     for (name, text, needles) in cases {
@@ -1010,19 +766,9 @@ fn bad_transfer_functions() {
     let other = dir.write("other.json", br#"{"colours": [1, 2]}"#);
     render_error(&dir, &vol, &["--tf", &other], &["other.json", "RGBPoints"]);
     let missing = dir.arg("missing-tf.json");
-    render_error(
-        &dir,
-        &vol,
-        &["--tf", &missing],
-        &["missing-tf.json", "cannot read"],
-    );
+    render_error(&dir, &vol, &["--tf", &missing], &["missing-tf.json", "cannot read"]);
     let pv = dir.write("pv.json", br#"{"RGBPoints": [0, 0, 0, 0, 255, 1, 1, 1]}"#);
-    render_error(
-        &dir,
-        &vol,
-        &["--tf", &pv, "--lo", "10", "--hi", "10"],
-        &["pv.json", "lo == hi"],
-    );
+    render_error(&dir, &vol, &["--tf", &pv, "--lo", "10", "--hi", "10"], &["pv.json", "lo == hi"]);
 }
 
 #[test]
@@ -1073,10 +819,7 @@ fn corrupt_gzip() {
     bad[n - 8] ^= 0xff;
     let f = dir.write("crc.nrrd", &nrrd_u8("16 12 10", "gzip", &bad));
     render_error(&dir, &f, &[], &["crc.nrrd", "corrupt gzip"]);
-    let f = dir.write(
-        "cut.nrrd",
-        &nrrd_u8("16 12 10", "gzip", &nrrd_good[..nrrd_good.len() / 2]),
-    );
+    let f = dir.write("cut.nrrd", &nrrd_u8("16 12 10", "gzip", &nrrd_good[..nrrd_good.len() / 2]));
     render_error(&dir, &f, &[], &["cut.nrrd"]);
 
     // info reads the same way.
@@ -1088,30 +831,16 @@ fn corrupt_gzip() {
 fn unknown_backend() {
     let dir = TempDir::new("backend");
     let vol = ball_raw(&dir);
-    render_error(
-        &dir,
-        &vol,
-        &["--backend", "metal"],
-        &["unknown backend", "metal"],
-    );
-    render_error(
-        &dir,
-        &vol,
-        &["--backend", "vulkan"],
-        &["vulkan", "not available"],
-    );
+    render_error(&dir, &vol, &["--backend", "metal"], &["unknown backend", "metal"]);
+    // The Vulkan backend exists; its pipeline modes other than fused do not yet.
+    render_error(&dir, &vol, &["--backend", "vulkan", "--gpu-mode", "warp"], &["--gpu-mode", "warp"]);
 }
 
 #[test]
 fn unknown_preset() {
     let dir = TempDir::new("preset");
     let vol = ball_raw(&dir);
-    render_error(
-        &dir,
-        &vol,
-        &["--tf-preset", "rainbow"],
-        &["unknown preset", "rainbow"],
-    );
+    render_error(&dir, &vol, &["--tf-preset", "rainbow"], &["unknown preset", "rainbow"]);
 }
 
 #[test]
@@ -1121,21 +850,14 @@ fn unknown_view() {
     for v in ["--view=+w", "--view=z", "--view=", "--view=-Z"] {
         render_error(&dir, &vol, &[v], &["unknown view"]);
     }
-    render_error(
-        &dir,
-        &vol,
-        &["--view", "diagonal"],
-        &["unknown view", "diagonal"],
-    );
+    render_error(&dir, &vol, &["--view", "diagonal"], &["unknown view", "diagonal"]);
 }
 
 #[test]
 fn bad_background() {
     let dir = TempDir::new("bg");
     let vol = ball_raw(&dir);
-    for bg in [
-        "1,0", "2,0,0", "a,b,c", "0,0,0,0", "-0.5,0,0", "nan,0,0", "",
-    ] {
+    for bg in ["1,0", "2,0,0", "a,b,c", "0,0,0,0", "-0.5,0,0", "nan,0,0", ""] {
         let flag = format!("--background={bg}");
         render_error(&dir, &vol, &[&flag], &["--background"]);
     }
@@ -1168,12 +890,7 @@ fn output_into_a_missing_folder() {
 fn threads_zero() {
     let dir = TempDir::new("threads");
     let vol = ball_raw(&dir);
-    render_error(
-        &dir,
-        &vol,
-        &["--threads", "0"],
-        &["--threads", "at least 1"],
-    );
+    render_error(&dir, &vol, &["--threads", "0"], &["--threads", "between 1 and"]);
 }
 
 #[test]
@@ -1188,44 +905,24 @@ fn non_finite_lo_hi() {
 fn bad_spacing() {
     let dir = TempDir::new("spacing");
     let vol = ball_raw(&dir);
-    render_error(
-        &dir,
-        &vol,
-        &["--spacing", "1", "0", "1"],
-        &["ball_16x12x10_uint8.raw", "spacing"],
-    );
-    render_error(
-        &dir,
-        &vol,
-        &["--spacing", "1", "1", "nan"],
-        &["ball_16x12x10_uint8.raw", "spacing"],
-    );
+    render_error(&dir, &vol, &["--spacing", "1", "0", "1"], &["ball_16x12x10_uint8.raw", "spacing"]);
+    render_error(&dir, &vol, &["--spacing", "1", "1", "nan"], &["ball_16x12x10_uint8.raw", "spacing"]);
 }
 
 #[test]
 fn missing_files() {
     let dir = TempDir::new("missing");
-    for name in [
-        "nope.nrrd",
-        "nope.nii.gz",
-        "nope.nii",
-        "nope_16x12x10_uint8.raw",
-    ] {
+    for name in ["nope.nrrd", "nope.nii.gz", "nope.nii", "nope_16x12x10_uint8.raw"] {
         let path = dir.arg(name);
         render_error(&dir, &path, &[], &[name, "No such file"]);
         ocray(&dir, &["info", &path]).input_error(&[name, "No such file"]);
     }
     let path = dir.arg("nope.raw");
-    render_error(
-        &dir,
-        &path,
-        &["--dims", "16", "12", "10", "--dtype", "u8"],
-        &["nope.raw", "No such file"],
-    );
+    render_error(&dir, &path, &["--dims", "16", "12", "10", "--dtype", "u8"], &["nope.raw", "No such file"]);
 }
 
 #[test]
-#[ignore = "bug: a missing raw file without dims in its name reports 'raw file needs --dims' instead of the missing file"]
+
 fn missing_raw_file_without_dims_says_it_is_missing() {
     let dir = TempDir::new("missing-raw");
     let path = dir.arg("scan.raw");
@@ -1233,7 +930,7 @@ fn missing_raw_file_without_dims_says_it_is_missing() {
 }
 
 #[test]
-#[ignore = "bug: argument-parsing errors (clap) print three lines without the 'ocray: error:' prefix"]
+
 fn argument_errors_are_one_line() {
     let dir = TempDir::new("clap");
     let vol = ball_raw(&dir);
@@ -1259,10 +956,7 @@ fn argument_errors_exit_2_without_a_panic() {
         (&["render", &vol, "--shading", "maybe"], "maybe"),
         (&["render", &vol, "--endian", "middle"], "middle"),
         (&["render", &vol, "--dims", "16", "12"], "--dims"),
-        (
-            &["render", &vol, "--tf", "a.json", "--tf-preset", "engine"],
-            "--tf",
-        ),
+        (&["render", &vol, "--tf", "a.json", "--tf-preset", "engine"], "--tf"),
         (&["frobnicate"], "frobnicate"),
     ];
     for (args, needle) in cases {

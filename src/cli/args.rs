@@ -44,12 +44,12 @@ pub struct VolumeArgs {
     /// Raw voxel type: u8|u16|i16|f32 (or uint8, uint16, int16, float32).
     #[arg(long)]
     pub dtype: Option<String>,
-    /// Raw byte order.
-    #[arg(long, value_enum, default_value = "little")]
-    pub endian: EndianArg,
-    /// Bytes to skip at the start of a raw file.
-    #[arg(long, default_value_t = 0, value_name = "BYTES")]
-    pub header: u64,
+    /// Raw byte order (default little).
+    #[arg(long, value_enum)]
+    pub endian: Option<EndianArg>,
+    /// Bytes to skip at the start of a raw file (default 0).
+    #[arg(long, value_name = "BYTES")]
+    pub header: Option<u64>,
     /// Physical voxel spacing (overrides the file's).
     #[arg(long, num_args = 3, value_names = ["SX", "SY", "SZ"])]
     pub spacing: Option<Vec<f64>>,
@@ -58,6 +58,29 @@ pub struct VolumeArgs {
 impl VolumeArgs {
     /// Loads `path` with these options.
     pub fn load(&self, path: &Path) -> CliResult<Volume> {
+        // Raw-only options on a file whose header says otherwise would be
+        // silently ignored: refuse them instead.
+        let lower = path.to_string_lossy().to_ascii_lowercase();
+        let has_header = [".nrrd", ".nhdr", ".nii", ".nii.gz"].iter().any(|e| lower.ends_with(e));
+        if has_header {
+            let given: Vec<&str> = [
+                (self.dims.is_some(), "--dims"),
+                (self.dtype.is_some(), "--dtype"),
+                (self.endian.is_some(), "--endian"),
+                (self.header.is_some(), "--header"),
+            ]
+            .iter()
+            .filter(|(g, _)| *g)
+            .map(|(_, n)| *n)
+            .collect();
+            if !given.is_empty() {
+                return Err(CliError::input(format!(
+                    "{}: {} apply to raw files only; this file's header gives its layout",
+                    path.display(),
+                    given.join(", ")
+                )));
+            }
+        }
         let dtype = match &self.dtype {
             Some(d) => Some(DType::parse(d).ok_or_else(|| {
                 CliError::input(format!("{}: unknown dtype '{d}': use u8, u16, i16 or f32", path.display()))
@@ -68,10 +91,10 @@ impl VolumeArgs {
             dims: self.dims.as_ref().map(|d| [d[0], d[1], d[2]]),
             dtype,
             endian: match self.endian {
-                EndianArg::Little => Endian::Little,
-                EndianArg::Big => Endian::Big,
+                Some(EndianArg::Big) => Endian::Big,
+                _ => Endian::Little,
             },
-            header: self.header,
+            header: self.header.unwrap_or(0),
             spacing: self.spacing.as_ref().map(|s| [s[0], s[1], s[2]]),
         };
         volume::load(path, &opts).map_err(CliError::input)
@@ -114,9 +137,11 @@ pub struct RenderOpts {
     /// Value mapped to s = 1.
     #[arg(long, value_name = "V")]
     pub hi: Option<f64>,
-    /// Rendering backend.
+    /// Rendering backend: cpu|vulkan.
     #[arg(long, default_value = "cpu")]
     pub backend: String,
+    #[command(flatten)]
+    pub gpu: GpuArgs,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "T")]
     pub threads: Option<usize>,
@@ -175,7 +200,7 @@ impl RenderOpts {
 
     /// The backend named by `--backend`.
     pub fn backend(&self) -> CliResult<Box<dyn ocray::render::Backend>> {
-        make_backend(&self.backend)
+        make_backend(&self.backend, &self.gpu)
     }
 
     /// A short name of the TF for summaries.
@@ -188,12 +213,51 @@ impl RenderOpts {
     }
 }
 
+/// Vulkan options.
+#[derive(Args, Debug, Clone, Default)]
+pub struct GpuArgs {
+    /// Vulkan device by name (substring) or index (see `ocray devices`).
+    #[arg(long, value_name = "NAME|INDEX")]
+    pub device: Option<String>,
+    /// Vulkan pipeline: fused (volume resident, one dispatch).
+    #[arg(long, value_name = "MODE", default_value = "fused")]
+    pub gpu_mode: String,
+    /// Cap on the device memory ocray allocates for a frame, MiB.
+    #[arg(long, value_name = "MiB")]
+    pub gpu_memory: Option<u64>,
+    /// Enable the Khronos validation layer; any warning or error fails the render.
+    #[arg(long)]
+    pub validate: bool,
+}
+
 /// A backend by name.
-pub fn make_backend(name: &str) -> CliResult<Box<dyn ocray::render::Backend>> {
+pub fn make_backend(name: &str, gpu: &GpuArgs) -> CliResult<Box<dyn ocray::render::Backend>> {
     match name {
         "cpu" => Ok(Box::new(ocray::cpu::CpuBackend::new())),
-        "vulkan" => Err(CliError::input("backend 'vulkan' is not available in this build yet: use --backend cpu")),
-        other => Err(CliError::input(format!("unknown backend '{other}': use cpu"))),
+        "vulkan" => {
+            match gpu.gpu_mode.as_str() {
+                "fused" => {}
+                "slices" => {
+                    return Err(CliError::input(
+                        "--gpu-mode slices (the paper's slice pipeline) is not built yet: use --gpu-mode fused",
+                    ))
+                }
+                other => return Err(CliError::input(format!("unknown --gpu-mode '{other}': use fused or slices"))),
+            }
+            let choice = gpu.device.as_deref().map(ocray::gpu::DeviceChoice::parse).unwrap_or_default();
+            let mut b = ocray::gpu::VulkanBackend::new(&choice, gpu.validate).map_err(|e| match e {
+                ocray::gpu::GpuError::Call { .. } => CliError::Internal(e.to_string()),
+                other => CliError::input(other),
+            })?;
+            if let Some(mib) = gpu.gpu_memory {
+                if mib == 0 {
+                    return Err(CliError::input("--gpu-memory must be at least 1 MiB"));
+                }
+                b.set_memory_budget(Some(mib << 20));
+            }
+            Ok(Box::new(b))
+        }
+        other => Err(CliError::input(format!("unknown backend '{other}': use cpu or vulkan"))),
     }
 }
 

@@ -1,6 +1,6 @@
 //! `ocray conformance`.
 
-use super::args::make_backend;
+use super::args::{make_backend, GpuArgs};
 use super::{CliError, CliResult};
 use clap::Args;
 use ocray::conformance::{load_cases, run_case};
@@ -16,12 +16,14 @@ pub struct ConformanceArgs {
     /// Backend to test.
     #[arg(long, default_value = "cpu")]
     pub backend: String,
+    #[command(flatten)]
+    pub gpu: GpuArgs,
 }
 
 /// Runs `ocray conformance`; exit 1 when any case fails.
 pub fn run(a: ConformanceArgs) -> CliResult<ExitCode> {
     let (base, cases) = load_cases(&a.cases).map_err(CliError::input)?;
-    let mut backend = make_backend(&a.backend)?;
+    let mut backend = make_backend(&a.backend, &a.gpu)?;
     let (mut passed, mut failed) = (0, 0);
     for case in &cases {
         let r = run_case(backend.as_mut(), &base, case);

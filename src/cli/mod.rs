@@ -62,6 +62,8 @@ enum Command {
     Conformance(conformance::ConformanceArgs),
     /// List the built-in transfer-function presets.
     Presets,
+    /// List the Vulkan devices with their limits and timestamp support.
+    Devices,
 }
 
 /// Runs the command line.
@@ -69,10 +71,17 @@ pub fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
-            let code = e.exit_code();
-            let _ = e.print();
-            // clap uses 2 for usage errors and 0 for --help / --version.
-            return ExitCode::from(code.clamp(0, 255) as u8);
+            use clap::error::ErrorKind;
+            if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) || e.exit_code() == 0 {
+                let _ = e.print();
+                return ExitCode::SUCCESS;
+            }
+            // One line, like every other error: clap's first line, without
+            // its own "error: " prefix and the usage block.
+            let text = e.render().to_string();
+            let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("invalid arguments");
+            eprintln!("ocray: error: {} (see --help)", first.trim_start_matches("error: "));
+            return ExitCode::from(2);
         }
     };
     let result = match cli.command {
@@ -80,6 +89,7 @@ pub fn main() -> ExitCode {
         Command::Info(a) => info::run(a),
         Command::Compare(a) => compare::run(a),
         Command::Conformance(a) => conformance::run(a),
+        Command::Devices => list_devices(),
         Command::Presets => {
             for p in ocray::tf::presets() {
                 println!("{:<12} {}", p.name, p.description);
@@ -98,4 +108,28 @@ pub fn main() -> ExitCode {
             ExitCode::from(1)
         }
     }
+}
+
+/// `ocray devices`.
+fn list_devices() -> CliResult<ExitCode> {
+    let devices = ocray::gpu::describe_devices().map_err(CliError::input)?;
+    if devices.is_empty() {
+        println!("no Vulkan devices");
+    }
+    for d in devices {
+        println!("{}: {} ({}, Vulkan {})", d.index, d.name, d.kind, d.api);
+        println!(
+            "   maxStorageBufferRange {} B, maxComputeWorkGroupInvocations {}, timestamps {} bits at {} ns, transfer queue {}",
+            d.max_storage_buffer_range,
+            d.max_workgroup_invocations,
+            d.timestamp_bits,
+            d.timestamp_period,
+            if d.transfer_queue { "yes" } else { "no" }
+        );
+        match d.refusal {
+            Some(r) => println!("   not usable: {r}"),
+            None => println!("   usable"),
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }

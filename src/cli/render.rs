@@ -26,6 +26,12 @@ pub struct RenderArgs {
     /// Print a one-line JSON summary instead of the human one.
     #[arg(long)]
     pub json: bool,
+    /// Write per-stage GPU timings as JSON (Vulkan backend).
+    #[arg(long, value_name = "FILE.json")]
+    pub profile: Option<PathBuf>,
+    /// Write a Chrome trace-event file of the GPU stages (opens in Perfetto).
+    #[arg(long, value_name = "FILE.json")]
+    pub trace: Option<PathBuf>,
 }
 
 /// Runs `ocray render`.
@@ -51,6 +57,17 @@ pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
     })?;
     for o in &outputs {
         write_image(o, &frame.image, params.background, a.rgba).map_err(CliError::input)?;
+    }
+    if (a.profile.is_some() || a.trace.is_some()) && frame.profile.is_none() {
+        return Err(CliError::input("--profile and --trace need a GPU backend (--backend vulkan)"));
+    }
+    if let Some(prof) = &frame.profile {
+        if let Some(p) = &a.profile {
+            prof.write_json(p).map_err(|e| CliError::input(format!("{}: {e}", p.display())))?;
+        }
+        if let Some(p) = &a.trace {
+            prof.write_trace(p).map_err(|e| CliError::input(format!("{}: {e}", p.display())))?;
+        }
     }
     let s = &frame.stats;
     let (lo, hi) = params.lo_hi(&vol);
@@ -81,6 +98,7 @@ pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
             "samples_per_s": s.samples_per_second(),
             "cells_skipped": s.cells_skipped,
             "outputs": outputs.iter().map(|o| o.display().to_string()).collect::<Vec<_>>(),
+            "gpu": frame.profile.as_ref().map(|p| p.to_json()["stages"].clone()),
         });
         println!("{summary}");
     } else {
@@ -105,7 +123,12 @@ pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
             s.samples,
             backend.name()
         );
-        for o in &outputs {
+        if let Some(prof) = &frame.profile {
+            let stages: Vec<String> =
+                prof.totals().iter().map(|t| format!("{} {:.3} ms", t.stage, t.total_s * 1e3)).collect();
+            println!("gpu time on {}: {} (wall {:.3} ms)", prof.device, stages.join(", "), s.seconds * 1e3);
+        }
+        for o in outputs.iter().chain(a.profile.iter()).chain(a.trace.iter()) {
             println!("wrote {}", o.display());
         }
     }

@@ -33,6 +33,7 @@ pub struct VulkanBackend {
     fused: Compute,
     correction_test: Compute,
     validate: bool,
+    budget: Option<u64>,
     device: Arc<Device>,
 }
 
@@ -71,9 +72,23 @@ impl VulkanBackend {
         let correction_test = Compute::new(&device, shaders::CORRECTION_TEST, &[STORAGE, STORAGE])?;
         let commands = Commands::new(&device)?;
         let timestamps = Timestamps::new(&device, 8)?;
-        let b = VulkanBackend { resident: None, timestamps, commands, fused, correction_test, validate, device };
+        let b = VulkanBackend {
+            resident: None,
+            timestamps,
+            commands,
+            fused,
+            correction_test,
+            validate,
+            budget: None,
+            device,
+        };
         b.check_messages()?;
         Ok(b)
+    }
+
+    /// Caps the device memory a frame may allocate (`--gpu-memory`).
+    pub fn set_memory_budget(&mut self, bytes: Option<u64>) {
+        self.budget = bytes;
     }
 
     /// The device's name.
@@ -154,6 +169,22 @@ impl VulkanBackend {
             }));
         }
 
+        let px = (region.width * region.height) as u64;
+        if let Some(budget) = self.budget {
+            // Volume, image and its readback, TF and parameters.
+            let need = bytes + 2 * px * 16 + (tf.points().len() as u64 * 32) + 128;
+            if need > budget {
+                return Err(RenderError::Params(format!(
+                    "--gpu-memory {} MiB is too small: the fused path needs {:.1} MiB (volume {:.1} MiB, image {:.1} MiB); \
+                     streaming through the slice pipeline is not built yet",
+                    budget >> 20,
+                    need as f64 / 1048576.0,
+                    bytes as f64 / 1048576.0,
+                    (2 * px * 16) as f64 / 1048576.0
+                )));
+            }
+        }
+
         // Upload the volume unless this one is already resident.
         let mut staging = None;
         if self.resident.as_ref().map(|(id, _)| *id) != Some(vol.id()) {
@@ -229,7 +260,6 @@ impl VulkanBackend {
         )
         .map_err(gpu)?;
         params.write(&param_bytes).map_err(gpu)?;
-        let px = (region.width * region.height) as u64;
         let out = Buffer::new(
             &d,
             "image",

@@ -153,12 +153,18 @@ pub(super) fn read_voxels(r: &mut impl Read, dtype: DType, n: usize, endian: End
     })
 }
 
+/// Bytes reserved before any data is seen (256 MiB).
+const PREALLOC: usize = 256 << 20;
+
 /// Bytes are their own voxels: read straight into the final array.
 fn read_u8(r: &mut impl Read, n: usize) -> Result<Vec<u8>, StreamError> {
-    let mut v = vec![0u8; n];
+    // A header may claim far more data than the stream holds: reserve at
+    // most PREALLOC up front and grow only as data arrives.
+    let mut v = Vec::with_capacity(n.min(PREALLOC));
     let mut done = 0;
     while done < n {
         let end = (done + CHUNK).min(n);
+        v.resize(end, 0);
         let got = fill(r, &mut v[done..end]).map_err(StreamError::Io)?;
         done += got;
         if done < end {
@@ -180,9 +186,10 @@ fn read_typed<T, const S: usize>(
         Endian::Little => le,
         Endian::Big => be,
     };
-    let mut out = Vec::with_capacity(n);
+    // As in read_u8: trust the header's count only up to PREALLOC bytes.
+    let mut out = Vec::with_capacity(n.min(PREALLOC / S));
     let mut buf = vec![0u8; CHUNK.min(n.saturating_mul(S)).max(S)];
-    let mut remaining = n * S;
+    let mut remaining = n.saturating_mul(S);
     while remaining > 0 {
         let want = remaining.min(buf.len());
         let got = fill(r, &mut buf[..want]).map_err(StreamError::Io)?;

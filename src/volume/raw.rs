@@ -63,6 +63,10 @@ fn resolve(path: &Path, opts: &LoadOptions) -> Result<([usize; 3], DType), LoadE
 /// Loads a raw volume (see the module docs); `opts.header` bytes are
 /// skipped and the rest must hold exactly the voxels.
 pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
+    // A missing file is the first thing to say, before any missing option.
+    if let Err(e) = std::fs::metadata(path) {
+        return Err(LoadError::new(path, format!("cannot read the file: {e}")));
+    }
     let (dims, dtype) = resolve(path, opts)?;
     let n = voxel_count(path, dims)?;
     let expected = byte_count(path, n, dtype)?;
