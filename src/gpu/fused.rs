@@ -113,7 +113,7 @@ impl VulkanBackend {
     /// sample first) and returns the corrected opacities: the GLSL side of
     /// the GLSL-vs-Rust correction test.
     pub fn correct_cells(&mut self, mode: Correction, n: usize, cells: &[f32]) -> Result<Vec<f32>, GpuError> {
-        if n == 0 || n > MAX_N || cells.len() % n != 0 {
+        if n == 0 || n > MAX_N || !cells.len().is_multiple_of(n) {
             return Err(GpuError::Other(format!("cells must be groups of 1..={MAX_N} opacities")));
         }
         let count = cells.len() / n;
