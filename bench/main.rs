@@ -265,7 +265,7 @@ fn run(a: &Args) -> Result<(), String> {
     }
     let corrections: Vec<Correction> =
         a.correction.iter().map(|c| c.parse::<Correction>()).collect::<Result<_, _>>()?;
-    if a.n.iter().any(|&n| n == 0) {
+    if a.n.contains(&0) {
         return Err("-N must be at least 1".into());
     }
     if a.frames == 0 {
