@@ -113,7 +113,7 @@ void main() {
             }
             float wt = T * a[j];
             I = vec3(fma(wt, col[j].r, I.r), fma(wt, col[j].g, I.g), fma(wt, col[j].b, I.b));
-            T = T * (1.0 - a[j]);
+            T = fma(-T, a[j], T); // one rounding: see src/cpu/tile.rs
         }
         v0 = v1;
         g0 = g1;

@@ -147,8 +147,9 @@ pub struct CellTable {
     pub g: Vec<f32>,
     /// Composited colour, blue.
     pub b: Vec<f32>,
-    /// Transparency of the cell.
-    pub t: Vec<f32>,
+    /// Opacity of the cell, `1 - T` (kept as opacity so `T - T·a` rounds
+    /// once).
+    pub a: Vec<f32>,
 }
 
 /// Largest stored range (values) the cell table covers.
@@ -197,17 +198,17 @@ impl CellTable {
                             }
                             t *= 1.0 - alphas[j];
                         }
-                        [i[0] as f32, i[1] as f32, i[2] as f32, t as f32]
+                        [i[0] as f32, i[1] as f32, i[2] as f32, (1.0 - t) as f32]
                     })
                     .collect()
             })
             .collect();
-        let mut out = CellTable { span, r: vec![], g: vec![], b: vec![], t: vec![] };
+        let mut out = CellTable { span, r: vec![], g: vec![], b: vec![], a: vec![] };
         for c in rows.into_iter().flatten() {
             out.r.push(c[0]);
             out.g.push(c[1]);
             out.b.push(c[2]);
-            out.t.push(c[3]);
+            out.a.push(c[3]);
         }
         Some(out)
     }

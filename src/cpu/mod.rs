@@ -154,15 +154,16 @@ impl Backend for CpuBackend {
                 mode: p.correction,
             };
             if !p.shading && (smax - smin) < MAX_CELL_SPAN as i32 {
-                cells = self.cells(key, vol.scaling(), norm, tf).map(|c| (c, smin));
-            } else {
-                tables = self.table(key, vol.scaling(), norm, tf);
+                cells = self.cells(key.clone(), vol.scaling(), norm, tf).map(|c| (c, smin));
             }
+            // The per-sample tables: the main path, and for the cell path
+            // the one cell per ray where early termination falls inside.
+            tables = self.table(key, vol.scaling(), norm, tf);
         }
         let classifier = match (cells, tables) {
-            (Some((cells, smin)), _) => Classifier::Cells { cells, smin },
-            (None, Some((t, pairs))) => Classifier::Table { table: t, pairs },
-            (None, None) => Classifier::Float { seg: TfSegments::new(tf) },
+            (Some((cells, smin)), Some((table, pairs))) => Classifier::Cells { cells, smin, table, pairs },
+            (_, Some((t, pairs))) => Classifier::Table { table: t, pairs },
+            (_, None) => Classifier::Float { seg: TfSegments::new(tf) },
         };
 
         let job = TileJob::new(vol, tf, p, geo, norm, classifier);

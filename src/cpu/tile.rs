@@ -27,6 +27,10 @@ pub enum Classifier {
         cells: Arc<CellTable>,
         /// Smallest stored value.
         smin: i32,
+        /// Per-sample RGBA, for the cell in which a ray terminates.
+        table: Arc<IntTable>,
+        /// CTF factors per value pair (CTF modes).
+        pairs: Option<Arc<Vec<f32>>>,
     },
     /// Float volumes (or integer ranges too wide for a table).
     Float {
@@ -92,7 +96,7 @@ impl<'a> TileJob<'a> {
                 };
                 (smin, span)
             }
-            Classifier::Cells { cells, smin } => (*smin, cells.span),
+            Classifier::Cells { cells, smin, .. } => (*smin, cells.span),
             Classifier::Float { .. } => (0, 0),
         };
         TileJob {
@@ -359,9 +363,10 @@ impl<'a> TileJob<'a> {
         (px, skipped)
     }
 
-    /// Composites one pre-composited cell per ray. Early ray termination
-    /// is checked per cell here: a ray that reached `T < 1e-4` stops, which
-    /// stays within SPEC 9's allowance (what follows adds < 1e-4·max|C|).
+    /// Composites one pre-composited cell per ray. Where early ray
+    /// termination falls inside the cell, that ray's cell is composited
+    /// sample by sample instead, so termination is still checked before
+    /// every sample (SPEC 6).
     #[allow(clippy::too_many_arguments)]
     fn composite_cells(
         &self,
@@ -374,8 +379,8 @@ impl<'a> TileJob<'a> {
         tt: &mut [f32],
     ) {
         let thr = if self.ert { ERT_THRESHOLD } else { 0.0 };
-        let len = cells.t.len();
-        let (cr, cg, cb, ct) = (&cells.r[..len], &cells.g[..len], &cells.b[..len], &cells.t[..len]);
+        let len = cells.a.len();
+        let (cr, cg, cb, ca) = (&cells.r[..len], &cells.g[..len], &cells.b[..len], &cells.a[..len]);
         let (span, smin) = (self.span as i32, self.smin);
         let rays = tt.len();
         let (v0i, v1i, ir, ig, ib) = (&v0i[..rays], &v1i[..rays], &mut ir[..rays], &mut ig[..rays], &mut ib[..rays]);
@@ -385,10 +390,56 @@ impl<'a> TileJob<'a> {
             if t < thr {
                 continue;
             }
+            // T - T·a in one rounding: repeated (1 - a) roundings of equal
+            // cells would otherwise bias T.
+            let after = (-t).mul_add(ca[k], t);
+            if after < thr {
+                let mut px = [ir[i], ig[i], ib[i], t];
+                self.samples_of_cell(v0i[i], v1i[i], thr, &mut px);
+                [ir[i], ig[i], ib[i], tt[i]] = px;
+                continue;
+            }
             ir[i] = t.mul_add(cr[k], ir[i]);
             ig[i] = t.mul_add(cg[k], ig[i]);
             ib[i] = t.mul_add(cb[k], ib[i]);
-            tt[i] = t * ct[k];
+            tt[i] = after;
+        }
+    }
+
+    /// One ray's cell sample by sample (`px` = I and T), with termination
+    /// checked before every sample.
+    fn samples_of_cell(&self, v0: i32, v1: i32, thr: f32, px: &mut [f32; 4]) {
+        let Classifier::Cells { table, pairs, .. } = &self.classifier else {
+            return;
+        };
+        let n = self.n;
+        let q = |j: usize| ((n - j) as i32 * v0 + j as i32 * v1 - table.qmin) as usize;
+        let p = if self.mode.is_ctf() && n > 1 {
+            match pairs {
+                Some(tab) => tab[(v0 - self.smin) as usize * self.span + (v1 - self.smin) as usize],
+                None => {
+                    let cell: Vec<f32> = (0..n).map(|j| table.a[q(j)]).collect();
+                    if cell[0] <= 0.0 {
+                        0.0
+                    } else {
+                        cell_factor(self.mode, &cell)
+                    }
+                }
+            }
+        } else {
+            1.0
+        };
+        for j in 0..n {
+            if px[3] < thr {
+                break;
+            }
+            let k = q(j);
+            let a = if p == 1.0 { table.a[k] } else { (p * table.a[k]).clamp(0.0, 1.0) };
+            let w = px[3] * a;
+            px[0] = w.mul_add(table.r[k], px[0]);
+            px[1] = w.mul_add(table.g[k], px[1]);
+            px[2] = w.mul_add(table.b[k], px[2]);
+            px[3] = (-px[3]).mul_add(a, px[3]);
         }
     }
 
@@ -635,7 +686,8 @@ fn composite(
             ir[i] = w.mul_add(r[i], ir[i]);
             ig[i] = w.mul_add(g[i], ig[i]);
             ib[i] = w.mul_add(b[i], ib[i]);
-            tt[i] = t * (1.0 - al);
+            // T - T·α' in one rounding (see composite_cells).
+            tt[i] = (-t).mul_add(al, t);
         }
     }
 }
