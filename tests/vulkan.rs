@@ -33,3 +33,130 @@ fn all_conformance_cases_pass_on_vulkan() {
     }
     assert!(failed.is_empty(), "{} failed:\n{}", failed.len(), failed.join("\n"));
 }
+
+fn lcg(st: &mut u64) -> f32 {
+    *st = st.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    ((*st >> 40) as f32) / (1u64 << 24) as f32
+}
+
+#[test]
+fn glsl_correction_matches_rust_on_a_table_of_cells() {
+    let mut be = backend();
+    for n in [1usize, 2, 3, 5, 8, 16] {
+        let mut st = 7 + n as u64;
+        let mut cells: Vec<f32> = vec![];
+        for i in 0..400 {
+            let scale = [1.0, 0.1, 0.003, 0.9999][i % 4];
+            cells.extend((0..n).map(|_| lcg(&mut st) * scale));
+        }
+        // Edge cases: transparent entry, opaque entry, all zero, all one, homogeneous.
+        for edge in [0.0f32, 1.0, 0.5, 1e-7] {
+            cells.extend((0..n).map(|j| if j == 0 { edge } else { 0.6 }));
+            cells.extend(std::iter::repeat_n(edge, n));
+        }
+        for mode in Correction::ALL {
+            let gpu = be.correct_cells(mode, n, &cells).expect("GLSL correction");
+            for (c, (cell, got)) in cells.chunks(n).zip(gpu.chunks(n)).enumerate() {
+                let mut want = cell.to_vec();
+                correct_cell_f32(mode, &mut want, 1.0);
+                for j in 0..n {
+                    let tol = 2e-6 * want[j].abs().max(1e-3);
+                    assert!(
+                        (got[j] - want[j]).abs() <= tol,
+                        "{mode} n={n} cell {c} {cell:?}: glsl {got:?} rust {want:?}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+fn max_diff(a: &[[f32; 4]], b: &[[f32; 4]]) -> f32 {
+    a.iter().zip(b).flat_map(|(x, y)| (0..4).map(move |c| (x[c] - y[c]).abs())).fold(0.0, f32::max)
+}
+
+/// CPU vs Vulkan on a real volume over a central region of rays (every
+/// cell along each ray), N = 1, 2, 5, all corrections, shading on.
+fn cpu_vs_vulkan(path: &str, tf: &str) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let vol = ocray::volume::load(&root.join(path), &Default::default()).expect("volume");
+    let (lo, hi) = vol.default_lo_hi();
+    let tf = ocray::tf::load(&root.join(tf), lo, hi).expect("tf");
+    let [x, y, _] = vol.dims();
+    let region = ocray::render::Region { x: x / 2 - 48, y: y / 2 - 40, width: 96, height: 80 };
+    let mut gpu = backend();
+    let mut cpu = CpuBackend::new();
+    for n in [1, 2, 5] {
+        for mode in Correction::ALL {
+            for ert in [false, true] {
+                let p =
+                    RenderParams { oversample: n, correction: mode, ert, region: Some(region), ..Default::default() };
+                let a = cpu.render(&vol, &tf, &p).unwrap();
+                let b = gpu.render(&vol, &tf, &p).unwrap();
+                let d = max_diff(&a.image.pixels, &b.image.pixels);
+                // SPEC 9 between backends; with ERT, plus 1e-4·max|C| (max|C| ≤ 1.2 shaded).
+                let tol = if ert { 1e-5 + 1.2e-4 } else { 1e-5 };
+                assert!(d <= tol, "{path} N={n} {mode} ert={ert}: {d}");
+            }
+        }
+    }
+}
+
+#[test]
+fn cpu_and_vulkan_agree_on_the_engine() {
+    cpu_vs_vulkan("../shared/data/engine_256x256x128_uint8.raw", "../shared/peers/tfs/engine.json");
+}
+
+#[test]
+fn cpu_and_vulkan_agree_on_the_mni_template() {
+    cpu_vs_vulkan("../shared/data/mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz", "../shared/peers/tfs/brain.json");
+}
+
+#[test]
+fn profile_has_every_stage_within_wall_time_and_trace_parses() {
+    let vol = ocray::volume::phantom::figure1([48, 40, 36]);
+    let tf = ocray::tf::preset("phantom").unwrap();
+    let mut be = backend();
+    let p = RenderParams { oversample: 3, ..Default::default() };
+    let f = be.render(&vol, &tf, &p).unwrap();
+    let prof = f.profile.expect("a GPU frame has a profile");
+    let totals = prof.totals();
+    let names: Vec<&str> = totals.iter().map(|t| t.stage.as_str()).collect();
+    assert_eq!(names, ["upload", "march", "readback"]);
+    assert!(totals.iter().all(|t| t.total_s > 0.0 && t.count == 1), "{totals:?}");
+    let sum: f64 = totals.iter().map(|t| t.total_s).sum();
+    assert!(sum <= prof.wall_s, "stages {sum} s > wall {} s", prof.wall_s);
+    // A second frame of the same volume does not upload again.
+    let f2 = be.render(&vol, &tf, &p).unwrap();
+    let names2: Vec<String> = f2.profile.unwrap().totals().into_iter().map(|t| t.stage).collect();
+    assert_eq!(names2, ["march", "readback"]);
+    assert!(f2.image == f.image);
+    // The trace is Chrome trace-event JSON: complete events in microseconds.
+    let trace: serde_json::Value = serde_json::from_str(&prof.to_trace().to_string()).unwrap();
+    let events = trace["traceEvents"].as_array().unwrap();
+    assert_eq!(events.len(), 3);
+    for e in events {
+        assert_eq!(e["ph"], "X");
+        assert!(e["ts"].as_f64().unwrap() >= 0.0 && e["dur"].as_f64().unwrap() > 0.0);
+    }
+}
+
+#[test]
+fn too_small_a_memory_budget_says_how_much_is_needed() {
+    let vol = ocray::volume::phantom::figure1([64, 64, 64]);
+    let tf = ocray::tf::preset("phantom").unwrap();
+    let mut be = backend();
+    be.set_memory_budget(Some(64 << 10));
+    let e = be.render(&vol, &tf, &RenderParams::default()).unwrap_err().to_string();
+    assert!(e.contains("too small") && e.contains("needs"), "{e}");
+    be.set_memory_budget(Some(64 << 20));
+    assert!(be.render(&vol, &tf, &RenderParams::default()).is_ok());
+}
+
+#[test]
+fn n_above_the_shader_limit_is_refused() {
+    let vol = ocray::volume::phantom::figure1([8, 8, 8]);
+    let tf = ocray::tf::preset("phantom").unwrap();
+    let e = backend().render(&vol, &tf, &RenderParams { oversample: 65, ..Default::default() }).unwrap_err();
+    assert!(e.to_string().contains("limit of 64"), "{e}");
+}

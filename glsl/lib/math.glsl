@@ -1,6 +1,8 @@
 // Accurate log1p and expm1 in float32 from exact arithmetic only: GLSL has
 // neither, and GPUs' log/exp may be approximate near 1, where opacity
-// correction needs them most.
+// correction needs them most. Every temporary is `precise`: the tricks
+// below rely on IEEE rounding, which compilers may otherwise "simplify"
+// ((1 + x) - 1 is not x).
 #ifndef OCRAY_MATH_GLSL
 #define OCRAY_MATH_GLSL
 
@@ -9,8 +11,8 @@ const float LN2_HI = 6.9313812256e-01;
 const float LN2_LO = 9.0580006145e-06;
 
 // log(1 + x) for x > -1.
-float log1p_f(float x) {
-    float u = 1.0 + x;
+precise float log1p_f(float x) {
+    precise float u = 1.0 + x;
     if (u == 1.0) {
         return x;
     }
@@ -18,31 +20,31 @@ float log1p_f(float x) {
         return -1.0 / 0.0; // -inf for x = -1
     }
     int e;
-    float m = frexp(u, e); // u = m * 2^e, m in [0.5, 1)
+    precise float m = frexp(u, e); // u = m * 2^e, m in [0.5, 1)
     if (m < 0.70710678) {
         m *= 2.0;
         e -= 1;
     }
-    float f = m - 1.0; // exact
+    precise float f = m - 1.0; // exact
     // The rounding of u = 1 + x, put back to first order.
-    float c = (e == 0) ? (x - (u - 1.0)) / u : 0.0;
-    float z = f / (2.0 + f);
-    float z2 = z * z;
-    float poly = 1.0 + z2 * (1.0 / 3.0 + z2 * (1.0 / 5.0 + z2 * (1.0 / 7.0 + z2 * (1.0 / 9.0 + z2 * (1.0 / 11.0 + z2 / 13.0)))));
-    float fe = float(e);
+    precise float c = (e == 0) ? (x - (u - 1.0)) / u : 0.0;
+    precise float z = f / (2.0 + f);
+    precise float z2 = z * z;
+    precise float poly = 1.0 + z2 * (1.0 / 3.0 + z2 * (1.0 / 5.0 + z2 * (1.0 / 7.0 + z2 * (1.0 / 9.0 + z2 * (1.0 / 11.0 + z2 / 13.0)))));
+    precise float fe = float(e);
     return fe * LN2_HI + (2.0 * z * poly + (fe * LN2_LO + c));
 }
 
 // exp(x) - 1 (Kahan's method: the error of exp cancels).
-float expm1_f(float x) {
+precise float expm1_f(float x) {
     if (x == 0.0) {
         return x;
     }
-    float u = exp(x);
+    precise float u = exp(x);
     if (u == 1.0) {
         return x;
     }
-    float um1 = u - 1.0;
+    precise float um1 = u - 1.0;
     if (um1 == -1.0) {
         return -1.0;
     }

@@ -57,7 +57,7 @@ enum Command {
     /// Print a volume's dims, type, spacing, value range and histogram.
     Info(info::InfoArgs),
     /// The paper's Figures 5 and 7 in one picture: none, classic, CTF and |classic - CTF|.
-    Compare(compare::CompareArgs),
+    Compare(Box<compare::CompareArgs>),
     /// Run the conformance suite and print PASS/FAIL per case.
     Conformance(conformance::ConformanceArgs),
     /// List the built-in transfer-function presets.
@@ -87,7 +87,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Render(a) => render::run(*a),
         Command::Info(a) => info::run(a),
-        Command::Compare(a) => compare::run(a),
+        Command::Compare(a) => compare::run(*a),
         Command::Conformance(a) => conformance::run(a),
         Command::Devices => list_devices(),
         Command::Presets => {
