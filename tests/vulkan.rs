@@ -5,7 +5,7 @@
 use ocray::conformance::{load_cases, run_case};
 use ocray::correction::{correct_cell_f32, Correction};
 use ocray::cpu::CpuBackend;
-use ocray::gpu::{DeviceChoice, VulkanBackend};
+use ocray::gpu::{DeviceChoice, GpuMode, VulkanBackend};
 use ocray::render::{Backend, RenderParams};
 use std::path::Path;
 
@@ -13,11 +13,26 @@ fn backend() -> VulkanBackend {
     VulkanBackend::new(&DeviceChoice::Best, true).expect("a Vulkan device with the validation layer")
 }
 
+fn backend_in(mode: GpuMode) -> VulkanBackend {
+    let mut b = backend();
+    b.set_mode(mode);
+    b
+}
+
 #[test]
-fn all_conformance_cases_pass_on_vulkan() {
+fn all_conformance_cases_pass_on_vulkan_fused() {
+    conformance(GpuMode::Fused);
+}
+
+#[test]
+fn all_conformance_cases_pass_on_vulkan_slices() {
+    conformance(GpuMode::Slices);
+}
+
+fn conformance(mode: GpuMode) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/conformance/cases.json");
     let (base, cases) = load_cases(&path).expect("the conformance suite in ../shared");
-    let mut be = backend();
+    let mut be = backend_in(mode);
     let mut failed = vec![];
     for case in &cases {
         let r = run_case(&mut be, &base, case);
@@ -116,7 +131,7 @@ fn cpu_and_vulkan_agree_on_the_mni_template() {
 fn profile_has_every_stage_within_wall_time_and_trace_parses() {
     let vol = ocray::volume::phantom::figure1([48, 40, 36]);
     let tf = ocray::tf::preset("phantom").unwrap();
-    let mut be = backend();
+    let mut be = backend_in(GpuMode::Fused);
     let p = RenderParams { oversample: 3, ..Default::default() };
     let f = be.render(&vol, &tf, &p).unwrap();
     let prof = f.profile.expect("a GPU frame has a profile");
@@ -159,4 +174,47 @@ fn n_above_the_shader_limit_is_refused() {
     let tf = ocray::tf::preset("phantom").unwrap();
     let e = backend().render(&vol, &tf, &RenderParams { oversample: 65, ..Default::default() }).unwrap_err();
     assert!(e.to_string().contains("limit of 64"), "{e}");
+}
+
+#[test]
+fn slice_pipeline_profile_has_every_stage_of_every_cell() {
+    let vol = ocray::volume::phantom::figure1([40, 36, 30]);
+    let tf = ocray::tf::preset("phantom").unwrap();
+    let mut be = backend_in(GpuMode::Slices);
+    let f = be.render(&vol, &tf, &RenderParams { oversample: 4, ..Default::default() }).unwrap();
+    let prof = f.profile.unwrap();
+    let totals = prof.totals();
+    let count = |s: &str| totals.iter().find(|t| t.stage == s).map(|t| t.count).unwrap_or(0);
+    // 29 cells: a composite and an interpolate each, 27 streamed uploads plus the first three slices.
+    assert_eq!(count("composite"), 29);
+    assert_eq!(count("interpolate"), 29);
+    assert_eq!(count("upload"), 28);
+    assert_eq!(count("gradient"), 1);
+    assert_eq!(count("readback"), 1);
+    assert!(prof.events.iter().all(|e| e.duration_ns > 0.0), "zero-length stage");
+    let sum: f64 = totals.iter().map(|t| t.total_s).sum();
+    assert!(sum <= prof.wall_s, "stages {sum} s > wall {} s", prof.wall_s);
+    assert!(prof.events.iter().filter(|e| e.stage == "composite").all(|e| e.cell.is_some()));
+}
+
+#[test]
+fn streaming_under_a_budget_below_the_volume_size_matches_the_resident_image() {
+    let vol = ocray::volume::phantom::figure1([128, 128, 200]);
+    let bytes = vol.len() as u64;
+    let tf = ocray::tf::preset("phantom").unwrap();
+    let p = RenderParams { oversample: 2, ..Default::default() };
+    let resident = backend_in(GpuMode::Fused).render(&vol, &tf, &p).unwrap();
+    let mut streamed = backend();
+    let budget = 3 << 20;
+    assert!(budget < bytes, "the budget must be below the volume's size");
+    streamed.set_memory_budget(Some(budget));
+    let f = streamed.render(&vol, &tf, &p).unwrap();
+    let stages: Vec<String> = f.profile.unwrap().totals().into_iter().map(|t| t.stage).collect();
+    assert!(stages.contains(&"composite".to_string()), "a budget below the volume must stream: {stages:?}");
+    let d = max_diff(&resident.image.pixels, &f.image.pixels);
+    assert!(d <= 1e-5 + 1.2e-4, "streamed vs resident: {d}");
+    // Fused alone cannot fit: it says so and points at the slice pipeline.
+    streamed.set_mode(GpuMode::Fused);
+    let e = streamed.render(&vol, &tf, &p).unwrap_err().to_string();
+    assert!(e.contains("slices"), "{e}");
 }

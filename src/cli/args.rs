@@ -219,9 +219,10 @@ pub struct GpuArgs {
     /// Vulkan device by name (substring) or index (see `ocray devices`).
     #[arg(long, value_name = "NAME|INDEX")]
     pub device: Option<String>,
-    /// Vulkan pipeline: fused (volume resident, one dispatch).
-    #[arg(long, value_name = "MODE", default_value = "fused")]
-    pub gpu_mode: String,
+    /// Vulkan pipeline: fused (volume resident, one dispatch) or slices (the paper's pipeline,
+    /// streams the volume). Default: fused where the volume fits --gpu-memory, else slices.
+    #[arg(long, value_name = "MODE")]
+    pub gpu_mode: Option<String>,
     /// Cap on the device memory ocray allocates for a frame, MiB.
     #[arg(long, value_name = "MiB")]
     pub gpu_memory: Option<u64>,
@@ -235,20 +236,20 @@ pub fn make_backend(name: &str, gpu: &GpuArgs) -> CliResult<Box<dyn ocray::rende
     match name {
         "cpu" => Ok(Box::new(ocray::cpu::CpuBackend::new())),
         "vulkan" => {
-            match gpu.gpu_mode.as_str() {
-                "fused" => {}
-                "slices" => {
-                    return Err(CliError::input(
-                        "--gpu-mode slices (the paper's slice pipeline) is not built yet: use --gpu-mode fused",
-                    ))
+            let mode = match gpu.gpu_mode.as_deref() {
+                None => ocray::gpu::GpuMode::Auto,
+                Some("fused") => ocray::gpu::GpuMode::Fused,
+                Some("slices") => ocray::gpu::GpuMode::Slices,
+                Some(other) => {
+                    return Err(CliError::input(format!("unknown --gpu-mode '{other}': use fused or slices")))
                 }
-                other => return Err(CliError::input(format!("unknown --gpu-mode '{other}': use fused or slices"))),
-            }
+            };
             let choice = gpu.device.as_deref().map(ocray::gpu::DeviceChoice::parse).unwrap_or_default();
             let mut b = ocray::gpu::VulkanBackend::new(&choice, gpu.validate).map_err(|e| match e {
                 ocray::gpu::GpuError::Call { .. } => CliError::Internal(e.to_string()),
                 other => CliError::input(other),
             })?;
+            b.set_mode(mode);
             if let Some(mib) = gpu.gpu_memory {
                 if mib == 0 {
                     return Err(CliError::input("--gpu-memory must be at least 1 MiB"));

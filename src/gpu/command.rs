@@ -11,6 +11,7 @@ pub struct Commands {
     pool: vk::CommandPool,
     pub cmd: vk::CommandBuffer,
     fence: vk::Fence,
+    pending: bool,
 }
 
 impl Commands {
@@ -44,7 +45,7 @@ impl Commands {
                 return Err(GpuError::Call { what: "creating a fence", result: e });
             }
         };
-        Ok(Commands { device: device.clone(), pool, cmd, fence })
+        Ok(Commands { device: device.clone(), pool, cmd, fence, pending: false })
     }
 
     /// Starts recording (one-time submit).
@@ -57,6 +58,36 @@ impl Commands {
                 .reset_command_buffer(self.cmd, vk::CommandBufferResetFlags::empty())
                 .map_err(vkr("resetting a command buffer"))?;
             self.device.raw.begin_command_buffer(self.cmd, &info).map_err(vkr("beginning a command buffer"))
+        }
+    }
+
+    /// Ends recording and submits without waiting; [`Commands::wait`]
+    /// must follow before the buffer is recorded again.
+    pub fn submit(&mut self) -> Result<(), GpuError> {
+        let d = &self.device.raw;
+        let cmds = [self.cmd];
+        let submit = [vk::SubmitInfo::default().command_buffers(&cmds)];
+        // SAFETY: as in submit_and_wait; `pending` records that the fence
+        // will be signalled.
+        unsafe {
+            d.end_command_buffer(self.cmd).map_err(vkr("ending a command buffer"))?;
+            d.queue_submit(self.device.queue, &submit, self.fence).map_err(vkr("submitting"))?;
+        }
+        self.pending = true;
+        Ok(())
+    }
+
+    /// Waits for the last [`Commands::submit`], if any.
+    pub fn wait(&mut self) -> Result<(), GpuError> {
+        if !self.pending {
+            return Ok(());
+        }
+        self.pending = false;
+        let d = &self.device.raw;
+        // SAFETY: the fence belongs to this device and was submitted.
+        unsafe {
+            d.wait_for_fences(&[self.fence], true, u64::MAX).map_err(vkr("waiting for the GPU"))?;
+            d.reset_fences(&[self.fence]).map_err(vkr("resetting a fence"))
         }
     }
 
@@ -78,6 +109,7 @@ impl Commands {
 
 impl Drop for Commands {
     fn drop(&mut self) {
+        let _ = self.wait();
         // SAFETY: every submission was waited on; the pool frees its buffer.
         unsafe {
             self.device.raw.destroy_fence(self.fence, None);

@@ -4,13 +4,13 @@
 
 use super::command::{barrier, Commands};
 use super::device::Device;
+use super::frame::{self, words_i32};
 use super::instance::Instance;
 use super::memory::Buffer;
 use super::pipeline::Compute;
 use super::query::Timestamps;
 use super::{shaders, DeviceChoice, GpuError};
 use crate::correction::Correction;
-use crate::image::Image;
 use crate::profile::{Event, Profile};
 use crate::render::{Backend, Frame, RenderError, RenderParams, Stats, ViewGeometry};
 use crate::tf::TransferFunction;
@@ -27,14 +27,29 @@ pub const MAX_N: usize = 64;
 /// between calls.
 pub struct VulkanBackend {
     // Field order is drop order: everything before the device.
-    resident: Option<(u64, Buffer)>,
-    timestamps: Timestamps,
-    commands: Commands,
+    pub(super) resident: Option<(u64, Buffer)>,
+    pub(super) timestamps: Timestamps,
+    pub(super) commands: Commands,
+    pub(super) slices: super::slices::SlicePipelines,
     fused: Compute,
     correction_test: Compute,
     validate: bool,
-    budget: Option<u64>,
-    device: Arc<Device>,
+    pub(super) budget: Option<u64>,
+    pub(super) mode: GpuMode,
+    pub(super) device: Arc<Device>,
+}
+
+/// Which GPU pipeline renders.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum GpuMode {
+    /// Fused where the volume fits the memory budget and the device's
+    /// buffer limit, else the slice pipeline.
+    #[default]
+    Auto,
+    /// The resident-volume march (one dispatch).
+    Fused,
+    /// The paper's slice-by-slice pipeline (streams the volume).
+    Slices,
 }
 
 const STORAGE: vk::DescriptorType = vk::DescriptorType::STORAGE_BUFFER;
@@ -54,14 +69,6 @@ fn write_voxels(v: &Voxels, out: &mut [u8]) {
     }
 }
 
-fn words_i32(v: &[[i32; 4]]) -> impl Iterator<Item = u8> + '_ {
-    v.iter().flatten().flat_map(|x| x.to_le_bytes())
-}
-
-fn words_f32(v: &[[f32; 4]]) -> impl Iterator<Item = u8> + '_ {
-    v.iter().flatten().flat_map(|x| x.to_le_bytes())
-}
-
 impl VulkanBackend {
     /// Opens the device `choice` picks; `validate` enables the validation
     /// layer and makes any warning or error fail the render.
@@ -72,10 +79,13 @@ impl VulkanBackend {
         let correction_test = Compute::new(&device, shaders::CORRECTION_TEST, &[STORAGE, STORAGE])?;
         let commands = Commands::new(&device)?;
         let timestamps = Timestamps::new(&device, 8)?;
+        let slices = super::slices::SlicePipelines::new(&device)?;
         let b = VulkanBackend {
             resident: None,
             timestamps,
             commands,
+            slices,
+            mode: GpuMode::Auto,
             fused,
             correction_test,
             validate,
@@ -84,6 +94,11 @@ impl VulkanBackend {
         };
         b.check_messages()?;
         Ok(b)
+    }
+
+    /// Chooses the pipeline (`--gpu-mode`).
+    pub fn set_mode(&mut self, mode: GpuMode) {
+        self.mode = mode;
     }
 
     /// Caps the device memory a frame may allocate (`--gpu-memory`).
@@ -97,7 +112,7 @@ impl VulkanBackend {
     }
 
     /// Fails when the validation layer reported anything.
-    fn check_messages(&self) -> Result<(), GpuError> {
+    pub(super) fn check_messages(&self) -> Result<(), GpuError> {
         if !self.validate {
             return Ok(());
         }
@@ -159,26 +174,35 @@ impl VulkanBackend {
         let gpu = |e: GpuError| RenderError::Backend(e.to_string());
         let d = self.device.clone();
         let bytes = storage_bytes(vol.voxels()) as u64;
-        if bytes > d.info.max_storage_buffer_range {
+        if bytes > d.info.max_storage_buffer_range && self.mode == GpuMode::Fused {
             return Err(gpu(GpuError::Refused {
                 device: d.info.name.clone(),
                 reason: format!(
-                    "the volume's {bytes} bytes exceed maxStorageBufferRange ({})",
+                    "the volume's {bytes} bytes exceed maxStorageBufferRange ({}) for --gpu-mode fused; \
+                     --gpu-mode slices streams it",
                     d.info.max_storage_buffer_range
                 ),
             }));
         }
 
         let px = (region.width * region.height) as u64;
+        let fused_need = bytes + 2 * px * 16 + frame::tf_bytes(tf) + 128;
+        let fits = bytes <= d.info.max_storage_buffer_range && self.budget.is_none_or(|b| fused_need <= b);
+        let use_slices = match self.mode {
+            GpuMode::Slices => true,
+            GpuMode::Auto => !fits,
+            GpuMode::Fused => false,
+        };
+        if use_slices {
+            return self.render_slices(vol, tf, p, start);
+        }
         if let Some(budget) = self.budget {
-            // Volume, image and its readback, TF and parameters.
-            let need = bytes + 2 * px * 16 + (tf.points().len() as u64 * 32) + 128;
-            if need > budget {
+            if fused_need > budget {
                 return Err(RenderError::Params(format!(
-                    "--gpu-memory {} MiB is too small: the fused path needs {:.1} MiB (volume {:.1} MiB, image {:.1} MiB); \
-                     streaming through the slice pipeline is not built yet",
+                    "--gpu-memory {} MiB is too small for --gpu-mode fused: it needs {:.1} MiB (volume {:.1} MiB, image \
+                     {:.1} MiB); --gpu-mode slices streams the volume",
                     budget >> 20,
-                    need as f64 / 1048576.0,
+                    fused_need as f64 / 1048576.0,
                     bytes as f64 / 1048576.0,
                     (2 * px * 16) as f64 / 1048576.0
                 )));
@@ -206,51 +230,9 @@ impl VulkanBackend {
         }
 
         // The TF as (s, 0, 0, 0), (r, g, b, a) pairs; the parameters (std140).
-        let pts = tf.points();
-        let tf_words: Vec<[f32; 4]> =
-            pts.iter().flat_map(|c| [[c.s as f32, 0.0, 0.0, 0.0], c.rgba.map(|x| x as f32)]).collect();
-        let tf_bytes: Vec<u8> = words_f32(&tf_words).collect();
-        let mut tf_buf = Buffer::new(
-            &d,
-            "tf",
-            tf_bytes.len() as u64,
-            vk::BufferUsageFlags::STORAGE_BUFFER,
-            MemoryLocation::CpuToGpu,
-        )
-        .map_err(gpu)?;
-        tf_buf.write(&tf_bytes).map_err(gpu)?;
-        let (lo, hi) = p.lo_hi(vol);
-        let dtype = match vol.voxels() {
-            Voxels::U8(_) => 0,
-            Voxels::U16(_) => 1,
-            Voxels::I16(_) => 2,
-            Voxels::F32(_) => 3,
-        };
-        let mode_id = Correction::ALL.iter().position(|m| *m == p.correction).unwrap_or(0) as i32;
-        let scaling = vol.scaling();
-        let ints = [
-            [geo.col.len as i32, geo.row.len as i32, geo.depth.len as i32, dtype],
-            [geo.col.stride as i32, geo.row.stride as i32, geo.depth.stride as i32, geo.origin as i32],
-            [region.x as i32, region.y as i32, region.width as i32, region.height as i32],
-            [p.oversample as i32, mode_id, p.shading as i32, p.ert as i32],
-        ];
-        let floats = [
-            [
-                lo as f32,
-                if hi != lo { (1.0 / (hi - lo)) as f32 } else { 0.0 },
-                (hi == lo) as i32 as f32,
-                pts.len() as f32,
-            ],
-            [
-                scaling.map(|s| s.slope).unwrap_or(1.0),
-                scaling.map(|s| s.inter).unwrap_or(0.0),
-                scaling.is_some() as i32 as f32,
-                p.skipping as i32 as f32,
-            ],
-            [p.phong.ka, p.phong.kd, p.phong.ks, p.phong.shininess],
-            [geo.col.spacing as f32, geo.row.spacing as f32, geo.depth.spacing as f32, 0.0],
-        ];
-        let param_bytes: Vec<u8> = words_i32(&ints).chain(words_f32(&floats)).collect();
+        let tf_buf = frame::tf_buffer(&d, tf).map_err(gpu)?;
+        let strides = [geo.col.stride as i32, geo.row.stride as i32, geo.depth.stride as i32, geo.origin as i32];
+        let param_bytes = frame::params(vol, tf, p, &geo, region, strides);
         let mut params = Buffer::new(
             &d,
             "params",
@@ -326,13 +308,7 @@ impl VulkanBackend {
         let times = self.timestamps.read_ns(q).map_err(gpu)?;
         self.check_messages().map_err(gpu)?;
 
-        let mut image = Image::new(region.width, region.height);
-        let m = readback.mapped().map_err(gpu)?;
-        for (pixel, chunk) in image.pixels.iter_mut().zip(m.chunks_exact(16)) {
-            for (c, v) in pixel.iter_mut().zip(chunk.chunks_exact(4)) {
-                *c = f32::from_le_bytes([v[0], v[1], v[2], v[3]]);
-            }
-        }
+        let image = frame::decode_pixels(readback.mapped().map_err(gpu)?, region.width, region.height);
         let t0 = times.first().copied().unwrap_or(0.0);
         let events = marks
             .iter()

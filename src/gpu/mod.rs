@@ -9,15 +9,17 @@
 
 mod command;
 mod device;
+mod frame;
 mod fused;
 mod instance;
 mod memory;
 mod pipeline;
 mod query;
 pub mod shaders;
+mod slices;
 
 pub use device::{describe_devices, DeviceInfo};
-pub use fused::VulkanBackend;
+pub use fused::{GpuMode, VulkanBackend};
 
 /// A Vulkan failure or refusal, with what was being done.
 #[derive(Debug, thiserror::Error)]

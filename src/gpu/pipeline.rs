@@ -20,6 +20,16 @@ pub struct Compute {
 impl Compute {
     /// Builds a pipeline from SPIR-V whose set 0 has `kinds[i]` at binding i.
     pub fn new(device: &Arc<Device>, spirv: &[u8], kinds: &[vk::DescriptorType]) -> Result<Compute, GpuError> {
+        Compute::with_push(device, spirv, kinds, 0)
+    }
+
+    /// As [`Compute::new`], with `push` bytes of push constants.
+    pub fn with_push(
+        device: &Arc<Device>,
+        spirv: &[u8],
+        kinds: &[vk::DescriptorType],
+        push: u32,
+    ) -> Result<Compute, GpuError> {
         let d = &device.raw;
         let words = ash::util::read_spv(&mut std::io::Cursor::new(spirv))
             .map_err(|e| GpuError::Other(format!("bad SPIR-V: {e}")))?;
@@ -50,9 +60,12 @@ impl Compute {
                 .create_descriptor_set_layout(&vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings), None)
                 .map_err(vkr("creating a descriptor set layout"))?;
             let layouts = [c.set_layout];
-            c.layout = d
-                .create_pipeline_layout(&vk::PipelineLayoutCreateInfo::default().set_layouts(&layouts), None)
-                .map_err(vkr("creating a pipeline layout"))?;
+            let ranges = [vk::PushConstantRange { stage_flags: vk::ShaderStageFlags::COMPUTE, offset: 0, size: push }];
+            let mut layout_info = vk::PipelineLayoutCreateInfo::default().set_layouts(&layouts);
+            if push > 0 {
+                layout_info = layout_info.push_constant_ranges(&ranges);
+            }
+            c.layout = d.create_pipeline_layout(&layout_info, None).map_err(vkr("creating a pipeline layout"))?;
             let module = d
                 .create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&words), None)
                 .map_err(vkr("creating a shader module"))?;
@@ -102,6 +115,16 @@ impl Compute {
             .collect();
         // SAFETY: the set is not in use by pending work (callers wait).
         unsafe { self.device.raw.update_descriptor_sets(&writes, &[]) };
+    }
+
+    /// Records push constants, binding the pipeline and its set, and a dispatch.
+    pub fn dispatch_push(&self, cmd: vk::CommandBuffer, groups: [u32; 3], push: &[u8]) {
+        // SAFETY: recording into a buffer in the recording state; `push`
+        // fits the range the layout declares (callers pass that size).
+        unsafe {
+            self.device.raw.cmd_push_constants(cmd, self.layout, vk::ShaderStageFlags::COMPUTE, 0, push);
+        }
+        self.dispatch(cmd, groups);
     }
 
     /// Records binding the pipeline and its set, and a dispatch.

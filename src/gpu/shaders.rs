@@ -4,3 +4,9 @@
 pub const FUSED: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/fused.spv"));
 /// `glsl/correction_test.comp`: `glsl/lib/correction.glsl` on a table of cells.
 pub const CORRECTION_TEST: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/correction_test.spv"));
+/// `glsl/gradient.comp`: slice pipeline, gradients of one lattice slice.
+pub const GRADIENT: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/gradient.spv"));
+/// `glsl/interpolate.comp`: slice pipeline, the N - 1 intermediate slices of a cell.
+pub const INTERPOLATE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/interpolate.spv"));
+/// `glsl/composite.comp`: slice pipeline, classify, correct, shade and composite a cell.
+pub const COMPOSITE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/composite.spv"));

@@ -1,0 +1,74 @@
+#version 450
+// Slice pipeline, step 3 of a cell: classify the N samples of every ray
+// (the face slice and the intermediates), correct, shade, composite front
+// to back into the accumulation buffer (I, T); early ray termination
+// before every sample; a cell whose value range is transparent returns at
+// once.
+#define MAX_N 64
+layout(local_size_x = 8, local_size_y = 8) in;
+#include "lib/slice_params.glsl"
+
+layout(std430, set = 0, binding = 2) readonly buffer Inter { float inter[]; };
+layout(std430, set = 0, binding = 3) readonly buffer Grad { vec4 grad[]; };
+layout(std430, set = 0, binding = 4) buffer Accum { vec4 accum[]; }; // (I_r, I_g, I_b, T)
+layout(std430, set = 0, binding = 5) readonly buffer TfPoints { vec4 tf_points[]; };
+
+int tf_count() { return int(norm.w); }
+float tf_pos(int k) { return tf_points[2 * k].x; }
+vec4 tf_col(int k) { return tf_points[2 * k + 1]; }
+
+#include "lib/tf.glsl"
+#include "lib/correction.glsl"
+#include "lib/shading.glsl"
+
+void main() {
+    uvec2 gid = gl_GlobalInvocationID.xy;
+    if (gid.x >= uint(region.z) || gid.y >= uint(region.w)) {
+        return;
+    }
+    uint px = gid.y * uint(region.z) + gid.x;
+    uint plane = uint(region.z * region.w);
+    vec4 acc = accum[px];
+    float T = acc.w;
+    float thr = mode.w != 0 ? 1e-4 : 0.0;
+    if (T < thr) {
+        return;
+    }
+    int c = region.x + int(gid.x), r = region.y + int(gid.y);
+    float v0 = slice_value(slots.y, c, r);
+    float v1 = slice_value(slots.z, c, r);
+    if (scaling.w != 0.0 && tf_max_opacity(normalise(min(v0, v1)), normalise(max(v0, v1))) == 0.0) {
+        return;
+    }
+    int n = mode.x;
+    bool shading = mode.z != 0;
+    vec3 g0 = vec3(0.0), g1 = vec3(0.0);
+    if (shading) {
+        g0 = grad[uint(cell.z) * plane + px].xyz;
+        g1 = grad[uint(1 - cell.z) * plane + px].xyz;
+    }
+    float a[MAX_N];
+    vec3 col[MAX_N];
+    for (int j = 0; j < n; j++) {
+        float v = j == 0 ? v0 : inter[uint(j - 1) * plane + px];
+        vec4 rgba = tf_eval(normalise(v));
+        a[j] = rgba.a;
+        col[j] = rgba.rgb;
+        if (shading) {
+            float w = float(j) / float(n);
+            vec3 g = vec3(fma(w, g1.x - g0.x, g0.x), fma(w, g1.y - g0.y, g0.y), fma(w, g1.z - g0.z, g0.z));
+            col[j] = shade(rgba.rgb, g, phong);
+        }
+    }
+    correct_cell(mode.y, a, n);
+    vec3 I = acc.rgb;
+    for (int j = 0; j < n; j++) {
+        if (T < thr) {
+            break;
+        }
+        float wt = T * a[j];
+        I = vec3(fma(wt, col[j].r, I.r), fma(wt, col[j].g, I.g), fma(wt, col[j].b, I.b));
+        T = fma(-T, a[j], T);
+    }
+    accum[px] = vec4(I, T);
+}

@@ -1,0 +1,109 @@
+//! What both GPU pipelines upload per frame: the parameter block (std140,
+//! `Params` in glsl/), the TF as point pairs, and the decoding of the
+//! read-back image.
+
+use super::device::Device;
+use super::memory::Buffer;
+use super::GpuError;
+use crate::correction::Correction;
+use crate::image::Image;
+use crate::render::{Region, RenderParams, ViewGeometry};
+use crate::tf::TransferFunction;
+use crate::volume::{Volume, Voxels};
+use ash::vk;
+use gpu_allocator::MemoryLocation;
+use std::sync::Arc;
+
+/// Little-endian bytes of ivec4s.
+pub fn words_i32(v: &[[i32; 4]]) -> impl Iterator<Item = u8> + '_ {
+    v.iter().flatten().flat_map(|x| x.to_le_bytes())
+}
+
+/// Little-endian bytes of vec4s.
+pub fn words_f32(v: &[[f32; 4]]) -> impl Iterator<Item = u8> + '_ {
+    v.iter().flatten().flat_map(|x| x.to_le_bytes())
+}
+
+/// The shaders' dtype code.
+pub fn dtype_code(v: &Voxels) -> i32 {
+    match v {
+        Voxels::U8(_) => 0,
+        Voxels::U16(_) => 1,
+        Voxels::I16(_) => 2,
+        Voxels::F32(_) => 3,
+    }
+}
+
+/// The `Params` block; `strides` is pipeline-specific (volume strides and
+/// origin for the fused path, words per ring slot for the slice path).
+pub fn params(
+    vol: &Volume,
+    tf: &TransferFunction,
+    p: &RenderParams,
+    geo: &ViewGeometry,
+    region: Region,
+    strides: [i32; 4],
+) -> Vec<u8> {
+    let (lo, hi) = p.lo_hi(vol);
+    let mode_id = Correction::ALL.iter().position(|m| *m == p.correction).unwrap_or(0) as i32;
+    let scaling = vol.scaling();
+    let ints = [
+        [geo.col.len as i32, geo.row.len as i32, geo.depth.len as i32, dtype_code(vol.voxels())],
+        strides,
+        [region.x as i32, region.y as i32, region.width as i32, region.height as i32],
+        [p.oversample as i32, mode_id, p.shading as i32, p.ert as i32],
+    ];
+    let floats = [
+        [
+            lo as f32,
+            if hi != lo { (1.0 / (hi - lo)) as f32 } else { 0.0 },
+            (hi == lo) as i32 as f32,
+            tf.points().len() as f32,
+        ],
+        [
+            scaling.map(|s| s.slope).unwrap_or(1.0),
+            scaling.map(|s| s.inter).unwrap_or(0.0),
+            scaling.is_some() as i32 as f32,
+            p.skipping as i32 as f32,
+        ],
+        [p.phong.ka, p.phong.kd, p.phong.ks, p.phong.shininess],
+        [geo.col.spacing as f32, geo.row.spacing as f32, geo.depth.spacing as f32, 0.0],
+    ];
+    words_i32(&ints).chain(words_f32(&floats)).collect()
+}
+
+/// The TF as `(s, 0, 0, 0), (r, g, b, a)` pairs in a storage buffer.
+pub fn tf_buffer(device: &Arc<Device>, tf: &TransferFunction) -> Result<Buffer, GpuError> {
+    let words: Vec<[f32; 4]> =
+        tf.points().iter().flat_map(|c| [[c.s as f32, 0.0, 0.0, 0.0], c.rgba.map(|x| x as f32)]).collect();
+    let bytes: Vec<u8> = words_f32(&words).collect();
+    let mut b =
+        Buffer::new(device, "tf", bytes.len() as u64, vk::BufferUsageFlags::STORAGE_BUFFER, MemoryLocation::CpuToGpu)?;
+    b.write(&bytes)?;
+    Ok(b)
+}
+
+/// Bytes of the TF buffer.
+pub fn tf_bytes(tf: &TransferFunction) -> u64 {
+    tf.points().len() as u64 * 32
+}
+
+/// The read-back `vec4` pixels as an image; `transparency` says whether
+/// the fourth channel holds `T` (slice path) rather than `1 - T`.
+pub fn decode(bytes: &[u8], width: usize, height: usize, transparency: bool) -> Image {
+    let mut image = Image::new(width, height);
+    for (pixel, chunk) in image.pixels.iter_mut().zip(bytes.chunks_exact(16)) {
+        for (c, v) in pixel.iter_mut().zip(chunk.chunks_exact(4)) {
+            *c = f32::from_le_bytes([v[0], v[1], v[2], v[3]]);
+        }
+        if transparency {
+            pixel[3] = 1.0 - pixel[3];
+        }
+    }
+    image
+}
+
+/// [`decode`] for the fused path (alpha already `1 - T`).
+pub fn decode_pixels(bytes: &[u8], width: usize, height: usize) -> Image {
+    decode(bytes, width, height, false)
+}
