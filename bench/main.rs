@@ -5,6 +5,7 @@
 use clap::{Parser, ValueEnum};
 use ocray::correction::Correction;
 use ocray::cpu::CpuBackend;
+use ocray::gpu::{DeviceChoice, GpuMode, VulkanBackend};
 use ocray::image::Image;
 use ocray::reference::render_f64;
 use ocray::render::{Backend, Frame, RenderParams, View};
@@ -55,7 +56,7 @@ impl OnOff {
     }
 }
 
-/// Times the CPU backend of ocray on the benchmark workloads.
+/// Times ocray's backends (CPU, Vulkan fused / slices) on the benchmark workloads.
 #[derive(Parser, Debug)]
 #[command(name = "ocray-bench", version)]
 struct Args {
@@ -97,6 +98,12 @@ struct Args {
     /// VmHWM from /proc/self/status against volume + image + 64 MiB.
     #[arg(long)]
     peak_mem: bool,
+    /// Backend: cpu or vulkan.
+    #[arg(long, default_value = "cpu")]
+    backend: String,
+    /// Vulkan pipeline: fused or slices.
+    #[arg(long, default_value = "fused")]
+    gpu_mode: String,
     /// The `shared/` folder holding data/, conformance/ and peers/.
     #[arg(long, default_value = "../shared")]
     shared: PathBuf,
@@ -243,6 +250,24 @@ fn proc_status(key: &str) -> Option<u64> {
 
 const MIB: f64 = 1024.0 * 1024.0;
 
+/// The backend `--backend` / `--gpu-mode` name.
+fn make_backend(a: &Args) -> Result<Box<dyn Backend>, String> {
+    match a.backend.as_str() {
+        "cpu" => Ok(Box::new(CpuBackend::new())),
+        "vulkan" => {
+            let mode = match a.gpu_mode.as_str() {
+                "fused" => GpuMode::Fused,
+                "slices" => GpuMode::Slices,
+                other => return Err(format!("unknown --gpu-mode '{other}': use fused or slices")),
+            };
+            let mut b = VulkanBackend::new(&DeviceChoice::Best, false).map_err(|e| e.to_string())?;
+            b.set_mode(mode);
+            Ok(Box::new(b))
+        }
+        other => Err(format!("unknown --backend '{other}': use cpu or vulkan")),
+    }
+}
+
 fn main() -> ExitCode {
     let a = Args::parse();
     match run(&a) {
@@ -295,7 +320,11 @@ fn run(a: &Args) -> Result<(), String> {
         let (vol, tf, vname, tname) = load_workload(&a.shared, w)?;
         let rss_loaded = proc_status("VmRSS:");
         let [x, y, z] = vol.dims();
-        let mut backend = CpuBackend::new();
+        let mut backend = make_backend(a)?;
+        let renderer = match a.backend.as_str() {
+            "vulkan" => format!("ocray-vulkan-{}", a.gpu_mode),
+            _ => "ocray-cpu".to_string(),
+        };
         for &n in &a.n {
             for &corr in &corrections {
                 for &sh in &a.shading {
@@ -326,7 +355,7 @@ fn run(a: &Args) -> Result<(), String> {
                     let chk = if a.check && !a.peak_mem { Some(check(&vol, &tf, &p, &last, a.crop)) } else { None };
                     if a.json {
                         let mut o = serde_json::json!({
-                            "renderer": "ocray-cpu",
+                            "renderer": renderer,
                             "workload": w.name(),
                             "volume": vname,
                             "tf": tname,
@@ -350,6 +379,8 @@ fn run(a: &Args) -> Result<(), String> {
                             "cells_total": cells_total,
                             "cells_skipped": last.stats.cells_skipped,
                             "skipped_pct": skip_pct,
+                            "gpu_stages": last.profile.as_ref().map(|p| p.to_json()["stages"].clone()),
+                            "device": last.profile.as_ref().map(|p| p.device.clone()),
                         });
                         if let Some((mx, mean, rays, secs)) = chk {
                             let tol = spec_tolerance(&tf, &p);

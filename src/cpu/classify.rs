@@ -141,15 +141,10 @@ pub struct CellTable {
     /// Number of stored values (`smax - smin + 1`); the index of a cell is
     /// `(v0 - smin)·span + (v1 - smin)`.
     pub span: usize,
-    /// Composited colour, red.
-    pub r: Vec<f32>,
-    /// Composited colour, green.
-    pub g: Vec<f32>,
-    /// Composited colour, blue.
-    pub b: Vec<f32>,
-    /// Opacity of the cell, `1 - T` (kept as opacity so `T - T·a` rounds
-    /// once).
-    pub a: Vec<f32>,
+    /// Composited colour and opacity `1 - T` of each cell, together so a
+    /// lookup touches one cache line. Opacity rather than `T` so that
+    /// `T - T·a` rounds once.
+    pub rgba: Vec<[f32; 4]>,
 }
 
 /// Largest stored range (values) the cell table covers.
@@ -203,13 +198,7 @@ impl CellTable {
                     .collect()
             })
             .collect();
-        let mut out = CellTable { span, r: vec![], g: vec![], b: vec![], a: vec![] };
-        for c in rows.into_iter().flatten() {
-            out.r.push(c[0]);
-            out.g.push(c[1]);
-            out.b.push(c[2]);
-            out.a.push(c[3]);
-        }
+        let out = CellTable { span, rgba: rows.into_iter().flatten().collect() };
         Some(out)
     }
 }

@@ -177,14 +177,14 @@ impl<'a> TileJob<'a> {
                 // Rows along +x are contiguous: a plain slice loop vectorises.
                 if cs == 1 {
                     for (o, x) in out.iter_mut().zip(&data[base..base + w]) {
-                        let v = x.to_f32() as i32;
+                        let v = x.to_i32();
                         *o = v;
                         lo = lo.min(v);
                         hi = hi.max(v);
                     }
                 } else {
                     for (c, o) in out.iter_mut().enumerate() {
-                        let v = data[(base as isize + c as isize * cs) as usize].to_f32() as i32;
+                        let v = data[(base as isize + c as isize * cs) as usize].to_i32();
                         *o = v;
                         lo = lo.min(v);
                         hi = hi.max(v);
@@ -317,7 +317,9 @@ impl<'a> TileJob<'a> {
                     let (vi, vf) = if nxt == 1 { (&mut *vi1, &mut *vf1) } else { (&mut *vi0, &mut *vf0) };
                     self.load(data, t, m + 1, vi, vf)
                 };
-                if self.ert && sc.tt.iter().all(|&x| x < ERT_THRESHOLD) {
+                // Every few cells, stop a tile whose rays have all terminated
+                // (they take no more samples either way).
+                if self.ert && m % 4 == 0 && sc.tt.iter().all(|&x| x < ERT_THRESHOLD) {
                     break;
                 }
                 let lo = range0.0.min(range1.0);
@@ -379,8 +381,7 @@ impl<'a> TileJob<'a> {
         tt: &mut [f32],
     ) {
         let thr = if self.ert { ERT_THRESHOLD } else { 0.0 };
-        let len = cells.a.len();
-        let (cr, cg, cb, ca) = (&cells.r[..len], &cells.g[..len], &cells.b[..len], &cells.a[..len]);
+        let table = &cells.rgba[..];
         let (span, smin) = (self.span as i32, self.smin);
         let rays = tt.len();
         let (v0i, v1i, ir, ig, ib) = (&v0i[..rays], &v1i[..rays], &mut ir[..rays], &mut ig[..rays], &mut ib[..rays]);
@@ -390,18 +391,19 @@ impl<'a> TileJob<'a> {
             if t < thr {
                 continue;
             }
+            let c = table[k];
             // T - T·a in one rounding: repeated (1 - a) roundings of equal
             // cells would otherwise bias T.
-            let after = (-t).mul_add(ca[k], t);
+            let after = (-t).mul_add(c[3], t);
             if after < thr {
                 let mut px = [ir[i], ig[i], ib[i], t];
                 self.samples_of_cell(v0i[i], v1i[i], thr, &mut px);
                 [ir[i], ig[i], ib[i], tt[i]] = px;
                 continue;
             }
-            ir[i] = t.mul_add(cr[k], ir[i]);
-            ig[i] = t.mul_add(cg[k], ig[i]);
-            ib[i] = t.mul_add(cb[k], ib[i]);
+            ir[i] = t.mul_add(c[0], ir[i]);
+            ig[i] = t.mul_add(c[1], ig[i]);
+            ib[i] = t.mul_add(c[2], ib[i]);
             tt[i] = after;
         }
     }

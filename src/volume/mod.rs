@@ -126,6 +126,8 @@ pub struct Scaling {
 pub trait Voxel: Copy + Send + Sync + 'static {
     /// The stored value as f32 (exact for u8, u16, i16, f32).
     fn to_f32(self) -> f32;
+    /// The stored value as i32 (exact for the integer types; truncates f32).
+    fn to_i32(self) -> i32;
 }
 
 impl Voxel for u8 {
@@ -133,11 +135,19 @@ impl Voxel for u8 {
     fn to_f32(self) -> f32 {
         self as f32
     }
+    #[inline(always)]
+    fn to_i32(self) -> i32 {
+        self as i32
+    }
 }
 impl Voxel for u16 {
     #[inline(always)]
     fn to_f32(self) -> f32 {
         self as f32
+    }
+    #[inline(always)]
+    fn to_i32(self) -> i32 {
+        self as i32
     }
 }
 impl Voxel for i16 {
@@ -145,11 +155,19 @@ impl Voxel for i16 {
     fn to_f32(self) -> f32 {
         self as f32
     }
+    #[inline(always)]
+    fn to_i32(self) -> i32 {
+        self as i32
+    }
 }
 impl Voxel for f32 {
     #[inline(always)]
     fn to_f32(self) -> f32 {
         self
+    }
+    #[inline(always)]
+    fn to_i32(self) -> i32 {
+        self as i32
     }
 }
 
