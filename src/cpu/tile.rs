@@ -75,6 +75,7 @@ struct Scratch {
     ig: Vec<f32>,
     ib: Vec<f32>,
     tt: Vec<f32>,
+    cross: Vec<bool>,
 }
 
 impl<'a> TileJob<'a> {
@@ -302,6 +303,7 @@ impl<'a> TileJob<'a> {
             ig: vec![0.0; rays],
             ib: vec![0.0; rays],
             tt: vec![1.0; rays],
+            cross: vec![false; rays],
         };
         let mut skipped = 0u64;
         let mut slabs = Slabs::new((t.width + 2) * (t.height + 2), self.shading);
@@ -333,7 +335,16 @@ impl<'a> TileJob<'a> {
                         (&vi1[..], &vi0[..], &vf1[..], &vf0[..])
                     };
                     if let Classifier::Cells { cells, .. } = &self.classifier {
-                        self.composite_cells(cells, v0i, v1i, &mut sc.ir, &mut sc.ig, &mut sc.ib, &mut sc.tt);
+                        self.composite_cells(
+                            cells,
+                            v0i,
+                            v1i,
+                            &mut sc.ir,
+                            &mut sc.ig,
+                            &mut sc.ib,
+                            &mut sc.tt,
+                            &mut sc.cross,
+                        );
                         range0 = range1;
                         cur = nxt;
                         continue;
@@ -379,32 +390,45 @@ impl<'a> TileJob<'a> {
         ig: &mut [f32],
         ib: &mut [f32],
         tt: &mut [f32],
+        cross: &mut [bool],
     ) {
         let thr = if self.ert { ERT_THRESHOLD } else { 0.0 };
         let table = &cells.rgba[..];
+        let last = table.len().saturating_sub(1);
         let (span, smin) = (self.span as i32, self.smin);
         let rays = tt.len();
         let (v0i, v1i, ir, ig, ib) = (&v0i[..rays], &v1i[..rays], &mut ir[..rays], &mut ig[..rays], &mut ib[..rays]);
-        for i in 0..rays {
-            let k = ((v0i[i] - smin) * span + (v1i[i] - smin)) as usize;
-            let t = tt[i];
-            if t < thr {
-                continue;
-            }
+        let cross = &mut cross[..rays];
+        // Branch-free so it vectorises; rays whose termination falls inside
+        // this cell are marked and composited sample by sample after.
+        let mut any_cross = false;
+        let lanes = v0i.iter().zip(v1i).zip(ir.iter_mut()).zip(ig.iter_mut()).zip(ib.iter_mut()).zip(tt.iter_mut());
+        for ((((((&a, &b), r), g), bl), tp), cr) in lanes.zip(cross.iter_mut()) {
+            // `min` never changes k (values lie in the table's range); it
+            // lets the compiler drop the bounds check.
+            let k = (((a - smin) * span + (b - smin)) as usize).min(last);
             let c = table[k];
+            let t = *tp;
             // T - T·a in one rounding: repeated (1 - a) roundings of equal
             // cells would otherwise bias T.
             let after = (-t).mul_add(c[3], t);
-            if after < thr {
-                let mut px = [ir[i], ig[i], ib[i], t];
+            let live = t >= thr;
+            let crosses = live & (after < thr);
+            let update = live & !crosses;
+            *cr = crosses;
+            any_cross |= crosses;
+            let w = if update { t } else { 0.0 };
+            *r = w.mul_add(c[0], *r);
+            *g = w.mul_add(c[1], *g);
+            *bl = w.mul_add(c[2], *bl);
+            *tp = if update { after } else { t };
+        }
+        if any_cross {
+            for i in (0..rays).filter(|&i| cross[i]) {
+                let mut px = [ir[i], ig[i], ib[i], tt[i]];
                 self.samples_of_cell(v0i[i], v1i[i], thr, &mut px);
                 [ir[i], ig[i], ib[i], tt[i]] = px;
-                continue;
             }
-            ir[i] = t.mul_add(c[0], ir[i]);
-            ig[i] = t.mul_add(c[1], ig[i]);
-            ib[i] = t.mul_add(c[2], ib[i]);
-            tt[i] = after;
         }
     }
 
