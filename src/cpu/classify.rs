@@ -21,14 +21,9 @@ pub const MAX_TABLE: usize = 1 << 20;
 pub struct IntTable {
     /// `N · stored_min`: subtracted from `q`.
     pub qmin: i32,
-    /// Red.
-    pub r: Vec<f32>,
-    /// Green.
-    pub g: Vec<f32>,
-    /// Blue.
-    pub b: Vec<f32>,
-    /// Opacity: corrected for `classic`, raw otherwise.
-    pub a: Vec<f32>,
+    /// RGBA per numerator, together so a lookup touches one cache line;
+    /// the opacity is corrected for `classic`, raw otherwise.
+    pub rgba: Vec<[f32; 4]>,
 }
 
 impl IntTable {
@@ -50,13 +45,7 @@ impl IntTable {
             return None;
         }
         let len = len as usize;
-        let mut t = IntTable {
-            qmin: smin * n as i32,
-            r: vec![0.0; len],
-            g: vec![0.0; len],
-            b: vec![0.0; len],
-            a: vec![0.0; len],
-        };
+        let mut t = IntTable { qmin: smin * n as i32, rgba: vec![[0.0; 4]; len] };
         let bake_classic = mode == Correction::Classic && !(n == 1 && l == 1.0);
         for q in 0..len {
             let stored = smin as f64 + q as f64 / n as f64;
@@ -65,10 +54,8 @@ impl IntTable {
                 None => stored,
             };
             let rgba = tf.eval(norm.s_f64(v));
-            t.r[q] = rgba[0] as f32;
-            t.g[q] = rgba[1] as f32;
-            t.b[q] = rgba[2] as f32;
-            t.a[q] = if bake_classic { classic_f64(rgba[3], l / n as f64) as f32 } else { rgba[3] as f32 };
+            let a = if bake_classic { classic_f64(rgba[3], l / n as f64) } else { rgba[3] };
+            t.rgba[q] = [rgba[0] as f32, rgba[1] as f32, rgba[2] as f32, a as f32];
         }
         Some(t)
     }

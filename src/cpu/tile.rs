@@ -227,24 +227,32 @@ impl<'a> TileJob<'a> {
     /// border (`(w + 2) × (h + 2)`, 0 outside the lattice).
     fn fill_slab<T: Voxel>(&self, data: &[T], t: Region, k: usize, out: &mut [f32]) {
         let geo = &self.geo;
-        let (w, h) = (geo.col.len as isize, geo.row.len as isize);
+        let (w, h) = (geo.col.len, geo.row.len);
         let pw = t.width + 2;
+        // Columns of the padded row that lie inside the image.
+        let c0 = t.x.saturating_sub(1);
+        let c1 = (t.x + t.width + 1).min(w);
+        let skip = c0 + 1 - t.x; // 1 when the left border is outside
+        let cs = geo.col.stride;
         for pr in 0..t.height + 2 {
-            let r = t.y as isize + pr as isize - 1;
             let line = &mut out[pr * pw..(pr + 1) * pw];
-            if r < 0 || r >= h {
-                line.fill(0.0);
+            line.fill(0.0);
+            let r = t.y as isize + pr as isize - 1;
+            if r < 0 || r >= h as isize {
                 continue;
             }
-            for (pc, o) in line.iter_mut().enumerate() {
-                let c = t.x as isize + pc as isize - 1;
-                *o = if c < 0 || c >= w {
-                    0.0
-                } else {
-                    let x = data[geo.voxel(c as usize, r as usize, k)];
-                    match &self.s_lut {
-                        Some((smin, lut)) => lut[(x.to_f32() as i32 - smin) as usize],
-                        None => self.s_of(self.value(x)),
+            let base = geo.voxel(c0, r as usize, k) as isize;
+            let dst = &mut line[skip..skip + (c1 - c0)];
+            match &self.s_lut {
+                Some((smin, lut)) => {
+                    for (i, o) in dst.iter_mut().enumerate() {
+                        let x = data[(base + i as isize * cs) as usize];
+                        *o = lut[(x.to_i32() - smin) as usize];
+                    }
+                }
+                None => {
+                    for (i, o) in dst.iter_mut().enumerate() {
+                        *o = self.s_of(self.value(data[(base + i as isize * cs) as usize]));
                     }
                 }
             }
@@ -266,18 +274,37 @@ impl<'a> TileJob<'a> {
         let prev_s = (m > 0).then(|| slabs.get(m - 1));
         let next_s = (m + 1 < d).then(|| slabs.get(m + 1));
         let pw = t.width + 2;
+        let tw = t.width;
+        let [gc, gr, gd] = g;
         for row in 0..t.height {
             let r = t.y + row;
-            for cc in 0..t.width {
-                let c = t.x + cc;
-                let p = (row + 1) * pw + cc + 1;
-                let here = here_s[p];
-                let i = row * t.width + cc;
-                g[0][i] =
-                    gradient_component((c > 0).then(|| here_s[p - 1]), here, (c + 1 < w).then(|| here_s[p + 1]), hc);
-                g[1][i] =
-                    gradient_component((r > 0).then(|| here_s[p - pw]), here, (r + 1 < h).then(|| here_s[p + pw]), hr);
-                g[2][i] = gradient_component(prev_s.map(|s| s[p]), here, next_s.map(|s| s[p]), hd);
+            let base = (row + 1) * pw + 1;
+            let (here, up, down) = (&here_s[base..base + tw], &here_s[base - pw..base - pw + tw], &here_s[base + pw..base + pw + tw]);
+            let (left, right) = (&here_s[base - 1..base - 1 + tw], &here_s[base + 1..base + 1 + tw]);
+            let o = row * tw;
+            let (gc, gr, gd) = (&mut gc[o..o + tw], &mut gr[o..o + tw], &mut gd[o..o + tw]);
+            // Each component: one uniform case per row or slice, so the
+            // loops vectorise; the image's edge columns get the one-sided
+            // differences after.
+            for i in 0..tw {
+                gc[i] = gradient_component(Some(left[i]), here[i], Some(right[i]), hc);
+            }
+            for (cc, gci) in [(0usize, t.x), (tw - 1, t.x + tw - 1)] {
+                let c = gci;
+                gc[cc] = gradient_component(
+                    (c > 0).then(|| left[cc]),
+                    here[cc],
+                    (c + 1 < w).then(|| right[cc]),
+                    hc,
+                );
+            }
+            let (has_up, has_down) = (r > 0, r + 1 < h);
+            for i in 0..tw {
+                gr[i] = gradient_component(has_up.then(|| up[i]), here[i], has_down.then(|| down[i]), hr);
+            }
+            let (prev, next) = (prev_s.map(|s| &s[base..base + tw]), next_s.map(|s| &s[base..base + tw]));
+            for i in 0..tw {
+                gd[i] = gradient_component(prev.map(|p| p[i]), here[i], next.map(|n| n[i]), hd);
             }
         }
     }
@@ -444,7 +471,7 @@ impl<'a> TileJob<'a> {
             match pairs {
                 Some(tab) => tab[(v0 - self.smin) as usize * self.span + (v1 - self.smin) as usize],
                 None => {
-                    let cell: Vec<f32> = (0..n).map(|j| table.a[q(j)]).collect();
+                    let cell: Vec<f32> = (0..n).map(|j| table.rgba[q(j)][3]).collect();
                     if cell[0] <= 0.0 {
                         0.0
                     } else {
@@ -459,12 +486,12 @@ impl<'a> TileJob<'a> {
             if px[3] < thr {
                 break;
             }
-            let k = q(j);
-            let a = if p == 1.0 { table.a[k] } else { (p * table.a[k]).clamp(0.0, 1.0) };
+            let c = table.rgba[q(j)];
+            let a = if p == 1.0 { c[3] } else { (p * c[3]).clamp(0.0, 1.0) };
             let w = px[3] * a;
-            px[0] = w.mul_add(table.r[k], px[0]);
-            px[1] = w.mul_add(table.g[k], px[1]);
-            px[2] = w.mul_add(table.b[k], px[2]);
+            px[0] = w.mul_add(c[0], px[0]);
+            px[1] = w.mul_add(c[1], px[1]);
+            px[2] = w.mul_add(c[2], px[2]);
             px[3] = (-px[3]).mul_add(a, px[3]);
         }
     }
@@ -486,19 +513,18 @@ impl<'a> TileJob<'a> {
         let n = self.n;
         match &self.classifier {
             Classifier::Table { table, .. } => {
-                let len = table.a.len();
-                let (tr, tg, tb, ta) = (&table.r[..len], &table.g[..len], &table.b[..len], &table.a[..len]);
+                let tab = &table.rgba[..];
+                let last = tab.len().saturating_sub(1);
                 for j in 0..n {
                     let (wa, wb) = ((n - j) as i32, j as i32);
                     let o = j * rays;
                     let (r, g, b, a) =
                         (&mut sr[o..o + rays], &mut sg[o..o + rays], &mut sb[o..o + rays], &mut sa[o..o + rays]);
-                    for i in 0..rays {
-                        let q = (wa * v0i[i] + wb * v1i[i] - table.qmin) as usize;
-                        r[i] = tr[q];
-                        g[i] = tg[q];
-                        b[i] = tb[q];
-                        a[i] = ta[q];
+                    let lanes = v0i[..rays].iter().zip(&v1i[..rays]).zip(r).zip(g).zip(b).zip(a);
+                    for (((((&x0, &x1), r), g), b), a) in lanes {
+                        // `min` never changes q; it drops the bounds check.
+                        let c = tab[((wa * x0 + wb * x1 - table.qmin) as usize).min(last)];
+                        (*r, *g, *b, *a) = (c[0], c[1], c[2], c[3]);
                     }
                 }
             }
@@ -618,7 +644,7 @@ pub fn ctf_pair_table(t: &IntTable, smin: i32, smax: i32, n: usize, mode: Correc
             let v1 = smin + b as i32;
             for (j, c) in cell.iter_mut().enumerate() {
                 let q = (n - j) as i32 * v0 + j as i32 * v1 - t.qmin;
-                *c = t.a[q as usize];
+                *c = t.rgba[q as usize][3];
             }
             *slot = if cell[0] <= 0.0 { 0.0 } else { cell_factor(mode, &cell) };
         }
