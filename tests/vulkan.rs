@@ -2,7 +2,8 @@
 //! the validation layer: conformance, CPU vs GPU, GLSL vs Rust correction,
 //! timestamps and the profile / trace files.
 
-use ocray::conformance::{load_cases, run_case};
+mod common;
+
 use ocray::correction::{correct_cell_f32, Correction};
 use ocray::cpu::CpuBackend;
 use ocray::gpu::{DeviceChoice, GpuMode, VulkanBackend};
@@ -30,23 +31,7 @@ fn all_conformance_cases_pass_on_vulkan_slices() {
 }
 
 fn conformance(mode: GpuMode) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/conformance/cases.json");
-    let (base, cases) = load_cases(&path).expect("the conformance suite in ../shared");
-    let mut be = backend_in(mode);
-    let mut failed = vec![];
-    for case in &cases {
-        let r = run_case(&mut be, &base, case);
-        if !r.passed() {
-            failed.push(format!(
-                "{}: max diff {:e} > {:e} {}",
-                r.name,
-                r.max_diff,
-                r.tolerance,
-                r.error.unwrap_or_default()
-            ));
-        }
-    }
-    assert!(failed.is_empty(), "{} failed:\n{}", failed.len(), failed.join("\n"));
+    common::assert_conformance(&mut backend_in(mode));
 }
 
 fn lcg(st: &mut u64) -> f32 {

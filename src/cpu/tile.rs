@@ -279,7 +279,8 @@ impl<'a> TileJob<'a> {
         for row in 0..t.height {
             let r = t.y + row;
             let base = (row + 1) * pw + 1;
-            let (here, up, down) = (&here_s[base..base + tw], &here_s[base - pw..base - pw + tw], &here_s[base + pw..base + pw + tw]);
+            let (here, up, down) =
+                (&here_s[base..base + tw], &here_s[base - pw..base - pw + tw], &here_s[base + pw..base + pw + tw]);
             let (left, right) = (&here_s[base - 1..base - 1 + tw], &here_s[base + 1..base + 1 + tw]);
             let o = row * tw;
             let (gc, gr, gd) = (&mut gc[o..o + tw], &mut gr[o..o + tw], &mut gd[o..o + tw]);
@@ -291,12 +292,7 @@ impl<'a> TileJob<'a> {
             }
             for (cc, gci) in [(0usize, t.x), (tw - 1, t.x + tw - 1)] {
                 let c = gci;
-                gc[cc] = gradient_component(
-                    (c > 0).then(|| left[cc]),
-                    here[cc],
-                    (c + 1 < w).then(|| right[cc]),
-                    hc,
-                );
+                gc[cc] = gradient_component((c > 0).then(|| left[cc]), here[cc], (c + 1 < w).then(|| right[cc]), hc);
             }
             let (has_up, has_down) = (r > 0, r + 1 < h);
             for i in 0..tw {

@@ -67,8 +67,9 @@ impl Commands {
         let d = &self.device.raw;
         let cmds = [self.cmd];
         let submit = [vk::SubmitInfo::default().command_buffers(&cmds)];
-        // SAFETY: as in submit_and_wait; `pending` records that the fence
-        // will be signalled.
+        // SAFETY: the buffer was recorded by `begin` and the caller; the
+        // fence is unsignalled (reset after every wait); `pending` records
+        // that it will be signalled.
         unsafe {
             d.end_command_buffer(self.cmd).map_err(vkr("ending a command buffer"))?;
             d.queue_submit(self.device.queue, &submit, self.fence).map_err(vkr("submitting"))?;
@@ -92,18 +93,9 @@ impl Commands {
     }
 
     /// Ends recording, submits, and waits for completion.
-    pub fn submit_and_wait(&self) -> Result<(), GpuError> {
-        let d = &self.device.raw;
-        let cmds = [self.cmd];
-        let submit = [vk::SubmitInfo::default().command_buffers(&cmds)];
-        // SAFETY: the buffer was recorded by `begin` and the caller; the
-        // fence is unsignalled (reset after every wait).
-        unsafe {
-            d.end_command_buffer(self.cmd).map_err(vkr("ending a command buffer"))?;
-            d.queue_submit(self.device.queue, &submit, self.fence).map_err(vkr("submitting"))?;
-            d.wait_for_fences(&[self.fence], true, u64::MAX).map_err(vkr("waiting for the GPU"))?;
-            d.reset_fences(&[self.fence]).map_err(vkr("resetting a fence"))
-        }
+    pub fn submit_and_wait(&mut self) -> Result<(), GpuError> {
+        self.submit()?;
+        self.wait()
     }
 }
 
