@@ -130,36 +130,23 @@ pub trait Voxel: Copy + Send + Sync + 'static {
     fn to_i32(self) -> i32;
 }
 
-impl Voxel for u8 {
-    #[inline(always)]
-    fn to_f32(self) -> f32 {
-        self as f32
-    }
-    #[inline(always)]
-    fn to_i32(self) -> i32 {
-        self as i32
-    }
+/// The integer voxel types convert exactly both ways.
+macro_rules! integer_voxel {
+    ($($t:ty),*) => {$(
+        impl Voxel for $t {
+            #[inline(always)]
+            fn to_f32(self) -> f32 {
+                self as f32
+            }
+            #[inline(always)]
+            fn to_i32(self) -> i32 {
+                self as i32
+            }
+        }
+    )*};
 }
-impl Voxel for u16 {
-    #[inline(always)]
-    fn to_f32(self) -> f32 {
-        self as f32
-    }
-    #[inline(always)]
-    fn to_i32(self) -> i32 {
-        self as i32
-    }
-}
-impl Voxel for i16 {
-    #[inline(always)]
-    fn to_f32(self) -> f32 {
-        self as f32
-    }
-    #[inline(always)]
-    fn to_i32(self) -> i32 {
-        self as i32
-    }
-}
+integer_voxel!(u8, u16, i16);
+
 impl Voxel for f32 {
     #[inline(always)]
     fn to_f32(self) -> f32 {
