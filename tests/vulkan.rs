@@ -170,10 +170,11 @@ fn slice_pipeline_profile_has_every_stage_of_every_cell() {
     let prof = f.profile.unwrap();
     let totals = prof.totals();
     let count = |s: &str| totals.iter().find(|t| t.stage == s).map(|t| t.count).unwrap_or(0);
-    // 29 cells: a composite and an interpolate each, 27 streamed uploads plus the first three slices.
+    // 30 slices, each uploaded once; 29 cells, a composite and an interpolate each.
     assert_eq!(count("composite"), 29);
     assert_eq!(count("interpolate"), 29);
-    assert_eq!(count("upload"), 28);
+    assert_eq!(count("upload"), 30);
+    assert_eq!(count("clear"), 1);
     assert_eq!(count("gradient"), 1);
     assert_eq!(count("readback"), 1);
     assert!(prof.events.iter().all(|e| e.duration_ns > 0.0), "zero-length stage");

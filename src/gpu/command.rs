@@ -5,9 +5,11 @@ use super::{vkr, GpuError};
 use ash::vk;
 use std::sync::Arc;
 
-/// A command pool with one primary command buffer and a fence.
+/// A command pool with one primary command buffer and a fence, for one
+/// queue.
 pub struct Commands {
     device: Arc<Device>,
+    queue: vk::Queue,
     pool: vk::CommandPool,
     pub cmd: vk::CommandBuffer,
     fence: vk::Fence,
@@ -15,11 +17,16 @@ pub struct Commands {
 }
 
 impl Commands {
-    /// Creates the pool, buffer and fence.
+    /// Creates the pool, buffer and fence for the compute queue.
     pub fn new(device: &Arc<Device>) -> Result<Commands, GpuError> {
+        Commands::on(device, device.family, device.queue)
+    }
+
+    /// Creates the pool, buffer and fence for `queue` of `family`.
+    pub fn on(device: &Arc<Device>, family: u32, queue: vk::Queue) -> Result<Commands, GpuError> {
         let d = &device.raw;
         let info = vk::CommandPoolCreateInfo::default()
-            .queue_family_index(device.family)
+            .queue_family_index(family)
             .flags(vk::CommandPoolCreateFlags::RESET_COMMAND_BUFFER);
         // SAFETY: plain object creation on a live device.
         let pool = unsafe { d.create_command_pool(&info, None) }.map_err(vkr("creating a command pool"))?;
@@ -45,7 +52,7 @@ impl Commands {
                 return Err(GpuError::Call { what: "creating a fence", result: e });
             }
         };
-        Ok(Commands { device: device.clone(), pool, cmd, fence, pending: false })
+        Ok(Commands { device: device.clone(), queue, pool, cmd, fence, pending: false })
     }
 
     /// Starts recording (one-time submit).
@@ -64,15 +71,39 @@ impl Commands {
     /// Ends recording and submits without waiting; [`Commands::wait`]
     /// must follow before the buffer is recorded again.
     pub fn submit(&mut self) -> Result<(), GpuError> {
+        self.submit_sync(&[], &[])
+    }
+
+    /// As [`Commands::submit`], first waiting on timeline semaphore values
+    /// (at the given stages) and then signalling others.
+    pub fn submit_sync(
+        &mut self,
+        waits: &[(vk::Semaphore, u64, vk::PipelineStageFlags)],
+        signals: &[(vk::Semaphore, u64)],
+    ) -> Result<(), GpuError> {
         let d = &self.device.raw;
         let cmds = [self.cmd];
-        let submit = [vk::SubmitInfo::default().command_buffers(&cmds)];
+        let wait_sems: Vec<vk::Semaphore> = waits.iter().map(|w| w.0).collect();
+        let wait_vals: Vec<u64> = waits.iter().map(|w| w.1).collect();
+        let wait_stages: Vec<vk::PipelineStageFlags> = waits.iter().map(|w| w.2).collect();
+        let sig_sems: Vec<vk::Semaphore> = signals.iter().map(|s| s.0).collect();
+        let sig_vals: Vec<u64> = signals.iter().map(|s| s.1).collect();
+        let mut timeline = vk::TimelineSemaphoreSubmitInfo::default()
+            .wait_semaphore_values(&wait_vals)
+            .signal_semaphore_values(&sig_vals);
+        let submit = [vk::SubmitInfo::default()
+            .command_buffers(&cmds)
+            .wait_semaphores(&wait_sems)
+            .wait_dst_stage_mask(&wait_stages)
+            .signal_semaphores(&sig_sems)
+            .push_next(&mut timeline)];
         // SAFETY: the buffer was recorded by `begin` and the caller; the
-        // fence is unsignalled (reset after every wait); `pending` records
-        // that it will be signalled.
+        // fence is unsignalled (reset after every wait); the semaphores are
+        // live timeline semaphores of this device. `pending` records that
+        // the fence will be signalled.
         unsafe {
             d.end_command_buffer(self.cmd).map_err(vkr("ending a command buffer"))?;
-            d.queue_submit(self.device.queue, &submit, self.fence).map_err(vkr("submitting"))?;
+            d.queue_submit(self.queue, &submit, self.fence).map_err(vkr("submitting"))?;
         }
         self.pending = true;
         Ok(())
@@ -120,4 +151,31 @@ pub fn barrier(
     let mb = [vk::MemoryBarrier::default().src_access_mask(src.1).dst_access_mask(dst.1)];
     // SAFETY: recording into a buffer in the recording state.
     unsafe { device.raw.cmd_pipeline_barrier(cmd, src.0, dst.0, vk::DependencyFlags::empty(), &mb, &[], &[]) };
+}
+
+/// A timeline semaphore, destroyed in `Drop`.
+pub struct Timeline {
+    device: Arc<Device>,
+    pub raw: vk::Semaphore,
+}
+
+impl Timeline {
+    /// A timeline semaphore starting at 0.
+    pub fn new(device: &Arc<Device>) -> Result<Timeline, GpuError> {
+        let mut kind =
+            vk::SemaphoreTypeCreateInfo::default().semaphore_type(vk::SemaphoreType::TIMELINE).initial_value(0);
+        let info = vk::SemaphoreCreateInfo::default().push_next(&mut kind);
+        // SAFETY: plain object creation on a live device (timeline
+        // semaphores enabled at device creation).
+        let raw = unsafe { device.raw.create_semaphore(&info, None) }.map_err(vkr("creating a timeline semaphore"))?;
+        Ok(Timeline { device: device.clone(), raw })
+    }
+}
+
+impl Drop for Timeline {
+    fn drop(&mut self) {
+        // SAFETY: every submission using it was waited on (the command
+        // buffers' fences) before the frame's semaphores are dropped.
+        unsafe { self.device.raw.destroy_semaphore(self.raw, None) };
+    }
 }

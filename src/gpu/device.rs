@@ -32,6 +32,8 @@ pub struct DeviceInfo {
     /// Why ocray cannot use it, if it cannot.
     pub refusal: Option<String>,
     compute_family: Option<u32>,
+    /// A transfer-only queue family and its timestamp bits.
+    transfer_family: Option<(u32, u32)>,
     rank: u32,
     raw: vk::PhysicalDevice,
 }
@@ -62,10 +64,14 @@ pub fn list(instance: &Instance) -> Result<Vec<DeviceInfo>, GpuError> {
         let name = props.device_name_as_c_str().map(|c| c.to_string_lossy().into_owned()).unwrap_or_default();
         let (kind, rank) = kind_name(props.device_type);
         let compute = families.iter().position(|f| f.queue_flags.contains(vk::QueueFlags::COMPUTE));
-        let transfer_queue = families.iter().any(|f| {
-            f.queue_flags.contains(vk::QueueFlags::TRANSFER)
-                && !f.queue_flags.intersects(vk::QueueFlags::COMPUTE | vk::QueueFlags::GRAPHICS)
-        });
+        let transfer_family = families
+            .iter()
+            .position(|f| {
+                f.queue_flags.contains(vk::QueueFlags::TRANSFER)
+                    && !f.queue_flags.intersects(vk::QueueFlags::COMPUTE | vk::QueueFlags::GRAPHICS)
+            })
+            .map(|i| (i as u32, families[i].timestamp_valid_bits));
+        let transfer_queue = transfer_family.is_some();
         let timestamp_bits = compute.map(|i| families[i].timestamp_valid_bits).unwrap_or(0);
         let l = &props.limits;
         let refusal = if compute.is_none() {
@@ -96,6 +102,7 @@ pub fn list(instance: &Instance) -> Result<Vec<DeviceInfo>, GpuError> {
             transfer_queue,
             refusal,
             compute_family: compute.map(|i| i as u32),
+            transfer_family,
             rank,
             raw: pd,
         });
@@ -147,13 +154,23 @@ fn select(devices: &[DeviceInfo], choice: &DeviceChoice) -> Result<DeviceInfo, G
     }
 }
 
-/// A logical device, its compute queue and its allocator.
+/// A dedicated transfer queue.
+#[derive(Clone, Copy, Debug)]
+pub struct Transfer {
+    pub family: u32,
+    pub queue: vk::Queue,
+    pub timestamp_bits: u32,
+}
+
+/// A logical device, its compute queue (and transfer queue, where the
+/// device has a transfer-only family) and its allocator.
 pub struct Device {
     pub instance: Arc<Instance>,
     pub info: DeviceInfo,
     pub raw: ash::Device,
     pub queue: vk::Queue,
     pub family: u32,
+    pub transfer: Option<Transfer>,
     pub allocator: ManuallyDrop<Mutex<Allocator>>,
 }
 
@@ -164,12 +181,25 @@ impl Device {
         let info = select(&devices, choice)?;
         let family = info.compute_family.ok_or_else(|| GpuError::Other("no compute queue".into()))?;
         let prio = [1.0f32];
-        let queues = [vk::DeviceQueueCreateInfo::default().queue_family_index(family).queue_priorities(&prio)];
-        let create = vk::DeviceCreateInfo::default().queue_create_infos(&queues);
+        let mut queues = vec![vk::DeviceQueueCreateInfo::default().queue_family_index(family).queue_priorities(&prio)];
+        if let Some((tf, _)) = info.transfer_family {
+            queues.push(vk::DeviceQueueCreateInfo::default().queue_family_index(tf).queue_priorities(&prio));
+        }
+        // Timeline semaphores order the slice pipeline's uploads and cells,
+        // host query reset serves the transfer queue's timestamps (both
+        // core in Vulkan 1.2, where their support is required).
+        let mut v12 = vk::PhysicalDeviceVulkan12Features::default().timeline_semaphore(true).host_query_reset(true);
+        let create = vk::DeviceCreateInfo::default().queue_create_infos(&queues).push_next(&mut v12);
         // SAFETY: `info.raw` belongs to `instance`; pointers are to locals.
         let raw = unsafe { instance.raw.create_device(info.raw, &create, None) }.map_err(vkr("creating the device"))?;
-        // SAFETY: queue 0 of the family we created.
+        // SAFETY: queue 0 of the families we created.
         let queue = unsafe { raw.get_device_queue(family, 0) };
+        let transfer = info.transfer_family.map(|(tf, bits)| Transfer {
+            family: tf,
+            // SAFETY: as above.
+            queue: unsafe { raw.get_device_queue(tf, 0) },
+            timestamp_bits: bits,
+        });
         let allocator = Allocator::new(&AllocatorCreateDesc {
             instance: instance.raw.clone(),
             device: raw.clone(),
@@ -183,7 +213,15 @@ impl Device {
             unsafe { raw.destroy_device(None) };
             GpuError::Other(format!("creating the allocator: {e}"))
         })?;
-        Ok(Arc::new(Device { instance, info, raw, queue, family, allocator: ManuallyDrop::new(Mutex::new(allocator)) }))
+        Ok(Arc::new(Device {
+            instance,
+            info,
+            raw,
+            queue,
+            family,
+            transfer,
+            allocator: ManuallyDrop::new(Mutex::new(allocator)),
+        }))
     }
 
     /// Waits until the device is idle (before destroying resources in use).

@@ -16,7 +16,8 @@ pub struct Buffer {
 }
 
 impl Buffer {
-    /// A buffer of `size` bytes (at least 4) for `usage` in `location`.
+    /// A buffer of `size` bytes (at least 4) for `usage` in `location`,
+    /// used by the compute queue only.
     pub fn new(
         device: &Arc<Device>,
         name: &str,
@@ -24,8 +25,27 @@ impl Buffer {
         usage: vk::BufferUsageFlags,
         location: MemoryLocation,
     ) -> Result<Buffer, GpuError> {
+        Buffer::shared(device, name, size, usage, location, &[])
+    }
+
+    /// As [`Buffer::new`], shared by the queue families `families`
+    /// (concurrent sharing where they differ, so no ownership transfers).
+    pub fn shared(
+        device: &Arc<Device>,
+        name: &str,
+        size: u64,
+        usage: vk::BufferUsageFlags,
+        location: MemoryLocation,
+        families: &[u32],
+    ) -> Result<Buffer, GpuError> {
         let size = size.max(4).div_ceil(4) * 4;
-        let info = vk::BufferCreateInfo::default().size(size).usage(usage).sharing_mode(vk::SharingMode::EXCLUSIVE);
+        let mut fams: Vec<u32> = families.to_vec();
+        fams.sort_unstable();
+        fams.dedup();
+        let mut info = vk::BufferCreateInfo::default().size(size).usage(usage).sharing_mode(vk::SharingMode::EXCLUSIVE);
+        if fams.len() > 1 {
+            info = info.sharing_mode(vk::SharingMode::CONCURRENT).queue_family_indices(&fams);
+        }
         // SAFETY: a plain buffer on a live device.
         let raw = unsafe { device.raw.create_buffer(&info, None) }.map_err(vkr("creating a buffer"))?;
         // SAFETY: `raw` was just created on this device.

@@ -10,15 +10,29 @@ pub struct Timestamps {
     device: Arc<Device>,
     pool: vk::QueryPool,
     count: u32,
+    bits: u32,
 }
 
 impl Timestamps {
     /// A pool of `count` timestamps.
     pub fn new(device: &Arc<Device>, count: u32) -> Result<Timestamps, GpuError> {
+        Timestamps::with_bits(device, count, device.info.timestamp_bits)
+    }
+
+    /// A pool for a queue whose timestamps have `bits` valid bits.
+    pub fn with_bits(device: &Arc<Device>, count: u32, bits: u32) -> Result<Timestamps, GpuError> {
         let info = vk::QueryPoolCreateInfo::default().query_type(vk::QueryType::TIMESTAMP).query_count(count);
         // SAFETY: plain object creation on a live device.
         let pool = unsafe { device.raw.create_query_pool(&info, None) }.map_err(vkr("creating a query pool"))?;
-        Ok(Timestamps { device: device.clone(), pool, count })
+        Ok(Timestamps { device: device.clone(), pool, count, bits })
+    }
+
+    /// Resets every query from the host (for queues that cannot record a
+    /// reset, such as transfer queues); no submission may be using it.
+    pub fn reset_host(&self) {
+        // SAFETY: hostQueryReset is enabled at device creation; the caller
+        // waited for the submissions that used the pool.
+        unsafe { self.device.raw.reset_query_pool(self.pool, 0, self.count) };
     }
 
     /// Records the reset of every query (before the first write).
@@ -46,7 +60,7 @@ impl Timestamps {
             )
         }
         .map_err(vkr("reading timestamps"))?;
-        let bits = self.device.info.timestamp_bits;
+        let bits = self.bits;
         let mask = if bits >= 64 { u64::MAX } else { (1u64 << bits) - 1 };
         let period = self.device.info.timestamp_period as f64;
         Ok(raw.into_iter().map(|t| (t & mask) as f64 * period).collect())

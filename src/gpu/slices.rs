@@ -1,14 +1,24 @@
 //! The paper's slice pipeline (Lee and Newman, section 3.1), for
 //! `--gpu-mode slices` and for volumes that exceed the memory budget: the
-//! volume is streamed slice by slice through a ring of four slice buffers
-//! (three in use, one being filled), and per cell one dispatch writes the
-//! gradients of the next lattice slice, one the N - 1 intermediate slices,
-//! and one classifies, corrects, shades and composites into the
-//! accumulation buffer. Cells are recorded in batches into two command
-//! buffers, so the host fills the staging half of the next batch while the
-//! GPU runs the current one. Timestamps surround every stage of every cell.
+//! volume is streamed slice by slice through a ring of slice buffers, and
+//! per cell one dispatch writes the gradients of the next lattice slice,
+//! one the N - 1 intermediate slices, and one classifies, corrects, shades
+//! and composites into the accumulation buffer.
+//!
+//! Cells are recorded in batches of B (submission overhead would dominate
+//! one submit per cell on a fast GPU). Each batch is two submissions: the
+//! uploads of its new slices (on the transfer queue where the device has
+//! one, else on the compute queue) and its cells (compute queue), ordered
+//! by two timeline semaphores: the cells of batch b wait for "batch b
+//! uploaded", and the uploads of batch b wait for "batch b - 2 computed",
+//! the last reader of the ring slots they overwrite. The ring holds 2B + 3
+//! slices (the paper's three in use plus one being filled, per cell of two
+//! batches), so the uploads of the next batch overlap the current batch's
+//! compute. Staging and command buffers are double-buffered, so the host
+//! gathers batch b + 1's slices while the GPU runs batch b. Timestamps
+//! surround every stage of every cell.
 
-use super::command::Commands;
+use super::command::{Commands, Timeline};
 use super::fused::VulkanBackend;
 use super::memory::Buffer;
 use super::pipeline::Compute;
@@ -25,8 +35,10 @@ use std::time::Instant;
 
 /// Most cells recorded per command buffer.
 const MAX_BATCH: usize = 32;
-/// Slots in the slice ring.
-const RING: usize = 4;
+/// Slots in the slice ring for batches of `b` cells.
+fn ring_slots(b: usize) -> usize {
+    2 * b + 3
+}
 /// Timestamps per batch: 6 per cell and a few for the prologue / readback.
 const QUERIES: u32 = (6 * MAX_BATCH + 16) as u32;
 /// Push-constant bytes (two ivec4).
@@ -35,10 +47,14 @@ const PUSH: u32 = 32;
 const STORAGE: vk::DescriptorType = vk::DescriptorType::STORAGE_BUFFER;
 const UNIFORM: vk::DescriptorType = vk::DescriptorType::UNIFORM_BUFFER;
 
-/// The slice pipeline's compute pipelines and its two command buffers.
+/// The slice pipeline's compute pipelines, and per half of the double
+/// buffering a compute and an upload command buffer with their timestamps.
 pub struct SlicePipelines {
     commands: [Commands; 2],
     timestamps: [Timestamps; 2],
+    uploads: [Commands; 2],
+    /// Upload timestamps, where the upload queue has them.
+    upload_timestamps: Option<[Timestamps; 2]>,
     gradient: Compute,
     interpolate: Compute,
     composite: Compute,
@@ -47,9 +63,20 @@ pub struct SlicePipelines {
 impl SlicePipelines {
     /// Builds the three pipelines.
     pub fn new(device: &Arc<super::device::Device>) -> Result<SlicePipelines, GpuError> {
+        let (family, queue, bits) = match device.transfer {
+            Some(t) => (t.family, t.queue, t.timestamp_bits),
+            None => (device.family, device.queue, device.info.timestamp_bits),
+        };
+        let upload_timestamps = if bits > 0 {
+            Some([Timestamps::with_bits(device, QUERIES, bits)?, Timestamps::with_bits(device, QUERIES, bits)?])
+        } else {
+            None
+        };
         Ok(SlicePipelines {
             commands: [Commands::new(device)?, Commands::new(device)?],
             timestamps: [Timestamps::new(device, QUERIES)?, Timestamps::new(device, QUERIES)?],
+            uploads: [Commands::on(device, family, queue)?, Commands::on(device, family, queue)?],
+            upload_timestamps,
             gradient: Compute::with_push(device, shaders::GRADIENT, &[UNIFORM, STORAGE, STORAGE], PUSH)?,
             interpolate: Compute::with_push(device, shaders::INTERPOLATE, &[UNIFORM, STORAGE, STORAGE], PUSH)?,
             composite: Compute::with_push(
@@ -83,7 +110,7 @@ impl Plan {
     /// Bytes for a batch of `b` cells: ring, intermediates, gradients,
     /// accumulation, its initial value and read-back, two staging halves.
     fn bytes(&self, b: usize, tf: &TransferFunction) -> u64 {
-        RING as u64 * self.slot_bytes
+        ring_slots(b) as u64 * self.slot_bytes
             + self.inter
             + self.grad
             + 3 * self.px * 16
@@ -176,7 +203,7 @@ impl VulkanBackend {
             if need > budget {
                 return Err(RenderError::Params(format!(
                     "--gpu-memory {} MiB is too small even for the slice pipeline: it needs {:.2} MiB \
-                     (4 slices of {:.2} MiB, the image's buffers, staging)",
+                     (5 ring slices of {:.2} MiB, the image's buffers, staging)",
                     budget >> 20,
                     need as f64 / 1048576.0,
                     plan.slot_bytes as f64 / 1048576.0
@@ -188,6 +215,9 @@ impl VulkanBackend {
         let d = self.device.clone();
         let dev = &d.raw;
         let px = plan.px;
+        let ring_n = ring_slots(batch);
+        let upload_family = d.transfer.map(|t| t.family).unwrap_or(d.family);
+        let both = [d.family, upload_family];
         let usage_dev = vk::BufferUsageFlags::STORAGE_BUFFER
             | vk::BufferUsageFlags::TRANSFER_DST
             | vk::BufferUsageFlags::TRANSFER_SRC;
@@ -196,8 +226,16 @@ impl VulkanBackend {
             .map_err(gpu)?;
         params.write(&params_bytes).map_err(gpu)?;
         let tf_buf = frame::tf_buffer(&d, tf).map_err(gpu)?;
-        let ring = Buffer::new(&d, "slice ring", RING as u64 * plan.slot_bytes, usage_dev, MemoryLocation::GpuOnly)
-            .map_err(gpu)?;
+        // Written by the upload queue, read by the compute queue.
+        let ring = Buffer::shared(
+            &d,
+            "slice ring",
+            ring_n as u64 * plan.slot_bytes,
+            usage_dev,
+            MemoryLocation::GpuOnly,
+            &both,
+        )
+        .map_err(gpu)?;
         let inter =
             Buffer::new(&d, "intermediate slices", plan.inter, usage_dev, MemoryLocation::GpuOnly).map_err(gpu)?;
         let grad = Buffer::new(&d, "gradients", plan.grad, usage_dev, MemoryLocation::GpuOnly).map_err(gpu)?;
@@ -205,36 +243,37 @@ impl VulkanBackend {
         let mut init =
             Buffer::new(&d, "accumulation init", px * 16, vk::BufferUsageFlags::TRANSFER_SRC, MemoryLocation::CpuToGpu)
                 .map_err(gpu)?;
-        let init_bytes: Vec<u8> =
-            (0..px).flat_map(|_| frame::words_f32(&[[0.0, 0.0, 0.0, 1.0]]).collect::<Vec<_>>()).collect();
+        let init_bytes: Vec<u8> = frame::words_f32(&vec![[0.0, 0.0, 0.0, 1.0]; px as usize]).collect();
         init.write(&init_bytes).map_err(gpu)?;
         let mut readback =
             Buffer::new(&d, "readback", px * 16, vk::BufferUsageFlags::TRANSFER_DST, MemoryLocation::GpuToCpu)
                 .map_err(gpu)?;
         let staging_bytes = (batch as u64 + 3) * plan.slot_bytes;
+        let staging_usage = vk::BufferUsageFlags::TRANSFER_SRC;
         let mut staging = [
-            Buffer::new(&d, "staging 0", staging_bytes, vk::BufferUsageFlags::TRANSFER_SRC, MemoryLocation::CpuToGpu)
+            Buffer::shared(&d, "staging 0", staging_bytes, staging_usage, MemoryLocation::CpuToGpu, &both)
                 .map_err(gpu)?,
-            Buffer::new(&d, "staging 1", staging_bytes, vk::BufferUsageFlags::TRANSFER_SRC, MemoryLocation::CpuToGpu)
+            Buffer::shared(&d, "staging 1", staging_bytes, staging_usage, MemoryLocation::CpuToGpu, &both)
                 .map_err(gpu)?,
         ];
+        // Values: number of batches uploaded / computed.
+        let uploaded = Timeline::new(&d).map_err(gpu)?;
+        let computed = Timeline::new(&d).map_err(gpu)?;
         let sp = &mut self.slices;
         sp.gradient.bind(&[&params, &ring, &grad]);
         sp.interpolate.bind(&[&params, &ring, &inter]);
         sp.composite.bind(&[&params, &ring, &inter, &grad, &accum, &tf_buf]);
         let groups = [region.width.div_ceil(8) as u32, region.height.div_ceil(8) as u32, 1];
-        let slot = |m: usize| (m % RING) as i32;
+        let slot = |m: usize| (m % ring_n) as i32;
 
         let mut events: Vec<Event> = vec![];
-        let mut marks: [Vec<(&'static str, Option<usize>)>; 2] = [vec![], vec![]];
+        type Marks = Vec<(&'static str, Option<usize>)>;
+        let mut marks: [Marks; 2] = [vec![], vec![]];
+        let mut upload_marks: [Marks; 2] = [vec![], vec![]];
         let mut t0: Option<f64> = None;
-        let collect = |ts: &Timestamps,
-                       marks: &mut Vec<(&'static str, Option<usize>)>,
-                       events: &mut Vec<Event>,
-                       t0: &mut Option<f64>|
-         -> Result<(), GpuError> {
+        let collect = |ts: &Timestamps, marks: &mut Marks, events: &mut Vec<Event>, t0: &mut Option<f64>| {
             if marks.is_empty() {
-                return Ok(());
+                return Ok::<(), GpuError>(());
             }
             let times = ts.read_ns(2 * marks.len() as u32)?;
             let base = *t0.get_or_insert(times[0]);
@@ -252,16 +291,17 @@ impl VulkanBackend {
         let batches = cells.div_ceil(batch).max(1);
         for b in 0..batches {
             let h = b % 2;
-            sp.commands[h].wait().map_err(gpu)?;
-            collect(&sp.timestamps[h], &mut marks[h], &mut events, &mut t0).map_err(gpu)?;
             let first = b * batch;
             let last = ((b + 1) * batch).min(cells);
-            // Host side: the slices this batch uploads, into its staging half.
-            let mut uploads: Vec<usize> = vec![];
-            if b == 0 {
-                uploads.extend(0..depth.min(3));
+            // The slices this batch brings: the first three and one per cell.
+            let lo = if b == 0 { 0 } else { first + 3 };
+            let uploads: Vec<usize> = (lo..(last + 3).min(depth)).collect();
+
+            // Uploads: staging half h is free once batch b - 2's uploads ran.
+            sp.uploads[h].wait().map_err(gpu)?;
+            if let Some(uts) = &sp.upload_timestamps {
+                collect(&uts[h], &mut upload_marks[h], &mut events, &mut t0).map_err(gpu)?;
             }
-            uploads.extend((first..last).map(|k| k + 3).filter(|&m| m < depth));
             {
                 let st = staging[h].mapped().map_err(gpu)?;
                 for (i, &m) in uploads.iter().enumerate() {
@@ -269,8 +309,41 @@ impl VulkanBackend {
                     gather_slice(vol, &geo, m, &mut st[off..off + plan.slot_bytes as usize]);
                 }
             }
-            let staged = |m: usize| uploads.iter().position(|&u| u == m).map(|i| i as u64 * plan.slot_bytes);
+            let up = &mut sp.uploads[h];
+            up.begin().map_err(gpu)?;
+            let ucmd = up.cmd;
+            let uts = sp.upload_timestamps.as_ref().map(|u| &u[h]);
+            if let Some(u) = uts {
+                u.reset_host();
+            }
+            let mut uq = 0u32;
+            for (i, &m) in uploads.iter().enumerate() {
+                if let Some(u) = uts {
+                    u.write(ucmd, uq, bottom);
+                }
+                copy(
+                    dev,
+                    ucmd,
+                    &staging[h],
+                    i as u64 * plan.slot_bytes,
+                    &ring,
+                    slot(m) as u64 * plan.slot_bytes,
+                    plan.slot_bytes,
+                );
+                if let Some(u) = uts {
+                    u.write(ucmd, uq + 1, bottom);
+                    uq += 2;
+                    upload_marks[h].push(("upload", Some(m)));
+                }
+            }
+            // The slots these slices overwrite were last read by batch b - 2.
+            let waits: Vec<_> =
+                if b >= 2 { vec![(computed.raw, (b - 1) as u64, vk::PipelineStageFlags::TRANSFER)] } else { vec![] };
+            up.submit_sync(&waits, &[(uploaded.raw, (b + 1) as u64)]).map_err(gpu)?;
 
+            // Cells: compute command buffer h is free once batch b - 2 ran.
+            sp.commands[h].wait().map_err(gpu)?;
+            collect(&sp.timestamps[h], &mut marks[h], &mut events, &mut t0).map_err(gpu)?;
             let cmds = &mut sp.commands[h];
             cmds.begin().map_err(gpu)?;
             let cmd = cmds.cmd;
@@ -284,13 +357,8 @@ impl VulkanBackend {
             if b == 0 {
                 stamp(&mut q);
                 copy(dev, cmd, &init, 0, &accum, 0, px * 16);
-                for m in 0..depth.min(3) {
-                    if let Some(off) = staged(m) {
-                        copy(dev, cmd, &staging[h], off, &ring, slot(m) as u64 * plan.slot_bytes, plan.slot_bytes);
-                    }
-                }
                 stamp(&mut q);
-                marks[h].push(("upload", None));
+                marks[h].push(("clear", None));
                 step_barrier(dev, cmd);
                 if p.shading && cells > 0 {
                     stamp(&mut q);
@@ -302,13 +370,6 @@ impl VulkanBackend {
                 }
             }
             for k in first..last {
-                if let Some(off) = staged(k + 3) {
-                    stamp(&mut q);
-                    copy(dev, cmd, &staging[h], off, &ring, slot(k + 3) as u64 * plan.slot_bytes, plan.slot_bytes);
-                    stamp(&mut q);
-                    marks[h].push(("upload", Some(k)));
-                    step_barrier(dev, cmd);
-                }
                 if p.shading || p.oversample > 1 {
                     stamp(&mut q);
                     if p.shading {
@@ -352,10 +413,17 @@ impl VulkanBackend {
                     )
                 };
             }
-            sp.commands[h].submit().map_err(gpu)?;
+            let wait_stage = vk::PipelineStageFlags::COMPUTE_SHADER | vk::PipelineStageFlags::TRANSFER;
+            sp.commands[h]
+                .submit_sync(&[(uploaded.raw, (b + 1) as u64, wait_stage)], &[(computed.raw, (b + 1) as u64)])
+                .map_err(gpu)?;
         }
-        for h in [batches % 2, (batches + 1) % 2] {
+        for h in 0..2 {
+            sp.uploads[h].wait().map_err(gpu)?;
             sp.commands[h].wait().map_err(gpu)?;
+            if let Some(uts) = &sp.upload_timestamps {
+                collect(&uts[h], &mut upload_marks[h], &mut events, &mut t0).map_err(gpu)?;
+            }
             collect(&sp.timestamps[h], &mut marks[h], &mut events, &mut t0).map_err(gpu)?;
         }
         drop(staging);
