@@ -76,6 +76,7 @@ struct Scratch {
     ib: Vec<f32>,
     tt: Vec<f32>,
     cross: Vec<bool>,
+    gathered: Vec<[f32; 4]>,
 }
 
 impl<'a> TileJob<'a> {
@@ -327,6 +328,7 @@ impl<'a> TileJob<'a> {
             ib: vec![0.0; rays],
             tt: vec![1.0; rays],
             cross: vec![false; rays],
+            gathered: vec![[0.0; 4]; rays],
         };
         let mut skipped = 0u64;
         let mut slabs = Slabs::new((t.width + 2) * (t.height + 2), self.shading);
@@ -367,6 +369,7 @@ impl<'a> TileJob<'a> {
                             &mut sc.ib,
                             &mut sc.tt,
                             &mut sc.cross,
+                            &mut sc.gathered,
                         );
                         range0 = range1;
                         cur = nxt;
@@ -414,6 +417,7 @@ impl<'a> TileJob<'a> {
         ib: &mut [f32],
         tt: &mut [f32],
         cross: &mut [bool],
+        gathered: &mut [[f32; 4]],
     ) {
         let thr = if self.ert { ERT_THRESHOLD } else { 0.0 };
         let table = &cells.rgba[..];
@@ -422,15 +426,19 @@ impl<'a> TileJob<'a> {
         let rays = tt.len();
         let (v0i, v1i, ir, ig, ib) = (&v0i[..rays], &v1i[..rays], &mut ir[..rays], &mut ig[..rays], &mut ib[..rays]);
         let cross = &mut cross[..rays];
-        // Branch-free so it vectorises; rays whose termination falls inside
-        // this cell are marked and composited sample by sample after.
-        let mut any_cross = false;
-        let lanes = v0i.iter().zip(v1i).zip(ir.iter_mut()).zip(ig.iter_mut()).zip(ib.iter_mut()).zip(tt.iter_mut());
-        for ((((((&a, &b), r), g), bl), tp), cr) in lanes.zip(cross.iter_mut()) {
+        // Gather first (a plain copy of one 16-byte entry per ray), then
+        // composite branch-free so that loop vectorises; rays whose
+        // termination falls inside this cell are marked and composited
+        // sample by sample after.
+        let cs = &mut gathered[..rays];
+        for ((c, &a), &b) in cs.iter_mut().zip(v0i).zip(v1i) {
             // `min` never changes k (values lie in the table's range); it
             // lets the compiler drop the bounds check.
-            let k = (((a - smin) * span + (b - smin)) as usize).min(last);
-            let c = table[k];
+            *c = table[(((a - smin) * span + (b - smin)) as usize).min(last)];
+        }
+        let mut any_cross = false;
+        let lanes = cs.iter().zip(ir.iter_mut()).zip(ig.iter_mut()).zip(ib.iter_mut()).zip(tt.iter_mut());
+        for (((((c, r), g), bl), tp), cr) in lanes.zip(cross.iter_mut()) {
             let t = *tp;
             // T - T·a in one rounding: repeated (1 - a) roundings of equal
             // cells would otherwise bias T.
