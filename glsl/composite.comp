@@ -4,7 +4,9 @@
 // to back into the accumulation buffer (I, T); early ray termination
 // before every sample; a cell whose value range is transparent returns at
 // once.
-#define MAX_N 64
+// N is a specialization constant (see glsl/fused.comp).
+layout(constant_id = 0) const int SPEC_N = 1;
+#define MAX_N SPEC_N
 layout(local_size_x = 8, local_size_y = 8) in;
 #include "lib/slice_params.glsl"
 
@@ -40,7 +42,7 @@ void main() {
     if (scaling.w != 0.0 && tf_max_opacity(normalise(min(v0, v1)), normalise(max(v0, v1))) == 0.0) {
         return;
     }
-    int n = mode.x;
+    const int n = SPEC_N;
     bool shading = mode.z != 0;
     vec3 g0 = vec3(0.0), g1 = vec3(0.0);
     if (shading) {

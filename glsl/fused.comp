@@ -3,7 +3,10 @@
 // invocation per ray marching every cell with the N samples in registers.
 // Same maths as the CPU renderer (glsl/lib mirrors src/).
 
-#define MAX_N 64
+// N is a specialization constant: with the cell's sample arrays sized and
+// its loops bounded by a constant, the compiler keeps them in registers.
+layout(constant_id = 0) const int SPEC_N = 1;
+#define MAX_N SPEC_N
 layout(local_size_x = 8, local_size_y = 8) in;
 
 layout(std430, set = 0, binding = 0) readonly buffer Volume { uint vol[]; };
@@ -65,7 +68,7 @@ void main() {
     }
     int c = region.x + int(gid.x);
     int r = region.y + int(gid.y);
-    int n = mode.x;
+    const int n = SPEC_N;
     int corr = mode.y;
     bool shading = mode.z != 0;
     float thr = mode.w != 0 ? 1e-4 : 0.0;

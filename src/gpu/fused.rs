@@ -31,7 +31,8 @@ pub struct VulkanBackend {
     pub(super) timestamps: Timestamps,
     pub(super) commands: Commands,
     pub(super) slices: super::slices::SlicePipelines,
-    fused: Compute,
+    /// The fused pipeline per N (a specialization constant).
+    fused: std::collections::HashMap<usize, Compute>,
     correction_test: Compute,
     validate: bool,
     pub(super) budget: Option<u64>,
@@ -75,7 +76,7 @@ impl VulkanBackend {
     pub fn new(choice: &DeviceChoice, validate: bool) -> Result<VulkanBackend, GpuError> {
         let instance = Arc::new(Instance::new(validate)?);
         let device = Device::new(instance, choice)?;
-        let fused = Compute::new(&device, shaders::FUSED, &[STORAGE, STORAGE, STORAGE, UNIFORM])?;
+        let fused = std::collections::HashMap::new();
         let correction_test = Compute::new(&device, shaders::CORRECTION_TEST, &[STORAGE, STORAGE])?;
         let commands = Commands::new(&device)?;
         let timestamps = Timestamps::new(&device, 8)?;
@@ -254,7 +255,14 @@ impl VulkanBackend {
             Buffer::new(&d, "readback", px * 16, vk::BufferUsageFlags::TRANSFER_DST, MemoryLocation::GpuToCpu)
                 .map_err(gpu)?;
         let volume = &self.resident.as_ref().ok_or_else(|| gpu(GpuError::Other("no resident volume".into())))?.1;
-        self.fused.bind(&[volume, &tf_buf, &out, &params]);
+        let n = p.oversample;
+        if !self.fused.contains_key(&n) {
+            let c = Compute::specialised(&d, shaders::FUSED, &[STORAGE, STORAGE, STORAGE, UNIFORM], 0, &[n as u32])
+                .map_err(gpu)?;
+            self.fused.insert(n, c);
+        }
+        let fused = &self.fused[&n];
+        fused.bind(&[volume, &tf_buf, &out, &params]);
 
         // Record: [upload] → march → readback, a timestamp around each.
         self.commands.begin().map_err(gpu)?;
@@ -280,7 +288,7 @@ impl VulkanBackend {
             );
         }
         ts.write(cmd, q, bottom);
-        self.fused.dispatch(cmd, [region.width.div_ceil(8) as u32, region.height.div_ceil(8) as u32, 1]);
+        fused.dispatch(cmd, [region.width.div_ceil(8) as u32, region.height.div_ceil(8) as u32, 1]);
         ts.write(cmd, q + 1, bottom);
         marks.push("march");
         q += 2;

@@ -30,6 +30,18 @@ impl Compute {
         kinds: &[vk::DescriptorType],
         push: u32,
     ) -> Result<Compute, GpuError> {
+        Compute::specialised(device, spirv, kinds, push, &[])
+    }
+
+    /// As [`Compute::with_push`], with `spec[i]` as the value of the
+    /// shader's specialization constant `constant_id = i` (32-bit ints).
+    pub fn specialised(
+        device: &Arc<Device>,
+        spirv: &[u8],
+        kinds: &[vk::DescriptorType],
+        push: u32,
+        spec: &[u32],
+    ) -> Result<Compute, GpuError> {
         let d = &device.raw;
         let words = ash::util::read_spv(&mut std::io::Cursor::new(spirv))
             .map_err(|e| GpuError::Other(format!("bad SPIR-V: {e}")))?;
@@ -69,10 +81,18 @@ impl Compute {
             let module = d
                 .create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&words), None)
                 .map_err(vkr("creating a shader module"))?;
-            let stage = vk::PipelineShaderStageCreateInfo::default()
+            let entries: Vec<vk::SpecializationMapEntry> = (0..spec.len())
+                .map(|i| vk::SpecializationMapEntry { constant_id: i as u32, offset: 4 * i as u32, size: 4 })
+                .collect();
+            let data: Vec<u8> = spec.iter().flat_map(|v| v.to_le_bytes()).collect();
+            let spec_info = vk::SpecializationInfo::default().map_entries(&entries).data(&data);
+            let mut stage = vk::PipelineShaderStageCreateInfo::default()
                 .stage(vk::ShaderStageFlags::COMPUTE)
                 .module(module)
                 .name(c"main");
+            if !spec.is_empty() {
+                stage = stage.specialization_info(&spec_info);
+            }
             let info = [vk::ComputePipelineCreateInfo::default().stage(stage).layout(c.layout)];
             let made = d.create_compute_pipelines(vk::PipelineCache::null(), &info, None);
             d.destroy_shader_module(module, None);

@@ -57,7 +57,8 @@ pub struct SlicePipelines {
     upload_timestamps: Option<[Timestamps; 2]>,
     gradient: Compute,
     interpolate: Compute,
-    composite: Compute,
+    /// The composite pipeline per N (a specialization constant).
+    composite: std::collections::HashMap<usize, Compute>,
 }
 
 impl SlicePipelines {
@@ -79,12 +80,7 @@ impl SlicePipelines {
             upload_timestamps,
             gradient: Compute::with_push(device, shaders::GRADIENT, &[UNIFORM, STORAGE, STORAGE], PUSH)?,
             interpolate: Compute::with_push(device, shaders::INTERPOLATE, &[UNIFORM, STORAGE, STORAGE], PUSH)?,
-            composite: Compute::with_push(
-                device,
-                shaders::COMPOSITE,
-                &[UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE],
-                PUSH,
-            )?,
+            composite: std::collections::HashMap::new(),
         })
     }
 }
@@ -262,7 +258,14 @@ impl VulkanBackend {
         let sp = &mut self.slices;
         sp.gradient.bind(&[&params, &ring, &grad]);
         sp.interpolate.bind(&[&params, &ring, &inter]);
-        sp.composite.bind(&[&params, &ring, &inter, &grad, &accum, &tf_buf]);
+        let n = p.oversample;
+        if !sp.composite.contains_key(&n) {
+            let kinds = [UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE];
+            let c = Compute::specialised(&d, shaders::COMPOSITE, &kinds, PUSH, &[n as u32]).map_err(gpu)?;
+            sp.composite.insert(n, c);
+        }
+        let composite = &sp.composite[&n];
+        composite.bind(&[&params, &ring, &inter, &grad, &accum, &tf_buf]);
         let groups = [region.width.div_ceil(8) as u32, region.height.div_ceil(8) as u32, 1];
         let slot = |m: usize| (m % ring_n) as i32;
 
@@ -387,7 +390,7 @@ impl VulkanBackend {
                 }
                 stamp(&mut q);
                 let s = push([-1, slot(k), slot(k + 1), 0], [k as i32, 0, (k % 2) as i32, 0]);
-                sp.composite.dispatch_push(cmd, groups, &s);
+                composite.dispatch_push(cmd, groups, &s);
                 stamp(&mut q);
                 marks[h].push(("composite", Some(k)));
                 step_barrier(dev, cmd);
