@@ -6,6 +6,8 @@
 // once.
 // N is a specialization constant (see glsl/fused.comp).
 layout(constant_id = 0) const int SPEC_N = 1;
+layout(constant_id = 1) const int SPEC_MODE = 0;    // correction mode
+layout(constant_id = 2) const int SPEC_SHADING = 0; // 1: shading on
 #define MAX_N SPEC_N
 layout(local_size_x = 8, local_size_y = 8) in;
 #include "lib/slice_params.glsl"
@@ -43,7 +45,7 @@ void main() {
         return;
     }
     const int n = SPEC_N;
-    bool shading = mode.z != 0;
+    const bool shading = SPEC_SHADING != 0;
     vec3 g0 = vec3(0.0), g1 = vec3(0.0);
     if (shading) {
         g0 = grad[uint(cell.z) * plane + px].xyz;
@@ -62,7 +64,7 @@ void main() {
             col[j] = shade(rgba.rgb, g, phong);
         }
     }
-    correct_cell(mode.y, a, n);
+    correct_cell(SPEC_MODE, a, n);
     vec3 I = acc.rgb;
     for (int j = 0; j < n; j++) {
         if (T < thr) {

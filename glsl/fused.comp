@@ -6,6 +6,8 @@
 // N is a specialization constant: with the cell's sample arrays sized and
 // its loops bounded by a constant, the compiler keeps them in registers.
 layout(constant_id = 0) const int SPEC_N = 1;
+layout(constant_id = 1) const int SPEC_MODE = 0;    // correction mode
+layout(constant_id = 2) const int SPEC_SHADING = 0; // 1: shading on
 #define MAX_N SPEC_N
 layout(local_size_x = 8, local_size_y = 8) in;
 
@@ -69,8 +71,8 @@ void main() {
     int c = region.x + int(gid.x);
     int r = region.y + int(gid.y);
     const int n = SPEC_N;
-    int corr = mode.y;
-    bool shading = mode.z != 0;
+    const int corr = SPEC_MODE;
+    const bool shading = SPEC_SHADING != 0;
     float thr = mode.w != 0 ? 1e-4 : 0.0;
     bool skipping = scaling.w != 0.0;
     int base = strides.w + c * strides.x + r * strides.y;

@@ -34,6 +34,14 @@ pub fn dtype_code(v: &Voxels) -> i32 {
     }
 }
 
+/// The march shaders' specialization constants: N, the correction mode,
+/// shading on (1) or off (0). Constant loop bounds and folded branches let
+/// the compiler keep a cell's samples in registers.
+pub fn spec_constants(p: &RenderParams) -> [u32; 3] {
+    let mode = Correction::ALL.iter().position(|m| *m == p.correction).unwrap_or(0) as u32;
+    [p.oversample as u32, mode, p.shading as u32]
+}
+
 /// The `Params` block; `strides` is pipeline-specific (volume strides and
 /// origin for the fused path, words per ring slot for the slice path).
 pub fn params(

@@ -31,8 +31,9 @@ pub struct VulkanBackend {
     pub(super) timestamps: Timestamps,
     pub(super) commands: Commands,
     pub(super) slices: super::slices::SlicePipelines,
-    /// The fused pipeline per N (a specialization constant).
-    fused: std::collections::HashMap<usize, Compute>,
+    /// The fused pipeline per (N, correction, shading): specialization
+    /// constants.
+    fused: std::collections::HashMap<[u32; 3], Compute>,
     correction_test: Compute,
     validate: bool,
     pub(super) budget: Option<u64>,
@@ -255,13 +256,13 @@ impl VulkanBackend {
             Buffer::new(&d, "readback", px * 16, vk::BufferUsageFlags::TRANSFER_DST, MemoryLocation::GpuToCpu)
                 .map_err(gpu)?;
         let volume = &self.resident.as_ref().ok_or_else(|| gpu(GpuError::Other("no resident volume".into())))?.1;
-        let n = p.oversample;
-        if !self.fused.contains_key(&n) {
-            let c = Compute::specialised(&d, shaders::FUSED, &[STORAGE, STORAGE, STORAGE, UNIFORM], 0, &[n as u32])
+        let key = frame::spec_constants(p);
+        if !self.fused.contains_key(&key) {
+            let c = Compute::specialised(&d, shaders::FUSED, &[STORAGE, STORAGE, STORAGE, UNIFORM], 0, &key)
                 .map_err(gpu)?;
-            self.fused.insert(n, c);
+            self.fused.insert(key, c);
         }
-        let fused = &self.fused[&n];
+        let fused = &self.fused[&key];
         fused.bind(&[volume, &tf_buf, &out, &params]);
 
         // Record: [upload] → march → readback, a timestamp around each.

@@ -57,8 +57,9 @@ pub struct SlicePipelines {
     upload_timestamps: Option<[Timestamps; 2]>,
     gradient: Compute,
     interpolate: Compute,
-    /// The composite pipeline per N (a specialization constant).
-    composite: std::collections::HashMap<usize, Compute>,
+    /// The composite pipeline per (N, correction, shading):
+    /// specialization constants.
+    composite: std::collections::HashMap<[u32; 3], Compute>,
 }
 
 impl SlicePipelines {
@@ -258,13 +259,13 @@ impl VulkanBackend {
         let sp = &mut self.slices;
         sp.gradient.bind(&[&params, &ring, &grad]);
         sp.interpolate.bind(&[&params, &ring, &inter]);
-        let n = p.oversample;
-        if !sp.composite.contains_key(&n) {
+        let key = frame::spec_constants(p);
+        if !sp.composite.contains_key(&key) {
             let kinds = [UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE];
-            let c = Compute::specialised(&d, shaders::COMPOSITE, &kinds, PUSH, &[n as u32]).map_err(gpu)?;
-            sp.composite.insert(n, c);
+            let c = Compute::specialised(&d, shaders::COMPOSITE, &kinds, PUSH, &key).map_err(gpu)?;
+            sp.composite.insert(key, c);
         }
-        let composite = &sp.composite[&n];
+        let composite = &sp.composite[&key];
         composite.bind(&[&params, &ring, &inter, &grad, &accum, &tf_buf]);
         let groups = [region.width.div_ceil(8) as u32, region.height.div_ceil(8) as u32, 1];
         let slot = |m: usize| (m % ring_n) as i32;
