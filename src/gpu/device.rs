@@ -73,6 +73,11 @@ pub fn list(instance: &Instance) -> Result<Vec<DeviceInfo>, GpuError> {
             .map(|i| (i as u32, families[i].timestamp_valid_bits));
         let transfer_queue = transfer_family.is_some();
         let timestamp_bits = compute.map(|i| families[i].timestamp_valid_bits).unwrap_or(0);
+        let mut v12 = vk::PhysicalDeviceVulkan12Features::default();
+        let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut v12);
+        // SAFETY: `pd` comes from this instance; `f2` chains live locals.
+        unsafe { instance.raw.get_physical_device_features2(pd, &mut f2) };
+        let (timeline, host_reset) = (v12.timeline_semaphore == vk::TRUE, v12.host_query_reset == vk::TRUE);
         let l = &props.limits;
         let refusal = if compute.is_none() {
             Some("no compute queue".to_string())
@@ -82,6 +87,10 @@ pub fn list(instance: &Instance) -> Result<Vec<DeviceInfo>, GpuError> {
             Some(format!("maxComputeWorkGroupInvocations {} < 64", l.max_compute_work_group_invocations))
         } else if vk::api_version_minor(props.api_version) < 2 && vk::api_version_major(props.api_version) == 1 {
             Some("Vulkan 1.2 is needed".to_string())
+        } else if !timeline {
+            Some("no timelineSemaphore feature".to_string())
+        } else if !host_reset {
+            Some("no hostQueryReset feature".to_string())
         } else {
             None
         };

@@ -257,12 +257,13 @@ impl VulkanBackend {
                 .map_err(gpu)?;
         let volume = &self.resident.as_ref().ok_or_else(|| gpu(GpuError::Other("no resident volume".into())))?.1;
         let key = frame::spec_constants(p);
-        if !self.fused.contains_key(&key) {
-            let c = Compute::specialised(&d, shaders::FUSED, &[STORAGE, STORAGE, STORAGE, UNIFORM], 0, &key)
-                .map_err(gpu)?;
-            self.fused.insert(key, c);
-        }
-        let fused = &self.fused[&key];
+        let fused = match self.fused.entry(key) {
+            std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
+            std::collections::hash_map::Entry::Vacant(v) => v.insert(
+                Compute::specialised(&d, shaders::FUSED, &[STORAGE, STORAGE, STORAGE, UNIFORM], 0, &key)
+                    .map_err(gpu)?,
+            ),
+        };
         fused.bind(&[volume, &tf_buf, &out, &params]);
 
         // Record: [upload] → march → readback, a timestamp around each.

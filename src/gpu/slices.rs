@@ -260,12 +260,13 @@ impl VulkanBackend {
         sp.gradient.bind(&[&params, &ring, &grad]);
         sp.interpolate.bind(&[&params, &ring, &inter]);
         let key = frame::spec_constants(p);
-        if !sp.composite.contains_key(&key) {
-            let kinds = [UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE];
-            let c = Compute::specialised(&d, shaders::COMPOSITE, &kinds, PUSH, &key).map_err(gpu)?;
-            sp.composite.insert(key, c);
-        }
-        let composite = &sp.composite[&key];
+        let kinds = [UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE];
+        let composite = match sp.composite.entry(key) {
+            std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
+            std::collections::hash_map::Entry::Vacant(v) => {
+                v.insert(Compute::specialised(&d, shaders::COMPOSITE, &kinds, PUSH, &key).map_err(gpu)?)
+            }
+        };
         composite.bind(&[&params, &ring, &inter, &grad, &accum, &tf_buf]);
         let groups = [region.width.div_ceil(8) as u32, region.height.div_ceil(8) as u32, 1];
         let slot = |m: usize| (m % ring_n) as i32;
