@@ -75,28 +75,32 @@ fn max_diff(a: &[[f32; 4]], b: &[[f32; 4]]) -> f32 {
     a.iter().zip(b).flat_map(|(x, y)| (0..4).map(move |c| (x[c] - y[c]).abs())).fold(0.0, f32::max)
 }
 
-/// CPU vs Vulkan on a real volume over a central region of rays (every
-/// cell along each ray), N = 1, 2, 5, all corrections, shading on.
+/// CPU vs Vulkan (both pipelines) on a real volume, the whole image, N = 1,
+/// 2, 5, all corrections, shading on: ERT off within 1e-5 per channel; ERT
+/// on (N = 5) within SPEC 9's allowance.
 fn cpu_vs_vulkan(path: &str, tf: &str) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let vol = ocray::volume::load(&root.join(path), &Default::default()).expect("volume");
     let (lo, hi) = vol.default_lo_hi();
     let tf = ocray::tf::load(&root.join(tf), lo, hi).expect("tf");
-    let [x, y, _] = vol.dims();
-    let region = ocray::render::Region { x: x / 2 - 48, y: y / 2 - 40, width: 96, height: 80 };
-    let mut gpu = backend();
+    let mut fused = backend_in(GpuMode::Fused);
+    let mut slices = backend_in(GpuMode::Slices);
     let mut cpu = CpuBackend::new();
     for n in [1, 2, 5] {
         for mode in Correction::ALL {
             for ert in [false, true] {
-                let p =
-                    RenderParams { oversample: n, correction: mode, ert, region: Some(region), ..Default::default() };
+                if ert && n != 5 {
+                    continue;
+                }
+                let p = RenderParams { oversample: n, correction: mode, ert, ..Default::default() };
                 let a = cpu.render(&vol, &tf, &p).unwrap();
-                let b = gpu.render(&vol, &tf, &p).unwrap();
-                let d = max_diff(&a.image.pixels, &b.image.pixels);
                 // SPEC 9 between backends; with ERT, plus 1e-4·max|C| (max|C| ≤ 1.2 shaded).
                 let tol = if ert { 1e-5 + 1.2e-4 } else { 1e-5 };
-                assert!(d <= tol, "{path} N={n} {mode} ert={ert}: {d}");
+                for (name, gpu) in [("fused", &mut fused), ("slices", &mut slices)] {
+                    let b = gpu.render(&vol, &tf, &p).unwrap();
+                    let d = max_diff(&a.image.pixels, &b.image.pixels);
+                    assert!(d <= tol, "{path} {name} N={n} {mode} ert={ert}: {d}");
+                }
             }
         }
     }
@@ -203,4 +207,19 @@ fn streaming_under_a_budget_below_the_volume_size_matches_the_resident_image() {
     streamed.set_mode(GpuMode::Fused);
     let e = streamed.render(&vol, &tf, &p).unwrap_err().to_string();
     assert!(e.contains("slices"), "{e}");
+}
+
+#[test]
+fn gpu_skipping_never_changes_a_bit() {
+    let vol = ocray::volume::phantom::figure1([48, 44, 40]);
+    let tf = ocray::tf::preset("phantom").unwrap();
+    for mode in [GpuMode::Fused, GpuMode::Slices] {
+        let mut be = backend_in(mode);
+        for correction in [Correction::Classic, Correction::Ctf] {
+            let p = RenderParams { oversample: 3, correction, ..Default::default() };
+            let on = be.render(&vol, &tf, &p).unwrap();
+            let off = be.render(&vol, &tf, &RenderParams { skipping: false, ..p.clone() }).unwrap();
+            assert!(on.image == off.image, "{mode:?} {correction}: skipping changed the image");
+        }
+    }
 }
