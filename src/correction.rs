@@ -245,6 +245,123 @@ pub fn ctf_p_f32(alphas: &[f32], l: f32) -> f32 {
     p
 }
 
+/// `ln(1 + x)` in f32 from arithmetic and bit operations only, so loops
+/// over it vectorise (libm's `log1pf` is a call per element). Accurate to a
+/// few ulp for `x` in `[-1, 1]`; `-inf` at `x = -1`. The GLSL twin is
+/// `log1p_f` in `glsl/lib/math.glsl`.
+#[inline(always)]
+pub fn log1p_fast(x: f32) -> f32 {
+    const SQRT2: f32 = std::f32::consts::SQRT_2;
+    // fdlibm's split of ln 2: e·LN2_HI is exact for |e| < 2^8.
+    const LN2_HI: f32 = f32::from_bits(0x3f31_7180);
+    const LN2_LO: f32 = f32::from_bits(0x3717_f7d1);
+    let u = 1.0 + x;
+    // The rounding of u = 1 + x, put back to first order (u - 1 is exact
+    // for u in [0.5, 2], and 1 + x is exact below 0.5).
+    let c = (x - (u - 1.0)) / u;
+    let bits = u.to_bits() as i32;
+    let e0 = ((bits >> 23) & 0xff) - 127;
+    let m0 = f32::from_bits(((bits & 0x007f_ffff) | 0x3f80_0000) as u32); // [1, 2)
+    let big = m0 > SQRT2;
+    let m = if big { 0.5 * m0 } else { m0 };
+    let e = if big { e0 + 1 } else { e0 };
+    let f = m - 1.0;
+    let z = f / (2.0 + f);
+    let z2 = z * z;
+    let poly =
+        1.0 + z2 * (1.0 / 3.0 + z2 * (1.0 / 5.0 + z2 * (1.0 / 7.0 + z2 * (1.0 / 9.0 + z2 * (1.0 / 11.0 + z2 / 13.0)))));
+    let fe = e as f32;
+    let r = fe * LN2_HI + (2.0 * z * poly + (fe * LN2_LO + c));
+    if u > 0.0 {
+        if x == 0.0 {
+            0.0
+        } else {
+            r
+        }
+    } else {
+        f32::NEG_INFINITY
+    }
+}
+
+/// Newton steps the batched exact CTF solver takes from the quadratic fit.
+const BATCH_STEPS: usize = 3;
+
+/// The exact CTF factor (L = 1) of many cells at once, f32: `alphas` holds
+/// the cells' opacities sample-major (`alphas[j·rays + i]` is sample j of
+/// cell i), `out[i]` receives cell i's `p`. Newton on the log form from the
+/// quadratic fit, a fixed number of steps across all cells so the loops
+/// vectorise; a cell that has not converged to f32 resolution by then (or
+/// left its bracket) is solved again by the safeguarded [`ctf_p_f32`].
+/// `scratch` needs `4·rays` values.
+pub fn ctf_p_f32_batch(alphas: &[f32], n: usize, out: &mut [f32], scratch: &mut [f32]) {
+    let rays = out.len();
+    let a = &alphas[..n * rays];
+    let (v, rest) = scratch.split_at_mut(rays);
+    let (d, rest) = rest.split_at_mut(rays);
+    let (target, upper) = rest.split_at_mut(rays);
+    let upper = &mut upper[..rays];
+    // Start: the rationalised quadratic root; bracket [0, 1/max α].
+    {
+        let (e1, e2) = (&mut *v, &mut *d);
+        e1.fill(0.0);
+        e2.fill(0.0);
+        upper.fill(0.0);
+        for j in 0..n {
+            let aj = &a[j * rays..(j + 1) * rays];
+            for i in 0..rays {
+                e2[i] = e1[i].mul_add(aj[i], e2[i]);
+                e1[i] += aj[i];
+                upper[i] = upper[i].max(aj[i]);
+            }
+        }
+        let a1 = &a[..rays];
+        for i in 0..rays {
+            let amax = upper[i];
+            upper[i] = 1.0 / amax;
+            let big_a = a1[i];
+            let disc = e1[i] * e1[i] - 4.0 * e2[i] * big_a;
+            let q = if disc < 0.0 { e1[i] / (2.0 * e2[i]) } else { 2.0 * big_a / (e1[i] + disc.sqrt()) };
+            let first = (big_a / e1[i]).min(upper[i]);
+            out[i] = if q > 0.0 && q < upper[i] { q } else { first };
+            target[i] = log1p_fast(-big_a);
+        }
+    }
+    for step in 0..BATCH_STEPS {
+        for i in 0..rays {
+            v[i] = -target[i];
+            d[i] = 0.0;
+        }
+        for j in 0..n {
+            let aj = &a[j * rays..(j + 1) * rays];
+            for i in 0..rays {
+                let pa = out[i] * aj[i];
+                v[i] += log1p_fast(-pa);
+                d[i] -= aj[i] / (1.0 - pa);
+            }
+        }
+        for i in 0..rays {
+            let next = out[i] - v[i] / d[i];
+            // The last step's size says whether the cell has converged:
+            // mark the ones that have not with a NaN for the fallback.
+            let ok = next.is_finite() && next > 0.0 && next <= upper[i];
+            let converged = (next - out[i]).abs() <= 4e-7 * next;
+            out[i] = if !ok || (step + 1 == BATCH_STEPS && !converged) { f32::NAN } else { next };
+        }
+    }
+    let a1 = &a[..rays];
+    let mut cell = vec![0.0f32; n];
+    for i in 0..rays {
+        if a1[i] <= 0.0 {
+            out[i] = 0.0;
+        } else if a1[i] >= 1.0 || out[i].is_nan() {
+            for j in 0..n {
+                cell[j] = a[j * rays + i];
+            }
+            out[i] = ctf_p_f32(&cell, 1.0);
+        }
+    }
+}
+
 /// Corrects one cell's opacities in place, f32 (the rendering path).
 /// `alphas.len()` is N.
 pub fn correct_cell_f32(mode: Correction, alphas: &mut [f32], l: f32) {
@@ -435,6 +552,44 @@ mod tests {
         correct_cell_f64(Correction::Ctf, &mut v, 1.0);
         let t: f64 = v.iter().map(|x| 1.0 - x).product();
         assert!(t.abs() < 1e-12);
+    }
+
+    #[test]
+    fn log1p_fast_matches_libm() {
+        let mut x = -1.0f32 + 1e-7;
+        while x < 1.0 {
+            let (a, b) = (log1p_fast(x), x.ln_1p());
+            assert!((a - b).abs() <= 4.0 * f32::EPSILON * b.abs().max(1e-30), "x={x}: {a} vs {b}");
+            x = if x.abs() < 1e-6 { x + 1.3e-8 } else { x + x.abs() * 1e-3 + 1e-9 };
+        }
+        for x in [0.0f32, -0.0, 1e-30, -1e-30, 1e-8, -1e-8, -0.5, 0.5, -0.75] {
+            let (a, b) = (log1p_fast(x), x.ln_1p());
+            assert!((a - b).abs() <= 4.0 * f32::EPSILON * b.abs().max(1e-38), "x={x}: {a} vs {b}");
+        }
+        assert_eq!(log1p_fast(-1.0), f32::NEG_INFINITY);
+    }
+
+    #[test]
+    fn batched_ctf_matches_the_f64_root() {
+        for n in [2usize, 3, 5, 8, 16] {
+            let cells: Vec<Vec<f64>> = cells(n, 400);
+            let rays = cells.len();
+            let mut a = vec![0.0f32; n * rays];
+            for (i, c) in cells.iter().enumerate() {
+                for j in 0..n {
+                    a[j * rays + i] = c[j] as f32;
+                }
+            }
+            let mut out = vec![0.0f32; rays];
+            let mut scratch = vec![0.0f32; 4 * rays];
+            ctf_p_f32_batch(&a, n, &mut out, &mut scratch);
+            for (i, c) in cells.iter().enumerate() {
+                let c64: Vec<f64> = (0..n).map(|j| a[j * rays + i] as f64).collect();
+                let p64 = ctf_p_f64(&c64, 1.0);
+                let got = out[i] as f64;
+                assert!((got - p64).abs() <= 2e-6 * p64.max(1e-30) + 1e-12, "n={n} {c:?}: {got} vs {p64}");
+            }
+        }
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! renderer). Buffers are structure-of-arrays over the tile's rays.
 
 use super::classify::{classic, CellTable, IntTable, TfSegments};
-use crate::correction::{ctf_p_f32, ctf_quadratic_p_f32, Correction};
+use crate::correction::{ctf_p_f32, ctf_p_f32_batch, ctf_quadratic_p_f32, Correction};
 use crate::render::{Normalise, Region, RenderParams, ViewGeometry, ERT_THRESHOLD};
 use crate::shading::{gradient_component, pow_shininess, Phong, FLAT_GRADIENT};
 use crate::tf::TransferFunction;
@@ -77,6 +77,8 @@ struct Scratch {
     tt: Vec<f32>,
     cross: Vec<bool>,
     gathered: Vec<[f32; 4]>,
+    p: Vec<f32>,
+    ctf_scratch: Vec<f32>,
 }
 
 impl<'a> TileJob<'a> {
@@ -329,6 +331,8 @@ impl<'a> TileJob<'a> {
             tt: vec![1.0; rays],
             cross: vec![false; rays],
             gathered: vec![[0.0; 4]; rays],
+            p: vec![0.0; rays],
+            ctf_scratch: vec![0.0; 4 * rays],
         };
         let mut skipped = 0u64;
         let mut slabs = Slabs::new((t.width + 2) * (t.height + 2), self.shading);
@@ -377,7 +381,7 @@ impl<'a> TileJob<'a> {
                     }
                     self.classify(v0i, v1i, v0f, v1f, rays, &mut sc.sr, &mut sc.sg, &mut sc.sb, &mut sc.sa);
                     if self.mode.is_ctf() && n > 1 {
-                        self.ctf(v0i, v1i, rays, &mut sc.sa);
+                        self.ctf(v0i, v1i, rays, &mut sc.sa, &mut sc.p, &mut sc.ctf_scratch);
                     }
                     if self.shading {
                         let [ga, gb] = &mut sc.grad;
@@ -555,33 +559,36 @@ impl<'a> TileJob<'a> {
     }
 
     /// Scales every ray's N opacities by its CTF factor.
-    fn ctf(&self, v0i: &[i32], v1i: &[i32], rays: usize, sa: &mut [f32]) {
+    fn ctf(&self, v0i: &[i32], v1i: &[i32], rays: usize, sa: &mut [f32], p: &mut [f32], scratch: &mut [f32]) {
         let n = self.n;
-        let pairs = match &self.classifier {
-            Classifier::Table { pairs: Some(p), .. } => Some(p),
-            _ => None,
-        };
-        let mut cell = vec![0.0f32; n];
-        for i in 0..rays {
-            if sa[i] <= 0.0 {
-                // A transparent entry sample: p = 0 (SPEC 4).
-                for j in 0..n {
-                    sa[j * rays + i] = 0.0;
+        let p = &mut p[..rays];
+        match &self.classifier {
+            Classifier::Table { pairs: Some(tab), .. } => {
+                for i in 0..rays {
+                    p[i] = tab[(v0i[i] - self.smin) as usize * self.span + (v1i[i] - self.smin) as usize];
                 }
-                continue;
             }
-            let p = match pairs {
-                Some(tab) => tab[(v0i[i] - self.smin) as usize * self.span + (v1i[i] - self.smin) as usize],
-                None => {
+            _ if self.mode == Correction::Ctf => ctf_p_f32_batch(&sa[..n * rays], n, p, scratch),
+            _ => {
+                let mut cell = vec![0.0f32; n];
+                for i in 0..rays {
                     for j in 0..n {
                         cell[j] = sa[j * rays + i];
                     }
-                    cell_factor(self.mode, &cell)
+                    p[i] = cell_factor(self.mode, &cell);
                 }
-            };
-            for j in 0..n {
-                let a = &mut sa[j * rays + i];
-                *a = (p * *a).clamp(0.0, 1.0);
+            }
+        }
+        for i in 0..rays {
+            // A transparent entry sample: p = 0 (SPEC 4).
+            if sa[i] <= 0.0 {
+                p[i] = 0.0;
+            }
+        }
+        for j in 0..n {
+            let a = &mut sa[j * rays..(j + 1) * rays];
+            for i in 0..rays {
+                a[i] = (p[i] * a[i]).clamp(0.0, 1.0);
             }
         }
     }
