@@ -283,6 +283,52 @@ pub fn log1p_fast(x: f32) -> f32 {
     }
 }
 
+/// `e^x - 1` in f32 from arithmetic and bit operations only (vectorises),
+/// accurate to a few ulp; -1 below -87.
+#[inline(always)]
+pub fn expm1_fast(x: f32) -> f32 {
+    const LN2_HI: f32 = f32::from_bits(0x3f31_7180);
+    const LN2_LO: f32 = f32::from_bits(0x3717_f7d1);
+    // 1.5·2^23: adding and subtracting it rounds to the nearest integer.
+    const ROUND: f32 = 12_582_912.0;
+    let xc = x.clamp(-87.0, 88.0);
+    let k = (xc * std::f32::consts::LOG2_E + ROUND) - ROUND;
+    // x = k·ln 2 + r, |r| ≤ ln 2 / 2, and expm1(r) by its series (the
+    // r^9 term is below 2e-10·|r|).
+    let r = (-k).mul_add(LN2_LO, (-k).mul_add(LN2_HI, xc));
+    let p = r + r
+        * r
+        * (0.5
+            + r * (1.0 / 6.0
+                + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0 + r * (1.0 / 40320.0)))))));
+    let ki = k as i32;
+    let two_k = f32::from_bits(((ki + 127).max(1) << 23) as u32);
+    // expm1(x) = 2^k·(expm1(r) + 1) - 1 = 2^k·expm1(r) + (2^k - 1).
+    let out = if ki == 0 { p } else { two_k.mul_add(p, two_k - 1.0) };
+    if x < -87.0 {
+        -1.0
+    } else if x == 0.0 {
+        x
+    } else {
+        out
+    }
+}
+
+/// Classic correction with [`log1p_fast`] and [`expm1_fast`], so loops
+/// over samples vectorise; agrees with [`classic_f32`] to a few ulp.
+#[inline(always)]
+pub fn classic_fast(alpha: f32, exponent: f32) -> f32 {
+    let a = alpha.clamp(0.0, 1.0);
+    let v = (-expm1_fast(log1p_fast(-a) * exponent)).clamp(0.0, 1.0);
+    if alpha <= 0.0 {
+        0.0
+    } else if alpha >= 1.0 {
+        1.0
+    } else {
+        v
+    }
+}
+
 /// Newton steps the batched exact CTF solver takes from the quadratic fit.
 const BATCH_STEPS: usize = 3;
 
@@ -567,6 +613,32 @@ mod tests {
             assert!((a - b).abs() <= 4.0 * f32::EPSILON * b.abs().max(1e-38), "x={x}: {a} vs {b}");
         }
         assert_eq!(log1p_fast(-1.0), f32::NEG_INFINITY);
+    }
+
+    #[test]
+    fn expm1_fast_matches_libm() {
+        let mut x = -90.0f32;
+        while x < 10.0 {
+            let (a, b) = (expm1_fast(x), x.exp_m1());
+            assert!((a - b).abs() <= 4.0 * f32::EPSILON * b.abs().max(1e-38), "x={x}: {a} vs {b}");
+            x = if x.abs() < 1e-5 { x + 1.7e-8 } else { x + x.abs() * 7e-4 + 1e-9 };
+        }
+        assert_eq!(expm1_fast(0.0), 0.0);
+        assert_eq!(expm1_fast(f32::NEG_INFINITY), -1.0);
+    }
+
+    #[test]
+    fn classic_fast_matches_classic() {
+        for n in [2.0f32, 3.0, 5.0, 16.0] {
+            let mut a = 0.0f32;
+            while a <= 1.0 {
+                let (x, y) = (classic_fast(a, 1.0 / n), classic_f64(a as f64, 1.0 / n as f64));
+                assert!((x as f64 - y).abs() <= 5e-7 * y.max(1e-30) + 1e-12, "a={a} n={n}: {x} vs {y}");
+                a += if a < 1e-3 { 1.3e-6 } else { 7.7e-4 };
+            }
+            assert_eq!(classic_fast(1.0, 1.0 / n), 1.0);
+            assert_eq!(classic_fast(0.0, 1.0 / n), 0.0);
+        }
     }
 
     #[test]

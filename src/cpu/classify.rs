@@ -7,7 +7,7 @@
 //! f64 (exactly SPEC 2's TF, no lookup-table approximation). Float volumes
 //! evaluate the TF per sample, segment by segment.
 
-use crate::correction::{classic_f32, classic_f64, Correction};
+use crate::correction::{classic_f64, Correction};
 use crate::render::Normalise;
 use crate::tf::TransferFunction;
 use crate::volume::Scaling;
@@ -82,7 +82,8 @@ impl TfSegments {
         let pts = tf.points();
         let mut seg = TfSegments { breaks: vec![], start: vec![], base: vec![], slope: vec![] };
         let to32 = |c: [f64; 4]| [c[0] as f32, c[1] as f32, c[2] as f32, c[3] as f32];
-        seg.start.push(f32::NEG_INFINITY);
+        // Slope 0, so any finite start gives the first point's value.
+        seg.start.push(0.0);
         seg.base.push(to32(pts[0].rgba));
         seg.slope.push([0.0; 4]);
         for i in 0..pts.len() {
@@ -110,12 +111,6 @@ impl TfSegments {
         let d = s - self.start[i];
         [sl[0].mul_add(d, b[0]), sl[1].mul_add(d, b[1]), sl[2].mul_add(d, b[2]), sl[3].mul_add(d, b[3])]
     }
-}
-
-/// Classic correction of one f32 opacity (for the float path).
-#[inline]
-pub fn classic(alpha: f32, exponent: f32) -> f32 {
-    classic_f32(alpha, exponent)
 }
 
 /// Whole cells pre-composited, for unshaded integer volumes whose stored

@@ -1,8 +1,8 @@
 //! One tile of rays marched cell by cell (the inner loops of the CPU
 //! renderer). Buffers are structure-of-arrays over the tile's rays.
 
-use super::classify::{classic, CellTable, IntTable, TfSegments};
-use crate::correction::{ctf_p_f32, ctf_p_f32_batch, ctf_quadratic_p_f32, Correction};
+use super::classify::{CellTable, IntTable, TfSegments};
+use crate::correction::{classic_fast, ctf_p_f32, ctf_p_f32_batch, ctf_quadratic_p_f32, Correction};
 use crate::render::{Normalise, Region, RenderParams, ViewGeometry, ERT_THRESHOLD};
 use crate::shading::{gradient_component, pow_shininess, Phong, FLAT_GRADIENT};
 use crate::tf::TransferFunction;
@@ -79,6 +79,8 @@ struct Scratch {
     gathered: Vec<[f32; 4]>,
     p: Vec<f32>,
     ctf_scratch: Vec<f32>,
+    fs: Vec<f32>,
+    fidx: Vec<u32>,
 }
 
 impl<'a> TileJob<'a> {
@@ -333,6 +335,8 @@ impl<'a> TileJob<'a> {
             gathered: vec![[0.0; 4]; rays],
             p: vec![0.0; rays],
             ctf_scratch: vec![0.0; 4 * rays],
+            fs: vec![0.0; rays],
+            fidx: vec![0; rays],
         };
         let mut skipped = 0u64;
         let mut slabs = Slabs::new((t.width + 2) * (t.height + 2), self.shading);
@@ -379,7 +383,19 @@ impl<'a> TileJob<'a> {
                         cur = nxt;
                         continue;
                     }
-                    self.classify(v0i, v1i, v0f, v1f, rays, &mut sc.sr, &mut sc.sg, &mut sc.sb, &mut sc.sa);
+                    self.classify(
+                        v0i,
+                        v1i,
+                        v0f,
+                        v1f,
+                        rays,
+                        &mut sc.sr,
+                        &mut sc.sg,
+                        &mut sc.sb,
+                        &mut sc.sa,
+                        &mut sc.fs,
+                        &mut sc.fidx,
+                    );
                     if self.mode.is_ctf() && n > 1 {
                         self.ctf(v0i, v1i, rays, &mut sc.sa, &mut sc.p, &mut sc.ctf_scratch);
                     }
@@ -517,6 +533,8 @@ impl<'a> TileJob<'a> {
         sg: &mut [f32],
         sb: &mut [f32],
         sa: &mut [f32],
+        fs: &mut [f32],
+        fidx: &mut [u32],
     ) {
         let n = self.n;
         match &self.classifier {
@@ -539,19 +557,37 @@ impl<'a> TileJob<'a> {
             Classifier::Cells { .. } => unreachable!("cells are composited whole"),
             Classifier::Float { seg } => {
                 let classic_e = (self.mode == Correction::Classic && n > 1).then_some(1.0 / n as f32);
+                let (s, idx) = (&mut fs[..rays], &mut fidx[..rays]);
+                let last = seg.base.len() - 1;
                 for j in 0..n {
                     let w = j as f32 / n as f32;
                     let o = j * rays;
+                    // Passes that vectorise: the scalar, its segment (the
+                    // number of breakpoints at or below it), the lookup.
                     for i in 0..rays {
-                        let v = w.mul_add(v1f[i] - v0f[i], v0f[i]);
-                        let c = seg.eval(self.s_of(v));
-                        sr[o + i] = c[0];
-                        sg[o + i] = c[1];
-                        sb[o + i] = c[2];
-                        sa[o + i] = match classic_e {
-                            Some(e) => classic(c[3], e),
-                            None => c[3],
-                        };
+                        s[i] = self.s_of(w.mul_add(v1f[i] - v0f[i], v0f[i]));
+                    }
+                    idx.fill(0);
+                    for &b in &seg.breaks {
+                        for i in 0..rays {
+                            idx[i] += (s[i] >= b) as u32;
+                        }
+                    }
+                    let (r, g, b, a) =
+                        (&mut sr[o..o + rays], &mut sg[o..o + rays], &mut sb[o..o + rays], &mut sa[o..o + rays]);
+                    for i in 0..rays {
+                        let k = (idx[i] as usize).min(last);
+                        let (base, sl) = (seg.base[k], seg.slope[k]);
+                        let d = s[i] - seg.start[k];
+                        r[i] = sl[0].mul_add(d, base[0]);
+                        g[i] = sl[1].mul_add(d, base[1]);
+                        b[i] = sl[2].mul_add(d, base[2]);
+                        a[i] = sl[3].mul_add(d, base[3]);
+                    }
+                    if let Some(e) = classic_e {
+                        for x in a.iter_mut() {
+                            *x = classic_fast(*x, e);
+                        }
                     }
                 }
             }
