@@ -981,3 +981,66 @@ fn help_and_version_exit_0() {
     let out = ocray(&dir, &["--version"]).ok().to_string();
     assert!(out.contains(env!("CARGO_PKG_VERSION")), "{out}");
 }
+
+// ---------------------------------------------------------------------------
+// The Vulkan backend from the command line (lavapipe in CI).
+
+#[test]
+fn vulkan_render_writes_profile_and_trace() {
+    let dir = TempDir::new("vk-profile");
+    let vol = ball_raw(&dir);
+    for mode in ["fused", "slices"] {
+        let (png, prof, trace) = (dir.arg("vk.png"), dir.arg("p.json"), dir.arg("t.json"));
+        let run = ocray(
+            &dir,
+            &[
+                "render",
+                &vol,
+                "-N",
+                "3",
+                "--backend",
+                "vulkan",
+                "--gpu-mode",
+                mode,
+                "--validate",
+                "--profile",
+                &prof,
+                "--trace",
+                &trace,
+                "-o",
+                &png,
+            ],
+        );
+        let out = run.ok();
+        assert!(out.contains("gpu time on"), "{out}");
+        let p: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&prof).unwrap()).unwrap();
+        let stages = p["stages"].as_array().unwrap();
+        assert!(stages.iter().any(|s| s["stage"] == if mode == "fused" { "march" } else { "composite" }), "{p}");
+        assert!(p["wall_s"].as_f64().unwrap() >= p["gpu_s"].as_f64().unwrap());
+        let t: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&trace).unwrap()).unwrap();
+        assert!(t["traceEvents"].as_array().unwrap().iter().all(|e| e["ph"] == "X"));
+        // Same picture as the CPU backend (8-bit PNG: equal after rounding, or one level apart).
+        let cpu_png = dir.arg("cpu.png");
+        ocray(&dir, &["render", &vol, "-N", "3", "-o", &cpu_png]).ok();
+        let (a, b) = (image::open(&png).unwrap().to_rgb8(), image::open(&cpu_png).unwrap().to_rgb8());
+        assert!(a.pixels().zip(b.pixels()).all(|(x, y)| (0..3).all(|c| x[c].abs_diff(y[c]) <= 1)), "{mode}");
+    }
+}
+
+#[test]
+fn vulkan_budget_too_small_and_cpu_profile_are_errors() {
+    let dir = TempDir::new("vk-budget");
+    let vol = ball_raw(&dir);
+    // 1 MiB is plenty for the fused path here; a volume's worth of budget errors are in tests/vulkan.rs.
+    ocray(&dir, &["render", &vol, "--backend", "vulkan", "--gpu-memory", "1", "-o", &dir.arg("a.png")]).ok();
+    render_error(&dir, &vol, &["--backend", "vulkan", "--gpu-memory", "0"], &["--gpu-memory", "at least 1"]);
+    render_error(&dir, &vol, &["--profile", "p.json"], &["--profile", "vulkan"]);
+}
+
+#[test]
+fn devices_lists_a_usable_device() {
+    let dir = TempDir::new("devices");
+    let out = ocray(&dir, &["devices"]).ok().to_string();
+    assert!(out.contains("usable"), "{out}");
+    assert!(out.contains("timestamps"), "{out}");
+}

@@ -43,6 +43,9 @@ pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
     };
     let params = a.opts.params(default_n, Correction::Ctf)?;
     let tf = a.opts.transfer_function(&vol, &params, default_tf)?;
+    if (a.profile.is_some() || a.trace.is_some()) && a.opts.backend != "vulkan" {
+        return Err(CliError::input("--profile and --trace need a GPU backend (--backend vulkan)"));
+    }
     let mut backend = a.opts.backend()?;
     let outputs = if a.outputs.is_empty() { vec![PathBuf::from("ocray.png")] } else { a.outputs.clone() };
     for o in &outputs {
@@ -57,9 +60,6 @@ pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
     })?;
     for o in &outputs {
         write_image(o, &frame.image, params.background, a.rgba).map_err(CliError::input)?;
-    }
-    if (a.profile.is_some() || a.trace.is_some()) && frame.profile.is_none() {
-        return Err(CliError::input("--profile and --trace need a GPU backend (--backend vulkan)"));
     }
     if let Some(prof) = &frame.profile {
         if let Some(p) = &a.profile {
