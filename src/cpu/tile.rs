@@ -60,6 +60,10 @@ pub struct TileJob<'a> {
     span: usize,
     /// Normalised scalar per stored integer value (from `.0`), for shading.
     s_lut: Option<(i32, Vec<f32>)>,
+    /// For integer volumes: per stored value v (from `.0`), the largest h
+    /// such that the TF is transparent over all of `[v, h]` (below v: not
+    /// even at v). The empty test per tile and cell is then one lookup.
+    zero_upto: Option<(i32, Vec<i32>)>,
 }
 
 /// Per-tile scratch buffers.
@@ -123,8 +127,39 @@ impl<'a> TileJob<'a> {
             smin,
             span,
             s_lut: None,
+            zero_upto: None,
         }
         .with_s_lut(vol)
+        .with_zero_runs(vol)
+    }
+
+    /// Precomputes [`TileJob::zero_upto`] for integer ranges of up to 4097
+    /// values. Transparency over `[v, h]` implies it over `[v + 1, h]`, so
+    /// one pointer sweeps the range: O(range) exact evaluations.
+    fn with_zero_runs(mut self, vol: &Volume) -> TileJob<'a> {
+        if !self.skipping || matches!(self.classifier, Classifier::Float { .. }) {
+            return self;
+        }
+        let (lo, hi) = match vol.voxels() {
+            crate::volume::Voxels::U8(_) => (0i32, 255i32),
+            crate::volume::Voxels::U16(v) => int_range(v),
+            crate::volume::Voxels::I16(v) => int_range(v),
+            crate::volume::Voxels::F32(_) => return self,
+        };
+        if hi - lo > 4096 {
+            return self;
+        }
+        let mut runs = Vec::with_capacity((hi - lo + 1) as usize);
+        let mut h = lo - 1;
+        for v in lo..=hi {
+            h = h.max(v - 1);
+            while h < hi && self.empty_exact(v as f32, (h + 1) as f32) {
+                h += 1;
+            }
+            runs.push(h);
+        }
+        self.zero_upto = Some((lo, runs));
+        self
     }
 
     /// Adds the scalar lookup for integer volumes of up to 65536 values.
@@ -221,8 +256,20 @@ impl<'a> TileJob<'a> {
         }
     }
 
-    /// True when the TF is transparent over the stored range `[lo, hi]`.
+    /// True when the TF is transparent over the stored range `[lo, hi]`:
+    /// from the precomputed runs where there are, else evaluated.
     fn empty(&self, lo: f32, hi: f32) -> bool {
+        if let Some((zlo, runs)) = &self.zero_upto {
+            let i = lo as i32 - zlo;
+            if i >= 0 && (i as usize) < runs.len() {
+                return runs[i as usize] >= hi as i32;
+            }
+        }
+        self.empty_exact(lo, hi)
+    }
+
+    /// [`TileJob::empty`] by the TF's exact maximum opacity.
+    fn empty_exact(&self, lo: f32, hi: f32) -> bool {
         let a = self.norm.s_f64(self.value_f32(lo) as f64);
         let b = self.norm.s_f64(self.value_f32(hi) as f64);
         self.tf.max_opacity(a, b) == 0.0
