@@ -172,11 +172,11 @@ impl Backend for CpuBackend {
         let results: Vec<(Vec<[f32; 4]>, u64)> = pool.install(|| {
             tiles
                 .par_iter()
-                .map(|t| match vol.voxels() {
-                    Voxels::U8(v) => job.run(v, *t),
-                    Voxels::U16(v) => job.run(v, *t),
-                    Voxels::I16(v) => job.run(v, *t),
-                    Voxels::F32(v) => job.run(v, *t),
+                .map_init(tile::Scratch::default, |sc, t| match vol.voxels() {
+                    Voxels::U8(v) => job.run(v, *t, sc),
+                    Voxels::U16(v) => job.run(v, *t, sc),
+                    Voxels::I16(v) => job.run(v, *t, sc),
+                    Voxels::F32(v) => job.run(v, *t, sc),
                 })
                 .collect()
         });

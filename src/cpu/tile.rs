@@ -66,8 +66,11 @@ pub struct TileJob<'a> {
     zero_upto: Option<(i32, Vec<i32>)>,
 }
 
-/// Per-tile scratch buffers.
-struct Scratch {
+/// Per-tile scratch buffers, reused from tile to tile by a worker (so a
+/// frame allocates per worker, not per tile).
+#[derive(Default)]
+pub struct Scratch {
+    slabs: Slabs,
     vi: [Vec<i32>; 2],
     vf: [Vec<f32>; 2],
     sr: Vec<f32>,
@@ -359,34 +362,14 @@ impl<'a> TileJob<'a> {
 
     /// Renders one tile; returns its pixels (`[I_r, I_g, I_b, 1 - T]`) and
     /// the number of ray-cells skipped.
-    pub fn run<T: Voxel>(&self, data: &[T], t: Region) -> (Vec<[f32; 4]>, u64) {
+    pub fn run<T: Voxel>(&self, data: &[T], t: Region, sc: &mut Scratch) -> (Vec<[f32; 4]>, u64) {
         let rays = t.width * t.height;
         let n = self.n;
         let depth = self.geo.depth.len;
-        let mut sc = Scratch {
-            vi: [vec![0; rays], vec![0; rays]],
-            vf: [vec![0.0; rays], vec![0.0; rays]],
-            sr: vec![0.0; rays * n],
-            sg: vec![0.0; rays * n],
-            sb: vec![0.0; rays * n],
-            sa: vec![0.0; rays * n],
-            grad: [
-                [vec![0.0; rays], vec![0.0; rays], vec![0.0; rays]],
-                [vec![0.0; rays], vec![0.0; rays], vec![0.0; rays]],
-            ],
-            ir: vec![0.0; rays],
-            ig: vec![0.0; rays],
-            ib: vec![0.0; rays],
-            tt: vec![1.0; rays],
-            cross: vec![false; rays],
-            gathered: vec![[0.0; 4]; rays],
-            p: vec![0.0; rays],
-            ctf_scratch: vec![0.0; 4 * rays],
-            fs: vec![0.0; rays],
-            fidx: vec![0; rays],
-        };
+        sc.prepare(rays, n, self.shading);
+        sc.slabs.reset();
         let mut skipped = 0u64;
-        let mut slabs = Slabs::new((t.width + 2) * (t.height + 2), self.shading);
+        let mut slabs = std::mem::take(&mut sc.slabs);
         if depth >= 2 {
             let [vi0, vi1] = &mut sc.vi;
             let [vf0, vf1] = &mut sc.vf;
@@ -465,6 +448,7 @@ impl<'a> TileJob<'a> {
                 cur = nxt;
             }
         }
+        sc.slabs = slabs;
         let px = (0..rays).map(|i| [sc.ir[i], sc.ig[i], sc.ib[i], 1.0 - sc.tt[i]]).collect();
         (px, skipped)
     }
@@ -682,18 +666,68 @@ fn int_range<T: Voxel>(v: &[T]) -> (i32, i32) {
     v.iter().fold((i32::MAX, i32::MIN), |(a, b), &x| (a.min(x.to_f32() as i32), b.max(x.to_f32() as i32)))
 }
 
+/// Sets `v` to `len` copies of `value`, reusing its allocation.
+fn reset<T: Clone>(v: &mut Vec<T>, len: usize, value: T) {
+    v.clear();
+    v.resize(len, value);
+}
+
+impl Scratch {
+    /// Sizes every buffer for a tile of `rays` rays and N = `n`, with the
+    /// accumulators at I = 0, T = 1.
+    fn prepare(&mut self, rays: usize, n: usize, shading: bool) {
+        for v in self.vi.iter_mut() {
+            reset(v, rays, 0);
+        }
+        for v in self.vf.iter_mut() {
+            reset(v, rays, 0.0);
+        }
+        for v in [&mut self.sr, &mut self.sg, &mut self.sb, &mut self.sa] {
+            reset(v, rays * n, 0.0);
+        }
+        for g in self.grad.iter_mut().flatten() {
+            reset(g, rays, 0.0);
+        }
+        for v in [&mut self.ir, &mut self.ig, &mut self.ib, &mut self.p, &mut self.fs] {
+            reset(v, rays, 0.0);
+        }
+        reset(&mut self.tt, rays, 1.0);
+        reset(&mut self.cross, rays, false);
+        reset(&mut self.gathered, rays, [0.0; 4]);
+        reset(&mut self.ctf_scratch, 4 * rays, 0.0);
+        reset(&mut self.fidx, rays, 0);
+        self.slabs.size(if shading { rays_padded(rays) } else { 0 });
+    }
+}
+
+/// An upper bound of a tile's border-padded slab size from its ray count
+/// (tiles are at most TILE wide, so (w + 2)(h + 2) ≤ rays + 2(w + h) + 4).
+fn rays_padded(rays: usize) -> usize {
+    let (w, h) = super::TILE;
+    rays + 2 * (w + h) + 4
+}
+
 /// A ring of the last few border-padded scalar slabs of a tile, so each
 /// lattice slice is normalised once for all the gradients that need it.
+#[derive(Default)]
 pub struct Slabs {
     tags: [Option<usize>; 4],
     data: [Vec<f32>; 4],
 }
 
 impl Slabs {
-    /// A ring of slabs of `len` values (empty when shading is off).
-    fn new(len: usize, used: bool) -> Slabs {
-        let len = if used { len } else { 0 };
-        Slabs { tags: [None; 4], data: std::array::from_fn(|_| vec![0.0; len]) }
+    /// Sizes the ring's slabs to at least `len` values each.
+    fn size(&mut self, len: usize) {
+        for d in self.data.iter_mut() {
+            if d.len() < len {
+                d.resize(len, 0.0);
+            }
+        }
+    }
+
+    /// Forgets which slices are held (a new tile).
+    fn reset(&mut self) {
+        self.tags = [None; 4];
     }
 
     /// Makes sure slice `k` is held, evicting a slice below `keep_from`.
