@@ -17,7 +17,7 @@ use crate::correction::Correction;
 use crate::image::Image;
 use crate::render::{Backend, Frame, Normalise, Region, RenderError, RenderParams, Stats, ViewGeometry};
 use crate::tf::TransferFunction;
-use crate::volume::{Scaling, Volume, Voxel, Voxels};
+use crate::volume::{Scaling, Volume, Voxels};
 use rayon::prelude::*;
 use std::sync::Arc;
 use std::time::Instant;
@@ -114,11 +114,6 @@ impl CpuBackend {
     }
 }
 
-/// Stored min and max of an integer voxel array.
-fn stored_range<T: Voxel>(v: &[T]) -> (f32, f32) {
-    v.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| (a.min(x.to_f32()), b.max(x.to_f32())))
-}
-
 impl Backend for CpuBackend {
     fn name(&self) -> &str {
         "cpu"
@@ -134,12 +129,8 @@ impl Backend for CpuBackend {
         let n = p.oversample;
 
         // Integer volumes use the exact q-table when it is small enough.
-        let int_range = match vol.voxels() {
-            Voxels::U8(_) => Some((0, 255)),
-            Voxels::U16(v) => Some(stored_range(v)).map(|(a, b)| (a as i32, b as i32)),
-            Voxels::I16(v) => Some(stored_range(v)).map(|(a, b)| (a as i32, b as i32)),
-            Voxels::F32(_) => None,
-        };
+        // Integer volumes use the exact q-table when it is small enough.
+        let int_range = vol.integer_range();
         let mut tables = None;
         let mut cells = None;
         if let Some((smin, smax)) = int_range {

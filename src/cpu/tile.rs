@@ -143,11 +143,8 @@ impl<'a> TileJob<'a> {
         if !self.skipping || matches!(self.classifier, Classifier::Float { .. }) {
             return self;
         }
-        let (lo, hi) = match vol.voxels() {
-            crate::volume::Voxels::U8(_) => (0i32, 255i32),
-            crate::volume::Voxels::U16(v) => int_range(v),
-            crate::volume::Voxels::I16(v) => int_range(v),
-            crate::volume::Voxels::F32(_) => return self,
+        let Some((lo, hi)) = vol.integer_range() else {
+            return self;
         };
         if hi - lo > 4096 {
             return self;
@@ -170,11 +167,8 @@ impl<'a> TileJob<'a> {
         if !self.shading || matches!(self.classifier, Classifier::Float { .. }) {
             return self;
         }
-        let (lo, hi) = match vol.voxels() {
-            crate::volume::Voxels::U8(_) => (0i32, 255i32),
-            crate::volume::Voxels::U16(v) => int_range(v),
-            crate::volume::Voxels::I16(v) => int_range(v),
-            crate::volume::Voxels::F32(_) => return self,
+        let Some((lo, hi)) = vol.integer_range() else {
+            return self;
         };
         if (hi - lo) as usize >= 1 << 16 {
             return self;
@@ -659,11 +653,6 @@ impl<'a> TileJob<'a> {
             }
         }
     }
-}
-
-/// Stored min and max of an integer array.
-fn int_range<T: Voxel>(v: &[T]) -> (i32, i32) {
-    v.iter().fold((i32::MAX, i32::MIN), |(a, b), &x| (a.min(x.to_f32() as i32), b.max(x.to_f32() as i32)))
 }
 
 /// Sets `v` to `len` copies of `value`, reusing its allocation.

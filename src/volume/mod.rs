@@ -183,6 +183,7 @@ pub struct Volume {
     voxels: Voxels,
     scaling: Option<Scaling>,
     range: OnceLock<(f64, f64)>,
+    stored: OnceLock<(f32, f32)>,
     id: u64,
 }
 
@@ -216,7 +217,7 @@ impl Volume {
             }
         }
         let id = NEXT_ID.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        Ok(Volume { dims, spacing, voxels, scaling: None, range: OnceLock::new(), id })
+        Ok(Volume { dims, spacing, voxels, scaling: None, range: OnceLock::new(), stored: OnceLock::new(), id })
     }
 
     /// Sets a value scaling (NIfTI `scl_slope` / `scl_inter`); values become
@@ -303,21 +304,41 @@ impl Volume {
         }
     }
 
-    /// Minimum and maximum value (scaling applied), computed once.
-    pub fn value_range(&self) -> (f64, f64) {
-        *self.range.get_or_init(|| {
+    /// Minimum and maximum stored value (before scaling), computed once.
+    pub fn stored_range(&self) -> (f32, f32) {
+        *self.stored.get_or_init(|| {
             fn mm<T: Voxel>(v: &[T]) -> (f32, f32) {
                 v.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &x| {
                     let f = x.to_f32();
                     (lo.min(f), hi.max(f))
                 })
             }
-            let (lo, hi) = match &self.voxels {
+            match &self.voxels {
                 Voxels::U8(v) => mm(v),
                 Voxels::U16(v) => mm(v),
                 Voxels::I16(v) => mm(v),
                 Voxels::F32(v) => mm(v),
-            };
+            }
+        })
+    }
+
+    /// For integer types, the stored range as integers (u8: always
+    /// `0..=255`, the range its tables cover); `None` for f32.
+    pub fn integer_range(&self) -> Option<(i32, i32)> {
+        match self.dtype() {
+            DType::U8 => Some((0, 255)),
+            DType::U16 | DType::I16 => {
+                let (lo, hi) = self.stored_range();
+                Some((lo as i32, hi as i32))
+            }
+            DType::F32 => None,
+        }
+    }
+
+    /// Minimum and maximum value (scaling applied), computed once.
+    pub fn value_range(&self) -> (f64, f64) {
+        *self.range.get_or_init(|| {
+            let (lo, hi) = self.stored_range();
             let (a, b) = (self.apply_scaling(lo) as f64, self.apply_scaling(hi) as f64);
             (a.min(b), a.max(b))
         })
