@@ -408,51 +408,86 @@ pub fn ctf_p_f32_batch(alphas: &[f32], n: usize, out: &mut [f32], scratch: &mut 
     }
 }
 
-/// Corrects one cell's opacities in place, f32 (the rendering path).
-/// `alphas.len()` is N.
-pub fn correct_cell_f32(mode: Correction, alphas: &mut [f32], l: f32) {
+/// The two precisions the correction runs in: f32 to render, f64 to check.
+trait Precision: Copy + PartialEq + std::ops::Mul<Output = Self> + std::ops::Div<Output = Self> {
+    const ONE: Self;
+    fn count(n: usize) -> Self;
+    fn unit(self) -> Self;
+    fn classic(a: Self, exponent: Self) -> Self;
+    fn ctf(a: &[Self], l: Self) -> Self;
+    fn quadratic(a: &[Self], l: Self) -> Self;
+}
+
+impl Precision for f32 {
+    const ONE: f32 = 1.0;
+    fn count(n: usize) -> f32 {
+        n as f32
+    }
+    fn unit(self) -> f32 {
+        self.clamp(0.0, 1.0)
+    }
+    fn classic(a: f32, e: f32) -> f32 {
+        classic_f32(a, e)
+    }
+    fn ctf(a: &[f32], l: f32) -> f32 {
+        ctf_p_f32(a, l)
+    }
+    fn quadratic(a: &[f32], l: f32) -> f32 {
+        ctf_quadratic_p_f32(a, l)
+    }
+}
+
+impl Precision for f64 {
+    const ONE: f64 = 1.0;
+    fn count(n: usize) -> f64 {
+        n as f64
+    }
+    fn unit(self) -> f64 {
+        self.clamp(0.0, 1.0)
+    }
+    fn classic(a: f64, e: f64) -> f64 {
+        classic_f64(a, e)
+    }
+    fn ctf(a: &[f64], l: f64) -> f64 {
+        ctf_p_f64(a, l)
+    }
+    fn quadratic(a: &[f64], l: f64) -> f64 {
+        ctf_quadratic_p_f64(a, l)
+    }
+}
+
+/// [`correct_cell_f32`] and [`correct_cell_f64`] in one.
+fn correct_cell<P: Precision>(mode: Correction, alphas: &mut [P], l: P) {
     let n = alphas.len();
-    if n == 0 || (n == 1 && l == 1.0) {
+    if n == 0 || (n == 1 && l == P::ONE) {
         return;
     }
     match mode {
         Correction::None => {}
         Correction::Classic => {
-            let e = l / n as f32;
+            let e = l / P::count(n);
             for a in alphas.iter_mut() {
-                *a = classic_f32(*a, e);
+                *a = P::classic(*a, e);
             }
         }
         Correction::CtfQuadratic | Correction::Ctf => {
-            let p = if mode == Correction::Ctf { ctf_p_f32(alphas, l) } else { ctf_quadratic_p_f32(alphas, l) };
+            let p = if mode == Correction::Ctf { P::ctf(alphas, l) } else { P::quadratic(alphas, l) };
             for a in alphas.iter_mut() {
-                *a = (p * *a).clamp(0.0, 1.0);
+                *a = (p * *a).unit();
             }
         }
     }
 }
 
+/// Corrects one cell's opacities in place, f32 (the rendering path).
+/// `alphas.len()` is N.
+pub fn correct_cell_f32(mode: Correction, alphas: &mut [f32], l: f32) {
+    correct_cell(mode, alphas, l);
+}
+
 /// Corrects one cell's opacities in place, f64 (the checking path).
 pub fn correct_cell_f64(mode: Correction, alphas: &mut [f64], l: f64) {
-    let n = alphas.len();
-    if n == 0 || (n == 1 && l == 1.0) {
-        return;
-    }
-    match mode {
-        Correction::None => {}
-        Correction::Classic => {
-            let e = l / n as f64;
-            for a in alphas.iter_mut() {
-                *a = classic_f64(*a, e);
-            }
-        }
-        Correction::CtfQuadratic | Correction::Ctf => {
-            let p = if mode == Correction::Ctf { ctf_p_f64(alphas, l) } else { ctf_quadratic_p_f64(alphas, l) };
-            for a in alphas.iter_mut() {
-                *a = (p * *a).clamp(0.0, 1.0);
-            }
-        }
-    }
+    correct_cell(mode, alphas, l);
 }
 
 #[cfg(test)]

@@ -25,26 +25,25 @@ pub const FLAT_GRADIENT: f32 = 1e-6;
 
 /// One gradient component at a lattice point from its neighbours along one
 /// axis: central difference inside, one-sided at a face, 0 on an axis of
-/// length 1. `prev` / `next` are `None` outside the lattice.
+/// length 1. `prev` / `next` are `None` outside the lattice. (`h + h` is
+/// `2h` exactly.)
 #[inline]
-pub fn gradient_component(prev: Option<f32>, here: f32, next: Option<f32>, h: f32) -> f32 {
+pub fn gradient_component<T>(prev: Option<T>, here: T, next: Option<T>, h: T) -> T
+where
+    T: Copy + Default + std::ops::Add<Output = T> + std::ops::Sub<Output = T> + std::ops::Div<Output = T>,
+{
     match (prev, next) {
-        (Some(p), Some(n)) => (n - p) / (2.0 * h),
+        (Some(p), Some(n)) => (n - p) / (h + h),
         (None, Some(n)) => (n - here) / h,
         (Some(p), None) => (here - p) / h,
-        (None, None) => 0.0,
+        (None, None) => T::default(),
     }
 }
 
-/// f64 version of [`gradient_component`].
+/// f64 use of [`gradient_component`] (kept as a name for the reference).
 #[inline]
 pub fn gradient_component_f64(prev: Option<f64>, here: f64, next: Option<f64>, h: f64) -> f64 {
-    match (prev, next) {
-        (Some(p), Some(n)) => (n - p) / (2.0 * h),
-        (None, Some(n)) => (n - here) / h,
-        (Some(p), None) => (here - p) / h,
-        (None, None) => 0.0,
-    }
+    gradient_component(prev, here, next, h)
 }
 
 /// `x^e`, exact repeated squaring for small integer `e` (the default 20),
