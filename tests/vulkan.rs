@@ -223,3 +223,25 @@ fn gpu_skipping_never_changes_a_bit() {
         }
     }
 }
+
+#[test]
+fn gpu_regions_are_crops_of_the_cpu_image() {
+    let vol = ocray::volume::phantom::figure1([50, 37, 30]);
+    let tf = ocray::tf::preset("phantom").unwrap();
+    let full =
+        CpuBackend::new().render(&vol, &tf, &RenderParams { oversample: 2, ert: false, ..Default::default() }).unwrap();
+    let r = ocray::render::Region { x: 7, y: 5, width: 33, height: 19 };
+    for mode in [GpuMode::Fused, GpuMode::Slices] {
+        let p = RenderParams { oversample: 2, ert: false, region: Some(r), ..Default::default() };
+        let part = backend_in(mode).render(&vol, &tf, &p).unwrap();
+        assert_eq!((part.image.width, part.image.height), (33, 19));
+        let mut d = 0.0f32;
+        for y in 0..r.height {
+            for x in 0..r.width {
+                let (a, b) = (part.image.pixels[y * r.width + x], full.image.pixels[(y + r.y) * 50 + x + r.x]);
+                d = (0..4).map(|c| (a[c] - b[c]).abs()).fold(d, f32::max);
+            }
+        }
+        assert!(d <= 1e-5, "{mode:?}: {d}");
+    }
+}
