@@ -9,6 +9,8 @@
 //! bit-identical for any thread count.
 
 mod classify;
+mod kernels;
+mod scratch;
 mod tile;
 
 pub use classify::{CellTable, IntTable, TfSegments, MAX_CELL_SPAN, MAX_TABLE};

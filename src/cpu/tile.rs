@@ -2,9 +2,12 @@
 //! renderer). Buffers are structure-of-arrays over the tile's rays.
 
 use super::classify::{CellTable, IntTable, TfSegments};
+use super::kernels::{composite, shade};
+pub use super::scratch::Scratch;
+use super::scratch::Slabs;
 use crate::correction::{classic_fast, ctf_p_f32, ctf_p_f32_batch, ctf_quadratic_p_f32, Correction};
 use crate::render::{Normalise, Region, RenderParams, ViewGeometry, ERT_THRESHOLD};
-use crate::shading::{gradient_component, pow_shininess, Phong, FLAT_GRADIENT};
+use crate::shading::{gradient_component, Phong};
 use crate::tf::TransferFunction;
 use crate::volume::{Scaling, Volume, Voxel};
 use rayon::prelude::*;
@@ -64,30 +67,6 @@ pub struct TileJob<'a> {
     /// such that the TF is transparent over all of `[v, h]` (below v: not
     /// even at v). The empty test per tile and cell is then one lookup.
     zero_upto: Option<(i32, Vec<i32>)>,
-}
-
-/// Per-tile scratch buffers, reused from tile to tile by a worker (so a
-/// frame allocates per worker, not per tile).
-#[derive(Default)]
-pub struct Scratch {
-    slabs: Slabs,
-    vi: [Vec<i32>; 2],
-    vf: [Vec<f32>; 2],
-    sr: Vec<f32>,
-    sg: Vec<f32>,
-    sb: Vec<f32>,
-    sa: Vec<f32>,
-    grad: [[Vec<f32>; 3]; 2],
-    ir: Vec<f32>,
-    ig: Vec<f32>,
-    ib: Vec<f32>,
-    tt: Vec<f32>,
-    cross: Vec<bool>,
-    gathered: Vec<[f32; 4]>,
-    p: Vec<f32>,
-    ctf_scratch: Vec<f32>,
-    fs: Vec<f32>,
-    fidx: Vec<u32>,
 }
 
 impl<'a> TileJob<'a> {
@@ -655,89 +634,6 @@ impl<'a> TileJob<'a> {
     }
 }
 
-/// Sets `v` to `len` copies of `value`, reusing its allocation.
-fn reset<T: Clone>(v: &mut Vec<T>, len: usize, value: T) {
-    v.clear();
-    v.resize(len, value);
-}
-
-impl Scratch {
-    /// Sizes every buffer for a tile of `rays` rays and N = `n`, with the
-    /// accumulators at I = 0, T = 1.
-    fn prepare(&mut self, rays: usize, n: usize, shading: bool) {
-        for v in self.vi.iter_mut() {
-            reset(v, rays, 0);
-        }
-        for v in self.vf.iter_mut() {
-            reset(v, rays, 0.0);
-        }
-        for v in [&mut self.sr, &mut self.sg, &mut self.sb, &mut self.sa] {
-            reset(v, rays * n, 0.0);
-        }
-        for g in self.grad.iter_mut().flatten() {
-            reset(g, rays, 0.0);
-        }
-        for v in [&mut self.ir, &mut self.ig, &mut self.ib, &mut self.p, &mut self.fs] {
-            reset(v, rays, 0.0);
-        }
-        reset(&mut self.tt, rays, 1.0);
-        reset(&mut self.cross, rays, false);
-        reset(&mut self.gathered, rays, [0.0; 4]);
-        reset(&mut self.ctf_scratch, 4 * rays, 0.0);
-        reset(&mut self.fidx, rays, 0);
-        self.slabs.size(if shading { rays_padded(rays) } else { 0 });
-    }
-}
-
-/// An upper bound of a tile's border-padded slab size from its ray count
-/// (tiles are at most TILE wide, so (w + 2)(h + 2) ≤ rays + 2(w + h) + 4).
-fn rays_padded(rays: usize) -> usize {
-    let (w, h) = super::TILE;
-    rays + 2 * (w + h) + 4
-}
-
-/// A ring of the last few border-padded scalar slabs of a tile, so each
-/// lattice slice is normalised once for all the gradients that need it.
-#[derive(Default)]
-pub struct Slabs {
-    tags: [Option<usize>; 4],
-    data: [Vec<f32>; 4],
-}
-
-impl Slabs {
-    /// Sizes the ring's slabs to at least `len` values each.
-    fn size(&mut self, len: usize) {
-        for d in self.data.iter_mut() {
-            if d.len() < len {
-                d.resize(len, 0.0);
-            }
-        }
-    }
-
-    /// Forgets which slices are held (a new tile).
-    fn reset(&mut self) {
-        self.tags = [None; 4];
-    }
-
-    /// Makes sure slice `k` is held, evicting a slice below `keep_from`.
-    fn ensure(&mut self, k: usize, keep_from: usize, fill: impl FnOnce(&mut [f32])) {
-        if self.tags.contains(&Some(k)) {
-            return;
-        }
-        let slot = (0..4)
-            .find(|&i| self.tags[i].is_none_or(|t| t < keep_from))
-            .expect("a ring of 4 holds the 3 slices a gradient needs");
-        fill(&mut self.data[slot]);
-        self.tags[slot] = Some(k);
-    }
-
-    /// The slab of slice `k` (must be held).
-    fn get(&self, k: usize) -> &[f32] {
-        let i = self.tags.iter().position(|&t| t == Some(k)).expect("slab was ensured");
-        &self.data[i]
-    }
-}
-
 /// The CTF factor of one cell (exact or quadratic), L = 1.
 #[inline]
 fn cell_factor(mode: Correction, cell: &[f32]) -> f32 {
@@ -767,96 +663,4 @@ pub fn ctf_pair_table(t: &IntTable, smin: i32, smax: i32, n: usize, mode: Correc
         }
     });
     out
-}
-
-/// Blinn-Phong on every sample, gradients interpolated between the faces.
-#[allow(clippy::too_many_arguments)]
-fn shade(
-    n: usize,
-    rays: usize,
-    g0: &[Vec<f32>; 3],
-    g1: &[Vec<f32>; 3],
-    ph: &Phong,
-    sr: &mut [f32],
-    sg: &mut [f32],
-    sb: &mut [f32],
-) {
-    // Pick the power function outside the loop: inside, a vectorised loop
-    // would evaluate both branches and call powf for every sample.
-    if ph.shininess == 20.0 {
-        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| pow_shininess(d, 20.0));
-    } else {
-        let e = ph.shininess;
-        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| d.powf(e));
-    }
-}
-
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn shade_with(
-    n: usize,
-    rays: usize,
-    g0: &[Vec<f32>; 3],
-    g1: &[Vec<f32>; 3],
-    ph: &Phong,
-    sr: &mut [f32],
-    sg: &mut [f32],
-    sb: &mut [f32],
-    pow: impl Fn(f32) -> f32,
-) {
-    let flat = ph.ka + ph.kd;
-    let (g0x, g0y, g0z) = (&g0[0][..rays], &g0[1][..rays], &g0[2][..rays]);
-    let (g1x, g1y, g1z) = (&g1[0][..rays], &g1[1][..rays], &g1[2][..rays]);
-    for j in 0..n {
-        let w = j as f32 / n as f32;
-        let o = j * rays;
-        let (r, g, b) = (&mut sr[o..o + rays], &mut sg[o..o + rays], &mut sb[o..o + rays]);
-        for i in 0..rays {
-            let gx = w.mul_add(g1x[i] - g0x[i], g0x[i]);
-            let gy = w.mul_add(g1y[i] - g0y[i], g0y[i]);
-            let gz = w.mul_add(g1z[i] - g0z[i], g0z[i]);
-            let len = (gx * gx + gy * gy + gz * gz).sqrt();
-            let d = (gz.abs() / len).min(1.0);
-            let (diff, spec) =
-                if len < FLAT_GRADIENT { (flat, 0.0) } else { (ph.kd.mul_add(d, ph.ka), ph.ks * pow(d)) };
-            r[i] = r[i].mul_add(diff, spec);
-            g[i] = g[i].mul_add(diff, spec);
-            b[i] = b[i].mul_add(diff, spec);
-        }
-    }
-}
-
-/// Front-to-back composition of the cell's N samples, early ray
-/// termination checked before every sample.
-#[allow(clippy::too_many_arguments)]
-fn composite(
-    n: usize,
-    rays: usize,
-    ert: bool,
-    sr: &[f32],
-    sg: &[f32],
-    sb: &[f32],
-    sa: &[f32],
-    ir: &mut [f32],
-    ig: &mut [f32],
-    ib: &mut [f32],
-    tt: &mut [f32],
-) {
-    let thr = if ert { ERT_THRESHOLD } else { 0.0 };
-    for j in 0..n {
-        let o = j * rays;
-        let (r, g, b, a) = (&sr[o..o + rays], &sg[o..o + rays], &sb[o..o + rays], &sa[o..o + rays]);
-        let (ir, ig, ib, tt) = (&mut ir[..rays], &mut ig[..rays], &mut ib[..rays], &mut tt[..rays]);
-        for i in 0..rays {
-            let t = tt[i];
-            // A stopped ray takes α' = 0, which leaves I and T bit for bit.
-            let al = if t < thr { 0.0 } else { a[i] };
-            let w = t * al;
-            ir[i] = w.mul_add(r[i], ir[i]);
-            ig[i] = w.mul_add(g[i], ig[i]);
-            ib[i] = w.mul_add(b[i], ib[i]);
-            // T - T·α' in one rounding (see composite_cells).
-            tt[i] = (-t).mul_add(al, t);
-        }
-    }
 }

@@ -1,0 +1,99 @@
+//! The vectorised per-sample loops of the tile march: shading and
+//! front-to-back composition over structure-of-arrays buffers.
+
+use crate::render::ERT_THRESHOLD;
+use crate::shading::{pow_shininess, Phong, FLAT_GRADIENT};
+
+/// Blinn-Phong on every sample, gradients interpolated between the faces.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub(super) fn shade(
+    n: usize,
+    rays: usize,
+    g0: &[Vec<f32>; 3],
+    g1: &[Vec<f32>; 3],
+    ph: &Phong,
+    sr: &mut [f32],
+    sg: &mut [f32],
+    sb: &mut [f32],
+) {
+    // Pick the power function outside the loop: inside, a vectorised loop
+    // would evaluate both branches and call powf for every sample.
+    if ph.shininess == 20.0 {
+        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| pow_shininess(d, 20.0));
+    } else {
+        let e = ph.shininess;
+        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| d.powf(e));
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn shade_with(
+    n: usize,
+    rays: usize,
+    g0: &[Vec<f32>; 3],
+    g1: &[Vec<f32>; 3],
+    ph: &Phong,
+    sr: &mut [f32],
+    sg: &mut [f32],
+    sb: &mut [f32],
+    pow: impl Fn(f32) -> f32,
+) {
+    let flat = ph.ka + ph.kd;
+    let (g0x, g0y, g0z) = (&g0[0][..rays], &g0[1][..rays], &g0[2][..rays]);
+    let (g1x, g1y, g1z) = (&g1[0][..rays], &g1[1][..rays], &g1[2][..rays]);
+    for j in 0..n {
+        let w = j as f32 / n as f32;
+        let o = j * rays;
+        let (r, g, b) = (&mut sr[o..o + rays], &mut sg[o..o + rays], &mut sb[o..o + rays]);
+        for i in 0..rays {
+            let gx = w.mul_add(g1x[i] - g0x[i], g0x[i]);
+            let gy = w.mul_add(g1y[i] - g0y[i], g0y[i]);
+            let gz = w.mul_add(g1z[i] - g0z[i], g0z[i]);
+            let len = (gx * gx + gy * gy + gz * gz).sqrt();
+            let d = (gz.abs() / len).min(1.0);
+            let (diff, spec) =
+                if len < FLAT_GRADIENT { (flat, 0.0) } else { (ph.kd.mul_add(d, ph.ka), ph.ks * pow(d)) };
+            r[i] = r[i].mul_add(diff, spec);
+            g[i] = g[i].mul_add(diff, spec);
+            b[i] = b[i].mul_add(diff, spec);
+        }
+    }
+}
+
+/// Front-to-back composition of the cell's N samples, early ray
+/// termination checked before every sample.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub(super) fn composite(
+    n: usize,
+    rays: usize,
+    ert: bool,
+    sr: &[f32],
+    sg: &[f32],
+    sb: &[f32],
+    sa: &[f32],
+    ir: &mut [f32],
+    ig: &mut [f32],
+    ib: &mut [f32],
+    tt: &mut [f32],
+) {
+    let thr = if ert { ERT_THRESHOLD } else { 0.0 };
+    for j in 0..n {
+        let o = j * rays;
+        let (r, g, b, a) = (&sr[o..o + rays], &sg[o..o + rays], &sb[o..o + rays], &sa[o..o + rays]);
+        let (ir, ig, ib, tt) = (&mut ir[..rays], &mut ig[..rays], &mut ib[..rays], &mut tt[..rays]);
+        for i in 0..rays {
+            let t = tt[i];
+            // A stopped ray takes α' = 0, which leaves I and T bit for bit.
+            let al = if t < thr { 0.0 } else { a[i] };
+            let w = t * al;
+            ir[i] = w.mul_add(r[i], ir[i]);
+            ig[i] = w.mul_add(g[i], ig[i]);
+            ib[i] = w.mul_add(b[i], ib[i]);
+            // T - T·α' in one rounding (see composite_cells).
+            tt[i] = (-t).mul_add(al, t);
+        }
+    }
+}

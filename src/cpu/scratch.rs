@@ -1,0 +1,111 @@
+//! Per-worker scratch buffers of the tile march, and the ring of padded
+//! scalar slabs the gradients are taken from.
+
+use super::TILE;
+
+/// Per-tile scratch buffers, reused from tile to tile by a worker (so a
+/// frame allocates per worker, not per tile).
+#[derive(Default)]
+pub struct Scratch {
+    pub(super) slabs: Slabs,
+    pub(super) vi: [Vec<i32>; 2],
+    pub(super) vf: [Vec<f32>; 2],
+    pub(super) sr: Vec<f32>,
+    pub(super) sg: Vec<f32>,
+    pub(super) sb: Vec<f32>,
+    pub(super) sa: Vec<f32>,
+    pub(super) grad: [[Vec<f32>; 3]; 2],
+    pub(super) ir: Vec<f32>,
+    pub(super) ig: Vec<f32>,
+    pub(super) ib: Vec<f32>,
+    pub(super) tt: Vec<f32>,
+    pub(super) cross: Vec<bool>,
+    pub(super) gathered: Vec<[f32; 4]>,
+    pub(super) p: Vec<f32>,
+    pub(super) ctf_scratch: Vec<f32>,
+    pub(super) fs: Vec<f32>,
+    pub(super) fidx: Vec<u32>,
+}
+
+/// Sets `v` to `len` copies of `value`, reusing its allocation.
+fn reset<T: Clone>(v: &mut Vec<T>, len: usize, value: T) {
+    v.clear();
+    v.resize(len, value);
+}
+
+impl Scratch {
+    /// Sizes every buffer for a tile of `rays` rays and N = `n`, with the
+    /// accumulators at I = 0, T = 1.
+    pub(super) fn prepare(&mut self, rays: usize, n: usize, shading: bool) {
+        for v in self.vi.iter_mut() {
+            reset(v, rays, 0);
+        }
+        for v in self.vf.iter_mut() {
+            reset(v, rays, 0.0);
+        }
+        for v in [&mut self.sr, &mut self.sg, &mut self.sb, &mut self.sa] {
+            reset(v, rays * n, 0.0);
+        }
+        for g in self.grad.iter_mut().flatten() {
+            reset(g, rays, 0.0);
+        }
+        for v in [&mut self.ir, &mut self.ig, &mut self.ib, &mut self.p, &mut self.fs] {
+            reset(v, rays, 0.0);
+        }
+        reset(&mut self.tt, rays, 1.0);
+        reset(&mut self.cross, rays, false);
+        reset(&mut self.gathered, rays, [0.0; 4]);
+        reset(&mut self.ctf_scratch, 4 * rays, 0.0);
+        reset(&mut self.fidx, rays, 0);
+        self.slabs.size(if shading { rays_padded(rays) } else { 0 });
+    }
+}
+
+/// An upper bound of a tile's border-padded slab size from its ray count
+/// (tiles are at most TILE wide, so (w + 2)(h + 2) ≤ rays + 2(w + h) + 4).
+fn rays_padded(rays: usize) -> usize {
+    let (w, h) = TILE;
+    rays + 2 * (w + h) + 4
+}
+
+/// A ring of the last few border-padded scalar slabs of a tile, so each
+/// lattice slice is normalised once for all the gradients that need it.
+#[derive(Default)]
+pub struct Slabs {
+    tags: [Option<usize>; 4],
+    data: [Vec<f32>; 4],
+}
+
+impl Slabs {
+    /// Sizes the ring's slabs to at least `len` values each.
+    fn size(&mut self, len: usize) {
+        for d in self.data.iter_mut() {
+            if d.len() < len {
+                d.resize(len, 0.0);
+            }
+        }
+    }
+
+    /// Forgets which slices are held (a new tile).
+    pub(super) fn reset(&mut self) {
+        self.tags = [None; 4];
+    }
+
+    /// Makes sure slice `k` is held, evicting a slice below `keep_from`.
+    pub(super) fn ensure(&mut self, k: usize, keep_from: usize, fill: impl FnOnce(&mut [f32])) {
+        if self.tags.contains(&Some(k)) {
+            return;
+        }
+        let slot = (0..4)
+            .find(|&i| self.tags[i].is_none_or(|t| t < keep_from))
+            .expect("a ring of 4 holds the 3 slices a gradient needs");
+        fill(&mut self.data[slot]);
+        self.tags[slot] = Some(k);
+    }
+
+    /// The slab of slice `k` (must be held).
+    pub(super) fn get(&self, k: usize) -> &[f32] {
+        let i = self.tags.iter().position(|&t| t == Some(k)).expect("slab was ensured");
+        &self.data[i]
+    }
+}
