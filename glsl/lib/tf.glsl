@@ -5,14 +5,8 @@
 #ifndef OCRAY_TF_GLSL
 #define OCRAY_TF_GLSL
 
-vec4 tf_eval(float s) {
-    // The last point with position <= s (right-continuous at steps).
-    int i = -1;
-    for (int k = 0; k < tf_count(); k++) {
-        if (tf_pos(k) <= s) {
-            i = k;
-        }
-    }
+// The TF at s, given i = the last point with position <= s (-1: none).
+vec4 tf_eval_in(int i, float s) {
     if (i < 0) {
         return tf_col(0);
     }
@@ -23,15 +17,36 @@ vec4 tf_eval(float s) {
     return tf_col(i) + t * (tf_col(i + 1) - tf_col(i));
 }
 
+vec4 tf_eval(float s) {
+    // The last point with position <= s (right-continuous at steps).
+    int i = -1;
+    for (int k = 0; k < tf_count(); k++) {
+        if (tf_pos(k) <= s) {
+            i = k;
+        }
+    }
+    return tf_eval_in(i, s);
+}
+
+// One pass over the points: the segments of both ends and every point
+// inside; the same values as evaluating the ends separately.
 float tf_max_opacity(float s0, float s1) {
     float lo = min(s0, s1), hi = max(s0, s1);
-    float m = max(tf_eval(lo).a, tf_eval(hi).a);
+    int ilo = -1, ihi = -1;
+    float m = 0.0;
     for (int k = 0; k < tf_count(); k++) {
-        if (tf_pos(k) >= lo && tf_pos(k) <= hi) {
+        float p = tf_pos(k);
+        if (p <= lo) {
+            ilo = k;
+        }
+        if (p <= hi) {
+            ihi = k;
+        }
+        if (p >= lo && p <= hi) {
             m = max(m, tf_col(k).a);
         }
     }
-    return m;
+    return max(m, max(tf_eval_in(ilo, lo).a, tf_eval_in(ihi, hi).a));
 }
 
 #endif
