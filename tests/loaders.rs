@@ -644,3 +644,13 @@ fn nrrd_missing_data_file() {
     let path = write_temp("lost.nhdr", header.as_bytes());
     expect_err(&path, &LoadOptions::default(), &["cannot read the data file"]);
 }
+
+#[test]
+fn folders_and_dicom_files_get_a_clear_error() {
+    let dicom = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/mr_t1_sag_dicom");
+    let e = ocray::volume::load(&dicom, &LoadOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("mr_t1_sag_dicom") && e.contains("folder"), "{e}");
+    let first = std::fs::read_dir(&dicom).unwrap().filter_map(|e| e.ok()).map(|e| e.path()).min().unwrap();
+    let e = ocray::volume::load(&first, &LoadOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("DICOM"), "{e}");
+}

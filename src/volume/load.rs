@@ -76,11 +76,33 @@ fn detect(path: &Path) -> Format {
 /// `.nhdr` are NRRD, `.nii` / `.nii.gz` NIfTI-1, anything else raw.
 /// `opts.spacing`, when set, replaces the file's spacing for every format.
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
+    if path.is_dir() {
+        return Err(LoadError::new(
+            path,
+            "is a folder, not a volume file (DICOM series are not read yet: convert to NIfTI or NRRD)",
+        ));
+    }
+    if is_dicom(path) {
+        return Err(LoadError::new(path, "is a DICOM file, which ocray does not read yet: convert to NIfTI or NRRD"));
+    }
     match detect(path) {
         Format::Raw => super::raw::load(path, opts),
         Format::Nrrd => super::nrrd::load(path, opts),
         Format::Nifti => super::nifti::load(path, opts),
     }
+}
+
+/// True for a `.dcm` name or the DICOM preamble's `DICM` tag at byte 128.
+fn is_dicom(path: &Path) -> bool {
+    use std::io::{Read, Seek, SeekFrom};
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("dcm")) {
+        return true;
+    }
+    let mut tag = [0u8; 4];
+    std::fs::File::open(path)
+        .and_then(|mut f| f.seek(SeekFrom::Start(128)).and_then(|_| f.read_exact(&mut tag)))
+        .is_ok()
+        && &tag == b"DICM"
 }
 
 /// Builds the volume from decoded parts, applying the user's spacing
