@@ -645,12 +645,218 @@ fn nrrd_missing_data_file() {
     expect_err(&path, &LoadOptions::default(), &["cannot read the data file"]);
 }
 
+// -------------------------------------------------------------------- DICOM
+
+const DICOM_SERIES: &str = "mr_t1_sag_dicom";
+
+/// The series' files, sorted by name (0001_... to 0035_..., InstanceNumber order).
+fn dicom_files() -> Vec<PathBuf> {
+    let dir = Path::new(DATA).join(DICOM_SERIES);
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap_or_else(|e| panic!("{e}")).path())
+        .collect();
+    files.sort();
+    files
+}
+
 #[test]
-fn folders_and_dicom_files_get_a_clear_error() {
-    let dicom = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/mr_t1_sag_dicom");
-    let e = ocray::volume::load(&dicom, &LoadOptions::default()).unwrap_err().to_string();
-    assert!(e.contains("mr_t1_sag_dicom") && e.contains("folder"), "{e}");
-    let first = std::fs::read_dir(&dicom).unwrap().filter_map(|e| e.ok()).map(|e| e.path()).min().unwrap();
-    let e = ocray::volume::load(&first, &LoadOptions::default()).unwrap_err().to_string();
-    assert!(e.contains("DICOM"), "{e}");
+fn dicom_series_matches_readme() {
+    let v = load_data(DICOM_SERIES);
+    assert_eq!(v.dims(), [256, 256, 35]);
+    assert_eq!(v.dtype(), DType::U16);
+    assert_close(v.spacing(), [1.015625, 1.015625, 4.8], 1e-6);
+    assert!(v.scaling().is_none());
+    assert_eq!(v.stored_range(), (0.0, 1948.0));
+    assert_eq!(voxel_sha(&v), "1b26bcfe523f38f9ab404b416214af8a8e2b5e212ebbf5e1a55bad79b73d4ede");
+}
+
+#[test]
+fn dicom_series_spacing_override() {
+    let opts = LoadOptions { spacing: Some([1.0, 2.0, 3.0]), ..LoadOptions::default() };
+    let v = load(&Path::new(DATA).join(DICOM_SERIES), &opts).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(v.spacing(), [1.0, 2.0, 3.0]);
+}
+
+#[test]
+fn dicom_single_file_is_one_slice() {
+    let files = dicom_files();
+    let v = load(&files[0], &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(v.dims(), [256, 256, 1]);
+    assert_eq!(v.dtype(), DType::U16);
+    // One slice: z falls back to SpacingBetweenSlices.
+    assert_close(v.spacing(), [1.015625, 1.015625, 4.8], 1e-6);
+    let series = load_data(DICOM_SERIES);
+    let n = 256 * 256 * 2;
+    assert_eq!(v.voxels().to_le_bytes(), series.voxels().to_le_bytes()[..n]);
+}
+
+#[test]
+fn dicom_truncated_file_errors() {
+    let bytes = std::fs::read(&dicom_files()[0]).unwrap_or_else(|e| panic!("{e}"));
+    for cut in [bytes.len() / 2, 2000, 140, 130] {
+        let path = write_temp("truncated.dcm", &bytes[..cut]);
+        expect_err(&path, &LoadOptions::default(), &[]);
+    }
+    // Cut inside the pixel data (the last 1000 bytes are pixels).
+    let path = write_temp("truncated.dcm", &bytes[..bytes.len() - 1000]);
+    expect_err(&path, &LoadOptions::default(), &["truncated", "(7FE0,0010)"]);
+}
+
+/// The byte offset just after the first occurrence of `needle`.
+fn find(bytes: &[u8], needle: &[u8]) -> usize {
+    bytes.windows(needle.len()).position(|w| w == needle).unwrap_or_else(|| panic!("{needle:?} not found"))
+        + needle.len()
+}
+
+#[test]
+fn dicom_bogus_element_length_errors() {
+    let bytes = std::fs::read(&dicom_files()[0]).unwrap_or_else(|e| panic!("{e}"));
+    // PixelData (7FE0,0010) OW: 2 reserved bytes, then the 4-byte length.
+    let mut bad = bytes.clone();
+    let at = find(&bad, &[0xE0, 0x7F, 0x10, 0x00, b'O', b'W']) + 2;
+    bad[at..at + 4].copy_from_slice(&0x7FFF_FFF0u32.to_le_bytes());
+    let path = write_temp("bogus_pixels.dcm", &bad);
+    expect_err(&path, &LoadOptions::default(), &["(7FE0,0010)", "2147483632"]);
+    // Rows (0028,0010) US with a 2-byte length of 0xFFF0: the parser lands
+    // mid-file and must report corruption, not panic.
+    let mut bad = bytes.clone();
+    let at = find(&bad, &[0x28, 0x00, 0x10, 0x00, b'U', b'S']);
+    bad[at..at + 2].copy_from_slice(&0xFFF0u16.to_le_bytes());
+    let path = write_temp("bogus_rows.dcm", &bad);
+    expect_err(&path, &LoadOptions::default(), &[]);
+    // Every 4-byte window of the header overwritten with 0xFF: never a panic.
+    let pixel_start = find(&bytes, &[0xE0, 0x7F, 0x10, 0x00, b'O', b'W']);
+    for at in (132..pixel_start).step_by(7) {
+        let mut bad = bytes[..pixel_start + 64].to_vec();
+        bad[at..at + 4].copy_from_slice(&[0xFF; 4]);
+        let path = write_temp("fuzz.dcm", &bad);
+        let _ = load(&path, &LoadOptions::default());
+    }
+}
+
+#[test]
+fn dicom_folder_without_dicom_files_errors() {
+    let dir = temp_path("x").parent().map(Path::to_path_buf).unwrap_or_else(|| panic!("no parent"));
+    std::fs::write(dir.join("notes.txt"), b"not DICOM").unwrap_or_else(|e| panic!("{e}"));
+    let err = load(&dir, &LoadOptions::default()).unwrap_err().to_string();
+    let name = dir.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+    assert!(err.contains(&name) && err.contains("no DICOM files"), "{err}");
+}
+
+/// One data element, explicit or implicit VR little endian.
+fn element(explicit: bool, group: u16, elem: u16, vr: &str, value: &[u8]) -> Vec<u8> {
+    let mut out = Vec::new();
+    out.extend(group.to_le_bytes());
+    out.extend(elem.to_le_bytes());
+    let len = if value.is_empty() && vr == "SQ" { u32::MAX } else { value.len() as u32 };
+    if explicit {
+        out.extend(vr.as_bytes());
+        if matches!(vr, "OB" | "OW" | "SQ" | "UN" | "UT") {
+            out.extend([0, 0]);
+            out.extend(len.to_le_bytes());
+        } else {
+            out.extend((len as u16).to_le_bytes());
+        }
+    } else {
+        out.extend(len.to_le_bytes());
+    }
+    out.extend(value);
+    out
+}
+
+/// A text value padded to even length.
+fn padded(s: &str, pad: u8) -> Vec<u8> {
+    let mut v = s.as_bytes().to_vec();
+    if v.len() % 2 == 1 {
+        v.push(pad);
+    }
+    v
+}
+
+/// A small synthetic signed 16-bit DICOM file with an undefined-length
+/// sequence (nested item) before the image fields.
+fn synthetic_dicom(syntax: &str, cols: u16, rows: u16, instance: i32, pixels: &[i16]) -> Vec<u8> {
+    let explicit = syntax != "1.2.840.10008.1.2";
+    let mut out = vec![0u8; 128];
+    out.extend(b"DICM");
+    out.extend(element(true, 0x0002, 0x0010, "UI", &padded(syntax, 0)));
+    let e = |g, el, vr, v: &[u8]| element(explicit, g, el, vr, v);
+    // (0008,1140) SQ, undefined length: one undefined-length item holding a
+    // nested undefined-length sequence with one defined-length item.
+    out.extend(e(0x0008, 0x1140, "SQ", &[]));
+    out.extend([0xFE, 0xFF, 0x00, 0xE0, 0xFF, 0xFF, 0xFF, 0xFF]);
+    out.extend(e(0x0008, 0x1150, "UI", &padded("1.2.3", 0)));
+    out.extend(e(0x0008, 0x1199, "SQ", &[]));
+    let inner = e(0x0008, 0x1155, "UI", &padded("1.2.3.4", 0));
+    out.extend([0xFE, 0xFF, 0x00, 0xE0]);
+    out.extend((inner.len() as u32).to_le_bytes());
+    out.extend(inner);
+    out.extend([0xFE, 0xFF, 0xDD, 0xE0, 0, 0, 0, 0]);
+    out.extend([0xFE, 0xFF, 0x0D, 0xE0, 0, 0, 0, 0]);
+    out.extend([0xFE, 0xFF, 0xDD, 0xE0, 0, 0, 0, 0]);
+    out.extend(e(0x0018, 0x0050, "DS", &padded("2.5", b' ')));
+    out.extend(e(0x0020, 0x0013, "IS", &padded(&instance.to_string(), b' ')));
+    out.extend(e(0x0020, 0x0032, "DS", &padded(&format!("0\\0\\{}", 3 * instance), b' ')));
+    out.extend(e(0x0028, 0x0002, "US", &1u16.to_le_bytes()));
+    out.extend(e(0x0028, 0x0010, "US", &rows.to_le_bytes()));
+    out.extend(e(0x0028, 0x0011, "US", &cols.to_le_bytes()));
+    out.extend(e(0x0028, 0x0030, "DS", &padded("0.5\\0.25", b' ')));
+    out.extend(e(0x0028, 0x0100, "US", &16u16.to_le_bytes()));
+    out.extend(e(0x0028, 0x0103, "US", &1u16.to_le_bytes()));
+    out.extend(e(0x0028, 0x1052, "DS", &padded("-1024", b' ')));
+    out.extend(e(0x0028, 0x1053, "DS", &padded("2", b' ')));
+    let data: Vec<u8> = pixels.iter().flat_map(|p| p.to_le_bytes()).collect();
+    out.extend(e(0x7FE0, 0x0010, "OW", &data));
+    out
+}
+
+#[test]
+fn dicom_synthetic_implicit_and_explicit_with_sequences() {
+    let pixels = [-5i16, 0, 7, 100, -300, 32767];
+    for syntax in ["1.2.840.10008.1.2", "1.2.840.10008.1.2.1"] {
+        let path = write_temp("synthetic.dcm", &synthetic_dicom(syntax, 3, 2, 1, &pixels));
+        let v = load(&path, &LoadOptions::default()).unwrap_or_else(|e| panic!("{syntax}: {e}"));
+        assert_eq!(v.dims(), [3, 2, 1]);
+        assert_close(v.spacing(), [0.25, 0.5, 2.5], 1e-12);
+        match v.voxels() {
+            Voxels::I16(got) => assert_eq!(got, &pixels),
+            other => panic!("{syntax}: expected i16, got {:?}", other.dtype()),
+        }
+        let s = v.scaling().unwrap_or_else(|| panic!("{syntax}: no scaling"));
+        assert_eq!((s.slope, s.inter), (2.0, -1024.0));
+    }
+}
+
+#[test]
+fn dicom_synthetic_series_sorted_by_instance_and_spaced_by_position() {
+    let path = temp_path("b.dcm");
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_else(|| panic!("no parent"));
+    // File names in the opposite order of InstanceNumber.
+    std::fs::write(dir.join("b.dcm"), synthetic_dicom("1.2.840.10008.1.2", 2, 1, 1, &[1, 2])).unwrap();
+    std::fs::write(dir.join("a.dcm"), synthetic_dicom("1.2.840.10008.1.2.1", 2, 1, 2, &[3, 4])).unwrap();
+    std::fs::write(dir.join("readme.txt"), b"ignored").unwrap();
+    let v = load(&dir, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(v.dims(), [2, 1, 2]);
+    assert_close(v.spacing(), [0.25, 0.5, 3.0], 1e-12);
+    match v.voxels() {
+        Voxels::I16(got) => assert_eq!(got, &[1, 2, 3, 4]),
+        other => panic!("expected i16, got {:?}", other.dtype()),
+    }
+    // A slice of another size is named in the error.
+    std::fs::write(dir.join("c.dcm"), synthetic_dicom("1.2.840.10008.1.2.1", 1, 2, 3, &[5, 6])).unwrap();
+    let err = load(&dir, &LoadOptions::default()).unwrap_err().to_string();
+    assert!(err.contains("c.dcm") && err.contains("1x2"), "{err}");
+}
+
+#[test]
+fn dicom_compressed_transfer_syntax_is_named() {
+    let path = write_temp("j2k.dcm", &synthetic_dicom("1.2.840.10008.1.2.4.90", 2, 1, 1, &[1, 2]));
+    expect_err(
+        &path,
+        &LoadOptions::default(),
+        &["unsupported DICOM transfer syntax 1.2.840.10008.1.2.4.90 (JPEG 2000)"],
+    );
+    let path = write_temp("big.dcm", &synthetic_dicom("1.2.840.10008.1.2.2", 2, 1, 1, &[1, 2]));
+    expect_err(&path, &LoadOptions::default(), &["1.2.840.10008.1.2.2 (Explicit VR Big Endian)"]);
 }

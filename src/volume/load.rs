@@ -77,13 +77,10 @@ fn detect(path: &Path) -> Format {
 /// `opts.spacing`, when set, replaces the file's spacing for every format.
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
     if path.is_dir() {
-        return Err(LoadError::new(
-            path,
-            "is a folder, not a volume file (DICOM series are not read yet: convert to NIfTI or NRRD)",
-        ));
+        return super::dicom::load_series(path, opts);
     }
     if is_dicom(path) {
-        return Err(LoadError::new(path, "is a DICOM file, which ocray does not read yet: convert to NIfTI or NRRD"));
+        return super::dicom::load_file(path, opts);
     }
     match detect(path) {
         Format::Raw => super::raw::load(path, opts),

@@ -1,6 +1,7 @@
 //! Volumes: typed voxel storage (held once, in the stored type), dims,
 //! spacing, value range, and the loaders for raw, NRRD and NIfTI files.
 
+mod dicom;
 mod load;
 mod nifti;
 mod nrrd;
