@@ -1044,3 +1044,22 @@ fn devices_lists_a_usable_device() {
     assert!(out.contains("usable"), "{out}");
     assert!(out.contains("timestamps"), "{out}");
 }
+
+#[test]
+fn a_closed_stdout_is_not_a_panic() {
+    // `ocray info VOLUME | head -1`: the reader goes away before ocray writes.
+    let vol = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/engine_256x256x128_uint8.raw");
+    let mut child = Command::new(BIN)
+        .arg("info")
+        .arg(&vol)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start ocray");
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("wait for ocray");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(out.status.code(), Some(0), "{err}");
+}

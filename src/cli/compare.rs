@@ -73,7 +73,7 @@ pub fn run(a: CompareArgs) -> CliResult<ExitCode> {
 
     let mut images: Vec<Image> = Vec::with_capacity(MODES.len());
     let d = vol.dims();
-    println!(
+    say!(
         "compare {} ({}x{}x{} {}), view {}, N={}, tf {}, shading {}",
         a.volume.display(),
         d[0],
@@ -97,7 +97,7 @@ pub fn run(a: CompareArgs) -> CliResult<ExitCode> {
         } else {
             img.pixels.iter().map(|p| f64::from(p[3])).sum::<f64>() / img.pixels.len() as f64
         };
-        println!("  {:<8} render {:.4} s, mean alpha {:.4}", mode.name(), frame.stats.seconds, mean_alpha);
+        say!("  {:<8} render {:.4} s, mean alpha {:.4}", mode.name(), frame.stats.seconds, mean_alpha);
         images.push(img);
     }
 
@@ -115,7 +115,7 @@ pub fn run(a: CompareArgs) -> CliResult<ExitCode> {
     let diff: Vec<f32> =
         classic_c.iter().zip(&ctf_c).map(|(p, q)| (0..3).map(|c| (p[c] - q[c]).abs()).fold(0.0f32, f32::max)).collect();
     let max_diff = diff.iter().copied().fold(0.0f32, f32::max);
-    println!("  max |classic - ctf| = {max_diff:.6} (colour over the background, max over RGB)");
+    say!("  max |classic - ctf| = {max_diff:.6} (colour over the background, max over RGB)");
     let scale = match a.scale {
         Some(k) => k,
         // Capped so a subnormal difference cannot give an infinite factor.
@@ -123,9 +123,9 @@ pub fn run(a: CompareArgs) -> CliResult<ExitCode> {
         None => 1.0,
     };
     if max_diff == 0.0 {
-        println!("  classic and ctf are identical (difference panel black)");
+        say!("  classic and ctf are identical (difference panel black)");
     }
-    println!("  difference panel scaled x{}", scale_text(scale));
+    say!("  difference panel scaled x{}", scale_text(scale));
 
     let to_rgb = |px: &[[f32; 4]]| -> Vec<[u8; 3]> {
         px.iter().map(|p| [quantize(p[0]), quantize(p[1]), quantize(p[2])]).collect()
@@ -146,7 +146,7 @@ pub fn run(a: CompareArgs) -> CliResult<ExitCode> {
     ];
     let (buf, cw, ch) = compose(&panels, &labels, w, h)?;
     write_rgb_png(&a.output, &buf, cw, ch)?;
-    println!("wrote {} ({cw}x{ch} px)", a.output.display());
+    say!("wrote {} ({cw}x{ch} px)", a.output.display());
     Ok(ExitCode::SUCCESS)
 }
 

@@ -29,15 +29,15 @@ pub fn run(a: ConformanceArgs) -> CliResult<ExitCode> {
         let r = run_case(backend.as_mut(), &base, case);
         if r.passed() {
             passed += 1;
-            println!("PASS {:<48} max diff {:.3e} (tolerance {:.1e})", r.name, r.max_diff, r.tolerance);
+            say!("PASS {:<48} max diff {:.3e} (tolerance {:.1e})", r.name, r.max_diff, r.tolerance);
         } else {
             failed += 1;
             match &r.error {
-                Some(e) => println!("FAIL {:<48} {e}", r.name),
-                None => println!("FAIL {:<48} max diff {:.3e} (tolerance {:.1e})", r.name, r.max_diff, r.tolerance),
+                Some(e) => say!("FAIL {:<48} {e}", r.name),
+                None => say!("FAIL {:<48} max diff {:.3e} (tolerance {:.1e})", r.name, r.max_diff, r.tolerance),
             }
         }
     }
-    println!("{passed} passed, {failed} failed");
+    say!("{passed} passed, {failed} failed");
     Ok(if failed == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }

@@ -24,16 +24,16 @@ pub fn run(a: InfoArgs) -> CliResult<ExitCode> {
     let d = vol.dims();
     let s = vol.spacing();
     let (lo, hi) = vol.value_range();
-    println!("file:     {}", a.volume.display());
-    println!("dims:     {} x {} x {} ({} voxels)", d[0], d[1], d[2], vol.len());
-    println!("type:     {}", vol.dtype());
-    println!("spacing:  {} {} {}", s[0], s[1], s[2]);
+    say!("file:     {}", a.volume.display());
+    say!("dims:     {} x {} x {} ({} voxels)", d[0], d[1], d[2], vol.len());
+    say!("type:     {}", vol.dtype());
+    say!("spacing:  {} {} {}", s[0], s[1], s[2]);
     if let Some(sc) = vol.scaling() {
-        println!("scaling:  value = {} * stored + {}", sc.slope, sc.inter);
+        say!("scaling:  value = {} * stored + {}", sc.slope, sc.inter);
     }
-    println!("range:    {lo} .. {hi}");
+    say!("range:    {lo} .. {hi}");
     let (dlo, dhi) = vol.default_lo_hi();
-    println!("default normalisation: lo {dlo}, hi {dhi}");
+    say!("default normalisation: lo {dlo}, hi {dhi}");
     // Histogram over the value range, and a few percentiles.
     let mut hist = [0u64; BINS];
     let width = if hi > lo { (hi - lo) / BINS as f64 } else { 1.0 };
@@ -49,8 +49,8 @@ pub fn run(a: InfoArgs) -> CliResult<ExitCode> {
         hist[b] += 1;
     }
     let n = vol.len() as f64;
-    println!("mean:     {:.6}", sum / n);
-    println!("zeros:    {:.2} %", 100.0 * zeros as f64 / n);
+    say!("mean:     {:.6}", sum / n);
+    say!("zeros:    {:.2} %", 100.0 * zeros as f64 / n);
     let pct = |q: f64| -> f64 {
         let target = (q * n) as u64;
         let mut acc = 0u64;
@@ -62,12 +62,12 @@ pub fn run(a: InfoArgs) -> CliResult<ExitCode> {
         }
         hi
     };
-    println!("median:   ~{:.4} (bin centre)", pct(0.5));
-    println!("histogram ({BINS} bins):");
+    say!("median:   ~{:.4} (bin centre)", pct(0.5));
+    say!("histogram ({BINS} bins):");
     let max = *hist.iter().max().unwrap_or(&1) as f64;
     for (b, c) in hist.iter().enumerate() {
         let bar = "#".repeat(((*c as f64 / max) * 40.0).round() as usize);
-        println!(
+        say!(
             "  [{:>12.4}, {:>12.4}) {:>6.2} % {bar}",
             lo + width * b as f64,
             lo + width * (b + 1) as f64,

@@ -1,6 +1,17 @@
 //! Commands, argument parsing and exit codes: 2 for bad input (one line on
 //! stderr), 1 for an internal failure, 0 otherwise.
 
+/// `println!` that ends the process quietly when stdout has been closed
+/// (`ocray info vol | head`) instead of panicking on the broken pipe.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if writeln!(std::io::stdout(), $($arg)*).is_err() {
+            std::process::exit(0);
+        }
+    }};
+}
+
 mod args;
 mod compare;
 mod conformance;
@@ -92,7 +103,7 @@ pub fn main() -> ExitCode {
         Command::Devices => list_devices(),
         Command::Presets => {
             for p in ocray::tf::presets() {
-                println!("{:<12} {}", p.name, p.description);
+                say!("{:<12} {}", p.name, p.description);
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -114,11 +125,11 @@ pub fn main() -> ExitCode {
 fn list_devices() -> CliResult<ExitCode> {
     let devices = ocray::gpu::describe_devices().map_err(CliError::input)?;
     if devices.is_empty() {
-        println!("no Vulkan devices");
+        say!("no Vulkan devices");
     }
     for d in devices {
-        println!("{}: {} ({}, Vulkan {})", d.index, d.name, d.kind, d.api);
-        println!(
+        say!("{}: {} ({}, Vulkan {})", d.index, d.name, d.kind, d.api);
+        say!(
             "   maxStorageBufferRange {} B, maxComputeWorkGroupInvocations {}, timestamps {} bits at {} ns, transfer queue {}",
             d.max_storage_buffer_range,
             d.max_workgroup_invocations,
@@ -127,8 +138,8 @@ fn list_devices() -> CliResult<ExitCode> {
             if d.transfer_queue { "yes" } else { "no" }
         );
         match d.refusal {
-            Some(r) => println!("   not usable: {r}"),
-            None => println!("   usable"),
+            Some(r) => say!("   not usable: {r}"),
+            None => say!("   usable"),
         }
     }
     Ok(ExitCode::SUCCESS)

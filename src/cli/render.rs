@@ -100,10 +100,10 @@ pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
             "outputs": outputs.iter().map(|o| o.display().to_string()).collect::<Vec<_>>(),
             "gpu": frame.profile.as_ref().map(|p| p.to_json()["stages"].clone()),
         });
-        println!("{summary}");
+        say!("{summary}");
     } else {
         let d = vol.dims();
-        println!(
+        say!(
             "rendered {name} ({}x{}x{} {}), view {}, N={}, {}, shading {}, {}x{} px",
             d[0],
             d[1],
@@ -116,7 +116,7 @@ pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
             frame.image.width,
             frame.image.height
         );
-        println!(
+        say!(
             "render time {:.4} s, {:.3e} samples/s ({} samples, backend {})",
             s.seconds,
             s.samples_per_second(),
@@ -126,10 +126,10 @@ pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
         if let Some(prof) = &frame.profile {
             let stages: Vec<String> =
                 prof.totals().iter().map(|t| format!("{} {:.3} ms", t.stage, t.total_s * 1e3)).collect();
-            println!("gpu time on {}: {} (wall {:.3} ms)", prof.device, stages.join(", "), s.seconds * 1e3);
+            say!("gpu time on {}: {} (wall {:.3} ms)", prof.device, stages.join(", "), s.seconds * 1e3);
         }
         for o in outputs.iter().chain(a.profile.iter()).chain(a.trace.iter()) {
-            println!("wrote {}", o.display());
+            say!("wrote {}", o.display());
         }
     }
     Ok(ExitCode::SUCCESS)
