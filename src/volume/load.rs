@@ -73,7 +73,9 @@ fn detect(path: &Path) -> Format {
 }
 
 /// Loads a volume, choosing the format from the file name: `.nrrd` /
-/// `.nhdr` are NRRD, `.nii` / `.nii.gz` NIfTI-1, anything else raw.
+/// `.nhdr` are NRRD, `.nii` / `.nii.gz` NIfTI-1, a folder a DICOM series, a
+/// file with the DICOM preamble (or `.dcm`) one DICOM slice, anything else
+/// raw.
 /// `opts.spacing`, when set, replaces the file's spacing for every format.
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
     if path.is_dir() {

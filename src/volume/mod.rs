@@ -1,5 +1,5 @@
 //! Volumes: typed voxel storage (held once, in the stored type), dims,
-//! spacing, value range, and the loaders for raw, NRRD and NIfTI files.
+//! spacing, value range, and the loaders for raw, NRRD, NIfTI and DICOM.
 
 mod dicom;
 mod load;
