@@ -231,6 +231,15 @@ pub struct GpuArgs {
     pub validate: bool,
 }
 
+/// A render failure as a CLI error: bad parameters are the user's input,
+/// anything else the backend's own failure.
+pub fn render_failure(e: ocray::render::RenderError) -> CliError {
+    match e {
+        ocray::render::RenderError::Params(m) => CliError::Input(m),
+        other => CliError::Internal(other.to_string()),
+    }
+}
+
 /// A backend by name.
 pub fn make_backend(name: &str, gpu: &GpuArgs) -> CliResult<Box<dyn ocray::render::Backend>> {
     match name {

@@ -3,7 +3,7 @@
 //! the classic correction and with CTF, next to the scaled absolute
 //! difference |classic - CTF|.
 
-use super::args::{RenderOpts, VolumeArgs};
+use super::args::{render_failure, RenderOpts, VolumeArgs};
 use super::font::{draw_text, text_height, text_width};
 use super::{CliError, CliResult};
 use clap::Args;
@@ -87,10 +87,7 @@ pub fn run(a: CompareArgs) -> CliResult<ExitCode> {
     );
     for (mode, _) in MODES {
         params.correction = mode;
-        let frame = backend.render(&vol, &tf, &params).map_err(|e| match e {
-            ocray::render::RenderError::Params(m) => CliError::Input(m),
-            other => CliError::Internal(other.to_string()),
-        })?;
+        let frame = backend.render(&vol, &tf, &params).map_err(render_failure)?;
         let img = frame.image;
         let mean_alpha = if img.pixels.is_empty() {
             0.0

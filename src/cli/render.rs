@@ -1,6 +1,6 @@
 //! `ocray render`.
 
-use super::args::{default_scene, RenderOpts, VolumeArgs};
+use super::args::{default_scene, render_failure, RenderOpts, VolumeArgs};
 use super::{CliError, CliResult};
 use clap::Args;
 use ocray::correction::Correction;
@@ -54,10 +54,7 @@ pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
             return Err(CliError::input(format!("{}: unknown image format: use .png or .npy", o.display())));
         }
     }
-    let frame = backend.render(&vol, &tf, &params).map_err(|e| match e {
-        ocray::render::RenderError::Params(m) => CliError::Input(m),
-        other => CliError::Internal(other.to_string()),
-    })?;
+    let frame = backend.render(&vol, &tf, &params).map_err(render_failure)?;
     for o in &outputs {
         write_image(o, &frame.image, params.background, a.rgba).map_err(CliError::input)?;
     }

@@ -20,14 +20,8 @@ struct Slice {
     cols: usize,
     bits: u16,
     signed: bool,
-    pixel_spacing: Option<[f64; 2]>,
-    thickness: Option<f64>,
-    between: Option<f64>,
-    instance: Option<i64>,
-    position: Option<[f64; 3]>,
-    slope: Option<f64>,
-    inter: Option<f64>,
-    series: Option<String>,
+    /// The header fields as read (spacing, position, order, rescale, series).
+    meta: Fields,
     pixels: Vec<u8>,
 }
 
@@ -48,7 +42,9 @@ pub(super) fn load_series(dir: &Path, opts: &LoadOptions) -> Result<Volume, Load
     }
     files.sort();
     let mut slices = files.iter().map(|f| parse_file(f)).collect::<Result<Vec<_>, _>>()?;
-    slices.sort_by(|a, b| a.instance.cmp(&b.instance).then_with(|| a.path.file_name().cmp(&b.path.file_name())));
+    slices.sort_by(|a, b| {
+        a.meta.instance.cmp(&b.meta.instance).then_with(|| a.path.file_name().cmp(&b.path.file_name()))
+    });
     assemble(dir, slices, opts)
 }
 
@@ -87,9 +83,9 @@ fn assemble(path: &Path, slices: Vec<Slice>, opts: &LoadOptions) -> Result<Volum
                 first.bits,
                 first.signed as u8
             ))
-        } else if s.series.is_some() && first.series.is_some() && s.series != first.series {
+        } else if s.meta.series.is_some() && first.meta.series.is_some() && s.meta.series != first.meta.series {
             Some(format!("belongs to another series than {} (SeriesInstanceUID differs)", name(&first.path)))
-        } else if (s.slope, s.inter) != (first.slope, first.inter) {
+        } else if (s.meta.slope, s.meta.inter) != (first.meta.slope, first.meta.inter) {
             Some(format!("has another RescaleSlope/RescaleIntercept than {} (not supported)", name(&first.path)))
         } else {
             None
@@ -100,11 +96,11 @@ fn assemble(path: &Path, slices: Vec<Slice>, opts: &LoadOptions) -> Result<Volum
     }
     let (x, y, z) = (first.cols, first.rows, slices.len());
     let positive = |v: Option<f64>| v.filter(|s| s.is_finite() && *s > 0.0);
-    let [row_sp, col_sp] = first.pixel_spacing.unwrap_or([1.0, 1.0]);
+    let [row_sp, col_sp] = first.meta.pixel_spacing.unwrap_or([1.0, 1.0]);
     let sx = positive(Some(col_sp)).unwrap_or(1.0);
     let sy = positive(Some(row_sp)).unwrap_or(1.0);
     let from_positions = if z >= 2 {
-        slices.iter().map(|s| s.position).collect::<Option<Vec<_>>>().and_then(|p| {
+        slices.iter().map(|s| s.meta.position).collect::<Option<Vec<_>>>().and_then(|p| {
             let total: f64 =
                 p.windows(2).map(|w| (0..3).map(|i| (w[1][i] - w[0][i]).powi(2)).sum::<f64>().sqrt()).sum();
             positive(Some(total / (z - 1) as f64))
@@ -112,8 +108,8 @@ fn assemble(path: &Path, slices: Vec<Slice>, opts: &LoadOptions) -> Result<Volum
     } else {
         None
     };
-    let sz = from_positions.or(positive(first.between)).or(positive(first.thickness)).unwrap_or(1.0);
-    let (slope, inter) = (first.slope.unwrap_or(1.0), first.inter.unwrap_or(0.0));
+    let sz = from_positions.or(positive(first.meta.between)).or(positive(first.meta.thickness)).unwrap_or(1.0);
+    let (slope, inter) = (first.meta.slope.unwrap_or(1.0), first.meta.inter.unwrap_or(0.0));
     let per_slice = x * y;
     let voxels = match (first.bits, first.signed) {
         (8, false) => Voxels::U8(slices.iter().flat_map(|s| s.pixels[..per_slice].iter().copied()).collect()),
@@ -386,22 +382,7 @@ fn parse_file(path: &Path) -> Result<Slice, LoadError> {
             )))
         }
     }
-    Ok(Slice {
-        path: path.to_path_buf(),
-        rows,
-        cols,
-        bits,
-        signed,
-        pixel_spacing: f.pixel_spacing,
-        thickness: f.thickness,
-        between: f.between,
-        instance: f.instance,
-        position: f.position,
-        slope: f.slope,
-        inter: f.inter,
-        series: f.series,
-        pixels: pixels.to_vec(),
-    })
+    Ok(Slice { path: path.to_path_buf(), rows, cols, bits, signed, meta: f, pixels: pixels.to_vec() })
 }
 
 /// The top-level data set elements ocray reads.
