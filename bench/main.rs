@@ -334,7 +334,7 @@ fn run(a: &Args) -> Result<(), String> {
                         shading: sh.get(),
                         ert: a.ert.get(),
                         skipping: a.skipping.get(),
-                        view: View::PosZ,
+                        view: View::PosZ.into(),
                         threads: a.threads,
                         ..RenderParams::default()
                     };

@@ -3,7 +3,7 @@
 
 use crate::correction::Correction;
 use crate::image_io::read_npy;
-use crate::render::{Backend, RenderParams, View};
+use crate::render::{Backend, Camera, RenderParams, View, ViewSpec};
 use crate::tf::{self, TfValues};
 use crate::volume::{self, DType, LoadOptions};
 use serde::Deserialize;
@@ -35,8 +35,24 @@ pub struct Case {
     pub shading: bool,
     /// ERT on.
     pub ert: bool,
-    /// View name.
-    pub view: String,
+    /// Axis view name (axis cases).
+    #[serde(default)]
+    pub view: Option<String>,
+    /// View direction (oblique cases, SPEC 7), physical, not normalised.
+    #[serde(default)]
+    pub view_dir: Option<[f64; 3]>,
+    /// Image up vector (oblique cases; null: SPEC 7's default down).
+    #[serde(default)]
+    pub up: Option<[f64; 3]>,
+    /// Pixel spacing (oblique cases).
+    #[serde(default)]
+    pub pixel_spacing: Option<f64>,
+    /// Image size `[W, H]` (oblique cases).
+    #[serde(default)]
+    pub size: Option<[usize; 2]>,
+    /// Opacity unit distance (oblique cases).
+    #[serde(default)]
+    pub unit_distance: Option<f64>,
     /// Background colour.
     pub background: [f32; 3],
     /// Normalisation low end.
@@ -95,12 +111,27 @@ pub fn case_params(case: &Case) -> Result<RenderParams, String> {
         correction: case.correction.parse::<Correction>()?,
         shading: case.shading,
         ert: case.ert,
-        view: case.view.parse::<View>()?,
+        view: case_view(case)?,
         background: case.background,
         lo: Some(case.lo),
         hi: Some(case.hi),
         ..RenderParams::default()
     })
+}
+
+/// The view of a case: `view` (axis) or `view_dir` and its options.
+fn case_view(case: &Case) -> Result<ViewSpec, String> {
+    match (&case.view, case.view_dir) {
+        (Some(v), None) => Ok(ViewSpec::Axis(v.parse::<View>()?)),
+        (None, Some(dir)) => Ok(ViewSpec::Oblique(Camera {
+            dir,
+            up: case.up,
+            size: case.size.map(|[w, h]| (w, h)),
+            pixel_spacing: case.pixel_spacing,
+            unit_distance: case.unit_distance,
+        })),
+        _ => Err(format!("case {}: needs exactly one of 'view' and 'view_dir'", case.name)),
+    }
 }
 
 /// Renders one case with `backend` and compares it with the expected image.

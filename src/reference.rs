@@ -1,18 +1,31 @@
-//! A plain float64 evaluation of SPEC 3–6 for the axis views, one ray at a
-//! time: slow, simple, and the yardstick the fast backends are tested
-//! against where no conformance image exists (real volumes, random inputs).
+//! A plain float64 evaluation of SPEC 3–7, one ray at a time: slow,
+//! simple, and the yardstick the fast backends are tested against where no
+//! conformance image exists (real volumes, random inputs). Oblique rays are
+//! evaluated from the camera in float64 (crossings, bilinear taps, lattice
+//! gradients), apart from the fast renderers' float32 slice maps.
 
 use crate::correction::correct_cell_f64;
 use crate::image::Image;
-use crate::render::{Normalise, RenderError, RenderParams, ViewGeometry};
+use crate::render::camera::{prepare_general, SLICE_EPS};
+use crate::render::{
+    Backend, Frame, Normalise, Oblique, Region, RenderError, RenderParams, Setup, Stats, ViewGeometry,
+};
 use crate::shading::{gradient_component_f64, shade_f64};
 use crate::tf::TransferFunction;
 use crate::volume::Volume;
 
 /// Renders the whole image (the region is ignored) in f64.
 pub fn render_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Result<Image, RenderError> {
-    let (w, h) = p.validate(vol)?;
-    let geo = ViewGeometry::new(p.view, vol.dims(), vol.spacing());
+    p.validate(vol)?;
+    match prepare_general(vol, p)? {
+        Setup::Axis(geo) => Ok(axis_f64(vol, tf, p, &geo)),
+        Setup::Oblique(o) => Ok(oblique_f64(vol, tf, p, &o)),
+    }
+}
+
+/// SPEC 3–6 along an axis.
+fn axis_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams, geo: &ViewGeometry) -> Image {
+    let (w, h) = geo.image_size();
     let (lo, hi) = p.lo_hi(vol);
     let norm = Normalise { lo, hi };
     let n = p.oversample;
@@ -78,5 +91,137 @@ pub fn render_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Resu
             img.pixels[r * w + c] = [i[0] as f32, i[1] as f32, i[2] as f32, (1.0 - t) as f32];
         }
     }
-    Ok(img)
+    img
+}
+
+/// SPEC 7: per ray, the crossings of every slice, bilinear taps, samples
+/// between consecutive slices, `L` and the light along `d`.
+fn oblique_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams, o: &Oblique) -> Image {
+    let (lo, hi) = p.lo_hi(vol);
+    let norm = Normalise { lo, hi };
+    let dims = vol.dims();
+    let sp = vol.spacing();
+    let n = p.oversample;
+    let val = |q: [usize; 3]| vol.value_at(vol.index(q[0], q[1], q[2])) as f32 as f64;
+    let s_at = |q: [usize; 3]| norm.s_f64(val(q));
+    let grad = |q: [usize; 3]| -> [f64; 3] {
+        let here = s_at(q);
+        std::array::from_fn(|a| {
+            let moved = |delta: isize| {
+                let mut r = q;
+                r[a] = (q[a] as isize + delta) as usize;
+                s_at(r)
+            };
+            gradient_component_f64((q[a] > 0).then(|| moved(-1)), here, (q[a] + 1 < dims[a]).then(|| moved(1)), sp[a])
+        })
+    };
+    let (au, av) = o.plane_axes;
+    let (nu, nv) = o.plane_dims();
+    let eps = SLICE_EPS;
+    // Value and gradient at a crossing of plane m, or None off the slice.
+    let resample = |m: usize, (u, v): (f64, f64)| -> Option<(f64, [f64; 3])> {
+        let on = |x: f64, len: usize| x >= -eps && x <= (len - 1) as f64 + eps;
+        if !(on(u, nu) && on(v, nv)) {
+            return None;
+        }
+        let split = |x: f64, len: usize| {
+            let x = x.clamp(0.0, (len - 1) as f64);
+            let i0 = (x.floor() as usize).min(len.saturating_sub(2));
+            (i0, (i0 + 1).min(len - 1), x - i0 as f64)
+        };
+        let (u0, u1, fu) = split(u, nu);
+        let (v0, v1, fv) = split(v, nv);
+        let at = |a: usize, b: usize| {
+            let mut q = [0usize; 3];
+            q[o.axis] = m;
+            q[au] = a;
+            q[av] = b;
+            q
+        };
+        let wts = [(1.0 - fu) * (1.0 - fv), fu * (1.0 - fv), (1.0 - fu) * fv, fu * fv];
+        let taps = [at(u0, v0), at(u1, v0), at(u0, v1), at(u1, v1)];
+        let value = taps.iter().zip(wts).map(|(q, wt)| wt * val(*q)).sum();
+        let mut g = [0.0; 3];
+        if p.shading {
+            for (q, wt) in taps.iter().zip(wts) {
+                let gq = grad(*q);
+                for c in 0..3 {
+                    g[c] += wt * gq[c];
+                }
+            }
+        }
+        Some((value, g))
+    };
+    let light = o.dir.to_array();
+    let mut img = Image::new(o.width, o.height);
+    let mut alphas = vec![0.0f64; n];
+    let mut cols = vec![[0.0f64; 3]; n];
+    for j in 0..o.height {
+        for i in 0..o.width {
+            let (mut acc, mut t) = ([0.0f64; 3], 1.0f64);
+            'cells: for k in 0..o.slices().saturating_sub(1) {
+                let (m0, m1) = (o.plane(k), o.plane(k + 1));
+                let (Some((b0, g0)), Some((b1, g1))) =
+                    (resample(m0, o.crossing_f64(m0, i, j)), resample(m1, o.crossing_f64(m1, i, j)))
+                else {
+                    continue;
+                };
+                for q in 0..n {
+                    let wq = q as f64 / n as f64;
+                    let rgba = tf.eval(norm.s_f64((1.0 - wq) * b0 + wq * b1));
+                    alphas[q] = rgba[3];
+                    let rgb = [rgba[0], rgba[1], rgba[2]];
+                    cols[q] = if p.shading {
+                        let g = [0, 1, 2].map(|c| (1.0 - wq) * g0[c] + wq * g1[c]);
+                        shade_f64(rgb, g, light, &p.phong)
+                    } else {
+                        rgb
+                    };
+                }
+                correct_cell_f64(p.correction, &mut alphas, o.l);
+                for q in 0..n {
+                    if p.ert && t < 1e-4 {
+                        break 'cells;
+                    }
+                    for c in 0..3 {
+                        acc[c] += t * alphas[q] * cols[q][c];
+                    }
+                    t *= 1.0 - alphas[q];
+                }
+            }
+            img.pixels[j * o.width + i] = [acc[0] as f32, acc[1] as f32, acc[2] as f32, (1.0 - t) as f32];
+        }
+    }
+    img
+}
+
+/// The f64 evaluation as a backend (`--backend reference`): slow, for
+/// checking the fast backends and the suites themselves.
+#[derive(Debug, Default)]
+pub struct ReferenceBackend;
+
+impl Backend for ReferenceBackend {
+    fn name(&self) -> &str {
+        "reference"
+    }
+
+    fn render(&mut self, vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Result<Frame, RenderError> {
+        let start = std::time::Instant::now();
+        let setup = p.setup(vol)?;
+        let (w, h) = setup.image_size();
+        let full = render_f64(vol, tf, p)?;
+        let region = p.region.unwrap_or(Region { x: 0, y: 0, width: w, height: h });
+        let mut image = Image::new(region.width, region.height);
+        for row in 0..region.height {
+            let src = (region.y + row) * w + region.x;
+            image.pixels[row * region.width..(row + 1) * region.width]
+                .copy_from_slice(&full.pixels[src..src + region.width]);
+        }
+        let stats = Stats {
+            seconds: start.elapsed().as_secs_f64(),
+            samples: (setup.cells() * p.oversample * region.width * region.height) as u64,
+            cells_skipped: 0,
+        };
+        Ok(Frame { image, region, full_width: w, full_height: h, stats, profile: None })
+    }
 }

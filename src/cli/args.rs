@@ -3,7 +3,7 @@
 use super::{CliError, CliResult};
 use clap::{Args, ValueEnum};
 use ocray::correction::Correction;
-use ocray::render::{RenderParams, View};
+use ocray::render::{Camera, RenderParams, View, ViewSpec};
 use ocray::tf::{self, TransferFunction};
 use ocray::volume::{self, phantom, DType, Endian, LoadOptions, Volume};
 use std::path::{Path, PathBuf};
@@ -125,9 +125,30 @@ pub struct RenderOpts {
     /// Empty-space skipping (never changes the image).
     #[arg(long, value_enum, default_value = "on")]
     pub skipping: OnOff,
-    /// View direction: +z|-z|+x|-x|+y|-y.
-    #[arg(long, default_value = "+z", allow_hyphen_values = true)]
-    pub view: String,
+    /// Axis view: +z|-z|+x|-x|+y|-y (default +z).
+    #[arg(long, allow_hyphen_values = true)]
+    pub view: Option<String>,
+    /// Any view direction, physical space (SPEC 7), e.g. 1,0.6,2 or --view-dir=-1,0.2,0.3.
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub view_dir: Option<String>,
+    /// View direction by azimuth, degrees from +x toward +y (with --elevation).
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub azimuth: Option<f64>,
+    /// View direction by elevation, degrees toward +z: d = (cos E cos A, cos E sin A, sin E).
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub elevation: Option<f64>,
+    /// Image up vector (default: SPEC 7's, the axis before the principal one).
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub up: Option<String>,
+    /// Image size in pixels (keeps the pixel spacing and the centre).
+    #[arg(long, value_name = "W,H")]
+    pub size: Option<String>,
+    /// Pixel spacing, physical units (default: the lattice spacing along the image axes).
+    #[arg(long, value_name = "D")]
+    pub pixel_spacing: Option<f64>,
+    /// Physical length over which a TF opacity applies (default: the principal axis's spacing).
+    #[arg(long, value_name = "U")]
+    pub opacity_unit_distance: Option<f64>,
     /// Background colour, three numbers in [0, 1].
     #[arg(long, value_name = "R,G,B", default_value = "0,0,0")]
     pub background: String,
@@ -154,7 +175,7 @@ impl RenderOpts {
             Some(c) => c.parse::<Correction>().map_err(CliError::input)?,
             None => default_mode,
         };
-        let view = self.view.parse::<View>().map_err(CliError::input)?;
+        let view = self.view_spec()?;
         let background = parse_rgb(&self.background)?;
         if let Some(t) = self.threads {
             if !(1..=MAX_THREADS).contains(&t) {
@@ -178,6 +199,68 @@ impl RenderOpts {
             threads: self.threads,
             ..RenderParams::default()
         })
+    }
+
+    /// The view from `--view`, `--view-dir` or the angles, and the camera
+    /// options.
+    pub fn view_spec(&self) -> CliResult<ViewSpec> {
+        let angles = self.azimuth.is_some() || self.elevation.is_some();
+        if self.view.is_some() && (self.view_dir.is_some() || angles) {
+            return Err(CliError::input("--view cannot be combined with --view-dir or --azimuth/--elevation"));
+        }
+        if self.view_dir.is_some() && angles {
+            return Err(CliError::input("--view-dir cannot be combined with --azimuth/--elevation"));
+        }
+        let up = self.up.as_deref().map(|t| parse_vec3("--up", t)).transpose()?;
+        let dir = if let Some(t) = &self.view_dir {
+            let d = parse_vec3("--view-dir", t)?;
+            if d.iter().all(|&c| c == 0.0) {
+                return Err(CliError::input(format!("--view-dir '{t}': the direction must not be zero")));
+            }
+            Some(d)
+        } else if angles {
+            let (a, e) = (self.azimuth.unwrap_or(0.0), self.elevation.unwrap_or(0.0));
+            if !a.is_finite() || !e.is_finite() || !(-90.0..=90.0).contains(&e) {
+                return Err(CliError::input(format!(
+                    "--azimuth {a} --elevation {e}: angles must be finite, elevation within [-90, 90]"
+                )));
+            }
+            if e.abs() == 90.0 && up.is_none() {
+                return Err(CliError::input(format!("--elevation {e} looks along z: give an --up")));
+            }
+            let mut d = Camera::direction_of_angles(a, e);
+            if e.abs() == 90.0 {
+                d = [0.0, 0.0, e.signum()];
+            }
+            Some(d)
+        } else {
+            None
+        };
+        let size = self.size.as_deref().map(parse_size).transpose()?;
+        for (name, v) in
+            [("--pixel-spacing", self.pixel_spacing), ("--opacity-unit-distance", self.opacity_unit_distance)]
+        {
+            if let Some(v) = v {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(CliError::input(format!("{name} {v}: must be a positive number")));
+                }
+            }
+        }
+        let axis = self.view.as_deref().unwrap_or("+z").parse::<View>().map_err(CliError::input)?;
+        let camera_options =
+            up.is_some() || size.is_some() || self.pixel_spacing.is_some() || self.opacity_unit_distance.is_some();
+        if dir.is_none() && !camera_options {
+            return Ok(ViewSpec::Axis(axis));
+        }
+        // With camera options, an axis view means exactly --view-dir ±e_a.
+        let dir = dir.unwrap_or_else(|| Camera::of_view(axis).dir);
+        Ok(ViewSpec::Oblique(Camera {
+            dir,
+            up,
+            size,
+            pixel_spacing: self.pixel_spacing,
+            unit_distance: self.opacity_unit_distance,
+        }))
     }
 
     /// The transfer function for `vol` (ParaView files map data values
@@ -244,6 +327,7 @@ pub fn render_failure(e: ocray::render::RenderError) -> CliError {
 pub fn make_backend(name: &str, gpu: &GpuArgs) -> CliResult<Box<dyn ocray::render::Backend>> {
     match name {
         "cpu" => Ok(Box::new(ocray::cpu::CpuBackend::new())),
+        "reference" => Ok(Box::new(ocray::reference::ReferenceBackend)),
         "vulkan" => {
             let mode = match gpu.gpu_mode.as_deref() {
                 None => ocray::gpu::GpuMode::Auto,
@@ -267,8 +351,38 @@ pub fn make_backend(name: &str, gpu: &GpuArgs) -> CliResult<Box<dyn ocray::rende
             }
             Ok(Box::new(b))
         }
-        other => Err(CliError::input(format!("unknown backend '{other}': use cpu or vulkan"))),
+        other => Err(CliError::input(format!("unknown backend '{other}': use cpu, vulkan or reference"))),
     }
+}
+
+/// Parses `X,Y,Z` (finite numbers) for option `name`.
+pub fn parse_vec3(name: &str, text: &str) -> CliResult<[f64; 3]> {
+    let bad = || CliError::input(format!("{name} '{text}': expected X,Y,Z, three finite numbers"));
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != 3 {
+        return Err(bad());
+    }
+    let mut out = [0.0f64; 3];
+    for (o, p) in out.iter_mut().zip(parts) {
+        let v: f64 = p.parse().map_err(|_| bad())?;
+        if !v.is_finite() {
+            return Err(bad());
+        }
+        *o = v;
+    }
+    Ok(out)
+}
+
+/// Parses `W,H` (positive pixel counts) for `--size`.
+pub fn parse_size(text: &str) -> CliResult<(usize, usize)> {
+    let bad = || CliError::input(format!("--size '{text}': expected W,H, two positive whole numbers"));
+    let (w, h) = text.split_once(',').ok_or_else(bad)?;
+    let w: usize = w.trim().parse().map_err(|_| bad())?;
+    let h: usize = h.trim().parse().map_err(|_| bad())?;
+    if w == 0 || h == 0 {
+        return Err(bad());
+    }
+    Ok((w, h))
 }
 
 /// Parses `R,G,B` with each in [0, 1].

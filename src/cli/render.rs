@@ -84,7 +84,7 @@ pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
             "shading": params.shading,
             "ert": params.ert,
             "skipping": params.skipping,
-            "view": params.view.name(),
+            "view": params.view.to_string(),
             "background": params.background,
             "backend": backend.name(),
             "threads": params.threads,

@@ -19,11 +19,37 @@ pub(super) fn shade(
 ) {
     // Pick the power function outside the loop: inside, a vectorised loop
     // would evaluate both branches and call powf for every sample.
+    // The headlight is the depth axis: |n·l| = |g_depth| / |g|.
+    let dot = |_: f32, _: f32, gz: f32| gz.abs();
     if ph.shininess == 20.0 {
-        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| pow_shininess(d, 20.0));
+        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| pow_shininess(d, 20.0), dot);
     } else {
         let e = ph.shininess;
-        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| d.powf(e));
+        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| d.powf(e), dot);
+    }
+}
+
+/// Blinn-Phong on every sample with the headlight along the unit vector
+/// `l` (gradients in the same components as `l`): oblique views.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub(super) fn shade_light(
+    n: usize,
+    rays: usize,
+    g0: &[Vec<f32>; 3],
+    g1: &[Vec<f32>; 3],
+    l: [f32; 3],
+    ph: &Phong,
+    sr: &mut [f32],
+    sg: &mut [f32],
+    sb: &mut [f32],
+) {
+    let dot = move |gx: f32, gy: f32, gz: f32| gx.mul_add(l[0], gy.mul_add(l[1], gz * l[2])).abs();
+    if ph.shininess == 20.0 {
+        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| pow_shininess(d, 20.0), dot);
+    } else {
+        let e = ph.shininess;
+        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| d.powf(e), dot);
     }
 }
 
@@ -39,6 +65,7 @@ fn shade_with(
     sg: &mut [f32],
     sb: &mut [f32],
     pow: impl Fn(f32) -> f32,
+    dot: impl Fn(f32, f32, f32) -> f32,
 ) {
     let flat = ph.ka + ph.kd;
     let (g0x, g0y, g0z) = (&g0[0][..rays], &g0[1][..rays], &g0[2][..rays]);
@@ -52,7 +79,7 @@ fn shade_with(
             let gy = w.mul_add(g1y[i] - g0y[i], g0y[i]);
             let gz = w.mul_add(g1z[i] - g0z[i], g0z[i]);
             let len = (gx * gx + gy * gy + gz * gz).sqrt();
-            let d = (gz.abs() / len).min(1.0);
+            let d = (dot(gx, gy, gz) / len).min(1.0);
             let (diff, spec) =
                 if len < FLAT_GRADIENT { (flat, 0.0) } else { (ph.kd.mul_add(d, ph.ka), ph.ks * pow(d)) };
             r[i] = r[i].mul_add(diff, spec);

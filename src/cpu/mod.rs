@@ -10,6 +10,7 @@
 
 mod classify;
 mod kernels;
+mod oblique;
 mod scratch;
 mod tile;
 
@@ -17,7 +18,7 @@ pub use classify::{CellTable, IntTable, TfSegments, MAX_CELL_SPAN, MAX_TABLE};
 
 use crate::correction::Correction;
 use crate::image::Image;
-use crate::render::{Backend, Frame, Normalise, Region, RenderError, RenderParams, Stats, ViewGeometry};
+use crate::render::{Backend, Frame, Normalise, Oblique, Region, RenderError, RenderParams, Setup, Stats};
 use crate::tf::TransferFunction;
 use crate::volume::{Scaling, Volume, Voxels};
 use rayon::prelude::*;
@@ -122,10 +123,31 @@ impl Backend for CpuBackend {
     }
 
     fn render(&mut self, vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Result<Frame, RenderError> {
+        let setup = p.setup(vol)?;
+        self.render_with(vol, tf, p, &setup)
+    }
+}
+
+impl CpuBackend {
+    /// Renders with a prepared set-up (`render` prepares it with
+    /// [`crate::render::prepare`]; tests pass
+    /// [`crate::render::camera::prepare_general`]'s to force the oblique
+    /// march on an axis camera).
+    pub fn render_with(
+        &mut self,
+        vol: &Volume,
+        tf: &TransferFunction,
+        p: &RenderParams,
+        setup: &Setup,
+    ) -> Result<Frame, RenderError> {
         let start = Instant::now();
-        let (full_w, full_h) = p.validate(vol)?;
-        let region = p.region_or_full(vol);
-        let geo = ViewGeometry::new(p.view, vol.dims(), vol.spacing());
+        p.validate(vol)?;
+        let (full_w, full_h) = setup.image_size();
+        let region = p.region.unwrap_or(Region { x: 0, y: 0, width: full_w, height: full_h });
+        let geo = match setup {
+            Setup::Axis(g) => *g,
+            Setup::Oblique(o) => return self.render_oblique(vol, tf, p, o, region, start),
+        };
         let (lo, hi) = p.lo_hi(vol);
         let norm = Normalise { lo, hi };
         let n = p.oversample;
@@ -174,23 +196,64 @@ impl Backend for CpuBackend {
                 .collect()
         });
 
-        let mut image = Image::new(region.width, region.height);
-        let mut skipped = 0;
-        for (t, (px, sk)) in tiles.iter().zip(results) {
-            skipped += sk;
-            for row in 0..t.height {
-                let dst = (t.y - region.y + row) * region.width + (t.x - region.x);
-                image.pixels[dst..dst + t.width].copy_from_slice(&px[row * t.width..(row + 1) * t.width]);
-            }
-        }
-        let cells = geo.depth.len.saturating_sub(1) as u64;
-        let stats = Stats {
-            seconds: start.elapsed().as_secs_f64(),
-            samples: cells * n as u64 * (region.width * region.height) as u64,
-            cells_skipped: skipped,
-        };
-        Ok(Frame { image, region, full_width: full_w, full_height: full_h, stats, profile: None })
+        Ok(assemble(region, &tiles, results, geo.depth.len, n, (full_w, full_h), start))
     }
+
+    /// The oblique march (SPEC 7) over `region`'s tiles.
+    fn render_oblique(
+        &mut self,
+        vol: &Volume,
+        tf: &TransferFunction,
+        p: &RenderParams,
+        o: &Oblique,
+        region: Region,
+        start: Instant,
+    ) -> Result<Frame, RenderError> {
+        let (lo, hi) = p.lo_hi(vol);
+        let job = oblique::ObliqueJob::new(vol, tf, p, o, Normalise { lo, hi });
+        let tiles = tiles_of(region);
+        let pool = self.pool(p.threads)?;
+        let results: Vec<(Vec<[f32; 4]>, u64)> = pool.install(|| {
+            tiles
+                .par_iter()
+                .map_init(oblique::ObliqueScratch::default, |sc, t| match vol.voxels() {
+                    Voxels::U8(v) => job.run(v, *t, sc),
+                    Voxels::U16(v) => job.run(v, *t, sc),
+                    Voxels::I16(v) => job.run(v, *t, sc),
+                    Voxels::F32(v) => job.run(v, *t, sc),
+                })
+                .collect()
+        });
+        Ok(assemble(region, &tiles, results, o.slices(), p.oversample, (o.width, o.height), start))
+    }
+}
+
+/// Puts the tiles' pixels together into the region's frame.
+fn assemble(
+    region: Region,
+    tiles: &[Region],
+    results: Vec<(Vec<[f32; 4]>, u64)>,
+    slices: usize,
+    n: usize,
+    (full_width, full_height): (usize, usize),
+    start: Instant,
+) -> Frame {
+    let mut image = Image::new(region.width, region.height);
+    let mut skipped = 0;
+    for (t, (px, sk)) in tiles.iter().zip(results) {
+        skipped += sk;
+        for row in 0..t.height {
+            let dst = (t.y - region.y + row) * region.width + (t.x - region.x);
+            image.pixels[dst..dst + t.width].copy_from_slice(&px[row * t.width..(row + 1) * t.width]);
+        }
+    }
+    let cells = slices.saturating_sub(1) as u64;
+    let stats = Stats {
+        seconds: start.elapsed().as_secs_f64(),
+        samples: cells * n as u64 * (region.width * region.height) as u64,
+        cells_skipped: skipped,
+    };
+    Frame { image, region, full_width, full_height, stats, profile: None }
 }
 
 /// Splits a region into tiles of at most [`TILE`].

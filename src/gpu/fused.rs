@@ -12,7 +12,7 @@ use super::query::Timestamps;
 use super::{shaders, DeviceChoice, GpuError};
 use crate::correction::Correction;
 use crate::profile::{Event, Profile};
-use crate::render::{Backend, Frame, RenderError, RenderParams, Stats, ViewGeometry};
+use crate::render::{Backend, Frame, RenderError, RenderParams, Stats};
 use crate::tf::TransferFunction;
 use crate::volume::{Volume, Voxels};
 use ash::vk;
@@ -169,7 +169,12 @@ impl VulkanBackend {
             )));
         }
         let region = p.region_or_full(vol);
-        let geo = ViewGeometry::new(p.view, vol.dims(), vol.spacing());
+        let geo = match p.setup(vol)? {
+            crate::render::Setup::Axis(g) => g,
+            crate::render::Setup::Oblique(_) => {
+                return Err(RenderError::Params("oblique views are not on the Vulkan backend yet".into()))
+            }
+        };
         if vol.len() >= i32::MAX as usize {
             return Err(RenderError::Params(format!("{} voxels are too many for the fused path", vol.len())));
         }

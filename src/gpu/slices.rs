@@ -187,7 +187,12 @@ impl VulkanBackend {
         let gpu = |e: GpuError| RenderError::Backend(e.to_string());
         let (full_w, full_h) = p.validate(vol)?;
         let region = p.region_or_full(vol);
-        let geo = ViewGeometry::new(p.view, vol.dims(), vol.spacing());
+        let geo = match p.setup(vol)? {
+            crate::render::Setup::Axis(g) => g,
+            crate::render::Setup::Oblique(_) => {
+                return Err(RenderError::Params("oblique views are not on the Vulkan backend yet".into()))
+            }
+        };
         let depth = geo.depth.len;
         let cells = depth.saturating_sub(1);
         let plan = Plan::new(vol, &geo, region, p);

@@ -1,0 +1,13 @@
+//! The one interface every backend implements.
+
+use super::{Frame, RenderError, RenderParams};
+use crate::tf::TransferFunction;
+use crate::volume::Volume;
+
+/// One interface for every backend (CPU, Vulkan, cluster).
+pub trait Backend {
+    /// A short name (`cpu`, `vulkan`).
+    fn name(&self) -> &str;
+    /// Renders `params.region` (or the whole image) of `vol` through `tf`.
+    fn render(&mut self, vol: &Volume, tf: &TransferFunction, params: &RenderParams) -> Result<Frame, RenderError>;
+}

@@ -1,0 +1,15 @@
+//! What every backend renders: the parameters, the view set-up (SPEC 3's
+//! axis views and SPEC 7's cameras), image regions, the frame, and the
+//! backend trait.
+
+mod backend;
+pub mod camera;
+mod frame;
+mod params;
+mod view;
+
+pub use backend::Backend;
+pub use camera::{prepare, Camera, Oblique, Setup, ViewSpec};
+pub use frame::{Frame, Stats};
+pub use params::{Normalise, Region, RenderError, RenderParams, ERT_THRESHOLD};
+pub use view::{AxisMap, View, ViewGeometry};

@@ -1,0 +1,175 @@
+//! What a frame is rendered with: the parameters, regions, normalisation
+//! and the render errors.
+
+use super::camera::{prepare, Setup, ViewSpec};
+use super::view::View;
+use crate::correction::Correction;
+use crate::shading::Phong;
+use crate::volume::Volume;
+
+/// A rectangle of the image (the unit of work for threads and ranks).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Region {
+    /// First column.
+    pub x: usize,
+    /// First row.
+    pub y: usize,
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+}
+
+/// Everything a backend needs besides the volume and the TF.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderParams {
+    /// Samples per cell, N ≥ 1.
+    pub oversample: usize,
+    /// Opacity correction mode.
+    pub correction: Correction,
+    /// Blinn-Phong shading on or off.
+    pub shading: bool,
+    /// Shading coefficients.
+    pub phong: Phong,
+    /// Early ray termination (T < 1e-4).
+    pub ert: bool,
+    /// Empty-space skipping (never changes the image).
+    pub skipping: bool,
+    /// The view: an axis view or a camera.
+    pub view: ViewSpec,
+    /// Background colour.
+    pub background: [f32; 3],
+    /// Normalisation override: the value mapped to s = 0.
+    pub lo: Option<f64>,
+    /// Normalisation override: the value mapped to s = 1.
+    pub hi: Option<f64>,
+    /// The part of the image to render; `None` for all of it.
+    pub region: Option<Region>,
+    /// Worker threads; `None` for all cores.
+    pub threads: Option<usize>,
+}
+
+impl Default for RenderParams {
+    fn default() -> RenderParams {
+        RenderParams {
+            oversample: 1,
+            correction: Correction::Ctf,
+            shading: true,
+            phong: Phong::default(),
+            ert: true,
+            skipping: true,
+            view: ViewSpec::Axis(View::PosZ),
+            background: [0.0; 3],
+            lo: None,
+            hi: None,
+            region: None,
+            threads: None,
+        }
+    }
+}
+
+/// Most pixels an image may have (16 bytes each while rendering).
+pub const MAX_PIXELS: usize = 1 << 28;
+
+/// Early ray termination threshold on the transparency (SPEC 6).
+pub const ERT_THRESHOLD: f32 = 1e-4;
+
+/// Render errors (bad parameters; a backend's own failures).
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    /// A parameter is out of range.
+    #[error("{0}")]
+    Params(String),
+    /// A backend failed.
+    #[error("{0}")]
+    Backend(String),
+}
+
+impl RenderParams {
+    /// Checks the parameters against the volume; returns the image size.
+    pub fn validate(&self, vol: &Volume) -> Result<(usize, usize), RenderError> {
+        if self.oversample == 0 {
+            return Err(RenderError::Params("oversampling N must be at least 1, got 0".into()));
+        }
+        if self.oversample > 4096 {
+            return Err(RenderError::Params(format!(
+                "oversampling N = {} is too large (at most 4096)",
+                self.oversample
+            )));
+        }
+        for v in [self.lo, self.hi].into_iter().flatten() {
+            if !v.is_finite() {
+                return Err(RenderError::Params(format!("--lo/--hi must be finite, got {v}")));
+            }
+        }
+        if self.background.iter().any(|c| !c.is_finite()) {
+            return Err(RenderError::Params("background must be finite".into()));
+        }
+        let (w, h) = prepare(vol, self)?.image_size();
+        if w.saturating_mul(h) > MAX_PIXELS {
+            return Err(RenderError::Params(format!(
+                "a {w}x{h} image is too large (at most {MAX_PIXELS} pixels); choose a larger pixel spacing or a smaller size"
+            )));
+        }
+        if let Some(r) = self.region {
+            if r.width == 0 || r.height == 0 || r.x + r.width > w || r.y + r.height > h {
+                return Err(RenderError::Params(format!(
+                    "region {}x{}+{}+{} lies outside the {w}x{h} image",
+                    r.width, r.height, r.x, r.y
+                )));
+            }
+        }
+        Ok((w, h))
+    }
+
+    /// Checks the parameters and prepares the view (SPEC 3 or 7).
+    pub fn setup(&self, vol: &Volume) -> Result<Setup, RenderError> {
+        self.validate(vol)?;
+        prepare(vol, self)
+    }
+
+    /// `(lo, hi)` in effect for `vol` (SPEC 1 defaults, user overrides).
+    pub fn lo_hi(&self, vol: &Volume) -> (f64, f64) {
+        let (dlo, dhi) = vol.default_lo_hi();
+        (self.lo.unwrap_or(dlo), self.hi.unwrap_or(dhi))
+    }
+
+    /// The region to render (the whole image by default).
+    pub fn region_or_full(&self, vol: &Volume) -> Region {
+        let (w, h) = prepare(vol, self).map(|s| s.image_size()).unwrap_or((0, 0));
+        self.region.unwrap_or(Region { x: 0, y: 0, width: w, height: h })
+    }
+}
+
+/// SPEC 1's normalisation as an affine map plus the `hi == lo` step:
+/// `s = clamp(scale·v + offset, 0, 1)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Normalise {
+    /// `lo`.
+    pub lo: f64,
+    /// `hi`.
+    pub hi: f64,
+}
+
+impl Normalise {
+    /// Unclamped `(v - lo) / (hi - lo)`; for `hi == lo` a step at `lo`
+    /// (values above map to +1 or more, the rest to 0 or less).
+    #[inline]
+    pub fn unclamped_f64(&self, v: f64) -> f64 {
+        if self.hi == self.lo {
+            if v > self.lo {
+                1.0
+            } else {
+                0.0
+            }
+        } else {
+            (v - self.lo) / (self.hi - self.lo)
+        }
+    }
+
+    /// Clamped normalised scalar, f64.
+    #[inline]
+    pub fn s_f64(&self, v: f64) -> f64 {
+        self.unclamped_f64(v).clamp(0.0, 1.0)
+    }
+}
