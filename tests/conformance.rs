@@ -1,4 +1,5 @@
-//! Every conformance case of `../shared/conformance/` on the CPU backend.
+//! Every conformance case of `../shared/conformance/` (axis and oblique)
+//! on the CPU backend and the f64 reference.
 
 mod common;
 
@@ -7,4 +8,14 @@ use ocray::cpu::CpuBackend;
 #[test]
 fn all_conformance_cases_pass_on_cpu() {
     common::assert_conformance(&mut CpuBackend::new());
+}
+
+#[test]
+fn all_oblique_conformance_cases_pass_on_cpu() {
+    common::assert_oblique_conformance(&mut CpuBackend::new());
+}
+
+#[test]
+fn all_oblique_conformance_cases_pass_on_the_f64_reference() {
+    common::assert_oblique_conformance(&mut ocray::reference::ReferenceBackend);
 }

@@ -4,11 +4,24 @@ use ocray::conformance::{load_cases, run_case};
 use ocray::render::Backend;
 use std::path::Path;
 
-/// Runs every conformance case on `backend`; panics listing the failures.
+/// Runs every axis conformance case on `backend`; panics listing the
+/// failures.
+#[allow(dead_code)]
 pub fn assert_conformance(backend: &mut dyn Backend) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/conformance/cases.json");
+    assert_suite(backend, "cases.json", 93);
+}
+
+/// Runs every oblique conformance case (SPEC 7) on `backend`.
+#[allow(dead_code)]
+pub fn assert_oblique_conformance(backend: &mut dyn Backend) {
+    assert_suite(backend, "oblique/cases.json", 25);
+}
+
+/// Runs the suite `../shared/conformance/<suite>` (`count` cases).
+fn assert_suite(backend: &mut dyn Backend, suite: &str, count: usize) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/conformance").join(suite);
     let (base, cases) = load_cases(&path).expect("the conformance suite in ../shared");
-    assert_eq!(cases.len(), 93);
+    assert_eq!(cases.len(), count);
     let mut failed = vec![];
     for case in &cases {
         let r = run_case(backend, &base, case);
