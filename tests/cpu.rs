@@ -77,7 +77,7 @@ fn cpu_matches_f64_reference_all_types_modes_views() {
                         correction: mode,
                         shading,
                         ert: false,
-                        view,
+                        view: view.into(),
                         ..Default::default()
                     };
                     let got = be.render(&vol, &tf, &p).unwrap();
