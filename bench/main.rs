@@ -7,8 +7,8 @@ use ocray::correction::Correction;
 use ocray::cpu::CpuBackend;
 use ocray::gpu::{DeviceChoice, GpuMode, VulkanBackend};
 use ocray::image::Image;
-use ocray::reference::render_f64;
-use ocray::render::{Backend, Frame, RenderParams, View};
+use ocray::reference::{render_f64, render_f64_region};
+use ocray::render::{Backend, Camera, Frame, RenderParams, View, ViewSpec};
 use ocray::tf::{self, ControlPoint, TransferFunction};
 use ocray::volume::{self, LoadOptions, Volume, Voxel, Voxels};
 use rayon::prelude::*;
@@ -104,6 +104,9 @@ struct Args {
     /// Vulkan pipeline: fused or slices.
     #[arg(long, default_value = "fused")]
     gpu_mode: String,
+    /// Oblique view direction X,Y,Z (SPEC 7); default the +z axis view.
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    view_dir: Option<String>,
     /// The `shared/` folder holding data/, conformance/ and peers/.
     #[arg(long, default_value = "../shared")]
     shared: PathBuf,
@@ -231,6 +234,48 @@ fn check(vol: &Volume, tf: &TransferFunction, p: &RenderParams, frame: &Frame, c
     (mx, mean, cw * ch, t0.elapsed().as_secs_f64())
 }
 
+/// [`check`] for any view: the f64 reference on the central `crop`×`crop`
+/// rays of the image (a region), in parallel row bands.
+fn check_region(
+    vol: &Volume,
+    tf: &TransferFunction,
+    p: &RenderParams,
+    frame: &Frame,
+    crop: usize,
+) -> (f64, f64, usize, f64) {
+    let t0 = Instant::now();
+    let (w, h) = (frame.full_width, frame.full_height);
+    let (cw, ch) = if crop == 0 { (w, h) } else { (crop.min(w), crop.min(h)) };
+    let (cx0, cy0) = ((w - cw) / 2, (h - ch) / 2);
+    let band = 4usize;
+    let bands: Vec<usize> = (cy0..cy0 + ch).step_by(band).collect();
+    let errs: Vec<(f64, f64)> = bands
+        .par_iter()
+        .map(|&by0| {
+            let bh = band.min(cy0 + ch - by0);
+            let mut rp = p.clone();
+            rp.region = Some(ocray::render::Region { x: cx0, y: by0, width: cw, height: bh });
+            let img = render_f64_region(vol, tf, &rp).expect("reference renders");
+            let (mut mx, mut sum) = (0.0f64, 0.0f64);
+            for r in 0..bh {
+                for c in 0..cw {
+                    let a = frame.image.pixels[(by0 + r) * frame.image.width + cx0 + c];
+                    let b = img.pixels[r * cw + c];
+                    for k in 0..4 {
+                        let d = (a[k] as f64 - b[k] as f64).abs();
+                        mx = mx.max(d);
+                        sum += d;
+                    }
+                }
+            }
+            (mx, sum)
+        })
+        .collect();
+    let mx = errs.iter().map(|e| e.0).fold(0.0, f64::max);
+    let mean = errs.iter().map(|e| e.1).sum::<f64>() / (4 * cw * ch) as f64;
+    (mx, mean, cw * ch, t0.elapsed().as_secs_f64())
+}
+
 /// SPEC 9's tolerance against the f64 evaluation: 1e-5 (2e-5 for `ctf`),
 /// plus `1e-4 · max|C|` with early ray termination on (max|C| taken over
 /// the TF's colour control points).
@@ -301,6 +346,20 @@ fn run(a: &Args) -> Result<(), String> {
     }
     let threads = a.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
     let rss_start = proc_status("VmRSS:");
+    let view: ViewSpec = match &a.view_dir {
+        None => View::PosZ.into(),
+        Some(t) => {
+            let d: Vec<f64> = t
+                .split(',')
+                .map(|x| x.trim().parse::<f64>())
+                .collect::<Result<_, _>>()
+                .map_err(|_| format!("--view-dir '{t}': expected X,Y,Z"))?;
+            if d.len() != 3 {
+                return Err(format!("--view-dir '{t}': expected X,Y,Z"));
+            }
+            Camera::new([d[0], d[1], d[2]]).into()
+        }
+    };
 
     if !a.json {
         println!(
@@ -334,7 +393,7 @@ fn run(a: &Args) -> Result<(), String> {
                         shading: sh.get(),
                         ert: a.ert.get(),
                         skipping: a.skipping.get(),
-                        view: View::PosZ.into(),
+                        view: view.clone(),
                         threads: a.threads,
                         ..RenderParams::default()
                     };
@@ -350,9 +409,13 @@ fn run(a: &Args) -> Result<(), String> {
                     let med = median(&times);
                     let min = times.iter().cloned().fold(f64::INFINITY, f64::min);
                     let samples = last.stats.samples;
-                    let cells_total = (z.saturating_sub(1) * x * y) as u64;
+                    let cells_total = samples / n as u64;
                     let skip_pct = 100.0 * last.stats.cells_skipped as f64 / cells_total.max(1) as f64;
-                    let chk = if a.check && !a.peak_mem { Some(check(&vol, &tf, &p, &last, a.crop)) } else { None };
+                    let chk = match (a.check && !a.peak_mem, &view) {
+                        (false, _) => None,
+                        (true, ViewSpec::Axis(_)) => Some(check(&vol, &tf, &p, &last, a.crop)),
+                        (true, ViewSpec::Oblique(_)) => Some(check_region(&vol, &tf, &p, &last, a.crop)),
+                    };
                     if a.json {
                         let mut o = serde_json::json!({
                             "renderer": renderer,
@@ -366,7 +429,7 @@ fn run(a: &Args) -> Result<(), String> {
                             "shading": if sh.get() { "on" } else { "off" },
                             "ert": a.ert.get(),
                             "skipping": a.skipping.get(),
-                            "view": "+z",
+                            "view": view.to_string(),
                             "threads": threads,
                             "frames": a.frames,
                             "s_per_frame": med,

@@ -332,14 +332,14 @@ pub fn classic_fast(alpha: f32, exponent: f32) -> f32 {
 /// Newton steps the batched exact CTF solver takes from the quadratic fit.
 const BATCH_STEPS: usize = 3;
 
-/// The exact CTF factor (L = 1) of many cells at once, f32: `alphas` holds
+/// The exact CTF factor (cell length `l` in units) of many cells at once, f32: `alphas` holds
 /// the cells' opacities sample-major (`alphas[j·rays + i]` is sample j of
 /// cell i), `out[i]` receives cell i's `p`. Newton on the log form from the
 /// quadratic fit, a fixed number of steps across all cells so the loops
 /// vectorise; a cell that has not converged to f32 resolution by then (or
 /// left its bracket) is solved again by the safeguarded [`ctf_p_f32`].
 /// `scratch` needs `4·rays` values.
-pub fn ctf_p_f32_batch(alphas: &[f32], n: usize, out: &mut [f32], scratch: &mut [f32]) {
+pub fn ctf_p_f32_batch(alphas: &[f32], n: usize, l: f32, out: &mut [f32], scratch: &mut [f32]) {
     let rays = out.len();
     let a = &alphas[..n * rays];
     let (v, rest) = scratch.split_at_mut(rays);
@@ -364,12 +364,13 @@ pub fn ctf_p_f32_batch(alphas: &[f32], n: usize, out: &mut [f32], scratch: &mut 
         for i in 0..rays {
             let amax = upper[i];
             upper[i] = 1.0 / amax;
-            let big_a = a1[i];
+            // A = 1 - (1 - α_1)^L (α_1 itself for L = 1, bit for bit).
+            let big_a = if l == 1.0 { a1[i] } else { classic_fast(a1[i], l) };
             let disc = e1[i] * e1[i] - 4.0 * e2[i] * big_a;
             let q = if disc < 0.0 { e1[i] / (2.0 * e2[i]) } else { 2.0 * big_a / (e1[i] + disc.sqrt()) };
             let first = (big_a / e1[i]).min(upper[i]);
             out[i] = if q > 0.0 && q < upper[i] { q } else { first };
-            target[i] = log1p_fast(-big_a);
+            target[i] = if l == 1.0 { log1p_fast(-a1[i]) } else { l * log1p_fast(-a1[i]) };
         }
     }
     for step in 0..BATCH_STEPS {
@@ -403,7 +404,7 @@ pub fn ctf_p_f32_batch(alphas: &[f32], n: usize, out: &mut [f32], scratch: &mut 
             for j in 0..n {
                 cell[j] = a[j * rays + i];
             }
-            out[i] = ctf_p_f32(&cell, 1.0);
+            out[i] = ctf_p_f32(&cell, l);
         }
     }
 }
@@ -689,7 +690,7 @@ mod tests {
             }
             let mut out = vec![0.0f32; rays];
             let mut scratch = vec![0.0f32; 4 * rays];
-            ctf_p_f32_batch(&a, n, &mut out, &mut scratch);
+            ctf_p_f32_batch(&a, n, 1.0, &mut out, &mut scratch);
             for (i, c) in cells.iter().enumerate() {
                 let c64: Vec<f64> = (0..n).map(|j| a[j * rays + i] as f64).collect();
                 let p64 = ctf_p_f64(&c64, 1.0);

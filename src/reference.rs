@@ -16,10 +16,30 @@ use crate::volume::Volume;
 
 /// Renders the whole image (the region is ignored) in f64.
 pub fn render_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Result<Image, RenderError> {
+    let mut full = p.clone();
+    full.region = None;
+    render_f64_region(vol, tf, &full)
+}
+
+/// Renders `p.region` (or the whole image) in f64; oblique views evaluate
+/// only the region's rays.
+pub fn render_f64_region(vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Result<Image, RenderError> {
     p.validate(vol)?;
-    match prepare_general(vol, p)? {
-        Setup::Axis(geo) => Ok(axis_f64(vol, tf, p, &geo)),
-        Setup::Oblique(o) => Ok(oblique_f64(vol, tf, p, &o)),
+    let setup = prepare_general(vol, p)?;
+    let (w, h) = setup.image_size();
+    let region = p.region.unwrap_or(Region { x: 0, y: 0, width: w, height: h });
+    match setup {
+        Setup::Axis(geo) => {
+            let full = axis_f64(vol, tf, p, &geo);
+            let mut image = Image::new(region.width, region.height);
+            for row in 0..region.height {
+                let src = (region.y + row) * w + region.x;
+                image.pixels[row * region.width..(row + 1) * region.width]
+                    .copy_from_slice(&full.pixels[src..src + region.width]);
+            }
+            Ok(image)
+        }
+        Setup::Oblique(o) => Ok(oblique_f64(vol, tf, p, &o, region)),
     }
 }
 
@@ -96,7 +116,7 @@ fn axis_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams, geo: &ViewGeo
 
 /// SPEC 7: per ray, the crossings of every slice, bilinear taps, samples
 /// between consecutive slices, `L` and the light along `d`.
-fn oblique_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams, o: &Oblique) -> Image {
+fn oblique_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams, o: &Oblique, region: Region) -> Image {
     let (lo, hi) = p.lo_hi(vol);
     let norm = Normalise { lo, hi };
     let dims = vol.dims();
@@ -153,11 +173,11 @@ fn oblique_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams, o: &Obliqu
         Some((value, g))
     };
     let light = o.dir.to_array();
-    let mut img = Image::new(o.width, o.height);
+    let mut img = Image::new(region.width, region.height);
     let mut alphas = vec![0.0f64; n];
     let mut cols = vec![[0.0f64; 3]; n];
-    for j in 0..o.height {
-        for i in 0..o.width {
+    for j in region.y..region.y + region.height {
+        for i in region.x..region.x + region.width {
             let (mut acc, mut t) = ([0.0f64; 3], 1.0f64);
             'cells: for k in 0..o.slices().saturating_sub(1) {
                 let (m0, m1) = (o.plane(k), o.plane(k + 1));
@@ -189,7 +209,8 @@ fn oblique_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams, o: &Obliqu
                     t *= 1.0 - alphas[q];
                 }
             }
-            img.pixels[j * o.width + i] = [acc[0] as f32, acc[1] as f32, acc[2] as f32, (1.0 - t) as f32];
+            img.pixels[(j - region.y) * region.width + (i - region.x)] =
+                [acc[0] as f32, acc[1] as f32, acc[2] as f32, (1.0 - t) as f32];
         }
     }
     img
@@ -209,14 +230,8 @@ impl Backend for ReferenceBackend {
         let start = std::time::Instant::now();
         let setup = p.setup(vol)?;
         let (w, h) = setup.image_size();
-        let full = render_f64(vol, tf, p)?;
+        let image = render_f64_region(vol, tf, p)?;
         let region = p.region.unwrap_or(Region { x: 0, y: 0, width: w, height: h });
-        let mut image = Image::new(region.width, region.height);
-        for row in 0..region.height {
-            let src = (region.y + row) * w + region.x;
-            image.pixels[row * region.width..(row + 1) * region.width]
-                .copy_from_slice(&full.pixels[src..src + region.width]);
-        }
         let stats = Stats {
             seconds: start.elapsed().as_secs_f64(),
             samples: (setup.cells() * p.oversample * region.width * region.height) as u64,

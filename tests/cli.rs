@@ -1063,3 +1063,106 @@ fn a_closed_stdout_is_not_a_panic() {
     assert!(!err.contains("panicked"), "{err}");
     assert_eq!(out.status.code(), Some(0), "{err}");
 }
+
+// ---------------------------------------------------------------------------
+// Oblique views (SPEC 7).
+
+/// Reads an `.npy` written by `render -o X.npy` as (height, width, pixels).
+fn npy_pixels(path: &Path) -> (usize, usize, Vec<[f32; 4]>) {
+    let (shape, data) = ocray::image_io::read_npy(path).expect("npy");
+    let px = data.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect();
+    (shape[0], shape[1], px)
+}
+
+#[test]
+fn view_dir_and_angles_render_the_same_oblique_image() {
+    let dir = TempDir::new("oblique");
+    let vol = ball_raw(&dir);
+    let (a, e) = (30.0f64, 20.0f64);
+    let d = [
+        e.to_radians().cos() * a.to_radians().cos(),
+        e.to_radians().cos() * a.to_radians().sin(),
+        e.to_radians().sin(),
+    ];
+    let vd = format!("--view-dir={},{},{}", d[0], d[1], d[2]);
+    let one = dir.arg("dir.npy");
+    ocray(&dir, &["render", &vol, &vd, "-N", "3", "-o", &one]).ok();
+    let two = dir.arg("angles.npy");
+    ocray(&dir, &["render", &vol, "--azimuth", "30", "--elevation", "20", "-N", "3", "-o", &two]).ok();
+    let (h, w, p1) = npy_pixels(Path::new(&one));
+    let (h2, w2, p2) = npy_pixels(Path::new(&two));
+    assert_eq!((h, w), (h2, w2));
+    assert!(p1.iter().zip(&p2).all(|(a, b)| (0..4).all(|k| (a[k] - b[k]).abs() <= 1e-6)));
+    // Principal axis x (cos 20° cos 30° is the largest): the image is
+    // wider than the volume's Y and not the axis view's size.
+    assert!(p1.iter().any(|p| p[3] > 0.5), "the ball is visible");
+    assert_ne!((w, h), (12, 10));
+}
+
+#[test]
+fn negative_view_dir_with_equals_and_summary_names_the_direction() {
+    let dir = TempDir::new("oblique-neg");
+    let vol = ball_raw(&dir);
+    let out = dir.arg("n.png");
+    let run = ocray(&dir, &["render", &vol, "--view-dir=-1,0.2,0.3", "--json", "-o", &out]);
+    let v: serde_json::Value = serde_json::from_str(run.ok().trim()).expect("json");
+    assert_eq!(v["view"], "-1,0.2,0.3");
+    // The space form works too.
+    ocray(&dir, &["render", &vol, "--view-dir", "-1,0.2,0.3", "-o", &out]).ok();
+}
+
+#[test]
+fn camera_options_with_an_axis_view_mean_that_axis_direction() {
+    let dir = TempDir::new("oblique-axis");
+    let vol = ball_raw(&dir);
+    let (a, b) = (dir.arg("a.npy"), dir.arg("b.npy"));
+    ocray(&dir, &["render", &vol, "--view", "+x", "--size", "20,15", "-o", &a]).ok();
+    ocray(&dir, &["render", &vol, "--view-dir", "1,0,0", "--size", "20,15", "-o", &b]).ok();
+    let (h, w, pa) = npy_pixels(Path::new(&a));
+    assert_eq!((w, h), (20, 15));
+    assert_eq!(pa, npy_pixels(Path::new(&b)).2);
+    // --view-dir along an axis, no other option: the axis view itself.
+    let (c, d) = (dir.arg("c.npy"), dir.arg("d.npy"));
+    ocray(&dir, &["render", &vol, "--view", "-y", "-o", &c]).ok();
+    ocray(&dir, &["render", &vol, "--view-dir=0,-2,0", "-o", &d]).ok();
+    assert_eq!(npy_pixels(Path::new(&c)), npy_pixels(Path::new(&d)));
+    // A larger pixel spacing gives a smaller image.
+    let e = dir.arg("e.npy");
+    ocray(&dir, &["render", &vol, "--pixel-spacing", "2", "--opacity-unit-distance", "3", "-o", &e]).ok();
+    let (h, w, _) = npy_pixels(Path::new(&e));
+    assert_eq!((w, h), (8, 6));
+}
+
+#[test]
+fn bad_camera_options_are_one_line_errors() {
+    let dir = TempDir::new("oblique-bad");
+    let vol = ball_raw(&dir);
+    let cases: [(&[&str], &[&str]); 12] = [
+        (&["--view", "+z", "--view-dir", "1,1,1"], &["--view"]),
+        (&["--view-dir", "1,1,1", "--azimuth", "10"], &["--view-dir", "--azimuth"]),
+        (&["--view", "+x", "--elevation", "10"], &["--view"]),
+        (&["--view-dir", "0,0,0"], &["--view-dir", "zero"]),
+        (&["--view-dir", "1,nan,0"], &["--view-dir"]),
+        (&["--view-dir", "1,2"], &["--view-dir", "x,y,z"]),
+        (&["--up", "0,0,5", "--view-dir", "0,0,1"], &["--up", "parallel"]),
+        (&["--elevation", "90"], &["--elevation", "--up"]),
+        (&["--size", "0,10"], &["--size"]),
+        (&["--size", "ten,10"], &["--size"]),
+        (&["--pixel-spacing", "-1"], &["--pixel-spacing"]),
+        (&["--opacity-unit-distance", "0"], &["--opacity-unit-distance"]),
+    ];
+    for (extra, needles) in cases {
+        let mut args = vec!["render", vol.as_str(), "-o", "x.png"];
+        args.extend_from_slice(extra);
+        ocray(&dir, &args).input_error(needles);
+        assert!(!dir.join("x.png").exists(), "{extra:?} wrote a picture");
+    }
+}
+
+#[test]
+fn conformance_runs_the_oblique_suite() {
+    let dir = TempDir::new("oblique-conf");
+    let suite = shared("conformance/oblique/cases.json");
+    let out = ocray(&dir, &["conformance", suite.to_str().unwrap(), "--backend", "cpu"]).ok().to_string();
+    assert!(out.trim_end().ends_with("25 passed, 0 failed"), "{out}");
+}

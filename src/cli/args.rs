@@ -141,13 +141,13 @@ pub struct RenderOpts {
     #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
     pub up: Option<String>,
     /// Image size in pixels (keeps the pixel spacing and the centre).
-    #[arg(long, value_name = "W,H")]
+    #[arg(long, value_name = "W,H", allow_hyphen_values = true)]
     pub size: Option<String>,
     /// Pixel spacing, physical units (default: the lattice spacing along the image axes).
-    #[arg(long, value_name = "D")]
+    #[arg(long, value_name = "D", allow_hyphen_values = true)]
     pub pixel_spacing: Option<f64>,
     /// Physical length over which a TF opacity applies (default: the principal axis's spacing).
-    #[arg(long, value_name = "U")]
+    #[arg(long, value_name = "U", allow_hyphen_values = true)]
     pub opacity_unit_distance: Option<f64>,
     /// Background colour, three numbers in [0, 1].
     #[arg(long, value_name = "R,G,B", default_value = "0,0,0")]

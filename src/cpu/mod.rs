@@ -8,6 +8,7 @@
 //! Each ray's arithmetic is independent of the tiling, so the image is
 //! bit-identical for any thread count.
 
+mod bricks;
 mod classify;
 mod kernels;
 mod oblique;
@@ -36,6 +37,8 @@ pub struct CpuBackend {
     cache: Option<(TableKey, Tables)>,
     cell_cache: Option<(TableKey, Arc<CellTable>)>,
     pool: Option<(usize, rayon::ThreadPool)>,
+    /// The last volume's bricks (oblique skipping), by volume id.
+    bricks: Option<(u64, Arc<bricks::Bricks>)>,
 }
 
 /// The q-table and, for small ranges, the per-pair CTF factors.
@@ -99,6 +102,18 @@ impl CpuBackend {
         let c = Arc::new(CellTable::build(key.smin, key.smax, key.n, scaling, norm, tf, key.mode)?);
         self.cell_cache = Some((key, c.clone()));
         Some(c)
+    }
+
+    /// The bricks of `vol`, built once per volume.
+    fn bricks_of(&mut self, vol: &Volume, threads: Option<usize>) -> Result<Arc<bricks::Bricks>, RenderError> {
+        if let Some((id, b)) = &self.bricks {
+            if *id == vol.id() {
+                return Ok(b.clone());
+            }
+        }
+        let b = Arc::new(self.pool(threads)?.install(|| bricks::Bricks::build(vol)));
+        self.bricks = Some((vol.id(), b.clone()));
+        Ok(b)
     }
 
     fn pool(&mut self, threads: Option<usize>) -> Result<&rayon::ThreadPool, RenderError> {
@@ -210,7 +225,8 @@ impl CpuBackend {
         start: Instant,
     ) -> Result<Frame, RenderError> {
         let (lo, hi) = p.lo_hi(vol);
-        let job = oblique::ObliqueJob::new(vol, tf, p, o, Normalise { lo, hi });
+        let bricks = if p.skipping { Some(self.bricks_of(vol, p.threads)?) } else { None };
+        let job = oblique::ObliqueJob::new(vol, tf, p, o, Normalise { lo, hi }, bricks.as_deref());
         let tiles = tiles_of(region);
         let pool = self.pool(p.threads)?;
         let results: Vec<(Vec<[f32; 4]>, u64)> = pool.install(|| {

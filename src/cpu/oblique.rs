@@ -3,14 +3,22 @@
 //! rays' crossings (values, and lattice gradients where shading), then each
 //! cell's N samples are interpolated between the two resampled slices,
 //! classified, corrected with the view's cell length `L`, shaded along the
-//! view direction and composited. Structure of arrays over the tile's rays,
-//! as the axis march; every ray's arithmetic is independent of the tiling,
-//! so images are bit-identical for any thread count.
+//! view direction and composited.
+//!
+//! Skipping works at three levels, none of which changes a bit: a tile's
+//! cell whose crossings miss the lattice or touch only transparent bricks
+//! is not resampled at all; then only the rays whose cell is on both slices,
+//! still live (early termination) and not transparent over its eight taps
+//! are gathered into dense arrays, so the per-sample loops (structure of
+//! arrays, vectorised) run on those alone. Every ray's arithmetic is
+//! independent of the tiling, so images are bit-identical for any thread
+//! count.
 
+use super::bricks::Bricks;
 use super::classify::TfSegments;
 use super::kernels::{composite, shade_light};
-use crate::correction::{classic_fast, ctf_p_f32, ctf_quadratic_p_f32, Correction};
-use crate::render::camera::{bilinear, inside, tap};
+use crate::correction::{classic_fast, ctf_p_f32_batch, ctf_quadratic_p_f32, Correction};
+use crate::render::camera::{bilinear, tap, SLICE_EPS};
 use crate::render::{Normalise, Oblique, Region, RenderParams, ERT_THRESHOLD};
 use crate::shading::{gradient_component, Phong};
 use crate::tf::TransferFunction;
@@ -25,25 +33,34 @@ struct Resampled {
     val: Vec<f32>,
     /// True where the crossing lies on the slice.
     inside: Vec<bool>,
-    /// Smallest and largest of the four taps' values per ray.
+    /// Smallest and largest stored value of the four taps per ray.
     lo: Vec<f32>,
     hi: Vec<f32>,
-    /// Lattice index of the lower tap along u and v, and the weights.
-    tap: Vec<(u32, u32, f32, f32)>,
-    /// Gradient (x, y, z) per ray, valid when `grad_k == k`.
+    /// Linear index of the lower tap, and the weights along u and v.
+    base: Vec<usize>,
+    fu: Vec<f32>,
+    fv: Vec<f32>,
+    /// Crossing coordinates (scratch of the resampling).
+    u: Vec<f64>,
+    v: Vec<f64>,
+    /// Gradient (x, y, z) per ray, valid where `grad_ok`.
     grad: [Vec<f32>; 3],
-    grad_k: usize,
+    grad_ok: Vec<bool>,
 }
 
 impl Resampled {
     fn size(&mut self, rays: usize) {
         self.k = usize::MAX;
-        self.grad_k = usize::MAX;
         self.val.resize(rays, 0.0);
         self.inside.resize(rays, false);
         self.lo.resize(rays, 0.0);
         self.hi.resize(rays, 0.0);
-        self.tap.resize(rays, (0, 0, 0.0, 0.0));
+        self.base.resize(rays, 0);
+        self.fu.resize(rays, 0.0);
+        self.fv.resize(rays, 0.0);
+        self.u.resize(rays, 0.0);
+        self.v.resize(rays, 0.0);
+        self.grad_ok.resize(rays, false);
         for g in self.grad.iter_mut() {
             g.resize(rays, 0.0);
         }
@@ -57,21 +74,38 @@ pub struct ObliqueScratch {
     bufs: Samples,
 }
 
-/// The samples of a cell and the accumulators, structure of arrays.
+/// A cell's samples of the live rays (dense), and the tile's accumulators.
 #[derive(Default)]
 struct Samples {
+    /// Ray index of each dense lane.
+    live: Vec<u32>,
+    b0: Vec<f32>,
+    b1: Vec<f32>,
+    g0: [Vec<f32>; 3],
+    g1: [Vec<f32>; 3],
     sr: Vec<f32>,
     sg: Vec<f32>,
     sb: Vec<f32>,
     sa: Vec<f32>,
-    live: Vec<bool>,
     s: Vec<f32>,
     idx: Vec<u32>,
     cell: Vec<f32>,
+    p: Vec<f32>,
+    /// Dense I and T of the live rays.
+    dr: Vec<f32>,
+    dg: Vec<f32>,
+    db: Vec<f32>,
+    dt: Vec<f32>,
+    /// The tile's I and T per ray.
     ir: Vec<f32>,
     ig: Vec<f32>,
     ib: Vec<f32>,
     tt: Vec<f32>,
+}
+
+fn fill<T: Clone>(v: &mut Vec<T>, len: usize, x: T) {
+    v.clear();
+    v.resize(len, x);
 }
 
 /// Everything a tile of an oblique frame needs, shared by all workers.
@@ -79,7 +113,6 @@ pub struct ObliqueJob<'a> {
     o: &'a Oblique,
     tf: &'a TransferFunction,
     seg: TfSegments,
-    norm: Normalise,
     lo32: f32,
     inv32: f32,
     step: bool,
@@ -97,6 +130,11 @@ pub struct ObliqueJob<'a> {
     /// Normalised scalar per stored integer value (from `.0`), for the
     /// gradients of integer volumes.
     s_lut: Option<(i32, Vec<f32>)>,
+    /// Integer volumes: per stored value v (from `.0`), the largest h with
+    /// the TF transparent over all of `[v, h]` (below v: not even at v).
+    zero_upto: Option<(i32, Vec<i32>)>,
+    /// The volume's bricks and their transparency for this TF (skipping).
+    bricks: Option<(&'a Bricks, Vec<bool>)>,
 }
 
 impl<'a> ObliqueJob<'a> {
@@ -107,13 +145,13 @@ impl<'a> ObliqueJob<'a> {
         p: &RenderParams,
         o: &'a Oblique,
         norm: Normalise,
+        bricks: Option<&'a Bricks>,
     ) -> ObliqueJob<'a> {
         let [x, y, _] = vol.dims();
         let mut job = ObliqueJob {
             o,
             tf,
             seg: TfSegments::new(tf),
-            norm,
             lo32: norm.lo as f32,
             inv32: if norm.hi != norm.lo { (1.0 / (norm.hi - norm.lo)) as f32 } else { 0.0 },
             step: norm.hi == norm.lo,
@@ -128,13 +166,34 @@ impl<'a> ObliqueJob<'a> {
             skipping: p.skipping,
             strides: [1, x, x * y],
             s_lut: None,
+            zero_upto: None,
+            bricks: None,
         };
-        if job.shading {
-            if let Some((lo, hi)) = vol.integer_range() {
-                if ((hi - lo) as usize) < 1 << 16 {
-                    let lut = (lo..=hi).map(|v| job.s_of(job.value_f32(v as f32))).collect();
-                    job.s_lut = Some((lo, lut));
+        let int_range = vol.integer_range();
+        if let Some((lo, hi)) = int_range {
+            if job.shading && ((hi - lo) as usize) < 1 << 16 {
+                let lut = (lo..=hi).map(|v| job.s_of(job.value_f32(v as f32))).collect();
+                job.s_lut = Some((lo, lut));
+            }
+            if job.skipping && hi - lo <= 1 << 16 {
+                // Transparency over [v, h] implies it over [v + 1, h]: one
+                // pointer sweeps the range.
+                let mut runs = Vec::with_capacity((hi - lo + 1) as usize);
+                let mut h = lo - 1;
+                for v in lo..=hi {
+                    h = h.max(v - 1);
+                    while h < hi && job.empty_exact(v as f32, (h + 1) as f32) {
+                        h += 1;
+                    }
+                    runs.push(h);
                 }
+                job.zero_upto = Some((lo, runs));
+            }
+        }
+        if job.skipping {
+            if let Some(b) = bricks {
+                let flags = b.flags(|lo, hi| job.empty(lo, hi));
+                job.bricks = Some((b, flags));
             }
         }
         job
@@ -161,6 +220,27 @@ impl<'a> ObliqueJob<'a> {
         }
     }
 
+    /// True when the TF is transparent over the stored values `[lo, hi]`.
+    #[inline]
+    fn empty(&self, lo: f32, hi: f32) -> bool {
+        if let Some((zlo, runs)) = &self.zero_upto {
+            let i = lo as i32 - zlo;
+            if i >= 0 && (i as usize) < runs.len() {
+                return runs[i as usize] >= hi as i32;
+            }
+        }
+        self.empty_exact(lo, hi)
+    }
+
+    /// [`ObliqueJob::empty`] by the TF's exact maximum opacity, over the
+    /// float32 scalars of the ends (every f32 sample between them has its
+    /// scalar between those: the arithmetic is monotone).
+    fn empty_exact(&self, lo: f32, hi: f32) -> bool {
+        let a = self.s_of(self.value_f32(lo)) as f64;
+        let b = self.s_of(self.value_f32(hi)) as f64;
+        self.tf.max_opacity(a.min(b), a.max(b)) == 0.0
+    }
+
     /// Normalised scalar of the voxel at linear index `i`.
     #[inline]
     fn s_at<T: Voxel>(&self, data: &[T], i: usize) -> f32 {
@@ -170,10 +250,11 @@ impl<'a> ObliqueJob<'a> {
         }
     }
 
-    /// SPEC 5's gradient of `s` at lattice point `p` (x, y, z).
-    fn lattice_gradient<T: Voxel>(&self, data: &[T], p: [usize; 3]) -> [f32; 3] {
+    /// SPEC 5's gradient of `s` at the lattice point with linear index `i`
+    /// and coordinates `p`.
+    #[inline]
+    fn lattice_gradient<T: Voxel>(&self, data: &[T], i: usize, p: [usize; 3]) -> [f32; 3] {
         let dims = self.o.dims;
-        let i = p[0] * self.strides[0] + p[1] * self.strides[1] + p[2] * self.strides[2];
         let here = self.s_at(data, i);
         std::array::from_fn(|a| {
             let st = self.strides[a];
@@ -190,70 +271,116 @@ impl<'a> ObliqueJob<'a> {
         let (au, av) = o.plane_axes;
         let (su, sv) = (self.strides[au], self.strides[av]);
         let plane = o.plane(k) * self.strides[o.axis];
+        let (du, dv) = (if nu > 1 { su } else { 0 }, if nv > 1 { sv } else { 0 });
+        let (tu, tv) = ((nu - 1) as f64 + SLICE_EPS, (nv - 1) as f64 + SLICE_EPS);
         out.k = k;
+        out.grad_ok.fill(false);
+        let w = t.width;
         for row in 0..t.height {
-            for c in 0..t.width {
-                let r = row * t.width + c;
-                let (u, v) = o.crossing(k, t.x + c, t.y + row);
-                let ins = inside(u, nu) && inside(v, nv);
-                out.inside[r] = ins;
-                if !ins {
+            let o0 = row * w;
+            // The crossings (float64, the shared formula) and the taps: a
+            // loop without gathers, so it vectorises.
+            let (us, vs) = (&mut out.u[o0..o0 + w], &mut out.v[o0..o0 + w]);
+            for (c, (u, v)) in us.iter_mut().zip(vs.iter_mut()).enumerate() {
+                (*u, *v) = o.crossing(k, t.x + c, t.y + row);
+            }
+            for c in 0..w {
+                let (u, v) = (out.u[o0 + c], out.v[o0 + c]);
+                let ins = u >= -SLICE_EPS && u <= tu && v >= -SLICE_EPS && v <= tv;
+                out.inside[o0 + c] = ins;
+                let (iu, fu) = tap(u, nu);
+                let (iv, fv) = tap(v, nv);
+                out.base[o0 + c] = plane + iu * su + iv * sv;
+                out.fu[o0 + c] = fu;
+                out.fv[o0 + c] = fv;
+            }
+            for r in o0..o0 + w {
+                if !out.inside[r] {
                     out.val[r] = 0.0;
                     continue;
                 }
-                let (iu, fu) = tap(u, nu);
-                let (iv, fv) = tap(v, nv);
-                let du = if nu > 1 { su } else { 0 };
-                let dv = if nv > 1 { sv } else { 0 };
-                let b = plane + iu * su + iv * sv;
-                let q = |i: usize| self.value_f32(data[i].to_f32());
-                let (v00, v10, v01, v11) = (q(b), q(b + du), q(b + dv), q(b + du + dv));
-                out.val[r] = bilinear(v00, v10, v01, v11, fu, fv);
-                out.lo[r] = v00.min(v10).min(v01.min(v11));
-                out.hi[r] = v00.max(v10).max(v01.max(v11));
-                out.tap[r] = (iu as u32, iv as u32, fu, fv);
+                let b = out.base[r];
+                let (x00, x10, x01, x11) =
+                    (data[b].to_f32(), data[b + du].to_f32(), data[b + dv].to_f32(), data[b + du + dv].to_f32());
+                out.lo[r] = x00.min(x10).min(x01.min(x11));
+                out.hi[r] = x00.max(x10).max(x01.max(x11));
+                let (v00, v10, v01, v11) = match self.scaling {
+                    None => (x00, x10, x01, x11),
+                    Some(_) => (self.value_f32(x00), self.value_f32(x10), self.value_f32(x01), self.value_f32(x11)),
+                };
+                out.val[r] = bilinear(v00, v10, v01, v11, out.fu[r], out.fv[r]);
             }
         }
     }
 
-    /// The gradients at the crossings of slice `out.k` (bilinear in the
-    /// lattice gradients), once per slice.
-    fn gradients<T: Voxel>(&self, data: &[T], out: &mut Resampled) {
-        if out.grad_k == out.k {
+    /// The gradient at ray `r`'s crossing of slice `s.k` (bilinear in the
+    /// lattice gradients), computed once per ray and slice.
+    fn gradient_at<T: Voxel>(&self, data: &[T], s: &mut Resampled, r: usize) {
+        if s.grad_ok[r] {
             return;
         }
         let o = self.o;
         let (nu, nv) = o.plane_dims();
         let (au, av) = o.plane_axes;
-        let m = o.plane(out.k);
-        let [gx, gy, gz] = &mut out.grad;
-        for r in 0..out.val.len() {
-            if !out.inside[r] {
-                (gx[r], gy[r], gz[r]) = (0.0, 0.0, 0.0);
-                continue;
-            }
-            let (iu, iv, fu, fv) = out.tap[r];
-            let (iu, iv) = (iu as usize, iv as usize);
-            let (iu1, iv1) = ((iu + 1).min(nu - 1), (iv + 1).min(nv - 1));
-            let at = |u: usize, v: usize| {
-                let mut p = [0usize; 3];
-                p[o.axis] = m;
-                p[au] = u;
-                p[av] = v;
-                self.lattice_gradient(data, p)
-            };
-            let (g00, g10, g01, g11) = (at(iu, iv), at(iu1, iv), at(iu, iv1), at(iu1, iv1));
-            let g = |a: usize| bilinear(g00[a], g10[a], g01[a], g11[a], fu, fv);
-            (gx[r], gy[r], gz[r]) = (g(0), g(1), g(2));
+        let b = s.base[r];
+        // Lattice coordinates of the lower tap from its linear index.
+        let mut p = [b % self.strides[1], (b / self.strides[1]) % o.dims[1], b / self.strides[2]];
+        let (iu, iv) = (p[au], p[av]);
+        let at = |p: &mut [usize; 3], u: usize, v: usize| {
+            p[au] = u;
+            p[av] = v;
+            let i = p[0] * self.strides[0] + p[1] * self.strides[1] + p[2] * self.strides[2];
+            self.lattice_gradient(data, i, *p)
+        };
+        let (iu1, iv1) = ((iu + 1).min(nu - 1), (iv + 1).min(nv - 1));
+        let (g00, g10, g01, g11) = (at(&mut p, iu, iv), at(&mut p, iu1, iv), at(&mut p, iu, iv1), at(&mut p, iu1, iv1));
+        let (fu, fv) = (s.fu[r], s.fv[r]);
+        for a in 0..3 {
+            s.grad[a][r] = bilinear(g00[a], g10[a], g01[a], g11[a], fu, fv);
         }
-        out.grad_k = out.k;
+        s.grad_ok[r] = true;
     }
 
-    /// True when the TF is transparent over the values `[lo, hi]`.
-    fn empty(&self, lo: f32, hi: f32) -> bool {
-        let a = self.norm.s_f64(lo as f64);
-        let b = self.norm.s_f64(hi as f64);
-        self.tf.max_opacity(a.min(b), a.max(b)) == 0.0
+    /// True when no ray of tile `t` can take a sample of cell `k`: its
+    /// crossings miss a slice, or every brick their taps can touch is
+    /// transparent. The crossings are affine in the pixel, so the tile's
+    /// four corners bound them.
+    fn tile_cell_empty(&self, t: Region, k: usize) -> bool {
+        let o = self.o;
+        let (nu, nv) = o.plane_dims();
+        let (mut umin, mut umax, mut vmin, mut vmax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        let (x1, y1) = (t.x + t.width - 1, t.y + t.height - 1);
+        for kk in [k, k + 1] {
+            for (i, j) in [(t.x, t.y), (x1, t.y), (t.x, y1), (x1, y1)] {
+                let (u, v) = o.crossing(kk, i, j);
+                umin = umin.min(u);
+                umax = umax.max(u);
+                vmin = vmin.min(v);
+                vmax = vmax.max(v);
+            }
+        }
+        // A margin of 1e-6 index units covers the rounding of a ray's own
+        // crossing against the corners'.
+        let m = 1e-6 + SLICE_EPS;
+        if umax < -m || vmax < -m || umin > (nu - 1) as f64 + m || vmin > (nv - 1) as f64 + m {
+            return true;
+        }
+        let Some((bricks, flags)) = &self.bricks else {
+            return false;
+        };
+        let span = |lo: f64, hi: f64, n: usize| {
+            let top = (n - 1) as f64;
+            let a = (lo - 1e-6).clamp(0.0, top).floor() as usize;
+            let b = ((hi + 1e-6).clamp(0.0, top).floor() as usize + 1).min(n - 1);
+            (a, b)
+        };
+        let (mut lo, mut hi) = ([0usize; 3], [0usize; 3]);
+        let (au, av) = o.plane_axes;
+        (lo[au], hi[au]) = span(umin, umax, nu);
+        (lo[av], hi[av]) = span(vmin, vmax, nv);
+        let (m0, m1) = (o.plane(k), o.plane(k + 1));
+        (lo[o.axis], hi[o.axis]) = (m0.min(m1), m0.max(m1));
+        bricks.all_flagged(flags, lo, hi)
     }
 
     /// Renders one tile; returns its pixels and the ray-cells skipped.
@@ -264,107 +391,125 @@ impl<'a> ObliqueJob<'a> {
             s.size(rays);
         }
         let sc = &mut scratch.bufs;
-        for v in [&mut sc.sr, &mut sc.sg, &mut sc.sb, &mut sc.sa] {
-            v.clear();
-            v.resize(rays * n, 0.0);
+        for v in [&mut sc.ir, &mut sc.ig, &mut sc.ib] {
+            fill(v, rays, 0.0);
         }
-        for v in [&mut sc.ir, &mut sc.ig, &mut sc.ib, &mut sc.s] {
-            v.clear();
-            v.resize(rays, 0.0);
-        }
-        sc.tt.clear();
-        sc.tt.resize(rays, 1.0);
-        sc.live.resize(rays, false);
-        sc.idx.resize(rays, 0);
-        sc.cell.resize(n, 0.0);
+        fill(&mut sc.tt, rays, 1.0);
+        let thr = if self.ert { ERT_THRESHOLD } else { 0.0 };
         let slices = self.o.slices();
         let mut skipped = 0u64;
-        if slices >= 2 {
-            self.resample(data, t, 0, &mut scratch.slices[0]);
-        }
         for k in 0..slices.saturating_sub(1) {
             if self.ert && k % 4 == 0 && sc.tt.iter().all(|&x| x < ERT_THRESHOLD) {
                 break;
             }
-            // Slice k is in one buffer; slice k + 1 goes into the other.
-            let [s0, s1] = &mut scratch.slices;
-            let (front, back) = if k % 2 == 0 { (s0, s1) } else { (s1, s0) };
-            self.resample(data, t, k + 1, back);
-            // Rays whose cell lies on both slices, and their value range.
-            let (mut lo, mut hi, mut any) = (f32::INFINITY, f32::NEG_INFINITY, false);
-            for r in 0..rays {
-                let live = front.inside[r] && back.inside[r];
-                sc.live[r] = live;
-                if live {
-                    any = true;
-                    lo = lo.min(front.lo[r]).min(back.lo[r]);
-                    hi = hi.max(front.hi[r]).max(back.hi[r]);
-                }
-            }
-            if !any || (self.skipping && self.empty(lo, hi)) {
+            if self.tile_cell_empty(t, k) {
                 skipped += rays as u64;
                 continue;
             }
-            self.classify(&front.val, &back.val, rays, sc);
-            self.correct(rays, sc);
-            if self.shading {
-                self.gradients(data, front);
-                self.gradients(data, back);
-                shade_light(
-                    n,
-                    rays,
-                    &front.grad,
-                    &back.grad,
-                    self.light,
-                    &self.phong,
-                    &mut sc.sr,
-                    &mut sc.sg,
-                    &mut sc.sb,
-                );
+            // Slice k lives in buffer k % 2, slice k + 1 in the other; each
+            // is resampled once, when a cell first needs it.
+            let [s0, s1] = &mut scratch.slices;
+            let (front, back) = if k % 2 == 0 { (s0, s1) } else { (s1, s0) };
+            if front.k != k {
+                self.resample(data, t, k, front);
             }
-            composite(
-                n, rays, self.ert, &sc.sr, &sc.sg, &sc.sb, &sc.sa, &mut sc.ir, &mut sc.ig, &mut sc.ib, &mut sc.tt,
-            );
+            if back.k != k + 1 {
+                self.resample(data, t, k + 1, back);
+            }
+            // The live rays: on both slices, not terminated, not empty.
+            sc.live.clear();
+            for r in 0..rays {
+                if front.inside[r]
+                    && back.inside[r]
+                    && sc.tt[r] >= thr
+                    && !(self.skipping && self.empty(front.lo[r].min(back.lo[r]), front.hi[r].max(back.hi[r])))
+                {
+                    sc.live.push(r as u32);
+                }
+            }
+            let m = sc.live.len();
+            skipped += (rays - m) as u64;
+            if m == 0 {
+                continue;
+            }
+            fill(&mut sc.b0, m, 0.0);
+            fill(&mut sc.b1, m, 0.0);
+            for (q, &r) in sc.live.iter().enumerate() {
+                sc.b0[q] = front.val[r as usize];
+                sc.b1[q] = back.val[r as usize];
+            }
+            self.classify(m, sc);
+            self.correct(m, sc);
+            if self.shading {
+                for g in sc.g0.iter_mut().chain(sc.g1.iter_mut()) {
+                    fill(g, m, 0.0);
+                }
+                for q in 0..m {
+                    let r = sc.live[q] as usize;
+                    self.gradient_at(data, front, r);
+                    self.gradient_at(data, back, r);
+                    for a in 0..3 {
+                        sc.g0[a][q] = front.grad[a][r];
+                        sc.g1[a][q] = back.grad[a][r];
+                    }
+                }
+                shade_light(n, m, &sc.g0, &sc.g1, self.light, &self.phong, &mut sc.sr, &mut sc.sg, &mut sc.sb);
+            }
+            for v in [&mut sc.dr, &mut sc.dg, &mut sc.db, &mut sc.dt] {
+                fill(v, m, 0.0);
+            }
+            for (q, &r) in sc.live.iter().enumerate() {
+                let r = r as usize;
+                (sc.dr[q], sc.dg[q], sc.db[q], sc.dt[q]) = (sc.ir[r], sc.ig[r], sc.ib[r], sc.tt[r]);
+            }
+            composite(n, m, self.ert, &sc.sr, &sc.sg, &sc.sb, &sc.sa, &mut sc.dr, &mut sc.dg, &mut sc.db, &mut sc.dt);
+            for (q, &r) in sc.live.iter().enumerate() {
+                let r = r as usize;
+                (sc.ir[r], sc.ig[r], sc.ib[r], sc.tt[r]) = (sc.dr[q], sc.dg[q], sc.db[q], sc.dt[q]);
+            }
         }
         let px = (0..rays).map(|i| [sc.ir[i], sc.ig[i], sc.ib[i], 1.0 - sc.tt[i]]).collect();
         (px, skipped)
     }
 
-    /// Classifies the N samples of every ray's cell; rays off the lattice
-    /// get α = 0 (which composites to nothing, bit for bit).
-    fn classify(&self, v0: &[f32], v1: &[f32], rays: usize, sc: &mut Samples) {
+    /// Classifies the N samples of the `m` live rays' cells.
+    fn classify(&self, m: usize, sc: &mut Samples) {
         let n = self.n;
         let seg = &self.seg;
         let last = seg.base.len() - 1;
-        let (s, idx) = (&mut sc.s[..rays], &mut sc.idx[..rays]);
+        for v in [&mut sc.sr, &mut sc.sg, &mut sc.sb, &mut sc.sa] {
+            fill(v, n * m, 0.0);
+        }
+        fill(&mut sc.s, m, 0.0);
+        fill(&mut sc.idx, m, 0);
+        let (s, idx, v0, v1) = (&mut sc.s[..m], &mut sc.idx[..m], &sc.b0[..m], &sc.b1[..m]);
         for j in 0..n {
             let w = j as f32 / n as f32;
-            let o = j * rays;
-            for i in 0..rays {
+            let o = j * m;
+            for i in 0..m {
                 s[i] = self.s_of(w.mul_add(v1[i] - v0[i], v0[i]));
             }
             idx.fill(0);
             for &b in &seg.breaks {
-                for i in 0..rays {
+                for i in 0..m {
                     idx[i] += (s[i] >= b) as u32;
                 }
             }
-            let (r, g, b, a) =
-                (&mut sc.sr[o..o + rays], &mut sc.sg[o..o + rays], &mut sc.sb[o..o + rays], &mut sc.sa[o..o + rays]);
-            for i in 0..rays {
+            let (r, g, b, a) = (&mut sc.sr[o..o + m], &mut sc.sg[o..o + m], &mut sc.sb[o..o + m], &mut sc.sa[o..o + m]);
+            for i in 0..m {
                 let k = (idx[i] as usize).min(last);
                 let (base, sl) = (seg.base[k], seg.slope[k]);
                 let d = s[i] - seg.start[k];
                 r[i] = sl[0].mul_add(d, base[0]);
                 g[i] = sl[1].mul_add(d, base[1]);
                 b[i] = sl[2].mul_add(d, base[2]);
-                a[i] = if sc.live[i] { sl[3].mul_add(d, base[3]) } else { 0.0 };
+                a[i] = sl[3].mul_add(d, base[3]);
             }
         }
     }
 
-    /// SPEC 4 with the view's `L` on every ray's cell.
-    fn correct(&self, rays: usize, sc: &mut Samples) {
+    /// SPEC 4 with the view's `L` on every live ray's cell.
+    fn correct(&self, m: usize, sc: &mut Samples) {
         let (n, l) = (self.n, self.l);
         if n == 1 && l == 1.0 {
             return;
@@ -373,30 +518,40 @@ impl<'a> ObliqueJob<'a> {
             Correction::None => {}
             Correction::Classic => {
                 let e = l / n as f32;
-                for a in sc.sa[..n * rays].iter_mut() {
+                for a in sc.sa[..n * m].iter_mut() {
                     *a = classic_fast(*a, e);
                 }
             }
+            // One sample: every correction is 1 - (1 - α)^L.
+            Correction::Ctf | Correction::CtfQuadratic if n == 1 => {
+                for a in sc.sa[..m].iter_mut() {
+                    *a = classic_fast(*a, l);
+                }
+            }
             Correction::Ctf | Correction::CtfQuadratic => {
-                for i in 0..rays {
-                    if !sc.live[i] || sc.sa[i] <= 0.0 {
-                        // A transparent entry sample: p = 0 (SPEC 4).
+                fill(&mut sc.p, m, 0.0);
+                if self.mode == Correction::Ctf {
+                    fill(&mut sc.cell, 4 * m, 0.0);
+                    ctf_p_f32_batch(&sc.sa[..n * m], n, l, &mut sc.p, &mut sc.cell);
+                } else {
+                    fill(&mut sc.cell, n, 0.0);
+                    for i in 0..m {
                         for j in 0..n {
-                            sc.sa[j * rays + i] = 0.0;
+                            sc.cell[j] = sc.sa[j * m + i];
                         }
-                        continue;
+                        sc.p[i] = ctf_quadratic_p_f32(&sc.cell, l);
                     }
-                    for j in 0..n {
-                        sc.cell[j] = sc.sa[j * rays + i];
+                }
+                for i in 0..m {
+                    // A transparent entry sample: p = 0 (SPEC 4).
+                    if sc.sa[i] <= 0.0 {
+                        sc.p[i] = 0.0;
                     }
-                    let p = if self.mode == Correction::Ctf {
-                        ctf_p_f32(&sc.cell, l)
-                    } else {
-                        ctf_quadratic_p_f32(&sc.cell, l)
-                    };
-                    for j in 0..n {
-                        let a = &mut sc.sa[j * rays + i];
-                        *a = (p * *a).clamp(0.0, 1.0);
+                }
+                for j in 0..n {
+                    let a = &mut sc.sa[j * m..(j + 1) * m];
+                    for (x, p) in a.iter_mut().zip(&sc.p) {
+                        *x = (p * *x).clamp(0.0, 1.0);
                     }
                 }
             }

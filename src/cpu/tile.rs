@@ -608,7 +608,7 @@ impl<'a> TileJob<'a> {
                     p[i] = tab[(v0i[i] - self.smin) as usize * self.span + (v1i[i] - self.smin) as usize];
                 }
             }
-            _ if self.mode == Correction::Ctf => ctf_p_f32_batch(&sa[..n * rays], n, p, scratch),
+            _ if self.mode == Correction::Ctf => ctf_p_f32_batch(&sa[..n * rays], n, 1.0, p, scratch),
             _ => {
                 let mut cell = vec![0.0f32; n];
                 for i in 0..rays {
