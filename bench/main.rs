@@ -3,9 +3,8 @@
 //! crop, and a peak-memory mode. See `bench/README.md`.
 
 use clap::{Parser, ValueEnum};
+use ocray::backends::GpuOptions;
 use ocray::correction::Correction;
-use ocray::cpu::CpuBackend;
-use ocray::gpu::{DeviceChoice, GpuMode, VulkanBackend};
 use ocray::image::Image;
 use ocray::reference::{render_f64, render_f64_region};
 use ocray::render::{Backend, Camera, Frame, RenderParams, View, ViewSpec};
@@ -297,20 +296,8 @@ const MIB: f64 = 1024.0 * 1024.0;
 
 /// The backend `--backend` / `--gpu-mode` name.
 fn make_backend(a: &Args) -> Result<Box<dyn Backend>, String> {
-    match a.backend.as_str() {
-        "cpu" => Ok(Box::new(CpuBackend::new())),
-        "vulkan" => {
-            let mode = match a.gpu_mode.as_str() {
-                "fused" => GpuMode::Fused,
-                "slices" => GpuMode::Slices,
-                other => return Err(format!("unknown --gpu-mode '{other}': use fused or slices")),
-            };
-            let mut b = VulkanBackend::new(&DeviceChoice::Best, false).map_err(|e| e.to_string())?;
-            b.set_mode(mode);
-            Ok(Box::new(b))
-        }
-        other => Err(format!("unknown --backend '{other}': use cpu or vulkan")),
-    }
+    let gpu = GpuOptions { mode: Some(a.gpu_mode.clone()), ..GpuOptions::default() };
+    ocray::backends::make_backend(&a.backend, &gpu).map_err(|e| e.to_string())
 }
 
 fn main() -> ExitCode {

@@ -5,6 +5,7 @@
 //! `cpu` is the multi-threaded reference renderer; `gpu` the Vulkan backend.
 #![deny(missing_docs)]
 
+pub mod backends;
 pub mod conformance;
 pub mod correction;
 pub mod cpu;

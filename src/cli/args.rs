@@ -325,34 +325,16 @@ pub fn render_failure(e: ocray::render::RenderError) -> CliError {
 
 /// A backend by name.
 pub fn make_backend(name: &str, gpu: &GpuArgs) -> CliResult<Box<dyn ocray::render::Backend>> {
-    match name {
-        "cpu" => Ok(Box::new(ocray::cpu::CpuBackend::new())),
-        "reference" => Ok(Box::new(ocray::reference::ReferenceBackend)),
-        "vulkan" => {
-            let mode = match gpu.gpu_mode.as_deref() {
-                None => ocray::gpu::GpuMode::Auto,
-                Some("fused") => ocray::gpu::GpuMode::Fused,
-                Some("slices") => ocray::gpu::GpuMode::Slices,
-                Some(other) => {
-                    return Err(CliError::input(format!("unknown --gpu-mode '{other}': use fused or slices")))
-                }
-            };
-            let choice = gpu.device.as_deref().map(ocray::gpu::DeviceChoice::parse).unwrap_or_default();
-            let mut b = ocray::gpu::VulkanBackend::new(&choice, gpu.validate).map_err(|e| match e {
-                ocray::gpu::GpuError::Call { .. } => CliError::Internal(e.to_string()),
-                other => CliError::input(other),
-            })?;
-            b.set_mode(mode);
-            if let Some(mib) = gpu.gpu_memory {
-                if mib == 0 {
-                    return Err(CliError::input("--gpu-memory must be at least 1 MiB"));
-                }
-                b.set_memory_budget(Some(mib << 20));
-            }
-            Ok(Box::new(b))
-        }
-        other => Err(CliError::input(format!("unknown backend '{other}': use cpu, vulkan or reference"))),
-    }
+    let opts = ocray::backends::GpuOptions {
+        device: gpu.device.clone(),
+        mode: gpu.gpu_mode.clone(),
+        memory_mib: gpu.gpu_memory,
+        validate: gpu.validate,
+    };
+    ocray::backends::make_backend(name, &opts).map_err(|e| match e {
+        ocray::backends::BackendError::Gpu(g @ ocray::gpu::GpuError::Call { .. }) => CliError::Internal(g.to_string()),
+        other => CliError::input(other),
+    })
 }
 
 /// Parses `X,Y,Z` (finite numbers) for option `name`.

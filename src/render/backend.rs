@@ -5,7 +5,7 @@ use crate::tf::TransferFunction;
 use crate::volume::Volume;
 
 /// One interface for every backend (CPU, Vulkan, cluster).
-pub trait Backend {
+pub trait Backend: Send {
     /// A short name (`cpu`, `vulkan`).
     fn name(&self) -> &str;
     /// Renders `params.region` (or the whole image) of `vol` through `tf`.

@@ -3,7 +3,7 @@
 //! and Implicit VR); the parser is hand-written and bounds-checked, so a
 //! truncated or corrupt file gives an error naming it, never a panic.
 
-use super::load::{finish, LoadError, LoadOptions};
+use super::io::{finish, LoadError, LoadOptions};
 use super::{Scaling, Volume, Voxels};
 use std::path::{Path, PathBuf};
 

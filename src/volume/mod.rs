@@ -2,13 +2,15 @@
 //! spacing, value range, and the loaders for raw, NRRD, NIfTI and DICOM.
 
 mod dicom;
+mod io;
 mod load;
 mod nifti;
 mod nrrd;
 pub mod phantom;
 mod raw;
 
-pub use load::{load, Endian, LoadError, LoadOptions};
+pub use io::{Endian, LoadError, LoadOptions};
+pub use load::load;
 
 use std::sync::OnceLock;
 

@@ -1,7 +1,7 @@
 //! NIfTI-1 single files (`.nii`, `.nii.gz`). The array `[i, j, k]` is taken
 //! as `v[x, y, z]`; the affine is ignored (SPEC 1).
 
-use super::load::{
+use super::io::{
     byte_count, count_rest, finish, read_voxels, skip, voxel_count, Endian, LoadError, LoadOptions, StreamError,
 };
 use super::{DType, Scaling, Volume};

@@ -2,7 +2,7 @@
 //! with a `data file` field) headers; `raw` and `gzip` encodings; 3-D
 //! scalar volumes of u8, u16, i16 or f32.
 
-use super::load::{
+use super::io::{
     byte_count, count_rest, finish, read_voxels, skip, voxel_count, Endian, LoadError, LoadOptions, StreamError,
 };
 use super::{DType, Volume};

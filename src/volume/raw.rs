@@ -1,7 +1,7 @@
 //! Headerless raw volumes: dims and type from the options or from a file
 //! name of the form `name_XxYxZ_type.raw`.
 
-use super::load::{byte_count, finish, read_voxels, voxel_count, LoadError, LoadOptions, StreamError};
+use super::io::{byte_count, finish, read_voxels, voxel_count, LoadError, LoadOptions, StreamError};
 use super::{DType, Volume};
 use std::fs::File;
 use std::io::{BufReader, Seek, SeekFrom};

@@ -1,0 +1,67 @@
+//! Backends by name: the one place the CLI, the benchmark and the tests
+//! turn `--backend` and the Vulkan options into a [`Backend`].
+
+use crate::gpu::{DeviceChoice, GpuError, GpuMode, VulkanBackend};
+use crate::render::Backend;
+
+/// How to open a Vulkan backend.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct GpuOptions {
+    /// Device by name (substring) or index; `None`: the best.
+    pub device: Option<String>,
+    /// `fused`, `slices`, or `None` for automatic.
+    pub mode: Option<String>,
+    /// Device memory cap per frame, MiB.
+    pub memory_mib: Option<u64>,
+    /// The Khronos validation layer on; any message fails the render.
+    pub validate: bool,
+}
+
+/// Why no backend could be made.
+#[derive(Debug, thiserror::Error)]
+pub enum BackendError {
+    /// A bad name or option (the user's input).
+    #[error("{0}")]
+    Input(String),
+    /// The Vulkan device could not be opened or refused.
+    #[error("{0}")]
+    Gpu(#[from] GpuError),
+}
+
+/// The largest `--gpu-memory` in MiB (shifting more would wrap).
+pub const MAX_GPU_MEMORY_MIB: u64 = u64::MAX >> 20;
+
+/// The backend called `name`: `cpu`, `vulkan` or `reference` (the f64
+/// evaluation, slow).
+pub fn make_backend(name: &str, gpu: &GpuOptions) -> Result<Box<dyn Backend>, BackendError> {
+    match name {
+        "cpu" => Ok(Box::new(crate::cpu::CpuBackend::new())),
+        "reference" => Ok(Box::new(crate::reference::ReferenceBackend)),
+        "vulkan" => {
+            let mode = match gpu.mode.as_deref() {
+                None => GpuMode::Auto,
+                Some("fused") => GpuMode::Fused,
+                Some("slices") => GpuMode::Slices,
+                Some(other) => {
+                    return Err(BackendError::Input(format!("unknown --gpu-mode '{other}': use fused or slices")))
+                }
+            };
+            let budget = match gpu.memory_mib {
+                Some(0) => return Err(BackendError::Input("--gpu-memory must be at least 1 MiB".into())),
+                Some(m) if m > MAX_GPU_MEMORY_MIB => {
+                    return Err(BackendError::Input(format!(
+                        "--gpu-memory {m} MiB is too large (at most {MAX_GPU_MEMORY_MIB})"
+                    )))
+                }
+                Some(m) => Some(m << 20),
+                None => None,
+            };
+            let choice = gpu.device.as_deref().map(DeviceChoice::parse).unwrap_or_default();
+            let mut b = VulkanBackend::new(&choice, gpu.validate)?;
+            b.set_mode(mode);
+            b.set_memory_budget(budget);
+            Ok(Box::new(b))
+        }
+        other => Err(BackendError::Input(format!("unknown backend '{other}': use cpu, vulkan or reference"))),
+    }
+}
