@@ -14,11 +14,11 @@
 //! independent of the tiling, so images are bit-identical for any thread
 //! count.
 
-use super::bricks::Bricks;
+use super::bricks::{Bricks, BRICK};
 use super::classify::TfSegments;
 use super::kernels::{composite, shade_light};
 use crate::correction::{classic_fast, ctf_p_f32_batch, ctf_quadratic_p_f32, Correction};
-use crate::render::camera::{bilinear, tap, SLICE_EPS};
+use crate::render::camera::{bilinear, SLICE_EPS};
 use crate::render::{Normalise, Oblique, Region, RenderParams, ERT_THRESHOLD};
 use crate::shading::{gradient_component, Phong};
 use crate::tf::TransferFunction;
@@ -40,9 +40,13 @@ struct Resampled {
     base: Vec<usize>,
     fu: Vec<f32>,
     fv: Vec<f32>,
-    /// Crossing coordinates (scratch of the resampling).
+    /// Lower tap indices along u and v (as f64 while locating).
     u: Vec<f64>,
     v: Vec<f64>,
+    /// True where `val`, `lo` and `hi` hold the ray's taps.
+    have: Vec<bool>,
+    /// The (u, v) part of the linear index of the brick holding the taps.
+    brick: Vec<u32>,
     /// Gradient (x, y, z) per ray, valid where `grad_ok`.
     grad: [Vec<f32>; 3],
     grad_ok: Vec<bool>,
@@ -61,6 +65,8 @@ impl Resampled {
         self.u.resize(rays, 0.0);
         self.v.resize(rays, 0.0);
         self.grad_ok.resize(rays, false);
+        self.have.resize(rays, false);
+        self.brick.resize(rays, 0);
         for g in self.grad.iter_mut() {
             g.resize(rays, 0.0);
         }
@@ -135,6 +141,8 @@ pub struct ObliqueJob<'a> {
     zero_upto: Option<(i32, Vec<i32>)>,
     /// The volume's bricks and their transparency for this TF (skipping).
     bricks: Option<(&'a Bricks, Vec<bool>)>,
+    /// Strides of the brick index along x, y, z.
+    brick_stride: [usize; 3],
 }
 
 impl<'a> ObliqueJob<'a> {
@@ -168,6 +176,7 @@ impl<'a> ObliqueJob<'a> {
             s_lut: None,
             zero_upto: None,
             bricks: None,
+            brick_stride: bricks.map(|b| [1, b.count[0], b.count[0] * b.count[1]]).unwrap_or([0; 3]),
         };
         let int_range = vol.integer_range();
         if let Some((lo, hi)) = int_range {
@@ -264,52 +273,90 @@ impl<'a> ObliqueJob<'a> {
         })
     }
 
-    /// Resamples view-order slice `k` at the crossings of the tile's rays.
-    fn resample<T: Voxel>(&self, data: &[T], t: Region, k: usize, out: &mut Resampled) {
+    /// Locates the crossings of the tile's rays with view-order slice `k`:
+    /// inside flags, taps and weights (the taps are gathered on demand, by
+    /// [`ObliqueJob::gather`]).
+    fn locate(&self, t: Region, k: usize, out: &mut Resampled) {
         let o = self.o;
         let (nu, nv) = o.plane_dims();
         let (au, av) = o.plane_axes;
         let (su, sv) = (self.strides[au], self.strides[av]);
         let plane = o.plane(k) * self.strides[o.axis];
-        let (du, dv) = (if nu > 1 { su } else { 0 }, if nv > 1 { sv } else { 0 });
-        let (tu, tv) = ((nu - 1) as f64 + SLICE_EPS, (nv - 1) as f64 + SLICE_EPS);
+        let (topu, topv) = ((nu - 1) as f64, (nv - 1) as f64);
+        let (tu, tv) = (topu + SLICE_EPS, topv + SLICE_EPS);
+        // The lower tap stays below the last point so that `+ 1` exists.
+        let (maxu, maxv) = (nu.saturating_sub(2) as f64, nv.saturating_sub(2) as f64);
         out.k = k;
         out.grad_ok.fill(false);
         let w = t.width;
+        let (base, sc, sr) = (o.base[k], o.step_col, o.step_row);
         for row in 0..t.height {
             let o0 = row * w;
-            // The crossings (float64, the shared formula) and the taps: a
-            // loop without gathers, so it vectorises.
+            let j = (t.y + row) as f64;
+            // Crossings (float64, the shared formula of `Oblique::crossing`)
+            // and taps, in loops without gathers so that they vectorise.
             let (us, vs) = (&mut out.u[o0..o0 + w], &mut out.v[o0..o0 + w]);
-            for (c, (u, v)) in us.iter_mut().zip(vs.iter_mut()).enumerate() {
-                (*u, *v) = o.crossing(k, t.x + c, t.y + row);
-            }
+            let (ins, fus, fvs) = (&mut out.inside[o0..o0 + w], &mut out.fu[o0..o0 + w], &mut out.fv[o0..o0 + w]);
             for c in 0..w {
-                let (u, v) = (out.u[o0 + c], out.v[o0 + c]);
-                let ins = u >= -SLICE_EPS && u <= tu && v >= -SLICE_EPS && v <= tv;
-                out.inside[o0 + c] = ins;
-                let (iu, fu) = tap(u, nu);
-                let (iv, fv) = tap(v, nv);
-                out.base[o0 + c] = plane + iu * su + iv * sv;
-                out.fu[o0 + c] = fu;
-                out.fv[o0 + c] = fv;
+                let i = (t.x + c) as f64;
+                let u = i.mul_add(sc[0], j.mul_add(sr[0], base[0]));
+                let v = i.mul_add(sc[1], j.mul_add(sr[1], base[1]));
+                ins[c] = (u >= -SLICE_EPS) & (u <= tu) & (v >= -SLICE_EPS) & (v <= tv);
+                // `tap`: clamp onto the slice, lower index, weight.
+                let uc = u.clamp(0.0, topu);
+                let vc = v.clamp(0.0, topv);
+                let iu = uc.floor().min(maxu);
+                let iv = vc.floor().min(maxv);
+                fus[c] = (uc - iu) as f32;
+                fvs[c] = (vc - iv) as f32;
+                us[c] = iu;
+                vs[c] = iv;
             }
             for r in o0..o0 + w {
-                if !out.inside[r] {
-                    out.val[r] = 0.0;
-                    continue;
-                }
-                let b = out.base[r];
-                let (x00, x10, x01, x11) =
-                    (data[b].to_f32(), data[b + du].to_f32(), data[b + dv].to_f32(), data[b + du + dv].to_f32());
-                out.lo[r] = x00.min(x10).min(x01.min(x11));
-                out.hi[r] = x00.max(x10).max(x01.max(x11));
-                let (v00, v10, v01, v11) = match self.scaling {
-                    None => (x00, x10, x01, x11),
-                    Some(_) => (self.value_f32(x00), self.value_f32(x10), self.value_f32(x01), self.value_f32(x11)),
-                };
-                out.val[r] = bilinear(v00, v10, v01, v11, out.fu[r], out.fv[r]);
+                let (iu, iv) = (out.u[r] as u32 as usize, out.v[r] as u32 as usize);
+                out.base[r] = plane + iu * su + iv * sv;
+                out.brick[r] = ((iu / BRICK) * self.brick_stride[au] + (iv / BRICK) * self.brick_stride[av]) as u32;
             }
+        }
+        out.have.fill(false);
+    }
+
+    /// Gathers ray `r`'s four taps in slice `out.k`: its value and range.
+    #[inline]
+    fn gather<T: Voxel>(&self, data: &[T], out: &mut Resampled, r: usize) {
+        if out.have[r] {
+            return;
+        }
+        let o = self.o;
+        let (nu, nv) = o.plane_dims();
+        let (au, av) = o.plane_axes;
+        let du = if nu > 1 { self.strides[au] } else { 0 };
+        let dv = if nv > 1 { self.strides[av] } else { 0 };
+        let b = out.base[r];
+        let (x00, x10, x01, x11) =
+            (data[b].to_f32(), data[b + du].to_f32(), data[b + dv].to_f32(), data[b + du + dv].to_f32());
+        // Plain comparisons: voxels are never NaN (SPEC 1).
+        let lo = |a: f32, b: f32| if a < b { a } else { b };
+        let hi = |a: f32, b: f32| if a > b { a } else { b };
+        out.lo[r] = lo(lo(x00, x10), lo(x01, x11));
+        out.hi[r] = hi(hi(x00, x10), hi(x01, x11));
+        let (v00, v10, v01, v11) = match self.scaling {
+            None => (x00, x10, x01, x11),
+            Some(_) => (self.value_f32(x00), self.value_f32(x10), self.value_f32(x01), self.value_f32(x11)),
+        };
+        out.val[r] = bilinear(v00, v10, v01, v11, out.fu[r], out.fv[r]);
+        out.have[r] = true;
+    }
+
+    /// True when the brick holding ray `r`'s taps in slice `s` is
+    /// transparent; `plane_part` is the brick index's part along the
+    /// principal axis (of the cell's lower plane). Taps `i0, i0 + 1` both
+    /// lie in brick `i0 / 8` (and `i0 ≤ n - 2` keeps it in range).
+    #[inline(always)]
+    fn brick_clear(&self, s: &Resampled, r: usize, plane_part: usize) -> bool {
+        match &self.bricks {
+            Some((_, flags)) => flags[s.brick[r] as usize + plane_part],
+            None => false,
         }
     }
 
@@ -407,23 +454,29 @@ impl<'a> ObliqueJob<'a> {
                 continue;
             }
             // Slice k lives in buffer k % 2, slice k + 1 in the other; each
-            // is resampled once, when a cell first needs it.
+            // is located once, when a cell first needs it.
             let [s0, s1] = &mut scratch.slices;
             let (front, back) = if k % 2 == 0 { (s0, s1) } else { (s1, s0) };
             if front.k != k {
-                self.resample(data, t, k, front);
+                self.locate(t, k, front);
             }
             if back.k != k + 1 {
-                self.resample(data, t, k + 1, back);
+                self.locate(t, k + 1, back);
             }
-            // The live rays: on both slices, not terminated, not empty.
+            // The live rays: on both slices, not terminated, not empty
+            // (their bricks first, then their eight taps).
             sc.live.clear();
+            let plane_part = self.o.plane(k).min(self.o.plane(k + 1)) / BRICK * self.brick_stride[self.o.axis];
             for r in 0..rays {
-                if front.inside[r]
-                    && back.inside[r]
-                    && sc.tt[r] >= thr
-                    && !(self.skipping && self.empty(front.lo[r].min(back.lo[r]), front.hi[r].max(back.hi[r])))
-                {
+                if !(front.inside[r] && back.inside[r] && sc.tt[r] >= thr) {
+                    continue;
+                }
+                if self.skipping && self.brick_clear(front, r, plane_part) && self.brick_clear(back, r, plane_part) {
+                    continue;
+                }
+                self.gather(data, front, r);
+                self.gather(data, back, r);
+                if !(self.skipping && self.empty(front.lo[r].min(back.lo[r]), front.hi[r].max(back.hi[r]))) {
                     sc.live.push(r as u32);
                 }
             }
