@@ -47,6 +47,12 @@ struct Resampled {
     have: Vec<bool>,
     /// The (u, v) part of the linear index of the brick holding the taps.
     brick: Vec<u32>,
+    /// Lattice gradients of the slice over the box of the tile's taps
+    /// (corner `gbox.0, gbox.1`, size `gbox.2 × gbox.3`), each computed
+    /// once: neighbouring rays share taps.
+    gcache: Vec<[f32; 3]>,
+    gdone: Vec<bool>,
+    gbox: (usize, usize, usize, usize),
     /// Gradient (x, y, z) per ray, valid where `grad_ok`.
     grad: [Vec<f32>; 3],
     grad_ok: Vec<bool>,
@@ -143,6 +149,8 @@ pub struct ObliqueJob<'a> {
     bricks: Option<(&'a Bricks, Vec<bool>)>,
     /// Strides of the brick index along x, y, z.
     brick_stride: [usize; 3],
+    /// `1 / (2h)` per axis, for central differences.
+    inv_2h: [f32; 3],
 }
 
 impl<'a> ObliqueJob<'a> {
@@ -177,6 +185,7 @@ impl<'a> ObliqueJob<'a> {
             zero_upto: None,
             bricks: None,
             brick_stride: bricks.map(|b| [1, b.count[0], b.count[0] * b.count[1]]).unwrap_or([0; 3]),
+            inv_2h: o.spacing.map(|h| 1.0 / (2.0 * h as f32)),
         };
         let int_range = vol.integer_range();
         if let Some((lo, hi)) = int_range {
@@ -260,15 +269,20 @@ impl<'a> ObliqueJob<'a> {
     }
 
     /// SPEC 5's gradient of `s` at the lattice point with linear index `i`
-    /// and coordinates `p`.
+    /// and coordinates `p`. Inside the lattice, central differences with
+    /// the reciprocal of `2h` (the last bit may differ from SPEC 5's
+    /// division: far inside SPEC 9's tolerance); one-sided at the faces.
     #[inline]
     fn lattice_gradient<T: Voxel>(&self, data: &[T], i: usize, p: [usize; 3]) -> [f32; 3] {
         let dims = self.o.dims;
+        let st = self.strides;
+        if (0..3).all(|a| p[a] > 0 && p[a] + 1 < dims[a]) {
+            return std::array::from_fn(|a| (self.s_at(data, i + st[a]) - self.s_at(data, i - st[a])) * self.inv_2h[a]);
+        }
         let here = self.s_at(data, i);
         std::array::from_fn(|a| {
-            let st = self.strides[a];
-            let prev = (p[a] > 0).then(|| self.s_at(data, i - st));
-            let next = (p[a] + 1 < dims[a]).then(|| self.s_at(data, i + st));
+            let prev = (p[a] > 0).then(|| self.s_at(data, i - st[a]));
+            let next = (p[a] + 1 < dims[a]).then(|| self.s_at(data, i + st[a]));
             gradient_component(prev, here, next, self.o.spacing[a] as f32)
         })
     }
@@ -289,6 +303,7 @@ impl<'a> ObliqueJob<'a> {
         out.k = k;
         out.grad_ok.fill(false);
         let w = t.width;
+        let (mut umin, mut umax, mut vmin, mut vmax) = (usize::MAX, 0, usize::MAX, 0);
         let (base, sc, sr) = (o.base[k], o.step_col, o.step_row);
         for row in 0..t.height {
             let o0 = row * w;
@@ -314,11 +329,18 @@ impl<'a> ObliqueJob<'a> {
             }
             for r in o0..o0 + w {
                 let (iu, iv) = (out.u[r] as u32 as usize, out.v[r] as u32 as usize);
+                (umin, umax, vmin, vmax) = (umin.min(iu), umax.max(iu), vmin.min(iv), vmax.max(iv));
                 out.base[r] = plane + iu * su + iv * sv;
                 out.brick[r] = ((iu / BRICK) * self.brick_stride[au] + (iv / BRICK) * self.brick_stride[av]) as u32;
             }
         }
         out.have.fill(false);
+        if self.shading {
+            let (gw, gh) = ((umax + 2).min(nu) - umin, (vmax + 2).min(nv) - vmin);
+            out.gbox = (umin, vmin, gw, gh);
+            fill(&mut out.gdone, gw * gh, false);
+            out.gcache.resize(gw * gh, [0.0; 3]);
+        }
     }
 
     /// Gathers ray `r`'s four taps in slice `out.k`: its value and range.
@@ -367,20 +389,26 @@ impl<'a> ObliqueJob<'a> {
             return;
         }
         let o = self.o;
-        let (nu, nv) = o.plane_dims();
         let (au, av) = o.plane_axes;
-        let b = s.base[r];
-        // Lattice coordinates of the lower tap from its linear index.
-        let mut p = [b % self.strides[1], (b / self.strides[1]) % o.dims[1], b / self.strides[2]];
-        let (iu, iv) = (p[au], p[av]);
-        let at = |p: &mut [usize; 3], u: usize, v: usize| {
-            p[au] = u;
-            p[av] = v;
-            let i = p[0] * self.strides[0] + p[1] * self.strides[1] + p[2] * self.strides[2];
-            self.lattice_gradient(data, i, *p)
+        let (nu, nv) = o.plane_dims();
+        let (iu, iv) = (s.u[r] as u32 as usize, s.v[r] as u32 as usize);
+        let (u0, v0, gw, _) = s.gbox;
+        let m = o.plane(s.k);
+        let mut tap = |u: usize, v: usize| -> [f32; 3] {
+            let c = (v - v0) * gw + (u - u0);
+            if !s.gdone[c] {
+                let mut p = [0usize; 3];
+                p[o.axis] = m;
+                p[au] = u;
+                p[av] = v;
+                let i = p[0] * self.strides[0] + p[1] * self.strides[1] + p[2] * self.strides[2];
+                s.gcache[c] = self.lattice_gradient(data, i, p);
+                s.gdone[c] = true;
+            }
+            s.gcache[c]
         };
         let (iu1, iv1) = ((iu + 1).min(nu - 1), (iv + 1).min(nv - 1));
-        let (g00, g10, g01, g11) = (at(&mut p, iu, iv), at(&mut p, iu1, iv), at(&mut p, iu, iv1), at(&mut p, iu1, iv1));
+        let (g00, g10, g01, g11) = (tap(iu, iv), tap(iu1, iv), tap(iu, iv1), tap(iu1, iv1));
         let (fu, fv) = (s.fu[r], s.fv[r]);
         for a in 0..3 {
             s.grad[a][r] = bilinear(g00[a], g10[a], g01[a], g11[a], fu, fv);
