@@ -30,6 +30,9 @@ use tile::{Classifier, TileJob};
 /// Tile width (image columns) and height (rows) of one work item.
 pub const TILE: (usize, usize) = (32, 8);
 
+/// The oblique march's tile.
+pub const OBLIQUE_TILE: (usize, usize) = (16, 8);
+
 /// The CPU backend. Keeps its classification tables between calls, so
 /// repeated frames with the same TF and settings skip the set-up.
 #[derive(Default)]
@@ -197,7 +200,7 @@ impl CpuBackend {
         };
 
         let job = TileJob::new(vol, tf, p, geo, norm, classifier);
-        let tiles: Vec<Region> = tiles_of(region);
+        let tiles: Vec<Region> = tiles_of(region, TILE);
         let pool = self.pool(p.threads)?;
         let results: Vec<(Vec<[f32; 4]>, u64)> = pool.install(|| {
             tiles
@@ -227,7 +230,7 @@ impl CpuBackend {
         let (lo, hi) = p.lo_hi(vol);
         let bricks = if p.skipping { Some(self.bricks_of(vol, p.threads)?) } else { None };
         let job = oblique::ObliqueJob::new(vol, tf, p, o, Normalise { lo, hi }, bricks.as_deref());
-        let tiles = tiles_of(region);
+        let tiles = tiles_of(region, OBLIQUE_TILE);
         let pool = self.pool(p.threads)?;
         let results: Vec<(Vec<[f32; 4]>, u64)> = pool.install(|| {
             tiles
@@ -272,15 +275,15 @@ fn assemble(
     Frame { image, region, full_width, full_height, stats, profile: None }
 }
 
-/// Splits a region into tiles of at most [`TILE`].
-fn tiles_of(r: Region) -> Vec<Region> {
+/// Splits a region into tiles of at most `tile`.
+fn tiles_of(r: Region, tile: (usize, usize)) -> Vec<Region> {
     let mut out = vec![];
     let mut y = r.y;
     while y < r.y + r.height {
-        let h = TILE.1.min(r.y + r.height - y);
+        let h = tile.1.min(r.y + r.height - y);
         let mut x = r.x;
         while x < r.x + r.width {
-            let w = TILE.0.min(r.x + r.width - x);
+            let w = tile.0.min(r.x + r.width - x);
             out.push(Region { x, y, width: w, height: h });
             x += w;
         }
