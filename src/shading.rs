@@ -75,6 +75,22 @@ pub fn shade_axis(rgb: [f32; 3], g: [f32; 3], axis: usize, ph: &Phong) -> [f32; 
     [rgb[0] * diff + spec, rgb[1] * diff + spec, rgb[2] * diff + spec]
 }
 
+/// Blinn-Phong with the headlight along the unit vector `l` (oblique
+/// views: `l = d`), f32, the order of the CPU kernel and `shade` in
+/// `glsl/lib/shading.glsl`: `|n·l| = |fma(gx, lx, fma(gy, ly, gz·lz))| / |g|`.
+#[inline]
+pub fn shade_light(rgb: [f32; 3], g: [f32; 3], l: [f32; 3], ph: &Phong) -> [f32; 3] {
+    let len = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+    if len < FLAT_GRADIENT {
+        let f = ph.ka + ph.kd;
+        return [rgb[0] * f, rgb[1] * f, rgb[2] * f];
+    }
+    let d = (g[0].mul_add(l[0], g[1].mul_add(l[1], g[2] * l[2])).abs() / len).min(1.0);
+    let diff = ph.kd.mul_add(d, ph.ka);
+    let spec = ph.ks * pow_shininess(d, ph.shininess);
+    [rgb[0].mul_add(diff, spec), rgb[1].mul_add(diff, spec), rgb[2].mul_add(diff, spec)]
+}
+
 /// f64 Blinn-Phong with a headlight along the unit vector `l`.
 pub fn shade_f64(rgb: [f64; 3], g: [f64; 3], l: [f64; 3], ph: &Phong) -> [f64; 3] {
     let len = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
@@ -124,5 +140,23 @@ mod tests {
             }
         }
         assert!((pow_shininess(0.9, 20.0) - 0.9f32.powf(20.0)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn light_along_an_axis_is_the_axis_headlight_and_any_light_matches_f64() {
+        let ph = Phong::default();
+        let l = [0.36, -0.48, 0.8];
+        for g in [[0.3f32, -0.2, 0.5], [1.0, 1.0, 1.0], [0.0, 1e-3, -2e-3], [0.0, 0.0, 0.0]] {
+            let a = shade_light([0.2, 0.6, 0.9], g, [0.0, 0.0, 1.0], &ph);
+            let b = shade_axis([0.2, 0.6, 0.9], g, 2, &ph);
+            for c in 0..3 {
+                assert!((a[c] - b[c]).abs() < 1e-6);
+            }
+            let a = shade_light([0.2, 0.6, 0.9], g, l.map(|x| x as f32), &ph);
+            let b = shade_f64([0.2, 0.6, 0.9], g.map(|x| x as f64), l, &ph);
+            for c in 0..3 {
+                assert!((a[c] as f64 - b[c]).abs() < 1e-6);
+            }
+        }
     }
 }
