@@ -156,6 +156,14 @@ fn compare(backend: &mut dyn Backend, base: &Path, case: &Case) -> Result<f64, S
     let params = case_params(case)?;
     let frame = backend.render(&vol, &tf, &params).map_err(|e| e.to_string())?;
     let (shape, want) = read_npy(&base.join(&case.expected)).map_err(|e| e.to_string())?;
+    // A non-finite expected value would make every comparison false (NaN)
+    // and so pass any image: it is a broken case, not a pass.
+    if let Some(i) = want.iter().position(|w| !w.is_finite()) {
+        return Err(format!("{}: expected image holds a non-finite value at index {i}", case.expected));
+    }
+    if !(case.tolerance.is_finite() && case.tolerance >= 0.0) {
+        return Err(format!("tolerance {} is not a finite non-negative number", case.tolerance));
+    }
     let img = &frame.image;
     if shape != [case.image_height, case.image_width, 4]
         || img.width != case.image_width

@@ -565,6 +565,26 @@ fn conformance_with_a_perturbed_expected_image_fails() {
 }
 
 #[test]
+fn conformance_with_an_all_nan_expected_image_fails() {
+    let dir = TempDir::new("conf-nan");
+    let probe = one_case_suite(&dir, |_| {});
+    let suite: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&probe).expect("read")).expect("JSON");
+    let expected = suite["cases"][0]["expected"].as_str().expect("path").to_string();
+    let mut npy = std::fs::read(&expected).expect("expected .npy");
+    let header = 10 + u16::from_le_bytes([npy[8], npy[9]]) as usize;
+    for v in npy[header..].chunks_exact_mut(4) {
+        v.copy_from_slice(&f32::NAN.to_le_bytes());
+    }
+    let bad = dir.write("nan.npy", &npy);
+    let cases = one_case_suite(&dir, |c| c["expected"] = bad.clone().into());
+    let run = ocray(&dir, &["conformance", &cases, "--backend", "cpu"]);
+    run.no_panic();
+    assert_eq!(run.code, Some(1), "{run:#?}");
+    assert!(run.stdout.contains("non-finite"), "{run:#?}");
+    assert_eq!(run.stdout.lines().last(), Some("0 passed, 1 failed"), "{run:#?}");
+}
+
+#[test]
 fn conformance_with_zero_tolerance_fails_on_drift() {
     let dir = TempDir::new("conf-tol");
     let cases = one_case_suite(&dir, |c| c["tolerance"] = 0.0.into());
@@ -1165,4 +1185,29 @@ fn conformance_runs_the_oblique_suite() {
     let suite = shared("conformance/oblique/cases.json");
     let out = ocray(&dir, &["conformance", suite.to_str().unwrap(), "--backend", "cpu"]).ok().to_string();
     assert!(out.trim_end().ends_with("25 passed, 0 failed"), "{out}");
+}
+
+#[test]
+fn an_unwritable_stderr_does_not_panic() {
+    let dir = TempDir::new("devfull");
+    let full = std::fs::OpenOptions::new().write(true).open("/dev/full").expect("/dev/full");
+    let status = Command::new(BIN)
+        .args(["render", "no-such-volume.raw"])
+        .current_dir(dir.path())
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::from(full))
+        .status()
+        .expect("run ocray");
+    assert_eq!(status.code(), Some(2), "bad input still exits 2 when stderr is full");
+}
+
+#[test]
+fn control_characters_in_names_stay_on_one_line() {
+    let dir = TempDir::new("ctrl");
+    let run = ocray(&dir, &["render", "bad\nname\u{1b}[31m.raw"]);
+    let line = run.input_error(&["bad\\nname\\x1b[31m.raw"]);
+    assert!(!line.contains('\u{1b}'));
+    let run = ocray(&dir, &["render", "--view", "+q\nz"]);
+    run.input_error(&["+q\\nz"]);
 }

@@ -488,6 +488,22 @@ fn nifti_f32_gz_with_scaling() {
 }
 
 #[test]
+fn nifti_scaling_that_overflows_float32_is_an_error() {
+    // scl_slope 1e38 on stored values up to 200: the scaled values are
+    // infinite, which SPEC 1 forbids (as NaN in a float volume).
+    let mut bytes = nifti_header([2, 2, 2], 2, 8, [1.0; 3], 1e38, false);
+    bytes.extend([0u8, 10, 20, 50, 100, 150, 180, 200]);
+    let path = write_temp("overflow.nii", &bytes);
+    expect_err(&path, &LoadOptions::default(), &["overflow.nii", "scaled values must be finite", "200"]);
+    // A scaling that stays finite still loads.
+    let mut bytes = nifti_header([2, 2, 2], 2, 8, [1.0; 3], 1e36, false);
+    bytes.extend([0u8, 10, 20, 50, 100, 150, 180, 200]);
+    let path = write_temp("big.nii", &bytes);
+    let v = load(&path, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert!(v.value_range().1.is_finite());
+}
+
+#[test]
 fn nifti_corrupt_gzip() {
     let mut bytes = nifti_header([4, 4, 4], 2, 8, [1.0; 3], 1.0, false);
     bytes.extend((0..64).map(|i| (i * 7) as u8));

@@ -270,7 +270,7 @@ impl RenderOpts {
         if let Some(path) = &self.tf {
             let (tf, warnings) = tf::load_with_warnings(path, lo, hi).map_err(CliError::input)?;
             for w in warnings {
-                eprintln!("ocray: warning: {}: {w}", path.display());
+                complain!("warning", "{}: {w}", path.display());
             }
             return Ok(tf);
         }

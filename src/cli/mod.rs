@@ -12,6 +12,17 @@ macro_rules! say {
     }};
 }
 
+/// One line on stderr (`ocray: <kind>: <message>`), control characters
+/// escaped and the length capped; a stderr that cannot be written (`2>
+/// /dev/full`) is ignored rather than panicking.
+macro_rules! complain {
+    ($kind:expr, $($arg:tt)*) => {{
+        use std::io::Write as _;
+        let line = $crate::cli::one_line(&format!($($arg)*));
+        let _ = writeln!(std::io::stderr(), "ocray: {}: {}", $kind, line);
+    }};
+}
+
 mod args;
 mod compare;
 mod conformance;
@@ -40,6 +51,29 @@ impl CliError {
 
 /// Result of a command.
 pub type CliResult<T> = Result<T, CliError>;
+
+/// Longest message [`one_line`] keeps, in characters.
+const MAX_LINE: usize = 1000;
+
+/// A message as one printable line: control characters (a newline in a
+/// file name, raw header bytes) escaped, at most [`MAX_LINE`] characters.
+pub fn one_line(msg: &str) -> String {
+    let mut out = String::with_capacity(msg.len().min(MAX_LINE + 16));
+    for (n, c) in msg.chars().enumerate() {
+        if n == MAX_LINE {
+            out.push_str("… (cut)");
+            break;
+        }
+        match c {
+            '\n' => out.push_str("\\n"),
+            '\r' => out.push_str("\\r"),
+            '\t' => out.push_str("\\t"),
+            c if c.is_control() => out.push_str(&format!("\\x{:02x}", c as u32)),
+            c => out.push(c),
+        }
+    }
+    out
+}
 
 const EXAMPLES: &str = "\
 Examples:
@@ -91,7 +125,7 @@ pub fn main() -> ExitCode {
             // its own "error: " prefix and the usage block.
             let text = e.render().to_string();
             let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("invalid arguments");
-            eprintln!("ocray: error: {} (see --help)", first.trim_start_matches("error: "));
+            complain!("error", "{} (see --help)", first.trim_start_matches("error: "));
             return ExitCode::from(2);
         }
     };
@@ -111,11 +145,11 @@ pub fn main() -> ExitCode {
     match result {
         Ok(code) => code,
         Err(CliError::Input(m)) => {
-            eprintln!("ocray: error: {m}");
+            complain!("error", "{m}");
             ExitCode::from(2)
         }
         Err(CliError::Internal(m)) => {
-            eprintln!("ocray: internal error: {m}");
+            complain!("internal error", "{m}");
             ExitCode::from(1)
         }
     }

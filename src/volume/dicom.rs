@@ -131,7 +131,9 @@ fn assemble(path: &Path, slices: Vec<Slice>, opts: &LoadOptions) -> Result<Volum
         }
     };
     let scaling = (slope != 1.0 || inter != 0.0).then_some(Scaling { slope: slope as f32, inter: inter as f32 });
-    Ok(finish(path, [x, y, z], [sx, sy, sz], voxels, opts)?.with_scaling(scaling))
+    finish(path, [x, y, z], [sx, sy, sz], voxels, opts)?
+        .try_with_scaling(scaling)
+        .map_err(|e| LoadError::new(path, e.to_string()))
 }
 
 fn name(path: &Path) -> String {

@@ -176,6 +176,18 @@ pub enum VolumeError {
     /// A float voxel is NaN or infinite.
     #[error("voxel ({0}, {1}, {2}) is {3}: float volumes must be finite")]
     NonFinite(usize, usize, usize, f32),
+    /// A value scaling is not finite, or makes a stored value overflow.
+    #[error("value scaling slope {slope} inter {inter} gives {scaled} for stored value {stored}: scaled values must be finite")]
+    ScaledNonFinite {
+        /// The slope.
+        slope: f32,
+        /// The intercept.
+        inter: f32,
+        /// The stored value.
+        stored: f32,
+        /// What it scales to.
+        scaled: f32,
+    },
 }
 
 /// A rectilinear volume.
@@ -229,6 +241,33 @@ impl Volume {
         self.scaling = scaling.filter(|s| !(s.slope == 1.0 && s.inter == 0.0) && s.slope != 0.0);
         self.range = OnceLock::new();
         self
+    }
+
+    /// [`Volume::with_scaling`], refusing a scaling under which a stored
+    /// value is not finite (SPEC 1: values must be finite). The scaling is
+    /// affine and monotone, so the ends of the stored range decide.
+    pub fn try_with_scaling(self, scaling: Option<Scaling>) -> Result<Volume, VolumeError> {
+        if let Some(sc) = scaling {
+            if !(sc.slope.is_finite() && sc.inter.is_finite()) {
+                return Err(VolumeError::ScaledNonFinite {
+                    slope: sc.slope,
+                    inter: sc.inter,
+                    stored: 0.0,
+                    scaled: sc.slope * 0.0 + sc.inter,
+                });
+            }
+        }
+        let vol = self.with_scaling(scaling);
+        if let Some(sc) = vol.scaling {
+            let (lo, hi) = vol.stored_range();
+            for stored in [lo, hi] {
+                let scaled = vol.apply_scaling(stored);
+                if !scaled.is_finite() {
+                    return Err(VolumeError::ScaledNonFinite { slope: sc.slope, inter: sc.inter, stored, scaled });
+                }
+            }
+        }
+        Ok(vol)
     }
 
     /// A number unique to this volume's voxels in this process, so a

@@ -233,5 +233,7 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError>
         read_stream(path, &mut { reader }, false)
     }
     .map_err(|m| LoadError::new(path, m))?;
-    Ok(finish(path, h.dims, h.spacing, voxels, opts)?.with_scaling(h.scaling))
+    finish(path, h.dims, h.spacing, voxels, opts)?
+        .try_with_scaling(h.scaling)
+        .map_err(|e| LoadError::new(path, e.to_string()))
 }
