@@ -1211,3 +1211,88 @@ fn control_characters_in_names_stay_on_one_line() {
     let run = ocray(&dir, &["render", "--view", "+q\nz"]);
     run.input_error(&["+q\\nz"]);
 }
+
+// ---------------------------------------------------------------------------
+// Outputs: checked before rendering, never an input, written all or none.
+
+#[test]
+fn outputs_never_overwrite_an_input() {
+    let dir = TempDir::new("out-input");
+    let vol = ball_raw(&dir);
+    let before = std::fs::read(&vol).expect("volume");
+    let tf = dir.write("tf.json", br#"{"points": [[0, 0, 0, 0, 0], [1, 1, 1, 1, 0.5]]}"#);
+    let tf_before = std::fs::read(&tf).expect("tf");
+    // Renamed to .png so the extension check passes: the same inode.
+    let link = dir.join("hard.png");
+    std::fs::hard_link(&vol, &link).expect("hard link");
+    let link = link.to_str().unwrap().to_string();
+    ocray(&dir, &["render", &vol, "-o", &link]).input_error(&["hard.png", "one of the inputs"]);
+    let sym = dir.join("sym.png");
+    std::os::unix::fs::symlink(&vol, &sym).expect("symlink");
+    ocray(&dir, &["render", &vol, "-o", sym.to_str().unwrap()]).input_error(&["sym.png", "link"]);
+    let tf_link = dir.join("tf-link.json");
+    std::fs::hard_link(&tf, &tf_link).expect("hard link");
+    ocray(&dir, &["render", &vol, "--tf", &tf, "--backend", "vulkan", "--profile", tf_link.to_str().unwrap()])
+        .input_error(&["tf-link.json", "one of the inputs"]);
+    assert_eq!(std::fs::read(&vol).expect("volume"), before);
+    assert_eq!(std::fs::read(&tf).expect("tf"), tf_before);
+}
+
+#[test]
+fn bad_outputs_are_refused_before_rendering() {
+    let dir = TempDir::new("out-bad");
+    let vol = ball_raw(&dir);
+    let a = dir.arg("a.png");
+    ocray(&dir, &["render", &vol, "-o", &a, "-o", &a]).input_error(&["a.png", "twice"]);
+    assert!(!dir.join("a.png").exists());
+    let missing = dir.arg("no/such/folder.png");
+    ocray(&dir, &["render", &vol, "-o", &a, "-o", &missing]).input_error(&["folder.png", "folder does not exist"]);
+    assert!(!dir.join("a.png").exists(), "the first output was written although the second was bad");
+    std::fs::create_dir(dir.join("d.png")).unwrap();
+    ocray(&dir, &["render", &vol, "-o", &dir.arg("d.png")]).input_error(&["d.png", "folder"]);
+    let fifo = dir.join("f.png");
+    assert!(Command::new("mkfifo").arg(&fifo).status().expect("mkfifo").success());
+    ocray(&dir, &["render", &vol, "-o", fifo.to_str().unwrap()]).input_error(&["f.png", "not a regular file"]);
+    ocray(&dir, &["render", &vol, "--backend", "vulkan", "--profile", &dir.arg("p.txt")])
+        .input_error(&["p.txt", ".json"]);
+}
+
+#[test]
+fn a_failed_write_keeps_the_earlier_file_and_leaves_no_temporary() {
+    // A file-size limit (with SIGXFSZ ignored, writes fail with EFBIG)
+    // stands in for a full disk.
+    let dir = TempDir::new("out-full");
+    let vol = ball_raw(&dir);
+    let out = dir.join("big.npy");
+    std::fs::write(&out, b"the earlier file").unwrap();
+    let script = format!("trap '' XFSZ; ulimit -f 1; exec {BIN} render {vol} -o {}", out.display());
+    let run = Command::new("bash").args(["-c", &script]).current_dir(dir.path()).output().expect("bash");
+    assert_eq!(run.status.code(), Some(2), "{run:?}");
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("big.npy") && !err.contains(".ocray-"), "{err}");
+    assert_eq!(std::fs::read(&out).unwrap(), b"the earlier file");
+    let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().flatten().map(|e| e.file_name()).collect();
+    assert!(left.iter().all(|n| !n.to_string_lossy().contains(".ocray-")), "temporary left: {left:?}");
+}
+
+#[test]
+fn sigterm_exits_143_and_leaves_the_earlier_file() {
+    let dir = TempDir::new("out-term");
+    std::fs::write(dir.join("ocray.png"), b"earlier").unwrap();
+    // The default scene at a high N renders for seconds.
+    let mut child = Command::new(BIN)
+        .args(["render", "-N", "128", "--ert", "off", "--threads", "1"])
+        .current_dir(dir.path())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start");
+    std::thread::sleep(Duration::from_millis(1000));
+    assert!(Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap().success());
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(143), "{status:?}");
+    assert_eq!(std::fs::read(dir.join("ocray.png")).unwrap(), b"earlier");
+    let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().flatten().map(|e| e.file_name()).collect();
+    assert_eq!(left.len(), 1, "{left:?}");
+}

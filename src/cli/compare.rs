@@ -5,6 +5,7 @@
 
 use super::args::{render_failure, RenderOpts, VolumeArgs};
 use super::font::{draw_text, text_height, text_width};
+use super::outputs::{Kind, Outputs};
 use super::{CliError, CliResult};
 use clap::Args;
 use ocray::correction::Correction;
@@ -66,6 +67,8 @@ pub fn run(a: CompareArgs) -> CliResult<ExitCode> {
             return Err(CliError::input(format!("--scale must be a positive number, got {k}")));
         }
     }
+    let inputs: Vec<&Path> = std::iter::once(a.volume.as_path()).chain(a.opts.tf.iter().map(|p| p.as_path())).collect();
+    let mut files = Outputs::check(&[(a.output.clone(), Kind::Image)], &inputs)?;
     let vol = a.vol.load(&a.volume)?;
     let mut params = a.opts.params(5, Correction::None)?;
     let tf = a.opts.transfer_function(&vol, &params, "grey-ramp")?;
@@ -142,7 +145,12 @@ pub fn run(a: CompareArgs) -> CliResult<ExitCode> {
         format!("|CLASSIC-CTF| x{}", scale_text(scale)),
     ];
     let (buf, cw, ch) = compose(&panels, &labels, w, h)?;
-    write_rgb_png(&a.output, &buf, cw, ch)?;
+    files.stage(0, |t| {
+        write_rgb_png(t, &buf, cw, ch).map_err(|e| match e {
+            CliError::Input(m) | CliError::Internal(m) => m,
+        })
+    })?;
+    files.commit()?;
     say!("wrote {} ({cw}x{ch} px)", a.output.display());
     Ok(ExitCode::SUCCESS)
 }

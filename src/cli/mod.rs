@@ -28,6 +28,7 @@ mod compare;
 mod conformance;
 mod font;
 mod info;
+mod outputs;
 mod render;
 
 use clap::{Parser, Subcommand};

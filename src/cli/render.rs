@@ -1,6 +1,7 @@
 //! `ocray render`.
 
 use super::args::{default_scene, render_failure, RenderOpts, VolumeArgs};
+use super::outputs::{Kind, Outputs};
 use super::{CliError, CliResult};
 use clap::Args;
 use ocray::correction::Correction;
@@ -46,26 +47,28 @@ pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
     if (a.profile.is_some() || a.trace.is_some()) && a.opts.backend != "vulkan" {
         return Err(CliError::input("--profile and --trace need a GPU backend (--backend vulkan)"));
     }
-    let mut backend = a.opts.backend()?;
     let outputs = if a.outputs.is_empty() { vec![PathBuf::from("ocray.png")] } else { a.outputs.clone() };
-    for o in &outputs {
-        let ext = o.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
-        if ext != "png" && ext != "npy" {
-            return Err(CliError::input(format!("{}: unknown image format: use .png or .npy", o.display())));
-        }
-    }
+    // Every output checked before anything renders; written all or none.
+    let mut planned: Vec<(PathBuf, Kind)> = outputs.iter().map(|o| (o.clone(), Kind::Image)).collect();
+    planned.extend(a.profile.iter().chain(a.trace.iter()).map(|p| (p.clone(), Kind::Json)));
+    let inputs: Vec<&std::path::Path> = a.volume.iter().chain(a.opts.tf.iter()).map(|p| p.as_path()).collect();
+    let mut files = Outputs::check(&planned, &inputs)?;
+    let mut backend = a.opts.backend()?;
     let frame = backend.render(&vol, &tf, &params).map_err(render_failure)?;
-    for o in &outputs {
-        write_image(o, &frame.image, params.background, a.rgba).map_err(CliError::input)?;
+    for i in 0..outputs.len() {
+        files.stage(i, |t| write_image(t, &frame.image, params.background, a.rgba))?;
     }
     if let Some(prof) = &frame.profile {
-        if let Some(p) = &a.profile {
-            prof.write_json(p).map_err(|e| CliError::input(format!("{}: {e}", p.display())))?;
+        let mut i = outputs.len();
+        if a.profile.is_some() {
+            files.stage(i, |t| prof.write_json(t))?;
+            i += 1;
         }
-        if let Some(p) = &a.trace {
-            prof.write_trace(p).map_err(|e| CliError::input(format!("{}: {e}", p.display())))?;
+        if a.trace.is_some() {
+            files.stage(i, |t| prof.write_trace(t))?;
         }
     }
+    files.commit()?;
     let s = &frame.stats;
     let (lo, hi) = params.lo_hi(&vol);
     if a.json {

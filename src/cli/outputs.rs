@@ -1,0 +1,175 @@
+//! The files a command writes, all or none: every output path is checked
+//! before anything is rendered (a known extension, an existing folder, not
+//! a folder, FIFO, device or link, not any input file nor another output),
+//! each is written to a temporary file beside its final name, and all are
+//! renamed into place only once every one is complete. A failure, a full
+//! disk or SIGINT / SIGTERM (exit 130 / 143) leaves every earlier file as
+//! it was and no temporary file behind.
+
+use super::{CliError, CliResult};
+use std::os::unix::fs::{FileTypeExt, MetadataExt};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// Temporary files in flight, removed by the signal handler.
+static IN_FLIGHT: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// Installs the SIGINT / SIGTERM handler (once): remove the temporary
+/// files, exit 128 + the signal.
+fn install_signal_handler() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        use signal_hook::consts::{SIGINT, SIGTERM};
+        let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) else {
+            return;
+        };
+        std::thread::spawn(move || {
+            if let Some(sig) = signals.forever().next() {
+                if let Ok(files) = IN_FLIGHT.lock() {
+                    for f in files.iter() {
+                        let _ = std::fs::remove_file(f);
+                    }
+                }
+                std::process::exit(128 + sig);
+            }
+        });
+    });
+}
+
+/// What an output holds, for its extension check.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// `.png` or `.npy`.
+    Image,
+    /// `.json` (profile, trace).
+    Json,
+}
+
+/// The checked outputs of one command.
+pub struct Outputs {
+    finals: Vec<PathBuf>,
+    staged: Vec<(PathBuf, PathBuf)>,
+}
+
+/// `(device, inode)` of an existing file.
+fn identity(path: &Path) -> Option<(u64, u64)> {
+    std::fs::metadata(path).ok().map(|m| (m.dev(), m.ino()))
+}
+
+impl Outputs {
+    /// Checks `outputs` against each other and against `inputs` (files the
+    /// command reads; missing ones are ignored).
+    pub fn check(outputs: &[(PathBuf, Kind)], inputs: &[&Path]) -> CliResult<Outputs> {
+        let inputs: Vec<(u64, u64)> = inputs.iter().filter_map(|p| identity(p)).collect();
+        let mut seen: Vec<(PathBuf, Option<(u64, u64)>)> = vec![];
+        for (path, kind) in outputs {
+            let bad = |why: &str| CliError::input(format!("{}: {why}", path.display()));
+            let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+            match kind {
+                Kind::Image if ext != "png" && ext != "npy" => {
+                    return Err(bad("unknown image format: use .png or .npy"))
+                }
+                Kind::Json if ext != "json" => return Err(bad("needs a .json name")),
+                _ => {}
+            }
+            let name = path.file_name().ok_or_else(|| bad("not a file name"))?;
+            let parent = match path.parent() {
+                Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+                _ => PathBuf::from("."),
+            };
+            if !parent.is_dir() {
+                return Err(bad("its folder does not exist"));
+            }
+            let id = match std::fs::symlink_metadata(path) {
+                Ok(m) => {
+                    let t = m.file_type();
+                    if t.is_dir() {
+                        return Err(bad("is a folder"));
+                    }
+                    if t.is_symlink() {
+                        return Err(bad("is a symbolic link: ocray does not write through links"));
+                    }
+                    if t.is_fifo() || t.is_char_device() || t.is_block_device() || t.is_socket() {
+                        return Err(bad("is not a regular file"));
+                    }
+                    Some((m.dev(), m.ino()))
+                }
+                Err(_) => None,
+            };
+            if id.is_some_and(|i| inputs.contains(&i)) {
+                return Err(bad("is one of the inputs: ocray never overwrites an input"));
+            }
+            // The same file twice: by inode where it exists, else by name
+            // in the (canonical) folder.
+            let canon = parent.canonicalize().unwrap_or(parent.clone()).join(name);
+            if seen.iter().any(|(c, i)| *c == canon || (id.is_some() && *i == id)) {
+                return Err(bad("is named twice as an output"));
+            }
+            seen.push((canon, id));
+        }
+        install_signal_handler();
+        Ok(Outputs { finals: outputs.iter().map(|(p, _)| p.clone()).collect(), staged: vec![] })
+    }
+
+    /// Writes output `index` through `write` into a temporary file beside
+    /// it (same extension); it goes into place at [`Outputs::commit`].
+    pub fn stage<E: std::fmt::Display>(
+        &mut self,
+        index: usize,
+        write: impl FnOnce(&Path) -> Result<(), E>,
+    ) -> CliResult<()> {
+        let path = self.finals[index].clone();
+        let ext = path.extension().map(|e| e.to_string_lossy().into_owned()).unwrap_or_default();
+        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let tmp = path.with_file_name(format!(".{stem}.ocray-{}-{index}.{ext}", std::process::id()));
+        if let Ok(mut f) = IN_FLIGHT.lock() {
+            f.push(tmp.clone());
+        }
+        self.staged.push((tmp.clone(), path.clone()));
+        // Errors name the final file, not the temporary one.
+        let tmp_prefix = format!("{}: ", tmp.display());
+        let fail = |e: String| {
+            let e = e.replace(&tmp_prefix, "").replace(&tmp.display().to_string(), &path.display().to_string());
+            CliError::input(format!("{}: {e}", path.display()))
+        };
+        write(&tmp).map_err(|e| fail(e.to_string()))?;
+        // On disk before the rename, so a crash never shows a short file.
+        std::fs::File::open(&tmp).and_then(|f| f.sync_all()).map_err(|e| fail(e.to_string()))?;
+        Ok(())
+    }
+
+    /// Renames every staged file into place.
+    pub fn commit(mut self) -> CliResult<()> {
+        let staged = std::mem::take(&mut self.staged);
+        for (i, (tmp, dst)) in staged.iter().enumerate() {
+            if let Err(e) = std::fs::rename(tmp, dst) {
+                // Put nothing more in place; remove what is left.
+                for (t, _) in &staged[i..] {
+                    let _ = std::fs::remove_file(t);
+                }
+                forget(&staged);
+                return Err(CliError::input(format!("{}: {e}", dst.display())));
+            }
+        }
+        forget(&staged);
+        Ok(())
+    }
+}
+
+/// Drops `staged` temporaries from the signal handler's list.
+fn forget(staged: &[(PathBuf, PathBuf)]) {
+    if let Ok(mut f) = IN_FLIGHT.lock() {
+        f.retain(|p| !staged.iter().any(|(t, _)| t == p));
+    }
+}
+
+impl Drop for Outputs {
+    /// A command that failed before [`Outputs::commit`] leaves no
+    /// temporary file (and no new final file).
+    fn drop(&mut self) {
+        for (tmp, _) in &self.staged {
+            let _ = std::fs::remove_file(tmp);
+        }
+        forget(&self.staged);
+    }
+}
