@@ -97,7 +97,7 @@ impl CaseResult {
 
 /// Reads `cases.json`; returns the suite folder and the cases.
 pub fn load_cases(path: &Path) -> Result<(PathBuf, Vec<Case>), String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let text = crate::input::read_text(path, crate::input::MAX_TEXT).map_err(|e| format!("{}: {e}", path.display()))?;
     let suite: Suite =
         serde_json::from_str(&text).map_err(|e| format!("{}: not a conformance suite: {e}", path.display()))?;
     let base = path.parent().map(Path::to_path_buf).unwrap_or_default();

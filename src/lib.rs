@@ -12,6 +12,7 @@ pub mod cpu;
 pub mod gpu;
 pub mod image;
 pub mod image_io;
+pub mod input;
 pub mod profile;
 pub mod reference;
 pub mod render;

@@ -1296,3 +1296,33 @@ fn sigterm_exits_143_and_leaves_the_earlier_file() {
     let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().flatten().map(|e| e.file_name()).collect();
     assert_eq!(left.len(), 1, "{left:?}");
 }
+
+// ---------------------------------------------------------------------------
+// Inputs that never end.
+
+#[test]
+fn fifos_and_devices_are_refused_as_inputs() {
+    let dir = TempDir::new("fifo");
+    let fifo = dir.join("vol_16x12x10_uint8.raw");
+    assert!(Command::new("mkfifo").arg(&fifo).status().expect("mkfifo").success());
+    let f = fifo.to_str().unwrap();
+    ocray(&dir, &["render", f]).input_error(&["vol_16x12x10_uint8.raw", "fifo"]);
+    let vol = ball_raw(&dir);
+    ocray(&dir, &["render", &vol, "--tf", f]).input_error(&["fifo"]);
+    ocray(&dir, &["render", &vol, "--tf", "/dev/zero"]).input_error(&["/dev/zero", "device"]);
+    ocray(&dir, &["conformance", "/dev/zero"]).input_error(&["/dev/zero", "device"]);
+    let link = dir.join("slice.dcm");
+    std::os::unix::fs::symlink("/dev/zero", &link).unwrap();
+    ocray(&dir, &["render", link.to_str().unwrap()]).input_error(&["slice.dcm", "device"]);
+    // A detached NRRD header pointing at an endless stream.
+    let nhdr = dir.write(
+        "zero.nhdr",
+        b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: raw\ndata file: /dev/zero\n",
+    );
+    ocray(&dir, &["render", &nhdr]).input_error(&["/dev/zero", "device"]);
+    // `line skip` over data without a newline.
+    let mut nrrd = b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: raw\nline skip: 1\n\n".to_vec();
+    nrrd.extend(std::iter::repeat_n(b'x', 200_000));
+    let nrrd = dir.write("skip.nrrd", &nrrd);
+    ocray(&dir, &["render", &nrrd]).input_error(&["skip.nrrd", "line skip"]);
+}

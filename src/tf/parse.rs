@@ -272,7 +272,7 @@ pub fn load_as(
     lo: f64,
     hi: f64,
 ) -> Result<(TransferFunction, Vec<String>), TfError> {
-    let text = std::fs::read_to_string(path).map_err(|e| TfError::Io(e).in_file(path))?;
+    let text = crate::input::read_text(path, crate::input::MAX_TEXT).map_err(|e| TfError::Io(e).in_file(path))?;
     let (tf, warnings) = parse_str_as(&text, values, lo, hi).map_err(|e| e.in_file(path))?;
     let warnings = warnings.into_iter().map(|w| format!("{}: {w}", path.display())).collect();
     Ok((tf, warnings))

@@ -302,7 +302,12 @@ fn text(v: &[u8]) -> String {
 
 /// Reads one file's header fields and pixel bytes.
 fn parse_file(path: &Path) -> Result<Slice, LoadError> {
-    let buf = std::fs::read(path).map_err(|e| LoadError::new(path, format!("cannot read: {e}")))?;
+    let buf = crate::input::open_regular(path)
+        .and_then(|mut f| {
+            let mut v = Vec::new();
+            std::io::Read::read_to_end(&mut f, &mut v).map(|_| v)
+        })
+        .map_err(|e| LoadError::new(path, format!("cannot read: {e}")))?;
     if buf.len() < 132 || &buf[128..132] != b"DICM" {
         return Err(LoadError::new(path, "not a DICOM file with a preamble ('DICM' missing at byte 128)"));
     }

@@ -33,6 +33,9 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
     if path.is_dir() {
         return super::dicom::load_series(path, opts);
     }
+    if let Some(why) = crate::input::not_regular(path) {
+        return Err(LoadError::new(path, why));
+    }
     if is_dicom(path) {
         return super::dicom::load_file(path, opts);
     }

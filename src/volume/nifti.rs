@@ -6,7 +6,6 @@ use super::io::{
 };
 use super::{DType, Scaling, Volume};
 use flate2::read::MultiGzDecoder;
-use std::fs::File;
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
@@ -222,7 +221,8 @@ fn read_up_to(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
 /// Loads a NIfTI-1 volume (`.nii`, or gzip-compressed `.nii.gz`, decoded
 /// as a stream).
 pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
-    let file = File::open(path).map_err(|e| LoadError::new(path, format!("cannot read the file: {e}")))?;
+    let file =
+        crate::input::open_regular(path).map_err(|e| LoadError::new(path, format!("cannot read the file: {e}")))?;
     let mut reader = BufReader::new(file);
     // Trust the content as well as the name: a gzip stream starts 1f 8b.
     let magic = reader.fill_buf().map_err(|e| LoadError::new(path, format!("cannot read the file: {e}")))?;

@@ -7,7 +7,6 @@ use super::io::{
 };
 use super::{DType, Volume};
 use flate2::read::MultiGzDecoder;
-use std::fs::File;
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 
@@ -237,10 +236,16 @@ fn data_path(header_path: &Path, h: &Header) -> Result<Option<PathBuf>, String> 
 /// Skips `line skip` lines of the data file.
 fn skip_lines(r: &mut impl BufRead, lines: u64) -> Result<(), String> {
     for i in 0..lines {
+        // Bounded, so data without newlines is an error, not a buffer that
+        // grows until the allocation aborts.
         let mut sink = Vec::new();
-        let n = r.read_until(b'\n', &mut sink).map_err(|e| format!("cannot read the data: {e}"))?;
+        let n =
+            r.by_ref().take(MAX_LINE).read_until(b'\n', &mut sink).map_err(|e| format!("cannot read the data: {e}"))?;
         if n == 0 {
             return Err(format!("truncated: data ended after {i} of {lines} skipped lines"));
+        }
+        if sink.last() != Some(&b'\n') {
+            return Err(format!("line skip: skipped line {} is longer than {} KiB", i + 1, MAX_LINE >> 10));
         }
     }
     Ok(())
@@ -286,7 +291,9 @@ fn read_data(path: &Path, h: &Header, l: &Layout) -> Result<super::Voxels, LoadE
         Some(d) => LoadError::new(path, format!("data file {}: {m}", d.display())),
         None => LoadError::new(path, m),
     };
-    let mut file = BufReader::new(File::open(data_file).map_err(|e| err(format!("cannot read the data file: {e}")))?);
+    let mut file = BufReader::new(
+        crate::input::open_regular(data_file).map_err(|e| err(format!("cannot read the data file: {e}")))?,
+    );
     if detached.is_none() {
         skip(&mut file, h.data_start).map_err(|e| err(format!("cannot read the data: {e}")))?;
     }
@@ -301,7 +308,8 @@ fn read_data(path: &Path, h: &Header, l: &Layout) -> Result<super::Voxels, LoadE
 /// Loads a NRRD volume; spacing from `spacings` or the lengths of the
 /// `space directions` vectors (1 where absent).
 pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
-    let file = File::open(path).map_err(|e| LoadError::new(path, format!("cannot read the file: {e}")))?;
+    let file =
+        crate::input::open_regular(path).map_err(|e| LoadError::new(path, format!("cannot read the file: {e}")))?;
     let header = parse_header(&mut BufReader::new(file)).map_err(|m| LoadError::new(path, m))?;
     let layout = layout(&header).map_err(|m| LoadError::new(path, m))?;
     let voxels = read_data(path, &header, &layout)?;

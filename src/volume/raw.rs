@@ -3,7 +3,6 @@
 
 use super::io::{byte_count, finish, read_voxels, voxel_count, LoadError, LoadOptions, StreamError};
 use super::{DType, Volume};
-use std::fs::File;
 use std::io::{BufReader, Seek, SeekFrom};
 use std::path::Path;
 
@@ -71,7 +70,7 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError>
     let n = voxel_count(path, dims)?;
     let expected = byte_count(path, n, dtype)?;
     let io_err = |e: std::io::Error| LoadError::new(path, format!("cannot read the file: {e}"));
-    let mut file = File::open(path).map_err(io_err)?;
+    let mut file = crate::input::open_regular(path).map_err(io_err)?;
     let len = file.metadata().map_err(io_err)?.len();
     let header = opts.header;
     if header > len {

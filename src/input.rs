@@ -1,0 +1,52 @@
+//! Opening input files safely: only regular files (a FIFO or a device such
+//! as `/dev/zero` would block or never end), and small files read with a
+//! size cap.
+
+use std::fs::File;
+use std::io::{self, Read};
+use std::path::Path;
+
+/// Largest text input (TF, conformance suite) read whole.
+pub const MAX_TEXT: u64 = 64 << 20;
+
+/// The reason `path` is not a regular file, if it is not one (following
+/// links, so a link to `/dev/zero` is refused too).
+pub fn not_regular(path: &Path) -> Option<&'static str> {
+    use std::os::unix::fs::FileTypeExt;
+    let t = std::fs::metadata(path).ok()?.file_type();
+    if t.is_file() {
+        None
+    } else if t.is_dir() {
+        Some("is a folder, not a file")
+    } else if t.is_fifo() {
+        Some("is a FIFO, not a regular file")
+    } else if t.is_char_device() || t.is_block_device() {
+        Some("is a device, not a regular file")
+    } else {
+        Some("is not a regular file")
+    }
+}
+
+/// Opens `path` for reading when it is a regular file.
+pub fn open_regular(path: &Path) -> io::Result<File> {
+    if let Some(why) = not_regular(path) {
+        return Err(io::Error::new(io::ErrorKind::InvalidInput, why));
+    }
+    File::open(path)
+}
+
+/// Reads a regular file of at most `max` bytes.
+pub fn read_capped(path: &Path, max: u64) -> io::Result<Vec<u8>> {
+    let f = open_regular(path)?;
+    let mut out = Vec::new();
+    f.take(max + 1).read_to_end(&mut out)?;
+    if out.len() as u64 > max {
+        return Err(io::Error::new(io::ErrorKind::InvalidData, format!("larger than {} MiB", max >> 20)));
+    }
+    Ok(out)
+}
+
+/// [`read_capped`] as UTF-8 text.
+pub fn read_text(path: &Path, max: u64) -> io::Result<String> {
+    String::from_utf8(read_capped(path, max)?).map_err(|_| io::Error::new(io::ErrorKind::InvalidData, "not UTF-8 text"))
+}
