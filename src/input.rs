@@ -50,3 +50,42 @@ pub fn read_capped(path: &Path, max: u64) -> io::Result<Vec<u8>> {
 pub fn read_text(path: &Path, max: u64) -> io::Result<String> {
     String::from_utf8(read_capped(path, max)?).map_err(|_| io::Error::new(io::ErrorKind::InvalidData, "not UTF-8 text"))
 }
+
+/// Bytes of memory this process may still use: `MemAvailable` from
+/// `/proc/meminfo`, or the cgroup's `memory.max` less its current use where
+/// lower; `OCRAY_MEMORY_MIB` caps it (for tests and shared machines).
+/// `None` where none of these is known.
+pub fn memory_available() -> Option<u64> {
+    let mut best: Option<u64> = None;
+    let mut take = |v: u64| best = Some(best.map_or(v, |b| b.min(v)));
+    if let Ok(text) = std::fs::read_to_string("/proc/meminfo") {
+        if let Some(kb) = text
+            .lines()
+            .find(|l| l.starts_with("MemAvailable:"))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|v| v.parse::<u64>().ok())
+        {
+            take(kb * 1024);
+        }
+    }
+    let read = |p: &str| std::fs::read_to_string(p).ok().and_then(|t| t.trim().parse::<u64>().ok());
+    if let (Some(max), Some(cur)) = (read("/sys/fs/cgroup/memory.max"), read("/sys/fs/cgroup/memory.current")) {
+        take(max.saturating_sub(cur));
+    }
+    if let Some(mib) = std::env::var("OCRAY_MEMORY_MIB").ok().and_then(|v| v.trim().parse::<u64>().ok()) {
+        take(mib.saturating_mul(1 << 20));
+    }
+    best
+}
+
+/// An error message when `bytes` more would exceed [`memory_available`].
+pub fn check_memory(bytes: u64, what: &str) -> Result<(), String> {
+    match memory_available() {
+        Some(avail) if bytes > avail => Err(format!(
+            "{what} needs {:.1} GiB of memory, {:.1} GiB available",
+            bytes as f64 / (1u64 << 30) as f64,
+            avail as f64 / (1u64 << 30) as f64
+        )),
+        _ => Ok(()),
+    }
+}

@@ -1326,3 +1326,35 @@ fn fifos_and_devices_are_refused_as_inputs() {
     let nrrd = dir.write("skip.nrrd", &nrrd);
     ocray(&dir, &["render", &nrrd]).input_error(&["skip.nrrd", "line skip"]);
 }
+
+#[test]
+fn claims_beyond_the_memory_available_are_refused() {
+    let dir = TempDir::new("memory");
+    // A few bytes of gzip claiming a 1 GiB volume.
+    let nrrd = [
+        b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 1024 1024 1024\nencoding: gzip\n\n".as_slice(),
+        &gzip(&[0u8; 4096]),
+    ]
+    .concat();
+    let path = dir.write("huge.nrrd", &nrrd);
+    let run = Command::new(BIN)
+        .args(["render", &path])
+        .env("OCRAY_MEMORY_MIB", "64")
+        .current_dir(dir.path())
+        .output()
+        .expect("run");
+    assert_eq!(run.status.code(), Some(2), "{run:?}");
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(err.contains("huge.nrrd") && err.contains("needs 1.0 GiB of memory"), "{err}");
+    // An image too large for the memory left.
+    let vol = ball_raw(&dir);
+    let run = Command::new(BIN)
+        .args(["render", &vol, "--pixel-spacing", "0.005"])
+        .env("OCRAY_MEMORY_MIB", "64")
+        .current_dir(dir.path())
+        .output()
+        .expect("run");
+    assert_eq!(run.status.code(), Some(2), "{run:?}");
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(err.contains("image needs") && err.lines().count() == 1, "{err}");
+}

@@ -111,6 +111,10 @@ impl RenderParams {
                 "a {w}x{h} image is too large (at most {MAX_PIXELS} pixels); choose a larger pixel spacing or a smaller size"
             )));
         }
+        // The image and a tile's worth of scratch per pixel: refuse what
+        // does not fit rather than abort on the allocation.
+        let bytes = (w as u64).saturating_mul(h as u64).saturating_mul(32);
+        crate::input::check_memory(bytes, &format!("a {w}x{h} image")).map_err(RenderError::Params)?;
         if let Some(r) = self.region {
             if r.width == 0 || r.height == 0 || r.x + r.width > w || r.y + r.height > h {
                 return Err(RenderError::Params(format!(

@@ -90,6 +90,8 @@ pub(super) enum StreamError {
     Io(io::Error),
     /// The stream ended after this many bytes.
     Short(u64),
+    /// The claimed voxels do not fit in the memory available.
+    Memory(String),
 }
 
 /// Chunk size for decoding: bounded so the transient byte buffer stays small
@@ -114,6 +116,10 @@ fn fill(r: &mut impl Read, buf: &mut [u8]) -> io::Result<usize> {
 /// Reads exactly `n` voxels of `dtype` in `endian` byte order from `r`,
 /// streaming in chunks of at most `CHUNK` bytes.
 pub(super) fn read_voxels(r: &mut impl Read, dtype: DType, n: usize, endian: Endian) -> Result<Voxels, StreamError> {
+    // The claim checked against the memory left before a byte is read, so
+    // a header claiming GiBs is an error, not an allocation abort.
+    let bytes = (n as u64).saturating_mul(dtype.size() as u64);
+    crate::input::check_memory(bytes, &format!("the volume ({n} voxels of {dtype})")).map_err(StreamError::Memory)?;
     Ok(match dtype {
         DType::U8 => Voxels::U8(read_u8(r, n)?),
         DType::U16 => Voxels::U16(read_typed(r, n, endian, u16::from_le_bytes, u16::from_be_bytes)?),
@@ -122,14 +128,13 @@ pub(super) fn read_voxels(r: &mut impl Read, dtype: DType, n: usize, endian: End
     })
 }
 
-/// Bytes reserved before any data is seen (256 MiB).
-const PREALLOC: usize = 256 << 20;
-
 /// Bytes are their own voxels: read straight into the final array.
 fn read_u8(r: &mut impl Read, n: usize) -> Result<Vec<u8>, StreamError> {
-    // A header may claim far more data than the stream holds: reserve at
-    // most PREALLOC up front and grow only as data arrives.
-    let mut v = Vec::with_capacity(n.min(PREALLOC));
+    // The claim passed the memory check: reserve it exactly (growth by
+    // doubling would ask for up to twice the volume); pages a short
+    // stream never fills are never touched.
+    let mut v = Vec::new();
+    v.try_reserve_exact(n).map_err(|e| StreamError::Memory(format!("cannot reserve {n} bytes: {e}")))?;
     let mut done = 0;
     while done < n {
         let end = (done + CHUNK).min(n);
@@ -155,8 +160,9 @@ fn read_typed<T, const S: usize>(
         Endian::Little => le,
         Endian::Big => be,
     };
-    // As in read_u8: trust the header's count only up to PREALLOC bytes.
-    let mut out = Vec::with_capacity(n.min(PREALLOC / S));
+    // As in read_u8.
+    let mut out = Vec::new();
+    out.try_reserve_exact(n).map_err(|e| StreamError::Memory(format!("cannot reserve {n} voxels: {e}")))?;
     let mut buf = vec![0u8; CHUNK.min(n.saturating_mul(S)).max(S)];
     let mut remaining = n.saturating_mul(S);
     while remaining > 0 {

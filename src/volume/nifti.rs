@@ -190,6 +190,7 @@ fn read_stream(path: &Path, r: &mut impl Read, gz: bool) -> Result<(Header, supe
     let expected = byte_count(path, n, h.dtype).map_err(|e| e.msg)?;
     let voxels = read_voxels(r, h.dtype, n, h.endian).map_err(|e| match e {
         StreamError::Io(e) => io(e),
+        StreamError::Memory(m) => m,
         StreamError::Short(m) => {
             let [x, y, z] = h.dims;
             format!(

@@ -268,6 +268,7 @@ fn read_payload(r: &mut impl Read, h: &Header, l: &Layout, gz: bool) -> Result<s
     }
     let voxels = read_voxels(r, l.dtype, n, l.endian).map_err(|e| match e {
         StreamError::Io(e) => io(e),
+        StreamError::Memory(m) => m,
         StreamError::Short(m) => {
             let [x, y, z] = l.dims;
             format!("truncated: expected {expected} bytes of {x}x{y}x{z} {} voxel data, found {m}", l.dtype)

@@ -93,6 +93,7 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError>
     file.seek(SeekFrom::Start(header)).map_err(io_err)?;
     let voxels = read_voxels(&mut BufReader::new(file), dtype, n, opts.endian).map_err(|e| match e {
         StreamError::Io(e) => io_err(e),
+        StreamError::Memory(m) => LoadError::new(path, m),
         // The size was checked, so only a file shrinking under us gets here.
         StreamError::Short(m) => LoadError::new(path, format!("truncated: expected {expected} bytes, read {m}")),
     })?;
