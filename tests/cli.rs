@@ -701,7 +701,8 @@ fn nifti_dims_that_do_not_match_the_data() {
 fn nrrd_huge_sizes_with_little_data() {
     let dir = TempDir::new("huge-nrrd");
     let nrrd = dir.write("huge.nrrd", &nrrd_u8("30000 30000 30000", "raw", &[0; 64]));
-    render_error(&dir, &nrrd, &[], &["huge.nrrd", "truncated"]);
+    // A claim of 25 TiB: refused by the memory check before any read.
+    render_error(&dir, &nrrd, &[], &["huge.nrrd", "needs", "of memory"]);
 }
 
 #[test]
@@ -709,7 +710,7 @@ fn nrrd_huge_sizes_with_little_data() {
 fn nifti_huge_dims_with_little_data() {
     let dir = TempDir::new("huge-nii");
     let nii = dir.write("huge.nii.gz", &gzip(&nifti_u8([32767, 32767, 32767], &[0; 64])));
-    render_error(&dir, &nii, &[], &["huge.nii.gz", "truncated"]);
+    render_error(&dir, &nii, &[], &["huge.nii.gz", "needs", "of memory"]);
 }
 
 #[test]
