@@ -55,7 +55,7 @@ fn glsl_correction_matches_rust_on_a_table_of_cells() {
             cells.extend(std::iter::repeat_n(edge, n));
         }
         for mode in Correction::ALL {
-            let gpu = be.correct_cells(mode, n, &cells).expect("GLSL correction");
+            let gpu = be.correct_cells(mode, n, 1.0, &cells).expect("GLSL correction");
             for (c, (cell, got)) in cells.chunks(n).zip(gpu.chunks(n)).enumerate() {
                 let mut want = cell.to_vec();
                 correct_cell_f32(mode, &mut want, 1.0);

@@ -29,6 +29,9 @@ pub struct DeviceInfo {
     pub timestamp_bits: u32,
     /// Whether a transfer-only queue family exists.
     pub transfer_queue: bool,
+    /// Whether shaders may use float64 (`shaderFloat64`): oblique views
+    /// need it for their slice crossings; axis views do not.
+    pub shader_float64: bool,
     /// Why ocray cannot use it, if it cannot.
     pub refusal: Option<String>,
     compute_family: Option<u32>,
@@ -77,6 +80,7 @@ pub fn list(instance: &Instance) -> Result<Vec<DeviceInfo>, GpuError> {
         let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut v12);
         // SAFETY: `pd` comes from this instance; `f2` chains live locals.
         unsafe { instance.raw.get_physical_device_features2(pd, &mut f2) };
+        let shader_float64 = f2.features.shader_float64 == vk::TRUE;
         let (timeline, host_reset) = (v12.timeline_semaphore == vk::TRUE, v12.host_query_reset == vk::TRUE);
         let l = &props.limits;
         let refusal = if compute.is_none() {
@@ -109,6 +113,7 @@ pub fn list(instance: &Instance) -> Result<Vec<DeviceInfo>, GpuError> {
             timestamp_period: l.timestamp_period,
             timestamp_bits,
             transfer_queue,
+            shader_float64,
             refusal,
             compute_family: compute.map(|i| i as u32),
             transfer_family,
@@ -198,7 +203,10 @@ impl Device {
         // host query reset serves the transfer queue's timestamps (both
         // core in Vulkan 1.2, where their support is required).
         let mut v12 = vk::PhysicalDeviceVulkan12Features::default().timeline_semaphore(true).host_query_reset(true);
-        let create = vk::DeviceCreateInfo::default().queue_create_infos(&queues).push_next(&mut v12);
+        // float64 where the device has it: the oblique crossings (SPEC 7).
+        let features = vk::PhysicalDeviceFeatures::default().shader_float64(info.shader_float64);
+        let create =
+            vk::DeviceCreateInfo::default().queue_create_infos(&queues).enabled_features(&features).push_next(&mut v12);
         // SAFETY: `info.raw` belongs to `instance`; pointers are to locals.
         let raw = unsafe { instance.raw.create_device(info.raw, &create, None) }.map_err(vkr("creating the device"))?;
         // SAFETY: queue 0 of the families we created.

@@ -2,60 +2,23 @@
 //! buffer in its stored type, one dispatch marching every ray through all
 //! cells with `glsl/fused.comp`, timestamps around every stage.
 
-use super::command::{barrier, Commands};
-use super::device::Device;
-use super::frame::{self, words_i32};
-use super::instance::Instance;
+use super::backend::{VulkanBackend, STORAGE, UNIFORM};
+use super::command::barrier;
+use super::frame;
 use super::memory::Buffer;
-use super::pipeline::Compute;
-use super::query::Timestamps;
-use super::{shaders, DeviceChoice, GpuError};
-use crate::correction::Correction;
+use super::pipeline::Shader;
+use super::{shaders, GpuError};
 use crate::profile::{Event, Profile};
-use crate::render::{Backend, Frame, RenderError, RenderParams, Stats};
+use crate::render::{Frame, Region, RenderError, RenderParams, Setup, Stats};
 use crate::tf::TransferFunction;
 use crate::volume::{Volume, Voxels};
 use ash::vk;
 use gpu_allocator::MemoryLocation;
-use std::sync::Arc;
 use std::time::Instant;
 
-/// Largest N the shaders hold in registers (`MAX_N` in glsl/).
-pub const MAX_N: usize = 64;
-
-/// The Vulkan backend. Keeps the device, pipelines and the uploaded volume
-/// between calls.
-pub struct VulkanBackend {
-    // Field order is drop order: everything before the device.
-    pub(super) resident: Option<(u64, Buffer)>,
-    pub(super) timestamps: Timestamps,
-    pub(super) commands: Commands,
-    pub(super) slices: super::slices::SlicePipelines,
-    /// The fused pipeline per (N, correction, shading): specialization
-    /// constants.
-    fused: std::collections::HashMap<[u32; 3], Compute>,
-    correction_test: Compute,
-    validate: bool,
-    pub(super) budget: Option<u64>,
-    pub(super) mode: GpuMode,
-    pub(super) device: Arc<Device>,
-}
-
-/// Which GPU pipeline renders.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum GpuMode {
-    /// Fused where the volume fits the memory budget and the device's
-    /// buffer limit, else the slice pipeline.
-    #[default]
-    Auto,
-    /// The resident-volume march (one dispatch).
-    Fused,
-    /// The paper's slice-by-slice pipeline (streams the volume).
-    Slices,
-}
-
-const STORAGE: vk::DescriptorType = vk::DescriptorType::STORAGE_BUFFER;
-const UNIFORM: vk::DescriptorType = vk::DescriptorType::UNIFORM_BUFFER;
+/// `glsl/fused.comp`: volume, TF, image, parameters.
+const FUSED: Shader =
+    Shader { name: "fused", spirv: shaders::FUSED, kinds: &[STORAGE, STORAGE, STORAGE, UNIFORM], push: 0 };
 
 fn storage_bytes(v: &Voxels) -> usize {
     v.len() * v.dtype().size()
@@ -71,117 +34,47 @@ fn write_voxels(v: &Voxels, out: &mut [u8]) {
     }
 }
 
+/// Device bytes of a fused frame: the volume, the image and its read-back,
+/// the TF and the parameters (and an oblique view's per-slice bases).
+fn fused_need(vol: &Volume, tf: &TransferFunction, setup: &Setup, region: Region) -> u64 {
+    let px = (region.width * region.height) as u64;
+    let extra = match setup {
+        Setup::Oblique(o) => 256 + o.slices() as u64 * 16,
+        Setup::Axis(_) => 128,
+    };
+    storage_bytes(vol.voxels()) as u64 + 2 * px * 16 + frame::tf_bytes(tf) + extra
+}
+
 impl VulkanBackend {
-    /// Opens the device `choice` picks; `validate` enables the validation
-    /// layer and makes any warning or error fail the render.
-    pub fn new(choice: &DeviceChoice, validate: bool) -> Result<VulkanBackend, GpuError> {
-        let instance = Arc::new(Instance::new(validate)?);
-        let device = Device::new(instance, choice)?;
-        let fused = std::collections::HashMap::new();
-        let correction_test = Compute::new(&device, shaders::CORRECTION_TEST, &[STORAGE, STORAGE])?;
-        let commands = Commands::new(&device)?;
-        let timestamps = Timestamps::new(&device, 8)?;
-        let slices = super::slices::SlicePipelines::new(&device)?;
-        let b = VulkanBackend {
-            resident: None,
-            timestamps,
-            commands,
-            slices,
-            mode: GpuMode::Auto,
-            fused,
-            correction_test,
-            validate,
-            budget: None,
-            device,
-        };
-        b.check_messages()?;
-        Ok(b)
+    /// True when the fused path fits the device's buffer limit and the
+    /// memory budget.
+    pub(super) fn fused_fits(&self, vol: &Volume, tf: &TransferFunction, setup: &Setup, region: Region) -> bool {
+        let bytes = storage_bytes(vol.voxels()) as u64;
+        bytes <= self.device.info.max_storage_buffer_range
+            && self.budget.is_none_or(|b| fused_need(vol, tf, setup, region) <= b)
     }
 
-    /// Chooses the pipeline (`--gpu-mode`).
-    pub fn set_mode(&mut self, mode: GpuMode) {
-        self.mode = mode;
-    }
-
-    /// Caps the device memory a frame may allocate (`--gpu-memory`).
-    pub fn set_memory_budget(&mut self, bytes: Option<u64>) {
-        self.budget = bytes;
-    }
-
-    /// The device's name.
-    pub fn device_name(&self) -> &str {
-        &self.device.info.name
-    }
-
-    /// Fails when the validation layer reported anything.
-    pub(super) fn check_messages(&self) -> Result<(), GpuError> {
-        if !self.validate {
-            return Ok(());
-        }
-        let m = self.device.instance.messages.take();
-        if m.is_empty() {
-            Ok(())
-        } else {
-            Err(GpuError::Validation(format!("{} message(s): {}", m.len(), m.join(" | "))))
-        }
-    }
-
-    /// Runs `glsl/lib/correction.glsl` on `cells` (each `n` opacities, entry
-    /// sample first) and returns the corrected opacities: the GLSL side of
-    /// the GLSL-vs-Rust correction test.
-    pub fn correct_cells(&mut self, mode: Correction, n: usize, cells: &[f32]) -> Result<Vec<f32>, GpuError> {
-        if n == 0 || n > MAX_N || !cells.len().is_multiple_of(n) {
-            return Err(GpuError::Other(format!("cells must be groups of 1..={MAX_N} opacities")));
-        }
-        let count = cells.len() / n;
-        let d = &self.device;
-        let bytes: Vec<u8> = cells.iter().flat_map(|x| x.to_le_bytes()).collect();
-        let usage = vk::BufferUsageFlags::STORAGE_BUFFER;
-        let mut data = Buffer::new(d, "cells", bytes.len() as u64, usage, MemoryLocation::CpuToGpu)?;
-        data.write(&bytes)?;
-        let mode_id = Correction::ALL.iter().position(|m| *m == mode).unwrap_or(0) as i32;
-        let meta_bytes: Vec<u8> = words_i32(&[[count as i32, n as i32, mode_id, 0]]).collect();
-        let mut meta = Buffer::new(d, "meta", 16, usage, MemoryLocation::CpuToGpu)?;
-        meta.write(&meta_bytes)?;
-        self.correction_test.bind(&[&data, &meta]);
-        self.commands.begin()?;
-        let cmd = self.commands.cmd;
-        self.correction_test.dispatch(cmd, [count.div_ceil(64) as u32, 1, 1]);
-        barrier(
-            d,
-            cmd,
-            (vk::PipelineStageFlags::COMPUTE_SHADER, vk::AccessFlags::SHADER_WRITE),
-            (vk::PipelineStageFlags::HOST, vk::AccessFlags::HOST_READ),
-        );
-        self.commands.submit_and_wait()?;
-        self.check_messages()?;
-        let m = data.mapped()?;
-        Ok(m[..cells.len() * 4].chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
-    }
-
-    fn render_gpu(&mut self, vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Result<Frame, RenderError> {
-        let start = Instant::now();
-        let (full_w, full_h) = p.validate(vol)?;
-        if p.oversample > MAX_N {
-            return Err(RenderError::Params(format!(
-                "N = {} is above the Vulkan backend's limit of {MAX_N}",
-                p.oversample
-            )));
-        }
-        let region = p.region_or_full(vol);
-        let geo = match p.setup(vol)? {
-            crate::render::Setup::Axis(g) => g,
-            crate::render::Setup::Oblique(_) => {
+    /// Renders with the fused path.
+    pub(super) fn render_fused(
+        &mut self,
+        vol: &Volume,
+        tf: &TransferFunction,
+        p: &RenderParams,
+        setup: &Setup,
+        region: Region,
+        start: Instant,
+    ) -> Result<Frame, RenderError> {
+        let geo = match setup {
+            Setup::Axis(g) => *g,
+            Setup::Oblique(_) => {
                 return Err(RenderError::Params("oblique views are not on the Vulkan backend yet".into()))
             }
         };
-        if vol.len() >= i32::MAX as usize {
-            return Err(RenderError::Params(format!("{} voxels are too many for the fused path", vol.len())));
-        }
+        let (full_w, full_h) = setup.image_size();
         let gpu = |e: GpuError| RenderError::Backend(e.to_string());
         let d = self.device.clone();
         let bytes = storage_bytes(vol.voxels()) as u64;
-        if bytes > d.info.max_storage_buffer_range && self.mode == GpuMode::Fused {
+        if bytes > d.info.max_storage_buffer_range {
             return Err(gpu(GpuError::Refused {
                 device: d.info.name.clone(),
                 reason: format!(
@@ -193,16 +86,7 @@ impl VulkanBackend {
         }
 
         let px = (region.width * region.height) as u64;
-        let fused_need = bytes + 2 * px * 16 + frame::tf_bytes(tf) + 128;
-        let fits = bytes <= d.info.max_storage_buffer_range && self.budget.is_none_or(|b| fused_need <= b);
-        let use_slices = match self.mode {
-            GpuMode::Slices => true,
-            GpuMode::Auto => !fits,
-            GpuMode::Fused => false,
-        };
-        if use_slices {
-            return self.render_slices(vol, tf, p, start);
-        }
+        let fused_need = fused_need(vol, tf, setup, region);
         if let Some(budget) = self.budget {
             if fused_need > budget {
                 return Err(RenderError::Params(format!(
@@ -215,7 +99,6 @@ impl VulkanBackend {
                 )));
             }
         }
-
         // Upload the volume unless this one is already resident.
         let mut staging = None;
         if self.resident.as_ref().map(|(id, _)| *id) != Some(vol.id()) {
@@ -262,13 +145,8 @@ impl VulkanBackend {
                 .map_err(gpu)?;
         let volume = &self.resident.as_ref().ok_or_else(|| gpu(GpuError::Other("no resident volume".into())))?.1;
         let key = frame::spec_constants(p);
-        let fused = match self.fused.entry(key) {
-            std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
-            std::collections::hash_map::Entry::Vacant(v) => v.insert(
-                Compute::specialised(&d, shaders::FUSED, &[STORAGE, STORAGE, STORAGE, UNIFORM], 0, &key)
-                    .map_err(gpu)?,
-            ),
-        };
+        self.pipelines.ensure(&d, &FUSED, &key).map_err(gpu)?;
+        let fused = self.pipelines.get(&FUSED, &key).map_err(gpu)?;
         fused.bind(&[volume, &tf_buf, &out, &params]);
 
         // Record: [upload] → march → readback, a timestamp around each.
@@ -340,15 +218,5 @@ impl VulkanBackend {
         let stats = Stats { seconds, samples: cells * p.oversample as u64 * px, cells_skipped: 0 };
         let profile = Profile { device: d.info.name.clone(), wall_s: seconds, events };
         Ok(Frame { image, region, full_width: full_w, full_height: full_h, stats, profile: Some(profile) })
-    }
-}
-
-impl Backend for VulkanBackend {
-    fn name(&self) -> &str {
-        "vulkan"
-    }
-
-    fn render(&mut self, vol: &Volume, tf: &TransferFunction, params: &RenderParams) -> Result<Frame, RenderError> {
-        self.render_gpu(vol, tf, params)
     }
 }

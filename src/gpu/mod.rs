@@ -3,10 +3,13 @@
 //! One concept a file: `instance` (loader, validation, messenger), `device`
 //! (selection with reasons, logical device, allocator), `memory` (buffers),
 //! `command` (one-shot submission), `query` (timestamps), `pipeline`
-//! (compute pipelines and descriptor sets), `shaders` (SPIR-V from build.rs),
-//! `fused` (the resident-volume fast path). Every Vulkan object is owned by a
+//! (compute pipelines, descriptor sets, the pipeline cache), `shaders`
+//! (SPIR-V from build.rs), `frame` (per-frame parameter blocks), `backend`
+//! (the backend's state and its choice of pipeline), `fused` (the
+//! resident-volume fast path) and `slices` (the streaming slice pipeline). Every Vulkan object is owned by a
 //! type that releases it in `Drop`; `unsafe` lives only in this module.
 
+mod backend;
 mod command;
 mod device;
 mod frame;
@@ -18,8 +21,8 @@ mod query;
 pub mod shaders;
 mod slices;
 
+pub use backend::{GpuMode, VulkanBackend};
 pub use device::{describe_devices, DeviceInfo};
-pub use fused::{GpuMode, VulkanBackend};
 
 /// A Vulkan failure or refusal, with what was being done.
 #[derive(Debug, thiserror::Error)]

@@ -172,3 +172,41 @@ impl Drop for Compute {
         }
     }
 }
+
+/// What a cached pipeline is built from: its SPIR-V, the kinds of its
+/// set-0 bindings and its push-constant bytes.
+pub struct Shader {
+    /// A name unique among the shaders (the cache key).
+    pub name: &'static str,
+    /// The SPIR-V (see `shaders`).
+    pub spirv: &'static [u8],
+    /// `kinds[i]` is binding i's descriptor type.
+    pub kinds: &'static [vk::DescriptorType],
+    /// Push-constant bytes (0: none).
+    pub push: u32,
+}
+
+/// Pipelines built on first use, keyed by shader and specialization
+/// constants: a frame builds only what it dispatches (so a shader that
+/// needs an optional feature is never built on a device without it).
+#[derive(Default)]
+pub struct Pipelines {
+    map: std::collections::HashMap<(&'static str, Vec<u32>), Compute>,
+}
+
+impl Pipelines {
+    /// Builds `shader` with `spec` unless it is built already.
+    pub fn ensure(&mut self, device: &Arc<Device>, shader: &Shader, spec: &[u32]) -> Result<(), GpuError> {
+        if let std::collections::hash_map::Entry::Vacant(v) = self.map.entry((shader.name, spec.to_vec())) {
+            v.insert(Compute::specialised(device, shader.spirv, shader.kinds, shader.push, spec)?);
+        }
+        Ok(())
+    }
+
+    /// A pipeline [`Pipelines::ensure`] built.
+    pub fn get(&self, shader: &Shader, spec: &[u32]) -> Result<&Compute, GpuError> {
+        self.map
+            .get(&(shader.name, spec.to_vec()))
+            .ok_or_else(|| GpuError::Other(format!("pipeline {} was not built", shader.name)))
+    }
+}

@@ -18,19 +18,18 @@
 //! gathers batch b + 1's slices while the GPU runs batch b. Timestamps
 //! surround every stage of every cell.
 
-use super::command::{Commands, Timeline};
-use super::fused::VulkanBackend;
+use super::backend::{Streams, VulkanBackend, STORAGE, UNIFORM};
+use super::command::Timeline;
 use super::memory::Buffer;
-use super::pipeline::Compute;
+use super::pipeline::Shader;
 use super::query::Timestamps;
 use super::{frame, shaders, GpuError};
 use crate::profile::{Event, Profile};
-use crate::render::{Frame, Region, RenderError, RenderParams, Stats, ViewGeometry};
+use crate::render::{Frame, Region, RenderError, RenderParams, Setup, Stats, ViewGeometry};
 use crate::tf::TransferFunction;
 use crate::volume::{Volume, Voxels};
 use ash::vk;
 use gpu_allocator::MemoryLocation;
-use std::sync::Arc;
 use std::time::Instant;
 
 /// Most cells recorded per command buffer.
@@ -44,47 +43,20 @@ const QUERIES: u32 = (6 * MAX_BATCH + 16) as u32;
 /// Push-constant bytes (two ivec4).
 const PUSH: u32 = 32;
 
-const STORAGE: vk::DescriptorType = vk::DescriptorType::STORAGE_BUFFER;
-const UNIFORM: vk::DescriptorType = vk::DescriptorType::UNIFORM_BUFFER;
-
-/// The slice pipeline's compute pipelines, and per half of the double
-/// buffering a compute and an upload command buffer with their timestamps.
-pub struct SlicePipelines {
-    commands: [Commands; 2],
-    timestamps: [Timestamps; 2],
-    uploads: [Commands; 2],
-    /// Upload timestamps, where the upload queue has them.
-    upload_timestamps: Option<[Timestamps; 2]>,
-    gradient: Compute,
-    interpolate: Compute,
-    /// The composite pipeline per (N, correction, shading):
-    /// specialization constants.
-    composite: std::collections::HashMap<[u32; 3], Compute>,
-}
-
-impl SlicePipelines {
-    /// Builds the three pipelines.
-    pub fn new(device: &Arc<super::device::Device>) -> Result<SlicePipelines, GpuError> {
-        let (family, queue, bits) = match device.transfer {
-            Some(t) => (t.family, t.queue, t.timestamp_bits),
-            None => (device.family, device.queue, device.info.timestamp_bits),
-        };
-        let upload_timestamps = if bits > 0 {
-            Some([Timestamps::with_bits(device, QUERIES, bits)?, Timestamps::with_bits(device, QUERIES, bits)?])
-        } else {
-            None
-        };
-        Ok(SlicePipelines {
-            commands: [Commands::new(device)?, Commands::new(device)?],
-            timestamps: [Timestamps::new(device, QUERIES)?, Timestamps::new(device, QUERIES)?],
-            uploads: [Commands::on(device, family, queue)?, Commands::on(device, family, queue)?],
-            upload_timestamps,
-            gradient: Compute::with_push(device, shaders::GRADIENT, &[UNIFORM, STORAGE, STORAGE], PUSH)?,
-            interpolate: Compute::with_push(device, shaders::INTERPOLATE, &[UNIFORM, STORAGE, STORAGE], PUSH)?,
-            composite: std::collections::HashMap::new(),
-        })
-    }
-}
+/// `glsl/gradient.comp`: parameters, ring, gradient slots.
+const GRADIENT: Shader =
+    Shader { name: "gradient", spirv: shaders::GRADIENT, kinds: &[UNIFORM, STORAGE, STORAGE], push: PUSH };
+/// `glsl/interpolate.comp`: parameters, ring, intermediates.
+const INTERPOLATE: Shader =
+    Shader { name: "interpolate", spirv: shaders::INTERPOLATE, kinds: &[UNIFORM, STORAGE, STORAGE], push: PUSH };
+/// `glsl/composite.comp`: parameters, ring, intermediates, gradients,
+/// accumulation, TF.
+const COMPOSITE: Shader = Shader {
+    name: "composite",
+    spirv: shaders::COMPOSITE,
+    kinds: &[UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE],
+    push: PUSH,
+};
 
 /// Device memory of the slice pipeline for a frame, by batch size.
 struct Plan {
@@ -182,14 +154,15 @@ impl VulkanBackend {
         vol: &Volume,
         tf: &TransferFunction,
         p: &RenderParams,
+        setup: &Setup,
+        region: Region,
         start: Instant,
     ) -> Result<Frame, RenderError> {
         let gpu = |e: GpuError| RenderError::Backend(e.to_string());
-        let (full_w, full_h) = p.validate(vol)?;
-        let region = p.region_or_full(vol);
-        let geo = match p.setup(vol)? {
-            crate::render::Setup::Axis(g) => g,
-            crate::render::Setup::Oblique(_) => {
+        let (full_w, full_h) = setup.image_size();
+        let geo = match setup {
+            Setup::Axis(g) => *g,
+            Setup::Oblique(_) => {
                 return Err(RenderError::Params("oblique views are not on the Vulkan backend yet".into()))
             }
         };
@@ -261,17 +234,19 @@ impl VulkanBackend {
         // Values: number of batches uploaded / computed.
         let uploaded = Timeline::new(&d).map_err(gpu)?;
         let computed = Timeline::new(&d).map_err(gpu)?;
-        let sp = &mut self.slices;
-        sp.gradient.bind(&[&params, &ring, &grad]);
-        sp.interpolate.bind(&[&params, &ring, &inter]);
         let key = frame::spec_constants(p);
-        let kinds = [UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE];
-        let composite = match sp.composite.entry(key) {
-            std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
-            std::collections::hash_map::Entry::Vacant(v) => {
-                v.insert(Compute::specialised(&d, shaders::COMPOSITE, &kinds, PUSH, &key).map_err(gpu)?)
-            }
-        };
+        for (shader, spec) in [(&GRADIENT, &[][..]), (&INTERPOLATE, &[]), (&COMPOSITE, &key)] {
+            self.pipelines.ensure(&d, shader, spec).map_err(gpu)?;
+        }
+        if self.streams.is_none() {
+            self.streams = Some(Streams::new(&d, QUERIES).map_err(gpu)?);
+        }
+        let sp = self.streams.as_mut().ok_or_else(|| gpu(GpuError::Other("no command streams".into())))?;
+        let gradient = self.pipelines.get(&GRADIENT, &[]).map_err(gpu)?;
+        let interpolate = self.pipelines.get(&INTERPOLATE, &[]).map_err(gpu)?;
+        let composite = self.pipelines.get(&COMPOSITE, &key).map_err(gpu)?;
+        gradient.bind(&[&params, &ring, &grad]);
+        interpolate.bind(&[&params, &ring, &inter]);
         composite.bind(&[&params, &ring, &inter, &grad, &accum, &tf_buf]);
         let groups = [region.width.div_ceil(8) as u32, region.height.div_ceil(8) as u32, 1];
         let slot = |m: usize| (m % ring_n) as i32;
@@ -373,7 +348,7 @@ impl VulkanBackend {
                 if p.shading && cells > 0 {
                     stamp(&mut q);
                     let s = push([-1, slot(0), slot(1), 0], [0, 0, 0, 0]);
-                    sp.gradient.dispatch_push(cmd, groups, &s);
+                    gradient.dispatch_push(cmd, groups, &s);
                     stamp(&mut q);
                     marks[h].push(("gradient", Some(0)));
                     step_barrier(dev, cmd);
@@ -385,11 +360,11 @@ impl VulkanBackend {
                     if p.shading {
                         let next = if k + 2 < depth { slot(k + 2) } else { -1 };
                         let s = push([slot(k), slot(k + 1), next, 0], [(k + 1) as i32, ((k + 1) % 2) as i32, 0, 0]);
-                        sp.gradient.dispatch_push(cmd, groups, &s);
+                        gradient.dispatch_push(cmd, groups, &s);
                     }
                     if p.oversample > 1 {
                         let s = push([-1, slot(k), slot(k + 1), 0], [k as i32, 0, 0, 0]);
-                        sp.interpolate.dispatch_push(cmd, groups, &s);
+                        interpolate.dispatch_push(cmd, groups, &s);
                     }
                     stamp(&mut q);
                     marks[h].push(("interpolate", Some(k)));

@@ -1,0 +1,223 @@
+//! The Vulkan backend's state and entry points: the device, the pipeline
+//! cache, the command buffers both pipelines record into, and the choice
+//! between the fused path (`fused.rs`) and the slice pipeline
+//! (`slices.rs`). Those two add `impl VulkanBackend` blocks and import from
+//! here, never from each other.
+
+use super::command::{barrier, Commands};
+use super::device::Device;
+use super::frame::words_i32;
+use super::instance::Instance;
+use super::memory::Buffer;
+use super::pipeline::{Compute, Pipelines};
+use super::query::Timestamps;
+use super::{shaders, DeviceChoice, GpuError};
+use crate::correction::Correction;
+use crate::render::{Backend, Frame, RenderError, RenderParams, Setup};
+use crate::tf::TransferFunction;
+use crate::volume::Volume;
+use ash::vk;
+use gpu_allocator::MemoryLocation;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Largest N the shaders hold in registers (`MAX_N` in glsl/).
+pub const MAX_N: usize = 64;
+
+pub(super) const STORAGE: vk::DescriptorType = vk::DescriptorType::STORAGE_BUFFER;
+pub(super) const UNIFORM: vk::DescriptorType = vk::DescriptorType::UNIFORM_BUFFER;
+
+/// The Vulkan backend. Keeps the device, pipelines and the uploaded volume
+/// between calls.
+pub struct VulkanBackend {
+    // Field order is drop order: everything before the device.
+    pub(super) resident: Option<(u64, Buffer)>,
+    pub(super) timestamps: Timestamps,
+    pub(super) commands: Commands,
+    /// The slice pipeline's double-buffered submissions (first use).
+    pub(super) streams: Option<Streams>,
+    /// Every march pipeline, built on first use.
+    pub(super) pipelines: Pipelines,
+    correction_test: Compute,
+    validate: bool,
+    pub(super) budget: Option<u64>,
+    pub(super) mode: GpuMode,
+    pub(super) device: Arc<Device>,
+}
+
+/// Which GPU pipeline renders.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum GpuMode {
+    /// Fused where the volume fits the memory budget and the device's
+    /// buffer limit, else the slice pipeline.
+    #[default]
+    Auto,
+    /// The resident-volume march (one dispatch).
+    Fused,
+    /// The paper's slice-by-slice pipeline (streams the volume).
+    Slices,
+}
+
+/// Double-buffered submission for the slice pipeline: per half a compute
+/// and an upload command buffer with their timestamps, so the host records
+/// batch b + 1 while the GPU runs batch b.
+pub(super) struct Streams {
+    pub commands: [Commands; 2],
+    pub timestamps: [Timestamps; 2],
+    pub uploads: [Commands; 2],
+    /// Upload timestamps, where the upload queue has them.
+    pub upload_timestamps: Option<[Timestamps; 2]>,
+}
+
+impl Streams {
+    /// Command buffers on the compute queue and on the upload queue (the
+    /// transfer queue where the device has one), `queries` timestamps each.
+    pub fn new(device: &Arc<Device>, queries: u32) -> Result<Streams, GpuError> {
+        let (family, queue, bits) = match device.transfer {
+            Some(t) => (t.family, t.queue, t.timestamp_bits),
+            None => (device.family, device.queue, device.info.timestamp_bits),
+        };
+        let upload_timestamps = if bits > 0 {
+            Some([Timestamps::with_bits(device, queries, bits)?, Timestamps::with_bits(device, queries, bits)?])
+        } else {
+            None
+        };
+        Ok(Streams {
+            commands: [Commands::new(device)?, Commands::new(device)?],
+            timestamps: [Timestamps::new(device, queries)?, Timestamps::new(device, queries)?],
+            uploads: [Commands::on(device, family, queue)?, Commands::on(device, family, queue)?],
+            upload_timestamps,
+        })
+    }
+}
+
+impl VulkanBackend {
+    /// Opens the device `choice` picks; `validate` enables the validation
+    /// layer and makes any warning or error fail the render.
+    pub fn new(choice: &DeviceChoice, validate: bool) -> Result<VulkanBackend, GpuError> {
+        let instance = Arc::new(Instance::new(validate)?);
+        let device = Device::new(instance, choice)?;
+        let correction_test = Compute::new(&device, shaders::CORRECTION_TEST, &[STORAGE, STORAGE])?;
+        let commands = Commands::new(&device)?;
+        let timestamps = Timestamps::new(&device, 8)?;
+        let b = VulkanBackend {
+            resident: None,
+            timestamps,
+            commands,
+            streams: None,
+            pipelines: Pipelines::default(),
+            mode: GpuMode::Auto,
+            correction_test,
+            validate,
+            budget: None,
+            device,
+        };
+        b.check_messages()?;
+        Ok(b)
+    }
+
+    /// Chooses the pipeline (`--gpu-mode`).
+    pub fn set_mode(&mut self, mode: GpuMode) {
+        self.mode = mode;
+    }
+
+    /// Caps the device memory a frame may allocate (`--gpu-memory`).
+    pub fn set_memory_budget(&mut self, bytes: Option<u64>) {
+        self.budget = bytes;
+    }
+
+    /// The device's name.
+    pub fn device_name(&self) -> &str {
+        &self.device.info.name
+    }
+
+    /// Fails when the validation layer reported anything.
+    pub(super) fn check_messages(&self) -> Result<(), GpuError> {
+        if !self.validate {
+            return Ok(());
+        }
+        let m = self.device.instance.messages.take();
+        if m.is_empty() {
+            Ok(())
+        } else {
+            Err(GpuError::Validation(format!("{} message(s): {}", m.len(), m.join(" | "))))
+        }
+    }
+
+    /// Runs `glsl/lib/correction.glsl` on `cells` (each `n` opacities, entry
+    /// sample first) with cell length `l` and returns the corrected
+    /// opacities: the GLSL side of the GLSL-vs-Rust correction test.
+    pub fn correct_cells(&mut self, mode: Correction, n: usize, l: f32, cells: &[f32]) -> Result<Vec<f32>, GpuError> {
+        if n == 0 || n > MAX_N || !cells.len().is_multiple_of(n) {
+            return Err(GpuError::Other(format!("cells must be groups of 1..={MAX_N} opacities")));
+        }
+        let count = cells.len() / n;
+        let d = &self.device;
+        let bytes: Vec<u8> = cells.iter().flat_map(|x| x.to_le_bytes()).collect();
+        let usage = vk::BufferUsageFlags::STORAGE_BUFFER;
+        let mut data = Buffer::new(d, "cells", bytes.len() as u64, usage, MemoryLocation::CpuToGpu)?;
+        data.write(&bytes)?;
+        let mode_id = Correction::ALL.iter().position(|m| *m == mode).unwrap_or(0) as i32;
+        let meta_bytes: Vec<u8> = words_i32(&[[count as i32, n as i32, mode_id, l.to_bits() as i32]]).collect();
+        let mut meta = Buffer::new(d, "meta", 16, usage, MemoryLocation::CpuToGpu)?;
+        meta.write(&meta_bytes)?;
+        self.correction_test.bind(&[&data, &meta]);
+        self.commands.begin()?;
+        let cmd = self.commands.cmd;
+        self.correction_test.dispatch(cmd, [count.div_ceil(64) as u32, 1, 1]);
+        barrier(
+            d,
+            cmd,
+            (vk::PipelineStageFlags::COMPUTE_SHADER, vk::AccessFlags::SHADER_WRITE),
+            (vk::PipelineStageFlags::HOST, vk::AccessFlags::HOST_READ),
+        );
+        self.commands.submit_and_wait()?;
+        self.check_messages()?;
+        let m = data.mapped()?;
+        Ok(m[..cells.len() * 4].chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
+    }
+
+    /// Checks the frame, then renders it with the pipeline the mode (and,
+    /// for `Auto`, the memory budget) picks.
+    fn render_gpu(&mut self, vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Result<Frame, RenderError> {
+        let start = Instant::now();
+        let setup = p.setup(vol)?;
+        if p.oversample > MAX_N {
+            return Err(RenderError::Params(format!(
+                "N = {} is above the Vulkan backend's limit of {MAX_N}",
+                p.oversample
+            )));
+        }
+        if matches!(setup, Setup::Oblique(_)) && !self.device.info.shader_float64 {
+            return Err(RenderError::Params(format!(
+                "oblique views need the shaderFloat64 feature (float64 slice crossings), which the Vulkan device \
+                 '{}' lacks; use --backend cpu or an axis view",
+                self.device.info.name
+            )));
+        }
+        if vol.len() >= i32::MAX as usize {
+            return Err(RenderError::Params(format!("{} voxels are too many for the Vulkan backend", vol.len())));
+        }
+        let region = p.region_or_full(vol);
+        let use_slices = match self.mode {
+            GpuMode::Slices => true,
+            GpuMode::Auto => !self.fused_fits(vol, tf, &setup, region),
+            GpuMode::Fused => false,
+        };
+        if use_slices {
+            self.render_slices(vol, tf, p, &setup, region, start)
+        } else {
+            self.render_fused(vol, tf, p, &setup, region, start)
+        }
+    }
+}
+
+impl Backend for VulkanBackend {
+    fn name(&self) -> &str {
+        "vulkan"
+    }
+
+    fn render(&mut self, vol: &Volume, tf: &TransferFunction, params: &RenderParams) -> Result<Frame, RenderError> {
+        self.render_gpu(vol, tf, params)
+    }
+}
