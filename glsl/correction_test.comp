@@ -4,7 +4,7 @@
 #define MAX_N 64
 layout(local_size_x = 64) in;
 layout(std430, set = 0, binding = 0) buffer Cells { float cells[]; }; // count * n opacities, corrected in place
-layout(std430, set = 0, binding = 1) readonly buffer Meta { ivec4 meta; };   // count, n, mode, unused
+layout(std430, set = 0, binding = 1) readonly buffer Meta { ivec4 meta; };   // count, n, mode, L (float bits)
 
 #include "lib/correction.glsl"
 
@@ -18,7 +18,7 @@ void main() {
     for (int j = 0; j < n; j++) {
         a[j] = cells[i * n + j];
     }
-    correct_cell(meta.z, a, n);
+    correct_cell(meta.z, a, n, intBitsToFloat(meta.w));
     for (int j = 0; j < n; j++) {
         cells[i * n + j] = a[j];
     }

@@ -108,10 +108,10 @@ void main() {
             col[j] = rgba.rgb;
             if (shading) {
                 vec3 g = vec3(fma(w, g1.x - g0.x, g0.x), fma(w, g1.y - g0.y, g0.y), fma(w, g1.z - g0.z, g0.z));
-                col[j] = shade(rgba.rgb, g, phong);
+                col[j] = shade(rgba.rgb, g, phong, DEPTH_LIGHT);
             }
         }
-        correct_cell(corr, a, n);
+        correct_cell(corr, a, n, 1.0);
         for (int j = 0; j < n; j++) {
             if (T < thr) {
                 break;

@@ -54,21 +54,44 @@ fn glsl_correction_matches_rust_on_a_table_of_cells() {
             cells.extend((0..n).map(|j| if j == 0 { edge } else { 0.6 }));
             cells.extend(std::iter::repeat_n(edge, n));
         }
-        for mode in Correction::ALL {
-            let gpu = be.correct_cells(mode, n, 1.0, &cells).expect("GLSL correction");
-            for (c, (cell, got)) in cells.chunks(n).zip(gpu.chunks(n)).enumerate() {
-                let mut want = cell.to_vec();
-                correct_cell_f32(mode, &mut want, 1.0);
-                for j in 0..n {
-                    let tol = 2e-6 * want[j].abs().max(1e-3);
-                    assert!(
-                        (got[j] - want[j]).abs() <= tol,
-                        "{mode} n={n} cell {c} {cell:?}: glsl {got:?} rust {want:?}"
-                    );
+        // L = 1 (axis views) and oblique cell lengths either side of it.
+        for l in [1.0f32, 1.37, 0.6] {
+            for mode in Correction::ALL {
+                let gpu = be.correct_cells(mode, n, l, &cells).expect("GLSL correction");
+                for (c, (cell, got)) in cells.chunks(n).zip(gpu.chunks(n)).enumerate() {
+                    let mut want = cell.to_vec();
+                    correct_cell_f32(mode, &mut want, l);
+                    let slack = if mode == Correction::CtfQuadratic { quadratic_slack(cell, l) } else { 0.0 };
+                    for j in 0..n {
+                        let tol = 2e-6 * want[j].abs().max(1e-3) + slack * want[j].abs();
+                        assert!(
+                            (got[j] - want[j]).abs() <= tol,
+                            "{mode} n={n} L={l} cell {c} {cell:?}: glsl {got:?} rust {want:?}"
+                        );
+                    }
                 }
             }
         }
     }
+}
+
+/// The relative error a few float32 roundings of `D = e1² - 4·e2·A`
+/// (and of `A = 1 - (1 - α_1)^L` when `L != 1`) cause in the quadratic
+/// CTF factor `2A / (e1 + √D)`: where the discriminant nearly cancels, two
+/// correct float32 evaluations differ by far more than an ulp.
+fn quadratic_slack(cell: &[f32], l: f32) -> f32 {
+    let (mut e1, mut e2) = (0.0f64, 0.0f64);
+    for &a in cell {
+        e2 += e1 * a as f64;
+        e1 += a as f64;
+    }
+    let a = -((l as f64) * (-(cell[0] as f64)).ln_1p()).exp_m1();
+    let d = e1 * e1 - 4.0 * e2 * a;
+    if e1 <= 0.0 || d <= 0.0 {
+        return 0.0;
+    }
+    let dd = 4.0 * f32::EPSILON as f64 * (e1 * e1 + 4.0 * e2 * a);
+    (dd / (2.0 * d.sqrt() * (e1 + d.sqrt()))).min(1.0) as f32
 }
 
 fn max_diff(a: &[[f32; 4]], b: &[[f32; 4]]) -> f32 {

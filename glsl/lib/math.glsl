@@ -35,10 +35,17 @@ precise float log1p_f(float x) {
     return fe * LN2_HI + (2.0 * z * poly + (fe * LN2_LO + c));
 }
 
-// exp(x) - 1 (Kahan's method: the error of exp cancels).
+// exp(x) - 1: Kahan's method near 0 (the error of exp cancels), where
+// u = exp(x) lies in [0.5, 2] and u - 1 is exact; farther out u - 1 is
+// accurate as it is, and Kahan's quotient would not be (the rounding of
+// u - 1 then shows through log1p(u - 1): 1e-5 at x = -7, the classic
+// correction of an opaque sample at L > 1).
 precise float expm1_f(float x) {
     if (x == 0.0) {
         return x;
+    }
+    if (abs(x) > 0.5) {
+        return exp(x) - 1.0;
     }
     precise float u = exp(x);
     if (u == 1.0) {

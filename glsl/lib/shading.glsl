@@ -1,5 +1,6 @@
 // Shading (SPEC 5): central differences and two-sided Blinn-Phong with a
-// headlight along the depth axis; mirrors src/shading.rs.
+// headlight along the unit vector l; mirrors src/shading.rs and
+// src/cpu/kernels.rs.
 #ifndef OCRAY_SHADING_GLSL
 #define OCRAY_SHADING_GLSL
 
@@ -30,13 +31,18 @@ float pow_shininess(float x, float e) {
     return pow(x, e);
 }
 
-// g: gradient in (column, row, depth) components; phong = (ka, kd, ks, shininess).
-vec3 shade(vec3 rgb, vec3 g, vec4 phong) {
+// The axis views' light in their (column, row, depth) gradient
+// components: |fma(gx, 0, fma(gy, 0, gz))| is |gz| exactly.
+const vec3 DEPTH_LIGHT = vec3(0.0, 0.0, 1.0);
+
+// g: gradient, l: unit light and view direction, in the same components;
+// phong = (ka, kd, ks, shininess).
+vec3 shade(vec3 rgb, vec3 g, vec4 phong, vec3 l) {
     float len = sqrt(g.x * g.x + g.y * g.y + g.z * g.z);
     if (len < FLAT_GRADIENT) {
         return rgb * (phong.x + phong.y);
     }
-    float d = min(abs(g.z) / len, 1.0);
+    float d = min(abs(fma(g.x, l.x, fma(g.y, l.y, g.z * l.z))) / len, 1.0);
     float diff = fma(phong.y, d, phong.x);
     float spec = phong.z * pow_shininess(d, phong.w);
     return vec3(fma(rgb.r, diff, spec), fma(rgb.g, diff, spec), fma(rgb.b, diff, spec));
