@@ -30,6 +30,11 @@ fn all_conformance_cases_pass_on_vulkan_slices() {
     conformance(GpuMode::Slices);
 }
 
+#[test]
+fn all_oblique_conformance_cases_pass_on_vulkan_fused() {
+    common::assert_oblique_conformance(&mut backend_in(GpuMode::Fused));
+}
+
 fn conformance(mode: GpuMode) {
     common::assert_conformance(&mut backend_in(mode));
 }

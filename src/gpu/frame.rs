@@ -7,7 +7,7 @@ use super::memory::Buffer;
 use super::GpuError;
 use crate::correction::Correction;
 use crate::image::Image;
-use crate::render::{Region, RenderParams, ViewGeometry};
+use crate::render::{Oblique, Region, RenderParams, ViewGeometry};
 use crate::tf::TransferFunction;
 use crate::volume::{Volume, Voxels};
 use ash::vk;
@@ -78,6 +78,68 @@ pub fn params(
         [geo.col.spacing as f32, geo.row.spacing as f32, geo.depth.spacing as f32, 0.0],
     ];
     words_i32(&ints).chain(words_f32(&floats)).collect()
+}
+
+/// The oblique shaders' `Params` block (`glsl/lib/oblique_params.glsl`);
+/// `words` is the ring slot size of the slice pipeline (0 for the fused
+/// path).
+pub fn oblique_params(
+    vol: &Volume,
+    tf: &TransferFunction,
+    p: &RenderParams,
+    o: &Oblique,
+    region: Region,
+    words: i32,
+) -> Vec<u8> {
+    let (lo, hi) = p.lo_hi(vol);
+    let mode_id = Correction::ALL.iter().position(|m| *m == p.correction).unwrap_or(0) as i32;
+    let scaling = vol.scaling();
+    let [x, y, z] = o.dims.map(|d| d as i32);
+    let ints = [
+        [x, y, z, dtype_code(vol.voxels())],
+        [o.axis as i32, o.plane_axes.0 as i32, o.plane_axes.1 as i32, o.slices() as i32],
+        [region.x as i32, region.y as i32, region.width as i32, region.height as i32],
+        [p.oversample as i32, mode_id, p.shading as i32, p.ert as i32],
+    ];
+    let d = o.dir.to_array().map(|c| c as f32);
+    let floats = [
+        [
+            lo as f32,
+            if hi != lo { (1.0 / (hi - lo)) as f32 } else { 0.0 },
+            (hi == lo) as i32 as f32,
+            tf.points().len() as f32,
+        ],
+        [
+            scaling.map(|s| s.slope).unwrap_or(1.0),
+            scaling.map(|s| s.inter).unwrap_or(0.0),
+            scaling.is_some() as i32 as f32,
+            p.skipping as i32 as f32,
+        ],
+        [p.phong.ka, p.phong.kd, p.phong.ks, p.phong.shininess],
+        [o.spacing[0] as f32, o.spacing[1] as f32, o.spacing[2] as f32, o.l as f32],
+        [d[0], d[1], d[2], 0.0],
+    ];
+    let layout = [[words, o.positive as i32, 0, 0]];
+    let steps = [o.step_col[0], o.step_col[1], o.step_row[0], o.step_row[1]];
+    words_i32(&ints)
+        .chain(words_f32(&floats))
+        .chain(words_i32(&layout))
+        .chain(steps.iter().flat_map(|v| v.to_le_bytes()))
+        .collect()
+}
+
+/// Bytes of an oblique view's per-slice bases (`dvec2` per view-order
+/// slice, std430).
+pub fn oblique_bases(o: &Oblique) -> Vec<u8> {
+    o.base.iter().flatten().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+/// A host-visible storage buffer holding `bytes`.
+pub fn storage_buffer(device: &Arc<Device>, name: &str, bytes: &[u8]) -> Result<Buffer, GpuError> {
+    let mut b =
+        Buffer::new(device, name, bytes.len() as u64, vk::BufferUsageFlags::STORAGE_BUFFER, MemoryLocation::CpuToGpu)?;
+    b.write(bytes)?;
+    Ok(b)
 }
 
 /// The TF as `(s, 0, 0, 0), (r, g, b, a)` pairs in a storage buffer.

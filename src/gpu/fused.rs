@@ -1,6 +1,7 @@
 //! The Vulkan backend's fused fast path: the volume resident in a storage
 //! buffer in its stored type, one dispatch marching every ray through all
-//! cells with `glsl/fused.comp`, timestamps around every stage.
+//! cells with `glsl/fused.comp` (axis views) or `glsl/fused_oblique.comp`
+//! (SPEC 7), timestamps around every stage.
 
 use super::backend::{VulkanBackend, STORAGE, UNIFORM};
 use super::command::barrier;
@@ -19,6 +20,14 @@ use std::time::Instant;
 /// `glsl/fused.comp`: volume, TF, image, parameters.
 const FUSED: Shader =
     Shader { name: "fused", spirv: shaders::FUSED, kinds: &[STORAGE, STORAGE, STORAGE, UNIFORM], push: 0 };
+/// `glsl/fused_oblique.comp`: volume, TF, image, parameters, per-slice
+/// bases.
+const FUSED_OBLIQUE: Shader = Shader {
+    name: "fused_oblique",
+    spirv: shaders::FUSED_OBLIQUE,
+    kinds: &[STORAGE, STORAGE, STORAGE, UNIFORM, STORAGE],
+    push: 0,
+};
 
 fn storage_bytes(v: &Voxels) -> usize {
     v.len() * v.dtype().size()
@@ -64,12 +73,6 @@ impl VulkanBackend {
         region: Region,
         start: Instant,
     ) -> Result<Frame, RenderError> {
-        let geo = match setup {
-            Setup::Axis(g) => *g,
-            Setup::Oblique(_) => {
-                return Err(RenderError::Params("oblique views are not on the Vulkan backend yet".into()))
-            }
-        };
         let (full_w, full_h) = setup.image_size();
         let gpu = |e: GpuError| RenderError::Backend(e.to_string());
         let d = self.device.clone();
@@ -121,8 +124,18 @@ impl VulkanBackend {
 
         // The TF as (s, 0, 0, 0), (r, g, b, a) pairs; the parameters (std140).
         let tf_buf = frame::tf_buffer(&d, tf).map_err(gpu)?;
-        let strides = [geo.col.stride as i32, geo.row.stride as i32, geo.depth.stride as i32, geo.origin as i32];
-        let param_bytes = frame::params(vol, tf, p, &geo, region, strides);
+        // An oblique view also gets its per-slice bases (float64).
+        let (shader, param_bytes, bases) = match setup {
+            Setup::Axis(geo) => {
+                let strides =
+                    [geo.col.stride as i32, geo.row.stride as i32, geo.depth.stride as i32, geo.origin as i32];
+                (&FUSED, frame::params(vol, tf, p, geo, region, strides), None)
+            }
+            Setup::Oblique(o) => {
+                let bases = frame::storage_buffer(&d, "bases", &frame::oblique_bases(o)).map_err(gpu)?;
+                (&FUSED_OBLIQUE, frame::oblique_params(vol, tf, p, o, region, 0), Some(bases))
+            }
+        };
         let mut params = Buffer::new(
             &d,
             "params",
@@ -145,9 +158,12 @@ impl VulkanBackend {
                 .map_err(gpu)?;
         let volume = &self.resident.as_ref().ok_or_else(|| gpu(GpuError::Other("no resident volume".into())))?.1;
         let key = frame::spec_constants(p);
-        self.pipelines.ensure(&d, &FUSED, &key).map_err(gpu)?;
-        let fused = self.pipelines.get(&FUSED, &key).map_err(gpu)?;
-        fused.bind(&[volume, &tf_buf, &out, &params]);
+        self.pipelines.ensure(&d, shader, &key).map_err(gpu)?;
+        let fused = self.pipelines.get(shader, &key).map_err(gpu)?;
+        match &bases {
+            Some(b) => fused.bind(&[volume, &tf_buf, &out, &params, b]),
+            None => fused.bind(&[volume, &tf_buf, &out, &params]),
+        }
 
         // Record: [upload] → march → readback, a timestamp around each.
         self.commands.begin().map_err(gpu)?;
@@ -214,7 +230,7 @@ impl VulkanBackend {
             })
             .collect();
         let seconds = start.elapsed().as_secs_f64();
-        let cells = geo.depth.len.saturating_sub(1) as u64;
+        let cells = setup.cells() as u64;
         let stats = Stats { seconds, samples: cells * p.oversample as u64 * px, cells_skipped: 0 };
         let profile = Profile { device: d.info.name.clone(), wall_s: seconds, events };
         Ok(Frame { image, region, full_width: full_w, full_height: full_h, stats, profile: Some(profile) })
