@@ -35,6 +35,11 @@ fn all_oblique_conformance_cases_pass_on_vulkan_fused() {
     common::assert_oblique_conformance(&mut backend_in(GpuMode::Fused));
 }
 
+#[test]
+fn all_oblique_conformance_cases_pass_on_vulkan_slices() {
+    common::assert_oblique_conformance(&mut backend_in(GpuMode::Slices));
+}
+
 fn conformance(mode: GpuMode) {
     common::assert_conformance(&mut backend_in(mode));
 }

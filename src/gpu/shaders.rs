@@ -12,3 +12,11 @@ pub const GRADIENT: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/gradient.s
 pub const INTERPOLATE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/interpolate.spv"));
 /// `glsl/composite.comp`: slice pipeline, classify, correct, shade and composite a cell.
 pub const COMPOSITE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/composite.spv"));
+/// `glsl/oblique_gradient.comp`: oblique slice pipeline, lattice gradients of one plane.
+pub const OBLIQUE_GRADIENT: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/oblique_gradient.spv"));
+/// `glsl/oblique_resample.comp`: oblique slice pipeline, one slice resampled onto the rays.
+pub const OBLIQUE_RESAMPLE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/oblique_resample.spv"));
+/// `glsl/oblique_interpolate.comp`: oblique slice pipeline, the N - 1 intermediates of a cell.
+pub const OBLIQUE_INTERPOLATE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/oblique_interpolate.spv"));
+/// `glsl/oblique_composite.comp`: oblique slice pipeline, classify, correct, shade and composite a cell.
+pub const OBLIQUE_COMPOSITE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/oblique_composite.spv"));

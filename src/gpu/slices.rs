@@ -1,9 +1,21 @@
 //! The paper's slice pipeline (Lee and Newman, section 3.1), for
 //! `--gpu-mode slices` and for volumes that exceed the memory budget: the
-//! volume is streamed slice by slice through a ring of slice buffers, and
-//! per cell one dispatch writes the gradients of the next lattice slice,
-//! one the N - 1 intermediate slices, and one classifies, corrects, shades
-//! and composites into the accumulation buffer.
+//! volume is streamed slice by slice through a ring of slice buffers.
+//!
+//! Axis views (SPEC 3): slices are image planes; per cell one dispatch
+//! writes the gradients of the next lattice slice, one the N - 1
+//! intermediate slices, and one classifies, corrects, shades and
+//! composites into the accumulation buffer.
+//!
+//! Oblique views (SPEC 7, the shear-image order): slices are the lattice
+//! planes `a = m` in their own (u, v) order, uploaded in view order; per
+//! slice one dispatch writes the lattice gradients of the plane (where
+//! shading) and one resamples the plane onto the rays of the region (the
+//! bilinear value at each ray's float64 crossing, whether the crossing lies
+//! on the slice, the taps' value range, the bilinear gradient); per cell
+//! one dispatch interpolates the N - 1 intermediates between two resampled
+//! slices and one classifies, corrects with the view's `L`, shades along
+//! the view direction and composites.
 //!
 //! Cells are recorded in batches of B (submission overhead would dominate
 //! one submit per cell on a fast GPU). Each batch is two submissions: the
@@ -21,11 +33,11 @@
 use super::backend::{Streams, VulkanBackend, STORAGE, UNIFORM};
 use super::command::Timeline;
 use super::memory::Buffer;
-use super::pipeline::Shader;
+use super::pipeline::{Compute, Shader};
 use super::query::Timestamps;
 use super::{frame, shaders, GpuError};
 use crate::profile::{Event, Profile};
-use crate::render::{Frame, Region, RenderError, RenderParams, Setup, Stats, ViewGeometry};
+use crate::render::{Frame, Oblique, Region, RenderError, RenderParams, Setup, Stats, ViewGeometry};
 use crate::tf::TransferFunction;
 use crate::volume::{Volume, Voxels};
 use ash::vk;
@@ -38,8 +50,9 @@ const MAX_BATCH: usize = 32;
 fn ring_slots(b: usize) -> usize {
     2 * b + 3
 }
-/// Timestamps per batch: 6 per cell and a few for the prologue / readback.
-const QUERIES: u32 = (6 * MAX_BATCH + 16) as u32;
+/// Timestamps per batch: up to 8 per cell (four stages) and a few for the
+/// prologue / readback.
+const QUERIES: u32 = (8 * MAX_BATCH + 16) as u32;
 /// Push-constant bytes (two ivec4).
 const PUSH: u32 = 32;
 
@@ -57,65 +70,96 @@ const COMPOSITE: Shader = Shader {
     kinds: &[UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE],
     push: PUSH,
 };
+/// `glsl/oblique_gradient.comp`: parameters, ring, lattice gradients.
+const OBLIQUE_GRADIENT: Shader = Shader {
+    name: "oblique_gradient",
+    spirv: shaders::OBLIQUE_GRADIENT,
+    kinds: &[UNIFORM, STORAGE, STORAGE],
+    push: PUSH,
+};
+/// `glsl/oblique_resample.comp`: parameters, ring, lattice gradients,
+/// per-slice bases, resampled slices.
+const OBLIQUE_RESAMPLE: Shader = Shader {
+    name: "oblique_resample",
+    spirv: shaders::OBLIQUE_RESAMPLE,
+    kinds: &[UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE],
+    push: PUSH,
+};
+/// `glsl/oblique_interpolate.comp`: parameters, resampled slices,
+/// intermediates.
+const OBLIQUE_INTERPOLATE: Shader = Shader {
+    name: "oblique_interpolate",
+    spirv: shaders::OBLIQUE_INTERPOLATE,
+    kinds: &[UNIFORM, STORAGE, STORAGE],
+    push: PUSH,
+};
+/// `glsl/oblique_composite.comp`: parameters, resampled slices,
+/// intermediates, accumulation, TF.
+const OBLIQUE_COMPOSITE: Shader = Shader {
+    name: "oblique_composite",
+    spirv: shaders::OBLIQUE_COMPOSITE,
+    kinds: &[UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE],
+    push: PUSH,
+};
 
 /// Device memory of the slice pipeline for a frame, by batch size.
 struct Plan {
+    /// Slices in view order.
+    slices: usize,
     slot_bytes: u64,
     px: u64,
-    inter: u64,
-    grad: u64,
+    /// The view's own buffers (intermediates, gradients, resampled
+    /// slices, bases).
+    view_bytes: u64,
 }
 
 impl Plan {
-    fn new(vol: &Volume, geo: &ViewGeometry, region: Region, p: &RenderParams) -> Plan {
-        let plane = (geo.col.len * geo.row.len) as u64;
-        let slot_bytes = (plane * vol.dtype().size() as u64).div_ceil(4) * 4;
+    fn new(vol: &Volume, setup: &Setup, region: Region, p: &RenderParams) -> Plan {
         let px = (region.width * region.height) as u64;
         let inter = (p.oversample.max(2) as u64 - 1) * px * 4;
-        let grad = if p.shading { 2 * px * 16 } else { 16 };
-        Plan { slot_bytes, px, inter, grad }
-    }
-
-    /// Bytes for a batch of `b` cells: ring, intermediates, gradients,
-    /// accumulation, its initial value and read-back, two staging halves.
-    fn bytes(&self, b: usize, tf: &TransferFunction) -> u64 {
-        ring_slots(b) as u64 * self.slot_bytes
-            + self.inter
-            + self.grad
-            + 3 * self.px * 16
-            + 2 * (b as u64 + 3) * self.slot_bytes
-            + frame::tf_bytes(tf)
-            + 128
-    }
-}
-
-/// Writes slice `m` (view order) of the volume, image plane order, in the
-/// stored type, into `out`.
-fn gather_slice(vol: &Volume, geo: &ViewGeometry, m: usize, out: &mut [u8]) {
-    let (w, h) = (geo.col.len, geo.row.len);
-    let mut i = 0usize;
-    for r in 0..h {
-        for c in 0..w {
-            let v = geo.voxel(c, r, m);
-            match vol.voxels() {
-                Voxels::U8(d) => {
-                    out[i] = d[v];
-                    i += 1;
-                }
-                Voxels::U16(d) => {
-                    out[i..i + 2].copy_from_slice(&d[v].to_le_bytes());
-                    i += 2;
-                }
-                Voxels::I16(d) => {
-                    out[i..i + 2].copy_from_slice(&d[v].to_le_bytes());
-                    i += 2;
-                }
-                Voxels::F32(d) => {
-                    out[i..i + 4].copy_from_slice(&d[v].to_le_bytes());
-                    i += 4;
+        let size = vol.dtype().size() as u64;
+        match setup {
+            Setup::Axis(geo) => {
+                let plane = (geo.col.len * geo.row.len) as u64;
+                let grad = if p.shading { 2 * px * 16 } else { 16 };
+                Plan { slices: geo.depth.len, slot_bytes: (plane * size).div_ceil(4) * 4, px, view_bytes: inter + grad }
+            }
+            Setup::Oblique(o) => {
+                let (nu, nv) = o.plane_dims();
+                let plane = (nu * nv) as u64;
+                let lattice_grad = if p.shading { plane * 16 } else { 16 };
+                let resampled = 2 * px * 32;
+                let bases = o.slices() as u64 * 16;
+                Plan {
+                    slices: o.slices(),
+                    slot_bytes: (plane * size).div_ceil(4) * 4,
+                    px,
+                    view_bytes: inter + lattice_grad + resampled + bases + 128,
                 }
             }
         }
+    }
+
+    /// Bytes for a batch of `b` cells: ring, the view's buffers,
+    /// accumulation, its initial value and read-back, two staging halves.
+    fn bytes(&self, b: usize, tf: &TransferFunction) -> u64 {
+        ring_slots(b) as u64 * self.slot_bytes
+            + self.view_bytes
+            + 3 * self.px * 16
+            + 2 * (b as u64 + 3) * self.slot_bytes
+            + frame::tf_bytes(tf)
+            + 256
+    }
+}
+
+/// Writes the voxels at linear indices `idx`, in the stored type and
+/// little-endian, into `out`.
+fn gather(vol: &Volume, idx: impl Iterator<Item = usize>, out: &mut [u8]) {
+    match vol.voxels() {
+        Voxels::U8(d) => out.iter_mut().zip(idx).for_each(|(o, i)| *o = d[i]),
+        Voxels::U16(d) => out.chunks_exact_mut(2).zip(idx).for_each(|(o, i)| o.copy_from_slice(&d[i].to_le_bytes())),
+        Voxels::I16(d) => out.chunks_exact_mut(2).zip(idx).for_each(|(o, i)| o.copy_from_slice(&d[i].to_le_bytes())),
+        Voxels::F32(d) => out.chunks_exact_mut(4).zip(idx).for_each(|(o, i)| o.copy_from_slice(&d[i].to_le_bytes())),
     }
 }
 
@@ -147,6 +191,147 @@ fn copy(d: &ash::Device, cmd: vk::CommandBuffer, src: &Buffer, src_off: u64, dst
     unsafe { d.cmd_copy_buffer(cmd, src.raw, dst.raw, &region) };
 }
 
+/// Stage names and their cell (or slice) index, in timestamp order.
+type Marks = Vec<(&'static str, Option<usize>)>;
+
+const BOTTOM: vk::PipelineStageFlags = vk::PipelineStageFlags::BOTTOM_OF_PIPE;
+
+/// Records stages into one compute command buffer, each between two
+/// timestamps and followed by a barrier.
+struct Recorder<'a> {
+    dev: &'a ash::Device,
+    cmd: vk::CommandBuffer,
+    ts: &'a Timestamps,
+    q: u32,
+    marks: &'a mut Marks,
+}
+
+impl Recorder<'_> {
+    /// Records `f` as stage `stage` of cell (or slice) `cell`.
+    fn stage(&mut self, stage: &'static str, cell: Option<usize>, f: impl FnOnce(vk::CommandBuffer)) {
+        self.ts.write(self.cmd, self.q, BOTTOM);
+        f(self.cmd);
+        self.ts.write(self.cmd, self.q + 1, BOTTOM);
+        self.q += 2;
+        self.marks.push((stage, cell));
+        step_barrier(self.dev, self.cmd);
+    }
+}
+
+/// What an axis and an oblique frame do differently in the slice
+/// pipeline: which voxels a slice holds and what is dispatched.
+trait Steps {
+    /// Writes view-order slice `k` into `out` (one ring slot's bytes).
+    fn gather(&self, vol: &Volume, k: usize, out: &mut [u8]);
+    /// Records what precedes cell 0 (after the clear).
+    fn prologue(&self, rec: &mut Recorder<'_>, slot: &dyn Fn(usize) -> i32);
+    /// Records cell `k`.
+    fn cell(&self, rec: &mut Recorder<'_>, k: usize, slot: &dyn Fn(usize) -> i32);
+}
+
+/// SPEC 3: slices are image planes.
+struct AxisSteps<'a> {
+    geo: ViewGeometry,
+    p: &'a RenderParams,
+    groups: [u32; 3],
+    gradient: &'a Compute,
+    interpolate: &'a Compute,
+    composite: &'a Compute,
+}
+
+impl Steps for AxisSteps<'_> {
+    fn gather(&self, vol: &Volume, k: usize, out: &mut [u8]) {
+        let (w, h, geo) = (self.geo.col.len, self.geo.row.len, &self.geo);
+        gather(vol, (0..h).flat_map(|r| (0..w).map(move |c| geo.voxel(c, r, k))), out);
+    }
+
+    fn prologue(&self, rec: &mut Recorder<'_>, slot: &dyn Fn(usize) -> i32) {
+        if self.p.shading && self.geo.depth.len > 1 {
+            let s = push([-1, slot(0), slot(1), 0], [0, 0, 0, 0]);
+            rec.stage("gradient", Some(0), |cmd| self.gradient.dispatch_push(cmd, self.groups, &s));
+        }
+    }
+
+    fn cell(&self, rec: &mut Recorder<'_>, k: usize, slot: &dyn Fn(usize) -> i32) {
+        let (p, depth) = (self.p, self.geo.depth.len);
+        if p.shading || p.oversample > 1 {
+            rec.stage("interpolate", Some(k), |cmd| {
+                if p.shading {
+                    let next = if k + 2 < depth { slot(k + 2) } else { -1 };
+                    let s = push([slot(k), slot(k + 1), next, 0], [(k + 1) as i32, ((k + 1) % 2) as i32, 0, 0]);
+                    self.gradient.dispatch_push(cmd, self.groups, &s);
+                }
+                if p.oversample > 1 {
+                    let s = push([-1, slot(k), slot(k + 1), 0], [k as i32, 0, 0, 0]);
+                    self.interpolate.dispatch_push(cmd, self.groups, &s);
+                }
+            });
+        }
+        let s = push([-1, slot(k), slot(k + 1), 0], [k as i32, 0, (k % 2) as i32, 0]);
+        rec.stage("composite", Some(k), |cmd| self.composite.dispatch_push(cmd, self.groups, &s));
+    }
+}
+
+/// SPEC 7: slices are lattice planes, resampled onto the rays.
+struct ObliqueSteps<'a> {
+    o: &'a Oblique,
+    p: &'a RenderParams,
+    /// Work groups over the region's rays and over a lattice plane.
+    groups: [u32; 3],
+    plane_groups: [u32; 3],
+    gradient: &'a Compute,
+    resample: &'a Compute,
+    interpolate: &'a Compute,
+    composite: &'a Compute,
+}
+
+impl ObliqueSteps<'_> {
+    /// Records the lattice gradients (where shading) and the resampling
+    /// of view-order slice `k`.
+    fn slice(&self, rec: &mut Recorder<'_>, k: usize, slot: &dyn Fn(usize) -> i32) {
+        let o = self.o;
+        if self.p.shading {
+            // The lattice neighbours m - 1 and m + 1 of plane m, by view order.
+            let m = o.plane(k);
+            let view = |mm: usize| if o.positive { mm } else { o.slices() - 1 - mm };
+            let prev = if m > 0 { slot(view(m - 1)) } else { -1 };
+            let next = if m + 1 < o.slices() { slot(view(m + 1)) } else { -1 };
+            let s = push([prev, slot(k), next, 0], [k as i32, 0, 0, 0]);
+            rec.stage("gradient", Some(k), |cmd| self.gradient.dispatch_push(cmd, self.plane_groups, &s));
+        }
+        let s = push([-1, slot(k), -1, 0], [k as i32, (k % 2) as i32, 0, 0]);
+        rec.stage("resample", Some(k), |cmd| self.resample.dispatch_push(cmd, self.groups, &s));
+    }
+}
+
+impl Steps for ObliqueSteps<'_> {
+    fn gather(&self, vol: &Volume, k: usize, out: &mut [u8]) {
+        let o = self.o;
+        let [x, y, _] = o.dims;
+        let strides = [1, x, x * y];
+        let (nu, nv) = o.plane_dims();
+        let (su, sv) = (strides[o.plane_axes.0], strides[o.plane_axes.1]);
+        let base = o.plane(k) * strides[o.axis];
+        gather(vol, (0..nv).flat_map(|v| (0..nu).map(move |u| base + u * su + v * sv)), out);
+    }
+
+    fn prologue(&self, rec: &mut Recorder<'_>, slot: &dyn Fn(usize) -> i32) {
+        if self.o.slices() > 1 {
+            self.slice(rec, 0, slot);
+        }
+    }
+
+    fn cell(&self, rec: &mut Recorder<'_>, k: usize, slot: &dyn Fn(usize) -> i32) {
+        self.slice(rec, k + 1, slot);
+        // Resampled slot of slice k, of slice k + 1.
+        let s = push([-1, -1, -1, 0], [k as i32, (k % 2) as i32, ((k + 1) % 2) as i32, 0]);
+        if self.p.oversample > 1 {
+            rec.stage("interpolate", Some(k), |cmd| self.interpolate.dispatch_push(cmd, self.groups, &s));
+        }
+        rec.stage("composite", Some(k), |cmd| self.composite.dispatch_push(cmd, self.groups, &s));
+    }
+}
+
 impl VulkanBackend {
     /// Renders with the slice pipeline (see the module docs).
     pub(super) fn render_slices(
@@ -160,15 +345,9 @@ impl VulkanBackend {
     ) -> Result<Frame, RenderError> {
         let gpu = |e: GpuError| RenderError::Backend(e.to_string());
         let (full_w, full_h) = setup.image_size();
-        let geo = match setup {
-            Setup::Axis(g) => *g,
-            Setup::Oblique(_) => {
-                return Err(RenderError::Params("oblique views are not on the Vulkan backend yet".into()))
-            }
-        };
-        let depth = geo.depth.len;
+        let plan = Plan::new(vol, setup, region, p);
+        let depth = plan.slices;
         let cells = depth.saturating_sub(1);
-        let plan = Plan::new(vol, &geo, region, p);
         let mut batch = MAX_BATCH.min(cells.max(1));
         if let Some(budget) = self.budget {
             while batch > 1 && plan.bytes(batch, tf) > budget {
@@ -196,9 +375,19 @@ impl VulkanBackend {
         let usage_dev = vk::BufferUsageFlags::STORAGE_BUFFER
             | vk::BufferUsageFlags::TRANSFER_DST
             | vk::BufferUsageFlags::TRANSFER_SRC;
-        let params_bytes = frame::params(vol, tf, p, &geo, region, [(plan.slot_bytes / 4) as i32, 0, 0, 0]);
-        let mut params = Buffer::new(&d, "params", 128, vk::BufferUsageFlags::UNIFORM_BUFFER, MemoryLocation::CpuToGpu)
-            .map_err(gpu)?;
+        let words = (plan.slot_bytes / 4) as i32;
+        let params_bytes = match setup {
+            Setup::Axis(geo) => frame::params(vol, tf, p, geo, region, [words, 0, 0, 0]),
+            Setup::Oblique(o) => frame::oblique_params(vol, tf, p, o, region, words),
+        };
+        let mut params = Buffer::new(
+            &d,
+            "params",
+            params_bytes.len() as u64,
+            vk::BufferUsageFlags::UNIFORM_BUFFER,
+            MemoryLocation::CpuToGpu,
+        )
+        .map_err(gpu)?;
         params.write(&params_bytes).map_err(gpu)?;
         let tf_buf = frame::tf_buffer(&d, tf).map_err(gpu)?;
         // Written by the upload queue, read by the compute queue.
@@ -211,9 +400,9 @@ impl VulkanBackend {
             &both,
         )
         .map_err(gpu)?;
+        let inter_bytes = (p.oversample.max(2) as u64 - 1) * px * 4;
         let inter =
-            Buffer::new(&d, "intermediate slices", plan.inter, usage_dev, MemoryLocation::GpuOnly).map_err(gpu)?;
-        let grad = Buffer::new(&d, "gradients", plan.grad, usage_dev, MemoryLocation::GpuOnly).map_err(gpu)?;
+            Buffer::new(&d, "intermediate slices", inter_bytes, usage_dev, MemoryLocation::GpuOnly).map_err(gpu)?;
         let accum = Buffer::new(&d, "accumulation", px * 16, usage_dev, MemoryLocation::GpuOnly).map_err(gpu)?;
         let mut init =
             Buffer::new(&d, "accumulation init", px * 16, vk::BufferUsageFlags::TRANSFER_SRC, MemoryLocation::CpuToGpu)
@@ -235,24 +424,73 @@ impl VulkanBackend {
         let uploaded = Timeline::new(&d).map_err(gpu)?;
         let computed = Timeline::new(&d).map_err(gpu)?;
         let key = frame::spec_constants(p);
-        for (shader, spec) in [(&GRADIENT, &[][..]), (&INTERPOLATE, &[]), (&COMPOSITE, &key)] {
+        let shaders: Vec<(&Shader, &[u32])> = match setup {
+            Setup::Axis(_) => vec![(&GRADIENT, &[]), (&INTERPOLATE, &[]), (&COMPOSITE, &key)],
+            Setup::Oblique(_) => vec![
+                (&OBLIQUE_GRADIENT, &[]),
+                (&OBLIQUE_RESAMPLE, &[]),
+                (&OBLIQUE_INTERPOLATE, &[]),
+                (&OBLIQUE_COMPOSITE, &key),
+            ],
+        };
+        for (shader, spec) in shaders {
             self.pipelines.ensure(&d, shader, spec).map_err(gpu)?;
         }
         if self.streams.is_none() {
             self.streams = Some(Streams::new(&d, QUERIES).map_err(gpu)?);
         }
         let sp = self.streams.as_mut().ok_or_else(|| gpu(GpuError::Other("no command streams".into())))?;
-        let gradient = self.pipelines.get(&GRADIENT, &[]).map_err(gpu)?;
-        let interpolate = self.pipelines.get(&INTERPOLATE, &[]).map_err(gpu)?;
-        let composite = self.pipelines.get(&COMPOSITE, &key).map_err(gpu)?;
-        gradient.bind(&[&params, &ring, &grad]);
-        interpolate.bind(&[&params, &ring, &inter]);
-        composite.bind(&[&params, &ring, &inter, &grad, &accum, &tf_buf]);
+        let pl = &self.pipelines;
         let groups = [region.width.div_ceil(8) as u32, region.height.div_ceil(8) as u32, 1];
+        // The view's own buffers; they live until the frame is read back.
+        let mut view_buffers: Vec<Buffer> = vec![];
+        let steps: Box<dyn Steps> = match setup {
+            Setup::Axis(geo) => {
+                let grad_bytes = if p.shading { 2 * px * 16 } else { 16 };
+                let grad = Buffer::new(&d, "gradients", grad_bytes, usage_dev, MemoryLocation::GpuOnly).map_err(gpu)?;
+                let s = AxisSteps {
+                    geo: *geo,
+                    p,
+                    groups,
+                    gradient: pl.get(&GRADIENT, &[]).map_err(gpu)?,
+                    interpolate: pl.get(&INTERPOLATE, &[]).map_err(gpu)?,
+                    composite: pl.get(&COMPOSITE, &key).map_err(gpu)?,
+                };
+                s.gradient.bind(&[&params, &ring, &grad]);
+                s.interpolate.bind(&[&params, &ring, &inter]);
+                s.composite.bind(&[&params, &ring, &inter, &grad, &accum, &tf_buf]);
+                view_buffers.push(grad);
+                Box::new(s)
+            }
+            Setup::Oblique(o) => {
+                let (nu, nv) = o.plane_dims();
+                let lgrad_bytes = if p.shading { (nu * nv) as u64 * 16 } else { 16 };
+                let lgrad = Buffer::new(&d, "lattice gradients", lgrad_bytes, usage_dev, MemoryLocation::GpuOnly)
+                    .map_err(gpu)?;
+                let resampled = Buffer::new(&d, "resampled slices", 2 * px * 32, usage_dev, MemoryLocation::GpuOnly)
+                    .map_err(gpu)?;
+                let bases = frame::storage_buffer(&d, "bases", &frame::oblique_bases(o)).map_err(gpu)?;
+                let s = ObliqueSteps {
+                    o,
+                    p,
+                    groups,
+                    plane_groups: [nu.div_ceil(8) as u32, nv.div_ceil(8) as u32, 1],
+                    gradient: pl.get(&OBLIQUE_GRADIENT, &[]).map_err(gpu)?,
+                    resample: pl.get(&OBLIQUE_RESAMPLE, &[]).map_err(gpu)?,
+                    interpolate: pl.get(&OBLIQUE_INTERPOLATE, &[]).map_err(gpu)?,
+                    composite: pl.get(&OBLIQUE_COMPOSITE, &key).map_err(gpu)?,
+                };
+                s.gradient.bind(&[&params, &ring, &lgrad]);
+                s.resample.bind(&[&params, &ring, &lgrad, &bases, &resampled]);
+                s.interpolate.bind(&[&params, &resampled, &inter]);
+                s.composite.bind(&[&params, &resampled, &inter, &accum, &tf_buf]);
+                view_buffers.extend([lgrad, resampled, bases]);
+                Box::new(s)
+            }
+        };
         let slot = |m: usize| (m % ring_n) as i32;
 
         let mut events: Vec<Event> = vec![];
-        type Marks = Vec<(&'static str, Option<usize>)>;
         let mut marks: [Marks; 2] = [vec![], vec![]];
         let mut upload_marks: [Marks; 2] = [vec![], vec![]];
         let mut t0: Option<f64> = None;
@@ -272,7 +510,6 @@ impl VulkanBackend {
             }
             Ok(())
         };
-        let bottom = vk::PipelineStageFlags::BOTTOM_OF_PIPE;
         let batches = cells.div_ceil(batch).max(1);
         for b in 0..batches {
             let h = b % 2;
@@ -291,7 +528,7 @@ impl VulkanBackend {
                 let st = staging[h].mapped().map_err(gpu)?;
                 for (i, &m) in uploads.iter().enumerate() {
                     let off = i * plan.slot_bytes as usize;
-                    gather_slice(vol, &geo, m, &mut st[off..off + plan.slot_bytes as usize]);
+                    steps.gather(vol, m, &mut st[off..off + plan.slot_bytes as usize]);
                 }
             }
             let up = &mut sp.uploads[h];
@@ -304,7 +541,7 @@ impl VulkanBackend {
             let mut uq = 0u32;
             for (i, &m) in uploads.iter().enumerate() {
                 if let Some(u) = uts {
-                    u.write(ucmd, uq, bottom);
+                    u.write(ucmd, uq, BOTTOM);
                 }
                 copy(
                     dev,
@@ -316,7 +553,7 @@ impl VulkanBackend {
                     plan.slot_bytes,
                 );
                 if let Some(u) = uts {
-                    u.write(ucmd, uq + 1, bottom);
+                    u.write(ucmd, uq + 1, BOTTOM);
                     uq += 2;
                     upload_marks[h].push(("upload", Some(m)));
                 }
@@ -334,54 +571,19 @@ impl VulkanBackend {
             let cmd = cmds.cmd;
             let ts = &sp.timestamps[h];
             ts.reset(cmd);
-            let mut q = 0u32;
-            let stamp = |q: &mut u32| {
-                ts.write(cmd, *q, bottom);
-                *q += 1;
-            };
+            let mut rec = Recorder { dev, cmd, ts, q: 0, marks: &mut marks[h] };
             if b == 0 {
-                stamp(&mut q);
-                copy(dev, cmd, &init, 0, &accum, 0, px * 16);
-                stamp(&mut q);
-                marks[h].push(("clear", None));
-                step_barrier(dev, cmd);
-                if p.shading && cells > 0 {
-                    stamp(&mut q);
-                    let s = push([-1, slot(0), slot(1), 0], [0, 0, 0, 0]);
-                    gradient.dispatch_push(cmd, groups, &s);
-                    stamp(&mut q);
-                    marks[h].push(("gradient", Some(0)));
-                    step_barrier(dev, cmd);
-                }
+                rec.stage("clear", None, |cmd| copy(dev, cmd, &init, 0, &accum, 0, px * 16));
+                steps.prologue(&mut rec, &slot);
             }
             for k in first..last {
-                if p.shading || p.oversample > 1 {
-                    stamp(&mut q);
-                    if p.shading {
-                        let next = if k + 2 < depth { slot(k + 2) } else { -1 };
-                        let s = push([slot(k), slot(k + 1), next, 0], [(k + 1) as i32, ((k + 1) % 2) as i32, 0, 0]);
-                        gradient.dispatch_push(cmd, groups, &s);
-                    }
-                    if p.oversample > 1 {
-                        let s = push([-1, slot(k), slot(k + 1), 0], [k as i32, 0, 0, 0]);
-                        interpolate.dispatch_push(cmd, groups, &s);
-                    }
-                    stamp(&mut q);
-                    marks[h].push(("interpolate", Some(k)));
-                    step_barrier(dev, cmd);
-                }
-                stamp(&mut q);
-                let s = push([-1, slot(k), slot(k + 1), 0], [k as i32, 0, (k % 2) as i32, 0]);
-                composite.dispatch_push(cmd, groups, &s);
-                stamp(&mut q);
-                marks[h].push(("composite", Some(k)));
-                step_barrier(dev, cmd);
+                steps.cell(&mut rec, k, &slot);
             }
             if b + 1 == batches {
-                stamp(&mut q);
+                rec.ts.write(cmd, rec.q, BOTTOM);
                 copy(dev, cmd, &accum, 0, &readback, 0, px * 16);
-                stamp(&mut q);
-                marks[h].push(("readback", None));
+                rec.ts.write(cmd, rec.q + 1, BOTTOM);
+                rec.marks.push(("readback", None));
                 let mb = [vk::MemoryBarrier::default()
                     .src_access_mask(vk::AccessFlags::TRANSFER_WRITE)
                     .dst_access_mask(vk::AccessFlags::HOST_READ)];
@@ -412,6 +614,7 @@ impl VulkanBackend {
             collect(&sp.timestamps[h], &mut marks[h], &mut events, &mut t0).map_err(gpu)?;
         }
         drop(staging);
+        drop(view_buffers);
         self.check_messages().map_err(gpu)?;
         events.sort_by(|a, b| a.start_ns.total_cmp(&b.start_ns));
         let image = frame::decode(readback.mapped().map_err(gpu)?, region.width, region.height, true);
