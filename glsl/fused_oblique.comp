@@ -39,17 +39,46 @@ ivec3 strides3() {
     return ivec3(1, dims.x, dims.x * dims.y);
 }
 
-// SPEC 5's gradient of s at lattice point p (x, y, z components).
-vec3 lattice_gradient(ivec3 p) {
+// The slice axes u, v and the principal axis a: strides, lengths and
+// spacings (the same for every ray: scalar, no per-lane indexing).
+struct Axes {
+    ivec3 stride;
+    ivec3 len;
+    vec3 h;
+};
+
+Axes slice_axes() {
     ivec3 st = strides3();
-    int i = p.x + p.y * st.y + p.z * st.z;
+    Axes x;
+    x.stride = ivec3(st[axes.y], st[axes.z], st[axes.x]);
+    x.len = ivec3(dims[axes.y], dims[axes.z], dims[axes.x]);
+    x.h = vec3(spacing[axes.y], spacing[axes.z], spacing[axes.x]);
+    return x;
+}
+
+// One SPEC 5 component at linear index i, position q on an axis of n
+// points with stride st and spacing h.
+float gradient_along(int i, float here, int q, int n, int st, float h) {
+    bool hp = q > 0, hn = q + 1 < n;
+    return gradient_component(hp, hp ? s_at(i - st) : 0.0, here, hn, hn ? s_at(i + st) : 0.0, h);
+}
+
+// SPEC 5's gradient of s at lattice point (u, v, m), in (u, v, a)
+// components.
+vec3 lattice_gradient(Axes ax, int u, int v, int m) {
+    int i = u * ax.stride.x + v * ax.stride.y + m * ax.stride.z;
     float here = s_at(i);
-    vec3 g;
-    for (int a = 0; a < 3; a++) {
-        bool hp = p[a] > 0, hn = p[a] + 1 < dims[a];
-        g[a] = gradient_component(hp, hp ? s_at(i - st[a]) : 0.0, here, hn, hn ? s_at(i + st[a]) : 0.0, spacing[a]);
+    return vec3(gradient_along(i, here, u, ax.len.x, ax.stride.x, ax.h.x),
+                gradient_along(i, here, v, ax.len.y, ax.stride.y, ax.h.y),
+                gradient_along(i, here, m, ax.len.z, ax.stride.z, ax.h.z));
+}
+
+// (u, v, a) components to (x, y, z).
+vec3 to_xyz(vec3 g) {
+    if (axes.x == 2) {
+        return g;
     }
-    return g;
+    return axes.x == 1 ? vec3(g.x, g.z, g.y) : vec3(g.z, g.x, g.y);
 }
 
 // A ray's resampled slice.
@@ -91,22 +120,19 @@ Resampled resample(int k, int c, int r) {
 }
 
 // The gradient at a crossing of view slice k: bilinear in the lattice
-// gradients of its four taps.
+// gradients of its four taps (per component, so the order of the
+// components does not matter). (Sharing one 20-value stencil between the
+// taps measured slower on lavapipe than four 7-value ones.)
 vec3 resampled_gradient(Resampled s, int k) {
-    int nu = dims[axes.y], nv = dims[axes.z];
-    int iu1 = min(s.tap.x + 1, nu - 1), iv1 = min(s.tap.y + 1, nv - 1);
-    ivec3 p;
-    p[axes.x] = plane_of(k);
-    p[axes.y] = s.tap.x;
-    p[axes.z] = s.tap.y;
-    vec3 g00 = lattice_gradient(p);
-    p[axes.y] = iu1;
-    vec3 g10 = lattice_gradient(p);
-    p[axes.z] = iv1;
-    vec3 g11 = lattice_gradient(p);
-    p[axes.y] = s.tap.x;
-    vec3 g01 = lattice_gradient(p);
-    return bilinear3(g00, g10, g01, g11, s.f.x, s.f.y);
+    Axes ax = slice_axes();
+    int m = plane_of(k);
+    int u0 = s.tap.x, v0 = s.tap.y;
+    int u1 = min(u0 + 1, ax.len.x - 1), v1 = min(v0 + 1, ax.len.y - 1);
+    vec3 g00 = lattice_gradient(ax, u0, v0, m);
+    vec3 g10 = lattice_gradient(ax, u1, v0, m);
+    vec3 g01 = lattice_gradient(ax, u0, v1, m);
+    vec3 g11 = lattice_gradient(ax, u1, v1, m);
+    return to_xyz(bilinear3(g00, g10, g01, g11, s.f.x, s.f.y));
 }
 
 void main() {

@@ -7,7 +7,7 @@ mod common;
 use ocray::correction::{correct_cell_f32, Correction};
 use ocray::cpu::CpuBackend;
 use ocray::gpu::{DeviceChoice, GpuMode, VulkanBackend};
-use ocray::render::{Backend, RenderParams};
+use ocray::render::{Backend, Camera, Region, RenderParams, ViewSpec};
 use std::path::Path;
 
 fn backend() -> VulkanBackend {
@@ -277,4 +277,163 @@ fn gpu_regions_are_crops_of_the_cpu_image() {
         }
         assert!(d <= 1e-5, "{mode:?}: {d}");
     }
+}
+
+/// An oblique camera along `dir`, every other setting at its default.
+fn oblique(dir: [f64; 3]) -> ViewSpec {
+    ViewSpec::Oblique(Camera::new(dir))
+}
+
+/// The full image size of `p`'s view of `vol`.
+fn image_size(vol: &ocray::volume::Volume, p: &RenderParams) -> (usize, usize) {
+    ocray::render::prepare(vol, p).expect("a view").image_size()
+}
+
+/// CPU vs Vulkan (both pipelines) on oblique views of a real volume:
+/// shading on, ERT off, all corrections at N = 4 and the two that correct
+/// a single sample (L != 1) at N = 1, within 1e-5 per channel. To keep the
+/// test short on a CPU Vulkan device it renders a band of rows across the
+/// whole width (so it holds rays that leave the lattice at both sides).
+fn cpu_vs_vulkan_oblique(path: &str, tf: &str, dirs: &[[f64; 3]]) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let vol = ocray::volume::load(&root.join(path), &Default::default()).expect("volume");
+    let (lo, hi) = vol.default_lo_hi();
+    let tf = ocray::tf::load(&root.join(tf), lo, hi).expect("tf");
+    let mut fused = backend_in(GpuMode::Fused);
+    let mut slices = backend_in(GpuMode::Slices);
+    let mut cpu = CpuBackend::new();
+    let runs = [(1, vec![Correction::Classic, Correction::Ctf]), (4, Correction::ALL.to_vec())];
+    for &dir in dirs {
+        let view = oblique(dir);
+        let (w, h) = image_size(&vol, &RenderParams { view: view.clone(), ..Default::default() });
+        let band = Region { x: 0, y: h / 2 - 10, width: w, height: 20 };
+        for (n, modes) in &runs {
+            for &mode in modes {
+                let p = RenderParams {
+                    oversample: *n,
+                    correction: mode,
+                    ert: false,
+                    view: view.clone(),
+                    region: Some(band),
+                    ..Default::default()
+                };
+                let a = cpu.render(&vol, &tf, &p).unwrap();
+                assert!(a.image.pixels.iter().any(|px| px[3] > 0.05), "{path} {dir:?}: an empty band");
+                for (name, gpu) in [("fused", &mut fused), ("slices", &mut slices)] {
+                    let b = gpu.render(&vol, &tf, &p).unwrap();
+                    let d = max_diff(&a.image.pixels, &b.image.pixels);
+                    assert!(d <= 1e-5, "{path} {dir:?} {name} N={n} {mode}: {d}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn cpu_and_vulkan_agree_on_oblique_views_of_the_engine() {
+    // Principal axes z and y (the viewer on the -y side).
+    cpu_vs_vulkan_oblique(
+        "../shared/data/engine_256x256x128_uint8.raw",
+        "../shared/peers/tfs/engine.json",
+        &[[1.0, 0.6, 2.0], [0.45, -1.0, 0.3]],
+    );
+}
+
+#[test]
+fn cpu_and_vulkan_agree_on_oblique_views_of_the_mni_template() {
+    // Principal axes x (the viewer on the +x side) and z (from below).
+    cpu_vs_vulkan_oblique(
+        "../shared/data/mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz",
+        "../shared/peers/tfs/brain.json",
+        &[[1.0, 0.35, -0.5], [0.3, -0.4, -1.0]],
+    );
+}
+
+#[test]
+fn oblique_streaming_under_a_budget_below_the_volume_size_matches_the_resident_image() {
+    let vol = ocray::volume::phantom::figure1([64, 64, 400]);
+    let bytes = vol.len() as u64;
+    let tf = ocray::tf::preset("phantom").unwrap();
+    // The image's centre, so its buffers fit the budget too.
+    let cam = Camera { size: Some((64, 64)), ..Camera::new([0.2, -0.3, 1.0]) };
+    let p = RenderParams { oversample: 2, view: ViewSpec::Oblique(cam), ..Default::default() };
+    let resident = backend_in(GpuMode::Fused).render(&vol, &tf, &p).unwrap();
+    let mut streamed = backend();
+    let budget = 1 << 20;
+    assert!(budget < bytes, "the budget must be below the volume's size");
+    streamed.set_memory_budget(Some(budget));
+    let f = streamed.render(&vol, &tf, &p).unwrap();
+    let stages: Vec<String> = f.profile.unwrap().totals().into_iter().map(|t| t.stage).collect();
+    assert!(stages.contains(&"resample".to_string()), "a budget below the volume must stream: {stages:?}");
+    let d = max_diff(&resident.image.pixels, &f.image.pixels);
+    assert!(d <= 1e-5 + 1.2e-4, "streamed vs resident: {d}");
+    streamed.set_mode(GpuMode::Fused);
+    let e = streamed.render(&vol, &tf, &p).unwrap_err().to_string();
+    assert!(e.contains("slices"), "{e}");
+}
+
+#[test]
+fn oblique_gpu_regions_are_crops_of_the_cpu_image() {
+    let vol = ocray::volume::phantom::figure1([50, 37, 30]);
+    let tf = ocray::tf::preset("phantom").unwrap();
+    for dir in [[0.4, -0.3, 1.0], [-1.0, 0.5, 0.6]] {
+        let p = RenderParams { oversample: 2, ert: false, view: oblique(dir), ..Default::default() };
+        let (w, _) = image_size(&vol, &p);
+        let full = CpuBackend::new().render(&vol, &tf, &p).unwrap();
+        let r = Region { x: 7, y: 5, width: 23, height: 19 };
+        for mode in [GpuMode::Fused, GpuMode::Slices] {
+            let part = backend_in(mode).render(&vol, &tf, &RenderParams { region: Some(r), ..p.clone() }).unwrap();
+            assert_eq!((part.image.width, part.image.height), (23, 19));
+            let mut d = 0.0f32;
+            for y in 0..r.height {
+                for x in 0..r.width {
+                    let (a, b) = (part.image.pixels[y * r.width + x], full.image.pixels[(y + r.y) * w + x + r.x]);
+                    d = (0..4).map(|c| (a[c] - b[c]).abs()).fold(d, f32::max);
+                }
+            }
+            assert!(d <= 1e-5, "{dir:?} {mode:?}: {d}");
+        }
+    }
+}
+
+#[test]
+fn oblique_gpu_skipping_never_changes_a_bit() {
+    let vol = ocray::volume::phantom::figure1([40, 36, 32]);
+    let tf = ocray::tf::preset("phantom").unwrap();
+    for mode in [GpuMode::Fused, GpuMode::Slices] {
+        let mut be = backend_in(mode);
+        for correction in [Correction::Classic, Correction::Ctf] {
+            let p = RenderParams { oversample: 3, correction, view: oblique([0.5, 1.0, 0.4]), ..Default::default() };
+            let on = be.render(&vol, &tf, &p).unwrap();
+            let off = be.render(&vol, &tf, &RenderParams { skipping: false, ..p.clone() }).unwrap();
+            assert!(on.image == off.image, "{mode:?} {correction}: skipping changed the image");
+        }
+    }
+}
+
+#[test]
+fn oblique_slice_pipeline_profile_has_every_stage_of_every_slice_and_cell() {
+    let vol = ocray::volume::phantom::figure1([40, 36, 30]);
+    let tf = ocray::tf::preset("phantom").unwrap();
+    let mut be = backend_in(GpuMode::Slices);
+    let p = RenderParams { oversample: 4, view: oblique([0.3, 0.2, -1.0]), ..Default::default() };
+    let prof = be.render(&vol, &tf, &p).unwrap().profile.unwrap();
+    let totals = prof.totals();
+    let count = |s: &str| totals.iter().find(|t| t.stage == s).map(|t| t.count).unwrap_or(0);
+    // 30 slices, each uploaded, its gradients taken and resampled once;
+    // 29 cells, an interpolate and a composite each.
+    assert_eq!(count("upload"), 30);
+    assert_eq!(count("gradient"), 30);
+    assert_eq!(count("resample"), 30);
+    assert_eq!(count("interpolate"), 29);
+    assert_eq!(count("composite"), 29);
+    assert_eq!(count("clear"), 1);
+    assert_eq!(count("readback"), 1);
+    assert!(prof.events.iter().all(|e| e.duration_ns > 0.0), "zero-length stage");
+    let sum: f64 = totals.iter().map(|t| t.total_s).sum();
+    assert!(sum <= prof.wall_s, "stages {sum} s > wall {} s", prof.wall_s);
+    // And the fused path's stages are the axis path's.
+    let f = backend_in(GpuMode::Fused).render(&vol, &tf, &p).unwrap();
+    let names: Vec<String> = f.profile.unwrap().totals().into_iter().map(|t| t.stage).collect();
+    assert_eq!(names, ["upload", "march", "readback"]);
 }
