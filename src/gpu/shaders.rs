@@ -2,6 +2,8 @@
 
 /// `glsl/fused.comp`: the resident-volume march.
 pub const FUSED: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/fused.spv"));
+/// `glsl/fused_oblique.comp`: the resident-volume march of an oblique view.
+pub const FUSED_OBLIQUE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/fused_oblique.spv"));
 /// `glsl/correction_test.comp`: `glsl/lib/correction.glsl` on a table of cells.
 pub const CORRECTION_TEST: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/correction_test.spv"));
 /// `glsl/gradient.comp`: slice pipeline, gradients of one lattice slice.
@@ -10,3 +12,11 @@ pub const GRADIENT: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/gradient.s
 pub const INTERPOLATE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/interpolate.spv"));
 /// `glsl/composite.comp`: slice pipeline, classify, correct, shade and composite a cell.
 pub const COMPOSITE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/composite.spv"));
+/// `glsl/oblique_gradient.comp`: oblique slice pipeline, lattice gradients of one plane.
+pub const OBLIQUE_GRADIENT: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/oblique_gradient.spv"));
+/// `glsl/oblique_resample.comp`: oblique slice pipeline, one slice resampled onto the rays.
+pub const OBLIQUE_RESAMPLE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/oblique_resample.spv"));
+/// `glsl/oblique_interpolate.comp`: oblique slice pipeline, the N - 1 intermediates of a cell.
+pub const OBLIQUE_INTERPOLATE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/oblique_interpolate.spv"));
+/// `glsl/oblique_composite.comp`: oblique slice pipeline, classify, correct, shade and composite a cell.
+pub const OBLIQUE_COMPOSITE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/oblique_composite.spv"));
