@@ -292,7 +292,8 @@ pub fn expm1_fast(x: f32) -> f32 {
     // 1.5·2^23: adding and subtracting it rounds to the nearest integer.
     const ROUND: f32 = 12_582_912.0;
     let xc = x.clamp(-87.0, 88.0);
-    let k = (xc * std::f32::consts::LOG2_E + ROUND) - ROUND;
+    let kr = xc * std::f32::consts::LOG2_E + ROUND;
+    let k = kr - ROUND;
     // x = k·ln 2 + r, |r| ≤ ln 2 / 2, and expm1(r) by its series (the
     // r^9 term is below 2e-10·|r|).
     let r = (-k).mul_add(LN2_LO, (-k).mul_add(LN2_HI, xc));
@@ -301,7 +302,9 @@ pub fn expm1_fast(x: f32) -> f32 {
         * (0.5
             + r * (1.0 / 6.0
                 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0 + r * (1.0 / 40320.0)))))));
-    let ki = k as i32;
+    // k from the bits of kr (its ulp is 1): `k as i32` would be a
+    // saturating conversion, which does not vectorise.
+    let ki = kr.to_bits() as i32 - ROUND.to_bits() as i32;
     let two_k = f32::from_bits(((ki + 127).max(1) << 23) as u32);
     // expm1(x) = 2^k·(expm1(r) + 1) - 1 = 2^k·expm1(r) + (2^k - 1).
     let out = if ki == 0 { p } else { two_k.mul_add(p, two_k - 1.0) };

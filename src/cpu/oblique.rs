@@ -40,9 +40,9 @@ struct Resampled {
     base: Vec<usize>,
     fu: Vec<f32>,
     fv: Vec<f32>,
-    /// Lower tap indices along u and v (as f64 while locating).
-    u: Vec<f64>,
-    v: Vec<f64>,
+    /// Lower tap indices along u and v.
+    u: Vec<u32>,
+    v: Vec<u32>,
     /// True where `val`, `lo` and `hi` hold the ray's taps.
     have: Vec<bool>,
     /// The (u, v) part of the linear index of the brick holding the taps.
@@ -68,8 +68,8 @@ impl Resampled {
         self.base.resize(rays, 0);
         self.fu.resize(rays, 0.0);
         self.fv.resize(rays, 0.0);
-        self.u.resize(rays, 0.0);
-        self.v.resize(rays, 0.0);
+        self.u.resize(rays, 0);
+        self.v.resize(rays, 0);
         self.grad_ok.resize(rays, false);
         self.have.resize(rays, false);
         self.brick.resize(rays, 0);
@@ -118,6 +118,25 @@ struct Samples {
 fn fill<T: Clone>(v: &mut Vec<T>, len: usize, x: T) {
     v.clear();
     v.resize(len, x);
+}
+
+/// An integer-valued f32 of magnitude below 2^22 as i32, by its bits
+/// after adding 1.5·2^23 (whose ulp is 1): `x as i32` saturates, which
+/// costs a NaN and range check per value in the hot loop. Used only for
+/// the stored values of integer volumes (at most 16 bits).
+#[inline(always)]
+fn small_int(x: f32) -> i32 {
+    const ROUND: f32 = 12_582_912.0;
+    (x + ROUND).to_bits() as i32 - ROUND.to_bits() as i32
+}
+
+/// A non-negative integer-valued f64 below 2^31 as u32, by its bits after
+/// adding 1.5·2^52 (whose ulp is 1), so the loop that locates taps
+/// vectorises (`as u32` saturates, a check per value).
+#[inline(always)]
+fn index_of(x: f64) -> u32 {
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    (x + ROUND).to_bits() as u32
 }
 
 /// Everything a tile of an oblique frame needs, shared by all workers.
@@ -242,9 +261,9 @@ impl<'a> ObliqueJob<'a> {
     #[inline]
     fn empty(&self, lo: f32, hi: f32) -> bool {
         if let Some((zlo, runs)) = &self.zero_upto {
-            let i = lo as i32 - zlo;
+            let i = small_int(lo) - zlo;
             if i >= 0 && (i as usize) < runs.len() {
-                return runs[i as usize] >= hi as i32;
+                return runs[i as usize] >= small_int(hi);
             }
         }
         self.empty_exact(lo, hi)
@@ -324,11 +343,11 @@ impl<'a> ObliqueJob<'a> {
                 let iv = vc.floor().min(maxv);
                 fus[c] = (uc - iu) as f32;
                 fvs[c] = (vc - iv) as f32;
-                us[c] = iu;
-                vs[c] = iv;
+                us[c] = index_of(iu);
+                vs[c] = index_of(iv);
             }
             for r in o0..o0 + w {
-                let (iu, iv) = (out.u[r] as u32 as usize, out.v[r] as u32 as usize);
+                let (iu, iv) = (out.u[r] as usize, out.v[r] as usize);
                 (umin, umax, vmin, vmax) = (umin.min(iu), umax.max(iu), vmin.min(iv), vmax.max(iv));
                 out.base[r] = plane + iu * su + iv * sv;
                 out.brick[r] = ((iu / BRICK) * self.brick_stride[au] + (iv / BRICK) * self.brick_stride[av]) as u32;
@@ -391,7 +410,7 @@ impl<'a> ObliqueJob<'a> {
         let o = self.o;
         let (au, av) = o.plane_axes;
         let (nu, nv) = o.plane_dims();
-        let (iu, iv) = (s.u[r] as u32 as usize, s.v[r] as u32 as usize);
+        let (iu, iv) = (s.u[r] as usize, s.v[r] as usize);
         let (u0, v0, gw, _) = s.gbox;
         let m = o.plane(s.k);
         let mut tap = |u: usize, v: usize| -> [f32; 3] {
