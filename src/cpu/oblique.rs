@@ -523,7 +523,10 @@ impl<'a> ObliqueJob<'a> {
                 }
                 self.gather(data, front, r);
                 self.gather(data, back, r);
-                if !(self.skipping && self.empty(front.lo[r].min(back.lo[r]), front.hi[r].max(back.hi[r]))) {
+                // Plain comparisons: voxels are never NaN.
+                let (lo0, lo1, hi0, hi1) = (front.lo[r], back.lo[r], front.hi[r], back.hi[r]);
+                let (lo, hi) = (if lo0 < lo1 { lo0 } else { lo1 }, if hi0 > hi1 { hi0 } else { hi1 });
+                if !(self.skipping && self.empty(lo, hi)) {
                     sc.live.push(r as u32);
                 }
             }
