@@ -165,12 +165,13 @@ fn list_devices() -> CliResult<ExitCode> {
     for d in devices {
         say!("{}: {} ({}, Vulkan {})", d.index, d.name, d.kind, d.api);
         say!(
-            "   maxStorageBufferRange {} B, maxComputeWorkGroupInvocations {}, timestamps {} bits at {} ns, transfer queue {}",
+            "   maxStorageBufferRange {} B, maxComputeWorkGroupInvocations {}, timestamps {} bits at {} ns, transfer queue {}, shaderFloat64 {} (oblique views)",
             d.max_storage_buffer_range,
             d.max_workgroup_invocations,
             d.timestamp_bits,
             d.timestamp_period,
-            if d.transfer_queue { "yes" } else { "no" }
+            if d.transfer_queue { "yes" } else { "no" },
+            if d.shader_float64 { "yes" } else { "no" }
         );
         match d.refusal {
             Some(r) => say!("   not usable: {r}"),
