@@ -142,7 +142,7 @@ impl Backend for CpuBackend {
 
     fn render(&mut self, vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Result<Frame, RenderError> {
         let setup = p.setup(vol)?;
-        self.render_with(vol, tf, p, &setup)
+        self.render_prepared(vol, tf, p, &setup)
     }
 }
 
@@ -158,8 +158,19 @@ impl CpuBackend {
         p: &RenderParams,
         setup: &Setup,
     ) -> Result<Frame, RenderError> {
-        let start = Instant::now();
         p.validate(vol)?;
+        self.render_prepared(vol, tf, p, setup)
+    }
+
+    /// [`CpuBackend::render_with`] once the parameters are checked.
+    fn render_prepared(
+        &mut self,
+        vol: &Volume,
+        tf: &TransferFunction,
+        p: &RenderParams,
+        setup: &Setup,
+    ) -> Result<Frame, RenderError> {
+        let start = Instant::now();
         let (full_w, full_h) = setup.image_size();
         let region = p.region.unwrap_or(Region { x: 0, y: 0, width: full_w, height: full_h });
         let geo = match setup {
