@@ -10,7 +10,7 @@ use crate::volume::{Volume, Voxel, Voxels};
 use rayon::prelude::*;
 
 /// Cells per brick along each axis.
-pub const BRICK: usize = 8;
+pub const BRICK: usize = 4;
 
 /// Per-brick value ranges of one volume.
 #[derive(Debug)]

@@ -31,7 +31,7 @@ use tile::{Classifier, TileJob};
 pub const TILE: (usize, usize) = (32, 8);
 
 /// The oblique march's tile.
-pub const OBLIQUE_TILE: (usize, usize) = (16, 8);
+pub const OBLIQUE_TILE: (usize, usize) = (32, 8);
 
 /// The CPU backend. Keeps its classification tables between calls, so
 /// repeated frames with the same TF and settings skip the set-up.

@@ -139,6 +139,14 @@ fn index_of(x: f64) -> u32 {
     (x + ROUND).to_bits() as u32
 }
 
+/// A non-negative integer-valued f64 below 2^52 as usize, by its bits
+/// after adding 2^52 (whose ulp is 1).
+#[inline(always)]
+fn big_index_of(x: f64) -> usize {
+    const TWO52: f64 = 4_503_599_627_370_496.0;
+    ((x + TWO52).to_bits() & ((1u64 << 52) - 1)) as usize
+}
+
 /// Everything a tile of an oblique frame needs, shared by all workers.
 pub struct ObliqueJob<'a> {
     o: &'a Oblique,
@@ -170,6 +178,9 @@ pub struct ObliqueJob<'a> {
     brick_stride: [usize; 3],
     /// `1 / (2h)` per axis, for central differences.
     inv_2h: [f32; 3],
+    /// Linear-index steps to the taps one along u and one along v (0 on
+    /// an axis of one point).
+    tap_steps: (usize, usize),
 }
 
 impl<'a> ObliqueJob<'a> {
@@ -205,6 +216,11 @@ impl<'a> ObliqueJob<'a> {
             bricks: None,
             brick_stride: bricks.map(|b| [1, b.count[0], b.count[0] * b.count[1]]).unwrap_or([0; 3]),
             inv_2h: o.spacing.map(|h| 1.0 / (2.0 * h as f32)),
+            tap_steps: {
+                let strides = [1, x, x * y];
+                let (nu, nv) = o.plane_dims();
+                (if nu > 1 { strides[o.plane_axes.0] } else { 0 }, if nv > 1 { strides[o.plane_axes.1] } else { 0 })
+            },
         };
         let int_range = vol.integer_range();
         if let Some((lo, hi)) = int_range {
@@ -324,6 +340,9 @@ impl<'a> ObliqueJob<'a> {
         let w = t.width;
         let (mut umin, mut umax, mut vmin, mut vmax) = (usize::MAX, 0, usize::MAX, 0);
         let (base, sc, sr) = (o.base[k], o.step_col, o.step_row);
+        let (planef, suf, svf) = (plane as f64, su as f64, sv as f64);
+        let inv_brick = 1.0 / BRICK as f64;
+        let (bsu, bsv) = (self.brick_stride[au] as f64, self.brick_stride[av] as f64);
         for row in 0..t.height {
             let o0 = row * w;
             let j = (t.y + row) as f64;
@@ -331,6 +350,7 @@ impl<'a> ObliqueJob<'a> {
             // and taps, in loops without gathers so that they vectorise.
             let (us, vs) = (&mut out.u[o0..o0 + w], &mut out.v[o0..o0 + w]);
             let (ins, fus, fvs) = (&mut out.inside[o0..o0 + w], &mut out.fu[o0..o0 + w], &mut out.fv[o0..o0 + w]);
+            let (bases, bricks) = (&mut out.base[o0..o0 + w], &mut out.brick[o0..o0 + w]);
             for c in 0..w {
                 let i = (t.x + c) as f64;
                 let u = i.mul_add(sc[0], j.mul_add(sr[0], base[0]));
@@ -345,12 +365,18 @@ impl<'a> ObliqueJob<'a> {
                 fvs[c] = (vc - iv) as f32;
                 us[c] = index_of(iu);
                 vs[c] = index_of(iv);
+                // Linear and brick indices in f64 (exact: integers below
+                // 2^53), so this loop has no integer multiply by lane.
+                bases[c] = big_index_of(iu.mul_add(suf, iv.mul_add(svf, planef)));
+                let bu = (iu * inv_brick).floor();
+                let bv = (iv * inv_brick).floor();
+                bricks[c] = index_of(bu.mul_add(bsu, bv * bsv));
             }
-            for r in o0..o0 + w {
+        }
+        if self.shading {
+            for r in 0..t.width * t.height {
                 let (iu, iv) = (out.u[r] as usize, out.v[r] as usize);
                 (umin, umax, vmin, vmax) = (umin.min(iu), umax.max(iu), vmin.min(iv), vmax.max(iv));
-                out.base[r] = plane + iu * su + iv * sv;
-                out.brick[r] = ((iu / BRICK) * self.brick_stride[au] + (iv / BRICK) * self.brick_stride[av]) as u32;
             }
         }
         out.have.fill(false);
@@ -363,16 +389,12 @@ impl<'a> ObliqueJob<'a> {
     }
 
     /// Gathers ray `r`'s four taps in slice `out.k`: its value and range.
-    #[inline]
+    #[inline(always)]
     fn gather<T: Voxel>(&self, data: &[T], out: &mut Resampled, r: usize) {
         if out.have[r] {
             return;
         }
-        let o = self.o;
-        let (nu, nv) = o.plane_dims();
-        let (au, av) = o.plane_axes;
-        let du = if nu > 1 { self.strides[au] } else { 0 };
-        let dv = if nv > 1 { self.strides[av] } else { 0 };
+        let (du, dv) = self.tap_steps;
         let b = out.base[r];
         let (x00, x10, x01, x11) =
             (data[b].to_f32(), data[b + du].to_f32(), data[b + dv].to_f32(), data[b + du + dv].to_f32());
