@@ -184,3 +184,21 @@ impl CellTable {
         Some(out)
     }
 }
+
+/// Per stored value `v` in `lo..=hi`, the largest `h` such that the TF is
+/// transparent over all of `[v, h]` (`v - 1` where it is not even at `v`),
+/// given `empty(a, b)` for the stored range `[a, b]`. Transparency over
+/// `[v, h]` implies it over `[v + 1, h]`, so one pointer sweeps the range:
+/// O(range) evaluations. The empty test per cell is then one lookup.
+pub fn transparent_runs(lo: i32, hi: i32, empty: impl Fn(f32, f32) -> bool) -> Vec<i32> {
+    let mut runs = Vec::with_capacity((hi - lo + 1) as usize);
+    let mut h = lo - 1;
+    for v in lo..=hi {
+        h = h.max(v - 1);
+        while h < hi && empty(v as f32, (h + 1) as f32) {
+            h += 1;
+        }
+        runs.push(h);
+    }
+    runs
+}

@@ -21,7 +21,7 @@ use crate::correction::Correction;
 use crate::image::Image;
 use crate::render::{Backend, Frame, Normalise, Oblique, Region, RenderError, RenderParams, Setup, Stats};
 use crate::tf::TransferFunction;
-use crate::volume::{Scaling, Volume, Voxels};
+use crate::volume::{Scaling, Volume, Voxel, Voxels};
 use rayon::prelude::*;
 use std::sync::Arc;
 use std::time::Instant;
@@ -212,18 +212,7 @@ impl CpuBackend {
 
         let job = TileJob::new(vol, tf, p, geo, norm, classifier);
         let tiles: Vec<Region> = tiles_of(region, TILE);
-        let pool = self.pool(p.threads)?;
-        let results: Vec<(Vec<[f32; 4]>, u64)> = pool.install(|| {
-            tiles
-                .par_iter()
-                .map_init(tile::Scratch::default, |sc, t| match vol.voxels() {
-                    Voxels::U8(v) => job.run(v, *t, sc),
-                    Voxels::U16(v) => job.run(v, *t, sc),
-                    Voxels::I16(v) => job.run(v, *t, sc),
-                    Voxels::F32(v) => job.run(v, *t, sc),
-                })
-                .collect()
-        });
+        let results = march(self.pool(p.threads)?, vol, &tiles, &job);
 
         Ok(assemble(region, &tiles, results, geo.depth.len, n, (full_w, full_h), start))
     }
@@ -242,20 +231,33 @@ impl CpuBackend {
         let bricks = if p.skipping { Some(self.bricks_of(vol, p.threads)?) } else { None };
         let job = oblique::ObliqueJob::new(vol, tf, p, o, Normalise { lo, hi }, bricks.as_deref());
         let tiles = tiles_of(region, OBLIQUE_TILE);
-        let pool = self.pool(p.threads)?;
-        let results: Vec<(Vec<[f32; 4]>, u64)> = pool.install(|| {
-            tiles
-                .par_iter()
-                .map_init(oblique::ObliqueScratch::default, |sc, t| match vol.voxels() {
-                    Voxels::U8(v) => job.run(v, *t, sc),
-                    Voxels::U16(v) => job.run(v, *t, sc),
-                    Voxels::I16(v) => job.run(v, *t, sc),
-                    Voxels::F32(v) => job.run(v, *t, sc),
-                })
-                .collect()
-        });
+        let results = march(self.pool(p.threads)?, vol, &tiles, &job);
         Ok(assemble(region, &tiles, results, o.slices(), p.oversample, (o.width, o.height), start))
     }
+}
+
+/// A tile march (axis or oblique): renders one tile of rays with a
+/// worker's scratch buffers.
+trait March: Sync {
+    /// Per-worker buffers, reused from tile to tile.
+    type Scratch: Default + Send;
+    /// Renders tile `t`; returns its pixels and the ray-cells skipped.
+    fn run<T: Voxel>(&self, data: &[T], t: Region, sc: &mut Self::Scratch) -> (Vec<[f32; 4]>, u64);
+}
+
+/// Runs `job` over `tiles` on the pool's workers, in the stored voxel type.
+fn march<J: March>(pool: &rayon::ThreadPool, vol: &Volume, tiles: &[Region], job: &J) -> Vec<(Vec<[f32; 4]>, u64)> {
+    pool.install(|| {
+        tiles
+            .par_iter()
+            .map_init(J::Scratch::default, |sc, t| match vol.voxels() {
+                Voxels::U8(v) => job.run(v, *t, sc),
+                Voxels::U16(v) => job.run(v, *t, sc),
+                Voxels::I16(v) => job.run(v, *t, sc),
+                Voxels::F32(v) => job.run(v, *t, sc),
+            })
+            .collect()
+    })
 }
 
 /// Puts the tiles' pixels together into the region's frame.

@@ -15,7 +15,7 @@
 //! count.
 
 use super::bricks::{Bricks, BRICK};
-use super::classify::TfSegments;
+use super::classify::{transparent_runs, TfSegments};
 use super::kernels::{composite, shade_light};
 use crate::correction::{classic_fast, ctf_p_f32_batch, ctf_quadratic_p_f32, Correction};
 use crate::render::camera::{bilinear, SLICE_EPS};
@@ -229,17 +229,7 @@ impl<'a> ObliqueJob<'a> {
                 job.s_lut = Some((lo, lut));
             }
             if job.skipping && hi - lo <= 1 << 16 {
-                // Transparency over [v, h] implies it over [v + 1, h]: one
-                // pointer sweeps the range.
-                let mut runs = Vec::with_capacity((hi - lo + 1) as usize);
-                let mut h = lo - 1;
-                for v in lo..=hi {
-                    h = h.max(v - 1);
-                    while h < hi && job.empty_exact(v as f32, (h + 1) as f32) {
-                        h += 1;
-                    }
-                    runs.push(h);
-                }
+                let runs = transparent_runs(lo, hi, |a, b| job.empty_exact(a, b));
                 job.zero_upto = Some((lo, runs));
             }
         }
@@ -500,7 +490,7 @@ impl<'a> ObliqueJob<'a> {
     }
 
     /// Renders one tile; returns its pixels and the ray-cells skipped.
-    pub fn run<T: Voxel>(&self, data: &[T], t: Region, scratch: &mut ObliqueScratch) -> (Vec<[f32; 4]>, u64) {
+    fn run_tile<T: Voxel>(&self, data: &[T], t: Region, scratch: &mut ObliqueScratch) -> (Vec<[f32; 4]>, u64) {
         let rays = t.width * t.height;
         let n = self.n;
         for s in scratch.slices.iter_mut() {
@@ -681,5 +671,12 @@ impl<'a> ObliqueJob<'a> {
                 }
             }
         }
+    }
+}
+
+impl super::March for ObliqueJob<'_> {
+    type Scratch = ObliqueScratch;
+    fn run<T: Voxel>(&self, data: &[T], t: Region, sc: &mut ObliqueScratch) -> (Vec<[f32; 4]>, u64) {
+        self.run_tile(data, t, sc)
     }
 }

@@ -1,7 +1,7 @@
 //! One tile of rays marched cell by cell (the inner loops of the CPU
 //! renderer). Buffers are structure-of-arrays over the tile's rays.
 
-use super::classify::{CellTable, IntTable, TfSegments};
+use super::classify::{transparent_runs, CellTable, IntTable, TfSegments};
 use super::kernels::{composite, shade};
 pub use super::scratch::Scratch;
 use super::scratch::Slabs;
@@ -128,15 +128,7 @@ impl<'a> TileJob<'a> {
         if hi - lo > 4096 {
             return self;
         }
-        let mut runs = Vec::with_capacity((hi - lo + 1) as usize);
-        let mut h = lo - 1;
-        for v in lo..=hi {
-            h = h.max(v - 1);
-            while h < hi && self.empty_exact(v as f32, (h + 1) as f32) {
-                h += 1;
-            }
-            runs.push(h);
-        }
+        let runs = transparent_runs(lo, hi, |a, b| self.empty_exact(a, b));
         self.zero_upto = Some((lo, runs));
         self
     }
@@ -335,7 +327,7 @@ impl<'a> TileJob<'a> {
 
     /// Renders one tile; returns its pixels (`[I_r, I_g, I_b, 1 - T]`) and
     /// the number of ray-cells skipped.
-    pub fn run<T: Voxel>(&self, data: &[T], t: Region, sc: &mut Scratch) -> (Vec<[f32; 4]>, u64) {
+    fn run_tile<T: Voxel>(&self, data: &[T], t: Region, sc: &mut Scratch) -> (Vec<[f32; 4]>, u64) {
         let rays = t.width * t.height;
         let n = self.n;
         let depth = self.geo.depth.len;
@@ -663,4 +655,11 @@ pub fn ctf_pair_table(t: &IntTable, smin: i32, smax: i32, n: usize, mode: Correc
         }
     });
     out
+}
+
+impl super::March for TileJob<'_> {
+    type Scratch = Scratch;
+    fn run<T: Voxel>(&self, data: &[T], t: Region, sc: &mut Scratch) -> (Vec<[f32; 4]>, u64) {
+        self.run_tile(data, t, sc)
+    }
 }
