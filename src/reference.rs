@@ -43,6 +43,61 @@ pub fn render_f64_region(vol: &Volume, tf: &TransferFunction, p: &RenderParams) 
     }
 }
 
+/// One cell of a ray in f64 (SPEC 4–6): its N samples between the entry
+/// and exit values and gradients, corrected with the cell length `l`,
+/// shaded along `light` and composited.
+struct Cell<'a> {
+    tf: &'a TransferFunction,
+    norm: Normalise,
+    alphas: Vec<f64>,
+    cols: Vec<[f64; 3]>,
+}
+
+impl<'a> Cell<'a> {
+    fn new(tf: &'a TransferFunction, norm: Normalise, n: usize) -> Cell<'a> {
+        Cell { tf, norm, alphas: vec![0.0; n], cols: vec![[0.0; 3]; n] }
+    }
+
+    /// Composites the cell from `(value, gradient)` at its entry and exit
+    /// into `acc`, `t`; true when the ray terminated (ERT) inside it.
+    #[allow(clippy::too_many_arguments)]
+    fn composite(
+        &mut self,
+        p: &RenderParams,
+        (v0, g0): (f64, [f64; 3]),
+        (v1, g1): (f64, [f64; 3]),
+        light: [f64; 3],
+        l: f64,
+        acc: &mut [f64; 3],
+        t: &mut f64,
+    ) -> bool {
+        let n = self.alphas.len();
+        for j in 0..n {
+            let w = j as f64 / n as f64;
+            let rgba = self.tf.eval(self.norm.s_f64((1.0 - w) * v0 + w * v1));
+            self.alphas[j] = rgba[3];
+            let rgb = [rgba[0], rgba[1], rgba[2]];
+            self.cols[j] = if p.shading {
+                let g = [0, 1, 2].map(|c| (1.0 - w) * g0[c] + w * g1[c]);
+                shade_f64(rgb, g, light, &p.phong)
+            } else {
+                rgb
+            };
+        }
+        correct_cell_f64(p.correction, &mut self.alphas, l);
+        for j in 0..n {
+            if p.ert && *t < 1e-4 {
+                return true;
+            }
+            for c in 0..3 {
+                acc[c] += *t * self.alphas[j] * self.cols[j][c];
+            }
+            *t *= 1.0 - self.alphas[j];
+        }
+        false
+    }
+}
+
 /// SPEC 3–6 along an axis.
 fn axis_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams, geo: &ViewGeometry) -> Image {
     let (w, h) = geo.image_size();
@@ -76,36 +131,15 @@ fn axis_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams, geo: &ViewGeo
         ]
     };
     let mut img = Image::new(w, h);
-    let mut alphas = vec![0.0f64; n];
-    let mut cols = vec![[0.0f64; 3]; n];
+    let mut cell = Cell::new(tf, norm, n);
     for r in 0..h {
         for c in 0..w {
             let (mut i, mut t) = ([0.0f64; 3], 1.0f64);
             'cells: for m in 0..d.saturating_sub(1) {
                 let (v0, v1) = (val(c, r, m), val(c, r, m + 1));
                 let (g0, g1) = if p.shading { (grad(c, r, m), grad(c, r, m + 1)) } else { ([0.0; 3], [0.0; 3]) };
-                for j in 0..n {
-                    let wj = j as f64 / n as f64;
-                    let v = (1.0 - wj) * v0 + wj * v1;
-                    let rgba = tf.eval(norm.s_f64(v));
-                    alphas[j] = rgba[3];
-                    let rgb = [rgba[0], rgba[1], rgba[2]];
-                    cols[j] = if p.shading {
-                        let g = [0, 1, 2].map(|k| (1.0 - wj) * g0[k] + wj * g1[k]);
-                        shade_f64(rgb, g, [0.0, 0.0, 1.0], &p.phong)
-                    } else {
-                        rgb
-                    };
-                }
-                correct_cell_f64(p.correction, &mut alphas, 1.0);
-                for j in 0..n {
-                    if p.ert && t < 1e-4 {
-                        break 'cells;
-                    }
-                    for k in 0..3 {
-                        i[k] += t * alphas[j] * cols[j][k];
-                    }
-                    t *= 1.0 - alphas[j];
+                if cell.composite(p, (v0, g0), (v1, g1), [0.0, 0.0, 1.0], 1.0, &mut i, &mut t) {
+                    break 'cells;
                 }
             }
             img.pixels[r * w + c] = [i[0] as f32, i[1] as f32, i[2] as f32, (1.0 - t) as f32];
@@ -174,8 +208,7 @@ fn oblique_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams, o: &Obliqu
     };
     let light = o.dir.to_array();
     let mut img = Image::new(region.width, region.height);
-    let mut alphas = vec![0.0f64; n];
-    let mut cols = vec![[0.0f64; 3]; n];
+    let mut cell = Cell::new(tf, norm, n);
     for j in region.y..region.y + region.height {
         for i in region.x..region.x + region.width {
             let (mut acc, mut t) = ([0.0f64; 3], 1.0f64);
@@ -186,27 +219,8 @@ fn oblique_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams, o: &Obliqu
                 else {
                     continue;
                 };
-                for q in 0..n {
-                    let wq = q as f64 / n as f64;
-                    let rgba = tf.eval(norm.s_f64((1.0 - wq) * b0 + wq * b1));
-                    alphas[q] = rgba[3];
-                    let rgb = [rgba[0], rgba[1], rgba[2]];
-                    cols[q] = if p.shading {
-                        let g = [0, 1, 2].map(|c| (1.0 - wq) * g0[c] + wq * g1[c]);
-                        shade_f64(rgb, g, light, &p.phong)
-                    } else {
-                        rgb
-                    };
-                }
-                correct_cell_f64(p.correction, &mut alphas, o.l);
-                for q in 0..n {
-                    if p.ert && t < 1e-4 {
-                        break 'cells;
-                    }
-                    for c in 0..3 {
-                        acc[c] += t * alphas[q] * cols[q][c];
-                    }
-                    t *= 1.0 - alphas[q];
+                if cell.composite(p, (b0, g0), (b1, g1), light, o.l, &mut acc, &mut t) {
+                    break 'cells;
                 }
             }
             img.pixels[(j - region.y) * region.width + (i - region.x)] =
