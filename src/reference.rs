@@ -89,8 +89,8 @@ impl<'a> Cell<'a> {
             if p.ert && *t < 1e-4 {
                 return true;
             }
-            for c in 0..3 {
-                acc[c] += *t * self.alphas[j] * self.cols[j][c];
+            for (a, c) in acc.iter_mut().zip(self.cols[j]) {
+                *a += *t * self.alphas[j] * c;
             }
             *t *= 1.0 - self.alphas[j];
         }
