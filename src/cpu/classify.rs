@@ -202,3 +202,56 @@ pub fn transparent_runs(lo: i32, hi: i32, empty: impl Fn(f32, f32) -> bool) -> V
     }
     runs
 }
+
+/// A stored value to its normalised scalar in f32 (SPEC 1), the one map the
+/// tile marches share: `scaled = slope·stored + inter`, then
+/// `s = clamp((scaled - lo)·(1 / (hi - lo)), 0, 1)`, or the step at `lo`
+/// where `hi == lo`.
+#[derive(Clone, Copy, Debug)]
+pub struct ScalarMap {
+    lo: f32,
+    inv: f32,
+    step: bool,
+    scaling: Option<Scaling>,
+}
+
+impl ScalarMap {
+    /// The map for `norm` and a volume's `scaling`.
+    pub fn new(norm: Normalise, scaling: Option<Scaling>) -> ScalarMap {
+        ScalarMap {
+            lo: norm.lo as f32,
+            inv: if norm.hi != norm.lo { (1.0 / (norm.hi - norm.lo)) as f32 } else { 0.0 },
+            step: norm.hi == norm.lo,
+            scaling,
+        }
+    }
+
+    /// True when values are scaled (NIfTI / DICOM slope and intercept).
+    #[inline(always)]
+    pub fn scaled(&self) -> bool {
+        self.scaling.is_some()
+    }
+
+    /// The scaled value of a stored one.
+    #[inline(always)]
+    pub fn value(&self, x: f32) -> f32 {
+        match self.scaling {
+            Some(s) => s.slope * x + s.inter,
+            None => x,
+        }
+    }
+
+    /// The normalised, clamped scalar of a (scaled) value.
+    #[inline(always)]
+    pub fn s(&self, v: f32) -> f32 {
+        if self.step {
+            if v > self.lo {
+                1.0
+            } else {
+                0.0
+            }
+        } else {
+            ((v - self.lo) * self.inv).clamp(0.0, 1.0)
+        }
+    }
+}

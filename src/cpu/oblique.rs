@@ -15,14 +15,14 @@
 //! count.
 
 use super::bricks::{Bricks, BRICK};
-use super::classify::{transparent_runs, TfSegments};
+use super::classify::{transparent_runs, ScalarMap, TfSegments};
 use super::kernels::{composite, shade_light};
 use crate::correction::{classic_fast, ctf_p_f32_batch, ctf_quadratic_p_f32, Correction};
 use crate::render::camera::{bilinear, SLICE_EPS};
 use crate::render::{Normalise, Oblique, Region, RenderParams, ERT_THRESHOLD};
 use crate::shading::{gradient_component, Phong};
 use crate::tf::TransferFunction;
-use crate::volume::{Scaling, Volume, Voxel};
+use crate::volume::{Volume, Voxel};
 
 /// One resampled slice of a tile.
 #[derive(Default)]
@@ -152,10 +152,8 @@ pub struct ObliqueJob<'a> {
     o: &'a Oblique,
     tf: &'a TransferFunction,
     seg: TfSegments,
-    lo32: f32,
-    inv32: f32,
-    step: bool,
-    scaling: Option<Scaling>,
+    /// Stored value → normalised scalar.
+    map: ScalarMap,
     n: usize,
     mode: Correction,
     l: f32,
@@ -198,10 +196,7 @@ impl<'a> ObliqueJob<'a> {
             o,
             tf,
             seg: TfSegments::new(tf),
-            lo32: norm.lo as f32,
-            inv32: if norm.hi != norm.lo { (1.0 / (norm.hi - norm.lo)) as f32 } else { 0.0 },
-            step: norm.hi == norm.lo,
-            scaling: vol.scaling(),
+            map: ScalarMap::new(norm, vol.scaling()),
             n: p.oversample,
             mode: p.correction,
             l: o.l as f32,
@@ -244,23 +239,17 @@ impl<'a> ObliqueJob<'a> {
 
     #[inline]
     fn value_f32(&self, x: f32) -> f32 {
-        match self.scaling {
-            Some(s) => s.slope * x + s.inter,
-            None => x,
-        }
+        self.map.value(x)
+    }
+
+    #[inline(always)]
+    fn map_scaled(&self) -> bool {
+        self.map.scaled()
     }
 
     #[inline]
     fn s_of(&self, v: f32) -> f32 {
-        if self.step {
-            if v > self.lo32 {
-                1.0
-            } else {
-                0.0
-            }
-        } else {
-            ((v - self.lo32) * self.inv32).clamp(0.0, 1.0)
-        }
+        self.map.s(v)
     }
 
     /// True when the TF is transparent over the stored values `[lo, hi]`.
@@ -393,9 +382,10 @@ impl<'a> ObliqueJob<'a> {
         let hi = |a: f32, b: f32| if a > b { a } else { b };
         out.lo[r] = lo(lo(x00, x10), lo(x01, x11));
         out.hi[r] = hi(hi(x00, x10), hi(x01, x11));
-        let (v00, v10, v01, v11) = match self.scaling {
-            None => (x00, x10, x01, x11),
-            Some(_) => (self.value_f32(x00), self.value_f32(x10), self.value_f32(x01), self.value_f32(x11)),
+        let (v00, v10, v01, v11) = if self.map_scaled() {
+            (self.value_f32(x00), self.value_f32(x10), self.value_f32(x01), self.value_f32(x11))
+        } else {
+            (x00, x10, x01, x11)
         };
         out.val[r] = bilinear(v00, v10, v01, v11, out.fu[r], out.fv[r]);
         out.have[r] = true;

@@ -1,7 +1,7 @@
 //! One tile of rays marched cell by cell (the inner loops of the CPU
 //! renderer). Buffers are structure-of-arrays over the tile's rays.
 
-use super::classify::{transparent_runs, CellTable, IntTable, TfSegments};
+use super::classify::{transparent_runs, CellTable, IntTable, ScalarMap, TfSegments};
 use super::kernels::{composite, shade};
 pub use super::scratch::Scratch;
 use super::scratch::Slabs;
@@ -9,7 +9,7 @@ use crate::correction::{classic_fast, ctf_p_f32, ctf_p_f32_batch, ctf_quadratic_
 use crate::render::{Normalise, Region, RenderParams, ViewGeometry, ERT_THRESHOLD};
 use crate::shading::{gradient_component, Phong};
 use crate::tf::TransferFunction;
-use crate::volume::{Scaling, Volume, Voxel};
+use crate::volume::{Volume, Voxel};
 use rayon::prelude::*;
 use std::sync::Arc;
 
@@ -48,10 +48,8 @@ pub struct TileJob<'a> {
     geo: ViewGeometry,
     norm: Normalise,
     /// f32 normalisation `s = (v - lo)·inv` (or the step where hi == lo).
-    lo32: f32,
-    inv32: f32,
-    step: bool,
-    scaling: Option<Scaling>,
+    /// Stored value → normalised scalar.
+    map: ScalarMap,
     n: usize,
     mode: Correction,
     shading: bool,
@@ -95,10 +93,7 @@ impl<'a> TileJob<'a> {
             tf,
             geo,
             norm,
-            lo32: norm.lo as f32,
-            inv32: if norm.hi != norm.lo { (1.0 / (norm.hi - norm.lo)) as f32 } else { 0.0 },
-            step: norm.hi == norm.lo,
-            scaling: vol.scaling(),
+            map: ScalarMap::new(norm, vol.scaling()),
             n: p.oversample,
             mode: p.correction,
             shading: p.shading,
@@ -152,24 +147,13 @@ impl<'a> TileJob<'a> {
     /// Scaled value of a stored voxel, f32.
     #[inline]
     fn value<T: Voxel>(&self, x: T) -> f32 {
-        match self.scaling {
-            Some(s) => s.slope * x.to_f32() + s.inter,
-            None => x.to_f32(),
-        }
+        self.map.value(x.to_f32())
     }
 
     /// Normalised, clamped scalar of a value, f32.
     #[inline]
     fn s_of(&self, v: f32) -> f32 {
-        if self.step {
-            if v > self.lo32 {
-                1.0
-            } else {
-                0.0
-            }
-        } else {
-            ((v - self.lo32) * self.inv32).clamp(0.0, 1.0)
-        }
+        self.map.s(v)
     }
 
     /// Loads slice `m` of the tile: stored integers (table path) or scaled
@@ -218,10 +202,7 @@ impl<'a> TileJob<'a> {
 
     #[inline]
     fn value_f32(&self, x: f32) -> f32 {
-        match self.scaling {
-            Some(s) => s.slope * x + s.inter,
-            None => x,
-        }
+        self.map.value(x)
     }
 
     /// True when the TF is transparent over the stored range `[lo, hi]`:
