@@ -1062,7 +1062,8 @@ fn vulkan_budget_too_small_and_cpu_profile_are_errors() {
 fn devices_lists_a_usable_device() {
     let dir = TempDir::new("devices");
     let out = ocray(&dir, &["devices"]).ok().to_string();
-    assert!(out.contains("usable"), "{out}");
+    // A line that says "usable" alone: "not usable: ..." must not count.
+    assert!(out.lines().any(|l| l.trim() == "usable"), "{out}");
     assert!(out.contains("timestamps"), "{out}");
 }
 
@@ -1358,4 +1359,10 @@ fn claims_beyond_the_memory_available_are_refused() {
     assert_eq!(run.status.code(), Some(2), "{run:?}");
     let err = String::from_utf8_lossy(&run.stderr);
     assert!(err.contains("image needs") && err.lines().count() == 1, "{err}");
+}
+
+#[test]
+fn no_command_is_a_one_line_error_naming_the_commands() {
+    let dir = TempDir::new("nocmd");
+    ocray(&dir, &[]).input_error(&["a command is needed", "render"]);
 }

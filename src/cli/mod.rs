@@ -122,6 +122,13 @@ pub fn main() -> ExitCode {
                 let _ = e.print();
                 return ExitCode::SUCCESS;
             }
+            if matches!(e.kind(), ErrorKind::MissingSubcommand | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand) {
+                complain!(
+                    "error",
+                    "a command is needed: render, info, compare, conformance, presets or devices (see --help)"
+                );
+                return ExitCode::from(2);
+            }
             // One line, like every other error: clap's first line, without
             // its own "error: " prefix and the usage block.
             let text = e.render().to_string();
