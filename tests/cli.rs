@@ -1321,7 +1321,8 @@ fn fifos_and_devices_are_refused_as_inputs() {
         "zero.nhdr",
         b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: raw\ndata file: /dev/zero\n",
     );
-    ocray(&dir, &["render", &nhdr]).input_error(&["/dev/zero", "device"]);
+    ocray(&dir, &["render", &nhdr]).input_error(&["/dev/zero", "outside the header's folder"]);
+    ocray(&dir, &["render", &nhdr, "--allow-external-data"]).input_error(&["/dev/zero", "device"]);
     // `line skip` over data without a newline.
     let mut nrrd = b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: raw\nline skip: 1\n\n".to_vec();
     nrrd.extend(std::iter::repeat_n(b'x', 200_000));
@@ -1365,4 +1366,23 @@ fn claims_beyond_the_memory_available_are_refused() {
 fn no_command_is_a_one_line_error_naming_the_commands() {
     let dir = TempDir::new("nocmd");
     ocray(&dir, &[]).input_error(&["a command is needed", "render"]);
+}
+
+#[test]
+fn detached_data_outside_the_headers_folder_needs_a_flag() {
+    let dir = TempDir::new("external");
+    std::fs::create_dir(dir.join("sub")).unwrap();
+    std::fs::write(dir.join("outside.raw"), [7u8; 64]).unwrap();
+    let nhdr = dir.write(
+        "sub/h.nhdr",
+        b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: raw\ndata file: ../outside.raw\n",
+    );
+    ocray(&dir, &["render", &nhdr, "-o", "a.png"]).input_error(&["h.nhdr", "outside.raw", "--allow-external-data"]);
+    assert!(!dir.join("a.png").exists());
+    ocray(&dir, &["render", &nhdr, "--allow-external-data", "-o", "a.png"]).ok();
+    // Inside the folder (or below it) needs nothing.
+    std::fs::write(dir.join("sub/in.raw"), [7u8; 64]).unwrap();
+    let inside = dir
+        .write("sub/i.nhdr", b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: raw\ndata file: in.raw\n");
+    ocray(&dir, &["render", &inside, "-o", "b.png"]).ok();
 }

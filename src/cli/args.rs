@@ -53,6 +53,9 @@ pub struct VolumeArgs {
     /// Physical voxel spacing (overrides the file's).
     #[arg(long, num_args = 3, value_names = ["SX", "SY", "SZ"])]
     pub spacing: Option<Vec<f64>>,
+    /// Let a detached NRRD header name a data file outside its own folder.
+    #[arg(long)]
+    pub allow_external_data: bool,
 }
 
 impl VolumeArgs {
@@ -96,6 +99,7 @@ impl VolumeArgs {
             },
             header: self.header.unwrap_or(0),
             spacing: self.spacing.as_ref().map(|s| [s[0], s[1], s[2]]),
+            allow_external_data: self.allow_external_data,
         };
         volume::load(path, &opts).map_err(CliError::input)
     }

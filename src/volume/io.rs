@@ -33,6 +33,10 @@ pub struct LoadOptions {
     pub header: u64,
     /// `--spacing SX SY SZ`: overrides the file's spacing.
     pub spacing: Option<[f64; 3]>,
+    /// `--allow-external-data`: a detached header may name a data file
+    /// outside its own folder (refused by default: a header from an
+    /// untrusted upload must not pull in any file of the machine).
+    pub allow_external_data: bool,
 }
 
 /// A loading failure; the message names the file and the problem.

@@ -233,6 +233,18 @@ fn data_path(header_path: &Path, h: &Header) -> Result<Option<PathBuf>, String> 
     Ok(Some(if p.is_absolute() { p.to_path_buf() } else { dir.join(p) }))
 }
 
+/// True when `data` (resolved, links followed) lies in the folder of
+/// `header` or below it.
+fn inside_folder_of(header: &Path, data: &Path) -> bool {
+    let dir = header.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    match (dir.canonicalize(), data.canonicalize()) {
+        (Ok(d), Ok(f)) => f.starts_with(d),
+        // A missing data file is reported when it is opened.
+        (Ok(_), Err(_)) => true,
+        _ => false,
+    }
+}
+
 /// Skips `line skip` lines of the data file.
 fn skip_lines(r: &mut impl BufRead, lines: u64) -> Result<(), String> {
     for i in 0..lines {
@@ -283,8 +295,19 @@ fn read_payload(r: &mut impl Read, h: &Header, l: &Layout, gz: bool) -> Result<s
 
 /// Opens the payload (attached or detached), applies `line skip` and the
 /// encoding, and decodes it.
-fn read_data(path: &Path, h: &Header, l: &Layout) -> Result<super::Voxels, LoadError> {
+fn read_data(path: &Path, h: &Header, l: &Layout, opts: &LoadOptions) -> Result<super::Voxels, LoadError> {
     let detached = data_path(path, h).map_err(|m| LoadError::new(path, m))?;
+    if let Some(d) = &detached {
+        if !opts.allow_external_data && !inside_folder_of(path, d) {
+            return Err(LoadError::new(
+                path,
+                format!(
+                    "data file {} lies outside the header's folder; --allow-external-data reads it anyway",
+                    d.display()
+                ),
+            ));
+        }
+    }
     let data_file = detached.as_deref().unwrap_or(path);
     // Errors name the header (what the user gave) and, for a detached
     // header, the data file the problem is in.
@@ -313,7 +336,7 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError>
         crate::input::open_regular(path).map_err(|e| LoadError::new(path, format!("cannot read the file: {e}")))?;
     let header = parse_header(&mut BufReader::new(file)).map_err(|m| LoadError::new(path, m))?;
     let layout = layout(&header).map_err(|m| LoadError::new(path, m))?;
-    let voxels = read_data(path, &header, &layout)?;
+    let voxels = read_data(path, &header, &layout, opts)?;
     finish(path, layout.dims, header.spacing.unwrap_or([1.0; 3]), voxels, opts)
 }
 
