@@ -437,3 +437,43 @@ fn oblique_slice_pipeline_profile_has_every_stage_of_every_slice_and_cell() {
     let names: Vec<String> = f.profile.unwrap().totals().into_iter().map(|t| t.stage).collect();
     assert_eq!(names, ["upload", "march", "readback"]);
 }
+
+/// A 16×12×10 ball, values 0..200.
+fn small_ball() -> ocray::volume::Volume {
+    let dims = [16usize, 12, 10];
+    let mut v = Vec::with_capacity(16 * 12 * 10);
+    for z in 0..dims[2] {
+        for y in 0..dims[1] {
+            for x in 0..dims[0] {
+                let d = |i: usize, n: usize| (i as f64 - (n as f64 - 1.0) / 2.0).powi(2);
+                let r2 = d(x, dims[0]) + d(y, dims[1]) + d(z, dims[2]);
+                v.push((200.0 * (1.0 - r2 / 30.0)).clamp(0.0, 200.0) as u8);
+            }
+        }
+    }
+    ocray::volume::Volume::new(dims, [1.0; 3], ocray::volume::Voxels::U8(v)).unwrap()
+}
+
+#[test]
+fn images_beyond_the_dispatch_and_binding_limits_render_in_bands() {
+    // 600000 px across is 75000 work groups (limit 65535 on lavapipe);
+    // 3000 × 3000 px of vec4 is 144 MB (maxStorageBufferRange 128 MiB).
+    // Both are cut into bands; the validation layer stays silent and the
+    // image is the CPU's.
+    let vol = small_ball();
+    let tf = ocray::tf::preset("grey-ramp").unwrap();
+    let mut cpu = CpuBackend::new();
+    for (size, modes) in [((600_000, 2), &[GpuMode::Fused, GpuMode::Slices][..]), ((3000, 3000), &[GpuMode::Fused][..])]
+    {
+        let cam = ocray::render::Camera { size: Some(size), ..ocray::render::Camera::new([0.3, 0.1, 1.0]) };
+        let p = RenderParams { oversample: 2, shading: false, ert: false, view: cam.into(), ..Default::default() };
+        let want = cpu.render(&vol, &tf, &p).unwrap();
+        for &mode in modes {
+            let got = backend_in(mode).render(&vol, &tf, &p).unwrap();
+            assert_eq!((got.image.width, got.image.height), size);
+            let d = max_diff(&want.image.pixels, &got.image.pixels);
+            assert!(d <= 1e-5, "{size:?} {mode:?}: {d}");
+            assert!(got.image.pixels.iter().any(|p| p[3] > 0.1), "the ball is in the picture");
+        }
+    }
+}

@@ -13,7 +13,7 @@ use super::pipeline::{Compute, Pipelines};
 use super::query::Timestamps;
 use super::{shaders, DeviceChoice, GpuError};
 use crate::correction::Correction;
-use crate::render::{Backend, Frame, RenderError, RenderParams, Setup};
+use crate::render::{Backend, Frame, Region, RenderError, RenderParams, Setup};
 use crate::tf::TransferFunction;
 use crate::volume::Volume;
 use ash::vk;
@@ -195,20 +195,96 @@ impl VulkanBackend {
                 self.device.info.name
             )));
         }
-        if vol.len() >= i32::MAX as usize {
-            return Err(RenderError::Params(format!("{} voxels are too many for the Vulkan backend", vol.len())));
-        }
         let region = p.region_or_full(vol);
+        let bands = self.bands(region, p.oversample);
+        if bands.len() == 1 {
+            return self.render_region(vol, tf, p, &setup, region, start);
+        }
+        // A region larger than one dispatch or one binding may hold is
+        // rendered band by band (each band a region of its own: the same
+        // rays, so the same pixels) and stitched.
+        let mut image = crate::image::Image::new(region.width, region.height);
+        let mut stats = crate::render::Stats::default();
+        let mut profile: Option<crate::profile::Profile> = None;
+        let mut full = (0, 0);
+        for band in bands {
+            let mut q = p.clone();
+            q.region = Some(band);
+            let f = self.render_region(vol, tf, &q, &setup, band, Instant::now())?;
+            for row in 0..band.height {
+                let dst = (band.y - region.y + row) * region.width + (band.x - region.x);
+                image.pixels[dst..dst + band.width]
+                    .copy_from_slice(&f.image.pixels[row * band.width..(row + 1) * band.width]);
+            }
+            stats.samples += f.stats.samples;
+            stats.cells_skipped += f.stats.cells_skipped;
+            full = (f.full_width, f.full_height);
+            if let Some(fp) = f.profile {
+                let pr = profile
+                    .get_or_insert_with(|| crate::profile::Profile { device: fp.device.clone(), ..Default::default() });
+                // Each band's events start at its own first timestamp: put
+                // them after the previous band's.
+                let offset = pr.events.iter().map(|e| e.start_ns + e.duration_ns).fold(0.0, f64::max);
+                pr.events.extend(fp.events.into_iter().map(|mut e| {
+                    e.start_ns += offset;
+                    e
+                }));
+            }
+        }
+        stats.seconds = start.elapsed().as_secs_f64();
+        if let Some(pr) = &mut profile {
+            pr.wall_s = stats.seconds;
+        }
+        Ok(Frame { image, region, full_width: full.0, full_height: full.1, stats, profile })
+    }
+
+    /// One region within the device's limits, by the chosen pipeline.
+    fn render_region(
+        &mut self,
+        vol: &Volume,
+        tf: &TransferFunction,
+        p: &RenderParams,
+        setup: &Setup,
+        region: Region,
+        start: Instant,
+    ) -> Result<Frame, RenderError> {
         let use_slices = match self.mode {
             GpuMode::Slices => true,
-            GpuMode::Auto => !self.fused_fits(vol, tf, &setup, region),
+            GpuMode::Auto => !self.fused_fits(vol, tf, setup, region),
             GpuMode::Fused => false,
         };
         if use_slices {
-            self.render_slices(vol, tf, p, &setup, region, start)
+            self.render_slices(vol, tf, p, setup, region, start)
         } else {
-            self.render_fused(vol, tf, p, &setup, region, start)
+            self.render_fused(vol, tf, p, setup, region, start)
         }
+    }
+
+    /// `region` cut into bands that one dispatch (8×8 invocations a work
+    /// group, at most `maxComputeWorkGroupCount` groups) and one binding
+    /// (`maxStorageBufferRange`; the largest per-pixel buffer is the slice
+    /// pipeline's N − 1 intermediates, or its two gradient slots) can hold.
+    fn bands(&self, region: Region, n: usize) -> Vec<Region> {
+        let info = &self.device.info;
+        let per_px = (16u64).max(4 * (n.max(2) as u64 - 1)).max(32);
+        let max_px = (info.max_storage_buffer_range / per_px).max(1);
+        let max_w = (info.max_workgroup_count[0] as u64 * 8).max(8);
+        let max_h = (info.max_workgroup_count[1] as u64 * 8).max(8);
+        let bw = (region.width as u64).min(max_w).min(max_px).max(1) as usize;
+        let bh = (region.height as u64).min(max_h).min((max_px / bw as u64).max(1)) as usize;
+        let mut out = vec![];
+        let mut y = region.y;
+        while y < region.y + region.height {
+            let h = bh.min(region.y + region.height - y);
+            let mut x = region.x;
+            while x < region.x + region.width {
+                let w = bw.min(region.x + region.width - x);
+                out.push(Region { x, y, width: w, height: h });
+                x += w;
+            }
+            y += h;
+        }
+        out
     }
 }
 

@@ -23,6 +23,8 @@ pub struct DeviceInfo {
     pub max_storage_buffer_range: u64,
     /// Largest compute work group size (invocations).
     pub max_workgroup_invocations: u32,
+    /// Most work groups one dispatch may have along x and y.
+    pub max_workgroup_count: [u32; 2],
     /// Nanoseconds per timestamp tick.
     pub timestamp_period: f32,
     /// Timestamp bits on the compute queue (0: no timestamps).
@@ -110,6 +112,7 @@ pub fn list(instance: &Instance) -> Result<Vec<DeviceInfo>, GpuError> {
             ),
             max_storage_buffer_range: l.max_storage_buffer_range as u64,
             max_workgroup_invocations: l.max_compute_work_group_invocations,
+            max_workgroup_count: [l.max_compute_work_group_count[0], l.max_compute_work_group_count[1]],
             timestamp_period: l.timestamp_period,
             timestamp_bits,
             transfer_queue,

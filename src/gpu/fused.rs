@@ -60,6 +60,7 @@ impl VulkanBackend {
     pub(super) fn fused_fits(&self, vol: &Volume, tf: &TransferFunction, setup: &Setup, region: Region) -> bool {
         let bytes = storage_bytes(vol.voxels()) as u64;
         bytes <= self.device.info.max_storage_buffer_range
+            && vol.len() < i32::MAX as usize
             && self.budget.is_none_or(|b| fused_need(vol, tf, setup, region) <= b)
     }
 
@@ -77,15 +78,20 @@ impl VulkanBackend {
         let gpu = |e: GpuError| RenderError::Backend(e.to_string());
         let d = self.device.clone();
         let bytes = storage_bytes(vol.voxels()) as u64;
+        // The user's choice of --gpu-mode fused on a volume it cannot hold:
+        // bad input (exit 2), with the way out.
         if bytes > d.info.max_storage_buffer_range {
-            return Err(gpu(GpuError::Refused {
-                device: d.info.name.clone(),
-                reason: format!(
-                    "the volume's {bytes} bytes exceed maxStorageBufferRange ({}) for --gpu-mode fused; \
-                     --gpu-mode slices streams it",
-                    d.info.max_storage_buffer_range
-                ),
-            }));
+            return Err(RenderError::Params(format!(
+                "the volume's {bytes} bytes exceed the device's maxStorageBufferRange ({}) for --gpu-mode fused; \
+                 --gpu-mode slices streams it",
+                d.info.max_storage_buffer_range
+            )));
+        }
+        if vol.len() >= i32::MAX as usize {
+            return Err(RenderError::Params(format!(
+                "{} voxels are too many for --gpu-mode fused (32-bit indices); --gpu-mode slices streams them",
+                vol.len()
+            )));
         }
 
         let px = (region.width * region.height) as u64;
