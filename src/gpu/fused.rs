@@ -33,6 +33,10 @@ fn storage_bytes(v: &Voxels) -> usize {
     v.len() * v.dtype().size()
 }
 
+/// The resident buffer's id while its upload has not completed (no
+/// volume has it: ids count up from 1).
+const UPLOAD_PENDING: u64 = u64::MAX;
+
 /// Writes the stored voxels, little-endian, into `out`.
 fn write_voxels(v: &Voxels, out: &mut [u8]) {
     match v {
@@ -125,7 +129,10 @@ impl VulkanBackend {
             )
             .map_err(gpu)?;
             staging = Some(s);
-            self.resident = Some((vol.id(), dev));
+            // Not yet this volume's: it is once the upload has completed
+            // (a failure in between must not leave later frames reading
+            // an uninitialised buffer).
+            self.resident = Some((UPLOAD_PENDING, dev));
         }
 
         // The TF as (s, 0, 0, 0), (r, g, b, a) pairs; the parameters (std140).
@@ -219,6 +226,9 @@ impl VulkanBackend {
             (vk::PipelineStageFlags::HOST, vk::AccessFlags::HOST_READ),
         );
         self.commands.submit_and_wait().map_err(gpu)?;
+        if let Some(r) = self.resident.as_mut() {
+            r.0 = vol.id();
+        }
         drop(staging);
         let times = self.timestamps.read_ns(q).map_err(gpu)?;
         self.check_messages().map_err(gpu)?;
