@@ -1386,3 +1386,20 @@ fn detached_data_outside_the_headers_folder_needs_a_flag() {
         .write("sub/i.nhdr", b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: raw\ndata file: in.raw\n");
     ocray(&dir, &["render", &inside, "-o", "b.png"]).ok();
 }
+
+#[test]
+fn no_vulkan_driver_is_bad_set_up_not_an_internal_error() {
+    let dir = TempDir::new("nodriver");
+    let vol = ball_raw(&dir);
+    let run = Command::new(BIN)
+        .args(["render", &vol, "--backend", "vulkan", "-o", "a.png"])
+        .env("VK_ICD_FILENAMES", "/nonexistent/icd.json")
+        .env("VK_DRIVER_FILES", "/nonexistent/icd.json")
+        .current_dir(dir.path())
+        .output()
+        .expect("run");
+    assert_eq!(run.status.code(), Some(2), "{run:?}");
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(err.contains("no Vulkan driver") && err.contains("--backend cpu") && err.lines().count() == 1, "{err}");
+    assert!(!dir.join("a.png").exists());
+}

@@ -78,12 +78,24 @@ pub fn list(instance: &Instance) -> Result<Vec<DeviceInfo>, GpuError> {
             .map(|i| (i as u32, families[i].timestamp_valid_bits));
         let transfer_queue = transfer_family.is_some();
         let timestamp_bits = compute.map(|i| families[i].timestamp_valid_bits).unwrap_or(0);
+        // The Vulkan 1.2 feature struct may be chained only where the device
+        // speaks 1.2; an older device is refused below either way.
+        let is_12 = vk::api_version_major(props.api_version) > 1 || vk::api_version_minor(props.api_version) >= 2;
         let mut v12 = vk::PhysicalDeviceVulkan12Features::default();
-        let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut v12);
-        // SAFETY: `pd` comes from this instance; `f2` chains live locals.
-        unsafe { instance.raw.get_physical_device_features2(pd, &mut f2) };
-        let shader_float64 = f2.features.shader_float64 == vk::TRUE;
-        let (timeline, host_reset) = (v12.timeline_semaphore == vk::TRUE, v12.host_query_reset == vk::TRUE);
+        let (shader_float64, timeline, host_reset) = if is_12 {
+            let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut v12);
+            // SAFETY: `pd` comes from this instance; `f2` chains live locals.
+            unsafe { instance.raw.get_physical_device_features2(pd, &mut f2) };
+            (
+                f2.features.shader_float64 == vk::TRUE,
+                v12.timeline_semaphore == vk::TRUE,
+                v12.host_query_reset == vk::TRUE,
+            )
+        } else {
+            // SAFETY: `pd` comes from this instance.
+            let f = unsafe { instance.raw.get_physical_device_features(pd) };
+            (f.shader_float64 == vk::TRUE, false, false)
+        };
         let l = &props.limits;
         let refusal = if compute.is_none() {
             Some("no compute queue".to_string())

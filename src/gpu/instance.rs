@@ -95,7 +95,13 @@ impl Instance {
             info = info.push_next(&mut features).push_next(&mut debug_info);
         }
         // SAFETY: every pointer in `info` refers to locals alive for the call.
-        let raw = unsafe { entry.create_instance(&info, None) }.map_err(vkr("creating the instance"))?;
+        let raw = unsafe { entry.create_instance(&info, None) }.map_err(|r| match r {
+            // No driver is the machine's set-up, not an internal fault.
+            vk::Result::ERROR_INCOMPATIBLE_DRIVER | vk::Result::ERROR_INITIALIZATION_FAILED => GpuError::Unavailable(
+                format!("no Vulkan driver found ({r}): install mesa-vulkan-drivers (lavapipe) or use --backend cpu"),
+            ),
+            r => vkr("creating the instance")(r),
+        })?;
         let debug = if validate {
             let du = ash::ext::debug_utils::Instance::new(&entry, &raw);
             // A fresh create-info: the one above is chained into the
