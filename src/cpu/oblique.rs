@@ -446,7 +446,10 @@ impl<'a> ObliqueJob<'a> {
         let (nu, nv) = o.plane_dims();
         let (mut umin, mut umax, mut vmin, mut vmax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
         let (x1, y1) = (t.x + t.width - 1, t.y + t.height - 1);
-        for kk in [k, k + 1] {
+        // At N = 1 a cell's one sample is its entry face's value: only
+        // slice k's taps matter (slice k + 1 need only be reached).
+        let used: &[usize] = if self.n == 1 { &[k] } else { &[k, k + 1] };
+        for &kk in used {
             for (i, j) in [(t.x, t.y), (x1, t.y), (t.x, y1), (x1, y1)] {
                 let (u, v) = o.crossing(kk, i, j);
                 umin = umin.min(u);
@@ -474,7 +477,7 @@ impl<'a> ObliqueJob<'a> {
         let (au, av) = o.plane_axes;
         (lo[au], hi[au]) = span(umin, umax, nu);
         (lo[av], hi[av]) = span(vmin, vmax, nv);
-        let (m0, m1) = (o.plane(k), o.plane(k + 1));
+        let (m0, m1) = (o.plane(k), if self.n == 1 { o.plane(k) } else { o.plane(k + 1) });
         (lo[o.axis], hi[o.axis]) = (m0.min(m1), m0.max(m1));
         bricks.all_flagged(flags, lo, hi)
     }
@@ -515,9 +518,23 @@ impl<'a> ObliqueJob<'a> {
             // The live rays: on both slices, not terminated, not empty
             // (their bricks first, then their eight taps).
             sc.live.clear();
-            let plane_part = self.o.plane(k).min(self.o.plane(k + 1)) / BRICK * self.brick_stride[self.o.axis];
+            let one = n == 1;
+            let plane_lo = if one { self.o.plane(k) } else { self.o.plane(k).min(self.o.plane(k + 1)) };
+            let plane_part = plane_lo / BRICK * self.brick_stride[self.o.axis];
             for r in 0..rays {
                 if !(front.inside[r] && back.inside[r] && sc.tt[r] >= thr) {
+                    continue;
+                }
+                if one {
+                    // N = 1: the sample is the entry value; the exit slice
+                    // need only be reached (its taps are not read).
+                    if self.skipping && self.brick_clear(front, r, plane_part) {
+                        continue;
+                    }
+                    self.gather(data, front, r);
+                    if !(self.skipping && self.empty(front.lo[r], front.hi[r])) {
+                        sc.live.push(r as u32);
+                    }
                     continue;
                 }
                 if self.skipping && self.brick_clear(front, r, plane_part) && self.brick_clear(back, r, plane_part) {
@@ -541,7 +558,9 @@ impl<'a> ObliqueJob<'a> {
             fill(&mut sc.b1, m, 0.0);
             for (q, &r) in sc.live.iter().enumerate() {
                 sc.b0[q] = front.val[r as usize];
-                sc.b1[q] = back.val[r as usize];
+                // At N = 1 the exit value is not read (weight 0); unread
+                // taps would leave an old value there.
+                sc.b1[q] = if one { front.val[r as usize] } else { back.val[r as usize] };
             }
             self.classify(m, sc);
             self.correct(m, sc);
@@ -552,10 +571,13 @@ impl<'a> ObliqueJob<'a> {
                 for q in 0..m {
                     let r = sc.live[q] as usize;
                     self.gradient_at(data, front, r);
-                    self.gradient_at(data, back, r);
+                    if !one {
+                        self.gradient_at(data, back, r);
+                    }
                     for a in 0..3 {
                         sc.g0[a][q] = front.grad[a][r];
-                        sc.g1[a][q] = back.grad[a][r];
+                        // At N = 1 only the entry gradient is read.
+                        sc.g1[a][q] = if one { front.grad[a][r] } else { back.grad[a][r] };
                     }
                 }
                 shade_light(n, m, &sc.g0, &sc.g1, self.light, &self.phong, &mut sc.sr, &mut sc.sg, &mut sc.sb);
