@@ -190,8 +190,12 @@ fn skipping_and_thread_count_never_change_a_bit_off_the_axes() {
     let (vol, tf) = engine();
     let mut cpu = CpuBackend::new();
     for dir in [[1.0, 0.6, 2.0], [-2.0, 0.3, 0.5], [0.4, -1.5, -0.7]] {
-        for (corr, shading, ert) in [(Correction::Ctf, true, true), (Correction::Classic, false, false)] {
-            let mut p = params(2, corr, shading, Camera::new(dir));
+        for (n, corr, shading, ert) in [
+            (2, Correction::Ctf, true, true),
+            (2, Correction::Classic, false, false),
+            (1, Correction::Ctf, true, false),
+        ] {
+            let mut p = params(n, corr, shading, Camera::new(dir));
             p.ert = ert;
             let base = cpu.render(&vol, &tf, &p).unwrap().image;
             let mut q = p.clone();
