@@ -1403,3 +1403,13 @@ fn no_vulkan_driver_is_bad_set_up_not_an_internal_error() {
     assert!(err.contains("no Vulkan driver") && err.contains("--backend cpu") && err.lines().count() == 1, "{err}");
     assert!(!dir.join("a.png").exists());
 }
+
+#[test]
+fn tiny_and_huge_numbers_in_errors_are_short() {
+    let dir = TempDir::new("tinynum");
+    let vol = ball_raw(&dir);
+    let tf = dir.write("t.json", br#"{"points": [[0, 0, 0, 0, -1e-300], [1, 1, 1, 1, 1]]}"#);
+    let line =
+        ocray(&dir, &["render", &vol, "--tf", &tf]).input_error(&["t.json", "-1e-300", "outside [0, 1]"]).to_string();
+    assert!(line.len() < 200, "{line}");
+}

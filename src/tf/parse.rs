@@ -57,8 +57,10 @@ pub enum TfError {
     Empty,
     /// A point lies before the one preceding it.
     #[error(
-        "{list} {index} ({coord} = {value}) is before {list} {prev_index} ({coord} = {prev_value}): \
-         points must be sorted by {coord}"
+        "{list} {index} ({coord} = {}) is before {list} {prev_index} ({coord} = {}): \
+         points must be sorted by {coord}",
+        num(*.value),
+        num(*.prev_value)
     )]
     Unsorted {
         /// `point`, `RGBPoints point` or `Points point`.
@@ -75,7 +77,7 @@ pub enum TfError {
         prev_value: f64,
     },
     /// A component is finite but outside `[0, 1]`.
-    #[error("{list} {index}: {component} {value} is outside [0, 1]")]
+    #[error("{list} {index}: {component} {} is outside [0, 1]", num(*.value))]
     OutOfRange {
         /// `point`, `RGBPoints point` or `Points point`.
         list: &'static str,
@@ -622,5 +624,15 @@ mod tests {
         assert_eq!(eval_lr(&l, 1.0), ([1.0], [3.0]));
         assert_eq!(eval_lr(&l, 1.5), ([4.0], [4.0]));
         assert_eq!(eval_lr(&l, 3.0), ([5.0], [5.0]));
+    }
+}
+
+/// A number for an error line: plain where that is short, else in
+/// scientific notation (`-1e-300` rather than 300 digits).
+pub(crate) fn num(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() || (1e-4..1e9).contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
     }
 }
