@@ -612,6 +612,16 @@ fn clip_unit(points: Vec<ControlPoint>) -> Vec<ControlPoint> {
     kept
 }
 
+/// A number for an error line: plain where that is short, else in
+/// scientific notation (`-1e-300` rather than 300 digits).
+pub(crate) fn num(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() || (1e-4..1e9).contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -624,15 +634,5 @@ mod tests {
         assert_eq!(eval_lr(&l, 1.0), ([1.0], [3.0]));
         assert_eq!(eval_lr(&l, 1.5), ([4.0], [4.0]));
         assert_eq!(eval_lr(&l, 3.0), ([5.0], [5.0]));
-    }
-}
-
-/// A number for an error line: plain where that is short, else in
-/// scientific notation (`-1e-300` rather than 300 digits).
-pub(crate) fn num(x: f64) -> String {
-    if x == 0.0 || !x.is_finite() || (1e-4..1e9).contains(&x.abs()) {
-        format!("{x}")
-    } else {
-        format!("{x:e}")
     }
 }
