@@ -1413,3 +1413,23 @@ fn tiny_and_huge_numbers_in_errors_are_short() {
         ocray(&dir, &["render", &vol, "--tf", &tf]).input_error(&["t.json", "-1e-300", "outside [0, 1]"]).to_string();
     assert!(line.len() < 200, "{line}");
 }
+
+#[test]
+fn paraview_warnings_name_the_file_once_and_never_join_an_error() {
+    let dir = TempDir::new("pvwarn");
+    let vol = ball_raw(&dir);
+    let tf = dir.write(
+        "pv.json",
+        br#"[{"Name": "x", "ColorSpace": "Lab", "RGBPoints": [0, 0, 0, 0, 255, 1, 1, 1], "Points": [0, 0, 0.3, 0, 255, 1, 0.5, 0]}]"#,
+    );
+    // A failing render: its one error line, no warnings.
+    ocray(&dir, &["render", &vol, "--tf", &tf, "--up", "0,0,1", "-o", "a.png"]).input_error(&["--up", "parallel"]);
+    // A good one: each warning once, the path once in each.
+    let run = ocray(&dir, &["render", &vol, "--tf", &tf, "-o", "a.png"]);
+    run.ok();
+    let lines: Vec<&str> = run.stderr.lines().collect();
+    assert_eq!(lines.len(), 2, "{lines:?}");
+    for l in lines {
+        assert!(l.starts_with("ocray: warning: ") && l.matches("pv.json").count() == 1, "{l}");
+    }
+}

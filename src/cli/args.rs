@@ -269,20 +269,26 @@ impl RenderOpts {
 
     /// The transfer function for `vol` (ParaView files map data values
     /// with the normalisation in effect); warnings go to stderr.
-    pub fn transfer_function(&self, vol: &Volume, params: &RenderParams, default: &str) -> CliResult<TransferFunction> {
+    ///
+    /// The warnings (each naming the file) are returned for the caller to
+    /// print once the command has succeeded: a failing command prints its
+    /// one error line and nothing else.
+    pub fn transfer_function(
+        &self,
+        vol: &Volume,
+        params: &RenderParams,
+        default: &str,
+    ) -> CliResult<(TransferFunction, Vec<String>)> {
         let (lo, hi) = params.lo_hi(vol);
         if let Some(path) = &self.tf {
-            let (tf, warnings) = tf::load_with_warnings(path, lo, hi).map_err(CliError::input)?;
-            for w in warnings {
-                complain!("warning", "{}: {w}", path.display());
-            }
-            return Ok(tf);
+            return tf::load_with_warnings(path, lo, hi).map_err(CliError::input);
         }
         let name = self.tf_preset.as_deref().unwrap_or(default);
-        tf::preset(name).ok_or_else(|| {
+        let tf = tf::preset(name).ok_or_else(|| {
             let names: Vec<&str> = tf::presets().iter().map(|p| p.name).collect();
             CliError::input(format!("unknown preset '{name}': use one of {}", names.join(", ")))
-        })
+        })?;
+        Ok((tf, vec![]))
     }
 
     /// The backend named by `--backend`.
@@ -339,6 +345,13 @@ pub fn make_backend(name: &str, gpu: &GpuArgs) -> CliResult<Box<dyn ocray::rende
         ocray::backends::BackendError::Gpu(g @ ocray::gpu::GpuError::Call { .. }) => CliError::Internal(g.to_string()),
         other => CliError::input(other),
     })
+}
+
+/// Prints TF warnings, one line each (they name the file already).
+pub fn print_warnings(warnings: &[String]) {
+    for w in warnings {
+        complain!("warning", "{w}");
+    }
 }
 
 /// Parses `X,Y,Z` (finite numbers) for option `name`.

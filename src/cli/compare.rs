@@ -71,7 +71,7 @@ pub fn run(a: CompareArgs) -> CliResult<ExitCode> {
     let mut files = Outputs::check(&[(a.output.clone(), Kind::Image)], &inputs)?;
     let vol = a.vol.load(&a.volume)?;
     let mut params = a.opts.params(5, Correction::None)?;
-    let tf = a.opts.transfer_function(&vol, &params, "grey-ramp")?;
+    let (tf, warnings) = a.opts.transfer_function(&vol, &params, "grey-ramp")?;
     let mut backend = a.opts.backend()?;
 
     let mut images: Vec<Image> = Vec::with_capacity(MODES.len());
@@ -151,6 +151,7 @@ pub fn run(a: CompareArgs) -> CliResult<ExitCode> {
         })
     })?;
     files.commit()?;
+    super::args::print_warnings(&warnings);
     say!("wrote {} ({cw}x{ch} px)", a.output.display());
     Ok(ExitCode::SUCCESS)
 }

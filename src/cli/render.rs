@@ -1,6 +1,6 @@
 //! `ocray render`.
 
-use super::args::{default_scene, render_failure, RenderOpts, VolumeArgs};
+use super::args::{default_scene, print_warnings, render_failure, RenderOpts, VolumeArgs};
 use super::outputs::{Kind, Outputs};
 use super::{CliError, CliResult};
 use clap::Args;
@@ -43,7 +43,7 @@ pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
         None => (default_scene(), 5, "phantom", "built-in Figure 1 phantom (256^3)".to_string()),
     };
     let params = a.opts.params(default_n, Correction::Ctf)?;
-    let tf = a.opts.transfer_function(&vol, &params, default_tf)?;
+    let (tf, warnings) = a.opts.transfer_function(&vol, &params, default_tf)?;
     if (a.profile.is_some() || a.trace.is_some()) && a.opts.backend != "vulkan" {
         return Err(CliError::input("--profile and --trace need a GPU backend (--backend vulkan)"));
     }
@@ -69,6 +69,7 @@ pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
         }
     }
     files.commit()?;
+    print_warnings(&warnings);
     let s = &frame.stats;
     let (lo, hi) = params.lo_hi(&vol);
     if a.json {
