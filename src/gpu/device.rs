@@ -274,3 +274,13 @@ impl Drop for Device {
         }
     }
 }
+
+/// Waits for the device to go idle when dropped: declared after a frame's
+/// resources, it keeps any error path from freeing them under running work.
+pub(crate) struct IdleOnDrop<'a>(pub(crate) &'a Device);
+
+impl Drop for IdleOnDrop<'_> {
+    fn drop(&mut self) {
+        self.0.wait_idle();
+    }
+}

@@ -32,6 +32,7 @@
 
 use super::backend::{Streams, VulkanBackend, STORAGE, UNIFORM};
 use super::command::Timeline;
+use super::device::IdleOnDrop;
 use super::memory::Buffer;
 use super::pipeline::{Compute, Shader};
 use super::query::Timestamps;
@@ -488,6 +489,11 @@ impl VulkanBackend {
                 Box::new(s)
             }
         };
+        // From here on an early return (a `?` in the batch loop) must not
+        // free the frame's buffers and semaphores while submitted work may
+        // still use them: this guard, declared last, drops first and waits
+        // for the device to go idle.
+        let _idle = IdleOnDrop(&d);
         let slot = |m: usize| (m % ring_n) as i32;
 
         let mut events: Vec<Event> = vec![];
