@@ -327,9 +327,10 @@ pub struct GpuArgs {
 /// A render failure as a CLI error: bad parameters are the user's input,
 /// anything else the backend's own failure.
 pub fn render_failure(e: ocray::render::RenderError) -> CliError {
-    match e {
-        ocray::render::RenderError::Params(m) => CliError::Input(m),
-        other => CliError::Internal(other.to_string()),
+    if e.is_user_fixable() {
+        CliError::Input(e.to_string())
+    } else {
+        CliError::Internal(e.to_string())
     }
 }
 

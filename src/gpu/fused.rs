@@ -79,7 +79,7 @@ impl VulkanBackend {
         start: Instant,
     ) -> Result<Frame, RenderError> {
         let (full_w, full_h) = setup.image_size();
-        let gpu = |e: GpuError| RenderError::Backend(e.to_string());
+        let gpu = RenderError::from;
         let d = self.device.clone();
         let bytes = storage_bytes(vol.voxels()) as u64;
         // The user's choice of --gpu-mode fused on a volume it cannot hold:

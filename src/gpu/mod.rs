@@ -80,3 +80,16 @@ impl DeviceChoice {
         }
     }
 }
+
+/// A GPU error as a render error, by kind: what the machine's set-up lacks
+/// is the user's to fix; a failed call or a validation message is a fault.
+impl From<GpuError> for crate::render::RenderError {
+    fn from(e: GpuError) -> crate::render::RenderError {
+        match e {
+            GpuError::Unavailable(_) | GpuError::Refused { .. } => {
+                crate::render::RenderError::Unavailable(e.to_string())
+            }
+            other => crate::render::RenderError::Backend(other.to_string()),
+        }
+    }
+}

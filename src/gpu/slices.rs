@@ -344,7 +344,7 @@ impl VulkanBackend {
         region: Region,
         start: Instant,
     ) -> Result<Frame, RenderError> {
-        let gpu = |e: GpuError| RenderError::Backend(e.to_string());
+        let gpu = RenderError::from;
         let (full_w, full_h) = setup.image_size();
         let plan = Plan::new(vol, setup, region, p);
         let depth = plan.slices;

@@ -77,12 +77,23 @@ pub const ERT_THRESHOLD: f32 = 1e-4;
 /// Render errors (bad parameters; a backend's own failures).
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
-    /// A parameter is out of range.
+    /// A parameter is out of range (the user's input).
     #[error("{0}")]
     Params(String),
-    /// A backend failed.
+    /// The machine cannot do it as set up: no driver, a device without a
+    /// feature or limit the frame needs. The user can fix it (exit 2).
+    #[error("{0}")]
+    Unavailable(String),
+    /// A backend failed (an internal fault, exit 1).
     #[error("{0}")]
     Backend(String),
+}
+
+impl RenderError {
+    /// True when the user can fix it (bad input or set-up): exit 2.
+    pub fn is_user_fixable(&self) -> bool {
+        matches!(self, RenderError::Params(_) | RenderError::Unavailable(_))
+    }
 }
 
 impl RenderParams {
