@@ -100,6 +100,50 @@ impl TfSegments {
         seg
     }
 
+    /// RGBA of the N samples of `rays` cells between the scaled values
+    /// `v0` (entry) and `v1` (exit), sample-major into `out` (channel `c`
+    /// of sample `j` of cell `i` at `out[c][j·rays + i]`); `s` and `idx`
+    /// are scratch of `rays` values. Passes that vectorise: the scalars,
+    /// their segments (the number of breakpoints at or below), the lookups.
+    #[allow(clippy::too_many_arguments)]
+    pub fn classify(
+        &self,
+        map: &ScalarMap,
+        n: usize,
+        v0: &[f32],
+        v1: &[f32],
+        s: &mut [f32],
+        idx: &mut [u32],
+        out: [&mut [f32]; 4],
+    ) {
+        let rays = v0.len();
+        let last = self.base.len() - 1;
+        let [sr, sg, sb, sa] = out;
+        for j in 0..n {
+            let w = j as f32 / n as f32;
+            let o = j * rays;
+            for i in 0..rays {
+                s[i] = map.s(w.mul_add(v1[i] - v0[i], v0[i]));
+            }
+            idx.fill(0);
+            for &b in &self.breaks {
+                for i in 0..rays {
+                    idx[i] += (s[i] >= b) as u32;
+                }
+            }
+            let (r, g, b, a) = (&mut sr[o..o + rays], &mut sg[o..o + rays], &mut sb[o..o + rays], &mut sa[o..o + rays]);
+            for i in 0..rays {
+                let k = (idx[i] as usize).min(last);
+                let (base, sl) = (self.base[k], self.slope[k]);
+                let d = s[i] - self.start[k];
+                r[i] = sl[0].mul_add(d, base[0]);
+                g[i] = sl[1].mul_add(d, base[1]);
+                b[i] = sl[2].mul_add(d, base[2]);
+                a[i] = sl[3].mul_add(d, base[3]);
+            }
+        }
+    }
+
     /// RGBA at `s` (already clamped to `[0, 1]`).
     #[inline]
     pub fn eval(&self, s: f32) -> [f32; 4] {

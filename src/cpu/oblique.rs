@@ -602,37 +602,20 @@ impl<'a> ObliqueJob<'a> {
     /// Classifies the N samples of the `m` live rays' cells.
     fn classify(&self, m: usize, sc: &mut Samples) {
         let n = self.n;
-        let seg = &self.seg;
-        let last = seg.base.len() - 1;
         for v in [&mut sc.sr, &mut sc.sg, &mut sc.sb, &mut sc.sa] {
             fill(v, n * m, 0.0);
         }
         fill(&mut sc.s, m, 0.0);
         fill(&mut sc.idx, m, 0);
-        let (s, idx, v0, v1) = (&mut sc.s[..m], &mut sc.idx[..m], &sc.b0[..m], &sc.b1[..m]);
-        for j in 0..n {
-            let w = j as f32 / n as f32;
-            let o = j * m;
-            for i in 0..m {
-                s[i] = self.s_of(w.mul_add(v1[i] - v0[i], v0[i]));
-            }
-            idx.fill(0);
-            for &b in &seg.breaks {
-                for i in 0..m {
-                    idx[i] += (s[i] >= b) as u32;
-                }
-            }
-            let (r, g, b, a) = (&mut sc.sr[o..o + m], &mut sc.sg[o..o + m], &mut sc.sb[o..o + m], &mut sc.sa[o..o + m]);
-            for i in 0..m {
-                let k = (idx[i] as usize).min(last);
-                let (base, sl) = (seg.base[k], seg.slope[k]);
-                let d = s[i] - seg.start[k];
-                r[i] = sl[0].mul_add(d, base[0]);
-                g[i] = sl[1].mul_add(d, base[1]);
-                b[i] = sl[2].mul_add(d, base[2]);
-                a[i] = sl[3].mul_add(d, base[3]);
-            }
-        }
+        self.seg.classify(
+            &self.map,
+            n,
+            &sc.b0[..m],
+            &sc.b1[..m],
+            &mut sc.s[..m],
+            &mut sc.idx[..m],
+            [&mut sc.sr, &mut sc.sg, &mut sc.sb, &mut sc.sa],
+        );
     }
 
     /// SPEC 4 with the view's `L` on every live ray's cell.

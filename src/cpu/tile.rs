@@ -533,38 +533,19 @@ impl<'a> TileJob<'a> {
             }
             Classifier::Cells { .. } => unreachable!("cells are composited whole"),
             Classifier::Float { seg } => {
-                let classic_e = (self.mode == Correction::Classic && n > 1).then_some(1.0 / n as f32);
-                let (s, idx) = (&mut fs[..rays], &mut fidx[..rays]);
-                let last = seg.base.len() - 1;
-                for j in 0..n {
-                    let w = j as f32 / n as f32;
-                    let o = j * rays;
-                    // Passes that vectorise: the scalar, its segment (the
-                    // number of breakpoints at or below it), the lookup.
-                    for i in 0..rays {
-                        s[i] = self.s_of(w.mul_add(v1f[i] - v0f[i], v0f[i]));
-                    }
-                    idx.fill(0);
-                    for &b in &seg.breaks {
-                        for i in 0..rays {
-                            idx[i] += (s[i] >= b) as u32;
-                        }
-                    }
-                    let (r, g, b, a) =
-                        (&mut sr[o..o + rays], &mut sg[o..o + rays], &mut sb[o..o + rays], &mut sa[o..o + rays]);
-                    for i in 0..rays {
-                        let k = (idx[i] as usize).min(last);
-                        let (base, sl) = (seg.base[k], seg.slope[k]);
-                        let d = s[i] - seg.start[k];
-                        r[i] = sl[0].mul_add(d, base[0]);
-                        g[i] = sl[1].mul_add(d, base[1]);
-                        b[i] = sl[2].mul_add(d, base[2]);
-                        a[i] = sl[3].mul_add(d, base[3]);
-                    }
-                    if let Some(e) = classic_e {
-                        for x in a.iter_mut() {
-                            *x = classic_fast(*x, e);
-                        }
+                seg.classify(
+                    &self.map,
+                    n,
+                    &v0f[..rays],
+                    &v1f[..rays],
+                    &mut fs[..rays],
+                    &mut fidx[..rays],
+                    [sr, sg, sb, sa],
+                );
+                if self.mode == Correction::Classic && n > 1 {
+                    let e = 1.0 / n as f32;
+                    for x in sa[..n * rays].iter_mut() {
+                        *x = classic_fast(*x, e);
                     }
                 }
             }

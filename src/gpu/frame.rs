@@ -42,26 +42,13 @@ pub fn spec_constants(p: &RenderParams) -> [u32; 3] {
     [p.oversample as u32, mode, p.shading as u32]
 }
 
-/// The `Params` block; `strides` is pipeline-specific (volume strides and
-/// origin for the fused path, words per ring slot for the slice path).
-pub fn params(
-    vol: &Volume,
-    tf: &TransferFunction,
-    p: &RenderParams,
-    geo: &ViewGeometry,
-    region: Region,
-    strides: [i32; 4],
-) -> Vec<u8> {
+/// The rows both `Params` blocks share: normalisation (`lo`, `1/(hi-lo)`,
+/// the `hi == lo` step, TF point count), scaling (slope, intercept, on,
+/// skipping) and the Phong coefficients.
+fn shared_floats(vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> [[f32; 4]; 3] {
     let (lo, hi) = p.lo_hi(vol);
-    let mode_id = Correction::ALL.iter().position(|m| *m == p.correction).unwrap_or(0) as i32;
     let scaling = vol.scaling();
-    let ints = [
-        [geo.col.len as i32, geo.row.len as i32, geo.depth.len as i32, dtype_code(vol.voxels())],
-        strides,
-        [region.x as i32, region.y as i32, region.width as i32, region.height as i32],
-        [p.oversample as i32, mode_id, p.shading as i32, p.ert as i32],
-    ];
-    let floats = [
+    [
         [
             lo as f32,
             if hi != lo { (1.0 / (hi - lo)) as f32 } else { 0.0 },
@@ -75,8 +62,28 @@ pub fn params(
             p.skipping as i32 as f32,
         ],
         [p.phong.ka, p.phong.kd, p.phong.ks, p.phong.shininess],
-        [geo.col.spacing as f32, geo.row.spacing as f32, geo.depth.spacing as f32, 0.0],
+    ]
+}
+
+/// The `Params` block; `strides` is pipeline-specific (volume strides and
+/// origin for the fused path, words per ring slot for the slice path).
+pub fn params(
+    vol: &Volume,
+    tf: &TransferFunction,
+    p: &RenderParams,
+    geo: &ViewGeometry,
+    region: Region,
+    strides: [i32; 4],
+) -> Vec<u8> {
+    let mode_id = Correction::ALL.iter().position(|m| *m == p.correction).unwrap_or(0) as i32;
+    let ints = [
+        [geo.col.len as i32, geo.row.len as i32, geo.depth.len as i32, dtype_code(vol.voxels())],
+        strides,
+        [region.x as i32, region.y as i32, region.width as i32, region.height as i32],
+        [p.oversample as i32, mode_id, p.shading as i32, p.ert as i32],
     ];
+    let [n0, n1, n2] = shared_floats(vol, tf, p);
+    let floats = [n0, n1, n2, [geo.col.spacing as f32, geo.row.spacing as f32, geo.depth.spacing as f32, 0.0]];
     words_i32(&ints).chain(words_f32(&floats)).collect()
 }
 
@@ -91,9 +98,7 @@ pub fn oblique_params(
     region: Region,
     words: i32,
 ) -> Vec<u8> {
-    let (lo, hi) = p.lo_hi(vol);
     let mode_id = Correction::ALL.iter().position(|m| *m == p.correction).unwrap_or(0) as i32;
-    let scaling = vol.scaling();
     let [x, y, z] = o.dims.map(|d| d as i32);
     let ints = [
         [x, y, z, dtype_code(vol.voxels())],
@@ -102,20 +107,11 @@ pub fn oblique_params(
         [p.oversample as i32, mode_id, p.shading as i32, p.ert as i32],
     ];
     let d = o.dir.to_array().map(|c| c as f32);
+    let [n0, n1, n2] = shared_floats(vol, tf, p);
     let floats = [
-        [
-            lo as f32,
-            if hi != lo { (1.0 / (hi - lo)) as f32 } else { 0.0 },
-            (hi == lo) as i32 as f32,
-            tf.points().len() as f32,
-        ],
-        [
-            scaling.map(|s| s.slope).unwrap_or(1.0),
-            scaling.map(|s| s.inter).unwrap_or(0.0),
-            scaling.is_some() as i32 as f32,
-            p.skipping as i32 as f32,
-        ],
-        [p.phong.ka, p.phong.kd, p.phong.ks, p.phong.shininess],
+        n0,
+        n1,
+        n2,
         [o.spacing[0] as f32, o.spacing[1] as f32, o.spacing[2] as f32, o.l as f32],
         [d[0], d[1], d[2], 0.0],
     ];
