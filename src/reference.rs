@@ -24,10 +24,10 @@ pub fn render_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Resu
 /// Renders `p.region` (or the whole image) in f64; oblique views evaluate
 /// only the region's rays.
 pub fn render_f64_region(vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Result<Image, RenderError> {
-    p.validate(vol)?;
     let setup = prepare_general(vol, p)?;
-    let (w, h) = setup.image_size();
-    let region = p.region.unwrap_or(Region { x: 0, y: 0, width: w, height: h });
+    p.validate_setup(&setup)?;
+    let w = setup.image_size().0;
+    let region = p.region_in(&setup);
     match setup {
         Setup::Axis(geo) => {
             let full = axis_f64(vol, tf, p, &geo);
@@ -245,7 +245,7 @@ impl Backend for ReferenceBackend {
         let setup = p.setup(vol)?;
         let (w, h) = setup.image_size();
         let image = render_f64_region(vol, tf, p)?;
-        let region = p.region.unwrap_or(Region { x: 0, y: 0, width: w, height: h });
+        let region = p.region_in(&setup);
         let stats = Stats {
             seconds: start.elapsed().as_secs_f64(),
             samples: (setup.cells() * p.oversample * region.width * region.height) as u64,

@@ -158,7 +158,7 @@ impl CpuBackend {
         p: &RenderParams,
         setup: &Setup,
     ) -> Result<Frame, RenderError> {
-        p.validate(vol)?;
+        p.validate_setup(setup)?;
         self.render_prepared(vol, tf, p, setup)
     }
 
@@ -172,7 +172,7 @@ impl CpuBackend {
     ) -> Result<Frame, RenderError> {
         let start = Instant::now();
         let (full_w, full_h) = setup.image_size();
-        let region = p.region.unwrap_or(Region { x: 0, y: 0, width: full_w, height: full_h });
+        let region = p.region_in(setup);
         let geo = match setup {
             Setup::Axis(g) => *g,
             Setup::Oblique(o) => return self.render_oblique(vol, tf, p, o, region, start),

@@ -195,7 +195,7 @@ impl VulkanBackend {
                 self.device.info.name
             )));
         }
-        let region = p.region_or_full(vol);
+        let region = p.region_in(&setup);
         let bands = self.bands(region, p.oversample);
         if bands.len() == 1 {
             return self.render_region(vol, tf, p, &setup, region, start);

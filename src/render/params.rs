@@ -99,6 +99,32 @@ impl RenderError {
 impl RenderParams {
     /// Checks the parameters against the volume; returns the image size.
     pub fn validate(&self, vol: &Volume) -> Result<(usize, usize), RenderError> {
+        self.setup(vol).map(|s| s.image_size())
+    }
+
+    /// Checks the parameters and prepares the view (SPEC 3 or 7), once.
+    pub fn setup(&self, vol: &Volume) -> Result<Setup, RenderError> {
+        self.check_scalars()?;
+        let setup = prepare(vol, self)?;
+        self.check_image(&setup)?;
+        Ok(setup)
+    }
+
+    /// Checks the parameters against an already prepared `setup` (a test's
+    /// forced oblique set-up, say).
+    pub fn validate_setup(&self, setup: &Setup) -> Result<(), RenderError> {
+        self.check_scalars()?;
+        self.check_image(setup)
+    }
+
+    /// The region to render: `region`, or the whole image of `setup`.
+    pub fn region_in(&self, setup: &Setup) -> Region {
+        let (w, h) = setup.image_size();
+        self.region.unwrap_or(Region { x: 0, y: 0, width: w, height: h })
+    }
+
+    /// The checks that need no view.
+    fn check_scalars(&self) -> Result<(), RenderError> {
         if self.oversample == 0 {
             return Err(RenderError::Params("oversampling N must be at least 1, got 0".into()));
         }
@@ -116,16 +142,18 @@ impl RenderParams {
         if self.background.iter().any(|c| !c.is_finite()) {
             return Err(RenderError::Params("background must be finite".into()));
         }
-        let (w, h) = prepare(vol, self)?.image_size();
+        Ok(())
+    }
+
+    /// The image's size limit, the region inside it, and the region's
+    /// memory.
+    fn check_image(&self, setup: &Setup) -> Result<(), RenderError> {
+        let (w, h) = setup.image_size();
         if w.saturating_mul(h) > MAX_PIXELS {
             return Err(RenderError::Params(format!(
                 "a {w}x{h} image is too large (at most {MAX_PIXELS} pixels); choose a larger pixel spacing or a smaller size"
             )));
         }
-        // The image and a tile's worth of scratch per pixel: refuse what
-        // does not fit rather than abort on the allocation.
-        let bytes = (w as u64).saturating_mul(h as u64).saturating_mul(32);
-        crate::input::check_memory(bytes, &format!("a {w}x{h} image")).map_err(RenderError::Params)?;
         if let Some(r) = self.region {
             if r.width == 0 || r.height == 0 || r.x + r.width > w || r.y + r.height > h {
                 return Err(RenderError::Params(format!(
@@ -134,25 +162,17 @@ impl RenderParams {
                 )));
             }
         }
-        Ok((w, h))
-    }
-
-    /// Checks the parameters and prepares the view (SPEC 3 or 7).
-    pub fn setup(&self, vol: &Volume) -> Result<Setup, RenderError> {
-        self.validate(vol)?;
-        prepare(vol, self)
+        // The rendered region and a tile's worth of scratch per pixel:
+        // refuse what does not fit rather than abort on the allocation.
+        let r = self.region_in(setup);
+        let bytes = (r.width as u64).saturating_mul(r.height as u64).saturating_mul(32);
+        crate::input::check_memory(bytes, &format!("a {}x{} image", r.width, r.height)).map_err(RenderError::Params)
     }
 
     /// `(lo, hi)` in effect for `vol` (SPEC 1 defaults, user overrides).
     pub fn lo_hi(&self, vol: &Volume) -> (f64, f64) {
         let (dlo, dhi) = vol.default_lo_hi();
         (self.lo.unwrap_or(dlo), self.hi.unwrap_or(dhi))
-    }
-
-    /// The region to render (the whole image by default).
-    pub fn region_or_full(&self, vol: &Volume) -> Region {
-        let (w, h) = prepare(vol, self).map(|s| s.image_size()).unwrap_or((0, 0));
-        self.region.unwrap_or(Region { x: 0, y: 0, width: w, height: h })
     }
 }
 
