@@ -42,6 +42,19 @@ pub struct CpuBackend {
     pool: Option<(usize, rayon::ThreadPool)>,
     /// The last volume's bricks (oblique skipping), by volume id.
     bricks: Option<(u64, Arc<bricks::Bricks>)>,
+    /// The last oblique frame's lookup tables.
+    oblique_tables: Option<(ObliqueKey, Arc<oblique::ObliqueTables>)>,
+}
+
+/// What the oblique march's tables depend on.
+#[derive(Clone, Debug, PartialEq)]
+struct ObliqueKey {
+    volume: u64,
+    tf: TransferFunction,
+    lo: u64,
+    hi: u64,
+    shading: bool,
+    skipping: bool,
 }
 
 /// The q-table and, for small ranges, the per-pair CTF factors.
@@ -229,7 +242,17 @@ impl CpuBackend {
     ) -> Result<Frame, RenderError> {
         let (lo, hi) = p.lo_hi(vol);
         let bricks = if p.skipping { Some(self.bricks_of(vol, p.threads)?) } else { None };
-        let job = oblique::ObliqueJob::new(vol, tf, p, o, Normalise { lo, hi }, bricks.as_deref());
+        let key = ObliqueKey {
+            volume: vol.id(),
+            tf: tf.clone(),
+            lo: lo.to_bits(),
+            hi: hi.to_bits(),
+            shading: p.shading,
+            skipping: p.skipping,
+        };
+        let cached = self.oblique_tables.as_ref().filter(|(k, _)| *k == key).map(|(_, t)| t.clone());
+        let job = oblique::ObliqueJob::new(vol, tf, p, o, Normalise { lo, hi }, bricks.as_deref(), cached);
+        self.oblique_tables = Some((key, job.tables()));
         let tiles = tiles_of(region, OBLIQUE_TILE);
         let results = march(self.pool(p.threads)?, vol, &tiles, &job);
         Ok(assemble(region, &tiles, results, o.slices(), p.oversample, (o.width, o.height), start))

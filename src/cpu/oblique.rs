@@ -23,6 +23,7 @@ use crate::render::{Normalise, Oblique, Region, RenderParams, ERT_THRESHOLD};
 use crate::shading::{gradient_component, Phong};
 use crate::tf::TransferFunction;
 use crate::volume::{Volume, Voxel};
+use std::sync::Arc;
 
 /// One resampled slice of a tile.
 #[derive(Default)]
@@ -147,6 +148,22 @@ fn big_index_of(x: f64) -> usize {
     ((x + TWO52).to_bits() & ((1u64 << 52) - 1)) as usize
 }
 
+/// The tables an oblique frame looks things up in. They depend only on the
+/// volume, the TF, the normalisation and whether shading and skipping are
+/// on, so the backend keeps them between frames (a 16-bit volume's sweep
+/// is 65536 exact TF evaluations).
+#[derive(Debug, Default)]
+pub struct ObliqueTables {
+    /// Normalised scalar per stored integer value (from `.0`), for the
+    /// gradients of integer volumes.
+    s_lut: Option<(i32, Vec<f32>)>,
+    /// Integer volumes: per stored value v (from `.0`), the largest h with
+    /// the TF transparent over all of `[v, h]` (below v: not even at v).
+    zero_upto: Option<(i32, Vec<i32>)>,
+    /// Per brick: is the TF transparent over its range (skipping).
+    flags: Option<Vec<bool>>,
+}
+
 /// Everything a tile of an oblique frame needs, shared by all workers.
 pub struct ObliqueJob<'a> {
     o: &'a Oblique,
@@ -164,14 +181,11 @@ pub struct ObliqueJob<'a> {
     skipping: bool,
     /// Lattice strides of x, y, z.
     strides: [usize; 3],
-    /// Normalised scalar per stored integer value (from `.0`), for the
-    /// gradients of integer volumes.
-    s_lut: Option<(i32, Vec<f32>)>,
-    /// Integer volumes: per stored value v (from `.0`), the largest h with
-    /// the TF transparent over all of `[v, h]` (below v: not even at v).
-    zero_upto: Option<(i32, Vec<i32>)>,
-    /// The volume's bricks and their transparency for this TF (skipping).
-    bricks: Option<(&'a Bricks, Vec<bool>)>,
+    /// The lookup tables of this volume, TF and normalisation (kept by the
+    /// backend between frames).
+    tables: Arc<ObliqueTables>,
+    /// The volume's bricks (skipping).
+    bricks: Option<&'a Bricks>,
     /// Strides of the brick index along x, y, z.
     brick_stride: [usize; 3],
     /// `1 / (2h)` per axis, for central differences.
@@ -190,6 +204,7 @@ impl<'a> ObliqueJob<'a> {
         o: &'a Oblique,
         norm: Normalise,
         bricks: Option<&'a Bricks>,
+        cached: Option<Arc<ObliqueTables>>,
     ) -> ObliqueJob<'a> {
         let [x, y, _] = vol.dims();
         let mut job = ObliqueJob {
@@ -206,9 +221,8 @@ impl<'a> ObliqueJob<'a> {
             ert: p.ert,
             skipping: p.skipping,
             strides: [1, x, x * y],
-            s_lut: None,
-            zero_upto: None,
-            bricks: None,
+            tables: Arc::new(ObliqueTables::default()),
+            bricks,
             brick_stride: bricks.map(|b| [1, b.count[0], b.count[0] * b.count[1]]).unwrap_or([0; 3]),
             inv_2h: o.spacing.map(|h| 1.0 / (2.0 * h as f32)),
             tap_steps: {
@@ -217,24 +231,38 @@ impl<'a> ObliqueJob<'a> {
                 (if nu > 1 { strides[o.plane_axes.0] } else { 0 }, if nv > 1 { strides[o.plane_axes.1] } else { 0 })
             },
         };
-        let int_range = vol.integer_range();
-        if let Some((lo, hi)) = int_range {
-            if job.shading && ((hi - lo) as usize) < 1 << 16 {
-                let lut = (lo..=hi).map(|v| job.s_of(job.value_f32(v as f32))).collect();
-                job.s_lut = Some((lo, lut));
-            }
-            if job.skipping && hi - lo <= 1 << 16 {
-                let runs = transparent_runs(lo, hi, |a, b| job.empty_exact(a, b));
-                job.zero_upto = Some((lo, runs));
-            }
-        }
-        if job.skipping {
-            if let Some(b) = bricks {
-                let flags = b.flags(|lo, hi| job.empty(lo, hi));
-                job.bricks = Some((b, flags));
-            }
+        match cached {
+            Some(t) => job.tables = t,
+            None => job.build_tables(vol),
         }
         job
+    }
+
+    /// The tables this job looks things up in, for the next frame.
+    pub fn tables(&self) -> Arc<ObliqueTables> {
+        self.tables.clone()
+    }
+
+    /// Builds [`ObliqueTables`]: the runs first, as the brick flags use them.
+    fn build_tables(&mut self, vol: &Volume) {
+        let mut t = ObliqueTables::default();
+        if let Some((lo, hi)) = vol.integer_range() {
+            if self.shading && ((hi - lo) as usize) < 1 << 16 {
+                t.s_lut = Some((lo, (lo..=hi).map(|v| self.s_of(self.value_f32(v as f32))).collect()));
+            }
+            if self.skipping && hi - lo <= 1 << 16 {
+                t.zero_upto = Some((lo, transparent_runs(lo, hi, |a, b| self.empty_exact(a, b))));
+            }
+        }
+        self.tables = Arc::new(t);
+        if self.skipping {
+            if let Some(b) = self.bricks {
+                let flags = b.flags(|lo, hi| self.empty(lo, hi));
+                if let Some(t) = Arc::get_mut(&mut self.tables) {
+                    t.flags = Some(flags);
+                }
+            }
+        }
     }
 
     #[inline]
@@ -255,7 +283,7 @@ impl<'a> ObliqueJob<'a> {
     /// True when the TF is transparent over the stored values `[lo, hi]`.
     #[inline]
     fn empty(&self, lo: f32, hi: f32) -> bool {
-        if let Some((zlo, runs)) = &self.zero_upto {
+        if let Some((zlo, runs)) = &self.tables.zero_upto {
             let i = small_int(lo) - zlo;
             if i >= 0 && (i as usize) < runs.len() {
                 return runs[i as usize] >= small_int(hi);
@@ -276,7 +304,7 @@ impl<'a> ObliqueJob<'a> {
     /// Normalised scalar of the voxel at linear index `i`.
     #[inline]
     fn s_at<T: Voxel>(&self, data: &[T], i: usize) -> f32 {
-        match &self.s_lut {
+        match &self.tables.s_lut {
             Some((lo, lut)) => lut[(data[i].to_i32() - lo) as usize],
             None => self.s_of(self.value_f32(data[i].to_f32())),
         }
@@ -397,8 +425,8 @@ impl<'a> ObliqueJob<'a> {
     /// lie in brick `i0 / 8` (and `i0 ≤ n - 2` keeps it in range).
     #[inline(always)]
     fn brick_clear(&self, s: &Resampled, r: usize, plane_part: usize) -> bool {
-        match &self.bricks {
-            Some((_, flags)) => flags[s.brick[r] as usize + plane_part],
+        match &self.tables.flags {
+            Some(flags) => flags[s.brick[r] as usize + plane_part],
             None => false,
         }
     }
@@ -464,7 +492,7 @@ impl<'a> ObliqueJob<'a> {
         if umax < -m || vmax < -m || umin > (nu - 1) as f64 + m || vmin > (nv - 1) as f64 + m {
             return true;
         }
-        let Some((bricks, flags)) = &self.bricks else {
+        let (Some(bricks), Some(flags)) = (self.bricks, &self.tables.flags) else {
             return false;
         };
         let span = |lo: f64, hi: f64, n: usize| {
