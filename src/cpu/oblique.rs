@@ -18,7 +18,7 @@ use super::bricks::{Bricks, BRICK};
 use super::classify::{transparent_runs, ScalarMap, TfSegments};
 use super::kernels::{composite, shade_light};
 use crate::correction::{classic_fast, ctf_p_f32_batch, ctf_quadratic_p_f32, Correction};
-use crate::render::camera::{bilinear, SLICE_EPS};
+use crate::render::camera::{bilinear, inside, tap, SLICE_EPS};
 use crate::render::{Normalise, Oblique, Region, RenderParams, ERT_THRESHOLD};
 use crate::shading::{gradient_component, Phong};
 use crate::tf::TransferFunction;
@@ -338,10 +338,6 @@ impl<'a> ObliqueJob<'a> {
         let (au, av) = o.plane_axes;
         let (su, sv) = (self.strides[au], self.strides[av]);
         let plane = o.plane(k) * self.strides[o.axis];
-        let (topu, topv) = ((nu - 1) as f64, (nv - 1) as f64);
-        let (tu, tv) = (topu + SLICE_EPS, topv + SLICE_EPS);
-        // The lower tap stays below the last point so that `+ 1` exists.
-        let (maxu, maxv) = (nu.saturating_sub(2) as f64, nv.saturating_sub(2) as f64);
         out.k = k;
         out.grad_ok.fill(false);
         let w = t.width;
@@ -362,14 +358,11 @@ impl<'a> ObliqueJob<'a> {
                 let i = (t.x + c) as f64;
                 let u = i.mul_add(sc[0], j.mul_add(sr[0], base[0]));
                 let v = i.mul_add(sc[1], j.mul_add(sr[1], base[1]));
-                ins[c] = (u >= -SLICE_EPS) & (u <= tu) & (v >= -SLICE_EPS) & (v <= tv);
-                // `tap`: clamp onto the slice, lower index, weight.
-                let uc = u.clamp(0.0, topu);
-                let vc = v.clamp(0.0, topv);
-                let iu = uc.floor().min(maxu);
-                let iv = vc.floor().min(maxv);
-                fus[c] = (uc - iu) as f32;
-                fvs[c] = (vc - iv) as f32;
+                ins[c] = inside(u, nu) & inside(v, nv);
+                let (iu, fu) = tap(u, nu);
+                let (iv, fv) = tap(v, nv);
+                fus[c] = fu;
+                fvs[c] = fv;
                 us[c] = index_of(iu);
                 vs[c] = index_of(iv);
                 // Linear and brick indices in f64 (exact: integers below
@@ -443,7 +436,7 @@ impl<'a> ObliqueJob<'a> {
         let (iu, iv) = (s.u[r] as usize, s.v[r] as usize);
         let (u0, v0, gw, _) = s.gbox;
         let m = o.plane(s.k);
-        let mut tap = |u: usize, v: usize| -> [f32; 3] {
+        let mut at = |u: usize, v: usize| -> [f32; 3] {
             let c = (v - v0) * gw + (u - u0);
             if !s.gdone[c] {
                 let mut p = [0usize; 3];
@@ -457,7 +450,7 @@ impl<'a> ObliqueJob<'a> {
             s.gcache[c]
         };
         let (iu1, iv1) = ((iu + 1).min(nu - 1), (iv + 1).min(nv - 1));
-        let (g00, g10, g01, g11) = (tap(iu, iv), tap(iu1, iv), tap(iu, iv1), tap(iu1, iv1));
+        let (g00, g10, g01, g11) = (at(iu, iv), at(iu1, iv), at(iu, iv1), at(iu1, iv1));
         let (fu, fv) = (s.fu[r], s.fv[r]);
         for a in 0..3 {
             s.grad[a][r] = bilinear(g00[a], g10[a], g01[a], g11[a], fu, fv);

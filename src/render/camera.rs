@@ -195,20 +195,20 @@ pub fn crossing(base: [f64; 2], step_col: [f64; 2], step_row: [f64; 2], i: f64, 
 
 /// True when a crossing coordinate lies on a slice of `n` points, up to
 /// [`SLICE_EPS`] (SPEC 7).
-#[inline]
+#[inline(always)]
 pub fn inside(x: f64, n: usize) -> bool {
     x >= -SLICE_EPS && x <= (n - 1) as f64 + SLICE_EPS
 }
 
-/// The lower lattice index and the (float32) weight of a clamped
-/// coordinate on an axis of `n ≥ 1` points: `x = i0 + f`, `i0 ≤ n - 2` (so
-/// `i0 + 1` exists) where `n ≥ 2`.
-#[inline]
-pub fn tap(x: f64, n: usize) -> (usize, f32) {
-    let hi = (n - 1) as f64;
-    let x = x.clamp(0.0, hi);
-    let i0 = (x.floor() as usize).min(n.saturating_sub(2));
-    (i0, (x - i0 as f64) as f32)
+/// The lower lattice index (an integer-valued f64, so loops over rays
+/// vectorise) and the float32 weight of a clamped coordinate on an axis of
+/// `n ≥ 1` points: `x = i0 + f`, `i0 ≤ n - 2` (so `i0 + 1` exists) where
+/// `n ≥ 2`. `glsl/lib/camera.glsl` mirrors it.
+#[inline(always)]
+pub fn tap(x: f64, n: usize) -> (f64, f32) {
+    let x = x.clamp(0.0, (n - 1) as f64);
+    let i0 = x.floor().min(n.saturating_sub(2) as f64);
+    (i0, (x - i0) as f32)
 }
 
 /// Bilinear interpolation of four lattice values with weights `(fu, fv)`
