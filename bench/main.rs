@@ -213,24 +213,32 @@ fn check(vol: &Volume, tf: &TransferFunction, p: &RenderParams, frame: &Frame, c
             let (my0, my1) = (by0.saturating_sub(1), (by1 + 1).min(y));
             let sub = crop_volume(vol, mx0, mx1, my0, my1);
             let img: Image = render_f64(&sub, tf, &rp).expect("reference renders");
-            let (mut mx, mut sum) = (0.0f64, 0.0f64);
-            for r in by0..by1 {
-                for c in cx0..cx0 + cw {
-                    let a = frame.image.pixels[r * frame.image.width + c];
-                    let b = img.pixels[(r - my0) * img.width + (c - mx0)];
-                    for k in 0..4 {
-                        let d = (a[k] as f64 - b[k] as f64).abs();
-                        mx = mx.max(d);
-                        sum += d;
-                    }
-                }
-            }
-            (mx, sum)
+            diff_stats(
+                (by0..by1).flat_map(|r| {
+                    (cx0..cx0 + cw).map(move |c| (r * frame.image.width + c, (r - my0) * img.width + (c - mx0)))
+                }),
+                &frame.image.pixels,
+                &img.pixels,
+            )
         })
         .collect();
     let mx = errs.iter().map(|e| e.0).fold(0.0, f64::max);
     let mean = errs.iter().map(|e| e.1).sum::<f64>() / (4 * cw * ch) as f64;
     (mx, mean, cw * ch, t0.elapsed().as_secs_f64())
+}
+
+/// Largest and summed absolute channel difference over index pairs of two
+/// images.
+fn diff_stats(pairs: impl Iterator<Item = (usize, usize)>, a: &[[f32; 4]], b: &[[f32; 4]]) -> (f64, f64) {
+    let (mut mx, mut sum) = (0.0f64, 0.0f64);
+    for (i, j) in pairs {
+        for k in 0..4 {
+            let d = (a[i][k] as f64 - b[j][k] as f64).abs();
+            mx = mx.max(d);
+            sum += d;
+        }
+    }
+    (mx, sum)
 }
 
 /// [`check`] for any view: the f64 reference on the central `crop`×`crop`
@@ -255,19 +263,11 @@ fn check_region(
             let mut rp = p.clone();
             rp.region = Some(ocray::render::Region { x: cx0, y: by0, width: cw, height: bh });
             let img = render_f64_region(vol, tf, &rp).expect("reference renders");
-            let (mut mx, mut sum) = (0.0f64, 0.0f64);
-            for r in 0..bh {
-                for c in 0..cw {
-                    let a = frame.image.pixels[(by0 + r) * frame.image.width + cx0 + c];
-                    let b = img.pixels[r * cw + c];
-                    for k in 0..4 {
-                        let d = (a[k] as f64 - b[k] as f64).abs();
-                        mx = mx.max(d);
-                        sum += d;
-                    }
-                }
-            }
-            (mx, sum)
+            diff_stats(
+                (0..bh).flat_map(|r| (0..cw).map(move |c| ((by0 + r) * frame.image.width + cx0 + c, r * cw + c))),
+                &frame.image.pixels,
+                &img.pixels,
+            )
         })
         .collect();
     let mx = errs.iter().map(|e| e.0).fold(0.0, f64::max);
