@@ -1,32 +1,50 @@
 #!/usr/bin/env bash
 # Runs every fuzz target (fuzz/, cargo-fuzz + libFuzzer on the nightly
-# toolchain) for SECONDS each (default 60), seeded from the headers of
-# ../shared/data, 512 MiB RSS limit, 1 s per input. CI does not run it.
-#   scripts/fuzz.sh [SECONDS]
-# Needs `cargo install cargo-fuzz` once. Corpora and crashes stay in
-# fuzz/corpus and fuzz/artifacts (ignored by git).
+# toolchain) until RUNS executions (default 1000000) or SECONDS (default
+# 60) have passed, whichever comes first; seeded from the headers of
+# ../shared/data; 512 MiB RSS limit, 1 s per input. Prints one table row
+# per target: executions, seconds, edge coverage (libFuzzer's `cov`),
+# features, corpus size, crashes. CI does not run it.
+#   scripts/fuzz.sh [SECONDS] [RUNS]        TARGETS="nrrd dicom" to pick
+# Needs `cargo install cargo-fuzz` once. Corpora, crashes and the full
+# logs stay in fuzz/corpus, fuzz/artifacts and fuzz/logs (ignored by git).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SECONDS_EACH=${1:-60}
+RUNS=${2:-1000000}
 SHARED=${SHARED:-../shared}
+TARGETS=${TARGETS:-raw nrrd nifti dicom tf conformance}
 command -v cargo-fuzz >/dev/null || { echo "fuzz.sh: cargo install cargo-fuzz first" >&2; exit 2; }
-mkdir -p fuzz/corpus/volume fuzz/corpus/tf fuzz/corpus/conformance
-# Seeds: the first KiB of each data file (headers), prefixed with the byte
-# the volume target uses to pick the format; TFs and suites whole.
+for t in raw nrrd nifti dicom tf conformance; do mkdir -p "fuzz/corpus/$t"; done
+mkdir -p fuzz/logs
+# Seeds: the first KiB of each data file (headers), whole conformance
+# volumes, TFs and suites. raw and nifti take a leading byte that picks
+# the file name.
+seed() { # target name prefix-byte file
+  { [ -n "$3" ] && printf "$3"; head -c 4096 "$4"; } > "fuzz/corpus/$1/seed-$2"
+}
 i=0
-for f in "$SHARED"/data/*.nrrd "$SHARED"/data/*.nii* "$SHARED"/data/mr_t1_sag_dicom/* "$SHARED"/conformance/volumes/*.raw; do
-  [ -f "$f" ] || continue
-  case "$f" in
-    *.nrrd) p='\x02' ;; *.nii) p='\x03' ;; *.nii.gz) p='\x04' ;; *.raw) p='\x00' ;; *) p='\x05' ;;
-  esac
-  { printf "$p"; head -c 1024 "$f"; } > "fuzz/corpus/volume/seed$i"
-  i=$((i + 1))
-done
+for f in "$SHARED"/data/*.nrrd; do [ -f "$f" ] && seed nrrd $((i++)) "" "$f"; done
+for f in "$SHARED"/data/*.nii; do [ -f "$f" ] && seed nifti $((i++)) '\x00' "$f"; done
+for f in "$SHARED"/data/*.nii.gz; do [ -f "$f" ] && seed nifti $((i++)) '\x01' "$f"; done
+for f in "$SHARED"/data/mr_t1_sag_dicom/*; do [ -f "$f" ] && seed dicom $((i++)) "" "$f"; done
+for f in "$SHARED"/conformance/volumes/*.raw; do [ -f "$f" ] && seed raw $((i++)) '\x00' "$f"; done
 cp "$SHARED"/conformance/tfs/*.json "$SHARED"/peers/tfs/*.json fuzz/corpus/tf/ 2>/dev/null || true
 cp "$SHARED"/conformance/cases.json fuzz/corpus/conformance/axis.json
 cp "$SHARED"/conformance/oblique/cases.json fuzz/corpus/conformance/oblique.json
-for t in volume tf conformance; do
-  echo "fuzz.sh: $t for ${SECONDS_EACH}s" >&2
-  cargo +nightly fuzz run "$t" "fuzz/corpus/$t" -- -max_total_time="$SECONDS_EACH" -rss_limit_mb=512 -timeout=1 \
-    2>&1 | grep -E "^#[0-9]+.*(DONE|pulse)|Done|ERROR|SUMMARY|panicked" | tail -3
+printf '| target | executions | seconds | cov | ft | corpus | crashes |\n|---|---:|---:|---:|---:|---:|---:|\n'
+for t in $TARGETS; do
+  log="fuzz/logs/$t.log"
+  start=$(date +%s)
+  status=0
+  cargo +nightly fuzz run "$t" "fuzz/corpus/$t" -- -runs="$RUNS" -max_total_time="$SECONDS_EACH" \
+    -rss_limit_mb=512 -timeout=1 -print_final_stats=1 >"$log" 2>&1 || status=$?
+  secs=$(( $(date +%s) - start ))
+  last=$(grep -E '^#[0-9]+' "$log" | tail -1)
+  execs=$(grep -oE 'stat::number_of_executed_units: *[0-9]+' "$log" | grep -oE '[0-9]+$' || echo "?")
+  cov=$(echo "$last" | grep -oE 'cov: [0-9]+' | grep -oE '[0-9]+' || echo "?")
+  ft=$(echo "$last" | grep -oE 'ft: [0-9]+' | grep -oE '[0-9]+' || echo "?")
+  corp=$(echo "$last" | grep -oE 'corp: [0-9]+' | grep -oE '[0-9]+' || echo "?")
+  crashes=$([ "$status" -eq 0 ] && echo 0 || echo "exit $status, see $log")
+  echo "| $t | ${execs:-?} | $secs | ${cov:-?} | ${ft:-?} | ${corp:-?} | $crashes |"
 done
