@@ -31,37 +31,53 @@ pub enum BackendError {
 /// The largest `--gpu-memory` in MiB (shifting more would wrap).
 pub const MAX_GPU_MEMORY_MIB: u64 = u64::MAX >> 20;
 
+/// Every backend name `--backend` takes.
+pub const BACKENDS: [&str; 3] = ["cpu", "vulkan", "reference"];
+
+/// The Vulkan mode and memory budget (bytes) the options ask for.
+fn gpu_settings(gpu: &GpuOptions) -> Result<(GpuMode, Option<u64>), BackendError> {
+    let mode = match gpu.mode.as_deref() {
+        None => GpuMode::Auto,
+        Some("fused") => GpuMode::Fused,
+        Some("slices") => GpuMode::Slices,
+        Some(other) => return Err(BackendError::Input(format!("unknown --gpu-mode '{other}': use fused or slices"))),
+    };
+    let budget = match gpu.memory_mib {
+        Some(0) => return Err(BackendError::Input("--gpu-memory must be at least 1 MiB".into())),
+        Some(m) if m > MAX_GPU_MEMORY_MIB => {
+            return Err(BackendError::Input(format!(
+                "--gpu-memory {m} MiB is too large (at most {MAX_GPU_MEMORY_MIB})"
+            )))
+        }
+        Some(m) => Some(m << 20),
+        None => None,
+    };
+    Ok((mode, budget))
+}
+
+/// Checks a backend name and its options without opening any device (a
+/// batch checks every job so before it renders).
+pub fn check_backend(name: &str, gpu: &GpuOptions) -> Result<(), BackendError> {
+    if !BACKENDS.contains(&name) {
+        return Err(BackendError::Input(format!("unknown backend '{name}': use cpu, vulkan or reference")));
+    }
+    gpu_settings(gpu).map(|_| ())
+}
+
 /// The backend called `name`: `cpu`, `vulkan` or `reference` (the f64
 /// evaluation, slow).
 pub fn make_backend(name: &str, gpu: &GpuOptions) -> Result<Box<dyn Backend>, BackendError> {
+    check_backend(name, gpu)?;
     match name {
         "cpu" => Ok(Box::new(crate::cpu::CpuBackend::new())),
         "reference" => Ok(Box::new(crate::reference::ReferenceBackend)),
-        "vulkan" => {
-            let mode = match gpu.mode.as_deref() {
-                None => GpuMode::Auto,
-                Some("fused") => GpuMode::Fused,
-                Some("slices") => GpuMode::Slices,
-                Some(other) => {
-                    return Err(BackendError::Input(format!("unknown --gpu-mode '{other}': use fused or slices")))
-                }
-            };
-            let budget = match gpu.memory_mib {
-                Some(0) => return Err(BackendError::Input("--gpu-memory must be at least 1 MiB".into())),
-                Some(m) if m > MAX_GPU_MEMORY_MIB => {
-                    return Err(BackendError::Input(format!(
-                        "--gpu-memory {m} MiB is too large (at most {MAX_GPU_MEMORY_MIB})"
-                    )))
-                }
-                Some(m) => Some(m << 20),
-                None => None,
-            };
+        _ => {
+            let (mode, budget) = gpu_settings(gpu)?;
             let choice = gpu.device.as_deref().map(DeviceChoice::parse).unwrap_or_default();
             let mut b = VulkanBackend::new(&choice, gpu.validate)?;
             b.set_mode(mode);
             b.set_memory_budget(budget);
             Ok(Box::new(b))
         }
-        other => Err(BackendError::Input(format!("unknown backend '{other}': use cpu, vulkan or reference"))),
     }
 }

@@ -77,28 +77,72 @@ fn check_size(path: &Path, img: &Image) -> Result<(), ImageIoError> {
     Ok(())
 }
 
-/// Writes an 8-bit PNG: RGB `I + T·background` (`rgba == false`), or RGBA
-/// with straight colour `I / (1 - T)` and alpha `1 - T` (SPEC 8), each
-/// channel quantised by [`quantize`].
-pub fn write_png(path: &Path, img: &Image, background: [f32; 3], rgba: bool) -> Result<(), ImageIoError> {
+/// The 8-bit bytes a PNG of `img` holds: RGB `I + T·background` (`rgba ==
+/// false`), or RGBA with straight colour `I / (1 - T)` and alpha `1 - T`
+/// (SPEC 8), each channel quantised by [`quantize`]; and the channel count.
+pub fn png_bytes(img: &Image, background: [f32; 3], rgba: bool) -> (Vec<u8>, usize) {
+    let (pixels, channels) = if rgba { (img.straight(), 4) } else { (img.over_background(background), 3) };
+    (pixels.iter().flat_map(|p| p[..channels].iter().map(|&c| quantize(c))).collect(), channels)
+}
+
+/// The image's size as a PNG's, or an error naming `path`.
+fn png_size(path: &Path, img: &Image) -> Result<(u32, u32), ImageIoError> {
     check_size(path, img)?;
-    let bad = |problem: String| ImageIoError::BadImage { path: path.to_path_buf(), problem };
-    let (w, h) = match (u32::try_from(img.width), u32::try_from(img.height)) {
-        (Ok(w), Ok(h)) if w > 0 && h > 0 => (w, h),
-        _ => return Err(bad(format!("a PNG cannot be {} × {} pixels", img.width, img.height))),
-    };
-    let (pixels, channels, colour) = if rgba {
-        (img.straight(), 4, image::ExtendedColorType::Rgba8)
-    } else {
-        (img.over_background(background), 3, image::ExtendedColorType::Rgb8)
-    };
-    let bytes: Vec<u8> = pixels.iter().flat_map(|p| p[..channels].iter().map(|&c| quantize(c))).collect();
+    match (u32::try_from(img.width), u32::try_from(img.height)) {
+        (Ok(w), Ok(h)) if w > 0 && h > 0 => Ok((w, h)),
+        _ => Err(ImageIoError::BadImage {
+            path: path.to_path_buf(),
+            problem: format!("a PNG cannot be {} × {} pixels", img.width, img.height),
+        }),
+    }
+}
+
+/// Writes an 8-bit PNG of [`png_bytes`].
+pub fn write_png(path: &Path, img: &Image, background: [f32; 3], rgba: bool) -> Result<(), ImageIoError> {
+    let (w, h) = png_size(path, img)?;
+    let (bytes, channels) = png_bytes(img, background, rgba);
+    let colour = if channels == 4 { image::ExtendedColorType::Rgba8 } else { image::ExtendedColorType::Rgb8 };
     let file = std::fs::File::create(path).map_err(|source| ImageIoError::Io { path: path.to_path_buf(), source })?;
     let mut out = std::io::BufWriter::new(file);
     let encoder = image::codecs::png::PngEncoder::new(&mut out);
     image::ImageEncoder::write_image(encoder, &bytes, w, h, colour)
         .map_err(|source| ImageIoError::Png { path: path.to_path_buf(), source })?;
     out.flush().map_err(|source| ImageIoError::Io { path: path.to_path_buf(), source })
+}
+
+/// Writes an animated PNG (APNG) of `frames`, each the [`png_bytes`] of a
+/// `width × height` image (RGBA where `rgba`), shown `delay_ms`
+/// milliseconds, looping forever: each frame decodes to exactly the pixels
+/// [`write_png`] writes for its image.
+pub fn write_apng(
+    path: &Path,
+    (width, height): (usize, usize),
+    rgba: bool,
+    frames: &[Vec<u8>],
+    delay_ms: u16,
+) -> Result<(), ImageIoError> {
+    let bad = |problem: String| ImageIoError::BadImage { path: path.to_path_buf(), problem };
+    let (w, h) = match (u32::try_from(width), u32::try_from(height)) {
+        (Ok(w), Ok(h)) if w > 0 && h > 0 => (w, h),
+        _ => return Err(bad(format!("a PNG cannot be {width} × {height} pixels"))),
+    };
+    let frame_bytes = width * height * if rgba { 4 } else { 3 };
+    if frames.is_empty() || frames.iter().any(|f| f.len() != frame_bytes) {
+        return Err(bad("an animation needs one or more frames, all of one size".into()));
+    }
+    let count = u32::try_from(frames.len()).map_err(|_| bad("too many frames".into()))?;
+    let png_err = |e: png::EncodingError| bad(format!("cannot write APNG: {e}"));
+    let file = std::fs::File::create(path).map_err(|source| ImageIoError::Io { path: path.to_path_buf(), source })?;
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w, h);
+    enc.set_color(if rgba { png::ColorType::Rgba } else { png::ColorType::Rgb });
+    enc.set_depth(png::BitDepth::Eight);
+    enc.set_animated(count, 0).map_err(png_err)?;
+    enc.set_frame_delay(delay_ms, 1000).map_err(png_err)?;
+    let mut writer = enc.write_header().map_err(png_err)?;
+    for f in frames {
+        writer.write_image_data(f).map_err(png_err)?;
+    }
+    writer.finish().map_err(png_err)
 }
 
 /// The `.npy` header (magic, version 1.0, length, dict padded with spaces

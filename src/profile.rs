@@ -70,8 +70,12 @@ impl Profile {
 
     /// Chrome trace-event JSON: complete (`"ph": "X"`) events in microseconds.
     pub fn to_trace(&self) -> serde_json::Value {
-        let events: Vec<_> = self
-            .events
+        json!({"traceEvents": self.trace_events(1, 0.0), "displayTimeUnit": "ns", "otherData": {"device": self.device}})
+    }
+
+    /// Trace events of this frame on track `tid`, `offset_us` later.
+    fn trace_events(&self, tid: usize, offset_us: f64) -> Vec<serde_json::Value> {
+        self.events
             .iter()
             .map(|e| {
                 let name = match e.cell {
@@ -79,13 +83,12 @@ impl Profile {
                     None => e.stage.clone(),
                 };
                 json!({
-                    "name": name, "cat": e.stage, "ph": "X", "pid": 1, "tid": 1,
-                    "ts": e.start_ns / 1000.0, "dur": e.duration_ns / 1000.0,
+                    "name": name, "cat": e.stage, "ph": "X", "pid": 1, "tid": tid,
+                    "ts": offset_us + e.start_ns / 1000.0, "dur": e.duration_ns / 1000.0,
                     "args": {"cell": e.cell}
                 })
             })
-            .collect();
-        json!({"traceEvents": events, "displayTimeUnit": "ns", "otherData": {"device": self.device}})
+            .collect()
     }
 
     /// Writes [`Profile::to_json`] to `path`.
@@ -97,4 +100,34 @@ impl Profile {
     pub fn write_trace(&self, path: &Path) -> std::io::Result<()> {
         std::fs::write(path, self.to_trace().to_string())
     }
+}
+
+/// The profiles of many frames (a batch's jobs, a turntable's frames):
+/// `(index, seconds from the start of the run, profile)` each, as
+/// `{"jobs": [{"index", "start_s", ...Profile::to_json}]}`.
+pub fn jobs_json(frames: &[(usize, f64, &Profile)]) -> serde_json::Value {
+    let jobs: Vec<_> = frames
+        .iter()
+        .map(|(i, t, p)| {
+            let mut v = p.to_json();
+            v["index"] = json!(i);
+            v["start_s"] = json!(t);
+            v
+        })
+        .collect();
+    json!({ "jobs": jobs })
+}
+
+/// One Chrome trace of many frames: a track (thread) per job, named
+/// `job N`, each frame's events placed at its start in the run.
+pub fn jobs_trace(frames: &[(usize, f64, &Profile)]) -> serde_json::Value {
+    let mut events = vec![];
+    for (i, t, p) in frames {
+        events.push(
+            json!({"name": "thread_name", "ph": "M", "pid": 1, "tid": i + 1, "args": {"name": format!("job {i}")}}),
+        );
+        events.extend(p.trace_events(i + 1, t * 1e6));
+    }
+    let device = frames.first().map(|f| f.2.device.clone()).unwrap_or_default();
+    json!({"traceEvents": events, "displayTimeUnit": "ns", "otherData": {"device": device}})
 }

@@ -334,15 +334,21 @@ pub fn render_failure(e: ocray::render::RenderError) -> CliError {
     }
 }
 
+impl GpuArgs {
+    /// The library's Vulkan options.
+    pub fn options(&self) -> ocray::backends::GpuOptions {
+        ocray::backends::GpuOptions {
+            device: self.device.clone(),
+            mode: self.gpu_mode.clone(),
+            memory_mib: self.gpu_memory,
+            validate: self.validate,
+        }
+    }
+}
+
 /// A backend by name.
 pub fn make_backend(name: &str, gpu: &GpuArgs) -> CliResult<Box<dyn ocray::render::Backend>> {
-    let opts = ocray::backends::GpuOptions {
-        device: gpu.device.clone(),
-        mode: gpu.gpu_mode.clone(),
-        memory_mib: gpu.gpu_memory,
-        validate: gpu.validate,
-    };
-    ocray::backends::make_backend(name, &opts).map_err(|e| match e {
+    ocray::backends::make_backend(name, &gpu.options()).map_err(|e| match e {
         ocray::backends::BackendError::Gpu(g @ ocray::gpu::GpuError::Call { .. }) => CliError::Internal(g.to_string()),
         other => CliError::input(other),
     })

@@ -11,6 +11,8 @@ use clap::Args;
 use ocray::correction::Correction;
 use ocray::image::Image;
 use ocray::image_io::quantize;
+use ocray::render::{Backend, RenderParams};
+use ocray::volume::Volume;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -52,29 +54,142 @@ const STRIP: [u8; 3] = [32, 32, 32];
 /// Label colour.
 const TEXT: [u8; 3] = [255, 255, 255];
 
+/// A composed comparison panel and what went into it.
+pub struct Panel {
+    /// RGB8 pixels, `width × height`.
+    pub rgb: Vec<u8>,
+    /// Panel width in pixels.
+    pub width: usize,
+    /// Panel height in pixels.
+    pub height: usize,
+    /// Per mode: the render's seconds and its mean alpha.
+    pub renders: Vec<(Correction, f64, f64)>,
+    /// Largest |classic - ctf| over RGB.
+    pub max_diff: f32,
+    /// The factor the difference panel is scaled by.
+    pub scale: f32,
+    /// Samples over the three renders.
+    pub samples: u64,
+}
+
+impl CompareArgs {
+    /// Checks what needs no file: options, the output name; returns the
+    /// parameters (N default 5).
+    pub fn plan(&self) -> CliResult<RenderParams> {
+        if self.opts.correction.is_some() {
+            return Err(CliError::input("compare renders none, classic and ctf itself: drop --correction"));
+        }
+        let ext = self.output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        if ext.as_deref() != Some("png") {
+            return Err(CliError::input(format!(
+                "{}: compare writes a PNG: use a .png output name",
+                self.output.display()
+            )));
+        }
+        if let Some(k) = self.scale {
+            if !(k.is_finite() && k > 0.0) {
+                return Err(CliError::input(format!("--scale must be a positive number, got {k}")));
+            }
+        }
+        self.opts.params(5, Correction::None)
+    }
+
+    /// The files this comparison reads.
+    pub fn inputs(&self) -> Vec<&Path> {
+        std::iter::once(self.volume.as_path()).chain(self.opts.tf.iter().map(|p| p.as_path())).collect()
+    }
+
+    /// Renders the three modes of `vol` with `backend` and composes the
+    /// panel; returns it with the TF warnings.
+    pub fn panel(
+        &self,
+        params: &RenderParams,
+        vol: &Volume,
+        backend: &mut dyn Backend,
+    ) -> CliResult<(Panel, Vec<String>)> {
+        let mut params = params.clone();
+        let (tf, warnings) = self.opts.transfer_function(vol, &params, "grey-ramp")?;
+        let mut images: Vec<Image> = Vec::with_capacity(MODES.len());
+        let mut renders = vec![];
+        let mut samples = 0;
+        for (mode, _) in MODES {
+            params.correction = mode;
+            let frame = backend.render(vol, &tf, &params).map_err(render_failure)?;
+            let img = frame.image;
+            let mean_alpha = if img.pixels.is_empty() {
+                0.0
+            } else {
+                img.pixels.iter().map(|p| f64::from(p[3])).sum::<f64>() / img.pixels.len() as f64
+            };
+            renders.push((mode, frame.stats.seconds, mean_alpha));
+            samples += frame.stats.samples;
+            images.push(img);
+        }
+        let [none, classic, ctf] = match <[Image; 3]>::try_from(images) {
+            Ok(v) => v,
+            Err(_) => return Err(CliError::Internal("expected three renders".into())),
+        };
+        let (w, h) = (none.width, none.height);
+        if [&classic, &ctf].iter().any(|i| i.width != w || i.height != h) || w == 0 || h == 0 {
+            return Err(CliError::Internal(format!("the three renders differ in size or are empty ({w}x{h})")));
+        }
+        let bg = params.background;
+        let [none_c, classic_c, ctf_c] = [&none, &classic, &ctf].map(|i| i.over_background(bg));
+        // Per pixel the largest channel difference: the one a viewer sees.
+        let diff: Vec<f32> = classic_c
+            .iter()
+            .zip(&ctf_c)
+            .map(|(p, q)| (0..3).map(|c| (p[c] - q[c]).abs()).fold(0.0f32, f32::max))
+            .collect();
+        let max_diff = diff.iter().copied().fold(0.0f32, f32::max);
+        let scale = match self.scale {
+            Some(k) => k,
+            // Capped so a subnormal difference cannot give an infinite factor.
+            None if max_diff > 0.0 => (1.0 / max_diff).min(1e30),
+            None => 1.0,
+        };
+        let to_rgb = |px: &[[f32; 4]]| -> Vec<[u8; 3]> {
+            px.iter().map(|p| [quantize(p[0]), quantize(p[1]), quantize(p[2])]).collect()
+        };
+        let diff_rgb: Vec<[u8; 3]> = diff
+            .iter()
+            .map(|&v| {
+                let g = quantize(v * scale);
+                [g, g, g]
+            })
+            .collect();
+        let panels = [to_rgb(&none_c), to_rgb(&classic_c), to_rgb(&ctf_c), diff_rgb];
+        let labels = [
+            MODES[0].1.to_string(),
+            MODES[1].1.to_string(),
+            MODES[2].1.to_string(),
+            format!("|CLASSIC-CTF| x{}", scale_text(scale)),
+        ];
+        let (rgb, width, height) = compose(&panels, &labels, w, h)?;
+        Ok((Panel { rgb, width, height, renders, max_diff, scale, samples }, warnings))
+    }
+}
+
+/// Stages `panel` as output `index` of `files`.
+pub fn stage_panel(files: &mut Outputs, index: usize, panel: &Panel) -> CliResult<()> {
+    files.stage(index, |t| {
+        write_rgb_png(t, &panel.rgb, panel.width, panel.height).map_err(|e| match e {
+            CliError::Input(m) | CliError::Internal(m) => m,
+        })
+    })
+}
+
 /// Runs `ocray compare`.
 pub fn run(a: CompareArgs) -> CliResult<ExitCode> {
     // Check everything the user gave before the (slow) renders.
-    if a.opts.correction.is_some() {
-        return Err(CliError::input("compare renders none, classic and ctf itself: drop --correction"));
-    }
-    let ext = a.output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-    if ext.as_deref() != Some("png") {
-        return Err(CliError::input(format!("{}: compare writes a PNG: use a .png output name", a.output.display())));
-    }
-    if let Some(k) = a.scale {
-        if !(k.is_finite() && k > 0.0) {
-            return Err(CliError::input(format!("--scale must be a positive number, got {k}")));
-        }
-    }
-    let inputs: Vec<&Path> = std::iter::once(a.volume.as_path()).chain(a.opts.tf.iter().map(|p| p.as_path())).collect();
-    let mut files = Outputs::check(&[(a.output.clone(), Kind::Image)], &inputs)?;
+    let params = a.plan()?;
+    let mut files = Outputs::check(&[(a.output.clone(), Kind::Image)], &a.inputs())?;
     let vol = a.vol.load(&a.volume)?;
-    let mut params = a.opts.params(5, Correction::None)?;
-    let (tf, warnings) = a.opts.transfer_function(&vol, &params, "grey-ramp")?;
     let mut backend = a.opts.backend()?;
-
-    let mut images: Vec<Image> = Vec::with_capacity(MODES.len());
+    let (panel, warnings) = a.panel(&params, &vol, backend.as_mut())?;
+    stage_panel(&mut files, 0, &panel)?;
+    files.commit()?;
+    super::args::print_warnings(&warnings);
     let d = vol.dims();
     say!(
         "compare {} ({}x{}x{} {}), view {}, N={}, tf {}, shading {}",
@@ -88,71 +203,15 @@ pub fn run(a: CompareArgs) -> CliResult<ExitCode> {
         a.opts.tf_name("grey-ramp"),
         if params.shading { "on" } else { "off" },
     );
-    for (mode, _) in MODES {
-        params.correction = mode;
-        let frame = backend.render(&vol, &tf, &params).map_err(render_failure)?;
-        let img = frame.image;
-        let mean_alpha = if img.pixels.is_empty() {
-            0.0
-        } else {
-            img.pixels.iter().map(|p| f64::from(p[3])).sum::<f64>() / img.pixels.len() as f64
-        };
-        say!("  {:<8} render {:.4} s, mean alpha {:.4}", mode.name(), frame.stats.seconds, mean_alpha);
-        images.push(img);
+    for (mode, seconds, mean_alpha) in &panel.renders {
+        say!("  {:<8} render {:.4} s, mean alpha {:.4}", mode.name(), seconds, mean_alpha);
     }
-
-    let [none, classic, ctf] = match <[Image; 3]>::try_from(images) {
-        Ok(v) => v,
-        Err(_) => return Err(CliError::Internal("expected three renders".into())),
-    };
-    let (w, h) = (none.width, none.height);
-    if [&classic, &ctf].iter().any(|i| i.width != w || i.height != h) || w == 0 || h == 0 {
-        return Err(CliError::Internal(format!("the three renders differ in size or are empty ({w}x{h})")));
-    }
-    let bg = params.background;
-    let [none_c, classic_c, ctf_c] = [&none, &classic, &ctf].map(|i| i.over_background(bg));
-    // Per pixel the largest channel difference: the one a viewer sees.
-    let diff: Vec<f32> =
-        classic_c.iter().zip(&ctf_c).map(|(p, q)| (0..3).map(|c| (p[c] - q[c]).abs()).fold(0.0f32, f32::max)).collect();
-    let max_diff = diff.iter().copied().fold(0.0f32, f32::max);
-    say!("  max |classic - ctf| = {max_diff:.6} (colour over the background, max over RGB)");
-    let scale = match a.scale {
-        Some(k) => k,
-        // Capped so a subnormal difference cannot give an infinite factor.
-        None if max_diff > 0.0 => (1.0 / max_diff).min(1e30),
-        None => 1.0,
-    };
-    if max_diff == 0.0 {
+    say!("  max |classic - ctf| = {:.6} (colour over the background, max over RGB)", panel.max_diff);
+    if panel.max_diff == 0.0 {
         say!("  classic and ctf are identical (difference panel black)");
     }
-    say!("  difference panel scaled x{}", scale_text(scale));
-
-    let to_rgb = |px: &[[f32; 4]]| -> Vec<[u8; 3]> {
-        px.iter().map(|p| [quantize(p[0]), quantize(p[1]), quantize(p[2])]).collect()
-    };
-    let diff_rgb: Vec<[u8; 3]> = diff
-        .iter()
-        .map(|&v| {
-            let g = quantize(v * scale);
-            [g, g, g]
-        })
-        .collect();
-    let panels = [to_rgb(&none_c), to_rgb(&classic_c), to_rgb(&ctf_c), diff_rgb];
-    let labels = [
-        MODES[0].1.to_string(),
-        MODES[1].1.to_string(),
-        MODES[2].1.to_string(),
-        format!("|CLASSIC-CTF| x{}", scale_text(scale)),
-    ];
-    let (buf, cw, ch) = compose(&panels, &labels, w, h)?;
-    files.stage(0, |t| {
-        write_rgb_png(t, &buf, cw, ch).map_err(|e| match e {
-            CliError::Input(m) | CliError::Internal(m) => m,
-        })
-    })?;
-    files.commit()?;
-    super::args::print_warnings(&warnings);
-    say!("wrote {} ({cw}x{ch} px)", a.output.display());
+    say!("  difference panel scaled x{}", scale_text(panel.scale));
+    say!("wrote {} ({}x{} px)", a.output.display(), panel.width, panel.height);
     Ok(ExitCode::SUCCESS)
 }
 

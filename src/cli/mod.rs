@@ -24,12 +24,16 @@ macro_rules! complain {
 }
 
 mod args;
+mod batch;
 mod compare;
 mod conformance;
 mod font;
 mod info;
+mod manifest;
 mod outputs;
+mod progress;
 mod render;
+mod turntable;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -76,6 +80,14 @@ pub fn one_line(msg: &str) -> String {
     out
 }
 
+/// A clap error as one line: its first line, without clap's own "error: "
+/// prefix and the usage block.
+pub fn clap_line(e: &clap::Error) -> String {
+    let text = e.render().to_string();
+    let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("invalid arguments");
+    first.trim_start_matches("error: ").to_string()
+}
+
 const EXAMPLES: &str = "\
 Examples:
   ocray render                                   # the paper's Figure 1 phantom -> ocray.png
@@ -104,6 +116,10 @@ enum Command {
     Info(info::InfoArgs),
     /// The paper's Figures 5 and 7 in one picture: none, classic, CTF and |classic - CTF|.
     Compare(Box<compare::CompareArgs>),
+    /// Render many images in one process from a JSON manifest (see `batch --help`).
+    Batch(batch::BatchArgs),
+    /// Render K views around an axis: frame_0000.png ... and an animated PNG.
+    Turntable(Box<turntable::TurntableArgs>),
     /// Run the conformance suite and print PASS/FAIL per case.
     Conformance(conformance::ConformanceArgs),
     /// List the built-in transfer-function presets.
@@ -125,15 +141,11 @@ pub fn main() -> ExitCode {
             if matches!(e.kind(), ErrorKind::MissingSubcommand | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand) {
                 complain!(
                     "error",
-                    "a command is needed: render, info, compare, conformance, presets or devices (see --help)"
+                    "a command is needed: render, batch, turntable, info, compare, conformance, presets or devices (see --help)"
                 );
                 return ExitCode::from(2);
             }
-            // One line, like every other error: clap's first line, without
-            // its own "error: " prefix and the usage block.
-            let text = e.render().to_string();
-            let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("invalid arguments");
-            complain!("error", "{} (see --help)", first.trim_start_matches("error: "));
+            complain!("error", "{} (see --help)", clap_line(&e));
             return ExitCode::from(2);
         }
     };
@@ -141,6 +153,8 @@ pub fn main() -> ExitCode {
         Command::Render(a) => render::run(*a),
         Command::Info(a) => info::run(a),
         Command::Compare(a) => compare::run(*a),
+        Command::Batch(a) => batch::run(a),
+        Command::Turntable(a) => turntable::run(*a),
         Command::Conformance(a) => conformance::run(a),
         Command::Devices => list_devices(),
         Command::Presets => {

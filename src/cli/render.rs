@@ -6,7 +6,9 @@ use super::{CliError, CliResult};
 use clap::Args;
 use ocray::correction::Correction;
 use ocray::image_io::write_image;
-use std::path::PathBuf;
+use ocray::render::{Backend, Frame, RenderParams};
+use ocray::volume::Volume;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// Arguments of `ocray render`.
@@ -35,54 +37,89 @@ pub struct RenderArgs {
     pub trace: Option<PathBuf>,
 }
 
-/// Runs `ocray render`.
-pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
-    // The default scene is the paper's Figure 1 at N = 5 with CTF.
-    let (vol, default_n, default_tf, name) = match &a.volume {
-        Some(p) => (a.vol.load(p)?, 1, "grey-ramp", p.display().to_string()),
-        None => (default_scene(), 5, "phantom", "built-in Figure 1 phantom (256^3)".to_string()),
-    };
-    let params = a.opts.params(default_n, Correction::Ctf)?;
-    let (tf, warnings) = a.opts.transfer_function(&vol, &params, default_tf)?;
-    if (a.profile.is_some() || a.trace.is_some()) && a.opts.backend != "vulkan" {
-        return Err(CliError::input("--profile and --trace need a GPU backend (--backend vulkan)"));
-    }
-    let outputs = if a.outputs.is_empty() { vec![PathBuf::from("ocray.png")] } else { a.outputs.clone() };
-    // Every output checked before anything renders; written all or none.
-    let mut planned: Vec<(PathBuf, Kind)> = outputs.iter().map(|o| (o.clone(), Kind::Image)).collect();
-    planned.extend(a.profile.iter().chain(a.trace.iter()).map(|p| (p.clone(), Kind::Json)));
-    let inputs: Vec<&std::path::Path> = a.volume.iter().chain(a.opts.tf.iter()).map(|p| p.as_path()).collect();
-    let mut files = Outputs::check(&planned, &inputs)?;
-    let mut backend = a.opts.backend()?;
-    let frame = backend.render(&vol, &tf, &params).map_err(render_failure)?;
-    for i in 0..outputs.len() {
-        files.stage(i, |t| write_image(t, &frame.image, params.background, a.rgba))?;
-    }
-    if let Some(prof) = &frame.profile {
-        let mut i = outputs.len();
-        if a.profile.is_some() {
-            files.stage(i, |t| prof.write_json(t))?;
-            i += 1;
+/// What `ocray render` checked before loading anything: the parameters,
+/// the output files in order (images, then the profile, then the trace).
+pub struct Plan {
+    /// The parameters (N defaults to 5 for the built-in scene, else 1).
+    pub params: RenderParams,
+    /// Image outputs (default `ocray.png`).
+    pub images: Vec<PathBuf>,
+    /// Every output with its kind: the images, `--profile`, `--trace`.
+    pub planned: Vec<(PathBuf, Kind)>,
+    /// The default TF preset.
+    pub default_tf: &'static str,
+}
+
+impl RenderArgs {
+    /// Checks the options that need no file: parameters, output names.
+    pub fn plan(&self) -> CliResult<Plan> {
+        let (default_n, default_tf) = if self.volume.is_some() { (1, "grey-ramp") } else { (5, "phantom") };
+        let params = self.opts.params(default_n, Correction::Ctf)?;
+        if (self.profile.is_some() || self.trace.is_some()) && self.opts.backend != "vulkan" {
+            return Err(CliError::input("--profile and --trace need a GPU backend (--backend vulkan)"));
         }
-        if a.trace.is_some() {
-            files.stage(i, |t| prof.write_trace(t))?;
-        }
+        let images = if self.outputs.is_empty() { vec![PathBuf::from("ocray.png")] } else { self.outputs.clone() };
+        let mut planned: Vec<(PathBuf, Kind)> = images.iter().map(|o| (o.clone(), Kind::Image)).collect();
+        planned.extend(self.profile.iter().chain(self.trace.iter()).map(|p| (p.clone(), Kind::Json)));
+        Ok(Plan { params, images, planned, default_tf })
     }
-    files.commit()?;
-    print_warnings(&warnings);
-    let s = &frame.stats;
-    let (lo, hi) = params.lo_hi(&vol);
-    if a.json {
-        let d = vol.dims();
-        let summary = serde_json::json!({
+
+    /// The files this render reads (never to be overwritten).
+    pub fn inputs(&self) -> Vec<&Path> {
+        self.volume.iter().chain(self.opts.tf.iter()).map(|p| p.as_path()).collect()
+    }
+
+    /// The volume (or the built-in scene) and its name for summaries.
+    pub fn load(&self) -> CliResult<(Volume, String)> {
+        Ok(match &self.volume {
+            Some(p) => (self.vol.load(p)?, p.display().to_string()),
+            None => (default_scene(), "built-in Figure 1 phantom (256^3)".to_string()),
+        })
+    }
+
+    /// Renders `vol` with `backend` and stages every planned output into
+    /// `files` (committed by the caller); returns the frame and the TF
+    /// warnings.
+    pub fn render_into(
+        &self,
+        plan: &Plan,
+        vol: &Volume,
+        backend: &mut dyn Backend,
+        files: &mut Outputs,
+    ) -> CliResult<(Frame, Vec<String>)> {
+        let params = &plan.params;
+        let (tf, warnings) = self.opts.transfer_function(vol, params, plan.default_tf)?;
+        let frame = backend.render(vol, &tf, params).map_err(render_failure)?;
+        for i in 0..plan.images.len() {
+            files.stage(i, |t| write_image(t, &frame.image, params.background, self.rgba))?;
+        }
+        if let Some(prof) = &frame.profile {
+            let mut i = plan.images.len();
+            if self.profile.is_some() {
+                files.stage(i, |t| prof.write_json(t))?;
+                i += 1;
+            }
+            if self.trace.is_some() {
+                files.stage(i, |t| prof.write_trace(t))?;
+            }
+        }
+        Ok((frame, warnings))
+    }
+
+    /// The settings and results as `render --json` prints them.
+    pub fn summary(&self, plan: &Plan, vol: &Volume, name: &str, frame: &Frame, backend: &str) -> serde_json::Value {
+        let params = &plan.params;
+        let s = &frame.stats;
+        let (lo, hi) = params.lo_hi(vol);
+        serde_json::json!({
             "command": "render",
             "volume": name,
-            "dims": d,
+            "dims": vol.dims(),
             "dtype": vol.dtype().name(),
             "spacing": vol.spacing(),
             "lo": lo,
             "hi": hi,
-            "tf": a.opts.tf_name(default_tf),
+            "tf": self.opts.tf_name(plan.default_tf),
             "N": params.oversample,
             "correction": params.correction.name(),
             "shading": params.shading,
@@ -90,7 +127,7 @@ pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
             "skipping": params.skipping,
             "view": params.view.to_string(),
             "background": params.background,
-            "backend": backend.name(),
+            "backend": backend,
             "threads": params.threads,
             "width": frame.image.width,
             "height": frame.image.height,
@@ -98,10 +135,25 @@ pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
             "samples": s.samples,
             "samples_per_s": s.samples_per_second(),
             "cells_skipped": s.cells_skipped,
-            "outputs": outputs.iter().map(|o| o.display().to_string()).collect::<Vec<_>>(),
+            "outputs": plan.images.iter().map(|o| o.display().to_string()).collect::<Vec<_>>(),
             "gpu": frame.profile.as_ref().map(|p| p.to_json()["stages"].clone()),
-        });
-        say!("{summary}");
+        })
+    }
+}
+
+/// Runs `ocray render`.
+pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
+    let plan = a.plan()?;
+    // Every output checked before anything renders; written all or none.
+    let mut files = Outputs::check(&plan.planned, &a.inputs())?;
+    let (vol, name) = a.load()?;
+    let mut backend = a.opts.backend()?;
+    let (frame, warnings) = a.render_into(&plan, &vol, backend.as_mut(), &mut files)?;
+    files.commit()?;
+    print_warnings(&warnings);
+    let (params, s) = (&plan.params, &frame.stats);
+    if a.json {
+        say!("{}", a.summary(&plan, &vol, &name, &frame, backend.name()));
     } else {
         let d = vol.dims();
         say!(
@@ -129,7 +181,7 @@ pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
                 prof.totals().iter().map(|t| format!("{} {:.3} ms", t.stage, t.total_s * 1e3)).collect();
             say!("gpu time on {}: {} (wall {:.3} ms)", prof.device, stages.join(", "), s.seconds * 1e3);
         }
-        for o in outputs.iter().chain(a.profile.iter()).chain(a.trace.iter()) {
+        for (o, _) in &plan.planned {
             say!("wrote {}", o.display());
         }
     }

@@ -57,10 +57,27 @@ impl Camera {
 
     /// The direction of azimuth `a` and elevation `e` (degrees):
     /// `(cos e cos a, cos e sin a, sin e)`, `a` from +x toward +y.
+    /// Exact at multiples of 90° (so `--azimuth 90` looks exactly along +y).
     pub fn direction_of_angles(azimuth: f64, elevation: f64) -> [f64; 3] {
-        let (a, e) = (azimuth.to_radians(), elevation.to_radians());
-        [e.cos() * a.cos(), e.cos() * a.sin(), e.sin()]
+        let (ca, sa) = cos_sin_degrees(azimuth);
+        let (ce, se) = cos_sin_degrees(elevation);
+        [ce * ca, ce * sa, se]
     }
+}
+
+/// `(cos x, sin x)` of `x` degrees, exactly 0 and ±1 at multiples of 90°.
+pub fn cos_sin_degrees(x: f64) -> (f64, f64) {
+    let r = x.rem_euclid(360.0);
+    if r % 90.0 == 0.0 {
+        return match (r / 90.0) as u32 % 4 {
+            0 => (1.0, 0.0),
+            1 => (0.0, 1.0),
+            2 => (-1.0, 0.0),
+            _ => (0.0, -1.0),
+        };
+    }
+    let t = r.to_radians();
+    (t.cos(), t.sin())
 }
 
 /// What a frame looks at: one of the six axis views (SPEC 3) or a camera
