@@ -1,7 +1,7 @@
 //! Backends by name: the one place the CLI, the benchmark and the tests
 //! turn `--backend` and the Vulkan options into a [`Backend`].
 
-use crate::gpu::{DeviceChoice, GpuError, GpuMode, VulkanBackend};
+use crate::gpu::{DeviceChoice, GpuError, GpuMode, PipelineCacheFile, VulkanBackend};
 use crate::render::Backend;
 
 /// How to open a Vulkan backend.
@@ -15,6 +15,9 @@ pub struct GpuOptions {
     pub memory_mib: Option<u64>,
     /// The Khronos validation layer on; any message fails the render.
     pub validate: bool,
+    /// Keep compiled pipelines in memory only (`--no-pipeline-cache`);
+    /// else in the per-device file under `$XDG_CACHE_HOME/ocray/`.
+    pub no_pipeline_cache: bool,
 }
 
 /// Why no backend could be made.
@@ -74,7 +77,8 @@ pub fn make_backend(name: &str, gpu: &GpuOptions) -> Result<Box<dyn Backend>, Ba
         _ => {
             let (mode, budget) = gpu_settings(gpu)?;
             let choice = gpu.device.as_deref().map(DeviceChoice::parse).unwrap_or_default();
-            let mut b = VulkanBackend::new(&choice, gpu.validate)?;
+            let cache = if gpu.no_pipeline_cache { PipelineCacheFile::None } else { PipelineCacheFile::Default };
+            let mut b = VulkanBackend::with_cache(&choice, gpu.validate, cache)?;
             b.set_mode(mode);
             b.set_memory_budget(budget);
             Ok(Box::new(b))

@@ -322,6 +322,9 @@ pub struct GpuArgs {
     /// Enable the Khronos validation layer; any warning or error fails the render.
     #[arg(long)]
     pub validate: bool,
+    /// Do not read or write the pipeline cache file ($XDG_CACHE_HOME/ocray/, default ~/.cache/ocray/).
+    #[arg(long)]
+    pub no_pipeline_cache: bool,
 }
 
 /// A render failure as a CLI error: bad parameters are the user's input,
@@ -342,6 +345,7 @@ impl GpuArgs {
             mode: self.gpu_mode.clone(),
             memory_mib: self.gpu_memory,
             validate: self.validate,
+            no_pipeline_cache: self.no_pipeline_cache,
         }
     }
 }

@@ -108,7 +108,7 @@ impl CompareArgs {
         backend: &mut dyn Backend,
     ) -> CliResult<(Panel, Vec<String>)> {
         let mut params = params.clone();
-        let (tf, warnings) = self.opts.transfer_function(vol, &params, "grey-ramp")?;
+        let (tf, mut warnings) = self.opts.transfer_function(vol, &params, "grey-ramp")?;
         let mut images: Vec<Image> = Vec::with_capacity(MODES.len());
         let mut renders = vec![];
         let mut samples = 0;
@@ -125,6 +125,7 @@ impl CompareArgs {
             samples += frame.stats.samples;
             images.push(img);
         }
+        warnings.extend(backend.take_warnings());
         let [none, classic, ctf] = match <[Image; 3]>::try_from(images) {
             Ok(v) => v,
             Err(_) => return Err(CliError::Internal("expected three renders".into())),

@@ -88,8 +88,9 @@ impl RenderArgs {
         files: &mut Outputs,
     ) -> CliResult<(Frame, Vec<String>)> {
         let params = &plan.params;
-        let (tf, warnings) = self.opts.transfer_function(vol, params, plan.default_tf)?;
+        let (tf, mut warnings) = self.opts.transfer_function(vol, params, plan.default_tf)?;
         let frame = backend.render(vol, &tf, params).map_err(render_failure)?;
+        warnings.extend(backend.take_warnings());
         for i in 0..plan.images.len() {
             files.stage(i, |t| write_image(t, &frame.image, params.background, self.rgba))?;
         }

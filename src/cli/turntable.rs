@@ -160,7 +160,7 @@ pub fn run(a: TurntableArgs) -> CliResult<ExitCode> {
     let bytes = (size.0 as u64) * (size.1 as u64) * channels * a.frames as u64;
     ocray::input::check_memory(bytes, "the animation's frames").map_err(CliError::input)?;
 
-    let (tf, warnings) = o.transfer_function(&vol, &params, default_tf)?;
+    let (tf, mut warnings) = o.transfer_function(&vol, &params, default_tf)?;
     let mut backend = o.backend()?;
     let progress = Progress::new(a.frames as u64, a.quiet);
     let start = Instant::now();
@@ -183,6 +183,7 @@ pub fn run(a: TurntableArgs) -> CliResult<ExitCode> {
         progress.finish_one();
     }
     progress.done();
+    warnings.extend(backend.take_warnings());
     files.stage(a.frames, |p| write_apng(p, size, a.rgba, &frames, a.delay))?;
     let refs: Vec<(usize, f64, &Profile)> = profiles.iter().map(|(i, t, p)| (*i, *t, p)).collect();
     let mut next = a.frames + 1;

@@ -4,6 +4,7 @@
 //! (`slices.rs`). Those two add `impl VulkanBackend` blocks and import from
 //! here, never from each other.
 
+use super::cache::PipelineCache;
 use super::command::{barrier, Commands};
 use super::device::Device;
 use super::frame::words_i32;
@@ -38,11 +39,27 @@ pub struct VulkanBackend {
     pub(super) streams: Option<Streams>,
     /// Every march pipeline, built on first use.
     pub(super) pipelines: Pipelines,
+    /// The pipeline cache the pipelines are made through (its file, if any).
+    cache: PipelineCache,
+    /// Warnings for the caller (an unusable cache file), not yet taken.
+    warnings: Vec<String>,
     correction_test: Compute,
     validate: bool,
     pub(super) budget: Option<u64>,
     pub(super) mode: GpuMode,
     pub(super) device: Arc<Device>,
+}
+
+/// Where the pipeline cache lives between runs.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub enum PipelineCacheFile {
+    /// In memory only (`--no-pipeline-cache`).
+    #[default]
+    None,
+    /// `$XDG_CACHE_HOME/ocray/pipelines-<pipelineCacheUUID>.bin`.
+    Default,
+    /// This file.
+    At(std::path::PathBuf),
 }
 
 /// Which GPU pipeline renders.
@@ -93,19 +110,39 @@ impl Streams {
 
 impl VulkanBackend {
     /// Opens the device `choice` picks; `validate` enables the validation
-    /// layer and makes any warning or error fail the render.
+    /// layer and makes any warning or error fail the render. Pipelines are
+    /// cached in memory only.
     pub fn new(choice: &DeviceChoice, validate: bool) -> Result<VulkanBackend, GpuError> {
+        VulkanBackend::with_cache(choice, validate, PipelineCacheFile::None)
+    }
+
+    /// As [`VulkanBackend::new`], with the pipeline cache kept in `file`.
+    pub fn with_cache(
+        choice: &DeviceChoice,
+        validate: bool,
+        file: PipelineCacheFile,
+    ) -> Result<VulkanBackend, GpuError> {
         let instance = Arc::new(Instance::new(validate)?);
         let device = Device::new(instance, choice)?;
+        let path = match file {
+            PipelineCacheFile::None => None,
+            PipelineCacheFile::Default => super::cache::default_path(&device.info.pipeline_cache_uuid),
+            PipelineCacheFile::At(p) => Some(p),
+        };
+        let (cache, warning) = PipelineCache::open(&device, path)?;
         let correction_test = Compute::new(&device, shaders::CORRECTION_TEST, &[STORAGE, STORAGE])?;
         let commands = Commands::new(&device)?;
         let timestamps = Timestamps::new(&device, 8)?;
+        let mut pipelines = Pipelines::default();
+        pipelines.cache = cache.raw;
         let b = VulkanBackend {
             resident: None,
             timestamps,
             commands,
             streams: None,
-            pipelines: Pipelines::default(),
+            pipelines,
+            cache,
+            warnings: warning.into_iter().collect(),
             mode: GpuMode::Auto,
             correction_test,
             validate,
@@ -293,7 +330,26 @@ impl Backend for VulkanBackend {
         "vulkan"
     }
 
+    /// Pipeline creation (on a frame's first use) is not part of the
+    /// render time; new pipelines are saved to the cache file afterwards.
     fn render(&mut self, vol: &Volume, tf: &TransferFunction, params: &RenderParams) -> Result<Frame, RenderError> {
-        self.render_gpu(vol, tf, params)
+        let built = self.pipelines.build_seconds;
+        let mut frame = self.render_gpu(vol, tf, params)?;
+        let build = self.pipelines.build_seconds - built;
+        frame.stats.seconds = (frame.stats.seconds - build).max(0.0);
+        if let Some(p) = &mut frame.profile {
+            p.wall_s = frame.stats.seconds;
+        }
+        if self.pipelines.unsaved > 0 {
+            self.pipelines.unsaved = 0;
+            if let Err(e) = self.cache.save() {
+                self.warnings.push(e);
+            }
+        }
+        Ok(frame)
+    }
+
+    fn take_warnings(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.warnings)
     }
 }

@@ -36,6 +36,12 @@ pub struct DeviceInfo {
     pub shader_float64: bool,
     /// Why ocray cannot use it, if it cannot.
     pub refusal: Option<String>,
+    /// `pipelineCacheUUID`: pipeline cache data is valid only for this.
+    pub pipeline_cache_uuid: [u8; 16],
+    /// PCI vendor id (the pipeline cache header holds it).
+    pub vendor_id: u32,
+    /// Device id (the pipeline cache header holds it).
+    pub device_id: u32,
     compute_family: Option<u32>,
     /// A transfer-only queue family and its timestamp bits.
     transfer_family: Option<(u32, u32)>,
@@ -130,6 +136,9 @@ pub fn list(instance: &Instance) -> Result<Vec<DeviceInfo>, GpuError> {
             transfer_queue,
             shader_float64,
             refusal,
+            pipeline_cache_uuid: props.pipeline_cache_uuid,
+            vendor_id: props.vendor_id,
+            device_id: props.device_id,
             compute_family: compute.map(|i| i as u32),
             transfer_family,
             rank,

@@ -3,13 +3,14 @@
 //! One concept a file: `instance` (loader, validation, messenger), `device`
 //! (selection with reasons, logical device, allocator), `memory` (buffers),
 //! `command` (one-shot submission), `query` (timestamps), `pipeline`
-//! (compute pipelines, descriptor sets, the pipeline cache), `shaders`
+//! (compute pipelines, descriptor sets), `cache` (the pipeline cache and its file), `shaders`
 //! (SPIR-V from build.rs), `frame` (per-frame parameter blocks), `backend`
 //! (the backend's state and its choice of pipeline), `fused` (the
 //! resident-volume fast path) and `slices` (the streaming slice pipeline). Every Vulkan object is owned by a
 //! type that releases it in `Drop`; `unsafe` lives only in this module.
 
 mod backend;
+pub mod cache;
 mod command;
 mod device;
 mod frame;
@@ -21,7 +22,7 @@ mod query;
 pub mod shaders;
 mod slices;
 
-pub use backend::{GpuMode, VulkanBackend};
+pub use backend::{GpuMode, PipelineCacheFile, VulkanBackend};
 pub use device::{describe_devices, DeviceInfo};
 
 /// A Vulkan failure or refusal, with what was being done.

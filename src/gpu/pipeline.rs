@@ -30,17 +30,19 @@ impl Compute {
         kinds: &[vk::DescriptorType],
         push: u32,
     ) -> Result<Compute, GpuError> {
-        Compute::specialised(device, spirv, kinds, push, &[])
+        Compute::specialised(device, spirv, kinds, push, &[], vk::PipelineCache::null())
     }
 
     /// As [`Compute::with_push`], with `spec[i]` as the value of the
-    /// shader's specialization constant `constant_id = i` (32-bit ints).
+    /// shader's specialization constant `constant_id = i` (32-bit ints),
+    /// created through `cache` (may be null).
     pub fn specialised(
         device: &Arc<Device>,
         spirv: &[u8],
         kinds: &[vk::DescriptorType],
         push: u32,
         spec: &[u32],
+        cache: vk::PipelineCache,
     ) -> Result<Compute, GpuError> {
         let d = &device.raw;
         let words = ash::util::read_spv(&mut std::io::Cursor::new(spirv))
@@ -94,7 +96,7 @@ impl Compute {
                 stage = stage.specialization_info(&spec_info);
             }
             let info = [vk::ComputePipelineCreateInfo::default().stage(stage).layout(c.layout)];
-            let made = d.create_compute_pipelines(vk::PipelineCache::null(), &info, None);
+            let made = d.create_compute_pipelines(cache, &info, None);
             d.destroy_shader_module(module, None);
             c.pipeline = made.map_err(|(_, e)| GpuError::Call { what: "creating a compute pipeline", result: e })?[0];
             let mut sizes: Vec<vk::DescriptorPoolSize> = vec![];
@@ -192,13 +194,22 @@ pub struct Shader {
 #[derive(Default)]
 pub struct Pipelines {
     map: std::collections::HashMap<(&'static str, Vec<u32>), Compute>,
+    /// The pipeline cache they are created through (owned by the backend).
+    pub cache: vk::PipelineCache,
+    /// Seconds spent creating pipelines so far (kept out of render times).
+    pub build_seconds: f64,
+    /// Pipelines built since the cache was last saved.
+    pub unsaved: usize,
 }
 
 impl Pipelines {
     /// Builds `shader` with `spec` unless it is built already.
     pub fn ensure(&mut self, device: &Arc<Device>, shader: &Shader, spec: &[u32]) -> Result<(), GpuError> {
         if let std::collections::hash_map::Entry::Vacant(v) = self.map.entry((shader.name, spec.to_vec())) {
-            v.insert(Compute::specialised(device, shader.spirv, shader.kinds, shader.push, spec)?);
+            let start = std::time::Instant::now();
+            v.insert(Compute::specialised(device, shader.spirv, shader.kinds, shader.push, spec, self.cache)?);
+            self.build_seconds += start.elapsed().as_secs_f64();
+            self.unsaved += 1;
         }
         Ok(())
     }

@@ -10,4 +10,9 @@ pub trait Backend: Send {
     fn name(&self) -> &str;
     /// Renders `params.region` (or the whole image) of `vol` through `tf`.
     fn render(&mut self, vol: &Volume, tf: &TransferFunction, params: &RenderParams) -> Result<Frame, RenderError>;
+    /// Warnings gathered since the last call (e.g. an unusable pipeline
+    /// cache file), for the caller to show; the library never prints.
+    fn take_warnings(&mut self) -> Vec<String> {
+        vec![]
+    }
 }
