@@ -13,6 +13,10 @@ use std::path::{Path, PathBuf};
 /// expands a job.
 const LIST_VALUED: [&str; 7] = ["output", "dims", "spacing", "background", "view-dir", "up", "size"];
 
+/// Options of which a job gives one: each group's members exclude each other.
+const RIVALS: [&[&[&str]]; 3] =
+    [&[&["tf"], &["tf-preset"]], &[&["view"], &["view-dir"], &["azimuth", "elevation"]], &[&["N"], &["oversample"]]];
+
 /// Options that belong to the whole batch, not to a job.
 const BATCH_LEVEL: [&str; 4] = ["json", "profile", "trace", "help"];
 
@@ -97,6 +101,19 @@ pub fn parse(text: &str, base: &Path, options: &dyn Options) -> CliResult<Vec<Jo
             return Err(bad(format!("jobs[{n}] must be an object")));
         };
         let mut merged = defaults.clone();
+        // A job's choice replaces the defaults' rival choices (its `tf`
+        // replaces a default `tf-preset`, its `view-dir` a default `view`).
+        for group in RIVALS {
+            if let Some(mine) = group.iter().position(|keys| keys.iter().any(|k| job.contains_key(*k))) {
+                for (i, keys) in group.iter().enumerate() {
+                    if i != mine {
+                        keys.iter().for_each(|k| {
+                            merged.shift_remove(*k);
+                        });
+                    }
+                }
+            }
+        }
         for (k, v) in job {
             merged.insert(k.clone(), v.clone());
         }
