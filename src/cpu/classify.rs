@@ -178,6 +178,8 @@ pub const MAX_CELL_SPAN: usize = 256;
 
 impl CellTable {
     /// Builds the table, or `None` for ranges wider than [`MAX_CELL_SPAN`].
+    /// `pairs`, where given, is [`super::tile::ctf_pair_table`] of the same
+    /// range: the CTF modes take their per-cell factor from it.
     pub fn build(
         smin: i32,
         smax: i32,
@@ -186,6 +188,7 @@ impl CellTable {
         norm: Normalise,
         tf: &TransferFunction,
         mode: Correction,
+        pairs: Option<&[f32]>,
     ) -> Option<CellTable> {
         use rayon::prelude::*;
         let span = (smax as i64 - smin as i64 + 1) as usize;
@@ -196,28 +199,47 @@ impl CellTable {
             Some(s) => s.slope as f64 * stored + s.inter as f64,
             None => stored,
         };
+        // Sample j of the cell (v0, v1) lies at the numerator
+        // q = (n - j)·(v0 - smin) + j·(v1 - smin), value smin + q / n (the
+        // q-table's samples): classify each q once, with the per-sample
+        // classic correction baked in, instead of once per pair and sample.
+        let len = (span - 1) * n + 1;
+        let bake_classic = mode == Correction::Classic && n > 1;
+        let samples: Vec<([f64; 3], f64)> = (0..len)
+            .into_par_iter()
+            .map(|q| {
+                let c = tf.eval(norm.s_f64(value(smin as f64 + q as f64 / n as f64)));
+                let a = if bake_classic { crate::correction::classic_f64(c[3], 1.0 / n as f64) } else { c[3] };
+                ([c[0], c[1], c[2]], a)
+            })
+            .collect();
+        let per_cell = mode.is_ctf() && n > 1;
         let rows: Vec<Vec<[f32; 4]>> = (0..span)
             .into_par_iter()
             .map(|a| {
-                let v0 = (smin + a as i32) as f64;
                 let mut alphas = vec![0.0f64; n];
-                let mut rgb = vec![[0.0f64; 3]; n];
                 (0..span)
                     .map(|b| {
-                        let v1 = (smin + b as i32) as f64;
-                        for j in 0..n {
-                            let w = j as f64 / n as f64;
-                            let c = tf.eval(norm.s_f64(value((1.0 - w) * v0 + w * v1)));
-                            rgb[j] = [c[0], c[1], c[2]];
-                            alphas[j] = c[3];
+                        for (j, alpha) in alphas.iter_mut().enumerate() {
+                            *alpha = samples[(n - j) * a + j * b].1;
                         }
-                        crate::correction::correct_cell_f64(mode, &mut alphas, 1.0);
-                        let (mut i, mut t) = ([0.0f64; 3], 1.0f64);
-                        for j in 0..n {
-                            for k in 0..3 {
-                                i[k] += t * alphas[j] * rgb[j][k];
+                        match pairs {
+                            // The per-pair CTF factor the per-sample path
+                            // uses: one root per pair for both tables.
+                            Some(p) if per_cell => {
+                                let f = f64::from(p[a * span + b]);
+                                alphas.iter_mut().for_each(|x| *x = (f * *x).clamp(0.0, 1.0));
                             }
-                            t *= 1.0 - alphas[j];
+                            _ if per_cell => crate::correction::correct_cell_f64(mode, &mut alphas, 1.0),
+                            _ => {}
+                        }
+                        let (mut i, mut t) = ([0.0f64; 3], 1.0f64);
+                        for (j, alpha) in alphas.iter().enumerate() {
+                            let rgb = &samples[(n - j) * a + j * b].0;
+                            for k in 0..3 {
+                                i[k] += t * alpha * rgb[k];
+                            }
+                            t *= 1.0 - alpha;
                         }
                         [i[0] as f32, i[1] as f32, i[2] as f32, (1.0 - t) as f32]
                     })

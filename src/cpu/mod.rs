@@ -39,7 +39,7 @@ pub const OBLIQUE_TILE: (usize, usize) = (32, 8);
 pub struct CpuBackend {
     cache: Option<(TableKey, Tables)>,
     cell_cache: Option<(TableKey, Arc<CellTable>)>,
-    pool: Option<(usize, rayon::ThreadPool)>,
+    pool: Option<(usize, Arc<rayon::ThreadPool>)>,
     /// The last volume's bricks (oblique skipping), by volume id.
     bricks: Option<(u64, Arc<bricks::Bricks>)>,
     /// The last oblique frame's lookup tables.
@@ -109,13 +109,14 @@ impl CpuBackend {
         scaling: Option<Scaling>,
         norm: Normalise,
         tf: &TransferFunction,
+        pairs: Option<&[f32]>,
     ) -> Option<Arc<CellTable>> {
         if let Some((k, c)) = &self.cell_cache {
             if *k == key {
                 return Some(c.clone());
             }
         }
-        let c = Arc::new(CellTable::build(key.smin, key.smax, key.n, scaling, norm, tf, key.mode)?);
+        let c = Arc::new(CellTable::build(key.smin, key.smax, key.n, scaling, norm, tf, key.mode, pairs)?);
         self.cell_cache = Some((key, c.clone()));
         Some(c)
     }
@@ -127,12 +128,17 @@ impl CpuBackend {
                 return Ok(b.clone());
             }
         }
-        let b = Arc::new(self.pool(threads)?.install(|| bricks::Bricks::build(vol)));
+        let pool = self.pool(threads)?;
+        let b = Arc::new(pool.install(|| bricks::Bricks::build(vol)));
         self.bricks = Some((vol.id(), b.clone()));
         Ok(b)
     }
 
-    fn pool(&mut self, threads: Option<usize>) -> Result<&rayon::ThreadPool, RenderError> {
+    /// The worker pool of `threads` threads (all cores by default), made
+    /// once: the tables are built and the tiles marched on the same
+    /// threads (a second pool's workers would still spin while the march
+    /// runs).
+    fn pool(&mut self, threads: Option<usize>) -> Result<Arc<rayon::ThreadPool>, RenderError> {
         let want = threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
         if want == 0 || want > 1024 {
             return Err(RenderError::Params(format!("threads must be between 1 and 1024, got {want}")));
@@ -142,9 +148,9 @@ impl CpuBackend {
                 .num_threads(want)
                 .build()
                 .map_err(|e| RenderError::Backend(format!("cannot start {want} threads: {e}")))?;
-            self.pool = Some((want, pool));
+            self.pool = Some((want, Arc::new(pool)));
         }
-        Ok(self.pool.as_ref().map(|(_, p)| p).expect("pool was just set"))
+        Ok(self.pool.as_ref().map(|(_, p)| p.clone()).expect("pool was just set"))
     }
 }
 
@@ -195,7 +201,7 @@ impl CpuBackend {
         let n = p.oversample;
 
         // Integer volumes use the exact q-table when it is small enough.
-        // Integer volumes use the exact q-table when it is small enough.
+        let pool = self.pool(p.threads)?;
         let int_range = vol.integer_range();
         let mut tables = None;
         let mut cells = None;
@@ -210,12 +216,17 @@ impl CpuBackend {
                 tf: tf.clone(),
                 mode: p.correction,
             };
-            if !p.shading && (smax - smin) < MAX_CELL_SPAN as i32 {
-                cells = self.cells(key.clone(), vol.scaling(), norm, tf).map(|c| (c, smin));
-            }
             // The per-sample tables: the main path, and for the cell path
             // the one cell per ray where early termination falls inside.
-            tables = self.table(key, vol.scaling(), norm, tf);
+            pool.install(|| {
+                tables = self.table(key.clone(), vol.scaling(), norm, tf);
+                if !p.shading && (smax - smin) < MAX_CELL_SPAN as i32 {
+                    let pairs = tables.as_ref().and_then(|(_, p)| p.clone());
+                    cells = self
+                        .cells(key, vol.scaling(), norm, tf, pairs.as_deref().map(|v| v.as_slice()))
+                        .map(|c| (c, smin));
+                }
+            });
         }
         let classifier = match (cells, tables) {
             (Some((cells, smin)), Some((table, pairs))) => Classifier::Cells { cells, smin, table, pairs },
@@ -225,7 +236,7 @@ impl CpuBackend {
 
         let job = TileJob::new(vol, tf, p, geo, norm, classifier);
         let tiles: Vec<Region> = tiles_of(region, TILE);
-        let results = march(self.pool(p.threads)?, vol, &tiles, &job);
+        let results = march(&pool, vol, &tiles, &job);
 
         Ok(assemble(region, &tiles, results, geo.depth.len, n, (full_w, full_h), start))
     }
@@ -251,10 +262,12 @@ impl CpuBackend {
             skipping: p.skipping,
         };
         let cached = self.oblique_tables.as_ref().filter(|(k, _)| *k == key).map(|(_, t)| t.clone());
-        let job = oblique::ObliqueJob::new(vol, tf, p, o, Normalise { lo, hi }, bricks.as_deref(), cached);
+        let pool = self.pool(p.threads)?;
+        let job =
+            pool.install(|| oblique::ObliqueJob::new(vol, tf, p, o, Normalise { lo, hi }, bricks.as_deref(), cached));
         self.oblique_tables = Some((key, job.tables()));
         let tiles = tiles_of(region, OBLIQUE_TILE);
-        let results = march(self.pool(p.threads)?, vol, &tiles, &job);
+        let results = march(&pool, vol, &tiles, &job);
         Ok(assemble(region, &tiles, results, o.slices(), p.oversample, (o.width, o.height), start))
     }
 }

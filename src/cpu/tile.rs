@@ -599,21 +599,35 @@ fn cell_factor(mode: Correction, cell: &[f32]) -> f32 {
 }
 
 /// The CTF factor for every pair of stored values `(v0, v1)` of a small
-/// integer range, using the same f32 maths as the per-ray path (so both
-/// give the same bits).
+/// integer range, by the per-ray path's f32 maths.
 pub fn ctf_pair_table(t: &IntTable, smin: i32, smax: i32, n: usize, mode: Correction) -> Vec<f32> {
     let span = (smax - smin + 1) as usize;
     let mut out = vec![0.0f32; span * span];
     out.par_chunks_mut(span).enumerate().for_each(|(a, row)| {
         let v0 = smin + a as i32;
-        let mut cell = vec![0.0f32; n];
-        for (b, slot) in row.iter_mut().enumerate() {
-            let v1 = smin + b as i32;
-            for (j, c) in cell.iter_mut().enumerate() {
-                let q = (n - j) as i32 * v0 + j as i32 * v1 - t.qmin;
-                *c = t.rgba[q as usize][3];
+        let alpha = |j: usize, b: usize| {
+            let q = (n - j) as i32 * v0 + j as i32 * (smin + b as i32) - t.qmin;
+            t.rgba[q as usize][3]
+        };
+        if mode == Correction::Ctf {
+            // A row's cells at once, as the per-ray path solves its rays
+            // (`ctf_p_f32_batch`, sample-major): vectorised Newton steps.
+            let mut sa = vec![0.0f32; n * span];
+            for j in 0..n {
+                for b in 0..span {
+                    sa[j * span + b] = alpha(j, b);
+                }
             }
-            *slot = if cell[0] <= 0.0 { 0.0 } else { cell_factor(mode, &cell) };
+            let mut scratch = vec![0.0f32; 4 * span];
+            ctf_p_f32_batch(&sa, n, 1.0, row, &mut scratch);
+        } else {
+            let mut cell = vec![0.0f32; n];
+            for (b, slot) in row.iter_mut().enumerate() {
+                for (j, c) in cell.iter_mut().enumerate() {
+                    *c = alpha(j, b);
+                }
+                *slot = if cell[0] <= 0.0 { 0.0 } else { cell_factor(mode, &cell) };
+            }
         }
     });
     out
