@@ -180,6 +180,7 @@ impl CellTable {
     /// Builds the table, or `None` for ranges wider than [`MAX_CELL_SPAN`].
     /// `pairs`, where given, is [`super::tile::ctf_pair_table`] of the same
     /// range: the CTF modes take their per-cell factor from it.
+    #[allow(clippy::too_many_arguments)]
     pub fn build(
         smin: i32,
         smax: i32,
