@@ -530,7 +530,7 @@ fn nifti_truncated_gzip_stream() {
     let gz = gzip(&bytes);
     let path = write_temp("cut.nii.gz", &gz[..gz.len() - 20]);
     let err = expect_err(&path, &LoadOptions::default(), &[]);
-    assert!(err.msg.contains("corrupt gzip data") || err.msg.contains("truncated"), "{err}");
+    assert!(err.message().contains("corrupt gzip data") || err.message().contains("truncated"), "{err}");
 }
 
 #[test]

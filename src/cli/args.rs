@@ -101,7 +101,7 @@ impl VolumeArgs {
             spacing: self.spacing.as_ref().map(|s| [s[0], s[1], s[2]]),
             allow_external_data: self.allow_external_data,
         };
-        volume::load(path, &opts).map_err(CliError::input)
+        Ok(volume::load(path, &opts)?)
     }
 }
 
@@ -327,16 +327,6 @@ pub struct GpuArgs {
     pub no_pipeline_cache: bool,
 }
 
-/// A render failure as a CLI error: bad parameters are the user's input,
-/// anything else the backend's own failure.
-pub fn render_failure(e: ocray::render::RenderError) -> CliError {
-    if e.is_user_fixable() {
-        CliError::Input(e.to_string())
-    } else {
-        CliError::Internal(e.to_string())
-    }
-}
-
 impl GpuArgs {
     /// The library's Vulkan options.
     pub fn options(&self) -> ocray::backends::GpuOptions {
@@ -352,10 +342,7 @@ impl GpuArgs {
 
 /// A backend by name.
 pub fn make_backend(name: &str, gpu: &GpuArgs) -> CliResult<Box<dyn ocray::render::Backend>> {
-    ocray::backends::make_backend(name, &gpu.options()).map_err(|e| match e {
-        ocray::backends::BackendError::Gpu(g @ ocray::gpu::GpuError::Call { .. }) => CliError::Internal(g.to_string()),
-        other => CliError::input(other),
-    })
+    Ok(ocray::backends::make_backend(name, &gpu.options())?)
 }
 
 /// Prints TF warnings, one line each (they name the file already).

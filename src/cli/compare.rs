@@ -3,7 +3,7 @@
 //! the classic correction and with CTF, next to the scaled absolute
 //! difference |classic - CTF|.
 
-use super::args::{render_failure, RenderOpts, VolumeArgs};
+use super::args::{RenderOpts, VolumeArgs};
 use super::font::{draw_text, text_height, text_width};
 use super::outputs::{Kind, Outputs};
 use super::{CliError, CliResult};
@@ -114,7 +114,7 @@ impl CompareArgs {
         let mut samples = 0;
         for (mode, _) in MODES {
             params.correction = mode;
-            let frame = backend.render(vol, &tf, &params).map_err(render_failure)?;
+            let frame = backend.render(vol, &tf, &params).map_err(CliError::from)?;
             let img = frame.image;
             let mean_alpha = if img.pixels.is_empty() {
                 0.0

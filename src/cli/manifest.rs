@@ -416,6 +416,15 @@ mod tests {
     }
 
     #[test]
+    fn a_jobs_choice_replaces_the_defaults_rival() {
+        let j = jobs(r#"{"defaults": {"tf": "a.json", "view": "+x"}, "jobs": [{"output": "o.png", "view-dir": "1,0,0", "N": 2}]}"#)
+            .unwrap();
+        let args: Vec<String> = j[0].args.iter().map(|a| a.to_string_lossy().into_owned()).collect();
+        assert!(!args.iter().any(|a| a.starts_with("--view=")), "{args:?}");
+        assert!(args.contains(&"--tf=/m/a.json".to_string()) && args.contains(&"--view-dir=1,0,0".to_string()));
+    }
+
+    #[test]
     fn templates_take_literal_braces_and_the_volume_stem() {
         let mut f = Map::new();
         f.insert("volume".into(), Value::String("d/head.nii.gz".into()));

@@ -54,6 +54,36 @@ impl CliError {
     }
 }
 
+// The exit code of every library error is decided here, by its kind:
+// what the user or the machine's set-up can fix is `Input` (exit 2), a
+// fault is `Internal` (exit 1).
+
+impl From<ocray::render::RenderError> for CliError {
+    fn from(e: ocray::render::RenderError) -> CliError {
+        if e.is_user_fixable() {
+            CliError::Input(e.to_string())
+        } else {
+            CliError::Internal(e.to_string())
+        }
+    }
+}
+
+impl From<ocray::volume::LoadError> for CliError {
+    /// Every load error is a bad file, a bad option or too little memory.
+    fn from(e: ocray::volume::LoadError) -> CliError {
+        CliError::Input(e.to_string())
+    }
+}
+
+impl From<ocray::backends::BackendError> for CliError {
+    fn from(e: ocray::backends::BackendError) -> CliError {
+        match e {
+            ocray::backends::BackendError::Gpu(g) if !g.is_user_fixable() => CliError::Internal(g.to_string()),
+            other => CliError::Input(other.to_string()),
+        }
+    }
+}
+
 /// Result of a command.
 pub type CliResult<T> = Result<T, CliError>;
 

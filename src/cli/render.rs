@@ -1,6 +1,6 @@
 //! `ocray render`.
 
-use super::args::{default_scene, print_warnings, render_failure, RenderOpts, VolumeArgs};
+use super::args::{default_scene, print_warnings, RenderOpts, VolumeArgs};
 use super::outputs::{Kind, Outputs};
 use super::{CliError, CliResult};
 use clap::Args;
@@ -89,7 +89,7 @@ impl RenderArgs {
     ) -> CliResult<(Frame, Vec<String>)> {
         let params = &plan.params;
         let (tf, mut warnings) = self.opts.transfer_function(vol, params, plan.default_tf)?;
-        let frame = backend.render(vol, &tf, params).map_err(render_failure)?;
+        let frame = backend.render(vol, &tf, params).map_err(CliError::from)?;
         warnings.extend(backend.take_warnings());
         for i in 0..plan.images.len() {
             files.stage(i, |t| write_image(t, &frame.image, params.background, self.rgba))?;

@@ -2,7 +2,7 @@
 //! for all of them, written as `frame_0000.png` … and `turntable.png`, an
 //! animated PNG whose frames are exactly those PNGs.
 
-use super::args::{print_warnings, render_failure, RenderOpts, VolumeArgs};
+use super::args::{print_warnings, RenderOpts, VolumeArgs};
 use super::outputs::{Kind, Outputs};
 use super::progress::Progress;
 use super::{CliError, CliResult};
@@ -150,7 +150,7 @@ pub fn run(a: TurntableArgs) -> CliResult<ExitCode> {
         None => {
             let mut size = (1, 1);
             for i in 0..a.frames {
-                let ob = oblique(&camera(i), vol.dims(), vol.spacing()).map_err(render_failure)?;
+                let ob = oblique(&camera(i), vol.dims(), vol.spacing()).map_err(CliError::from)?;
                 size = (size.0.max(ob.width), size.1.max(ob.height));
             }
             size
@@ -171,7 +171,7 @@ pub fn run(a: TurntableArgs) -> CliResult<ExitCode> {
         progress.start(&format!("frame {i}"));
         params.view = ViewSpec::Oblique(Camera { size: Some(size), ..camera(i) });
         let t = start.elapsed().as_secs_f64();
-        let frame = backend.render(&vol, &tf, &params).map_err(render_failure)?;
+        let frame = backend.render(&vol, &tf, &params).map_err(CliError::from)?;
         let (png, _) = png_bytes(&frame.image, params.background, a.rgba);
         files.stage(i, |p| ocray::image_io::write_png(p, &frame.image, params.background, a.rgba))?;
         frames.push(png);

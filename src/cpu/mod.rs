@@ -147,7 +147,7 @@ impl CpuBackend {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(want)
                 .build()
-                .map_err(|e| RenderError::Backend(format!("cannot start {want} threads: {e}")))?;
+                .map_err(|source| RenderError::Threads { threads: want, source })?;
             self.pool = Some((want, Arc::new(pool)));
         }
         Ok(self.pool.as_ref().map(|(_, p)| p.clone()).expect("pool was just set"))

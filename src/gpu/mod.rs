@@ -82,15 +82,11 @@ impl DeviceChoice {
     }
 }
 
-/// A GPU error as a render error, by kind: what the machine's set-up lacks
-/// is the user's to fix; a failed call or a validation message is a fault.
-impl From<GpuError> for crate::render::RenderError {
-    fn from(e: GpuError) -> crate::render::RenderError {
-        match e {
-            GpuError::Unavailable(_) | GpuError::Refused { .. } => {
-                crate::render::RenderError::Unavailable(e.to_string())
-            }
-            other => crate::render::RenderError::Backend(other.to_string()),
-        }
+impl GpuError {
+    /// True for what the machine's set-up lacks (no driver, a refused
+    /// device): the user's to fix (exit 2); a failed call, a validation
+    /// message or an allocation failure is a fault (exit 1).
+    pub fn is_user_fixable(&self) -> bool {
+        matches!(self, GpuError::Unavailable(_) | GpuError::Refused { .. })
     }
 }

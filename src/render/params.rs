@@ -80,19 +80,30 @@ pub enum RenderError {
     /// A parameter is out of range (the user's input).
     #[error("{0}")]
     Params(String),
-    /// The machine cannot do it as set up: no driver, a device without a
-    /// feature or limit the frame needs. The user can fix it (exit 2).
-    #[error("{0}")]
-    Unavailable(String),
-    /// A backend failed (an internal fault, exit 1).
-    #[error("{0}")]
-    Backend(String),
+    /// The Vulkan backend failed or refused: by its kind, the machine's
+    /// set-up (no driver, a device without a feature: the user's to fix)
+    /// or a fault (a failed call, a validation message).
+    #[error(transparent)]
+    Gpu(#[from] crate::gpu::GpuError),
+    /// The CPU backend could not start its threads (an internal fault).
+    #[error("cannot start {threads} threads: {source}")]
+    Threads {
+        /// How many were asked for.
+        threads: usize,
+        /// Why not.
+        #[source]
+        source: rayon::ThreadPoolBuildError,
+    },
 }
 
 impl RenderError {
     /// True when the user can fix it (bad input or set-up): exit 2.
     pub fn is_user_fixable(&self) -> bool {
-        matches!(self, RenderError::Params(_) | RenderError::Unavailable(_))
+        match self {
+            RenderError::Params(_) => true,
+            RenderError::Gpu(g) => g.is_user_fixable(),
+            RenderError::Threads { .. } => false,
+        }
     }
 }
 

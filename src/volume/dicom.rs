@@ -28,10 +28,10 @@ struct Slice {
 /// Loads every DICOM file (`DICM` at byte 128) in `dir` as one series,
 /// slices ordered by InstanceNumber (ties by file name).
 pub(super) fn load_series(dir: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
-    let entries = std::fs::read_dir(dir).map_err(|e| LoadError::new(dir, format!("cannot read the folder: {e}")))?;
+    let entries = std::fs::read_dir(dir).map_err(|e| LoadError::io(dir, "cannot read the folder", e))?;
     let mut files = Vec::new();
     for entry in entries {
-        let entry = entry.map_err(|e| LoadError::new(dir, format!("cannot read the folder: {e}")))?;
+        let entry = entry.map_err(|e| LoadError::io(dir, "cannot read the folder", e))?;
         let path = entry.path();
         if path.is_file() && has_magic(&path) {
             files.push(path);
@@ -133,7 +133,7 @@ fn assemble(path: &Path, slices: Vec<Slice>, opts: &LoadOptions) -> Result<Volum
     let scaling = (slope != 1.0 || inter != 0.0).then_some(Scaling { slope: slope as f32, inter: inter as f32 });
     finish(path, [x, y, z], [sx, sy, sz], voxels, opts)?
         .try_with_scaling(scaling)
-        .map_err(|e| LoadError::new(path, e.to_string()))
+        .map_err(|e| LoadError::values(path, e))
 }
 
 fn name(path: &Path) -> String {
@@ -307,7 +307,7 @@ fn parse_file(path: &Path) -> Result<Slice, LoadError> {
             let mut v = Vec::new();
             std::io::Read::read_to_end(&mut f, &mut v).map(|_| v)
         })
-        .map_err(|e| LoadError::new(path, format!("cannot read: {e}")))?;
+        .map_err(|e| LoadError::io(path, "cannot read", e))?;
     if buf.len() < 132 || &buf[128..132] != b"DICM" {
         return Err(LoadError::new(path, "not a DICOM file with a preamble ('DICM' missing at byte 128)"));
     }

@@ -39,20 +39,65 @@ pub struct LoadOptions {
     pub allow_external_data: bool,
 }
 
-/// A loading failure; the message names the file and the problem.
+/// A loading failure: the file and what went wrong, by kind.
 #[derive(Debug, thiserror::Error)]
-#[error("{path}: {msg}")]
+#[error("{}: {kind}", path.display())]
 pub struct LoadError {
     /// The file.
     pub path: PathBuf,
-    /// The problem.
-    pub msg: String,
+    /// What went wrong.
+    #[source]
+    pub kind: LoadErrorKind,
+}
+
+/// What went wrong loading a file. Every kind is the user's to fix (exit
+/// 2): a bad file, a bad option, too little memory.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadErrorKind {
+    /// The file's content or the options given for it are wrong.
+    #[error("{0}")]
+    Invalid(String),
+    /// Reading failed.
+    #[error("{what}: {source}")]
+    Io {
+        /// What was being read (`cannot read the file`).
+        what: String,
+        /// The system's error.
+        #[source]
+        source: io::Error,
+    },
+    /// The volume does not fit in the memory available.
+    #[error("{0}")]
+    Memory(String),
+    /// The decoded values are refused (NaN, overflow after scaling).
+    #[error(transparent)]
+    Values(#[from] super::VolumeError),
 }
 
 impl LoadError {
-    /// A new error for `path`.
+    /// A new error for `path`: the file or the options are wrong.
     pub fn new(path: &Path, msg: impl Into<String>) -> LoadError {
-        LoadError { path: path.to_path_buf(), msg: msg.into() }
+        LoadError { path: path.to_path_buf(), kind: LoadErrorKind::Invalid(msg.into()) }
+    }
+
+    /// Reading `path` failed while doing `what`.
+    pub fn io(path: &Path, what: impl Into<String>, source: io::Error) -> LoadError {
+        LoadError { path: path.to_path_buf(), kind: LoadErrorKind::Io { what: what.into(), source } }
+    }
+
+    /// `path`'s volume does not fit in memory.
+    pub fn memory(path: &Path, msg: impl Into<String>) -> LoadError {
+        LoadError { path: path.to_path_buf(), kind: LoadErrorKind::Memory(msg.into()) }
+    }
+
+    /// `path`'s values are refused.
+    pub fn values(path: &Path, e: super::VolumeError) -> LoadError {
+        LoadError { path: path.to_path_buf(), kind: LoadErrorKind::Values(e) }
+    }
+
+    /// The problem without the file name.
+    pub fn message(&self) -> String {
+        self.kind.to_string()
     }
 }
 
@@ -66,7 +111,7 @@ pub(super) fn finish(
     opts: &LoadOptions,
 ) -> Result<Volume, LoadError> {
     let spacing = opts.spacing.unwrap_or(file_spacing);
-    Volume::new(dims, spacing, voxels).map_err(|e| LoadError::new(path, e.to_string()))
+    Volume::new(dims, spacing, voxels).map_err(|e| LoadError::values(path, e))
 }
 
 /// `X·Y·Z`, or an error when it overflows or a dim is zero.
@@ -84,7 +129,7 @@ pub(super) fn voxel_count(path: &Path, dims: [usize; 3]) -> Result<usize, LoadEr
 pub(super) fn byte_count(path: &Path, n: usize, dtype: DType) -> Result<u64, LoadError> {
     n.checked_mul(dtype.size())
         .map(|b| b as u64)
-        .ok_or_else(|| LoadError::new(path, format!("{n} voxels of {dtype} do not fit in memory")))
+        .ok_or_else(|| LoadError::memory(path, format!("{n} voxels of {dtype} do not fit in memory")))
 }
 
 /// Why reading the voxel stream stopped early.

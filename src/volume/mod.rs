@@ -9,7 +9,7 @@ mod nrrd;
 pub mod phantom;
 mod raw;
 
-pub use io::{Endian, LoadError, LoadOptions};
+pub use io::{Endian, LoadError, LoadErrorKind, LoadOptions};
 pub use load::load;
 
 use std::sync::OnceLock;

@@ -186,8 +186,8 @@ fn read_stream(path: &Path, r: &mut impl Read, gz: bool) -> Result<(Header, supe
     if !skip(r, h.vox_offset - HEADER_LEN as u64).map_err(io)? {
         return Err(format!("truncated: data ended before vox_offset {}", h.vox_offset));
     }
-    let n = voxel_count(path, h.dims).map_err(|e| e.msg)?;
-    let expected = byte_count(path, n, h.dtype).map_err(|e| e.msg)?;
+    let n = voxel_count(path, h.dims).map_err(|e| e.message())?;
+    let expected = byte_count(path, n, h.dtype).map_err(|e| e.message())?;
     let voxels = read_voxels(r, h.dtype, n, h.endian).map_err(|e| match e {
         StreamError::Io(e) => io(e),
         StreamError::Memory(m) => m,
@@ -222,11 +222,10 @@ fn read_up_to(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
 /// Loads a NIfTI-1 volume (`.nii`, or gzip-compressed `.nii.gz`, decoded
 /// as a stream).
 pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
-    let file =
-        crate::input::open_regular(path).map_err(|e| LoadError::new(path, format!("cannot read the file: {e}")))?;
+    let file = crate::input::open_regular(path).map_err(|e| LoadError::io(path, "cannot read the file", e))?;
     let mut reader = BufReader::new(file);
     // Trust the content as well as the name: a gzip stream starts 1f 8b.
-    let magic = reader.fill_buf().map_err(|e| LoadError::new(path, format!("cannot read the file: {e}")))?;
+    let magic = reader.fill_buf().map_err(|e| LoadError::io(path, "cannot read the file", e))?;
     let gz = magic.starts_with(&[0x1f, 0x8b]) || path.to_string_lossy().to_ascii_lowercase().ends_with(".gz");
     let (h, voxels) = if gz {
         read_stream(path, &mut MultiGzDecoder::new(reader), true)
@@ -234,7 +233,5 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError>
         read_stream(path, &mut { reader }, false)
     }
     .map_err(|m| LoadError::new(path, m))?;
-    finish(path, h.dims, h.spacing, voxels, opts)?
-        .try_with_scaling(h.scaling)
-        .map_err(|e| LoadError::new(path, e.to_string()))
+    finish(path, h.dims, h.spacing, voxels, opts)?.try_with_scaling(h.scaling).map_err(|e| LoadError::values(path, e))
 }

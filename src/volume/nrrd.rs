@@ -266,8 +266,8 @@ fn skip_lines(r: &mut impl BufRead, lines: u64) -> Result<(), String> {
 /// Reads the payload from `r` (positioned at the data): `byte skip`, the
 /// voxels, and a check that nothing follows them.
 fn read_payload(r: &mut impl Read, h: &Header, l: &Layout, gz: bool) -> Result<super::Voxels, String> {
-    let n = voxel_count(Path::new(""), l.dims).map_err(|e| e.msg)?;
-    let expected = byte_count(Path::new(""), n, l.dtype).map_err(|e| e.msg)?;
+    let n = voxel_count(Path::new(""), l.dims).map_err(|e| e.message())?;
+    let expected = byte_count(Path::new(""), n, l.dtype).map_err(|e| e.message())?;
     let io = |e: std::io::Error| {
         if gz {
             format!("corrupt gzip data: {e}")
@@ -332,8 +332,7 @@ fn read_data(path: &Path, h: &Header, l: &Layout, opts: &LoadOptions) -> Result<
 /// Loads a NRRD volume; spacing from `spacings` or the lengths of the
 /// `space directions` vectors (1 where absent).
 pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
-    let file =
-        crate::input::open_regular(path).map_err(|e| LoadError::new(path, format!("cannot read the file: {e}")))?;
+    let file = crate::input::open_regular(path).map_err(|e| LoadError::io(path, "cannot read the file", e))?;
     let header = parse_header(&mut BufReader::new(file)).map_err(|m| LoadError::new(path, m))?;
     let layout = layout(&header).map_err(|m| LoadError::new(path, m))?;
     let voxels = read_data(path, &header, &layout, opts)?;

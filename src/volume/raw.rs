@@ -64,12 +64,12 @@ fn resolve(path: &Path, opts: &LoadOptions) -> Result<([usize; 3], DType), LoadE
 pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
     // A missing file is the first thing to say, before any missing option.
     if let Err(e) = std::fs::metadata(path) {
-        return Err(LoadError::new(path, format!("cannot read the file: {e}")));
+        return Err(LoadError::io(path, "cannot read the file", e));
     }
     let (dims, dtype) = resolve(path, opts)?;
     let n = voxel_count(path, dims)?;
     let expected = byte_count(path, n, dtype)?;
-    let io_err = |e: std::io::Error| LoadError::new(path, format!("cannot read the file: {e}"));
+    let io_err = |e: std::io::Error| LoadError::io(path, "cannot read the file", e);
     let mut file = crate::input::open_regular(path).map_err(io_err)?;
     let len = file.metadata().map_err(io_err)?.len();
     let header = opts.header;
@@ -93,7 +93,7 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError>
     file.seek(SeekFrom::Start(header)).map_err(io_err)?;
     let voxels = read_voxels(&mut BufReader::new(file), dtype, n, opts.endian).map_err(|e| match e {
         StreamError::Io(e) => io_err(e),
-        StreamError::Memory(m) => LoadError::new(path, m),
+        StreamError::Memory(m) => LoadError::memory(path, m),
         // The size was checked, so only a file shrinking under us gets here.
         StreamError::Short(m) => LoadError::new(path, format!("truncated: expected {expected} bytes, read {m}")),
     })?;
