@@ -24,6 +24,20 @@ pub fn render_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Resu
 /// Renders `p.region` (or the whole image) in f64; oblique views evaluate
 /// only the region's rays.
 pub fn render_f64_region(vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Result<Image, RenderError> {
+    render_f64_with_bounds(vol, tf, p, SLICE_EPS)
+}
+
+/// [`render_f64_region`] with an oblique crossing taken as inside its
+/// slice within `eps` index units of it (SPEC 7's is [`SLICE_EPS`]): with
+/// `eps` moved by ±1e-4, an image that does not change has no cell a hair
+/// from being dropped or kept, so float32 renderers must agree on it
+/// (SPEC 9). Axis views have no such bounds.
+pub fn render_f64_with_bounds(
+    vol: &Volume,
+    tf: &TransferFunction,
+    p: &RenderParams,
+    eps: f64,
+) -> Result<Image, RenderError> {
     let setup = prepare_general(vol, p)?;
     p.validate_setup(&setup)?;
     let w = setup.image_size().0;
@@ -39,7 +53,7 @@ pub fn render_f64_region(vol: &Volume, tf: &TransferFunction, p: &RenderParams) 
             }
             Ok(image)
         }
-        Setup::Oblique(o) => Ok(oblique_f64(vol, tf, p, &o, region)),
+        Setup::Oblique(o) => Ok(oblique_f64(vol, tf, p, &o, region, eps)),
     }
 }
 
@@ -150,7 +164,7 @@ fn axis_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams, geo: &ViewGeo
 
 /// SPEC 7: per ray, the crossings of every slice, bilinear taps, samples
 /// between consecutive slices, `L` and the light along `d`.
-fn oblique_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams, o: &Oblique, region: Region) -> Image {
+fn oblique_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams, o: &Oblique, region: Region, eps: f64) -> Image {
     let (lo, hi) = p.lo_hi(vol);
     let norm = Normalise { lo, hi };
     let dims = vol.dims();
@@ -171,7 +185,6 @@ fn oblique_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams, o: &Obliqu
     };
     let (au, av) = o.plane_axes;
     let (nu, nv) = o.plane_dims();
-    let eps = SLICE_EPS;
     // Value and gradient at a crossing of plane m, or None off the slice.
     let resample = |m: usize, (u, v): (f64, f64)| -> Option<(f64, [f64; 3])> {
         let on = |x: f64, len: usize| x >= -eps && x <= (len - 1) as f64 + eps;

@@ -4,6 +4,8 @@
 //! a real volume, and the exactness properties (skipping, thread count,
 //! regions) hold off the axes too.
 
+mod common;
+
 use ocray::correction::Correction;
 use ocray::cpu::CpuBackend;
 use ocray::reference::{render_f64, render_f64_region};
@@ -247,5 +249,53 @@ fn bad_cameras_are_parameter_errors() {
         let e = cpu.render(&vol, &tf, &params(1, Correction::Ctf, false, cam.clone())).unwrap_err();
         assert!(matches!(e, ocray::render::RenderError::Params(_)), "{cam:?}: {e}");
         assert!(!e.to_string().contains('\n'));
+    }
+}
+
+/// How much moving every slice bound by ±1e-4 index units changes the f64
+/// image of `p` (SPEC 9's boundary sensitivity).
+fn boundary_change(vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> f32 {
+    let at = |eps: f64| ocray::reference::render_f64_with_bounds(vol, tf, p, eps).expect("render");
+    let base = at(SLICE_EPS);
+    [SLICE_EPS + 1e-4, SLICE_EPS - 1e-4].iter().map(|&e| max_diff(&base.pixels, &at(e).pixels)).fold(0.0, f32::max)
+}
+
+/// SPEC 9 for the directions CPU and Vulkan are compared along
+/// (tests/vulkan.rs): moving every slice bound by ±1e-4 index units leaves
+/// the f64 image of the compared band unchanged (within a quarter of the
+/// 1e-5 tolerance), so no cell there is a hair from being dropped or kept
+/// and float32 renderers must agree on it. The check itself sees hairline
+/// cells: an opaque slab seen a hair off its axis has them.
+#[test]
+fn the_cpu_vs_vulkan_directions_have_no_hairline_cells() {
+    let dims = [20, 24, 16];
+    let slab = Volume::new(dims, [1.0; 3], Voxels::U8(vec![200; dims.iter().product()])).unwrap();
+    let grey = TransferFunction::from_points(vec![ControlPoint { s: 0.0, rgba: [1.0, 0.8, 0.5, 0.3] }]).unwrap();
+    let p = params(2, Correction::Ctf, false, Camera::new([5e-6, 5e-6, 1.0]));
+    let d = boundary_change(&slab, &grey, &p);
+    assert!(d > 1e-3, "a slab a hair off its axis must have hairline cells, changed by {d}");
+    let sets = [
+        ("data/engine_256x256x128_uint8.raw", "peers/tfs/engine.json", common::ENGINE_OBLIQUE_DIRS),
+        ("data/mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz", "peers/tfs/brain.json", common::MNI_OBLIQUE_DIRS),
+    ];
+    for (path, tf, dirs) in sets {
+        let vol = volume::load(&shared(path), &Default::default()).expect("volume");
+        let (lo, hi) = vol.default_lo_hi();
+        let tf = ocray::tf::load(&shared(tf), lo, hi).expect("tf");
+        for &dir in dirs {
+            let view = ocray::render::ViewSpec::Oblique(Camera::new(dir));
+            let band = common::oblique_band(&vol, &view);
+            let p = RenderParams {
+                oversample: 2,
+                correction: Correction::Ctf,
+                ert: false,
+                view,
+                region: Some(band),
+                ..Default::default()
+            };
+            let d = boundary_change(&vol, &tf, &p);
+            println!("{path} {dir:?}: slice bounds moved by ±1e-4: max change {d:.2e}");
+            assert!(d <= 2.5e-6, "{path} {dir:?}: moving the slice bounds by ±1e-4 changed the image by {d}");
+        }
     }
 }

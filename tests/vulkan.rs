@@ -305,8 +305,7 @@ fn cpu_vs_vulkan_oblique(path: &str, tf: &str, dirs: &[[f64; 3]]) {
     let runs = [(1, vec![Correction::Classic, Correction::Ctf]), (4, Correction::ALL.to_vec())];
     for &dir in dirs {
         let view = oblique(dir);
-        let (w, h) = image_size(&vol, &RenderParams { view: view.clone(), ..Default::default() });
-        let band = Region { x: 0, y: h / 2 - 10, width: w, height: 20 };
+        let band = common::oblique_band(&vol, &view);
         for (n, modes) in &runs {
             for &mode in modes {
                 let p = RenderParams {
@@ -335,7 +334,7 @@ fn cpu_and_vulkan_agree_on_oblique_views_of_the_engine() {
     cpu_vs_vulkan_oblique(
         "../shared/data/engine_256x256x128_uint8.raw",
         "../shared/peers/tfs/engine.json",
-        &[[1.0, 0.6, 2.0], [0.45, -1.0, 0.3]],
+        common::ENGINE_OBLIQUE_DIRS,
     );
 }
 
@@ -345,7 +344,7 @@ fn cpu_and_vulkan_agree_on_oblique_views_of_the_mni_template() {
     cpu_vs_vulkan_oblique(
         "../shared/data/mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz",
         "../shared/peers/tfs/brain.json",
-        &[[1.0, 0.35, -0.5], [0.3, -0.4, -1.0]],
+        common::MNI_OBLIQUE_DIRS,
     );
 }
 

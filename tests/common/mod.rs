@@ -37,3 +37,22 @@ fn assert_suite(backend: &mut dyn Backend, suite: &str, count: usize) {
     }
     assert!(failed.is_empty(), "{} failed:\n{}", failed.len(), failed.join("\n"));
 }
+
+/// The oblique directions CPU and Vulkan are compared along on the engine:
+/// principal axes z and y (the viewer on the -y side). None has a cell a
+/// hair from a slice's edge (tests/oblique.rs checks it).
+pub const ENGINE_OBLIQUE_DIRS: &[[f64; 3]] = &[[1.0, 0.6, 2.0], [0.45, -1.0, 0.3]];
+
+/// The same for the MNI template: principal axes x (the viewer on the +x
+/// side) and z (from below).
+pub const MNI_OBLIQUE_DIRS: &[[f64; 3]] = &[[1.0, 0.35, -0.5], [0.3, -0.4, -1.0]];
+
+/// The band of rows compared along an oblique view: 20 rows across the
+/// whole width at mid-height (so it holds rays that leave the lattice at
+/// both sides).
+#[allow(dead_code)]
+pub fn oblique_band(vol: &ocray::volume::Volume, view: &ocray::render::ViewSpec) -> ocray::render::Region {
+    let p = ocray::render::RenderParams { view: view.clone(), ..Default::default() };
+    let (w, h) = ocray::render::prepare(vol, &p).expect("a view").image_size();
+    ocray::render::Region { x: 0, y: h / 2 - 10, width: w, height: 20 }
+}
