@@ -41,10 +41,12 @@ fn assert_suite(backend: &mut dyn Backend, suite: &str, count: usize) {
 /// The oblique directions CPU and Vulkan are compared along on the engine:
 /// principal axes z and y (the viewer on the -y side). None has a cell a
 /// hair from a slice's edge (tests/oblique.rs checks it).
+#[allow(dead_code)]
 pub const ENGINE_OBLIQUE_DIRS: &[[f64; 3]] = &[[1.0, 0.6, 2.0], [0.45, -1.0, 0.3]];
 
 /// The same for the MNI template: principal axes x (the viewer on the +x
 /// side) and z (from below).
+#[allow(dead_code)]
 pub const MNI_OBLIQUE_DIRS: &[[f64; 3]] = &[[1.0, 0.35, -0.5], [0.3, -0.4, -1.0]];
 
 /// The band of rows compared along an oblique view: 20 rows across the
