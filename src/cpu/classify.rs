@@ -206,50 +206,77 @@ impl CellTable {
         // classic correction baked in, instead of once per pair and sample.
         let len = (span - 1) * n + 1;
         let bake_classic = mode == Correction::Classic && n > 1;
-        let samples: Vec<([f64; 3], f64)> = (0..len)
+        let samples: Vec<[f64; 4]> = (0..len)
             .into_par_iter()
             .map(|q| {
                 let c = tf.eval(norm.s_f64(value(smin as f64 + q as f64 / n as f64)));
                 let a = if bake_classic { crate::correction::classic_f64(c[3], 1.0 / n as f64) } else { c[3] };
-                ([c[0], c[1], c[2]], a)
+                [c[0], c[1], c[2], a]
             })
             .collect();
+        // Channel-major, so a row's cells load their samples as strided
+        // vectors.
+        let channel = |k: usize| samples.iter().map(|c| c[k]).collect::<Vec<f64>>();
+        let (sr, sg, sb, sa) = (channel(0), channel(1), channel(2), channel(3));
         let per_cell = mode.is_ctf() && n > 1;
-        let rows: Vec<Vec<[f32; 4]>> = (0..span)
-            .into_par_iter()
-            .map(|a| {
-                let mut alphas = vec![0.0f64; n];
-                (0..span)
-                    .map(|b| {
-                        for (j, alpha) in alphas.iter_mut().enumerate() {
-                            *alpha = samples[(n - j) * a + j * b].1;
-                        }
-                        match pairs {
-                            // The per-pair CTF factor the per-sample path
-                            // uses: one root per pair for both tables.
-                            Some(p) if per_cell => {
-                                let f = f64::from(p[a * span + b]);
-                                alphas.iter_mut().for_each(|x| *x = (f * *x).clamp(0.0, 1.0));
-                            }
-                            _ if per_cell => crate::correction::correct_cell_f64(mode, &mut alphas, 1.0),
-                            _ => {}
-                        }
-                        let (mut i, mut t) = ([0.0f64; 3], 1.0f64);
-                        for (j, alpha) in alphas.iter().enumerate() {
-                            let rgb = &samples[(n - j) * a + j * b].0;
-                            for k in 0..3 {
-                                i[k] += t * alpha * rgb[k];
-                            }
-                            t *= 1.0 - alpha;
-                        }
-                        [i[0] as f32, i[1] as f32, i[2] as f32, (1.0 - t) as f32]
-                    })
-                    .collect()
-            })
-            .collect();
-        let out = CellTable { span, rgba: rows.into_iter().flatten().collect() };
+        let ones = vec![1.0f32; span];
+        let mut rgba = vec![[0.0f32; 4]; span * span];
+        rgba.par_chunks_mut(span).enumerate().for_each(|(a, row)| {
+            // The per-pair CTF factor the per-sample path uses (one
+            // root per pair for both tables); 1 where nothing corrects
+            // per cell (multiplying by it changes no bit).
+            let factor = match pairs {
+                Some(p) if per_cell => &p[a * span..(a + 1) * span],
+                None if per_cell => {
+                    row.copy_from_slice(&cell_row_solved(&samples, a, span, n, mode));
+                    return;
+                }
+                _ => &ones[..],
+            };
+            let (mut ir, mut ig, mut ib, mut t) =
+                (vec![0.0f64; span], vec![0.0; span], vec![0.0; span], vec![1.0; span]);
+            for j in 0..n {
+                let base = (n - j) * a;
+                for b in 0..span {
+                    let q = base + j * b;
+                    let alpha = (f64::from(factor[b]) * sa[q]).clamp(0.0, 1.0);
+                    let w = t[b] * alpha;
+                    ir[b] += w * sr[q];
+                    ig[b] += w * sg[q];
+                    ib[b] += w * sb[q];
+                    t[b] *= 1.0 - alpha;
+                }
+            }
+            for (b, out) in row.iter_mut().enumerate() {
+                *out = [ir[b] as f32, ig[b] as f32, ib[b] as f32, (1.0 - t[b]) as f32];
+            }
+        });
+        let out = CellTable { span, rgba };
         Some(out)
     }
+}
+
+/// One row (`v0 = smin + a`) of the cell table, each cell's correction
+/// solved in f64 (where no pair table gives the CTF factor).
+fn cell_row_solved(samples: &[[f64; 4]], a: usize, span: usize, n: usize, mode: Correction) -> Vec<[f32; 4]> {
+    let mut alphas = vec![0.0f64; n];
+    (0..span)
+        .map(|b| {
+            for (j, alpha) in alphas.iter_mut().enumerate() {
+                *alpha = samples[(n - j) * a + j * b][3];
+            }
+            crate::correction::correct_cell_f64(mode, &mut alphas, 1.0);
+            let (mut i, mut t) = ([0.0f64; 3], 1.0f64);
+            for (j, alpha) in alphas.iter().enumerate() {
+                let c = &samples[(n - j) * a + j * b];
+                for k in 0..3 {
+                    i[k] += t * alpha * c[k];
+                }
+                t *= 1.0 - alpha;
+            }
+            [i[0] as f32, i[1] as f32, i[2] as f32, (1.0 - t) as f32]
+        })
+        .collect()
 }
 
 /// Per stored value `v` in `lo..=hi`, the largest `h` such that the TF is

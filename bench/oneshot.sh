@@ -1,0 +1,80 @@
+#!/usr/bin/env bash
+# One image per process against warm frames and batch jobs, interleaved in
+# one run: for every workload and setting,
+#   one-shot = the `seconds` of `ocray render --json` in a fresh process
+#              (median of ONESHOTS, default 5),
+#   warm     = ocray-bench's median frame (after its untimed first frame),
+#   batch    = the median `seconds` of BATCH (default 6) identical jobs of
+#              one `ocray batch` (and its first job alone).
+# Writes bench/results/oneshot.jsonl and oneshot.md. Run on a quiet box.
+#   bench/oneshot.sh                 BACKEND=vulkan for lavapipe (slow: use WORKLOADS=engine CONFIGS=...)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+SHARED=${SHARED:-../shared}
+BACKEND=${BACKEND:-cpu}
+ONESHOTS=${ONESHOTS:-5}
+BATCH=${BATCH:-6}
+WORKLOADS=${WORKLOADS:-phantom engine mni dense}
+# N:correction:shading
+CONFIGS=${CONFIGS:-1:classic:off 5:classic:off 1:ctf:on 5:ctf:on 5:ctf:off 5:classic:on}
+OUT=bench/results
+BIN=target/release
+mkdir -p "$OUT"
+TMP=$(mktemp -d)
+trap 'rm -rf "$TMP"' EXIT
+cat > "$TMP/dense.json" <<'JSON'
+{"points": [[0.0, 0.2, 0.3, 0.8, 0.002], [0.5, 0.9, 0.9, 0.9, 0.003], [1.0, 1.0, 0.5, 0.2, 0.004]]}
+JSON
+vol_tf() {
+  case $1 in
+    phantom) echo "$SHARED/data/phantom_256x256x256_uint8.raw $SHARED/conformance/tfs/phantom.json" ;;
+    engine) echo "$SHARED/data/engine_256x256x128_uint8.raw $SHARED/peers/tfs/engine.json" ;;
+    mni) echo "$SHARED/data/mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz $SHARED/peers/tfs/brain.json" ;;
+    dense) echo "$SHARED/data/phantom_256x256x256_uint8.raw $TMP/dense.json" ;;
+  esac
+}
+RES="$OUT/oneshot${BACKEND/cpu/}.jsonl"
+: > "$RES"
+for w in $WORKLOADS; do
+  read -r vol tf <<<"$(vol_tf "$w")"
+  for c in $CONFIGS; do
+    IFS=: read -r n corr shad <<<"$c"
+    common=(--tf "$tf" -N "$n" --correction "$corr" --shading "$shad" --backend "$BACKEND")
+    one=()
+    for _ in $(seq "$ONESHOTS"); do
+      one+=("$("$BIN/ocray" render "$vol" "${common[@]}" --json -o "$TMP/o.png" | python3 -c 'import json,sys; print(json.load(sys.stdin)["seconds"])')")
+    done
+    bench_w=$w
+    warm=$("$BIN/ocray-bench" --workload "$bench_w" -N "$n" --correction "$corr" --shading "$shad" --backend "$BACKEND" --frames 5 --json --shared "$SHARED" 2>/dev/null | python3 -c 'import json,sys; print(json.loads(sys.stdin.readline())["s_per_frame"])')
+    python3 - "$vol" "$tf" "$n" "$corr" "$shad" "$BACKEND" "$BATCH" "$TMP" <<'PY'
+import json, sys
+import os
+vol, tf, n, corr, shad, backend, count, tmp = sys.argv[1:]
+vol, tf = os.path.abspath(vol), os.path.abspath(tf)  # a manifest's paths are relative to its folder
+jobs = [{"output": f"b{i}.png"} for i in range(int(count))]
+json.dump({"defaults": {"volume": vol, "tf": tf, "N": int(n), "correction": corr, "shading": shad, "backend": backend},
+           "jobs": jobs}, open(f"{tmp}/m.json", "w"))
+PY
+    "$BIN/ocray" batch "$TMP/m.json" --summary "$TMP/s.json" -q > /dev/null
+    python3 - "$w" "$n" "$corr" "$shad" "$BACKEND" "$warm" "$TMP/s.json" "${one[@]}" >> "$RES" <<'PY'
+import json, statistics, sys
+w, n, corr, shad, backend, warm, summary, *one = sys.argv[1:]
+jobs = json.load(open(summary))["jobs"]
+secs = [j["seconds"] for j in jobs]
+print(json.dumps({"workload": w, "N": int(n), "correction": corr, "shading": shad, "backend": backend,
+                  "oneshot_s": statistics.median(map(float, one)), "oneshot_all": [float(x) for x in one],
+                  "warm_s": float(warm), "batch_first_s": secs[0], "batch_s": statistics.median(secs[1:] or secs)}))
+PY
+    tail -1 "$RES" >&2
+  done
+done
+python3 - "$RES" > "${RES%.jsonl}.md" <<'PY'
+import json, sys
+rows = [json.loads(l) for l in open(sys.argv[1])]
+print("| workload | N | correction | shading | one-shot s | warm s | one-shot / warm | batch first s | batch s | batch / warm |")
+print("|---|---:|---|---|---:|---:|---:|---:|---:|---:|")
+for r in rows:
+    print(f"| {r['workload']} | {r['N']} | {r['correction']} | {r['shading']} | {r['oneshot_s']:.4f} | {r['warm_s']:.4f} | "
+          f"{r['oneshot_s']/r['warm_s']:.2f} | {r['batch_first_s']:.4f} | {r['batch_s']:.4f} | {r['batch_s']/r['warm_s']:.2f} |")
+PY
+cat "${RES%.jsonl}.md"
