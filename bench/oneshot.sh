@@ -42,10 +42,14 @@ for w in $WORKLOADS; do
     common=(--tf "$tf" -N "$n" --correction "$corr" --shading "$shad" --backend "$BACKEND")
     one=()
     for _ in $(seq "$ONESHOTS"); do
-      one+=("$("$BIN/ocray" render "$vol" "${common[@]}" --json -o "$TMP/o.png" | python3 -c 'import json,sys; print(json.load(sys.stdin)["seconds"])')")
+      # To a file, parsed after: a reader started beside the render (a
+      # python3 on the pipe) would share the cores with it.
+      "$BIN/ocray" render "$vol" "${common[@]}" --json -o "$TMP/o.png" > "$TMP/r.json"
+      one+=("$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["seconds"])' "$TMP/r.json")")
     done
     bench_w=$w
-    warm=$("$BIN/ocray-bench" --workload "$bench_w" -N "$n" --correction "$corr" --shading "$shad" --backend "$BACKEND" --frames 5 --json --shared "$SHARED" 2>/dev/null | python3 -c 'import json,sys; print(json.loads(sys.stdin.readline())["s_per_frame"])')
+    "$BIN/ocray-bench" --workload "$bench_w" -N "$n" --correction "$corr" --shading "$shad" --backend "$BACKEND" --frames 5 --json --shared "$SHARED" > "$TMP/w.json" 2>/dev/null
+    warm=$(python3 -c 'import json,sys; print(json.loads(open(sys.argv[1]).readline())["s_per_frame"])' "$TMP/w.json")
     python3 - "$vol" "$tf" "$n" "$corr" "$shad" "$BACKEND" "$BATCH" "$TMP" <<'PY'
 import json, sys
 import os
