@@ -6,7 +6,7 @@
 #   warm     = ocray-bench's median frame (after its untimed first frame),
 #   batch    = the median `seconds` of BATCH (default 6) identical jobs of
 #              one `ocray batch` (and its first job alone).
-# Writes bench/results/oneshot.jsonl and oneshot.md. Run on a quiet box.
+# Writes bench/results/oneshot_BACKEND.jsonl and .md. Run on a quiet box.
 #   bench/oneshot.sh                 BACKEND=vulkan for lavapipe (slow: use WORKLOADS=engine CONFIGS=...)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -33,7 +33,7 @@ vol_tf() {
     dense) echo "$SHARED/data/phantom_256x256x256_uint8.raw $TMP/dense.json" ;;
   esac
 }
-RES="$OUT/oneshot${BACKEND/cpu/}.jsonl"
+RES="$OUT/oneshot_${BACKEND}.jsonl"
 : > "$RES"
 for w in $WORKLOADS; do
   read -r vol tf <<<"$(vol_tf "$w")"
