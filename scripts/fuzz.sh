@@ -13,9 +13,9 @@ cd "$(dirname "$0")/.."
 SECONDS_EACH=${1:-60}
 RUNS=${2:-1000000}
 SHARED=${SHARED:-../shared}
-TARGETS=${TARGETS:-raw nrrd nifti dicom tf conformance}
+TARGETS=${TARGETS:-raw nrrd nifti dicom tf conformance manifest}
 command -v cargo-fuzz >/dev/null || { echo "fuzz.sh: cargo install cargo-fuzz first" >&2; exit 2; }
-for t in raw nrrd nifti dicom tf conformance; do mkdir -p "fuzz/corpus/$t"; done
+for t in raw nrrd nifti dicom tf conformance manifest; do mkdir -p "fuzz/corpus/$t"; done
 mkdir -p fuzz/logs
 # Seeds: the first KiB of each data file (headers), whole conformance
 # volumes, TFs and suites. raw and nifti take a leading byte that picks
@@ -32,6 +32,7 @@ for f in "$SHARED"/conformance/volumes/*.raw; do [ -f "$f" ] && seed raw $((i++)
 cp "$SHARED"/conformance/tfs/*.json "$SHARED"/peers/tfs/*.json fuzz/corpus/tf/ 2>/dev/null || true
 cp "$SHARED"/conformance/cases.json fuzz/corpus/conformance/axis.json
 cp "$SHARED"/conformance/oblique/cases.json fuzz/corpus/conformance/oblique.json
+cp examples/*.json fuzz/corpus/manifest/
 printf '| target | executions | seconds | cov | ft | corpus | crashes |\n|---|---:|---:|---:|---:|---:|---:|\n'
 for t in $TARGETS; do
   log="fuzz/logs/$t.log"

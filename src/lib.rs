@@ -13,6 +13,7 @@ pub mod gpu;
 pub mod image;
 pub mod image_io;
 pub mod input;
+pub mod manifest;
 pub mod profile;
 pub mod reference;
 pub mod render;

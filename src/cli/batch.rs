@@ -6,12 +6,12 @@
 //! jobs). A job that fails is reported and the rest go on (exit 1).
 
 use super::compare::{stage_panel, CompareArgs};
-use super::manifest::{self, Job, JobCommand, Options, Takes};
 use super::outputs::{Kind, Outputs};
 use super::progress::Progress;
 use super::render::{Plan, RenderArgs};
 use super::{clap_line, CliError, CliResult};
 use clap::{Args, CommandFactory, FromArgMatches, Parser};
+use ocray::manifest::{self, Job, JobCommand, Options, Takes};
 use ocray::profile::Profile;
 use ocray::render::{Backend, RenderParams};
 use serde_json::{json, Value};
@@ -180,7 +180,7 @@ fn prepare(a: &BatchArgs) -> CliResult<Vec<Ready>> {
     };
     let options = ClapOptions { render: RenderJob::command(), compare: CompareJob::command() };
     let jobs = manifest::parse(&text, &base, &options)
-        .map_err(|e| CliError::input(format!("{}: {}", a.manifest.display(), message(&e))))?;
+        .map_err(|e| CliError::input(format!("{}: {e}", a.manifest.display())))?;
     let parsed: Vec<Parsed> = jobs.iter().map(parse_job).collect::<CliResult<_>>()?;
     for (job, p) in jobs.iter().zip(&parsed) {
         let o = p.opts();

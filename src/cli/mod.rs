@@ -29,7 +29,6 @@ mod compare;
 mod conformance;
 mod font;
 mod info;
-mod manifest;
 mod outputs;
 mod progress;
 mod render;

@@ -4,7 +4,6 @@
 //! templates filled in. Everything here needs no volume or TF file, so a
 //! bad manifest is refused before anything renders.
 
-use super::{CliError, CliResult};
 use serde_json::{Map, Value};
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
@@ -68,12 +67,17 @@ pub struct Job {
     pub args: Vec<OsString>,
 }
 
-fn bad(msg: impl std::fmt::Display) -> CliError {
-    CliError::input(msg)
+/// Why a manifest is refused: one line naming the job and the field.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct ManifestError(pub String);
+
+fn bad(msg: impl std::fmt::Display) -> ManifestError {
+    ManifestError(msg.to_string())
 }
 
 /// Parses and expands a manifest's text; `base` is its folder.
-pub fn parse(text: &str, base: &Path, options: &dyn Options) -> CliResult<Vec<Job>> {
+pub fn parse(text: &str, base: &Path, options: &dyn Options) -> Result<Vec<Job>, ManifestError> {
     // ParaView-style trailing commas are not JSON: the manifest is strict.
     let root: Value = serde_json::from_str(text).map_err(|e| bad(format!("not valid JSON: {e}")))?;
     let Value::Object(root) = root else {
@@ -362,14 +366,14 @@ mod tests {
         }
     }
 
-    fn jobs(text: &str) -> CliResult<Vec<Job>> {
+    fn jobs(text: &str) -> Result<Vec<Job>, ManifestError> {
         parse(text, Path::new("/m"), &Opts)
     }
 
     fn err(text: &str) -> String {
         match jobs(text) {
-            Err(CliError::Input(m)) => m,
-            other => panic!("expected an input error, got {other:?}"),
+            Err(ManifestError(m)) => m,
+            other => panic!("expected an error, got {other:?}"),
         }
     }
 
