@@ -225,6 +225,11 @@ impl CellTable {
             // The per-pair CTF factor the per-sample path uses (one
             // root per pair for both tables); 1 where nothing corrects
             // per cell (multiplying by it changes no bit).
+            // CTF with a transparent entry sample corrects the whole cell
+            // to 0: the row stays as made, all zero.
+            if per_cell && sa[n * a] <= 0.0 {
+                return;
+            }
             let factor = match pairs {
                 Some(p) if per_cell => &p[a * span..(a + 1) * span],
                 None if per_cell => {

@@ -609,6 +609,10 @@ pub fn ctf_pair_table(t: &IntTable, smin: i32, smax: i32, n: usize, mode: Correc
             let q = (n - j) as i32 * v0 + j as i32 * (smin + b as i32) - t.qmin;
             t.rgba[q as usize][3]
         };
+        // α_1 = α(v0) = 0: CTF's factor is 0 for the whole row (already so).
+        if alpha(0, 0) <= 0.0 {
+            return;
+        }
         if mode == Correction::Ctf {
             // A row's cells at once, as the per-ray path solves its rays
             // (`ctf_p_f32_batch`, sample-major): vectorised Newton steps.
