@@ -77,10 +77,12 @@ def batch(jobs, defaults, tmp, name):
 
 
 def info(path, opts):
+    """`dims` and `type` as `ocray info` prints them."""
     args = [OCRAY, "info", path]
     if "spacing" in opts:
         args += ["--spacing"] + [str(s) for s in opts["spacing"]]
-    return run(args).stdout.splitlines()[1].split(":", 1)[1].strip()
+    fields = dict(l.split(":", 1) for l in run(args).stdout.splitlines() if ":" in l)
+    return f"{fields['dims'].strip()}, {fields['type'].strip()}"
 
 
 def table(sets, tmp, backend, repeats):
@@ -209,10 +211,10 @@ def main():
         devices = run([OCRAY, "devices"]).stdout.splitlines()[0] if a.gpu else "not run"
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    write_report(a, sets, t1, t2, curves, gpu_rows, devices)
+    write_report(a, sets, t1, t2, curves, acc, gpu_rows, devices)
 
 
-def write_report(a, sets, t1, t2, curves, gpu_rows, devices):
+def write_report(a, sets, t1, t2, curves, acc, gpu_rows, devices):
     cpu_model = "unknown"
     try:
         with open("/proc/cpuinfo") as f:
@@ -233,7 +235,7 @@ def write_report(a, sets, t1, t2, curves, gpu_rows, devices):
         "",
         "Volumes standing in for the paper's (there is no monkey CT in `../shared/data`, so that column is left out):",
         "",
-        "| paper | paper's size | here | its size | TF |",
+        "| paper | paper's size | here | its size, type | TF |",
         "|---|---|---|---|---|",
     ]
     for col, size, path, opts in sets:
@@ -244,11 +246,18 @@ def write_report(a, sets, t1, t2, curves, gpu_rows, devices):
         L += ["## Table 2: GPU", "", table_md(f"GPU seconds a frame (sum of the frame's timestamps, upload of the resident volume excluded; wall in brackets), ocray Vulkan `fused` on {devices} | the paper's GeForce 7950 GT", t2, PAPER_T2, sets, gpu_col=True), ""]
     L += ["## The paper's claims, checked", ""]
     cols = [s[0] for s in sets]
-    ratio = [t1[(c, "classic", n)][0] / t1[(c, "ctf", n)][0] for c in cols for n in NS]
-    L += [f"1. **CPU: CTF about 2–4× faster than classic.** ocray: classic / CTF = {min(ratio):.2f}–{max(ratio):.2f}× "
-          "over the table. ocray evaluates both corrections through exact tables built once per frame (the classic "
-          "root baked into the per-sample table, the CTF factor per pair of stored values), so neither pays its "
-          "correction per sample and the paper's gap, the cost of the classic N-th root per sample, is gone.", ""]
+    def ratios(which):
+        return [t1[(c, "classic", n)][0] / t1[(c, "ctf", n)][0] for c in which for n in NS]
+    small = [s[0] for s in sets if s[0] in ("Brain 2", "Engine")]
+    wide = [s[0] for s in sets if s[0] not in small]
+    r8, r16 = ratios(small), ratios(wide)
+    L += [f"1. **CPU: CTF about 2–4× faster than classic.** Not so in ocray. Volumes of at most 256 stored values "
+          f"({', '.join(small)}, 8-bit): classic / CTF = {min(r8):.2f}–{max(r8):.2f}×, the same speed: both corrections "
+          "come from exact tables built once per frame (the classic root baked into the per-sample table, the CTF "
+          "factor per pair of stored values), so neither is paid per sample and the paper's gap, the classic N-th "
+          f"root per sample, is gone. Wider ranges ({', '.join(wide)}, 16-bit): classic / CTF = "
+          f"{min(r16):.2f}–{max(r16):.2f}×, CTF slower: a pair table would be too large, so the CTF root is solved "
+          "per ray and cell (vectorised Newton), while the classic root stays baked into the per-sample table.", ""]
     if t2:
         def over(c, n):
             return [(t2[(col, c, n)][1] or t2[(col, c, n)][0]) / (t2[(col, "none", n)][1] or t2[(col, "none", n)][0]) - 1 for col in cols]
@@ -258,13 +267,14 @@ def write_report(a, sets, t1, t2, curves, gpu_rows, devices):
               f"{100 * min(o2):+.0f} … {100 * max(o2):+.0f} % at N = 2, {100 * min(o5):+.0f} … {100 * max(o5):+.0f} % at N = 5. "
               "The shaders solve the correction per cell (the CPU's exact tables are not yet on the GPU), so the CTF "
               "root's Newton steps are paid per cell on a CPU Vulkan.", ""]
+        vs_paper = [PAPER_T1[(c, n)][PAPER_COLUMNS.index(col)] / t1[(col, c, n)][0] for col in cols for c in CORRECTIONS for n in NS]
         sp_c = [t1[(col, "classic", n)][0] / t2[(col, "classic", n)][0] for col in cols for n in NS]
         sp_t = [t1[(col, "ctf", n)][0] / t2[(col, "ctf", n)][0] for col in cols for n in NS]
         L += [f"3. **The GPU about 100× (classic) and 30× (CTF) faster than the CPU.** Here CPU / GPU wall time = "
               f"{min(sp_c):.3f}–{max(sp_c):.3f} (classic), {min(sp_t):.3f}–{max(sp_t):.3f} (CTF): the only Vulkan device is "
-              "lavapipe, a software rasteriser on the same 2 cores, so the 'GPU' is the CPU running SPIR-V; and the CPU "
-              "backend is ~100–1000× faster than the paper's CPU. The H100 figures, when a device is lent, are in "
-              "`bench/README.md`.", ""]
+              "lavapipe, a software rasteriser on the same 2 cores, so the 'GPU' is the CPU running SPIR-V; and ocray's "
+              f"CPU frames are {min(vs_paper):.0f}–{max(vs_paper):.0f}× shorter than the paper's CPU times (on volumes of "
+              "comparable, not equal, size). The H100 figures, when a device is lent, are in `bench/README.md`.", ""]
         worst = max(r[1] for r in gpu_rows)
         L += [f"4. **CPU and GPU images differ only at the 6th decimal.** Figure 5's set (CT head, N = 5), CPU against "
               f"Vulkan `fused`, colour and alpha as float32 (`.npy`): the largest difference is {worst:.1e} "
@@ -279,6 +289,11 @@ def write_report(a, sets, t1, t2, curves, gpu_rows, devices):
           "Right: the largest difference from the f64 reference on the central 64×64 rays, every correction, shaded; "
           "the dashed line is the 1e-5 the tests hold.", "",
           "![opacity and accuracy against N](opacity_and_accuracy_vs_n.png)", ""]
+    worst = max((d, n, w, c) for w, by in acc.items() for c, pts in by.items() for n, d in pts)
+    over = sorted({n for w, by in acc.items() for c, pts in by.items() for n, d in pts if d > 1e-5})
+    L.append(f"- Largest difference from the f64 reference: {worst[0]:.1e} ({worst[2]}, {worst[3]}, N = {worst[1]}); "
+             + (f"above 1e-5 at N = {', '.join(map(str, over))} (float32 compositing of N·cells samples: the error grows "
+                "with N; the conformance suite and the tests stop at N = 8)." if over else "within 1e-5 at every N."))
     for col, by in curves.items():
         L.append(f"- {col}: mean alpha N = 1 → 16: " + ", ".join(f"{c} {ys[0]:.4f} → {ys[-1]:.4f} ({ys[-1] - ys[0]:+.4f})" for c, ys in by.items()))
     L.append("")
