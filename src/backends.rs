@@ -18,6 +18,9 @@ pub struct GpuOptions {
     /// Keep compiled pipelines in memory only (`--no-pipeline-cache`);
     /// else in the per-device file under `$XDG_CACHE_HOME/ocray/`.
     pub no_pipeline_cache: bool,
+    /// Evaluate the TF and the correction per sample on the GPU (the
+    /// paper's pipeline, `--gpu-tables off`) instead of the exact tables.
+    pub no_tables: bool,
 }
 
 /// Why no backend could be made.
@@ -81,6 +84,7 @@ pub fn make_backend(name: &str, gpu: &GpuOptions) -> Result<Box<dyn Backend>, Ba
             let mut b = VulkanBackend::with_cache(&choice, gpu.validate, cache)?;
             b.set_mode(mode);
             b.set_memory_budget(budget);
+            b.set_tables(!gpu.no_tables);
             Ok(Box::new(b))
         }
     }

@@ -25,6 +25,61 @@ fn all_conformance_cases_pass_on_vulkan_fused() {
     conformance(GpuMode::Fused);
 }
 
+/// The paper's per-sample pipeline (`--gpu-tables off`): the TF and the
+/// correction evaluated per sample in the shader.
+#[test]
+fn all_conformance_cases_pass_on_vulkan_fused_per_sample() {
+    let mut b = backend_in(GpuMode::Fused);
+    b.set_tables(false);
+    common::assert_conformance(&mut b);
+}
+
+/// The exact tables on the GPU give the CPU's image within float32
+/// rounding: every correction, shaded and not, N = 1 and 5, an 8-bit
+/// (pair and cell tables) and a 16-bit volume (q-table and runs only).
+#[test]
+fn gpu_tables_match_the_cpu_and_the_per_sample_shader() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let sets = [
+        ("../shared/data/engine_256x256x128_uint8.raw", "../shared/peers/tfs/engine.json"),
+        ("../shared/data/headsq_64x64x93_uint16.raw", "../shared/peers/tfs/engine.json"),
+    ];
+    let mut tables = backend_in(GpuMode::Fused);
+    let mut per_sample = backend_in(GpuMode::Fused);
+    per_sample.set_tables(false);
+    let mut cpu = CpuBackend::new();
+    for (path, tf) in sets {
+        let vol = ocray::volume::load(&root.join(path), &Default::default()).expect("volume");
+        let (lo, hi) = vol.default_lo_hi();
+        let tf = ocray::tf::load(&root.join(tf), lo, hi).expect("tf");
+        let (w, h) = image_size(&vol, &RenderParams::default());
+        let band = Region { x: 0, y: h / 2 - 8, width: w, height: 16 };
+        for n in [1, 5] {
+            for mode in Correction::ALL {
+                for shading in [false, true] {
+                    let p = RenderParams {
+                        oversample: n,
+                        correction: mode,
+                        shading,
+                        region: Some(band),
+                        ..Default::default()
+                    };
+                    let a = cpu.render(&vol, &tf, &p).unwrap();
+                    let b = tables.render(&vol, &tf, &p).unwrap();
+                    let c = per_sample.render(&vol, &tf, &p).unwrap();
+                    assert!(a.image.pixels.iter().any(|px| px[3] > 0.05), "{path}: an empty band");
+                    let (dt, ds) =
+                        (max_diff(&a.image.pixels, &b.image.pixels), max_diff(&a.image.pixels, &c.image.pixels));
+                    assert!(
+                        dt <= 1e-5 && ds <= 1e-5,
+                        "{path} N={n} {mode} shading {shading}: tables {dt}, per sample {ds}"
+                    );
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn all_conformance_cases_pass_on_vulkan_slices() {
     conformance(GpuMode::Slices);

@@ -12,9 +12,10 @@ use std::path::{Path, PathBuf};
 pub const MAX_THREADS: usize = 1024;
 
 /// on / off switches.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
 pub enum OnOff {
     /// Enabled.
+    #[default]
     On,
     /// Disabled.
     Off,
@@ -322,6 +323,10 @@ pub struct GpuArgs {
     /// Enable the Khronos validation layer; any warning or error fails the render.
     #[arg(long)]
     pub validate: bool,
+    /// The CPU's exact tables in the fused path (integer volumes, axis views), or the paper's
+    /// per-sample TF and correction (off).
+    #[arg(long, value_enum, value_name = "on|off", default_value = "on")]
+    pub gpu_tables: OnOff,
     /// Do not read or write the pipeline cache file ($XDG_CACHE_HOME/ocray/, default ~/.cache/ocray/).
     #[arg(long)]
     pub no_pipeline_cache: bool,
@@ -336,6 +341,7 @@ impl GpuArgs {
             memory_mib: self.gpu_memory,
             validate: self.validate,
             no_pipeline_cache: self.no_pipeline_cache,
+            no_tables: !self.gpu_tables.get(),
         }
     }
 }

@@ -10,12 +10,14 @@
 
 mod bricks;
 mod classify;
+mod exact;
 mod kernels;
 mod oblique;
 mod scratch;
 mod tile;
 
 pub use classify::{CellTable, IntTable, TfSegments, MAX_CELL_SPAN, MAX_TABLE};
+pub use exact::{ExactTables, MAX_RUNS_SPAN};
 
 use crate::correction::Correction;
 use crate::image::Image;

@@ -120,7 +120,7 @@ impl<'a> TileJob<'a> {
         let Some((lo, hi)) = vol.integer_range() else {
             return self;
         };
-        if hi - lo > 4096 {
+        if hi - lo > super::exact::MAX_RUNS_SPAN {
             return self;
         }
         let runs = transparent_runs(lo, hi, |a, b| self.empty_exact(a, b));

@@ -33,6 +33,10 @@ pub(super) const UNIFORM: vk::DescriptorType = vk::DescriptorType::UNIFORM_BUFFE
 pub struct VulkanBackend {
     // Field order is drop order: everything before the device.
     pub(super) resident: Option<(u64, Buffer)>,
+    /// The exact tables of the last axis frame of an integer volume.
+    pub(super) exact: Option<super::tables::GpuTables>,
+    /// Whether axis views of integer volumes use the exact tables.
+    pub(super) use_tables: bool,
     pub(super) timestamps: Timestamps,
     pub(super) commands: Commands,
     /// The slice pipeline's double-buffered submissions (first use).
@@ -137,6 +141,8 @@ impl VulkanBackend {
         pipelines.cache = cache.raw;
         let b = VulkanBackend {
             resident: None,
+            exact: None,
+            use_tables: true,
             timestamps,
             commands,
             streams: None,
@@ -156,6 +162,13 @@ impl VulkanBackend {
     /// Chooses the pipeline (`--gpu-mode`).
     pub fn set_mode(&mut self, mode: GpuMode) {
         self.mode = mode;
+    }
+
+    /// Whether the fused path of an integer volume's axis view uses the
+    /// CPU's exact tables (`--gpu-tables`, on by default) or evaluates the
+    /// TF and the correction per sample, as the paper does.
+    pub fn set_tables(&mut self, on: bool) {
+        self.use_tables = on;
     }
 
     /// Caps the device memory a frame may allocate (`--gpu-memory`).
@@ -287,7 +300,7 @@ impl VulkanBackend {
     ) -> Result<Frame, RenderError> {
         let use_slices = match self.mode {
             GpuMode::Slices => true,
-            GpuMode::Auto => !self.fused_fits(vol, tf, setup, region),
+            GpuMode::Auto => !self.fused_fits(vol, tf, setup, region, p.oversample),
             GpuMode::Fused => false,
         };
         if use_slices {

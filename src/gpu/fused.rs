@@ -8,6 +8,7 @@ use super::command::barrier;
 use super::frame;
 use super::memory::Buffer;
 use super::pipeline::Shader;
+use super::tables::{table_bytes, GpuTables};
 use super::{shaders, GpuError};
 use crate::profile::{Event, Profile};
 use crate::render::{Frame, Region, RenderError, RenderParams, Setup, Stats};
@@ -20,6 +21,15 @@ use std::time::Instant;
 /// `glsl/fused.comp`: volume, TF, image, parameters.
 const FUSED: Shader =
     Shader { name: "fused", spirv: shaders::FUSED, kinds: &[STORAGE, STORAGE, STORAGE, UNIFORM], push: 0 };
+/// `glsl/fused_tables.comp`: volume, TF, image, parameters, q-table,
+/// transparent runs, CTF pair factors, pre-composited cells; the range's
+/// lowest value and size as push constants.
+const FUSED_TABLES: Shader = Shader {
+    name: "fused_tables",
+    spirv: shaders::FUSED_TABLES,
+    kinds: &[STORAGE, STORAGE, STORAGE, UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE],
+    push: 16,
+};
 /// `glsl/fused_oblique.comp`: volume, TF, image, parameters, per-slice
 /// bases.
 const FUSED_OBLIQUE: Shader = Shader {
@@ -48,12 +58,13 @@ fn write_voxels(v: &Voxels, out: &mut [u8]) {
 }
 
 /// Device bytes of a fused frame: the volume, the image and its read-back,
-/// the TF and the parameters (and an oblique view's per-slice bases).
-fn fused_need(vol: &Volume, tf: &TransferFunction, setup: &Setup, region: Region) -> u64 {
+/// the TF and the parameters (and an oblique view's per-slice bases, or an
+/// axis view's exact tables: an upper bound).
+fn fused_need(vol: &Volume, tf: &TransferFunction, setup: &Setup, region: Region, n: usize) -> u64 {
     let px = (region.width * region.height) as u64;
     let extra = match setup {
         Setup::Oblique(o) => 256 + o.slices() as u64 * 16,
-        Setup::Axis(_) => 128,
+        Setup::Axis(_) => 128 + table_bytes(vol, n),
     };
     storage_bytes(vol.voxels()) as u64 + 2 * px * 16 + frame::tf_bytes(tf) + extra
 }
@@ -61,11 +72,18 @@ fn fused_need(vol: &Volume, tf: &TransferFunction, setup: &Setup, region: Region
 impl VulkanBackend {
     /// True when the fused path fits the device's buffer limit and the
     /// memory budget.
-    pub(super) fn fused_fits(&self, vol: &Volume, tf: &TransferFunction, setup: &Setup, region: Region) -> bool {
+    pub(super) fn fused_fits(
+        &self,
+        vol: &Volume,
+        tf: &TransferFunction,
+        setup: &Setup,
+        region: Region,
+        n: usize,
+    ) -> bool {
         let bytes = storage_bytes(vol.voxels()) as u64;
         bytes <= self.device.info.max_storage_buffer_range
             && vol.len() < i32::MAX as usize
-            && self.budget.is_none_or(|b| fused_need(vol, tf, setup, region) <= b)
+            && self.budget.is_none_or(|b| fused_need(vol, tf, setup, region, n) <= b)
     }
 
     /// Renders with the fused path.
@@ -99,7 +117,7 @@ impl VulkanBackend {
         }
 
         let px = (region.width * region.height) as u64;
-        let fused_need = fused_need(vol, tf, setup, region);
+        let fused_need = fused_need(vol, tf, setup, region, p.oversample);
         if let Some(budget) = self.budget {
             if fused_need > budget {
                 return Err(RenderError::Params(format!(
@@ -137,12 +155,17 @@ impl VulkanBackend {
 
         // The TF as (s, 0, 0, 0), (r, g, b, a) pairs; the parameters (std140).
         let tf_buf = frame::tf_buffer(&d, tf).map_err(gpu)?;
-        // An oblique view also gets its per-slice bases (float64).
+        // An oblique view also gets its per-slice bases (float64); an axis
+        // view of an integer volume the exact tables (unless turned off).
+        let tables = matches!(setup, Setup::Axis(_))
+            && self.use_tables
+            && GpuTables::get(&mut self.exact, &d, vol, tf, p).map_err(gpu)?;
         let (shader, param_bytes, bases) = match setup {
             Setup::Axis(geo) => {
                 let strides =
                     [geo.col.stride as i32, geo.row.stride as i32, geo.depth.stride as i32, geo.origin as i32];
-                (&FUSED, frame::params(vol, tf, p, geo, region, strides), None)
+                let shader = if tables { &FUSED_TABLES } else { &FUSED };
+                (shader, frame::params(vol, tf, p, geo, region, strides), None)
             }
             Setup::Oblique(o) => {
                 let bases = frame::storage_buffer(&d, "bases", &frame::oblique_bases(o)).map_err(gpu)?;
@@ -170,13 +193,19 @@ impl VulkanBackend {
             Buffer::new(&d, "readback", px * 16, vk::BufferUsageFlags::TRANSFER_DST, MemoryLocation::GpuToCpu)
                 .map_err(gpu)?;
         let volume = &self.resident.as_ref().ok_or_else(|| gpu(GpuError::Other("no resident volume".into())))?.1;
-        let key = frame::spec_constants(p);
+        let exact = if tables { self.exact.as_ref() } else { None };
+        let mut key = frame::spec_constants(p).to_vec();
+        if let Some(t) = exact {
+            key.extend(t.flags);
+        }
         self.pipelines.ensure(&d, shader, &key).map_err(gpu)?;
         let fused = self.pipelines.get(shader, &key).map_err(gpu)?;
-        match &bases {
-            Some(b) => fused.bind(&[volume, &tf_buf, &out, &params, b]),
-            None => fused.bind(&[volume, &tf_buf, &out, &params]),
+        match (&bases, exact) {
+            (Some(b), _) => fused.bind(&[volume, &tf_buf, &out, &params, b]),
+            (None, Some(t)) => fused.bind(&[volume, &tf_buf, &out, &params, &t.qtab, &t.runs, &t.pairs, &t.cells]),
+            (None, None) => fused.bind(&[volume, &tf_buf, &out, &params]),
         }
+        let push: Vec<u8> = exact.map(|t| t.push.iter().flat_map(|x| x.to_le_bytes()).collect()).unwrap_or_default();
 
         // Record: [upload] → march → readback, a timestamp around each.
         self.commands.begin().map_err(gpu)?;
@@ -202,7 +231,12 @@ impl VulkanBackend {
             );
         }
         ts.write(cmd, q, bottom);
-        fused.dispatch(cmd, [region.width.div_ceil(8) as u32, region.height.div_ceil(8) as u32, 1]);
+        let groups = [region.width.div_ceil(8) as u32, region.height.div_ceil(8) as u32, 1];
+        if push.is_empty() {
+            fused.dispatch(cmd, groups);
+        } else {
+            fused.dispatch_push(cmd, groups, &push);
+        }
         ts.write(cmd, q + 1, bottom);
         marks.push("march");
         q += 2;

@@ -21,6 +21,7 @@ mod pipeline;
 mod query;
 pub mod shaders;
 mod slices;
+mod tables;
 
 pub use backend::{GpuMode, PipelineCacheFile, VulkanBackend};
 pub use device::{describe_devices, DeviceInfo};

@@ -2,6 +2,8 @@
 
 /// `glsl/fused.comp`: the resident-volume march.
 pub const FUSED: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/fused.spv"));
+/// `glsl/fused_tables.comp`: the resident-volume march with the CPU's exact tables.
+pub const FUSED_TABLES: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/fused_tables.spv"));
 /// `glsl/fused_oblique.comp`: the resident-volume march of an oblique view.
 pub const FUSED_OBLIQUE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/fused_oblique.spv"));
 /// `glsl/correction_test.comp`: `glsl/lib/correction.glsl` on a table of cells.

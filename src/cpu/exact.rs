@@ -1,0 +1,60 @@
+//! The exact classification tables of an integer volume as plain arrays,
+//! for backends that keep their own copy (the Vulkan backend uploads them):
+//! the same tables, built by the same code and under the same conditions,
+//! as the CPU renderer's axis-view march uses.
+
+use super::classify::{transparent_runs, CellTable, IntTable, MAX_CELL_SPAN};
+use super::tile::ctf_pair_table;
+use crate::render::{Normalise, RenderParams};
+use crate::tf::TransferFunction;
+use crate::volume::Volume;
+
+/// Largest stored range whose transparent runs are precomputed.
+pub const MAX_RUNS_SPAN: i32 = 4096;
+
+/// The tables of one (volume range, TF, normalisation, N, correction,
+/// shading, skipping).
+#[derive(Debug, Clone)]
+pub struct ExactTables {
+    /// The lowest stored value.
+    pub smin: i32,
+    /// Stored values in the range (`smax - smin + 1`).
+    pub span: usize,
+    /// Per sample numerator `q = (N - j)·(v0 - smin) + j·(v1 - smin)`: the
+    /// sample's RGBA, the classic correction baked in for `classic`.
+    pub qtab: Vec<[f32; 4]>,
+    /// Per stored value `v`, the largest `h` with the TF transparent over
+    /// `[v, h]` (skipping on, ranges up to [`MAX_RUNS_SPAN`]).
+    pub runs: Option<Vec<i32>>,
+    /// The CTF factor per cell `(v0, v1)` (CTF modes, N > 1, 8-bit ranges).
+    pub pairs: Option<Vec<f32>>,
+    /// The pre-composited cell per `(v0, v1)` (shading off, 8-bit ranges).
+    pub cells: Option<Vec<[f32; 4]>>,
+}
+
+impl ExactTables {
+    /// The tables for `vol` rendered with `tf` and `p`, or `None` where the
+    /// volume is not integer or its range too wide for a q-table.
+    pub fn build(vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Option<ExactTables> {
+        let (smin, smax) = vol.integer_range()?;
+        let (lo, hi) = p.lo_hi(vol);
+        let norm = Normalise { lo, hi };
+        let n = p.oversample;
+        let q = IntTable::build(smin, smax, n, vol.scaling(), norm, tf, p.correction, 1.0)?;
+        let span = (smax as i64 - smin as i64 + 1) as usize;
+        let small = span <= MAX_CELL_SPAN;
+        let pairs = (p.correction.is_ctf() && n > 1 && small).then(|| ctf_pair_table(&q, smin, smax, n, p.correction));
+        let cells = if !p.shading && small {
+            CellTable::build(smin, smax, n, vol.scaling(), norm, tf, p.correction, pairs.as_deref()).map(|c| c.rgba)
+        } else {
+            None
+        };
+        let runs = (p.skipping && smax - smin <= MAX_RUNS_SPAN).then(|| {
+            transparent_runs(smin, smax, |a, b| {
+                let s = |x: f32| norm.s_f64(vol.apply_scaling(x) as f64);
+                tf.max_opacity(s(a), s(b)) == 0.0
+            })
+        });
+        Some(ExactTables { smin, span, qtab: q.rgba, runs, pairs, cells })
+    }
+}
