@@ -6,6 +6,8 @@
 #![deny(missing_docs)]
 
 pub mod backends;
+#[cfg(feature = "mpi")]
+pub mod cluster;
 pub mod conformance;
 pub mod correction;
 pub mod cpu;

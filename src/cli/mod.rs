@@ -25,6 +25,7 @@ macro_rules! complain {
 
 mod args;
 mod batch;
+mod cluster;
 mod compare;
 mod conformance;
 mod font;

@@ -35,6 +35,12 @@ pub struct RenderArgs {
     /// Write a Chrome trace-event file of the GPU stages (opens in Perfetto).
     #[arg(long, value_name = "FILE.json")]
     pub trace: Option<PathBuf>,
+    /// Render on the ranks of `mpirun`: static | static-interleaved | dynamic (feature `mpi`).
+    #[arg(long, value_name = "MODE")]
+    pub cluster: Option<String>,
+    /// Tile side in pixels for --cluster dynamic (the paper's 8 and 16).
+    #[arg(long, value_name = "PX", default_value = "16")]
+    pub tile: usize,
 }
 
 /// What `ocray render` checked before loading anything: the parameters,
@@ -144,6 +150,9 @@ impl RenderArgs {
 
 /// Runs `ocray render`.
 pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
+    if let Some(mode) = a.cluster.clone() {
+        return super::cluster::run(a, &mode);
+    }
     let plan = a.plan()?;
     // Every output checked before anything renders; written all or none.
     let mut files = Outputs::check(&plan.planned, &a.inputs())?;

@@ -85,6 +85,9 @@ pub enum RenderError {
     /// or a fault (a failed call, a validation message).
     #[error(transparent)]
     Gpu(#[from] crate::gpu::GpuError),
+    /// The cluster's ranks disagree or one failed (an internal fault).
+    #[error("cluster: {0}")]
+    Cluster(String),
     /// The CPU backend could not start its threads (an internal fault).
     #[error("cannot start {threads} threads: {source}")]
     Threads {
@@ -102,7 +105,7 @@ impl RenderError {
         match self {
             RenderError::Params(_) => true,
             RenderError::Gpu(g) => g.is_user_fixable(),
-            RenderError::Threads { .. } => false,
+            RenderError::Threads { .. } | RenderError::Cluster(_) => false,
         }
     }
 }

@@ -1,0 +1,146 @@
+//! `ocray render ... --cluster MODE` under `mpirun`: every rank runs this,
+//! rank 0 writes the outputs and the summary. Any error on any rank ends
+//! the whole job: that rank prints one line naming itself and calls
+//! `MPI_Abort` with ocray's exit code (2 for bad input, 1 otherwise).
+
+use super::render::RenderArgs;
+use super::{CliError, CliResult};
+use std::process::ExitCode;
+
+/// Largest `--tile`.
+#[cfg(feature = "mpi")]
+const MAX_TILE: usize = 4096;
+
+/// Runs the cluster render (without the `mpi` feature: an error naming it).
+#[cfg(not(feature = "mpi"))]
+pub fn run(_a: RenderArgs, _mode: &str) -> CliResult<ExitCode> {
+    Err(CliError::input(
+        "--cluster needs an ocray built with MPI: cargo build --release --features mpi (libopenmpi-dev, libclang-dev)",
+    ))
+}
+
+/// Runs the cluster render.
+#[cfg(feature = "mpi")]
+pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
+    use super::outputs::Outputs;
+    use ocray::cluster::{Cluster, Mode, Mpi};
+    use ocray::render::Backend;
+
+    let mpi = Mpi::init().ok_or_else(|| CliError::input("--cluster: MPI could not start (run it under mpirun)"))?;
+    let rank = mpi.rank();
+    let fail = |mpi: &Mpi, e: CliError| -> ! {
+        let (code, m) = match e {
+            CliError::Input(m) => (2, m),
+            CliError::Internal(m) => (1, m),
+        };
+        // Where every rank fails alike (a bad option, a missing file), rank
+        // 0's abort ends the others before they speak: one line.
+        if rank != 0 {
+            std::thread::sleep(std::time::Duration::from_millis(300));
+        }
+        complain!("error", "rank {rank}: {m}");
+        mpi.abort(code)
+    };
+    let checked = (|| {
+        let mode: Mode = mode.parse().map_err(CliError::input)?;
+        if a.tile == 0 || a.tile > MAX_TILE {
+            return Err(CliError::input(format!("--tile {}: must be between 1 and {MAX_TILE}", a.tile)));
+        }
+        if a.profile.is_some() || a.trace.is_some() {
+            return Err(CliError::input("--profile and --trace are not yet available with --cluster"));
+        }
+        Ok(mode)
+    })();
+    let mode = checked.unwrap_or_else(|e| fail(&mpi, e));
+    let plan = a.plan().unwrap_or_else(|e| fail(&mpi, e));
+    // Rank 0 writes; it checks the outputs before anything renders.
+    let mut files = (rank == 0).then(|| Outputs::check(&plan.planned, &a.inputs()).unwrap_or_else(|e| fail(&mpi, e)));
+    let (vol, name) = a.load().unwrap_or_else(|e| fail(&mpi, e));
+    let mut opts = a.opts.clone();
+    if opts.backend == "vulkan" && opts.gpu.device.is_none() {
+        // One GPU per rank on a node, by local rank, where there are several.
+        if let Ok(devs) = ocray::gpu::describe_devices() {
+            let usable: Vec<usize> = devs.iter().filter(|d| d.refusal.is_none()).map(|d| d.index).collect();
+            if usable.len() > 1 {
+                opts.gpu.device = Some(usable[mpi.local_rank() % usable.len()].to_string());
+            }
+        }
+    }
+    let inner = opts.backend().unwrap_or_else(|e| fail(&mpi, e));
+    let mut cluster = Cluster::new(mpi, mode, a.tile, inner);
+    let (frame, warnings) = match files.as_mut() {
+        Some(f) => a.render_into(&plan, &vol, &mut cluster, f),
+        None => cluster
+            .render(
+                &vol,
+                &a.opts
+                    .transfer_function(&vol, &plan.params, plan.default_tf)
+                    .map(|t| t.0)
+                    .unwrap_or_else(|e| fail(cluster.mpi(), e)),
+                &plan.params,
+            )
+            .map(|f| (f, vec![]))
+            .map_err(CliError::from),
+    }
+    .unwrap_or_else(|e| fail(cluster.mpi(), e));
+    if rank != 0 {
+        return Ok(ExitCode::SUCCESS);
+    }
+    if let Some(f) = files.take() {
+        f.commit().unwrap_or_else(|e| fail(cluster.mpi(), e));
+    }
+    super::args::print_warnings(&warnings);
+    let reports = cluster.reports();
+    // The dynamic master renders nothing: the balance is the workers'.
+    let workers: Vec<f64> = reports
+        .iter()
+        .filter(|r| !(mode == Mode::Dynamic && reports.len() > 1 && r.rank == 0))
+        .map(|r| r.render_s)
+        .collect();
+    let mean = workers.iter().sum::<f64>() / workers.len().max(1) as f64;
+    let max = workers.iter().copied().fold(0.0, f64::max);
+    let imbalance = if mean > 0.0 { max / mean } else { 1.0 };
+    let s = &frame.stats;
+    if a.json {
+        let mut summary = a.summary(&plan, &vol, &name, &frame, cluster.name());
+        summary["cluster"] = serde_json::json!({
+            "mode": mode.name(),
+            "ranks": reports.len(),
+            "tile": cluster.tile(),
+            "imbalance": imbalance,
+            "per_rank": reports.iter().map(|r| serde_json::json!({
+                "rank": r.rank, "render_s": r.render_s, "tiles": r.tiles, "idle_s": r.idle_s,
+                "comm_s": r.comm_s, "bytes_sent": r.bytes_sent,
+            })).collect::<Vec<_>>(),
+        });
+        say!("{summary}");
+    } else {
+        say!(
+            "rendered {name} on {} ranks ({}{}), {}x{} px, render time {:.4} s, {:.3e} samples/s, backend {}",
+            reports.len(),
+            mode.name(),
+            if mode == Mode::Dynamic { format!(", {0}x{0} tiles", cluster.tile()) } else { String::new() },
+            frame.image.width,
+            frame.image.height,
+            s.seconds,
+            s.samples_per_second(),
+            cluster.name()
+        );
+        for r in reports {
+            say!(
+                "  rank {}: render {:.4} s, {} region(s), idle {:.4} s, communication {:.4} s, {} bytes sent",
+                r.rank,
+                r.render_s,
+                r.tiles,
+                r.idle_s,
+                r.comm_s,
+                r.bytes_sent
+            );
+        }
+        say!("  load imbalance (max / mean render time) {imbalance:.3}");
+        for (o, _) in &plan.planned {
+            say!("wrote {}", o.display());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,499 @@
+//! Cluster rendering over MPI (rsmpi on OpenMPI, feature `mpi`): a backend
+//! that farms image regions out to the ranks of `mpirun`, each rendering
+//! with its own backend (CPU threads or its own GPU), and assembles the
+//! image on rank 0. The paper's section 3.2: `static` (equal contiguous row
+//! bands, gathered with `MPI_Gatherv`), `static-interleaved` (rows dealt
+//! round-robin) and `dynamic` (rank 0 the master hands out tiles on demand
+//! and renders nothing). No MPI type leaves this module.
+//!
+//! Every rank runs the same command (SPMD) and calls [`Cluster::render`]
+//! with the same arguments; rank 0's frame holds the image, the others'
+//! frames are empty. An error on any rank must end the whole job: the
+//! caller reports it and calls [`Mpi::abort`].
+
+use crate::image::Image;
+use crate::render::{Backend, Frame, Region, RenderError, RenderParams, Stats};
+use crate::tf::TransferFunction;
+use crate::volume::Volume;
+use mpi::datatype::PartitionMut;
+use mpi::topology::SimpleCommunicator;
+use mpi::traits::*;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// How the image is shared out.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// P equal contiguous row bands, one per rank (the paper's static).
+    Static,
+    /// Rows dealt round-robin: row i to rank i mod P.
+    StaticInterleaved,
+    /// Rank 0 hands out `tile × tile` tiles to whichever worker is idle
+    /// (the paper's dynamic; the master renders nothing when P > 1).
+    Dynamic,
+}
+
+impl std::str::FromStr for Mode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Mode, String> {
+        match s {
+            "static" => Ok(Mode::Static),
+            "static-interleaved" => Ok(Mode::StaticInterleaved),
+            "dynamic" => Ok(Mode::Dynamic),
+            other => Err(format!("unknown --cluster mode '{other}': use static, static-interleaved or dynamic")),
+        }
+    }
+}
+
+impl Mode {
+    /// The name `--cluster` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Static => "static",
+            Mode::StaticInterleaved => "static-interleaved",
+            Mode::Dynamic => "dynamic",
+        }
+    }
+}
+
+/// One rank's share of the last frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RankReport {
+    /// The rank.
+    pub rank: usize,
+    /// Seconds in its backend's renders.
+    pub render_s: f64,
+    /// Regions (bands, rows or tiles) it rendered.
+    pub tiles: usize,
+    /// Seconds it waited for other ranks (in receives and the gather).
+    pub idle_s: f64,
+    /// Seconds in communication calls, waiting included.
+    pub comm_s: f64,
+    /// Bytes it sent.
+    pub bytes_sent: u64,
+}
+
+/// Seconds a rank may wait for its peers before the watchdog ends the job.
+pub const DEFAULT_TIMEOUT_S: u64 = 30;
+
+/// The MPI environment of this process: initialised once, finalised when
+/// dropped. A watchdog thread ends the whole job when a rank has waited
+/// longer than the timeout (`OCRAY_CLUSTER_TIMEOUT`, seconds) for its peers.
+pub struct Mpi {
+    waiting_since: Arc<AtomicU64>,
+    done: Arc<AtomicBool>,
+    start: Instant,
+    // Last: finalises MPI after everything else is gone.
+    _universe: mpi::environment::Universe,
+}
+
+impl Mpi {
+    /// Initialises MPI (thread support `multiple`: the watchdog may abort
+    /// from its own thread); `None` where MPI cannot start.
+    pub fn init() -> Option<Mpi> {
+        let (universe, _) = mpi::initialize_with_threading(mpi::Threading::Multiple)?;
+        let world = universe.world();
+        let timeout = std::env::var("OCRAY_CLUSTER_TIMEOUT")
+            .ok()
+            .and_then(|v| v.parse::<u64>().ok())
+            .filter(|&t| t > 0)
+            .unwrap_or(DEFAULT_TIMEOUT_S);
+        let waiting_since = Arc::new(AtomicU64::new(0));
+        let done = Arc::new(AtomicBool::new(false));
+        let start = Instant::now();
+        let (w, d, rank) = (waiting_since.clone(), done.clone(), world.rank());
+        std::thread::spawn(move || loop {
+            std::thread::sleep(Duration::from_millis(200));
+            if d.load(Ordering::Relaxed) {
+                return;
+            }
+            let since = w.load(Ordering::Relaxed);
+            let now = start.elapsed().as_millis() as u64 + 1;
+            // Rank 0 speaks first where several ranks wait alike.
+            let grace = if rank == 0 { 0 } else { 1000 };
+            if since != 0 && now.saturating_sub(since) > timeout * 1000 + grace {
+                // The one line the job ends with; the library prints
+                // nothing else.
+                use std::io::Write as _;
+                let _ = writeln!(
+                    std::io::stderr(),
+                    "ocray: error: rank {rank}: no progress for {timeout} s (a peer is stuck or gone): aborting the job"
+                );
+                SimpleCommunicator::world().abort(1);
+            }
+        });
+        Some(Mpi { waiting_since, done, start, _universe: universe })
+    }
+
+    /// `MPI_COMM_WORLD` (a handle made on demand: MPI handles are not
+    /// `Send`, and backends are).
+    fn world(&self) -> SimpleCommunicator {
+        SimpleCommunicator::world()
+    }
+
+    /// This process's rank.
+    pub fn rank(&self) -> usize {
+        self.world().rank() as usize
+    }
+
+    /// The number of ranks.
+    pub fn size(&self) -> usize {
+        self.world().size() as usize
+    }
+
+    /// The rank among those on this node (`OMPI_COMM_WORLD_LOCAL_RANK`),
+    /// for picking a GPU per rank; 0 where unknown.
+    pub fn local_rank(&self) -> usize {
+        std::env::var("OMPI_COMM_WORLD_LOCAL_RANK").ok().and_then(|v| v.parse().ok()).unwrap_or(0)
+    }
+
+    /// Ends every rank of the job with exit code `code`.
+    pub fn abort(&self, code: i32) -> ! {
+        self.world().abort(code)
+    }
+
+    /// Marks the start of a wait for peers (armed watchdog).
+    fn wait_begin(&self) -> Instant {
+        self.waiting_since.store(self.start.elapsed().as_millis() as u64 + 1, Ordering::Relaxed);
+        Instant::now()
+    }
+
+    /// Marks its end; returns the seconds waited.
+    fn wait_end(&self, t: Instant) -> f64 {
+        self.waiting_since.store(0, Ordering::Relaxed);
+        t.elapsed().as_secs_f64()
+    }
+}
+
+impl Drop for Mpi {
+    fn drop(&mut self) {
+        self.done.store(true, Ordering::Relaxed);
+    }
+}
+
+/// Tags of the dynamic mode's messages.
+const TAG_TILE: i32 = 1;
+const TAG_PIXELS: i32 = 2;
+
+/// The cluster backend: the ranks' backends behind one [`Backend`].
+pub struct Cluster {
+    mpi: Mpi,
+    mode: Mode,
+    tile: usize,
+    inner: Box<dyn Backend>,
+    reports: Vec<RankReport>,
+}
+
+impl Cluster {
+    /// A cluster backend over `mpi`, each rank rendering with `inner`;
+    /// `tile` (at least 1) is the dynamic mode's tile side in pixels.
+    pub fn new(mpi: Mpi, mode: Mode, tile: usize, inner: Box<dyn Backend>) -> Cluster {
+        Cluster { mpi, mode, tile: tile.max(1), inner, reports: vec![] }
+    }
+
+    /// The MPI environment (rank, size, abort).
+    pub fn mpi(&self) -> &Mpi {
+        &self.mpi
+    }
+
+    /// The mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// The dynamic mode's tile side.
+    pub fn tile(&self) -> usize {
+        self.tile
+    }
+
+    /// Every rank's share of the last frame (on rank 0; empty elsewhere).
+    pub fn reports(&self) -> &[RankReport] {
+        &self.reports
+    }
+
+    /// The regions rank `r` renders in a static mode, in the order its
+    /// pixels are sent.
+    fn static_regions(&self, region: Region, r: usize, p: usize) -> Vec<Region> {
+        let h = region.height;
+        let row = |y: usize| Region { x: region.x, y: region.y + y, width: region.width, height: 1 };
+        match self.mode {
+            Mode::Static => {
+                let (y0, y1) = (h * r / p, h * (r + 1) / p);
+                if y1 > y0 {
+                    vec![Region { x: region.x, y: region.y + y0, width: region.width, height: y1 - y0 }]
+                } else {
+                    vec![]
+                }
+            }
+            _ => (r..h).step_by(p).map(row).collect(),
+        }
+    }
+
+    /// The dynamic mode's tiles of `region`, row-major.
+    fn tiles(&self, region: Region) -> Vec<Region> {
+        let t = self.tile;
+        let mut out = vec![];
+        for y in (0..region.height).step_by(t) {
+            for x in (0..region.width).step_by(t) {
+                out.push(Region {
+                    x: region.x + x,
+                    y: region.y + y,
+                    width: t.min(region.width - x),
+                    height: t.min(region.height - y),
+                });
+            }
+        }
+        out
+    }
+}
+
+/// A region's pixels as f32 words (r, g, b, a per pixel).
+fn words(px: &[[f32; 4]]) -> Vec<f32> {
+    px.iter().flatten().copied().collect()
+}
+
+/// Copies `px` (the pixels of `r`) into `img` (the pixels of `region`).
+fn place(img: &mut Image, region: Region, r: Region, px: &[f32]) {
+    for row in 0..r.height {
+        for col in 0..r.width {
+            let s = 4 * (row * r.width + col);
+            let d = (r.y - region.y + row) * region.width + (r.x - region.x + col);
+            img.pixels[d] = [px[s], px[s + 1], px[s + 2], px[s + 3]];
+        }
+    }
+}
+
+/// What one rank did during a frame.
+#[derive(Default)]
+struct Share {
+    pixels: Vec<f32>,
+    report: RankReport,
+    samples: u64,
+    skipped: u64,
+}
+
+impl Cluster {
+    fn render_region(
+        &mut self,
+        vol: &Volume,
+        tf: &TransferFunction,
+        p: &RenderParams,
+        r: Region,
+        share: &mut Share,
+    ) -> Result<Vec<[f32; 4]>, RenderError> {
+        let mut q = p.clone();
+        q.region = Some(r);
+        let t = Instant::now();
+        let f = self.inner.render(vol, tf, &q)?;
+        share.report.render_s += t.elapsed().as_secs_f64();
+        share.report.tiles += 1;
+        share.samples += f.stats.samples;
+        share.skipped += f.stats.cells_skipped;
+        Ok(f.image.pixels)
+    }
+
+    /// Static modes: each rank its regions, gathered on rank 0.
+    fn render_static(
+        &mut self,
+        vol: &Volume,
+        tf: &TransferFunction,
+        p: &RenderParams,
+        region: Region,
+        img: &mut Image,
+        share: &mut Share,
+    ) -> Result<(), RenderError> {
+        let (rank, size) = (self.mpi.rank(), self.mpi.size());
+        for r in self.static_regions(region, rank, size) {
+            let px = self.render_region(vol, tf, p, r, share)?;
+            share.pixels.extend(words(&px));
+        }
+        let world = self.mpi.world();
+        let root = world.process_at_rank(0);
+        let t = self.mpi.wait_begin();
+        share.report.bytes_sent = share.pixels.len() as u64 * 4;
+        if rank == 0 {
+            let counts: Vec<i32> = (0..size)
+                .map(|r| {
+                    self.static_regions(region, r, size).iter().map(|g| g.width * g.height * 4).sum::<usize>() as i32
+                })
+                .collect();
+            let displs: Vec<i32> = counts.iter().scan(0, |acc, &c| Some(std::mem::replace(acc, *acc + c))).collect();
+            let mut all = vec![0f32; counts.iter().map(|&c| c as usize).sum()];
+            {
+                let mut part = PartitionMut::new(&mut all[..], counts, &displs[..]);
+                root.gather_varcount_into_root(&share.pixels[..], &mut part);
+            }
+            let mut at = 0;
+            for r in 0..size {
+                for g in self.static_regions(region, r, size) {
+                    let n = g.width * g.height * 4;
+                    place(img, region, g, &all[at..at + n]);
+                    at += n;
+                }
+            }
+        } else {
+            root.gather_varcount_into(&share.pixels[..]);
+        }
+        share.report.comm_s += self.mpi.wait_end(t);
+        Ok(())
+    }
+
+    /// Dynamic mode: rank 0 hands out tiles; the workers render them.
+    fn render_dynamic(
+        &mut self,
+        vol: &Volume,
+        tf: &TransferFunction,
+        p: &RenderParams,
+        region: Region,
+        img: &mut Image,
+        share: &mut Share,
+    ) -> Result<(), RenderError> {
+        let (rank, size) = (self.mpi.rank(), self.mpi.size());
+        let tiles = self.tiles(region);
+        if size == 1 {
+            for t in tiles {
+                let px = self.render_region(vol, tf, p, t, share)?;
+                place(img, region, t, &words(&px));
+            }
+            return Ok(());
+        }
+        if rank == 0 {
+            let world = self.mpi.world();
+            let mut next = 0usize;
+            let mut assigned: Vec<Option<usize>> = vec![None; size];
+            // One tile to every worker, then the next to whichever returns.
+            for (w, slot) in assigned.iter_mut().enumerate().skip(1) {
+                let t = if next < tiles.len() { next as i32 } else { -1 };
+                world.process_at_rank(w as i32).send_with_tag(&t, TAG_TILE);
+                share.report.bytes_sent += 4;
+                if t >= 0 {
+                    *slot = Some(next);
+                    next += 1;
+                }
+            }
+            let mut pending = assigned.iter().filter(|a| a.is_some()).count();
+            while pending > 0 {
+                let t0 = self.mpi.wait_begin();
+                let (px, status) = world.any_process().receive_vec_with_tag::<f32>(TAG_PIXELS);
+                share.report.idle_s += self.mpi.wait_end(t0);
+                let w = status.source_rank() as usize;
+                let Some(done) = assigned.get(w).copied().flatten() else {
+                    return Err(RenderError::Cluster(format!("rank {w} sent pixels for no tile")));
+                };
+                let t = tiles[done];
+                if px.len() != t.width * t.height * 4 {
+                    return Err(RenderError::Cluster(format!(
+                        "rank {w} sent {} values for a {}x{} tile",
+                        px.len(),
+                        t.width,
+                        t.height
+                    )));
+                }
+                place(img, region, t, &px);
+                let reply = if next < tiles.len() { next as i32 } else { -1 };
+                world.process_at_rank(w as i32).send_with_tag(&reply, TAG_TILE);
+                share.report.bytes_sent += 4;
+                if reply >= 0 {
+                    assigned[w] = Some(next);
+                    next += 1;
+                } else {
+                    assigned[w] = None;
+                    pending -= 1;
+                }
+            }
+            share.report.comm_s = share.report.idle_s;
+        } else {
+            let world = self.mpi.world();
+            let master = world.process_at_rank(0);
+            loop {
+                let t0 = self.mpi.wait_begin();
+                let (t, _) = master.receive_with_tag::<i32>(TAG_TILE);
+                share.report.idle_s += self.mpi.wait_end(t0);
+                if t < 0 || t as usize >= tiles.len() {
+                    break;
+                }
+                let px = words(&self.render_region(vol, tf, p, tiles[t as usize], share)?);
+                let t1 = Instant::now();
+                master.send_with_tag(&px[..], TAG_PIXELS);
+                share.report.comm_s += t1.elapsed().as_secs_f64();
+                share.report.bytes_sent += px.len() as u64 * 4;
+            }
+            share.report.comm_s += share.report.idle_s;
+        }
+        Ok(())
+    }
+
+    /// Gathers every rank's report and sums the samples on rank 0.
+    fn gather_reports(&mut self, share: &Share) -> (u64, u64) {
+        let size = self.mpi.size();
+        let r = &share.report;
+        let mine = [
+            r.render_s,
+            r.tiles as f64,
+            r.idle_s,
+            r.comm_s,
+            r.bytes_sent as f64,
+            share.samples as f64,
+            share.skipped as f64,
+        ];
+        let world = self.mpi.world();
+        let root = world.process_at_rank(0);
+        if self.mpi.rank() == 0 {
+            let mut all = vec![0f64; 7 * size];
+            root.gather_into_root(&mine[..], &mut all[..]);
+            self.reports = all
+                .chunks_exact(7)
+                .enumerate()
+                .map(|(rank, c)| RankReport {
+                    rank,
+                    render_s: c[0],
+                    tiles: c[1] as usize,
+                    idle_s: c[2],
+                    comm_s: c[3],
+                    bytes_sent: c[4] as u64,
+                })
+                .collect();
+            let samples = all.chunks_exact(7).map(|c| c[5] as u64).sum();
+            let skipped = all.chunks_exact(7).map(|c| c[6] as u64).sum();
+            (samples, skipped)
+        } else {
+            root.gather_into(&mine[..]);
+            (0, 0)
+        }
+    }
+}
+
+impl Backend for Cluster {
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+
+    fn render(&mut self, vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Result<Frame, RenderError> {
+        let start = Instant::now();
+        let setup = p.setup(vol)?;
+        let (full_w, full_h) = setup.image_size();
+        let region = p.region_in(&setup);
+        // Test-only faults: a rank that fails, a rank that never answers.
+        let this = |var: &str| std::env::var(var).ok().and_then(|r| r.parse::<usize>().ok()) == Some(self.mpi.rank());
+        if this("OCRAY_FAULT_RANK") {
+            return Err(RenderError::Cluster("fault injected (OCRAY_FAULT_RANK)".into()));
+        }
+        if this("OCRAY_FAULT_HANG_RANK") {
+            loop {
+                std::thread::sleep(Duration::from_secs(3600));
+            }
+        }
+        let root = self.mpi.rank() == 0;
+        let mut img = Image::new(if root { region.width } else { 0 }, if root { region.height } else { 0 });
+        let mut share = Share::default();
+        match self.mode {
+            Mode::Dynamic => self.render_dynamic(vol, tf, p, region, &mut img, &mut share)?,
+            _ => self.render_static(vol, tf, p, region, &mut img, &mut share)?,
+        }
+        let (samples, cells_skipped) = self.gather_reports(&share);
+        let stats = Stats { seconds: start.elapsed().as_secs_f64(), samples, cells_skipped };
+        let region = if root { region } else { Region { x: region.x, y: region.y, width: 0, height: 0 } };
+        Ok(Frame { image: img, region, full_width: full_w, full_height: full_h, stats, profile: None })
+    }
+}

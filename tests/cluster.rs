@@ -1,0 +1,123 @@
+//! Cluster rendering under `mpirun` (feature `mpi`): every mode, 1 to 4
+//! ranks (oversubscribed on a small machine), both tile sizes, axis and
+//! oblique views, on the engine and a conformance phantom, gives exactly
+//! the single-process image (CPU backend: bit-identical); a failing rank,
+//! a rank that never answers and bad input end the job with one line and a
+//! non-zero exit, and no image.
+#![cfg(feature = "mpi")]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_ocray");
+
+fn shared(rel: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared").join(rel).display().to_string()
+}
+
+fn temp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("ocray-cluster-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+struct Run {
+    code: Option<i32>,
+    stderr: String,
+    took: Duration,
+}
+
+/// `mpirun --quiet --oversubscribe -np P ocray ARGS` (as root, OpenMPI's
+/// permission variables set).
+fn mpirun(np: usize, args: &[&str], env: &[(&str, &str)]) -> Run {
+    let mut cmd = Command::new("mpirun");
+    cmd.args(["--quiet", "--oversubscribe", "-np", &np.to_string(), BIN]).args(args);
+    cmd.env("OMPI_ALLOW_RUN_AS_ROOT", "1").env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1");
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    let t = Instant::now();
+    let out = cmd.output().expect("mpirun (openmpi-bin) must be installed for the mpi feature's tests");
+    Run { code: out.status.code(), stderr: String::from_utf8_lossy(&out.stderr).into_owned(), took: t.elapsed() }
+}
+
+fn single(args: &[&str], out: &Path) {
+    let o = out.display().to_string();
+    let mut a = vec!["render"];
+    a.extend(args);
+    a.extend(["--threads", "1", "-o", o.as_str()]);
+    let s = Command::new(BIN).args(&a).output().unwrap();
+    assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+}
+
+/// Every mode and rank count gives the single-process image, bit for bit.
+fn assert_all_modes(tag: &str, scene: &[&str]) {
+    let dir = temp(tag);
+    let want = dir.join("single.npy");
+    single(scene, &want);
+    let want = std::fs::read(&want).unwrap();
+    let modes: [(&str, &str); 4] =
+        [("static", "16"), ("static-interleaved", "16"), ("dynamic", "8"), ("dynamic", "16")];
+    for np in 1..=4 {
+        for (mode, tile) in modes {
+            let out = dir.join(format!("{mode}_{tile}_{np}.npy")).display().to_string();
+            let mut args = vec!["render"];
+            args.extend(scene);
+            args.extend(["--threads", "1", "--cluster", mode, "--tile", tile, "-o", out.as_str()]);
+            let r = mpirun(np, &args, &[]);
+            assert_eq!(r.code, Some(0), "{tag} {mode} tile {tile} np {np}: {}", r.stderr);
+            assert!(
+                std::fs::read(&out).unwrap() == want,
+                "{tag} {mode} tile {tile} np {np}: not the single-process image"
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn every_mode_gives_the_single_process_image_of_the_engine() {
+    let e = shared("data/engine_256x256x128_uint8.raw");
+    let tf = shared("peers/tfs/engine.json");
+    assert_all_modes("engine_axis", &[&e, "--tf", &tf, "-N", "2", "--view=-x"]);
+    assert_all_modes("engine_oblique", &[&e, "--tf", &tf, "-N", "2", "--view-dir", "1,0.6,2"]);
+}
+
+#[test]
+fn every_mode_gives_the_single_process_image_of_the_phantom() {
+    let p = shared("conformance/volumes/phantom_40x36x32_u8.raw");
+    let tf = shared("conformance/tfs/phantom.json");
+    assert_all_modes("phantom_axis", &[&p, "--tf", &tf, "-N", "5", "--correction", "classic"]);
+    assert_all_modes("phantom_oblique", &[&p, "--tf", &tf, "-N", "3", "--view-dir", "-0.7,1.9,0.4"]);
+}
+
+/// A failing rank, a stuck rank and bad input end the job: one line on
+/// stderr naming the rank, a non-zero exit, within the watchdog's time, and
+/// no image.
+#[test]
+fn faults_end_the_job_with_one_line() {
+    let dir = temp("faults");
+    let out = dir.join("f.npy").display().to_string();
+    let e = shared("conformance/volumes/engine_48x40x32_u8.raw");
+    // (mode, environment, what the line says, exit code)
+    type Case<'a> = (&'a str, &'a [(&'a str, &'a str)], &'a str, Option<i32>);
+    let cases: [Case; 3] = [
+        ("dynamic", &[("OCRAY_FAULT_RANK", "2")], "rank 2: cluster: fault injected", Some(1)),
+        ("static", &[("OCRAY_FAULT_HANG_RANK", "1"), ("OCRAY_CLUSTER_TIMEOUT", "2")], "no progress for 2 s", Some(1)),
+        ("static-interleaved", &[], "rank 0: ", Some(2)),
+    ];
+    for (i, (mode, env, needle, code)) in cases.iter().enumerate() {
+        let vol = if i == 2 { dir.join("missing.raw").display().to_string() } else { e.clone() };
+        let r = mpirun(3, &["render", &vol, "--cluster", mode, "-o", &out], env);
+        assert_eq!(r.code, *code, "{mode} {env:?}: {}", r.stderr);
+        assert_eq!(r.stderr.lines().count(), 1, "{mode} {env:?}: {}", r.stderr);
+        assert!(r.stderr.starts_with("ocray: error: rank ") && r.stderr.contains(needle), "{}", r.stderr);
+        assert!(r.took < Duration::from_secs(30), "{mode}: took {:?}", r.took);
+        assert!(!Path::new(&out).exists(), "{mode}: an image was written");
+    }
+    let r = mpirun(2, &["render", &e, "--cluster", "sideways", "-o", &out], &[]);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    let _ = std::fs::remove_dir_all(&dir);
+}
