@@ -2,8 +2,8 @@
 //! that farms image regions out to the ranks of `mpirun`, each rendering
 //! with its own backend (CPU threads or its own GPU), and assembles the
 //! image on rank 0. The paper's section 3.2: `static` (equal contiguous row
-//! bands, gathered with `MPI_Gatherv`), `static-interleaved` (rows dealt
-//! round-robin) and `dynamic` (rank 0 the master hands out tiles on demand
+//! bands, gathered with `MPI_Gatherv`), `static-interleaved` (blocks of 8
+//! rows dealt round-robin) and `dynamic` (rank 0 the master hands out tiles on demand
 //! and renders nothing). No MPI type leaves this module.
 //!
 //! Every rank runs the same command (SPMD) and calls [`Cluster::render`]
@@ -27,7 +27,8 @@ use std::time::{Duration, Instant};
 pub enum Mode {
     /// P equal contiguous row bands, one per rank (the paper's static).
     Static,
-    /// Rows dealt round-robin: row i to rank i mod P.
+    /// Blocks of [`INTERLEAVE`] rows dealt round-robin: block b to rank
+    /// b mod P.
     StaticInterleaved,
     /// Rank 0 hands out `tile × tile` tiles to whichever worker is idle
     /// (the paper's dynamic; the master renders nothing when P > 1).
@@ -172,6 +173,9 @@ impl Drop for Mpi {
     }
 }
 
+/// Rows per block of `static-interleaved`.
+pub const INTERLEAVE: usize = 8;
+
 /// Tags of the dynamic mode's messages.
 const TAG_TILE: i32 = 1;
 const TAG_PIXELS: i32 = 2;
@@ -216,7 +220,12 @@ impl Cluster {
     /// pixels are sent.
     fn static_regions(&self, region: Region, r: usize, p: usize) -> Vec<Region> {
         let h = region.height;
-        let row = |y: usize| Region { x: region.x, y: region.y + y, width: region.width, height: 1 };
+        // Interleaved: blocks of INTERLEAVE rows (a CPU tile's height: one
+        // row at a time would march 1-row tiles) dealt round-robin.
+        let block = |b: usize| {
+            let y = b * INTERLEAVE;
+            Region { x: region.x, y: region.y + y, width: region.width, height: INTERLEAVE.min(h - y) }
+        };
         match self.mode {
             Mode::Static => {
                 let (y0, y1) = (h * r / p, h * (r + 1) / p);
@@ -226,7 +235,7 @@ impl Cluster {
                     vec![]
                 }
             }
-            _ => (r..h).step_by(p).map(row).collect(),
+            _ => (r..h.div_ceil(INTERLEAVE)).step_by(p).map(block).collect(),
         }
     }
 

@@ -1,0 +1,86 @@
+#!/usr/bin/env bash
+# Cluster speed-up (feature mpi): T(1 rank) / T(P ranks), every rank
+# --threads 1, for static, static-interleaved and dynamic (8x8 and 16x16
+# tiles; its workers are P - 1), classic and CTF, N = 5, three volumes, +z.
+# T is rank 0's render time of the frame (communication included), the
+# median of REPEATS runs. Ranks beyond the cores are oversubscribed (and
+# marked so). Writes bench/results/cluster.{jsonl,md} and cluster.png.
+#   bench/cluster.sh          RANKS="1 2 3 4" REPEATS=3
+set -euo pipefail
+cd "$(dirname "$0")/.."
+SHARED=${SHARED:-../shared}
+RANKS=${RANKS:-1 2 3 4}
+REPEATS=${REPEATS:-3}
+CORES=$(nproc)
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+cargo build --release --features mpi -q
+OUT=bench/results
+RES=$OUT/cluster.jsonl
+: > "$RES"
+TMP=$(mktemp -d)
+trap 'rm -rf "$TMP"' EXIT
+VOLS=("engine $SHARED/data/engine_256x256x128_uint8.raw --tf $SHARED/peers/tfs/engine.json"
+      "mni $SHARED/data/mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz --tf $SHARED/peers/tfs/brain.json"
+      "head $SHARED/data/cthead_256x256x113_uint16.raw --spacing 1 1 2 --tf-preset ct-bone")
+for v in "${VOLS[@]}"; do
+  read -r name rest <<<"$v"
+  read -ra vargs <<<"$rest"
+  for corr in classic ctf; do
+    for mode in static static-interleaved dynamic:8 dynamic:16; do
+      IFS=: read -r m tile <<<"$mode"
+      for p in $RANKS; do
+        times=()
+        for _ in $(seq "$REPEATS"); do
+          mpirun --quiet --oversubscribe -np "$p" target/release/ocray render "${vargs[@]}" -N 5 --correction "$corr" \
+            --threads 1 --cluster "$m" --tile "${tile:-16}" --json -o "$TMP/o.png" > "$TMP/r.json"
+          times+=("$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["seconds"])' "$TMP/r.json")")
+        done
+        python3 - "$name" "$corr" "$mode" "$p" "$CORES" "$TMP/r.json" "${times[@]}" >> "$RES" <<'PY'
+import json, statistics, sys
+name, corr, mode, p, cores, last, *t = sys.argv[1:]
+c = json.load(open(last))["cluster"]
+print(json.dumps({"volume": name, "correction": corr, "mode": mode, "ranks": int(p),
+                  "oversubscribed": int(p) > int(cores), "seconds": statistics.median(map(float, t)),
+                  "all": [float(x) for x in t], "imbalance": c["imbalance"],
+                  "bytes": sum(r["bytes_sent"] for r in c["per_rank"])}))
+PY
+        tail -1 "$RES" >&2
+      done
+    done
+  done
+done
+VENV=${XDG_CACHE_HOME:-$HOME/.cache}/ocray-paper
+if [ ! -x "$VENV/bin/python" ]; then python3 -m venv "$VENV"; "$VENV/bin/pip" install -q -r bench/paper/requirements.txt; fi
+"$VENV/bin/python" - "$RES" "$OUT/cluster.md" "$OUT/cluster.png" <<'PY'
+import json, sys
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+rows = [json.loads(l) for l in open(sys.argv[1])]
+base = {}
+for r in rows:
+    if r["ranks"] == 1:
+        base[(r["volume"], r["correction"], r["mode"])] = r["seconds"]
+md = ["| volume | correction | mode | ranks | seconds | speed-up | efficiency | imbalance | bytes |",
+      "|---|---|---|---:|---:|---:|---:|---:|---:|"]
+for r in rows:
+    t1 = base[(r["volume"], r["correction"], r["mode"])]
+    sp = t1 / r["seconds"]
+    workers = r["ranks"] - 1 if r["mode"].startswith("dynamic") and r["ranks"] > 1 else r["ranks"]
+    r["speedup"], r["eff"] = sp, sp / workers
+    md.append(f"| {r['volume']} | {r['correction']} | {r['mode']} | {r['ranks']}{' (oversubscribed)' if r['oversubscribed'] else ''} | "
+              f"{r['seconds']:.4f} | {sp:.2f} | {100 * r['eff']:.0f} % | {r['imbalance']:.2f} | {r['bytes']:,} |")
+open(sys.argv[2], "w").write("\n".join(md) + "\n")
+fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+for ax, corr in zip(axes, ["classic", "ctf"]):
+    for key in sorted({(r["volume"], r["mode"]) for r in rows}):
+        pts = [(r["ranks"], r["speedup"]) for r in rows if (r["volume"], r["mode"]) == key and r["correction"] == corr]
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", ms=3, label=f"{key[0]} {key[1]}")
+    ax.plot([1, 4], [1, 4], color="grey", ls="--", lw=1)
+    ax.set_title(f"speed-up, {corr}, N = 5 (ranks > cores oversubscribed)")
+    ax.set_xlabel("ranks")
+    ax.legend(fontsize=6)
+fig.tight_layout()
+fig.savefig(sys.argv[3], dpi=100)
+print("\n".join(md))
+PY
