@@ -93,6 +93,35 @@ fn every_mode_gives_the_single_process_image_of_the_phantom() {
     assert_all_modes("phantom_oblique", &[&p, "--tf", &tf, "-N", "3", "--view-dir", "-0.7,1.9,0.4"]);
 }
 
+/// `--broadcast-volume`: rank 0 reads the volume, the others receive it
+/// (16-bit with a spacing override, and a NIfTI with its scaling): the
+/// same image.
+#[test]
+fn a_broadcast_volume_gives_the_same_image() {
+    let dir = temp("broadcast");
+    let head = shared("data/cthead_256x256x113_uint16.raw");
+    let mni = shared("data/mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz");
+    let scenes: [Vec<&str>; 2] = [
+        vec![&head, "--spacing", "1", "1", "2", "--tf-preset", "ct-bone", "--view-dir", "0,1,0", "--up", "0,0,-1"],
+        vec![&mni, "--tf-preset", "mri-brain", "-N", "2"],
+    ];
+    for (i, scene) in scenes.iter().enumerate() {
+        let want = dir.join(format!("single{i}.npy"));
+        single(scene, &want);
+        let out = dir.join(format!("b{i}.npy")).display().to_string();
+        let mut args = vec!["render"];
+        args.extend(scene.iter().copied());
+        args.extend(["--threads", "1", "--cluster", "static", "--broadcast-volume", "-o", out.as_str()]);
+        let r = mpirun(3, &args, &[]);
+        assert_eq!(r.code, Some(0), "{}", r.stderr);
+        assert!(
+            std::fs::read(&out).unwrap() == std::fs::read(&want).unwrap(),
+            "scene {i}: not the single-process image"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A failing rank, a stuck rank and bad input end the job: one line on
 /// stderr naming the rank, a non-zero exit, within the watchdog's time, and
 /// no image.

@@ -55,7 +55,14 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
     let plan = a.plan().unwrap_or_else(|e| fail(&mpi, e));
     // Rank 0 writes; it checks the outputs before anything renders.
     let mut files = (rank == 0).then(|| Outputs::check(&plan.planned, &a.inputs()).unwrap_or_else(|e| fail(&mpi, e)));
-    let (vol, name) = a.load().unwrap_or_else(|e| fail(&mpi, e));
+    let (vol, name) = if a.broadcast_volume {
+        let mine = (rank == 0).then(|| a.load().unwrap_or_else(|e| fail(&mpi, e)));
+        let name = mine.as_ref().map(|m| m.1.clone()).unwrap_or_default();
+        let vol = mpi.broadcast_volume(mine.map(|m| m.0)).unwrap_or_else(|e| fail(&mpi, e.into()));
+        (vol, name)
+    } else {
+        a.load().unwrap_or_else(|e| fail(&mpi, e))
+    };
     let mut opts = a.opts.clone();
     if opts.backend == "vulkan" && opts.gpu.device.is_none() {
         // One GPU per rank on a node, by local rank, where there are several.
@@ -111,6 +118,7 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
             "per_rank": reports.iter().map(|r| serde_json::json!({
                 "rank": r.rank, "render_s": r.render_s, "tiles": r.tiles, "idle_s": r.idle_s,
                 "comm_s": r.comm_s, "bytes_sent": r.bytes_sent,
+                "gpu": r.gpu.iter().map(|(stage, count, total)| serde_json::json!({"stage": stage, "count": count, "total_s": total})).collect::<Vec<_>>(),
             })).collect::<Vec<_>>(),
         });
         say!("{summary}");
@@ -136,6 +144,10 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
                 r.comm_s,
                 r.bytes_sent
             );
+            if !r.gpu.is_empty() {
+                let stages: Vec<String> = r.gpu.iter().map(|(s, _, t)| format!("{s} {:.3} ms", t * 1e3)).collect();
+                say!("    gpu: {}", stages.join(", "));
+            }
         }
         say!("  load imbalance (max / mean render time) {imbalance:.3}");
         for (o, _) in &plan.planned {

@@ -38,6 +38,9 @@ pub struct RenderArgs {
     /// Render on the ranks of `mpirun`: static | static-interleaved | dynamic (feature `mpi`).
     #[arg(long, value_name = "MODE")]
     pub cluster: Option<String>,
+    /// With --cluster: rank 0 reads the volume and sends it to the others (no shared file system).
+    #[arg(long)]
+    pub broadcast_volume: bool,
     /// Tile side in pixels for --cluster dynamic (the paper's 8 and 16).
     #[arg(long, value_name = "PX", default_value = "16")]
     pub tile: usize,
@@ -63,6 +66,9 @@ impl RenderArgs {
         let params = self.opts.params(default_n, Correction::Ctf)?;
         if (self.profile.is_some() || self.trace.is_some()) && self.opts.backend != "vulkan" {
             return Err(CliError::input("--profile and --trace need a GPU backend (--backend vulkan)"));
+        }
+        if self.broadcast_volume && self.cluster.is_none() {
+            return Err(CliError::input("--broadcast-volume needs --cluster"));
         }
         let images = if self.outputs.is_empty() { vec![PathBuf::from("ocray.png")] } else { self.outputs.clone() };
         let mut planned: Vec<(PathBuf, Kind)> = images.iter().map(|o| (o.clone(), Kind::Image)).collect();

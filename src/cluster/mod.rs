@@ -14,7 +14,7 @@
 use crate::image::Image;
 use crate::render::{Backend, Frame, Region, RenderError, RenderParams, Stats};
 use crate::tf::TransferFunction;
-use crate::volume::Volume;
+use crate::volume::{DType, Scaling, Volume, Voxels};
 use mpi::datatype::PartitionMut;
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::*;
@@ -59,7 +59,7 @@ impl Mode {
 }
 
 /// One rank's share of the last frame.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct RankReport {
     /// The rank.
     pub rank: usize,
@@ -73,6 +73,9 @@ pub struct RankReport {
     pub comm_s: f64,
     /// Bytes it sent.
     pub bytes_sent: u64,
+    /// Its GPU stages over its regions, `(stage, count, total seconds)`, in
+    /// order of first appearance (empty on the CPU).
+    pub gpu: Vec<(String, usize, f64)>,
 }
 
 /// Seconds a rank may wait for its peers before the watchdog ends the job.
@@ -147,6 +150,60 @@ impl Mpi {
     /// for picking a GPU per rank; 0 where unknown.
     pub fn local_rank(&self) -> usize {
         std::env::var("OMPI_COMM_WORLD_LOCAL_RANK").ok().and_then(|v| v.parse().ok()).unwrap_or(0)
+    }
+
+    /// The volume rank 0 loaded, on every rank (`--broadcast-volume`):
+    /// rank 0 passes `Some`, the others `None`. Its layout, spacing and
+    /// scaling go first, then the stored bytes in pieces of at most 1 GiB
+    /// (MPI counts are 32-bit).
+    pub fn broadcast_volume(&self, vol: Option<Volume>) -> Result<Volume, RenderError> {
+        let world = self.world();
+        let root = world.process_at_rank(0);
+        let mut head = [0f64; 10];
+        if let Some(v) = &vol {
+            let (d, s) = (v.dims(), v.spacing());
+            let code =
+                [DType::U8, DType::U16, DType::I16, DType::F32].iter().position(|t| *t == v.dtype()).unwrap_or(0);
+            let sc = v.scaling();
+            head = [
+                d[0] as f64,
+                d[1] as f64,
+                d[2] as f64,
+                s[0],
+                s[1],
+                s[2],
+                code as f64,
+                sc.is_some() as u8 as f64,
+                sc.map(|x| f64::from(x.slope)).unwrap_or(1.0),
+                sc.map(|x| f64::from(x.inter)).unwrap_or(0.0),
+            ];
+        }
+        let t = self.wait_begin();
+        root.broadcast_into(&mut head[..]);
+        let dims = [head[0] as usize, head[1] as usize, head[2] as usize];
+        let dtype = [DType::U8, DType::U16, DType::I16, DType::F32][(head[6] as usize).min(3)];
+        let n = dims.iter().product::<usize>() * dtype.size();
+        let mut bytes = match &vol {
+            Some(v) => v.voxels().to_le_bytes(),
+            None => {
+                crate::input::check_memory(n as u64, "the broadcast volume").map_err(RenderError::Params)?;
+                vec![0u8; n]
+            }
+        };
+        for piece in bytes.chunks_mut(1 << 30) {
+            root.broadcast_into(piece);
+        }
+        self.wait_end(t);
+        if let Some(v) = vol {
+            return Ok(v);
+        }
+        let voxels = Voxels::from_le_bytes(dtype, &bytes)
+            .ok_or_else(|| RenderError::Cluster("the broadcast volume's bytes do not match its type".into()))?;
+        drop(bytes);
+        let scaling = (head[7] != 0.0).then_some(Scaling { slope: head[8] as f32, inter: head[9] as f32 });
+        Volume::new(dims, [head[3], head[4], head[5]], voxels)
+            .and_then(|v| v.try_with_scaling(scaling))
+            .map_err(|e| RenderError::Cluster(format!("the broadcast volume: {e}")))
     }
 
     /// Ends every rank of the job with exit code `code`.
@@ -299,6 +356,17 @@ impl Cluster {
         share.report.tiles += 1;
         share.samples += f.stats.samples;
         share.skipped += f.stats.cells_skipped;
+        if let Some(prof) = &f.profile {
+            for t in prof.totals() {
+                match share.report.gpu.iter_mut().find(|g| g.0 == t.stage) {
+                    Some(g) => {
+                        g.1 += t.count;
+                        g.2 += t.total_s;
+                    }
+                    None => share.report.gpu.push((t.stage.clone(), t.count, t.total_s)),
+                }
+            }
+        }
         Ok(f.image.pixels)
     }
 
@@ -433,7 +501,8 @@ impl Cluster {
         Ok(())
     }
 
-    /// Gathers every rank's report and sums the samples on rank 0.
+    /// Gathers every rank's report and sums the samples on rank 0: the
+    /// numbers as seven f64 per rank, the GPU stages as JSON text.
     fn gather_reports(&mut self, share: &Share) -> (u64, u64) {
         let size = self.mpi.size();
         let r = &share.report;
@@ -446,21 +515,34 @@ impl Cluster {
             share.samples as f64,
             share.skipped as f64,
         ];
+        let stages = serde_json::to_vec(&r.gpu).unwrap_or_default();
         let world = self.mpi.world();
         let root = world.process_at_rank(0);
         if self.mpi.rank() == 0 {
             let mut all = vec![0f64; 7 * size];
             root.gather_into_root(&mine[..], &mut all[..]);
+            let mut lens = vec![0i32; size];
+            root.gather_into_root(&(stages.len() as i32), &mut lens[..]);
+            let displs: Vec<i32> = lens.iter().scan(0, |acc, &c| Some(std::mem::replace(acc, *acc + c))).collect();
+            let mut text = vec![0u8; lens.iter().map(|&l| l as usize).sum()];
+            {
+                let mut part = PartitionMut::new(&mut text[..], lens.clone(), &displs[..]);
+                root.gather_varcount_into_root(&stages[..], &mut part);
+            }
             self.reports = all
                 .chunks_exact(7)
                 .enumerate()
-                .map(|(rank, c)| RankReport {
-                    rank,
-                    render_s: c[0],
-                    tiles: c[1] as usize,
-                    idle_s: c[2],
-                    comm_s: c[3],
-                    bytes_sent: c[4] as u64,
+                .map(|(rank, c)| {
+                    let (a, b) = (displs[rank] as usize, (displs[rank] + lens[rank]) as usize);
+                    RankReport {
+                        rank,
+                        render_s: c[0],
+                        tiles: c[1] as usize,
+                        idle_s: c[2],
+                        comm_s: c[3],
+                        bytes_sent: c[4] as u64,
+                        gpu: serde_json::from_slice(&text[a..b]).unwrap_or_default(),
+                    }
                 })
                 .collect();
             let samples = all.chunks_exact(7).map(|c| c[5] as u64).sum();
@@ -468,6 +550,8 @@ impl Cluster {
             (samples, skipped)
         } else {
             root.gather_into(&mine[..]);
+            root.gather_into(&(stages.len() as i32));
+            root.gather_varcount_into(&stages[..]);
             (0, 0)
         }
     }

@@ -104,6 +104,23 @@ impl Voxels {
         }
     }
 
+    /// Stored values of type `dtype` from little-endian bytes (the inverse
+    /// of [`Voxels::to_le_bytes`]); `None` when the length is not a whole
+    /// number of values.
+    pub fn from_le_bytes(dtype: DType, bytes: &[u8]) -> Option<Voxels> {
+        if !bytes.len().is_multiple_of(dtype.size()) {
+            return None;
+        }
+        Some(match dtype {
+            DType::U8 => Voxels::U8(bytes.to_vec()),
+            DType::U16 => Voxels::U16(bytes.chunks_exact(2).map(|c| u16::from_le_bytes([c[0], c[1]])).collect()),
+            DType::I16 => Voxels::I16(bytes.chunks_exact(2).map(|c| i16::from_le_bytes([c[0], c[1]])).collect()),
+            DType::F32 => {
+                Voxels::F32(bytes.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
+            }
+        })
+    }
+
     /// The stored values as little-endian bytes (for checksums).
     pub fn to_le_bytes(&self) -> Vec<u8> {
         match self {
