@@ -1,0 +1,64 @@
+"""A model of ocray's cluster modes (bench/README.md, "Cluster model"):
+the time of a frame on P ranks from the single-rank time, the load
+imbalance, the messages and bytes, a network's latency and bandwidth, and
+the master's serial share. Prints the checks against bench/results/
+cluster.jsonl and the predictions for 24, 64 and 256 ranks.
+
+    python3 bench/cluster_model.py
+"""
+import json
+import os
+
+# Measured here (bench/results/cluster.jsonl, engine, N = 5, --threads 1).
+HERE = os.path.join(os.path.dirname(__file__), "results", "cluster.jsonl")
+# Per-voxel single-thread cost at N = 5 from the engine's 1-rank static frame.
+ENGINE_VOXELS = 256 * 256 * 128
+
+NETWORKS = {"10 GbE": (20e-6, 1.25e9), "InfiniBand HDR": (2e-6, 12.5e9)}
+
+
+def frame(mode, p, t1, image_px, tile=16, imbalance=1.1, alpha=20e-6, bw=1.25e9):
+    """Seconds of a frame on p ranks."""
+    image_bytes = image_px * 16  # I and T, f32 RGBA
+    if mode == "static":
+        # One gather: the root receives every band (P - 1 messages).
+        return t1 / p * imbalance + (p - 1) * alpha + image_bytes / bw
+    # dynamic: the master handles a request and a reply per tile; workers
+    # P - 1; the master's serial share is its messages.
+    tiles = image_px / (tile * tile)
+    workers = max(p - 1, 1)
+    compute = t1 / workers * 1.02  # tiles balance to ~2 %
+    master = 2 * tiles * alpha + image_bytes / bw
+    return max(compute, master) + alpha
+
+
+def main():
+    rows = [json.loads(l) for l in open(HERE)] if os.path.exists(HERE) else []
+    print("Checked against this machine (shared-memory MPI: latency ~1 µs, ~5 GB/s):")
+    base = {(r["volume"], r["correction"], r["mode"]): r["seconds"] for r in rows if r["ranks"] == 1}
+    for r in rows:
+        if r["ranks"] == 2 and r["volume"] == "engine":
+            t1 = base[(r["volume"], r["correction"], r["mode"])]
+            mode = "dynamic" if r["mode"].startswith("dynamic") else "static"
+            tile = int(r["mode"].split(":")[1]) if ":" in r["mode"] else 16
+            pred = frame(mode, 2, t1, 256 * 256, tile, r["imbalance"], 1e-6, 5e9)
+            print(f"  {r['correction']:7} {r['mode']:18} P=2: predicted {pred:.4f} s, measured {r['seconds']:.4f} s")
+    t1_voxel = None
+    for r in rows:
+        if r["volume"] == "engine" and r["mode"] == "static" and r["ranks"] == 1 and r["correction"] == "ctf":
+            t1_voxel = r["seconds"] / ENGINE_VOXELS
+    t1_voxel = t1_voxel or 0.08 / ENGINE_VOXELS
+    print()
+    print("| volume | network | mode | P = 24 | P = 64 | P = 256 |")
+    print("|---|---|---|---:|---:|---:|")
+    for side in (512, 1024):
+        t1 = t1_voxel * side ** 3
+        for net, (alpha, bw) in NETWORKS.items():
+            for mode in ("static", "dynamic"):
+                s = [t1 / frame(mode, p, t1, side * side, 16, 1.1, alpha, bw) for p in (24, 64, 256)]
+                label = "static" if mode == "static" else "dynamic 16×16"
+                print(f"| {side}³ (1 rank: {t1:.1f} s) | {net} | {label} | " + " | ".join(f"{x:.1f}" for x in s) + " |")
+
+
+if __name__ == "__main__":
+    main()
