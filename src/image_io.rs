@@ -97,17 +97,50 @@ fn png_size(path: &Path, img: &Image) -> Result<(u32, u32), ImageIoError> {
     }
 }
 
-/// Writes an 8-bit PNG of [`png_bytes`].
-pub fn write_png(path: &Path, img: &Image, background: [f32; 3], rgba: bool) -> Result<(), ImageIoError> {
+/// SPEC 8's quantisation to 16 bits, `floor(65535·clamp(c, 0, 1) + 0.5)`
+/// (NaN gives 0).
+pub fn quantize16(c: f32) -> u16 {
+    if c.is_nan() {
+        return 0;
+    }
+    (65535.0 * f64::from(c).clamp(0.0, 1.0) + 0.5).floor() as u16
+}
+
+/// Writes a PNG of [`png_bytes`] (8-bit), or of the same channels at 16
+/// bits (`sixteen`, big-endian as PNG stores them); tagged sRGB.
+pub fn write_png_depth(
+    path: &Path,
+    img: &Image,
+    background: [f32; 3],
+    rgba: bool,
+    sixteen: bool,
+) -> Result<(), ImageIoError> {
     let (w, h) = png_size(path, img)?;
-    let (bytes, channels) = png_bytes(img, background, rgba);
-    let colour = if channels == 4 { image::ExtendedColorType::Rgba8 } else { image::ExtendedColorType::Rgb8 };
+    let bad = |problem: String| ImageIoError::BadImage { path: path.to_path_buf(), problem };
+    let png_err = |e: png::EncodingError| bad(format!("cannot write PNG: {e}"));
+    let bytes = if sixteen {
+        let (pixels, channels) = if rgba { (img.straight(), 4) } else { (img.over_background(background), 3) };
+        pixels.iter().flat_map(|p| p[..channels].iter().flat_map(|&c| quantize16(c).to_be_bytes())).collect()
+    } else {
+        png_bytes(img, background, rgba).0
+    };
     let file = std::fs::File::create(path).map_err(|source| ImageIoError::Io { path: path.to_path_buf(), source })?;
     let mut out = std::io::BufWriter::new(file);
-    let encoder = image::codecs::png::PngEncoder::new(&mut out);
-    image::ImageEncoder::write_image(encoder, &bytes, w, h, colour)
-        .map_err(|source| ImageIoError::Png { path: path.to_path_buf(), source })?;
+    {
+        let mut enc = png::Encoder::new(&mut out, w, h);
+        enc.set_color(if rgba { png::ColorType::Rgba } else { png::ColorType::Rgb });
+        enc.set_depth(if sixteen { png::BitDepth::Sixteen } else { png::BitDepth::Eight });
+        enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+        let mut writer = enc.write_header().map_err(png_err)?;
+        writer.write_image_data(&bytes).map_err(png_err)?;
+        writer.finish().map_err(png_err)?;
+    }
     out.flush().map_err(|source| ImageIoError::Io { path: path.to_path_buf(), source })
+}
+
+/// Writes an 8-bit PNG of [`png_bytes`], tagged sRGB.
+pub fn write_png(path: &Path, img: &Image, background: [f32; 3], rgba: bool) -> Result<(), ImageIoError> {
+    write_png_depth(path, img, background, rgba, false)
 }
 
 /// Writes an animated PNG (APNG) of `frames`, each the [`png_bytes`] of a
@@ -136,6 +169,7 @@ pub fn write_apng(
     let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w, h);
     enc.set_color(if rgba { png::ColorType::Rgba } else { png::ColorType::Rgb });
     enc.set_depth(png::BitDepth::Eight);
+    enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
     enc.set_animated(count, 0).map_err(png_err)?;
     enc.set_frame_delay(delay_ms, 1000).map_err(png_err)?;
     let mut writer = enc.write_header().map_err(png_err)?;
@@ -383,9 +417,20 @@ impl Cursor<'_> {
 /// Writes `.png` (see [`write_png`]) or `.npy` (see [`write_npy`]; `rgba`
 /// does not apply) by the file's extension, case-insensitively.
 pub fn write_image(path: &Path, img: &Image, background: [f32; 3], rgba: bool) -> Result<(), ImageIoError> {
+    write_image_depth(path, img, background, rgba, false)
+}
+
+/// [`write_image`], PNGs at 16 bits where `png16`.
+pub fn write_image_depth(
+    path: &Path,
+    img: &Image,
+    background: [f32; 3],
+    rgba: bool,
+    png16: bool,
+) -> Result<(), ImageIoError> {
     let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     match ext.as_deref() {
-        Some("png") => write_png(path, img, background, rgba),
+        Some("png") => write_png_depth(path, img, background, rgba, png16),
         Some("npy") => write_npy(path, img, background),
         _ => Err(ImageIoError::UnknownFormat {
             path: path.to_path_buf(),

@@ -336,6 +336,80 @@ fn negative_lo_with_equals_is_accepted() {
 }
 
 #[test]
+fn negative_numbers_without_equals_are_accepted() {
+    let dir = TempDir::new("lo2");
+    let vol = ball_raw(&dir);
+    let (a, b) = (dir.arg("a.npy"), dir.arg("b.npy"));
+    ocray(&dir, &["render", &vol, "--lo", "-1000", "--hi", "300", "-o", &a]).ok();
+    ocray(&dir, &["render", &vol, "--lo=-1000", "--hi=300", "-o", &b]).ok();
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+}
+
+#[test]
+fn info_presets_and_devices_print_json() {
+    let dir = TempDir::new("json");
+    let vol = ball_raw(&dir);
+    let info: serde_json::Value =
+        serde_json::from_str(ocray(&dir, &["info", &vol, "--json"]).ok().trim()).expect("JSON");
+    assert_eq!(info["dims"], serde_json::json!([16, 12, 10]));
+    assert_eq!(info["dtype"], "u8");
+    let counts: u64 = info["histogram"]["counts"].as_array().unwrap().iter().map(|c| c.as_u64().unwrap()).sum();
+    assert_eq!(counts, 16 * 12 * 10);
+    assert!(info["min"].as_f64().unwrap() <= info["mean"].as_f64().unwrap());
+    assert_eq!(info["stored_max"], info["max"]);
+    let presets: serde_json::Value =
+        serde_json::from_str(ocray(&dir, &["presets", "--json"]).ok().trim()).expect("JSON");
+    assert!(presets["presets"].as_array().unwrap().iter().any(|p| p["name"] == "ct-bone"));
+    let devices = ocray(&dir, &["devices", "--json"]);
+    if devices.code == Some(0) {
+        let d: serde_json::Value = serde_json::from_str(devices.stdout.trim()).expect("JSON");
+        assert!(d["devices"].is_array());
+    }
+}
+
+#[test]
+fn a_one_slice_view_warns_that_the_picture_is_empty() {
+    let dir = TempDir::new("oneslice");
+    let vol = dir.write("flat_16x12x1_uint8.raw", &[200u8; 16 * 12]);
+    let out = dir.arg("flat.png");
+    let run = ocray(&dir, &["render", &vol, "-o", &out]);
+    run.ok();
+    assert_eq!(run.stderr.lines().count(), 1, "{}", run.stderr);
+    assert!(run.stderr.starts_with("ocray: warning: ") && run.stderr.contains("one slice thick"), "{}", run.stderr);
+    // Along another axis there are cells: no warning.
+    let run = ocray(&dir, &["render", &vol, "--view", "+x", "-o", &out]);
+    run.ok();
+    assert!(run.stderr.is_empty(), "{}", run.stderr);
+}
+
+#[test]
+fn png16_writes_sixteen_bits_and_every_png_is_tagged_srgb() {
+    let dir = TempDir::new("png16");
+    let vol = ball_raw(&dir);
+    let (p8, p16) = (dir.arg("a.png"), dir.arg("b.png"));
+    ocray(&dir, &["render", &vol, "-o", &p8]).ok();
+    ocray(&dir, &["render", &vol, "--png16", "-o", &p16]).ok();
+    let read = |p: &str| {
+        let mut r = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(p).unwrap())).read_info().unwrap();
+        assert!(r.info().srgb.is_some(), "{p}: no sRGB chunk");
+        let depth = r.info().bit_depth;
+        let mut buf = vec![0; r.output_buffer_size().unwrap()];
+        let n = r.next_frame(&mut buf).unwrap().buffer_size();
+        buf.truncate(n);
+        (depth, buf)
+    };
+    let (d8, b8) = read(&p8);
+    let (d16, b16) = read(&p16);
+    assert_eq!((d8, d16), (png::BitDepth::Eight, png::BitDepth::Sixteen));
+    assert_eq!(b16.len(), 2 * b8.len());
+    // Each 16-bit value rounds to its 8-bit one.
+    for (v8, v16) in b8.iter().zip(b16.chunks_exact(2)) {
+        let v = u16::from_be_bytes([v16[0], v16[1]]) as f64 / 257.0;
+        assert!((v - *v8 as f64).abs() <= 0.5 + 1e-9, "{v8} vs {v}");
+    }
+}
+
+#[test]
 fn repeated_outputs_are_all_written() {
     let dir = TempDir::new("outputs");
     let vol = ball_raw(&dir);

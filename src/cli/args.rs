@@ -157,11 +157,11 @@ pub struct RenderOpts {
     /// Background colour, three numbers in [0, 1].
     #[arg(long, value_name = "R,G,B", default_value = "0,0,0")]
     pub background: String,
-    /// Value mapped to s = 0 (negative: --lo=-1000).
-    #[arg(long, value_name = "V")]
+    /// Value mapped to s = 0 (negative values as --lo -1000 or --lo=-1000).
+    #[arg(long, value_name = "V", allow_negative_numbers = true)]
     pub lo: Option<f64>,
     /// Value mapped to s = 1.
-    #[arg(long, value_name = "V")]
+    #[arg(long, value_name = "V", allow_negative_numbers = true)]
     pub hi: Option<f64>,
     /// Rendering backend: cpu|vulkan.
     #[arg(long, default_value = "cpu")]

@@ -13,6 +13,10 @@ pub struct InfoArgs {
     pub volume: PathBuf,
     #[command(flatten)]
     pub vol: VolumeArgs,
+    /// One line of JSON: file, dims, dtype, spacing, scaling, min, max, mean (values after the
+    /// file's rescale), stored_min, stored_max, zeros_pct, default_lo, default_hi, histogram.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Number of histogram bins printed.
@@ -24,16 +28,8 @@ pub fn run(a: InfoArgs) -> CliResult<ExitCode> {
     let d = vol.dims();
     let s = vol.spacing();
     let (lo, hi) = vol.value_range();
-    say!("file:     {}", a.volume.display());
-    say!("dims:     {} x {} x {} ({} voxels)", d[0], d[1], d[2], vol.len());
-    say!("type:     {}", vol.dtype());
-    say!("spacing:  {} {} {}", s[0], s[1], s[2]);
-    if let Some(sc) = vol.scaling() {
-        say!("scaling:  value = {} * stored + {}", sc.slope, sc.inter);
-    }
-    say!("range:    {lo} .. {hi}");
+    let (stored_min, stored_max) = vol.stored_range();
     let (dlo, dhi) = vol.default_lo_hi();
-    say!("default normalisation: lo {dlo}, hi {dhi}");
     // Histogram over the value range, and a few percentiles.
     let mut hist = [0u64; BINS];
     let width = if hi > lo { (hi - lo) / BINS as f64 } else { 1.0 };
@@ -49,6 +45,37 @@ pub fn run(a: InfoArgs) -> CliResult<ExitCode> {
         hist[b] += 1;
     }
     let n = vol.len() as f64;
+    if a.json {
+        let summary = serde_json::json!({
+            "command": "info",
+            "file": a.volume.display().to_string(),
+            "dims": d,
+            "voxels": vol.len(),
+            "dtype": vol.dtype().name(),
+            "spacing": s,
+            "scaling": vol.scaling().map(|sc| serde_json::json!({"slope": sc.slope, "inter": sc.inter})),
+            "min": lo,
+            "max": hi,
+            "mean": sum / n,
+            "stored_min": stored_min,
+            "stored_max": stored_max,
+            "zeros_pct": 100.0 * zeros as f64 / n,
+            "default_lo": dlo,
+            "default_hi": dhi,
+            "histogram": {"lo": lo, "bin_width": width, "counts": hist},
+        });
+        say!("{summary}");
+        return Ok(ExitCode::SUCCESS);
+    }
+    say!("file:     {}", a.volume.display());
+    say!("dims:     {} x {} x {} ({} voxels)", d[0], d[1], d[2], vol.len());
+    say!("type:     {}", vol.dtype());
+    say!("spacing:  {} {} {}", s[0], s[1], s[2]);
+    if let Some(sc) = vol.scaling() {
+        say!("scaling:  value = {} * stored + {}", sc.slope, sc.inter);
+    }
+    say!("range:    {lo} .. {hi}");
+    say!("default normalisation: lo {dlo}, hi {dhi}");
     say!("mean:     {:.6}", sum / n);
     say!("zeros:    {:.2} %", 100.0 * zeros as f64 / n);
     let pct = |q: f64| -> f64 {

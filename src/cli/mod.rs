@@ -153,9 +153,17 @@ enum Command {
     /// Run the conformance suite and print PASS/FAIL per case.
     Conformance(conformance::ConformanceArgs),
     /// List the built-in transfer-function presets.
-    Presets,
+    Presets(ListArgs),
     /// List the Vulkan devices with their limits and timestamp support.
-    Devices,
+    Devices(ListArgs),
+}
+
+/// Options of the listing commands.
+#[derive(clap::Args, Debug)]
+struct ListArgs {
+    /// One line of JSON instead of the text.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Runs the command line.
@@ -186,10 +194,18 @@ pub fn main() -> ExitCode {
         Command::Batch(a) => batch::run(a),
         Command::Turntable(a) => turntable::run(*a),
         Command::Conformance(a) => conformance::run(a),
-        Command::Devices => list_devices(),
-        Command::Presets => {
-            for p in ocray::tf::presets() {
-                say!("{:<12} {}", p.name, p.description);
+        Command::Devices(l) => list_devices(l.json),
+        Command::Presets(l) => {
+            if l.json {
+                let list: Vec<_> = ocray::tf::presets()
+                    .iter()
+                    .map(|p| serde_json::json!({"name": p.name, "description": p.description}))
+                    .collect();
+                say!("{}", serde_json::json!({ "presets": list }));
+            } else {
+                for p in ocray::tf::presets() {
+                    say!("{:<12} {}", p.name, p.description);
+                }
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -208,8 +224,25 @@ pub fn main() -> ExitCode {
 }
 
 /// `ocray devices`.
-fn list_devices() -> CliResult<ExitCode> {
+fn list_devices(json: bool) -> CliResult<ExitCode> {
     let devices = ocray::gpu::describe_devices().map_err(CliError::input)?;
+    if json {
+        let list: Vec<_> = devices
+            .iter()
+            .map(|d| {
+                serde_json::json!({
+                    "index": d.index, "name": d.name, "kind": d.kind, "api": d.api,
+                    "max_storage_buffer_range": d.max_storage_buffer_range,
+                    "max_workgroup_invocations": d.max_workgroup_invocations,
+                    "timestamp_bits": d.timestamp_bits, "timestamp_period_ns": d.timestamp_period,
+                    "transfer_queue": d.transfer_queue, "shader_float64": d.shader_float64,
+                    "usable": d.refusal.is_none(), "refusal": d.refusal,
+                })
+            })
+            .collect();
+        say!("{}", serde_json::json!({ "devices": list }));
+        return Ok(ExitCode::SUCCESS);
+    }
     if devices.is_empty() {
         say!("no Vulkan devices");
     }

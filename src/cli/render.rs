@@ -5,7 +5,7 @@ use super::outputs::{Kind, Outputs};
 use super::{CliError, CliResult};
 use clap::Args;
 use ocray::correction::Correction;
-use ocray::image_io::write_image;
+use ocray::image_io::write_image_depth;
 use ocray::render::{Backend, Frame, RenderParams};
 use ocray::volume::Volume;
 use std::path::{Path, PathBuf};
@@ -14,7 +14,9 @@ use std::process::ExitCode;
 /// Arguments of `ocray render`.
 #[derive(Args, Debug)]
 pub struct RenderArgs {
-    /// Volume file (raw, .nrrd/.nhdr, .nii/.nii.gz); none renders the built-in Figure 1 phantom.
+    /// Volume file: raw (.raw, any name with --dims/--dtype, or name_XxYxZ_type.raw), NRRD
+    /// (.nrrd, .nhdr), NIfTI-1 (.nii, .nii.gz), DICOM (.dcm or a series folder); none renders the
+    /// built-in Figure 1 phantom.
     pub volume: Option<PathBuf>,
     #[command(flatten)]
     pub vol: VolumeArgs,
@@ -26,6 +28,9 @@ pub struct RenderArgs {
     /// Write RGBA PNGs (straight colour, alpha 1 - T) instead of RGB over the background.
     #[arg(long)]
     pub rgba: bool,
+    /// Write PNGs with 16 bits per channel.
+    #[arg(long)]
+    pub png16: bool,
     /// Print a one-line JSON summary instead of the human one.
     #[arg(long)]
     pub json: bool,
@@ -103,8 +108,17 @@ impl RenderArgs {
         let (tf, mut warnings) = self.opts.transfer_function(vol, params, plan.default_tf)?;
         let frame = backend.render(vol, &tf, params).map_err(CliError::from)?;
         warnings.extend(backend.take_warnings());
+        if frame.stats.samples == 0 && !frame.image.pixels.is_empty() {
+            warnings.push(format!(
+                "the volume is one slice thick along the view's principal axis ({}x{}x{}): no cell to composite, \
+                 so the picture is empty; choose another view",
+                vol.dims()[0],
+                vol.dims()[1],
+                vol.dims()[2]
+            ));
+        }
         for i in 0..plan.images.len() {
-            files.stage(i, |t| write_image(t, &frame.image, params.background, self.rgba))?;
+            files.stage(i, |t| write_image_depth(t, &frame.image, params.background, self.rgba, self.png16))?;
         }
         if let Some(prof) = &frame.profile {
             let mut i = plan.images.len();
