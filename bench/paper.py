@@ -85,7 +85,7 @@ def info(path, opts):
     return f"{fields['dims'].strip()}, {fields['type'].strip()}"
 
 
-def table(sets, tmp, backend, repeats):
+def table(sets, tmp, backend, repeats, gpu_tables="on"):
     """{(column, correction, N): (seconds, gpu seconds or None, samples)}:
     the median of `repeats` frames after one warm-up frame per setting."""
     out = {}
@@ -98,7 +98,8 @@ def table(sets, tmp, backend, repeats):
         defaults = dict(opts, volume=path, shading="off", backend=backend)
         if backend == "vulkan":
             defaults["gpu-mode"] = "fused"
-        res = batch(jobs, defaults, tmp, f"t_{backend}_{col.replace(' ', '')}")
+            defaults["gpu-tables"] = gpu_tables
+        res = batch(jobs, defaults, tmp, f"t_{backend}{gpu_tables}_{col.replace(' ', '')}")
         for i in range(0, len(res), repeats + 1):
             group = res[i + 1:i + repeats + 1]
             j = group[0]
@@ -201,6 +202,7 @@ def main():
     try:
         t1 = table(sets, tmp, "cpu", a.repeats)
         t2 = table(sets, tmp, "vulkan", max(1, a.repeats // 2)) if a.gpu else None
+        t2p = table(sets, tmp, "vulkan", max(1, a.repeats // 2), "off") if a.gpu else None
         curves = mean_alpha_curves(a.shared, tmp, [s for s in sets if s[0] in ("Brain 2", "Engine")])
         acc = accuracy_curves()
         plot(curves, acc, os.path.join(a.out, "opacity_and_accuracy_vs_n.png"))
@@ -211,10 +213,10 @@ def main():
         devices = run([OCRAY, "devices"]).stdout.splitlines()[0] if a.gpu else "not run"
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    write_report(a, sets, t1, t2, curves, acc, gpu_rows, devices)
+    write_report(a, sets, t1, t2, t2p, curves, acc, gpu_rows, devices)
 
 
-def write_report(a, sets, t1, t2, curves, acc, gpu_rows, devices):
+def write_report(a, sets, t1, t2, t2p, curves, acc, gpu_rows, devices):
     cpu_model = "unknown"
     try:
         with open("/proc/cpuinfo") as f:
@@ -243,7 +245,8 @@ def write_report(a, sets, t1, t2, curves, acc, gpu_rows, devices):
         L.append(f"| {col} | {size} | `{os.path.basename(path)}`{' (spacing 1 1 2)' if 'spacing' in opts else ''} | {info(path, opts)} | {tf} |")
     L += ["", "## Table 1: CPU", "", table_md(f"Seconds a frame, ocray CPU ({os.cpu_count()} threads) | the paper's Intel Core Duo 3.2 GHz", t1, PAPER_T1, sets), ""]
     if t2:
-        L += ["## Table 2: GPU", "", table_md(f"GPU seconds a frame (sum of the frame's timestamps, upload of the resident volume excluded; wall in brackets), ocray Vulkan `fused` on {devices} | the paper's GeForce 7950 GT", t2, PAPER_T2, sets, gpu_col=True), ""]
+        L += ["## Table 2: GPU", "", table_md(f"GPU seconds a frame (sum of the frame's timestamps, upload of the resident volume excluded; wall in brackets), ocray Vulkan `fused` with the exact tables (`--gpu-tables on`, the default) on {devices} | the paper's GeForce 7950 GT", t2, PAPER_T2, sets, gpu_col=True), "",
+              table_md(f"The same with the paper's per-sample pipeline (`--gpu-tables off`: the TF searched and the correction solved per sample) | the paper's GeForce 7950 GT", t2p, PAPER_T2, sets, gpu_col=True), ""]
     L += ["## The paper's claims, checked", ""]
     cols = [s[0] for s in sets]
     def ratios(which):
@@ -259,14 +262,19 @@ def write_report(a, sets, t1, t2, curves, acc, gpu_rows, devices):
           f"{min(r16):.2f}–{max(r16):.2f}×, CTF slower: a pair table would be too large, so the CTF root is solved "
           "per ray and cell (vectorised Newton), while the classic root stays baked into the per-sample table.", ""]
     if t2:
-        def over(c, n):
-            return [(t2[(col, c, n)][1] or t2[(col, c, n)][0]) / (t2[(col, "none", n)][1] or t2[(col, "none", n)][0]) - 1 for col in cols]
-        o2 = over("classic", 2) + over("ctf", 2)
-        o5 = over("classic", 5) + over("ctf", 5)
-        L += [f"2. **GPU: correction costs 5 % (N = 2) to 40 % (N = 5) over none.** ocray on {devices}: "
-              f"{100 * min(o2):+.0f} … {100 * max(o2):+.0f} % at N = 2, {100 * min(o5):+.0f} … {100 * max(o5):+.0f} % at N = 5. "
-              "The shaders solve the correction per cell (the CPU's exact tables are not yet on the GPU), so the CTF "
-              "root's Newton steps are paid per cell on a CPU Vulkan.", ""]
+        def over(t, c, n, which):
+            return [(t[(col, c, n)][1] or t[(col, c, n)][0]) / (t[(col, "none", n)][1] or t[(col, "none", n)][0]) - 1 for col in which]
+
+        def span(t, n, which):
+            o = over(t, "classic", n, which) + over(t, "ctf", n, which)
+            return f"{100 * min(o):+.0f} … {100 * max(o):+.0f} %"
+        L += [f"2. **GPU: correction costs 5 % (N = 2) to 40 % (N = 5) over none.** ocray on {devices}, the paper's "
+              f"per-sample pipeline: {span(t2p, 2, cols)} at N = 2, {span(t2p, 5, cols)} at N = 5 (the classic root and the "
+              f"CTF root's Newton steps paid per sample and cell on a CPU Vulkan). With the exact tables: 8-bit volumes "
+              f"({', '.join(small)}) {span(t2, 2, small)} at N = 2, {span(t2, 5, small)} at N = 5 (the correction is a "
+              f"lookup); 16-bit volumes ({', '.join(wide)}) {span(t2, 2, wide)} at N = 2, {span(t2, 5, wide)} at N = 5: "
+              "there `none` and `classic` come from the q-table while CTF still solves its root per cell in the shader "
+              "(no pair table for ranges beyond 256 values), so the correction's share grows.", ""]
         vs_paper = [PAPER_T1[(c, n)][PAPER_COLUMNS.index(col)] / t1[(col, c, n)][0] for col in cols for c in CORRECTIONS for n in NS]
         sp_c = [t1[(col, "classic", n)][0] / t2[(col, "classic", n)][0] for col in cols for n in NS]
         sp_t = [t1[(col, "ctf", n)][0] / t2[(col, "ctf", n)][0] for col in cols for n in NS]

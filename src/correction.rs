@@ -343,6 +343,19 @@ const BATCH_STEPS: usize = 3;
 /// left its bracket) is solved again by the safeguarded [`ctf_p_f32`].
 /// `scratch` needs `4·rays` values.
 pub fn ctf_p_f32_batch(alphas: &[f32], n: usize, l: f32, out: &mut [f32], scratch: &mut [f32]) {
+    ctf_p_f32_batch_steps(alphas, n, l, out, scratch, BATCH_STEPS);
+}
+
+/// [`ctf_p_f32_batch`] with `steps` vectorised Newton steps before the
+/// scalar fallback (more steps leave fewer cells to it).
+pub fn ctf_p_f32_batch_steps(
+    alphas: &[f32],
+    n: usize,
+    l: f32,
+    out: &mut [f32],
+    scratch: &mut [f32],
+    steps: usize,
+) {
     let rays = out.len();
     let a = &alphas[..n * rays];
     let (v, rest) = scratch.split_at_mut(rays);
@@ -376,7 +389,7 @@ pub fn ctf_p_f32_batch(alphas: &[f32], n: usize, l: f32, out: &mut [f32], scratc
             target[i] = if l == 1.0 { log1p_fast(-a1[i]) } else { l * log1p_fast(-a1[i]) };
         }
     }
-    for step in 0..BATCH_STEPS {
+    for step in 0..steps {
         for i in 0..rays {
             v[i] = -target[i];
             d[i] = 0.0;
@@ -395,7 +408,7 @@ pub fn ctf_p_f32_batch(alphas: &[f32], n: usize, l: f32, out: &mut [f32], scratc
             // mark the ones that have not with a NaN for the fallback.
             let ok = next.is_finite() && next > 0.0 && next <= upper[i];
             let converged = (next - out[i]).abs() <= 4e-7 * next;
-            out[i] = if !ok || (step + 1 == BATCH_STEPS && !converged) { f32::NAN } else { next };
+            out[i] = if !ok || (step + 1 == steps && !converged) { f32::NAN } else { next };
         }
     }
     let a1 = &a[..rays];

@@ -5,7 +5,9 @@ use super::classify::{transparent_runs, CellTable, IntTable, ScalarMap, TfSegmen
 use super::kernels::{composite, shade};
 pub use super::scratch::Scratch;
 use super::scratch::Slabs;
-use crate::correction::{classic_fast, ctf_p_f32, ctf_p_f32_batch, ctf_quadratic_p_f32, Correction};
+use crate::correction::{
+    classic_fast, ctf_p_f32, ctf_p_f32_batch, ctf_p_f32_batch_steps, ctf_quadratic_p_f32, Correction,
+};
 use crate::render::{Normalise, Region, RenderParams, ViewGeometry, ERT_THRESHOLD};
 use crate::shading::{gradient_component, Phong};
 use crate::tf::TransferFunction;
@@ -598,6 +600,11 @@ fn cell_factor(mode: Correction, cell: &[f32]) -> f32 {
     }
 }
 
+/// Vectorised Newton steps of the pair table's solve: a table is built
+/// once, so a few more steps than a frame's rays take (3) leave almost no
+/// cell to the slow scalar fallback.
+const PAIR_STEPS: usize = 6;
+
 /// The CTF factor for every pair of stored values `(v0, v1)` of a small
 /// integer range, by the per-ray path's f32 maths.
 pub fn ctf_pair_table(t: &IntTable, smin: i32, smax: i32, n: usize, mode: Correction) -> Vec<f32> {
@@ -623,7 +630,7 @@ pub fn ctf_pair_table(t: &IntTable, smin: i32, smax: i32, n: usize, mode: Correc
                 }
             }
             let mut scratch = vec![0.0f32; 4 * span];
-            ctf_p_f32_batch(&sa, n, 1.0, row, &mut scratch);
+            ctf_p_f32_batch_steps(&sa, n, 1.0, row, &mut scratch, PAIR_STEPS);
         } else {
             let mut cell = vec![0.0f32; n];
             for (b, slot) in row.iter_mut().enumerate() {
