@@ -348,14 +348,7 @@ pub fn ctf_p_f32_batch(alphas: &[f32], n: usize, l: f32, out: &mut [f32], scratc
 
 /// [`ctf_p_f32_batch`] with `steps` vectorised Newton steps before the
 /// scalar fallback (more steps leave fewer cells to it).
-pub fn ctf_p_f32_batch_steps(
-    alphas: &[f32],
-    n: usize,
-    l: f32,
-    out: &mut [f32],
-    scratch: &mut [f32],
-    steps: usize,
-) {
+pub fn ctf_p_f32_batch_steps(alphas: &[f32], n: usize, l: f32, out: &mut [f32], scratch: &mut [f32], steps: usize) {
     let rays = out.len();
     let a = &alphas[..n * rays];
     let (v, rest) = scratch.split_at_mut(rays);

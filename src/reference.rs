@@ -149,7 +149,8 @@ fn axis_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams, geo: &ViewGeo
     for r in 0..h {
         for c in 0..w {
             let (mut i, mut t) = ([0.0f64; 3], 1.0f64);
-            'cells: for m in 0..d.saturating_sub(1) {
+            let (c0, c1) = p.cell_range(d.saturating_sub(1));
+            'cells: for m in c0..c1 {
                 let (v0, v1) = (val(c, r, m), val(c, r, m + 1));
                 let (g0, g1) = if p.shading { (grad(c, r, m), grad(c, r, m + 1)) } else { ([0.0; 3], [0.0; 3]) };
                 if cell.composite(p, (v0, g0), (v1, g1), [0.0, 0.0, 1.0], 1.0, &mut i, &mut t) {

@@ -93,6 +93,48 @@ fn every_mode_gives_the_single_process_image_of_the_phantom() {
     assert_all_modes("phantom_oblique", &[&p, "--tf", &tf, "-N", "3", "--view-dir", "-0.7,1.9,0.4"]);
 }
 
+/// `slabs` (sort-last): 1–4 ranks, all six axis views' kinds (±z, ±x, -y),
+/// give the single-process image within SPEC 9's tolerance: 1e-5 with
+/// early termination off; with it on 1e-4·max|C| more (a back slab cannot
+/// know that a front one ended the ray).
+#[test]
+fn slabs_give_the_single_process_image_within_tolerance() {
+    let dir = temp("slabs");
+    let e = shared("data/engine_256x256x128_uint8.raw");
+    let tf = shared("peers/tfs/engine.json");
+    let p = shared("conformance/volumes/phantom_40x36x32_u8.raw");
+    let ptf = shared("conformance/tfs/phantom.json");
+    let scenes: [(Vec<&str>, f32); 5] = [
+        (vec![&e, "--tf", &tf, "-N", "3", "--view=+z", "--ert", "off"], 1e-5),
+        (vec![&e, "--tf", &tf, "-N", "2", "--view=-z", "--ert", "off", "--correction", "classic"], 1e-5),
+        (vec![&e, "--tf", &tf, "-N", "2", "--view=+x", "--ert", "off"], 1e-5),
+        (vec![&p, "--tf", &ptf, "-N", "5", "--view=-y", "--ert", "off"], 1e-5),
+        (vec![&p, "--tf", &ptf, "-N", "5", "--view=+z"], 1e-5 + 1e-4),
+    ];
+    for (i, (scene, tol)) in scenes.iter().enumerate() {
+        let want = dir.join(format!("single{i}.npy"));
+        single(scene, &want);
+        let (_, a) = ocray::image_io::read_npy(&want).unwrap();
+        for np in 1..=4 {
+            let out = dir.join(format!("s{i}_{np}.npy")).display().to_string();
+            let mut args = vec!["render"];
+            args.extend(scene.iter().copied());
+            args.extend(["--threads", "1", "--cluster", "slabs", "-o", out.as_str()]);
+            let r = mpirun(np, &args, &[]);
+            assert_eq!(r.code, Some(0), "scene {i} np {np}: {}", r.stderr);
+            let (_, b) = ocray::image_io::read_npy(Path::new(&out)).unwrap();
+            let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+            assert!(d <= *tol, "scene {i} np {np}: slabs differ by {d}");
+        }
+    }
+    // Oblique views are refused, with one line.
+    let out = dir.join("o.npy").display().to_string();
+    let r = mpirun(2, &["render", &p, "--view-dir", "1,0.6,2", "--cluster", "slabs", "-o", &out], &[]);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert_eq!(r.stderr.lines().count(), 1, "{}", r.stderr);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `--broadcast-volume`: rank 0 reads the volume, the others receive it
 /// (16-bit with a spacing override, and a NIfTI with its scaling): the
 /// same image.

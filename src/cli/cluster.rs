@@ -52,7 +52,15 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
         Ok(mode)
     })();
     let mode = checked.unwrap_or_else(|e| fail(&mpi, e));
-    let plan = a.plan().unwrap_or_else(|e| fail(&mpi, e));
+    let mut plan = a.plan().unwrap_or_else(|e| fail(&mpi, e));
+    let slab_view = match (&plan.params.view, mode) {
+        (ocray::render::ViewSpec::Axis(v), Mode::Slabs) => Some(*v),
+        (_, Mode::Slabs) => fail(&mpi, CliError::input("--cluster slabs renders axis views (--view ±x|±y|±z) only")),
+        _ => None,
+    };
+    if slab_view.is_some() && a.broadcast_volume {
+        fail(&mpi, CliError::input("--broadcast-volume is not yet available with --cluster slabs"));
+    }
     // Rank 0 writes; it checks the outputs before anything renders.
     let mut files = (rank == 0).then(|| Outputs::check(&plan.planned, &a.inputs()).unwrap_or_else(|e| fail(&mpi, e)));
     let (vol, name) = if a.broadcast_volume {
@@ -73,8 +81,27 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
             }
         }
     }
+    let full_dims = vol.dims();
+    let mut vol = vol;
+    let mut slab_note = None;
+    if let Some(view) = slab_view {
+        // Every rank normalises as the whole volume does, then keeps only
+        // its slab and the planes its gradients need.
+        let (lo, hi) = plan.params.lo_hi(&vol);
+        plan.params.lo = Some(lo);
+        plan.params.hi = Some(hi);
+        let axis = view.axis();
+        let slab = ocray::cluster::slab_of(full_dims[axis], rank, mpi.size());
+        vol = vol
+            .crop(axis, slab.planes.0, slab.planes.1)
+            .unwrap_or_else(|e| fail(&mpi, CliError::Internal(e.to_string())));
+        slab_note = Some((axis, slab));
+    }
     let inner = opts.backend().unwrap_or_else(|e| fail(&mpi, e));
     let mut cluster = Cluster::new(mpi, mode, a.tile, inner);
+    if let Some((axis, _)) = slab_note {
+        cluster.set_slab_len(full_dims[axis]);
+    }
     let (frame, warnings) = match files.as_mut() {
         Some(f) => a.render_into(&plan, &vol, &mut cluster, f),
         None => cluster
@@ -110,6 +137,7 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
     let s = &frame.stats;
     if a.json {
         let mut summary = a.summary(&plan, &vol, &name, &frame, cluster.name());
+        summary["dims"] = serde_json::json!(full_dims);
         summary["cluster"] = serde_json::json!({
             "mode": mode.name(),
             "ranks": reports.len(),
@@ -123,6 +151,17 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
         });
         say!("{summary}");
     } else {
+        if let Some((axis, slab)) = slab_note {
+            say!(
+                "slabs along {}: rank 0 holds planes {}..={} of {} (its cells {}..{})",
+                ["x", "y", "z"][axis],
+                slab.planes.0,
+                slab.planes.1,
+                full_dims[axis],
+                slab.cells.0,
+                slab.cells.1
+            );
+        }
         say!(
             "rendered {name} on {} ranks ({}{}), {}x{} px, render time {:.4} s, {:.3e} samples/s, backend {}",
             reports.len(),

@@ -33,6 +33,11 @@ pub enum Mode {
     /// Rank 0 hands out `tile × tile` tiles to whichever worker is idle
     /// (the paper's dynamic; the master renders nothing when P > 1).
     Dynamic,
+    /// Sort-last: the volume cut along the view's principal axis into P
+    /// slabs of whole cells; each rank holds and renders only its slab
+    /// (plus the planes its gradients need), and rank 0 composites the
+    /// partial images front to back with the exact over operator.
+    Slabs,
 }
 
 impl std::str::FromStr for Mode {
@@ -42,7 +47,8 @@ impl std::str::FromStr for Mode {
             "static" => Ok(Mode::Static),
             "static-interleaved" => Ok(Mode::StaticInterleaved),
             "dynamic" => Ok(Mode::Dynamic),
-            other => Err(format!("unknown --cluster mode '{other}': use static, static-interleaved or dynamic")),
+            "slabs" => Ok(Mode::Slabs),
+            other => Err(format!("unknown --cluster mode '{other}': use static, static-interleaved, dynamic or slabs")),
         }
     }
 }
@@ -54,6 +60,7 @@ impl Mode {
             Mode::Static => "static",
             Mode::StaticInterleaved => "static-interleaved",
             Mode::Dynamic => "dynamic",
+            Mode::Slabs => "slabs",
         }
     }
 }
@@ -230,6 +237,25 @@ impl Drop for Mpi {
     }
 }
 
+/// One rank's slab along the principal axis, in lattice planes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Slab {
+    /// Its cells lie between planes `cells.0` and `cells.1` (`cells.0 ==
+    /// cells.1`: no cell, when there are more ranks than cells).
+    pub cells: (usize, usize),
+    /// The planes it must hold: its own and the one on each side that its
+    /// gradients read, within the lattice.
+    pub planes: (usize, usize),
+}
+
+/// Rank `r`'s slab of `p` along an axis of `len` lattice planes: the cells
+/// shared out as evenly as whole cells allow.
+pub fn slab_of(len: usize, r: usize, p: usize) -> Slab {
+    let cells = len.saturating_sub(1);
+    let (c0, c1) = (cells * r / p, cells * (r + 1) / p);
+    Slab { cells: (c0, c1), planes: (c0.saturating_sub(1), (c1 + 1).min(len.saturating_sub(1))) }
+}
+
 /// Rows per block of `static-interleaved`.
 pub const INTERLEAVE: usize = 8;
 
@@ -244,13 +270,26 @@ pub struct Cluster {
     tile: usize,
     inner: Box<dyn Backend>,
     reports: Vec<RankReport>,
+    /// Slabs: the whole lattice's number of planes along the view axis.
+    slab_len: Option<usize>,
 }
 
 impl Cluster {
     /// A cluster backend over `mpi`, each rank rendering with `inner`;
     /// `tile` (at least 1) is the dynamic mode's tile side in pixels.
     pub fn new(mpi: Mpi, mode: Mode, tile: usize, inner: Box<dyn Backend>) -> Cluster {
-        Cluster { mpi, mode, tile: tile.max(1), inner, reports: vec![] }
+        Cluster { mpi, mode, tile: tile.max(1), inner, reports: vec![], slab_len: None }
+    }
+
+    /// For `slabs`: the volume each rank renders is its slab (see
+    /// [`slab_of`]) of a lattice of `len` planes along the view axis.
+    pub fn set_slab_len(&mut self, len: usize) {
+        self.slab_len = Some(len);
+    }
+
+    /// This rank's slab of a lattice of `len` planes.
+    pub fn slab(&self, len: usize) -> Slab {
+        slab_of(len, self.mpi.rank(), self.mpi.size())
     }
 
     /// The MPI environment (rank, size, abort).
@@ -501,6 +540,69 @@ impl Cluster {
         Ok(())
     }
 
+    /// Slabs: each rank renders its slab's cells of `vol` (the slab with
+    /// its ghost planes) over the whole region; rank 0 gathers the partial
+    /// images (direct send: the root must hold the image anyway, and for
+    /// the rank counts of one machine or a small cluster one gather beats
+    /// binary swap's log P rounds) and composites them in view order,
+    /// `(I, T) = (I_front + T_front·I_back, T_front·T_back)`.
+    fn render_slabs(
+        &mut self,
+        vol: &Volume,
+        tf: &TransferFunction,
+        p: &RenderParams,
+        region: Region,
+        img: &mut Image,
+        share: &mut Share,
+    ) -> Result<(), RenderError> {
+        let crate::render::ViewSpec::Axis(view) = p.view else {
+            return Err(RenderError::Params("--cluster slabs renders axis views (--view ±x|±y|±z) only".into()));
+        };
+        let len = self.slab_len.ok_or_else(|| RenderError::Cluster("slabs without the lattice's length".into()))?;
+        let (rank, size) = (self.mpi.rank(), self.mpi.size());
+        let slab = slab_of(len, rank, size);
+        let px = region.width * region.height;
+        let mut mine = vec![[0.0f32; 4]; px];
+        if slab.cells.1 > slab.cells.0 {
+            // The slab's cells in the slab volume, in view order.
+            let sub = vol.dims()[view.axis()];
+            let (a, b) = (slab.cells.0 - slab.planes.0, slab.cells.1 - slab.planes.0);
+            let cells = if view.positive() { (a, b) } else { (sub - 1 - b, sub - 1 - a) };
+            let mut q = p.clone();
+            q.cells = Some(cells);
+            mine = self.render_region(vol, tf, &q, region, share)?;
+        }
+        share.pixels = words(&mine);
+        let world = self.mpi.world();
+        let root = world.process_at_rank(0);
+        let t = self.mpi.wait_begin();
+        share.report.bytes_sent = share.pixels.len() as u64 * 4;
+        if rank == 0 {
+            let mut all = vec![0f32; share.pixels.len() * size];
+            root.gather_into_root(&share.pixels[..], &mut all[..]);
+            share.report.comm_s += self.mpi.wait_end(t);
+            // Front to back: the viewer sees rank 0's slab first on a
+            // positive view, the last rank's on a negative one.
+            let order: Vec<usize> = if view.positive() { (0..size).collect() } else { (0..size).rev().collect() };
+            let n = share.pixels.len();
+            for (i, out) in img.pixels.iter_mut().enumerate() {
+                let (mut ir, mut ig, mut ib, mut t) = (0.0f32, 0.0f32, 0.0f32, 1.0f32);
+                for &r in &order {
+                    let c = &all[r * n + 4 * i..r * n + 4 * i + 4];
+                    ir = t.mul_add(c[0], ir);
+                    ig = t.mul_add(c[1], ig);
+                    ib = t.mul_add(c[2], ib);
+                    t *= 1.0 - c[3];
+                }
+                *out = [ir, ig, ib, 1.0 - t];
+            }
+        } else {
+            root.gather_into(&share.pixels[..]);
+            share.report.comm_s += self.mpi.wait_end(t);
+        }
+        Ok(())
+    }
+
     /// Gathers every rank's report and sums the samples on rank 0: the
     /// numbers as seven f64 per rank, the GPU stages as JSON text.
     fn gather_reports(&mut self, share: &Share) -> (u64, u64) {
@@ -582,6 +684,7 @@ impl Backend for Cluster {
         let mut share = Share::default();
         match self.mode {
             Mode::Dynamic => self.render_dynamic(vol, tf, p, region, &mut img, &mut share)?,
+            Mode::Slabs => self.render_slabs(vol, tf, p, region, &mut img, &mut share)?,
             _ => self.render_static(vol, tf, p, region, &mut img, &mut share)?,
         }
         let (samples, cells_skipped) = self.gather_reports(&share);

@@ -240,7 +240,8 @@ impl CpuBackend {
         let tiles: Vec<Region> = tiles_of(region, TILE);
         let results = march(&pool, vol, &tiles, &job);
 
-        Ok(assemble(region, &tiles, results, geo.depth.len, n, (full_w, full_h), start))
+        let (c0, c1) = p.cell_range(geo.depth.len.saturating_sub(1));
+        Ok(assemble(region, &tiles, results, c1 - c0, n, (full_w, full_h), start))
     }
 
     /// The oblique march (SPEC 7) over `region`'s tiles.
@@ -270,7 +271,7 @@ impl CpuBackend {
         self.oblique_tables = Some((key, job.tables()));
         let tiles = tiles_of(region, OBLIQUE_TILE);
         let results = march(&pool, vol, &tiles, &job);
-        Ok(assemble(region, &tiles, results, o.slices(), p.oversample, (o.width, o.height), start))
+        Ok(assemble(region, &tiles, results, o.slices().saturating_sub(1), p.oversample, (o.width, o.height), start))
     }
 }
 
@@ -303,7 +304,7 @@ fn assemble(
     region: Region,
     tiles: &[Region],
     results: Vec<(Vec<[f32; 4]>, u64)>,
-    slices: usize,
+    cells: usize,
     n: usize,
     (full_width, full_height): (usize, usize),
     start: Instant,
@@ -317,7 +318,7 @@ fn assemble(
             image.pixels[dst..dst + t.width].copy_from_slice(&px[row * t.width..(row + 1) * t.width]);
         }
     }
-    let cells = slices.saturating_sub(1) as u64;
+    let cells = cells as u64;
     let stats = Stats {
         seconds: start.elapsed().as_secs_f64(),
         samples: cells * n as u64 * (region.width * region.height) as u64,

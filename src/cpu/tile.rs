@@ -58,6 +58,8 @@ pub struct TileJob<'a> {
     phong: Phong,
     ert: bool,
     skipping: bool,
+    /// The cells to composite, view order (all unless rendering a slab).
+    cells: (usize, usize),
     classifier: Classifier,
     smin: i32,
     span: usize,
@@ -102,6 +104,7 @@ impl<'a> TileJob<'a> {
             phong: p.phong,
             ert: p.ert,
             skipping: p.skipping,
+            cells: p.cell_range(geo.depth.len.saturating_sub(1)),
             classifier,
             smin,
             span,
@@ -321,10 +324,11 @@ impl<'a> TileJob<'a> {
         if depth >= 2 {
             let [vi0, vi1] = &mut sc.vi;
             let [vf0, vf1] = &mut sc.vf;
-            let mut range0 = self.load(data, t, 0, vi0, vf0);
+            let (c0, c1) = self.cells;
+            let mut range0 = self.load(data, t, c0, vi0, vf0);
             let mut cur = 0usize; // which of the pair holds slice m
             let mut grad_slice: Option<usize> = None; // slice held by grad[cur]
-            for m in 0..depth - 1 {
+            for m in c0..c1.min(depth - 1) {
                 let nxt = 1 - cur;
                 let range1 = {
                     let (vi, vf) = if nxt == 1 { (&mut *vi1, &mut *vf1) } else { (&mut *vi0, &mut *vf0) };

@@ -232,6 +232,11 @@ impl VulkanBackend {
     fn render_gpu(&mut self, vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Result<Frame, RenderError> {
         let start = Instant::now();
         let setup = p.setup(vol)?;
+        if p.cells.is_some() {
+            return Err(RenderError::Params(
+                "a cell range (--cluster slabs) is not yet rendered by the Vulkan backend; use --backend cpu".into(),
+            ));
+        }
         if p.oversample > MAX_N {
             return Err(RenderError::Params(format!(
                 "N = {} is above the Vulkan backend's limit of {MAX_N}",

@@ -47,6 +47,10 @@ pub struct RenderParams {
     pub region: Option<Region>,
     /// Worker threads; `None` for all cores.
     pub threads: Option<usize>,
+    /// Only the cells `[c0, c1)` along the view, in view order (cell c lies
+    /// between the c-th and the (c+1)-th slice from the viewer), for
+    /// sort-last rendering of slabs; `None` for every cell. Axis views.
+    pub cells: Option<(usize, usize)>,
 }
 
 impl Default for RenderParams {
@@ -64,6 +68,7 @@ impl Default for RenderParams {
             hi: None,
             region: None,
             threads: None,
+            cells: None,
         }
     }
 }
@@ -120,6 +125,7 @@ impl RenderParams {
     pub fn setup(&self, vol: &Volume) -> Result<Setup, RenderError> {
         self.check_scalars()?;
         let setup = prepare(vol, self)?;
+        self.check_cells(&setup)?;
         self.check_image(&setup)?;
         Ok(setup)
     }
@@ -128,7 +134,26 @@ impl RenderParams {
     /// forced oblique set-up, say).
     pub fn validate_setup(&self, setup: &Setup) -> Result<(), RenderError> {
         self.check_scalars()?;
+        self.check_cells(setup)?;
         self.check_image(setup)
+    }
+
+    /// The cells to composite along the view: `cells`, or all of them.
+    pub fn cell_range(&self, cells: usize) -> (usize, usize) {
+        self.cells.unwrap_or((0, cells))
+    }
+
+    /// A cell range lies inside the view's cells, on an axis view.
+    fn check_cells(&self, setup: &Setup) -> Result<(), RenderError> {
+        let Some((c0, c1)) = self.cells else { return Ok(()) };
+        let Setup::Axis(geo) = setup else {
+            return Err(RenderError::Params("a cell range (slabs) is for axis views only".into()));
+        };
+        let cells = geo.depth.len.saturating_sub(1);
+        if c0 >= c1 || c1 > cells {
+            return Err(RenderError::Params(format!("cells {c0}..{c1} are not within the view's {cells} cells")));
+        }
+        Ok(())
     }
 
     /// The region to render: `region`, or the whole image of `setup`.

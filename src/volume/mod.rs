@@ -303,6 +303,31 @@ impl Volume {
         self.spacing
     }
 
+    /// The planes `lo..=hi` along `axis` as a volume of their own (same
+    /// spacing, type and scaling): a slab for sort-last rendering.
+    pub fn crop(&self, axis: usize, lo: usize, hi: usize) -> Result<Volume, VolumeError> {
+        let d = self.dims;
+        if axis > 2 || lo > hi || hi >= d[axis] {
+            return Err(VolumeError::CountMismatch(d[0], d[1], d[2], lo, hi));
+        }
+        let mut nd = d;
+        nd[axis] = hi - lo + 1;
+        let keep = |i: usize| {
+            let q = [i % d[0], (i / d[0]) % d[1], i / (d[0] * d[1])];
+            (lo..=hi).contains(&q[axis])
+        };
+        fn pick<T: Copy>(v: &[T], keep: impl Fn(usize) -> bool) -> Vec<T> {
+            v.iter().enumerate().filter(|(i, _)| keep(*i)).map(|(_, x)| *x).collect()
+        }
+        let voxels = match &self.voxels {
+            Voxels::U8(v) => Voxels::U8(pick(v, keep)),
+            Voxels::U16(v) => Voxels::U16(pick(v, keep)),
+            Voxels::I16(v) => Voxels::I16(pick(v, keep)),
+            Voxels::F32(v) => Voxels::F32(pick(v, keep)),
+        };
+        Ok(Volume::new(nd, self.spacing, voxels)?.with_scaling(self.scaling))
+    }
+
     /// Replaces the spacing (user override).
     pub fn set_spacing(&mut self, spacing: [f64; 3]) -> Result<(), VolumeError> {
         if spacing.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
