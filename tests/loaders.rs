@@ -876,3 +876,21 @@ fn dicom_compressed_transfer_syntax_is_named() {
     let path = write_temp("big.dcm", &synthetic_dicom("1.2.840.10008.1.2.2", 2, 1, 1, &[1, 2]));
     expect_err(&path, &LoadOptions::default(), &["1.2.840.10008.1.2.2 (Explicit VR Big Endian)"]);
 }
+
+/// `LoadOptions::planes`: a raw file's z planes are read alone, and equal
+/// the same planes cropped from the whole volume (other axes and formats
+/// load whole and crop).
+#[test]
+fn a_slab_of_planes_equals_the_crop_of_the_whole_volume() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/conformance/volumes/cthead_48x44x24_u16.raw");
+    let whole = load(&path, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    for (axis, lo, hi) in [(2, 0, 0), (2, 5, 11), (2, 20, 23), (0, 3, 40), (1, 0, 43)] {
+        let opts = LoadOptions { planes: Some((axis, lo, hi)), ..Default::default() };
+        let slab = load(&path, &opts).unwrap_or_else(|e| panic!("{e}"));
+        let crop = whole.crop(axis, lo, hi).unwrap();
+        assert_eq!(slab.dims(), crop.dims());
+        assert_eq!(slab.voxels().to_le_bytes(), crop.voxels().to_le_bytes(), "axis {axis} planes {lo}..={hi}");
+    }
+    let bad = LoadOptions { planes: Some((2, 10, 24)), ..Default::default() };
+    assert!(load(&path, &bad).is_err());
+}

@@ -62,6 +62,11 @@ pub struct VolumeArgs {
 impl VolumeArgs {
     /// Loads `path` with these options.
     pub fn load(&self, path: &Path) -> CliResult<Volume> {
+        Ok(volume::load(path, &self.options(path)?)?)
+    }
+
+    /// The loader's options for `path` (checked against its format).
+    pub fn options(&self, path: &Path) -> CliResult<LoadOptions> {
         // Raw-only options on a file whose header says otherwise would be
         // silently ignored: refuse them instead.
         let lower = path.to_string_lossy().to_ascii_lowercase();
@@ -101,8 +106,9 @@ impl VolumeArgs {
             header: self.header.unwrap_or(0),
             spacing: self.spacing.as_ref().map(|s| [s[0], s[1], s[2]]),
             allow_external_data: self.allow_external_data,
+            planes: None,
         };
-        Ok(volume::load(path, &opts)?)
+        Ok(opts)
     }
 }
 

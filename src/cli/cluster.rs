@@ -63,13 +63,57 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
     }
     // Rank 0 writes; it checks the outputs before anything renders.
     let mut files = (rank == 0).then(|| Outputs::check(&plan.planned, &a.inputs()).unwrap_or_else(|e| fail(&mpi, e)));
-    let (vol, name) = if a.broadcast_volume {
+    let (vol, name, full_dims) = if let Some(view) = slab_view {
+        // Slabs: each rank keeps only its planes (a raw file reads only
+        // their bytes along z), and normalises with the whole volume's
+        // range (the smallest and largest over the slabs).
+        let axis = view.axis();
+        let (slab_vol, name, dims) = match &a.volume {
+            Some(p) => {
+                let mut opts = a.vol.options(p).unwrap_or_else(|e| fail(&mpi, e));
+                match ocray::volume::raw_dims(p, &opts).unwrap_or_else(|e| fail(&mpi, e.into())) {
+                    Some(d) => {
+                        let slab = ocray::cluster::slab_of(d[axis], rank, mpi.size());
+                        opts.planes = Some((axis, slab.planes.0, slab.planes.1));
+                        let v = ocray::volume::load(p, &opts).unwrap_or_else(|e| fail(&mpi, e.into()));
+                        (v, p.display().to_string(), d)
+                    }
+                    None => {
+                        let (v, name) = a.load().unwrap_or_else(|e| fail(&mpi, e));
+                        let d = v.dims();
+                        let slab = ocray::cluster::slab_of(d[axis], rank, mpi.size());
+                        let v = v
+                            .crop(axis, slab.planes.0, slab.planes.1)
+                            .unwrap_or_else(|e| fail(&mpi, CliError::Internal(e.to_string())));
+                        (v, name, d)
+                    }
+                }
+            }
+            None => {
+                let (v, name) = a.load().unwrap_or_else(|e| fail(&mpi, e));
+                let d = v.dims();
+                let slab = ocray::cluster::slab_of(d[axis], rank, mpi.size());
+                let v = v
+                    .crop(axis, slab.planes.0, slab.planes.1)
+                    .unwrap_or_else(|e| fail(&mpi, CliError::Internal(e.to_string())));
+                (v, name, d)
+            }
+        };
+        let (lo, hi) = slab_vol.default_lo_hi();
+        let (lo, hi) = mpi.all_min_max(lo, hi);
+        plan.params.lo = Some(plan.params.lo.unwrap_or(lo));
+        plan.params.hi = Some(plan.params.hi.unwrap_or(hi));
+        (slab_vol, name, dims)
+    } else if a.broadcast_volume {
         let mine = (rank == 0).then(|| a.load().unwrap_or_else(|e| fail(&mpi, e)));
         let name = mine.as_ref().map(|m| m.1.clone()).unwrap_or_default();
         let vol = mpi.broadcast_volume(mine.map(|m| m.0)).unwrap_or_else(|e| fail(&mpi, e.into()));
-        (vol, name)
+        let d = vol.dims();
+        (vol, name, d)
     } else {
-        a.load().unwrap_or_else(|e| fail(&mpi, e))
+        let (v, name) = a.load().unwrap_or_else(|e| fail(&mpi, e));
+        let d = v.dims();
+        (v, name, d)
     };
     let mut opts = a.opts.clone();
     if opts.backend == "vulkan" && opts.gpu.device.is_none() {
@@ -81,22 +125,7 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
             }
         }
     }
-    let full_dims = vol.dims();
-    let mut vol = vol;
-    let mut slab_note = None;
-    if let Some(view) = slab_view {
-        // Every rank normalises as the whole volume does, then keeps only
-        // its slab and the planes its gradients need.
-        let (lo, hi) = plan.params.lo_hi(&vol);
-        plan.params.lo = Some(lo);
-        plan.params.hi = Some(hi);
-        let axis = view.axis();
-        let slab = ocray::cluster::slab_of(full_dims[axis], rank, mpi.size());
-        vol = vol
-            .crop(axis, slab.planes.0, slab.planes.1)
-            .unwrap_or_else(|e| fail(&mpi, CliError::Internal(e.to_string())));
-        slab_note = Some((axis, slab));
-    }
+    let slab_note = slab_view.map(|v| (v.axis(), ocray::cluster::slab_of(full_dims[v.axis()], rank, mpi.size())));
     let inner = opts.backend().unwrap_or_else(|e| fail(&mpi, e));
     let mut cluster = Cluster::new(mpi, mode, a.tile, inner);
     if let Some((axis, _)) = slab_note {

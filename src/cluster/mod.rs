@@ -213,6 +213,15 @@ impl Mpi {
             .map_err(|e| RenderError::Cluster(format!("the broadcast volume: {e}")))
     }
 
+    /// The smallest `lo` and the largest `hi` over every rank.
+    pub fn all_min_max(&self, lo: f64, hi: f64) -> (f64, f64) {
+        let world = self.world();
+        let (mut a, mut b) = (0f64, 0f64);
+        world.all_reduce_into(&lo, &mut a, mpi::collective::SystemOperation::min());
+        world.all_reduce_into(&hi, &mut b, mpi::collective::SystemOperation::max());
+        (a, b)
+    }
+
     /// Ends every rank of the job with exit code `code`.
     pub fn abort(&self, code: i32) -> ! {
         self.world().abort(code)

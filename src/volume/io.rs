@@ -37,6 +37,10 @@ pub struct LoadOptions {
     /// outside its own folder (refused by default: a header from an
     /// untrusted upload must not pull in any file of the machine).
     pub allow_external_data: bool,
+    /// Only the planes `lo..=hi` along `axis` (`(axis, lo, hi)`), for a
+    /// slab of sort-last rendering: a raw file reads only their bytes along
+    /// z; every other case loads the whole volume and keeps the planes.
+    pub planes: Option<(usize, usize, usize)>,
 }
 
 /// A loading failure: the file and what went wrong, by kind.

@@ -30,6 +30,34 @@ fn detect(path: &Path) -> Format {
 /// raw.
 /// `opts.spacing`, when set, replaces the file's spacing for every format.
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
+    let vol = load_whole(path, opts)?;
+    match opts.planes {
+        // A raw file read only its planes along z already.
+        Some((2, _, _)) if matches!(format_of(path), Some(Format::Raw)) => Ok(vol),
+        Some((axis, lo, hi)) => vol.crop(axis, lo, hi).map_err(|e| LoadError::values(path, e)),
+        None => Ok(vol),
+    }
+}
+
+/// The lattice dims of a raw file from its name or the options, without
+/// reading it (`None` for the other formats, whose header says them).
+pub fn raw_dims(path: &Path, opts: &LoadOptions) -> Result<Option<[usize; 3]>, LoadError> {
+    match format_of(path) {
+        Some(Format::Raw) => Ok(Some(super::raw::dims_and_type(path, opts)?.0)),
+        _ => Ok(None),
+    }
+}
+
+/// The format `load` reads `path` as, where it is a plain file.
+fn format_of(path: &Path) -> Option<Format> {
+    if path.is_dir() || is_dicom(path) {
+        return None;
+    }
+    Some(detect(path))
+}
+
+/// [`load`] without the planes option's crop.
+fn load_whole(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
     if path.is_dir() {
         return super::dicom::load_series(path, opts);
     }

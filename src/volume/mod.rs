@@ -10,7 +10,7 @@ pub mod phantom;
 mod raw;
 
 pub use io::{Endian, LoadError, LoadErrorKind, LoadOptions};
-pub use load::load;
+pub use load::{load, raw_dims};
 
 use std::sync::OnceLock;
 

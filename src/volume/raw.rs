@@ -35,6 +35,11 @@ fn parse_name(path: &Path) -> NameInfo {
     }
 }
 
+/// Dims and type of a raw file from its name or the options.
+pub(super) fn dims_and_type(path: &Path, opts: &LoadOptions) -> Result<([usize; 3], DType), LoadError> {
+    resolve(path, opts)
+}
+
 /// Dims and type: explicit options win over the name.
 fn resolve(path: &Path, opts: &LoadOptions) -> Result<([usize; 3], DType), LoadError> {
     let name = parse_name(path);
@@ -90,7 +95,18 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError>
             format!("oversized: expected {expected} bytes after a {header}-byte header ({what}), found {found}"),
         ));
     }
-    file.seek(SeekFrom::Start(header)).map_err(io_err)?;
+    // A slab along z is one contiguous run of bytes: read only it.
+    let (mut dims, mut n, mut start) = (dims, n, header);
+    if let Some((2, lo, hi)) = opts.planes {
+        if lo > hi || hi >= dims[2] {
+            return Err(LoadError::new(path, format!("planes {lo}..={hi} are not within its {} z planes", dims[2])));
+        }
+        let plane = dims[0] * dims[1];
+        start = header + (lo * plane * dtype.size()) as u64;
+        dims[2] = hi - lo + 1;
+        n = plane * dims[2];
+    }
+    file.seek(SeekFrom::Start(start)).map_err(io_err)?;
     let voxels = read_voxels(&mut BufReader::new(file), dtype, n, opts.endian).map_err(|e| match e {
         StreamError::Io(e) => io_err(e),
         StreamError::Memory(m) => LoadError::memory(path, m),
