@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Cluster speed-up (feature mpi): T(1 rank) / T(P ranks), every rank
-# --threads 1, for static, static-interleaved and dynamic (8x8 and 16x16
-# tiles; its workers are P - 1), classic and CTF, N = 5, three volumes, +z.
+# --threads 1, for static, static-interleaved, dynamic (8x8 and 16x16
+# tiles; its workers are P - 1) and slabs, classic and CTF, N = 5, three
+# volumes, +z.
 # T is rank 0's render time of the frame (communication included), the
 # median of REPEATS runs. Ranks beyond the cores are oversubscribed (and
 # marked so). Writes bench/results/cluster.{jsonl,md} and cluster.png.
@@ -26,7 +27,7 @@ for v in "${VOLS[@]}"; do
   read -r name rest <<<"$v"
   read -ra vargs <<<"$rest"
   for corr in classic ctf; do
-    for mode in static static-interleaved dynamic:8 dynamic:16; do
+    for mode in static static-interleaved dynamic:8 dynamic:16 slabs; do
       IFS=: read -r m tile <<<"$mode"
       for p in $RANKS; do
         times=()

@@ -135,6 +135,41 @@ fn slabs_give_the_single_process_image_within_tolerance() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Vulkan ranks (lavapipe here, validation on): static and dynamic give
+/// the single-process Vulkan image (regions are crops of it, so bit for
+/// bit), and slabs are refused on Vulkan with one line.
+#[test]
+fn vulkan_ranks_give_the_single_process_vulkan_image() {
+    let usable = ocray::gpu::describe_devices().map(|d| d.iter().any(|d| d.refusal.is_none())).unwrap_or(false);
+    if !usable {
+        eprintln!("no Vulkan device: skipped");
+        return;
+    }
+    let dir = temp("vulkan");
+    let e = shared("conformance/volumes/engine_48x40x32_u8.raw");
+    let scene =
+        [e.as_str(), "--tf-preset", "engine", "-N", "3", "--backend", "vulkan", "--validate", "--no-pipeline-cache"];
+    let want = dir.join("single.npy");
+    single(&scene, &want);
+    for (mode, np) in [("static", 2), ("dynamic", 3), ("static-interleaved", 2)] {
+        let out = dir.join(format!("{mode}.npy")).display().to_string();
+        let mut args = vec!["render"];
+        args.extend(scene);
+        args.extend(["--cluster", mode, "--tile", "8", "-o", out.as_str()]);
+        let r = mpirun(np, &args, &[]);
+        assert_eq!(r.code, Some(0), "{mode}: {}", r.stderr);
+        assert!(std::fs::read(&out).unwrap() == std::fs::read(&want).unwrap(), "{mode}: not the single-process image");
+    }
+    let out = dir.join("slabs.npy").display().to_string();
+    let mut args = vec!["render"];
+    args.extend(scene);
+    args.extend(["--cluster", "slabs", "-o", out.as_str()]);
+    let r = mpirun(2, &args, &[]);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert_eq!(r.stderr.lines().count(), 1, "{}", r.stderr);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `--broadcast-volume`: rank 0 reads the volume, the others receive it
 /// (16-bit with a spacing override, and a NIfTI with its scaling): the
 /// same image.
