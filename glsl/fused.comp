@@ -32,12 +32,12 @@ void main() {
 
     vec3 I = vec3(0.0);
     float T = 1.0;
-    float v0 = value_at(base);
+    float v0 = value_at(base + span_cells.x * strides.z);
     vec3 g0 = vec3(0.0);
     bool have_g0 = false;
     float a[MAX_N];
     vec3 col[MAX_N];
-    for (int m = 0; m + 1 < geo.z; m++) {
+    for (int m = span_cells.x; m < span_cells.y; m++) {
         float v1 = value_at(base + (m + 1) * strides.z);
         if (T < thr) {
             break;

@@ -50,12 +50,12 @@ void main() {
 
     vec3 I = vec3(0.0);
     float T = 1.0;
-    int v0 = stored_at(base) - smin;
+    int v0 = stored_at(base + span_cells.x * strides.z) - smin;
     vec3 g0 = vec3(0.0);
     bool have_g0 = false;
     float a[MAX_N];
     vec3 col[MAX_N];
-    for (int m = 0; m + 1 < geo.z; m++) {
+    for (int m = span_cells.x; m < span_cells.y; m++) {
         int v1 = stored_at(base + (m + 1) * strides.z) - smin;
         if (T < thr) {
             break;

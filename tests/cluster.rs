@@ -137,7 +137,8 @@ fn slabs_give_the_single_process_image_within_tolerance() {
 
 /// Vulkan ranks (lavapipe here, validation on): static and dynamic give
 /// the single-process Vulkan image (regions are crops of it, so bit for
-/// bit), and slabs are refused on Vulkan with one line.
+/// bit), slabs (the fused path's cell range) within SPEC 9's tolerance,
+/// and the slice pipeline refuses a cell range with one line.
 #[test]
 fn vulkan_ranks_give_the_single_process_vulkan_image() {
     let usable = ocray::gpu::describe_devices().map(|d| d.iter().any(|d| d.refusal.is_none())).unwrap_or(false);
@@ -160,10 +161,24 @@ fn vulkan_ranks_give_the_single_process_vulkan_image() {
         assert_eq!(r.code, Some(0), "{mode}: {}", r.stderr);
         assert!(std::fs::read(&out).unwrap() == std::fs::read(&want).unwrap(), "{mode}: not the single-process image");
     }
-    let out = dir.join("slabs.npy").display().to_string();
+    // Slabs render on the fused path: within SPEC 9's tolerance (ERT on).
+    let (_, a) = ocray::image_io::read_npy(&want).unwrap();
+    for np in [2, 3] {
+        let out = dir.join(format!("slabs{np}.npy")).display().to_string();
+        let mut args = vec!["render"];
+        args.extend(scene);
+        args.extend(["--cluster", "slabs", "-o", out.as_str()]);
+        let r = mpirun(np, &args, &[]);
+        assert_eq!(r.code, Some(0), "slabs np {np}: {}", r.stderr);
+        let (_, b) = ocray::image_io::read_npy(Path::new(&out)).unwrap();
+        let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        assert!(d <= 1e-5 + 1e-4, "slabs np {np}: {d}");
+    }
+    // The slice pipeline does not take a cell range: one line, exit 2.
+    let out = dir.join("slabs_slices.npy").display().to_string();
     let mut args = vec!["render"];
     args.extend(scene);
-    args.extend(["--cluster", "slabs", "-o", out.as_str()]);
+    args.extend(["--gpu-mode", "slices", "--cluster", "slabs", "-o", out.as_str()]);
     let r = mpirun(2, &args, &[]);
     assert_eq!(r.code, Some(2), "{}", r.stderr);
     assert_eq!(r.stderr.lines().count(), 1, "{}", r.stderr);

@@ -14,6 +14,7 @@ layout(std140, set = 0, binding = 3) uniform Params {
     vec4 scaling;   // slope, inter, scaled (1/0), skipping (1/0)
     vec4 phong;     // ka, kd, ks, shininess
     vec4 spacing;   // column, row, depth spacing
+    ivec4 span_cells; // the cells [x, y) to composite, view order (a slab's, or all)
 };
 
 int tf_count() { return int(norm.w); }

@@ -232,11 +232,6 @@ impl VulkanBackend {
     fn render_gpu(&mut self, vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Result<Frame, RenderError> {
         let start = Instant::now();
         let setup = p.setup(vol)?;
-        if p.cells.is_some() {
-            return Err(RenderError::Params(
-                "a cell range (--cluster slabs) is not yet rendered by the Vulkan backend; use --backend cpu".into(),
-            ));
-        }
         if p.oversample > MAX_N {
             return Err(RenderError::Params(format!(
                 "N = {} is above the Vulkan backend's limit of {MAX_N}",
@@ -303,6 +298,16 @@ impl VulkanBackend {
         region: Region,
         start: Instant,
     ) -> Result<Frame, RenderError> {
+        // A cell range (a slab of sort-last rendering) is the fused path's.
+        if p.cells.is_some() {
+            if self.mode == GpuMode::Slices || !self.fused_fits(vol, tf, setup, region, p.oversample) {
+                return Err(RenderError::Params(
+                    "a cell range (--cluster slabs) renders with --gpu-mode fused only, which must hold the slab"
+                        .into(),
+                ));
+            }
+            return self.render_fused(vol, tf, p, setup, region, start);
+        }
         let use_slices = match self.mode {
             GpuMode::Slices => true,
             GpuMode::Auto => !self.fused_fits(vol, tf, setup, region, p.oversample),

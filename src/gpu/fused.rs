@@ -280,7 +280,13 @@ impl VulkanBackend {
             })
             .collect();
         let seconds = start.elapsed().as_secs_f64();
-        let cells = setup.cells() as u64;
+        let cells = match setup {
+            Setup::Axis(_) => {
+                let (c0, c1) = p.cell_range(setup.cells());
+                (c1 - c0) as u64
+            }
+            Setup::Oblique(_) => setup.cells() as u64,
+        };
         let stats = Stats { seconds, samples: cells * p.oversample as u64 * px, cells_skipped: 0 };
         let profile = Profile { device: d.info.name.clone(), wall_s: seconds, events };
         Ok(Frame { image, region, full_width: full_w, full_height: full_h, stats, profile: Some(profile) })
