@@ -68,26 +68,21 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
         // their bytes along z), and normalises with the whole volume's
         // range (the smallest and largest over the slabs).
         let axis = view.axis();
-        let (slab_vol, name, dims) = match &a.volume {
+        // A raw file's dims come from its name or options, so it can read
+        // its slab alone; other formats (and the built-in scene) load whole.
+        let raw = match &a.volume {
             Some(p) => {
-                let mut opts = a.vol.options(p).unwrap_or_else(|e| fail(&mpi, e));
-                match ocray::volume::raw_dims(p, &opts).unwrap_or_else(|e| fail(&mpi, e.into())) {
-                    Some(d) => {
-                        let slab = ocray::cluster::slab_of(d[axis], rank, mpi.size());
-                        opts.planes = Some((axis, slab.planes.0, slab.planes.1));
-                        let v = ocray::volume::load(p, &opts).unwrap_or_else(|e| fail(&mpi, e.into()));
-                        (v, p.display().to_string(), d)
-                    }
-                    None => {
-                        let (v, name) = a.load().unwrap_or_else(|e| fail(&mpi, e));
-                        let d = v.dims();
-                        let slab = ocray::cluster::slab_of(d[axis], rank, mpi.size());
-                        let v = v
-                            .crop(axis, slab.planes.0, slab.planes.1)
-                            .unwrap_or_else(|e| fail(&mpi, CliError::Internal(e.to_string())));
-                        (v, name, d)
-                    }
-                }
+                let opts = a.vol.options(p).unwrap_or_else(|e| fail(&mpi, e));
+                ocray::volume::raw_dims(p, &opts).unwrap_or_else(|e| fail(&mpi, e.into())).map(|d| (p, opts, d))
+            }
+            None => None,
+        };
+        let (slab_vol, name, dims) = match raw {
+            Some((p, mut opts, d)) => {
+                let slab = ocray::cluster::slab_of(d[axis], rank, mpi.size());
+                opts.planes = Some((axis, slab.planes.0, slab.planes.1));
+                let v = ocray::volume::load(p, &opts).unwrap_or_else(|e| fail(&mpi, e.into()));
+                (v, p.display().to_string(), d)
             }
             None => {
                 let (v, name) = a.load().unwrap_or_else(|e| fail(&mpi, e));
