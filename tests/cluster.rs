@@ -187,7 +187,7 @@ fn vulkan_ranks_give_the_single_process_vulkan_image() {
 
 /// `--broadcast-volume`: rank 0 reads the volume, the others receive it
 /// (16-bit with a spacing override, and a NIfTI with its scaling): the
-/// same image.
+/// same image; with slabs each rank receives only its slab.
 #[test]
 fn a_broadcast_volume_gives_the_same_image() {
     let dir = temp("broadcast");
@@ -210,6 +210,23 @@ fn a_broadcast_volume_gives_the_same_image() {
             std::fs::read(&out).unwrap() == std::fs::read(&want).unwrap(),
             "scene {i}: not the single-process image"
         );
+    }
+    // Slabs sent by rank 0: each rank receives only its slab.
+    let e = shared("data/engine_256x256x128_uint8.raw");
+    let scene = [e.as_str(), "--tf-preset", "engine", "-N", "2", "--view=-z", "--ert", "off"];
+    let want = dir.join("single_slabs.npy");
+    single(&scene, &want);
+    let (_, a) = ocray::image_io::read_npy(&want).unwrap();
+    for np in [2, 4] {
+        let out = dir.join(format!("bs{np}.npy")).display().to_string();
+        let mut args = vec!["render"];
+        args.extend(scene);
+        args.extend(["--threads", "1", "--cluster", "slabs", "--broadcast-volume", "-o", out.as_str()]);
+        let r = mpirun(np, &args, &[]);
+        assert_eq!(r.code, Some(0), "{}", r.stderr);
+        let (_, b) = ocray::image_io::read_npy(Path::new(&out)).unwrap();
+        let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        assert!(d <= 1e-5, "sent slabs np {np}: {d}");
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

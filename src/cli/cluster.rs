@@ -58,9 +58,6 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
         (_, Mode::Slabs) => fail(&mpi, CliError::input("--cluster slabs renders axis views (--view ±x|±y|±z) only")),
         _ => None,
     };
-    if slab_view.is_some() && a.broadcast_volume {
-        fail(&mpi, CliError::input("--broadcast-volume is not yet available with --cluster slabs"));
-    }
     // Rank 0 writes; it checks the outputs before anything renders.
     let mut files = (rank == 0).then(|| Outputs::check(&plan.planned, &a.inputs()).unwrap_or_else(|e| fail(&mpi, e)));
     let (vol, name, full_dims) = if let Some(view) = slab_view {
@@ -78,6 +75,13 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
             None => None,
         };
         let (slab_vol, name, dims) = match raw {
+            // Rank 0 reads the whole volume and sends each rank its slab.
+            _ if a.broadcast_volume => {
+                let mine = (rank == 0).then(|| a.load().unwrap_or_else(|e| fail(&mpi, e)));
+                let name = mine.as_ref().map(|m| m.1.clone()).unwrap_or_default();
+                let (v, d) = mpi.scatter_slabs(mine.map(|m| m.0), axis).unwrap_or_else(|e| fail(&mpi, e.into()));
+                (v, name, d)
+            }
             Some((p, mut opts, d)) => {
                 let slab = ocray::cluster::slab_of(d[axis], rank, mpi.size());
                 opts.planes = Some((axis, slab.planes.0, slab.planes.1));

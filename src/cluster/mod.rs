@@ -166,30 +166,10 @@ impl Mpi {
     pub fn broadcast_volume(&self, vol: Option<Volume>) -> Result<Volume, RenderError> {
         let world = self.world();
         let root = world.process_at_rank(0);
-        let mut head = [0f64; 10];
-        if let Some(v) = &vol {
-            let (d, s) = (v.dims(), v.spacing());
-            let code =
-                [DType::U8, DType::U16, DType::I16, DType::F32].iter().position(|t| *t == v.dtype()).unwrap_or(0);
-            let sc = v.scaling();
-            head = [
-                d[0] as f64,
-                d[1] as f64,
-                d[2] as f64,
-                s[0],
-                s[1],
-                s[2],
-                code as f64,
-                sc.is_some() as u8 as f64,
-                sc.map(|x| f64::from(x.slope)).unwrap_or(1.0),
-                sc.map(|x| f64::from(x.inter)).unwrap_or(0.0),
-            ];
-        }
+        let mut head = vol.as_ref().map(header_of).unwrap_or([0f64; 10]);
         let t = self.wait_begin();
         root.broadcast_into(&mut head[..]);
-        let dims = [head[0] as usize, head[1] as usize, head[2] as usize];
-        let dtype = [DType::U8, DType::U16, DType::I16, DType::F32][(head[6] as usize).min(3)];
-        let n = dims.iter().product::<usize>() * dtype.size();
+        let n = header_bytes(&head);
         let mut bytes = match &vol {
             Some(v) => v.voxels().to_le_bytes(),
             None => {
@@ -201,16 +181,53 @@ impl Mpi {
             root.broadcast_into(piece);
         }
         self.wait_end(t);
-        if let Some(v) = vol {
-            return Ok(v);
+        match vol {
+            Some(v) => Ok(v),
+            None => volume_of(&head, bytes),
         }
-        let voxels = Voxels::from_le_bytes(dtype, &bytes)
-            .ok_or_else(|| RenderError::Cluster("the broadcast volume's bytes do not match its type".into()))?;
-        drop(bytes);
-        let scaling = (head[7] != 0.0).then_some(Scaling { slope: head[8] as f32, inter: head[9] as f32 });
-        Volume::new(dims, [head[3], head[4], head[5]], voxels)
-            .and_then(|v| v.try_with_scaling(scaling))
-            .map_err(|e| RenderError::Cluster(format!("the broadcast volume: {e}")))
+    }
+
+    /// Slabs sent by rank 0 (`--cluster slabs --broadcast-volume`): rank 0
+    /// passes the whole volume and keeps its own slab; every other rank
+    /// receives only its slab (planes along `axis`, see [`slab_of`]).
+    /// Returns the slab and the whole volume's dims.
+    pub fn scatter_slabs(&self, vol: Option<Volume>, axis: usize) -> Result<(Volume, [usize; 3]), RenderError> {
+        let world = self.world();
+        let (rank, size) = (self.rank(), self.size());
+        let mut dims = vol.as_ref().map(|v| v.dims().map(|d| d as u64)).unwrap_or([0; 3]);
+        let t = self.wait_begin();
+        world.process_at_rank(0).broadcast_into(&mut dims[..]);
+        let full = dims.map(|d| d as usize);
+        let crop = |v: &Volume, r: usize| {
+            let s = slab_of(full[axis], r, size);
+            v.crop(axis, s.planes.0, s.planes.1).map_err(|e| RenderError::Cluster(format!("slab {r}: {e}")))
+        };
+        let slab = if let Some(v) = vol {
+            for r in 1..size {
+                let sub = crop(&v, r)?;
+                let dest = world.process_at_rank(r as i32);
+                dest.send_with_tag(&header_of(&sub)[..], TAG_SLAB);
+                for piece in sub.voxels().to_le_bytes().chunks(1 << 30) {
+                    dest.send_with_tag(piece, TAG_SLAB);
+                }
+            }
+            crop(&v, 0)?
+        } else {
+            let src = world.process_at_rank(0);
+            let (head, _) = src.receive_vec_with_tag::<f64>(TAG_SLAB);
+            let head: [f64; 10] =
+                head.try_into().map_err(|_| RenderError::Cluster(format!("rank {rank}: a bad slab header")))?;
+            let n = header_bytes(&head);
+            crate::input::check_memory(n as u64, "the slab").map_err(RenderError::Params)?;
+            let mut bytes = Vec::with_capacity(n);
+            while bytes.len() < n {
+                let (piece, _) = src.receive_vec_with_tag::<u8>(TAG_SLAB);
+                bytes.extend_from_slice(&piece);
+            }
+            volume_of(&head, bytes)?
+        };
+        self.wait_end(t);
+        Ok((slab, full))
     }
 
     /// The smallest `lo` and the largest `hi` over every rank.
@@ -265,12 +282,54 @@ pub fn slab_of(len: usize, r: usize, p: usize) -> Slab {
     Slab { cells: (c0, c1), planes: (c0.saturating_sub(1), (c1 + 1).min(len.saturating_sub(1))) }
 }
 
+/// A volume's layout, spacing, type and scaling as ten numbers.
+fn header_of(v: &Volume) -> [f64; 10] {
+    let (d, s) = (v.dims(), v.spacing());
+    let code = DTYPES.iter().position(|t| *t == v.dtype()).unwrap_or(0);
+    let sc = v.scaling();
+    [
+        d[0] as f64,
+        d[1] as f64,
+        d[2] as f64,
+        s[0],
+        s[1],
+        s[2],
+        code as f64,
+        sc.is_some() as u8 as f64,
+        sc.map(|x| f64::from(x.slope)).unwrap_or(1.0),
+        sc.map(|x| f64::from(x.inter)).unwrap_or(0.0),
+    ]
+}
+
+/// The stored types by [`header_of`]'s code.
+const DTYPES: [DType; 4] = [DType::U8, DType::U16, DType::I16, DType::F32];
+
+/// Bytes of the voxels a header describes.
+fn header_bytes(head: &[f64; 10]) -> usize {
+    let dtype = DTYPES[(head[6] as usize).min(3)];
+    (head[0] as usize) * (head[1] as usize) * (head[2] as usize) * dtype.size()
+}
+
+/// The volume of a header and its bytes.
+fn volume_of(head: &[f64; 10], bytes: Vec<u8>) -> Result<Volume, RenderError> {
+    let dims = [head[0] as usize, head[1] as usize, head[2] as usize];
+    let dtype = DTYPES[(head[6] as usize).min(3)];
+    let voxels = Voxels::from_le_bytes(dtype, &bytes)
+        .ok_or_else(|| RenderError::Cluster("the sent volume's bytes do not match its type".into()))?;
+    drop(bytes);
+    let scaling = (head[7] != 0.0).then_some(Scaling { slope: head[8] as f32, inter: head[9] as f32 });
+    Volume::new(dims, [head[3], head[4], head[5]], voxels)
+        .and_then(|v| v.try_with_scaling(scaling))
+        .map_err(|e| RenderError::Cluster(format!("the sent volume: {e}")))
+}
+
 /// Rows per block of `static-interleaved`.
 pub const INTERLEAVE: usize = 8;
 
 /// Tags of the dynamic mode's messages.
 const TAG_TILE: i32 = 1;
 const TAG_PIXELS: i32 = 2;
+const TAG_SLAB: i32 = 3;
 
 /// The cluster backend: the ranks' backends behind one [`Backend`].
 pub struct Cluster {
