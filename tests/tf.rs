@@ -234,6 +234,16 @@ fn bad_files_are_rejected_with_the_point_named() {
         assert!(e.to_string().starts_with("not JSON: "), "{e}");
     }
 
+    // Trailing commas, as ParaView writes and reads them, are accepted
+    // (not inside strings); everything else that is not JSON stays refused.
+    let strict =
+        ocray::tf::parse_str(r#"[{"Name": "x, y", "RGBPoints": [0, 0, 0, 0, 1, 1, 1, 1]}]"#, 0.0, 1.0).unwrap();
+    let lenient =
+        ocray::tf::parse_str("[{\"Name\": \"x, y\", \"RGBPoints\": [0, 0, 0, 0, 1, 1, 1, 1,],\n },\n]", 0.0, 1.0)
+            .unwrap();
+    assert_eq!(strict, lenient);
+    assert!(matches!(err(r#"{"points": [[0, 0, 0, 0, 0],, ]}"#), TfError::NotJson(_)));
+
     let e = err(r#"{"points": [[0, 0, 0, 0, "NaN"]]}"#);
     assert_eq!(e.to_string(), "point 1: opacity is \"NaN\", not a number");
     let e = err(r#"{"points": [[0, 0, 0, 0]]}"#);

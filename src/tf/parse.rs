@@ -233,7 +233,12 @@ pub fn parse_str_as(
     lo: f64,
     hi: f64,
 ) -> Result<(TransferFunction, Vec<String>), TfError> {
-    let json: Value = serde_json::from_str(text).map_err(|e| TfError::NotJson(e.to_string()))?;
+    // ParaView accepts (and its ColorMaps.json has) trailing commas; so
+    // does ocray, and nothing else outside JSON.
+    let json: Value = match serde_json::from_str(text) {
+        Ok(v) => v,
+        Err(e) => serde_json::from_str(&without_trailing_commas(text)).map_err(|_| TfError::NotJson(e.to_string()))?,
+    };
     let (breaks, paraview, warnings) = read_layout(&json)?;
     let values = values.unwrap_or(TfValues::native(paraview));
     let points = match (values, paraview) {
@@ -253,6 +258,36 @@ pub fn parse_str_as(
     };
     let tf = TransferFunction::from_points(points)?;
     Ok((tf, warnings))
+}
+
+/// `text` without the commas that stand right before a `]` or `}`
+/// (whitespace between), outside strings.
+fn without_trailing_commas(text: &str) -> String {
+    let chars: Vec<char> = text.chars().collect();
+    let mut out = String::with_capacity(text.len());
+    let (mut in_string, mut escaped) = (false, false);
+    for (i, &c) in chars.iter().enumerate() {
+        if in_string {
+            out.push(c);
+            match (escaped, c) {
+                (true, _) => escaped = false,
+                (false, '\\') => escaped = true,
+                (false, '"') => in_string = false,
+                _ => {}
+            }
+            continue;
+        }
+        if c == '"' {
+            in_string = true;
+        } else if c == ',' {
+            let next = chars[i + 1..].iter().find(|c| !c.is_whitespace());
+            if matches!(next, Some(']') | Some('}')) {
+                continue;
+            }
+        }
+        out.push(c);
+    }
+    out
 }
 
 /// Loads a TF file (see [`parse_str`]); errors name the path.
