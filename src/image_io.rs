@@ -127,15 +127,22 @@ pub fn write_png_depth(
     let file = std::fs::File::create(path).map_err(|source| ImageIoError::Io { path: path.to_path_buf(), source })?;
     let mut out = std::io::BufWriter::new(file);
     {
-        let mut enc = png::Encoder::new(&mut out, w, h);
-        enc.set_color(if rgba { png::ColorType::Rgba } else { png::ColorType::Rgb });
-        enc.set_depth(if sixteen { png::BitDepth::Sixteen } else { png::BitDepth::Eight });
-        enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+        let enc = png_encoder(&mut out, (w, h), rgba, sixteen);
         let mut writer = enc.write_header().map_err(png_err)?;
         writer.write_image_data(&bytes).map_err(png_err)?;
         writer.finish().map_err(png_err)?;
     }
     out.flush().map_err(|source| ImageIoError::Io { path: path.to_path_buf(), source })
+}
+
+/// A PNG encoder for `w × h` RGB (RGBA where `rgba`) at 8 or 16 bits,
+/// tagged sRGB: the one set-up of still and animated PNGs.
+fn png_encoder<W: Write>(out: W, (w, h): (u32, u32), rgba: bool, sixteen: bool) -> png::Encoder<'static, W> {
+    let mut enc = png::Encoder::new(out, w, h);
+    enc.set_color(if rgba { png::ColorType::Rgba } else { png::ColorType::Rgb });
+    enc.set_depth(if sixteen { png::BitDepth::Sixteen } else { png::BitDepth::Eight });
+    enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+    enc
 }
 
 /// Writes an 8-bit PNG of [`png_bytes`], tagged sRGB.
@@ -166,10 +173,7 @@ pub fn write_apng(
     let count = u32::try_from(frames.len()).map_err(|_| bad("too many frames".into()))?;
     let png_err = |e: png::EncodingError| bad(format!("cannot write APNG: {e}"));
     let file = std::fs::File::create(path).map_err(|source| ImageIoError::Io { path: path.to_path_buf(), source })?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w, h);
-    enc.set_color(if rgba { png::ColorType::Rgba } else { png::ColorType::Rgb });
-    enc.set_depth(png::BitDepth::Eight);
-    enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+    let mut enc = png_encoder(std::io::BufWriter::new(file), (w, h), rgba, false);
     enc.set_animated(count, 0).map_err(png_err)?;
     enc.set_frame_delay(delay_ms, 1000).map_err(png_err)?;
     let mut writer = enc.write_header().map_err(png_err)?;

@@ -10,7 +10,7 @@ use clap::{Args, ValueEnum};
 use ocray::correction::Correction;
 use ocray::image_io::{png_bytes, write_apng};
 use ocray::profile::Profile;
-use ocray::render::camera::{cos_sin_degrees, oblique};
+use ocray::render::camera::oblique;
 use ocray::render::{Camera, ViewSpec};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -77,14 +77,13 @@ const MAX_FRAMES: usize = 100_000;
 
 /// The view direction of frame `i` of `k`.
 pub fn frame_direction(axis: Axis, azimuth0: f64, elevation: f64, i: usize, k: usize) -> [f64; 3] {
-    let a = azimuth0 + 360.0 * i as f64 / k as f64;
-    let (ca, sa) = cos_sin_degrees(a);
-    let (ce, se) = cos_sin_degrees(elevation);
+    // The angles' direction about z, its axes taken cyclically for x and y.
+    let [x, y, z] = Camera::direction_of_angles(azimuth0 + 360.0 * i as f64 / k as f64, elevation);
     let ax = axis as usize;
     let mut d = [0.0; 3];
-    d[(ax + 1) % 3] = ce * ca;
-    d[(ax + 2) % 3] = ce * sa;
-    d[ax] = se;
+    d[(ax + 1) % 3] = x;
+    d[(ax + 2) % 3] = y;
+    d[ax] = z;
     d
 }
 

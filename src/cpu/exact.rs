@@ -5,12 +5,32 @@
 
 use super::classify::{transparent_runs, CellTable, IntTable, MAX_CELL_SPAN};
 use super::tile::ctf_pair_table;
+use crate::correction::Correction;
 use crate::render::{Normalise, RenderParams};
 use crate::tf::TransferFunction;
 use crate::volume::Volume;
 
 /// Largest stored range whose transparent runs are precomputed.
 pub const MAX_RUNS_SPAN: i32 = 4096;
+
+/// Whether a range of `span` stored values gets the per-pair CTF factor
+/// table at N = `n` (the one rule for the CPU march and [`ExactTables`]).
+pub(crate) fn has_pairs(mode: Correction, n: usize, span: usize) -> bool {
+    mode.is_ctf() && n > 1 && span <= MAX_CELL_SPAN
+}
+
+/// Whether a range of `span` stored values gets the pre-composited cell
+/// table (shading off: a shaded cell depends on more than its two values).
+pub(crate) fn has_cells(shading: bool, span: usize) -> bool {
+    !shading && span <= MAX_CELL_SPAN
+}
+
+/// The transparent runs of the stored range `[smin, smax]` (see
+/// [`transparent_runs`]) where it is small enough, `empty(a, b)` telling
+/// whether the TF is transparent over `[a, b]`.
+pub(crate) fn zero_runs(smin: i32, smax: i32, empty: impl Fn(f32, f32) -> bool) -> Option<Vec<i32>> {
+    (smax - smin <= MAX_RUNS_SPAN).then(|| transparent_runs(smin, smax, empty))
+}
 
 /// The tables of one (volume range, TF, normalisation, N, correction,
 /// shading, skipping).
@@ -42,19 +62,20 @@ impl ExactTables {
         let n = p.oversample;
         let q = IntTable::build(smin, smax, n, vol.scaling(), norm, tf, p.correction, 1.0)?;
         let span = (smax as i64 - smin as i64 + 1) as usize;
-        let small = span <= MAX_CELL_SPAN;
-        let pairs = (p.correction.is_ctf() && n > 1 && small).then(|| ctf_pair_table(&q, smin, smax, n, p.correction));
-        let cells = if !p.shading && small {
+        let pairs = has_pairs(p.correction, n, span).then(|| ctf_pair_table(&q, smin, smax, n, p.correction));
+        let cells = if has_cells(p.shading, span) {
             CellTable::build(smin, smax, n, vol.scaling(), norm, tf, p.correction, pairs.as_deref()).map(|c| c.rgba)
         } else {
             None
         };
-        let runs = (p.skipping && smax - smin <= MAX_RUNS_SPAN).then(|| {
-            transparent_runs(smin, smax, |a, b| {
+        let runs = if p.skipping {
+            zero_runs(smin, smax, |a, b| {
                 let s = |x: f32| norm.s_f64(vol.apply_scaling(x) as f64);
                 tf.max_opacity(s(a), s(b)) == 0.0
             })
-        });
+        } else {
+            None
+        };
         Some(ExactTables { smin, span, qtab: q.rgba, runs, pairs, cells })
     }
 }

@@ -96,7 +96,8 @@ impl CpuBackend {
         let t = Arc::new(IntTable::build(key.smin, key.smax, key.n, scaling, norm, tf, key.mode, 1.0)?);
         // u8-sized value ranges also get a per-cell table of the CTF factor,
         // indexed by the cell's two stored values.
-        let p = if key.mode.is_ctf() && key.n > 1 && (key.smax - key.smin) < 256 {
+        let span = (key.smax as i64 - key.smin as i64 + 1) as usize;
+        let p = if exact::has_pairs(key.mode, key.n, span) {
             Some(Arc::new(tile::ctf_pair_table(&t, key.smin, key.smax, key.n, key.mode)))
         } else {
             None
@@ -222,7 +223,7 @@ impl CpuBackend {
             // the one cell per ray where early termination falls inside.
             pool.install(|| {
                 tables = self.table(key.clone(), vol.scaling(), norm, tf);
-                if !p.shading && (smax - smin) < MAX_CELL_SPAN as i32 {
+                if exact::has_cells(p.shading, (smax as i64 - smin as i64 + 1) as usize) {
                     let pairs = tables.as_ref().and_then(|(_, p)| p.clone());
                     cells = self
                         .cells(key, vol.scaling(), norm, tf, pairs.as_deref().map(|v| v.as_slice()))

@@ -1,7 +1,7 @@
 //! One tile of rays marched cell by cell (the inner loops of the CPU
 //! renderer). Buffers are structure-of-arrays over the tile's rays.
 
-use super::classify::{transparent_runs, CellTable, IntTable, ScalarMap, TfSegments};
+use super::classify::{CellTable, IntTable, ScalarMap, TfSegments};
 use super::kernels::{composite, shade};
 pub use super::scratch::Scratch;
 use super::scratch::Slabs;
@@ -125,11 +125,7 @@ impl<'a> TileJob<'a> {
         let Some((lo, hi)) = vol.integer_range() else {
             return self;
         };
-        if hi - lo > super::exact::MAX_RUNS_SPAN {
-            return self;
-        }
-        let runs = transparent_runs(lo, hi, |a, b| self.empty_exact(a, b));
-        self.zero_upto = Some((lo, runs));
+        self.zero_upto = super::exact::zero_runs(lo, hi, |a, b| self.empty_exact(a, b)).map(|runs| (lo, runs));
         self
     }
 
