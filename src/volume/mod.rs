@@ -6,11 +6,13 @@ mod io;
 mod load;
 mod nifti;
 mod nrrd;
+mod orientation;
 pub mod phantom;
 mod raw;
 
 pub use io::{Endian, LoadError, LoadErrorKind, LoadOptions};
 pub use load::{load, raw_dims};
+pub use orientation::Transform;
 
 use std::sync::OnceLock;
 
@@ -214,6 +216,7 @@ pub struct Volume {
     spacing: [f64; 3],
     voxels: Voxels,
     scaling: Option<Scaling>,
+    transform: Option<Transform>,
     range: OnceLock<(f64, f64)>,
     stored: OnceLock<(f32, f32)>,
     id: u64,
@@ -249,7 +252,16 @@ impl Volume {
             }
         }
         let id = NEXT_ID.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        Ok(Volume { dims, spacing, voxels, scaling: None, range: OnceLock::new(), stored: OnceLock::new(), id })
+        Ok(Volume {
+            dims,
+            spacing,
+            voxels,
+            scaling: None,
+            transform: None,
+            range: OnceLock::new(),
+            stored: OnceLock::new(),
+            id,
+        })
     }
 
     /// Sets a value scaling (NIfTI `scl_slope` / `scl_inter`); values become
@@ -285,6 +297,19 @@ impl Volume {
             }
         }
         Ok(vol)
+    }
+
+    /// Sets the index-to-RAS+ transform the file states (its orientation
+    /// in the patient). The renderer's physical space stays `index ·
+    /// spacing`; the transform only maps anatomical views into it.
+    pub fn with_transform(mut self, transform: Option<Transform>) -> Volume {
+        self.transform = transform;
+        self
+    }
+
+    /// The index-to-RAS+ transform, where the file states one.
+    pub fn transform(&self) -> Option<Transform> {
+        self.transform
     }
 
     /// A number unique to this volume's voxels in this process, so a
@@ -325,7 +350,9 @@ impl Volume {
             Voxels::I16(v) => Voxels::I16(pick(v, keep)),
             Voxels::F32(v) => Voxels::F32(pick(v, keep)),
         };
-        Ok(Volume::new(nd, self.spacing, voxels)?.with_scaling(self.scaling))
+        Ok(Volume::new(nd, self.spacing, voxels)?
+            .with_scaling(self.scaling)
+            .with_transform(self.transform.map(|t| t.shifted(axis, lo))))
     }
 
     /// Replaces the spacing (user override).
@@ -334,6 +361,7 @@ impl Volume {
             return Err(VolumeError::BadSpacing(spacing[0], spacing[1], spacing[2]));
         }
         self.spacing = spacing;
+        self.transform = self.transform.map(|t| t.with_spacing(spacing));
         Ok(())
     }
 
