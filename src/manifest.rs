@@ -13,8 +13,11 @@ use std::path::{Path, PathBuf};
 const LIST_VALUED: [&str; 7] = ["output", "dims", "spacing", "background", "view-dir", "up", "size"];
 
 /// Options of which a job gives one: each group's members exclude each other.
-const RIVALS: [&[&[&str]]; 3] =
-    [&[&["tf"], &["tf-preset"]], &[&["view"], &["view-dir"], &["azimuth", "elevation"]], &[&["N"], &["oversample"]]];
+const RIVALS: [&[&[&str]]; 3] = [
+    &[&["tf", "tf-name", "tf-rescale"], &["tf-preset"], &["window", "level"]],
+    &[&["view"], &["view-dir"], &["azimuth", "elevation"]],
+    &[&["N"], &["oversample"]],
+];
 
 /// Options that belong to the whole batch, not to a job.
 const BATCH_LEVEL: [&str; 4] = ["json", "profile", "trace", "help"];

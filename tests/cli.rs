@@ -1507,3 +1507,68 @@ fn paraview_warnings_name_the_file_once_and_never_join_an_error() {
         assert!(l.starts_with("ocray: warning: ") && l.matches("pv.json").count() == 1, "{l}");
     }
 }
+
+// ---------------------------------------------------------------------------
+// Transfer functions picked by name, Slicer presets, window and level.
+
+/// ParaView's presets (three of ColorMaps.json and an indexed one).
+const COLORMAPS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/tf/paraview_colormaps_subset.json");
+
+#[test]
+fn presets_of_a_file_and_named_presets_render() {
+    let dir = TempDir::new("tfname");
+    let vol = ball_raw(&dir);
+    let listed = ocray(&dir, &["presets", COLORMAPS]).ok().to_string();
+    assert_eq!(listed, "Cool to Warm\nBlack-Body Radiation\nX Ray\nQualitative\n");
+    let json: serde_json::Value =
+        serde_json::from_str(ocray(&dir, &["presets", COLORMAPS, "--json"]).ok()).expect("one line of JSON");
+    assert_eq!(json["presets"][2], "X Ray");
+    let builtin: serde_json::Value = serde_json::from_str(ocray(&dir, &["presets", "--json"]).ok()).expect("JSON");
+    let names: Vec<&str> = builtin["presets"].as_array().unwrap().iter().map(|p| p["name"].as_str().unwrap()).collect();
+    assert!(names.contains(&"phantom") && names.contains(&"CT-Bone") && names.contains(&"MR-Default"), "{names:?}");
+
+    // A named preset: rescaled onto the normalisation's range (SPEC 1's
+    // 0..255 for u8, so the same as --lo 0 --hi 255) with an opacity ramp.
+    let render = |extra: &[&str], out: &str| {
+        let mut args = vec!["render", vol.as_str(), "--tf", COLORMAPS, "-o", out];
+        args.extend_from_slice(extra);
+        ocray(&dir, &args).ok();
+        std::fs::read(dir.0.join(out)).expect("output")
+    };
+    let a = render(&["--tf-name", "Black-Body Radiation"], "a.npy");
+    let b = render(&["--tf-name", "black-body radiation", "--lo", "0", "--hi", "255"], "b.npy");
+    assert_eq!(a, b);
+    let img = decode(&dir.0.join({
+        render(&["--tf-name", "X Ray"], "x.png");
+        "x.png"
+    }))
+    .to_rgb8();
+    assert!(brightness(&img, 8, 6) > 0, "the ball is seen");
+    // Off: x in data values over 0..200, so a different picture.
+    let c = render(&["--tf-name", "Black-Body Radiation", "--tf-rescale", "off"], "c.npy");
+    assert_ne!(a, c);
+
+    ocray(&dir, &["render", &vol, "--tf", COLORMAPS, "--tf-name", "Cool", "-o", "e.png"])
+        .input_error(&["no preset named 'Cool'", "did you mean 'Cool to Warm'"]);
+    ocray(&dir, &["render", &vol, "--tf-name", "X Ray", "-o", "e.png"]).input_error(&["--tf"]);
+    ocray(&dir, &["presets", "missing.json"]).input_error(&["missing.json"]);
+}
+
+#[test]
+fn slicer_presets_and_windows_render_in_data_values() {
+    let dir = TempDir::new("slicer");
+    let vol = ball_raw(&dir);
+    // MR-Default in data values: the ball's 200 is opaque-ish warm grey.
+    ocray(&dir, &["render", &vol, "--tf-preset", "MR-Default", "-o", "m.png"]).ok();
+    assert!(brightness(&decode(&dir.0.join("m.png")).to_rgb8(), 8, 6) > 0);
+    // A window below the ball's value leaves it white; one above hides it.
+    ocray(&dir, &["render", &vol, "--window", "100", "--level", "50", "-o", "w.png", "--shading", "off"]).ok();
+    assert!(brightness(&decode(&dir.0.join("w.png")).to_rgb8(), 8, 6) > 200);
+    ocray(&dir, &["render", &vol, "--window", "10", "--level", "300", "-o", "h.png"]).ok();
+    assert_eq!(brightness(&decode(&dir.0.join("h.png")).to_rgb8(), 8, 6), 0);
+    ocray(&dir, &["render", &vol, "--window", "0", "--level", "50", "-o", "z.png"]).input_error(&["window", "width"]);
+    ocray(&dir, &["render", &vol, "--window", "10", "-o", "z.png"]).input_error(&["--level"]);
+    ocray(&dir, &["render", &vol, "--window", "10", "--level", "5", "--tf-preset", "phantom"])
+        .input_error(&["--tf-preset"]);
+    ocray(&dir, &["render", &vol, "--tf-preset", "CT-Nothing"]).input_error(&["unknown preset", "CT-Bone"]);
+}

@@ -414,3 +414,109 @@ fn presets_are_valid_and_equal_their_files() {
         assert!(v[0] == s && v[1] == s && v[2] == s && v[3] <= 0.3);
     }
 }
+
+/// `tests/fixtures/tf/paraview_colormaps_subset.json`: three of ParaView's
+/// ColorMaps.json presets (trailing commas as ParaView writes them) and an
+/// indexed one.
+fn colormaps() -> String {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/tf/paraview_colormaps_subset.json");
+    std::fs::read_to_string(p).expect("fixture")
+}
+
+fn read(name: Option<&str>, rescale: Option<bool>) -> ocray::tf::TfRead {
+    ocray::tf::TfRead { values: None, name: name.map(str::to_owned), rescale }
+}
+
+#[test]
+fn a_named_preset_is_rescaled_and_given_an_opacity_ramp() {
+    use ocray::tf::parse_str_with;
+    let text = colormaps();
+    assert_eq!(
+        ocray::tf::preset_names(&text).unwrap(),
+        ["Cool to Warm", "Black-Body Radiation", "X Ray", "Qualitative"].map(|n| Some(n.to_string()))
+    );
+    // Rescaled: the preset's x range 0..1 onto lo..hi, whatever they are,
+    // so s = x; opacity from 0 at the first x to 1 at the last (SPEC 8).
+    let want = tf(&[
+        [0.0, 0.0, 0.0, 0.0, 0.0],
+        [0.4, 0.901960784314, 0.0, 0.0, 0.4],
+        [0.8, 0.901960784314, 0.901960784314, 0.0, 0.8],
+        [1.0, 1.0, 1.0, 1.0, 1.0],
+    ]);
+    for (lo, hi) in [(0.0, 255.0), (-1024.0, 3071.0), (10.0, 2.0)] {
+        let (got, warnings) = parse_str_with(&text, &read(Some("Black-Body Radiation"), None), lo, hi).unwrap();
+        assert!(warnings.is_empty());
+        for s in probes(&want, 40) {
+            assert!(close(got.eval(s), want.eval(s), 1e-12), "s = {s}: {:?} vs {:?}", got.eval(s), want.eval(s));
+        }
+    }
+    // Case is forgiven where the match is unique.
+    let (a, _) = parse_str_with(&text, &read(Some("x ray"), None), 0.0, 1.0).unwrap();
+    assert_eq!(a.eval(0.25), [0.75, 0.75, 0.75, 0.25]);
+    // Not rescaled: x stays a data value mapped with lo, hi; the ramp too.
+    let (b, _) = parse_str_with(&text, &read(Some("X Ray"), Some(false)), 0.0, 4.0).unwrap();
+    assert_eq!(b.eval(0.125), [0.5, 0.5, 0.5, 0.5]);
+    assert_eq!(b.eval(0.5), [0.0, 0.0, 0.0, 1.0]);
+    // Without a name the first preset is taken, opacity 1, no rescaling;
+    // the Diverging colour space warns.
+    let (c, w) = parse_str_with(&text, &read(None, None), 0.0, 2.0).unwrap();
+    assert_eq!(c.eval(1.0)[3], 1.0);
+    assert!(close(c.eval(0.25), [0.865, 0.865, 0.865, 1.0], 1e-12));
+    assert_eq!(w.len(), 1, "{w:?}");
+    // Rescaling asked for on a single file: s = x over its range, opacity 1.
+    let (d, _) = parse_str_with(&text, &read(None, Some(true)), 0.0, 2.0).unwrap();
+    assert!(close(d.eval(0.5), [0.865, 0.865, 0.865, 1.0], 1e-12));
+}
+
+#[test]
+fn preset_names_that_do_not_fit_are_refused_in_one_line() {
+    use ocray::tf::parse_str_with;
+    let text = colormaps();
+    let e = parse_str_with(&text, &read(Some("Cool"), None), 0.0, 1.0).unwrap_err().to_string();
+    assert!(e.contains("no preset named 'Cool'") && e.contains("'Cool to Warm'") && !e.contains('\n'), "{e}");
+    let e = parse_str_with(&text, &read(Some("Qualitative"), None), 0.0, 1.0).unwrap_err().to_string();
+    assert!(e.contains("indexed"), "{e}");
+    let spec = r#"{"points": [[0, 0, 0, 0, 0], [1, 1, 1, 1, 1]]}"#;
+    let e = parse_str_with(spec, &read(None, Some(true)), 0.0, 1.0).unwrap_err().to_string();
+    assert!(e.contains("rescaling applies to ParaView"), "{e}");
+    let e = parse_str_with(spec, &read(Some("x"), None), 0.0, 1.0).unwrap_err().to_string();
+    assert!(e.contains("no preset named 'x' among the file's 1 presets"), "{e}");
+}
+
+#[test]
+fn window_and_level_make_a_grey_ramp_in_data_values() {
+    // Window 400 at level 40 (a CT soft-tissue window) on data -1000..3000.
+    let t = ocray::tf::window_level(400.0, 40.0, -1000.0, 3000.0).unwrap();
+    let s = |x: f64| (x + 1000.0) / 4000.0;
+    assert_eq!(t.eval(s(-160.0)), [0.0; 4]);
+    assert!(close(t.eval(s(40.0)), [0.5; 4], 1e-12));
+    assert!(close(t.eval(s(240.0)), [1.0; 4], 1e-12));
+    assert_eq!(t.eval(s(2000.0)), [1.0; 4]);
+    assert_eq!(t.eval(s(-900.0)), [0.0; 4]);
+    for (w, l) in [(0.0, 40.0), (-5.0, 0.0), (f64::NAN, 0.0), (10.0, f64::INFINITY)] {
+        assert!(ocray::tf::window_level(w, l, 0.0, 1.0).is_err(), "{w} {l}");
+    }
+}
+
+#[test]
+fn slicer_presets_are_in_data_values() {
+    let all = ocray::tf::data_presets();
+    assert!(all.len() >= 18);
+    for p in all {
+        p.tf(-1024.0, 3071.0).unwrap_or_else(|e| panic!("{}: {e}", p.name));
+    }
+    // CT-Bone: transparent up to -16.4458 HU, 0.715686 at 641.385 HU.
+    let bone = all.iter().find(|p| p.name == "CT-Bone").unwrap();
+    let (lo, hi) = (-1024.0, 3071.0);
+    let t = bone.tf(lo, hi).unwrap();
+    let s = |x: f64| (x - lo) / (hi - lo);
+    assert_eq!(t.eval(s(-500.0))[3], 0.0);
+    assert!((t.eval(s(641.385))[3] - 0.715686).abs() < 1e-9);
+    assert!(close(t.eval(s(641.385)), [0.905882, 0.815686, 0.552941, 0.715686], 1e-9));
+    // Opacity and colour points at different x merge exactly (CT-Fat's
+    // colour has points where its opacity has none).
+    let fat = all.iter().find(|p| p.name == "CT-Fat").unwrap().tf(-1000.0, 3000.0).unwrap();
+    let sf = |x: f64| (x + 1000.0) / 4000.0;
+    assert!((fat.eval(sf(-80.0))[3] - 0.15).abs() < 1e-12);
+    assert_eq!(fat.eval(sf(0.0))[3], 0.0);
+}

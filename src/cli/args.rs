@@ -118,9 +118,25 @@ pub struct RenderOpts {
     /// Transfer function file (SPEC JSON or ParaView colour map).
     #[arg(long, value_name = "FILE", conflicts_with = "tf_preset")]
     pub tf: Option<PathBuf>,
-    /// Built-in transfer function (see `ocray presets`).
+    /// Built-in transfer function (see `ocray presets`): ocray's own, in s, or 3D Slicer's
+    /// (CT-Bone, MR-Default, ...), in data values.
     #[arg(long, value_name = "NAME")]
     pub tf_preset: Option<String>,
+    /// The preset called NAME from a --tf file of many (ParaView's ColorMaps.json; `ocray presets
+    /// FILE` lists them), applied as ParaView applies a preset (rescaled, see --tf-rescale).
+    #[arg(long, value_name = "NAME", requires = "tf")]
+    pub tf_name: Option<String>,
+    /// Rescale a ParaView colour map's x range onto the data range (default: on with --tf-name,
+    /// off otherwise).
+    #[arg(long, value_enum, value_name = "on|off", requires = "tf")]
+    pub tf_rescale: Option<OnOff>,
+    /// A grey ramp over a window of data values (with --level): black and transparent at
+    /// level - W/2, white and opacity 1 at level + W/2.
+    #[arg(long, value_name = "W", requires = "level", conflicts_with_all = ["tf", "tf_preset"], allow_hyphen_values = true)]
+    pub window: Option<f64>,
+    /// The centre of --window, in data values.
+    #[arg(long, value_name = "L", requires = "window", allow_hyphen_values = true)]
+    pub level: Option<f64>,
     /// Samples per cell (over-sampling rate N ≥ 1).
     #[arg(short = 'N', long = "oversample", value_name = "N")]
     pub oversample: Option<usize>,
@@ -288,14 +304,28 @@ impl RenderOpts {
     ) -> CliResult<(TransferFunction, Vec<String>)> {
         let (lo, hi) = params.lo_hi(vol);
         if let Some(path) = &self.tf {
-            return tf::load_with_warnings(path, lo, hi).map_err(CliError::input);
+            let read = tf::TfRead {
+                values: None,
+                name: self.tf_name.clone(),
+                rescale: self.tf_rescale.map(|r| r == OnOff::On),
+            };
+            return tf::load_with(path, &read, lo, hi).map_err(CliError::input);
+        }
+        if let (Some(w), Some(l)) = (self.window, self.level) {
+            let tf = tf::window_level(w, l, lo, hi).map_err(|e| CliError::input(format!("--window/--level: {e}")))?;
+            return Ok((tf, vec![]));
         }
         let name = self.tf_preset.as_deref().unwrap_or(default);
-        let tf = tf::preset(name).ok_or_else(|| {
-            let names: Vec<&str> = tf::presets().iter().map(|p| p.name).collect();
-            CliError::input(format!("unknown preset '{name}': use one of {}", names.join(", ")))
-        })?;
-        Ok((tf, vec![]))
+        if let Some(tf) = tf::preset(name) {
+            return Ok((tf, vec![]));
+        }
+        if let Some(p) = tf::data_presets().iter().find(|p| p.name.eq_ignore_ascii_case(name)) {
+            let tf = p.tf(lo, hi).map_err(|e| CliError::input(format!("preset {}: {e}", p.name)))?;
+            return Ok((tf, vec![]));
+        }
+        let names: Vec<&str> =
+            tf::presets().iter().map(|p| p.name).chain(tf::data_presets().iter().map(|p| p.name)).collect();
+        Err(CliError::input(format!("unknown preset '{name}': use one of {}", names.join(", "))))
     }
 
     /// The backend named by `--backend`.
@@ -305,10 +335,14 @@ impl RenderOpts {
 
     /// A short name of the TF for summaries.
     pub fn tf_name(&self, default: &str) -> String {
-        match (&self.tf, &self.tf_preset) {
-            (Some(p), _) => p.display().to_string(),
-            (None, Some(n)) => format!("preset:{n}"),
-            (None, None) => format!("preset:{default}"),
+        match (&self.tf, &self.tf_preset, &self.tf_name) {
+            (Some(p), _, Some(n)) => format!("{}#{n}", p.display()),
+            (Some(p), _, None) => p.display().to_string(),
+            (None, Some(n), _) => format!("preset:{n}"),
+            (None, None, _) => match (self.window, self.level) {
+                (Some(w), Some(l)) => format!("window:{w}/{l}"),
+                _ => format!("preset:{default}"),
+            },
         }
     }
 }

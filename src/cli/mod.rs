@@ -114,8 +114,21 @@ pub fn one_line(msg: &str) -> String {
 /// prefix and the usage block.
 pub fn clap_line(e: &clap::Error) -> String {
     let text = e.render().to_string();
-    let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("invalid arguments");
-    first.trim_start_matches("error: ").to_string()
+    let mut lines = text.lines().map(str::trim).filter(|l| !l.is_empty());
+    let first = lines.next().unwrap_or("invalid arguments").trim_start_matches("error: ");
+    // "the following required arguments were not provided:" names them on
+    // the lines after it.
+    match first.strip_suffix(':') {
+        Some(head) => {
+            let named: Vec<&str> = lines.take_while(|l| l.starts_with('-') || l.starts_with('<')).collect();
+            if named.is_empty() {
+                head.to_string()
+            } else {
+                format!("{head}: {}", named.join(", "))
+            }
+        }
+        None => first.to_string(),
+    }
 }
 
 const EXAMPLES: &str = "\
@@ -152,8 +165,8 @@ enum Command {
     Turntable(Box<turntable::TurntableArgs>),
     /// Run the conformance suite and print PASS/FAIL per case.
     Conformance(conformance::ConformanceArgs),
-    /// List the built-in transfer-function presets.
-    Presets(ListArgs),
+    /// List the built-in transfer-function presets, or the presets of a file (ParaView's ColorMaps.json).
+    Presets(PresetsArgs),
     /// List the Vulkan devices with their limits and timestamp support.
     Devices(ListArgs),
 }
@@ -164,6 +177,51 @@ struct ListArgs {
     /// One line of JSON instead of the text.
     #[arg(long)]
     json: bool,
+}
+
+/// Options of `presets`.
+#[derive(clap::Args, Debug)]
+struct PresetsArgs {
+    /// A TF file of many presets: list the names `--tf FILE --tf-name NAME` takes.
+    file: Option<std::path::PathBuf>,
+    /// One line of JSON instead of the text.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `ocray presets [FILE]`.
+fn list_presets(a: PresetsArgs) -> CliResult<ExitCode> {
+    if let Some(path) = &a.file {
+        let names = ocray::tf::load_preset_names(path).map_err(CliError::input)?;
+        if a.json {
+            say!("{}", serde_json::json!({ "file": path.display().to_string(), "presets": names }));
+        } else {
+            for (i, n) in names.iter().enumerate() {
+                match n {
+                    Some(n) => say!("{n}"),
+                    None => say!("(preset {} has no Name)", i + 1),
+                }
+            }
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    if a.json {
+        let own = ocray::tf::presets()
+            .iter()
+            .map(|p| serde_json::json!({"name": p.name, "description": p.description, "units": "s"}));
+        let slicer = ocray::tf::data_presets().iter().map(|p| {
+            serde_json::json!({"name": p.name, "description": "3D Slicer's volume-rendering preset", "units": "data"})
+        });
+        say!("{}", serde_json::json!({ "presets": own.chain(slicer).collect::<Vec<_>>() }));
+    } else {
+        for p in ocray::tf::presets() {
+            say!("{:<28} {}", p.name, p.description);
+        }
+        for p in ocray::tf::data_presets() {
+            say!("{:<28} 3D Slicer's preset, positions in data values (HU for CT)", p.name);
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Runs the command line.
@@ -195,20 +253,7 @@ pub fn main() -> ExitCode {
         Command::Turntable(a) => turntable::run(*a),
         Command::Conformance(a) => conformance::run(a),
         Command::Devices(l) => list_devices(l.json),
-        Command::Presets(l) => {
-            if l.json {
-                let list: Vec<_> = ocray::tf::presets()
-                    .iter()
-                    .map(|p| serde_json::json!({"name": p.name, "description": p.description}))
-                    .collect();
-                say!("{}", serde_json::json!({ "presets": list }));
-            } else {
-                for p in ocray::tf::presets() {
-                    say!("{:<12} {}", p.name, p.description);
-                }
-            }
-            Ok(ExitCode::SUCCESS)
-        }
+        Command::Presets(a) => list_presets(a),
     };
     match result {
         Ok(code) => code,

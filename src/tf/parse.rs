@@ -233,14 +233,55 @@ pub fn parse_str_as(
     lo: f64,
     hi: f64,
 ) -> Result<(TransferFunction, Vec<String>), TfError> {
-    // ParaView accepts (and its ColorMaps.json has) trailing commas; so
-    // does ocray, and nothing else outside JSON.
-    let json: Value = match serde_json::from_str(text) {
-        Ok(v) => v,
-        Err(e) => serde_json::from_str(&without_trailing_commas(text)).map_err(|_| TfError::NotJson(e.to_string()))?,
-    };
-    let (breaks, paraview, warnings) = read_layout(&json)?;
-    let values = values.unwrap_or(TfValues::native(paraview));
+    parse_str_with(text, &TfRead { values, ..TfRead::default() }, lo, hi)
+}
+
+/// How to read a TF file: the positions' reading, a preset picked by name
+/// from a file of many, and ParaView's rescaling (SPEC 8).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TfRead {
+    /// Where positions live (`None`: each format's own).
+    pub values: Option<TfValues>,
+    /// The `Name` of the preset to take from a list of presets (`None`:
+    /// the first, or the one object).
+    pub name: Option<String>,
+    /// Rescale the preset's `x` range onto `[lo, hi]` (`None`: on with a
+    /// name, off otherwise).
+    pub rescale: Option<bool>,
+}
+
+/// JSON text as ParaView reads it: trailing commas before `]` or `}` are
+/// accepted (ParaView's own ColorMaps.json has one).
+fn json_of(text: &str) -> Result<Value, TfError> {
+    match serde_json::from_str(text) {
+        Ok(v) => Ok(v),
+        Err(e) => serde_json::from_str(&without_trailing_commas(text)).map_err(|_| TfError::NotJson(e.to_string())),
+    }
+}
+
+/// Parses a TF as `read` says (see [`TfRead`]); ParaView positions in
+/// data values are mapped with `lo, hi`. A preset picked by name is applied
+/// as ParaView applies one: rescaled (its colour points' `x` range, and
+/// its opacity points' own range, onto `[lo, hi]`), and without `Points`
+/// given an opacity ramp from 0 at the first `x` to 1 at the last.
+pub fn parse_str_with(text: &str, read: &TfRead, lo: f64, hi: f64) -> Result<(TransferFunction, Vec<String>), TfError> {
+    let json = json_of(text)?;
+    let entry = pick_preset(&json, read.name.as_deref())?;
+    let (mut breaks, paraview, warnings) = read_layout(entry)?;
+    let rescale = read.rescale.unwrap_or(read.name.is_some());
+    if rescale && !paraview {
+        return Err(TfError::Format(
+            "rescaling applies to ParaView colour maps (x in data values); SPEC JSON positions are already s".into(),
+        ));
+    }
+    if read.name.is_some() && paraview && breaks.opacity.is_empty() {
+        breaks.opacity = breaks.ramp();
+    }
+    if rescale {
+        let tf = TransferFunction::from_points(breaks.rescaled().merge_map(0.0, 1.0))?;
+        return Ok((tf, warnings));
+    }
+    let values = read.values.unwrap_or(TfValues::native(paraview));
     let points = match (values, paraview) {
         // SPEC JSON in `s`: taken as written, so every rule of SPEC 2 (s in
         // [0, 1] too) is checked against the file's own point numbers.
@@ -315,6 +356,89 @@ pub fn load_as(
     Ok((tf, warnings))
 }
 
+/// Loads a TF file as [`parse_str_with`] reads text; errors and warnings
+/// name the path.
+pub fn load_with(path: &Path, read: &TfRead, lo: f64, hi: f64) -> Result<(TransferFunction, Vec<String>), TfError> {
+    let text = crate::input::read_text(path, crate::input::MAX_TEXT).map_err(|e| TfError::Io(e).in_file(path))?;
+    let (tf, warnings) = parse_str_with(&text, read, lo, hi).map_err(|e| e.in_file(path))?;
+    let warnings = warnings.into_iter().map(|w| format!("{}: {w}", path.display())).collect();
+    Ok((tf, warnings))
+}
+
+/// The presets of a TF file: each entry's `Name` (`None` where it has
+/// none), in file order; one object is a list of one.
+pub fn preset_names(text: &str) -> Result<Vec<Option<String>>, TfError> {
+    let json = json_of(text)?;
+    let entries = match &json {
+        Value::Array(list) => list.iter().collect(),
+        other => vec![other],
+    };
+    Ok(entries.into_iter().map(entry_name).collect())
+}
+
+/// [`preset_names`] of a file; errors name the path.
+pub fn load_preset_names(path: &Path) -> Result<Vec<Option<String>>, TfError> {
+    let text = crate::input::read_text(path, crate::input::MAX_TEXT).map_err(|e| TfError::Io(e).in_file(path))?;
+    preset_names(&text).map_err(|e| e.in_file(path))
+}
+
+/// An entry's `Name`, where it is a string.
+fn entry_name(v: &Value) -> Option<String> {
+    v.get("Name").and_then(Value::as_str).map(str::to_owned)
+}
+
+/// The entry a read takes: the one called `name` (exactly, else the one
+/// whose name matches ignoring case), or without a name the first of a
+/// list (an object is its own entry).
+fn pick_preset<'a>(json: &'a Value, name: Option<&str>) -> Result<&'a Value, TfError> {
+    let entries: Vec<&Value> = match json {
+        Value::Array(list) => list.iter().collect(),
+        other => vec![other],
+    };
+    let Some(name) = name else {
+        return entries.first().copied().ok_or_else(|| TfError::Format("an empty list of presets".into()));
+    };
+    let names: Vec<Option<String>> = entries.iter().map(|e| entry_name(e)).collect();
+    if let Some(i) = names.iter().position(|n| n.as_deref() == Some(name)) {
+        return Ok(entries[i]);
+    }
+    let folded: Vec<usize> =
+        (0..names.len()).filter(|&i| names[i].as_deref().is_some_and(|n| n.eq_ignore_ascii_case(name))).collect();
+    if let [i] = folded[..] {
+        return Ok(entries[i]);
+    }
+    let wanted = name.to_lowercase();
+    let near: Vec<&str> =
+        names.iter().flatten().filter(|n| n.to_lowercase().contains(&wanted)).map(String::as_str).take(3).collect();
+    let hint = if near.is_empty() {
+        String::new()
+    } else {
+        format!("; did you mean {}?", near.iter().map(|n| format!("'{n}'")).collect::<Vec<_>>().join(", "))
+    };
+    Err(TfError::Format(format!(
+        "no preset named '{name}' among the file's {} presets{hint} (`ocray presets FILE` lists them)",
+        entries.len()
+    )))
+}
+
+/// Builds a TF from colour and opacity breakpoints in data values, mapped
+/// with `lo, hi` (`lo != hi`), merged as ParaView files are (the built-in
+/// Slicer presets).
+pub(crate) fn from_data_breaks(
+    colour: Vec<(f64, [f64; 3])>,
+    opacity: Vec<(f64, f64)>,
+    lo: f64,
+    hi: f64,
+) -> Result<TransferFunction, TfError> {
+    if !lo.is_finite() || !hi.is_finite() {
+        return Err(TfError::BadRange { lo, hi, why: "the bounds must be finite" });
+    }
+    if lo == hi {
+        return Err(TfError::BadRange { lo, hi, why: "lo == hi leaves no range" });
+    }
+    TransferFunction::from_points(Breaks { colour, opacity }.merge_map(lo, hi))
+}
+
 /// Writes SPEC JSON, one point a line. Rust prints the shortest decimal
 /// that reads back to the same f64, so `parse_str` of the text gives the
 /// same TF exactly.
@@ -371,15 +495,7 @@ struct Breaks {
 }
 
 /// Reads either layout into breakpoints; `true` for ParaView.
-fn read_layout(json: &Value) -> Result<(Breaks, bool, Vec<String>), TfError> {
-    // A list of presets (ParaView's export) takes the first.
-    let obj = match json {
-        Value::Array(list) => match list.first() {
-            Some(first) => first,
-            None => return Err(TfError::Format("an empty list of presets".into())),
-        },
-        other => other,
-    };
+fn read_layout(obj: &Value) -> Result<(Breaks, bool, Vec<String>), TfError> {
     let Value::Object(map) = obj else {
         return Err(TfError::Format(
             "expected a JSON object: {\"points\": [[s, r, g, b, a], ...]} or a ParaView colour map".into(),
@@ -391,6 +507,11 @@ fn read_layout(json: &Value) -> Result<(Breaks, bool, Vec<String>), TfError> {
     if map.contains_key("RGBPoints") || map.contains_key("Points") {
         let (breaks, warnings) = read_paraview(map)?;
         return Ok((breaks, true, warnings));
+    }
+    if map.contains_key("IndexedColors") {
+        return Err(TfError::Format(
+            "an indexed (categorical) colour map has no \"RGBPoints\" to render a volume with".into(),
+        ));
     }
     Err(TfError::Format("no \"points\" (SPEC JSON) and no \"RGBPoints\" (ParaView colour map)".into()))
 }
@@ -577,6 +698,30 @@ fn eval_lr<const N: usize>(list: &[(f64, [f64; N])], x: f64) -> ([f64; N], [f64;
 }
 
 impl Breaks {
+    /// ParaView's opacity for a preset without `Points`: a linear ramp
+    /// from 0 at the first colour `x` to 1 at the last.
+    fn ramp(&self) -> Vec<(f64, f64)> {
+        match (self.colour.first(), self.colour.last()) {
+            (Some(a), Some(b)) if b.0 > a.0 => vec![(a.0, 0.0), (b.0, 1.0)],
+            _ => vec![],
+        }
+    }
+
+    /// Each list's `x` range mapped onto `[0, 1]` (colour and opacity by
+    /// their own ranges, as ParaView rescales its colour and opacity
+    /// functions each to the data range); a list whose points share one
+    /// `x` is put at 0 (a constant).
+    fn rescaled(&self) -> Breaks {
+        fn unit<T: Copy>(list: &[(f64, T)]) -> Vec<(f64, T)> {
+            let (a, b) = match (list.first(), list.last()) {
+                (Some(a), Some(b)) => (a.0, b.0),
+                _ => return vec![],
+            };
+            list.iter().map(|&(x, v)| (if b > a { ((x - a) / (b - a)).clamp(0.0, 1.0) } else { 0.0 }, v)).collect()
+        }
+        Breaks { colour: unit(&self.colour), opacity: unit(&self.opacity) }
+    }
+
     /// SPEC JSON read in `s`: the points as written.
     fn spec_points(&self) -> Vec<ControlPoint> {
         self.colour
