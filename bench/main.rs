@@ -401,7 +401,9 @@ fn run(a: &Args) -> Result<(), String> {
                     let chk = match (a.check && !a.peak_mem, &view) {
                         (false, _) => None,
                         (true, ViewSpec::Axis(_)) => Some(check(&vol, &tf, &p, &last, a.crop)),
-                        (true, ViewSpec::Oblique(_)) => Some(check_region(&vol, &tf, &p, &last, a.crop)),
+                        (true, ViewSpec::Oblique(_) | ViewSpec::Anatomical(..)) => {
+                            Some(check_region(&vol, &tf, &p, &last, a.crop))
+                        }
                     };
                     if a.json {
                         let mut o = serde_json::json!({

@@ -1572,3 +1572,16 @@ fn slicer_presets_and_windows_render_in_data_values() {
         .input_error(&["--tf-preset"]);
     ocray(&dir, &["render", &vol, "--tf-preset", "CT-Nothing"]).input_error(&["unknown preset", "CT-Bone"]);
 }
+
+#[test]
+fn anatomical_views_need_an_orientation_and_refuse_an_up() {
+    let dir = TempDir::new("anat");
+    let vol = ball_raw(&dir);
+    ocray(&dir, &["render", &vol, "--view", "anterior"]).input_error(&["--view anterior", "no orientation"]);
+    ocray(&dir, &["render", &vol, "--view", "left", "--up", "0,0,1"]).input_error(&["--view left", "--up"]);
+    ocray(&dir, &["render", &vol, "--view", "front"]).input_error(&["unknown view 'front'", "anterior"]);
+    let info = ocray(&dir, &["info", &vol]).ok().to_string();
+    assert!(info.contains("orientation: none stated"), "{info}");
+    let json: serde_json::Value = serde_json::from_str(ocray(&dir, &["info", &vol, "--json"]).ok()).expect("JSON");
+    assert!(json["orientation"].is_null() && json["transform"].is_null(), "{json}");
+}

@@ -299,3 +299,40 @@ fn the_cpu_vs_vulkan_directions_have_no_hairline_cells() {
         }
     }
 }
+
+/// Regression: at N = 1 along −a, a cell's entry plane can be the last
+/// plane, `n − 1`; where `n − 1` is a multiple of the brick size the brick
+/// index once ran one past the last brick (a panic along z, a neighbour's
+/// flag, so a wrongly skipped cell, along x or y).
+#[test]
+fn skipping_is_exact_when_the_entry_plane_is_the_last_one() {
+    // Every axis has n − 1 a multiple of 4; blobs leave bricks empty.
+    let dims = [9, 13, 17];
+    let mut v = vec![0u8; dims[0] * dims[1] * dims[2]];
+    for z in 0..dims[2] {
+        for y in 0..dims[1] {
+            for x in 0..dims[0] {
+                let near_top = x + 1 >= dims[0] || y + 1 >= dims[1] || z + 1 >= dims[2];
+                v[x + dims[0] * (y + dims[1] * z)] = if near_top && (x + y + z) % 3 != 0 { 220 } else { 0 };
+            }
+        }
+    }
+    let vol = Volume::new(dims, [1.0, 0.8, 1.1], Voxels::U8(v)).unwrap();
+    let tf = TransferFunction::from_points(vec![
+        ControlPoint { s: 0.0, rgba: [0.0; 4] },
+        ControlPoint { s: 0.5, rgba: [0.0; 4] },
+        ControlPoint { s: 0.8, rgba: [1.0, 0.5, 0.2, 0.6] },
+        ControlPoint { s: 1.0, rgba: [1.0, 0.5, 0.2, 0.6] },
+    ])
+    .unwrap();
+    let mut cpu = CpuBackend::new();
+    for dir in [[-1.0, 0.2, 0.3], [0.25, -1.0, -0.3], [0.2, 0.3, -1.0], [-1.0, -0.1, -0.2]] {
+        for n in [1, 2] {
+            let p = params(n, Correction::Ctf, false, Camera::new(dir));
+            let base = cpu.render(&vol, &tf, &p).unwrap().image;
+            assert!(base.pixels.iter().any(|px| px[3] > 0.0), "{dir:?}: something is seen");
+            let q = RenderParams { skipping: false, ..p.clone() };
+            assert_eq!(cpu.render(&vol, &tf, &q).unwrap().image.pixels, base.pixels, "{dir:?} N={n}");
+        }
+    }
+}

@@ -3,7 +3,7 @@
 use super::{CliError, CliResult};
 use clap::{Args, ValueEnum};
 use ocray::correction::Correction;
-use ocray::render::{Camera, RenderParams, View, ViewSpec};
+use ocray::render::{Anatomical, Camera, RenderParams, View, ViewSpec};
 use ocray::tf::{self, TransferFunction};
 use ocray::volume::{self, phantom, DType, Endian, LoadOptions, Volume};
 use std::path::{Path, PathBuf};
@@ -152,7 +152,8 @@ pub struct RenderOpts {
     /// Empty-space skipping (never changes the image).
     #[arg(long, value_enum, default_value = "on")]
     pub skipping: OnOff,
-    /// Axis view: +z|-z|+x|-x|+y|-y (default +z).
+    /// Axis view +z|-z|+x|-x|+y|-y (default +z), or a view of the patient as 3D Slicer shows it:
+    /// anterior|posterior|left|right|superior|inferior (needs a file that states its orientation).
     #[arg(long, allow_hyphen_values = true)]
     pub view: Option<String>,
     /// Any view direction, physical space (SPEC 7), e.g. 1,0.6,2 or --view-dir=-1,0.2,0.3.
@@ -273,7 +274,26 @@ impl RenderOpts {
                 }
             }
         }
-        let axis = self.view.as_deref().unwrap_or("+z").parse::<View>().map_err(CliError::input)?;
+        let options = Camera {
+            dir: [0.0, 0.0, 1.0],
+            up: None,
+            size,
+            pixel_spacing: self.pixel_spacing,
+            unit_distance: self.opacity_unit_distance,
+        };
+        if let Some(a) = self.view.as_deref().and_then(|v| v.parse::<Anatomical>().ok()) {
+            if up.is_some() {
+                return Err(CliError::input(format!(
+                    "--view {}: an anatomical view sets its own up; drop --up",
+                    a.name()
+                )));
+            }
+            return Ok(ViewSpec::Anatomical(a, options));
+        }
+        let axis =
+            self.view.as_deref().unwrap_or("+z").parse::<View>().map_err(|e| {
+                CliError::input(format!("{}, or anterior, posterior, left, right, superior, inferior", e))
+            })?;
         let camera_options =
             up.is_some() || size.is_some() || self.pixel_spacing.is_some() || self.opacity_unit_distance.is_some();
         if dir.is_none() && !camera_options {

@@ -132,17 +132,16 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
     }
     let (frame, warnings) = match files.as_mut() {
         Some(f) => a.render_into(&plan, &vol, &mut cluster, f),
-        None => cluster
-            .render(
-                &vol,
-                &a.opts
-                    .transfer_function(&vol, &plan.params, plan.default_tf)
-                    .map(|t| t.0)
-                    .unwrap_or_else(|e| fail(cluster.mpi(), e)),
-                &plan.params,
-            )
-            .map(|f| (f, vec![]))
-            .map_err(CliError::from),
+        None => {
+            let tf = a
+                .opts
+                .transfer_function(&vol, &plan.params, plan.default_tf)
+                .map(|t| t.0)
+                .unwrap_or_else(|e| fail(cluster.mpi(), e));
+            ocray::render::render_frame(&mut cluster, &vol, &tf, &plan.params)
+                .map(|f| (f, vec![]))
+                .map_err(CliError::from)
+        }
     }
     .unwrap_or_else(|e| fail(cluster.mpi(), e));
     if rank != 0 {

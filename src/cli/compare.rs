@@ -114,7 +114,7 @@ impl CompareArgs {
         let mut samples = 0;
         for (mode, _) in MODES {
             params.correction = mode;
-            let frame = backend.render(vol, &tf, &params).map_err(CliError::from)?;
+            let frame = ocray::render::render_frame(backend, vol, &tf, &params).map_err(CliError::from)?;
             let img = frame.image;
             let mean_alpha = if img.pixels.is_empty() {
                 0.0

@@ -63,6 +63,8 @@ pub fn run(a: InfoArgs) -> CliResult<ExitCode> {
             "default_lo": dlo,
             "default_hi": dhi,
             "histogram": {"lo": lo, "bin_width": width, "counts": hist},
+            "orientation": vol.transform().map(|t| t.code()),
+            "transform": vol.transform().map(|t| t.rows()),
         });
         say!("{summary}");
         return Ok(ExitCode::SUCCESS);
@@ -73,6 +75,19 @@ pub fn run(a: InfoArgs) -> CliResult<ExitCode> {
     say!("spacing:  {} {} {}", s[0], s[1], s[2]);
     if let Some(sc) = vol.scaling() {
         say!("scaling:  value = {} * stored + {}", sc.slope, sc.inter);
+    }
+    match vol.transform() {
+        Some(t) => {
+            say!(
+                "orientation: {}{} (index to RAS+ mm, row-major):",
+                t.code(),
+                if t.is_left_handed() { ", left-handed index space" } else { "" }
+            );
+            for r in t.rows() {
+                say!("          {:>12.6} {:>12.6} {:>12.6} {:>12.6}", r[0], r[1], r[2], r[3]);
+            }
+        }
+        None => say!("orientation: none stated (anatomical views need one)"),
     }
     say!("range:    {lo} .. {hi}");
     say!("default normalisation: lo {dlo}, hi {dhi}");

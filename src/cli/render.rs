@@ -106,7 +106,7 @@ impl RenderArgs {
     ) -> CliResult<(Frame, Vec<String>)> {
         let params = &plan.params;
         let (tf, mut warnings) = self.opts.transfer_function(vol, params, plan.default_tf)?;
-        let frame = backend.render(vol, &tf, params).map_err(CliError::from)?;
+        let frame = ocray::render::render_frame(backend, vol, &tf, params).map_err(CliError::from)?;
         warnings.extend(backend.take_warnings());
         if frame.stats.samples == 0 && !frame.image.pixels.is_empty() {
             warnings.push(format!(

@@ -541,7 +541,11 @@ impl<'a> ObliqueJob<'a> {
             sc.live.clear();
             let one = n == 1;
             let plane_lo = if one { self.o.plane(k) } else { self.o.plane(k).min(self.o.plane(k + 1)) };
-            let plane_part = plane_lo / BRICK * self.brick_stride[self.o.axis];
+            // At N = 1 on a view along −a the entry plane can be the last
+            // one, n − 1, which the last brick holds (brick b holds planes
+            // 4b ..= 4b + 4), not a brick past it.
+            let last_brick = self.bricks.map_or(0, |b| b.count[self.o.axis] - 1);
+            let plane_part = (plane_lo / BRICK).min(last_brick) * self.brick_stride[self.o.axis];
             for r in 0..rays {
                 if !(front.inside[r] && back.inside[r] && sc.tt[r] >= thr) {
                     continue;

@@ -88,6 +88,10 @@ pub enum ViewSpec {
     Axis(View),
     /// Any direction.
     Oblique(Camera),
+    /// A view of the patient (the file's orientation maps it into the
+    /// lattice; [`super::anatomy::resolve`]); the camera holds the size,
+    /// pixel spacing and unit distance (its direction and up are unused).
+    Anatomical(super::anatomy::Anatomical, Camera),
 }
 
 impl From<View> for ViewSpec {
@@ -108,6 +112,7 @@ impl std::fmt::Display for ViewSpec {
         match self {
             ViewSpec::Axis(v) => f.write_str(v.name()),
             ViewSpec::Oblique(c) => write!(f, "{},{},{}", c.dir[0], c.dir[1], c.dir[2]),
+            ViewSpec::Anatomical(a, _) => f.write_str(a.name()),
         }
     }
 }
@@ -270,6 +275,7 @@ impl Setup {
 /// takes the axis fast path.
 pub fn prepare(vol: &Volume, p: &RenderParams) -> Result<Setup, RenderError> {
     match &p.view {
+        ViewSpec::Anatomical(..) => prepare(vol, &resolved_unmirrored(vol, p)?),
         ViewSpec::Axis(v) => Ok(Setup::Axis(ViewGeometry::new(*v, vol.dims(), vol.spacing()))),
         ViewSpec::Oblique(cam) => {
             let o = oblique(cam, vol.dims(), vol.spacing())?;
@@ -285,8 +291,22 @@ pub fn prepare(vol: &Volume, p: &RenderParams) -> Result<Setup, RenderError> {
 /// the general path against the axis one).
 pub fn prepare_general(vol: &Volume, p: &RenderParams) -> Result<Setup, RenderError> {
     match &p.view {
+        ViewSpec::Anatomical(..) => prepare_general(vol, &resolved_unmirrored(vol, p)?),
         ViewSpec::Axis(v) => Ok(Setup::Axis(ViewGeometry::new(*v, vol.dims(), vol.spacing()))),
         ViewSpec::Oblique(cam) => Ok(Setup::Oblique(oblique(cam, vol.dims(), vol.spacing())?)),
+    }
+}
+
+/// An anatomical view's parameters, where its picture needs no mirror (a
+/// backend cannot flip columns; [`super::anatomy::render_frame`] does).
+fn resolved_unmirrored(vol: &Volume, p: &RenderParams) -> Result<RenderParams, RenderError> {
+    match super::anatomy::resolve(vol, p)? {
+        (q, false) => Ok(q),
+        (_, true) => Err(RenderError::Params(format!(
+            "--view {}: this volume's index space is left-handed, so the picture is mirrored: render it \
+             through ocray::render::render_frame",
+            p.view
+        ))),
     }
 }
 

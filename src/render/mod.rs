@@ -2,12 +2,14 @@
 //! axis views and SPEC 7's cameras), image regions, the frame, and the
 //! backend trait.
 
+pub mod anatomy;
 mod backend;
 pub mod camera;
 mod frame;
 mod params;
 mod view;
 
+pub use anatomy::{render_frame, Anatomical};
 pub use backend::Backend;
 pub use camera::{prepare, Camera, Oblique, Setup, ViewSpec};
 pub use frame::{Frame, Stats};
