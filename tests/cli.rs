@@ -326,7 +326,8 @@ fn negative_lo_with_equals_is_accepted() {
     let dir = TempDir::new("lo");
     let vol = ball_raw(&dir);
     let out = dir.arg("lo.png");
-    let run = ocray(&dir, &["render", &vol, "--lo=-1000", "--hi", "300", "--json", "-o", &out]);
+    let run =
+        ocray(&dir, &["render", &vol, "--lo=-1000", "--hi", "300", "--tf-preset", "grey-ramp", "--json", "-o", &out]);
     let json: serde_json::Value = serde_json::from_str(run.ok().trim()).expect("JSON");
     assert_eq!(json["lo"].as_f64(), Some(-1000.0));
     assert_eq!(json["hi"].as_f64(), Some(300.0));
@@ -467,7 +468,7 @@ fn json_summary_is_one_line_with_the_settings() {
     assert_eq!(j["ert"], true);
     assert_eq!(j["threads"], 1);
     assert_eq!(j["backend"], "cpu");
-    assert_eq!(j["tf"], "preset:grey-ramp");
+    assert_eq!(j["tf"], "preset:auto");
     assert_eq!(j["lo"].as_f64(), Some(0.0));
     assert_eq!(j["hi"].as_f64(), Some(255.0));
     let bg: Vec<f64> =

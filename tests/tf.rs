@@ -520,3 +520,22 @@ fn slicer_presets_are_in_data_values() {
     assert!((fat.eval(sf(-80.0))[3] - 0.15).abs() < 1e-12);
     assert_eq!(fat.eval(sf(0.0))[3], 0.0);
 }
+
+#[test]
+fn the_automatic_tf_hides_the_background_and_shows_the_object() {
+    use ocray::render::Normalise;
+    use ocray::volume::{Volume, Voxels};
+    // 70% background at 10 (noise 8..12), 30% object at 150..230.
+    let n = 20 * 20 * 20;
+    let v: Vec<u8> = (0..n).map(|i| if i % 10 < 7 { 8 + (i % 5) as u8 } else { 150 + (i % 81) as u8 }).collect();
+    let vol = Volume::new([20, 20, 20], [1.0; 3], Voxels::U8(v)).unwrap();
+    let norm = Normalise { lo: 0.0, hi: 255.0 };
+    let t = ocray::tf::auto_tf(&vol, &norm).unwrap();
+    for bg in 8..=12 {
+        assert_eq!(t.eval(bg as f64 / 255.0)[3], 0.0, "background {bg} is transparent");
+    }
+    assert!(t.eval(200.0 / 255.0)[3] > 0.0 && t.eval(230.0 / 255.0)[3] > t.eval(160.0 / 255.0)[3]);
+    // A one-valued volume still gets a valid TF.
+    let flat = Volume::new([4, 4, 4], [1.0; 3], Voxels::U8(vec![7; 64])).unwrap();
+    ocray::tf::auto_tf(&flat, &norm).unwrap();
+}

@@ -336,6 +336,10 @@ impl RenderOpts {
             return Ok((tf, vec![]));
         }
         let name = self.tf_preset.as_deref().unwrap_or(default);
+        if name == "auto" {
+            let tf = tf::auto_tf(vol, &ocray::render::Normalise { lo, hi }).map_err(CliError::input)?;
+            return Ok((tf, vec![]));
+        }
         if let Some(tf) = tf::preset(name) {
             return Ok((tf, vec![]));
         }
@@ -343,8 +347,10 @@ impl RenderOpts {
             let tf = p.tf(lo, hi).map_err(|e| CliError::input(format!("preset {}: {e}", p.name)))?;
             return Ok((tf, vec![]));
         }
-        let names: Vec<&str> =
-            tf::presets().iter().map(|p| p.name).chain(tf::data_presets().iter().map(|p| p.name)).collect();
+        let names: Vec<&str> = std::iter::once("auto")
+            .chain(tf::presets().iter().map(|p| p.name))
+            .chain(tf::data_presets().iter().map(|p| p.name))
+            .collect();
         Err(CliError::input(format!("unknown preset '{name}': use one of {}", names.join(", "))))
     }
 

@@ -18,7 +18,7 @@ use std::process::ExitCode;
 
 const ABOUT: &str = "\
 Renders VOLUME three times with the same view, N (default 5) and transfer function
-(default preset grey-ramp): corrections none, classic and ctf. A fourth panel shows
+(default: a TF chosen from the histogram, --tf-preset auto): corrections none, classic and ctf. A fourth panel shows
 |classic - ctf| of the colour over the background (max over RGB per pixel), scaled by
 --scale K or, by default, by the factor that maps the largest difference to 1.
 --correction is not accepted here: compare always renders all three modes.";
@@ -108,7 +108,7 @@ impl CompareArgs {
         backend: &mut dyn Backend,
     ) -> CliResult<(Panel, Vec<String>)> {
         let mut params = params.clone();
-        let (tf, mut warnings) = self.opts.transfer_function(vol, &params, "grey-ramp")?;
+        let (tf, mut warnings) = self.opts.transfer_function(vol, &params, "auto")?;
         let mut images: Vec<Image> = Vec::with_capacity(MODES.len());
         let mut renders = vec![];
         let mut samples = 0;
@@ -201,7 +201,7 @@ pub fn run(a: CompareArgs) -> CliResult<ExitCode> {
         vol.dtype(),
         params.view,
         params.oversample,
-        a.opts.tf_name("grey-ramp"),
+        a.opts.tf_name("auto"),
         if params.shading { "on" } else { "off" },
     );
     for (mode, seconds, mean_alpha) in &panel.renders {

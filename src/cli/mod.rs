@@ -205,15 +205,18 @@ fn list_presets(a: PresetsArgs) -> CliResult<ExitCode> {
         }
         return Ok(ExitCode::SUCCESS);
     }
+    const AUTO: &str = "chosen from the volume's histogram (the default for a volume): background transparent";
     if a.json {
+        let auto = std::iter::once(serde_json::json!({"name": "auto", "description": AUTO, "units": "s"}));
         let own = ocray::tf::presets()
             .iter()
             .map(|p| serde_json::json!({"name": p.name, "description": p.description, "units": "s"}));
         let slicer = ocray::tf::data_presets().iter().map(|p| {
             serde_json::json!({"name": p.name, "description": "3D Slicer's volume-rendering preset", "units": "data"})
         });
-        say!("{}", serde_json::json!({ "presets": own.chain(slicer).collect::<Vec<_>>() }));
+        say!("{}", serde_json::json!({ "presets": auto.chain(own).chain(slicer).collect::<Vec<_>>() }));
     } else {
+        say!("{:<28} {AUTO}", "auto");
         for p in ocray::tf::presets() {
             say!("{:<28} {}", p.name, p.description);
         }

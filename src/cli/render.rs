@@ -67,7 +67,7 @@ pub struct Plan {
 impl RenderArgs {
     /// Checks the options that need no file: parameters, output names.
     pub fn plan(&self) -> CliResult<Plan> {
-        let (default_n, default_tf) = if self.volume.is_some() { (1, "grey-ramp") } else { (5, "phantom") };
+        let (default_n, default_tf) = if self.volume.is_some() { (1, "auto") } else { (5, "phantom") };
         let params = self.opts.params(default_n, Correction::Ctf)?;
         if (self.profile.is_some() || self.trace.is_some()) && self.opts.backend != "vulkan" {
             return Err(CliError::input("--profile and --trace need a GPU backend (--backend vulkan)"));

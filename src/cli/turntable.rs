@@ -124,7 +124,7 @@ pub fn run(a: TurntableArgs) -> CliResult<ExitCode> {
     planned.extend(a.profile.iter().chain(a.trace.iter()).map(|p| (p.clone(), Kind::Json)));
     let inputs: Vec<&Path> = a.volume.iter().chain(o.tf.iter()).map(|p| p.as_path()).collect();
     let (vol, default_tf) = match &a.volume {
-        Some(p) => (a.vol.load(p)?, "grey-ramp"),
+        Some(p) => (a.vol.load(p)?, "auto"),
         None => (super::args::default_scene(), "phantom"),
     };
     std::fs::create_dir_all(&a.output)

@@ -2,9 +2,11 @@
 //! evaluation, the maximum opacity over an interval (for empty-space
 //! skipping), JSON and ParaView parsing, and built-in presets.
 
+mod auto;
 mod parse;
 mod presets;
 
+pub use auto::auto_tf;
 pub use parse::{
     load, load_as, load_preset_names, load_with, load_with_warnings, parse_str, parse_str_as, parse_str_with,
     parse_str_with_warnings, preset_names, to_json, validate, TfError, TfRead, TfValues,

@@ -73,11 +73,7 @@ const ENGINE: &[[f64; 5]] = &[
 ];
 
 static PRESETS: [Preset; 5] = [
-    Preset {
-        name: "grey-ramp",
-        description: "grey rising with s, opacity 0 to 0.3 (the default for a volume)",
-        points: GREY_RAMP,
-    },
+    Preset { name: "grey-ramp", description: "grey rising with s, opacity 0 to 0.3", points: GREY_RAMP },
     Preset { name: "phantom", description: "the built-in phantom's TF (the default scene)", points: PHANTOM },
     Preset {
         name: "ct-bone",
