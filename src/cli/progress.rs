@@ -39,3 +39,49 @@ impl Progress {
         self.bar.finish_and_clear();
     }
 }
+
+/// A spinner for one long step (loading, rendering) of a single render:
+/// it appears only when the step lasts longer than a second, on a terminal,
+/// without `--quiet`, showing the step and the time spent; dropped, it
+/// clears its line.
+pub struct Spinner {
+    done: Option<std::sync::mpsc::Sender<()>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Spinner {
+    /// Starts timing `what`.
+    pub fn start(what: String, quiet: bool) -> Spinner {
+        if quiet || !std::io::stderr().is_terminal() {
+            return Spinner { done: None, thread: None };
+        }
+        let (tx, rx) = std::sync::mpsc::channel::<()>();
+        let thread = std::thread::spawn(move || {
+            let wait = std::time::Duration::from_secs(1);
+            if rx.recv_timeout(wait) != Err(std::sync::mpsc::RecvTimeoutError::Timeout) {
+                return;
+            }
+            let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr());
+            if let Ok(style) = ProgressStyle::with_template("{spinner} {msg} ({elapsed})") {
+                bar.set_style(style);
+            }
+            bar.set_message(what);
+            bar.enable_steady_tick(std::time::Duration::from_millis(120));
+            // Until the step ends (a message or the sender dropped).
+            let _ = rx.recv();
+            bar.finish_and_clear();
+        });
+        Spinner { done: Some(tx), thread: Some(thread) }
+    }
+}
+
+impl Drop for Spinner {
+    fn drop(&mut self) {
+        if let Some(tx) = self.done.take() {
+            let _ = tx.send(());
+        }
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}

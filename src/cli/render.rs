@@ -2,6 +2,7 @@
 
 use super::args::{default_scene, print_warnings, RenderOpts, VolumeArgs};
 use super::outputs::{Kind, Outputs};
+use super::progress::Spinner;
 use super::{CliError, CliResult};
 use clap::Args;
 use ocray::correction::Correction;
@@ -49,6 +50,9 @@ pub struct RenderArgs {
     /// Tile side in pixels for --cluster dynamic (the paper's 8 and 16).
     #[arg(long, value_name = "PX", default_value = "16")]
     pub tile: usize,
+    /// No progress spinner on stderr (it shows only on a terminal, for steps over a second).
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// What `ocray render` checked before loading anything: the parameters,
@@ -176,9 +180,14 @@ pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
     let plan = a.plan()?;
     // Every output checked before anything renders; written all or none.
     let mut files = Outputs::check(&plan.planned, &a.inputs())?;
+    let what = a.volume.as_ref().map_or("the built-in scene".to_string(), |p| p.display().to_string());
+    let spinner = Spinner::start(format!("loading {what}"), a.quiet);
     let (vol, name) = a.load()?;
+    drop(spinner);
     let mut backend = a.opts.backend()?;
+    let spinner = Spinner::start(format!("rendering on {}", backend.name()), a.quiet);
     let (frame, warnings) = a.render_into(&plan, &vol, backend.as_mut(), &mut files)?;
+    drop(spinner);
     files.commit()?;
     print_warnings(&warnings);
     let (params, s) = (&plan.params, &frame.stats);
