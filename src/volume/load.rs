@@ -10,6 +10,7 @@ enum Format {
     Raw,
     Nrrd,
     Nifti,
+    MetaImage,
 }
 
 /// Chooses the format from the file name (case-insensitive extension).
@@ -19,13 +20,15 @@ fn detect(path: &Path) -> Format {
         Format::Nrrd
     } else if name.ends_with(".nii") || name.ends_with(".nii.gz") {
         Format::Nifti
+    } else if name.ends_with(".mha") || name.ends_with(".mhd") {
+        Format::MetaImage
     } else {
         Format::Raw
     }
 }
 
 /// Loads a volume, choosing the format from the file name: `.nrrd` /
-/// `.nhdr` are NRRD, `.nii` / `.nii.gz` NIfTI-1, a folder a DICOM series, a
+/// `.nhdr` are NRRD, `.nii` / `.nii.gz` NIfTI-1, `.mha` / `.mhd` MetaImage, a folder a DICOM series, a
 /// file with the DICOM preamble (or `.dcm`) one DICOM slice, anything else
 /// raw.
 /// `opts.spacing`, when set, replaces the file's spacing for every format.
@@ -71,6 +74,7 @@ fn load_whole(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
         Format::Raw => super::raw::load(path, opts),
         Format::Nrrd => super::nrrd::load(path, opts),
         Format::Nifti => super::nifti::load(path, opts),
+        Format::MetaImage => super::metaimage::load(path, opts),
     }
 }
 

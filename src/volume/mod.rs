@@ -1,9 +1,12 @@
 //! Volumes: typed voxel storage (held once, in the stored type), dims,
-//! spacing, value range, and the loaders for raw, NRRD, NIfTI and DICOM.
+//! spacing, value range, and the loaders for raw, NRRD, NIfTI, MetaImage
+//! and DICOM.
 
+mod detached;
 mod dicom;
 mod io;
 mod load;
+mod metaimage;
 mod nifti;
 mod nrrd;
 mod orientation;
