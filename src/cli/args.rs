@@ -57,6 +57,9 @@ pub struct VolumeArgs {
     /// Let a detached NRRD header name a data file outside its own folder.
     #[arg(long)]
     pub allow_external_data: bool,
+    /// The 0-based frame of a 4-D volume (default: the first).
+    #[arg(long, value_name = "T")]
+    pub frame: Option<usize>,
 }
 
 impl VolumeArgs {
@@ -107,6 +110,7 @@ impl VolumeArgs {
             spacing: self.spacing.as_ref().map(|s| [s[0], s[1], s[2]]),
             allow_external_data: self.allow_external_data,
             planes: None,
+            frame: self.frame,
         };
         Ok(opts)
     }

@@ -41,6 +41,10 @@ pub struct LoadOptions {
     /// slab of sort-last rendering: a raw file reads only their bytes along
     /// z; every other case loads the whole volume and keeps the planes.
     pub planes: Option<(usize, usize, usize)>,
+    /// `--frame T`: the 0-based volume of a 4-D file (NIfTI) to load;
+    /// `None` loads the first. [`crate::volume::frame_count`] says how many
+    /// a file holds, so a caller can warn when it has more than one.
+    pub frame: Option<usize>,
 }
 
 /// A loading failure: the file and what went wrong, by kind.

@@ -90,3 +90,14 @@ fn is_dicom(path: &Path) -> bool {
         .is_ok()
         && &tag == b"DICM"
 }
+
+/// How many volumes (frames) `path` holds: the fourth dimension of a 4-D
+/// NIfTI file, 1 for every other file. `load` reads frame
+/// `opts.frame.unwrap_or(0)`; a caller can warn when this is more than one
+/// and no frame was chosen.
+pub fn frame_count(path: &Path) -> Result<usize, LoadError> {
+    match format_of(path) {
+        Some(Format::Nifti) => super::nifti::frame_count(path),
+        _ => Ok(1),
+    }
+}

@@ -6,8 +6,8 @@
 //! `TransformMatrix`, `ElementSpacing` and `Offset` (LPS).
 
 use super::detached;
-use super::io::{byte_count, count_rest, finish, read_voxels, skip, voxel_count, Endian, LoadError, LoadOptions};
 use super::io::StreamError;
+use super::io::{byte_count, count_rest, finish, read_voxels, skip, voxel_count, Endian, LoadError, LoadOptions};
 use super::{DType, Transform, Volume, Voxels};
 use flate2::read::{MultiGzDecoder, ZlibDecoder};
 use glam::DVec3;
@@ -264,18 +264,7 @@ fn parse_header(r: &mut impl BufRead) -> Result<Header, String> {
         _ if !file.is_empty() => (Data::Files(vec![file.to_string()]), n),
         _ => return Err("MetaImage ElementDataFile is empty".into()),
     };
-    Ok(Header {
-        dims,
-        element,
-        endian,
-        compressed,
-        spacing,
-        direction,
-        offset,
-        header_size,
-        data,
-        per_file,
-    })
+    Ok(Header { dims, element, endian, compressed, spacing, direction, offset, header_size, data, per_file })
 }
 
 impl Header {

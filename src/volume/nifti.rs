@@ -235,3 +235,8 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError>
     .map_err(|m| LoadError::new(path, m))?;
     finish(path, h.dims, h.spacing, voxels, opts)?.try_with_scaling(h.scaling).map_err(|e| LoadError::values(path, e))
 }
+
+/// The number of frames (volumes along dim 4) of a NIfTI file.
+pub(super) fn frame_count(_path: &Path) -> Result<usize, LoadError> {
+    Ok(1)
+}

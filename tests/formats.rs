@@ -1,0 +1,206 @@
+//! Fixtures written by independent libraries (`scripts/fixtures.py`:
+//! nibabel, pynrrd, SimpleITK, pydicom): every voxel, the dims, stored
+//! type, spacing, the index-to-RAS+ transform (to 1e-9) and its axis
+//! codes must match what those libraries report (`expected.json`). Then
+//! the refusals of bad input.
+
+use ocray::volume::{frame_count, load, LoadError, LoadErrorKind, LoadOptions, Volume, Voxels};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+const FIXTURES: &str = "tests/fixtures";
+
+/// The cases of `expected.json` whose file name starts with `prefix`.
+fn cases(prefix: &str) -> Vec<Value> {
+    let text = std::fs::read_to_string(Path::new(FIXTURES).join("expected.json"))
+        .unwrap_or_else(|e| panic!("expected.json: {e}"));
+    let json: Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("expected.json: {e}"));
+    let all = json["cases"].as_array().cloned().unwrap_or_default();
+    let picked: Vec<Value> =
+        all.into_iter().filter(|c| c["file"].as_str().is_some_and(|f| f.starts_with(prefix))).collect();
+    assert!(!picked.is_empty(), "no fixtures named {prefix}*");
+    picked
+}
+
+fn f64s(v: &Value) -> Vec<f64> {
+    v.as_array().map(|a| a.iter().filter_map(Value::as_f64).collect()).unwrap_or_default()
+}
+
+fn stored_values(v: &Volume) -> Vec<f64> {
+    match v.voxels() {
+        Voxels::U8(a) => a.iter().map(|&x| x as f64).collect(),
+        Voxels::U16(a) => a.iter().map(|&x| x as f64).collect(),
+        Voxels::I16(a) => a.iter().map(|&x| x as f64).collect(),
+        Voxels::F32(a) => a.iter().map(|&x| x as f64).collect(),
+    }
+}
+
+/// Loads one case and compares everything it records.
+fn check(case: &Value) {
+    let name = case["file"].as_str().unwrap_or_default();
+    let path = Path::new(FIXTURES).join(name);
+    let frame = case["frame"].as_u64().map(|f| f as usize);
+    let opts = LoadOptions { frame, ..LoadOptions::default() };
+    let v = load(&path, &opts).unwrap_or_else(|e| panic!("{e}"));
+    let dims: Vec<usize> = f64s(&case["dims"]).iter().map(|&d| d as usize).collect();
+    assert_eq!(v.dims().to_vec(), dims, "{name}: dims");
+    assert_eq!(v.dtype().name(), case["dtype"].as_str().unwrap_or_default(), "{name}: type");
+    let sp = f64s(&case["spacing"]);
+    for a in 0..3 {
+        assert!((v.spacing()[a] - sp[a]).abs() < 1e-9, "{name}: spacing {:?} != {sp:?}", v.spacing());
+    }
+    let want = f64s(&case["voxels"]);
+    let got = stored_values(&v);
+    assert_eq!(got.len(), want.len(), "{name}: voxel count");
+    for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+        assert_eq!(g, w, "{name}: voxel {i}");
+    }
+    match case["affine"].as_array() {
+        None => assert!(v.transform().is_none(), "{name}: a transform where the file states none"),
+        Some(rows) => {
+            let t = v.transform().unwrap_or_else(|| panic!("{name}: no transform"));
+            let got = t.rows();
+            for (r, row) in rows.iter().enumerate() {
+                for (c, want) in f64s(row).iter().enumerate() {
+                    assert!(
+                        (got[r][c] - want).abs() < 1e-9,
+                        "{name}: transform [{r}][{c}] {} != {want}\n got {got:?}\nwant {rows:?}",
+                        got[r][c]
+                    );
+                }
+            }
+            assert_eq!(t.code(), case["code"].as_str().unwrap_or_default(), "{name}: axis codes");
+        }
+    }
+    if let Some(n) = case["frames"].as_u64() {
+        assert_eq!(frame_count(&path).unwrap_or_else(|e| panic!("{e}")), n as usize, "{name}: frames");
+    }
+}
+
+#[test]
+fn metaimage_fixtures() {
+    cases("mi_").iter().for_each(check);
+}
+
+#[test]
+fn nifti_fixtures() {
+    cases("nifti").iter().for_each(check);
+}
+
+#[test]
+fn nrrd_fixtures() {
+    cases("nrrd").iter().for_each(check);
+}
+
+#[test]
+fn dicom_fixtures() {
+    cases("dicom").iter().for_each(check);
+}
+
+#[test]
+fn single_frame_files_count_one() {
+    assert_eq!(frame_count(&Path::new(FIXTURES).join("nifti1_sform_i16.nii")).ok(), Some(1));
+    assert_eq!(frame_count(&Path::new(FIXTURES).join("mi_u16.mhd")).ok(), Some(1));
+}
+
+// ----------------------------------------------------------------- refusals
+
+/// A fresh folder in the system temp dir.
+fn temp_dir() -> PathBuf {
+    static COUNTER: AtomicUsize = AtomicUsize::new(0);
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let dir = std::env::temp_dir().join(format!("ocray-formats-{}-{n}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("temp dir {}: {e}", dir.display()));
+    dir
+}
+
+fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, bytes).unwrap_or_else(|e| panic!("writing {}: {e}", p.display()));
+    p
+}
+
+/// Copies fixtures into a fresh folder (to damage them).
+fn copy_fixtures(names: &[&str]) -> PathBuf {
+    let dir = temp_dir();
+    for n in names {
+        std::fs::copy(Path::new(FIXTURES).join(n), dir.join(n)).unwrap_or_else(|e| panic!("copy {n}: {e}"));
+    }
+    dir
+}
+
+/// Expects a one-line `Invalid` error naming the file and saying `needles`.
+fn refused(path: &Path, opts: &LoadOptions, needles: &[&str]) {
+    let err: LoadError = match load(path, opts) {
+        Ok(v) => panic!("{} loaded ({:?}) but should fail", path.display(), v.dims()),
+        Err(e) => e,
+    };
+    let text = err.to_string();
+    assert!(matches!(err.kind, LoadErrorKind::Invalid(_)), "not an Invalid error: {text}");
+    assert!(!text.contains('\n'), "more than one line: {text}");
+    let file = path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+    assert!(text.contains(&file), "error does not name {file}: {text}");
+    for n in needles {
+        assert!(text.contains(n), "error lacks '{n}': {text}");
+    }
+}
+
+const MHD: &str = "ObjectType = Image\nNDims = 3\nDimSize = 2 2 2\nElementType = MET_UCHAR\n";
+const MHD_UNTYPED: &str = "ObjectType = Image\nNDims = 3\nDimSize = 2 2 2\n";
+
+#[test]
+fn metaimage_refusals() {
+    let dir = temp_dir();
+    let o = LoadOptions::default();
+    let p = write(&dir, "short.mha", format!("{MHD}ElementDataFile = LOCAL\n1234567").as_bytes());
+    refused(&p, &o, &["truncated", "expected 8 bytes", "found 7"]);
+    let p = write(&dir, "long.mha", format!("{MHD}ElementDataFile = LOCAL\n123456789").as_bytes());
+    refused(&p, &o, &["trailing data"]);
+    let p =
+        write(&dir, "type.mha", format!("{MHD_UNTYPED}ElementType = MET_DOUBLE\nElementDataFile = LOCAL\n").as_bytes());
+    refused(&p, &o, &["MET_DOUBLE"]);
+    let p =
+        write(&dir, "what.mha", format!("{MHD_UNTYPED}ElementType = MET_BOGUS\nElementDataFile = LOCAL\n").as_bytes());
+    refused(&p, &o, &["unknown MetaImage ElementType 'MET_BOGUS'"]);
+    let h =
+        "NDims = 4\nDimSize = 2 2 2 3\nElementNumberOfChannels = 3\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n";
+    let p = write(&dir, "rgb.mha", h.as_bytes());
+    refused(&p, &o, &["ElementNumberOfChannels 3"]);
+    let h = "NDims = 4\nDimSize = 2 2 2 3\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n";
+    refused(&write(&dir, "t.mha", h.as_bytes()), &o, &["NDims 4"]);
+    // NDims 4 with a last dim of 1 is one volume.
+    let h = "NDims = 4\nDimSize = 2 2 2 1\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n";
+    let mut b = h.as_bytes().to_vec();
+    b.extend(1..=8u8);
+    assert_eq!(load(&write(&dir, "t1.mha", &b), &o).map(|v| v.dims()).ok(), Some([2, 2, 2]));
+    let p = write(&dir, "list.mhd", format!("{MHD}ElementDataFile = LIST\na.raw\n").as_bytes());
+    refused(&p, &o, &["LIST", "names 1 files", "need 2"]);
+    let p = write(&dir, "gone.mhd", format!("{MHD}ElementDataFile = gone.raw\n").as_bytes());
+    refused(&p, &o, &["gone.raw", "cannot read the data file"]);
+    let p =
+        write(&dir, "zlib.mha", format!("{MHD}CompressedData = True\nElementDataFile = LOCAL\nnot zlib").as_bytes());
+    refused(&p, &o, &["corrupt compressed data"]);
+    let p = write(&dir, "nofile.mha", MHD.as_bytes());
+    refused(&p, &o, &["without ElementDataFile"]);
+    // Data outside the header's folder needs --allow-external-data.
+    let inner = dir.join("inner");
+    std::fs::create_dir_all(&inner).unwrap_or_else(|e| panic!("{e}"));
+    write(&dir, "out.raw", &[0u8; 8]);
+    let p = write(&inner, "ext.mhd", format!("{MHD}ElementDataFile = ../out.raw\n").as_bytes());
+    refused(&p, &o, &["outside the header's folder"]);
+    let allow = LoadOptions { allow_external_data: true, ..LoadOptions::default() };
+    assert!(load(&p, &allow).is_ok());
+}
+
+#[test]
+fn metaimage_header_size_minus_one_reads_the_end() {
+    let dir = temp_dir();
+    let mut data = b"some header bytes".to_vec();
+    data.extend(10..18u8);
+    write(&dir, "d.raw", &data);
+    let p = write(&dir, "h.mhd", format!("{MHD}HeaderSize = -1\nElementDataFile = d.raw\n").as_bytes());
+    let v = load(&p, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(v.voxels().to_le_bytes(), (10..18u8).collect::<Vec<_>>());
+    assert!(v.transform().is_some_and(|t| t.code() == "LPS"));
+}
