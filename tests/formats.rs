@@ -204,3 +204,33 @@ fn metaimage_header_size_minus_one_reads_the_end() {
     assert_eq!(v.voxels().to_le_bytes(), (10..18u8).collect::<Vec<_>>());
     assert!(v.transform().is_some_and(|t| t.code() == "LPS"));
 }
+
+#[test]
+fn nifti_refusals() {
+    let o = LoadOptions::default();
+    // A pair needs both halves.
+    let dir = copy_fixtures(&["nifti1_pair_f32.hdr"]);
+    refused(&dir.join("nifti1_pair_f32.hdr"), &o, &["no .img beside this .hdr"]);
+    // Given the .img directly, the .hdr beside it is used; a short .img is
+    // truncated.
+    let dir = copy_fixtures(&["nifti1_pair_f32.hdr", "nifti1_pair_f32.img"]);
+    let img = dir.join("nifti1_pair_f32.img");
+    assert!(load(&img, &o).is_ok());
+    let bytes = std::fs::read(&img).unwrap_or_default();
+    std::fs::write(&img, &bytes[..bytes.len() - 3]).unwrap_or_else(|e| panic!("{e}"));
+    refused(&img, &o, &["image file", "truncated", "expected 240 bytes"]);
+    // A NIfTI-2 header cut short.
+    let n2 = std::fs::read(Path::new(FIXTURES).join("nifti2_i16.nii")).unwrap_or_default();
+    let p = write(&temp_dir(), "cut2.nii", &n2[..400]);
+    refused(&p, &o, &["truncated", "NIfTI-2 header needs 540 bytes"]);
+    // A pair's header named as a single file's magic.
+    let mut h = std::fs::read(Path::new(FIXTURES).join("nifti1_pair_f32.hdr")).unwrap_or_default();
+    h[344..348].copy_from_slice(b"n+1\0");
+    h[108..112].copy_from_slice(&352f32.to_le_bytes());
+    let dir = temp_dir();
+    write(&dir, "x.img", &[0u8; 240]);
+    refused(&write(&dir, "x.hdr", &h), &o, &["single file"]);
+    // Out-of-range frame.
+    let p = Path::new(FIXTURES).join("nifti1_4d_u8.nii");
+    refused(&p, &LoadOptions { frame: Some(3), ..o.clone() }, &["frame 3 does not exist"]);
+}

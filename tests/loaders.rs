@@ -567,13 +567,24 @@ fn nifti_unsupported_datatype() {
 }
 
 #[test]
-fn nifti_4d_rejected() {
+fn nifti_4d_frames() {
     let mut bytes = nifti_header([2, 2, 2], 2, 8, [1.0; 3], 1.0, false);
     bytes[40..42].copy_from_slice(&4i16.to_le_bytes());
     bytes[48..50].copy_from_slice(&3i16.to_le_bytes());
-    bytes.extend([0u8; 24]);
+    bytes.extend(0..24u8);
     let path = write_temp("4d.nii", &bytes);
-    expect_err(&path, &LoadOptions::default(), &["only 3-D"]);
+    assert_eq!(ocray::volume::frame_count(&path).ok(), Some(3));
+    let first = load(&path, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(first.voxels().to_le_bytes(), (0..8u8).collect::<Vec<_>>());
+    let last = load(&path, &LoadOptions { frame: Some(2), ..LoadOptions::default() }).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(last.voxels().to_le_bytes(), (16..24u8).collect::<Vec<_>>());
+    let opts = LoadOptions { frame: Some(3), ..LoadOptions::default() };
+    expect_err(&path, &opts, &["frame 3 does not exist", "3 frame(s)"]);
+    // A fifth dimension other than 1 is refused.
+    bytes[40..42].copy_from_slice(&5i16.to_le_bytes());
+    bytes[50..52].copy_from_slice(&2i16.to_le_bytes());
+    let path = write_temp("5d.nii", &bytes);
+    expect_err(&path, &LoadOptions::default(), &["only 3-D volumes and 4-D frames"]);
 }
 
 // --------------------------------------------------------------------- NRRD

@@ -5,7 +5,7 @@
 //! type and byte order, decoded here in bounded chunks so that a big file is
 //! never held twice (once as bytes, once typed).
 
-use super::{DType, Volume, Voxels};
+use super::{DType, Transform, Volume, Voxels};
 use std::io::{self, Read};
 use std::path::{Path, PathBuf};
 
@@ -120,6 +120,17 @@ pub(super) fn finish(
 ) -> Result<Volume, LoadError> {
     let spacing = opts.spacing.unwrap_or(file_spacing);
     Volume::new(dims, spacing, voxels).map_err(|e| LoadError::values(path, e))
+}
+
+/// Sets the file's index-to-RAS+ transform on a volume `finish` built,
+/// rescaled to the user's `--spacing` where one was given (as
+/// `Volume::set_spacing` does).
+pub(super) fn with_transform(vol: Volume, transform: Option<Transform>, opts: &LoadOptions) -> Volume {
+    let t = match opts.spacing {
+        Some(s) => transform.map(|t| t.with_spacing(s)),
+        None => transform,
+    };
+    vol.with_transform(t)
 }
 
 /// `X·Y·Z`, or an error when it overflows or a dim is zero.

@@ -18,7 +18,9 @@ fn detect(path: &Path) -> Format {
     let name = path.file_name().map(|n| n.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
     if name.ends_with(".nrrd") || name.ends_with(".nhdr") {
         Format::Nrrd
-    } else if name.ends_with(".nii") || name.ends_with(".nii.gz") {
+    } else if [".nii", ".nii.gz", ".hdr", ".hdr.gz"].iter().any(|e| name.ends_with(e))
+        || super::nifti::is_pair_image(path)
+    {
         Format::Nifti
     } else if name.ends_with(".mha") || name.ends_with(".mhd") {
         Format::MetaImage
@@ -28,9 +30,10 @@ fn detect(path: &Path) -> Format {
 }
 
 /// Loads a volume, choosing the format from the file name: `.nrrd` /
-/// `.nhdr` are NRRD, `.nii` / `.nii.gz` NIfTI-1, `.mha` / `.mhd` MetaImage, a folder a DICOM series, a
-/// file with the DICOM preamble (or `.dcm`) one DICOM slice, anything else
-/// raw.
+/// `.nhdr` are NRRD; `.nii` / `.nii.gz` and `.hdr` / `.img` pairs NIfTI-1
+/// or NIfTI-2 (a `.img` without a `.hdr` beside it is raw); `.mha` /
+/// `.mhd` MetaImage; a folder a DICOM series, a file with the DICOM
+/// preamble (or `.dcm`) one DICOM slice; anything else raw.
 /// `opts.spacing`, when set, replaces the file's spacing for every format.
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
     let vol = load_whole(path, opts)?;

@@ -7,7 +7,8 @@
 
 use super::detached;
 use super::io::StreamError;
-use super::io::{byte_count, count_rest, finish, read_voxels, skip, voxel_count, Endian, LoadError, LoadOptions};
+use super::io::{byte_count, count_rest, finish, read_voxels, skip, voxel_count, with_transform};
+use super::io::{Endian, LoadError, LoadOptions};
 use super::{DType, Transform, Volume, Voxels};
 use flate2::read::{MultiGzDecoder, ZlibDecoder};
 use glam::DVec3;
@@ -97,9 +98,12 @@ fn exactly<T: std::str::FromStr>(key: &str, v: &str, n: usize) -> Result<Vec<T>,
     Ok(vals)
 }
 
+/// The header's `Key = Value` pairs, in order.
+type Fields = Vec<(String, String)>;
+
 /// Reads the key = value lines up to and including `ElementDataFile`
 /// (and, for `LIST`, the file names after it).
-fn read_fields(r: &mut impl BufRead) -> Result<(Vec<(String, String)>, Vec<String>), String> {
+fn read_fields(r: &mut impl BufRead) -> Result<(Fields, Vec<String>), String> {
     let mut fields = Vec::new();
     let mut pos = 0u64;
     loop {
@@ -363,5 +367,5 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError>
     };
     // Unusable spacings become 1, as NRRD's and NIfTI's do.
     let spacing = h.spacing.map(|s| if s.is_finite() && s > 0.0 { s } else { 1.0 });
-    Ok(finish(path, h.dims, spacing, voxels, opts)?.with_transform(h.transform()))
+    Ok(with_transform(finish(path, h.dims, spacing, voxels, opts)?, h.transform(), opts))
 }
