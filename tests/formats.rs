@@ -234,3 +234,48 @@ fn nifti_refusals() {
     let p = Path::new(FIXTURES).join("nifti1_4d_u8.nii");
     refused(&p, &LoadOptions { frame: Some(3), ..o.clone() }, &["frame 3 does not exist"]);
 }
+
+const NHDR: &str = "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n";
+
+#[test]
+fn nrrd_refusals() {
+    let dir = temp_dir();
+    let o = LoadOptions::default();
+    write(&dir, "s0.raw", &[1, 2, 3, 4]);
+    write(&dir, "s1.raw", &[5, 6, 7]);
+    let p = write(&dir, "one.nhdr", format!("{NHDR}data file: LIST\ns0.raw\n").as_bytes());
+    refused(&p, &o, &["data file list names 1 files", "need 2"]);
+    let p = write(&dir, "short.nhdr", format!("{NHDR}data file: LIST\ns0.raw\ns1.raw\n").as_bytes());
+    refused(&p, &o, &["s1.raw", "truncated", "expected 4 bytes", "found 3"]);
+    let p = write(&dir, "pat.nhdr", format!("{NHDR}data file: s%d.raw 0 1 1\n").as_bytes());
+    refused(&p, &o, &["s1.raw", "truncated"]);
+    let p = write(&dir, "pat2.nhdr", format!("{NHDR}data file: s%d.raw 0 2 1\n").as_bytes());
+    refused(&p, &o, &["names 3 files", "need 2"]);
+    let p = write(&dir, "sub.nhdr", format!("{NHDR}data file: LIST 4\ns0.raw\n").as_bytes());
+    refused(&p, &o, &["subdim must be 1 to 3"]);
+    let ascii = "NRRD0004\ntype: short\ndimension: 3\nsizes: 2 2 1\nencoding: ascii\n\n";
+    refused(&write(&dir, "a.nrrd", format!("{ascii}1 2 3").as_bytes()), &o, &["expected 4 ASCII values, found 3"]);
+    refused(&write(&dir, "b.nrrd", format!("{ascii}1 2 3 4 5").as_bytes()), &o, &["trailing data"]);
+    refused(&write(&dir, "c.nrrd", format!("{ascii}1 2 40000 4").as_bytes()), &o, &["'40000' is not a i16"]);
+    let v = load(&write(&dir, "d.nrrd", format!("{ascii}1, -2\n3 4\n").as_bytes()), &o);
+    assert_eq!(
+        v.map(|v| v.voxels().to_le_bytes()).ok(),
+        Some([1i16, -2, 3, 4].iter().flat_map(|x| x.to_le_bytes()).collect())
+    );
+    let bz = "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: bzip2\n\nnot bzip2";
+    refused(&write(&dir, "bz.nrrd", bz.as_bytes()), &o, &["corrupt bzip2 data"]);
+    // A LIST naming a file outside the header's folder.
+    let inner = dir.join("inner");
+    std::fs::create_dir_all(&inner).unwrap_or_else(|e| panic!("{e}"));
+    let p = write(&inner, "ext.nhdr", format!("{NHDR}data file: LIST\n../s0.raw\n../s0.raw\n").as_bytes());
+    refused(&p, &o, &["outside the header's folder"]);
+    let allow = LoadOptions { allow_external_data: true, ..LoadOptions::default() };
+    assert_eq!(load(&p, &allow).map(|v| v.voxels().to_le_bytes()).ok(), Some(vec![1, 2, 3, 4, 1, 2, 3, 4]));
+    // Without an anatomical space, no transform.
+    let p = write(
+        &dir,
+        "nospace.nhdr",
+        format!("{NHDR}space directions: (1,0,0) (0,1,0) (0,0,1)\ndata file: LIST\ns0.raw\ns0.raw\n").as_bytes(),
+    );
+    assert!(load(&p, &o).is_ok_and(|v| v.transform().is_none()));
+}

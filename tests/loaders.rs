@@ -652,7 +652,7 @@ fn nrrd_truncated_and_trailing() {
 fn nrrd_header_errors() {
     let cases: [(&str, &str); 7] = [
         ("NRRD0004\ntype: double\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n\n", "unsupported NRRD type 'double'"),
-        ("NRRD0004\ntype: uchar\ndimension: 3\nsizes: 1 1 1\nencoding: bzip2\n\n", "unsupported NRRD encoding 'bzip2'"),
+        ("NRRD0004\ntype: uchar\ndimension: 3\nsizes: 1 1 1\nencoding: hex\n\n", "unsupported NRRD encoding 'hex'"),
         ("NRRD0004\ntype: uchar\ndimension: 2\nsizes: 1 1\nencoding: raw\n\n", "unsupported NRRD dimension 2"),
         ("NRRD0004\ntype: uchar\ndimension: 3\nencoding: raw\n\n", "missing required NRRD field 'sizes'"),
         ("NRRD0004\ndimension: 3\nsizes: 1 1 1\nencoding: raw\n\n", "missing required NRRD field 'type'"),

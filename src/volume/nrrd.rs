@@ -1,12 +1,19 @@
 //! NRRD (`NRRD000x`): attached (`.nrrd`) or detached (`.nhdr`, or `.nrrd`
-//! with a `data file` field) headers; `raw` and `gzip` encodings; 3-D
-//! scalar volumes of u8, u16, i16 or f32.
+//! with a `data file` field: one file, a `LIST`, or a `name%03d.raw min
+//! max step [subdim]` pattern) headers; `raw`, `gzip`, `bzip2` and `ascii`
+//! encodings; 3-D scalar volumes of u8, u16, i16 or f32; the
+//! index-to-RAS+ transform from `space`, `space directions` and
+//! `space origin`.
 
+use super::detached;
 use super::io::{
-    byte_count, count_rest, finish, read_voxels, skip, voxel_count, Endian, LoadError, LoadOptions, StreamError,
+    byte_count, count_rest, finish, read_voxels, skip, voxel_count, with_transform, Endian, LoadError, LoadOptions,
+    StreamError,
 };
-use super::{DType, Volume};
+use super::{DType, Transform, Volume, Voxels};
+use bzip2::read::MultiBzDecoder;
 use flate2::read::MultiGzDecoder;
+use glam::DVec3;
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 
@@ -19,6 +26,25 @@ const MAX_LINE: u64 = 64 * 1024;
 enum Encoding {
     Raw,
     Gzip,
+    Bzip2,
+    Ascii,
+}
+
+/// The anatomical frames of `space` ocray maps to RAS+ (the axes' signs
+/// against RAS+).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Space([f64; 3]);
+
+/// Where the voxels are, as the header says.
+#[derive(Debug, Clone, PartialEq)]
+enum DataFile {
+    /// One file.
+    One(String),
+    /// Several, each holding a `subdim`-dimensional part (`None`: the
+    /// default, dimension - 1).
+    Many(Vec<String>, Option<usize>),
+    /// `LIST [subdim]`: the names follow in the header.
+    List(Option<usize>),
 }
 
 /// The header fields this loader uses.
@@ -31,7 +57,11 @@ struct Header {
     endian: Option<Endian>,
     encoding: Option<Encoding>,
     spacing: Option<[f64; 3]>,
-    data_file: Option<String>,
+    space: Option<Space>,
+    /// `space directions`: the index axes in space coordinates.
+    directions: Option<[DVec3; 3]>,
+    origin: Option<DVec3>,
+    data_file: Option<DataFile>,
     byte_skip: u64,
     line_skip: u64,
     /// Byte offset just after the header's blank line (attached data).
@@ -54,7 +84,9 @@ fn parse_encoding(v: &str) -> Result<Encoding, String> {
     match v.to_ascii_lowercase().as_str() {
         "raw" => Ok(Encoding::Raw),
         "gzip" | "gz" => Ok(Encoding::Gzip),
-        _ => Err(format!("unsupported NRRD encoding '{v}' (supported: raw, gzip)")),
+        "bzip2" | "bz2" => Ok(Encoding::Bzip2),
+        "ascii" | "text" | "txt" => Ok(Encoding::Ascii),
+        _ => Err(format!("unsupported NRRD encoding '{v}' (supported: raw, gzip, bzip2, ascii)")),
     }
 }
 
@@ -86,25 +118,62 @@ fn usable(s: f64) -> f64 {
     }
 }
 
-/// `space directions: (a,b,c) (d,e,f) (g,h,i)`: each axis's spacing is the
-/// length of its direction vector.
-fn parse_directions(v: &str) -> Result<[f64; 3], String> {
-    let bad = || format!("bad NRRD 'space directions: {v}' (expected three vectors like (1,0,0))");
-    let vectors: Vec<&str> = v.split(')').map(str::trim).filter(|s| !s.is_empty()).collect();
-    if vectors.len() != 3 {
-        return Err(bad());
+/// One `(a,b,c)` vector of three components.
+fn parse_vector(field: &str, v: &str, text: &str) -> Result<DVec3, String> {
+    let bad = || format!("bad NRRD '{field}: {v}' (expected vectors like (1,0,0) of 3 components)");
+    let inner = text.trim().strip_prefix('(').and_then(|t| t.strip_suffix(')')).ok_or_else(bad)?;
+    let comps = inner.split(',').map(|c| c.trim().parse::<f64>().map_err(|_| bad())).collect::<Result<Vec<_>, _>>()?;
+    match comps.as_slice() {
+        [a, b, c] => Ok(DVec3::new(*a, *b, *c)),
+        _ => Err(bad()),
     }
-    let mut out = [1.0; 3];
-    for (o, vec) in out.iter_mut().zip(vectors) {
-        let inner = vec.strip_prefix('(').ok_or_else(bad)?;
-        let comps =
-            inner.split(',').map(|c| c.trim().parse::<f64>().map_err(|_| bad())).collect::<Result<Vec<_>, _>>()?;
-        if comps.is_empty() {
-            return Err(bad());
+}
+
+/// `space directions: (a,b,c) (d,e,f) (g,h,i)`: the index axes' steps.
+fn parse_directions(v: &str) -> Result<[DVec3; 3], String> {
+    let vectors: Vec<String> = v.split(')').map(str::trim).filter(|s| !s.is_empty()).map(|s| format!("{s})")).collect();
+    match vectors.as_slice() {
+        [a, b, c] => Ok([
+            parse_vector("space directions", v, a)?,
+            parse_vector("space directions", v, b)?,
+            parse_vector("space directions", v, c)?,
+        ]),
+        _ => Err(format!("bad NRRD 'space directions: {v}' (expected three vectors like (1,0,0))")),
+    }
+}
+
+/// `space`: the anatomical frames; other spaces (`3D-right-handed`, ...)
+/// state no place in the patient.
+fn parse_space(v: &str) -> Option<Space> {
+    match v.to_ascii_lowercase().as_str() {
+        "right-anterior-superior" | "ras" | "scanner-xyz" => Some(Space([1.0, 1.0, 1.0])),
+        "left-anterior-superior" | "las" => Some(Space([-1.0, 1.0, 1.0])),
+        "left-posterior-superior" | "lps" => Some(Space([-1.0, -1.0, 1.0])),
+        _ => None,
+    }
+}
+
+/// The optional `subdim` after a multi-file form.
+fn parse_subdim(v: &str, w: Option<&str>) -> Result<Option<usize>, String> {
+    w.map(|w| w.parse::<usize>().ok().filter(|&d| (1..=3).contains(&d)))
+        .map(|d| d.ok_or_else(|| format!("bad NRRD 'data file: {v}' (subdim must be 1 to 3)")))
+        .transpose()
+}
+
+/// `data file`: one name, `LIST [subdim]`, or `pattern min max step
+/// [subdim]`.
+fn parse_data_file(v: &str) -> Result<DataFile, String> {
+    let words: Vec<&str> = v.split_whitespace().collect();
+    match words.as_slice() {
+        ["LIST", rest @ ..] if rest.len() <= 1 => Ok(DataFile::List(parse_subdim(v, rest.first().copied())?)),
+        [pat, min, max, step, rest @ ..] if pat.contains('%') && rest.len() <= 1 => {
+            let num = |s: &str| s.parse::<i64>().map_err(|_| format!("bad NRRD 'data file: {v}'"));
+            let names = detached::expand_pattern(pat, num(min)?, num(max)?, num(step)?)?;
+            Ok(DataFile::Many(names, parse_subdim(v, rest.first().copied())?))
         }
-        *o = usable(comps.iter().map(|c| c * c).sum::<f64>().sqrt());
+        _ if v.contains('%') || v.starts_with("LIST") => Err(format!("bad NRRD 'data file: {v}'")),
+        _ => Ok(DataFile::One(v.to_string())),
     }
-    Ok(out)
 }
 
 /// A non-negative integer field.
@@ -118,7 +187,7 @@ fn parse_skip(field: &str, v: &str) -> Result<u64, String> {
 
 impl Header {
     /// Applies one `field: value` line; unknown fields are ignored (NRRD
-    /// has many that do not affect the voxels, e.g. `kinds`, `space origin`).
+    /// has many that do not affect the voxels, e.g. `kinds`).
     fn set(&mut self, field: &str, v: &str) -> Result<(), String> {
         match field.to_ascii_lowercase().as_str() {
             "type" => self.dtype = Some(parse_type(v)?),
@@ -132,9 +201,10 @@ impl Header {
             "endian" => self.endian = Some(parse_endian(v)?),
             "encoding" => self.encoding = Some(parse_encoding(v)?),
             "spacings" => self.spacing = Some(three::<f64>("spacings", v)?.map(usable)),
-            // `spacings` is the explicit field; directions only fill a gap.
-            "space directions" if self.spacing.is_none() => self.spacing = Some(parse_directions(v)?),
-            "datafile" | "data file" => self.data_file = Some(v.to_string()),
+            "space" => self.space = parse_space(v),
+            "space directions" => self.directions = Some(parse_directions(v)?),
+            "space origin" => self.origin = Some(parse_vector("space origin", v, v)?),
+            "datafile" | "data file" => self.data_file = Some(parse_data_file(v)?),
             "byte skip" | "byteskip" => self.byte_skip = parse_skip("byte skip", v)?,
             "line skip" | "lineskip" => self.line_skip = parse_skip("line skip", v)?,
             _ => {}
@@ -179,6 +249,18 @@ fn parse_header(r: &mut impl BufRead) -> Result<Header, String> {
         }
         if let Some((field, value)) = line.split_once(": ") {
             h.set(field.trim(), value.trim())?;
+            if let Some(DataFile::List(sub)) = h.data_file {
+                // The rest of the header names the files, one a line.
+                let mut names = Vec::new();
+                while let Some(l) = read_line(r, &mut pos)? {
+                    if l.trim().is_empty() {
+                        break;
+                    }
+                    names.push(l.trim().to_string());
+                }
+                h.data_file = Some(DataFile::Many(names, sub));
+                break;
+            }
         } else if !line.contains(":=") {
             // `key:=value` lines are free-form key/value pairs; anything else
             // without ": " is malformed.
@@ -214,34 +296,30 @@ fn layout(h: &Header) -> Result<Layout, String> {
     let endian = match (h.endian, dtype.size()) {
         (Some(e), _) => e,
         (None, 1) => Endian::Little,
+        (None, _) if encoding == Encoding::Ascii => Endian::Little,
         (None, s) => return Err(format!("missing NRRD field 'endian' (required for the {s}-byte type {dtype})")),
     };
     Ok(Layout { dims, dtype, endian, encoding })
 }
 
-/// Where the payload lives: the header file itself or a detached file
-/// (relative to the header's folder).
-fn data_path(header_path: &Path, h: &Header) -> Result<Option<PathBuf>, String> {
-    let Some(name) = &h.data_file else {
-        return Ok(None);
-    };
-    if name.starts_with("LIST") || name.split_whitespace().count() > 1 {
-        return Err(format!("unsupported NRRD data file '{name}' (only a single file)"));
-    }
-    let p = Path::new(name);
-    let dir = header_path.parent().unwrap_or(Path::new(""));
-    Ok(Some(if p.is_absolute() { p.to_path_buf() } else { dir.join(p) }))
-}
-
-/// True when `data` (resolved, links followed) lies in the folder of
-/// `header` or below it.
-fn inside_folder_of(header: &Path, data: &Path) -> bool {
-    let dir = header.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    match (dir.canonicalize(), data.canonicalize()) {
-        (Ok(d), Ok(f)) => f.starts_with(d),
-        // A missing data file is reported when it is opened.
-        (Ok(_), Err(_)) => true,
-        _ => false,
+/// Where the payload lives: the header file itself (`None`) or detached
+/// files (resolved against the header's folder), each holding the given
+/// number of voxels.
+fn data_files(header_path: &Path, h: &Header, l: &Layout) -> Result<Option<(Vec<PathBuf>, usize)>, String> {
+    let n = voxel_count(Path::new(""), l.dims).map_err(|e| e.message())?;
+    let resolve = |names: &[String]| names.iter().map(|n| detached::resolve(header_path, n)).collect::<Vec<_>>();
+    match &h.data_file {
+        None => Ok(None),
+        Some(DataFile::One(name)) => Ok(Some((resolve(std::slice::from_ref(name)), n))),
+        Some(DataFile::Many(names, sub)) => {
+            // Each file holds the first `subdim` axes (default: a slice).
+            let sub = sub.unwrap_or(2);
+            let per: usize = l.dims[..sub].iter().product();
+            detached::check_count(names, n / per).map_err(|m| format!("bad NRRD data file list: {m}"))?;
+            Ok(Some((resolve(names), per)))
+        }
+        // parse_header turns a LIST into its names.
+        Some(DataFile::List(_)) => Err("NRRD data file LIST without names".into()),
     }
 }
 
@@ -263,14 +341,52 @@ fn skip_lines(r: &mut impl BufRead, lines: u64) -> Result<(), String> {
     Ok(())
 }
 
-/// Reads the payload from `r` (positioned at the data): `byte skip`, the
-/// voxels, and a check that nothing follows them.
-fn read_payload(r: &mut impl Read, h: &Header, l: &Layout, gz: bool) -> Result<super::Voxels, String> {
-    let n = voxel_count(Path::new(""), l.dims).map_err(|e| e.message())?;
+/// Most bytes one ASCII value may take (digits, sign, exponent, spaces).
+const ASCII_BYTES_PER_VALUE: u64 = 64;
+
+/// Parses `n` whitespace- (or comma-) separated values of `dtype`; integer
+/// types take integers in their range only.
+fn read_ascii(r: &mut impl Read, dtype: DType, n: usize) -> Result<Voxels, String> {
+    let limit = (n as u64).saturating_mul(ASCII_BYTES_PER_VALUE).saturating_add(MAX_LINE);
+    crate::input::check_memory(limit.min((n as u64).saturating_mul(16)), "the ASCII voxel data")?;
+    let mut text = String::new();
+    r.take(limit).read_to_string(&mut text).map_err(|e| format!("cannot read the ASCII data: {e}"))?;
+    let mut tokens = text.split(|c: char| c.is_ascii_whitespace() || c == ',').filter(|t| !t.is_empty());
+    let mut next = |i: usize| -> Result<&str, String> {
+        tokens.next().ok_or_else(|| format!("truncated: expected {n} ASCII values, found {i}"))
+    };
+    fn int<T: TryFrom<i64>>(t: &str, i: usize, dtype: DType) -> Result<T, String> {
+        t.parse::<i64>()
+            .ok()
+            .and_then(|v| T::try_from(v).ok())
+            .ok_or_else(|| format!("ASCII value {} '{t}' is not a {dtype} integer", i + 1))
+    }
+    let voxels = match dtype {
+        DType::U8 => Voxels::U8((0..n).map(|i| int(next(i)?, i, dtype)).collect::<Result<_, _>>()?),
+        DType::U16 => Voxels::U16((0..n).map(|i| int(next(i)?, i, dtype)).collect::<Result<_, _>>()?),
+        DType::I16 => Voxels::I16((0..n).map(|i| int(next(i)?, i, dtype)).collect::<Result<_, _>>()?),
+        DType::F32 => Voxels::F32(
+            (0..n)
+                .map(|i| {
+                    let t = next(i)?;
+                    t.parse::<f32>().map_err(|_| format!("ASCII value {} '{t}' is not a number", i + 1))
+                })
+                .collect::<Result<_, _>>()?,
+        ),
+    };
+    if tokens.next().is_some() {
+        return Err(format!("trailing data: more than the {n} ASCII values the sizes need"));
+    }
+    Ok(voxels)
+}
+
+/// Reads `n` voxels from `r` (positioned at the data, decoded): `byte
+/// skip`, the voxels, and a check that nothing follows them.
+fn read_payload(r: &mut impl Read, h: &Header, l: &Layout, n: usize, gz: bool) -> Result<Voxels, String> {
     let expected = byte_count(Path::new(""), n, l.dtype).map_err(|e| e.message())?;
     let io = |e: std::io::Error| {
         if gz {
-            format!("corrupt gzip data: {e}")
+            format!("corrupt {} data: {e}", if l.encoding == Encoding::Bzip2 { "bzip2" } else { "gzip" })
         } else {
             format!("cannot read the data: {e}")
         }
@@ -278,12 +394,19 @@ fn read_payload(r: &mut impl Read, h: &Header, l: &Layout, gz: bool) -> Result<s
     if !skip(r, h.byte_skip).map_err(io)? {
         return Err(format!("truncated: data ended within the {}-byte 'byte skip'", h.byte_skip));
     }
+    if l.encoding == Encoding::Ascii {
+        return read_ascii(r, l.dtype, n);
+    }
     let voxels = read_voxels(r, l.dtype, n, l.endian).map_err(|e| match e {
         StreamError::Io(e) => io(e),
         StreamError::Memory(m) => m,
         StreamError::Short(m) => {
             let [x, y, z] = l.dims;
-            format!("truncated: expected {expected} bytes of {x}x{y}x{z} {} voxel data, found {m}", l.dtype)
+            if n == x * y * z {
+                format!("truncated: expected {expected} bytes of {x}x{y}x{z} {} voxel data, found {m}", l.dtype)
+            } else {
+                format!("truncated: expected {expected} bytes of {} voxel data, found {m}", l.dtype)
+            }
         }
     })?;
     let extra = count_rest(r).map_err(io)?;
@@ -293,40 +416,45 @@ fn read_payload(r: &mut impl Read, h: &Header, l: &Layout, gz: bool) -> Result<s
     Ok(voxels)
 }
 
-/// Opens the payload (attached or detached), applies `line skip` and the
-/// encoding, and decodes it.
-fn read_data(path: &Path, h: &Header, l: &Layout, opts: &LoadOptions) -> Result<super::Voxels, LoadError> {
-    let detached = data_path(path, h).map_err(|m| LoadError::new(path, m))?;
-    if let Some(d) = &detached {
-        if !opts.allow_external_data && !inside_folder_of(path, d) {
-            return Err(LoadError::new(
-                path,
-                format!(
-                    "data file {} lies outside the header's folder; --allow-external-data reads it anyway",
-                    d.display()
-                ),
-            ));
+/// Reads one data file (or the attached data, `skip_to` bytes into the
+/// header file): `line skip`, the encoding, the payload of `n` voxels.
+fn read_file(file: &Path, skip_to: u64, h: &Header, l: &Layout, n: usize) -> Result<Voxels, String> {
+    let mut r =
+        BufReader::new(crate::input::open_regular(file).map_err(|e| format!("cannot read the data file: {e}"))?);
+    skip(&mut r, skip_to).map_err(|e| format!("cannot read the data: {e}"))?;
+    skip_lines(&mut r, h.line_skip)?;
+    match l.encoding {
+        Encoding::Raw | Encoding::Ascii => read_payload(&mut r, h, l, n, false),
+        Encoding::Gzip => read_payload(&mut MultiGzDecoder::new(r), h, l, n, true),
+        Encoding::Bzip2 => read_payload(&mut MultiBzDecoder::new(r), h, l, n, true),
+    }
+}
+
+/// Opens the payload (attached or detached), and decodes it.
+fn read_data(path: &Path, h: &Header, l: &Layout, opts: &LoadOptions) -> Result<Voxels, LoadError> {
+    match data_files(path, h, l).map_err(|m| LoadError::new(path, m))? {
+        None => {
+            let n = voxel_count(path, l.dims)?;
+            read_file(path, h.data_start, h, l, n).map_err(|m| LoadError::new(path, m))
+        }
+        Some((files, per)) => {
+            for f in &files {
+                detached::check_external(path, f, opts)?;
+            }
+            // Errors name the header (what the user gave) and the data
+            // file the problem is in.
+            detached::read_parts(&files, per, |f| read_file(f, 0, h, l, per)).map_err(|m| LoadError::new(path, m))
         }
     }
-    let data_file = detached.as_deref().unwrap_or(path);
-    // Errors name the header (what the user gave) and, for a detached
-    // header, the data file the problem is in.
-    let err = |m: String| match &detached {
-        Some(d) => LoadError::new(path, format!("data file {}: {m}", d.display())),
-        None => LoadError::new(path, m),
-    };
-    let mut file = BufReader::new(
-        crate::input::open_regular(data_file).map_err(|e| err(format!("cannot read the data file: {e}")))?,
-    );
-    if detached.is_none() {
-        skip(&mut file, h.data_start).map_err(|e| err(format!("cannot read the data: {e}")))?;
-    }
-    skip_lines(&mut file, h.line_skip).map_err(err)?;
-    match l.encoding {
-        Encoding::Raw => read_payload(&mut file, h, l, false),
-        Encoding::Gzip => read_payload(&mut MultiGzDecoder::new(file), h, l, true),
-    }
-    .map_err(err)
+}
+
+/// The index-to-RAS+ transform: `space directions` and `space origin` in
+/// an anatomical `space`; `None` without one.
+fn transform(h: &Header) -> Option<Transform> {
+    let (Space(sign), dirs) = (h.space?, h.directions?);
+    let s = DVec3::from_array(sign);
+    let t = Transform::from_columns(dirs.map(|d| d * s), h.origin.unwrap_or(DVec3::ZERO) * s);
+    t.is_valid().then_some(t)
 }
 
 /// Loads a NRRD volume; spacing from `spacings` or the lengths of the
@@ -336,7 +464,9 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError>
     let header = parse_header(&mut BufReader::new(file)).map_err(|m| LoadError::new(path, m))?;
     let layout = layout(&header).map_err(|m| LoadError::new(path, m))?;
     let voxels = read_data(path, &header, &layout, opts)?;
-    finish(path, layout.dims, header.spacing.unwrap_or([1.0; 3]), voxels, opts)
+    let spacing =
+        header.spacing.or_else(|| header.directions.map(|d| d.map(|v| usable(v.length())))).unwrap_or([1.0; 3]);
+    Ok(with_transform(finish(path, layout.dims, spacing, voxels, opts)?, transform(&header), opts))
 }
 
 #[cfg(test)]
@@ -345,7 +475,7 @@ mod tests {
 
     #[test]
     fn directions_give_norms() {
-        let s = parse_directions("(2,0,0) (0,3,4) (0,0,1.5)").unwrap_or_default();
+        let s = parse_directions("(2,0,0) (0,3,4) (0,0,1.5)").unwrap_or_default().map(|v| v.length());
         assert_eq!(s, [2.0, 5.0, 1.5]);
         assert!(parse_directions("none (1,0,0) (0,1,0)").is_err());
     }
@@ -361,6 +491,7 @@ mod tests {
         assert_eq!(h.spacing, Some([1.0, 1.0, 2.0]));
         assert_eq!(h.data_start, text.len() as u64 - 4);
         assert!(parse_type("double").is_err());
-        assert!(parse_encoding("ascii").is_err());
+        assert!(parse_encoding("ascii").is_ok());
+        assert!(parse_encoding("hex").is_err());
     }
 }
