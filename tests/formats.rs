@@ -279,3 +279,43 @@ fn nrrd_refusals() {
     );
     assert!(load(&p, &o).is_ok_and(|v| v.transform().is_none()));
 }
+
+/// The real sagittal series: its transform as pydicom's values give it
+/// (computed once by hand from ImageOrientationPatient, PixelSpacing and
+/// the first and last ImagePositionPatient, LPS to RAS).
+#[test]
+fn real_dicom_series_is_sagittal() {
+    let v =
+        load(Path::new("../shared/data/mr_t1_sag_dicom"), &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    let t = v.transform().unwrap_or_else(|| panic!("no transform"));
+    let want = [
+        [0.0, 0.0, -4.799999910242, 81.599998474121],
+        [-1.015625, 0.0, 0.0, 130.0],
+        [0.0, -1.015625, 0.0, 130.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    for (r, row) in want.iter().enumerate() {
+        for (c, w) in row.iter().enumerate() {
+            assert!((t.rows()[r][c] - w).abs() < 1e-9, "[{r}][{c}]: {:?}", t.rows());
+        }
+    }
+    assert_eq!(t.code(), "PIL");
+}
+
+/// `--spacing` rescales the file's transform, keeping its directions.
+#[test]
+fn spacing_override_rescales_the_transform() {
+    for name in ["mi_u16.mhd", "nifti1_qform_u8.nii.gz", "nrrd_raw_u16_lps.nrrd", "dicom_sag"] {
+        let p = Path::new(FIXTURES).join(name);
+        let plain = load(&p, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+        let opts = LoadOptions { spacing: Some([1.0, 2.0, 3.0]), ..LoadOptions::default() };
+        let v = load(&p, &opts).unwrap_or_else(|e| panic!("{e}"));
+        let (t, t0) =
+            (v.transform().unwrap_or_else(|| panic!("{name}")), plain.transform().unwrap_or_else(|| panic!("{name}")));
+        for (a, s) in t.spacing().iter().zip([1.0, 2.0, 3.0]) {
+            assert!((a - s).abs() < 1e-12, "{name}: {:?}", t.spacing());
+        }
+        assert_eq!(t.code(), t0.code(), "{name}");
+        assert_eq!(t.rows()[0][3], t0.rows()[0][3], "{name}: origin");
+    }
+}

@@ -3,8 +3,9 @@
 //! and Implicit VR); the parser is hand-written and bounds-checked, so a
 //! truncated or corrupt file gives an error naming it, never a panic.
 
-use super::io::{finish, LoadError, LoadOptions};
-use super::{Scaling, Volume, Voxels};
+use super::io::{finish, with_transform, LoadError, LoadOptions};
+use super::{Scaling, Transform, Volume, Voxels};
+use glam::DVec3;
 use std::path::{Path, PathBuf};
 
 const EXPLICIT_LE: &str = "1.2.840.10008.1.2.1";
@@ -131,9 +132,30 @@ fn assemble(path: &Path, slices: Vec<Slice>, opts: &LoadOptions) -> Result<Volum
         }
     };
     let scaling = (slope != 1.0 || inter != 0.0).then_some(Scaling { slope: slope as f32, inter: inter as f32 });
-    finish(path, [x, y, z], [sx, sy, sz], voxels, opts)?
+    let vol = finish(path, [x, y, z], [sx, sy, sz], voxels, opts)?
         .try_with_scaling(scaling)
-        .map_err(|e| LoadError::values(path, e))
+        .map_err(|e| LoadError::values(path, e))?;
+    Ok(with_transform(vol, transform(&slices, [sx, sy, sz]), opts))
+}
+
+/// Index to patient (RAS+): ImageOrientationPatient's row direction is the
+/// i axis (along a row, column index growing), its column direction the j
+/// axis, both in LPS; the k axis steps from the first slice's
+/// ImagePositionPatient to the last's (in ocray's slice order), or along
+/// the normal by the z spacing for one slice. `None` without orientation
+/// and position.
+fn transform(slices: &[Slice], [sx, sy, sz]: [f64; 3]) -> Option<Transform> {
+    let first = &slices[0].meta;
+    let o = first.orientation?;
+    let (row, col) = (DVec3::new(o[0], o[1], o[2]), DVec3::new(o[3], o[4], o[5]));
+    let origin = DVec3::from_array(first.position?);
+    let k = match slices {
+        [_] => row.cross(col).normalize_or_zero() * sz,
+        [.., last] => (DVec3::from_array(last.meta.position?) - origin) / (slices.len() - 1) as f64,
+        [] => return None,
+    };
+    let t = Transform::from_lps_columns([row * sx, col * sy, k], origin);
+    t.is_valid().then_some(t)
 }
 
 fn name(path: &Path) -> String {
@@ -405,6 +427,8 @@ struct Fields {
     between: Option<f64>,
     instance: Option<i64>,
     position: Option<[f64; 3]>,
+    /// ImageOrientationPatient: row then column direction cosines (LPS).
+    orientation: Option<[f64; 6]>,
     slope: Option<f64>,
     inter: Option<f64>,
     series: Option<String>,
@@ -447,6 +471,10 @@ impl Fields {
             0x0020_0032 if !text(v).is_empty() => match numbers("ImagePositionPatient (0020,0032)")?.as_slice() {
                 [a, b, c, ..] => self.position = Some([*a, *b, *c]),
                 _ => return Err(r.err("corrupt DICOM file: ImagePositionPatient (0020,0032) needs three values")),
+            },
+            0x0020_0037 if !text(v).is_empty() => match numbers("ImageOrientationPatient (0020,0037)")?.as_slice() {
+                [a, b, c, d, e, f, ..] => self.orientation = Some([*a, *b, *c, *d, *e, *f]),
+                _ => return Err(r.err("corrupt DICOM file: ImageOrientationPatient (0020,0037) needs six values")),
             },
             0x0028_1053 => self.slope = one("RescaleSlope (0028,1053)")?,
             0x0028_1052 => self.inter = one("RescaleIntercept (0028,1052)")?,
