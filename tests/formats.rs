@@ -319,3 +319,64 @@ fn spacing_override_rescales_the_transform() {
         assert_eq!(t.rows()[0][3], t0.rows()[0][3], "{name}: origin");
     }
 }
+
+/// Every fixture cut at many lengths, and with bytes flipped, loads or
+/// fails with a one-line error: never a panic.
+#[test]
+fn damaged_fixtures_never_panic() {
+    let mut names: Vec<String> = std::fs::read_dir(FIXTURES)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| !n.ends_with(".json") && !n.ends_with(".raw") && !n.ends_with(".img") && !n.ends_with(".img.gz"))
+        .filter(|n| Path::new(FIXTURES).join(n).is_file())
+        .collect();
+    names.sort();
+    // Detached data stays whole (copied beside), the header is damaged.
+    let all: Vec<String> = std::fs::read_dir(FIXTURES)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| Path::new(FIXTURES).join(n).is_file())
+        .collect();
+    let dir = copy_fixtures(&all.iter().map(String::as_str).collect::<Vec<_>>());
+    for name in &names {
+        let bytes = std::fs::read(Path::new(FIXTURES).join(name)).unwrap_or_default();
+        let target = dir.join(name);
+        let mut cuts: Vec<usize> = (0..bytes.len().min(700)).collect();
+        cuts.extend((700..bytes.len()).step_by(13));
+        let mut variants: Vec<Vec<u8>> = cuts.iter().map(|&c| bytes[..c].to_vec()).collect();
+        for at in (0..bytes.len()).step_by(3) {
+            let mut b = bytes.clone();
+            b[at] ^= 0xA5;
+            variants.push(b);
+        }
+        for b in variants {
+            std::fs::write(&target, &b).unwrap_or_else(|e| panic!("{e}"));
+            if let Err(e) = load(&target, &LoadOptions::default()) {
+                assert!(!e.to_string().contains('\n'), "{name}: {e}");
+            }
+        }
+        std::fs::write(&target, &bytes).unwrap_or_else(|e| panic!("{e}"));
+    }
+}
+
+/// A 2-D MetaImage is one slice; its 2×2 matrix turns the plane.
+#[test]
+fn metaimage_2d_is_one_slice() {
+    let h = "NDims = 2\nDimSize = 2 3\nElementSpacing = 0.5 2\nTransformMatrix = 0 1 -1 0\nOffset = 1 2\n\
+             ElementType = MET_CHAR\nElementDataFile = LOCAL\n";
+    let mut b = h.as_bytes().to_vec();
+    b.extend([0x80u8, 0xFF, 0, 1, 2, 0x7F]);
+    let p = write(&temp_dir(), "flat.mha", &b);
+    let v = load(&p, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(v.dims(), [2, 3, 1]);
+    assert_eq!(v.spacing(), [0.5, 2.0, 1.0]);
+    let Voxels::I16(got) = v.voxels() else { panic!("expected i16") };
+    assert_eq!(got, &[-128, -1, 0, 1, 2, 127]);
+    // i → LPS (0, 0.5): RAS (0, -0.5); j → LPS (-2, 0): RAS (2, 0).
+    let t = v.transform().unwrap_or_else(|| panic!("no transform")).rows();
+    assert_eq!(t[0], [0.0, 2.0, 0.0, -1.0]);
+    assert_eq!(t[1], [-0.5, 0.0, 0.0, -2.0]);
+    assert_eq!(t[2], [0.0, 0.0, 1.0, 0.0]);
+}

@@ -53,10 +53,11 @@ pub(super) fn check_external(header: &Path, data: &Path, opts: &LoadOptions) -> 
 /// (`%d`, `%03d`, `%5i`; `%%` is a literal percent).
 pub(super) fn expand_pattern(pattern: &str, min: i64, max: i64, step: i64) -> Result<Vec<String>, String> {
     let bad = |why: &str| format!("bad data file pattern '{pattern} {min} {max} {step}': {why}");
-    if step == 0 || (max - min).signum() * step.signum() < 0 {
+    let span = max.checked_sub(min).ok_or_else(|| bad("too many files"))?;
+    if step == 0 || span.signum() * step.signum() < 0 {
         return Err(bad("the step must be non-zero and go from min towards max"));
     }
-    let count = (max - min) / step + 1;
+    let count = span / step + 1;
     if count as u64 > MAX_FILES as u64 {
         return Err(bad("too many files"));
     }
@@ -168,5 +169,6 @@ mod tests {
         assert!(expand_pattern("s%d%d", 0, 2, 1).is_err());
         assert!(expand_pattern("s%d", 0, 2, -1).is_err());
         assert!(expand_pattern("s%s", 0, 2, 1).is_err());
+        assert!(expand_pattern("s%d", i64::MIN, i64::MAX, 1).is_err());
     }
 }

@@ -127,7 +127,9 @@ fn read_fields(r: &mut impl BufRead) -> Result<(Fields, Vec<String>), String> {
             continue;
         }
         let Some((k, v)) = line.split_once('=') else {
-            let shown: String = line.chars().take(40).collect();
+            // Binary data shown as text: control characters kept out of
+            // the one-line message.
+            let shown: String = line.chars().take(40).map(|c| if c.is_control() { '?' } else { c }).collect();
             return Err(format!("not a MetaImage header: line '{shown}' is not 'Key = Value'"));
         };
         let (k, v) = (k.trim().to_string(), v.trim().to_string());
