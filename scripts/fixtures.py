@@ -10,7 +10,8 @@ library reports it (LPS converted to RAS), with nibabel's axis codes.
     /tmp/fxvenv/bin/python scripts/fixtures.py
 
 The Rust tests (tests/formats.rs) read only the files; no Python at test
-time. Rerunning rewrites the same files.
+time. Rerunning rewrites the same voxels and transforms (the DICOM UIDs are
+derived from fixed names; only pynrrd's date comment changes).
 """
 
 import bz2
@@ -269,7 +270,7 @@ def dicom():
     folder = path("dicom_sag")
     shutil.rmtree(folder, ignore_errors=True)
     os.makedirs(folder)
-    series = generate_uid()
+    series = generate_uid(entropy_srcs=["ocray fixtures", "series"])
     iop = [0.0, 1.0, 0.0, 0.0, 0.0, -1.0]  # sagittal: rows go anterior, columns inferior
     spacing = [1.25, 0.75]  # between rows, between columns
     v = values("i16")
@@ -278,7 +279,7 @@ def dicom():
     for k in range(NZ):
         meta = FileMetaDataset()
         meta.MediaStorageSOPClassUID = "1.2.840.10008.5.1.4.1.1.4"
-        meta.MediaStorageSOPInstanceUID = generate_uid()
+        meta.MediaStorageSOPInstanceUID = generate_uid(entropy_srcs=["ocray fixtures", f"slice {k}"])
         meta.TransferSyntaxUID = ExplicitVRLittleEndian
         ds = Dataset()
         ds.file_meta = meta

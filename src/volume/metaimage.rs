@@ -259,7 +259,7 @@ fn parse_header(r: &mut impl BufRead) -> Result<Header, String> {
             detached::check_count(&list, n / per).map_err(|m| format!("bad MetaImage LIST: {m}"))?;
             (Data::Files(list), per)
         }
-        [pat, min, max, step, rest @ ..] if rest.len() <= 1 => {
+        [pat, min, max, step, rest @ ..] if pat.contains('%') && rest.len() <= 1 => {
             let num = |s: &str| s.parse::<i64>().map_err(|_| format!("bad MetaImage ElementDataFile '{file}'"));
             let names = detached::expand_pattern(pat, num(min)?, num(max)?, num(step)?)?;
             let per = sub_of(rest.first())?;
