@@ -296,14 +296,14 @@ impl Header {
 fn read_part(r: impl BufRead, h: &Header, count: usize) -> Result<Voxels, String> {
     let dtype = h.read_type();
     let expected = byte_count(Path::new(""), count, dtype).map_err(|e| e.message())?;
-    let decode = |r: &mut dyn Read, what: &str| -> Result<Voxels, String> {
+    let decode = |mut r: &mut dyn Read, what: &str| -> Result<Voxels, String> {
         let io = |e: std::io::Error| format!("{what}{e}");
-        let v = read_voxels(&mut &mut *r, dtype, count, h.endian).map_err(|e| match e {
+        let v = read_voxels(&mut r, dtype, count, h.endian).map_err(|e| match e {
             StreamError::Io(e) => io(e),
             StreamError::Memory(m) => m,
             StreamError::Short(m) => format!("truncated: expected {expected} bytes of {dtype} voxel data, found {m}"),
         })?;
-        let extra = count_rest(&mut &mut *r).map_err(io)?;
+        let extra = count_rest(&mut r).map_err(io)?;
         if extra > 0 {
             return Err(format!("trailing data: {extra} bytes after the {expected} bytes of voxel data"));
         }
@@ -319,7 +319,7 @@ fn read_part(r: impl BufRead, h: &Header, count: usize) -> Result<Voxels, String
             decode(&mut ZlibDecoder::new(r), "corrupt compressed data: ")
         }
     } else {
-        decode(&mut { r }, "")
+        decode(&mut { r }, "cannot read the data: ")
     }
 }
 
