@@ -10,6 +10,7 @@ enum Format {
     Raw,
     Nrrd,
     Nifti,
+    MetaImage,
 }
 
 /// Chooses the format from the file name (case-insensitive extension).
@@ -17,17 +18,22 @@ fn detect(path: &Path) -> Format {
     let name = path.file_name().map(|n| n.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
     if name.ends_with(".nrrd") || name.ends_with(".nhdr") {
         Format::Nrrd
-    } else if name.ends_with(".nii") || name.ends_with(".nii.gz") {
+    } else if [".nii", ".nii.gz", ".hdr", ".hdr.gz"].iter().any(|e| name.ends_with(e))
+        || super::nifti::is_pair_image(path)
+    {
         Format::Nifti
+    } else if name.ends_with(".mha") || name.ends_with(".mhd") {
+        Format::MetaImage
     } else {
         Format::Raw
     }
 }
 
 /// Loads a volume, choosing the format from the file name: `.nrrd` /
-/// `.nhdr` are NRRD, `.nii` / `.nii.gz` NIfTI-1, a folder a DICOM series, a
-/// file with the DICOM preamble (or `.dcm`) one DICOM slice, anything else
-/// raw.
+/// `.nhdr` are NRRD; `.nii` / `.nii.gz` and `.hdr` / `.img` pairs NIfTI-1
+/// or NIfTI-2 (a `.img` without a `.hdr` beside it is raw); `.mha` /
+/// `.mhd` MetaImage; a folder a DICOM series, a file with the DICOM
+/// preamble (or `.dcm`) one DICOM slice; anything else raw.
 /// `opts.spacing`, when set, replaces the file's spacing for every format.
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
     let vol = load_whole(path, opts)?;
@@ -71,6 +77,7 @@ fn load_whole(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
         Format::Raw => super::raw::load(path, opts),
         Format::Nrrd => super::nrrd::load(path, opts),
         Format::Nifti => super::nifti::load(path, opts),
+        Format::MetaImage => super::metaimage::load(path, opts),
     }
 }
 
@@ -85,4 +92,15 @@ fn is_dicom(path: &Path) -> bool {
         .and_then(|mut f| f.seek(SeekFrom::Start(128)).and_then(|_| f.read_exact(&mut tag)))
         .is_ok()
         && &tag == b"DICM"
+}
+
+/// How many volumes (frames) `path` holds: the fourth dimension of a 4-D
+/// NIfTI file, 1 for every other file. `load` reads frame
+/// `opts.frame.unwrap_or(0)`; a caller can warn when this is more than one
+/// and no frame was chosen.
+pub fn frame_count(path: &Path) -> Result<usize, LoadError> {
+    match format_of(path) {
+        Some(Format::Nifti) => super::nifti::frame_count(path),
+        _ => Ok(1),
+    }
 }

@@ -1,9 +1,12 @@
 //! Volumes: typed voxel storage (held once, in the stored type), dims,
-//! spacing, value range, and the loaders for raw, NRRD, NIfTI and DICOM.
+//! spacing, value range, and the loaders for raw, NRRD, NIfTI, MetaImage
+//! and DICOM.
 
+mod detached;
 mod dicom;
 mod io;
 mod load;
+mod metaimage;
 mod nifti;
 mod nrrd;
 mod orientation;
@@ -11,7 +14,7 @@ pub mod phantom;
 mod raw;
 
 pub use io::{Endian, LoadError, LoadErrorKind, LoadOptions};
-pub use load::{load, raw_dims};
+pub use load::{frame_count, load, raw_dims};
 pub use orientation::Transform;
 
 use std::sync::OnceLock;
