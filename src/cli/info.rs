@@ -84,7 +84,8 @@ pub fn run(a: InfoArgs) -> CliResult<ExitCode> {
                 if t.is_left_handed() { ", left-handed index space" } else { "" }
             );
             for r in t.rows() {
-                say!("          {:>12.6} {:>12.6} {:>12.6} {:>12.6}", r[0], r[1], r[2], r[3]);
+                // + 0.0 turns -0 into 0 for print.
+                say!("          {:>12.6} {:>12.6} {:>12.6} {:>12.6}", r[0] + 0.0, r[1] + 0.0, r[2] + 0.0, r[3] + 0.0);
             }
         }
         None => say!("orientation: none stated (anatomical views need one)"),
