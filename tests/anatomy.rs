@@ -167,3 +167,37 @@ fn the_reference_agrees_with_the_cpu_on_anatomical_views() {
         assert!(d <= 1e-5, "{}: {d}", view.name());
     }
 }
+
+/// The files of `tests/fixtures/anatomy/` (written by nibabel, pynrrd and
+/// pydicom; `scripts/anatomy_fixtures.py`): a block at the patient's
+/// left-anterior-superior corner, in RAS, LPS, left-handed and permuted
+/// index orders; each loads with its writer's orientation and shows the
+/// block where Slicer does in all six views.
+#[test]
+fn files_written_by_nibabel_pynrrd_and_pydicom_show_the_marker_where_slicer_does() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/anatomy");
+    let cases: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("cases.json")).expect("cases.json")).expect("JSON");
+    let mut cpu = CpuBackend::new();
+    let mut formats = std::collections::BTreeSet::new();
+    for case in cases["cases"].as_array().expect("cases") {
+        let file = case["file"].as_str().unwrap();
+        formats.insert(file.split('_').next().unwrap().to_string());
+        let vol = ocray::volume::load(&dir.join(file), &Default::default()).unwrap_or_else(|e| panic!("{file}: {e}"));
+        let t = vol.transform().unwrap_or_else(|| panic!("{file}: no transform"));
+        assert_eq!(t.code(), case["code"].as_str().unwrap(), "{file}");
+        assert_eq!(t.is_left_handed(), case["left_handed"].as_bool().unwrap(), "{file}");
+        for view in Anatomical::ALL {
+            let frame = render_frame(&mut cpu, &vol, &opaque(), &params(view)).expect("render");
+            let (x, y) = marker_at(&frame.image);
+            let (_, up, right) = table(view);
+            let dot = |a: [f64; 3]| a[0] * LAS[0] + a[1] * LAS[1] + a[2] * LAS[2];
+            assert!(
+                x.signum() == dot(right).signum() && y.signum() == dot(up).signum(),
+                "{file}, {}: marker at ({x:.1}, {y:.1}) from the centre (y up)",
+                view.name()
+            );
+        }
+    }
+    assert_eq!(formats.into_iter().collect::<Vec<_>>(), ["dicom", "nifti", "nrrd"]);
+}
