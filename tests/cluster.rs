@@ -93,6 +93,14 @@ fn every_mode_gives_the_single_process_image_of_the_phantom() {
     assert_all_modes("phantom_oblique", &[&p, "--tf", &tf, "-N", "3", "--view-dir", "-0.7,1.9,0.4"]);
 }
 
+/// A mirrored anatomical view (a left-handed NIfTI seen from the front):
+/// the ranks render the unmirrored picture's parts, rank 0 flips the whole.
+#[test]
+fn every_mode_gives_the_single_process_image_of_a_mirrored_anatomical_view() {
+    let v = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/anatomy/nifti_las_left_handed_qform.nii");
+    assert_all_modes("anatomical", &[v, "--view", "anterior", "-N", "2", "--size", "13,9"]);
+}
+
 /// `slabs` (sort-last): 1–4 ranks, all six axis views' kinds (±z, ±x, -y),
 /// give the single-process image within SPEC 9's tolerance: 1e-5 with
 /// early termination off; with it on 1e-4·max|C| more (a back slab cannot
