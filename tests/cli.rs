@@ -1586,3 +1586,17 @@ fn anatomical_views_need_an_orientation_and_refuse_an_up() {
     let json: serde_json::Value = serde_json::from_str(ocray(&dir, &["info", &vol, "--json"]).ok()).expect("JSON");
     assert!(json["orientation"].is_null() && json["transform"].is_null(), "{json}");
 }
+
+#[test]
+fn info_reports_frames_orientation_and_transform() {
+    let dir = TempDir::new("info4d");
+    let f = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/nifti1_4d_u8.nii");
+    let json: serde_json::Value = serde_json::from_str(ocray(&dir, &["info", f, "--json"]).ok()).expect("JSON");
+    assert_eq!(json["frames"], 3);
+    assert_eq!(json["orientation"], "RAS");
+    assert_eq!(json["transform"].as_array().map(|r| r.len()), Some(4));
+    assert!(ocray(&dir, &["info", f]).ok().contains("frames:   3"));
+    ocray(&dir, &["info", f, "--frame", "3"]).input_error(&["frame 3"]);
+    let lh = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/anatomy/nifti_las_left_handed_qform.nii");
+    assert!(ocray(&dir, &["info", lh]).ok().contains("orientation: LAS, left-handed"));
+}

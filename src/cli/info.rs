@@ -1,7 +1,7 @@
 //! `ocray info`.
 
 use super::args::VolumeArgs;
-use super::CliResult;
+use super::{CliError, CliResult};
 use clap::Args;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -25,6 +25,8 @@ const BINS: usize = 16;
 /// Runs `ocray info`.
 pub fn run(a: InfoArgs) -> CliResult<ExitCode> {
     let vol = a.vol.load(&a.volume)?;
+    // Frames of a 4-D file (the one shown is --frame's, default 0).
+    let frames = ocray::volume::frame_count(&a.volume).map_err(CliError::from)?;
     let d = vol.dims();
     let s = vol.spacing();
     let (lo, hi) = vol.value_range();
@@ -63,6 +65,7 @@ pub fn run(a: InfoArgs) -> CliResult<ExitCode> {
             "default_lo": dlo,
             "default_hi": dhi,
             "histogram": {"lo": lo, "bin_width": width, "counts": hist},
+            "frames": frames,
             "orientation": vol.transform().map(|t| t.code()),
             "transform": vol.transform().map(|t| t.rows()),
         });
@@ -71,6 +74,9 @@ pub fn run(a: InfoArgs) -> CliResult<ExitCode> {
     }
     say!("file:     {}", a.volume.display());
     say!("dims:     {} x {} x {} ({} voxels)", d[0], d[1], d[2], vol.len());
+    if frames > 1 {
+        say!("frames:   {frames} (this is one; --frame T picks another)");
+    }
     say!("type:     {}", vol.dtype());
     say!("spacing:  {} {} {}", s[0], s[1], s[2]);
     if let Some(sc) = vol.scaling() {
