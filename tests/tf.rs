@@ -539,3 +539,25 @@ fn the_automatic_tf_hides_the_background_and_shows_the_object() {
     let flat = Volume::new([4, 4, 4], [1.0; 3], Voxels::U8(vec![7; 64])).unwrap();
     ocray::tf::auto_tf(&flat, &norm).unwrap();
 }
+
+#[test]
+fn volview_opacity_points_read_in_data_values_like_the_slicer_presets() {
+    use ocray::tf::parse_str_with;
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/tf/volview_presets_subset.json");
+    let text = std::fs::read_to_string(p).unwrap();
+    let (lo, hi) = (-1024.0, 3071.0);
+    for name in ["CT-Bone", "MR-Default"] {
+        let (got, w) = parse_str_with(&text, &read(Some(name), Some(false)), lo, hi).unwrap();
+        assert!(w.is_empty(), "{w:?}");
+        let slicer = ocray::tf::data_presets().iter().find(|p| p.name == name).unwrap().tf(lo, hi).unwrap();
+        for s in probes(&slicer, 200) {
+            assert!(close(got.eval(s), slicer.eval(s), 1e-12), "{name} s = {s}");
+        }
+    }
+    let both = r#"{"RGBPoints": [0, 0, 0, 0, 1, 1, 1, 1], "Points": [0, 0, 0.5, 0], "OpacityPoints": [0, 0]}"#;
+    let e = parse_str_with(both, &read(None, None), 0.0, 1.0).unwrap_err().to_string();
+    assert!(e.contains("both"), "{e}");
+    let odd = r#"{"RGBPoints": [0, 0, 0, 0, 1, 1, 1, 1], "OpacityPoints": [0, 0, 1]}"#;
+    let e = parse_str_with(odd, &read(None, None), 0.0, 1.0).unwrap_err().to_string();
+    assert!(e.contains("OpacityPoints") && e.contains("multiple of 2"), "{e}");
+}

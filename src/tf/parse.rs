@@ -4,8 +4,10 @@
 //!
 //! - SPEC JSON, `{"points": [[s, r, g, b, a], ...]}`, positions in `s`.
 //! - ParaView colour-map JSON (one object, or a list of presets of which the
-//!   first is taken): `RGBPoints` a flat list of `(x, r, g, b)`, `Points` a
-//!   flat list of `(x, alpha, midpoint, sharpness)`, `x` in data values.
+//!   first is taken, or the one named): `RGBPoints` a flat list of
+//!   `(x, r, g, b)`, `Points` a flat list of `(x, alpha, midpoint,
+//!   sharpness)` (or VolView's `OpacityPoints`, flat `(x, alpha)`), `x` in
+//!   data values.
 //!
 //! ParaView breakpoints are merged exactly: the merged TF has a control
 //! point at every `x` of either list, with colour and opacity each
@@ -504,7 +506,7 @@ fn read_layout(obj: &Value) -> Result<(Breaks, bool, Vec<String>), TfError> {
     if let Some(points) = map.get("points") {
         return Ok((read_spec(points)?, false, Vec::new()));
     }
-    if map.contains_key("RGBPoints") || map.contains_key("Points") {
+    if map.contains_key("RGBPoints") || map.contains_key("Points") || map.contains_key("OpacityPoints") {
         let (breaks, warnings) = read_paraview(map)?;
         return Ok((breaks, true, warnings));
     }
@@ -609,6 +611,19 @@ fn read_paraview(map: &serde_json::Map<String, Value>) -> Result<(Breaks, Vec<St
         }
         // An empty `Points` list is as good as none: opacity 1.
     }
+    // VolView's presets: `OpacityPoints`, flat (x, alpha) pairs.
+    if let Some(points) = map.get("OpacityPoints") {
+        if map.contains_key("Points") {
+            return Err(TfError::Format("both \"Points\" and \"OpacityPoints\": give one opacity list".into()));
+        }
+        let pts = flat(points, "OpacityPoints", "(x, alpha)", 2)?;
+        let list = "OpacityPoints point";
+        for (i, q) in pts.iter().enumerate() {
+            check_unit(list, i, "opacity", q[1])?;
+            opacity.push((q[0], q[1]));
+        }
+        check_sorted(list, "x", opacity.iter().map(|c| c.0))?;
+    }
     Ok((Breaks { colour, opacity }, warnings))
 }
 
@@ -625,7 +640,11 @@ fn flat(v: &Value, key: &str, shape: &str, width: usize) -> Result<Vec<[f64; 4]>
     }
     let names =
         if key == "RGBPoints" { ["x", "red", "green", "blue"] } else { ["x", "opacity", "midpoint", "sharpness"] };
-    let list = if key == "RGBPoints" { "RGBPoints point" } else { "Points point" };
+    let list = match key {
+        "RGBPoints" => "RGBPoints point",
+        "OpacityPoints" => "OpacityPoints point",
+        _ => "Points point",
+    };
     items
         .chunks(width)
         .enumerate()
