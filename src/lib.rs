@@ -16,6 +16,7 @@ pub mod image;
 pub mod image_io;
 pub mod input;
 pub mod manifest;
+pub mod options;
 pub mod profile;
 pub mod reference;
 pub mod render;

@@ -3,13 +3,11 @@
 use super::{CliError, CliResult};
 use clap::{Args, ValueEnum};
 use ocray::correction::Correction;
-use ocray::render::{Anatomical, Camera, RenderParams, View, ViewSpec};
-use ocray::tf::{self, TransferFunction};
-use ocray::volume::{self, phantom, DType, Endian, LoadOptions, Volume};
+use ocray::options::{RenderOptions, TfOptions, ViewOptions, VolumeOptions};
+use ocray::render::RenderParams;
+use ocray::tf::TransferFunction;
+use ocray::volume::{self, phantom, Endian, LoadOptions, Volume};
 use std::path::{Path, PathBuf};
-
-/// Most worker threads `--threads` accepts (more only thrash the machine).
-pub const MAX_THREADS: usize = 1024;
 
 /// on / off switches.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
@@ -70,49 +68,16 @@ impl VolumeArgs {
 
     /// The loader's options for `path` (checked against its format).
     pub fn options(&self, path: &Path) -> CliResult<LoadOptions> {
-        // Raw-only options on a file whose header says otherwise would be
-        // silently ignored: refuse them instead.
-        let lower = path.to_string_lossy().to_ascii_lowercase();
-        let has_header = [".nrrd", ".nhdr", ".nii", ".nii.gz"].iter().any(|e| lower.ends_with(e));
-        if has_header {
-            let given: Vec<&str> = [
-                (self.dims.is_some(), "--dims"),
-                (self.dtype.is_some(), "--dtype"),
-                (self.endian.is_some(), "--endian"),
-                (self.header.is_some(), "--header"),
-            ]
-            .iter()
-            .filter(|(g, _)| *g)
-            .map(|(_, n)| *n)
-            .collect();
-            if !given.is_empty() {
-                return Err(CliError::input(format!(
-                    "{}: {} apply to raw files only; this file's header gives its layout",
-                    path.display(),
-                    given.join(", ")
-                )));
-            }
-        }
-        let dtype = match &self.dtype {
-            Some(d) => Some(DType::parse(d).ok_or_else(|| {
-                CliError::input(format!("{}: unknown dtype '{d}': use u8, u16, i16 or f32", path.display()))
-            })?),
-            None => None,
-        };
-        let opts = LoadOptions {
+        let opts = VolumeOptions {
             dims: self.dims.as_ref().map(|d| [d[0], d[1], d[2]]),
-            dtype,
-            endian: match self.endian {
-                Some(EndianArg::Big) => Endian::Big,
-                _ => Endian::Little,
-            },
-            header: self.header.unwrap_or(0),
+            dtype: self.dtype.clone(),
+            endian: self.endian.map(|e| if e == EndianArg::Big { Endian::Big } else { Endian::Little }),
+            header: self.header,
             spacing: self.spacing.as_ref().map(|s| [s[0], s[1], s[2]]),
             allow_external_data: self.allow_external_data,
-            planes: None,
             frame: self.frame,
         };
-        Ok(opts)
+        opts.load_options(path).map_err(CliError::input)
     }
 }
 
@@ -203,115 +168,34 @@ pub struct RenderOpts {
 impl RenderOpts {
     /// The parameters, with `default_n` / `default_mode` where not given.
     pub fn params(&self, default_n: usize, default_mode: Correction) -> CliResult<RenderParams> {
-        let correction = match &self.correction {
-            Some(c) => c.parse::<Correction>().map_err(CliError::input)?,
-            None => default_mode,
-        };
-        let view = self.view_spec()?;
-        let background = parse_rgb(&self.background)?;
-        if let Some(t) = self.threads {
-            if !(1..=MAX_THREADS).contains(&t) {
-                return Err(CliError::input(format!("--threads {t}: must be between 1 and {MAX_THREADS}")));
-            }
-        }
-        let oversample = self.oversample.unwrap_or(default_n);
-        if oversample == 0 {
-            return Err(CliError::input("-N must be at least 1, got 0"));
-        }
-        Ok(RenderParams {
-            oversample,
-            correction,
+        let opts = RenderOptions {
+            oversample: self.oversample,
+            correction: self.correction.clone(),
             shading: self.shading.get(),
             ert: self.ert.get(),
             skipping: self.skipping.get(),
-            view,
-            background,
+            view: self.view_options()?,
+            background: parse_rgb(&self.background)?,
             lo: self.lo,
             hi: self.hi,
             threads: self.threads,
-            ..RenderParams::default()
-        })
+        };
+        opts.params(default_n, default_mode).map_err(CliError::input)
     }
 
     /// The view from `--view`, `--view-dir` or the angles, and the camera
-    /// options.
-    pub fn view_spec(&self) -> CliResult<ViewSpec> {
-        let angles = self.azimuth.is_some() || self.elevation.is_some();
-        if self.view.is_some() && (self.view_dir.is_some() || angles) {
-            return Err(CliError::input("--view cannot be combined with --view-dir or --azimuth/--elevation"));
-        }
-        if self.view_dir.is_some() && angles {
-            return Err(CliError::input("--view-dir cannot be combined with --azimuth/--elevation"));
-        }
-        let up = self.up.as_deref().map(|t| parse_vec3("--up", t)).transpose()?;
-        let dir = if let Some(t) = &self.view_dir {
-            let d = parse_vec3("--view-dir", t)?;
-            if d.iter().all(|&c| c == 0.0) {
-                return Err(CliError::input(format!("--view-dir '{t}': the direction must not be zero")));
-            }
-            Some(d)
-        } else if angles {
-            let (a, e) = (self.azimuth.unwrap_or(0.0), self.elevation.unwrap_or(0.0));
-            if !a.is_finite() || !e.is_finite() || !(-90.0..=90.0).contains(&e) {
-                return Err(CliError::input(format!(
-                    "--azimuth {a} --elevation {e}: angles must be finite, elevation within [-90, 90]"
-                )));
-            }
-            if e.abs() == 90.0 && up.is_none() {
-                return Err(CliError::input(format!("--elevation {e} looks along z: give an --up")));
-            }
-            let mut d = Camera::direction_of_angles(a, e);
-            if e.abs() == 90.0 {
-                d = [0.0, 0.0, e.signum()];
-            }
-            Some(d)
-        } else {
-            None
-        };
-        let size = self.size.as_deref().map(parse_size).transpose()?;
-        for (name, v) in
-            [("--pixel-spacing", self.pixel_spacing), ("--opacity-unit-distance", self.opacity_unit_distance)]
-        {
-            if let Some(v) = v {
-                if !(v.is_finite() && v > 0.0) {
-                    return Err(CliError::input(format!("{name} {v}: must be a positive number")));
-                }
-            }
-        }
-        let options = Camera {
-            dir: [0.0, 0.0, 1.0],
-            up: None,
-            size,
+    /// options, with their texts parsed (the library checks them).
+    fn view_options(&self) -> CliResult<ViewOptions> {
+        Ok(ViewOptions {
+            view: self.view.clone(),
+            view_dir: self.view_dir.as_deref().map(|t| parse_vec3("--view-dir", t)).transpose()?,
+            azimuth: self.azimuth,
+            elevation: self.elevation,
+            up: self.up.as_deref().map(|t| parse_vec3("--up", t)).transpose()?,
+            size: self.size.as_deref().map(parse_size).transpose()?,
             pixel_spacing: self.pixel_spacing,
-            unit_distance: self.opacity_unit_distance,
-        };
-        if let Some(a) = self.view.as_deref().and_then(|v| v.parse::<Anatomical>().ok()) {
-            if up.is_some() {
-                return Err(CliError::input(format!(
-                    "--view {}: an anatomical view sets its own up; drop --up",
-                    a.name()
-                )));
-            }
-            return Ok(ViewSpec::Anatomical(a, options));
-        }
-        let axis =
-            self.view.as_deref().unwrap_or("+z").parse::<View>().map_err(|e| {
-                CliError::input(format!("{}, or anterior, posterior, left, right, superior, inferior", e))
-            })?;
-        let camera_options =
-            up.is_some() || size.is_some() || self.pixel_spacing.is_some() || self.opacity_unit_distance.is_some();
-        if dir.is_none() && !camera_options {
-            return Ok(ViewSpec::Axis(axis));
-        }
-        // With camera options, an axis view means exactly --view-dir ±e_a.
-        let dir = dir.unwrap_or_else(|| Camera::of_view(axis).dir);
-        Ok(ViewSpec::Oblique(Camera {
-            dir,
-            up,
-            size,
-            pixel_spacing: self.pixel_spacing,
-            unit_distance: self.opacity_unit_distance,
-        }))
+            opacity_unit_distance: self.opacity_unit_distance,
+        })
     }
 
     /// The transfer function for `vol` (ParaView files map data values
@@ -327,35 +211,15 @@ impl RenderOpts {
         default: &str,
     ) -> CliResult<(TransferFunction, Vec<String>)> {
         let (lo, hi) = params.lo_hi(vol);
-        if let Some(path) = &self.tf {
-            let read = tf::TfRead {
-                values: None,
-                name: self.tf_name.clone(),
-                rescale: self.tf_rescale.map(|r| r == OnOff::On),
-            };
-            return tf::load_with(path, &read, lo, hi).map_err(CliError::input);
-        }
-        if let (Some(w), Some(l)) = (self.window, self.level) {
-            let tf = tf::window_level(w, l, lo, hi).map_err(|e| CliError::input(format!("--window/--level: {e}")))?;
-            return Ok((tf, vec![]));
-        }
-        let name = self.tf_preset.as_deref().unwrap_or(default);
-        if name == "auto" {
-            let tf = tf::auto_tf(vol, &ocray::render::Normalise { lo, hi }).map_err(CliError::input)?;
-            return Ok((tf, vec![]));
-        }
-        if let Some(tf) = tf::preset(name) {
-            return Ok((tf, vec![]));
-        }
-        if let Some(p) = tf::data_presets().iter().find(|p| p.name.eq_ignore_ascii_case(name)) {
-            let tf = p.tf(lo, hi).map_err(|e| CliError::input(format!("preset {}: {e}", p.name)))?;
-            return Ok((tf, vec![]));
-        }
-        let names: Vec<&str> = std::iter::once("auto")
-            .chain(tf::presets().iter().map(|p| p.name))
-            .chain(tf::data_presets().iter().map(|p| p.name))
-            .collect();
-        Err(CliError::input(format!("unknown preset '{name}': use one of {}", names.join(", "))))
+        let opts = TfOptions {
+            tf: self.tf.clone(),
+            tf_name: self.tf_name.clone(),
+            tf_rescale: self.tf_rescale.map(OnOff::get),
+            tf_preset: self.tf_preset.clone(),
+            window: self.window,
+            level: self.level,
+        };
+        opts.transfer_function(vol, lo, hi, default).map_err(CliError::input)
     }
 
     /// The backend named by `--backend`.
