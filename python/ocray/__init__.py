@@ -1,0 +1,140 @@
+"""ocray: a headless volume ray caster with exact opacity correction.
+
+    import ocray
+    vol = ocray.load("engine_256x256x128_uint8.raw")
+    img = ocray.render(vol, tf_preset="engine", N=5, view_dir=(1, 0.6, 2))
+    img.shape, img.dtype          # (H, W, 4) float32, as the CLI's .npy
+
+``load`` reads what ``ocray render`` reads (raw, NRRD, NIfTI-1, DICOM) with
+the same options; ``render`` takes the CLI's render options as keywords and
+returns exactly the numbers its ``.npy`` output holds (colour
+``I + T*background`` and alpha ``1 - T``, before clamping). A ``Renderer``
+keeps its backend (Vulkan device, uploaded volume, tables) between renders.
+Errors carry the CLI's one-line messages.
+"""
+
+import os
+import warnings as _warnings
+
+__all__ = [
+    "Error",
+    "InputError",
+    "FileError",
+    "GpuError",
+    "InternalError",
+    "RenderWarning",
+    "Volume",
+    "Renderer",
+    "load",
+    "render",
+    "presets",
+]
+
+
+class Error(Exception):
+    """Base class of every error ocray raises."""
+
+
+class InputError(Error, ValueError):
+    """A bad option or argument (the CLI's exit status 2)."""
+
+
+class FileError(Error, OSError):
+    """A file that cannot be read or used (a volume, a TF file)."""
+
+
+class GpuError(Error, RuntimeError):
+    """The Vulkan backend failed or refused (no device, a failed call)."""
+
+
+class InternalError(Error, RuntimeError):
+    """A failure the user did not cause (the CLI's exit status 1)."""
+
+
+class RenderWarning(UserWarning):
+    """A warning the CLI prints on stderr (a TF read approximately, say)."""
+
+
+# Imported after the error classes: the native module raises them.
+from ._ocray import Volume, presets  # noqa: E402
+from . import _ocray  # noqa: E402
+
+
+def load(path, *, dims=None, dtype=None, endian=None, header=None, spacing=None,
+         allow_external_data=False):
+    """Loads a volume file as ``ocray render`` does.
+
+    ``dims`` (x, y, z), ``dtype`` (u8|u16|i16|f32 or uint8, ...), ``endian``
+    ("little" or "big") and ``header`` (bytes to skip) are for raw files
+    whose name does not say them (``name_XxYxZ_type.raw``); ``spacing``
+    (x, y, z) overrides the file's. Returns a ``Volume``; its ``.array`` is
+    C order ``[z, y, x]`` in the stored type.
+    """
+    return _ocray.load(os.fspath(path), dims, dtype, endian, header, spacing,
+                       bool(allow_external_data))
+
+
+class Renderer:
+    """A backend kept between renders: ``cpu``, ``vulkan`` or ``reference``.
+
+    A Vulkan renderer opens its device once and keeps the last volume it
+    uploaded (render the same ``Volume`` object again to reuse it) and its
+    tables. ``threads`` is the default for ``render(threads=...)``; the
+    other keywords are the CLI's Vulkan options.
+    """
+
+    def __init__(self, backend="cpu", *, gpu_mode=None, threads=None, device=None,
+                 gpu_memory=None, validate=False, gpu_tables=True, pipeline_cache=True):
+        self._backend = _ocray.Backend(
+            backend, gpu_mode, None if device is None else str(device), gpu_memory,
+            bool(validate), bool(gpu_tables), bool(pipeline_cache))
+        self.threads = threads
+
+    @property
+    def backend(self):
+        """The backend's name (``cpu``, ``vulkan``, ``reference``)."""
+        return self._backend.name
+
+    def render(self, volume, *, tf=None, tf_preset=None, N=1, correction="ctf", shading=True,
+               ert=True, skipping=True, view=None, view_dir=None, azimuth=None, elevation=None,
+               up=None, size=None, pixel_spacing=None, opacity_unit_distance=None,
+               background=(0.0, 0.0, 0.0), lo=None, hi=None, threads=None, spacing=None):
+        """Renders ``volume`` and returns the ``(H, W, 4)`` float32 image.
+
+        ``volume`` is a ``Volume`` or a 3-D NumPy array in C order
+        ``[z, y, x]`` (uint8, uint16, int16, float32) with voxel ``spacing``
+        (x, y, z; default 1, 1, 1). The keywords are ``ocray render``'s
+        options: ``tf`` a TF file (SPEC JSON or ParaView; or a list of
+        ``[s, r, g, b, a]`` points), ``tf_preset`` a preset name (default
+        ``grey-ramp``), ``N`` samples per cell, ``correction``
+        (none|classic|ctf-quadratic|ctf), ``view`` an axis view (``+z``
+        when nothing else is given), ``view_dir`` (x, y, z) or ``azimuth``
+        and ``elevation`` in degrees, ``up`` (x, y, z), ``size`` (W, H),
+        ``pixel_spacing``, ``opacity_unit_distance``, ``background``
+        (r, g, b), ``lo`` and ``hi`` the values mapped to s = 0 and 1,
+        ``threads``. The result holds colour ``I + T*background`` and alpha
+        ``1 - T`` before clamping, exactly as the CLI's ``.npy``; warnings
+        come as ``RenderWarning``.
+        """
+        opts = {
+            "tf": tf, "tf_preset": tf_preset, "N": N, "correction": correction,
+            "shading": shading, "ert": ert, "skipping": skipping, "view": view,
+            "view_dir": view_dir, "azimuth": azimuth, "elevation": elevation, "up": up,
+            "size": size, "pixel_spacing": pixel_spacing,
+            "opacity_unit_distance": opacity_unit_distance, "background": background,
+            "lo": lo, "hi": hi, "threads": self.threads if threads is None else threads,
+            "spacing": spacing,
+        }
+        image, warnings = self._backend.render(volume, opts)
+        for w in warnings:
+            _warnings.warn(w, RenderWarning, stacklevel=2)
+        return image
+
+
+def render(volume, *, backend="cpu", gpu_mode=None, **options):
+    """Renders ``volume`` once with a new ``Renderer(backend, gpu_mode=...)``.
+
+    Takes the keywords of ``Renderer.render``; for many renders keep a
+    ``Renderer`` instead (a Vulkan device opens once).
+    """
+    return Renderer(backend, gpu_mode=gpu_mode).render(volume, **options)
