@@ -11,6 +11,8 @@ PACKAGES=(
   libshaderc-dev glslang-dev spirv-tools
   # MPI cluster rendering (mpi crate needs libclang for bindgen)
   libopenmpi-dev openmpi-bin libclang-dev
+  # The Python module (scripts/python-tests.sh: a venv, pyo3's headers)
+  python3-venv python3-dev python3-pip
 )
 
 missing=()
