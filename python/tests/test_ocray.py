@@ -254,3 +254,34 @@ def test_bad_backend_raises_the_cli_message(engine_crop):
 def test_presets_listed():
     names = [n for n, _ in ocray.presets()]
     assert "engine" in names and "grey-ramp" in names
+
+
+def test_tf_warnings_as_the_cli(tmp_path, engine_crop):
+    path, crop = engine_crop
+    # A ParaView map with a midpoint other than 0.5: read as linear, with a warning.
+    tf = tmp_path / "pv.json"
+    tf.write_text(json.dumps([{"Name": "m", "RGBPoints": [0, 0, 0, 0, 255, 1, 1, 1],
+                               "Points": [0, 0, 0.3, 0, 255, 1, 0.5, 0]}]))
+    out = tmp_path / "cli.npy"
+    p = cli("render", path, "--tf", tf, "-o", out)
+    assert p.returncode == 0, p.stderr
+    cli_warnings = [line[len("ocray: warning: "):] for line in p.stderr.splitlines()
+                    if line.startswith("ocray: warning: ")]
+    assert cli_warnings
+    with pytest.warns(ocray.RenderWarning) as record:
+        img = ocray.render(crop, tf=tf)
+    assert [str(w.message) for w in record] == cli_warnings
+    assert np.array_equal(img, np.load(out))
+
+
+def test_renderer_shared_by_threads(engine_crop):
+    # The GIL is released while rendering; the backend is locked per render.
+    from concurrent.futures import ThreadPoolExecutor
+    path, crop = engine_crop
+    vol = ocray.Volume(crop)
+    r = ocray.Renderer("cpu", threads=1)
+    views = ["+z", "-x", "+y", "-z"]
+    want = [r.render(vol, view=v) for v in views]
+    with ThreadPoolExecutor(4) as pool:
+        got = list(pool.map(lambda v: r.render(vol, view=v), views))
+    assert all(np.array_equal(a, b) for a, b in zip(got, want))
