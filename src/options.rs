@@ -1,11 +1,12 @@
 //! The user's options, typed, checked the one way the command line and the
 //! Python module both check them: raw-file loading options, the view (axis,
 //! direction, angles, camera options, anatomical views), the render
-//! parameters and the choice of transfer function. Messages name the command-line options (`--view-dir`), so a
-//! mistake reads the same wherever it was made.
+//! parameters, the choice of transfer function and the warning an empty
+//! frame deserves. Messages name the command-line options (`--view-dir`),
+//! so a mistake reads the same wherever it was made.
 
 use crate::correction::Correction;
-use crate::render::{Anatomical, Camera, Normalise, RenderParams, View, ViewSpec};
+use crate::render::{Anatomical, Camera, Frame, Normalise, RenderParams, View, ViewSpec};
 use crate::tf::{self, TfError, TransferFunction};
 use crate::volume::{DType, Endian, LoadOptions, Volume};
 use std::path::{Path, PathBuf};
@@ -353,6 +354,18 @@ pub fn tf_preset(name: &str, vol: &Volume, lo: f64, hi: f64) -> Result<TransferF
         .chain(tf::data_presets().iter().map(|p| p.name))
         .collect();
     Err(TfChoiceError::Input(format!("unknown preset '{name}': use one of {}", names.join(", "))))
+}
+
+/// The warning a rendered frame deserves, if any: a volume one slice thick
+/// along the view has no cell to composite (an empty picture, no error).
+pub fn frame_warning(vol: &Volume, frame: &Frame) -> Option<String> {
+    (frame.stats.samples == 0 && !frame.image.pixels.is_empty()).then(|| {
+        let [x, y, z] = vol.dims();
+        format!(
+            "the volume is one slice thick along the view's principal axis ({x}x{y}x{z}): no cell to composite, \
+             so the picture is empty; choose another view"
+        )
+    })
 }
 
 #[cfg(test)]

@@ -61,17 +61,18 @@ from . import _ocray  # noqa: E402
 
 
 def load(path, *, dims=None, dtype=None, endian=None, header=None, spacing=None,
-         allow_external_data=False):
+         allow_external_data=False, frame=None):
     """Loads a volume file as ``ocray render`` does.
 
     ``dims`` (x, y, z), ``dtype`` (u8|u16|i16|f32 or uint8, ...), ``endian``
     ("little" or "big") and ``header`` (bytes to skip) are for raw files
     whose name does not say them (``name_XxYxZ_type.raw``); ``spacing``
-    (x, y, z) overrides the file's. Returns a ``Volume``; its ``.array`` is
+    (x, y, z) overrides the file's; ``frame`` picks the 0-based frame of a
+    4-D volume. Returns a ``Volume``; its ``.array`` is
     C order ``[z, y, x]`` in the stored type.
     """
     return _ocray.load(os.fspath(path), dims, dtype, endian, header, spacing,
-                       bool(allow_external_data))
+                       bool(allow_external_data), frame)
 
 
 class Renderer:
@@ -95,7 +96,8 @@ class Renderer:
         """The backend's name (``cpu``, ``vulkan``, ``reference``)."""
         return self._backend.name
 
-    def render(self, volume, *, tf=None, tf_preset=None, N=1, correction="ctf", shading=True,
+    def render(self, volume, *, tf=None, tf_preset=None, tf_name=None, tf_rescale=None,
+               window=None, level=None, N=1, correction="ctf", shading=True,
                ert=True, skipping=True, view=None, view_dir=None, azimuth=None, elevation=None,
                up=None, size=None, pixel_spacing=None, opacity_unit_distance=None,
                background=(0.0, 0.0, 0.0), lo=None, hi=None, threads=None, spacing=None):
@@ -105,10 +107,15 @@ class Renderer:
         ``[z, y, x]`` (uint8, uint16, int16, float32) with voxel ``spacing``
         (x, y, z; default 1, 1, 1). The keywords are ``ocray render``'s
         options: ``tf`` a TF file (SPEC JSON or ParaView; or a list of
-        ``[s, r, g, b, a]`` points), ``tf_preset`` a preset name (default
-        ``grey-ramp``), ``N`` samples per cell, ``correction``
-        (none|classic|ctf-quadratic|ctf), ``view`` an axis view (``+z``
-        when nothing else is given), ``view_dir`` (x, y, z) or ``azimuth``
+        ``[s, r, g, b, a]`` points) with ``tf_name`` (the preset of that
+        name in a file of many) and ``tf_rescale`` (bool), ``tf_preset`` a
+        preset name (ocray's or 3D Slicer's; default ``auto``, from
+        the histogram, as the CLI's),
+        ``window`` and ``level`` a grey ramp in data values, ``N`` samples
+        per cell, ``correction`` (none|classic|ctf-quadratic|ctf), ``view``
+        an axis view (``+z`` when nothing else is given) or an anatomical
+        one (anterior, posterior, left, right, superior, inferior),
+        ``view_dir`` (x, y, z) or ``azimuth``
         and ``elevation`` in degrees, ``up`` (x, y, z), ``size`` (W, H),
         ``pixel_spacing``, ``opacity_unit_distance``, ``background``
         (r, g, b), ``lo`` and ``hi`` the values mapped to s = 0 and 1,
@@ -117,7 +124,8 @@ class Renderer:
         come as ``RenderWarning``.
         """
         opts = {
-            "tf": tf, "tf_preset": tf_preset, "N": N, "correction": correction,
+            "tf": tf, "tf_preset": tf_preset, "tf_name": tf_name, "tf_rescale": tf_rescale,
+            "window": window, "level": level, "N": N, "correction": correction,
             "shading": shading, "ert": ert, "skipping": skipping, "view": view,
             "view_dir": view_dir, "azimuth": azimuth, "elevation": elevation, "up": up,
             "size": size, "pixel_spacing": pixel_spacing,

@@ -9,7 +9,7 @@
 use numpy::{PyArray1, PyArray3, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
 use ocray::backends::{BackendError, GpuOptions};
 use ocray::correction::Correction;
-use ocray::options::{RenderOptions, ViewOptions, VolumeOptions};
+use ocray::options::{RenderOptions, TfChoiceError, TfOptions, ViewOptions, VolumeOptions};
 use ocray::render::{Backend as RenderBackend, RenderError};
 use ocray::tf::{self, ControlPoint, TfError, TransferFunction};
 use ocray::volume::{self, DType, Endian, Voxels};
@@ -214,7 +214,7 @@ impl Volume {
 
 /// Loads a volume file (raw, NRRD, NIfTI-1, DICOM) as the CLI does.
 #[pyfunction]
-#[pyo3(signature = (path, dims, dtype, endian, header, spacing, allow_external_data))]
+#[pyo3(signature = (path, dims, dtype, endian, header, spacing, allow_external_data, frame))]
 #[allow(clippy::too_many_arguments)] // the CLI's options, one each
 fn load(
     py: Python<'_>,
@@ -225,6 +225,7 @@ fn load(
     header: Option<u64>,
     spacing: Option<[f64; 3]>,
     allow_external_data: bool,
+    frame: Option<usize>,
 ) -> PyResult<Volume> {
     let endian = match endian.as_deref() {
         None => None,
@@ -237,7 +238,7 @@ fn load(
         let e = volume::VolumeError::BadSpacing(s[0], s[1], s[2]);
         return Err(error(py, Kind::Input, format!("{}: {e}", path.display())));
     }
-    let opts = VolumeOptions { dims, dtype, endian, header, spacing, allow_external_data }
+    let opts = VolumeOptions { dims, dtype, endian, header, spacing, allow_external_data, frame }
         .load_options(&path)
         .map_err(|m| error(py, Kind::Input, m))?;
     // Every load error names the file: it cannot be used as asked.
@@ -245,10 +246,14 @@ fn load(
     Ok(Volume { inner: Arc::new(vol) })
 }
 
-/// The built-in TF presets as `(name, description)`.
+/// The built-in TF presets as `(name, description)`: `auto`, ocray's (in
+/// s), then 3D Slicer's (in data values), as `ocray presets` lists them.
 #[pyfunction]
 fn presets() -> Vec<(&'static str, &'static str)> {
-    tf::presets().iter().map(|p| (p.name, p.description)).collect()
+    let auto = ("auto", "chosen from the volume's histogram (the default for a volume): background transparent");
+    let slicer = "3D Slicer's preset, positions in data values (HU for CT)";
+    let own = tf::presets().iter().map(|p| (p.name, p.description));
+    std::iter::once(auto).chain(own).chain(tf::data_presets().iter().map(|p| (p.name, slicer))).collect()
 }
 
 /// A rendering backend that keeps its state (Vulkan context, uploaded
@@ -271,32 +276,47 @@ fn get<'py, T: FromPyObject<'py>>(opts: &Bound<'py, PyDict>, key: &str) -> PyRes
     }
 }
 
-/// The TF: a file, a preset by name, or a list of `[s, r, g, b, a]` points;
-/// grey-ramp by default (the CLI's for a volume file).
+/// The TF: a file (`tf_name`, `tf_rescale` for a file of ParaView
+/// presets), a window and level, a preset by name, or a list of
+/// `[s, r, g, b, a]` points; `auto` (from the histogram) by default, the
+/// CLI's for a volume file.
 fn transfer_function(
     py: Python<'_>,
     opts: &Bound<'_, PyDict>,
+    vol: &volume::Volume,
     lo: f64,
     hi: f64,
 ) -> PyResult<(TransferFunction, Vec<String>)> {
-    let preset: Option<String> = get(opts, "tf_preset")?;
-    let Some(tf_obj) = opts.get_item("tf")?.filter(|t| !t.is_none()) else {
-        let name = preset.as_deref().unwrap_or("grey-ramp");
-        return Ok((ocray::options::tf_preset(name).map_err(|m| error(py, Kind::Input, m))?, vec![]));
+    let mut choice = TfOptions {
+        tf: None,
+        tf_name: get(opts, "tf_name")?,
+        tf_rescale: get(opts, "tf_rescale")?,
+        tf_preset: get(opts, "tf_preset")?,
+        window: get(opts, "window")?,
+        level: get(opts, "level")?,
     };
-    if preset.is_some() {
-        return Err(error(py, Kind::Input, "the argument '--tf <FILE>' cannot be used with '--tf-preset <NAME>'"));
+    if let Some(t) = opts.get_item("tf")?.filter(|t| !t.is_none()) {
+        if t.is_instance_of::<PyString>() || t.hasattr("__fspath__")? {
+            choice.tf = Some(t.extract()?);
+        } else {
+            let rows: Vec<[f64; 5]> = t
+                .extract()
+                .map_err(|_| PyTypeError::new_err("tf: expected a file path or a list of [s, r, g, b, a] points"))?;
+            if choice != TfOptions::default() {
+                return Err(error(
+                    py,
+                    Kind::Input,
+                    "tf points cannot be combined with tf_preset, tf_name, tf_rescale or window/level",
+                ));
+            }
+            let points = rows.iter().map(|r| ControlPoint { s: r[0], rgba: [r[1], r[2], r[3], r[4]] }).collect();
+            return Ok((TransferFunction::from_points(points).map_err(|e| tf_error(py, e))?, vec![]));
+        }
     }
-    let is_path = tf_obj.is_instance_of::<PyString>() || tf_obj.hasattr("__fspath__")?;
-    if is_path {
-        let path: PathBuf = tf_obj.extract()?;
-        return py.allow_threads(|| tf::load_with_warnings(&path, lo, hi)).map_err(|e| tf_error(py, e));
-    }
-    let rows: Vec<[f64; 5]> = tf_obj
-        .extract()
-        .map_err(|_| PyTypeError::new_err("tf: expected a file path or a list of [s, r, g, b, a] points"))?;
-    let points = rows.iter().map(|r| ControlPoint { s: r[0], rgba: [r[1], r[2], r[3], r[4]] }).collect();
-    Ok((TransferFunction::from_points(points).map_err(|e| tf_error(py, e))?, vec![]))
+    py.allow_threads(|| choice.transfer_function(vol, lo, hi, "auto")).map_err(|e| match e {
+        TfChoiceError::File(e) => tf_error(py, e),
+        TfChoiceError::Input(m) => error(py, Kind::Input, m),
+    })
 }
 
 #[pymethods]
@@ -385,15 +405,17 @@ impl Backend {
         // The CLI's defaults for a volume file: N = 1, CTF.
         let params = options.params(1, Correction::Ctf).map_err(|m| error(py, Kind::Input, m))?;
         let (lo, hi) = params.lo_hi(&vol);
-        let (tf, mut warnings) = transfer_function(py, opts, lo, hi)?;
+        let (tf, mut warnings) = transfer_function(py, opts, &vol, lo, hi)?;
         let result = py.allow_threads(|| {
             // A panic in an earlier render leaves the backend usable.
             let mut backend = self.inner.lock().unwrap_or_else(|p| p.into_inner());
-            let frame = backend.render(&vol, &tf, &params);
+            // As the CLI: anatomical views resolved, mirrored pictures flipped.
+            let frame = ocray::render::render_frame(backend.as_mut(), &vol, &tf, &params);
             (frame, backend.take_warnings())
         });
         let frame = result.0.map_err(|e| render_error(py, e))?;
         warnings.extend(result.1);
+        warnings.extend(ocray::options::frame_warning(&vol, &frame));
         let img = &frame.image;
         // Exactly the CLI's .npy: colour I + T·background, alpha 1 - T, unclamped.
         let flat: Vec<f32> = img.over_background(params.background).into_iter().flatten().collect();

@@ -65,6 +65,7 @@ def engine_crop(tmp_path_factory):
 
 # (Python keywords, the same as CLI options): axis and oblique views.
 CASES = {
+    "default-tf": ({}, []),  # the CLI's default for a volume file (auto)
     "axis": ({"tf_preset": "engine", "N": 3, "view": "-x"},
              ["--tf-preset", "engine", "-N", "3", "--view=-x"]),
     "axis-options": ({"tf_preset": "engine", "correction": "classic", "shading": False,
@@ -252,8 +253,10 @@ def test_bad_backend_raises_the_cli_message(engine_crop):
 
 
 def test_presets_listed():
-    names = [n for n, _ in ocray.presets()]
-    assert "engine" in names and "grey-ramp" in names
+    p = cli("presets", "--json")
+    assert p.returncode == 0, p.stderr
+    want = [d["name"] for d in json.loads(p.stdout)["presets"]]
+    assert [n for n, _ in ocray.presets()] == want and "engine" in want
 
 
 def test_tf_warnings_as_the_cli(tmp_path, engine_crop):
@@ -285,3 +288,52 @@ def test_renderer_shared_by_threads(engine_crop):
     with ThreadPoolExecutor(4) as pool:
         got = list(pool.map(lambda v: r.render(vol, view=v), views))
     assert all(np.array_equal(a, b) for a, b in zip(got, want))
+
+
+def test_gpu_errors_raise_the_cli_message(engine_crop):
+    # No such device, whether or not a Vulkan driver is there: a GpuError.
+    path, _ = engine_crop
+    with pytest.raises(ocray.GpuError) as e:
+        ocray.Renderer("vulkan", device="no-such-device")
+    assert isinstance(e.value, RuntimeError)
+    assert str(e.value) == cli_error(path, "--backend", "vulkan", "--device", "no-such-device")
+
+
+def test_empty_frame_warns_as_the_cli(tmp_path):
+    thin = np.full((1, 6, 8), 200, dtype=np.uint8)
+    path = tmp_path / "thin_8x6x1_uint8.raw"
+    thin.tofile(path)
+    out = tmp_path / "cli.npy"
+    p = cli("render", path, "-o", out)
+    assert p.returncode == 0, p.stderr
+    with pytest.warns(ocray.RenderWarning) as record:
+        img = ocray.render(thin)
+    assert [f"ocray: warning: {w.message}" for w in record] == p.stderr.splitlines()
+    assert np.array_equal(img, np.load(out))
+
+
+@pytest.mark.parametrize("kwargs,args", [
+    ({"tf_preset": "CT-Bone", "view": "+y"}, ["--tf-preset", "CT-Bone", "--view", "+y"]),
+    ({"window": 400, "level": 40, "view_dir": (1, 2, 0.5), "size": (100, 90)},
+     ["--window", "400", "--level", "40", "--view-dir", "1,2,0.5", "--size", "100,90"]),
+])
+def test_nifti_with_data_value_tfs_matches_cli(tmp_path, kwargs, args):
+    # A scaled CT (HU): Slicer's preset and a window are in data values.
+    path = DATA / "CT_AVM.nii.gz"
+    got = ocray.render(ocray.load(path), **kwargs)
+    assert np.array_equal(got, cli_image(tmp_path, path, *args))
+
+
+def test_anatomical_view_as_the_cli(tmp_path):
+    path = DATA / "CT_AVM.nii.gz"
+    vol = ocray.load(path)
+    out = tmp_path / "cli.npy"
+    p = cli("render", path, "--view", "anterior", "-o", out)
+    if p.returncode == 0:
+        # The loader states the orientation: the same picture.
+        want = np.load(out)
+        assert np.array_equal(ocray.render(vol, view="anterior"), want)
+    else:
+        with pytest.raises(ocray.InputError) as e:
+            ocray.render(vol, view="anterior")
+        assert str(e.value) == cli_error(path, "--view", "anterior")

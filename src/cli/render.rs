@@ -112,15 +112,7 @@ impl RenderArgs {
         let (tf, mut warnings) = self.opts.transfer_function(vol, params, plan.default_tf)?;
         let frame = ocray::render::render_frame(backend, vol, &tf, params).map_err(CliError::from)?;
         warnings.extend(backend.take_warnings());
-        if frame.stats.samples == 0 && !frame.image.pixels.is_empty() {
-            warnings.push(format!(
-                "the volume is one slice thick along the view's principal axis ({}x{}x{}): no cell to composite, \
-                 so the picture is empty; choose another view",
-                vol.dims()[0],
-                vol.dims()[1],
-                vol.dims()[2]
-            ));
-        }
+        warnings.extend(ocray::options::frame_warning(vol, &frame));
         for i in 0..plan.images.len() {
             files.stage(i, |t| write_image_depth(t, &frame.image, params.background, self.rgba, self.png16))?;
         }
