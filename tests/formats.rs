@@ -107,12 +107,29 @@ fn single_frame_files_count_one() {
 // ----------------------------------------------------------------- refusals
 
 /// A fresh folder in the system temp dir.
-fn temp_dir() -> PathBuf {
+/// A fresh directory under the system temp dir, removed with all in it
+/// when dropped.
+struct TempDir(PathBuf);
+
+impl std::ops::Deref for TempDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn temp_dir() -> TempDir {
     static COUNTER: AtomicUsize = AtomicUsize::new(0);
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
     let dir = std::env::temp_dir().join(format!("ocray-formats-{}-{n}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("temp dir {}: {e}", dir.display()));
-    dir
+    TempDir(dir)
 }
 
 fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
@@ -122,7 +139,7 @@ fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
 }
 
 /// Copies fixtures into a fresh folder (to damage them).
-fn copy_fixtures(names: &[&str]) -> PathBuf {
+fn copy_fixtures(names: &[&str]) -> TempDir {
     let dir = temp_dir();
     for n in names {
         std::fs::copy(Path::new(FIXTURES).join(n), dir.join(n)).unwrap_or_else(|e| panic!("copy {n}: {e}"));
@@ -221,7 +238,8 @@ fn nifti_refusals() {
     refused(&img, &o, &["image file", "truncated", "expected 240 bytes"]);
     // A NIfTI-2 header cut short.
     let n2 = std::fs::read(Path::new(FIXTURES).join("nifti2_i16.nii")).unwrap_or_default();
-    let p = write(&temp_dir(), "cut2.nii", &n2[..400]);
+    let tmp = temp_dir();
+    let p = write(&tmp, "cut2.nii", &n2[..400]);
     refused(&p, &o, &["truncated", "NIfTI-2 header needs 540 bytes"]);
     // A pair's header named as a single file's magic.
     let mut h = std::fs::read(Path::new(FIXTURES).join("nifti1_pair_f32.hdr")).unwrap_or_default();
@@ -368,7 +386,8 @@ fn metaimage_2d_is_one_slice() {
              ElementType = MET_CHAR\nElementDataFile = LOCAL\n";
     let mut b = h.as_bytes().to_vec();
     b.extend([0x80u8, 0xFF, 0, 1, 2, 0x7F]);
-    let p = write(&temp_dir(), "flat.mha", &b);
+    let tmp = temp_dir();
+    let p = write(&tmp, "flat.mha", &b);
     let v = load(&p, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(v.dims(), [2, 3, 1]);
     assert_eq!(v.spacing(), [0.5, 2.0, 1.0]);

@@ -30,18 +30,44 @@ fn assert_close(a: [f64; 3], b: [f64; 3], tol: f64) {
     }
 }
 
-/// A fresh, unique file path in the system temp dir.
-fn temp_path(name: &str) -> PathBuf {
+/// A file path in a fresh directory of its own under the system temp dir;
+/// the directory and all in it go when this is dropped (a leaked one per
+/// call once filled /tmp: the loops below write thousands).
+struct TempFile {
+    dir: PathBuf,
+    path: PathBuf,
+}
+
+impl std::ops::Deref for TempFile {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl AsRef<Path> for TempFile {
+    fn as_ref(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for TempFile {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+fn temp_path(name: &str) -> TempFile {
     static COUNTER: AtomicUsize = AtomicUsize::new(0);
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
     let dir = std::env::temp_dir().join(format!("ocray-loaders-{}-{n}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("temp dir {}: {e}", dir.display()));
-    dir.join(name)
+    TempFile { path: dir.join(name), dir }
 }
 
-fn write_temp(name: &str, bytes: &[u8]) -> PathBuf {
+fn write_temp(name: &str, bytes: &[u8]) -> TempFile {
     let p = temp_path(name);
-    std::fs::write(&p, bytes).unwrap_or_else(|e| panic!("writing {}: {e}", p.display()));
+    std::fs::write(&p.path, bytes).unwrap_or_else(|e| panic!("writing {}: {e}", p.display()));
     p
 }
 
@@ -764,7 +790,8 @@ fn dicom_bogus_element_length_errors() {
 
 #[test]
 fn dicom_folder_without_dicom_files_errors() {
-    let dir = temp_path("x").parent().map(Path::to_path_buf).unwrap_or_else(|| panic!("no parent"));
+    let guard = temp_path("x");
+    let dir = guard.parent().map(Path::to_path_buf).unwrap_or_else(|| panic!("no parent"));
     std::fs::write(dir.join("notes.txt"), b"not DICOM").unwrap_or_else(|e| panic!("{e}"));
     let err = load(&dir, &LoadOptions::default()).unwrap_err().to_string();
     let name = dir.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
