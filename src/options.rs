@@ -38,9 +38,9 @@ impl VolumeOptions {
     /// raw-only options on a file whose header gives its layout are refused
     /// (they would be silently ignored).
     pub fn load_options(&self, path: &Path) -> Result<LoadOptions, String> {
-        let lower = path.to_string_lossy().to_ascii_lowercase();
-        let has_header = [".nrrd", ".nhdr", ".nii", ".nii.gz"].iter().any(|e| lower.ends_with(e));
-        if has_header {
+        // Every format but raw (NRRD, NIfTI and its pairs, MetaImage,
+        // DICOM files and folders) states its own layout.
+        if !crate::volume::is_raw(path) {
             let given: Vec<&str> = [
                 (self.dims.is_some(), "--dims"),
                 (self.dtype.is_some(), "--dtype"),
@@ -354,6 +354,15 @@ pub fn tf_preset(name: &str, vol: &Volume, lo: f64, hi: f64) -> Result<TransferF
         .chain(tf::data_presets().iter().map(|p| p.name))
         .collect();
     Err(TfChoiceError::Input(format!("unknown preset '{name}': use one of {}", names.join(", "))))
+}
+
+/// The warning a 4-D file opened without a frame deserves: which of its
+/// frames is shown (the first), and how to pick another.
+pub fn frames_warning(path: &Path, frame: Option<usize>) -> Option<String> {
+    let frames = crate::volume::frame_count(path).ok()?;
+    (frame.is_none() && frames > 1).then(|| {
+        format!("{}: the file holds {frames} volumes; this is frame 0 (--frame T picks another)", path.display())
+    })
 }
 
 /// The warning a rendered frame deserves, if any: a volume one slice thick

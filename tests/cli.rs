@@ -1600,3 +1600,22 @@ fn info_reports_frames_orientation_and_transform() {
     let lh = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/anatomy/nifti_las_left_handed_qform.nii");
     assert!(ocray(&dir, &["info", lh]).ok().contains("orientation: LAS, left-handed"));
 }
+
+#[test]
+fn raw_only_options_are_refused_on_every_headed_format_and_frames_are_named() {
+    let dir = TempDir::new("headed");
+    let fx = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/");
+    for f in ["mi_u16.mhd", "mi_raw_i16.mha", "nifti1_pair_f32.hdr", "nifti1_pair_f32.img", "dicom_sag"] {
+        let path = format!("{fx}{f}");
+        ocray(&dir, &["render", &path, "--dims", "5", "4", "3", "-o", "x.png"])
+            .input_error(&["--dims", "raw files only"]);
+    }
+    // A 4-D file without --frame renders frame 0 and says so; with it, no word.
+    let four = format!("{fx}nifti1_4d_u8.nii");
+    let run = ocray(&dir, &["render", &four, "-o", "f.png"]);
+    run.ok();
+    assert!(run.stderr.contains("holds 3 volumes") && run.stderr.contains("--frame"), "{run:#?}");
+    let run = ocray(&dir, &["render", &four, "--frame", "2", "-o", "f.png"]);
+    run.ok();
+    assert!(!run.stderr.contains("volumes"), "{run:#?}");
+}

@@ -113,6 +113,9 @@ impl RenderArgs {
         let frame = ocray::render::render_frame(backend, vol, &tf, params).map_err(CliError::from)?;
         warnings.extend(backend.take_warnings());
         warnings.extend(ocray::options::frame_warning(vol, &frame));
+        if let Some(path) = &self.volume {
+            warnings.extend(ocray::options::frames_warning(path, self.vol.frame));
+        }
         for i in 0..plan.images.len() {
             files.stage(i, |t| write_image_depth(t, &frame.image, params.background, self.rgba, self.png16))?;
         }

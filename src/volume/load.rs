@@ -54,6 +54,12 @@ pub fn raw_dims(path: &Path, opts: &LoadOptions) -> Result<Option<[usize; 3]>, L
     }
 }
 
+/// True when `load` reads `path` as a raw file (whose layout the options
+/// give: `--dims`, `--dtype`, ...); every other format states its own.
+pub fn is_raw(path: &Path) -> bool {
+    matches!(format_of(path), Some(Format::Raw))
+}
+
 /// The format `load` reads `path` as, where it is a plain file.
 fn format_of(path: &Path) -> Option<Format> {
     if path.is_dir() || is_dicom(path) {
