@@ -807,7 +807,14 @@ fn synthetic_dicom(syntax: &str, cols: u16, rows: u16, instance: i32, pixels: &[
     let explicit = syntax != "1.2.840.10008.1.2";
     let mut out = vec![0u8; 128];
     out.extend(b"DICM");
-    out.extend(element(true, 0x0002, 0x0010, "UI", &padded(syntax, 0)));
+    // A conformant file meta group (dicom-rs wants its group length and
+    // the SOP UIDs): group length, version, SOP class, SOP instance, syntax.
+    let mut meta = element(true, 0x0002, 0x0001, "OB", &[0, 1]);
+    meta.extend(element(true, 0x0002, 0x0002, "UI", &padded("1.2.840.10008.5.1.4.1.1.4", 0)));
+    meta.extend(element(true, 0x0002, 0x0003, "UI", &padded(&format!("1.2.3.{instance}"), 0)));
+    meta.extend(element(true, 0x0002, 0x0010, "UI", &padded(syntax, 0)));
+    out.extend(element(true, 0x0002, 0x0000, "UL", &(meta.len() as u32).to_le_bytes()));
+    out.extend(meta);
     let e = |g, el, vr, v: &[u8]| element(explicit, g, el, vr, v);
     // (0008,1140) SQ, undefined length: one undefined-length item holding a
     // nested undefined-length sequence with one defined-length item.
@@ -878,12 +885,9 @@ fn dicom_synthetic_series_sorted_by_instance_and_spaced_by_position() {
 
 #[test]
 fn dicom_compressed_transfer_syntax_is_named() {
-    let path = write_temp("j2k.dcm", &synthetic_dicom("1.2.840.10008.1.2.4.90", 2, 1, 1, &[1, 2]));
-    expect_err(
-        &path,
-        &LoadOptions::default(),
-        &["unsupported DICOM transfer syntax 1.2.840.10008.1.2.4.90 (JPEG 2000)"],
-    );
+    // JPEG-LS: no decoder built in (CharLS is C++).
+    let path = write_temp("jls.dcm", &synthetic_dicom("1.2.840.10008.1.2.4.80", 2, 1, 1, &[1, 2]));
+    expect_err(&path, &LoadOptions::default(), &["unsupported DICOM transfer syntax 1.2.840.10008.1.2.4.80 (JPEG-LS)"]);
     let path = write_temp("big.dcm", &synthetic_dicom("1.2.840.10008.1.2.2", 2, 1, 1, &[1, 2]));
     expect_err(&path, &LoadOptions::default(), &["1.2.840.10008.1.2.2 (Explicit VR Big Endian)"]);
 }

@@ -60,12 +60,20 @@ pub struct VolumeArgs {
     /// The 0-based frame of a 4-D volume (default: the first).
     #[arg(long, value_name = "T")]
     pub frame: Option<usize>,
+    /// The DICOM series to load from a folder holding several.
+    #[arg(long, value_name = "UID")]
+    pub series: Option<String>,
+    /// Load a DICOM series with uneven slice gaps, spaced by the mean gap (not resampled).
+    #[arg(long)]
+    pub allow_uneven: bool,
 }
 
 impl VolumeArgs {
-    /// Loads `path` with these options.
+    /// Loads `path` with these options; the loader's warnings go to stderr.
     pub fn load(&self, path: &Path) -> CliResult<Volume> {
-        Ok(volume::load(path, &self.options(path)?)?)
+        let (vol, warnings) = volume::load_with_warnings(path, &self.options(path)?)?;
+        print_warnings(&warnings);
+        Ok(vol)
     }
 
     /// The loader's options for `path` (checked against its format).
@@ -111,6 +119,8 @@ impl VolumeArgs {
             allow_external_data: self.allow_external_data,
             planes: None,
             frame: self.frame,
+            series: self.series.clone(),
+            allow_uneven: self.allow_uneven,
         };
         Ok(opts)
     }

@@ -45,6 +45,13 @@ pub struct LoadOptions {
     /// `None` loads the first. [`crate::volume::frame_count`] says how many
     /// a file holds, so a caller can warn when it has more than one.
     pub frame: Option<usize>,
+    /// `--series UID`: the DICOM series to load from a folder of several
+    /// (without it such a folder is an error listing them).
+    pub series: Option<String>,
+    /// `--allow-uneven`: a DICOM series whose slice gaps differ beyond the
+    /// tolerance loads with the mean gap (not resampled; a warning says so)
+    /// instead of being refused.
+    pub allow_uneven: bool,
 }
 
 /// A loading failure: the file and what went wrong, by kind.

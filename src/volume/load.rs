@@ -36,12 +36,22 @@ fn detect(path: &Path) -> Format {
 /// preamble (or `.dcm`) one DICOM slice; anything else raw.
 /// `opts.spacing`, when set, replaces the file's spacing for every format.
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
-    let vol = load_whole(path, opts)?;
+    load_with_warnings(path, opts).map(|(vol, _)| vol)
+}
+
+/// [`load`], also returning the loader's warnings (one line each, naming
+/// the file): what was assumed rather than read, e.g. a DICOM series'
+/// uneven gaps loaded with `allow_uneven`, or a multi-frame file spaced by
+/// SliceThickness for want of per-frame positions. The library never
+/// prints them; the caller does.
+pub fn load_with_warnings(path: &Path, opts: &LoadOptions) -> Result<(Volume, Vec<String>), LoadError> {
+    let mut warnings = vec![];
+    let vol = load_whole(path, opts, &mut warnings)?;
     match opts.planes {
         // A raw file read only its planes along z already.
-        Some((2, _, _)) if matches!(format_of(path), Some(Format::Raw)) => Ok(vol),
-        Some((axis, lo, hi)) => vol.crop(axis, lo, hi).map_err(|e| LoadError::values(path, e)),
-        None => Ok(vol),
+        Some((2, _, _)) if matches!(format_of(path), Some(Format::Raw)) => Ok((vol, warnings)),
+        Some((axis, lo, hi)) => vol.crop(axis, lo, hi).map(|v| (v, warnings)).map_err(|e| LoadError::values(path, e)),
+        None => Ok((vol, warnings)),
     }
 }
 
@@ -63,15 +73,15 @@ fn format_of(path: &Path) -> Option<Format> {
 }
 
 /// [`load`] without the planes option's crop.
-fn load_whole(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
+fn load_whole(path: &Path, opts: &LoadOptions, warnings: &mut Vec<String>) -> Result<Volume, LoadError> {
     if path.is_dir() {
-        return super::dicom::load_series(path, opts);
+        return super::dicom::load_series(path, opts, warnings);
     }
     if let Some(why) = crate::input::not_regular(path) {
         return Err(LoadError::new(path, why));
     }
     if is_dicom(path) {
-        return super::dicom::load_file(path, opts);
+        return super::dicom::load_file(path, opts, warnings);
     }
     match detect(path) {
         Format::Raw => super::raw::load(path, opts),
@@ -81,17 +91,20 @@ fn load_whole(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
     }
 }
 
-/// True for a `.dcm` name or the DICOM preamble's `DICM` tag at byte 128.
+/// True for a `.dcm` name or a DICOM file's start: the preamble's `DICM`
+/// at byte 128, `DICM` at 0, or (in a file without a known extension) a
+/// file meta group or bare data set at byte 0.
 fn is_dicom(path: &Path) -> bool {
-    use std::io::{Read, Seek, SeekFrom};
+    use super::dicom::Layout;
     if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("dcm")) {
         return true;
     }
-    let mut tag = [0u8; 4];
-    std::fs::File::open(path)
-        .and_then(|mut f| f.seek(SeekFrom::Start(128)).and_then(|_| f.read_exact(&mut tag)))
-        .is_ok()
-        && &tag == b"DICM"
+    match super::dicom::sniff(path) {
+        Some(Layout::Preamble | Layout::Magic) => true,
+        // Weaker signatures: not for a name that says another format.
+        Some(_) => detect(path) == Format::Raw && !path.extension().is_some_and(|e| e.eq_ignore_ascii_case("raw")),
+        None => false,
+    }
 }
 
 /// How many volumes (frames) `path` holds: the fourth dimension of a 4-D

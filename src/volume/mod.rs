@@ -14,7 +14,7 @@ pub mod phantom;
 mod raw;
 
 pub use io::{Endian, LoadError, LoadErrorKind, LoadOptions};
-pub use load::{frame_count, load, raw_dims};
+pub use load::{frame_count, load, load_with_warnings, raw_dims};
 pub use orientation::Transform;
 
 use std::sync::OnceLock;
