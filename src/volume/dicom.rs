@@ -190,8 +190,9 @@ pub(super) fn sniff(path: &Path) -> Option<Layout> {
     let [g0, g1, e0, e1, v0, v1, ..] = head[..] else { return None };
     let (group, elem) = (u16::from_le_bytes([g0, g1]), u16::from_le_bytes([e0, e1]));
     let vr = [v0, v1];
-    // The first element of a meta group is (0002,0000) UL or (0002,0001) OB.
-    if group == 0x0002 && elem <= 0x0001 && (&vr == b"UL" || &vr == b"OB") {
+    // A meta group begins with (0002,0000) UL, (0002,0001) OB or, where
+    // the writer left those out, (0002,0002) UI.
+    if group == 0x0002 && elem <= 0x0002 && matches!(&vr, b"UL" | b"OB" | b"UI") {
         return Some(Layout::Meta);
     }
     // A bare data set begins with a low element of group 0008 (0008,0005
