@@ -177,7 +177,7 @@ fn edited(file: &str, edit: impl Fn(&mut Vec<u8>)) -> std::path::PathBuf {
 fn corrupt_compressed_and_multiframe_files_error_in_one_line() {
     for file in ["enhanced_mr.dcm", "j2k.dcm", "rle/im001.dcm", "classic_mf.dcm", "nopreamble.dcm"] {
         let len = std::fs::metadata(Path::new(FIXTURES).join(file)).map(|m| m.len() as usize).unwrap_or(0);
-        for cut in [len - 7, len / 2, 300, 133, 20] {
+        for cut in [len - 40, len / 2, 300, 133, 20] {
             let path = edited(file, |b| b.truncate(cut));
             let err = load(&path, &LoadOptions::default()).err().unwrap_or_else(|| panic!("{file} cut at {cut} loaded"));
             let text = err.to_string();

@@ -35,6 +35,8 @@ const GAP_REL_TOL: f64 = 0.01;
 /// ... or this many millimetres, whichever is larger.
 const GAP_ABS_TOL: f64 = 0.01;
 
+/// RLE Lossless.
+const RLE: &str = "1.2.840.10008.1.2.5";
 /// Uncompressed syntaxes whose pixel data ocray reads as stored.
 const NATIVE: [&str; 3] = ["1.2.840.10008.1.2", "1.2.840.10008.1.2.1", "1.2.840.10008.1.2.1.99"];
 
@@ -228,14 +230,31 @@ fn open(path: &Path, header_only: bool) -> Result<DefaultDicomObject, LoadError>
         options = options.read_until(tags::PIXEL_DATA);
     }
     let file = || crate::input::open_regular(path).map_err(|e| LoadError::io(path, "cannot read", e));
+    let meta_at = match layout {
+        Layout::Preamble => 132,
+        Layout::Magic => 4,
+        Layout::Meta => 0,
+        Layout::BareImplicit | Layout::BareExplicit => u64::MAX,
+    };
     match layout {
-        Layout::Preamble => options.read_preamble(ReadPreamble::Always).open_file(path).map_err(|e| bad(&e)),
-        Layout::Magic => options.read_preamble(ReadPreamble::Never).open_file(path).map_err(|e| bad(&e)),
-        // dicom-object wants the magic code before the meta group: supply it.
-        Layout::Meta => options
-            .read_preamble(ReadPreamble::Never)
-            .from_reader((&b"DICM"[..]).chain(std::io::BufReader::new(file()?)))
-            .map_err(|e| bad(&e)),
+        // The standard case: dicom-object reads the file itself.
+        Layout::Preamble | Layout::Magic if meta_group_length(path, meta_at).is_none() => {
+            let preamble = if layout == Layout::Preamble { ReadPreamble::Always } else { ReadPreamble::Never };
+            options.read_preamble(preamble).open_file(path).map_err(|e| bad(&e))
+        }
+        // dicom-object wants `DICM` and then the group length (0002,0000)
+        // first: supply what the file lacks.
+        Layout::Preamble | Layout::Magic | Layout::Meta => {
+            let mut prefix = b"DICM".to_vec();
+            if let Some(len) = meta_group_length(path, meta_at) {
+                prefix.extend([0x02, 0x00, 0x00, 0x00, b'U', b'L', 4, 0]);
+                prefix.extend(len.to_le_bytes());
+            }
+            let mut f = std::io::BufReader::new(file()?);
+            std::io::copy(&mut (&mut f).take(meta_at), &mut std::io::sink())
+                .map_err(|e| LoadError::io(path, "cannot read", e))?;
+            options.read_preamble(ReadPreamble::Never).from_reader(prefix.as_slice().chain(f)).map_err(|e| bad(&e))
+        }
         Layout::BareImplicit | Layout::BareExplicit => {
             let ts = if layout == Layout::BareImplicit { NATIVE[0] } else { NATIVE[1] };
             let registry = dicom_transfer_syntax_registry::TransferSyntaxRegistry;
@@ -252,6 +271,38 @@ fn open(path: &Path, header_only: bool) -> Result<DefaultDicomObject, LoadError>
             obj.with_meta(meta).map_err(|e| bad(&e))
         }
     }
+}
+
+/// The byte length of a file meta group that lacks its group length
+/// (0002,0000) (some writers leave it out; dicom-object needs it), from
+/// the elements' own headers; `None` when the group has one (or is not
+/// there to measure).
+fn meta_group_length(path: &Path, at: u64) -> Option<u32> {
+    let mut head = Vec::new();
+    let mut f = std::fs::File::open(path).ok()?;
+    std::io::copy(&mut (&mut f).take(at), &mut std::io::sink()).ok()?;
+    f.take(1 << 16).read_to_end(&mut head).ok()?;
+    let (mut pos, mut total) = (0usize, 0u32);
+    while let Some(h) = head.get(pos..pos + 8) {
+        let (group, elem) = (u16::from_le_bytes([h[0], h[1]]), u16::from_le_bytes([h[2], h[3]]));
+        if group != 0x0002 {
+            break;
+        }
+        if elem == 0x0000 && pos == 0 {
+            return None;
+        }
+        // Explicit VR Little Endian, always, in the meta group.
+        let (header, len) = if matches!(&h[4..6], b"OB" | b"OW" | b"OF" | b"SQ" | b"UT" | b"UN") {
+            let l = head.get(pos + 8..pos + 12)?;
+            (12, u32::from_le_bytes([l[0], l[1], l[2], l[3]]))
+        } else {
+            (8, u16::from_le_bytes([h[6], h[7]]) as u32)
+        };
+        let step = header + len as usize;
+        pos = pos.checked_add(step)?;
+        total = total.checked_add(step as u32)?;
+    }
+    (total > 0).then_some(total)
 }
 
 /// A string value, trimmed; `None` when absent or empty.
@@ -687,9 +738,21 @@ fn frame_data<'a>(obj: &'a DefaultDicomObject, h: &Header, frame: usize, frame_b
             _ => Err(err("pixel data (7FE0,0010) is encapsulated, but the transfer syntax is uncompressed".into())),
         };
     }
-    let decoded = obj.decode_pixel_data_frame(frame as u32).map_err(|e| {
-        err(format!("cannot decode frame {} ({}): {}", frame + 1, syntax_name(&h.syntax), chain(&e)))
-    })?;
+    let corrupt = |why: String| err(format!("corrupt {} pixel data, frame {}: {why}", syntax_name(&h.syntax), frame + 1));
+    if h.syntax == RLE {
+        // dicom-rs' RLE decoder indexes without bounds checks: check first.
+        let fragment = match elem.value() {
+            DicomValue::PixelSequence(seq) => seq.fragments().get(frame).map(|f| f.as_slice()),
+            _ => None,
+        };
+        let fragment = fragment.ok_or_else(|| corrupt(format!("no fragment for it ({} frames)", h.frames)))?;
+        check_rle(fragment, h.bits as usize / 8, h.rows * h.cols).map_err(corrupt)?;
+    }
+    // A decoder's panic on corrupt data (a bug there) becomes an error, not
+    // a crash.
+    let decoded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| obj.decode_pixel_data_frame(frame as u32)))
+        .map_err(|_| corrupt("the decoder failed".into()))?
+        .map_err(|e| err(format!("cannot decode frame {} ({}): {}", frame + 1, syntax_name(&h.syntax), chain(&e))))?;
     if decoded.bits_allocated() != h.bits || decoded.samples_per_pixel() != 1 {
         return Err(err(format!(
             "the {} decoder gave {} bits x {} samples, the header says {} x 1",
@@ -711,6 +774,45 @@ fn frame_data<'a>(obj: &'a DefaultDicomObject, h: &Header, frame: usize, frame_b
         )));
     }
     Ok(Cow::Owned(data[..frame_bytes].to_vec()))
+}
+
+/// Checks an RLE Lossless fragment's header and that each of its
+/// `segments` PackBits segments decodes to at least `pixels` bytes.
+fn check_rle(fragment: &[u8], segments: usize, pixels: usize) -> Result<(), String> {
+    let word = |i: usize| fragment.get(i * 4..i * 4 + 4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize);
+    let n = word(0).ok_or("shorter than its 64-byte header")?;
+    if fragment.len() < 64 {
+        return Err("shorter than its 64-byte header".into());
+    }
+    if n != segments {
+        return Err(format!("{n} segments, {segments} expected"));
+    }
+    let mut offsets: Vec<usize> = (1..=n).map(|i| word(i).unwrap_or(usize::MAX)).collect();
+    offsets.push(fragment.len());
+    for (i, w) in offsets.windows(2).enumerate() {
+        let seg = fragment.get(w[0]..w[1]).ok_or_else(|| format!("segment {} lies outside the fragment", i + 1))?;
+        // PackBits: n < 128 copies n + 1 bytes, n > 128 repeats one byte
+        // 257 - n times, 128 is padding.
+        let (mut at, mut out) = (0, 0);
+        while at < seg.len() && out < pixels {
+            let c = seg[at] as usize;
+            at += match c {
+                0..=127 => {
+                    out += c + 1;
+                    c + 2
+                }
+                128 => 1,
+                _ => {
+                    out += 257 - c;
+                    2
+                }
+            };
+        }
+        if out < pixels || at > seg.len() {
+            return Err(format!("segment {} is truncated", i + 1));
+        }
+    }
+    Ok(())
 }
 
 /// Converts one frame's little-endian samples into `out[dst]`, keeping the
