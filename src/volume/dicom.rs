@@ -236,9 +236,15 @@ fn open(path: &Path, header_only: bool) -> Result<DefaultDicomObject, LoadError>
         Layout::Meta => 0,
         Layout::BareImplicit | Layout::BareExplicit => u64::MAX,
     };
+    let meta = if meta_at == u64::MAX { MetaScan { syntax: None, missing_length: None } } else { scan_meta(path, meta_at) };
+    // A syntax ocray refuses is named before dicom-object misreads the data
+    // set in it.
+    if let Some(ts) = &meta.syntax {
+        check_syntax(path, ts)?;
+    }
     match layout {
         // The standard case: dicom-object reads the file itself.
-        Layout::Preamble | Layout::Magic if meta_group_length(path, meta_at).is_none() => {
+        Layout::Preamble | Layout::Magic if meta.missing_length.is_none() => {
             let preamble = if layout == Layout::Preamble { ReadPreamble::Always } else { ReadPreamble::Never };
             options.read_preamble(preamble).open_file(path).map_err(|e| bad(&e))
         }
@@ -246,7 +252,7 @@ fn open(path: &Path, header_only: bool) -> Result<DefaultDicomObject, LoadError>
         // first: supply what the file lacks.
         Layout::Preamble | Layout::Magic | Layout::Meta => {
             let mut prefix = b"DICM".to_vec();
-            if let Some(len) = meta_group_length(path, meta_at) {
+            if let Some(len) = meta.missing_length {
                 prefix.extend([0x02, 0x00, 0x00, 0x00, b'U', b'L', 4, 0]);
                 prefix.extend(len.to_le_bytes());
             }
@@ -273,36 +279,49 @@ fn open(path: &Path, header_only: bool) -> Result<DefaultDicomObject, LoadError>
     }
 }
 
-/// The byte length of a file meta group that lacks its group length
-/// (0002,0000) (some writers leave it out; dicom-object needs it), from
-/// the elements' own headers; `None` when the group has one (or is not
-/// there to measure).
-fn meta_group_length(path: &Path, at: u64) -> Option<u32> {
+/// What a file's meta group says, read from the elements' own headers:
+/// its transfer syntax, and its byte length where it lacks the group length
+/// (0002,0000) (some writers leave it out; dicom-object needs it).
+struct MetaScan {
+    syntax: Option<String>,
+    missing_length: Option<u32>,
+}
+
+fn scan_meta(path: &Path, at: u64) -> MetaScan {
+    let mut scan = MetaScan { syntax: None, missing_length: None };
     let mut head = Vec::new();
-    let mut f = std::fs::File::open(path).ok()?;
-    std::io::copy(&mut (&mut f).take(at), &mut std::io::sink()).ok()?;
-    f.take(1 << 16).read_to_end(&mut head).ok()?;
-    let (mut pos, mut total) = (0usize, 0u32);
+    let Ok(mut f) = std::fs::File::open(path) else { return scan };
+    if std::io::copy(&mut (&mut f).take(at), &mut std::io::sink()).is_err()
+        || f.take(1 << 16).read_to_end(&mut head).is_err()
+    {
+        return scan;
+    }
+    let (mut pos, mut total, mut has_length) = (0usize, 0usize, false);
     while let Some(h) = head.get(pos..pos + 8) {
         let (group, elem) = (u16::from_le_bytes([h[0], h[1]]), u16::from_le_bytes([h[2], h[3]]));
         if group != 0x0002 {
             break;
         }
-        if elem == 0x0000 && pos == 0 {
-            return None;
-        }
+        has_length |= elem == 0x0000 && pos == 0;
         // Explicit VR Little Endian, always, in the meta group.
         let (header, len) = if matches!(&h[4..6], b"OB" | b"OW" | b"OF" | b"SQ" | b"UT" | b"UN") {
-            let l = head.get(pos + 8..pos + 12)?;
-            (12, u32::from_le_bytes([l[0], l[1], l[2], l[3]]))
+            let Some(l) = head.get(pos + 8..pos + 12) else { break };
+            (12, u32::from_le_bytes([l[0], l[1], l[2], l[3]]) as usize)
         } else {
-            (8, u16::from_le_bytes([h[6], h[7]]) as u32)
+            (8, u16::from_le_bytes([h[6], h[7]]) as usize)
         };
-        let step = header + len as usize;
-        pos = pos.checked_add(step)?;
-        total = total.checked_add(step as u32)?;
+        if elem == 0x0010 {
+            if let Some(v) = head.get(pos + header..pos + header + len) {
+                scan.syntax = Some(String::from_utf8_lossy(v).trim_matches(|c: char| c == ' ' || c == '\0').to_owned());
+            }
+        }
+        pos = pos.saturating_add(header + len);
+        total = total.saturating_add(header + len);
     }
-    (total > 0).then_some(total)
+    if !has_length && total > 0 {
+        scan.missing_length = u32::try_from(total).ok();
+    }
+    scan
 }
 
 /// A string value, trimmed; `None` when absent or empty.
@@ -561,7 +580,13 @@ fn assemble(path: &Path, headers: Vec<Header>, opts: &LoadOptions, warnings: &mu
     let order = |s: &Slice| (headers[s.file].instance.unwrap_or(i64::MIN), s.file, s.frame);
     slices.sort_by_key(order);
     let positions: Option<Vec<DVec3>> = slices.iter().map(|s| geo(s).position.map(DVec3::from_array)).collect();
-    let normal = g0.orientation.map(|o| DVec3::new(o[0], o[1], o[2]).cross(DVec3::new(o[3], o[4], o[5])));
+    // The slice normal; without an orientation, the direction from the
+    // first slice (by InstanceNumber) to the last.
+    let normal = match (g0.orientation, &positions) {
+        (Some(o), _) => Some(DVec3::new(o[0], o[1], o[2]).cross(DVec3::new(o[3], o[4], o[5]))),
+        (None, Some(p)) if z >= 2 => Some((p[z - 1] - p[0]).normalize_or_zero()),
+        (None, _) => None,
+    };
     let sz = match (z, positions, normal) {
         (2.., Some(_), Some(n)) if n.length() > 0.5 => {
             // Ordered along the slice normal; the direction kept is the
