@@ -179,7 +179,8 @@ fn corrupt_compressed_and_multiframe_files_error_in_one_line() {
         let len = std::fs::metadata(Path::new(FIXTURES).join(file)).map(|m| m.len() as usize).unwrap_or(0);
         for cut in [len - 40, len / 2, 300, 133, 20] {
             let path = edited(file, |b| b.truncate(cut));
-            let err = load(&path, &LoadOptions::default()).err().unwrap_or_else(|| panic!("{file} cut at {cut} loaded"));
+            let err =
+                load(&path, &LoadOptions::default()).err().unwrap_or_else(|| panic!("{file} cut at {cut} loaded"));
             let text = err.to_string();
             assert!(!text.contains('\n') && text.contains(&*path.to_string_lossy()), "{file} cut at {cut}: {text}");
         }

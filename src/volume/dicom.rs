@@ -53,9 +53,15 @@ fn syntax_name(uid: &str) -> &'static str {
         "1.2.840.10008.1.2.4.80" | "1.2.840.10008.1.2.4.81" => "JPEG-LS",
         "1.2.840.10008.1.2.4.90" | "1.2.840.10008.1.2.4.91" => "JPEG 2000",
         "1.2.840.10008.1.2.4.201" | "1.2.840.10008.1.2.4.202" | "1.2.840.10008.1.2.4.203" => "HTJ2K",
-        "1.2.840.10008.1.2.4.100" | "1.2.840.10008.1.2.4.101" | "1.2.840.10008.1.2.4.102"
-        | "1.2.840.10008.1.2.4.103" | "1.2.840.10008.1.2.4.104" | "1.2.840.10008.1.2.4.105"
-        | "1.2.840.10008.1.2.4.106" | "1.2.840.10008.1.2.4.107" | "1.2.840.10008.1.2.4.108" => "MPEG video",
+        "1.2.840.10008.1.2.4.100"
+        | "1.2.840.10008.1.2.4.101"
+        | "1.2.840.10008.1.2.4.102"
+        | "1.2.840.10008.1.2.4.103"
+        | "1.2.840.10008.1.2.4.104"
+        | "1.2.840.10008.1.2.4.105"
+        | "1.2.840.10008.1.2.4.106"
+        | "1.2.840.10008.1.2.4.107"
+        | "1.2.840.10008.1.2.4.108" => "MPEG video",
         "1.2.840.10008.1.2.4.110" | "1.2.840.10008.1.2.4.111" | "1.2.840.10008.1.2.4.112" => "JPEG XL",
         "1.2.840.10008.1.2.5" => "RLE Lossless",
         _ => "compressed or unknown",
@@ -66,10 +72,7 @@ fn syntax_name(uid: &str) -> &'static str {
 fn check_syntax(path: &Path, uid: &str) -> Result<(), LoadError> {
     use dicom_encoding::transfer_syntax::TransferSyntaxIndex;
     let refuse = |why: &str| {
-        Err(LoadError::new(
-            path,
-            format!("unsupported DICOM transfer syntax {uid} ({}): {why}", syntax_name(uid)),
-        ))
+        Err(LoadError::new(path, format!("unsupported DICOM transfer syntax {uid} ({}): {why}", syntax_name(uid))))
     };
     match uid {
         // Retired, and read by no current writer.
@@ -224,7 +227,8 @@ fn chain(e: &dyn std::error::Error) -> String {
 /// Opens a DICOM file; `header_only` stops before the pixel data.
 fn open(path: &Path, header_only: bool) -> Result<DefaultDicomObject, LoadError> {
     let bad = |e: &dyn std::error::Error| LoadError::new(path, format!("not a readable DICOM file: {}", chain(e)));
-    let layout = sniff(path).ok_or_else(|| LoadError::new(path, "not a DICOM file ('DICM' or a DICOM header missing)"))?;
+    let layout =
+        sniff(path).ok_or_else(|| LoadError::new(path, "not a DICOM file ('DICM' or a DICOM header missing)"))?;
     let mut options = OpenFileOptions::new();
     if header_only {
         options = options.read_until(tags::PIXEL_DATA);
@@ -236,7 +240,8 @@ fn open(path: &Path, header_only: bool) -> Result<DefaultDicomObject, LoadError>
         Layout::Meta => 0,
         Layout::BareImplicit | Layout::BareExplicit => u64::MAX,
     };
-    let meta = if meta_at == u64::MAX { MetaScan { syntax: None, missing_length: None } } else { scan_meta(path, meta_at) };
+    let meta =
+        if meta_at == u64::MAX { MetaScan { syntax: None, missing_length: None } } else { scan_meta(path, meta_at) };
     // A syntax ocray refuses is named before dicom-object misreads the data
     // set in it.
     if let Some(ts) = &meta.syntax {
@@ -333,19 +338,21 @@ fn text(obj: &InMemDicomObject, tag: dicom_core::Tag) -> Option<String> {
 
 /// The numbers of a value (`None` when absent or empty); an error when they
 /// are not numbers or fewer than `n`.
-fn numbers(path: &Path, obj: &InMemDicomObject, tag: dicom_core::Tag, name: &str, n: usize) -> Result<Option<Vec<f64>>, LoadError> {
+fn numbers(
+    path: &Path,
+    obj: &InMemDicomObject,
+    tag: dicom_core::Tag,
+    name: &str,
+    n: usize,
+) -> Result<Option<Vec<f64>>, LoadError> {
     let Some(e) = obj.element_opt(tag).ok().flatten() else { return Ok(None) };
     if text(obj, tag).is_none() {
         return Ok(None);
     }
-    let v = e
-        .to_multi_float64()
-        .ok()
-        .filter(|v| v.len() >= n && v.iter().all(|x| x.is_finite()))
-        .ok_or_else(|| {
-            let shown = e.to_str().map(|s| s.into_owned()).unwrap_or_default();
-            LoadError::new(path, format!("corrupt DICOM file: {name} is {shown:?}, not {n} number(s)"))
-        })?;
+    let v = e.to_multi_float64().ok().filter(|v| v.len() >= n && v.iter().all(|x| x.is_finite())).ok_or_else(|| {
+        let shown = e.to_str().map(|s| s.into_owned()).unwrap_or_default();
+        LoadError::new(path, format!("corrupt DICOM file: {name} is {shown:?}, not {n} number(s)"))
+    })?;
     Ok(Some(v))
 }
 
@@ -373,10 +380,22 @@ fn geometry(path: &Path, obj: &InMemDicomObject, base: Geometry) -> Result<Geome
     // In a functional-group item the fields sit in their macro's sequence;
     // in a classic data set at the top level.
     let at = |macro_tag| item(obj, macro_tag).unwrap_or(obj);
-    if let Some(p) = numbers(path, at(tags::PLANE_POSITION_SEQUENCE), tags::IMAGE_POSITION_PATIENT, "ImagePositionPatient (0020,0032)", 3)? {
+    if let Some(p) = numbers(
+        path,
+        at(tags::PLANE_POSITION_SEQUENCE),
+        tags::IMAGE_POSITION_PATIENT,
+        "ImagePositionPatient (0020,0032)",
+        3,
+    )? {
         g.position = Some([p[0], p[1], p[2]]);
     }
-    if let Some(o) = numbers(path, at(tags::PLANE_ORIENTATION_SEQUENCE), tags::IMAGE_ORIENTATION_PATIENT, "ImageOrientationPatient (0020,0037)", 6)? {
+    if let Some(o) = numbers(
+        path,
+        at(tags::PLANE_ORIENTATION_SEQUENCE),
+        tags::IMAGE_ORIENTATION_PATIENT,
+        "ImageOrientationPatient (0020,0037)",
+        6,
+    )? {
         g.orientation = Some([o[0], o[1], o[2], o[3], o[4], o[5]]);
     }
     let measures = at(tags::PIXEL_MEASURES_SEQUENCE);
@@ -412,7 +431,11 @@ fn read_header(path: &Path) -> Result<Header, LoadError> {
     let err = |msg: String| Err(LoadError::new(path, msg));
     match photometric.as_str() {
         "MONOCHROME1" | "MONOCHROME2" => {}
-        "PALETTE COLOR" => return err("PhotometricInterpretation PALETTE COLOR (palette colour): ocray reads greyscale images only".into()),
+        "PALETTE COLOR" => {
+            return err(
+                "PhotometricInterpretation PALETTE COLOR (palette colour): ocray reads greyscale images only".into()
+            )
+        }
         p => return err(format!("PhotometricInterpretation {p} (colour): ocray reads greyscale images only")),
     }
     if samples != 1 {
@@ -442,7 +465,9 @@ fn read_header(path: &Path) -> Result<Header, LoadError> {
             items.iter().map(|it| geometry(path, it, shared)).collect::<Result<Vec<_>, _>>()?
         }
         // A classic multi-frame: one position (the first frame's) at most.
-        _ => (0..frames).map(|f| Geometry { position: if f == 0 { shared.position } else { None }, ..shared }).collect(),
+        _ => {
+            (0..frames).map(|f| Geometry { position: if f == 0 { shared.position } else { None }, ..shared }).collect()
+        }
     };
     Ok(Header {
         path: path.to_path_buf(),
@@ -505,30 +530,46 @@ fn same_orientation(a: &[f64; 6], b: &[f64; 6]) -> bool {
 
 /// Orders, checks and stacks the series' frames into a volume; `path`
 /// names it in errors.
-fn assemble(path: &Path, headers: Vec<Header>, opts: &LoadOptions, warnings: &mut Vec<String>) -> Result<Volume, LoadError> {
+fn assemble(
+    path: &Path,
+    headers: Vec<Header>,
+    opts: &LoadOptions,
+    warnings: &mut Vec<String>,
+) -> Result<Volume, LoadError> {
     let Some(first) = headers.first() else {
         return Err(LoadError::new(path, "holds no DICOM images"));
     };
     // Every file alike in layout and type.
     for h in &headers[1..] {
-        let what = if (h.rows, h.cols) != (first.rows, first.cols) {
-            Some(format!("is {}x{} (columns x rows), but {} is {}x{}", h.cols, h.rows, name(&first.path), first.cols, first.rows))
-        } else if (h.bits, h.stored, h.signed) != (first.bits, first.stored, first.signed) {
-            Some(format!(
+        let what =
+            if (h.rows, h.cols) != (first.rows, first.cols) {
+                Some(format!(
+                    "is {}x{} (columns x rows), but {} is {}x{}",
+                    h.cols,
+                    h.rows,
+                    name(&first.path),
+                    first.cols,
+                    first.rows
+                ))
+            } else if (h.bits, h.stored, h.signed) != (first.bits, first.stored, first.signed) {
+                Some(format!(
                 "has BitsAllocated {} BitsStored {} PixelRepresentation {}, but {} has {} {} {} (mixed pixel types)",
                 h.bits, h.stored, h.signed as u8, name(&first.path), first.bits, first.stored, first.signed as u8
             ))
-        } else if h.photometric != first.photometric {
-            Some(format!("is {}, but {} is {}", h.photometric, name(&first.path), first.photometric))
-        } else {
-            None
-        };
+            } else if h.photometric != first.photometric {
+                Some(format!("is {}, but {} is {}", h.photometric, name(&first.path), first.photometric))
+            } else {
+                None
+            };
         if let Some(msg) = what {
             return Err(LoadError::new(&h.path, msg));
         }
     }
-    let mut slices: Vec<Slice> =
-        headers.iter().enumerate().flat_map(|(file, h)| (0..h.frames).map(move |frame| Slice { file, frame })).collect();
+    let mut slices: Vec<Slice> = headers
+        .iter()
+        .enumerate()
+        .flat_map(|(file, h)| (0..h.frames).map(move |frame| Slice { file, frame }))
+        .collect();
     let geo = |s: &Slice| headers[s.file].geometry[s.frame];
     let slice_name = |s: &Slice| {
         let h = &headers[s.file];
@@ -603,13 +644,19 @@ fn assemble(path: &Path, headers: Vec<Header>, opts: &LoadOptions, warnings: &mu
             if let Some(i) = gaps.iter().position(|g| *g < GAP_ABS_TOL) {
                 return Err(LoadError::new(
                     path,
-                    format!("{} and {} lie at the same position (a repeated slice?)", slice_name(&slices[i]), slice_name(&slices[i + 1])),
+                    format!(
+                        "{} and {} lie at the same position (a repeated slice?)",
+                        slice_name(&slices[i]),
+                        slice_name(&slices[i + 1])
+                    ),
                 ));
             }
             let tol = (GAP_REL_TOL * mean).max(GAP_ABS_TOL);
             let (lo, hi) = gaps.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), g| (lo.min(*g), hi.max(*g)));
             if hi - mean > tol || mean - lo > tol {
-                let what = format!("uneven slice spacing: gaps from {lo:.4} to {hi:.4} mm (mean {mean:.4}, tolerance {tol:.4})");
+                let what = format!(
+                    "uneven slice spacing: gaps from {lo:.4} to {hi:.4} mm (mean {mean:.4}, tolerance {tol:.4})"
+                );
                 if !opts.allow_uneven {
                     return Err(LoadError::new(path, format!("{what}; --allow-uneven loads it with the mean gap")));
                 }
@@ -703,7 +750,10 @@ fn read_pixels(path: &Path, headers: &[Header], slices: &[Slice]) -> Result<Voxe
             continue;
         }
         let obj = open(&h.path, false).map_err(|e| {
-            LoadError::new(&h.path, format!("truncated or corrupt DICOM file: cannot read the pixel data (7FE0,0010): {}", e.message()))
+            LoadError::new(
+                &h.path,
+                format!("truncated or corrupt DICOM file: cannot read the pixel data (7FE0,0010): {}", e.message()),
+            )
         })?;
         let frame_bytes = per * h.bits as usize / 8;
         for &(frame, k) in frames {
@@ -728,7 +778,12 @@ fn try_zeroed<T: Clone + Default>(n: usize) -> Option<Vec<T>> {
 
 /// One frame's pixel bytes, little-endian (a copy only where the data set
 /// holds 16-bit words or the frame was compressed).
-fn frame_data<'a>(obj: &'a DefaultDicomObject, h: &Header, frame: usize, frame_bytes: usize) -> Result<Cow<'a, [u8]>, LoadError> {
+fn frame_data<'a>(
+    obj: &'a DefaultDicomObject,
+    h: &Header,
+    frame: usize,
+    frame_bytes: usize,
+) -> Result<Cow<'a, [u8]>, LoadError> {
     let err = |msg: String| LoadError::new(&h.path, msg);
     let elem = obj
         .element_opt(tags::PIXEL_DATA)
@@ -763,7 +818,8 @@ fn frame_data<'a>(obj: &'a DefaultDicomObject, h: &Header, frame: usize, frame_b
             _ => Err(err("pixel data (7FE0,0010) is encapsulated, but the transfer syntax is uncompressed".into())),
         };
     }
-    let corrupt = |why: String| err(format!("corrupt {} pixel data, frame {}: {why}", syntax_name(&h.syntax), frame + 1));
+    let corrupt =
+        |why: String| err(format!("corrupt {} pixel data, frame {}: {why}", syntax_name(&h.syntax), frame + 1));
     if h.syntax == RLE {
         // dicom-rs' RLE decoder indexes without bounds checks: check first.
         let fragment = match elem.value() {
