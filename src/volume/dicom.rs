@@ -448,6 +448,16 @@ fn read_header(path: &Path) -> Result<Header, LoadError> {
         return err(format!("BitsAllocated {bits} BitsStored {stored}: only 8- and 16-bit pixels are supported"));
     }
     check_syntax(path, &syntax)?;
+    // The frame count bounds what is allocated per frame below: it must
+    // fit the file (uncompressed frames whole, compressed ones at least an
+    // item header each).
+    let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(u64::MAX);
+    let frame_size = if NATIVE.contains(&syntax.as_str()) { rows as u64 * cols as u64 * bits as u64 / 8 } else { 8 };
+    if (frames as u64).saturating_mul(frame_size) > size {
+        return err(format!(
+            "NumberOfFrames {frames} of {cols}x{rows} pixels does not fit in the file's {size} bytes (truncated or corrupt)"
+        ));
+    }
     let top = geometry(path, &obj, Geometry::default())?;
     let shared = match item(&obj, tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE) {
         Some(s) => geometry(path, s, top)?,
@@ -731,7 +741,7 @@ fn read_pixels(path: &Path, headers: &[Header], slices: &[Slice]) -> Result<Voxe
     let per = h0.rows * h0.cols;
     let n = per.checked_mul(slices.len()).ok_or_else(|| LoadError::new(path, "too many voxels"))?;
     let size = if h0.bits == 8 && !h0.signed { 1 } else { 2 };
-    crate::input::check_memory((n * size) as u64, &format!("the volume ({n} voxels)"))
+    crate::input::check_memory((n as u64).saturating_mul(size), &format!("the volume ({n} voxels)"))
         .map_err(|m| LoadError::memory(path, m))?;
     let alloc = |what: &str| LoadError::memory(path, format!("cannot reserve {n} voxels ({what})"));
     let mut out = match (h0.bits, h0.signed) {
@@ -790,7 +800,7 @@ fn frame_data<'a>(
         .ok()
         .flatten()
         .ok_or_else(|| err("DICOM file without pixel data (7FE0,0010)".into()))?;
-    let need = frame_bytes * h.frames;
+    let need = frame_bytes.saturating_mul(h.frames);
     let short = |have: usize| {
         err(format!(
             "truncated or corrupt DICOM file: pixel data (7FE0,0010) holds {have} bytes, but {} frame(s) of {}x{} pixels of {} bits need {need}",
