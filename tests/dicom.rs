@@ -137,8 +137,12 @@ fn files_without_preamble_or_meta_group() {
 #[test]
 fn dicomdir_folder() {
     check("dicomdir");
-    // The DICOMDIR itself, given as the file, is not an image.
-    refused("dicomdir/DICOMDIR", &LoadOptions::default(), &[]);
+    // The DICOMDIR itself, given as the file, loads its folder.
+    let folder = load(&Path::new(FIXTURES).join("dicomdir"), &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    let file =
+        load(&Path::new(FIXTURES).join("dicomdir/DICOMDIR"), &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(file.voxels().to_le_bytes(), folder.voxels().to_le_bytes());
+    assert_eq!(file.transform(), folder.transform());
 }
 
 #[test]

@@ -141,6 +141,11 @@ pub(super) fn load_series(dir: &Path, opts: &LoadOptions, warnings: &mut Vec<Str
 
 /// Loads one DICOM file: one slice, or one per frame.
 pub(super) fn load_file(path: &Path, opts: &LoadOptions, warnings: &mut Vec<String>) -> Result<Volume, LoadError> {
+    // A DICOMDIR names no pixels itself: load the folder it indexes.
+    if path.file_name().is_some_and(|n| n.eq_ignore_ascii_case("DICOMDIR")) {
+        let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        return load_series(dir, opts, warnings);
+    }
     let header = read_header(path)?;
     assemble(path, pick_series(path, vec![header], opts)?, opts, warnings)
 }
