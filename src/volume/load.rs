@@ -32,8 +32,9 @@ fn detect(path: &Path) -> Format {
 /// Loads a volume, choosing the format from the file name: `.nrrd` /
 /// `.nhdr` are NRRD; `.nii` / `.nii.gz` and `.hdr` / `.img` pairs NIfTI-1
 /// or NIfTI-2 (a `.img` without a `.hdr` beside it is raw); `.mha` /
-/// `.mhd` MetaImage; a folder a DICOM series, a file with the DICOM
-/// preamble (or `.dcm`) one DICOM slice; anything else raw.
+/// `.mhd` MetaImage; a folder a DICOM series (`opts.series` picks one of
+/// several), a DICOM file (preamble, `DICM`, meta group or bare data set at
+/// its start, or `.dcm`) one slice per frame; anything else raw.
 /// `opts.spacing`, when set, replaces the file's spacing for every format.
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
     load_with_warnings(path, opts).map(|(vol, _)| vol)
