@@ -190,3 +190,20 @@ fn corrupt_compressed_and_multiframe_files_error_in_one_line() {
         }
     }
 }
+
+#[test]
+fn bits_above_bits_stored_are_masked() {
+    // enhanced_mr.dcm: 12 bits stored in 16, 4 frames of 6x5 pixels, its
+    // pixel data the file's last 240 bytes; set every sample's top 4 bits.
+    let clean =
+        load(&Path::new(FIXTURES).join("enhanced_mr.dcm"), &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    let path = edited("enhanced_mr.dcm", |b| {
+        let n = b.len();
+        b[n - 240..].iter_mut().skip(1).step_by(2).for_each(|hi| *hi |= 0xF0);
+    });
+    let dirty = load(&path, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(dirty.voxels().to_le_bytes(), clean.voxels().to_le_bytes());
+    // The edit did reach the pixels: unmasked they would differ.
+    let raw = std::fs::read(&path).unwrap_or_else(|e| panic!("{e}"));
+    assert!(raw[raw.len() - 240..].iter().skip(1).step_by(2).all(|hi| hi & 0xF0 == 0xF0));
+}

@@ -77,7 +77,8 @@ fn check_syntax(path: &Path, uid: &str) -> Result<(), LoadError> {
     match uid {
         // Retired, and read by no current writer.
         "1.2.840.10008.1.2.2" => refuse("big-endian files are not supported (convert to little endian)"),
-        // CharLS (a C++ library) is not built in.
+        // dicom-rs' `charls` feature builds CharLS from its bundled C++
+        // source with cmake (not Debian's libcharls-dev): not built in.
         "1.2.840.10008.1.2.4.80" | "1.2.840.10008.1.2.4.81" => refuse("no JPEG-LS decoder is built in"),
         _ if NATIVE.contains(&uid) => Ok(()),
         _ => match dicom_transfer_syntax_registry::TransferSyntaxRegistry.get(uid) {
