@@ -31,6 +31,10 @@ pub struct VolumeOptions {
     pub allow_external_data: bool,
     /// The 0-based frame of a 4-D volume (default: the first).
     pub frame: Option<usize>,
+    /// The DICOM series to load from a folder holding several.
+    pub series: Option<String>,
+    /// A DICOM series with uneven slice gaps loads, spaced by the mean gap.
+    pub allow_uneven: bool,
 }
 
 impl VolumeOptions {
@@ -75,6 +79,8 @@ impl VolumeOptions {
             allow_external_data: self.allow_external_data,
             planes: None,
             frame: self.frame,
+            series: self.series.clone(),
+            allow_uneven: self.allow_uneven,
         })
     }
 }

@@ -61,18 +61,23 @@ from . import _ocray  # noqa: E402
 
 
 def load(path, *, dims=None, dtype=None, endian=None, header=None, spacing=None,
-         allow_external_data=False, frame=None):
+         allow_external_data=False, frame=None, series=None, allow_uneven=False):
     """Loads a volume file as ``ocray render`` does.
 
     ``dims`` (x, y, z), ``dtype`` (u8|u16|i16|f32 or uint8, ...), ``endian``
     ("little" or "big") and ``header`` (bytes to skip) are for raw files
     whose name does not say them (``name_XxYxZ_type.raw``); ``spacing``
     (x, y, z) overrides the file's; ``frame`` picks the 0-based frame of a
-    4-D volume. Returns a ``Volume``; its ``.array`` is
-    C order ``[z, y, x]`` in the stored type.
+    4-D volume; ``series`` the DICOM series (UID) of a folder holding
+    several, ``allow_uneven`` a DICOM series with uneven gaps (spaced by the
+    mean gap). Returns a ``Volume``; its ``.array`` is C order ``[z, y, x]``
+    in the stored type. The loader's warnings come as ``RenderWarning``.
     """
-    return _ocray.load(os.fspath(path), dims, dtype, endian, header, spacing,
-                       bool(allow_external_data), frame)
+    vol, warnings = _ocray.load(os.fspath(path), dims, dtype, endian, header, spacing,
+                                bool(allow_external_data), frame, series, bool(allow_uneven))
+    for w in warnings:
+        _warnings.warn(w, RenderWarning, stacklevel=2)
+    return vol
 
 
 class Renderer:

@@ -214,7 +214,7 @@ impl Volume {
 
 /// Loads a volume file (raw, NRRD, NIfTI-1, DICOM) as the CLI does.
 #[pyfunction]
-#[pyo3(signature = (path, dims, dtype, endian, header, spacing, allow_external_data, frame))]
+#[pyo3(signature = (path, dims, dtype, endian, header, spacing, allow_external_data, frame, series, allow_uneven))]
 #[allow(clippy::too_many_arguments)] // the CLI's options, one each
 fn load(
     py: Python<'_>,
@@ -226,7 +226,9 @@ fn load(
     spacing: Option<[f64; 3]>,
     allow_external_data: bool,
     frame: Option<usize>,
-) -> PyResult<Volume> {
+    series: Option<String>,
+    allow_uneven: bool,
+) -> PyResult<(Volume, Vec<String>)> {
     let endian = match endian.as_deref() {
         None => None,
         Some("little") => Some(Endian::Little),
@@ -238,12 +240,15 @@ fn load(
         let e = volume::VolumeError::BadSpacing(s[0], s[1], s[2]);
         return Err(error(py, Kind::Input, format!("{}: {e}", path.display())));
     }
-    let opts = VolumeOptions { dims, dtype, endian, header, spacing, allow_external_data, frame }
+    let opts = VolumeOptions { dims, dtype, endian, header, spacing, allow_external_data, frame, series, allow_uneven }
         .load_options(&path)
         .map_err(|m| error(py, Kind::Input, m))?;
     // Every load error names the file: it cannot be used as asked.
-    let vol = py.allow_threads(|| volume::load(&path, &opts)).map_err(|e| error(py, Kind::File, e.to_string()))?;
-    Ok(Volume { inner: Arc::new(vol) })
+    let (vol, mut warnings) = py
+        .allow_threads(|| volume::load_with_warnings(&path, &opts))
+        .map_err(|e| error(py, Kind::File, e.to_string()))?;
+    warnings.extend(ocray::options::frames_warning(&path, frame));
+    Ok((Volume { inner: Arc::new(vol) }, warnings))
 }
 
 /// The built-in TF presets as `(name, description)`: `auto`, ocray's (in

@@ -337,3 +337,17 @@ def test_anatomical_view_as_the_cli(tmp_path):
         with pytest.raises(ocray.InputError) as e:
             ocray.render(vol, view="anterior")
         assert str(e.value) == cli_error(path, "--view", "anterior")
+
+
+def test_load_names_the_frame_of_a_4d_file_and_picks_a_series():
+    four = ROOT / "tests" / "fixtures" / "nifti1_4d_u8.nii"
+    with pytest.warns(ocray.RenderWarning, match="holds 3 volumes"):
+        v0 = ocray.load(four)
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        v2 = ocray.load(four, frame=2)
+    assert v0.dims == v2.dims and not np.array_equal(v0.array, v2.array)
+    two = ROOT / "tests" / "fixtures" / "dicom" / "two_series"
+    with pytest.raises(ocray.Error, match="series"):
+        ocray.load(two)
