@@ -167,14 +167,43 @@ fn palette_colour_is_refused_by_name() {
 }
 
 /// A fixture copied to a fresh temporary folder with one change.
-fn edited(file: &str, edit: impl Fn(&mut Vec<u8>)) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("ocray-dicom-{}-{}", std::process::id(), file.replace('/', "_")));
+/// An edited copy of a fixture in a directory of its own (tests run in
+/// parallel: a shared one let one test's copy overwrite another's), removed
+/// when dropped.
+struct Edited {
+    dir: std::path::PathBuf,
+    path: std::path::PathBuf,
+}
+
+impl std::ops::Deref for Edited {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl AsRef<Path> for Edited {
+    fn as_ref(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for Edited {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+fn edited(file: &str, edit: impl Fn(&mut Vec<u8>)) -> Edited {
+    static COUNTER: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let dir = std::env::temp_dir().join(format!("ocray-dicom-{}-{n}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
     let mut bytes = std::fs::read(Path::new(FIXTURES).join(file)).unwrap_or_else(|e| panic!("{e}"));
     edit(&mut bytes);
-    let out = dir.join(file.rsplit('/').next().unwrap_or(file));
-    std::fs::write(&out, bytes).unwrap_or_else(|e| panic!("{e}"));
-    out
+    let path = dir.join(file.rsplit('/').next().unwrap_or(file));
+    std::fs::write(&path, bytes).unwrap_or_else(|e| panic!("{e}"));
+    Edited { dir, path }
 }
 
 #[test]

@@ -73,7 +73,10 @@ pub fn is_raw(path: &Path) -> bool {
 
 /// The format `load` reads `path` as, where it is a plain file.
 fn format_of(path: &Path) -> Option<Format> {
-    if path.is_dir() || is_dicom(path) {
+    // A FIFO or device is never opened here (opening a FIFO blocks until a
+    // writer comes); `load` refuses it by name.
+    let openable = crate::input::not_regular(path).is_none();
+    if path.is_dir() || (openable && is_dicom(path)) {
         return None;
     }
     Some(detect(path))
