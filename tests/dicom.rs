@@ -5,7 +5,9 @@
 //! index-to-RAS+ transform (to 1e-9) must match what pydicom reads back
 //! (`tests/fixtures/dicom/expected.json`); then the refusals.
 
-use ocray::volume::{load, load_with_warnings, LoadOptions, Volume, Voxels};
+mod common;
+use common::{f64s, stored_values, TempDir, TempFile};
+use ocray::volume::{load, load_with_warnings, LoadOptions};
 use serde_json::Value;
 use std::path::Path;
 
@@ -23,19 +25,6 @@ fn cases(file: &str) -> Vec<Value> {
     let picked: Vec<Value> = all.into_iter().filter(|c| c["file"].as_str() == Some(file)).collect();
     assert!(!picked.is_empty(), "no case for {file}");
     picked
-}
-
-fn f64s(v: &Value) -> Vec<f64> {
-    v.as_array().map(|a| a.iter().filter_map(Value::as_f64).collect()).unwrap_or_default()
-}
-
-fn stored_values(v: &Volume) -> Vec<f64> {
-    match v.voxels() {
-        Voxels::U8(a) => a.iter().map(|&x| x as f64).collect(),
-        Voxels::U16(a) => a.iter().map(|&x| x as f64).collect(),
-        Voxels::I16(a) => a.iter().map(|&x| x as f64).collect(),
-        Voxels::F32(a) => a.iter().map(|&x| x as f64).collect(),
-    }
 }
 
 fn options(case: &Value) -> LoadOptions {
@@ -170,40 +159,13 @@ fn palette_colour_is_refused_by_name() {
 /// An edited copy of a fixture in a directory of its own (tests run in
 /// parallel: a shared one let one test's copy overwrite another's), removed
 /// when dropped.
-struct Edited {
-    dir: std::path::PathBuf,
-    path: std::path::PathBuf,
-}
-
-impl std::ops::Deref for Edited {
-    type Target = Path;
-    fn deref(&self) -> &Path {
-        &self.path
-    }
-}
-
-impl AsRef<Path> for Edited {
-    fn as_ref(&self) -> &Path {
-        &self.path
-    }
-}
-
-impl Drop for Edited {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.dir);
-    }
-}
-
-fn edited(file: &str, edit: impl Fn(&mut Vec<u8>)) -> Edited {
-    static COUNTER: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-    let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let dir = std::env::temp_dir().join(format!("ocray-dicom-{}-{n}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
+fn edited(file: &str, edit: impl Fn(&mut Vec<u8>)) -> TempFile {
+    let dir = TempDir::new("dicom");
     let mut bytes = std::fs::read(Path::new(FIXTURES).join(file)).unwrap_or_else(|e| panic!("{e}"));
     edit(&mut bytes);
     let path = dir.join(file.rsplit('/').next().unwrap_or(file));
     std::fs::write(&path, bytes).unwrap_or_else(|e| panic!("{e}"));
-    Edited { dir, path }
+    TempFile { dir, path }
 }
 
 #[test]

@@ -4,10 +4,11 @@
 //! codes must match what those libraries report (`expected.json`). Then
 //! the refusals of bad input.
 
-use ocray::volume::{frame_count, load, LoadError, LoadErrorKind, LoadOptions, Volume, Voxels};
+mod common;
+use common::{f64s, stored_values, TempDir};
+use ocray::volume::{frame_count, load, LoadError, LoadErrorKind, LoadOptions, Voxels};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 const FIXTURES: &str = "tests/fixtures";
 
@@ -21,19 +22,6 @@ fn cases(prefix: &str) -> Vec<Value> {
         all.into_iter().filter(|c| c["file"].as_str().is_some_and(|f| f.starts_with(prefix))).collect();
     assert!(!picked.is_empty(), "no fixtures named {prefix}*");
     picked
-}
-
-fn f64s(v: &Value) -> Vec<f64> {
-    v.as_array().map(|a| a.iter().filter_map(Value::as_f64).collect()).unwrap_or_default()
-}
-
-fn stored_values(v: &Volume) -> Vec<f64> {
-    match v.voxels() {
-        Voxels::U8(a) => a.iter().map(|&x| x as f64).collect(),
-        Voxels::U16(a) => a.iter().map(|&x| x as f64).collect(),
-        Voxels::I16(a) => a.iter().map(|&x| x as f64).collect(),
-        Voxels::F32(a) => a.iter().map(|&x| x as f64).collect(),
-    }
 }
 
 /// Loads one case and compares everything it records.
@@ -107,29 +95,8 @@ fn single_frame_files_count_one() {
 // ----------------------------------------------------------------- refusals
 
 /// A fresh folder in the system temp dir.
-/// A fresh directory under the system temp dir, removed with all in it
-/// when dropped.
-struct TempDir(PathBuf);
-
-impl std::ops::Deref for TempDir {
-    type Target = Path;
-    fn deref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
 fn temp_dir() -> TempDir {
-    static COUNTER: AtomicUsize = AtomicUsize::new(0);
-    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    let dir = std::env::temp_dir().join(format!("ocray-formats-{}-{n}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("temp dir {}: {e}", dir.display()));
-    TempDir(dir)
+    TempDir::new("formats")
 }
 
 fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {

@@ -2,13 +2,14 @@
 //! `../shared/data/README.md` and `../shared/conformance/cases.json`, the
 //! phantom generator, and the error messages for bad input.
 
+mod common;
+use common::{TempDir, TempFile};
 use flate2::write::GzEncoder;
 use flate2::Compression;
 use ocray::volume::{load, phantom, DType, Endian, LoadError, LoadOptions, Volume, Voxels};
 use sha2::{Digest, Sha256};
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 const DATA: &str = "../shared/data";
 const CONFORMANCE: &str = "../shared/conformance";
@@ -30,38 +31,9 @@ fn assert_close(a: [f64; 3], b: [f64; 3], tol: f64) {
     }
 }
 
-/// A file path in a fresh directory of its own under the system temp dir;
-/// the directory and all in it go when this is dropped (a leaked one per
-/// call once filled /tmp: the loops below write thousands).
-struct TempFile {
-    dir: PathBuf,
-    path: PathBuf,
-}
-
-impl std::ops::Deref for TempFile {
-    type Target = Path;
-    fn deref(&self) -> &Path {
-        &self.path
-    }
-}
-
-impl AsRef<Path> for TempFile {
-    fn as_ref(&self) -> &Path {
-        &self.path
-    }
-}
-
-impl Drop for TempFile {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.dir);
-    }
-}
-
+/// A file path in a fresh directory of its own, removed when dropped.
 fn temp_path(name: &str) -> TempFile {
-    static COUNTER: AtomicUsize = AtomicUsize::new(0);
-    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    let dir = std::env::temp_dir().join(format!("ocray-loaders-{}-{n}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("temp dir {}: {e}", dir.display()));
+    let dir = TempDir::new("loaders");
     TempFile { path: dir.join(name), dir }
 }
 

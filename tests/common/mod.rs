@@ -58,3 +58,73 @@ pub fn oblique_band(vol: &ocray::volume::Volume, view: &ocray::render::ViewSpec)
     let (w, h) = ocray::render::prepare(vol, &p).expect("a view").image_size();
     ocray::render::Region { x: 0, y: h / 2 - 10, width: w, height: 20 }
 }
+
+/// A fresh directory under the system temp dir, removed with all in it
+/// when dropped (a leaked one per call once filled /tmp).
+#[allow(dead_code)]
+pub struct TempDir(pub std::path::PathBuf);
+
+#[allow(dead_code)]
+impl TempDir {
+    /// `ocray-TAG-PID-N`, N counting calls in this process.
+    pub fn new(tag: &str) -> TempDir {
+        static COUNTER: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let dir = std::env::temp_dir().join(format!("ocray-{tag}-{}-{n}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("temp dir {}: {e}", dir.display()));
+        TempDir(dir)
+    }
+}
+
+impl std::ops::Deref for TempDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// A file in a [`TempDir`] of its own: the path, and the directory's guard.
+#[allow(dead_code)]
+pub struct TempFile {
+    /// Removes the file's directory when dropped.
+    pub dir: TempDir,
+    /// The file.
+    pub path: std::path::PathBuf,
+}
+
+impl std::ops::Deref for TempFile {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl AsRef<Path> for TempFile {
+    fn as_ref(&self) -> &Path {
+        &self.path
+    }
+}
+
+/// The numbers of a JSON list (expected values of the fixtures).
+#[allow(dead_code)]
+pub fn f64s(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array().map(|a| a.iter().filter_map(serde_json::Value::as_f64).collect()).unwrap_or_default()
+}
+
+/// Every stored voxel as f64, x fastest.
+#[allow(dead_code)]
+pub fn stored_values(v: &ocray::volume::Volume) -> Vec<f64> {
+    use ocray::volume::Voxels;
+    match v.voxels() {
+        Voxels::U8(a) => a.iter().map(|&x| x as f64).collect(),
+        Voxels::U16(a) => a.iter().map(|&x| x as f64).collect(),
+        Voxels::I16(a) => a.iter().map(|&x| x as f64).collect(),
+        Voxels::F32(a) => a.iter().map(|&x| x as f64).collect(),
+    }
+}
