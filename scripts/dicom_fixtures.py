@@ -27,6 +27,7 @@ from pydicom.uid import (
     ExplicitVRLittleEndian,
     ImplicitVRLittleEndian,
     JPEG2000Lossless,
+    JPEGBaseline8Bit,
     RLELossless,
     generate_uid,
 )
@@ -274,6 +275,22 @@ def main():
     ds.PixelData = ((np.arange(32 * 32) * 61 + 9) % 65536).astype("<u2").tobytes()
     ds.compress(JPEG2000Lossless)
     one_slice_case("j2k.dcm", save(ds, "j2k.dcm"), "u16", [1.0, -1024.0])
+    # JPEG baseline, 8-bit (lossy): Pillow's libjpeg encodes, pydicom
+    # decodes with Pillow; another decoder's IDCT may round differently, so
+    # the case carries a tolerance.
+    from io import BytesIO
+    from PIL import Image
+    from pydicom.encaps import encapsulate
+    ds = plain_slice("jpeg", syntax=JPEGBaseline8Bit, signed=False)
+    ds.Rows = ds.Columns = 32
+    ds.BitsAllocated, ds.BitsStored, ds.HighBit = 8, 8, 7
+    grey = (np.add.outer(np.arange(32), np.arange(32)) * 4).astype(np.uint8)
+    buf = BytesIO()
+    Image.fromarray(grey, "L").save(buf, format="JPEG", quality=95)
+    ds.PixelData = encapsulate([buf.getvalue()])
+    ds["PixelData"].VR = "OB"
+    one_slice_case("jpeg.dcm", save(ds, "jpeg.dcm"), "u8", [1.0, -1024.0])
+    expected[-1]["tolerance"] = 2
     # No preamble nor 'DICM' (pydicom writes the meta group at byte 0).
     ds = plain_slice("nopreamble")
     ds.preamble = None

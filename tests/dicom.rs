@@ -50,8 +50,10 @@ fn check(file: &str) {
         let want = f64s(&case["voxels"]);
         let got = stored_values(&v);
         assert_eq!(got.len(), want.len(), "{file}: voxel count");
+        // Lossy codecs: another decoder's IDCT may round differently.
+        let tol = case["tolerance"].as_f64().unwrap_or(0.0);
         for (i, (g, w)) in got.iter().zip(&want).enumerate() {
-            assert_eq!(g, w, "{file}: voxel {i}");
+            assert!((g - w).abs() <= tol, "{file}: voxel {i}: {g} vs {w}");
         }
         match case["scaling"].as_array() {
             None => assert!(v.scaling().is_none(), "{file}: scaling {:?} where none is stated", v.scaling()),
@@ -115,6 +117,13 @@ fn rle_series_signed_16_with_rescale() {
 #[test]
 fn jpeg_2000_lossless() {
     check("j2k.dcm");
+}
+
+/// JPEG baseline, 8-bit (Pillow's libjpeg encoded it; pydicom's Pillow
+/// decode is the expectation, within 2 grey levels).
+#[test]
+fn jpeg_baseline_8_bit() {
+    check("jpeg.dcm");
 }
 
 #[test]
