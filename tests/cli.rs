@@ -1619,3 +1619,16 @@ fn raw_only_options_are_refused_on_every_headed_format_and_frames_are_named() {
     run.ok();
     assert!(!run.stderr.contains("volumes"), "{run:#?}");
 }
+
+#[test]
+fn load_warnings_wait_for_success_and_a_failure_prints_one_line() {
+    let dir = TempDir::new("deferred");
+    let uneven = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/dicom/uneven");
+    // The loader warns (uneven gaps), then the TF fails: only the error.
+    ocray(&dir, &["render", uneven, "--allow-uneven", "--tf", "missing.json", "-o", "u.png"])
+        .input_error(&["missing.json"]);
+    let run = ocray(&dir, &["render", uneven, "--allow-uneven", "-o", "u.png"]);
+    run.ok();
+    assert!(run.stderr.contains("warning") && run.stderr.contains("uneven slice spacing"), "{run:#?}");
+    ocray(&dir, &["render", uneven, "-o", "u.png"]).input_error(&["uneven", "--allow-uneven"]);
+}

@@ -67,10 +67,11 @@ pub struct VolumeArgs {
 }
 
 impl VolumeArgs {
-    /// Loads `path` with these options; the loader's warnings go to stderr.
+    /// Loads `path` with these options; the loader's warnings are printed
+    /// when the command has succeeded ([`defer_warnings`]).
     pub fn load(&self, path: &Path) -> CliResult<Volume> {
         let (vol, warnings) = volume::load_with_warnings(path, &self.options(path)?)?;
-        print_warnings(&warnings);
+        defer_warnings(warnings);
         Ok(vol)
     }
 
@@ -293,6 +294,22 @@ impl GpuArgs {
 /// A backend by name.
 pub fn make_backend(name: &str, gpu: &GpuArgs) -> CliResult<Box<dyn ocray::render::Backend>> {
     Ok(ocray::backends::make_backend(name, &gpu.options())?)
+}
+
+/// Warnings to print once the command has succeeded: a failing command
+/// prints its one error line and nothing else.
+static DEFERRED: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
+
+/// Keeps `warnings` for the end of a successful command.
+pub fn defer_warnings(warnings: Vec<String>) {
+    if let Ok(mut d) = DEFERRED.lock() {
+        d.extend(warnings);
+    }
+}
+
+/// The warnings kept by [`defer_warnings`], taken.
+pub fn take_deferred_warnings() -> Vec<String> {
+    DEFERRED.lock().map(|mut d| std::mem::take(&mut *d)).unwrap_or_default()
 }
 
 /// Prints TF warnings, one line each (they name the file already).

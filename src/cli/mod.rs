@@ -259,7 +259,10 @@ pub fn main() -> ExitCode {
         Command::Presets(a) => list_presets(a),
     };
     match result {
-        Ok(code) => code,
+        Ok(code) => {
+            args::print_warnings(&args::take_deferred_warnings());
+            code
+        }
         Err(CliError::Input(m)) => {
             complain!("error", "{m}");
             ExitCode::from(2)
