@@ -11,17 +11,38 @@
 
 use super::{ControlPoint, TransferFunction};
 use crate::render::Normalise;
-use crate::volume::Volume;
+use crate::volume::{Volume, Voxels};
 
 /// Bins of the histogram of `s`.
 const BINS: usize = 256;
 
-/// The histogram of the normalised scalars of every voxel.
+/// The bin of the normalised scalar of a value.
+fn bin(norm: &Normalise, value: f64) -> usize {
+    ((norm.s_f64(value) * BINS as f64) as usize).min(BINS - 1)
+}
+
+/// The histogram of the normalised scalars of every voxel. Integer volumes
+/// count their stored values first and bin each distinct one once (the
+/// per-voxel scaling and normalisation cost more than the render).
 fn histogram(vol: &Volume, norm: &Normalise) -> Vec<u64> {
     let mut h = vec![0u64; BINS];
+    if let Some((smin, smax)) = vol.integer_range().filter(|(a, b)| b - a < 1 << 16) {
+        let mut counts = vec![0u64; (smax - smin + 1) as usize];
+        let mut count = |x: i32| counts[(x - smin) as usize] += 1;
+        match vol.voxels() {
+            Voxels::U8(v) => v.iter().for_each(|&x| count(x as i32)),
+            Voxels::U16(v) => v.iter().for_each(|&x| count(x as i32)),
+            Voxels::I16(v) => v.iter().for_each(|&x| count(x as i32)),
+            // Not integer: integer_range is None.
+            Voxels::F32(_) => {}
+        }
+        for (k, &c) in counts.iter().enumerate().filter(|(_, &c)| c > 0) {
+            h[bin(norm, vol.apply_scaling((smin + k as i32) as f32) as f64)] += c;
+        }
+        return h;
+    }
     for i in 0..vol.len() {
-        let s = norm.s_f64(vol.value_at(i));
-        h[((s * BINS as f64) as usize).min(BINS - 1)] += 1;
+        h[bin(norm, vol.value_at(i))] += 1;
     }
     h
 }
