@@ -355,10 +355,7 @@ pub fn tf_preset(name: &str, vol: &Volume, lo: f64, hi: f64) -> Result<TransferF
     if let Some(p) = tf::data_presets().iter().find(|p| p.name.eq_ignore_ascii_case(name)) {
         return p.tf(lo, hi).map_err(|e| TfChoiceError::Input(format!("preset {}: {e}", p.name)));
     }
-    let names: Vec<&str> = std::iter::once("auto")
-        .chain(tf::presets().iter().map(|p| p.name))
-        .chain(tf::data_presets().iter().map(|p| p.name))
-        .collect();
+    let names: Vec<&str> = tf::catalogue().into_iter().map(|(n, _, _)| n).collect();
     Err(TfChoiceError::Input(format!("unknown preset '{name}': use one of {}", names.join(", "))))
 }
 

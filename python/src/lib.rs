@@ -255,10 +255,7 @@ fn load(
 /// s), then 3D Slicer's (in data values), as `ocray presets` lists them.
 #[pyfunction]
 fn presets() -> Vec<(&'static str, &'static str)> {
-    let auto = ("auto", "chosen from the volume's histogram (the default for a volume): background transparent");
-    let slicer = "3D Slicer's preset, positions in data values (HU for CT)";
-    let own = tf::presets().iter().map(|p| (p.name, p.description));
-    std::iter::once(auto).chain(own).chain(tf::data_presets().iter().map(|p| (p.name, slicer))).collect()
+    tf::catalogue().into_iter().map(|(name, description, _)| (name, description)).collect()
 }
 
 /// A rendering backend that keeps its state (Vulkan context, uploaded

@@ -205,23 +205,18 @@ fn list_presets(a: PresetsArgs) -> CliResult<ExitCode> {
         }
         return Ok(ExitCode::SUCCESS);
     }
-    const AUTO: &str = "chosen from the volume's histogram (the default for a volume): background transparent";
+    let all = ocray::tf::catalogue();
     if a.json {
-        let auto = std::iter::once(serde_json::json!({"name": "auto", "description": AUTO, "units": "s"}));
-        let own = ocray::tf::presets()
+        let list: Vec<_> = all
             .iter()
-            .map(|p| serde_json::json!({"name": p.name, "description": p.description, "units": "s"}));
-        let slicer = ocray::tf::data_presets().iter().map(|p| {
-            serde_json::json!({"name": p.name, "description": "3D Slicer's volume-rendering preset", "units": "data"})
-        });
-        say!("{}", serde_json::json!({ "presets": auto.chain(own).chain(slicer).collect::<Vec<_>>() }));
+            .map(|(name, description, units)| {
+                serde_json::json!({"name": name, "description": description, "units": units.name()})
+            })
+            .collect();
+        say!("{}", serde_json::json!({ "presets": list }));
     } else {
-        say!("{:<28} {AUTO}", "auto");
-        for p in ocray::tf::presets() {
-            say!("{:<28} {}", p.name, p.description);
-        }
-        for p in ocray::tf::data_presets() {
-            say!("{:<28} 3D Slicer's preset, positions in data values (HU for CT)", p.name);
+        for (name, description, _) in &all {
+            say!("{name:<28} {description}");
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -11,7 +11,9 @@ pub use parse::{
     load, load_as, load_preset_names, load_with, load_with_warnings, parse_str, parse_str_as, parse_str_with,
     parse_str_with_warnings, preset_names, to_json, validate, TfError, TfRead, TfValues,
 };
-pub use presets::{data_presets, preset, presets, window_level, DataPreset, Preset};
+pub use presets::{
+    catalogue, data_presets, preset, presets, window_level, DataPreset, Preset, PresetUnits, AUTO_DESCRIPTION,
+};
 
 /// One control point: a normalised scalar `s` and its RGBA.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -184,3 +184,37 @@ pub fn window_level(width: f64, level: f64, lo: f64, hi: f64) -> Result<Transfer
     let (a, b) = (level - width / 2.0, level + width / 2.0);
     super::parse::from_data_breaks(vec![(a, [0.0; 3]), (b, [1.0; 3])], vec![(a, 0.0), (b, 1.0)], lo, hi)
 }
+
+/// Where a named preset's positions live.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PresetUnits {
+    /// Normalised scalars `s` (ocray's own, and `auto`).
+    S,
+    /// Data values, mapped with `lo, hi` (Slicer's).
+    Data,
+}
+
+impl PresetUnits {
+    /// `s` or `data`, as listings print it.
+    pub fn name(self) -> &'static str {
+        match self {
+            PresetUnits::S => "s",
+            PresetUnits::Data => "data",
+        }
+    }
+}
+
+/// What `auto` is (the TF chosen from the histogram).
+pub const AUTO_DESCRIPTION: &str =
+    "chosen from the volume's histogram (the default for a volume): background transparent";
+
+/// Every name `--tf-preset` takes, in listing order (`auto`, ocray's own,
+/// then Slicer's), with a line on each and its units: the one list the
+/// CLI, its messages and the Python module show.
+pub fn catalogue() -> Vec<(&'static str, &'static str, PresetUnits)> {
+    let own = PRESETS.iter().map(|p| (p.name, p.description, PresetUnits::S));
+    let slicer = DATA_PRESETS
+        .iter()
+        .map(|p| (p.name, "3D Slicer's preset, positions in data values (HU for CT)", PresetUnits::Data));
+    std::iter::once(("auto", AUTO_DESCRIPTION, PresetUnits::S)).chain(own).chain(slicer).collect()
+}
