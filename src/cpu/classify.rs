@@ -10,7 +10,7 @@
 use crate::correction::{classic_f64, Correction};
 use crate::render::Normalise;
 use crate::tf::TransferFunction;
-use crate::volume::Scaling;
+use crate::volume::{Scaling, Voxel};
 
 /// Largest table (entries) the integer path builds; beyond it the float
 /// path is used.
@@ -337,6 +337,30 @@ impl ScalarMap {
         match self.scaling {
             Some(s) => s.slope * x + s.inter,
             None => x,
+        }
+    }
+
+    /// `dst[i] = s(value(src[i]))` for a run of stored voxels, the
+    /// branches on the map taken once so that the loop vectorises.
+    #[inline]
+    pub fn s_of_stored<T: Voxel>(&self, src: &[T], dst: &mut [f32]) {
+        let (lo, inv) = (self.lo, self.inv);
+        match (self.step, self.scaling) {
+            (false, None) => {
+                for (o, x) in dst.iter_mut().zip(src) {
+                    *o = ((x.to_f32() - lo) * inv).clamp(0.0, 1.0);
+                }
+            }
+            (false, Some(sc)) => {
+                for (o, x) in dst.iter_mut().zip(src) {
+                    *o = ((sc.slope * x.to_f32() + sc.inter - lo) * inv).clamp(0.0, 1.0);
+                }
+            }
+            (true, _) => {
+                for (o, x) in dst.iter_mut().zip(src) {
+                    *o = self.s(self.value(x.to_f32()));
+                }
+            }
         }
     }
 

@@ -21,6 +21,8 @@ pub struct Scratch {
     pub(super) tt: Vec<f32>,
     pub(super) cross: Vec<bool>,
     pub(super) gathered: Vec<[f32; 4]>,
+    /// Table entries of the cell's samples (shaded integer path).
+    pub(super) cls: Vec<[f32; 4]>,
     pub(super) p: Vec<f32>,
     pub(super) ctf_scratch: Vec<f32>,
     pub(super) fs: Vec<f32>,
@@ -55,6 +57,7 @@ impl Scratch {
         reset(&mut self.tt, rays, 1.0);
         reset(&mut self.cross, rays, false);
         reset(&mut self.gathered, rays, [0.0; 4]);
+        reset(&mut self.cls, if shading { rays * n } else { 0 }, [0.0; 4]);
         reset(&mut self.ctf_scratch, 4 * rays, 0.0);
         reset(&mut self.fidx, rays, 0);
         self.slabs.size(if shading { rays_padded(rays) } else { 0 });

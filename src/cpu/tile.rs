@@ -2,7 +2,7 @@
 //! renderer). Buffers are structure-of-arrays over the tile's rays.
 
 use super::classify::{CellTable, IntTable, ScalarMap, TfSegments};
-use super::kernels::{composite, shade};
+use super::kernels::{composite, shade, shade_composite, Accum};
 pub use super::scratch::Scratch;
 use super::scratch::Slabs;
 use crate::correction::{
@@ -245,6 +245,13 @@ impl<'a> TileJob<'a> {
             }
             let base = geo.voxel(c0, r as usize, k) as isize;
             let dst = &mut line[skip..skip + (c1 - c0)];
+            if cs == 1 {
+                // A contiguous row: arithmetic (the lookup's own values)
+                // vectorises where the lookup is a scalar gather.
+                let b = base as usize;
+                self.map.s_of_stored(&data[b..b + dst.len()], dst);
+                continue;
+            }
             match &self.s_lut {
                 Some((smin, lut)) => {
                     for (i, o) in dst.iter_mut().enumerate() {
@@ -289,21 +296,15 @@ impl<'a> TileJob<'a> {
             // Each component: one uniform case per row or slice, so the
             // loops vectorise; the image's edge columns get the one-sided
             // differences after.
-            for i in 0..tw {
-                gc[i] = gradient_component(Some(left[i]), here[i], Some(right[i]), hc);
-            }
+            differences(left, right, hc + hc, gc);
             for (cc, gci) in [(0usize, t.x), (tw - 1, t.x + tw - 1)] {
                 let c = gci;
                 gc[cc] = gradient_component((c > 0).then(|| left[cc]), here[cc], (c + 1 < w).then(|| right[cc]), hc);
             }
-            let (has_up, has_down) = (r > 0, r + 1 < h);
-            for i in 0..tw {
-                gr[i] = gradient_component(has_up.then(|| up[i]), here[i], has_down.then(|| down[i]), hr);
-            }
-            let (prev, next) = (prev_s.map(|s| &s[base..base + tw]), next_s.map(|s| &s[base..base + tw]));
-            for i in 0..tw {
-                gd[i] = gradient_component(prev.map(|p| p[i]), here[i], next.map(|n| n[i]), hd);
-            }
+            along(r > 0, r + 1 < h, up, here, down, hr, gr);
+            let (prev, next) =
+                (prev_s.map_or(here, |p| &p[base..base + tw]), next_s.map_or(here, |n| &n[base..base + tw]));
+            along(prev_s.is_some(), next_s.is_some(), prev, here, next, hd, gd);
         }
     }
 
@@ -360,6 +361,34 @@ impl<'a> TileJob<'a> {
                         range0 = range1;
                         cur = nxt;
                         continue;
+                    }
+                    if self.shading {
+                        if let Classifier::Table { table, pairs } = &self.classifier {
+                            classify_entries(table, n, v0i, v1i, rays, &mut sc.fidx, &mut sc.cls);
+                            let ctf = self.mode.is_ctf() && n > 1;
+                            if ctf {
+                                // The factor's solve reads the opacities sample-major
+                                // (only the entry samples' with a pair table).
+                                let k = if pairs.is_some() { rays } else { n * rays };
+                                for (a, c) in sc.sa[..k].iter_mut().zip(&sc.cls[..k]) {
+                                    *a = c[3];
+                                }
+                                self.ctf_factors(v0i, v1i, rays, &sc.sa, &mut sc.p, &mut sc.ctf_scratch);
+                            }
+                            let [ga, gb] = &mut sc.grad;
+                            let (g0, g1) = if cur == 0 { (ga, gb) } else { (gb, ga) };
+                            if grad_slice != Some(m) {
+                                self.gradients(data, t, m, &mut slabs, g0);
+                            }
+                            self.gradients(data, t, m + 1, &mut slabs, g1);
+                            grad_slice = Some(m + 1);
+                            let acc = Accum { ir: &mut sc.ir, ig: &mut sc.ig, ib: &mut sc.ib, tt: &mut sc.tt };
+                            let p = ctf.then_some(&sc.p[..rays]);
+                            shade_composite(n, rays, &sc.cls, p, g0, g1, &self.phong, self.ert, acc);
+                            range0 = range1;
+                            cur = nxt;
+                            continue;
+                        }
                     }
                     self.classify(
                         v0i,
@@ -556,6 +585,19 @@ impl<'a> TileJob<'a> {
 
     /// Scales every ray's N opacities by its CTF factor.
     fn ctf(&self, v0i: &[i32], v1i: &[i32], rays: usize, sa: &mut [f32], p: &mut [f32], scratch: &mut [f32]) {
+        self.ctf_factors(v0i, v1i, rays, sa, p, scratch);
+        let p = &p[..rays];
+        for j in 0..self.n {
+            let a = &mut sa[j * rays..(j + 1) * rays];
+            for i in 0..rays {
+                a[i] = (p[i] * a[i]).clamp(0.0, 1.0);
+            }
+        }
+    }
+
+    /// Every ray's CTF factor from its cell's N opacities `sa`
+    /// (sample-major; only the entry samples' are read with a pair table).
+    fn ctf_factors(&self, v0i: &[i32], v1i: &[i32], rays: usize, sa: &[f32], p: &mut [f32], scratch: &mut [f32]) {
         let n = self.n;
         let p = &mut p[..rays];
         match &self.classifier {
@@ -581,11 +623,63 @@ impl<'a> TileJob<'a> {
                 p[i] = 0.0;
             }
         }
-        for j in 0..n {
-            let a = &mut sa[j * rays..(j + 1) * rays];
-            for i in 0..rays {
-                a[i] = (p[i] * a[i]).clamp(0.0, 1.0);
-            }
+    }
+}
+
+/// `out[i] = (b[i] - a[i]) / k`, [`gradient_component`]'s arithmetic: by a
+/// multiply where `1 / k` is exact (a power-of-two `k`, as for unit
+/// spacing: the same bits, without a divide per voxel), else divided.
+#[inline]
+fn differences(a: &[f32], b: &[f32], k: f32, out: &mut [f32]) {
+    let inv = 1.0 / k;
+    if inv.is_normal() && k.is_normal() && k.to_bits() & 0x007f_ffff == 0 {
+        for ((o, &x), &y) in out.iter_mut().zip(a).zip(b) {
+            *o = (y - x) * inv;
+        }
+    } else {
+        for ((o, &x), &y) in out.iter_mut().zip(a).zip(b) {
+            *o = (y - x) / k;
+        }
+    }
+}
+
+/// One gradient component along an axis over a row of points, given
+/// whether the neighbours before (`a`) and after (`b`) exist.
+#[inline]
+fn along(has_a: bool, has_b: bool, a: &[f32], here: &[f32], b: &[f32], h: f32, out: &mut [f32]) {
+    match (has_a, has_b) {
+        (true, true) => differences(a, b, h + h, out),
+        (false, true) => differences(here, b, h, out),
+        (true, false) => differences(a, here, h, out),
+        (false, false) => out.fill(0.0),
+    }
+}
+
+/// The table entries of every ray's N samples, sample-major: one 16-byte
+/// copy per sample (the shaded path reads them in place, so the scalar
+/// gather does not also scatter into four arrays).
+fn classify_entries(
+    table: &IntTable,
+    n: usize,
+    v0i: &[i32],
+    v1i: &[i32],
+    rays: usize,
+    qi: &mut [u32],
+    out: &mut [[f32; 4]],
+) {
+    let tab = &table.rgba[..];
+    let last = tab.len().saturating_sub(1) as u32;
+    let qi = &mut qi[..rays];
+    for j in 0..n {
+        let (wa, wb) = ((n - j) as i32, j as i32);
+        // The indices in a vectorised pass, so the gather loop is a load
+        // and a copy per sample. (`min` never changes q.)
+        for ((q, &x0), &x1) in qi.iter_mut().zip(&v0i[..rays]).zip(&v1i[..rays]) {
+            *q = ((wa * x0 + wb * x1 - table.qmin) as u32).min(last);
+        }
+        let o = &mut out[j * rays..(j + 1) * rays];
+        for (c, &q) in o.iter_mut().zip(qi.iter()) {
+            *c = tab[q as usize];
         }
     }
 }
