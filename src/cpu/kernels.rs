@@ -90,8 +90,8 @@ fn shade_with(
 }
 
 /// Shading, the CTF factor (where `p` is given) and front-to-back
-/// composition of a cell's N samples in one pass over their table entries
-/// (`cls`, sample-major RGBA): the same f32 operations in the same order
+/// composition of a cell's N samples (`samples`: R, G, B, A, each
+/// sample-major) in one pass: the same f32 operations in the same order
 /// as scaling the opacities, [`shade`] and [`composite`] one after the
 /// other, without writing the samples out three times in between.
 #[allow(clippy::too_many_arguments)]
@@ -99,26 +99,43 @@ fn shade_with(
 pub(super) fn shade_composite(
     n: usize,
     rays: usize,
-    cls: &[[f32; 4]],
+    samples: [&[f32]; 4],
     p: Option<&[f32]>,
     g0: &[Vec<f32>; 3],
     g1: &[Vec<f32>; 3],
     ph: &Phong,
     ert: bool,
     acc: Accum,
+    dg: &mut [Vec<f32>; 3],
 ) {
     // The headlight is the depth axis: |n·l| = |g_depth| / |g|.
     let dot = |_: f32, _: f32, gz: f32| gz.abs();
     let e = ph.shininess;
     match (p, e == 20.0) {
         (Some(p), true) => {
-            shade_composite_with(n, rays, cls, p, g0, g1, ph, ert, acc, |d| pow_shininess(d, 20.0), dot, true)
+            shade_composite_with(n, rays, samples, p, g0, g1, ph, ert, acc, dg, |d| pow_shininess(d, 20.0), dot, true)
         }
-        (Some(p), false) => shade_composite_with(n, rays, cls, p, g0, g1, ph, ert, acc, |d| d.powf(e), dot, true),
-        (None, true) => {
-            shade_composite_with(n, rays, cls, &[], g0, g1, ph, ert, acc, |d| pow_shininess(d, 20.0), dot, false)
+        (Some(p), false) => {
+            shade_composite_with(n, rays, samples, p, g0, g1, ph, ert, acc, dg, |d| d.powf(e), dot, true)
         }
-        (None, false) => shade_composite_with(n, rays, cls, &[], g0, g1, ph, ert, acc, |d| d.powf(e), dot, false),
+        (None, true) => shade_composite_with(
+            n,
+            rays,
+            samples,
+            &[],
+            g0,
+            g1,
+            ph,
+            ert,
+            acc,
+            dg,
+            |d| pow_shininess(d, 20.0),
+            dot,
+            false,
+        ),
+        (None, false) => {
+            shade_composite_with(n, rays, samples, &[], g0, g1, ph, ert, acc, dg, |d| d.powf(e), dot, false)
+        }
     }
 }
 
@@ -135,13 +152,14 @@ pub(super) struct Accum<'a> {
 fn shade_composite_with(
     n: usize,
     rays: usize,
-    cls: &[[f32; 4]],
+    samples: [&[f32]; 4],
     p: &[f32],
     g0: &[Vec<f32>; 3],
     g1: &[Vec<f32>; 3],
     ph: &Phong,
     ert: bool,
     acc: Accum,
+    dg: &mut [Vec<f32>; 3],
     pow: impl Fn(f32) -> f32,
     dot: impl Fn(f32, f32, f32) -> f32,
     ctf: bool,
@@ -152,27 +170,50 @@ fn shade_composite_with(
     let (g1x, g1y, g1z) = (&g1[0][..rays], &g1[1][..rays], &g1[2][..rays]);
     let (ir, ig, ib, tt) = (&mut acc.ir[..rays], &mut acc.ig[..rays], &mut acc.ib[..rays], &mut acc.tt[..rays]);
     let p = if ctf { &p[..rays] } else { p };
+    let [sr, sg, sb, sa] = samples;
+    // The gradient's step between the faces, once per ray (the same value
+    // the per-sample subtraction gives).
+    let [dx, dy, dz] = dg;
+    let (dx, dy, dz) = (&mut dx[..rays], &mut dy[..rays], &mut dz[..rays]);
+    if n > 1 {
+        for i in 0..rays {
+            (dx[i], dy[i], dz[i]) = (g1x[i] - g0x[i], g1y[i] - g0y[i], g1z[i] - g0z[i]);
+        }
+    }
     for j in 0..n {
         let w = j as f32 / n as f32;
-        let c = &cls[j * rays..(j + 1) * rays];
-        for i in 0..rays {
-            let s = c[i];
-            let a = if ctf { (p[i] * s[3]).clamp(0.0, 1.0) } else { s[3] };
-            let gx = w.mul_add(g1x[i] - g0x[i], g0x[i]);
-            let gy = w.mul_add(g1y[i] - g0y[i], g0y[i]);
-            let gz = w.mul_add(g1z[i] - g0z[i], g0z[i]);
-            let len = (gx * gx + gy * gy + gz * gz).sqrt();
-            let d = (dot(gx, gy, gz) / len).min(1.0);
-            let (diff, spec) =
-                if len < FLAT_GRADIENT { (flat, 0.0) } else { (ph.kd.mul_add(d, ph.ka), ph.ks * pow(d)) };
-            let t = tt[i];
-            // A stopped ray takes α' = 0, which leaves I and T bit for bit.
-            let al = if t < thr { 0.0 } else { a };
-            let wt = t * al;
-            ir[i] = wt.mul_add(s[0].mul_add(diff, spec), ir[i]);
-            ig[i] = wt.mul_add(s[1].mul_add(diff, spec), ig[i]);
-            ib[i] = wt.mul_add(s[2].mul_add(diff, spec), ib[i]);
-            tt[i] = (-t).mul_add(al, t);
+        let o = j * rays;
+        let (cr, cg, cb, ca) = (&sr[o..o + rays], &sg[o..o + rays], &sb[o..o + rays], &sa[o..o + rays]);
+        // One sample of ray i (a macro, not a closure: the loops keep
+        // their slices' no-alias facts and vectorise).
+        macro_rules! sample {
+            ($i:expr, $gx:expr, $gy:expr, $gz:expr) => {{
+                let i = $i;
+                let (gx, gy, gz) = ($gx, $gy, $gz);
+                let a = if ctf { (p[i] * ca[i]).clamp(0.0, 1.0) } else { ca[i] };
+                let len = (gx * gx + gy * gy + gz * gz).sqrt();
+                let d = (dot(gx, gy, gz) / len).min(1.0);
+                let (diff, spec) =
+                    if len < FLAT_GRADIENT { (flat, 0.0) } else { (ph.kd.mul_add(d, ph.ka), ph.ks * pow(d)) };
+                let t = tt[i];
+                // A stopped ray takes α' = 0, which leaves I and T bit for bit.
+                let al = if t < thr { 0.0 } else { a };
+                let wt = t * al;
+                ir[i] = wt.mul_add(cr[i].mul_add(diff, spec), ir[i]);
+                ig[i] = wt.mul_add(cg[i].mul_add(diff, spec), ig[i]);
+                ib[i] = wt.mul_add(cb[i].mul_add(diff, spec), ib[i]);
+                tt[i] = (-t).mul_add(al, t);
+            }};
+        }
+        if j == 0 {
+            // w = 0: the lerp gives the face's gradient itself.
+            for i in 0..rays {
+                sample!(i, g0x[i], g0y[i], g0z[i]);
+            }
+        } else {
+            for i in 0..rays {
+                sample!(i, w.mul_add(dx[i], g0x[i]), w.mul_add(dy[i], g0y[i]), w.mul_add(dz[i], g0z[i]));
+            }
         }
     }
 }

@@ -11,6 +11,7 @@
 mod bricks;
 mod classify;
 mod exact;
+mod gather;
 mod kernels;
 mod oblique;
 mod scratch;

@@ -15,14 +15,14 @@ pub struct Scratch {
     pub(super) sb: Vec<f32>,
     pub(super) sa: Vec<f32>,
     pub(super) grad: [[Vec<f32>; 3]; 2],
+    /// The gradient's step between a cell's faces.
+    pub(super) dgrad: [Vec<f32>; 3],
     pub(super) ir: Vec<f32>,
     pub(super) ig: Vec<f32>,
     pub(super) ib: Vec<f32>,
     pub(super) tt: Vec<f32>,
     pub(super) cross: Vec<bool>,
     pub(super) gathered: Vec<[f32; 4]>,
-    /// Table entries of the cell's samples (shaded integer path).
-    pub(super) cls: Vec<[f32; 4]>,
     pub(super) p: Vec<f32>,
     pub(super) ctf_scratch: Vec<f32>,
     pub(super) fs: Vec<f32>,
@@ -48,7 +48,7 @@ impl Scratch {
         for v in [&mut self.sr, &mut self.sg, &mut self.sb, &mut self.sa] {
             reset(v, rays * n, 0.0);
         }
-        for g in self.grad.iter_mut().flatten() {
+        for g in self.grad.iter_mut().flatten().chain(self.dgrad.iter_mut()) {
             reset(g, rays, 0.0);
         }
         for v in [&mut self.ir, &mut self.ig, &mut self.ib, &mut self.p, &mut self.fs] {
@@ -57,7 +57,6 @@ impl Scratch {
         reset(&mut self.tt, rays, 1.0);
         reset(&mut self.cross, rays, false);
         reset(&mut self.gathered, rays, [0.0; 4]);
-        reset(&mut self.cls, if shading { rays * n } else { 0 }, [0.0; 4]);
         reset(&mut self.ctf_scratch, 4 * rays, 0.0);
         reset(&mut self.fidx, rays, 0);
         self.slabs.size(if shading { rays_padded(rays) } else { 0 });

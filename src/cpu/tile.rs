@@ -2,6 +2,7 @@
 //! renderer). Buffers are structure-of-arrays over the tile's rays.
 
 use super::classify::{CellTable, IntTable, ScalarMap, TfSegments};
+use super::gather::gather_rgba;
 use super::kernels::{composite, shade, shade_composite, Accum};
 pub use super::scratch::Scratch;
 use super::scratch::Slabs;
@@ -363,16 +364,11 @@ impl<'a> TileJob<'a> {
                         continue;
                     }
                     if self.shading {
-                        if let Classifier::Table { table, pairs } = &self.classifier {
-                            classify_entries(table, n, v0i, v1i, rays, &mut sc.fidx, &mut sc.cls);
+                        if let Classifier::Table { table, .. } = &self.classifier {
+                            let ch = [&mut sc.sr[..], &mut sc.sg[..], &mut sc.sb[..], &mut sc.sa[..]];
+                            classify_soa(table, n, v0i, v1i, rays, &mut sc.fidx, ch);
                             let ctf = self.mode.is_ctf() && n > 1;
                             if ctf {
-                                // The factor's solve reads the opacities sample-major
-                                // (only the entry samples' with a pair table).
-                                let k = if pairs.is_some() { rays } else { n * rays };
-                                for (a, c) in sc.sa[..k].iter_mut().zip(&sc.cls[..k]) {
-                                    *a = c[3];
-                                }
                                 self.ctf_factors(v0i, v1i, rays, &sc.sa, &mut sc.p, &mut sc.ctf_scratch);
                             }
                             let [ga, gb] = &mut sc.grad;
@@ -384,7 +380,8 @@ impl<'a> TileJob<'a> {
                             grad_slice = Some(m + 1);
                             let acc = Accum { ir: &mut sc.ir, ig: &mut sc.ig, ib: &mut sc.ib, tt: &mut sc.tt };
                             let p = ctf.then_some(&sc.p[..rays]);
-                            shade_composite(n, rays, &sc.cls, p, g0, g1, &self.phong, self.ert, acc);
+                            let samples = [&sc.sr[..], &sc.sg[..], &sc.sb[..], &sc.sa[..]];
+                            shade_composite(n, rays, samples, p, g0, g1, &self.phong, self.ert, acc, &mut sc.dgrad);
                             range0 = range1;
                             cur = nxt;
                             continue;
@@ -546,22 +543,7 @@ impl<'a> TileJob<'a> {
     ) {
         let n = self.n;
         match &self.classifier {
-            Classifier::Table { table, .. } => {
-                let tab = &table.rgba[..];
-                let last = tab.len().saturating_sub(1);
-                for j in 0..n {
-                    let (wa, wb) = ((n - j) as i32, j as i32);
-                    let o = j * rays;
-                    let (r, g, b, a) =
-                        (&mut sr[o..o + rays], &mut sg[o..o + rays], &mut sb[o..o + rays], &mut sa[o..o + rays]);
-                    let lanes = v0i[..rays].iter().zip(&v1i[..rays]).zip(r).zip(g).zip(b).zip(a);
-                    for (((((&x0, &x1), r), g), b), a) in lanes {
-                        // `min` never changes q; it drops the bounds check.
-                        let c = tab[((wa * x0 + wb * x1 - table.qmin) as usize).min(last)];
-                        (*r, *g, *b, *a) = (c[0], c[1], c[2], c[3]);
-                    }
-                }
-            }
+            Classifier::Table { table, .. } => classify_soa(table, n, v0i, v1i, rays, fidx, [sr, sg, sb, sa]),
             Classifier::Cells { .. } => unreachable!("cells are composited whole"),
             Classifier::Float { seg } => {
                 seg.classify(
@@ -655,32 +637,30 @@ fn along(has_a: bool, has_b: bool, a: &[f32], here: &[f32], b: &[f32], h: f32, o
     }
 }
 
-/// The table entries of every ray's N samples, sample-major: one 16-byte
-/// copy per sample (the shaded path reads them in place, so the scalar
-/// gather does not also scatter into four arrays).
-fn classify_entries(
+/// Every ray's N samples classified through the table, sample-major into
+/// the four channel arrays: the indices in a vectorised pass, then the
+/// gather ([`gather_rgba`]). (`min` never changes an index.)
+#[allow(clippy::too_many_arguments)]
+fn classify_soa(
     table: &IntTable,
     n: usize,
     v0i: &[i32],
     v1i: &[i32],
     rays: usize,
     qi: &mut [u32],
-    out: &mut [[f32; 4]],
+    out: [&mut [f32]; 4],
 ) {
     let tab = &table.rgba[..];
     let last = tab.len().saturating_sub(1) as u32;
     let qi = &mut qi[..rays];
+    let [sr, sg, sb, sa] = out;
     for j in 0..n {
         let (wa, wb) = ((n - j) as i32, j as i32);
-        // The indices in a vectorised pass, so the gather loop is a load
-        // and a copy per sample. (`min` never changes q.)
         for ((q, &x0), &x1) in qi.iter_mut().zip(&v0i[..rays]).zip(&v1i[..rays]) {
             *q = ((wa * x0 + wb * x1 - table.qmin) as u32).min(last);
         }
-        let o = &mut out[j * rays..(j + 1) * rays];
-        for (c, &q) in o.iter_mut().zip(qi.iter()) {
-            *c = tab[q as usize];
-        }
+        let o = j * rays..(j + 1) * rays;
+        gather_rgba(tab, qi, [&mut sr[o.clone()], &mut sg[o.clone()], &mut sb[o.clone()], &mut sa[o]]);
     }
 }
 
