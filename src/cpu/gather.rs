@@ -61,6 +61,16 @@ fn transposed(_: &[[f32; 4]], _: &[u32], _: [&mut [f32]; 4]) -> usize {
     0
 }
 
+/// Asks the cache for the line holding `x` ahead of its use (a hint: no
+/// effect on results; nothing where the target has no prefetch).
+#[inline(always)]
+pub(super) fn prefetch<T>(x: &T) {
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse"))]
+    safe_arch::prefetch_t0(x);
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse")))]
+    let _ = x;
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

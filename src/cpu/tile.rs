@@ -2,7 +2,7 @@
 //! renderer). Buffers are structure-of-arrays over the tile's rays.
 
 use super::classify::{CellTable, IntTable, ScalarMap, TfSegments};
-use super::gather::gather_rgba;
+use super::gather::{gather_rgba, prefetch};
 use super::kernels::{composite, shade, shade_composite, Accum};
 pub use super::scratch::Scratch;
 use super::scratch::Slabs;
@@ -165,27 +165,23 @@ impl<'a> TileJob<'a> {
         let cs = self.geo.col.stride;
         let w = t.width;
         if table {
-            let (mut lo, mut hi) = (i32::MAX, i32::MIN);
             for row in 0..t.height {
                 let base = self.geo.voxel(t.x, t.y + row, m);
                 let out = &mut vi[row * w..(row + 1) * w];
                 // Rows along +x are contiguous: a plain slice loop vectorises.
                 if cs == 1 {
                     for (o, x) in out.iter_mut().zip(&data[base..base + w]) {
-                        let v = x.to_i32();
-                        *o = v;
-                        lo = lo.min(v);
-                        hi = hi.max(v);
+                        *o = x.to_i32();
                     }
                 } else {
                     for (c, o) in out.iter_mut().enumerate() {
-                        let v = data[(base as isize + c as isize * cs) as usize].to_i32();
-                        *o = v;
-                        lo = lo.min(v);
-                        hi = hi.max(v);
+                        *o = data[(base as isize + c as isize * cs) as usize].to_i32();
                     }
                 }
             }
+            // The range in one pass over the tile (one horizontal
+            // reduction, not one per row).
+            let (lo, hi) = vi[..w * t.height].iter().fold((i32::MAX, i32::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
             return (lo as f32, hi as f32);
         }
         let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
@@ -237,13 +233,28 @@ impl<'a> TileJob<'a> {
         let c1 = (t.x + t.width + 1).min(w);
         let skip = c0 + 1 - t.x; // 1 when the left border is outside
         let cs = geo.col.stride;
+        if cs == 1 && k + PREFETCH_AHEAD < geo.depth.len {
+            // The slice this tile's march reaches a few cells later: its
+            // rows lie a whole slice apart, which the hardware prefetchers
+            // do not follow, so the march would wait for each of them.
+            let ahead = k + PREFETCH_AHEAD;
+            for r in t.y.saturating_sub(1)..(t.y + t.height + 1).min(h) {
+                let (a, b) = (geo.voxel(c0, r, ahead), geo.voxel(c1 - 1, r, ahead));
+                for i in (a..=b).step_by(64 / std::mem::size_of::<T>()).chain([b]) {
+                    prefetch(&data[i]);
+                }
+            }
+        }
         for pr in 0..t.height + 2 {
             let line = &mut out[pr * pw..(pr + 1) * pw];
-            line.fill(0.0);
             let r = t.y as isize + pr as isize - 1;
             if r < 0 || r >= h as isize {
+                line.fill(0.0);
                 continue;
             }
+            // Zeros only where the padded row leaves the image.
+            line[..skip].fill(0.0);
+            line[skip + (c1 - c0)..].fill(0.0);
             let base = geo.voxel(c0, r as usize, k) as isize;
             let dst = &mut line[skip..skip + (c1 - c0)];
             if cs == 1 {
@@ -286,26 +297,33 @@ impl<'a> TileJob<'a> {
         let pw = t.width + 2;
         let tw = t.width;
         let [gc, gr, gd] = g;
+        // Divisions by a power-of-two step become exact multiplies.
+        let exact = [hc, hr, hd].iter().all(|&h| power_of_two(h) && power_of_two(h + h));
         for row in 0..t.height {
             let r = t.y + row;
             let base = (row + 1) * pw + 1;
             let (here, up, down) =
                 (&here_s[base..base + tw], &here_s[base - pw..base - pw + tw], &here_s[base + pw..base + pw + tw]);
             let (left, right) = (&here_s[base - 1..base - 1 + tw], &here_s[base + 1..base + 1 + tw]);
-            let o = row * tw;
-            let (gc, gr, gd) = (&mut gc[o..o + tw], &mut gr[o..o + tw], &mut gd[o..o + tw]);
-            // Each component: one uniform case per row or slice, so the
-            // loops vectorise; the image's edge columns get the one-sided
-            // differences after.
-            differences(left, right, hc + hc, gc);
-            for (cc, gci) in [(0usize, t.x), (tw - 1, t.x + tw - 1)] {
-                let c = gci;
-                gc[cc] = gradient_component((c > 0).then(|| left[cc]), here[cc], (c + 1 < w).then(|| right[cc]), hc);
-            }
-            along(r > 0, r + 1 < h, up, here, down, hr, gr);
             let (prev, next) =
                 (prev_s.map_or(here, |p| &p[base..base + tw]), next_s.map_or(here, |n| &n[base..base + tw]));
-            along(prev_s.is_some(), next_s.is_some(), prev, here, next, hd, gd);
+            let o = row * tw;
+            let (oc, or, od) = (&mut gc[o..o + tw], &mut gr[o..o + tw], &mut gd[o..o + tw]);
+            // One uniform case per row and slice, all three components in
+            // one loop; the image's edge columns get the one-sided
+            // differences after.
+            let tc = (left, right, hc + hc);
+            let tr = operands(r > 0, r + 1 < h, up, here, down, hr);
+            let td = operands(prev_s.is_some(), next_s.is_some(), prev, here, next, hd);
+            if exact {
+                row_differences::<true>(oc, or, od, tc, tr, td);
+            } else {
+                row_differences::<false>(oc, or, od, tc, tr, td);
+            }
+            for (cc, c) in [(0usize, t.x), (tw - 1, t.x + tw - 1)] {
+                gc[o + cc] =
+                    gradient_component((c > 0).then(|| left[cc]), here[cc], (c + 1 < w).then(|| right[cc]), hc);
+            }
         }
     }
 
@@ -608,32 +626,63 @@ impl<'a> TileJob<'a> {
     }
 }
 
-/// `out[i] = (b[i] - a[i]) / k`, [`gradient_component`]'s arithmetic: by a
-/// multiply where `1 / k` is exact (a power-of-two `k`, as for unit
-/// spacing: the same bits, without a divide per voxel), else divided.
+/// Whether `x` is a power of two whose reciprocal is normal, so that
+/// `y / x == y * (1 / x)` for every `y`.
+fn power_of_two(x: f32) -> bool {
+    x.is_normal() && (1.0 / x).is_normal() && x.to_bits() & 0x007f_ffff == 0
+}
+
+/// The operands `(a, b, k)` of one gradient component along an axis, so
+/// that it is `(b - a) / k` ([`gradient_component`]'s cases, given whether
+/// the neighbours before and after exist; `here - here = 0` where neither
+/// does).
 #[inline]
-fn differences(a: &[f32], b: &[f32], k: f32, out: &mut [f32]) {
-    let inv = 1.0 / k;
-    if inv.is_normal() && k.is_normal() && k.to_bits() & 0x007f_ffff == 0 {
-        for ((o, &x), &y) in out.iter_mut().zip(a).zip(b) {
-            *o = (y - x) * inv;
-        }
-    } else {
-        for ((o, &x), &y) in out.iter_mut().zip(a).zip(b) {
-            *o = (y - x) / k;
-        }
+fn operands<'s>(
+    has_a: bool,
+    has_b: bool,
+    a: &'s [f32],
+    here: &'s [f32],
+    b: &'s [f32],
+    h: f32,
+) -> (&'s [f32], &'s [f32], f32) {
+    match (has_a, has_b) {
+        (true, true) => (a, b, h + h),
+        (false, true) => (here, b, h),
+        (true, false) => (a, here, h),
+        (false, false) => (here, here, h),
     }
 }
 
-/// One gradient component along an axis over a row of points, given
-/// whether the neighbours before (`a`) and after (`b`) exist.
-#[inline]
-fn along(has_a: bool, has_b: bool, a: &[f32], here: &[f32], b: &[f32], h: f32, out: &mut [f32]) {
-    match (has_a, has_b) {
-        (true, true) => differences(a, b, h + h, out),
-        (false, true) => differences(here, b, h, out),
-        (true, false) => differences(a, here, h, out),
-        (false, false) => out.fill(0.0),
+/// `out[c][i] = (b[i] - a[i]) / k` for the three components' operands, by
+/// exact reciprocal multiplies where `EXACT` (every `k` a power of two).
+/// Every slice is its own argument: LLVM knows that references passed
+/// directly do not alias (not those inside an array), and vectorises.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn row_differences<const EXACT: bool>(
+    oc: &mut [f32],
+    or: &mut [f32],
+    od: &mut [f32],
+    (ca, cb, kc): (&[f32], &[f32], f32),
+    (ra, rb, kr): (&[f32], &[f32], f32),
+    (da, db, kd): (&[f32], &[f32], f32),
+) {
+    let n = oc.len();
+    let (ca, cb, ra, rb, da, db) = (&ca[..n], &cb[..n], &ra[..n], &rb[..n], &da[..n], &db[..n]);
+    let (or, od) = (&mut or[..n], &mut od[..n]);
+    if EXACT {
+        let (ic, ir, id) = (1.0 / kc, 1.0 / kr, 1.0 / kd);
+        for i in 0..n {
+            oc[i] = (cb[i] - ca[i]) * ic;
+            or[i] = (rb[i] - ra[i]) * ir;
+            od[i] = (db[i] - da[i]) * id;
+        }
+    } else {
+        for i in 0..n {
+            oc[i] = (cb[i] - ca[i]) / kc;
+            or[i] = (rb[i] - ra[i]) / kr;
+            od[i] = (db[i] - da[i]) / kd;
+        }
     }
 }
 
@@ -673,6 +722,9 @@ fn cell_factor(mode: Correction, cell: &[f32]) -> f32 {
         ctf_quadratic_p_f32(cell, 1.0)
     }
 }
+
+/// How many slices ahead of the one it fills the shaded march prefetches.
+const PREFETCH_AHEAD: usize = 3;
 
 /// Vectorised Newton steps of the pair table's solve: a table is built
 /// once, so a few more steps than a frame's rays take (3) leave almost no
