@@ -91,7 +91,8 @@ fn shade_with(
 
 /// Shading, the CTF factor (where `p` is given) and front-to-back
 /// composition of a cell's N samples (`samples`: R, G, B, A, each
-/// sample-major) in one pass: the same f32 operations in the same order
+/// sample-major) in one pass, over the rays of `spans` only (the others
+/// take nothing from this cell): the same f32 operations in the same order
 /// as scaling the opacities, [`shade`] and [`composite`] one after the
 /// other, without writing the samples out three times in between.
 #[allow(clippy::too_many_arguments)]
@@ -99,6 +100,7 @@ fn shade_with(
 pub(super) fn shade_composite(
     n: usize,
     rays: usize,
+    spans: &[(usize, usize)],
     samples: [&[f32]; 4],
     p: Option<&[f32]>,
     g0: &[Vec<f32>; 3],
@@ -108,34 +110,134 @@ pub(super) fn shade_composite(
     acc: Accum,
     dg: &mut [Vec<f32>; 3],
 ) {
+    let cell = Cell { n, rays, spans, samples, p, g0, g1 };
+    let thr = if ert { ERT_THRESHOLD } else { 0.0 };
+    let flat = ph.ka + ph.kd;
     // The headlight is the depth axis: |n·l| = |g_depth| / |g|.
     let dot = |_: f32, _: f32, gz: f32| gz.abs();
     let e = ph.shininess;
-    match (p, e == 20.0) {
-        (Some(p), true) => {
-            shade_composite_with(n, rays, samples, p, g0, g1, ph, ert, acc, dg, |d| pow_shininess(d, 20.0), dot, true)
+    // The power function is picked outside the loops: inside, a vectorised
+    // loop would evaluate both and call powf for every sample.
+    if e == 20.0 {
+        let k = Light { ph: *ph, thr, flat, pow: |d| pow_shininess(d, 20.0), dot };
+        shade_cells(&cell, &k, acc, dg);
+    } else {
+        let k = Light { ph: *ph, thr, flat, pow: |d: f32| d.powf(e), dot };
+        shade_cells(&cell, &k, acc, dg);
+    }
+}
+
+/// The cell's samples and gradients, as [`shade_composite`] takes them.
+struct Cell<'a> {
+    n: usize,
+    rays: usize,
+    spans: &'a [(usize, usize)],
+    samples: [&'a [f32]; 4],
+    p: Option<&'a [f32]>,
+    g0: &'a [Vec<f32>; 3],
+    g1: &'a [Vec<f32>; 3],
+}
+
+/// The shading constants and the two functions picked per frame.
+struct Light<P, D> {
+    ph: Phong,
+    thr: f32,
+    flat: f32,
+    pow: P,
+    dot: D,
+}
+
+#[inline(always)]
+fn shade_cells<P: Fn(f32) -> f32, D: Fn(f32, f32, f32) -> f32>(
+    c: &Cell,
+    k: &Light<P, D>,
+    acc: Accum,
+    dg: &mut [Vec<f32>; 3],
+) {
+    let (n, rays) = (c.n, c.rays);
+    let (g0x, g0y, g0z) = (&c.g0[0][..rays], &c.g0[1][..rays], &c.g0[2][..rays]);
+    let (g1x, g1y, g1z) = (&c.g1[0][..rays], &c.g1[1][..rays], &c.g1[2][..rays]);
+    let (ir, ig, ib, tt) = (&mut acc.ir[..rays], &mut acc.ig[..rays], &mut acc.ib[..rays], &mut acc.tt[..rays]);
+    let [sr, sg, sb, sa] = c.samples;
+    // The gradient's step between the faces, once per ray (the same value
+    // the per-sample subtraction gives).
+    let [dx, dy, dz] = dg;
+    let (dx, dy, dz) = (&mut dx[..rays], &mut dy[..rays], &mut dz[..rays]);
+    if n > 1 {
+        for &(a, b) in c.spans {
+            for i in a..b {
+                (dx[i], dy[i], dz[i]) = (g1x[i] - g0x[i], g1y[i] - g0y[i], g1z[i] - g0z[i]);
+            }
         }
-        (Some(p), false) => {
-            shade_composite_with(n, rays, samples, p, g0, g1, ph, ert, acc, dg, |d| d.powf(e), dot, true)
+    }
+    for j in 0..n {
+        let w = j as f32 / n as f32;
+        let o = j * rays;
+        for &(a, b) in c.spans {
+            let (cr, cg, cb, ca) = (&sr[o + a..o + b], &sg[o + a..o + b], &sb[o + a..o + b], &sa[o + a..o + b]);
+            let g0 = (&g0x[a..b], &g0y[a..b], &g0z[a..b]);
+            let d = (&dx[a..b], &dy[a..b], &dz[a..b]);
+            let (ir, ig, ib, tt) = (&mut ir[a..b], &mut ig[a..b], &mut ib[a..b], &mut tt[a..b]);
+            // w = 0 at the cell's first sample: the lerp gives the face's
+            // gradient itself.
+            match (c.p, j == 0) {
+                (Some(p), true) => {
+                    shade_span::<true, true, _, _>(k, w, &p[a..b], ca, cr, cg, cb, g0, d, ir, ig, ib, tt)
+                }
+                (Some(p), false) => {
+                    shade_span::<true, false, _, _>(k, w, &p[a..b], ca, cr, cg, cb, g0, d, ir, ig, ib, tt)
+                }
+                (None, true) => shade_span::<false, true, _, _>(k, w, ca, ca, cr, cg, cb, g0, d, ir, ig, ib, tt),
+                (None, false) => shade_span::<false, false, _, _>(k, w, ca, ca, cr, cg, cb, g0, d, ir, ig, ib, tt),
+            }
         }
-        (None, true) => shade_composite_with(
-            n,
-            rays,
-            samples,
-            &[],
-            g0,
-            g1,
-            ph,
-            ert,
-            acc,
-            dg,
-            |d| pow_shininess(d, 20.0),
-            dot,
-            false,
-        ),
-        (None, false) => {
-            shade_composite_with(n, rays, samples, &[], g0, g1, ph, ert, acc, dg, |d| d.powf(e), dot, false)
-        }
+    }
+}
+
+/// One sample of every ray of a span. Every slice is its own argument:
+/// LLVM knows that references passed directly do not alias (not those
+/// inside an array or struct), and vectorises the loop.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn shade_span<const CTF: bool, const FIRST: bool, P: Fn(f32) -> f32, D: Fn(f32, f32, f32) -> f32>(
+    k: &Light<P, D>,
+    w: f32,
+    p: &[f32],
+    ca: &[f32],
+    cr: &[f32],
+    cg: &[f32],
+    cb: &[f32],
+    (g0x, g0y, g0z): (&[f32], &[f32], &[f32]),
+    (dx, dy, dz): (&[f32], &[f32], &[f32]),
+    ir: &mut [f32],
+    ig: &mut [f32],
+    ib: &mut [f32],
+    tt: &mut [f32],
+) {
+    let m = tt.len();
+    let (p, ca, cr, cg, cb) = (&p[..m], &ca[..m], &cr[..m], &cg[..m], &cb[..m]);
+    let (g0x, g0y, g0z, dx, dy, dz) = (&g0x[..m], &g0y[..m], &g0z[..m], &dx[..m], &dy[..m], &dz[..m]);
+    let (ir, ig, ib) = (&mut ir[..m], &mut ig[..m], &mut ib[..m]);
+    let ph = &k.ph;
+    for i in 0..m {
+        let a = if CTF { (p[i] * ca[i]).clamp(0.0, 1.0) } else { ca[i] };
+        let (gx, gy, gz) = if FIRST {
+            (g0x[i], g0y[i], g0z[i])
+        } else {
+            (w.mul_add(dx[i], g0x[i]), w.mul_add(dy[i], g0y[i]), w.mul_add(dz[i], g0z[i]))
+        };
+        let len = (gx * gx + gy * gy + gz * gz).sqrt();
+        let d = ((k.dot)(gx, gy, gz) / len).min(1.0);
+        let (diff, spec) =
+            if len < FLAT_GRADIENT { (k.flat, 0.0) } else { (ph.kd.mul_add(d, ph.ka), ph.ks * (k.pow)(d)) };
+        let t = tt[i];
+        // A stopped ray takes α' = 0, which leaves I and T bit for bit.
+        let al = if t < k.thr { 0.0 } else { a };
+        let wt = t * al;
+        ir[i] = wt.mul_add(cr[i].mul_add(diff, spec), ir[i]);
+        ig[i] = wt.mul_add(cg[i].mul_add(diff, spec), ig[i]);
+        ib[i] = wt.mul_add(cb[i].mul_add(diff, spec), ib[i]);
+        tt[i] = (-t).mul_add(al, t);
     }
 }
 
@@ -145,77 +247,6 @@ pub(super) struct Accum<'a> {
     pub ig: &'a mut [f32],
     pub ib: &'a mut [f32],
     pub tt: &'a mut [f32],
-}
-
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn shade_composite_with(
-    n: usize,
-    rays: usize,
-    samples: [&[f32]; 4],
-    p: &[f32],
-    g0: &[Vec<f32>; 3],
-    g1: &[Vec<f32>; 3],
-    ph: &Phong,
-    ert: bool,
-    acc: Accum,
-    dg: &mut [Vec<f32>; 3],
-    pow: impl Fn(f32) -> f32,
-    dot: impl Fn(f32, f32, f32) -> f32,
-    ctf: bool,
-) {
-    let thr = if ert { ERT_THRESHOLD } else { 0.0 };
-    let flat = ph.ka + ph.kd;
-    let (g0x, g0y, g0z) = (&g0[0][..rays], &g0[1][..rays], &g0[2][..rays]);
-    let (g1x, g1y, g1z) = (&g1[0][..rays], &g1[1][..rays], &g1[2][..rays]);
-    let (ir, ig, ib, tt) = (&mut acc.ir[..rays], &mut acc.ig[..rays], &mut acc.ib[..rays], &mut acc.tt[..rays]);
-    let p = if ctf { &p[..rays] } else { p };
-    let [sr, sg, sb, sa] = samples;
-    // The gradient's step between the faces, once per ray (the same value
-    // the per-sample subtraction gives).
-    let [dx, dy, dz] = dg;
-    let (dx, dy, dz) = (&mut dx[..rays], &mut dy[..rays], &mut dz[..rays]);
-    if n > 1 {
-        for i in 0..rays {
-            (dx[i], dy[i], dz[i]) = (g1x[i] - g0x[i], g1y[i] - g0y[i], g1z[i] - g0z[i]);
-        }
-    }
-    for j in 0..n {
-        let w = j as f32 / n as f32;
-        let o = j * rays;
-        let (cr, cg, cb, ca) = (&sr[o..o + rays], &sg[o..o + rays], &sb[o..o + rays], &sa[o..o + rays]);
-        // One sample of ray i (a macro, not a closure: the loops keep
-        // their slices' no-alias facts and vectorise).
-        macro_rules! sample {
-            ($i:expr, $gx:expr, $gy:expr, $gz:expr) => {{
-                let i = $i;
-                let (gx, gy, gz) = ($gx, $gy, $gz);
-                let a = if ctf { (p[i] * ca[i]).clamp(0.0, 1.0) } else { ca[i] };
-                let len = (gx * gx + gy * gy + gz * gz).sqrt();
-                let d = (dot(gx, gy, gz) / len).min(1.0);
-                let (diff, spec) =
-                    if len < FLAT_GRADIENT { (flat, 0.0) } else { (ph.kd.mul_add(d, ph.ka), ph.ks * pow(d)) };
-                let t = tt[i];
-                // A stopped ray takes α' = 0, which leaves I and T bit for bit.
-                let al = if t < thr { 0.0 } else { a };
-                let wt = t * al;
-                ir[i] = wt.mul_add(cr[i].mul_add(diff, spec), ir[i]);
-                ig[i] = wt.mul_add(cg[i].mul_add(diff, spec), ig[i]);
-                ib[i] = wt.mul_add(cb[i].mul_add(diff, spec), ib[i]);
-                tt[i] = (-t).mul_add(al, t);
-            }};
-        }
-        if j == 0 {
-            // w = 0: the lerp gives the face's gradient itself.
-            for i in 0..rays {
-                sample!(i, g0x[i], g0y[i], g0z[i]);
-            }
-        } else {
-            for i in 0..rays {
-                sample!(i, w.mul_add(dx[i], g0x[i]), w.mul_add(dy[i], g0y[i]), w.mul_add(dz[i], g0z[i]));
-            }
-        }
-    }
 }
 
 /// Front-to-back composition of the cell's N samples, early ray

@@ -27,6 +27,8 @@ pub struct Scratch {
     pub(super) ctf_scratch: Vec<f32>,
     pub(super) fs: Vec<f32>,
     pub(super) fidx: Vec<u32>,
+    /// Rays of the cell that take something from it (shaded table path).
+    pub(super) spans: Vec<(usize, usize)>,
 }
 
 /// Sets `v` to `len` copies of `value`, reusing its allocation.

@@ -215,6 +215,37 @@ impl<'a> TileJob<'a> {
         self.empty_exact(lo, hi)
     }
 
+    /// The spans of rays that take something from the cell between the
+    /// slices `v0i` and `v1i`, in groups of eight: a group is left out
+    /// when each of its rays has stopped, or (skipping on) sees a cell over
+    /// which the TF is transparent. Those rays' I and T would come out of
+    /// the cell unchanged, bit for bit.
+    fn live_spans(&self, v0i: &[i32], v1i: &[i32], tt: &[f32], rays: usize, spans: &mut Vec<(usize, usize)>) {
+        spans.clear();
+        let thr = if self.ert { ERT_THRESHOLD } else { 0.0 };
+        let runs = if self.skipping { self.zero_upto.as_ref() } else { None };
+        let (v0i, v1i, tt) = (&v0i[..rays], &v1i[..rays], &tt[..rays]);
+        let groups = rays / 8;
+        for c in 0..groups {
+            let r = c * 8..c * 8 + 8;
+            let stopped = tt[r.clone()].iter().all(|&t| t < thr);
+            let clear = || {
+                runs.is_some_and(|(zlo, runs)| {
+                    r.clone().all(|i| {
+                        let (lo, hi) = (v0i[i].min(v1i[i]), v0i[i].max(v1i[i]));
+                        usize::try_from(lo - zlo).ok().and_then(|k| runs.get(k)).is_some_and(|&h| h >= hi)
+                    })
+                })
+            };
+            if !(stopped || clear()) {
+                push_span(spans, r.start, r.end);
+            }
+        }
+        if groups * 8 < rays {
+            push_span(spans, groups * 8, rays);
+        }
+    }
+
     /// [`TileJob::empty`] by the TF's exact maximum opacity.
     fn empty_exact(&self, lo: f32, hi: f32) -> bool {
         let a = self.norm.s_f64(self.value_f32(lo) as f64);
@@ -383,8 +414,15 @@ impl<'a> TileJob<'a> {
                     }
                     if self.shading {
                         if let Classifier::Table { table, .. } = &self.classifier {
+                            self.live_spans(v0i, v1i, &sc.tt, rays, &mut sc.spans);
+                            if sc.spans.is_empty() {
+                                // Every ray has stopped or sees a transparent cell.
+                                range0 = range1;
+                                cur = nxt;
+                                continue;
+                            }
                             let ch = [&mut sc.sr[..], &mut sc.sg[..], &mut sc.sb[..], &mut sc.sa[..]];
-                            classify_soa(table, n, v0i, v1i, rays, &mut sc.fidx, ch);
+                            classify_soa(table, n, v0i, v1i, rays, &sc.spans, &mut sc.fidx, ch);
                             let ctf = self.mode.is_ctf() && n > 1;
                             if ctf {
                                 self.ctf_factors(v0i, v1i, rays, &sc.sa, &mut sc.p, &mut sc.ctf_scratch);
@@ -399,7 +437,19 @@ impl<'a> TileJob<'a> {
                             let acc = Accum { ir: &mut sc.ir, ig: &mut sc.ig, ib: &mut sc.ib, tt: &mut sc.tt };
                             let p = ctf.then_some(&sc.p[..rays]);
                             let samples = [&sc.sr[..], &sc.sg[..], &sc.sb[..], &sc.sa[..]];
-                            shade_composite(n, rays, samples, p, g0, g1, &self.phong, self.ert, acc, &mut sc.dgrad);
+                            shade_composite(
+                                n,
+                                rays,
+                                &sc.spans,
+                                samples,
+                                p,
+                                g0,
+                                g1,
+                                &self.phong,
+                                self.ert,
+                                acc,
+                                &mut sc.dgrad,
+                            );
                             range0 = range1;
                             cur = nxt;
                             continue;
@@ -561,7 +611,9 @@ impl<'a> TileJob<'a> {
     ) {
         let n = self.n;
         match &self.classifier {
-            Classifier::Table { table, .. } => classify_soa(table, n, v0i, v1i, rays, fidx, [sr, sg, sb, sa]),
+            Classifier::Table { table, .. } => {
+                classify_soa(table, n, v0i, v1i, rays, &[(0, rays)], fidx, [sr, sg, sb, sa])
+            }
             Classifier::Cells { .. } => unreachable!("cells are composited whole"),
             Classifier::Float { seg } => {
                 seg.classify(
@@ -688,7 +740,8 @@ fn row_differences<const EXACT: bool>(
 
 /// Every ray's N samples classified through the table, sample-major into
 /// the four channel arrays: the indices in a vectorised pass, then the
-/// gather ([`gather_rgba`]). (`min` never changes an index.)
+/// gather ([`gather_rgba`]) of the rays in `spans`. (`min` never changes
+/// an index.)
 #[allow(clippy::too_many_arguments)]
 fn classify_soa(
     table: &IntTable,
@@ -696,6 +749,7 @@ fn classify_soa(
     v0i: &[i32],
     v1i: &[i32],
     rays: usize,
+    spans: &[(usize, usize)],
     qi: &mut [u32],
     out: [&mut [f32]; 4],
 ) {
@@ -708,8 +762,20 @@ fn classify_soa(
         for ((q, &x0), &x1) in qi.iter_mut().zip(&v0i[..rays]).zip(&v1i[..rays]) {
             *q = ((wa * x0 + wb * x1 - table.qmin) as u32).min(last);
         }
-        let o = j * rays..(j + 1) * rays;
-        gather_rgba(tab, qi, [&mut sr[o.clone()], &mut sg[o.clone()], &mut sb[o.clone()], &mut sa[o]]);
+        let o = j * rays;
+        for &(a, b) in spans {
+            let r = o + a..o + b;
+            gather_rgba(tab, &qi[a..b], [&mut sr[r.clone()], &mut sg[r.clone()], &mut sb[r.clone()], &mut sa[r]]);
+        }
+    }
+}
+
+/// Appends rays `a..b` to `spans`, merged with the last span where they
+/// follow it.
+fn push_span(spans: &mut Vec<(usize, usize)>, a: usize, b: usize) {
+    match spans.last_mut() {
+        Some(last) if last.1 == a => last.1 = b,
+        _ => spans.push((a, b)),
     }
 }
 
