@@ -425,7 +425,7 @@ impl<'a> TileJob<'a> {
                             classify_soa(table, n, v0i, v1i, rays, &sc.spans, &mut sc.fidx, ch);
                             let ctf = self.mode.is_ctf() && n > 1;
                             if ctf {
-                                self.ctf_factors(v0i, v1i, rays, &sc.sa, &mut sc.p, &mut sc.ctf_scratch);
+                                self.ctf_factors(v0i, v1i, rays, &sc.spans, &sc.sa, &mut sc.p, &mut sc.ctf_scratch);
                             }
                             let [ga, gb] = &mut sc.grad;
                             let (g0, g1) = if cur == 0 { (ga, gb) } else { (gb, ga) };
@@ -637,7 +637,7 @@ impl<'a> TileJob<'a> {
 
     /// Scales every ray's N opacities by its CTF factor.
     fn ctf(&self, v0i: &[i32], v1i: &[i32], rays: usize, sa: &mut [f32], p: &mut [f32], scratch: &mut [f32]) {
-        self.ctf_factors(v0i, v1i, rays, sa, p, scratch);
+        self.ctf_factors(v0i, v1i, rays, &[(0, rays)], sa, p, scratch);
         let p = &p[..rays];
         for j in 0..self.n {
             let a = &mut sa[j * rays..(j + 1) * rays];
@@ -649,30 +649,46 @@ impl<'a> TileJob<'a> {
 
     /// Every ray's CTF factor from its cell's N opacities `sa`
     /// (sample-major; only the entry samples' are read with a pair table).
-    fn ctf_factors(&self, v0i: &[i32], v1i: &[i32], rays: usize, sa: &[f32], p: &mut [f32], scratch: &mut [f32]) {
+    #[allow(clippy::too_many_arguments)]
+    fn ctf_factors(
+        &self,
+        v0i: &[i32],
+        v1i: &[i32],
+        rays: usize,
+        spans: &[(usize, usize)],
+        sa: &[f32],
+        p: &mut [f32],
+        scratch: &mut [f32],
+    ) {
         let n = self.n;
         let p = &mut p[..rays];
         match &self.classifier {
             Classifier::Table { pairs: Some(tab), .. } => {
-                for i in 0..rays {
-                    p[i] = tab[(v0i[i] - self.smin) as usize * self.span + (v1i[i] - self.smin) as usize];
+                for &(a, b) in spans {
+                    for i in a..b {
+                        p[i] = tab[(v0i[i] - self.smin) as usize * self.span + (v1i[i] - self.smin) as usize];
+                    }
                 }
             }
             _ if self.mode == Correction::Ctf => ctf_p_f32_batch(&sa[..n * rays], n, 1.0, p, scratch),
             _ => {
                 let mut cell = vec![0.0f32; n];
-                for i in 0..rays {
-                    for j in 0..n {
-                        cell[j] = sa[j * rays + i];
+                for &(a, b) in spans {
+                    for i in a..b {
+                        for j in 0..n {
+                            cell[j] = sa[j * rays + i];
+                        }
+                        p[i] = cell_factor(self.mode, &cell);
                     }
-                    p[i] = cell_factor(self.mode, &cell);
                 }
             }
         }
-        for i in 0..rays {
-            // A transparent entry sample: p = 0 (SPEC 4).
-            if sa[i] <= 0.0 {
-                p[i] = 0.0;
+        for &(a, b) in spans {
+            for i in a..b {
+                // A transparent entry sample: p = 0 (SPEC 4).
+                if sa[i] <= 0.0 {
+                    p[i] = 0.0;
+                }
             }
         }
     }
