@@ -70,6 +70,8 @@ pub struct TileJob<'a> {
     /// such that the TF is transparent over all of `[v, h]` (below v: not
     /// even at v). The empty test per tile and cell is then one lookup.
     zero_upto: Option<(i32, Vec<i32>)>,
+    /// Whether any stored value is transparent (else no cell can be).
+    any_clear: bool,
 }
 
 impl<'a> TileJob<'a> {
@@ -111,6 +113,7 @@ impl<'a> TileJob<'a> {
             span,
             s_lut: None,
             zero_upto: None,
+            any_clear: false,
         }
         .with_s_lut(vol)
         .with_zero_runs(vol)
@@ -127,6 +130,8 @@ impl<'a> TileJob<'a> {
             return self;
         };
         self.zero_upto = super::exact::zero_runs(lo, hi, |a, b| self.empty_exact(a, b)).map(|runs| (lo, runs));
+        self.any_clear =
+            self.zero_upto.as_ref().is_some_and(|(lo, runs)| runs.iter().enumerate().any(|(k, &h)| h >= lo + k as i32));
         self
     }
 
@@ -223,7 +228,8 @@ impl<'a> TileJob<'a> {
     fn live_spans(&self, v0i: &[i32], v1i: &[i32], tt: &[f32], rays: usize, spans: &mut Vec<(usize, usize)>) {
         spans.clear();
         let thr = if self.ert { ERT_THRESHOLD } else { 0.0 };
-        let runs = if self.skipping { self.zero_upto.as_ref() } else { None };
+        // No cell is clear where no stored value is transparent.
+        let runs = if self.skipping && self.any_clear { self.zero_upto.as_ref() } else { None };
         let (v0i, v1i, tt) = (&v0i[..rays], &v1i[..rays], &tt[..rays]);
         let groups = rays / 8;
         for c in 0..groups {
@@ -269,11 +275,14 @@ impl<'a> TileJob<'a> {
             // rows lie a whole slice apart, which the hardware prefetchers
             // do not follow, so the march would wait for each of them.
             let ahead = k + PREFETCH_AHEAD;
+            let line = 64 / std::mem::size_of::<T>();
             for r in t.y.saturating_sub(1)..(t.y + t.height + 1).min(h) {
-                let (a, b) = (geo.voxel(c0, r, ahead), geo.voxel(c1 - 1, r, ahead));
-                for i in (a..=b).step_by(64 / std::mem::size_of::<T>()).chain([b]) {
-                    prefetch(&data[i]);
+                let (mut a, b) = (geo.voxel(c0, r, ahead), geo.voxel(c1 - 1, r, ahead));
+                while a < b {
+                    prefetch(&data[a]);
+                    a += line;
                 }
+                prefetch(&data[b]);
             }
         }
         for pr in 0..t.height + 2 {
