@@ -22,7 +22,6 @@ pub struct Scratch {
     pub(super) ib: Vec<f32>,
     pub(super) tt: Vec<f32>,
     pub(super) cross: Vec<bool>,
-    pub(super) gathered: Vec<[f32; 4]>,
     pub(super) p: Vec<f32>,
     pub(super) ctf_scratch: Vec<f32>,
     pub(super) fs: Vec<f32>,
@@ -58,7 +57,6 @@ impl Scratch {
         }
         reset(&mut self.tt, rays, 1.0);
         reset(&mut self.cross, rays, false);
-        reset(&mut self.gathered, rays, [0.0; 4]);
         reset(&mut self.ctf_scratch, 4 * rays, 0.0);
         reset(&mut self.fidx, rays, 0);
         self.slabs.size(if shading { rays_padded(rays) } else { 0 });

@@ -169,6 +169,7 @@ impl<'a> TileJob<'a> {
         let table = !matches!(self.classifier, Classifier::Float { .. });
         let cs = self.geo.col.stride;
         let w = t.width;
+        self.prefetch_ahead(data, t, m + PREFETCH_AHEAD);
         if table {
             for row in 0..t.height {
                 let base = self.geo.voxel(t.x, t.y + row, m);
@@ -259,6 +260,29 @@ impl<'a> TileJob<'a> {
         self.tf.max_opacity(a, b) == 0.0
     }
 
+    /// Prefetches the tile's rows of slice `k` (with the one-voxel border
+    /// that shading reads), which the march reaches a few cells later.
+    /// Those rows lie a whole slice apart, which the hardware prefetchers
+    /// do not follow; without this the march waits for each of them. Only
+    /// rows along +x are contiguous enough to be worth it.
+    fn prefetch_ahead<T: Voxel>(&self, data: &[T], t: Region, k: usize) {
+        let geo = &self.geo;
+        if geo.col.stride != 1 || k >= geo.depth.len {
+            return;
+        }
+        let b = self.shading as usize;
+        let (c0, c1) = (t.x.saturating_sub(b), (t.x + t.width + b).min(geo.col.len));
+        let line = 64 / std::mem::size_of::<T>();
+        for r in t.y.saturating_sub(b)..(t.y + t.height + b).min(geo.row.len) {
+            let (mut a, last) = (geo.voxel(c0, r, k), geo.voxel(c1 - 1, r, k));
+            while a < last {
+                prefetch(&data[a]);
+                a += line;
+            }
+            prefetch(&data[last]);
+        }
+    }
+
     /// Normalised scalars of slice `k` over the tile plus a one-voxel
     /// border (`(w + 2) × (h + 2)`, 0 outside the lattice).
     fn fill_slab<T: Voxel>(&self, data: &[T], t: Region, k: usize, out: &mut [f32]) {
@@ -270,21 +294,6 @@ impl<'a> TileJob<'a> {
         let c1 = (t.x + t.width + 1).min(w);
         let skip = c0 + 1 - t.x; // 1 when the left border is outside
         let cs = geo.col.stride;
-        if cs == 1 && k + PREFETCH_AHEAD < geo.depth.len {
-            // The slice this tile's march reaches a few cells later: its
-            // rows lie a whole slice apart, which the hardware prefetchers
-            // do not follow, so the march would wait for each of them.
-            let ahead = k + PREFETCH_AHEAD;
-            let line = 64 / std::mem::size_of::<T>();
-            for r in t.y.saturating_sub(1)..(t.y + t.height + 1).min(h) {
-                let (mut a, b) = (geo.voxel(c0, r, ahead), geo.voxel(c1 - 1, r, ahead));
-                while a < b {
-                    prefetch(&data[a]);
-                    a += line;
-                }
-                prefetch(&data[b]);
-            }
-        }
         for pr in 0..t.height + 2 {
             let line = &mut out[pr * pw..(pr + 1) * pw];
             let r = t.y as isize + pr as isize - 1;
@@ -406,17 +415,9 @@ impl<'a> TileJob<'a> {
                         (&vi1[..], &vi0[..], &vf1[..], &vf0[..])
                     };
                     if let Classifier::Cells { cells, .. } = &self.classifier {
-                        self.composite_cells(
-                            cells,
-                            v0i,
-                            v1i,
-                            &mut sc.ir,
-                            &mut sc.ig,
-                            &mut sc.ib,
-                            &mut sc.tt,
-                            &mut sc.cross,
-                            &mut sc.gathered,
-                        );
+                        let acc = Accum { ir: &mut sc.ir, ig: &mut sc.ig, ib: &mut sc.ib, tt: &mut sc.tt };
+                        let gathered = [&mut sc.sr[..], &mut sc.sg[..], &mut sc.sb[..], &mut sc.sa[..]];
+                        self.composite_cells(cells, v0i, v1i, acc, &mut sc.cross, &mut sc.fidx, gathered);
                         range0 = range1;
                         cur = nxt;
                         continue;
@@ -514,47 +515,48 @@ impl<'a> TileJob<'a> {
         cells: &CellTable,
         v0i: &[i32],
         v1i: &[i32],
-        ir: &mut [f32],
-        ig: &mut [f32],
-        ib: &mut [f32],
-        tt: &mut [f32],
+        acc: Accum,
         cross: &mut [bool],
-        gathered: &mut [[f32; 4]],
+        qi: &mut [u32],
+        gathered: [&mut [f32]; 4],
     ) {
+        let Accum { ir, ig, ib, tt } = acc;
         let thr = if self.ert { ERT_THRESHOLD } else { 0.0 };
         let table = &cells.rgba[..];
-        let last = table.len().saturating_sub(1);
+        let last = table.len().saturating_sub(1) as u32;
         let (span, smin) = (self.span as i32, self.smin);
         let rays = tt.len();
         let (v0i, v1i, ir, ig, ib) = (&v0i[..rays], &v1i[..rays], &mut ir[..rays], &mut ig[..rays], &mut ib[..rays]);
         let cross = &mut cross[..rays];
-        // Gather first (a plain copy of one 16-byte entry per ray), then
+        // Gather first (the cells' entries into four channel arrays), then
         // composite branch-free so that loop vectorises; rays whose
         // termination falls inside this cell are marked and composited
         // sample by sample after.
-        let cs = &mut gathered[..rays];
-        for ((c, &a), &b) in cs.iter_mut().zip(v0i).zip(v1i) {
-            // `min` never changes k (values lie in the table's range); it
-            // lets the compiler drop the bounds check.
-            *c = table[(((a - smin) * span + (b - smin)) as usize).min(last)];
+        let qi = &mut qi[..rays];
+        for ((q, &a), &b) in qi.iter_mut().zip(v0i).zip(v1i) {
+            // `min` never changes k (values lie in the table's range).
+            *q = (((a - smin) * span + (b - smin)) as u32).min(last);
         }
+        let [cr, cg, cb, ca] = gathered;
+        let (cr, cg, cb, ca) = (&mut cr[..rays], &mut cg[..rays], &mut cb[..rays], &mut ca[..rays]);
+        gather_rgba(table, qi, [&mut *cr, &mut *cg, &mut *cb, &mut *ca]);
+        let (cr, cg, cb, ca, tt) = (&cr[..rays], &cg[..rays], &cb[..rays], &ca[..rays], &mut tt[..rays]);
         let mut any_cross = false;
-        let lanes = cs.iter().zip(ir.iter_mut()).zip(ig.iter_mut()).zip(ib.iter_mut()).zip(tt.iter_mut());
-        for (((((c, r), g), bl), tp), cr) in lanes.zip(cross.iter_mut()) {
-            let t = *tp;
+        for i in 0..rays {
+            let t = tt[i];
             // T - T·a in one rounding: repeated (1 - a) roundings of equal
             // cells would otherwise bias T.
-            let after = (-t).mul_add(c[3], t);
+            let after = (-t).mul_add(ca[i], t);
             let live = t >= thr;
             let crosses = live & (after < thr);
             let update = live & !crosses;
-            *cr = crosses;
+            cross[i] = crosses;
             any_cross |= crosses;
             let w = if update { t } else { 0.0 };
-            *r = w.mul_add(c[0], *r);
-            *g = w.mul_add(c[1], *g);
-            *bl = w.mul_add(c[2], *bl);
-            *tp = if update { after } else { t };
+            ir[i] = w.mul_add(cr[i], ir[i]);
+            ig[i] = w.mul_add(cg[i], ig[i]);
+            ib[i] = w.mul_add(cb[i], ib[i]);
+            tt[i] = if update { after } else { t };
         }
         if any_cross {
             for i in (0..rays).filter(|&i| cross[i]) {
@@ -814,7 +816,7 @@ fn cell_factor(mode: Correction, cell: &[f32]) -> f32 {
     }
 }
 
-/// How many slices ahead of the one it fills the shaded march prefetches.
+/// How many slices ahead of the one it loads the march prefetches.
 const PREFETCH_AHEAD: usize = 3;
 
 /// Vectorised Newton steps of the pair table's solve: a table is built
