@@ -1,15 +1,16 @@
 #version 450
 // Slice pipeline, step 3 of a cell: classify the N samples of every ray
 // (the face slice and the intermediates), correct, shade, composite front
-// to back into the accumulation buffer (I, T); early ray termination
-// before every sample; a cell whose value range is transparent returns at
-// once.
+// to back into the accumulation buffer (I, T) (lib/sample_cell.glsl);
+// early ray termination before every sample; a cell whose value range is
+// transparent returns at once.
 // N is a specialization constant (see glsl/fused.comp).
 layout(constant_id = 0) const int SPEC_N = 1;
 layout(constant_id = 1) const int SPEC_MODE = 0;    // correction mode
 layout(constant_id = 2) const int SPEC_SHADING = 0; // 1: shading on
 #define MAX_N SPEC_N
-layout(local_size_x = 8, local_size_y = 8) in;
+// The work group's shape (src/gpu/backend.rs).
+layout(local_size_x_id = 8, local_size_y_id = 9) in;
 #include "lib/slice_params.glsl"
 
 layout(std430, set = 0, binding = 2) readonly buffer Inter { float inter[]; };
@@ -17,13 +18,13 @@ layout(std430, set = 0, binding = 3) readonly buffer Grad { vec4 grad[]; };
 layout(std430, set = 0, binding = 4) buffer Accum { vec4 accum[]; }; // (I_r, I_g, I_b, T)
 layout(std430, set = 0, binding = 5) readonly buffer TfPoints { vec4 tf_points[]; };
 
-int tf_count() { return int(norm.w); }
-float tf_pos(int k) { return tf_points[2 * k].x; }
-vec4 tf_col(int k) { return tf_points[2 * k + 1]; }
+#include "lib/tf_buffer.glsl"
+#include "lib/sample_cell.glsl"
 
-#include "lib/tf.glsl"
-#include "lib/correction.glsl"
-#include "lib/shading.glsl"
+// The face slice's value, then the intermediates interpolate.comp wrote.
+float sample_value(int j, float v0, float v1, uint px) {
+    return j == 0 ? v0 : inter[uint(j - 1) * uint(region.z * region.w) + px];
+}
 
 void main() {
     uvec2 gid = gl_GlobalInvocationID.xy;
@@ -44,35 +45,13 @@ void main() {
     if (scaling.w != 0.0 && tf_max_opacity(normalise(min(v0, v1)), normalise(max(v0, v1))) == 0.0) {
         return;
     }
-    const int n = SPEC_N;
     const bool shading = SPEC_SHADING != 0;
     vec3 g0 = vec3(0.0), g1 = vec3(0.0);
     if (shading) {
         g0 = grad[uint(cell.z) * plane + px].xyz;
         g1 = grad[uint(1 - cell.z) * plane + px].xyz;
     }
-    float a[MAX_N];
-    vec3 col[MAX_N];
-    for (int j = 0; j < n; j++) {
-        float v = j == 0 ? v0 : inter[uint(j - 1) * plane + px];
-        vec4 rgba = tf_eval(normalise(v));
-        a[j] = rgba.a;
-        col[j] = rgba.rgb;
-        if (shading) {
-            float w = float(j) / float(n);
-            vec3 g = vec3(fma(w, g1.x - g0.x, g0.x), fma(w, g1.y - g0.y, g0.y), fma(w, g1.z - g0.z, g0.z));
-            col[j] = shade(rgba.rgb, g, phong, DEPTH_LIGHT);
-        }
-    }
-    correct_cell(SPEC_MODE, a, n, 1.0);
     vec3 I = acc.rgb;
-    for (int j = 0; j < n; j++) {
-        if (T < thr) {
-            break;
-        }
-        float wt = T * a[j];
-        I = vec3(fma(wt, col[j].r, I.r), fma(wt, col[j].g, I.g), fma(wt, col[j].b, I.b));
-        T = fma(-T, a[j], T);
-    }
+    sample_cell(SPEC_N, SPEC_MODE, shading, v0, v1, px, g0, g1, phong, thr, I, T);
     accum[px] = vec4(I, T);
 }

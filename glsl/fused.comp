@@ -1,20 +1,28 @@
 #version 450
 // The fused fast path: the volume resident in a storage buffer, one
-// invocation per ray marching every cell with the N samples in registers.
-// Same maths as the CPU renderer (glsl/lib mirrors src/).
+// invocation per ray marching every cell sample by sample
+// (lib/sample_cell.glsl). Same maths as the CPU renderer (glsl/lib
+// mirrors src/).
 
-// N is a specialization constant: with the cell's sample arrays sized and
-// its loops bounded by a constant, the compiler keeps them in registers.
+// N is a specialization constant: with the loops over a cell's samples
+// bounded by a constant the compiler unrolls them.
 layout(constant_id = 0) const int SPEC_N = 1;
 layout(constant_id = 1) const int SPEC_MODE = 0;    // correction mode
 layout(constant_id = 2) const int SPEC_SHADING = 0; // 1: shading on
 #define MAX_N SPEC_N
-layout(local_size_x = 8, local_size_y = 8) in;
+// The work group's shape, chosen per view (src/gpu/backend.rs).
+layout(local_size_x_id = 8, local_size_y_id = 9) in;
 
 layout(std430, set = 0, binding = 0) readonly buffer Volume { uint vol[]; };
 layout(std430, set = 0, binding = 1) readonly buffer TfPoints { vec4 tf_points[]; };
 layout(std430, set = 0, binding = 2) writeonly buffer Out { vec4 out_px[]; };
 #include "lib/axis_march.glsl"
+#include "lib/sample_cell.glsl"
+
+float sample_value(int j, float v0, float v1, uint px) {
+    float w = float(j) / float(SPEC_N);
+    return fma(w, v1 - v0, v0);
+}
 
 void main() {
     uvec2 gid = gl_GlobalInvocationID.xy;
@@ -23,8 +31,6 @@ void main() {
     }
     int c = region.x + int(gid.x);
     int r = region.y + int(gid.y);
-    const int n = SPEC_N;
-    const int corr = SPEC_MODE;
     const bool shading = SPEC_SHADING != 0;
     float thr = mode.w != 0 ? 1e-4 : 0.0;
     bool skipping = scaling.w != 0.0;
@@ -35,8 +41,6 @@ void main() {
     float v0 = value_at(base + span_cells.x * strides.z);
     vec3 g0 = vec3(0.0);
     bool have_g0 = false;
-    float a[MAX_N];
-    vec3 col[MAX_N];
     for (int m = span_cells.x; m < span_cells.y; m++) {
         float v1 = value_at(base + (m + 1) * strides.z);
         if (T < thr) {
@@ -54,25 +58,7 @@ void main() {
             }
             g1 = gradient(c, r, m + 1);
         }
-        for (int j = 0; j < n; j++) {
-            float w = float(j) / float(n);
-            vec4 rgba = tf_eval(normalise(fma(w, v1 - v0, v0)));
-            a[j] = rgba.a;
-            col[j] = rgba.rgb;
-            if (shading) {
-                vec3 g = vec3(fma(w, g1.x - g0.x, g0.x), fma(w, g1.y - g0.y, g0.y), fma(w, g1.z - g0.z, g0.z));
-                col[j] = shade(rgba.rgb, g, phong, DEPTH_LIGHT);
-            }
-        }
-        correct_cell(corr, a, n, 1.0);
-        for (int j = 0; j < n; j++) {
-            if (T < thr) {
-                break;
-            }
-            float wt = T * a[j];
-            I = vec3(fma(wt, col[j].r, I.r), fma(wt, col[j].g, I.g), fma(wt, col[j].b, I.b));
-            T = fma(-T, a[j], T); // one rounding: see src/cpu/tile.rs
-        }
+        sample_cell(SPEC_N, SPEC_MODE, shading, v0, v1, 0u, g0, g1, phong, thr, I, T);
         v0 = v1;
         g0 = g1;
         have_g0 = shading;

@@ -19,8 +19,7 @@ layout(std430, set = 0, binding = 2) writeonly buffer Out { vec4 out_px[]; };
 // Per view-order slice k: (u, v) of pixel (0, 0)'s crossing.
 layout(std430, set = 0, binding = 4) readonly buffer Bases { dvec2 bases[]; };
 
-float tf_pos(int k) { return tf_points[2 * k].x; }
-vec4 tf_col(int k) { return tf_points[2 * k + 1]; }
+#include "lib/tf_buffer.glsl"
 
 #include "lib/volume.glsl"
 #include "lib/camera.glsl"

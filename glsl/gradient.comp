@@ -2,7 +2,8 @@
 // Slice pipeline, step 1 of a cell: the gradient of s at lattice slice m
 // (central differences; slices m - 1 and m + 1 from the ring), kept in one
 // of two gradient slots so the next cell reuses it.
-layout(local_size_x = 8, local_size_y = 8) in;
+// The work group's shape (src/gpu/backend.rs).
+layout(local_size_x_id = 8, local_size_y_id = 9) in;
 #include "lib/slice_params.glsl"
 #include "lib/shading.glsl"
 

@@ -2,7 +2,8 @@
 // Slice pipeline, step 2 of a cell: the N - 1 intermediate slices between
 // the cell's faces, linear in the raw values with exact weights j/N
 // (texel fetches and fma, never a sampler: SPEC 3).
-layout(local_size_x = 8, local_size_y = 8) in;
+// The work group's shape (src/gpu/backend.rs).
+layout(local_size_x_id = 8, local_size_y_id = 9) in;
 #include "lib/slice_params.glsl"
 
 layout(std430, set = 0, binding = 2) writeonly buffer Inter { float inter[]; }; // (N - 1) × region pixels

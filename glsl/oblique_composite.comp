@@ -16,8 +16,7 @@ layout(std430, set = 0, binding = 2) readonly buffer Inter { float inter[]; };
 layout(std430, set = 0, binding = 3) buffer Accum { vec4 accum[]; }; // (I_r, I_g, I_b, T)
 layout(std430, set = 0, binding = 4) readonly buffer TfPoints { vec4 tf_points[]; };
 
-float tf_pos(int k) { return tf_points[2 * k].x; }
-vec4 tf_col(int k) { return tf_points[2 * k + 1]; }
+#include "lib/tf_buffer.glsl"
 
 #include "lib/oblique_cell.glsl"
 

@@ -7,7 +7,8 @@ mod common;
 use ocray::correction::{correct_cell_f32, Correction};
 use ocray::cpu::CpuBackend;
 use ocray::gpu::{DeviceChoice, GpuMode, VulkanBackend};
-use ocray::render::{Backend, Camera, Region, RenderParams, ViewSpec};
+use ocray::render::{Backend, Camera, Region, RenderParams, View, ViewSpec};
+use ocray::tf::ControlPoint;
 use std::path::Path;
 
 fn backend() -> VulkanBackend {
@@ -76,6 +77,187 @@ fn gpu_tables_match_the_cpu_and_the_per_sample_shader() {
                     );
                 }
             }
+        }
+    }
+}
+
+/// The slice pipeline with the exact tables (`composite_tables.comp`, the
+/// same device tables as the fused path) gives the fused tables' image bit
+/// for bit and the CPU's within float32 rounding; `--gpu-tables off` keeps
+/// the paper's per-sample slices, also within rounding: every correction,
+/// shaded and not, N = 1 and 5, an 8-bit (pair and cell tables) and a
+/// 16-bit volume (q-table and runs only).
+#[test]
+fn slice_pipeline_tables_match_the_fused_tables_the_cpu_and_the_per_sample_slices() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let sets = [
+        ("../shared/data/engine_256x256x128_uint8.raw", "../shared/peers/tfs/engine.json"),
+        ("../shared/data/headsq_64x64x93_uint16.raw", "../shared/peers/tfs/engine.json"),
+    ];
+    let mut fused = backend_in(GpuMode::Fused);
+    let mut slices = backend_in(GpuMode::Slices);
+    let mut per_sample = backend_in(GpuMode::Slices);
+    per_sample.set_tables(false);
+    let mut cpu = CpuBackend::new();
+    for (path, tf) in sets {
+        let vol = ocray::volume::load(&root.join(path), &Default::default()).expect("volume");
+        let (lo, hi) = vol.default_lo_hi();
+        let tf = ocray::tf::load(&root.join(tf), lo, hi).expect("tf");
+        let (w, h) = image_size(&vol, &RenderParams::default());
+        let band = Region { x: 0, y: h / 2 - 8, width: w, height: 16 };
+        for n in [1, 5] {
+            for mode in Correction::ALL {
+                for shading in [false, true] {
+                    let p = RenderParams {
+                        oversample: n,
+                        correction: mode,
+                        shading,
+                        region: Some(band),
+                        ..Default::default()
+                    };
+                    let a = cpu.render(&vol, &tf, &p).unwrap();
+                    let f = fused.render(&vol, &tf, &p).unwrap();
+                    let b = slices.render(&vol, &tf, &p).unwrap();
+                    let c = per_sample.render(&vol, &tf, &p).unwrap();
+                    let stages: Vec<String> = b.profile.unwrap().totals().into_iter().map(|t| t.stage).collect();
+                    assert!(stages.contains(&"composite".to_string()), "{stages:?}");
+                    let interpolates = stages.contains(&"interpolate".to_string());
+                    assert_eq!(interpolates, shading, "tables: no intermediate slices, {stages:?}");
+                    assert!(a.image.pixels.iter().any(|px| px[3] > 0.05), "{path}: an empty band");
+                    assert!(
+                        b.image == f.image,
+                        "{path} N={n} {mode} shading {shading}: slices and fused tables differ by {}",
+                        max_diff(&b.image.pixels, &f.image.pixels)
+                    );
+                    let (dt, ds) =
+                        (max_diff(&a.image.pixels, &b.image.pixels), max_diff(&a.image.pixels, &c.image.pixels));
+                    assert!(
+                        dt <= 1e-5 && ds <= 1e-5,
+                        "{path} N={n} {mode} shading {shading}: tables {dt}, per sample {ds}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// Cells of more than 16 samples keep no array of their opacities (the CTF
+/// solvers fetch each again): the CPU's image within float32 rounding, with
+/// the tables (a 16-bit volume: no pair table) and per sample, both
+/// pipelines, shaded and not.
+#[test]
+fn cells_of_many_samples_match_the_cpu() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let vol = ocray::volume::load(&root.join("../shared/data/headsq_64x64x93_uint16.raw"), &Default::default())
+        .expect("volume");
+    let (lo, hi) = vol.default_lo_hi();
+    let tf = ocray::tf::load(&root.join("../shared/peers/tfs/engine.json"), lo, hi).expect("tf");
+    let mut cpu = CpuBackend::new();
+    let mut gpus: Vec<(String, VulkanBackend)> = vec![];
+    for mode in [GpuMode::Fused, GpuMode::Slices] {
+        for tables in [true, false] {
+            let mut b = backend_in(mode);
+            b.set_tables(tables);
+            gpus.push((format!("{mode:?} tables {tables}"), b));
+        }
+    }
+    for n in [17, 24] {
+        for correction in [Correction::Ctf, Correction::CtfQuadratic] {
+            for shading in [false, true] {
+                let p = RenderParams { oversample: n, correction, shading, ..Default::default() };
+                let a = cpu.render(&vol, &tf, &p).unwrap();
+                assert!(a.image.pixels.iter().any(|px| px[3] > 0.05), "an empty image");
+                for (name, gpu) in gpus.iter_mut() {
+                    let b = gpu.render(&vol, &tf, &p).unwrap();
+                    let d = max_diff(&a.image.pixels, &b.image.pixels);
+                    assert!(d <= 1e-5, "{name} N={n} {correction} shading {shading}: {d}");
+                }
+            }
+        }
+    }
+}
+
+/// The paper's per-sample slice pipeline (`--gpu-tables off`).
+#[test]
+fn all_conformance_cases_pass_on_vulkan_slices_per_sample() {
+    let mut b = backend_in(GpuMode::Slices);
+    b.set_tables(false);
+    common::assert_conformance(&mut b);
+}
+
+/// The work-group shape (chosen per view, or forced) never changes a bit:
+/// both pipelines, tables on and off, views along z (columns along x), y
+/// and x (x the depth axis), against 8 × 8, 64 × 1, 1 × 64 and 5 × 3 (a
+/// ragged edge every way).
+#[test]
+fn the_work_group_shape_never_changes_a_bit() {
+    let vol = ocray::volume::phantom::figure1([45, 38, 33]);
+    let tf = ocray::tf::preset("phantom").unwrap();
+    let f32_voxels = ocray::volume::Volume::new(
+        vol.dims(),
+        [1.0; 3],
+        ocray::volume::Voxels::F32(match vol.voxels() {
+            ocray::volume::Voxels::U8(d) => d.iter().map(|&x| x as f32 * 0.75).collect(),
+            _ => unreachable!("the phantom is 8-bit"),
+        }),
+    )
+    .unwrap();
+    for v in [&vol, &f32_voxels] {
+        for axis in [View::PosZ, View::NegY, View::PosX] {
+            for mode in [GpuMode::Fused, GpuMode::Slices] {
+                for tables in [true, false] {
+                    let mut be = backend_in(mode);
+                    be.set_tables(tables);
+                    let p = RenderParams {
+                        oversample: 3,
+                        correction: Correction::Ctf,
+                        view: axis.into(),
+                        ..Default::default()
+                    };
+                    let want = be.render(v, &tf, &p).unwrap();
+                    assert!(want.image.pixels.iter().any(|px| px[3] > 0.05), "an empty image");
+                    for shape in [[8, 8], [64, 1], [1, 64], [5, 3]] {
+                        be.set_workgroup(Some(shape)).unwrap();
+                        let got = be.render(v, &tf, &p).unwrap();
+                        assert!(got.image == want.image, "{axis:?} {mode:?} tables {tables} {shape:?}");
+                    }
+                }
+            }
+        }
+    }
+    assert!(backend().set_workgroup(Some([0, 4])).is_err());
+    assert!(backend().set_workgroup(Some([64, 64])).is_err());
+}
+
+/// `glsl/lib/tf.glsl`'s O(1) segment lookup gives the segment of a search
+/// over every point (the Rust mirror `TfGrid::segment` too): at every
+/// point, one float32 step either side, at steps (repeated positions),
+/// between points, at 0 and 1, for the presets and for TFs of many points.
+#[test]
+fn glsl_tf_segments_match_rust_and_the_full_search() {
+    let mut be = backend();
+    let mut tfs: Vec<ocray::tf::TransferFunction> =
+        ["phantom", "grey-ramp"].iter().map(|n| ocray::tf::preset(n).unwrap()).collect();
+    let steps = [(0.0, 0.0), (0.25, 0.0), (0.25, 1.0), (0.5, 0.3), (0.5, 0.6), (0.5, 0.9), (1.0, 1.0)];
+    let many: Vec<(f64, f64)> = (0..500).map(|i| ((i as f64 / 499.0).powi(3), (i % 7) as f64 / 7.0)).collect();
+    let inner = [(0.3, 0.5), (0.3, 0.2), (0.7, 1.0)];
+    for pts in [&steps[..], &many[..], &inner[..]] {
+        let points = pts.iter().map(|&(s, a)| ControlPoint { s, rgba: [1.0, 0.5, 0.25, a] }).collect();
+        tfs.push(ocray::tf::TransferFunction::from_points(points).unwrap());
+    }
+    for tf in &tfs {
+        let pos: Vec<f32> = tf.points().iter().map(|p| p.s as f32).collect();
+        let mut values: Vec<f32> = (0..=4096).map(|i| i as f32 / 4096.0).collect();
+        for &p in &pos {
+            values.extend([p, f32::from_bits(p.to_bits().saturating_sub(1)), f32::from_bits(p.to_bits() + 1)]);
+        }
+        values.retain(|s| (0.0..=1.0).contains(s));
+        let glsl = be.tf_segments(tf, &values).unwrap();
+        let grid = ocray::gpu::TfGrid::new(&pos);
+        for (s, g) in values.iter().zip(&glsl) {
+            let want = ocray::gpu::segment_by_search(&pos, *s);
+            assert_eq!(*g, want, "GLSL at {s} ({} points)", pos.len());
+            assert_eq!(grid.segment(&pos, *s), want, "Rust at {s} ({} points)", pos.len());
         }
     }
 }

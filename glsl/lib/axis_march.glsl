@@ -17,10 +17,7 @@ layout(std140, set = 0, binding = 3) uniform Params {
     ivec4 span_cells; // the cells [x, y) to composite, view order (a slab's, or all)
 };
 
-int tf_count() { return int(norm.w); }
-float tf_pos(int k) { return tf_points[2 * k].x; }
-vec4 tf_col(int k) { return tf_points[2 * k + 1]; }
-
+#include "lib/tf_buffer.glsl"
 #include "lib/tf.glsl"
 #include "lib/correction.glsl"
 #include "lib/shading.glsl"

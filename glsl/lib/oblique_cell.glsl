@@ -10,30 +10,29 @@
 #include "lib/tf.glsl"
 #include "lib/correction.glsl"
 #include "lib/shading.glsl"
+#include "lib/composite.glsl"
 
 void oblique_cell(float v[MAX_N], vec3 g0, vec3 g1, float thr, inout vec3 I, inout float T) {
     const int n = SPEC_N;
     const bool shading = SPEC_SHADING != 0;
-    float a[MAX_N];
-    vec3 col[MAX_N];
-    for (int j = 0; j < n; j++) {
-        vec4 rgba = tf_eval(normalise(v[j]));
-        a[j] = rgba.a;
-        col[j] = rgba.rgb;
-        if (shading) {
-            float w = float(j) / float(n);
-            vec3 g = vec3(fma(w, g1.x - g0.x, g0.x), fma(w, g1.y - g0.y, g0.y), fma(w, g1.z - g0.z, g0.z));
-            col[j] = shade(rgba.rgb, g, phong, light.xyz);
+    float L = spacing.w;
+    // Sample by sample (no array of the cell's colours); the CTF modes
+    // keep the N opacities for the factor.
+    float p = 1.0;
+    if (needs_factor(SPEC_MODE, n, L)) {
+        float a[MAX_N];
+        for (int j = 0; j < n; j++) {
+            a[j] = tf_eval(normalise(v[j])).a;
         }
+        p = cell_factor(SPEC_MODE, a, n, L);
     }
-    correct_cell(SPEC_MODE, a, n, spacing.w);
     for (int j = 0; j < n; j++) {
         if (T < thr) {
             break;
         }
-        float wt = T * a[j];
-        I = vec3(fma(wt, col[j].r, I.r), fma(wt, col[j].g, I.g), fma(wt, col[j].b, I.b));
-        T = fma(-T, a[j], T); // one rounding, as src/cpu/kernels.rs
+        vec4 rgba = tf_eval(normalise(v[j]));
+        vec3 rgb = shading ? shade(rgba.rgb, lerp_gradient(g0, g1, float(j) / float(n)), phong, light.xyz) : rgba.rgb;
+        over(I, T, correct_sample(SPEC_MODE, rgba.a, n, L, p), rgb); // one rounding, as src/cpu/kernels.rs
     }
 }
 

@@ -36,6 +36,4 @@ int plane_of(int k) {
     return layout_.y != 0 ? k : axes.w - 1 - k;
 }
 
-int tf_count() { return int(norm.w); }
-
 #endif

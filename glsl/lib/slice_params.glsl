@@ -17,6 +17,9 @@ layout(std140, set = 0, binding = 0) uniform Params {
 layout(push_constant) uniform Push {
     ivec4 slots;   // ring slots of slices (k - 1, k, k + 1, k + 2) relative to the dispatch; -1: none
     ivec4 cell;    // slice or cell index, gradient slot out / in (0/1), gradient slot of k + 1
+#ifdef SLICE_TABLES
+    ivec4 tab;     // the exact tables' range: lowest stored value, values in the range
+#endif
 };
 
 // Slices hold whole image planes (image width × height) in view order:
@@ -32,14 +35,22 @@ float normalise(float v) {
     return clamp((v - norm.x) * norm.y, 0.0, 1.0);
 }
 
-// Scaled value of pixel (c, r) of the slice in ring slot `slot`.
-float slice_value(int slot, int c, int r) {
-    int words = strides.x;
+// Index of pixel (c, r) of the slice in ring slot `slot`, in voxels.
+int slice_index(int slot, int c, int r) {
     int dtype = geo.w;
     int per_word = dtype == DTYPE_U8 ? 4 : (dtype == DTYPE_F32 ? 1 : 2);
-    int i = slot * words * per_word + c + r * geo.x;
-    float x = voxel(i, dtype);
+    return slot * strides.x * per_word + c + r * geo.x;
+}
+
+// Scaled value of pixel (c, r) of the slice in ring slot `slot`.
+float slice_value(int slot, int c, int r) {
+    float x = voxel(slice_index(slot, c, r), geo.w);
     return scaling.z != 0.0 ? scaling.x * x + scaling.y : x;
+}
+
+// Stored (unscaled) value of pixel (c, r) of an integer volume's slice.
+int slice_stored(int slot, int c, int r) {
+    return int(voxel(slice_index(slot, c, r), geo.w));
 }
 
 #endif

@@ -1,9 +1,34 @@
 // Transfer function (SPEC 2): exact piecewise-linear evaluation over the
 // control points, and the maximum opacity over an interval (for skipping).
-// The includer defines `float tf_pos(int)`, `vec4 tf_col(int)` and
-// `int tf_count()`; mirrors TransferFunction::eval / max_opacity.
+// The includer defines `float tf_pos(int)`, `vec4 tf_col(int)`,
+// `int tf_count()` and the segment grid, `int tf_grid_size()` and
+// `int tf_grid(int)` (lib/tf_buffer.glsl); mirrors
+// TransferFunction::eval / max_opacity.
+//
+// The segment of s (the last point with position <= s) in O(1): the grid
+// cuts [0, 1] into G cells (G a power of two, so s·G is exact); cell g
+// holds the last point whose own cell is below g (-1: none), a point
+// known to lie below every s of cell g, and the search steps on from
+// there past the points of cell g only. The same index as a search over
+// every point, at steps and on points too (src/gpu/frame.rs builds the
+// grid and mirrors the search, tests/vulkan.rs compares them).
 #ifndef OCRAY_TF_GLSL
 #define OCRAY_TF_GLSL
+
+// The grid cell of s: monotone in s, the same in Rust (`tf_cell`).
+int tf_cell(float s, int G) {
+    return clamp(int(clamp(s * float(G), 0.0, float(G - 1))), 0, G - 1);
+}
+
+// The last point with position <= s (-1: none; right-continuous at steps).
+int tf_segment(float s) {
+    int i = tf_grid(tf_cell(s, tf_grid_size()));
+    int count = tf_count();
+    while (i + 1 < count && tf_pos(i + 1) <= s) {
+        i++;
+    }
+    return i;
+}
 
 // The TF at s, given i = the last point with position <= s (-1: none).
 vec4 tf_eval_in(int i, float s) {
@@ -18,31 +43,18 @@ vec4 tf_eval_in(int i, float s) {
 }
 
 vec4 tf_eval(float s) {
-    // The last point with position <= s (right-continuous at steps).
-    int i = -1;
-    for (int k = 0; k < tf_count(); k++) {
-        if (tf_pos(k) <= s) {
-            i = k;
-        }
-    }
-    return tf_eval_in(i, s);
+    return tf_eval_in(tf_segment(s), s);
 }
 
-// One pass over the points: the segments of both ends and every point
-// inside; the same values as evaluating the ends separately.
+// The segments of both ends and every point inside; the same value as a
+// pass over every point (a max, in any order).
 float tf_max_opacity(float s0, float s1) {
     float lo = min(s0, s1), hi = max(s0, s1);
-    int ilo = -1, ihi = -1;
+    int ilo = tf_segment(lo), ihi = tf_segment(hi);
     float m = 0.0;
-    for (int k = 0; k < tf_count(); k++) {
-        float p = tf_pos(k);
-        if (p <= lo) {
-            ilo = k;
-        }
-        if (p <= hi) {
-            ihi = k;
-        }
-        if (p >= lo && p <= hi) {
+    // Points up to lo's grid entry lie below lo, points after ihi above hi.
+    for (int k = tf_grid(tf_cell(lo, tf_grid_size())) + 1; k <= ihi; k++) {
+        if (tf_pos(k) >= lo) {
             m = max(m, tf_col(k).a);
         }
     }

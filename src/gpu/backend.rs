@@ -37,6 +37,8 @@ pub struct VulkanBackend {
     pub(super) exact: Option<super::tables::GpuTables>,
     /// Whether axis views of integer volumes use the exact tables.
     pub(super) use_tables: bool,
+    /// A work-group shape forced on the axis-view shaders (else chosen per view).
+    pub(super) workgroup: Option<[u32; 2]>,
     pub(super) timestamps: Timestamps,
     pub(super) commands: Commands,
     /// The slice pipeline's double-buffered submissions (first use).
@@ -48,6 +50,7 @@ pub struct VulkanBackend {
     /// Warnings for the caller (an unusable cache file), not yet taken.
     warnings: Vec<String>,
     correction_test: Compute,
+    tf_segment_test: Compute,
     validate: bool,
     pub(super) budget: Option<u64>,
     pub(super) mode: GpuMode,
@@ -135,6 +138,7 @@ impl VulkanBackend {
         };
         let (cache, warning) = PipelineCache::open(&device, path)?;
         let correction_test = Compute::new(&device, shaders::CORRECTION_TEST, &[STORAGE, STORAGE])?;
+        let tf_segment_test = Compute::new(&device, shaders::TF_SEGMENT_TEST, &[STORAGE, STORAGE, STORAGE, STORAGE])?;
         let commands = Commands::new(&device)?;
         let timestamps = Timestamps::new(&device, 8)?;
         let mut pipelines = Pipelines::default();
@@ -143,6 +147,7 @@ impl VulkanBackend {
             resident: None,
             exact: None,
             use_tables: true,
+            workgroup: None,
             timestamps,
             commands,
             streams: None,
@@ -151,6 +156,7 @@ impl VulkanBackend {
             warnings: warning.into_iter().collect(),
             mode: GpuMode::Auto,
             correction_test,
+            tf_segment_test,
             validate,
             budget: None,
             device,
@@ -164,11 +170,46 @@ impl VulkanBackend {
         self.mode = mode;
     }
 
-    /// Whether the fused path of an integer volume's axis view uses the
-    /// CPU's exact tables (`--gpu-tables`, on by default) or evaluates the
-    /// TF and the correction per sample, as the paper does.
+    /// Whether an integer volume's axis view uses the CPU's exact tables
+    /// (`--gpu-tables`, on by default; both pipelines) or evaluates the TF
+    /// and the correction per sample, as the paper does.
     pub fn set_tables(&mut self, on: bool) {
         self.use_tables = on;
+    }
+
+    /// Forces the work-group shape (columns × rows of invocations) of the
+    /// axis-view shaders; `None` (the default) chooses it per view (see
+    /// [`VulkanBackend::workgroup_for`]). The image is the same either way.
+    pub fn set_workgroup(&mut self, shape: Option<[u32; 2]>) -> Result<(), GpuError> {
+        if let Some([x, y]) = shape {
+            let most = self.device.info.max_workgroup_invocations.min(1024);
+            // 128 × 128 × 64 is every device's least maxComputeWorkGroupSize.
+            if x == 0 || y == 0 || x > 128 || y > 128 || x as u64 * y as u64 > most as u64 {
+                return Err(GpuError::Other(format!(
+                    "work group {x}x{y}: each side must be 1..=128 and the product at most {most}"
+                )));
+            }
+        }
+        self.workgroup = shape;
+        Ok(())
+    }
+
+    /// The work-group shape of an axis view's march (`slices`: of the slice
+    /// pipeline), so that neighbouring invocations (numbered along x first)
+    /// read neighbouring voxels: 64 × 1 where the image's columns run along
+    /// the volume's x axis, and for every slice-pipeline dispatch (its ring
+    /// holds image planes in row order); 1 × 64 where the rows do; 8 × 8
+    /// where x is the depth axis (no shape makes neighbours adjacent).
+    pub(super) fn workgroup_for(&self, setup: &Setup, slices: bool) -> [u32; 2] {
+        if let Some(s) = self.workgroup {
+            return s;
+        }
+        match setup {
+            Setup::Axis(_) if slices => [64, 1],
+            Setup::Axis(geo) if geo.col.stride == 1 => [64, 1],
+            Setup::Axis(geo) if geo.row.stride == 1 => [1, 64],
+            _ => [8, 8],
+        }
     }
 
     /// Caps the device memory a frame may allocate (`--gpu-memory`).
@@ -225,6 +266,40 @@ impl VulkanBackend {
         self.check_messages()?;
         let m = data.mapped()?;
         Ok(m[..cells.len() * 4].chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
+    }
+
+    /// Runs `glsl/lib/tf.glsl`'s segment lookup (the grid of
+    /// [`super::TfGrid`] and its steps) on `values` with the TF buffer the
+    /// renders upload: the GLSL side of the GLSL-vs-Rust segment test.
+    pub fn tf_segments(&mut self, tf: &TransferFunction, values: &[f32]) -> Result<Vec<i32>, GpuError> {
+        if values.is_empty() {
+            return Ok(vec![]);
+        }
+        let d = &self.device;
+        let usage = vk::BufferUsageFlags::STORAGE_BUFFER;
+        let tf_buf = super::frame::tf_buffer(d, tf)?;
+        let meta_bytes: Vec<u8> =
+            super::frame::words_f32(&[[values.len() as f32, 0.0, 0.0, tf.points().len() as f32]]).collect();
+        let mut meta = Buffer::new(d, "meta", 16, usage, MemoryLocation::CpuToGpu)?;
+        meta.write(&meta_bytes)?;
+        let bytes: Vec<u8> = values.iter().flat_map(|x| x.to_le_bytes()).collect();
+        let mut input = Buffer::new(d, "values", bytes.len() as u64, usage, MemoryLocation::CpuToGpu)?;
+        input.write(&bytes)?;
+        let mut out = Buffer::new(d, "segments", bytes.len() as u64, usage, MemoryLocation::GpuToCpu)?;
+        self.tf_segment_test.bind(&[&tf_buf, &meta, &input, &out]);
+        self.commands.begin()?;
+        let cmd = self.commands.cmd;
+        self.tf_segment_test.dispatch(cmd, [values.len().div_ceil(64) as u32, 1, 1]);
+        barrier(
+            d,
+            cmd,
+            (vk::PipelineStageFlags::COMPUTE_SHADER, vk::AccessFlags::SHADER_WRITE),
+            (vk::PipelineStageFlags::HOST, vk::AccessFlags::HOST_READ),
+        );
+        self.commands.submit_and_wait()?;
+        self.check_messages()?;
+        let m = out.mapped()?;
+        Ok(m[..values.len() * 4].chunks_exact(4).map(|c| i32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
     }
 
     /// Checks the frame, then renders it with the pipeline the mode (and,
@@ -320,16 +395,19 @@ impl VulkanBackend {
         }
     }
 
-    /// `region` cut into bands that one dispatch (8×8 invocations a work
-    /// group, at most `maxComputeWorkGroupCount` groups) and one binding
+    /// `region` cut into bands that one dispatch (work groups of at least
+    /// one invocation a side, or the forced shape; at most
+    /// `maxComputeWorkGroupCount` groups) and one binding
     /// (`maxStorageBufferRange`; the largest per-pixel buffer is the slice
     /// pipeline's N − 1 intermediates, or its two gradient slots) can hold.
     fn bands(&self, region: Region, n: usize) -> Vec<Region> {
         let info = &self.device.info;
         let per_px = (16u64).max(4 * (n.max(2) as u64 - 1)).max(32);
         let max_px = (info.max_storage_buffer_range / per_px).max(1);
-        let max_w = (info.max_workgroup_count[0] as u64 * 8).max(8);
-        let max_h = (info.max_workgroup_count[1] as u64 * 8).max(8);
+        // The oblique shaders' 8 × 8, the axis views' chosen shapes: at least 1.
+        let [sx, sy] = self.workgroup.map(|[x, y]| [x.min(8), y.min(8)]).unwrap_or([1, 1]);
+        let max_w = (info.max_workgroup_count[0] as u64 * sx as u64).max(8);
+        let max_h = (info.max_workgroup_count[1] as u64 * sy as u64).max(8);
         let bw = (region.width as u64).min(max_w).min(max_px).max(1) as usize;
         let bh = (region.height as u64).min(max_h).min((max_px / bw as u64).max(1)) as usize;
         let mut out = vec![];

@@ -4,6 +4,7 @@
 
 use super::device::Device;
 use super::memory::Buffer;
+use super::tf_grid::TfGrid;
 use super::GpuError;
 use crate::correction::Correction;
 use crate::image::Image;
@@ -40,6 +41,21 @@ pub fn dtype_code(v: &Voxels) -> i32 {
 pub fn spec_constants(p: &RenderParams) -> [u32; 3] {
     let mode = Correction::ALL.iter().position(|m| *m == p.correction).unwrap_or(0) as u32;
     [p.oversample as u32, mode, p.shading as u32]
+}
+
+/// `key` (a pipeline's specialization constants 0..) with the work-group
+/// shape as constants 8 and 9 (`local_size_x_id = 8, local_size_y_id = 9`
+/// in glsl/); the constants between are unused (zero).
+pub fn shaped(key: &[u32], shape: [u32; 2]) -> Vec<u32> {
+    let mut k = key.to_vec();
+    k.resize(8, 0);
+    k.extend(shape);
+    k
+}
+
+/// Work groups of `shape` covering `region`.
+pub fn groups(region: Region, shape: [u32; 2]) -> [u32; 3] {
+    [region.width.div_ceil(shape[0] as usize) as u32, region.height.div_ceil(shape[1] as usize) as u32, 1]
 }
 
 /// The rows both `Params` blocks share: normalisation (`lo`, `1/(hi-lo)`,
@@ -141,11 +157,22 @@ pub fn storage_buffer(device: &Arc<Device>, name: &str, bytes: &[u8]) -> Result<
     Ok(b)
 }
 
-/// The TF as `(s, 0, 0, 0), (r, g, b, a)` pairs in a storage buffer.
-pub fn tf_buffer(device: &Arc<Device>, tf: &TransferFunction) -> Result<Buffer, GpuError> {
-    let words: Vec<[f32; 4]> =
+/// The TF buffer's bytes: the points as `(s, 0, 0, 0), (r, g, b, a)`
+/// pairs, then the segment grid ([`TfGrid`]): `(G, 0, 0, 0)` and the `G`
+/// first candidates, four a vec4, as floats (exact): `glsl/lib/tf_buffer.glsl`.
+pub fn tf_words(tf: &TransferFunction) -> Vec<u8> {
+    let mut words: Vec<[f32; 4]> =
         tf.points().iter().flat_map(|c| [[c.s as f32, 0.0, 0.0, 0.0], c.rgba.map(|x| x as f32)]).collect();
-    let bytes: Vec<u8> = words_f32(&words).collect();
+    let positions: Vec<f32> = tf.points().iter().map(|c| c.s as f32).collect();
+    let grid = TfGrid::new(&positions);
+    words.push([grid.start.len() as f32, 0.0, 0.0, 0.0]);
+    words.extend(grid.start.chunks(4).map(|c| std::array::from_fn(|i| c.get(i).copied().unwrap_or(-1) as f32)));
+    words_f32(&words).collect()
+}
+
+/// The TF buffer ([`tf_words`]) in a storage buffer.
+pub fn tf_buffer(device: &Arc<Device>, tf: &TransferFunction) -> Result<Buffer, GpuError> {
+    let bytes = tf_words(tf);
     let mut b =
         Buffer::new(device, "tf", bytes.len() as u64, vk::BufferUsageFlags::STORAGE_BUFFER, MemoryLocation::CpuToGpu)?;
     b.write(&bytes)?;
@@ -154,7 +181,7 @@ pub fn tf_buffer(device: &Arc<Device>, tf: &TransferFunction) -> Result<Buffer, 
 
 /// Bytes of the TF buffer.
 pub fn tf_bytes(tf: &TransferFunction) -> u64 {
-    tf.points().len() as u64 * 32
+    tf.points().len() as u64 * 32 + 16 + TfGrid::cells_for(tf.points().len()) as u64 * 4
 }
 
 /// The read-back `vec4` pixels as an image; `transparency` says whether

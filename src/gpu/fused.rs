@@ -198,6 +198,14 @@ impl VulkanBackend {
         if let Some(t) = exact {
             key.extend(t.flags);
         }
+        // Axis views: the work-group shape chosen for the view; oblique: 8 × 8.
+        let shape = match setup {
+            Setup::Axis(_) => self.workgroup_for(setup, false),
+            Setup::Oblique(_) => [8, 8],
+        };
+        if matches!(setup, Setup::Axis(_)) {
+            key = frame::shaped(&key, shape);
+        }
         self.pipelines.ensure(&d, shader, &key).map_err(gpu)?;
         let fused = self.pipelines.get(shader, &key).map_err(gpu)?;
         match (&bases, exact) {
@@ -231,7 +239,7 @@ impl VulkanBackend {
             );
         }
         ts.write(cmd, q, bottom);
-        let groups = [region.width.div_ceil(8) as u32, region.height.div_ceil(8) as u32, 1];
+        let groups = frame::groups(region, shape);
         if push.is_empty() {
             fused.dispatch(cmd, groups);
         } else {

@@ -4,7 +4,7 @@
 //! (selection with reasons, logical device, allocator), `memory` (buffers),
 //! `command` (one-shot submission), `query` (timestamps), `pipeline`
 //! (compute pipelines, descriptor sets), `cache` (the pipeline cache and its file), `shaders`
-//! (SPIR-V from build.rs), `frame` (per-frame parameter blocks), `backend`
+//! (SPIR-V from build.rs), `frame` (per-frame parameter blocks), `tf_grid` (the TF segment grid), `backend`
 //! (the backend's state and its choice of pipeline), `fused` (the
 //! resident-volume fast path) and `slices` (the streaming slice pipeline). Every Vulkan object is owned by a
 //! type that releases it in `Drop`; `unsafe` lives only in this module.
@@ -22,9 +22,11 @@ mod query;
 pub mod shaders;
 mod slices;
 mod tables;
+mod tf_grid;
 
 pub use backend::{GpuMode, PipelineCacheFile, VulkanBackend};
 pub use device::{describe_devices, DeviceInfo};
+pub use tf_grid::{segment_by_search, TfGrid};
 
 /// A Vulkan failure or refusal, with what was being done.
 #[derive(Debug, thiserror::Error)]

@@ -6,6 +6,8 @@ pub const FUSED: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/fused.spv"));
 pub const FUSED_TABLES: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/fused_tables.spv"));
 /// `glsl/fused_oblique.comp`: the resident-volume march of an oblique view.
 pub const FUSED_OBLIQUE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/fused_oblique.spv"));
+/// `glsl/tf_segment_test.comp`: `glsl/lib/tf.glsl`'s segment lookup on a table of values.
+pub const TF_SEGMENT_TEST: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/tf_segment_test.spv"));
 /// `glsl/correction_test.comp`: `glsl/lib/correction.glsl` on a table of cells.
 pub const CORRECTION_TEST: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/correction_test.spv"));
 /// `glsl/gradient.comp`: slice pipeline, gradients of one lattice slice.
@@ -14,6 +16,8 @@ pub const GRADIENT: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/gradient.s
 pub const INTERPOLATE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/interpolate.spv"));
 /// `glsl/composite.comp`: slice pipeline, classify, correct, shade and composite a cell.
 pub const COMPOSITE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/composite.spv"));
+/// `glsl/composite_tables.comp`: slice pipeline, a cell by the CPU's exact tables.
+pub const COMPOSITE_TABLES: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/composite_tables.spv"));
 /// `glsl/oblique_gradient.comp`: oblique slice pipeline, lattice gradients of one plane.
 pub const OBLIQUE_GRADIENT: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/oblique_gradient.spv"));
 /// `glsl/oblique_resample.comp`: oblique slice pipeline, one slice resampled onto the rays.

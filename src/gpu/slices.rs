@@ -5,7 +5,11 @@
 //! Axis views (SPEC 3): slices are image planes; per cell one dispatch
 //! writes the gradients of the next lattice slice, one the N - 1
 //! intermediate slices, and one classifies, corrects, shades and
-//! composites into the accumulation buffer.
+//! composites into the accumulation buffer. With the exact tables (an
+//! integer volume, `--gpu-tables on`) the composite reads the same device
+//! tables as the fused path (`glsl/composite_tables.comp`): each sample is
+//! classified from the cell's two stored face values, so there are no
+//! intermediate slices to write.
 //!
 //! Oblique views (SPEC 7, the shear-image order): slices are the lattice
 //! planes `a = m` in their own (u, v) order, uploaded in view order; per
@@ -36,6 +40,7 @@ use super::device::IdleOnDrop;
 use super::memory::Buffer;
 use super::pipeline::{Compute, Shader};
 use super::query::Timestamps;
+use super::tables::{table_bytes, GpuTables};
 use super::{frame, shaders, GpuError};
 use crate::profile::{Event, Profile};
 use crate::render::{Frame, Oblique, Region, RenderError, RenderParams, Setup, Stats, ViewGeometry};
@@ -56,6 +61,9 @@ fn ring_slots(b: usize) -> usize {
 const QUERIES: u32 = (8 * MAX_BATCH + 16) as u32;
 /// Push-constant bytes (two ivec4).
 const PUSH: u32 = 32;
+/// Push-constant bytes of the exact-table composite (three ivec4: the
+/// tables' range last).
+const PUSH_TABLES: u32 = 48;
 
 /// `glsl/gradient.comp`: parameters, ring, gradient slots.
 const GRADIENT: Shader =
@@ -70,6 +78,15 @@ const COMPOSITE: Shader = Shader {
     spirv: shaders::COMPOSITE,
     kinds: &[UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE],
     push: PUSH,
+};
+/// `glsl/composite_tables.comp`: parameters, ring, gradients,
+/// accumulation, q-table, transparent runs, CTF pair factors,
+/// pre-composited cells.
+const COMPOSITE_TABLES: Shader = Shader {
+    name: "composite_tables",
+    spirv: shaders::COMPOSITE_TABLES,
+    kinds: &[UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE],
+    push: PUSH_TABLES,
 };
 /// `glsl/oblique_gradient.comp`: parameters, ring, lattice gradients.
 const OBLIQUE_GRADIENT: Shader = Shader {
@@ -115,9 +132,14 @@ struct Plan {
 }
 
 impl Plan {
-    fn new(vol: &Volume, setup: &Setup, region: Region, p: &RenderParams) -> Plan {
+    /// `tables`: the exact tables' bytes where an axis view uses them (it
+    /// then writes no intermediate slices).
+    fn new(vol: &Volume, setup: &Setup, region: Region, p: &RenderParams, tables: Option<u64>) -> Plan {
         let px = (region.width * region.height) as u64;
-        let inter = (p.oversample.max(2) as u64 - 1) * px * 4;
+        let inter = match tables {
+            Some(t) => 16 + t,
+            None => (p.oversample.max(2) as u64 - 1) * px * 4,
+        };
         let size = vol.dtype().size() as u64;
         match setup {
             Setup::Axis(geo) => {
@@ -235,6 +257,9 @@ struct AxisSteps<'a> {
     geo: ViewGeometry,
     p: &'a RenderParams,
     groups: [u32; 3],
+    /// The exact tables' push constants (lowest value, span) where the
+    /// composite uses them.
+    tables: Option<[i32; 4]>,
     gradient: &'a Compute,
     interpolate: &'a Compute,
     composite: &'a Compute,
@@ -255,20 +280,25 @@ impl Steps for AxisSteps<'_> {
 
     fn cell(&self, rec: &mut Recorder<'_>, k: usize, slot: &dyn Fn(usize) -> i32) {
         let (p, depth) = (self.p, self.geo.depth.len);
-        if p.shading || p.oversample > 1 {
+        // The exact tables classify from the faces: no intermediates.
+        let intermediates = p.oversample > 1 && self.tables.is_none();
+        if p.shading || intermediates {
             rec.stage("interpolate", Some(k), |cmd| {
                 if p.shading {
                     let next = if k + 2 < depth { slot(k + 2) } else { -1 };
                     let s = push([slot(k), slot(k + 1), next, 0], [(k + 1) as i32, ((k + 1) % 2) as i32, 0, 0]);
                     self.gradient.dispatch_push(cmd, self.groups, &s);
                 }
-                if p.oversample > 1 {
+                if intermediates {
                     let s = push([-1, slot(k), slot(k + 1), 0], [k as i32, 0, 0, 0]);
                     self.interpolate.dispatch_push(cmd, self.groups, &s);
                 }
             });
         }
-        let s = push([-1, slot(k), slot(k + 1), 0], [k as i32, 0, (k % 2) as i32, 0]);
+        let mut s = push([-1, slot(k), slot(k + 1), 0], [k as i32, 0, (k % 2) as i32, 0]);
+        if let Some(t) = self.tables {
+            s.extend(frame::words_i32(&[t]));
+        }
         rec.stage("composite", Some(k), |cmd| self.composite.dispatch_push(cmd, self.groups, &s));
     }
 }
@@ -346,7 +376,12 @@ impl VulkanBackend {
     ) -> Result<Frame, RenderError> {
         let gpu = RenderError::from;
         let (full_w, full_h) = setup.image_size();
-        let plan = Plan::new(vol, setup, region, p);
+        // An axis view of an integer volume: the exact tables (unless
+        // turned off), built once and kept on the device as for fused.
+        let tables = matches!(setup, Setup::Axis(_))
+            && self.use_tables
+            && GpuTables::get(&mut self.exact, &self.device, vol, tf, p).map_err(gpu)?;
+        let plan = Plan::new(vol, setup, region, p, tables.then(|| table_bytes(vol, p.oversample)));
         let depth = plan.slices;
         let cells = depth.saturating_sub(1);
         let mut batch = MAX_BATCH.min(cells.max(1));
@@ -401,7 +436,7 @@ impl VulkanBackend {
             &both,
         )
         .map_err(gpu)?;
-        let inter_bytes = (p.oversample.max(2) as u64 - 1) * px * 4;
+        let inter_bytes = if tables { 16 } else { (p.oversample.max(2) as u64 - 1) * px * 4 };
         let inter =
             Buffer::new(&d, "intermediate slices", inter_bytes, usage_dev, MemoryLocation::GpuOnly).map_err(gpu)?;
         let accum = Buffer::new(&d, "accumulation", px * 16, usage_dev, MemoryLocation::GpuOnly).map_err(gpu)?;
@@ -425,8 +460,17 @@ impl VulkanBackend {
         let uploaded = Timeline::new(&d).map_err(gpu)?;
         let computed = Timeline::new(&d).map_err(gpu)?;
         let key = frame::spec_constants(p);
+        // Axis views: every dispatch in the work-group shape chosen for the
+        // view (specialization constants 8 and 9); oblique: 8 × 8.
+        let shape = self.workgroup_for(setup, true);
+        let exact = if tables { self.exact.as_ref() } else { None };
+        let plain = frame::shaped(&[], shape);
+        let (composite, composite_key) = match exact {
+            Some(t) => (&COMPOSITE_TABLES, frame::shaped(&[key.as_slice(), &t.flags].concat(), shape)),
+            None => (&COMPOSITE, frame::shaped(&key, shape)),
+        };
         let shaders: Vec<(&Shader, &[u32])> = match setup {
-            Setup::Axis(_) => vec![(&GRADIENT, &[]), (&INTERPOLATE, &[]), (&COMPOSITE, &key)],
+            Setup::Axis(_) => vec![(&GRADIENT, &plain), (&INTERPOLATE, &plain), (composite, &composite_key)],
             Setup::Oblique(_) => vec![
                 (&OBLIQUE_GRADIENT, &[]),
                 (&OBLIQUE_RESAMPLE, &[]),
@@ -443,6 +487,7 @@ impl VulkanBackend {
         let sp = self.streams.as_mut().ok_or_else(|| gpu(GpuError::Other("no command streams".into())))?;
         let pl = &self.pipelines;
         let groups = [region.width.div_ceil(8) as u32, region.height.div_ceil(8) as u32, 1];
+        let axis_groups = frame::groups(region, shape);
         // The view's own buffers; they live until the frame is read back.
         let mut view_buffers: Vec<Buffer> = vec![];
         let steps: Box<dyn Steps> = match setup {
@@ -452,14 +497,18 @@ impl VulkanBackend {
                 let s = AxisSteps {
                     geo: *geo,
                     p,
-                    groups,
-                    gradient: pl.get(&GRADIENT, &[]).map_err(gpu)?,
-                    interpolate: pl.get(&INTERPOLATE, &[]).map_err(gpu)?,
-                    composite: pl.get(&COMPOSITE, &key).map_err(gpu)?,
+                    groups: axis_groups,
+                    tables: exact.map(|t| t.push),
+                    gradient: pl.get(&GRADIENT, &plain).map_err(gpu)?,
+                    interpolate: pl.get(&INTERPOLATE, &plain).map_err(gpu)?,
+                    composite: pl.get(composite, &composite_key).map_err(gpu)?,
                 };
                 s.gradient.bind(&[&params, &ring, &grad]);
                 s.interpolate.bind(&[&params, &ring, &inter]);
-                s.composite.bind(&[&params, &ring, &inter, &grad, &accum, &tf_buf]);
+                match exact {
+                    Some(t) => s.composite.bind(&[&params, &ring, &grad, &accum, &t.qtab, &t.runs, &t.pairs, &t.cells]),
+                    None => s.composite.bind(&[&params, &ring, &inter, &grad, &accum, &tf_buf]),
+                }
                 view_buffers.push(grad);
                 Box::new(s)
             }

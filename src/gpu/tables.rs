@@ -1,7 +1,9 @@
 //! The CPU's exact classification tables on the device (`--gpu-tables on`,
 //! the default): built by [`crate::cpu::ExactTables`] once per (volume, TF,
 //! normalisation, N, correction, shading, skipping) and kept between
-//! frames, read by `glsl/fused_tables.comp`.
+//! frames, read by `glsl/fused_tables.comp` (fused path) and
+//! `glsl/composite_tables.comp` (slice pipeline) through
+//! `glsl/lib/exact_cell.glsl`.
 
 use super::device::Device;
 use super::frame::{storage_buffer, words_f32};
@@ -32,7 +34,7 @@ pub(super) struct GpuTables {
     key: Key,
     /// Lowest stored value and the number of values.
     pub push: [i32; 4],
-    /// `fused_tables.comp`'s specialisation constants 3..5: pairs, cells, runs.
+    /// The table shaders' specialisation constants 3..5: pairs, cells, runs.
     pub flags: [u32; 3],
     pub qtab: Buffer,
     pub runs: Buffer,

@@ -1,0 +1,54 @@
+// One cell of an axis-view ray by the paper's per-sample path, shared by
+// glsl/fused.comp and glsl/composite.comp: the TF at each of the N
+// samples, the correction, Phong shading with the gradient interpolated
+// between the faces, compositing front to back with early termination
+// before every sample. Sample by sample: no array of the cell's colours;
+// the CTF modes keep the N opacities for the factor (up to MAX_ARRAY_N;
+// beyond, the solver evaluates each again) and evaluate the TF again for
+// the colours (the same values). The includer defines MAX_N,
+// the TF accessors, `float normalise(float)` and
+// `float sample_value(int j, float v0, float v1, uint px)` (sample j's raw
+// value in the cell (v0, v1) of pixel px).
+#ifndef OCRAY_SAMPLE_CELL_GLSL
+#define OCRAY_SAMPLE_CELL_GLSL
+#include "lib/tf.glsl"
+#include "lib/correction.glsl"
+#include "lib/shading.glsl"
+#include "lib/composite.glsl"
+
+float sample_value(int j, float v0, float v1, uint px);
+
+// A cell's faces and pixel, for the CTF solvers that evaluate each
+// opacity again (cells of more than MAX_ARRAY_N samples).
+struct SampleFaces {
+    float v0;
+    float v1;
+    uint px;
+};
+#define SAMPLE_ALPHA(j) tf_eval(normalise(sample_value((j), ctx.v0, ctx.v1, ctx.px))).a
+CTF_SOLVERS(sample_ctf_p, sample_ctf_quadratic_p, SampleFaces, SAMPLE_ALPHA)
+
+void sample_cell(int n, int corr, bool shading, float v0, float v1, uint px, vec3 g0, vec3 g1, vec4 phong,
+                 float thr, inout vec3 I, inout float T) {
+    float p = 1.0;
+    if (needs_factor(corr, n, 1.0) && n <= MAX_ARRAY_N) {
+        float a[MAX_N];
+        for (int j = 0; j < n; j++) {
+            a[j] = tf_eval(normalise(sample_value(j, v0, v1, px))).a;
+        }
+        p = cell_factor(corr, a, n, 1.0);
+    } else if (needs_factor(corr, n, 1.0)) {
+        SampleFaces f = SampleFaces(v0, v1, px);
+        p = corr == MODE_CTF ? sample_ctf_p(f, n, 1.0) : sample_ctf_quadratic_p(f, n, 1.0);
+    }
+    for (int j = 0; j < n; j++) {
+        if (T < thr) {
+            break;
+        }
+        vec4 rgba = tf_eval(normalise(sample_value(j, v0, v1, px)));
+        vec3 rgb = shading ? shade(rgba.rgb, lerp_gradient(g0, g1, float(j) / float(n)), phong, DEPTH_LIGHT) : rgba.rgb;
+        over(I, T, correct_sample(corr, rgba.a, n, 1.0, p), rgb);
+    }
+}
+
+#endif
