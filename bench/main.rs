@@ -103,6 +103,13 @@ struct Args {
     /// Vulkan pipeline: fused or slices.
     #[arg(long, default_value = "fused")]
     gpu_mode: String,
+    /// Vulkan, axis views of integer volumes: the CPU's exact tables (on)
+    /// or the paper's per-sample TF and correction (off).
+    #[arg(long, value_enum, default_value = "on")]
+    gpu_tables: OnOff,
+    /// Vulkan: the axis-view shaders' work-group shape WxH (default: per view).
+    #[arg(long, value_name = "WxH")]
+    gpu_workgroup: Option<String>,
     /// Oblique view direction X,Y,Z (SPEC 7); default the +z axis view.
     #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
     view_dir: Option<String>,
@@ -296,7 +303,7 @@ const MIB: f64 = 1024.0 * 1024.0;
 
 /// The backend `--backend` / `--gpu-mode` name.
 fn make_backend(a: &Args) -> Result<Box<dyn Backend>, String> {
-    let gpu = GpuOptions { mode: Some(a.gpu_mode.clone()), ..GpuOptions::default() };
+    let gpu = GpuOptions { mode: Some(a.gpu_mode.clone()), no_tables: !a.gpu_tables.get(), ..GpuOptions::default() };
     ocray::backends::make_backend(&a.backend, &gpu).map_err(|e| e.to_string())
 }
 
@@ -368,7 +375,8 @@ fn run(a: &Args) -> Result<(), String> {
         let [x, y, z] = vol.dims();
         let mut backend = make_backend(a)?;
         let renderer = match a.backend.as_str() {
-            "vulkan" => format!("ocray-vulkan-{}", a.gpu_mode),
+            "vulkan" if a.gpu_tables.get() => format!("ocray-vulkan-{}", a.gpu_mode),
+            "vulkan" => format!("ocray-vulkan-{}-per-sample", a.gpu_mode),
             _ => "ocray-cpu".to_string(),
         };
         for &n in &a.n {

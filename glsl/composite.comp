@@ -52,6 +52,6 @@ void main() {
         g1 = grad[uint(1 - cell.z) * plane + px].xyz;
     }
     vec3 I = acc.rgb;
-    sample_cell(SPEC_N, SPEC_MODE, shading, v0, v1, px, g0, g1, phong, thr, I, T);
+    sample_cell(SPEC_N, SPEC_MODE, shading, v0, v1, px, g0, g1, phong, 1.0, DEPTH_LIGHT, thr, I, T);
     accum[px] = vec4(I, T);
 }

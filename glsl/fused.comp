@@ -58,7 +58,7 @@ void main() {
             }
             g1 = gradient(c, r, m + 1);
         }
-        sample_cell(SPEC_N, SPEC_MODE, shading, v0, v1, 0u, g0, g1, phong, thr, I, T);
+        sample_cell(SPEC_N, SPEC_MODE, shading, v0, v1, 0u, g0, g1, phong, 1.0, DEPTH_LIGHT, thr, I, T);
         v0 = v1;
         g0 = g1;
         have_g0 = shading;

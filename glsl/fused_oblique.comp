@@ -4,7 +4,7 @@
 // ray's crossing is located in float64 (lib/camera.glsl), the slice
 // resampled bilinearly (value, and the bilinear lattice gradient where
 // shading), and each cell between two resampled slices is marched with
-// lib/oblique_cell.glsl. Same maths as src/cpu/oblique.rs.
+// lib/sample_cell.glsl. Same maths as src/cpu/oblique.rs.
 layout(constant_id = 0) const int SPEC_N = 1;
 layout(constant_id = 1) const int SPEC_MODE = 0;    // correction mode
 layout(constant_id = 2) const int SPEC_SHADING = 0; // 1: shading on
@@ -23,7 +23,13 @@ layout(std430, set = 0, binding = 4) readonly buffer Bases { dvec2 bases[]; };
 
 #include "lib/volume.glsl"
 #include "lib/camera.glsl"
-#include "lib/oblique_cell.glsl"
+#include "lib/sample_cell.glsl"
+
+// Sample j of the cell between two resampled crossings.
+float sample_value(int j, float v0, float v1, uint px) {
+    float w = float(j) / float(SPEC_N);
+    return fma(w, v1 - v0, v0);
+}
 
 float value_at(int i) {
     return scaled(voxel(i, dims.w));
@@ -153,7 +159,6 @@ void main() {
         Resampled s0 = resample(0, c, r);
         vec3 g0 = vec3(0.0);
         bool have_g0 = false;
-        float v[MAX_N];
         for (int k = 0; k + 1 < slices; k++) {
             if (T < thr) {
                 break;
@@ -173,11 +178,7 @@ void main() {
                 }
                 g1 = resampled_gradient(s1, k + 1);
             }
-            for (int j = 0; j < n; j++) {
-                float w = float(j) / float(n);
-                v[j] = fma(w, s1.value - s0.value, s0.value);
-            }
-            oblique_cell(v, g0, g1, thr, I, T);
+            sample_cell(n, SPEC_MODE, shading, s0.value, s1.value, 0u, g0, g1, phong, spacing.w, light.xyz, thr, I, T);
             s0 = s1;
             g0 = g1;
             have_g0 = shading;

@@ -2,7 +2,7 @@
 // Oblique slice pipeline, per cell: where both of a ray's crossings lie on
 // their slices, classify the N samples (the resampled entry value and the
 // intermediates), correct with L, shade along the view direction and
-// composite into the accumulation buffer (I, T) with lib/oblique_cell.glsl;
+// composite into the accumulation buffer (I, T) with lib/sample_cell.glsl;
 // a cell whose taps' value range is transparent returns at once.
 layout(constant_id = 0) const int SPEC_N = 1;
 layout(constant_id = 1) const int SPEC_MODE = 0;    // correction mode
@@ -18,7 +18,13 @@ layout(std430, set = 0, binding = 4) readonly buffer TfPoints { vec4 tf_points[]
 
 #include "lib/tf_buffer.glsl"
 
-#include "lib/oblique_cell.glsl"
+#include "lib/sample_cell.glsl"
+
+// The entry crossing's resampled value, then the intermediates
+// oblique_interpolate.comp wrote.
+float sample_value(int j, float v0, float v1, uint px) {
+    return j == 0 ? v0 : inter[uint(j - 1) * uint(region.z * region.w) + px];
+}
 
 void main() {
     uvec2 gid = gl_GlobalInvocationID.xy;
@@ -47,12 +53,7 @@ void main() {
         g0 = res[o0 + 1u].xyz;
         g1 = res[o1 + 1u].xyz;
     }
-    float v[MAX_N];
-    v[0] = r0.x;
-    for (int j = 1; j < n; j++) {
-        v[j] = inter[uint(j - 1) * plane + px];
-    }
     vec3 I = acc.rgb;
-    oblique_cell(v, g0, g1, thr, I, T);
+    sample_cell(n, SPEC_MODE, SPEC_SHADING != 0, r0.x, 0.0, px, g0, g1, phong, spacing.w, light.xyz, thr, I, T);
     accum[px] = vec4(I, T);
 }

@@ -21,6 +21,21 @@ pub struct GpuOptions {
     /// Evaluate the TF and the correction per sample on the GPU (the
     /// paper's pipeline, `--gpu-tables off`) instead of the exact tables.
     pub no_tables: bool,
+    /// The axis-view shaders' work-group shape, `WxH` (`--gpu-workgroup`);
+    /// `None`: chosen per view.
+    pub workgroup: Option<String>,
+}
+
+/// Parses `--gpu-workgroup WxH`: each side 1..=128, at most 128
+/// invocations (every Vulkan device's least limits).
+pub fn parse_workgroup(text: &str) -> Result<[u32; 2], BackendError> {
+    let bad = || BackendError::Input(format!("bad --gpu-workgroup '{text}': use WxH, each 1..=128, W·H at most 128"));
+    let (w, h) = text.split_once(['x', 'X']).ok_or_else(bad)?;
+    let (w, h): (u32, u32) = (w.trim().parse().map_err(|_| bad())?, h.trim().parse().map_err(|_| bad())?);
+    if w == 0 || h == 0 || w * h > 128 {
+        return Err(bad());
+    }
+    Ok([w, h])
 }
 
 /// Why no backend could be made.
@@ -67,7 +82,8 @@ pub fn check_backend(name: &str, gpu: &GpuOptions) -> Result<(), BackendError> {
     if !BACKENDS.contains(&name) {
         return Err(BackendError::Input(format!("unknown backend '{name}': use cpu, vulkan or reference")));
     }
-    gpu_settings(gpu).map(|_| ())
+    gpu_settings(gpu)?;
+    gpu.workgroup.as_deref().map(parse_workgroup).transpose().map(|_| ())
 }
 
 /// The backend called `name`: `cpu`, `vulkan` or `reference` (the f64
@@ -85,7 +101,24 @@ pub fn make_backend(name: &str, gpu: &GpuOptions) -> Result<Box<dyn Backend>, Ba
             b.set_mode(mode);
             b.set_memory_budget(budget);
             b.set_tables(!gpu.no_tables);
+            b.set_workgroup(gpu.workgroup.as_deref().map(parse_workgroup).transpose()?)?;
             Ok(Box::new(b))
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn work_group_shapes_parse_within_every_devices_limits() {
+        assert_eq!(parse_workgroup("64x1").unwrap(), [64, 1]);
+        assert_eq!(parse_workgroup("8X8").unwrap(), [8, 8]);
+        for bad in ["", "64", "0x4", "4x0", "128x2", "ax8", "8x-1"] {
+            assert!(parse_workgroup(bad).is_err(), "{bad}");
+        }
+        let gpu = GpuOptions { workgroup: Some("9x9x".into()), ..GpuOptions::default() };
+        assert!(matches!(check_backend("vulkan", &gpu), Err(BackendError::Input(_))));
     }
 }

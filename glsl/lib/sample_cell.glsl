@@ -1,8 +1,10 @@
-// One cell of an axis-view ray by the paper's per-sample path, shared by
-// glsl/fused.comp and glsl/composite.comp: the TF at each of the N
-// samples, the correction, Phong shading with the gradient interpolated
-// between the faces, compositing front to back with early termination
-// before every sample. Sample by sample: no array of the cell's colours;
+// One cell of a ray by the paper's per-sample path, shared by the axis
+// views' glsl/fused.comp and glsl/composite.comp and the oblique views'
+// glsl/fused_oblique.comp and glsl/oblique_composite.comp (SPEC 7; mirrors
+// src/cpu/oblique.rs): the TF at each of the N samples, the correction
+// with the cell's length L (1 for axis views), Phong shading along the
+// light `light` with the gradient interpolated between the faces,
+// compositing front to back with early termination before every sample. Sample by sample: no array of the cell's colours;
 // the CTF modes keep the N opacities for the factor (up to MAX_ARRAY_N;
 // beyond, the solver evaluates each again) and evaluate the TF again for
 // the colours (the same values). The includer defines MAX_N,
@@ -29,25 +31,25 @@ struct SampleFaces {
 CTF_SOLVERS(sample_ctf_p, sample_ctf_quadratic_p, SampleFaces, SAMPLE_ALPHA)
 
 void sample_cell(int n, int corr, bool shading, float v0, float v1, uint px, vec3 g0, vec3 g1, vec4 phong,
-                 float thr, inout vec3 I, inout float T) {
+                 float L, vec3 light, float thr, inout vec3 I, inout float T) {
     float p = 1.0;
-    if (needs_factor(corr, n, 1.0) && n <= MAX_ARRAY_N) {
+    if (needs_factor(corr, n, L) && n <= MAX_ARRAY_N) {
         float a[MAX_N];
         for (int j = 0; j < n; j++) {
             a[j] = tf_eval(normalise(sample_value(j, v0, v1, px))).a;
         }
-        p = cell_factor(corr, a, n, 1.0);
-    } else if (needs_factor(corr, n, 1.0)) {
+        p = cell_factor(corr, a, n, L);
+    } else if (needs_factor(corr, n, L)) {
         SampleFaces f = SampleFaces(v0, v1, px);
-        p = corr == MODE_CTF ? sample_ctf_p(f, n, 1.0) : sample_ctf_quadratic_p(f, n, 1.0);
+        p = corr == MODE_CTF ? sample_ctf_p(f, n, L) : sample_ctf_quadratic_p(f, n, L);
     }
     for (int j = 0; j < n; j++) {
         if (T < thr) {
             break;
         }
         vec4 rgba = tf_eval(normalise(sample_value(j, v0, v1, px)));
-        vec3 rgb = shading ? shade(rgba.rgb, lerp_gradient(g0, g1, float(j) / float(n)), phong, DEPTH_LIGHT) : rgba.rgb;
-        over(I, T, correct_sample(corr, rgba.a, n, 1.0, p), rgb);
+        vec3 rgb = shading ? shade(rgba.rgb, lerp_gradient(g0, g1, float(j) / float(n)), phong, light) : rgba.rgb;
+        over(I, T, correct_sample(corr, rgba.a, n, L, p), rgb);
     }
 }
 

@@ -345,6 +345,7 @@ impl Backend {
             validate,
             no_pipeline_cache: !pipeline_cache,
             no_tables: !gpu_tables,
+            workgroup: None,
         };
         // Opening a Vulkan device takes a while: without the GIL.
         let backend = py.allow_threads(|| ocray::backends::make_backend(&name, &gpu)).map_err(|e| match e {

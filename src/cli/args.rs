@@ -268,10 +268,14 @@ pub struct GpuArgs {
     /// Enable the Khronos validation layer; any warning or error fails the render.
     #[arg(long)]
     pub validate: bool,
-    /// The CPU's exact tables in the fused path (integer volumes, axis views), or the paper's
+    /// The CPU's exact tables in both pipelines (integer volumes, axis views), or the paper's
     /// per-sample TF and correction (off).
     #[arg(long, value_enum, value_name = "on|off", default_value = "on")]
     pub gpu_tables: OnOff,
+    /// Work-group shape of the axis-view shaders, columns x rows (e.g. 64x1, 8x8); default:
+    /// chosen per view so that neighbouring invocations read neighbouring voxels.
+    #[arg(long, value_name = "WxH")]
+    pub gpu_workgroup: Option<String>,
     /// Do not read or write the pipeline cache file ($XDG_CACHE_HOME/ocray/, default ~/.cache/ocray/).
     #[arg(long)]
     pub no_pipeline_cache: bool,
@@ -287,6 +291,7 @@ impl GpuArgs {
             validate: self.validate,
             no_pipeline_cache: self.no_pipeline_cache,
             no_tables: !self.gpu_tables.get(),
+            workgroup: self.gpu_workgroup.clone(),
         }
     }
 }
