@@ -479,6 +479,29 @@ fn streaming_under_a_budget_below_the_volume_size_matches_the_resident_image() {
     assert!(e.contains("slices"), "{e}");
 }
 
+/// A budget with room for the slice pipeline but not for the exact tables
+/// (the 8-bit cell table alone is 1.3 MB) renders per sample, the CPU's image.
+#[test]
+fn a_budget_too_small_for_the_tables_streams_per_sample() {
+    let vol = ocray::volume::phantom::figure1([64, 64, 64]);
+    let tf = ocray::tf::preset("phantom").unwrap();
+    let p = RenderParams { oversample: 2, shading: false, ..Default::default() };
+    let want = CpuBackend::new().render(&vol, &tf, &p).unwrap();
+    let mut be = backend_in(GpuMode::Slices);
+    be.set_memory_budget(Some(1 << 20));
+    let f = be.render(&vol, &tf, &p).unwrap();
+    let stages: Vec<String> = f.profile.unwrap().totals().into_iter().map(|t| t.stage).collect();
+    assert!(stages.contains(&"interpolate".to_string()), "per sample: {stages:?}");
+    let d = max_diff(&want.image.pixels, &f.image.pixels);
+    assert!(d <= 1e-5, "{d}");
+    // Without the budget the same frame uses the tables (no intermediates).
+    be.set_memory_budget(None);
+    let g = be.render(&vol, &tf, &p).unwrap();
+    let stages: Vec<String> = g.profile.unwrap().totals().into_iter().map(|t| t.stage).collect();
+    assert!(!stages.contains(&"interpolate".to_string()), "tables: {stages:?}");
+    assert!(max_diff(&want.image.pixels, &g.image.pixels) <= 1e-5);
+}
+
 #[test]
 fn gpu_skipping_never_changes_a_bit() {
     let vol = ocray::volume::phantom::figure1([48, 44, 40]);

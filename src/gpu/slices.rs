@@ -377,10 +377,17 @@ impl VulkanBackend {
         let gpu = RenderError::from;
         let (full_w, full_h) = setup.image_size();
         // An axis view of an integer volume: the exact tables (unless
-        // turned off), built once and kept on the device as for fused.
-        let tables = matches!(setup, Setup::Axis(_))
-            && self.use_tables
-            && GpuTables::get(&mut self.exact, &self.device, vol, tf, p).map_err(gpu)?;
+        // turned off, or a memory budget leaves no room for them even at
+        // one cell a batch), built once and kept on the device as for fused.
+        let mut tables = matches!(setup, Setup::Axis(_)) && self.use_tables && vol.integer_range().is_some();
+        if let (true, Some(budget)) = (tables, self.budget) {
+            let with = Plan::new(vol, setup, region, p, Some(table_bytes(vol, p.oversample)));
+            if with.bytes(1, tf) > budget {
+                tables = false;
+                self.exact = None;
+            }
+        }
+        let tables = tables && GpuTables::get(&mut self.exact, &self.device, vol, tf, p).map_err(gpu)?;
         let plan = Plan::new(vol, setup, region, p, tables.then(|| table_bytes(vol, p.oversample)));
         let depth = plan.slices;
         let cells = depth.saturating_sub(1);
