@@ -161,12 +161,16 @@ impl TfSegments {
 /// range spans at most 256 values: the N samples of a cell depend only on
 /// its two stored values, so a table indexed by the pair holds the cell's
 /// colour `I` and transparency `T`, composited and corrected in f64. A ray
-/// then does one lookup and one composite per cell instead of N.
+/// then does one lookup and one composite per cell instead of N. At N = 1
+/// a cell is its entry sample alone, so the table has one entry per `v0`.
 #[derive(Debug)]
 pub struct CellTable {
     /// Number of stored values (`smax - smin + 1`); the index of a cell is
-    /// `(v0 - smin)·span + (v1 - smin)`.
+    /// `(v0 - smin)·span + (v1 - smin)`, or `v0 - smin` where
+    /// [`CellTable::by_entry`].
     pub span: usize,
+    /// N = 1: one entry per entry value (every `v1` gives the same cell).
+    pub by_entry: bool,
     /// Composited colour and opacity `1 - T` of each cell, together so a
     /// lookup touches one cache line. Opacity rather than `T` so that
     /// `T - T·a` rounds once.
@@ -220,8 +224,12 @@ impl CellTable {
         let (sr, sg, sb, sa) = (channel(0), channel(1), channel(2), channel(3));
         let per_cell = mode.is_ctf() && n > 1;
         let ones = vec![1.0f32; span];
-        let mut rgba = vec![[0.0f32; 4]; span * span];
-        rgba.par_chunks_mut(span).enumerate().for_each(|(a, row)| {
+        // At N = 1 sample 0 alone (q = v0 - smin) makes the cell: one
+        // column, b = 0, stands for every v1.
+        let (by_entry, cols) = (n == 1, if n == 1 { 1 } else { span });
+        let mut rgba = vec![[0.0f32; 4]; span * cols];
+        rgba.par_chunks_mut(cols).enumerate().for_each(|(a, row)| {
+            let span = cols;
             // The per-pair CTF factor the per-sample path uses (one
             // root per pair for both tables); 1 where nothing corrects
             // per cell (multiplying by it changes no bit).
@@ -256,8 +264,20 @@ impl CellTable {
                 *out = [ir[b] as f32, ig[b] as f32, ib[b] as f32, (1.0 - t[b]) as f32];
             }
         });
-        let out = CellTable { span, rgba };
+        let out = CellTable { span, by_entry, rgba };
         Some(out)
+    }
+}
+
+impl CellTable {
+    /// The table as `span × span` cells indexed `(v0 - smin)·span + (v1 -
+    /// smin)` (what the GPU's shaders index at every N).
+    pub fn pairs_layout(self) -> Vec<[f32; 4]> {
+        if !self.by_entry {
+            return self.rgba;
+        }
+        let span = self.span;
+        (0..span * span).map(|i| self.rgba[i / span]).collect()
     }
 }
 

@@ -64,7 +64,8 @@ impl ExactTables {
         let span = (smax as i64 - smin as i64 + 1) as usize;
         let pairs = has_pairs(p.correction, n, span).then(|| ctf_pair_table(&q, smin, smax, n, p.correction));
         let cells = if has_cells(p.shading, span) {
-            CellTable::build(smin, smax, n, vol.scaling(), norm, tf, p.correction, pairs.as_deref()).map(|c| c.rgba)
+            CellTable::build(smin, smax, n, vol.scaling(), norm, tf, p.correction, pairs.as_deref())
+                .map(CellTable::pairs_layout)
         } else {
             None
         };

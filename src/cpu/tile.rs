@@ -524,7 +524,9 @@ impl<'a> TileJob<'a> {
         let thr = if self.ert { ERT_THRESHOLD } else { 0.0 };
         let table = &cells.rgba[..];
         let last = table.len().saturating_sub(1) as u32;
-        let (span, smin) = (self.span as i32, self.smin);
+        let smin = self.smin;
+        // The index's weights of (v0, v1): (span, 1), or (1, 0) at N = 1.
+        let (ka, kb) = if cells.by_entry { (1, 0) } else { (self.span as i32, 1) };
         let rays = tt.len();
         let (v0i, v1i, ir, ig, ib) = (&v0i[..rays], &v1i[..rays], &mut ir[..rays], &mut ig[..rays], &mut ib[..rays]);
         let cross = &mut cross[..rays];
@@ -535,7 +537,7 @@ impl<'a> TileJob<'a> {
         let qi = &mut qi[..rays];
         for ((q, &a), &b) in qi.iter_mut().zip(v0i).zip(v1i) {
             // `min` never changes k (values lie in the table's range).
-            *q = (((a - smin) * span + (b - smin)) as u32).min(last);
+            *q = (((a - smin) * ka + (b - smin) * kb) as u32).min(last);
         }
         let [cr, cg, cb, ca] = gathered;
         let (cr, cg, cb, ca) = (&mut cr[..rays], &mut cg[..rays], &mut cb[..rays], &mut ca[..rays]);
