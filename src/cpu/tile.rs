@@ -677,9 +677,14 @@ impl<'a> TileJob<'a> {
         let p = &mut p[..rays];
         match &self.classifier {
             Classifier::Table { pairs: Some(tab), .. } => {
+                let tab = &tab[..];
+                let last = tab.len().saturating_sub(1);
+                let (smin, span) = (self.smin, self.span as i32);
                 for &(a, b) in spans {
-                    for i in a..b {
-                        p[i] = tab[(v0i[i] - self.smin) as usize * self.span + (v1i[i] - self.smin) as usize];
+                    let (x0, x1, p) = (&v0i[a..b], &v1i[a..b], &mut p[a..b]);
+                    for ((p, &x0), &x1) in p.iter_mut().zip(x0).zip(x1) {
+                        // `min` never changes the index; it drops the check.
+                        *p = tab[(((x0 - smin) * span + (x1 - smin)) as usize).min(last)];
                     }
                 }
             }
@@ -697,11 +702,10 @@ impl<'a> TileJob<'a> {
             }
         }
         for &(a, b) in spans {
-            for i in a..b {
-                // A transparent entry sample: p = 0 (SPEC 4).
-                if sa[i] <= 0.0 {
-                    p[i] = 0.0;
-                }
+            // A transparent entry sample: p = 0 (SPEC 4). Branch-free, so
+            // the loop vectorises.
+            for (p, &a0) in p[a..b].iter_mut().zip(&sa[a..b]) {
+                *p = if a0 <= 0.0 { 0.0 } else { *p };
             }
         }
     }
