@@ -232,6 +232,12 @@ impl<'a> TileJob<'a> {
         // No cell is clear where no stored value is transparent.
         let runs = if self.skipping && self.any_clear { self.zero_upto.as_ref() } else { None };
         let (v0i, v1i, tt) = (&v0i[..rays], &v1i[..rays], &tt[..rays]);
+        // The common case in one vectorised pass: no ray stopped and no
+        // cell can be clear.
+        if runs.is_none() && tt.iter().fold(f32::INFINITY, |m, &t| m.min(t)) >= thr {
+            spans.push((0, rays));
+            return;
+        }
         let groups = rays / 8;
         for c in 0..groups {
             let r = c * 8..c * 8 + 8;
