@@ -239,7 +239,7 @@ impl CpuBackend {
         };
 
         let job = TileJob::new(vol, tf, p, geo, norm, classifier);
-        let tiles: Vec<Region> = tiles_of(region, TILE);
+        let tiles: Vec<Region> = tiles_of(region, job.tile());
         let results = march(&pool, vol, &tiles, &job);
 
         let (c0, c1) = p.cell_range(geo.depth.len.saturating_sub(1));

@@ -1,8 +1,6 @@
 //! Per-worker scratch buffers of the tile march, and the ring of padded
 //! scalar slabs the gradients are taken from.
 
-use super::TILE;
-
 /// Per-tile scratch buffers, reused from tile to tile by a worker (so a
 /// frame allocates per worker, not per tile).
 #[derive(Default)]
@@ -37,9 +35,10 @@ fn reset<T: Clone>(v: &mut Vec<T>, len: usize, value: T) {
 }
 
 impl Scratch {
-    /// Sizes every buffer for a tile of `rays` rays and N = `n`, with the
+    /// Sizes every buffer for a `width × height` tile and N = `n`, with the
     /// accumulators at I = 0, T = 1.
-    pub(super) fn prepare(&mut self, rays: usize, n: usize, shading: bool) {
+    pub(super) fn prepare(&mut self, width: usize, height: usize, n: usize, shading: bool) {
+        let rays = width * height;
         for v in self.vi.iter_mut() {
             reset(v, rays, 0);
         }
@@ -59,15 +58,8 @@ impl Scratch {
         reset(&mut self.cross, rays, false);
         reset(&mut self.ctf_scratch, 4 * rays, 0.0);
         reset(&mut self.fidx, rays, 0);
-        self.slabs.size(if shading { rays_padded(rays) } else { 0 });
+        self.slabs.size(if shading { (width + 2) * (height + 2) } else { 0 });
     }
-}
-
-/// An upper bound of a tile's border-padded slab size from its ray count
-/// (tiles are at most TILE wide, so (w + 2)(h + 2) ≤ rays + 2(w + h) + 4).
-fn rays_padded(rays: usize) -> usize {
-    let (w, h) = TILE;
-    rays + 2 * (w + h) + 4
 }
 
 /// A ring of the last few border-padded scalar slabs of a tile, so each

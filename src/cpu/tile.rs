@@ -135,6 +135,24 @@ impl<'a> TileJob<'a> {
         self
     }
 
+    /// The tile shape for this job: [`super::TILE`], or twice as wide
+    /// where no stored value is transparent. Nothing can be skipped then,
+    /// and wider rows halve the per-row work of the loads and gradients;
+    /// where cells can be skipped, narrow tiles skip more. Shaded, the wide
+    /// tile is kept to small N, where its per-sample buffers (16 bytes per
+    /// ray and sample) stay within 16 KiB of L1. (Rays are independent:
+    /// the shape never changes a pixel.)
+    pub fn tile(&self) -> (usize, usize) {
+        let (w, h) = super::TILE;
+        let skips = self.skipping && (self.any_clear || self.zero_upto.is_none());
+        let fits = !self.shading || 16 * self.n * 2 * w * h <= 16 << 10;
+        if skips || !fits {
+            (w, h)
+        } else {
+            (2 * w, h)
+        }
+    }
+
     /// Adds the scalar lookup for integer volumes of up to 65536 values.
     fn with_s_lut(mut self, vol: &Volume) -> TileJob<'a> {
         if !self.shading || matches!(self.classifier, Classifier::Float { .. }) {
@@ -388,7 +406,7 @@ impl<'a> TileJob<'a> {
         let rays = t.width * t.height;
         let n = self.n;
         let depth = self.geo.depth.len;
-        sc.prepare(rays, n, self.shading);
+        sc.prepare(t.width, t.height, n, self.shading);
         sc.slabs.reset();
         let mut skipped = 0u64;
         let mut slabs = std::mem::take(&mut sc.slabs);
