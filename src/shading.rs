@@ -60,6 +60,33 @@ pub fn pow_shininess(x: f32, e: f32) -> f32 {
     }
 }
 
+/// Where `d^e` drops below this (2^-100), the specular term is taken as 0.
+/// The term dropped is under `ks·2^-100`, far below a colour's last bit;
+/// the powers of smaller `d` pass through subnormals, and on x86 every
+/// operation on a subnormal costs a microcode assist (the engine at N = 5,
+/// shaded, took 1.8× as long with them).
+#[inline]
+pub fn specular_cut(e: f32) -> f32 {
+    if e == 20.0 {
+        0.03125
+    } else {
+        (-100.0 / e).exp2()
+    }
+}
+
+/// The specular power `d^e` ([`pow_shininess`]) above `cut`
+/// ([`specular_cut`]), else 0; branch-free, and no power of a `d` below
+/// `cut` is taken (a vectorised loop evaluates both sides).
+#[inline(always)]
+pub fn specular_power(d: f32, e: f32, cut: f32) -> f32 {
+    let p = pow_shininess(d.max(cut), e);
+    if d < cut {
+        0.0
+    } else {
+        p
+    }
+}
+
 /// Shades a colour given the interpolated gradient `g` and the light axis
 /// component index: `|n·l| = |g_axis| / |g|` for a unit axis `l`.
 #[inline]
@@ -71,7 +98,7 @@ pub fn shade_axis(rgb: [f32; 3], g: [f32; 3], axis: usize, ph: &Phong) -> [f32; 
     }
     let d = (g[axis].abs() / len).min(1.0);
     let diff = ph.ka + ph.kd * d;
-    let spec = ph.ks * pow_shininess(d, ph.shininess);
+    let spec = ph.ks * specular_power(d, ph.shininess, specular_cut(ph.shininess));
     [rgb[0] * diff + spec, rgb[1] * diff + spec, rgb[2] * diff + spec]
 }
 
@@ -87,7 +114,7 @@ pub fn shade_light(rgb: [f32; 3], g: [f32; 3], l: [f32; 3], ph: &Phong) -> [f32;
     }
     let d = (g[0].mul_add(l[0], g[1].mul_add(l[1], g[2] * l[2])).abs() / len).min(1.0);
     let diff = ph.kd.mul_add(d, ph.ka);
-    let spec = ph.ks * pow_shininess(d, ph.shininess);
+    let spec = ph.ks * specular_power(d, ph.shininess, specular_cut(ph.shininess));
     [rgb[0].mul_add(diff, spec), rgb[1].mul_add(diff, spec), rgb[2].mul_add(diff, spec)]
 }
 
@@ -127,6 +154,25 @@ mod tests {
         // Flat: ka + kd.
         let c = shade_axis([1.0, 0.0, 0.0], [0.0, 0.0, 0.0], 2, &ph);
         assert!((c[0] - 0.9).abs() < 1e-6 && c[1] == 0.0);
+    }
+
+    #[test]
+    fn the_specular_power_is_never_subnormal_and_exact_above_the_cut() {
+        for e in [20.0f32, 7.5, 64.0, 1.0] {
+            let cut = specular_cut(e);
+            assert!(cut.powf(e) >= 2f32.powi(-101), "e = {e}");
+            for k in 0..=4000 {
+                let d = k as f32 / 4000.0;
+                let got = specular_power(d, e, cut);
+                assert!(got == 0.0 || got.is_normal(), "e = {e}, d = {d}: {got}");
+                if d >= cut {
+                    assert_eq!(got.to_bits(), pow_shininess(d, e).to_bits());
+                } else {
+                    assert_eq!(got, 0.0);
+                    assert!(f64::from(d).powf(f64::from(e)) < 2f64.powi(-99));
+                }
+            }
+        }
     }
 
     #[test]

@@ -31,6 +31,15 @@ float pow_shininess(float x, float e) {
     return pow(x, e);
 }
 
+// d^e where it is at least 2^-100, else 0 (mirrors specular_cut and
+// specular_power in src/shading.rs): the term dropped is far below a
+// colour's last bit, and smaller powers pass through subnormals.
+float specular_power(float d, float e) {
+    float cut = e == 20.0 ? 0.03125 : exp2(-100.0 / e);
+    float p = pow_shininess(max(d, cut), e);
+    return d < cut ? 0.0 : p;
+}
+
 // The axis views' light in their (column, row, depth) gradient
 // components: |fma(gx, 0, fma(gy, 0, gz))| is |gz| exactly.
 const vec3 DEPTH_LIGHT = vec3(0.0, 0.0, 1.0);
@@ -44,7 +53,7 @@ vec3 shade(vec3 rgb, vec3 g, vec4 phong, vec3 l) {
     }
     float d = min(abs(fma(g.x, l.x, fma(g.y, l.y, g.z * l.z))) / len, 1.0);
     float diff = fma(phong.y, d, phong.x);
-    float spec = phong.z * pow_shininess(d, phong.w);
+    float spec = phong.z * specular_power(d, phong.w);
     return vec3(fma(rgb.r, diff, spec), fma(rgb.g, diff, spec), fma(rgb.b, diff, spec));
 }
 

@@ -2,7 +2,7 @@
 //! front-to-back composition over structure-of-arrays buffers.
 
 use crate::render::ERT_THRESHOLD;
-use crate::shading::{pow_shininess, Phong, FLAT_GRADIENT};
+use crate::shading::{specular_cut, specular_power, Phong, FLAT_GRADIENT};
 
 /// Blinn-Phong on every sample, gradients interpolated between the faces.
 #[allow(clippy::too_many_arguments)]
@@ -22,10 +22,10 @@ pub(super) fn shade(
     // The headlight is the depth axis: |n·l| = |g_depth| / |g|.
     let dot = |_: f32, _: f32, gz: f32| gz.abs();
     if ph.shininess == 20.0 {
-        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| pow_shininess(d, 20.0), dot);
+        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| specular_power(d, 20.0, 0.03125), dot);
     } else {
-        let e = ph.shininess;
-        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| d.powf(e), dot);
+        let (e, cut) = (ph.shininess, specular_cut(ph.shininess));
+        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| specular_power(d, e, cut), dot);
     }
 }
 
@@ -46,10 +46,10 @@ pub(super) fn shade_light(
 ) {
     let dot = move |gx: f32, gy: f32, gz: f32| gx.mul_add(l[0], gy.mul_add(l[1], gz * l[2])).abs();
     if ph.shininess == 20.0 {
-        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| pow_shininess(d, 20.0), dot);
+        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| specular_power(d, 20.0, 0.03125), dot);
     } else {
-        let e = ph.shininess;
-        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| d.powf(e), dot);
+        let (e, cut) = (ph.shininess, specular_cut(ph.shininess));
+        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| specular_power(d, e, cut), dot);
     }
 }
 
@@ -119,10 +119,11 @@ pub(super) fn shade_composite(
     // The power function is picked outside the loops: inside, a vectorised
     // loop would evaluate both and call powf for every sample.
     if e == 20.0 {
-        let k = Light { ph: *ph, thr, flat, pow: |d| pow_shininess(d, 20.0), dot };
+        let k = Light { ph: *ph, thr, flat, pow: |d| specular_power(d, 20.0, 0.03125), dot };
         shade_cells(&cell, &k, acc, dg);
     } else {
-        let k = Light { ph: *ph, thr, flat, pow: |d: f32| d.powf(e), dot };
+        let cut = specular_cut(e);
+        let k = Light { ph: *ph, thr, flat, pow: |d: f32| specular_power(d, e, cut), dot };
         shade_cells(&cell, &k, acc, dg);
     }
 }
