@@ -257,13 +257,14 @@ impl<'a> TileJob<'a> {
             return;
         }
         let groups = rays / 8;
+        let one = self.n == 1;
         for c in 0..groups {
             let r = c * 8..c * 8 + 8;
             let stopped = tt[r.clone()].iter().all(|&t| t < thr);
             let clear = || {
                 runs.is_some_and(|(zlo, runs)| {
                     r.clone().all(|i| {
-                        let (lo, hi) = (v0i[i].min(v1i[i]), v0i[i].max(v1i[i]));
+                        let (lo, hi) = if one { (v0i[i], v0i[i]) } else { (v0i[i].min(v1i[i]), v0i[i].max(v1i[i])) };
                         usize::try_from(lo - zlo).ok().and_then(|k| runs.get(k)).is_some_and(|&h| h >= hi)
                     })
                 })
@@ -428,8 +429,9 @@ impl<'a> TileJob<'a> {
                 if self.ert && m % 4 == 0 && sc.tt.iter().all(|&x| x < ERT_THRESHOLD) {
                     break;
                 }
-                let lo = range0.0.min(range1.0);
-                let hi = range0.1.max(range1.1);
+                // At N = 1 a cell is its entry sample alone: only slice m's
+                // values can make it visible.
+                let (lo, hi) = if n == 1 { range0 } else { (range0.0.min(range1.0), range0.1.max(range1.1)) };
                 if self.skipping && self.empty(lo, hi) {
                     skipped += rays as u64;
                 } else {
