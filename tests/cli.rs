@@ -1357,9 +1357,10 @@ fn a_failed_write_keeps_the_earlier_file_and_leaves_no_temporary() {
 fn sigterm_exits_143_and_leaves_the_earlier_file() {
     let dir = TempDir::new("out-term");
     std::fs::write(dir.join("ocray.png"), b"earlier").unwrap();
-    // The default scene at a high N renders for seconds.
+    // The default scene at a high N, nothing skipped or stopped, renders
+    // for tens of seconds on one thread.
     let mut child = Command::new(BIN)
-        .args(["render", "-N", "128", "--ert", "off", "--threads", "1"])
+        .args(["render", "-N", "1024", "--ert", "off", "--skipping", "off", "--threads", "1"])
         .current_dir(dir.path())
         .stdout(Stdio::null())
         .stderr(Stdio::null())
