@@ -252,7 +252,8 @@ impl<'a> TileJob<'a> {
         let (v0i, v1i, tt) = (&v0i[..rays], &v1i[..rays], &tt[..rays]);
         // The common case in one vectorised pass: no ray stopped and no
         // cell can be clear.
-        if runs.is_none() && tt.iter().fold(f32::INFINITY, |m, &t| m.min(t)) >= thr {
+        // (A count, not a float min: an integer sum vectorises.)
+        if runs.is_none() && tt.iter().filter(|&&t| t < thr).count() == 0 {
             spans.push((0, rays));
             return;
         }
