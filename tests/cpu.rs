@@ -96,9 +96,13 @@ fn skipping_and_threads_never_change_a_bit() {
     let tf = tf();
     for kind in ["u8", "u16", "f32"] {
         let vol = volume(kind, [70, 40, 24]);
-        for mode in [Correction::Classic, Correction::Ctf] {
+        // N = 1 and 2 also take the wide tiles (skipping off, shaded or not),
+        // N = 1 the entry-value cell table.
+        for (mode, n) in
+            [(Correction::Classic, 4), (Correction::Ctf, 4), (Correction::Ctf, 2), (Correction::Classic, 1)]
+        {
             for shading in [false, true] {
-                let base = RenderParams { oversample: 4, correction: mode, shading, ..Default::default() };
+                let base = RenderParams { oversample: n, correction: mode, shading, ..Default::default() };
                 let a = CpuBackend::new().render(&vol, &tf, &base).unwrap();
                 let b = CpuBackend::new().render(&vol, &tf, &RenderParams { skipping: false, ..base.clone() }).unwrap();
                 let c =
