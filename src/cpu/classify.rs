@@ -222,6 +222,19 @@ impl CellTable {
         // vectors.
         let channel = |k: usize| samples.iter().map(|c| c[k]).collect::<Vec<f64>>();
         let (sr, sg, sb, sa) = (channel(0), channel(1), channel(2), channel(3));
+        // decimated[j][r][c][k] = channel c of sample r + j·k (j ≥ 1,
+        // r < j): n²·span values in all, so that each (row, sample) reads
+        // its cells' samples contiguously.
+        let decimated: Vec<Vec<[Vec<f64>; 4]>> = (0..n)
+            .map(|j| {
+                (0..j)
+                    .map(|r| {
+                        let take = |c: &Vec<f64>| c.iter().skip(r).step_by(j).copied().collect::<Vec<f64>>();
+                        [take(&sr), take(&sg), take(&sb), take(&sa)]
+                    })
+                    .collect()
+            })
+            .collect();
         let per_cell = mode.is_ctf() && n > 1;
         let ones = vec![1.0f32; span];
         // At N = 1 sample 0 alone (q = v0 - smin) makes the cell: one
@@ -248,15 +261,35 @@ impl CellTable {
             };
             let (mut ir, mut ig, mut ib, mut t) =
                 (vec![0.0f64; span], vec![0.0; span], vec![0.0; span], vec![1.0; span]);
+            let factor = &factor[..span];
             for j in 0..n {
                 let base = (n - j) * a;
+                if j == 0 {
+                    // Every cell of the row enters at the same sample.
+                    let (cr, cg, cb, ca) = (sr[base], sg[base], sb[base], sa[base]);
+                    for b in 0..span {
+                        let alpha = (f64::from(factor[b]) * ca).clamp(0.0, 1.0);
+                        let w = t[b] * alpha;
+                        ir[b] += w * cr;
+                        ig[b] += w * cg;
+                        ib[b] += w * cb;
+                        t[b] *= 1.0 - alpha;
+                    }
+                    continue;
+                }
+                // Sample j of cell b is q = base + j·b: the decimated
+                // channels of stride j and residue base mod j hold the
+                // row's samples contiguously, so this loop vectorises.
+                let d = &decimated[j][base % j];
+                let k0 = base / j;
+                let (cr, cg, cb, ca) =
+                    (&d[0][k0..k0 + span], &d[1][k0..k0 + span], &d[2][k0..k0 + span], &d[3][k0..k0 + span]);
                 for b in 0..span {
-                    let q = base + j * b;
-                    let alpha = (f64::from(factor[b]) * sa[q]).clamp(0.0, 1.0);
+                    let alpha = (f64::from(factor[b]) * ca[b]).clamp(0.0, 1.0);
                     let w = t[b] * alpha;
-                    ir[b] += w * sr[q];
-                    ig[b] += w * sg[q];
-                    ib[b] += w * sb[q];
+                    ir[b] += w * cr[b];
+                    ig[b] += w * cg[b];
+                    ib[b] += w * cb[b];
                     t[b] *= 1.0 - alpha;
                 }
             }
