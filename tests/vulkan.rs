@@ -35,20 +35,15 @@ fn all_conformance_cases_pass_on_vulkan_fused_per_sample() {
     common::assert_conformance(&mut b);
 }
 
-/// The exact tables on the GPU give the CPU's image within float32
-/// rounding: every correction, shaded and not, N = 1 and 5, an 8-bit
-/// (pair and cell tables) and a 16-bit volume (q-table and runs only).
-#[test]
-fn gpu_tables_match_the_cpu_and_the_per_sample_shader() {
+/// Every case of the tables' tests: an 8-bit (pair and cell tables) and a
+/// 16-bit volume (q-table and runs only), N = 1 and 5, every correction,
+/// shaded and not, over a band of 16 rows.
+fn table_cases(mut f: impl FnMut(&str, &ocray::volume::Volume, &ocray::tf::TransferFunction, &RenderParams)) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let sets = [
         ("../shared/data/engine_256x256x128_uint8.raw", "../shared/peers/tfs/engine.json"),
         ("../shared/data/headsq_64x64x93_uint16.raw", "../shared/peers/tfs/engine.json"),
     ];
-    let mut tables = backend_in(GpuMode::Fused);
-    let mut per_sample = backend_in(GpuMode::Fused);
-    per_sample.set_tables(false);
-    let mut cpu = CpuBackend::new();
     for (path, tf) in sets {
         let vol = ocray::volume::load(&root.join(path), &Default::default()).expect("volume");
         let (lo, hi) = vol.default_lo_hi();
@@ -65,20 +60,31 @@ fn gpu_tables_match_the_cpu_and_the_per_sample_shader() {
                         region: Some(band),
                         ..Default::default()
                     };
-                    let a = cpu.render(&vol, &tf, &p).unwrap();
-                    let b = tables.render(&vol, &tf, &p).unwrap();
-                    let c = per_sample.render(&vol, &tf, &p).unwrap();
-                    assert!(a.image.pixels.iter().any(|px| px[3] > 0.05), "{path}: an empty band");
-                    let (dt, ds) =
-                        (max_diff(&a.image.pixels, &b.image.pixels), max_diff(&a.image.pixels, &c.image.pixels));
-                    assert!(
-                        dt <= 1e-5 && ds <= 1e-5,
-                        "{path} N={n} {mode} shading {shading}: tables {dt}, per sample {ds}"
-                    );
+                    f(path, &vol, &tf, &p);
                 }
             }
         }
     }
+}
+
+/// The exact tables on the GPU give the CPU's image within float32
+/// rounding: every correction, shaded and not, N = 1 and 5, an 8-bit
+/// (pair and cell tables) and a 16-bit volume (q-table and runs only).
+#[test]
+fn gpu_tables_match_the_cpu_and_the_per_sample_shader() {
+    let mut tables = backend_in(GpuMode::Fused);
+    let mut per_sample = backend_in(GpuMode::Fused);
+    per_sample.set_tables(false);
+    let mut cpu = CpuBackend::new();
+    table_cases(|path, vol, tf, p| {
+        let (n, mode, shading) = (p.oversample, p.correction, p.shading);
+        let a = cpu.render(vol, tf, p).unwrap();
+        let b = tables.render(vol, tf, p).unwrap();
+        let c = per_sample.render(vol, tf, p).unwrap();
+        assert!(a.image.pixels.iter().any(|px| px[3] > 0.05), "{path}: an empty band");
+        let (dt, ds) = (max_diff(&a.image.pixels, &b.image.pixels), max_diff(&a.image.pixels, &c.image.pixels));
+        assert!(dt <= 1e-5 && ds <= 1e-5, "{path} N={n} {mode} shading {shading}: tables {dt}, per sample {ds}");
+    });
 }
 
 /// The slice pipeline with the exact tables (`composite_tables.comp`, the
@@ -89,56 +95,30 @@ fn gpu_tables_match_the_cpu_and_the_per_sample_shader() {
 /// 16-bit volume (q-table and runs only).
 #[test]
 fn slice_pipeline_tables_match_the_fused_tables_the_cpu_and_the_per_sample_slices() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let sets = [
-        ("../shared/data/engine_256x256x128_uint8.raw", "../shared/peers/tfs/engine.json"),
-        ("../shared/data/headsq_64x64x93_uint16.raw", "../shared/peers/tfs/engine.json"),
-    ];
     let mut fused = backend_in(GpuMode::Fused);
     let mut slices = backend_in(GpuMode::Slices);
     let mut per_sample = backend_in(GpuMode::Slices);
     per_sample.set_tables(false);
     let mut cpu = CpuBackend::new();
-    for (path, tf) in sets {
-        let vol = ocray::volume::load(&root.join(path), &Default::default()).expect("volume");
-        let (lo, hi) = vol.default_lo_hi();
-        let tf = ocray::tf::load(&root.join(tf), lo, hi).expect("tf");
-        let (w, h) = image_size(&vol, &RenderParams::default());
-        let band = Region { x: 0, y: h / 2 - 8, width: w, height: 16 };
-        for n in [1, 5] {
-            for mode in Correction::ALL {
-                for shading in [false, true] {
-                    let p = RenderParams {
-                        oversample: n,
-                        correction: mode,
-                        shading,
-                        region: Some(band),
-                        ..Default::default()
-                    };
-                    let a = cpu.render(&vol, &tf, &p).unwrap();
-                    let f = fused.render(&vol, &tf, &p).unwrap();
-                    let b = slices.render(&vol, &tf, &p).unwrap();
-                    let c = per_sample.render(&vol, &tf, &p).unwrap();
-                    let stages: Vec<String> = b.profile.unwrap().totals().into_iter().map(|t| t.stage).collect();
-                    assert!(stages.contains(&"composite".to_string()), "{stages:?}");
-                    let interpolates = stages.contains(&"interpolate".to_string());
-                    assert_eq!(interpolates, shading, "tables: no intermediate slices, {stages:?}");
-                    assert!(a.image.pixels.iter().any(|px| px[3] > 0.05), "{path}: an empty band");
-                    assert!(
-                        b.image == f.image,
-                        "{path} N={n} {mode} shading {shading}: slices and fused tables differ by {}",
-                        max_diff(&b.image.pixels, &f.image.pixels)
-                    );
-                    let (dt, ds) =
-                        (max_diff(&a.image.pixels, &b.image.pixels), max_diff(&a.image.pixels, &c.image.pixels));
-                    assert!(
-                        dt <= 1e-5 && ds <= 1e-5,
-                        "{path} N={n} {mode} shading {shading}: tables {dt}, per sample {ds}"
-                    );
-                }
-            }
-        }
-    }
+    table_cases(|path, vol, tf, p| {
+        let (n, mode, shading) = (p.oversample, p.correction, p.shading);
+        let a = cpu.render(vol, tf, p).unwrap();
+        let f = fused.render(vol, tf, p).unwrap();
+        let b = slices.render(vol, tf, p).unwrap();
+        let c = per_sample.render(vol, tf, p).unwrap();
+        let stages: Vec<String> = b.profile.unwrap().totals().into_iter().map(|t| t.stage).collect();
+        assert!(stages.contains(&"composite".to_string()), "{stages:?}");
+        let interpolates = stages.contains(&"interpolate".to_string());
+        assert_eq!(interpolates, shading, "tables: no intermediate slices, {stages:?}");
+        assert!(a.image.pixels.iter().any(|px| px[3] > 0.05), "{path}: an empty band");
+        assert!(
+            b.image == f.image,
+            "{path} N={n} {mode} shading {shading}: slices and fused tables differ by {}",
+            max_diff(&b.image.pixels, &f.image.pixels)
+        );
+        let (dt, ds) = (max_diff(&a.image.pixels, &b.image.pixels), max_diff(&a.image.pixels, &c.image.pixels));
+        assert!(dt <= 1e-5 && ds <= 1e-5, "{path} N={n} {mode} shading {shading}: tables {dt}, per sample {ds}");
+    });
 }
 
 /// Cells of more than 16 samples keep no array of their opacities (the CTF

@@ -402,6 +402,30 @@ impl<'a> TileJob<'a> {
         }
     }
 
+    /// The gradients of cell m's two faces, in the pair `grad` (`cur`: the
+    /// one holding slice m). Slice m's is reused from the cell before where
+    /// `grad_slice` says it is there.
+    #[allow(clippy::too_many_arguments)]
+    fn face_gradients<'g, T: Voxel>(
+        &self,
+        data: &[T],
+        t: Region,
+        m: usize,
+        slabs: &mut Slabs,
+        grad: &'g mut [[Vec<f32>; 3]; 2],
+        cur: usize,
+        grad_slice: &mut Option<usize>,
+    ) -> (&'g mut [Vec<f32>; 3], &'g mut [Vec<f32>; 3]) {
+        let [ga, gb] = grad;
+        let (g0, g1) = if cur == 0 { (ga, gb) } else { (gb, ga) };
+        if *grad_slice != Some(m) {
+            self.gradients(data, t, m, slabs, g0);
+        }
+        self.gradients(data, t, m + 1, slabs, g1);
+        *grad_slice = Some(m + 1);
+        (g0, g1)
+    }
+
     /// Renders one tile; returns its pixels (`[I_r, I_g, I_b, 1 - T]`) and
     /// the number of ray-cells skipped.
     fn run_tile<T: Voxel>(&self, data: &[T], t: Region, sc: &mut Scratch) -> (Vec<[f32; 4]>, u64) {
@@ -464,13 +488,8 @@ impl<'a> TileJob<'a> {
                             if ctf {
                                 self.ctf_factors(v0i, v1i, rays, &sc.spans, &sc.sa, &mut sc.p, &mut sc.ctf_scratch);
                             }
-                            let [ga, gb] = &mut sc.grad;
-                            let (g0, g1) = if cur == 0 { (ga, gb) } else { (gb, ga) };
-                            if grad_slice != Some(m) {
-                                self.gradients(data, t, m, &mut slabs, g0);
-                            }
-                            self.gradients(data, t, m + 1, &mut slabs, g1);
-                            grad_slice = Some(m + 1);
+                            let (g0, g1) =
+                                self.face_gradients(data, t, m, &mut slabs, &mut sc.grad, cur, &mut grad_slice);
                             let acc = Accum { ir: &mut sc.ir, ig: &mut sc.ig, ib: &mut sc.ib, tt: &mut sc.tt };
                             let p = ctf.then_some(&sc.p[..rays]);
                             let samples = [&sc.sr[..], &sc.sg[..], &sc.sb[..], &sc.sa[..]];
@@ -509,13 +528,7 @@ impl<'a> TileJob<'a> {
                         self.ctf(v0i, v1i, rays, &mut sc.sa, &mut sc.p, &mut sc.ctf_scratch);
                     }
                     if self.shading {
-                        let [ga, gb] = &mut sc.grad;
-                        let (g0, g1) = if cur == 0 { (ga, gb) } else { (gb, ga) };
-                        if grad_slice != Some(m) {
-                            self.gradients(data, t, m, &mut slabs, g0);
-                        }
-                        self.gradients(data, t, m + 1, &mut slabs, g1);
-                        grad_slice = Some(m + 1);
+                        let (g0, g1) = self.face_gradients(data, t, m, &mut slabs, &mut sc.grad, cur, &mut grad_slice);
                         shade(n, rays, g0, g1, &self.phong, &mut sc.sr, &mut sc.sg, &mut sc.sb);
                     }
                     composite(

@@ -235,6 +235,25 @@ impl VulkanBackend {
         }
     }
 
+    /// Runs one of the cross-language test shaders (bound already) over
+    /// `count` items in groups of 64 and waits, its writes made visible to
+    /// the host: the TF segment test where `segments`, else the correction
+    /// test.
+    fn run_test_shader(&mut self, segments: bool, count: usize) -> Result<(), GpuError> {
+        self.commands.begin()?;
+        let cmd = self.commands.cmd;
+        let pipe = if segments { &self.tf_segment_test } else { &self.correction_test };
+        pipe.dispatch(cmd, [count.div_ceil(64) as u32, 1, 1]);
+        barrier(
+            &self.device,
+            cmd,
+            (vk::PipelineStageFlags::COMPUTE_SHADER, vk::AccessFlags::SHADER_WRITE),
+            (vk::PipelineStageFlags::HOST, vk::AccessFlags::HOST_READ),
+        );
+        self.commands.submit_and_wait()?;
+        self.check_messages()
+    }
+
     /// Runs `glsl/lib/correction.glsl` on `cells` (each `n` opacities, entry
     /// sample first) with cell length `l` and returns the corrected
     /// opacities: the GLSL side of the GLSL-vs-Rust correction test.
@@ -253,17 +272,7 @@ impl VulkanBackend {
         let mut meta = Buffer::new(d, "meta", 16, usage, MemoryLocation::CpuToGpu)?;
         meta.write(&meta_bytes)?;
         self.correction_test.bind(&[&data, &meta]);
-        self.commands.begin()?;
-        let cmd = self.commands.cmd;
-        self.correction_test.dispatch(cmd, [count.div_ceil(64) as u32, 1, 1]);
-        barrier(
-            d,
-            cmd,
-            (vk::PipelineStageFlags::COMPUTE_SHADER, vk::AccessFlags::SHADER_WRITE),
-            (vk::PipelineStageFlags::HOST, vk::AccessFlags::HOST_READ),
-        );
-        self.commands.submit_and_wait()?;
-        self.check_messages()?;
+        self.run_test_shader(false, count)?;
         let m = data.mapped()?;
         Ok(m[..cells.len() * 4].chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
     }
@@ -287,17 +296,7 @@ impl VulkanBackend {
         input.write(&bytes)?;
         let mut out = Buffer::new(d, "segments", bytes.len() as u64, usage, MemoryLocation::GpuToCpu)?;
         self.tf_segment_test.bind(&[&tf_buf, &meta, &input, &out]);
-        self.commands.begin()?;
-        let cmd = self.commands.cmd;
-        self.tf_segment_test.dispatch(cmd, [values.len().div_ceil(64) as u32, 1, 1]);
-        barrier(
-            d,
-            cmd,
-            (vk::PipelineStageFlags::COMPUTE_SHADER, vk::AccessFlags::SHADER_WRITE),
-            (vk::PipelineStageFlags::HOST, vk::AccessFlags::HOST_READ),
-        );
-        self.commands.submit_and_wait()?;
-        self.check_messages()?;
+        self.run_test_shader(true, values.len())?;
         let m = out.mapped()?;
         Ok(m[..values.len() * 4].chunks_exact(4).map(|c| i32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
     }
