@@ -41,6 +41,8 @@ void main() {
     float v0 = value_at(base + span_cells.x * strides.z);
     vec3 g0 = vec3(0.0);
     bool have_g0 = false;
+    // With g0: s at depths m and m + 1 of this ray.
+    float s_m = 0.0, s_m1 = 0.0;
     for (int m = span_cells.x; m < span_cells.y; m++) {
         float v1 = value_at(base + (m + 1) * strides.z);
         if (T < thr) {
@@ -53,10 +55,7 @@ void main() {
         }
         vec3 g1 = vec3(0.0);
         if (shading) {
-            if (!have_g0) {
-                g0 = gradient(c, r, m);
-            }
-            g1 = gradient(c, r, m + 1);
+            face_gradients(c, r, m, !have_g0, g0, g1, s_m, s_m1);
         }
         sample_cell(SPEC_N, SPEC_MODE, shading, v0, v1, 0u, g0, g1, phong, 1.0, DEPTH_LIGHT, thr, I, T);
         v0 = v1;

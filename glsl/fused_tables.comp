@@ -47,6 +47,8 @@ void main() {
     int v0 = stored_at(base + span_cells.x * strides.z) - smin;
     vec3 g0 = vec3(0.0);
     bool have_g0 = false;
+    // With g0: s at depths m and m + 1 of this ray.
+    float s_m = 0.0, s_m1 = 0.0;
     for (int m = span_cells.x; m < span_cells.y; m++) {
         int v1 = stored_at(base + (m + 1) * strides.z) - smin;
         if (T < thr) {
@@ -63,10 +65,7 @@ void main() {
         }
         vec3 g1 = vec3(0.0);
         if (shading) {
-            if (!have_g0) {
-                g0 = gradient(c, r, m);
-            }
-            g1 = gradient(c, r, m + 1);
+            face_gradients(c, r, m, !have_g0, g0, g1, s_m, s_m1);
         }
         exact_samples(SPEC_N, SPEC_MODE, shading, SPEC_PAIRS != 0, v0, v1, span, g0, g1, phong, thr, I, T);
         v0 = v1;

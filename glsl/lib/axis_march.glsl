@@ -40,16 +40,39 @@ float s_at(int c, int r, int m) {
     return normalise(value_at(strides.w + c * strides.x + r * strides.y + m * strides.z));
 }
 
-// Gradient (column, row, depth) of s at lattice point (c, r, m).
-vec3 gradient(int c, int r, int m) {
-    float here = s_at(c, r, m);
+// Gradient (column, row, depth) of s at lattice point (c, r, m), given s
+// at depths m - 1, m and m + 1 of the same ray (the march keeps them as
+// it moves on, so a cell fetches five values for its exit gradient, not
+// seven; unused where the neighbour does not exist).
+vec3 gradient_along(int c, int r, int m, float before, float here, float after) {
     bool pc = c > 0, nc = c + 1 < geo.x;
     bool pr = r > 0, nr = r + 1 < geo.y;
     bool pm = m > 0, nm = m + 1 < geo.z;
     return vec3(
         gradient_component(pc, pc ? s_at(c - 1, r, m) : 0.0, here, nc, nc ? s_at(c + 1, r, m) : 0.0, spacing.x),
         gradient_component(pr, pr ? s_at(c, r - 1, m) : 0.0, here, nr, nr ? s_at(c, r + 1, m) : 0.0, spacing.y),
-        gradient_component(pm, pm ? s_at(c, r, m - 1) : 0.0, here, nm, nm ? s_at(c, r, m + 1) : 0.0, spacing.z));
+        gradient_component(pm, before, here, nm, after, spacing.z));
 }
+
+// s at depth m of the ray (c, r), 0 outside the lattice.
+float s_depth(int c, int r, int m) {
+    return m >= 0 && m < geo.z ? s_at(c, r, m) : 0.0;
+}
+
+// The gradients of cell m's entry face (g0: kept from the cell before
+// unless `fresh`) and exit face (g1), with s at depths m and m + 1 of the
+// ray (s_m, s_m1) carried from cell to cell.
+void face_gradients(int c, int r, int m, bool fresh, inout vec3 g0, out vec3 g1, inout float s_m, inout float s_m1) {
+    if (fresh) {
+        s_m = s_at(c, r, m);
+        s_m1 = s_at(c, r, m + 1);
+        g0 = gradient_along(c, r, m, s_depth(c, r, m - 1), s_m, s_m1);
+    }
+    float s_m2 = s_depth(c, r, m + 2);
+    g1 = gradient_along(c, r, m + 1, s_m, s_m1, s_m2);
+    s_m = s_m1;
+    s_m1 = s_m2;
+}
+
 
 #endif

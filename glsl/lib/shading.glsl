@@ -35,7 +35,11 @@ float pow_shininess(float x, float e) {
 // specular_power in src/shading.rs): the term dropped is far below a
 // colour's last bit, and smaller powers pass through subnormals.
 float specular_power(float d, float e) {
-    float cut = e == 20.0 ? 0.03125 : exp2(-100.0 / e);
+    // An if, not a select: a select evaluates exp2 for every sample.
+    float cut = 0.03125;
+    if (e != 20.0) {
+        cut = exp2(-100.0 / e);
+    }
     float p = pow_shininess(max(d, cut), e);
     return d < cut ? 0.0 : p;
 }
