@@ -252,8 +252,9 @@ impl<'a> TileJob<'a> {
         let (v0i, v1i, tt) = (&v0i[..rays], &v1i[..rays], &tt[..rays]);
         // The common case in one vectorised pass: no ray stopped and no
         // cell can be clear.
-        // (A count, not a float min: an integer sum vectorises.)
-        if runs.is_none() && tt.iter().filter(|&&t| t < thr).count() == 0 {
+        // (A 32-bit count, not a float min: an integer sum vectorises, at
+        // eight lanes where a usize count takes four.)
+        if runs.is_none() && tt.iter().fold(0u32, |k, &t| k + u32::from(t < thr)) == 0 {
             spans.push((0, rays));
             return;
         }
