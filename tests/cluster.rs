@@ -6,8 +6,10 @@
 //! non-zero exit, and no image.
 #![cfg(feature = "mpi")]
 
+use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Stdio};
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_ocray");
@@ -38,10 +40,44 @@ fn mpirun(np: usize, args: &[&str], env: &[(&str, &str)]) -> Run {
     for (k, v) in env {
         cmd.env(k, v);
     }
+    // One job at a time: two mpiruns at once on this 2-core box once left
+    // a launcher waiting for ranks that had all exited (OpenMPI 4.1).
+    let _one = MPIRUN.lock().unwrap_or_else(|e| e.into_inner());
     let t = Instant::now();
-    let out = cmd.output().expect("mpirun (openmpi-bin) must be installed for the mpi feature's tests");
-    Run { code: out.status.code(), stderr: String::from_utf8_lossy(&out.stderr).into_owned(), took: t.elapsed() }
+    let mut child = cmd
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("mpirun (openmpi-bin) must be installed for the mpi feature's tests");
+    let mut pipe = child.stderr.take().expect("stderr is piped");
+    let reader = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = pipe.read_to_string(&mut s);
+        s
+    });
+    // A launcher that outlives its ranks fails the test rather than
+    // hanging the suite.
+    let status = loop {
+        if let Some(st) = child.try_wait().expect("wait for mpirun") {
+            break st;
+        }
+        if t.elapsed() >= MPIRUN_LIMIT {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("mpirun {args:?} still running after {MPIRUN_LIMIT:?}");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let stderr = reader.join().unwrap_or_default();
+    Run { code: status.code(), stderr, took: t.elapsed() }
 }
+
+/// mpirun jobs of the tests, one at a time.
+static MPIRUN: Mutex<()> = Mutex::new(());
+
+/// The longest an mpirun of these tests may take (the slowest takes
+/// seconds; the watchdog case about 2 s).
+const MPIRUN_LIMIT: Duration = Duration::from_secs(240);
 
 fn single(args: &[&str], out: &Path) {
     let o = out.display().to_string();
