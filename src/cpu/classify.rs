@@ -388,25 +388,30 @@ impl ScalarMap {
     #[inline(always)]
     pub fn value(&self, x: f32) -> f32 {
         match self.scaling {
-            Some(s) => s.slope * x + s.inter,
+            Some(s) => s.apply(x),
             None => x,
         }
+    }
+
+    /// The linear part of [`ScalarMap::s`] (no step): `(v - lo)·inv`, clamped.
+    #[inline(always)]
+    fn ramp(&self, v: f32) -> f32 {
+        ((v - self.lo) * self.inv).clamp(0.0, 1.0)
     }
 
     /// `dst[i] = s(value(src[i]))` for a run of stored voxels, the
     /// branches on the map taken once so that the loop vectorises.
     #[inline]
     pub fn s_of_stored<T: Voxel>(&self, src: &[T], dst: &mut [f32]) {
-        let (lo, inv) = (self.lo, self.inv);
         match (self.step, self.scaling) {
             (false, None) => {
                 for (o, x) in dst.iter_mut().zip(src) {
-                    *o = ((x.to_f32() - lo) * inv).clamp(0.0, 1.0);
+                    *o = self.ramp(x.to_f32());
                 }
             }
             (false, Some(sc)) => {
                 for (o, x) in dst.iter_mut().zip(src) {
-                    *o = ((sc.slope * x.to_f32() + sc.inter - lo) * inv).clamp(0.0, 1.0);
+                    *o = self.ramp(sc.apply(x.to_f32()));
                 }
             }
             (true, _) => {
@@ -427,7 +432,7 @@ impl ScalarMap {
                 0.0
             }
         } else {
-            ((v - self.lo) * self.inv).clamp(0.0, 1.0)
+            self.ramp(v)
         }
     }
 }

@@ -4,31 +4,6 @@
 use crate::render::ERT_THRESHOLD;
 use crate::shading::{specular_cut, specular_power, Phong, FLAT_GRADIENT};
 
-/// Blinn-Phong on every sample, gradients interpolated between the faces.
-#[allow(clippy::too_many_arguments)]
-#[inline]
-pub(super) fn shade(
-    n: usize,
-    rays: usize,
-    g0: &[Vec<f32>; 3],
-    g1: &[Vec<f32>; 3],
-    ph: &Phong,
-    sr: &mut [f32],
-    sg: &mut [f32],
-    sb: &mut [f32],
-) {
-    // Pick the power function outside the loop: inside, a vectorised loop
-    // would evaluate both branches and call powf for every sample.
-    // The headlight is the depth axis: |n·l| = |g_depth| / |g|.
-    let dot = |_: f32, _: f32, gz: f32| gz.abs();
-    if ph.shininess == 20.0 {
-        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| specular_power(d, 20.0, 0.03125), dot);
-    } else {
-        let (e, cut) = (ph.shininess, specular_cut(ph.shininess));
-        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| specular_power(d, e, cut), dot);
-    }
-}
-
 /// Blinn-Phong on every sample with the headlight along the unit vector
 /// `l` (gradients in the same components as `l`): oblique views.
 #[allow(clippy::too_many_arguments)]
@@ -46,7 +21,7 @@ pub(super) fn shade_light(
 ) {
     let dot = move |gx: f32, gy: f32, gz: f32| gx.mul_add(l[0], gy.mul_add(l[1], gz * l[2])).abs();
     if ph.shininess == 20.0 {
-        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| specular_power(d, 20.0, 0.03125), dot);
+        shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| specular_power(d, 20.0, specular_cut(20.0)), dot);
     } else {
         let (e, cut) = (ph.shininess, specular_cut(ph.shininess));
         shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| specular_power(d, e, cut), dot);
@@ -119,7 +94,7 @@ pub(super) fn shade_composite(
     // The power function is picked outside the loops: inside, a vectorised
     // loop would evaluate both and call powf for every sample.
     if e == 20.0 {
-        let k = Light { ph: *ph, thr, flat, pow: |d| specular_power(d, 20.0, 0.03125), dot };
+        let k = Light { ph: *ph, thr, flat, pow: |d| specular_power(d, 20.0, specular_cut(20.0)), dot };
         shade_cells(&cell, &k, acc, dg);
     } else {
         let cut = specular_cut(e);

@@ -3,7 +3,7 @@
 
 use super::classify::{CellTable, IntTable, ScalarMap, TfSegments};
 use super::gather::{gather_rgba, prefetch};
-use super::kernels::{composite, shade, shade_composite, Accum};
+use super::kernels::{composite, shade_composite, Accum};
 pub use super::scratch::Scratch;
 use super::scratch::Slabs;
 use crate::correction::{
@@ -230,13 +230,16 @@ impl<'a> TileJob<'a> {
     /// True when the TF is transparent over the stored range `[lo, hi]`:
     /// from the precomputed runs where there are, else evaluated.
     fn empty(&self, lo: f32, hi: f32) -> bool {
-        if let Some((zlo, runs)) = &self.zero_upto {
-            let i = lo as i32 - zlo;
-            if i >= 0 && (i as usize) < runs.len() {
-                return runs[i as usize] >= hi as i32;
-            }
-        }
-        self.empty_exact(lo, hi)
+        self.clear_by_runs(lo as i32, hi as i32).unwrap_or_else(|| self.empty_exact(lo, hi))
+    }
+
+    /// Whether the TF is transparent over the stored range `[lo, hi]`, from
+    /// the precomputed runs (`None` where there are none for `lo`).
+    #[inline]
+    fn clear_by_runs(&self, lo: i32, hi: i32) -> Option<bool> {
+        let (zlo, runs) = self.zero_upto.as_ref()?;
+        let k = usize::try_from(lo - zlo).ok()?;
+        runs.get(k).map(|&h| h >= hi)
     }
 
     /// The spans of rays that take something from the cell between the
@@ -248,13 +251,13 @@ impl<'a> TileJob<'a> {
         spans.clear();
         let thr = if self.ert { ERT_THRESHOLD } else { 0.0 };
         // No cell is clear where no stored value is transparent.
-        let runs = if self.skipping && self.any_clear { self.zero_upto.as_ref() } else { None };
+        let runs = self.skipping && self.any_clear && self.zero_upto.is_some();
         let (v0i, v1i, tt) = (&v0i[..rays], &v1i[..rays], &tt[..rays]);
         // The common case in one vectorised pass: no ray stopped and no
         // cell can be clear.
         // (A 32-bit count, not a float min: an integer sum vectorises, at
         // eight lanes where a usize count takes four.)
-        if runs.is_none() && tt.iter().fold(0u32, |k, &t| k + u32::from(t < thr)) == 0 {
+        if !runs && tt.iter().fold(0u32, |k, &t| k + u32::from(t < thr)) == 0 {
             spans.push((0, rays));
             return;
         }
@@ -264,11 +267,9 @@ impl<'a> TileJob<'a> {
             let r = c * 8..c * 8 + 8;
             let stopped = tt[r.clone()].iter().all(|&t| t < thr);
             let clear = || {
-                runs.is_some_and(|(zlo, runs)| {
-                    r.clone().all(|i| {
-                        let (lo, hi) = if one { (v0i[i], v0i[i]) } else { (v0i[i].min(v1i[i]), v0i[i].max(v1i[i])) };
-                        usize::try_from(lo - zlo).ok().and_then(|k| runs.get(k)).is_some_and(|&h| h >= hi)
-                    })
+                runs && r.clone().all(|i| {
+                    let (lo, hi) = if one { (v0i[i], v0i[i]) } else { (v0i[i].min(v1i[i]), v0i[i].max(v1i[i])) };
+                    self.clear_by_runs(lo, hi) == Some(true)
                 })
             };
             if !(stopped || clear()) {
@@ -529,13 +530,31 @@ impl<'a> TileJob<'a> {
                         self.ctf(v0i, v1i, rays, &mut sc.sa, &mut sc.p, &mut sc.ctf_scratch);
                     }
                     if self.shading {
+                        // The opacities are corrected already: the fused
+                        // kernel shades and composites them as they are.
                         let (g0, g1) = self.face_gradients(data, t, m, &mut slabs, &mut sc.grad, cur, &mut grad_slice);
-                        shade(n, rays, g0, g1, &self.phong, &mut sc.sr, &mut sc.sg, &mut sc.sb);
+                        let acc = Accum { ir: &mut sc.ir, ig: &mut sc.ig, ib: &mut sc.ib, tt: &mut sc.tt };
+                        let samples = [&sc.sr[..], &sc.sg[..], &sc.sb[..], &sc.sa[..]];
+                        let all = [(0, rays)];
+                        shade_composite(
+                            n,
+                            rays,
+                            &all,
+                            samples,
+                            None,
+                            g0,
+                            g1,
+                            &self.phong,
+                            self.ert,
+                            acc,
+                            &mut sc.dgrad,
+                        );
+                    } else {
+                        composite(
+                            n, rays, self.ert, &sc.sr, &sc.sg, &sc.sb, &sc.sa, &mut sc.ir, &mut sc.ig, &mut sc.ib,
+                            &mut sc.tt,
+                        );
                     }
-                    composite(
-                        n, rays, self.ert, &sc.sr, &sc.sg, &sc.sb, &sc.sa, &mut sc.ir, &mut sc.ig, &mut sc.ib,
-                        &mut sc.tt,
-                    );
                 }
                 range0 = range1;
                 cur = nxt;

@@ -147,6 +147,15 @@ pub struct Scaling {
     pub inter: f32,
 }
 
+impl Scaling {
+    /// `slope·stored + inter` in f32 (a multiply and an add: no fused
+    /// multiply-add, so every backend rounds the same way).
+    #[inline(always)]
+    pub fn apply(self, stored: f32) -> f32 {
+        self.slope * stored + self.inter
+    }
+}
+
 /// A scalar voxel type the renderers can read.
 pub trait Voxel: Copy + Send + Sync + 'static {
     /// The stored value as f32 (exact for u8, u16, i16, f32).
@@ -414,7 +423,7 @@ impl Volume {
     #[inline]
     pub fn apply_scaling(&self, stored: f32) -> f32 {
         match self.scaling {
-            Some(s) => s.slope * stored + s.inter,
+            Some(s) => s.apply(stored),
             None => stored,
         }
     }
