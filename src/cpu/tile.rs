@@ -475,86 +475,75 @@ impl<'a> TileJob<'a> {
                         cur = nxt;
                         continue;
                     }
-                    if self.shading {
-                        if let Classifier::Table { table, .. } = &self.classifier {
-                            self.live_spans(v0i, v1i, &sc.tt, rays, &mut sc.spans);
-                            if sc.spans.is_empty() {
-                                // Every ray has stopped or sees a transparent cell.
-                                range0 = range1;
-                                cur = nxt;
-                                continue;
-                            }
-                            let ch = [&mut sc.sr[..], &mut sc.sg[..], &mut sc.sb[..], &mut sc.sa[..]];
-                            classify_soa(table, n, v0i, v1i, rays, &sc.spans, &mut sc.fidx, ch);
-                            let ctf = self.mode.is_ctf() && n > 1;
-                            if ctf {
-                                self.ctf_factors(v0i, v1i, rays, &sc.spans, &sc.sa, &mut sc.p, &mut sc.ctf_scratch);
-                            }
-                            let (g0, g1) =
-                                self.face_gradients(data, t, m, &mut slabs, &mut sc.grad, cur, &mut grad_slice);
-                            let acc = Accum { ir: &mut sc.ir, ig: &mut sc.ig, ib: &mut sc.ib, tt: &mut sc.tt };
-                            let p = ctf.then_some(&sc.p[..rays]);
-                            let samples = [&sc.sr[..], &sc.sg[..], &sc.sb[..], &sc.sa[..]];
-                            shade_composite(
-                                n,
-                                rays,
-                                &sc.spans,
-                                samples,
-                                p,
-                                g0,
-                                g1,
-                                &self.phong,
-                                self.ert,
-                                acc,
-                                &mut sc.dgrad,
-                            );
-                            range0 = range1;
-                            cur = nxt;
-                            continue;
-                        }
-                    }
-                    self.classify(
-                        v0i,
-                        v1i,
-                        v0f,
-                        v1f,
-                        rays,
-                        &mut sc.sr,
-                        &mut sc.sg,
-                        &mut sc.sb,
-                        &mut sc.sa,
-                        &mut sc.fs,
-                        &mut sc.fidx,
-                    );
-                    if self.mode.is_ctf() && n > 1 {
-                        self.ctf(v0i, v1i, rays, &mut sc.sa, &mut sc.p, &mut sc.ctf_scratch);
-                    }
-                    if self.shading {
-                        // The opacities are corrected already: the fused
-                        // kernel shades and composites them as they are.
-                        let (g0, g1) = self.face_gradients(data, t, m, &mut slabs, &mut sc.grad, cur, &mut grad_slice);
-                        let acc = Accum { ir: &mut sc.ir, ig: &mut sc.ig, ib: &mut sc.ib, tt: &mut sc.tt };
-                        let samples = [&sc.sr[..], &sc.sg[..], &sc.sb[..], &sc.sa[..]];
-                        let all = [(0, rays)];
-                        shade_composite(
-                            n,
+                    let ctf = self.mode.is_ctf() && n > 1;
+                    if !self.shading {
+                        self.classify(
+                            v0i,
+                            v1i,
+                            v0f,
+                            v1f,
                             rays,
-                            &all,
-                            samples,
-                            None,
-                            g0,
-                            g1,
-                            &self.phong,
-                            self.ert,
-                            acc,
-                            &mut sc.dgrad,
+                            &mut sc.sr,
+                            &mut sc.sg,
+                            &mut sc.sb,
+                            &mut sc.sa,
+                            &mut sc.fs,
+                            &mut sc.fidx,
                         );
-                    } else {
+                        if ctf {
+                            self.ctf(v0i, v1i, rays, &mut sc.sa, &mut sc.p, &mut sc.ctf_scratch);
+                        }
                         composite(
                             n, rays, self.ert, &sc.sr, &sc.sg, &sc.sb, &sc.sa, &mut sc.ir, &mut sc.ig, &mut sc.ib,
                             &mut sc.tt,
                         );
+                        range0 = range1;
+                        cur = nxt;
+                        continue;
                     }
+                    // Shaded: the rays that take something from the cell, their
+                    // samples classified, and the CTF factor either left to the
+                    // fused kernel (table path) or applied already (float path).
+                    let mut factors = false;
+                    if let Classifier::Table { table, .. } = &self.classifier {
+                        self.live_spans(v0i, v1i, &sc.tt, rays, &mut sc.spans);
+                        if sc.spans.is_empty() {
+                            // Every ray has stopped or sees a transparent cell.
+                            range0 = range1;
+                            cur = nxt;
+                            continue;
+                        }
+                        let ch = [&mut sc.sr[..], &mut sc.sg[..], &mut sc.sb[..], &mut sc.sa[..]];
+                        classify_soa(table, n, v0i, v1i, rays, &sc.spans, &mut sc.fidx, ch);
+                        if ctf {
+                            self.ctf_factors(v0i, v1i, rays, &sc.spans, &sc.sa, &mut sc.p, &mut sc.ctf_scratch);
+                            factors = true;
+                        }
+                    } else {
+                        sc.spans.clear();
+                        sc.spans.push((0, rays));
+                        self.classify(
+                            v0i,
+                            v1i,
+                            v0f,
+                            v1f,
+                            rays,
+                            &mut sc.sr,
+                            &mut sc.sg,
+                            &mut sc.sb,
+                            &mut sc.sa,
+                            &mut sc.fs,
+                            &mut sc.fidx,
+                        );
+                        if ctf {
+                            self.ctf(v0i, v1i, rays, &mut sc.sa, &mut sc.p, &mut sc.ctf_scratch);
+                        }
+                    }
+                    let (g0, g1) = self.face_gradients(data, t, m, &mut slabs, &mut sc.grad, cur, &mut grad_slice);
+                    let acc = Accum { ir: &mut sc.ir, ig: &mut sc.ig, ib: &mut sc.ib, tt: &mut sc.tt };
+                    let p = factors.then_some(&sc.p[..rays]);
+                    let samples = [&sc.sr[..], &sc.sg[..], &sc.sb[..], &sc.sa[..]];
+                    shade_composite(n, rays, &sc.spans, samples, p, g0, g1, &self.phong, self.ert, acc, &mut sc.dgrad);
                 }
                 range0 = range1;
                 cur = nxt;
