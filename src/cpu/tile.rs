@@ -476,7 +476,15 @@ impl<'a> TileJob<'a> {
                         continue;
                     }
                     let ctf = self.mode.is_ctf() && n > 1;
-                    if !self.shading {
+                    // Shaded integer volumes classify only the rays that take
+                    // something from the cell and leave the CTF factor to the
+                    // fused kernel; every other path classifies and corrects
+                    // all rays here.
+                    let table = match &self.classifier {
+                        Classifier::Table { table, .. } if self.shading => Some(table),
+                        _ => None,
+                    };
+                    if table.is_none() {
                         self.classify(
                             v0i,
                             v1i,
@@ -493,6 +501,8 @@ impl<'a> TileJob<'a> {
                         if ctf {
                             self.ctf(v0i, v1i, rays, &mut sc.sa, &mut sc.p, &mut sc.ctf_scratch);
                         }
+                    }
+                    if !self.shading {
                         composite(
                             n, rays, self.ert, &sc.sr, &sc.sg, &sc.sb, &sc.sa, &mut sc.ir, &mut sc.ig, &mut sc.ib,
                             &mut sc.tt,
@@ -501,11 +511,8 @@ impl<'a> TileJob<'a> {
                         cur = nxt;
                         continue;
                     }
-                    // Shaded: the rays that take something from the cell, their
-                    // samples classified, and the CTF factor either left to the
-                    // fused kernel (table path) or applied already (float path).
                     let mut factors = false;
-                    if let Classifier::Table { table, .. } = &self.classifier {
+                    if let Some(table) = table {
                         self.live_spans(v0i, v1i, &sc.tt, rays, &mut sc.spans);
                         if sc.spans.is_empty() {
                             // Every ray has stopped or sees a transparent cell.
@@ -522,22 +529,6 @@ impl<'a> TileJob<'a> {
                     } else {
                         sc.spans.clear();
                         sc.spans.push((0, rays));
-                        self.classify(
-                            v0i,
-                            v1i,
-                            v0f,
-                            v1f,
-                            rays,
-                            &mut sc.sr,
-                            &mut sc.sg,
-                            &mut sc.sb,
-                            &mut sc.sa,
-                            &mut sc.fs,
-                            &mut sc.fidx,
-                        );
-                        if ctf {
-                            self.ctf(v0i, v1i, rays, &mut sc.sa, &mut sc.p, &mut sc.ctf_scratch);
-                        }
                     }
                     let (g0, g1) = self.face_gradients(data, t, m, &mut slabs, &mut sc.grad, cur, &mut grad_slice);
                     let acc = Accum { ir: &mut sc.ir, ig: &mut sc.ig, ib: &mut sc.ib, tt: &mut sc.tt };
