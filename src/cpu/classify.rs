@@ -104,7 +104,9 @@ impl TfSegments {
     /// `v0` (entry) and `v1` (exit), sample-major into `out` (channel `c`
     /// of sample `j` of cell `i` at `out[c][j·rays + i]`); `s` and `idx`
     /// are scratch of `rays` values. Passes that vectorise: the scalars,
-    /// their segments (the number of breakpoints at or below), the lookups.
+    /// their segments (the number of breakpoints at or below), the
+    /// segments' bases and slopes gathered eight at a time
+    /// ([`super::gather::gather_rgba`]), the evaluation.
     #[allow(clippy::too_many_arguments)]
     pub fn classify(
         &self,
@@ -116,12 +118,16 @@ impl TfSegments {
         idx: &mut [u32],
         out: [&mut [f32]; 4],
     ) {
+        const CHUNK: usize = 64;
         let rays = v0.len();
-        let last = self.base.len() - 1;
+        let last = (self.base.len() - 1) as u32;
         let [sr, sg, sb, sa] = out;
+        let (mut kr, mut kg, mut kb, mut ka) = ([0f32; CHUNK], [0f32; CHUNK], [0f32; CHUNK], [0f32; CHUNK]);
+        let mut st = [0f32; CHUNK];
         for j in 0..n {
             let w = j as f32 / n as f32;
             let o = j * rays;
+            let (s, idx) = (&mut s[..rays], &mut idx[..rays]);
             for i in 0..rays {
                 s[i] = map.s(w.mul_add(v1[i] - v0[i], v0[i]));
             }
@@ -131,15 +137,32 @@ impl TfSegments {
                     idx[i] += (s[i] >= b) as u32;
                 }
             }
-            let (r, g, b, a) = (&mut sr[o..o + rays], &mut sg[o..o + rays], &mut sb[o..o + rays], &mut sa[o..o + rays]);
-            for i in 0..rays {
-                let k = (idx[i] as usize).min(last);
-                let (base, sl) = (self.base[k], self.slope[k]);
-                let d = s[i] - self.start[k];
-                r[i] = sl[0].mul_add(d, base[0]);
-                g[i] = sl[1].mul_add(d, base[1]);
-                b[i] = sl[2].mul_add(d, base[2]);
-                a[i] = sl[3].mul_add(d, base[3]);
+            for i in idx.iter_mut() {
+                *i = (*i).min(last);
+            }
+            for c0 in (0..rays).step_by(CHUNK) {
+                let len = CHUNK.min(rays - c0);
+                let (q, s) = (&idx[c0..c0 + len], &s[c0..c0 + len]);
+                let (r, g, b, a) = (
+                    &mut sr[o + c0..o + c0 + len],
+                    &mut sg[o + c0..o + c0 + len],
+                    &mut sb[o + c0..o + c0 + len],
+                    &mut sa[o + c0..o + c0 + len],
+                );
+                super::gather::gather_rgba(&self.base, q, [&mut *r, &mut *g, &mut *b, &mut *a]);
+                let (kr, kg, kb, ka, st) =
+                    (&mut kr[..len], &mut kg[..len], &mut kb[..len], &mut ka[..len], &mut st[..len]);
+                super::gather::gather_rgba(&self.slope, q, [&mut *kr, &mut *kg, &mut *kb, &mut *ka]);
+                for i in 0..len {
+                    st[i] = self.start[q[i] as usize];
+                }
+                for i in 0..len {
+                    let d = s[i] - st[i];
+                    r[i] = kr[i].mul_add(d, r[i]);
+                    g[i] = kg[i].mul_add(d, g[i]);
+                    b[i] = kb[i].mul_add(d, b[i]);
+                    a[i] = ka[i].mul_add(d, a[i]);
+                }
             }
         }
     }

@@ -14,6 +14,7 @@ mod exact;
 mod gather;
 mod kernels;
 mod oblique;
+mod occupancy;
 mod scratch;
 mod tile;
 

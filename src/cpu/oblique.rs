@@ -17,13 +17,14 @@
 use super::bricks::{Bricks, BRICK};
 use super::classify::{transparent_runs, ScalarMap, TfSegments};
 use super::kernels::{composite, shade_light};
+use super::occupancy::Occupancy;
 use crate::correction::{classic_fast, ctf_p_f32_batch, ctf_quadratic_p_f32, Correction};
 use crate::render::camera::{bilinear, inside, tap, SLICE_EPS};
 use crate::render::{Normalise, Oblique, Region, RenderParams, ERT_THRESHOLD};
 use crate::shading::{gradient_component, Phong};
 use crate::tf::TransferFunction;
-use crate::volume::{Volume, Voxel};
-use std::sync::Arc;
+use crate::volume::{Volume, Voxel, Voxels};
+use std::sync::{Arc, OnceLock};
 
 /// One resampled slice of a tile.
 #[derive(Default)]
@@ -60,23 +61,32 @@ struct Resampled {
 }
 
 impl Resampled {
-    fn size(&mut self, rays: usize) {
+    /// Sizes the buffers for `rays` rays padded to `padded`; the padding
+    /// rays lie on no slice, with taps at the lattice's first point.
+    fn size(&mut self, rays: usize, padded: usize) {
         self.k = usize::MAX;
-        self.val.resize(rays, 0.0);
-        self.inside.resize(rays, false);
-        self.lo.resize(rays, 0.0);
-        self.hi.resize(rays, 0.0);
-        self.base.resize(rays, 0);
-        self.fu.resize(rays, 0.0);
-        self.fv.resize(rays, 0.0);
-        self.u.resize(rays, 0);
-        self.v.resize(rays, 0);
-        self.grad_ok.resize(rays, false);
-        self.have.resize(rays, false);
-        self.brick.resize(rays, 0);
+        self.val.resize(padded, 0.0);
+        self.inside.resize(padded, false);
+        self.lo.resize(padded, 0.0);
+        self.hi.resize(padded, 0.0);
+        self.base.resize(padded, 0);
+        self.fu.resize(padded, 0.0);
+        self.fv.resize(padded, 0.0);
+        self.u.resize(padded, 0);
+        self.v.resize(padded, 0);
+        self.grad_ok.resize(padded, false);
+        self.have.resize(padded / LANES, false);
+        self.brick.resize(padded, 0);
         for g in self.grad.iter_mut() {
-            g.resize(rays, 0.0);
+            g.resize(padded, 0.0);
         }
+        self.inside[rays..].fill(false);
+        self.base[rays..].fill(0);
+        self.u[rays..].fill(0);
+        self.v[rays..].fill(0);
+        self.fu[rays..].fill(0.0);
+        self.fv[rays..].fill(0.0);
+        self.brick[rays..].fill(0);
     }
 }
 
@@ -90,8 +100,12 @@ pub struct ObliqueScratch {
 /// A cell's samples of the live rays (dense), and the tile's accumulators.
 #[derive(Default)]
 struct Samples {
-    /// Ray index of each dense lane.
+    /// The groups of [`LANES`] rays with a lane that takes from the cell.
     live: Vec<u32>,
+    /// Per ray: does it take from the cell.
+    on: Vec<bool>,
+    /// The ray of each dense lane of the per-sample passes.
+    dense: Vec<u32>,
     b0: Vec<f32>,
     b1: Vec<f32>,
     g0: [Vec<f32>; 3],
@@ -114,6 +128,59 @@ struct Samples {
     ig: Vec<f32>,
     ib: Vec<f32>,
     tt: Vec<f32>,
+}
+
+/// Rays per group of the tile march's lanes.
+const LANES: usize = 8;
+
+/// `on[r]`: ray `r`'s crossings lie on both slices of a cell and it has not
+/// terminated.
+fn reaching(in0: &[bool], in1: &[bool], tt: &[f32], thr: f32, on: &mut [bool]) {
+    for (r, on) in on.iter_mut().enumerate() {
+        *on = in0[r] & in1[r] & (tt[r] >= thr);
+    }
+}
+
+/// Which rays the dense lanes of the per-sample passes hold.
+enum Lanes<'a> {
+    /// Whole groups of [`LANES`] rays, by group.
+    Groups(&'a [u32]),
+    /// One ray per lane.
+    Rays(&'a [u32]),
+}
+
+impl Lanes<'_> {
+    /// `dense[q] = per_ray[ray of lane q]`.
+    fn load(&self, per_ray: &[f32], dense: &mut [f32]) {
+        match self {
+            Lanes::Groups(gs) => {
+                for (d, &g) in dense.chunks_exact_mut(LANES).zip(gs.iter()) {
+                    d.copy_from_slice(&per_ray[g as usize * LANES..(g as usize + 1) * LANES]);
+                }
+            }
+            Lanes::Rays(rs) => {
+                for (d, &r) in dense.iter_mut().zip(rs.iter()) {
+                    *d = per_ray[r as usize];
+                }
+            }
+        }
+    }
+
+    /// `per_ray[ray of lane q] = dense[q]`.
+    fn store(&self, dense: &[f32], per_ray: &mut [f32]) {
+        match self {
+            Lanes::Groups(gs) => {
+                for (d, &g) in dense.chunks_exact(LANES).zip(gs.iter()) {
+                    per_ray[g as usize * LANES..(g as usize + 1) * LANES].copy_from_slice(d);
+                }
+            }
+            Lanes::Rays(rs) => {
+                for (d, &r) in dense.iter().zip(rs.iter()) {
+                    per_ray[r as usize] = *d;
+                }
+            }
+        }
+    }
 }
 
 fn fill<T: Clone>(v: &mut Vec<T>, len: usize, x: T) {
@@ -162,7 +229,15 @@ pub struct ObliqueTables {
     zero_upto: Option<(i32, Vec<i32>)>,
     /// Per brick: is the TF transparent over its range (skipping).
     flags: Option<Vec<bool>>,
+    /// Per principal axis, built by the first frame that needs it: the
+    /// per-ray occupancy bits (integer volumes, skipping; `None` where
+    /// they would take more than [`OCCUPANCY_MAX_BYTES`]).
+    occ: [OnceLock<Option<Occupancy>>; 3],
 }
+
+/// The most memory the occupancy bits of one axis may take (a bit per
+/// lattice point: a 640³ volume).
+const OCCUPANCY_MAX_BYTES: usize = 32 << 20;
 
 /// Everything a tile of an oblique frame needs, shared by all workers.
 pub struct ObliqueJob<'a> {
@@ -235,7 +310,31 @@ impl<'a> ObliqueJob<'a> {
             Some(t) => job.tables = t,
             None => job.build_tables(vol),
         }
+        job.occupancy(vol);
         job
+    }
+
+    /// Builds this view's axis's occupancy bits, once per tables.
+    fn occupancy(&self, vol: &Volume) {
+        let Some((zlo, runs)) = self.tables.zero_upto.as_ref().filter(|_| self.skipping) else {
+            return;
+        };
+        let dims = vol.dims();
+        self.tables.occ[self.o.axis].get_or_init(|| {
+            if dims.iter().product::<usize>() / 8 > OCCUPANCY_MAX_BYTES {
+                return None;
+            }
+            // Stored values outside the runs table never occur (it spans
+            // the volume's range).
+            let empty = |lo: i32, hi: i32| runs.get((lo - zlo) as usize).is_some_and(|&h| h >= hi);
+            let axis = self.o.axis;
+            Some(match vol.voxels() {
+                Voxels::U8(v) => Occupancy::build(v, dims, axis, empty),
+                Voxels::U16(v) => Occupancy::build(v, dims, axis, empty),
+                Voxels::I16(v) => Occupancy::build(v, dims, axis, empty),
+                Voxels::F32(v) => Occupancy::build(v, dims, axis, empty),
+            })
+        });
     }
 
     /// The tables this job looks things up in, for the next frame.
@@ -388,28 +487,34 @@ impl<'a> ObliqueJob<'a> {
         }
     }
 
-    /// Gathers ray `r`'s four taps in slice `out.k`: its value and range.
+    /// Gathers the four taps in slice `out.k` of group `g`'s rays: their
+    /// values and ranges (once per slice).
     #[inline(always)]
-    fn gather<T: Voxel>(&self, data: &[T], out: &mut Resampled, r: usize) {
-        if out.have[r] {
+    fn gather_group<T: Voxel>(&self, data: &[T], out: &mut Resampled, g: usize) {
+        if out.have[g] {
             return;
         }
         let (du, dv) = self.tap_steps;
-        let b = out.base[r];
-        let (x00, x10, x01, x11) =
-            (data[b].to_f32(), data[b + du].to_f32(), data[b + dv].to_f32(), data[b + du + dv].to_f32());
-        // Plain comparisons: voxels are never NaN (SPEC 1).
-        let lo = |a: f32, b: f32| if a < b { a } else { b };
-        let hi = |a: f32, b: f32| if a > b { a } else { b };
-        out.lo[r] = lo(lo(x00, x10), lo(x01, x11));
-        out.hi[r] = hi(hi(x00, x10), hi(x01, x11));
-        let (v00, v10, v01, v11) = if self.map_scaled() {
-            (self.value_f32(x00), self.value_f32(x10), self.value_f32(x01), self.value_f32(x11))
-        } else {
-            (x00, x10, x01, x11)
-        };
-        out.val[r] = bilinear(v00, v10, v01, v11, out.fu[r], out.fv[r]);
-        out.have[r] = true;
+        let lanes = g * LANES..(g + 1) * LANES;
+        let (base, fu, fv) = (&out.base[lanes.clone()], &out.fu[lanes.clone()], &out.fv[lanes.clone()]);
+        let (val, lo, hi) = (&mut out.val[lanes.clone()], &mut out.lo[lanes.clone()], &mut out.hi[lanes]);
+        for l in 0..LANES {
+            let b = base[l];
+            let (x00, x10, x01, x11) =
+                (data[b].to_f32(), data[b + du].to_f32(), data[b + dv].to_f32(), data[b + du + dv].to_f32());
+            // Plain comparisons: voxels are never NaN (SPEC 1).
+            let min = |a: f32, b: f32| if a < b { a } else { b };
+            let max = |a: f32, b: f32| if a > b { a } else { b };
+            lo[l] = min(min(x00, x10), min(x01, x11));
+            hi[l] = max(max(x00, x10), max(x01, x11));
+            let (v00, v10, v01, v11) = if self.map_scaled() {
+                (self.value_f32(x00), self.value_f32(x10), self.value_f32(x01), self.value_f32(x11))
+            } else {
+                (x00, x10, x01, x11)
+            };
+            val[l] = bilinear(v00, v10, v01, v11, fu[l], fv[l]);
+        }
+        out.have[g] = true;
     }
 
     /// True when the brick holding ray `r`'s taps in slice `s` is
@@ -504,19 +609,34 @@ impl<'a> ObliqueJob<'a> {
     }
 
     /// Renders one tile; returns its pixels and the ray-cells skipped.
+    ///
+    /// The rays go in groups of [`LANES`] consecutive ones (the last group
+    /// padded with rays that reach no slice): a cell's tests give each ray
+    /// a lane bit, a group with none set costs nothing more, and the groups
+    /// with some go whole through the per-sample passes, their other lanes
+    /// with opacity 0 (which leaves I and T bit for bit). So those passes
+    /// read and write whole vectors, with no per-ray compaction.
     fn run_tile<T: Voxel>(&self, data: &[T], t: Region, scratch: &mut ObliqueScratch) -> (Vec<[f32; 4]>, u64) {
         let rays = t.width * t.height;
+        let padded = rays.div_ceil(LANES) * LANES;
         let n = self.n;
         for s in scratch.slices.iter_mut() {
-            s.size(rays);
+            s.size(rays, padded);
         }
         let sc = &mut scratch.bufs;
         for v in [&mut sc.ir, &mut sc.ig, &mut sc.ib] {
-            fill(v, rays, 0.0);
+            fill(v, padded, 0.0);
         }
-        fill(&mut sc.tt, rays, 1.0);
+        // Padding lanes count as terminated, for the early-termination test.
+        fill(&mut sc.tt, padded, 0.0);
+        sc.tt[..rays].fill(1.0);
+        fill(&mut sc.on, padded, false);
         let thr = if self.ert { ERT_THRESHOLD } else { 0.0 };
         let slices = self.o.slices();
+        let one = n == 1;
+        let occ = self.tables.occ[self.o.axis].get().and_then(|o| o.as_ref()).filter(|_| self.skipping);
+        let bricks_too = self.skipping && occ.is_none();
+        let last_brick = self.bricks.map_or(0, |b| b.count[self.o.axis] - 1);
         let mut skipped = 0u64;
         for k in 0..slices.saturating_sub(1) {
             if self.ert && k % 4 == 0 && sc.tt.iter().all(|&x| x < ERT_THRESHOLD) {
@@ -536,65 +656,102 @@ impl<'a> ObliqueJob<'a> {
             if back.k != k + 1 {
                 self.locate(t, k + 1, back);
             }
-            // The live rays: on both slices, not terminated, not empty
-            // (their bricks first, then their eight taps).
-            sc.live.clear();
-            let one = n == 1;
+            // Lane bits: on both slices, not terminated, and (skipping)
+            // not proved transparent by the occupancy bits or the bricks.
             let plane_lo = if one { self.o.plane(k) } else { self.o.plane(k).min(self.o.plane(k + 1)) };
             // At N = 1 on a view along −a the entry plane can be the last
             // one, n − 1, which the last brick holds (brick b holds planes
             // 4b ..= 4b + 4), not a brick past it.
-            let last_brick = self.bricks.map_or(0, |b| b.count[self.o.axis] - 1);
             let plane_part = (plane_lo / BRICK).min(last_brick) * self.brick_stride[self.o.axis];
-            for r in 0..rays {
-                if !(front.inside[r] && back.inside[r] && sc.tt[r] >= thr) {
-                    continue;
-                }
-                if one {
-                    // N = 1: the sample is the entry value; the exit slice
-                    // need only be reached (its taps are not read).
-                    if self.skipping && self.brick_clear(front, r, plane_part) {
-                        continue;
+            reaching(&front.inside, &back.inside, &sc.tt, thr, &mut sc.on);
+            match occ {
+                Some(occ) if one => occ.clear_one(self.o.plane(k), &front.u, &front.v, &mut sc.on),
+                Some(occ) => occ.clear(plane_lo, [&front.u, &front.v, &back.u, &back.v], &mut sc.on),
+                None if bricks_too => {
+                    for r in 0..rays {
+                        let clear =
+                            self.brick_clear(front, r, plane_part) && (one || self.brick_clear(back, r, plane_part));
+                        sc.on[r] &= !clear;
                     }
-                    self.gather(data, front, r);
-                    if !(self.skipping && self.empty(front.lo[r], front.hi[r])) {
-                        sc.live.push(r as u32);
+                }
+                None => {}
+            }
+            // The groups with a lane left: their taps, then the exact test
+            // over each lane's eight (four at N = 1).
+            sc.live.clear();
+            let mut lanes = 0;
+            for g in 0..padded / LANES {
+                let on = &mut sc.on[g * LANES..(g + 1) * LANES];
+                if !on.iter().any(|&x| x) {
+                    continue;
+                }
+                self.gather_group(data, front, g);
+                if !one {
+                    self.gather_group(data, back, g);
+                }
+                if self.skipping {
+                    for (l, on) in on.iter_mut().enumerate() {
+                        let r = g * LANES + l;
+                        let (lo, hi) = if one {
+                            (front.lo[r], front.hi[r])
+                        } else {
+                            // Plain comparisons: voxels are never NaN.
+                            let (lo0, lo1, hi0, hi1) = (front.lo[r], back.lo[r], front.hi[r], back.hi[r]);
+                            (if lo0 < lo1 { lo0 } else { lo1 }, if hi0 > hi1 { hi0 } else { hi1 })
+                        };
+                        *on &= !(*on && self.empty(lo, hi));
                     }
-                    continue;
                 }
-                if self.skipping && self.brick_clear(front, r, plane_part) && self.brick_clear(back, r, plane_part) {
-                    continue;
-                }
-                self.gather(data, front, r);
-                self.gather(data, back, r);
-                // Plain comparisons: voxels are never NaN.
-                let (lo0, lo1, hi0, hi1) = (front.lo[r], back.lo[r], front.hi[r], back.hi[r]);
-                let (lo, hi) = (if lo0 < lo1 { lo0 } else { lo1 }, if hi0 > hi1 { hi0 } else { hi1 });
-                if !(self.skipping && self.empty(lo, hi)) {
-                    sc.live.push(r as u32);
+                let count = on.iter().filter(|&&x| x).count();
+                if count > 0 {
+                    sc.live.push(g as u32);
+                    lanes += count;
                 }
             }
-            let m = sc.live.len();
-            skipped += (rays - m) as u64;
-            if m == 0 {
+            skipped += (rays - lanes) as u64;
+            if sc.live.is_empty() {
                 continue;
             }
+            // Up to N = 2 whole groups go on (their idle lanes cost less
+            // than gathering the rest apart); above, only the lanes that
+            // take from the cell, as the per-sample work dominates.
+            let whole = n <= 2;
+            sc.dense.clear();
+            for &g in &sc.live {
+                let rs = g as usize * LANES..(g as usize + 1) * LANES;
+                if whole {
+                    sc.dense.extend(rs.map(|r| r as u32));
+                } else {
+                    sc.dense.extend(rs.filter(|&r| sc.on[r]).map(|r| r as u32));
+                }
+            }
+            let m = sc.dense.len();
             fill(&mut sc.b0, m, 0.0);
             fill(&mut sc.b1, m, 0.0);
-            for (q, &r) in sc.live.iter().enumerate() {
-                sc.b0[q] = front.val[r as usize];
-                // At N = 1 the exit value is not read (weight 0); unread
-                // taps would leave an old value there.
-                sc.b1[q] = if one { front.val[r as usize] } else { back.val[r as usize] };
-            }
+            let lanes_of = if whole { Lanes::Groups(&sc.live) } else { Lanes::Rays(&sc.dense) };
+            lanes_of.load(&front.val, &mut sc.b0);
+            // At N = 1 the exit value is not read (weight 0); unread taps
+            // would leave an old value there.
+            lanes_of.load(if one { &front.val } else { &back.val }, &mut sc.b1);
             self.classify(m, sc);
             self.correct(m, sc);
+            if whole {
+                // Lanes that take nothing: opacity 0.
+                for j in 0..n {
+                    for (a, &r) in sc.sa[j * m..(j + 1) * m].iter_mut().zip(&sc.dense) {
+                        *a = if sc.on[r as usize] { *a } else { 0.0 };
+                    }
+                }
+            }
             if self.shading {
                 for g in sc.g0.iter_mut().chain(sc.g1.iter_mut()) {
                     fill(g, m, 0.0);
                 }
                 for q in 0..m {
-                    let r = sc.live[q] as usize;
+                    let r = sc.dense[q] as usize;
+                    if !sc.on[r] {
+                        continue;
+                    }
                     self.gradient_at(data, front, r);
                     if !one {
                         self.gradient_at(data, back, r);
@@ -610,14 +767,13 @@ impl<'a> ObliqueJob<'a> {
             for v in [&mut sc.dr, &mut sc.dg, &mut sc.db, &mut sc.dt] {
                 fill(v, m, 0.0);
             }
-            for (q, &r) in sc.live.iter().enumerate() {
-                let r = r as usize;
-                (sc.dr[q], sc.dg[q], sc.db[q], sc.dt[q]) = (sc.ir[r], sc.ig[r], sc.ib[r], sc.tt[r]);
+            let lanes_of = if whole { Lanes::Groups(&sc.live) } else { Lanes::Rays(&sc.dense) };
+            for (acc, d) in [(&sc.ir, &mut sc.dr), (&sc.ig, &mut sc.dg), (&sc.ib, &mut sc.db), (&sc.tt, &mut sc.dt)] {
+                lanes_of.load(acc, d);
             }
             composite(n, m, self.ert, &sc.sr, &sc.sg, &sc.sb, &sc.sa, &mut sc.dr, &mut sc.dg, &mut sc.db, &mut sc.dt);
-            for (q, &r) in sc.live.iter().enumerate() {
-                let r = r as usize;
-                (sc.ir[r], sc.ig[r], sc.ib[r], sc.tt[r]) = (sc.dr[q], sc.dg[q], sc.db[q], sc.dt[q]);
+            for (acc, d) in [(&mut sc.ir, &sc.dr), (&mut sc.ig, &sc.dg), (&mut sc.ib, &sc.db), (&mut sc.tt, &sc.dt)] {
+                lanes_of.store(d, acc);
             }
         }
         let px = (0..rays).map(|i| [sc.ir[i], sc.ig[i], sc.ib[i], 1.0 - sc.tt[i]]).collect();

@@ -1,0 +1,162 @@
+//! Per-ray empty-space skipping for the oblique march: one bit per lattice
+//! point of a view's principal axis, set where the TF is *not* transparent
+//! over the stored values of the 3 × 3 × 2 points that start there (two
+//! planes along the axis, three points along each slice axis, clipped to
+//! the lattice).
+//!
+//! A ray's cell between planes `m` and `m + 1` takes its eight taps from
+//! the quads at its two crossings; the in-plane step per plane is at most
+//! one index along either slice axis (that is what makes the axis
+//! principal), so the taps lie in the block at `(m, min u, min v)` and a
+//! clear bit there proves every sample of the cell transparent (they are
+//! convex combinations of the taps): one bit read instead of eight voxel
+//! loads and an exact test. The march checks the spread and falls back to
+//! the taps where it is larger (a tie of SPEC 7's principal axis).
+
+use crate::volume::Voxel;
+use rayon::prelude::*;
+
+/// The occupancy bits of one volume, TF and principal axis.
+#[derive(Debug)]
+pub struct Occupancy {
+    /// Points per slice along the slice axes `(u, v)`.
+    nu: usize,
+    /// Bits per plane (a whole number of words, so planes build apart).
+    plane_bits: usize,
+    words: Vec<u64>,
+}
+
+impl Occupancy {
+    /// The bits of `data` (lattice `dims`, x fastest) for principal axis
+    /// `axis`; `empty(lo, hi)` says whether the TF is transparent over the
+    /// stored values `lo ..= hi`.
+    pub fn build<T: Voxel>(
+        data: &[T],
+        dims: [usize; 3],
+        axis: usize,
+        empty: impl Fn(i32, i32) -> bool + Sync,
+    ) -> Occupancy {
+        let (au, av) = match axis {
+            0 => (1, 2),
+            1 => (0, 2),
+            _ => (0, 1),
+        };
+        let strides = [1, dims[0], dims[0] * dims[1]];
+        let (nu, nv, na) = (dims[au], dims[av], dims[axis]);
+        let (su, sv, sa) = (strides[au], strides[av], strides[axis]);
+        let plane_bits = (nu * nv).div_ceil(64) * 64;
+        let mut words = vec![0u64; plane_bits / 64 * na];
+        words.par_chunks_mut(plane_bits / 64).enumerate().for_each(|(m, plane)| {
+            let next = (m + 1).min(na - 1);
+            // Per point, the range over the two planes; then over three
+            // points along u; then along v.
+            let (mut lo, mut hi) = (vec![0i32; nu * nv], vec![0i32; nu * nv]);
+            for v in 0..nv {
+                for u in 0..nu {
+                    let i = m * sa + v * sv + u * su;
+                    let (a, b) = (data[i].to_i32(), data[i + (next - m) * sa].to_i32());
+                    (lo[v * nu + u], hi[v * nu + u]) = (a.min(b), a.max(b));
+                }
+            }
+            for v in 0..nv {
+                window3(&mut lo[v * nu..(v + 1) * nu], i32::min);
+                window3(&mut hi[v * nu..(v + 1) * nu], i32::max);
+            }
+            // Along v row by row, so the loop runs along memory.
+            for v in 0..nv {
+                let (b, c) = ((v + 1).min(nv - 1) * nu, (v + 2).min(nv - 1) * nu);
+                for u in v * nu..(v + 1) * nu {
+                    let k = u - v * nu;
+                    lo[u] = lo[u].min(lo[b + k]).min(lo[c + k]);
+                    hi[u] = hi[u].max(hi[b + k]).max(hi[c + k]);
+                }
+            }
+            for (p, (&l, &h)) in lo.iter().zip(&hi).enumerate() {
+                if !empty(l, h) {
+                    plane[p / 64] |= 1 << (p % 64);
+                }
+            }
+        });
+        Occupancy { nu, plane_bits, words }
+    }
+
+    /// Clears `on[r]` where ray `r`'s cell has a clear block bit (`plane`
+    /// the cell's lower plane, `[u0, v0, u1, v1]` every ray's lower taps in
+    /// the two slices), unless its taps spread further than one block
+    /// covers. Branch-free: most tiles mix both kinds.
+    pub fn clear(&self, plane: usize, taps: [&[u32]; 4], on: &mut [bool]) {
+        let [u0, v0, u1, v1] = taps;
+        let off = plane * self.plane_bits;
+        for (r, on) in on.iter_mut().enumerate() {
+            let (lu, hu) = (u0[r].min(u1[r]), u0[r].max(u1[r]));
+            let (lv, hv) = (v0[r].min(v1[r]), v0[r].max(v1[r]));
+            let p = off + lv as usize * self.nu + lu as usize;
+            let far = (hu - lu > 1) | (hv - lv > 1);
+            *on &= (self.words[p / 64] >> (p % 64) & 1 != 0) | far;
+        }
+    }
+
+    /// [`Occupancy::clear`] for N = 1, whose one sample is the entry
+    /// slice's: the block at that slice's taps `(u, v)`.
+    pub fn clear_one(&self, plane: usize, u: &[u32], v: &[u32], on: &mut [bool]) {
+        let off = plane * self.plane_bits;
+        for (r, on) in on.iter_mut().enumerate() {
+            let p = off + v[r] as usize * self.nu + u[r] as usize;
+            *on &= self.words[p / 64] >> (p % 64) & 1 != 0;
+        }
+    }
+}
+
+/// `x[i] = f(x[i], x[i + 1], x[i + 2])`, clipped at the end, in place
+/// (each step reads only later, unchanged values).
+fn window3(x: &mut [i32], f: fn(i32, i32) -> i32) {
+    let n = x.len();
+    for i in 0..n {
+        let (b, c) = (x[(i + 1).min(n - 1)], x[(i + 2).min(n - 1)]);
+        x[i] = f(f(x[i], b), c);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    impl Occupancy {
+        fn bit(&self, m: usize, u: usize, v: usize) -> bool {
+            let p = m * self.plane_bits + v * self.nu + u;
+            self.words[p / 64] >> (p % 64) & 1 != 0
+        }
+    }
+
+    /// Every bit equals the test over its block, done point by point.
+    #[test]
+    fn bits_are_the_block_test() {
+        let dims = [7, 5, 6];
+        let data: Vec<u8> = (0..7 * 5 * 6).map(|i| ((i * 37 + i / 11) % 23) as u8).collect();
+        // Transparent below 19.
+        let empty = |_lo: i32, hi: i32| hi < 19;
+        for axis in 0..3 {
+            let occ = Occupancy::build(&data, dims, axis, empty);
+            let (au, av) = [(1, 2), (0, 2), (0, 1)][axis];
+            for m in 0..dims[axis] {
+                for v in 0..dims[av] {
+                    for u in 0..dims[au] {
+                        let mut hi = 0;
+                        for dm in 0..2 {
+                            for dv in 0..3 {
+                                for du in 0..3 {
+                                    let mut p = [0usize; 3];
+                                    p[axis] = (m + dm).min(dims[axis] - 1);
+                                    p[au] = (u + du).min(dims[au] - 1);
+                                    p[av] = (v + dv).min(dims[av] - 1);
+                                    hi = hi.max(data[p[0] + 7 * p[1] + 35 * p[2]] as i32);
+                                }
+                            }
+                        }
+                        assert_eq!(occ.bit(m, u, v), hi >= 19, "axis {axis} m {m} u {u} v {v}");
+                    }
+                }
+            }
+        }
+    }
+}
