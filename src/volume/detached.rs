@@ -3,7 +3,7 @@
 //! header, the external-data rule, the `LIST` and printf-style multi-file
 //! forms, and stitching the files' voxels together.
 
-use super::io::{LoadError, LoadOptions};
+use super::io::{LoadError, LoadOptions, Select};
 use super::Voxels;
 use std::path::{Path, PathBuf};
 
@@ -112,19 +112,26 @@ pub(super) fn check_count(names: &[String], needed: usize) -> Result<(), String>
 }
 
 /// Reads `files` one after another, each holding `per_file` voxels (read by
-/// `read_one`), into one array; errors name the file they are in.
+/// `read_one` with its part of `sel`), into one array of the voxels `sel`
+/// selects; a file holding none of them is not opened. Errors name the
+/// file they are in.
 pub(super) fn read_parts(
     files: &[PathBuf],
     per_file: usize,
-    mut read_one: impl FnMut(&Path) -> Result<Voxels, String>,
+    sel: Select,
+    mut read_one: impl FnMut(&Path, Select) -> Result<Voxels, String>,
 ) -> Result<Voxels, String> {
     let mut acc: Option<Voxels> = None;
-    let total = per_file.saturating_mul(files.len());
-    for f in files {
-        let part = read_one(f).map_err(|m| format!("data file {}: {m}", f.display()))?;
+    let total = sel.count(per_file.saturating_mul(files.len()));
+    for (k, f) in files.iter().enumerate() {
+        let part = sel.starting_at(k * per_file);
+        if part.count(per_file) == 0 {
+            continue;
+        }
+        let voxels = read_one(f, part).map_err(|m| format!("data file {}: {m}", f.display()))?;
         match &mut acc {
-            None => acc = Some(with_capacity(part, total)?),
-            Some(a) => append(a, part),
+            None => acc = Some(with_capacity(voxels, total)?),
+            Some(a) => append(a, voxels),
         }
     }
     acc.ok_or_else(|| "no data files".to_string())

@@ -13,7 +13,7 @@
 //! DICOMDIR file itself skipped): its directory records only repeat what the
 //! image headers say, and a scan also reads a folder whose DICOMDIR is stale.
 
-use super::io::{finish, with_transform, LoadError, LoadOptions};
+use super::io::{finish, slab_dims, with_transform, LoadError, LoadOptions, Select};
 use super::{Scaling, Transform, Volume, Voxels};
 use dicom_core::value::{PrimitiveValue, Value as DicomValue};
 use dicom_dictionary_std::tags;
@@ -826,10 +826,13 @@ fn assemble(
     if first.photometric == "MONOCHROME1" {
         warnings.push(format!("{}: MONOCHROME1: values kept as stored (low values display bright)", path.display()));
     }
-    let voxels = read_pixels(path, &headers, &slices)?;
+    // The spacing and transform come from every slice; only the slab's
+    // pixels are read.
+    let (slab, sel) = slab_dims(path, [x, y, z], opts)?;
+    let voxels = read_pixels(path, &headers, &slices, sel)?;
     let (slope, inter) = (g0.slope.unwrap_or(1.0), g0.inter.unwrap_or(0.0));
     let scaling = (slope != 1.0 || inter != 0.0).then_some(Scaling { slope: slope as f32, inter: inter as f32 });
-    let vol = finish(path, [x, y, z], [sx, sy, sz], voxels, opts)?
+    let vol = finish(path, slab, [sx, sy, sz], voxels, opts)?
         .try_with_scaling(scaling)
         .map_err(|e| LoadError::values(path, e))?;
     let geos: Vec<Geometry> = slices.iter().map(geo).collect();
@@ -864,11 +867,13 @@ enum Out {
     I16(Vec<i16>),
 }
 
-/// Decodes every slice's frame into one typed array, file by file.
-fn read_pixels(path: &Path, headers: &[Header], slices: &[Slice]) -> Result<Voxels, LoadError> {
+/// Decodes the voxels `sel` selects of the slices (in volume order) into
+/// one typed array, file by file; a file holding none of them is not read.
+fn read_pixels(path: &Path, headers: &[Header], slices: &[Slice], sel: Select) -> Result<Voxels, LoadError> {
     let h0 = &headers[0];
     let per = h0.rows * h0.cols;
     let n = per.checked_mul(slices.len()).ok_or_else(|| LoadError::new(path, "too many voxels"))?;
+    let n = sel.count(n);
     let size = if h0.bits == 8 && !h0.signed { 1 } else { 2 };
     crate::input::check_memory((n as u64).saturating_mul(size), &format!("the volume ({n} voxels)"))
         .map_err(|m| LoadError::memory(path, m))?;
@@ -879,10 +884,14 @@ fn read_pixels(path: &Path, headers: &[Header], slices: &[Slice]) -> Result<Voxe
         (_, true) => Out::I16(try_zeroed(n).ok_or_else(|| alloc("i16"))?),
         _ => Out::U16(try_zeroed(n).ok_or_else(|| alloc("u16"))?),
     };
-    // Where each file's frames go.
-    let mut slots: Vec<Vec<(usize, usize)>> = vec![vec![]; headers.len()];
+    // Where each file's frames go: the slice's part of the selection and
+    // where its kept voxels start in the output.
+    let mut slots: Vec<Vec<(usize, Select, usize)>> = vec![vec![]; headers.len()];
     for (k, s) in slices.iter().enumerate() {
-        slots[s.file].push((s.frame, k));
+        let part = sel.starting_at(k * per);
+        if part.count(per) > 0 {
+            slots[s.file].push((s.frame, part, sel.count(k * per)));
+        }
     }
     for (h, frames) in headers.iter().zip(&slots) {
         if frames.is_empty() {
@@ -895,10 +904,14 @@ fn read_pixels(path: &Path, headers: &[Header], slices: &[Slice]) -> Result<Voxe
             )
         })?;
         let frame_bytes = per * h.bits as usize / 8;
-        for &(frame, k) in frames {
+        let sample = h.bits as usize / 8;
+        for &(frame, part, mut at) in frames {
             let bytes = frame_data(&obj, h, frame, frame_bytes)?;
-            let dst = k * per..(k + 1) * per;
-            convert(&bytes, h, &mut out, dst);
+            for run in part.runs(0, per) {
+                let len = run.len();
+                convert(&bytes[run.start * sample..run.end * sample], h, &mut out, at..at + len);
+                at += len;
+            }
         }
     }
     Ok(match out {

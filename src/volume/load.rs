@@ -47,13 +47,8 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
 /// prints them; the caller does.
 pub fn load_with_warnings(path: &Path, opts: &LoadOptions) -> Result<(Volume, Vec<String>), LoadError> {
     let mut warnings = vec![];
-    let vol = load_whole(path, opts, &mut warnings)?;
-    match opts.planes {
-        // A raw file read only its planes along z already.
-        Some((2, _, _)) if matches!(format_of(path), Some(Format::Raw)) => Ok((vol, warnings)),
-        Some((axis, lo, hi)) => vol.crop(axis, lo, hi).map(|v| (v, warnings)).map_err(|e| LoadError::values(path, e)),
-        None => Ok((vol, warnings)),
-    }
+    let vol = load_format(path, opts, &mut warnings)?;
+    Ok((vol, warnings))
 }
 
 /// The lattice dims of a raw file from its name or the options, without
@@ -82,8 +77,8 @@ fn format_of(path: &Path) -> Option<Format> {
     Some(detect(path))
 }
 
-/// [`load`] without the planes option's crop.
-fn load_whole(path: &Path, opts: &LoadOptions, warnings: &mut Vec<String>) -> Result<Volume, LoadError> {
+/// [`load`] by the format's loader (each keeps only `opts.planes`).
+fn load_format(path: &Path, opts: &LoadOptions, warnings: &mut Vec<String>) -> Result<Volume, LoadError> {
     if path.is_dir() {
         return super::dicom::load_series(path, opts, warnings);
     }

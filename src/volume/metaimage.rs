@@ -6,9 +6,9 @@
 //! `TransformMatrix`, `ElementSpacing` and `Offset` (LPS).
 
 use super::detached;
-use super::io::StreamError;
-use super::io::{byte_count, count_rest, finish, read_voxels, skip, voxel_count, with_transform};
+use super::io::{byte_count, count_rest, finish, read_voxels, skip, slab_dims, voxel_count, with_transform};
 use super::io::{Endian, LoadError, LoadOptions};
+use super::io::{Select, StreamError};
 use super::{DType, Transform, Volume, Voxels};
 use flate2::read::{MultiGzDecoder, ZlibDecoder};
 use glam::DVec3;
@@ -291,14 +291,14 @@ impl Header {
     }
 }
 
-/// Reads one file's (or the local part's) `count` voxels from `r`:
-/// decompresses, then checks nothing follows them.
-fn read_part(r: impl BufRead, h: &Header, count: usize) -> Result<Voxels, String> {
+/// Reads one file's (or the local part's) `count` voxels from `r`, keeping
+/// those `sel` selects: decompresses, then checks nothing follows them.
+fn read_part(r: impl BufRead, h: &Header, count: usize, sel: Select) -> Result<Voxels, String> {
     let dtype = h.read_type();
     let expected = byte_count(Path::new(""), count, dtype).map_err(|e| e.message())?;
     let decode = |mut r: &mut dyn Read, what: &str| -> Result<Voxels, String> {
         let io = |e: std::io::Error| format!("{what}{e}");
-        let v = read_voxels(&mut r, dtype, count, h.endian).map_err(|e| match e {
+        let v = read_voxels(&mut r, dtype, count, h.endian, sel).map_err(|e| match e {
             StreamError::Io(e) => io(e),
             StreamError::Memory(m) => m,
             StreamError::Short(m) => format!("truncated: expected {expected} bytes of {dtype} voxel data, found {m}"),
@@ -349,18 +349,21 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError>
     let file = crate::input::open_regular(path).map_err(|e| LoadError::io(path, "cannot read the file", e))?;
     let mut reader = BufReader::new(file);
     let h = parse_header(&mut reader).map_err(|m| LoadError::new(path, m))?;
+    let (slab, sel) = slab_dims(path, h.dims, opts)?;
     let voxels = match &h.data {
         Data::Local => {
             // The reader stands just after the ElementDataFile line.
-            read_part(reader, &h, h.per_file).map_err(|m| LoadError::new(path, m))?
+            read_part(reader, &h, h.per_file, sel).map_err(|m| LoadError::new(path, m))?
         }
         Data::Files(names) => {
             let files: Vec<PathBuf> = names.iter().map(|n| detached::resolve(path, n)).collect();
             for f in &files {
                 detached::check_external(path, f, opts)?;
             }
-            detached::read_parts(&files, h.per_file, |f| read_part(open_data(f, &h, h.per_file)?, &h, h.per_file))
-                .map_err(|m| LoadError::new(path, m))?
+            detached::read_parts(&files, h.per_file, sel, |f, sel| {
+                read_part(open_data(f, &h, h.per_file)?, &h, h.per_file, sel)
+            })
+            .map_err(|m| LoadError::new(path, m))?
         }
     };
     let voxels = match (h.element, voxels) {
@@ -369,5 +372,5 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError>
     };
     // Unusable spacings become 1, as NRRD's and NIfTI's do.
     let spacing = h.spacing.map(|s| if s.is_finite() && s > 0.0 { s } else { 1.0 });
-    Ok(with_transform(finish(path, h.dims, spacing, voxels, opts)?, h.transform(), opts))
+    Ok(with_transform(finish(path, slab, spacing, voxels, opts)?, h.transform(), opts))
 }

@@ -11,8 +11,8 @@
 //! image into an ndarray first), and the header is two fixed layouts.
 
 use super::io::{
-    byte_count, count_rest, finish, read_voxels, skip, voxel_count, with_transform, Endian, LoadError, LoadOptions,
-    StreamError,
+    byte_count, count_rest, finish, read_voxels, skip, slab_dims, voxel_count, with_transform, Endian, LoadError,
+    LoadOptions, Select, StreamError,
 };
 use super::{DType, Scaling, Transform, Volume};
 use flate2::read::MultiGzDecoder;
@@ -327,14 +327,15 @@ fn frame_of(h: &Header, opts: &LoadOptions) -> Result<usize, String> {
     Ok(t)
 }
 
-/// Reads frame `t`'s voxels from `r`, which stands `at` bytes into the
-/// image file.
+/// Reads frame `t`'s voxels that `sel` selects from `r`, which stands `at`
+/// bytes into the image file.
 fn read_image(
     path: &Path,
     r: &mut impl Read,
     h: &Header,
     at: u64,
     t: usize,
+    sel: Select,
     gz: bool,
 ) -> Result<super::Voxels, String> {
     let io = |e: std::io::Error| {
@@ -358,7 +359,7 @@ fn read_image(
             format!("truncated: data ended before frame {t} (byte {start})")
         });
     }
-    let voxels = read_voxels(r, h.dtype, n, h.endian).map_err(|e| match e {
+    let voxels = read_voxels(r, h.dtype, n, h.endian, sel).map_err(|e| match e {
         StreamError::Io(e) => io(e),
         StreamError::Memory(m) => m,
         StreamError::Short(m) => {
@@ -439,24 +440,27 @@ fn files_of(path: &Path) -> Result<(PathBuf, Option<PathBuf>), String> {
     Ok((path.to_path_buf(), None))
 }
 
-/// Reads the header (from the `.hdr` of a pair) and the chosen frame.
-fn read(path: &Path, opts: &LoadOptions) -> Result<(Header, super::Voxels), String> {
+/// Reads the header (from the `.hdr` of a pair) and the chosen frame's
+/// voxels of `opts.planes`; also the dims of those planes.
+fn read(path: &Path, opts: &LoadOptions) -> Result<(Header, [usize; 3], super::Voxels), String> {
     let (hdr_path, img_path) = files_of(path)?;
     let (mut r, gz) = open(&hdr_path)?;
     let io =
         |e: std::io::Error| if gz { format!("corrupt gzip data: {e}") } else { format!("cannot read the file: {e}") };
     let h = read_header(&mut r, io)?;
     let t = frame_of(&h, opts)?;
+    let (slab, sel) = slab_dims(path, h.dims, opts).map_err(|e| e.message())?;
     match (&img_path, h.pair) {
         (None, false) => {
             let at = h.len as u64;
-            let v = read_image(path, &mut r, &h, at, t, gz)?;
-            Ok((h, v))
+            let v = read_image(path, &mut r, &h, at, t, sel, gz)?;
+            Ok((h, slab, v))
         }
         (Some(img), true) => {
             let (mut r, gz) = open(img)?;
-            let v = read_image(path, &mut r, &h, 0, t, gz).map_err(|m| format!("image file {}: {m}", img.display()))?;
-            Ok((h, v))
+            let v = read_image(path, &mut r, &h, 0, t, sel, gz)
+                .map_err(|m| format!("image file {}: {m}", img.display()))?;
+            Ok((h, slab, v))
         }
         (None, true) => Err("the header says a .hdr/.img pair (magic \"ni1\"/\"ni2\"): load its .hdr".into()),
         (Some(_), false) => Err("the .hdr says a single file (magic \"n+1\"/\"n+2\"), not a pair".into()),
@@ -467,8 +471,8 @@ fn read(path: &Path, opts: &LoadOptions) -> Result<(Header, super::Voxels), Stri
 /// (given by either half), NIfTI-1 or NIfTI-2; frame `opts.frame` of a
 /// 4-D file.
 pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
-    let (h, voxels) = read(path, opts).map_err(|m| LoadError::new(path, m))?;
-    finish(path, h.dims, h.spacing, voxels, opts)?
+    let (h, slab, voxels) = read(path, opts).map_err(|m| LoadError::new(path, m))?;
+    finish(path, slab, h.spacing, voxels, opts)?
         .try_with_scaling(h.scaling)
         .map_err(|e| LoadError::values(path, e))
         .map(|v| with_transform(v, h.transform, opts))

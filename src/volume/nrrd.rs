@@ -7,8 +7,8 @@
 
 use super::detached;
 use super::io::{
-    byte_count, count_rest, finish, read_voxels, skip, voxel_count, with_transform, Endian, LoadError, LoadOptions,
-    StreamError,
+    byte_count, count_rest, finish, read_voxels, skip, slab_dims, voxel_count, with_transform, Endian, LoadError,
+    LoadOptions, Select, StreamError,
 };
 use super::{DType, Transform, Volume, Voxels};
 use bzip2::read::MultiBzDecoder;
@@ -344,9 +344,10 @@ fn skip_lines(r: &mut impl BufRead, lines: u64) -> Result<(), String> {
 /// Most bytes one ASCII value may take (digits, sign, exponent, spaces).
 const ASCII_BYTES_PER_VALUE: u64 = 64;
 
-/// Parses `n` whitespace- (or comma-) separated values of `dtype`; integer
-/// types take integers in their range only.
-fn read_ascii(r: &mut impl Read, dtype: DType, n: usize) -> Result<Voxels, String> {
+/// Parses `n` whitespace- (or comma-) separated values of `dtype`, keeping
+/// those `sel` selects; integer types take integers in their range only.
+/// The text is read whole first, slab or not.
+fn read_ascii(r: &mut impl Read, dtype: DType, n: usize, sel: Select) -> Result<Voxels, String> {
     let limit = (n as u64).saturating_mul(ASCII_BYTES_PER_VALUE).saturating_add(MAX_LINE);
     crate::input::check_memory(limit.min((n as u64).saturating_mul(16)), "the ASCII voxel data")?;
     let mut text = String::new();
@@ -362,17 +363,13 @@ fn read_ascii(r: &mut impl Read, dtype: DType, n: usize) -> Result<Voxels, Strin
             .ok_or_else(|| format!("ASCII value {} '{t}' is not a {dtype} integer", i + 1))
     }
     let voxels = match dtype {
-        DType::U8 => Voxels::U8((0..n).map(|i| int(next(i)?, i, dtype)).collect::<Result<_, _>>()?),
-        DType::U16 => Voxels::U16((0..n).map(|i| int(next(i)?, i, dtype)).collect::<Result<_, _>>()?),
-        DType::I16 => Voxels::I16((0..n).map(|i| int(next(i)?, i, dtype)).collect::<Result<_, _>>()?),
-        DType::F32 => Voxels::F32(
-            (0..n)
-                .map(|i| {
-                    let t = next(i)?;
-                    t.parse::<f32>().map_err(|_| format!("ASCII value {} '{t}' is not a number", i + 1))
-                })
-                .collect::<Result<_, _>>()?,
-        ),
+        DType::U8 => Voxels::U8(pick(n, sel, |i| int(next(i)?, i, dtype))?),
+        DType::U16 => Voxels::U16(pick(n, sel, |i| int(next(i)?, i, dtype))?),
+        DType::I16 => Voxels::I16(pick(n, sel, |i| int(next(i)?, i, dtype))?),
+        DType::F32 => Voxels::F32(pick(n, sel, |i| {
+            let t = next(i)?;
+            t.parse::<f32>().map_err(|_| format!("ASCII value {} '{t}' is not a number", i + 1))
+        })?),
     };
     if tokens.next().is_some() {
         return Err(format!("trailing data: more than the {n} ASCII values the sizes need"));
@@ -380,9 +377,23 @@ fn read_ascii(r: &mut impl Read, dtype: DType, n: usize) -> Result<Voxels, Strin
     Ok(voxels)
 }
 
-/// Reads `n` voxels from `r` (positioned at the data, decoded): `byte
-/// skip`, the voxels, and a check that nothing follows them.
-fn read_payload(r: &mut impl Read, h: &Header, l: &Layout, n: usize, gz: bool) -> Result<Voxels, String> {
+/// Parses values `0..n` in order (every one, so a bad value anywhere is
+/// an error), keeping those `sel` selects.
+fn pick<T>(n: usize, sel: Select, mut parse: impl FnMut(usize) -> Result<T, String>) -> Result<Vec<T>, String> {
+    let mut out = Vec::with_capacity(sel.count(n));
+    for i in 0..n {
+        let v = parse(i)?;
+        if sel.keeps(i) {
+            out.push(v);
+        }
+    }
+    Ok(out)
+}
+
+/// Reads `n` voxels from `r` (positioned at the data, decoded), keeping
+/// those `sel` selects: `byte skip`, the voxels, and a check that nothing
+/// follows them.
+fn read_payload(r: &mut impl Read, h: &Header, l: &Layout, n: usize, gz: bool, sel: Select) -> Result<Voxels, String> {
     let expected = byte_count(Path::new(""), n, l.dtype).map_err(|e| e.message())?;
     let io = |e: std::io::Error| {
         if gz {
@@ -395,9 +406,9 @@ fn read_payload(r: &mut impl Read, h: &Header, l: &Layout, n: usize, gz: bool) -
         return Err(format!("truncated: data ended within the {}-byte 'byte skip'", h.byte_skip));
     }
     if l.encoding == Encoding::Ascii {
-        return read_ascii(r, l.dtype, n);
+        return read_ascii(r, l.dtype, n, sel);
     }
-    let voxels = read_voxels(r, l.dtype, n, l.endian).map_err(|e| match e {
+    let voxels = read_voxels(r, l.dtype, n, l.endian, sel).map_err(|e| match e {
         StreamError::Io(e) => io(e),
         StreamError::Memory(m) => m,
         StreamError::Short(m) => {
@@ -417,25 +428,27 @@ fn read_payload(r: &mut impl Read, h: &Header, l: &Layout, n: usize, gz: bool) -
 }
 
 /// Reads one data file (or the attached data, `skip_to` bytes into the
-/// header file): `line skip`, the encoding, the payload of `n` voxels.
-fn read_file(file: &Path, skip_to: u64, h: &Header, l: &Layout, n: usize) -> Result<Voxels, String> {
+/// header file): `line skip`, the encoding, the payload of `n` voxels
+/// (those `sel` selects kept).
+fn read_file(file: &Path, skip_to: u64, h: &Header, l: &Layout, n: usize, sel: Select) -> Result<Voxels, String> {
     let mut r =
         BufReader::new(crate::input::open_regular(file).map_err(|e| format!("cannot read the data file: {e}"))?);
     skip(&mut r, skip_to).map_err(|e| format!("cannot read the data: {e}"))?;
     skip_lines(&mut r, h.line_skip)?;
     match l.encoding {
-        Encoding::Raw | Encoding::Ascii => read_payload(&mut r, h, l, n, false),
-        Encoding::Gzip => read_payload(&mut MultiGzDecoder::new(r), h, l, n, true),
-        Encoding::Bzip2 => read_payload(&mut MultiBzDecoder::new(r), h, l, n, true),
+        Encoding::Raw | Encoding::Ascii => read_payload(&mut r, h, l, n, false, sel),
+        Encoding::Gzip => read_payload(&mut MultiGzDecoder::new(r), h, l, n, true, sel),
+        Encoding::Bzip2 => read_payload(&mut MultiBzDecoder::new(r), h, l, n, true, sel),
     }
 }
 
-/// Opens the payload (attached or detached), and decodes it.
-fn read_data(path: &Path, h: &Header, l: &Layout, opts: &LoadOptions) -> Result<Voxels, LoadError> {
+/// Opens the payload (attached or detached), and decodes the voxels `sel`
+/// selects.
+fn read_data(path: &Path, h: &Header, l: &Layout, opts: &LoadOptions, sel: Select) -> Result<Voxels, LoadError> {
     match data_files(path, h, l).map_err(|m| LoadError::new(path, m))? {
         None => {
             let n = voxel_count(path, l.dims)?;
-            read_file(path, h.data_start, h, l, n).map_err(|m| LoadError::new(path, m))
+            read_file(path, h.data_start, h, l, n, sel).map_err(|m| LoadError::new(path, m))
         }
         Some((files, per)) => {
             for f in &files {
@@ -443,7 +456,8 @@ fn read_data(path: &Path, h: &Header, l: &Layout, opts: &LoadOptions) -> Result<
             }
             // Errors name the header (what the user gave) and the data
             // file the problem is in.
-            detached::read_parts(&files, per, |f| read_file(f, 0, h, l, per)).map_err(|m| LoadError::new(path, m))
+            detached::read_parts(&files, per, sel, |f, sel| read_file(f, 0, h, l, per, sel))
+                .map_err(|m| LoadError::new(path, m))
         }
     }
 }
@@ -463,10 +477,11 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError>
     let file = crate::input::open_regular(path).map_err(|e| LoadError::io(path, "cannot read the file", e))?;
     let header = parse_header(&mut BufReader::new(file)).map_err(|m| LoadError::new(path, m))?;
     let layout = layout(&header).map_err(|m| LoadError::new(path, m))?;
-    let voxels = read_data(path, &header, &layout, opts)?;
+    let (slab, sel) = slab_dims(path, layout.dims, opts)?;
+    let voxels = read_data(path, &header, &layout, opts, sel)?;
     let spacing =
         header.spacing.or_else(|| header.directions.map(|d| d.map(|v| usable(v.length())))).unwrap_or([1.0; 3]);
-    Ok(with_transform(finish(path, layout.dims, spacing, voxels, opts)?, transform(&header), opts))
+    Ok(with_transform(finish(path, slab, spacing, voxels, opts)?, transform(&header), opts))
 }
 
 #[cfg(test)]

@@ -1,7 +1,7 @@
 //! Headerless raw volumes: dims and type from the options or from a file
 //! name of the form `name_XxYxZ_type.raw`.
 
-use super::io::{byte_count, finish, read_voxels, voxel_count, LoadError, LoadOptions, StreamError};
+use super::io::{byte_count, finish, read_voxels, slab_dims, voxel_count, LoadError, LoadOptions, StreamError};
 use super::{DType, Volume};
 use std::io::{BufReader, Seek, SeekFrom};
 use std::path::Path;
@@ -95,25 +95,21 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError>
             format!("oversized: expected {expected} bytes after a {header}-byte header ({what}), found {found}"),
         ));
     }
-    // A slab along z is one contiguous run of bytes: read only it.
-    let (mut dims, mut n, mut start) = (dims, n, header);
-    if let Some((2, lo, hi)) = opts.planes {
-        if lo > hi || hi >= dims[2] {
-            return Err(LoadError::new(path, format!("planes {lo}..={hi} are not within its {} z planes", dims[2])));
-        }
-        let plane = dims[0] * dims[1];
-        start = header + (lo * plane * dtype.size()) as u64;
-        dims[2] = hi - lo + 1;
-        n = plane * dims[2];
-    }
-    file.seek(SeekFrom::Start(start)).map_err(io_err)?;
-    let voxels = read_voxels(&mut BufReader::new(file), dtype, n, opts.endian).map_err(|e| match e {
-        StreamError::Io(e) => io_err(e),
-        StreamError::Memory(m) => LoadError::memory(path, m),
-        // The size was checked, so only a file shrinking under us gets here.
-        StreamError::Short(m) => LoadError::new(path, format!("truncated: expected {expected} bytes, read {m}")),
-    })?;
-    finish(path, dims, [1.0; 3], voxels, opts)
+    // Only the bytes from the slab's first voxel to its last are read (a
+    // slab along z is exactly those); the rest of each row or plane is
+    // streamed past.
+    let (slab, sel) = slab_dims(path, dims, opts)?;
+    let span = sel.span(n);
+    file.seek(SeekFrom::Start(header + (span.start * dtype.size()) as u64)).map_err(io_err)?;
+    let mut r = BufReader::new(file);
+    let voxels =
+        read_voxels(&mut r, dtype, span.len(), opts.endian, sel.starting_at(span.start)).map_err(|e| match e {
+            StreamError::Io(e) => io_err(e),
+            StreamError::Memory(m) => LoadError::memory(path, m),
+            // The size was checked, so only a file shrinking under us gets here.
+            StreamError::Short(m) => LoadError::new(path, format!("truncated: expected {expected} bytes, read {m}")),
+        })?;
+    finish(path, slab, [1.0; 3], voxels, opts)
 }
 
 #[cfg(test)]
