@@ -61,20 +61,12 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
     // Rank 0 writes; it checks the outputs before anything renders.
     let mut files = (rank == 0).then(|| Outputs::check(&plan.planned, &a.inputs()).unwrap_or_else(|e| fail(&mpi, e)));
     let (vol, name, full_dims) = if let Some(view) = slab_view {
-        // Slabs: each rank keeps only its planes (a raw file reads only
-        // their bytes along z), and normalises with the whole volume's
-        // range (the smallest and largest over the slabs).
+        // Slabs: each rank reads only its planes (any format: the dims come
+        // from the header, then the loader keeps the slab's voxels alone),
+        // and normalises with the whole volume's range (the smallest and
+        // largest over the slabs).
         let axis = view.axis();
-        // A raw file's dims come from its name or options, so it can read
-        // its slab alone; other formats (and the built-in scene) load whole.
-        let raw = match &a.volume {
-            Some(p) => {
-                let opts = a.vol.options(p).unwrap_or_else(|e| fail(&mpi, e));
-                ocray::volume::raw_dims(p, &opts).unwrap_or_else(|e| fail(&mpi, e.into())).map(|d| (p, opts, d))
-            }
-            None => None,
-        };
-        let (slab_vol, name, dims) = match raw {
+        let (slab_vol, name, dims) = match &a.volume {
             // Rank 0 reads the whole volume and sends each rank its slab.
             _ if a.broadcast_volume => {
                 let mine = (rank == 0).then(|| a.load().unwrap_or_else(|e| fail(&mpi, e)));
@@ -82,12 +74,20 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
                 let (v, d) = mpi.scatter_slabs(mine.map(|m| m.0), axis).unwrap_or_else(|e| fail(&mpi, e.into()));
                 (v, name, d)
             }
-            Some((p, mut opts, d)) => {
+            Some(p) => {
+                let mut opts = a.vol.options(p).unwrap_or_else(|e| fail(&mpi, e));
+                let d = ocray::volume::lattice_dims(p, &opts).unwrap_or_else(|e| fail(&mpi, e.into()));
                 let slab = ocray::cluster::slab_of(d[axis], rank, mpi.size());
                 opts.planes = Some((axis, slab.planes.0, slab.planes.1));
-                let v = ocray::volume::load(p, &opts).unwrap_or_else(|e| fail(&mpi, e.into()));
+                let (v, warnings) =
+                    ocray::volume::load_with_warnings(p, &opts).unwrap_or_else(|e| fail(&mpi, e.into()));
+                // Every rank's loader says the same: rank 0 prints it.
+                if rank == 0 {
+                    super::args::defer_warnings(warnings);
+                }
                 (v, p.display().to_string(), d)
             }
+            // The built-in scene is made whole, then cropped.
             None => {
                 let (v, name) = a.load().unwrap_or_else(|e| fail(&mpi, e));
                 let d = v.dims();

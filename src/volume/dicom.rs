@@ -130,6 +130,18 @@ struct Slice {
 
 /// Loads a folder tree as one series.
 pub(super) fn load_series(dir: &Path, opts: &LoadOptions, warnings: &mut Vec<String>) -> Result<Volume, LoadError> {
+    assemble(dir, folder_series(dir, opts)?, opts, warnings)
+}
+
+/// Loads one DICOM file: one slice, or one per frame.
+pub(super) fn load_file(path: &Path, opts: &LoadOptions, warnings: &mut Vec<String>) -> Result<Volume, LoadError> {
+    let (path, headers) = file_series(path, opts)?;
+    assemble(&path, headers, opts, warnings)
+}
+
+/// The headers of the series in a folder tree (`opts.series` picks one of
+/// several).
+fn folder_series(dir: &Path, opts: &LoadOptions) -> Result<Vec<Header>, LoadError> {
     let mut files = Vec::new();
     scan(dir, 0, &mut files)?;
     if files.is_empty() {
@@ -137,18 +149,27 @@ pub(super) fn load_series(dir: &Path, opts: &LoadOptions, warnings: &mut Vec<Str
     }
     files.sort();
     let headers = files.iter().map(|f| read_header(f)).collect::<Result<Vec<_>, _>>()?;
-    assemble(dir, pick_series(dir, headers, opts)?, opts, warnings)
+    pick_series(dir, headers, opts)
 }
 
-/// Loads one DICOM file: one slice, or one per frame.
-pub(super) fn load_file(path: &Path, opts: &LoadOptions, warnings: &mut Vec<String>) -> Result<Volume, LoadError> {
-    // A DICOMDIR names no pixels itself: load the folder it indexes.
+/// The header of one DICOM file, or for a DICOMDIR (which names no pixels
+/// itself) those of the folder it indexes; and the path errors name.
+fn file_series(path: &Path, opts: &LoadOptions) -> Result<(PathBuf, Vec<Header>), LoadError> {
     if path.file_name().is_some_and(|n| n.eq_ignore_ascii_case("DICOMDIR")) {
         let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-        return load_series(dir, opts, warnings);
+        return Ok((dir.to_path_buf(), folder_series(dir, opts)?));
     }
     let header = read_header(path)?;
-    assemble(path, pick_series(path, vec![header], opts)?, opts, warnings)
+    Ok((path.to_path_buf(), pick_series(path, vec![header], opts)?))
+}
+
+/// The lattice dims of the series at `path` (a folder or a file), from the
+/// headers alone: a slice per frame.
+pub(super) fn dims(path: &Path, opts: &LoadOptions) -> Result<[usize; 3], LoadError> {
+    let (path, headers) =
+        if path.is_dir() { (path.to_path_buf(), folder_series(path, opts)?) } else { file_series(path, opts)? };
+    let first = headers.first().ok_or_else(|| LoadError::new(&path, "holds no DICOM images"))?;
+    Ok([first.cols, first.rows, headers.iter().map(|h| h.frames).sum()])
 }
 
 /// Collects the DICOM files under `dir` (symbolic links to folders are not

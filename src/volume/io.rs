@@ -38,9 +38,16 @@ pub struct LoadOptions {
     /// outside its own folder (refused by default: a header from an
     /// untrusted upload must not pull in any file of the machine).
     pub allow_external_data: bool,
-    /// Only the planes `lo..=hi` along `axis` (`(axis, lo, hi)`), for a
-    /// slab of sort-last rendering: a raw file reads only their bytes along
-    /// z; every other case loads the whole volume and keeps the planes.
+    /// Only the planes `lo..=hi` along `axis` (`(axis, lo, hi)`, axis 0, 1
+    /// or 2 for x, y, z), for a slab of sort-last rendering: every format
+    /// keeps only their voxels while reading, so the whole volume is never
+    /// in memory. A raw file reads only the bytes from the slab's first
+    /// voxel to its last; other streams (gzip too) are decoded through,
+    /// keeping the slab; the files of a multi-file volume or DICOM series
+    /// that hold none of it are not read. The volume is the one
+    /// [`Volume::crop`] gives of the whole: dims, spacing, scaling, and
+    /// the transform moved to the first plane. Planes outside the lattice
+    /// are an error.
     pub planes: Option<(usize, usize, usize)>,
     /// `--frame T`: the 0-based volume of a 4-D file (NIfTI) to load;
     /// `None` loads the first. [`crate::volume::frame_count`] says how many

@@ -51,12 +51,16 @@ pub fn load_with_warnings(path: &Path, opts: &LoadOptions) -> Result<(Volume, Ve
     Ok((vol, warnings))
 }
 
-/// The lattice dims of a raw file from its name or the options, without
-/// reading it (`None` for the other formats, whose header says them).
-pub fn raw_dims(path: &Path, opts: &LoadOptions) -> Result<Option<[usize; 3]>, LoadError> {
-    match format_of(path) {
-        Some(Format::Raw) => Ok(Some(super::raw::dims_and_type(path, opts)?.0)),
-        _ => Ok(None),
+/// The lattice dims `load` gives `path` (the whole volume's, whatever
+/// `opts.planes` says), from its header, name or options alone: no voxel
+/// is read. For a slab rank to choose its planes before loading them.
+pub fn lattice_dims(path: &Path, opts: &LoadOptions) -> Result<[usize; 3], LoadError> {
+    match reader_of(path)? {
+        Reader::DicomFolder | Reader::DicomFile => super::dicom::dims(path, opts),
+        Reader::File(Format::Raw) => super::raw::dims_and_type(path, opts).map(|(d, _)| d),
+        Reader::File(Format::Nrrd) => super::nrrd::dims(path),
+        Reader::File(Format::Nifti) => super::nifti::dims(path),
+        Reader::File(Format::MetaImage) => super::metaimage::dims(path),
     }
 }
 
@@ -77,22 +81,37 @@ fn format_of(path: &Path) -> Option<Format> {
     Some(detect(path))
 }
 
-/// [`load`] by the format's loader (each keeps only `opts.planes`).
-fn load_format(path: &Path, opts: &LoadOptions, warnings: &mut Vec<String>) -> Result<Volume, LoadError> {
+/// What reads a path.
+enum Reader {
+    /// A folder: a DICOM series.
+    DicomFolder,
+    /// A DICOM file (or DICOMDIR).
+    DicomFile,
+    /// A file of one of the other formats.
+    File(Format),
+}
+
+/// Which reader `load` uses for `path`; an error for what is no file or
+/// folder to read (a FIFO, a device).
+fn reader_of(path: &Path) -> Result<Reader, LoadError> {
     if path.is_dir() {
-        return super::dicom::load_series(path, opts, warnings);
+        return Ok(Reader::DicomFolder);
     }
     if let Some(why) = crate::input::not_regular(path) {
         return Err(LoadError::new(path, why));
     }
-    if is_dicom(path) {
-        return super::dicom::load_file(path, opts, warnings);
-    }
-    match detect(path) {
-        Format::Raw => super::raw::load(path, opts),
-        Format::Nrrd => super::nrrd::load(path, opts),
-        Format::Nifti => super::nifti::load(path, opts),
-        Format::MetaImage => super::metaimage::load(path, opts),
+    Ok(if is_dicom(path) { Reader::DicomFile } else { Reader::File(detect(path)) })
+}
+
+/// [`load`] by the format's loader (each keeps only `opts.planes`).
+fn load_format(path: &Path, opts: &LoadOptions, warnings: &mut Vec<String>) -> Result<Volume, LoadError> {
+    match reader_of(path)? {
+        Reader::DicomFolder => super::dicom::load_series(path, opts, warnings),
+        Reader::DicomFile => super::dicom::load_file(path, opts, warnings),
+        Reader::File(Format::Raw) => super::raw::load(path, opts),
+        Reader::File(Format::Nrrd) => super::nrrd::load(path, opts),
+        Reader::File(Format::Nifti) => super::nifti::load(path, opts),
+        Reader::File(Format::MetaImage) => super::metaimage::load(path, opts),
     }
 }
 

@@ -344,11 +344,22 @@ fn open_data(path: &Path, h: &Header, count: usize) -> Result<BufReader<std::fs:
     Ok(r)
 }
 
-/// Loads a MetaImage volume (`.mha` or `.mhd`).
-pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
+/// The header of `path`, and the file standing just after it.
+fn read_header(path: &Path) -> Result<(Header, BufReader<std::fs::File>), LoadError> {
     let file = crate::input::open_regular(path).map_err(|e| LoadError::io(path, "cannot read the file", e))?;
     let mut reader = BufReader::new(file);
     let h = parse_header(&mut reader).map_err(|m| LoadError::new(path, m))?;
+    Ok((h, reader))
+}
+
+/// The lattice dims the header states.
+pub(super) fn dims(path: &Path) -> Result<[usize; 3], LoadError> {
+    read_header(path).map(|(h, _)| h.dims)
+}
+
+/// Loads a MetaImage volume (`.mha` or `.mhd`).
+pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
+    let (h, reader) = read_header(path)?;
     let (slab, sel) = slab_dims(path, h.dims, opts)?;
     let voxels = match &h.data {
         Data::Local => {

@@ -478,9 +478,9 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError>
         .map(|v| with_transform(v, h.transform, opts))
 }
 
-/// The number of frames (volumes along dim 4) of a NIfTI file.
-pub(super) fn frame_count(path: &Path) -> Result<usize, LoadError> {
-    let run = || -> Result<usize, String> {
+/// The header alone (from the `.hdr` of a pair).
+fn header_of(path: &Path) -> Result<Header, LoadError> {
+    let run = || -> Result<Header, String> {
         let (hdr_path, _) = files_of(path)?;
         let (mut r, gz) = open(&hdr_path)?;
         let io = |e: std::io::Error| {
@@ -490,7 +490,17 @@ pub(super) fn frame_count(path: &Path) -> Result<usize, LoadError> {
                 format!("cannot read the file: {e}")
             }
         };
-        Ok(read_header(&mut r, io)?.frames)
+        read_header(&mut r, io)
     };
     run().map_err(|m| LoadError::new(path, m))
+}
+
+/// The number of frames (volumes along dim 4) of a NIfTI file.
+pub(super) fn frame_count(path: &Path) -> Result<usize, LoadError> {
+    header_of(path).map(|h| h.frames)
+}
+
+/// The lattice dims of a frame, as the header states them.
+pub(super) fn dims(path: &Path) -> Result<[usize; 3], LoadError> {
+    header_of(path).map(|h| h.dims)
 }

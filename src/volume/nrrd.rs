@@ -471,12 +471,23 @@ fn transform(h: &Header) -> Option<Transform> {
     t.is_valid().then_some(t)
 }
 
-/// Loads a NRRD volume; spacing from `spacings` or the lengths of the
-/// `space directions` vectors (1 where absent).
-pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
+/// The header of `path` and the layout it gives (nothing of the data read).
+fn read_layout(path: &Path) -> Result<(Header, Layout), LoadError> {
     let file = crate::input::open_regular(path).map_err(|e| LoadError::io(path, "cannot read the file", e))?;
     let header = parse_header(&mut BufReader::new(file)).map_err(|m| LoadError::new(path, m))?;
     let layout = layout(&header).map_err(|m| LoadError::new(path, m))?;
+    Ok((header, layout))
+}
+
+/// The lattice dims the header states.
+pub(super) fn dims(path: &Path) -> Result<[usize; 3], LoadError> {
+    read_layout(path).map(|(_, l)| l.dims)
+}
+
+/// Loads a NRRD volume; spacing from `spacings` or the lengths of the
+/// `space directions` vectors (1 where absent).
+pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
+    let (header, layout) = read_layout(path)?;
     let (slab, sel) = slab_dims(path, layout.dims, opts)?;
     let voxels = read_data(path, &header, &layout, opts, sel)?;
     let spacing =
