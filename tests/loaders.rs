@@ -891,9 +891,9 @@ fn dicom_compressed_transfer_syntax_is_named() {
     expect_err(&path, &LoadOptions::default(), &["1.2.840.10008.1.2.2 (Explicit VR Big Endian)"]);
 }
 
-/// `LoadOptions::planes`: a raw file's z planes are read alone, and equal
-/// the same planes cropped from the whole volume (other axes and formats
-/// load whole and crop).
+/// `LoadOptions::planes`: a raw file's planes along any axis are read
+/// alone, and equal the same planes cropped from the whole volume (every
+/// format: tests/slabs.rs).
 #[test]
 fn a_slab_of_planes_equals_the_crop_of_the_whole_volume() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/conformance/volumes/cthead_48x44x24_u16.raw");

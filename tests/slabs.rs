@@ -45,8 +45,8 @@ fn check_slabs(path: &Path, opts: &LoadOptions) {
     let (whole, warnings) = load_with_warnings(path, opts).unwrap_or_else(|e| panic!("{e}"));
     let d = whole.dims();
     assert_eq!(lattice_dims(path, opts).unwrap_or_else(|e| panic!("{e}")), d, "{name}: lattice_dims");
-    for axis in 0..3 {
-        for (lo, hi) in ranges(d[axis]) {
+    for (axis, &len) in d.iter().enumerate() {
+        for (lo, hi) in ranges(len) {
             let what = format!("{name} axis {axis} planes {lo}..={hi}");
             let o = LoadOptions { planes: Some((axis, lo, hi)), ..opts.clone() };
             let (slab, w) = load_with_warnings(path, &o).unwrap_or_else(|e| panic!("{what}: {e}"));
@@ -54,7 +54,7 @@ fn check_slabs(path: &Path, opts: &LoadOptions) {
             assert_same(&slab, &crop, &what);
             assert_eq!(w, warnings, "{what}: warnings");
         }
-        for (lo, hi) in [(1, 0), (0, d[axis]), (d[axis], d[axis])] {
+        for (lo, hi) in [(1, 0), (0, len), (len, len)] {
             refused(path, &LoadOptions { planes: Some((axis, lo, hi)), ..opts.clone() });
         }
     }

@@ -465,7 +465,7 @@ mod tests {
                 }
             }
         }
-        assert_eq!(Select::ALL.runs(3, 9).collect::<Vec<_>>(), [3..9]);
+        assert!(Select::ALL.runs(3, 9).eq(std::iter::once(3..9)));
         assert_eq!(Select::ALL.span(9), 0..9);
         assert_eq!(Select::ALL.count(9), 9);
     }

@@ -341,7 +341,9 @@ impl Volume {
     }
 
     /// The planes `lo..=hi` along `axis` as a volume of their own (same
-    /// spacing, type and scaling): a slab for sort-last rendering.
+    /// spacing, type and scaling; the transform moved to plane `lo`): a
+    /// slab for sort-last rendering. ([`LoadOptions::planes`] reads the
+    /// same slab from a file without loading the whole.)
     pub fn crop(&self, axis: usize, lo: usize, hi: usize) -> Result<Volume, VolumeError> {
         let d = self.dims;
         if axis > 2 || lo > hi || hi >= d[axis] {
