@@ -137,6 +137,44 @@ fn every_mode_gives_the_single_process_image_of_a_mirrored_anatomical_view() {
     assert_all_modes("anatomical", &[v, "--view", "anterior", "-N", "2", "--size", "13,9"]);
 }
 
+/// `slabs` on formats with a header (NIfTI gzip i16, whose ranks normalise
+/// by the reduced range; a DICOM series): each rank reads only its planes
+/// and the image is the single-process one within SPEC 9's tolerance (a
+/// TF in s: the default `auto` TF is chosen from each rank's own slab); a
+/// loader's warning is printed once, not by every rank.
+#[test]
+fn slabs_of_other_formats_give_the_single_process_image() {
+    let dir = temp("slabs-formats");
+    let t2 = shared("data/T2w.nii.gz");
+    let dcm = shared("data/mr_t1_sag_dicom");
+    let scenes: [(Vec<&str>, usize); 3] = [
+        (vec![&t2, "--tf-preset", "mri-brain", "-N", "2", "--view=+x", "--ert", "off"], 2),
+        (vec![&t2, "--tf-preset", "mri-brain", "-N", "2", "--view=-z", "--ert", "off"], 3),
+        (vec![&dcm, "--tf-preset", "mri-brain", "-N", "2", "--view=+y", "--ert", "off"], 2),
+    ];
+    for (i, (scene, np)) in scenes.iter().enumerate() {
+        let want = dir.join(format!("single{i}.npy"));
+        single(scene, &want);
+        let (_, a) = ocray::image_io::read_npy(&want).unwrap();
+        let out = dir.join(format!("f{i}.npy")).display().to_string();
+        let mut args = vec!["render"];
+        args.extend(scene.iter().copied());
+        args.extend(["--threads", "1", "--cluster", "slabs", "-o", out.as_str()]);
+        let r = mpirun(*np, &args, &[]);
+        assert_eq!(r.code, Some(0), "scene {i} np {np}: {}", r.stderr);
+        let (_, b) = ocray::image_io::read_npy(Path::new(&out)).unwrap();
+        let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        assert!(d <= 1e-5, "scene {i} np {np}: slabs differ by {d}");
+    }
+    let uneven = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/dicom/uneven").display().to_string();
+    let out = dir.join("uneven.npy").display().to_string();
+    let args = ["render", &uneven, "--tf-preset", "grey-ramp", "--allow-uneven", "--cluster", "slabs", "-o", &out];
+    let r = mpirun(2, &args, &[]);
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    assert_eq!(r.stderr.matches("uneven slice spacing").count(), 1, "{}", r.stderr);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `slabs` (sort-last): 1–4 ranks, all six axis views' kinds (±z, ±x, -y),
 /// give the single-process image within SPEC 9's tolerance: 1e-5 with
 /// early termination off; with it on 1e-4·max|C| more (a back slab cannot
