@@ -3,7 +3,8 @@
 //!
 //! Every format ends in the same place: a stream of `X·Y·Z` voxels of one
 //! type and byte order, decoded here in bounded chunks so that a big file is
-//! never held twice (once as bytes, once typed).
+//! never held twice (once as bytes, once typed), keeping only the voxels of
+//! the planes asked for ([`Select`]) so that a slab never holds the whole.
 
 use super::{DType, Transform, Volume, VolumeError, Voxels};
 use std::io::{self, Read};
