@@ -13,7 +13,7 @@
 //! DICOMDIR file itself skipped): its directory records only repeat what the
 //! image headers say, and a scan also reads a folder whose DICOMDIR is stale.
 
-use super::io::{finish, with_transform, LoadError, LoadOptions};
+use super::io::{finish, slab_dims, with_transform, LoadError, LoadOptions, Select};
 use super::{Scaling, Transform, Volume, Voxels};
 use dicom_core::value::{PrimitiveValue, Value as DicomValue};
 use dicom_dictionary_std::tags;
@@ -130,6 +130,18 @@ struct Slice {
 
 /// Loads a folder tree as one series.
 pub(super) fn load_series(dir: &Path, opts: &LoadOptions, warnings: &mut Vec<String>) -> Result<Volume, LoadError> {
+    assemble(dir, folder_series(dir, opts)?, opts, warnings)
+}
+
+/// Loads one DICOM file: one slice, or one per frame.
+pub(super) fn load_file(path: &Path, opts: &LoadOptions, warnings: &mut Vec<String>) -> Result<Volume, LoadError> {
+    let (path, headers) = file_series(path, opts)?;
+    assemble(&path, headers, opts, warnings)
+}
+
+/// The headers of the series in a folder tree (`opts.series` picks one of
+/// several).
+fn folder_series(dir: &Path, opts: &LoadOptions) -> Result<Vec<Header>, LoadError> {
     let mut files = Vec::new();
     scan(dir, 0, &mut files)?;
     if files.is_empty() {
@@ -137,18 +149,27 @@ pub(super) fn load_series(dir: &Path, opts: &LoadOptions, warnings: &mut Vec<Str
     }
     files.sort();
     let headers = files.iter().map(|f| read_header(f)).collect::<Result<Vec<_>, _>>()?;
-    assemble(dir, pick_series(dir, headers, opts)?, opts, warnings)
+    pick_series(dir, headers, opts)
 }
 
-/// Loads one DICOM file: one slice, or one per frame.
-pub(super) fn load_file(path: &Path, opts: &LoadOptions, warnings: &mut Vec<String>) -> Result<Volume, LoadError> {
-    // A DICOMDIR names no pixels itself: load the folder it indexes.
+/// The header of one DICOM file, or for a DICOMDIR (which names no pixels
+/// itself) those of the folder it indexes; and the path errors name.
+fn file_series(path: &Path, opts: &LoadOptions) -> Result<(PathBuf, Vec<Header>), LoadError> {
     if path.file_name().is_some_and(|n| n.eq_ignore_ascii_case("DICOMDIR")) {
         let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-        return load_series(dir, opts, warnings);
+        return Ok((dir.to_path_buf(), folder_series(dir, opts)?));
     }
     let header = read_header(path)?;
-    assemble(path, pick_series(path, vec![header], opts)?, opts, warnings)
+    Ok((path.to_path_buf(), pick_series(path, vec![header], opts)?))
+}
+
+/// The lattice dims of the series at `path` (a folder or a file), from the
+/// headers alone: a slice per frame.
+pub(super) fn dims(path: &Path, opts: &LoadOptions) -> Result<[usize; 3], LoadError> {
+    let (path, headers) =
+        if path.is_dir() { (path.to_path_buf(), folder_series(path, opts)?) } else { file_series(path, opts)? };
+    let first = headers.first().ok_or_else(|| LoadError::new(&path, "holds no DICOM images"))?;
+    Ok([first.cols, first.rows, headers.iter().map(|h| h.frames).sum()])
 }
 
 /// Collects the DICOM files under `dir` (symbolic links to folders are not
@@ -826,10 +847,13 @@ fn assemble(
     if first.photometric == "MONOCHROME1" {
         warnings.push(format!("{}: MONOCHROME1: values kept as stored (low values display bright)", path.display()));
     }
-    let voxels = read_pixels(path, &headers, &slices)?;
+    // The spacing and transform come from every slice; only the slab's
+    // pixels are read.
+    let (slab, sel) = slab_dims(path, [x, y, z], opts)?;
+    let voxels = read_pixels(path, &headers, &slices, sel)?;
     let (slope, inter) = (g0.slope.unwrap_or(1.0), g0.inter.unwrap_or(0.0));
     let scaling = (slope != 1.0 || inter != 0.0).then_some(Scaling { slope: slope as f32, inter: inter as f32 });
-    let vol = finish(path, [x, y, z], [sx, sy, sz], voxels, opts)?
+    let vol = finish(path, slab, [sx, sy, sz], voxels, opts)?
         .try_with_scaling(scaling)
         .map_err(|e| LoadError::values(path, e))?;
     let geos: Vec<Geometry> = slices.iter().map(geo).collect();
@@ -864,11 +888,13 @@ enum Out {
     I16(Vec<i16>),
 }
 
-/// Decodes every slice's frame into one typed array, file by file.
-fn read_pixels(path: &Path, headers: &[Header], slices: &[Slice]) -> Result<Voxels, LoadError> {
+/// Decodes the voxels `sel` selects of the slices (in volume order) into
+/// one typed array, file by file; a file holding none of them is not read.
+fn read_pixels(path: &Path, headers: &[Header], slices: &[Slice], sel: Select) -> Result<Voxels, LoadError> {
     let h0 = &headers[0];
     let per = h0.rows * h0.cols;
     let n = per.checked_mul(slices.len()).ok_or_else(|| LoadError::new(path, "too many voxels"))?;
+    let n = sel.count(n);
     let size = if h0.bits == 8 && !h0.signed { 1 } else { 2 };
     crate::input::check_memory((n as u64).saturating_mul(size), &format!("the volume ({n} voxels)"))
         .map_err(|m| LoadError::memory(path, m))?;
@@ -879,10 +905,14 @@ fn read_pixels(path: &Path, headers: &[Header], slices: &[Slice]) -> Result<Voxe
         (_, true) => Out::I16(try_zeroed(n).ok_or_else(|| alloc("i16"))?),
         _ => Out::U16(try_zeroed(n).ok_or_else(|| alloc("u16"))?),
     };
-    // Where each file's frames go.
-    let mut slots: Vec<Vec<(usize, usize)>> = vec![vec![]; headers.len()];
+    // Where each file's frames go: the slice's part of the selection and
+    // where its kept voxels start in the output.
+    let mut slots: Vec<Vec<(usize, Select, usize)>> = vec![vec![]; headers.len()];
     for (k, s) in slices.iter().enumerate() {
-        slots[s.file].push((s.frame, k));
+        let part = sel.starting_at(k * per);
+        if part.count(per) > 0 {
+            slots[s.file].push((s.frame, part, sel.count(k * per)));
+        }
     }
     for (h, frames) in headers.iter().zip(&slots) {
         if frames.is_empty() {
@@ -895,10 +925,14 @@ fn read_pixels(path: &Path, headers: &[Header], slices: &[Slice]) -> Result<Voxe
             )
         })?;
         let frame_bytes = per * h.bits as usize / 8;
-        for &(frame, k) in frames {
+        let sample = h.bits as usize / 8;
+        for &(frame, part, mut at) in frames {
             let bytes = frame_data(&obj, h, frame, frame_bytes)?;
-            let dst = k * per..(k + 1) * per;
-            convert(&bytes, h, &mut out, dst);
+            for run in part.runs(0, per) {
+                let len = run.len();
+                convert(&bytes[run.start * sample..run.end * sample], h, &mut out, at..at + len);
+                at += len;
+            }
         }
     }
     Ok(match out {

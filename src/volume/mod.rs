@@ -14,7 +14,7 @@ pub mod phantom;
 mod raw;
 
 pub use io::{Endian, LoadError, LoadErrorKind, LoadOptions};
-pub use load::{frame_count, is_raw, load, load_with_warnings, raw_dims};
+pub use load::{frame_count, is_raw, lattice_dims, load, load_with_warnings};
 pub use orientation::Transform;
 
 use std::sync::OnceLock;
@@ -341,7 +341,9 @@ impl Volume {
     }
 
     /// The planes `lo..=hi` along `axis` as a volume of their own (same
-    /// spacing, type and scaling): a slab for sort-last rendering.
+    /// spacing, type and scaling; the transform moved to plane `lo`): a
+    /// slab for sort-last rendering. ([`LoadOptions::planes`] reads the
+    /// same slab from a file without loading the whole.)
     pub fn crop(&self, axis: usize, lo: usize, hi: usize) -> Result<Volume, VolumeError> {
         let d = self.dims;
         if axis > 2 || lo > hi || hi >= d[axis] {
