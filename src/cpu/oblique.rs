@@ -49,10 +49,11 @@ struct Resampled {
     have: Vec<bool>,
     /// The (u, v) part of the linear index of the brick holding the taps.
     brick: Vec<u32>,
-    /// Lattice gradients of the slice over the box of the tile's taps
-    /// (corner `gbox.0, gbox.1`, size `gbox.2 × gbox.3`), each computed
-    /// once: neighbouring rays share taps.
-    gcache: Vec<[f32; 3]>,
+    /// Lattice gradients (x, y, z apart) of the slice over the box of the
+    /// tile's taps (corner `gbox.0, gbox.1`, size `gbox.2 × gbox.3`), each
+    /// computed once, when a ray first needs it: neighbouring rays share
+    /// taps.
+    gcache: [Vec<f32>; 3],
     gdone: Vec<bool>,
     gbox: (usize, usize, usize, usize),
     /// Gradient (x, y, z) per ray, valid where `grad_ok`.
@@ -418,6 +419,11 @@ impl<'a> ObliqueJob<'a> {
         let dims = self.o.dims;
         let st = self.strides;
         if (0..3).all(|a| p[a] > 0 && p[a] + 1 < dims[a]) {
+            // The table looked up once, not per tap.
+            if let Some((lo, lut)) = &self.tables.s_lut {
+                let s = |j: usize| lut[(data[j].to_i32() - lo) as usize];
+                return std::array::from_fn(|a| (s(i + st[a]) - s(i - st[a])) * self.inv_2h[a]);
+            }
             return std::array::from_fn(|a| (self.s_at(data, i + st[a]) - self.s_at(data, i - st[a])) * self.inv_2h[a]);
         }
         let here = self.s_at(data, i);
@@ -483,7 +489,9 @@ impl<'a> ObliqueJob<'a> {
             let (gw, gh) = ((umax + 2).min(nu) - umin, (vmax + 2).min(nv) - vmin);
             out.gbox = (umin, vmin, gw, gh);
             fill(&mut out.gdone, gw * gh, false);
-            out.gcache.resize(gw * gh, [0.0; 3]);
+            for g in out.gcache.iter_mut() {
+                g.resize(gw * gh, 0.0);
+            }
         }
     }
 
@@ -529,36 +537,45 @@ impl<'a> ObliqueJob<'a> {
         }
     }
 
+    /// The box index of lattice point `(u, v)` of slice `s.k`, its
+    /// gradient computed there if it was not yet.
+    #[inline(always)]
+    fn box_gradient<T: Voxel>(&self, data: &[T], s: &mut Resampled, u: usize, v: usize) -> usize {
+        let (u0, v0, gw, _) = s.gbox;
+        let c = (v - v0) * gw + (u - u0);
+        if !s.gdone[c] {
+            let o = self.o;
+            let mut p = [0usize; 3];
+            p[o.axis] = o.plane(s.k);
+            p[o.plane_axes.0] = u;
+            p[o.plane_axes.1] = v;
+            let i = p[0] * self.strides[0] + p[1] * self.strides[1] + p[2] * self.strides[2];
+            let g = self.lattice_gradient(data, i, p);
+            for a in 0..3 {
+                s.gcache[a][c] = g[a];
+            }
+            s.gdone[c] = true;
+        }
+        c
+    }
+
     /// The gradient at ray `r`'s crossing of slice `s.k` (bilinear in the
     /// lattice gradients), computed once per ray and slice.
     fn gradient_at<T: Voxel>(&self, data: &[T], s: &mut Resampled, r: usize) {
         if s.grad_ok[r] {
             return;
         }
-        let o = self.o;
-        let (au, av) = o.plane_axes;
-        let (nu, nv) = o.plane_dims();
+        let (nu, nv) = self.o.plane_dims();
         let (iu, iv) = (s.u[r] as usize, s.v[r] as usize);
-        let (u0, v0, gw, _) = s.gbox;
-        let m = o.plane(s.k);
-        let mut at = |u: usize, v: usize| -> [f32; 3] {
-            let c = (v - v0) * gw + (u - u0);
-            if !s.gdone[c] {
-                let mut p = [0usize; 3];
-                p[o.axis] = m;
-                p[au] = u;
-                p[av] = v;
-                let i = p[0] * self.strides[0] + p[1] * self.strides[1] + p[2] * self.strides[2];
-                s.gcache[c] = self.lattice_gradient(data, i, p);
-                s.gdone[c] = true;
-            }
-            s.gcache[c]
-        };
         let (iu1, iv1) = ((iu + 1).min(nu - 1), (iv + 1).min(nv - 1));
-        let (g00, g10, g01, g11) = (at(iu, iv), at(iu1, iv), at(iu, iv1), at(iu1, iv1));
+        let c00 = self.box_gradient(data, s, iu, iv);
+        let c10 = self.box_gradient(data, s, iu1, iv);
+        let c01 = self.box_gradient(data, s, iu, iv1);
+        let c11 = self.box_gradient(data, s, iu1, iv1);
         let (fu, fv) = (s.fu[r], s.fv[r]);
         for a in 0..3 {
-            s.grad[a][r] = bilinear(g00[a], g10[a], g01[a], g11[a], fu, fv);
+            let g = &s.gcache[a];
+            s.grad[a][r] = bilinear(g[c00], g[c10], g[c01], g[c11], fu, fv);
         }
         s.grad_ok[r] = true;
     }
