@@ -315,6 +315,11 @@ impl<'a> ObliqueJob<'a> {
         job
     }
 
+    /// This view's occupancy bits, where skipping and built.
+    fn occupancy_bits(&self) -> Option<&Occupancy> {
+        self.tables.occ[self.o.axis].get().and_then(|o| o.as_ref()).filter(|_| self.skipping)
+    }
+
     /// Builds this view's axis's occupancy bits, once per tables.
     fn occupancy(&self, vol: &Volume) {
         let Some((zlo, runs)) = self.tables.zero_upto.as_ref().filter(|_| self.skipping) else {
@@ -449,8 +454,6 @@ impl<'a> ObliqueJob<'a> {
         let (mut umin, mut umax, mut vmin, mut vmax) = (usize::MAX, 0, usize::MAX, 0);
         let (base, sc, sr) = (o.base[k], o.step_col, o.step_row);
         let (planef, suf, svf) = (plane as f64, su as f64, sv as f64);
-        let inv_brick = 1.0 / BRICK as f64;
-        let (bsu, bsv) = (self.brick_stride[au] as f64, self.brick_stride[av] as f64);
         for row in 0..t.height {
             let o0 = row * w;
             let j = (t.y + row) as f64;
@@ -458,7 +461,7 @@ impl<'a> ObliqueJob<'a> {
             // and taps, in loops without gathers so that they vectorise.
             let (us, vs) = (&mut out.u[o0..o0 + w], &mut out.v[o0..o0 + w]);
             let (ins, fus, fvs) = (&mut out.inside[o0..o0 + w], &mut out.fu[o0..o0 + w], &mut out.fv[o0..o0 + w]);
-            let (bases, bricks) = (&mut out.base[o0..o0 + w], &mut out.brick[o0..o0 + w]);
+            let bases = &mut out.base[o0..o0 + w];
             for c in 0..w {
                 let i = (t.x + c) as f64;
                 let u = i.mul_add(sc[0], j.mul_add(sr[0], base[0]));
@@ -470,12 +473,18 @@ impl<'a> ObliqueJob<'a> {
                 fvs[c] = fv;
                 us[c] = index_of(iu);
                 vs[c] = index_of(iv);
-                // Linear and brick indices in f64 (exact: integers below
-                // 2^53), so this loop has no integer multiply by lane.
+                // The linear index in f64 (exact: integers below 2^53), so
+                // this loop has no integer multiply by lane.
                 bases[c] = big_index_of(iu.mul_add(suf, iv.mul_add(svf, planef)));
-                let bu = (iu * inv_brick).floor();
-                let bv = (iv * inv_brick).floor();
-                bricks[c] = index_of(bu.mul_add(bsu, bv * bsv));
+            }
+        }
+        // The bricks of the taps, where the occupancy bits do not stand in.
+        if self.skipping && self.occupancy_bits().is_none() {
+            let (bsu, bsv) = (self.brick_stride[au] as u32, self.brick_stride[av] as u32);
+            let rays = t.width * t.height;
+            let (us, vs, bricks) = (&out.u[..rays], &out.v[..rays], &mut out.brick[..rays]);
+            for r in 0..rays {
+                bricks[r] = us[r] / BRICK as u32 * bsu + vs[r] / BRICK as u32 * bsv;
             }
         }
         if self.shading {
@@ -651,7 +660,7 @@ impl<'a> ObliqueJob<'a> {
         let thr = if self.ert { ERT_THRESHOLD } else { 0.0 };
         let slices = self.o.slices();
         let one = n == 1;
-        let occ = self.tables.occ[self.o.axis].get().and_then(|o| o.as_ref()).filter(|_| self.skipping);
+        let occ = self.occupancy_bits();
         let bricks_too = self.skipping && occ.is_none();
         let last_brick = self.bricks.map_or(0, |b| b.count[self.o.axis] - 1);
         let mut skipped = 0u64;
