@@ -264,6 +264,7 @@ impl Backend for ReferenceBackend {
             seconds: start.elapsed().as_secs_f64(),
             samples: (setup.cells() * p.oversample * region.width * region.height) as u64,
             cells_skipped: 0,
+            setup_seconds: 0.0,
         };
         Ok(Frame { image, region, full_width: w, full_height: h, stats, profile: None })
     }

@@ -161,6 +161,7 @@ impl RenderArgs {
             "samples": s.samples,
             "samples_per_s": s.samples_per_second(),
             "cells_skipped": s.cells_skipped,
+            "setup_seconds": s.setup_seconds,
             "outputs": plan.images.iter().map(|o| o.display().to_string()).collect::<Vec<_>>(),
             "gpu": frame.profile.as_ref().map(|p| p.to_json()["stages"].clone()),
         })

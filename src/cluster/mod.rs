@@ -756,7 +756,7 @@ impl Backend for Cluster {
             _ => self.render_static(vol, tf, p, region, &mut img, &mut share)?,
         }
         let (samples, cells_skipped) = self.gather_reports(&share);
-        let stats = Stats { seconds: start.elapsed().as_secs_f64(), samples, cells_skipped };
+        let stats = Stats { seconds: start.elapsed().as_secs_f64(), samples, cells_skipped, setup_seconds: 0.0 };
         let region = if root { region } else { Region { x: region.x, y: region.y, width: 0, height: 0 } };
         Ok(Frame { image: img, region, full_width: full_w, full_height: full_h, stats, profile: None })
     }

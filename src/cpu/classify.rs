@@ -307,14 +307,7 @@ impl CellTable {
                 let k0 = base / j;
                 let (cr, cg, cb, ca) =
                     (&d[0][k0..k0 + span], &d[1][k0..k0 + span], &d[2][k0..k0 + span], &d[3][k0..k0 + span]);
-                for b in 0..span {
-                    let alpha = (f64::from(factor[b]) * ca[b]).clamp(0.0, 1.0);
-                    let w = t[b] * alpha;
-                    ir[b] += w * cr[b];
-                    ig[b] += w * cg[b];
-                    ib[b] += w * cb[b];
-                    t[b] *= 1.0 - alpha;
-                }
+                composite_row(factor, [cr, cg, cb, ca], &mut ir, &mut ig, &mut ib, &mut t);
             }
             for (b, out) in row.iter_mut().enumerate() {
                 *out = [ir[b] as f32, ig[b] as f32, ib[b] as f32, (1.0 - t[b]) as f32];
@@ -334,6 +327,26 @@ impl CellTable {
         }
         let span = self.span;
         (0..span * span).map(|i| self.rgba[i / span]).collect()
+    }
+}
+
+/// Composites one sample of every cell of a cell-table row (sample `b` of
+/// `samples` for cell `b`, its opacity scaled by `factor[b]`), in f64. Its
+/// own function, so that the accumulators are arguments LLVM knows apart
+/// from the samples and the loop vectorises.
+#[inline]
+fn composite_row(factor: &[f32], samples: [&[f64]; 4], ir: &mut [f64], ig: &mut [f64], ib: &mut [f64], t: &mut [f64]) {
+    let [cr, cg, cb, ca] = samples;
+    let span = factor.len();
+    let (cr, cg, cb, ca) = (&cr[..span], &cg[..span], &cb[..span], &ca[..span]);
+    let (ir, ig, ib, t) = (&mut ir[..span], &mut ig[..span], &mut ib[..span], &mut t[..span]);
+    for b in 0..span {
+        let alpha = (f64::from(factor[b]) * ca[b]).clamp(0.0, 1.0);
+        let w = t[b] * alpha;
+        ir[b] += w * cr[b];
+        ig[b] += w * cg[b];
+        ib[b] += w * cb[b];
+        t[b] *= 1.0 - alpha;
     }
 }
 

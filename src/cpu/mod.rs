@@ -35,7 +35,7 @@ use tile::{Classifier, TileJob};
 pub const TILE: (usize, usize) = (32, 8);
 
 /// The oblique march's tile.
-pub const OBLIQUE_TILE: (usize, usize) = (32, 8);
+pub const OBLIQUE_TILE: (usize, usize) = (32, 16);
 
 /// The CPU backend. Keeps its classification tables between calls, so
 /// repeated frames with the same TF and settings skip the set-up.
@@ -241,10 +241,11 @@ impl CpuBackend {
 
         let job = TileJob::new(vol, tf, p, geo, norm, classifier);
         let tiles: Vec<Region> = tiles_of(region, job.tile());
+        let setup = start.elapsed().as_secs_f64();
         let results = march(&pool, vol, &tiles, &job);
 
         let (c0, c1) = p.cell_range(geo.depth.len.saturating_sub(1));
-        Ok(assemble(region, &tiles, results, c1 - c0, n, (full_w, full_h), start))
+        Ok(assemble(region, &tiles, results, c1 - c0, n, (full_w, full_h), start, setup))
     }
 
     /// The oblique march (SPEC 7) over `region`'s tiles.
@@ -273,8 +274,10 @@ impl CpuBackend {
             pool.install(|| oblique::ObliqueJob::new(vol, tf, p, o, Normalise { lo, hi }, bricks.as_deref(), cached));
         self.oblique_tables = Some((key, job.tables()));
         let tiles = tiles_of(region, OBLIQUE_TILE);
+        let setup = start.elapsed().as_secs_f64();
         let results = march(&pool, vol, &tiles, &job);
-        Ok(assemble(region, &tiles, results, o.slices().saturating_sub(1), p.oversample, (o.width, o.height), start))
+        let cells = o.slices().saturating_sub(1);
+        Ok(assemble(region, &tiles, results, cells, p.oversample, (o.width, o.height), start, setup))
     }
 }
 
@@ -311,6 +314,7 @@ fn assemble(
     n: usize,
     (full_width, full_height): (usize, usize),
     start: Instant,
+    setup: f64,
 ) -> Frame {
     let mut image = Image::new(region.width, region.height);
     let mut skipped = 0;
@@ -326,6 +330,7 @@ fn assemble(
         seconds: start.elapsed().as_secs_f64(),
         samples: cells * n as u64 * (region.width * region.height) as u64,
         cells_skipped: skipped,
+        setup_seconds: setup,
     };
     Frame { image, region, full_width, full_height, stats, profile: None }
 }

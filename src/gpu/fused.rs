@@ -295,7 +295,7 @@ impl VulkanBackend {
             }
             Setup::Oblique(_) => setup.cells() as u64,
         };
-        let stats = Stats { seconds, samples: cells * p.oversample as u64 * px, cells_skipped: 0 };
+        let stats = Stats { seconds, samples: cells * p.oversample as u64 * px, cells_skipped: 0, setup_seconds: 0.0 };
         let profile = Profile { device: d.info.name.clone(), wall_s: seconds, events };
         Ok(Frame { image, region, full_width: full_w, full_height: full_h, stats, profile: Some(profile) })
     }

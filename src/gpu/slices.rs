@@ -681,7 +681,8 @@ impl VulkanBackend {
         events.sort_by(|a, b| a.start_ns.total_cmp(&b.start_ns));
         let image = frame::decode(readback.mapped().map_err(gpu)?, region.width, region.height, true);
         let seconds = start.elapsed().as_secs_f64();
-        let stats = Stats { seconds, samples: cells as u64 * p.oversample as u64 * px, cells_skipped: 0 };
+        let stats =
+            Stats { seconds, samples: cells as u64 * p.oversample as u64 * px, cells_skipped: 0, setup_seconds: 0.0 };
         let profile = Profile { device: d.info.name.clone(), wall_s: seconds, events };
         Ok(Frame { image, region, full_width: full_w, full_height: full_h, stats, profile: Some(profile) })
     }

@@ -12,6 +12,9 @@ pub struct Stats {
     pub samples: u64,
     /// Cells (ray × cell) skipped as empty.
     pub cells_skipped: u64,
+    /// The part of `seconds` spent before the march (CPU: the worker
+    /// pool and the frame's tables, near 0 when a backend reuses them).
+    pub setup_seconds: f64,
 }
 
 impl Stats {
