@@ -314,6 +314,19 @@ impl TfOptions {
         hi: f64,
         default: &str,
     ) -> Result<(TransferFunction, Vec<String>), TfChoiceError> {
+        self.transfer_function_with(lo, hi, default, |norm| tf::auto_tf(vol, norm))
+    }
+
+    /// [`TfOptions::transfer_function`] with `auto` making the `auto` TF
+    /// under a normalisation: for a volume held in parts (a cluster's
+    /// slabs), whose histogram is summed over the parts.
+    pub fn transfer_function_with(
+        &self,
+        lo: f64,
+        hi: f64,
+        default: &str,
+        auto: impl FnOnce(&Normalise) -> Result<TransferFunction, TfError>,
+    ) -> Result<(TransferFunction, Vec<String>), TfChoiceError> {
         let input = |m: &str| Err(TfChoiceError::Input(m.into()));
         // The command line's parser refuses these before; other callers here.
         if self.tf.is_some() && self.tf_preset.is_some() {
@@ -338,7 +351,7 @@ impl TfOptions {
             return Ok((tf, vec![]));
         }
         let name = self.tf_preset.as_deref().unwrap_or(default);
-        Ok((tf_preset(name, vol, lo, hi)?, vec![]))
+        Ok((tf_preset_with(name, lo, hi, auto)?, vec![]))
     }
 }
 
@@ -346,8 +359,19 @@ impl TfOptions {
 /// ocray's own (in s), or 3D Slicer's (in data values, mapped with `lo,
 /// hi`; any case); else the message listing the names.
 pub fn tf_preset(name: &str, vol: &Volume, lo: f64, hi: f64) -> Result<TransferFunction, TfChoiceError> {
+    tf_preset_with(name, lo, hi, |norm| tf::auto_tf(vol, norm))
+}
+
+/// [`tf_preset`] with `auto` making the `auto` TF under a normalisation
+/// (see [`TfOptions::transfer_function_with`]).
+pub fn tf_preset_with(
+    name: &str,
+    lo: f64,
+    hi: f64,
+    auto: impl FnOnce(&Normalise) -> Result<TransferFunction, TfError>,
+) -> Result<TransferFunction, TfChoiceError> {
     if name == "auto" {
-        return tf::auto_tf(vol, &Normalise { lo, hi }).map_err(|e| TfChoiceError::Input(e.to_string()));
+        return auto(&Normalise { lo, hi }).map_err(|e| TfChoiceError::Input(e.to_string()));
     }
     if let Some(tf) = tf::preset(name) {
         return Ok(tf);

@@ -4,8 +4,8 @@ use super::{CliError, CliResult};
 use clap::{Args, ValueEnum};
 use ocray::correction::Correction;
 use ocray::options::{RenderOptions, TfOptions, ViewOptions, VolumeOptions};
-use ocray::render::RenderParams;
-use ocray::tf::TransferFunction;
+use ocray::render::{Normalise, RenderParams};
+use ocray::tf::{TfError, TransferFunction};
 use ocray::volume::{self, phantom, Endian, LoadOptions, Volume};
 use std::path::{Path, PathBuf};
 
@@ -221,6 +221,18 @@ impl RenderOpts {
         params: &RenderParams,
         default: &str,
     ) -> CliResult<(TransferFunction, Vec<String>)> {
+        self.transfer_function_with(vol, params, default, |norm| ocray::tf::auto_tf(vol, norm))
+    }
+
+    /// [`RenderOpts::transfer_function`] with `auto` making the `auto` TF
+    /// (a cluster's slabs choose it from the whole volume's histogram).
+    pub fn transfer_function_with(
+        &self,
+        vol: &Volume,
+        params: &RenderParams,
+        default: &str,
+        auto: impl FnOnce(&Normalise) -> Result<TransferFunction, TfError>,
+    ) -> CliResult<(TransferFunction, Vec<String>)> {
         let (lo, hi) = params.lo_hi(vol);
         let opts = TfOptions {
             tf: self.tf.clone(),
@@ -230,7 +242,7 @@ impl RenderOpts {
             window: self.window,
             level: self.level,
         };
-        opts.transfer_function(vol, lo, hi, default).map_err(CliError::input)
+        opts.transfer_function_with(lo, hi, default, auto).map_err(CliError::input)
     }
 
     /// The backend named by `--backend`.

@@ -8,6 +8,7 @@ use clap::Args;
 use ocray::correction::Correction;
 use ocray::image_io::write_image_depth;
 use ocray::render::{Backend, Frame, RenderParams};
+use ocray::tf::TransferFunction;
 use ocray::volume::Volume;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -99,8 +100,8 @@ impl RenderArgs {
     }
 
     /// Renders `vol` with `backend` and stages every planned output into
-    /// `files` (committed by the caller); returns the frame and the TF
-    /// warnings.
+    /// `files` (committed by the caller); returns the frame and the
+    /// warnings (the TF's, then the render's).
     pub fn render_into(
         &self,
         plan: &Plan,
@@ -108,8 +109,21 @@ impl RenderArgs {
         backend: &mut dyn Backend,
         files: &mut Outputs,
     ) -> CliResult<(Frame, Vec<String>)> {
+        let tf = self.opts.transfer_function(vol, &plan.params, plan.default_tf)?;
+        self.render_with(plan, vol, tf, backend, files)
+    }
+
+    /// [`RenderArgs::render_into`] with the TF (and its warnings) chosen
+    /// by the caller.
+    pub fn render_with(
+        &self,
+        plan: &Plan,
+        vol: &Volume,
+        (tf, mut warnings): (TransferFunction, Vec<String>),
+        backend: &mut dyn Backend,
+        files: &mut Outputs,
+    ) -> CliResult<(Frame, Vec<String>)> {
         let params = &plan.params;
-        let (tf, mut warnings) = self.opts.transfer_function(vol, params, plan.default_tf)?;
         let frame = ocray::render::render_frame(backend, vol, &tf, params).map_err(CliError::from)?;
         warnings.extend(backend.take_warnings());
         warnings.extend(ocray::options::frame_warning(vol, &frame));
