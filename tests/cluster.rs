@@ -139,8 +139,8 @@ fn every_mode_gives_the_single_process_image_of_a_mirrored_anatomical_view() {
 
 /// `slabs` on formats with a header (NIfTI gzip i16, whose ranks normalise
 /// by the reduced range; a DICOM series): each rank reads only its planes
-/// and the image is the single-process one within SPEC 9's tolerance (a
-/// TF in s: the default `auto` TF is chosen from each rank's own slab); a
+/// and the image is the single-process one within SPEC 9's tolerance (with
+/// a preset; the default `auto` TF has a test of its own below); a
 /// loader's warning is printed once, not by every rank.
 #[test]
 fn slabs_of_other_formats_give_the_single_process_image() {
@@ -172,6 +172,40 @@ fn slabs_of_other_formats_give_the_single_process_image() {
     let r = mpirun(2, &args, &[]);
     assert_eq!(r.code, Some(0), "{}", r.stderr);
     assert_eq!(r.stderr.matches("uneven slice spacing").count(), 1, "{}", r.stderr);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `slabs` without a TF: every rank uses the `auto` TF of the whole volume
+/// (the histogram summed over the slabs, each plane counted once, and the
+/// whole lattice's depth), so 1–4 ranks give the single-process image
+/// within SPEC 9's tolerance, on a NIfTI gzip i16 volume (along z and y)
+/// and a raw u8 one (along x, where a slab's planes are strided).
+#[test]
+fn slabs_without_a_tf_use_the_whole_volumes_automatic_tf() {
+    let dir = temp("slabs-auto");
+    let t2 = shared("data/T2w.nii.gz");
+    let e = shared("data/engine_256x256x128_uint8.raw");
+    let scenes: [Vec<&str>; 3] = [
+        vec![&t2, "-N", "2", "--view=+z", "--ert", "off"],
+        vec![&t2, "-N", "2", "--view=-y", "--ert", "off"],
+        vec![&e, "-N", "2", "--view=+x", "--ert", "off"],
+    ];
+    for (i, scene) in scenes.iter().enumerate() {
+        let want = dir.join(format!("single{i}.npy"));
+        single(scene, &want);
+        let (_, a) = ocray::image_io::read_npy(&want).unwrap();
+        for np in 1..=4 {
+            let out = dir.join(format!("a{i}_{np}.npy")).display().to_string();
+            let mut args = vec!["render"];
+            args.extend(scene.iter().copied());
+            args.extend(["--threads", "1", "--cluster", "slabs", "-o", out.as_str()]);
+            let r = mpirun(np, &args, &[]);
+            assert_eq!(r.code, Some(0), "scene {i} np {np}: {}", r.stderr);
+            let (_, b) = ocray::image_io::read_npy(Path::new(&out)).unwrap();
+            let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+            assert!(d <= 1e-5, "scene {i} np {np}: slabs differ by {d}");
+        }
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 

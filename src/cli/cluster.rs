@@ -125,23 +125,27 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
         }
     }
     let slab_note = slab_view.map(|v| (v.axis(), ocray::cluster::slab_of(full_dims[v.axis()], rank, mpi.size())));
+    // Slabs choose a data-dependent TF (`auto`) from the whole volume's
+    // histogram, summed over the ranks: every rank renders with the TF one
+    // process would choose. Every rank takes the same branch (the same
+    // options), so all join the reduction.
+    let tf = match slab_note {
+        Some((axis, _)) => a.opts.transfer_function_with(&vol, &plan.params, plan.default_tf, |norm| {
+            mpi.slabs_auto_tf(&vol, norm, axis, full_dims)
+        }),
+        None => a.opts.transfer_function(&vol, &plan.params, plan.default_tf),
+    }
+    .unwrap_or_else(|e| fail(&mpi, e));
     let inner = opts.backend().unwrap_or_else(|e| fail(&mpi, e));
     let mut cluster = Cluster::new(mpi, mode, a.tile, inner);
     if let Some((axis, _)) = slab_note {
         cluster.set_slab_len(full_dims[axis]);
     }
     let (frame, warnings) = match files.as_mut() {
-        Some(f) => a.render_into(&plan, &vol, &mut cluster, f),
-        None => {
-            let tf = a
-                .opts
-                .transfer_function(&vol, &plan.params, plan.default_tf)
-                .map(|t| t.0)
-                .unwrap_or_else(|e| fail(cluster.mpi(), e));
-            ocray::render::render_frame(&mut cluster, &vol, &tf, &plan.params)
-                .map(|f| (f, vec![]))
-                .map_err(CliError::from)
-        }
+        Some(f) => a.render_with(&plan, &vol, tf, &mut cluster, f),
+        None => ocray::render::render_frame(&mut cluster, &vol, &tf.0, &plan.params)
+            .map(|f| (f, vec![]))
+            .map_err(CliError::from),
     }
     .unwrap_or_else(|e| fail(cluster.mpi(), e));
     if rank != 0 {

@@ -12,8 +12,8 @@
 //! caller reports it and calls [`Mpi::abort`].
 
 use crate::image::Image;
-use crate::render::{Backend, Frame, Region, RenderError, RenderParams, Stats};
-use crate::tf::TransferFunction;
+use crate::render::{Backend, Frame, Normalise, Region, RenderError, RenderParams, Stats};
+use crate::tf::{self, TfError, TransferFunction};
 use crate::volume::{DType, Scaling, Volume, Voxels};
 use mpi::datatype::PartitionMut;
 use mpi::topology::SimpleCommunicator;
@@ -239,6 +239,28 @@ impl Mpi {
         (a, b)
     }
 
+    /// The `auto` TF of the whole volume, from this rank's slab `vol` of a
+    /// lattice of `dims` cut along `axis` (see [`slab_of`]): each rank
+    /// counts the histogram of its own planes, the counts are summed over
+    /// the ranks, and every rank chooses from the sum, as one process would
+    /// from the whole volume. Every rank must call it.
+    pub fn slabs_auto_tf(
+        &self,
+        vol: &Volume,
+        norm: &Normalise,
+        axis: usize,
+        dims: [usize; 3],
+    ) -> Result<TransferFunction, TfError> {
+        let slab = slab_of(dims[axis], self.rank(), self.size());
+        let own = slab.owned.0 - slab.planes.0..slab.owned.1 - slab.planes.0;
+        let mine = tf::auto_histogram(vol, norm, Some((axis, own)));
+        let mut sum = [0u64; tf::AUTO_BINS];
+        let t = self.wait_begin();
+        self.world().all_reduce_into(&mine[..], &mut sum[..], mpi::collective::SystemOperation::sum());
+        self.wait_end(t);
+        tf::auto_tf_of(&sum, dims)
+    }
+
     /// Ends every rank of the job with exit code `code`.
     pub fn abort(&self, code: i32) -> ! {
         self.world().abort(code)
@@ -272,6 +294,10 @@ pub struct Slab {
     /// The planes it must hold: its own and the one on each side that its
     /// gradients read, within the lattice.
     pub planes: (usize, usize),
+    /// The planes `owned.0..owned.1` it counts as its own for the whole
+    /// volume's statistics: neighbouring slabs share a plane (and hold
+    /// each other's as ghosts), and each plane belongs to one rank alone.
+    pub owned: (usize, usize),
 }
 
 /// Rank `r`'s slab of `p` along an axis of `len` lattice planes: the cells
@@ -279,7 +305,9 @@ pub struct Slab {
 pub fn slab_of(len: usize, r: usize, p: usize) -> Slab {
     let cells = len.saturating_sub(1);
     let (c0, c1) = (cells * r / p, cells * (r + 1) / p);
-    Slab { cells: (c0, c1), planes: (c0.saturating_sub(1), (c1 + 1).min(len.saturating_sub(1))) }
+    // A slab owns its cells' front planes; the last rank the last plane too.
+    let owned = (c0, if r + 1 == p { len } else { c1 });
+    Slab { cells: (c0, c1), planes: (c0.saturating_sub(1), (c1 + 1).min(len.saturating_sub(1))), owned }
 }
 
 /// A volume's layout, spacing, type and scaling as ten numbers.
@@ -759,5 +787,28 @@ impl Backend for Cluster {
         let stats = Stats { seconds: start.elapsed().as_secs_f64(), samples, cells_skipped };
         let region = if root { region } else { Region { x: region.x, y: region.y, width: 0, height: 0 } };
         Ok(Frame { image: img, region, full_width: full_w, full_height: full_h, stats, profile: None })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every lattice plane is owned by exactly one rank, within the planes
+    /// that rank holds, however many ranks (more than cells too).
+    #[test]
+    fn each_plane_is_owned_once() {
+        for len in 1..12 {
+            for p in 1..=14 {
+                let mut next = 0;
+                for r in 0..p {
+                    let s = slab_of(len, r, p);
+                    assert_eq!(s.owned.0, next, "len {len} p {p} r {r}");
+                    assert!(s.owned.0 >= s.planes.0 && s.owned.1 <= s.planes.1 + 1, "len {len} p {p} r {r}");
+                    next = s.owned.1;
+                }
+                assert_eq!(next, len, "len {len} p {p}");
+            }
+        }
     }
 }
