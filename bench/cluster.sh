@@ -4,14 +4,14 @@
 # tiles; its workers are P - 1) and slabs, classic and CTF, N = 5, three
 # volumes, +z.
 # T is rank 0's render time of the frame (communication included), the
-# median of REPEATS runs. Ranks beyond the cores are oversubscribed (and
+# median of FRAMES warm frames of one mpirun (`--repeat`). Ranks beyond the cores are oversubscribed (and
 # marked so). Writes bench/results/cluster.{jsonl,md} and cluster.png.
-#   bench/cluster.sh          RANKS="1 2 3 4" REPEATS=3
+#   bench/cluster.sh          RANKS="1 2 3 4" FRAMES=7
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SHARED=${SHARED:-../shared}
 RANKS=${RANKS:-1 2 3 4}
-REPEATS=${REPEATS:-3}
+FRAMES=${FRAMES:-7}
 CORES=$(nproc)
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 cargo build --release --features mpi -q
@@ -30,12 +30,12 @@ for v in "${VOLS[@]}"; do
     for mode in static static-interleaved dynamic:8 dynamic:16 slabs; do
       IFS=: read -r m tile <<<"$mode"
       for p in $RANKS; do
-        times=()
-        for _ in $(seq "$REPEATS"); do
-          mpirun --quiet --oversubscribe -np "$p" target/release/ocray render "${vargs[@]}" -N 5 --correction "$corr" \
-            --threads 1 --cluster "$m" --tile "${tile:-16}" --json -o "$TMP/o.png" > "$TMP/r.json"
-          times+=("$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["seconds"])' "$TMP/r.json")")
-        done
+        # One mpirun, FRAMES warm frames (the ranks keep their backends);
+        # its median, as the paper times frames of a running renderer, not
+        # process starts (which on this VM vary by ±40 %).
+        mpirun --quiet --oversubscribe -np "$p" target/release/ocray render "${vargs[@]}" -N 5 --correction "$corr" \
+          --threads 1 --cluster "$m" --tile "${tile:-16}" --repeat "$FRAMES" --json -o "$TMP/o.png" > "$TMP/r.json"
+        mapfile -t times < <(python3 -c 'import json,sys; print(*json.load(open(sys.argv[1]))["repeat_seconds"], sep="\n")' "$TMP/r.json")
         python3 - "$name" "$corr" "$mode" "$p" "$CORES" "$TMP/r.json" "${times[@]}" >> "$RES" <<'PY'
 import json, statistics, sys
 name, corr, mode, p, cores, last, *t = sys.argv[1:]

@@ -27,6 +27,7 @@ fn temp(tag: &str) -> PathBuf {
 
 struct Run {
     code: Option<i32>,
+    stdout: String,
     stderr: String,
     took: Duration,
 }
@@ -45,16 +46,19 @@ fn mpirun(np: usize, args: &[&str], env: &[(&str, &str)]) -> Run {
     let _one = MPIRUN.lock().unwrap_or_else(|e| e.into_inner());
     let t = Instant::now();
     let mut child = cmd
-        .stdout(Stdio::null())
+        .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .expect("mpirun (openmpi-bin) must be installed for the mpi feature's tests");
-    let mut pipe = child.stderr.take().expect("stderr is piped");
-    let reader = std::thread::spawn(move || {
-        let mut s = String::new();
-        let _ = pipe.read_to_string(&mut s);
-        s
-    });
+    let read_all = |mut pipe: Box<dyn Read + Send>| {
+        std::thread::spawn(move || {
+            let mut s = String::new();
+            let _ = pipe.read_to_string(&mut s);
+            s
+        })
+    };
+    let out_reader = read_all(Box::new(child.stdout.take().expect("stdout is piped")));
+    let reader = read_all(Box::new(child.stderr.take().expect("stderr is piped")));
     // A launcher that outlives its ranks fails the test rather than
     // hanging the suite.
     let status = loop {
@@ -69,7 +73,8 @@ fn mpirun(np: usize, args: &[&str], env: &[(&str, &str)]) -> Run {
         std::thread::sleep(Duration::from_millis(10));
     };
     let stderr = reader.join().unwrap_or_default();
-    Run { code: status.code(), stderr, took: t.elapsed() }
+    let stdout = out_reader.join().unwrap_or_default();
+    Run { code: status.code(), stdout, stderr, took: t.elapsed() }
 }
 
 /// mpirun jobs of the tests, one at a time.
@@ -344,6 +349,43 @@ fn a_broadcast_volume_gives_the_same_image() {
         let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
         assert!(d <= 1e-5, "sent slabs np {np}: {d}");
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `--repeat K` renders K warm frames on the same ranks: the image is the
+/// single-process one, `--json` lists every frame's time and reports
+/// their median.
+#[test]
+fn repeated_frames_report_each_time_and_their_median() {
+    let dir = temp("repeat");
+    let e = shared("data/engine_256x256x128_uint8.raw");
+    // ERT off: a back slab cannot know that a front one ended the ray.
+    let scene = [e.as_str(), "--tf-preset", "engine", "-N", "2", "--ert", "off"];
+    let want = dir.join("single.npy");
+    single(&scene, &want);
+    for (mode, np) in [("static", 2), ("dynamic", 3), ("slabs", 2)] {
+        let out = dir.join(format!("{mode}.npy")).display().to_string();
+        let mut args = vec!["render"];
+        args.extend(scene);
+        args.extend(["--threads", "1", "--cluster", mode, "--repeat", "3", "--json", "-o", out.as_str()]);
+        let r = mpirun(np, &args, &[]);
+        assert_eq!(r.code, Some(0), "{mode}: {}", r.stderr);
+        let j: serde_json::Value = serde_json::from_str(r.stdout.trim()).expect("one JSON line");
+        let t: Vec<f64> =
+            j["repeat_seconds"].as_array().expect("repeat_seconds").iter().map(|x| x.as_f64().unwrap()).collect();
+        assert_eq!(t.len(), 3, "{mode}: {t:?}");
+        let mut sorted = t.clone();
+        sorted.sort_by(f64::total_cmp);
+        assert_eq!(j["seconds"].as_f64(), Some(sorted[1]), "{mode}: the median of {t:?}");
+        let (_, a) = ocray::image_io::read_npy(&want).unwrap();
+        let (_, b) = ocray::image_io::read_npy(Path::new(&out)).unwrap();
+        let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        // Static and dynamic are bit-identical; slabs within SPEC 9.
+        assert!(if mode == "slabs" { d <= 1e-5 } else { d == 0.0 }, "{mode}: {d}");
+    }
+    let bad = Command::new(BIN).args(["render", "--repeat", "2", "-o"]).arg(dir.join("x.png")).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert_eq!(String::from_utf8_lossy(&bad.stderr).trim(), "ocray: error: --repeat needs --cluster");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -141,16 +141,25 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
     if let Some((axis, _)) = slab_note {
         cluster.set_slab_len(full_dims[axis]);
     }
-    let (frame, warnings) = match files.as_mut() {
+    // Warm frames first (every rank renders as many), then the one written.
+    let mut times = vec![];
+    for _ in 1..a.repeat {
+        let f = ocray::render::render_frame(&mut cluster, &vol, &tf.0, &plan.params)
+            .unwrap_or_else(|e| fail(cluster.mpi(), e.into()));
+        times.push(f.stats.seconds);
+    }
+    let (mut frame, warnings) = match files.as_mut() {
         Some(f) => a.render_with(&plan, &vol, tf, &mut cluster, f),
         None => ocray::render::render_frame(&mut cluster, &vol, &tf.0, &plan.params)
             .map(|f| (f, vec![]))
             .map_err(CliError::from),
     }
     .unwrap_or_else(|e| fail(cluster.mpi(), e));
+    times.push(frame.stats.seconds);
     if rank != 0 {
         return Ok(ExitCode::SUCCESS);
     }
+    frame.stats.seconds = median(&times);
     if let Some(f) = files.take() {
         f.commit().unwrap_or_else(|e| fail(cluster.mpi(), e));
     }
@@ -169,6 +178,9 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
     if a.json {
         let mut summary = a.summary(&plan, &vol, &name, &frame, cluster.name());
         summary["dims"] = serde_json::json!(full_dims);
+        if a.repeat > 1 {
+            summary["repeat_seconds"] = serde_json::json!(times);
+        }
         summary["cluster"] = serde_json::json!({
             "mode": mode.name(),
             "ranks": reports.len(),
@@ -194,13 +206,14 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
             );
         }
         say!(
-            "rendered {name} on {} ranks ({}{}), {}x{} px, render time {:.4} s, {:.3e} samples/s, backend {}",
+            "rendered {name} on {} ranks ({}{}), {}x{} px, render time {:.4} s{}, {:.3e} samples/s, backend {}",
             reports.len(),
             mode.name(),
             if mode == Mode::Dynamic { format!(", {0}x{0} tiles", cluster.tile()) } else { String::new() },
             frame.image.width,
             frame.image.height,
             s.seconds,
+            if a.repeat > 1 { format!(" (median of {})", a.repeat) } else { String::new() },
             s.samples_per_second(),
             cluster.name()
         );
@@ -225,4 +238,17 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The median of `t` (not empty).
+#[cfg(feature = "mpi")]
+fn median(t: &[f64]) -> f64 {
+    let mut t = t.to_vec();
+    t.sort_by(f64::total_cmp);
+    let m = t.len() / 2;
+    if t.len() % 2 == 1 {
+        t[m]
+    } else {
+        (t[m - 1] + t[m]) / 2.0
+    }
 }

@@ -51,10 +51,18 @@ pub struct RenderArgs {
     /// Tile side in pixels for --cluster dynamic (the paper's 8 and 16).
     #[arg(long, value_name = "PX", default_value = "16")]
     pub tile: usize,
+    /// With --cluster: render the frame K times on the same ranks (warm:
+    /// the ranks keep their backends) and report the median render time,
+    /// with every frame's in --json; for benchmarks.
+    #[arg(long, value_name = "K", default_value = "1")]
+    pub repeat: usize,
     /// No progress spinner on stderr (it shows only on a terminal, for steps over a second).
     #[arg(long)]
     pub quiet: bool,
 }
+
+/// The most frames `--repeat` renders.
+const MAX_REPEAT: usize = 1000;
 
 /// What `ocray render` checked before loading anything: the parameters,
 /// the output files in order (images, then the profile, then the trace).
@@ -79,6 +87,12 @@ impl RenderArgs {
         }
         if self.broadcast_volume && self.cluster.is_none() {
             return Err(CliError::input("--broadcast-volume needs --cluster"));
+        }
+        if self.repeat != 1 && self.cluster.is_none() {
+            return Err(CliError::input("--repeat needs --cluster"));
+        }
+        if self.repeat == 0 || self.repeat > MAX_REPEAT {
+            return Err(CliError::input(format!("--repeat {}: must be between 1 and {MAX_REPEAT}", self.repeat)));
         }
         let images = if self.outputs.is_empty() { vec![PathBuf::from("ocray.png")] } else { self.outputs.clone() };
         let mut planned: Vec<(PathBuf, Kind)> = images.iter().map(|o| (o.clone(), Kind::Image)).collect();
