@@ -245,7 +245,7 @@ impl CpuBackend {
         let results = march(&pool, vol, &tiles, &job);
 
         let (c0, c1) = p.cell_range(geo.depth.len.saturating_sub(1));
-        Ok(assemble(region, &tiles, results, c1 - c0, n, (full_w, full_h), start, setup))
+        Ok(assemble(region, &tiles, results, c1 - c0, n, (full_w, full_h), (start, setup)))
     }
 
     /// The oblique march (SPEC 7) over `region`'s tiles.
@@ -277,7 +277,7 @@ impl CpuBackend {
         let setup = start.elapsed().as_secs_f64();
         let results = march(&pool, vol, &tiles, &job);
         let cells = o.slices().saturating_sub(1);
-        Ok(assemble(region, &tiles, results, cells, p.oversample, (o.width, o.height), start, setup))
+        Ok(assemble(region, &tiles, results, cells, p.oversample, (o.width, o.height), (start, setup)))
     }
 }
 
@@ -313,8 +313,7 @@ fn assemble(
     cells: usize,
     n: usize,
     (full_width, full_height): (usize, usize),
-    start: Instant,
-    setup: f64,
+    (start, setup): (Instant, f64),
 ) -> Frame {
     let mut image = Image::new(region.width, region.height);
     let mut skipped = 0;

@@ -560,8 +560,8 @@ impl<'a> ObliqueJob<'a> {
             p[o.plane_axes.1] = v;
             let i = p[0] * self.strides[0] + p[1] * self.strides[1] + p[2] * self.strides[2];
             let g = self.lattice_gradient(data, i, p);
-            for a in 0..3 {
-                s.gcache[a][c] = g[a];
+            for (cache, g) in s.gcache.iter_mut().zip(g) {
+                cache[c] = g;
             }
             s.gdone[c] = true;
         }
