@@ -41,11 +41,13 @@ for w in $WORKLOADS; do
     IFS=: read -r n corr shad <<<"$c"
     common=(--tf "$tf" -N "$n" --correction "$corr" --shading "$shad" --backend "$BACKEND")
     one=()
+    setup=()
     for _ in $(seq "$ONESHOTS"); do
       # To a file, parsed after: a reader started beside the render (a
       # python3 on the pipe) would share the cores with it.
       "$BIN/ocray" render "$vol" "${common[@]}" --json -o "$TMP/o.png" > "$TMP/r.json"
       one+=("$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["seconds"])' "$TMP/r.json")")
+      setup+=("$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1])).get("setup_seconds", 0))' "$TMP/r.json")")
     done
     bench_w=$w
     "$BIN/ocray-bench" --workload "$bench_w" -N "$n" --correction "$corr" --shading "$shad" --backend "$BACKEND" --frames 5 --json --shared "$SHARED" > "$TMP/w.json" 2>/dev/null
@@ -60,13 +62,14 @@ json.dump({"defaults": {"volume": vol, "tf": tf, "N": int(n), "correction": corr
            "jobs": jobs}, open(f"{tmp}/m.json", "w"))
 PY
     "$BIN/ocray" batch "$TMP/m.json" --summary "$TMP/s.json" -q > /dev/null
-    python3 - "$w" "$n" "$corr" "$shad" "$BACKEND" "$warm" "$TMP/s.json" "${one[@]}" >> "$RES" <<'PY'
+    python3 - "$w" "$n" "$corr" "$shad" "$BACKEND" "$warm" "$TMP/s.json" "${setup[*]}" "${one[@]}" >> "$RES" <<'PY'
 import json, statistics, sys
-w, n, corr, shad, backend, warm, summary, *one = sys.argv[1:]
+w, n, corr, shad, backend, warm, summary, setup, *one = sys.argv[1:]
 jobs = json.load(open(summary))["jobs"]
 secs = [j["seconds"] for j in jobs]
 print(json.dumps({"workload": w, "N": int(n), "correction": corr, "shading": shad, "backend": backend,
                   "oneshot_s": statistics.median(map(float, one)), "oneshot_all": [float(x) for x in one],
+                  "oneshot_setup_s": statistics.median(map(float, setup.split())),
                   "warm_s": float(warm), "batch_first_s": secs[0], "batch_s": statistics.median(secs[1:] or secs)}))
 PY
     tail -1 "$RES" >&2
@@ -75,10 +78,10 @@ done
 python3 - "$RES" > "${RES%.jsonl}.md" <<'PY'
 import json, sys
 rows = [json.loads(l) for l in open(sys.argv[1])]
-print("| workload | N | correction | shading | one-shot s | warm s | one-shot / warm | batch first s | batch s | batch / warm |")
-print("|---|---:|---|---|---:|---:|---:|---:|---:|---:|")
+print("| workload | N | correction | shading | one-shot s | of it set-up s | warm s | one-shot / warm | batch first s | batch s | batch / warm |")
+print("|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|")
 for r in rows:
-    print(f"| {r['workload']} | {r['N']} | {r['correction']} | {r['shading']} | {r['oneshot_s']:.4f} | {r['warm_s']:.4f} | "
+    print(f"| {r['workload']} | {r['N']} | {r['correction']} | {r['shading']} | {r['oneshot_s']:.4f} | {r.get('oneshot_setup_s', 0):.4f} | {r['warm_s']:.4f} | "
           f"{r['oneshot_s']/r['warm_s']:.2f} | {r['batch_first_s']:.4f} | {r['batch_s']:.4f} | {r['batch_s']/r['warm_s']:.2f} |")
 PY
 cat "${RES%.jsonl}.md"
