@@ -242,10 +242,10 @@ impl CpuBackend {
         let job = TileJob::new(vol, tf, p, geo, norm, classifier);
         let tiles: Vec<Region> = tiles_of(region, job.tile());
         let setup = start.elapsed().as_secs_f64();
-        let results = march(&pool, vol, &tiles, &job);
+        let done = march(&pool, vol, region, &tiles, &job);
 
         let (c0, c1) = p.cell_range(geo.depth.len.saturating_sub(1));
-        Ok(assemble(region, &tiles, results, c1 - c0, n, (full_w, full_h), (start, setup)))
+        Ok(assemble(region, done, c1 - c0, n, (full_w, full_h), (start, setup)))
     }
 
     /// The oblique march (SPEC 7) over `region`'s tiles.
@@ -275,9 +275,9 @@ impl CpuBackend {
         self.oblique_tables = Some((key, job.tables()));
         let tiles = tiles_of(region, OBLIQUE_TILE);
         let setup = start.elapsed().as_secs_f64();
-        let results = march(&pool, vol, &tiles, &job);
+        let done = march(&pool, vol, region, &tiles, &job);
         let cells = o.slices().saturating_sub(1);
-        Ok(assemble(region, &tiles, results, cells, p.oversample, (o.width, o.height), (start, setup)))
+        Ok(assemble(region, done, cells, p.oversample, (o.width, o.height), (start, setup)))
     }
 }
 
@@ -286,44 +286,52 @@ impl CpuBackend {
 trait March: Sync {
     /// Per-worker buffers, reused from tile to tile.
     type Scratch: Default + Send;
-    /// Renders tile `t`; returns its pixels and the ray-cells skipped.
-    fn run<T: Voxel>(&self, data: &[T], t: Region, sc: &mut Self::Scratch) -> (Vec<[f32; 4]>, u64);
+    /// Renders tile `t` into `px` (its pixels, row by row); returns the
+    /// ray-cells skipped.
+    fn run<T: Voxel>(&self, data: &[T], t: Region, sc: &mut Self::Scratch, px: &mut Vec<[f32; 4]>) -> u64;
 }
 
-/// Runs `job` over `tiles` on the pool's workers, in the stored voxel type.
-fn march<J: March>(pool: &rayon::ThreadPool, vol: &Volume, tiles: &[Region], job: &J) -> Vec<(Vec<[f32; 4]>, u64)> {
+/// Runs `job` over `tiles` (of `region`) on the pool's workers, in the
+/// stored voxel type; returns the region's image and the ray-cells
+/// skipped. Each worker reuses one pixel buffer and copies each tile into
+/// the image as it finishes: no buffer per tile, whose fresh pages a
+/// one-shot render would fault in.
+fn march<J: March>(pool: &rayon::ThreadPool, vol: &Volume, region: Region, tiles: &[Region], job: &J) -> (Image, u64) {
+    let image = std::sync::Mutex::new((Image::new(region.width, region.height), 0u64));
     pool.install(|| {
-        tiles
-            .par_iter()
-            .map_init(J::Scratch::default, |sc, t| match vol.voxels() {
-                Voxels::U8(v) => job.run(v, *t, sc),
-                Voxels::U16(v) => job.run(v, *t, sc),
-                Voxels::I16(v) => job.run(v, *t, sc),
-                Voxels::F32(v) => job.run(v, *t, sc),
-            })
-            .collect()
-    })
+        tiles.par_iter().for_each_init(
+            || (J::Scratch::default(), Vec::new()),
+            |(sc, px), t| {
+                let skipped = match vol.voxels() {
+                    Voxels::U8(v) => job.run(v, *t, sc, px),
+                    Voxels::U16(v) => job.run(v, *t, sc, px),
+                    Voxels::I16(v) => job.run(v, *t, sc, px),
+                    Voxels::F32(v) => job.run(v, *t, sc, px),
+                };
+                // A lock poisoned by a panicking worker still holds whole
+                // rows; that panic reaches the caller through the pool.
+                let mut guard = image.lock().unwrap_or_else(|e| e.into_inner());
+                let (img, total) = &mut *guard;
+                *total += skipped;
+                for row in 0..t.height {
+                    let dst = (t.y - region.y + row) * region.width + (t.x - region.x);
+                    img.pixels[dst..dst + t.width].copy_from_slice(&px[row * t.width..(row + 1) * t.width]);
+                }
+            },
+        )
+    });
+    image.into_inner().unwrap_or_else(|e| e.into_inner())
 }
 
-/// Puts the tiles' pixels together into the region's frame.
+/// The region's frame from its image and counts.
 fn assemble(
     region: Region,
-    tiles: &[Region],
-    results: Vec<(Vec<[f32; 4]>, u64)>,
+    (image, skipped): (Image, u64),
     cells: usize,
     n: usize,
     (full_width, full_height): (usize, usize),
     (start, setup): (Instant, f64),
 ) -> Frame {
-    let mut image = Image::new(region.width, region.height);
-    let mut skipped = 0;
-    for (t, (px, sk)) in tiles.iter().zip(results) {
-        skipped += sk;
-        for row in 0..t.height {
-            let dst = (t.y - region.y + row) * region.width + (t.x - region.x);
-            image.pixels[dst..dst + t.width].copy_from_slice(&px[row * t.width..(row + 1) * t.width]);
-        }
-    }
     let cells = cells as u64;
     let stats = Stats {
         seconds: start.elapsed().as_secs_f64(),

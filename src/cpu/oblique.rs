@@ -642,7 +642,7 @@ impl<'a> ObliqueJob<'a> {
     /// with some go whole through the per-sample passes, their other lanes
     /// with opacity 0 (which leaves I and T bit for bit). So those passes
     /// read and write whole vectors, with no per-ray compaction.
-    fn run_tile<T: Voxel>(&self, data: &[T], t: Region, scratch: &mut ObliqueScratch) -> (Vec<[f32; 4]>, u64) {
+    fn run_tile<T: Voxel>(&self, data: &[T], t: Region, scratch: &mut ObliqueScratch, px: &mut Vec<[f32; 4]>) -> u64 {
         let rays = t.width * t.height;
         let padded = rays.div_ceil(LANES) * LANES;
         let n = self.n;
@@ -802,8 +802,9 @@ impl<'a> ObliqueJob<'a> {
                 lanes_of.store(d, acc);
             }
         }
-        let px = (0..rays).map(|i| [sc.ir[i], sc.ig[i], sc.ib[i], 1.0 - sc.tt[i]]).collect();
-        (px, skipped)
+        px.clear();
+        px.extend((0..rays).map(|i| [sc.ir[i], sc.ig[i], sc.ib[i], 1.0 - sc.tt[i]]));
+        skipped
     }
 
     /// Classifies the N samples of the `m` live rays' cells.
@@ -878,7 +879,7 @@ impl<'a> ObliqueJob<'a> {
 
 impl super::March for ObliqueJob<'_> {
     type Scratch = ObliqueScratch;
-    fn run<T: Voxel>(&self, data: &[T], t: Region, sc: &mut ObliqueScratch) -> (Vec<[f32; 4]>, u64) {
-        self.run_tile(data, t, sc)
+    fn run<T: Voxel>(&self, data: &[T], t: Region, sc: &mut ObliqueScratch, px: &mut Vec<[f32; 4]>) -> u64 {
+        self.run_tile(data, t, sc, px)
     }
 }

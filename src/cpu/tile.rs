@@ -430,7 +430,7 @@ impl<'a> TileJob<'a> {
 
     /// Renders one tile; returns its pixels (`[I_r, I_g, I_b, 1 - T]`) and
     /// the number of ray-cells skipped.
-    fn run_tile<T: Voxel>(&self, data: &[T], t: Region, sc: &mut Scratch) -> (Vec<[f32; 4]>, u64) {
+    fn run_tile<T: Voxel>(&self, data: &[T], t: Region, sc: &mut Scratch, px: &mut Vec<[f32; 4]>) -> u64 {
         let rays = t.width * t.height;
         let n = self.n;
         let depth = self.geo.depth.len;
@@ -541,8 +541,9 @@ impl<'a> TileJob<'a> {
             }
         }
         sc.slabs = slabs;
-        let px = (0..rays).map(|i| [sc.ir[i], sc.ig[i], sc.ib[i], 1.0 - sc.tt[i]]).collect();
-        (px, skipped)
+        px.clear();
+        px.extend((0..rays).map(|i| [sc.ir[i], sc.ig[i], sc.ib[i], 1.0 - sc.tt[i]]));
+        skipped
     }
 
     /// Composites one pre-composited cell per ray. Where early ray
@@ -911,7 +912,7 @@ pub fn ctf_pair_table(t: &IntTable, smin: i32, smax: i32, n: usize, mode: Correc
 
 impl super::March for TileJob<'_> {
     type Scratch = Scratch;
-    fn run<T: Voxel>(&self, data: &[T], t: Region, sc: &mut Scratch) -> (Vec<[f32; 4]>, u64) {
-        self.run_tile(data, t, sc)
+    fn run<T: Voxel>(&self, data: &[T], t: Region, sc: &mut Scratch, px: &mut Vec<[f32; 4]>) -> u64 {
+        self.run_tile(data, t, sc, px)
     }
 }
