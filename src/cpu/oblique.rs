@@ -232,13 +232,16 @@ pub struct ObliqueTables {
     flags: Option<Vec<bool>>,
     /// Per principal axis, built by the first frame that needs it: the
     /// per-ray occupancy bits (integer volumes, skipping; `None` where
-    /// they would take more than [`OCCUPANCY_MAX_BYTES`]).
+    /// they and those of the other axes would take more than
+    /// [`OCCUPANCY_MAX_BYTES`]: the march then tests bricks).
     occ: [OnceLock<Option<Occupancy>>; 3],
 }
 
-/// The most memory the occupancy bits of one axis may take (a bit per
-/// lattice point: a 640³ volume).
-const OCCUPANCY_MAX_BYTES: usize = 32 << 20;
+/// The most memory the occupancy bits of all axes together may take (a bit
+/// per lattice point and axis: one axis of a 580³ volume, or all three of
+/// a 400³), so that with the bricks the march stays within the volume, the
+/// image and 64 MiB.
+const OCCUPANCY_MAX_BYTES: usize = 24 << 20;
 
 /// Everything a tile of an oblique frame needs, shared by all workers.
 pub struct ObliqueJob<'a> {
@@ -326,8 +329,9 @@ impl<'a> ObliqueJob<'a> {
             return;
         };
         let dims = vol.dims();
+        let others: usize = self.tables.occ.iter().filter_map(|o| o.get()?.as_ref()).map(Occupancy::bytes).sum();
         self.tables.occ[self.o.axis].get_or_init(|| {
-            if dims.iter().product::<usize>() / 8 > OCCUPANCY_MAX_BYTES {
+            if others + Occupancy::bytes_for(dims, self.o.axis) > OCCUPANCY_MAX_BYTES {
                 return None;
             }
             // Stored values outside the runs table never occur (it spans

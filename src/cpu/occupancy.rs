@@ -36,11 +36,7 @@ impl Occupancy {
         axis: usize,
         empty: impl Fn(i32, i32) -> bool + Sync,
     ) -> Occupancy {
-        let (au, av) = match axis {
-            0 => (1, 2),
-            1 => (0, 2),
-            _ => (0, 1),
-        };
+        let (au, av) = slice_axes(axis);
         let strides = [1, dims[0], dims[0] * dims[1]];
         let (nu, nv, na) = (dims[au], dims[av], dims[axis]);
         let (su, sv, sa) = (strides[au], strides[av], strides[axis]);
@@ -80,6 +76,17 @@ impl Occupancy {
         Occupancy { nu, plane_bits, words }
     }
 
+    /// The bytes [`Occupancy::build`] takes for `dims` and `axis`.
+    pub fn bytes_for(dims: [usize; 3], axis: usize) -> usize {
+        let (au, av) = slice_axes(axis);
+        (dims[au] * dims[av]).div_ceil(64) * 8 * dims[axis]
+    }
+
+    /// The bytes held.
+    pub fn bytes(&self) -> usize {
+        self.words.len() * 8
+    }
+
     /// Clears `on[r]` where ray `r`'s cell has a clear block bit (`plane`
     /// the cell's lower plane, `[u0, v0, u1, v1]` every ray's lower taps in
     /// the two slices), unless its taps spread further than one block
@@ -104,6 +111,15 @@ impl Occupancy {
             let p = off + v[r] as usize * self.nu + u[r] as usize;
             *on &= self.words[p / 64] >> (p % 64) & 1 != 0;
         }
+    }
+}
+
+/// The two lattice axes of a slice across `axis`, the faster first.
+fn slice_axes(axis: usize) -> (usize, usize) {
+    match axis {
+        0 => (1, 2),
+        1 => (0, 2),
+        _ => (0, 1),
     }
 }
 
@@ -137,6 +153,7 @@ mod tests {
         let empty = |_lo: i32, hi: i32| hi < 19;
         for axis in 0..3 {
             let occ = Occupancy::build(&data, dims, axis, empty);
+            assert_eq!(occ.bytes(), Occupancy::bytes_for(dims, axis));
             let (au, av) = [(1, 2), (0, 2), (0, 1)][axis];
             for m in 0..dims[axis] {
                 for v in 0..dims[av] {
