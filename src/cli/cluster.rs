@@ -53,31 +53,56 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
     })();
     let mode = checked.unwrap_or_else(|e| fail(&mpi, e));
     let mut plan = a.plan().unwrap_or_else(|e| fail(&mpi, e));
-    let slab_view = match (&plan.params.view, mode) {
-        (ocray::render::ViewSpec::Axis(v), Mode::Slabs) => Some(*v),
-        (_, Mode::Slabs) => fail(&mpi, CliError::input("--cluster slabs renders axis views (--view ±x|±y|±z) only")),
-        _ => None,
-    };
+    if mode == Mode::Slabs && matches!(plan.params.view, ocray::render::ViewSpec::Anatomical(..)) {
+        fail(&mpi, CliError::input(ocray::cluster::SLABS_VIEWS));
+    }
     // Rank 0 writes; it checks the outputs before anything renders.
     let mut files = (rank == 0).then(|| Outputs::check(&plan.planned, &a.inputs()).unwrap_or_else(|e| fail(&mpi, e)));
-    let (vol, name, full_dims) = if let Some(view) = slab_view {
-        // Slabs: each rank reads only its planes (any format: the dims come
-        // from the header, then the loader keeps the slab's voxels alone),
-        // and normalises with the whole volume's range (the smallest and
-        // largest over the slabs).
-        let axis = view.axis();
-        let (slab_vol, name, dims) = match &a.volume {
+    let mut slab_axis = None;
+    let (vol, name, full_dims) = if mode == Mode::Slabs {
+        // Slabs: the whole lattice's dims and spacing first (every rank
+        // knows them before any slab is read): the view's set-up on them
+        // chooses the principal axis the slabs are cut along. Then each
+        // rank reads only its planes (any format: the loader keeps the
+        // slab's voxels alone), and normalises with the whole volume's
+        // range (the smallest and largest over the slabs).
+        let (whole, name, dims, spacing) = match &a.volume {
             // Rank 0 reads the whole volume and sends each rank its slab.
             _ if a.broadcast_volume => {
                 let mine = (rank == 0).then(|| a.load().unwrap_or_else(|e| fail(&mpi, e)));
                 let name = mine.as_ref().map(|m| m.1.clone()).unwrap_or_default();
-                let (v, d) = mpi.scatter_slabs(mine.map(|m| m.0), axis).unwrap_or_else(|e| fail(&mpi, e.into()));
-                (v, name, d)
+                let (d, s) = mpi.broadcast_lattice(mine.as_ref().map(|m| &m.0));
+                (mine.map(|m| m.0), name, d, s)
             }
             Some(p) => {
-                let mut opts = a.vol.options(p).unwrap_or_else(|e| fail(&mpi, e));
+                let opts = a.vol.options(p).unwrap_or_else(|e| fail(&mpi, e));
                 let d = ocray::volume::lattice_dims(p, &opts).unwrap_or_else(|e| fail(&mpi, e.into()));
-                let slab = ocray::cluster::slab_of(d[axis], rank, mpi.size());
+                let s = match plan.params.view {
+                    // An axis view's slabs need no spacing.
+                    ocray::render::ViewSpec::Axis(_) => [1.0; 3],
+                    _ => lattice_spacing(p, &opts).unwrap_or_else(|e| fail(&mpi, e)),
+                };
+                (None, p.display().to_string(), d, s)
+            }
+            // The built-in scene is made whole, then cropped.
+            None => {
+                let (v, name) = a.load().unwrap_or_else(|e| fail(&mpi, e));
+                let (d, s) = (v.dims(), v.spacing());
+                (Some(v), name, d, s)
+            }
+        };
+        let axis = slab_view_axis(&mut plan.params.view, dims, spacing).unwrap_or_else(|e| fail(&mpi, e));
+        if matches!(plan.params.view, ocray::render::ViewSpec::Oblique(_)) && a.opts.backend == "vulkan" {
+            fail(&mpi, CliError::input(ocray::gpu::OBLIQUE_SLABS));
+        }
+        slab_axis = Some(axis);
+        let slab = ocray::cluster::slab_of(dims[axis], rank, mpi.size());
+        let slab_vol = match (&a.volume, whole) {
+            (_, whole) if a.broadcast_volume => {
+                mpi.scatter_slabs(whole, axis).unwrap_or_else(|e| fail(&mpi, e.into())).0
+            }
+            (Some(p), _) => {
+                let mut opts = a.vol.options(p).unwrap_or_else(|e| fail(&mpi, e));
                 opts.planes = Some((axis, slab.planes.0, slab.planes.1));
                 let (v, warnings) =
                     ocray::volume::load_with_warnings(p, &opts).unwrap_or_else(|e| fail(&mpi, e.into()));
@@ -85,18 +110,12 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
                 if rank == 0 {
                     super::args::defer_warnings(warnings);
                 }
-                (v, p.display().to_string(), d)
+                v
             }
-            // The built-in scene is made whole, then cropped.
-            None => {
-                let (v, name) = a.load().unwrap_or_else(|e| fail(&mpi, e));
-                let d = v.dims();
-                let slab = ocray::cluster::slab_of(d[axis], rank, mpi.size());
-                let v = v
-                    .crop(axis, slab.planes.0, slab.planes.1)
-                    .unwrap_or_else(|e| fail(&mpi, CliError::Internal(e.to_string())));
-                (v, name, d)
-            }
+            (None, Some(v)) => v
+                .crop(axis, slab.planes.0, slab.planes.1)
+                .unwrap_or_else(|e| fail(&mpi, CliError::Internal(e.to_string()))),
+            (None, None) => fail(&mpi, CliError::Internal("the built-in scene was not made".into())),
         };
         let (lo, hi) = slab_vol.default_lo_hi();
         let (lo, hi) = mpi.all_min_max(lo, hi);
@@ -124,7 +143,7 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
             }
         }
     }
-    let slab_note = slab_view.map(|v| (v.axis(), ocray::cluster::slab_of(full_dims[v.axis()], rank, mpi.size())));
+    let slab_note = slab_axis.map(|axis| (axis, ocray::cluster::slab_of(full_dims[axis], rank, mpi.size())));
     // Slabs choose a data-dependent TF (`auto`) from the whole volume's
     // histogram, summed over the ranks: every rank renders with the TF one
     // process would choose. Every rank takes the same branch (the same
@@ -138,8 +157,8 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
     .unwrap_or_else(|e| fail(&mpi, e));
     let inner = opts.backend().unwrap_or_else(|e| fail(&mpi, e));
     let mut cluster = Cluster::new(mpi, mode, a.tile, inner);
-    if let Some((axis, _)) = slab_note {
-        cluster.set_slab_len(full_dims[axis]);
+    if slab_note.is_some() {
+        cluster.set_lattice(full_dims);
     }
     // Warm frames first (every rank renders as many), then the one written.
     let mut times = vec![];
@@ -238,6 +257,38 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The whole volume's spacing, its voxels unread: `--spacing`, or a
+/// one-plane slab's (a slab keeps the whole volume's spacing).
+#[cfg(feature = "mpi")]
+fn lattice_spacing(p: &std::path::Path, opts: &ocray::volume::LoadOptions) -> CliResult<[f64; 3]> {
+    if let Some(s) = opts.spacing {
+        return Ok(s);
+    }
+    let mut one = opts.clone();
+    one.planes = Some((2, 0, 0));
+    Ok(ocray::volume::load(p, &one)?.spacing())
+}
+
+/// The axis `slabs` cuts along for `view` of a lattice of `dims` and
+/// `spacing`: an axis view's, or a camera's principal axis (SPEC 7). A
+/// camera that is exactly an axis view becomes that view, as one process
+/// renders it by the axis path.
+#[cfg(feature = "mpi")]
+fn slab_view_axis(view: &mut ocray::render::ViewSpec, dims: [usize; 3], spacing: [f64; 3]) -> CliResult<usize> {
+    use ocray::render::{camera, ViewSpec};
+    match view {
+        ViewSpec::Axis(v) => Ok(v.axis()),
+        ViewSpec::Oblique(cam) => {
+            let o = camera::oblique(cam, dims, spacing)?;
+            if let Some(v) = camera::axis_equivalent(&o) {
+                *view = ViewSpec::Axis(v);
+            }
+            Ok(o.axis)
+        }
+        ViewSpec::Anatomical(..) => Err(CliError::input(ocray::cluster::SLABS_VIEWS)),
+    }
 }
 
 /// The median of `t` (not empty).

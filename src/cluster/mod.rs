@@ -12,7 +12,7 @@
 //! caller reports it and calls [`Mpi::abort`].
 
 use crate::image::Image;
-use crate::render::{Backend, Frame, Normalise, Region, RenderError, RenderParams, Stats};
+use crate::render::{Backend, Frame, Normalise, Region, RenderError, RenderParams, SlabPlacement, Stats};
 use crate::tf::{self, TfError, TransferFunction};
 use crate::volume::{DType, Scaling, Volume, Voxels};
 use mpi::datatype::PartitionMut;
@@ -157,6 +157,17 @@ impl Mpi {
     /// for picking a GPU per rank; 0 where unknown.
     pub fn local_rank(&self) -> usize {
         std::env::var("OMPI_COMM_WORLD_LOCAL_RANK").ok().and_then(|v| v.parse().ok()).unwrap_or(0)
+    }
+
+    /// The dims and spacing of the volume rank 0 loaded (rank 0 passes
+    /// `Some`), on every rank: for the slabs of `--broadcast-volume` to
+    /// choose the view's principal axis before the slabs are sent.
+    pub fn broadcast_lattice(&self, vol: Option<&Volume>) -> ([usize; 3], [f64; 3]) {
+        let mut head = vol.map(header_of).unwrap_or([0f64; 10]);
+        let t = self.wait_begin();
+        self.world().process_at_rank(0).broadcast_into(&mut head[..]);
+        self.wait_end(t);
+        ([head[0] as usize, head[1] as usize, head[2] as usize], [head[3], head[4], head[5]])
     }
 
     /// The volume rank 0 loaded, on every rank (`--broadcast-volume`):
@@ -351,6 +362,10 @@ fn volume_of(head: &[f64; 10], bytes: Vec<u8>) -> Result<Volume, RenderError> {
         .map_err(|e| RenderError::Cluster(format!("the sent volume: {e}")))
 }
 
+/// The views `slabs` renders.
+pub const SLABS_VIEWS: &str =
+    "--cluster slabs renders axis views (--view ±x|±y|±z) and cameras (--view-dir, --azimuth/--elevation) only";
+
 /// Rows per block of `static-interleaved`.
 pub const INTERLEAVE: usize = 8;
 
@@ -366,21 +381,32 @@ pub struct Cluster {
     tile: usize,
     inner: Box<dyn Backend>,
     reports: Vec<RankReport>,
-    /// Slabs: the whole lattice's number of planes along the view axis.
-    slab_len: Option<usize>,
+    /// Slabs: the whole lattice's dims.
+    lattice: Option<[usize; 3]>,
+}
+
+/// A slab rank's part of a frame.
+struct SlabPart {
+    /// The parameters it renders its slab with: its cells (and, on an
+    /// oblique view, where its slab lies in the whole lattice).
+    params: RenderParams,
+    /// False when it has no cell (more ranks than cells).
+    has_cells: bool,
+    /// True when the viewer looks along `+a`: rank 0's slab is in front.
+    positive: bool,
 }
 
 impl Cluster {
     /// A cluster backend over `mpi`, each rank rendering with `inner`;
     /// `tile` (at least 1) is the dynamic mode's tile side in pixels.
     pub fn new(mpi: Mpi, mode: Mode, tile: usize, inner: Box<dyn Backend>) -> Cluster {
-        Cluster { mpi, mode, tile: tile.max(1), inner, reports: vec![], slab_len: None }
+        Cluster { mpi, mode, tile: tile.max(1), inner, reports: vec![], lattice: None }
     }
 
     /// For `slabs`: the volume each rank renders is its slab (see
-    /// [`slab_of`]) of a lattice of `len` planes along the view axis.
-    pub fn set_slab_len(&mut self, len: usize) {
-        self.slab_len = Some(len);
+    /// [`slab_of`], along the view's principal axis) of a lattice of `dims`.
+    pub fn set_lattice(&mut self, dims: [usize; 3]) {
+        self.lattice = Some(dims);
     }
 
     /// This rank's slab of a lattice of `len` planes.
@@ -636,6 +662,41 @@ impl Cluster {
         Ok(())
     }
 
+    /// Slabs: this rank's part of the view of its slab `vol`. The cells are
+    /// the slab's, in view order: of the slab volume on an axis view; of
+    /// the whole lattice on an oblique one, whose set-up is the whole
+    /// lattice's (the same pixel grid, principal axis, crossings and `L` as
+    /// one process's), the slab placed at its first plane.
+    fn slab_part(&self, vol: &Volume, p: &RenderParams) -> Result<SlabPart, RenderError> {
+        let lattice = self.lattice.ok_or_else(|| RenderError::Cluster("slabs without the lattice's dims".into()))?;
+        let mut q = p.clone();
+        let (axis, positive) = match &p.view {
+            crate::render::ViewSpec::Axis(v) => (v.axis(), v.positive()),
+            crate::render::ViewSpec::Oblique(cam) => {
+                let o = crate::render::camera::oblique(cam, lattice, vol.spacing())?;
+                (o.axis, o.positive)
+            }
+            crate::render::ViewSpec::Anatomical(..) => return Err(RenderError::Params(SLABS_VIEWS.into())),
+        };
+        let (rank, size) = (self.mpi.rank(), self.mpi.size());
+        let slab = slab_of(lattice[axis], rank, size);
+        // The slab's cells along the axis, from the first plane of the
+        // volume they are counted in.
+        let (len, first) = match p.view {
+            crate::render::ViewSpec::Axis(_) => (vol.dims()[axis], slab.planes.0),
+            _ => {
+                q.slab = Some(SlabPlacement { lattice, plane0: slab.planes.0 });
+                (lattice[axis], 0)
+            }
+        };
+        let (a, b) = (slab.cells.0 - first, slab.cells.1 - first);
+        let has_cells = b > a;
+        if has_cells {
+            q.cells = Some(if positive { (a, b) } else { (len - 1 - b, len - 1 - a) });
+        }
+        Ok(SlabPart { params: q, has_cells, positive })
+    }
+
     /// Slabs: each rank renders its slab's cells of `vol` (the slab with
     /// its ghost planes) over the whole region; rank 0 gathers the partial
     /// images (direct send: the root must hold the image anyway, and for
@@ -646,27 +707,16 @@ impl Cluster {
         &mut self,
         vol: &Volume,
         tf: &TransferFunction,
-        p: &RenderParams,
+        part: &SlabPart,
         region: Region,
         img: &mut Image,
         share: &mut Share,
     ) -> Result<(), RenderError> {
-        let crate::render::ViewSpec::Axis(view) = p.view else {
-            return Err(RenderError::Params("--cluster slabs renders axis views (--view ±x|±y|±z) only".into()));
-        };
-        let len = self.slab_len.ok_or_else(|| RenderError::Cluster("slabs without the lattice's length".into()))?;
         let (rank, size) = (self.mpi.rank(), self.mpi.size());
-        let slab = slab_of(len, rank, size);
         let px = region.width * region.height;
         let mut mine = vec![[0.0f32; 4]; px];
-        if slab.cells.1 > slab.cells.0 {
-            // The slab's cells in the slab volume, in view order.
-            let sub = vol.dims()[view.axis()];
-            let (a, b) = (slab.cells.0 - slab.planes.0, slab.cells.1 - slab.planes.0);
-            let cells = if view.positive() { (a, b) } else { (sub - 1 - b, sub - 1 - a) };
-            let mut q = p.clone();
-            q.cells = Some(cells);
-            mine = self.render_region(vol, tf, &q, region, share)?;
+        if part.has_cells {
+            mine = self.render_region(vol, tf, &part.params, region, share)?;
         }
         share.pixels = words(&mine);
         let world = self.mpi.world();
@@ -679,7 +729,7 @@ impl Cluster {
             share.report.comm_s += self.mpi.wait_end(t);
             // Front to back: the viewer sees rank 0's slab first on a
             // positive view, the last rank's on a negative one.
-            let order: Vec<usize> = if view.positive() { (0..size).collect() } else { (0..size).rev().collect() };
+            let order: Vec<usize> = if part.positive { (0..size).collect() } else { (0..size).rev().collect() };
             let n = share.pixels.len();
             for (i, out) in img.pixels.iter_mut().enumerate() {
                 let (mut ir, mut ig, mut ib, mut t) = (0.0f32, 0.0f32, 0.0f32, 1.0f32);
@@ -762,7 +812,8 @@ impl Backend for Cluster {
 
     fn render(&mut self, vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Result<Frame, RenderError> {
         let start = Instant::now();
-        let setup = p.setup(vol)?;
+        let part = if self.mode == Mode::Slabs { Some(self.slab_part(vol, p)?) } else { None };
+        let setup = part.as_ref().map_or(p, |s| &s.params).setup(vol)?;
         let (full_w, full_h) = setup.image_size();
         let region = p.region_in(&setup);
         // Test-only faults: a rank that fails, a rank that never answers.
@@ -778,9 +829,9 @@ impl Backend for Cluster {
         let root = self.mpi.rank() == 0;
         let mut img = Image::new(if root { region.width } else { 0 }, if root { region.height } else { 0 });
         let mut share = Share::default();
-        match self.mode {
-            Mode::Dynamic => self.render_dynamic(vol, tf, p, region, &mut img, &mut share)?,
-            Mode::Slabs => self.render_slabs(vol, tf, p, region, &mut img, &mut share)?,
+        match (&part, self.mode) {
+            (Some(part), _) => self.render_slabs(vol, tf, part, region, &mut img, &mut share)?,
+            (None, Mode::Dynamic) => self.render_dynamic(vol, tf, p, region, &mut img, &mut share)?,
             _ => self.render_static(vol, tf, p, region, &mut img, &mut share)?,
         }
         let (samples, cells_skipped) = self.gather_reports(&share);

@@ -269,14 +269,15 @@ impl CpuBackend {
             skipping: p.skipping,
         };
         let cached = self.oblique_tables.as_ref().filter(|(k, _)| *k == key).map(|(_, t)| t.clone());
+        let part = p.oblique_part(vol, o)?;
         let pool = self.pool(p.threads)?;
-        let job =
-            pool.install(|| oblique::ObliqueJob::new(vol, tf, p, o, Normalise { lo, hi }, bricks.as_deref(), cached));
+        let job = pool
+            .install(|| oblique::ObliqueJob::new(vol, tf, p, o, part, Normalise { lo, hi }, bricks.as_deref(), cached));
         self.oblique_tables = Some((key, job.tables()));
         let tiles = tiles_of(region, OBLIQUE_TILE);
         let setup = start.elapsed().as_secs_f64();
         let results = march(&pool, vol, &tiles, &job);
-        let cells = o.slices().saturating_sub(1);
+        let cells = part.1 .1 - part.1 .0;
         Ok(assemble(region, &tiles, results, cells, p.oversample, (o.width, o.height), (start, setup)))
     }
 }

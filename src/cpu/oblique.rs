@@ -255,8 +255,15 @@ pub struct ObliqueJob<'a> {
     light: [f32; 3],
     ert: bool,
     skipping: bool,
-    /// Lattice strides of x, y, z.
+    /// The volume's strides of x, y, z (a slab's own, for a slab).
     strides: [usize; 3],
+    /// The whole lattice's plane that is the volume's first along the
+    /// principal axis (0 but for a slab): the set-up, the crossings and the
+    /// gradients' faces are the whole lattice's, the data, bricks and
+    /// occupancy bits the volume's, by local plane.
+    plane0: usize,
+    /// The view-order cells to march.
+    cells: (usize, usize),
     /// The lookup tables of this volume, TF and normalisation (kept by the
     /// backend between frames).
     tables: Arc<ObliqueTables>,
@@ -272,12 +279,15 @@ pub struct ObliqueJob<'a> {
 }
 
 impl<'a> ObliqueJob<'a> {
-    /// Prepares a job for `o`.
+    /// Prepares a job for `o` on `vol`, the whole lattice's part `part`
+    /// ([`RenderParams::oblique_part`]).
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         vol: &Volume,
         tf: &'a TransferFunction,
         p: &RenderParams,
         o: &'a Oblique,
+        part: (usize, (usize, usize)),
         norm: Normalise,
         bricks: Option<&'a Bricks>,
         cached: Option<Arc<ObliqueTables>>,
@@ -297,6 +307,8 @@ impl<'a> ObliqueJob<'a> {
             ert: p.ert,
             skipping: p.skipping,
             strides: [1, x, x * y],
+            plane0: part.0,
+            cells: part.1,
             tables: Arc::new(ObliqueTables::default()),
             bricks,
             brick_stride: bricks.map(|b| [1, b.count[0], b.count[0] * b.count[1]]).unwrap_or([0; 3]),
@@ -313,6 +325,12 @@ impl<'a> ObliqueJob<'a> {
         }
         job.occupancy(vol);
         job
+    }
+
+    /// The volume's own plane of view-order slice `k`.
+    #[inline(always)]
+    fn local_plane(&self, k: usize) -> usize {
+        self.o.plane(k) - self.plane0
     }
 
     /// This view's occupancy bits, where skipping and built.
@@ -447,7 +465,7 @@ impl<'a> ObliqueJob<'a> {
         let (nu, nv) = o.plane_dims();
         let (au, av) = o.plane_axes;
         let (su, sv) = (self.strides[au], self.strides[av]);
-        let plane = o.plane(k) * self.strides[o.axis];
+        let plane = self.local_plane(k) * self.strides[o.axis];
         out.k = k;
         out.grad_ok.fill(false);
         let w = t.width;
@@ -554,11 +572,13 @@ impl<'a> ObliqueJob<'a> {
         let c = (v - v0) * gw + (u - u0);
         if !s.gdone[c] {
             let o = self.o;
+            // The whole lattice's point (for the faces), the volume's index.
             let mut p = [0usize; 3];
-            p[o.axis] = o.plane(s.k);
             p[o.plane_axes.0] = u;
             p[o.plane_axes.1] = v;
+            p[o.axis] = self.local_plane(s.k);
             let i = p[0] * self.strides[0] + p[1] * self.strides[1] + p[2] * self.strides[2];
+            p[o.axis] = o.plane(s.k);
             let g = self.lattice_gradient(data, i, p);
             for (cache, g) in s.gcache.iter_mut().zip(g) {
                 cache[c] = g;
@@ -629,7 +649,7 @@ impl<'a> ObliqueJob<'a> {
         let (au, av) = o.plane_axes;
         (lo[au], hi[au]) = span(umin, umax, nu);
         (lo[av], hi[av]) = span(vmin, vmax, nv);
-        let (m0, m1) = (o.plane(k), if self.n == 1 { o.plane(k) } else { o.plane(k + 1) });
+        let (m0, m1) = (self.local_plane(k), if self.n == 1 { self.local_plane(k) } else { self.local_plane(k + 1) });
         (lo[o.axis], hi[o.axis]) = (m0.min(m1), m0.max(m1));
         bricks.all_flagged(flags, lo, hi)
     }
@@ -658,13 +678,12 @@ impl<'a> ObliqueJob<'a> {
         sc.tt[..rays].fill(1.0);
         fill(&mut sc.on, padded, false);
         let thr = if self.ert { ERT_THRESHOLD } else { 0.0 };
-        let slices = self.o.slices();
         let one = n == 1;
         let occ = self.occupancy_bits();
         let bricks_too = self.skipping && occ.is_none();
         let last_brick = self.bricks.map_or(0, |b| b.count[self.o.axis] - 1);
         let mut skipped = 0u64;
-        for k in 0..slices.saturating_sub(1) {
+        for k in self.cells.0..self.cells.1 {
             if self.ert && k % 4 == 0 && sc.tt.iter().all(|&x| x < ERT_THRESHOLD) {
                 break;
             }
@@ -684,14 +703,14 @@ impl<'a> ObliqueJob<'a> {
             }
             // Lane bits: on both slices, not terminated, and (skipping)
             // not proved transparent by the occupancy bits or the bricks.
-            let plane_lo = if one { self.o.plane(k) } else { self.o.plane(k).min(self.o.plane(k + 1)) };
+            let plane_lo = if one { self.local_plane(k) } else { self.local_plane(k).min(self.local_plane(k + 1)) };
             // At N = 1 on a view along −a the entry plane can be the last
             // one, n − 1, which the last brick holds (brick b holds planes
             // 4b ..= 4b + 4), not a brick past it.
             let plane_part = (plane_lo / BRICK).min(last_brick) * self.brick_stride[self.o.axis];
             reaching(&front.inside, &back.inside, &sc.tt, thr, &mut sc.on);
             match occ {
-                Some(occ) if one => occ.clear_one(self.o.plane(k), &front.u, &front.v, &mut sc.on),
+                Some(occ) if one => occ.clear_one(self.local_plane(k), &front.u, &front.v, &mut sc.on),
                 Some(occ) => occ.clear(plane_lo, [&front.u, &front.v, &back.u, &back.v], &mut sc.on),
                 None if bricks_too => {
                     for r in 0..rays {

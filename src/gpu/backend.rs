@@ -25,6 +25,10 @@ use std::time::Instant;
 /// Largest N the shaders hold in registers (`MAX_N` in glsl/).
 pub const MAX_N: usize = 64;
 
+/// Why the Vulkan backend refuses an oblique view's slab (sort-last).
+pub const OBLIQUE_SLABS: &str =
+    "--cluster slabs renders oblique views on the CPU backend only (--backend cpu): the GPU's shaders take a slab's cells for axis views alone";
+
 pub(super) const STORAGE: vk::DescriptorType = vk::DescriptorType::STORAGE_BUFFER;
 pub(super) const UNIFORM: vk::DescriptorType = vk::DescriptorType::UNIFORM_BUFFER;
 
@@ -372,6 +376,11 @@ impl VulkanBackend {
         region: Region,
         start: Instant,
     ) -> Result<Frame, RenderError> {
+        // The fused shaders take a cell range (`Params.span_cells`) for
+        // axis views alone, and read the volume as the whole lattice.
+        if matches!(setup, Setup::Oblique(_)) && (p.cells.is_some() || p.slab.is_some()) {
+            return Err(RenderError::Params(OBLIQUE_SLABS.into()));
+        }
         // A cell range (a slab of sort-last rendering) is the fused path's.
         if p.cells.is_some() {
             if self.mode == GpuMode::Slices || !self.fused_fits(vol, tf, setup, region, p.oversample) {

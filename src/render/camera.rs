@@ -277,6 +277,9 @@ pub fn prepare(vol: &Volume, p: &RenderParams) -> Result<Setup, RenderError> {
     match &p.view {
         ViewSpec::Anatomical(..) => prepare(vol, &resolved_unmirrored(vol, p)?),
         ViewSpec::Axis(v) => Ok(Setup::Axis(ViewGeometry::new(*v, vol.dims(), vol.spacing()))),
+        // A slab's view is the whole lattice's, always by the general path
+        // (the axis path's set-up is the slab's own).
+        ViewSpec::Oblique(_) if p.slab.is_some() => prepare_general(vol, p),
         ViewSpec::Oblique(cam) => {
             let o = oblique(cam, vol.dims(), vol.spacing())?;
             Ok(match axis_equivalent(&o) {
@@ -293,7 +296,10 @@ pub fn prepare_general(vol: &Volume, p: &RenderParams) -> Result<Setup, RenderEr
     match &p.view {
         ViewSpec::Anatomical(..) => prepare_general(vol, &resolved_unmirrored(vol, p)?),
         ViewSpec::Axis(v) => Ok(Setup::Axis(ViewGeometry::new(*v, vol.dims(), vol.spacing()))),
-        ViewSpec::Oblique(cam) => Ok(Setup::Oblique(oblique(cam, vol.dims(), vol.spacing())?)),
+        ViewSpec::Oblique(cam) => {
+            let dims = p.slab.map_or(vol.dims(), |s| s.lattice);
+            Ok(Setup::Oblique(oblique(cam, dims, vol.spacing())?))
+        }
     }
 }
 
@@ -310,8 +316,9 @@ fn resolved_unmirrored(vol: &Volume, p: &RenderParams) -> Result<RenderParams, R
     }
 }
 
-/// The axis view a camera reproduces exactly, if any.
-fn axis_equivalent(o: &Oblique) -> Option<View> {
+/// The axis view a camera's set-up reproduces exactly, if any (where
+/// [`prepare`] takes the axis fast path).
+pub fn axis_equivalent(o: &Oblique) -> Option<View> {
     let a = o.axis;
     let d = o.dir.to_array();
     if (0..3).any(|i| i != a && d[i] != 0.0) {

@@ -1,7 +1,7 @@
 //! What a frame is rendered with: the parameters, regions, normalisation
 //! and the render errors.
 
-use super::camera::{prepare, Setup, ViewSpec};
+use super::camera::{prepare, Oblique, Setup, ViewSpec};
 use super::view::View;
 use crate::correction::Correction;
 use crate::shading::Phong;
@@ -47,10 +47,29 @@ pub struct RenderParams {
     pub region: Option<Region>,
     /// Worker threads; `None` for all cores.
     pub threads: Option<usize>,
-    /// Only the cells `[c0, c1)` along the view, in view order (cell c lies
-    /// between the c-th and the (c+1)-th slice from the viewer), for
-    /// sort-last rendering of slabs; `None` for every cell. Axis views.
+    /// Only the cells `[c0, c1)` along the view, in the set-up's view order
+    /// (cell c lies between the c-th and the (c+1)-th slice from the
+    /// viewer), for sort-last rendering of slabs: an axis view counts the
+    /// slab volume's own cells, an oblique view with `slab` the whole
+    /// lattice's; `None` for every cell.
     pub cells: Option<(usize, usize)>,
+    /// An oblique view of a slab volume (sort-last rendering): where the
+    /// volume lies in the whole lattice, whose set-up the view takes (its
+    /// pixel grid, principal axis, crossings and faces); `None`: the
+    /// volume is the whole lattice. Axis slabs need none: their set-up
+    /// does not depend on the depth.
+    pub slab: Option<SlabPlacement>,
+}
+
+/// Where a slab volume lies in the whole lattice (see
+/// [`RenderParams::slab`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SlabPlacement {
+    /// The whole lattice's dims.
+    pub lattice: [usize; 3],
+    /// The whole lattice's plane, along the view's principal axis, that is
+    /// the volume's first.
+    pub plane0: usize,
 }
 
 impl Default for RenderParams {
@@ -69,6 +88,7 @@ impl Default for RenderParams {
             region: None,
             threads: None,
             cells: None,
+            slab: None,
         }
     }
 }
@@ -143,17 +163,42 @@ impl RenderParams {
         self.cells.unwrap_or((0, cells))
     }
 
-    /// A cell range lies inside the view's cells, on an axis view.
+    /// A cell range lies inside the view's cells; a slab placement goes
+    /// with an oblique view.
     fn check_cells(&self, setup: &Setup) -> Result<(), RenderError> {
+        if self.slab.is_some() && matches!(setup, Setup::Axis(_)) {
+            return Err(RenderError::Params("a slab placement is for oblique views only".into()));
+        }
         let Some((c0, c1)) = self.cells else { return Ok(()) };
-        let Setup::Axis(geo) = setup else {
-            return Err(RenderError::Params("a cell range (slabs) is for axis views only".into()));
-        };
-        let cells = geo.depth.len.saturating_sub(1);
+        let cells = setup.cells();
         if c0 >= c1 || c1 > cells {
             return Err(RenderError::Params(format!("cells {c0}..{c1} are not within the view's {cells} cells")));
         }
         Ok(())
+    }
+
+    /// The part of oblique view `o` that `vol` renders: the whole lattice's
+    /// plane that is the volume's first along the principal axis (`slab`'s,
+    /// or 0), and the view-order cells to march. The volume must be that
+    /// part of `o`'s lattice and hold the cells' planes and the ones beside
+    /// them that their gradients read.
+    pub fn oblique_part(&self, vol: &Volume, o: &Oblique) -> Result<(usize, (usize, usize)), RenderError> {
+        let plane0 = self.slab.map_or(0, |s| s.plane0);
+        let (a, d) = (o.axis, vol.dims());
+        let (k0, k1) = self.cell_range(o.slices().saturating_sub(1));
+        let fits = (0..3).all(|i| i == a || d[i] == o.dims[i]) && plane0 + d[a] <= o.dims[a];
+        let holds = k0 >= k1 || {
+            let (p, q) = (o.plane(k0), o.plane(k1));
+            let (lo, hi) = (p.min(q).saturating_sub(1), (p.max(q) + 1).min(o.dims[a] - 1));
+            lo >= plane0 && hi < plane0 + d[a]
+        };
+        if !(fits && holds) {
+            return Err(RenderError::Params(format!(
+                "a {}x{}x{} volume from plane {plane0} is not the part of the {}x{}x{} lattice that cells {k0}..{k1} of the view need",
+                d[0], d[1], d[2], o.dims[0], o.dims[1], o.dims[2]
+            )));
+        }
+        Ok((plane0, (k0, k1)))
     }
 
     /// The region to render: `region`, or the whole image of `setup`.
