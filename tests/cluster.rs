@@ -248,11 +248,83 @@ fn slabs_give_the_single_process_image_within_tolerance() {
             assert!(d <= *tol, "scene {i} np {np}: slabs differ by {d}");
         }
     }
-    // Oblique views are refused, with one line.
+    // A view of the patient is refused, with one line.
     let out = dir.join("o.npy").display().to_string();
-    let r = mpirun(2, &["render", &p, "--view-dir", "1,0.6,2", "--cluster", "slabs", "-o", &out], &[]);
+    let r = mpirun(2, &["render", &p, "--view", "anterior", "--cluster", "slabs", "-o", &out], &[]);
     assert_eq!(r.code, Some(2), "{}", r.stderr);
     assert_eq!(r.stderr.lines().count(), 1, "{}", r.stderr);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `slabs` of oblique views (SPEC 7): the set-up is the whole lattice's,
+/// each rank marches its slab's cells. 1–4 ranks, principal axes z, y and
+/// x, positive and negative directions, every correction, N up to 5,
+/// shading on, files read in slabs and one sent by rank 0: within 1e-5
+/// of the single-process image with early termination off (they differ
+/// by at most 1.5e-6), 1e-4·max|C| more with it on. Vulkan ranks refuse
+/// them with one line.
+#[test]
+fn oblique_slabs_give_the_single_process_image_within_tolerance() {
+    let dir = temp("oblique_slabs");
+    let e = shared("data/engine_256x256x128_uint8.raw");
+    let p = shared("conformance/volumes/phantom_40x36x32_u8.raw");
+    let ptf = shared("conformance/tfs/phantom.json");
+    let mni = shared("data/mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz");
+    let off = ["--ert", "off"];
+    let scenes: [(Vec<&str>, &[&str], f32); 6] = [
+        // z, positive.
+        (vec![&e, "--tf-preset", "engine", "-N", "2", "--view-dir", "1,0.6,2"], &off, 1e-5),
+        // y, a negative x component.
+        (vec![&p, "--tf", &ptf, "-N", "5", "--view-dir=-0.3,1,0.4"], &off, 1e-5),
+        // x, negative; classic.
+        (vec![&p, "--tf", &ptf, "-N", "3", "--view-dir=-2,0.5,0.3", "--correction", "classic"], &off, 1e-5),
+        // y of a NIfTI read in slabs, no correction.
+        (
+            vec![&mni, "--tf-preset", "mri-brain", "-N", "2", "--view-dir=-0.3,1,0.4", "--correction", "none"],
+            &off,
+            1e-5,
+        ),
+        // z, negative; the auto TF of the whole volume; N = 1.
+        (vec![&mni, "-N", "1", "--azimuth", "30", "--elevation=-70"], &off, 1e-5),
+        // z, negative; quadratic CTF; early termination on.
+        (
+            vec![&p, "--tf", &ptf, "-N", "4", "--view-dir", "1,0.6,-2", "--correction", "ctf-quadratic"],
+            &[],
+            1e-5 + 1e-4,
+        ),
+    ];
+    for (i, (scene, ert, tol)) in scenes.iter().enumerate() {
+        let scene: Vec<&str> = scene.iter().chain(ert.iter()).copied().collect();
+        let want = dir.join(format!("single{i}.npy"));
+        single(&scene, &want);
+        let (_, a) = ocray::image_io::read_npy(&want).unwrap();
+        for np in 1..=4 {
+            let out = dir.join(format!("s{i}_{np}.npy")).display().to_string();
+            let mut args = vec!["render"];
+            args.extend(scene.iter().copied());
+            args.extend(["--threads", "1", "--cluster", "slabs", "-o", out.as_str()]);
+            // Scene 2 also with the volume sent by rank 0.
+            if i == 2 && np == 3 {
+                args.push("--broadcast-volume");
+            }
+            let r = mpirun(np, &args, &[]);
+            assert_eq!(r.code, Some(0), "scene {i} np {np}: {}", r.stderr);
+            let (_, b) = ocray::image_io::read_npy(Path::new(&out)).unwrap();
+            assert_eq!(a.len(), b.len(), "scene {i} np {np}: another image size");
+            let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+            assert!(d <= *tol, "scene {i} np {np}: slabs differ by {d}");
+        }
+    }
+    // Vulkan ranks refuse oblique slabs, with one line naming it.
+    let out = dir.join("v.npy").display().to_string();
+    let r = mpirun(
+        2,
+        &["render", &p, "--view-dir", "1,0.6,2", "--backend", "vulkan", "--cluster", "slabs", "-o", &out],
+        &[],
+    );
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert_eq!(r.stderr.lines().count(), 1, "{}", r.stderr);
+    assert!(r.stderr.contains("CPU backend only"), "{}", r.stderr);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
