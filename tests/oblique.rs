@@ -336,3 +336,66 @@ fn skipping_is_exact_when_the_entry_plane_is_the_last_one() {
         }
     }
 }
+
+/// The slabs of sort-last rendering without MPI: each slab volume (its
+/// cells' planes and one beside them on each side) placed in the whole
+/// lattice by `RenderParams::slab`, its view-order cells marched, and the
+/// partials composited front to back, give the whole render within 1e-5
+/// (early termination off), for principal axes x, y and z, positive and
+/// negative; the whole lattice as one slab is bit-identical; a slab
+/// without its ghost plane is a parameter error.
+#[test]
+fn oblique_slabs_composite_to_the_whole_render() {
+    let (vol, tf) = phantom();
+    let dims = vol.dims();
+    for (dir, n, correction) in [
+        ([1.0, 0.6, 2.0], 2, Correction::Ctf),
+        ([-0.3, 1.0, 0.4], 5, Correction::Classic),
+        ([-2.0, 0.5, 0.3], 3, Correction::CtfQuadratic),
+        ([0.4, -0.2, -1.0], 1, Correction::None),
+    ] {
+        let p = params(n, correction, true, Camera::new(dir));
+        let Setup::Oblique(o) = prepare(&vol, &p).unwrap() else { panic!("{dir:?}: not oblique") };
+        let whole = CpuBackend::new().render(&vol, &tf, &p).unwrap().image.pixels;
+        let (a, len) = (o.axis, dims[o.axis]);
+        // The whole lattice as one slab placed at plane 0.
+        let q = RenderParams { slab: Some(ocray::render::SlabPlacement { lattice: dims, plane0: 0 }), ..p.clone() };
+        assert_eq!(CpuBackend::new().render(&vol, &tf, &q).unwrap().image.pixels, whole, "{dir:?}");
+        let cuts = [0, (len - 1) / 3, 2 * (len - 1) / 3 + 1, len - 1];
+        let mut parts = vec![];
+        for w in cuts.windows(2) {
+            let (c0, c1) = (w[0], w[1]);
+            let (lo, hi) = (c0.saturating_sub(1), (c1 + 1).min(len - 1));
+            let slab = vol.crop(a, lo, hi).unwrap();
+            let cells = if o.positive { (c0, c1) } else { (len - 1 - c1, len - 1 - c0) };
+            let placed = Some(ocray::render::SlabPlacement { lattice: dims, plane0: lo });
+            let q = RenderParams { slab: placed, cells: Some(cells), ..p.clone() };
+            parts.push(CpuBackend::new().render(&slab, &tf, &q).unwrap().image.pixels);
+            // Without the ghost plane its first cell's gradients read.
+            if lo > 0 {
+                let short = vol.crop(a, lo + 1, hi).unwrap();
+                let q =
+                    RenderParams { slab: Some(ocray::render::SlabPlacement { lattice: dims, plane0: lo + 1 }), ..q };
+                assert!(CpuBackend::new().render(&short, &tf, &q).is_err(), "{dir:?}");
+            }
+        }
+        if !o.positive {
+            parts.reverse();
+        }
+        let composite: Vec<[f32; 4]> = (0..whole.len())
+            .map(|i| {
+                let (mut c, mut t) = ([0.0f32; 3], 1.0f32);
+                for part in &parts {
+                    let px = part[i];
+                    for k in 0..3 {
+                        c[k] = t.mul_add(px[k], c[k]);
+                    }
+                    t *= 1.0 - px[3];
+                }
+                [c[0], c[1], c[2], 1.0 - t]
+            })
+            .collect();
+        let d = max_diff(&composite, &whole);
+        assert!(d <= 1e-5, "{dir:?}: slabs differ by {d}");
+    }
+}
