@@ -53,7 +53,7 @@ pub fn render_f64_with_bounds(
             }
             Ok(image)
         }
-        Setup::Oblique(o) => Ok(oblique_f64(vol, tf, p, &o, region, eps)),
+        Setup::Oblique(o) => Ok(oblique_f64(vol, tf, p, &o, p.oblique_part(vol, &o)?, region, eps)),
     }
 }
 
@@ -165,13 +165,28 @@ fn axis_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams, geo: &ViewGeo
 
 /// SPEC 7: per ray, the crossings of every slice, bilinear taps, samples
 /// between consecutive slices, `L` and the light along `d`.
-fn oblique_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams, o: &Oblique, region: Region, eps: f64) -> Image {
+///
+/// `vol` is the part `(plane0, cells)` of `o`'s lattice
+/// ([`RenderParams::oblique_part`]): points are the whole lattice's (its
+/// faces bound the gradients), read at their plane minus `plane0`.
+fn oblique_f64(
+    vol: &Volume,
+    tf: &TransferFunction,
+    p: &RenderParams,
+    o: &Oblique,
+    (plane0, (k0, k1)): (usize, (usize, usize)),
+    region: Region,
+    eps: f64,
+) -> Image {
     let (lo, hi) = p.lo_hi(vol);
     let norm = Normalise { lo, hi };
-    let dims = vol.dims();
+    let dims = o.dims;
     let sp = vol.spacing();
     let n = p.oversample;
-    let val = |q: [usize; 3]| vol.value_at(vol.index(q[0], q[1], q[2])) as f32 as f64;
+    let val = |mut q: [usize; 3]| {
+        q[o.axis] -= plane0;
+        vol.value_at(vol.index(q[0], q[1], q[2])) as f32 as f64
+    };
     let s_at = |q: [usize; 3]| norm.s_f64(val(q));
     let grad = |q: [usize; 3]| -> [f64; 3] {
         let here = s_at(q);
@@ -226,7 +241,7 @@ fn oblique_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams, o: &Obliqu
     for j in region.y..region.y + region.height {
         for i in region.x..region.x + region.width {
             let (mut acc, mut t) = ([0.0f64; 3], 1.0f64);
-            'cells: for k in 0..o.slices().saturating_sub(1) {
+            'cells: for k in k0..k1 {
                 let (m0, m1) = (o.plane(k), o.plane(k + 1));
                 let (Some((b0, g0)), Some((b1, g1))) =
                     (resample(m0, o.crossing_f64(m0, i, j)), resample(m1, o.crossing_f64(m1, i, j)))

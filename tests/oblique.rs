@@ -342,7 +342,8 @@ fn skipping_is_exact_when_the_entry_plane_is_the_last_one() {
 /// lattice by `RenderParams::slab`, its view-order cells marched, and the
 /// partials composited front to back, give the whole render within 1e-5
 /// (early termination off), for principal axes x, y and z, positive and
-/// negative; the whole lattice as one slab is bit-identical; a slab
+/// negative, the f64 reference's parts within SPEC 9's tolerance of the
+/// CPU's; the whole lattice as one slab is bit-identical; a slab
 /// without its ghost plane is a parameter error.
 #[test]
 fn oblique_slabs_composite_to_the_whole_render() {
@@ -370,7 +371,11 @@ fn oblique_slabs_composite_to_the_whole_render() {
             let cells = if o.positive { (c0, c1) } else { (len - 1 - c1, len - 1 - c0) };
             let placed = Some(ocray::render::SlabPlacement { lattice: dims, plane0: lo });
             let q = RenderParams { slab: placed, cells: Some(cells), ..p.clone() };
-            parts.push(CpuBackend::new().render(&slab, &tf, &q).unwrap().image.pixels);
+            let part = CpuBackend::new().render(&slab, &tf, &q).unwrap().image.pixels;
+            // The f64 reference renders the same part.
+            let d = max_diff(&part, &render_f64(&slab, &tf, &q).unwrap().pixels);
+            assert!(d <= 2e-5, "{dir:?} cells {c0}..{c1}: the reference's part differs by {d}");
+            parts.push(part);
             // Without the ghost plane its first cell's gradients read.
             if lo > 0 {
                 let short = vol.crop(a, lo + 1, hi).unwrap();
