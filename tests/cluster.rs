@@ -34,7 +34,27 @@ struct Run {
 
 /// `mpirun --quiet --oversubscribe -np P ocray ARGS` (as root, OpenMPI's
 /// permission variables set).
+///
+/// Two faults of OpenMPI 4.1's launcher, not of ocray, are met here about
+/// once in a few hundred jobs on this box, under the load of the other
+/// tests: after a rank's `MPI_Abort` its event loop may print `[warn] Epoll
+/// MOD(1) on fd N failed ...` (dropped from stderr: it is the launcher's,
+/// not a rank's), or `mpirun` may go on waiting for ranks that have all
+/// exited (a launch still running after [`MPIRUN_LIMIT`] is killed and run
+/// once more; a second such launch fails the test, so a rank that really
+/// hangs still does).
 fn mpirun(np: usize, args: &[&str], env: &[(&str, &str)]) -> Run {
+    for attempt in 0..2 {
+        if let Some(run) = launch(np, args, env) {
+            return run;
+        }
+        eprintln!("mpirun {args:?} (attempt {}) still running after {MPIRUN_LIMIT:?}: killed", attempt + 1);
+    }
+    panic!("mpirun {args:?} outlived {MPIRUN_LIMIT:?} twice");
+}
+
+/// One `mpirun`; `None` when it outlives [`MPIRUN_LIMIT`] (killed).
+fn launch(np: usize, args: &[&str], env: &[(&str, &str)]) -> Option<Run> {
     let mut cmd = Command::new("mpirun");
     cmd.args(["--quiet", "--oversubscribe", "-np", &np.to_string(), BIN]).args(args);
     cmd.env("OMPI_ALLOW_RUN_AS_ROOT", "1").env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1");
@@ -59,8 +79,6 @@ fn mpirun(np: usize, args: &[&str], env: &[(&str, &str)]) -> Run {
     };
     let out_reader = read_all(Box::new(child.stdout.take().expect("stdout is piped")));
     let reader = read_all(Box::new(child.stderr.take().expect("stderr is piped")));
-    // A launcher that outlives its ranks fails the test rather than
-    // hanging the suite.
     let status = loop {
         if let Some(st) = child.try_wait().expect("wait for mpirun") {
             break st;
@@ -68,13 +86,20 @@ fn mpirun(np: usize, args: &[&str], env: &[(&str, &str)]) -> Run {
         if t.elapsed() >= MPIRUN_LIMIT {
             let _ = child.kill();
             let _ = child.wait();
-            panic!("mpirun {args:?} still running after {MPIRUN_LIMIT:?}");
+            // The readers are left: a stray daemon may hold the pipes.
+            return None;
         }
         std::thread::sleep(Duration::from_millis(10));
     };
-    let stderr = reader.join().unwrap_or_default();
+    let stderr: String = reader
+        .join()
+        .unwrap_or_default()
+        .lines()
+        .filter(|l| !l.starts_with("[warn] Epoll MOD"))
+        .map(|l| format!("{l}\n"))
+        .collect();
     let stdout = out_reader.join().unwrap_or_default();
-    Run { code: status.code(), stdout, stderr, took: t.elapsed() }
+    Some(Run { code: status.code(), stdout, stderr, took: t.elapsed() })
 }
 
 /// mpirun jobs of the tests, one at a time.
@@ -82,7 +107,7 @@ static MPIRUN: Mutex<()> = Mutex::new(());
 
 /// The longest an mpirun of these tests may take (the slowest takes
 /// seconds; the watchdog case about 2 s).
-const MPIRUN_LIMIT: Duration = Duration::from_secs(240);
+const MPIRUN_LIMIT: Duration = Duration::from_secs(90);
 
 fn single(args: &[&str], out: &Path) {
     let o = out.display().to_string();
@@ -248,11 +273,83 @@ fn slabs_give_the_single_process_image_within_tolerance() {
             assert!(d <= *tol, "scene {i} np {np}: slabs differ by {d}");
         }
     }
-    // Oblique views are refused, with one line.
+    // A view of the patient is refused, with one line.
     let out = dir.join("o.npy").display().to_string();
-    let r = mpirun(2, &["render", &p, "--view-dir", "1,0.6,2", "--cluster", "slabs", "-o", &out], &[]);
+    let r = mpirun(2, &["render", &p, "--view", "anterior", "--cluster", "slabs", "-o", &out], &[]);
     assert_eq!(r.code, Some(2), "{}", r.stderr);
     assert_eq!(r.stderr.lines().count(), 1, "{}", r.stderr);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `slabs` of oblique views (SPEC 7): the set-up is the whole lattice's,
+/// each rank marches its slab's cells. 1–4 ranks, principal axes z, y and
+/// x, positive and negative directions, every correction, N up to 5,
+/// shading on, files read in slabs and one sent by rank 0: within 1e-5
+/// of the single-process image with early termination off (they differ
+/// by at most 1.5e-6), 1e-4·max|C| more with it on. Vulkan ranks refuse
+/// them with one line.
+#[test]
+fn oblique_slabs_give_the_single_process_image_within_tolerance() {
+    let dir = temp("oblique_slabs");
+    let e = shared("data/engine_256x256x128_uint8.raw");
+    let p = shared("conformance/volumes/phantom_40x36x32_u8.raw");
+    let ptf = shared("conformance/tfs/phantom.json");
+    let mni = shared("data/mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz");
+    let off = ["--ert", "off"];
+    let scenes: [(Vec<&str>, &[&str], f32); 6] = [
+        // z, positive.
+        (vec![&e, "--tf-preset", "engine", "-N", "2", "--view-dir", "1,0.6,2"], &off, 1e-5),
+        // y, a negative x component.
+        (vec![&p, "--tf", &ptf, "-N", "5", "--view-dir=-0.3,1,0.4"], &off, 1e-5),
+        // x, negative; classic.
+        (vec![&p, "--tf", &ptf, "-N", "3", "--view-dir=-2,0.5,0.3", "--correction", "classic"], &off, 1e-5),
+        // y of a NIfTI read in slabs, no correction.
+        (
+            vec![&mni, "--tf-preset", "mri-brain", "-N", "2", "--view-dir=-0.3,1,0.4", "--correction", "none"],
+            &off,
+            1e-5,
+        ),
+        // z, negative; the auto TF of the whole volume; N = 1.
+        (vec![&mni, "-N", "1", "--azimuth", "30", "--elevation=-70"], &off, 1e-5),
+        // z, negative; quadratic CTF; early termination on.
+        (
+            vec![&p, "--tf", &ptf, "-N", "4", "--view-dir", "1,0.6,-2", "--correction", "ctf-quadratic"],
+            &[],
+            1e-5 + 1e-4,
+        ),
+    ];
+    for (i, (scene, ert, tol)) in scenes.iter().enumerate() {
+        let scene: Vec<&str> = scene.iter().chain(ert.iter()).copied().collect();
+        let want = dir.join(format!("single{i}.npy"));
+        single(&scene, &want);
+        let (_, a) = ocray::image_io::read_npy(&want).unwrap();
+        for np in 1..=4 {
+            let out = dir.join(format!("s{i}_{np}.npy")).display().to_string();
+            let mut args = vec!["render"];
+            args.extend(scene.iter().copied());
+            args.extend(["--threads", "1", "--cluster", "slabs", "-o", out.as_str()]);
+            // Scene 2 also with the volume sent by rank 0.
+            if i == 2 && np == 3 {
+                args.push("--broadcast-volume");
+            }
+            let r = mpirun(np, &args, &[]);
+            assert_eq!(r.code, Some(0), "scene {i} np {np}: {}", r.stderr);
+            let (_, b) = ocray::image_io::read_npy(Path::new(&out)).unwrap();
+            assert_eq!(a.len(), b.len(), "scene {i} np {np}: another image size");
+            let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+            assert!(d <= *tol, "scene {i} np {np}: slabs differ by {d}");
+        }
+    }
+    // Vulkan ranks refuse oblique slabs, with one line naming it.
+    let out = dir.join("v.npy").display().to_string();
+    let r = mpirun(
+        2,
+        &["render", &p, "--view-dir", "1,0.6,2", "--backend", "vulkan", "--cluster", "slabs", "-o", &out],
+        &[],
+    );
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert_eq!(r.stderr.lines().count(), 1, "{}", r.stderr);
+    assert!(r.stderr.contains("CPU backend only"), "{}", r.stderr);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
