@@ -109,6 +109,26 @@ static MPIRUN: Mutex<()> = Mutex::new(());
 /// seconds; the watchdog case about 2 s).
 const MPIRUN_LIMIT: Duration = Duration::from_secs(90);
 
+/// `mpirun -np P ocray render SCENE --threads 1 CLUSTER -o OUT` must
+/// succeed (`what` names the case); returns the image's values.
+fn cluster_image(np: usize, scene: &[&str], cluster: &[&str], out: &Path, what: &str) -> Vec<f32> {
+    let o = out.display().to_string();
+    let mut args = vec!["render"];
+    args.extend(scene);
+    args.extend(["--threads", "1"]);
+    args.extend(cluster);
+    args.extend(["-o", o.as_str()]);
+    let r = mpirun(np, &args, &[]);
+    assert_eq!(r.code, Some(0), "{what}: {}", r.stderr);
+    ocray::image_io::read_npy(out).unwrap().1
+}
+
+/// The largest difference of two images' values.
+fn max_diff(a: &[f32], b: &[f32]) -> f32 {
+    assert_eq!(a.len(), b.len(), "images of different sizes");
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max)
+}
+
 fn single(args: &[&str], out: &Path) {
     let o = out.display().to_string();
     let mut a = vec!["render"];
@@ -186,14 +206,9 @@ fn slabs_of_other_formats_give_the_single_process_image() {
         let want = dir.join(format!("single{i}.npy"));
         single(scene, &want);
         let (_, a) = ocray::image_io::read_npy(&want).unwrap();
-        let out = dir.join(format!("f{i}.npy")).display().to_string();
-        let mut args = vec!["render"];
-        args.extend(scene.iter().copied());
-        args.extend(["--threads", "1", "--cluster", "slabs", "-o", out.as_str()]);
-        let r = mpirun(*np, &args, &[]);
-        assert_eq!(r.code, Some(0), "scene {i} np {np}: {}", r.stderr);
-        let (_, b) = ocray::image_io::read_npy(Path::new(&out)).unwrap();
-        let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        let out = dir.join(format!("f{i}.npy"));
+        let b = cluster_image(*np, scene, &["--cluster", "slabs"], &out, &format!("scene {i} np {np}"));
+        let d = max_diff(&a, &b);
         assert!(d <= 1e-5, "scene {i} np {np}: slabs differ by {d}");
     }
     let uneven = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/dicom/uneven").display().to_string();
@@ -225,14 +240,9 @@ fn slabs_without_a_tf_use_the_whole_volumes_automatic_tf() {
         single(scene, &want);
         let (_, a) = ocray::image_io::read_npy(&want).unwrap();
         for np in 1..=4 {
-            let out = dir.join(format!("a{i}_{np}.npy")).display().to_string();
-            let mut args = vec!["render"];
-            args.extend(scene.iter().copied());
-            args.extend(["--threads", "1", "--cluster", "slabs", "-o", out.as_str()]);
-            let r = mpirun(np, &args, &[]);
-            assert_eq!(r.code, Some(0), "scene {i} np {np}: {}", r.stderr);
-            let (_, b) = ocray::image_io::read_npy(Path::new(&out)).unwrap();
-            let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+            let out = dir.join(format!("a{i}_{np}.npy"));
+            let b = cluster_image(np, scene, &["--cluster", "slabs"], &out, &format!("scene {i} np {np}"));
+            let d = max_diff(&a, &b);
             assert!(d <= 1e-5, "scene {i} np {np}: slabs differ by {d}");
         }
     }
@@ -262,14 +272,9 @@ fn slabs_give_the_single_process_image_within_tolerance() {
         single(scene, &want);
         let (_, a) = ocray::image_io::read_npy(&want).unwrap();
         for np in 1..=4 {
-            let out = dir.join(format!("s{i}_{np}.npy")).display().to_string();
-            let mut args = vec!["render"];
-            args.extend(scene.iter().copied());
-            args.extend(["--threads", "1", "--cluster", "slabs", "-o", out.as_str()]);
-            let r = mpirun(np, &args, &[]);
-            assert_eq!(r.code, Some(0), "scene {i} np {np}: {}", r.stderr);
-            let (_, b) = ocray::image_io::read_npy(Path::new(&out)).unwrap();
-            let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+            let out = dir.join(format!("s{i}_{np}.npy"));
+            let b = cluster_image(np, scene, &["--cluster", "slabs"], &out, &format!("scene {i} np {np}"));
+            let d = max_diff(&a, &b);
             assert!(d <= *tol, "scene {i} np {np}: slabs differ by {d}");
         }
     }
@@ -336,7 +341,7 @@ fn oblique_slabs_give_the_single_process_image_within_tolerance() {
             assert_eq!(r.code, Some(0), "scene {i} np {np}: {}", r.stderr);
             let (_, b) = ocray::image_io::read_npy(Path::new(&out)).unwrap();
             assert_eq!(a.len(), b.len(), "scene {i} np {np}: another image size");
-            let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+            let d = max_diff(&a, &b);
             assert!(d <= *tol, "scene {i} np {np}: slabs differ by {d}");
         }
     }
@@ -389,7 +394,7 @@ fn vulkan_ranks_give_the_single_process_vulkan_image() {
         let r = mpirun(np, &args, &[]);
         assert_eq!(r.code, Some(0), "slabs np {np}: {}", r.stderr);
         let (_, b) = ocray::image_io::read_npy(Path::new(&out)).unwrap();
-        let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        let d = max_diff(&a, &b);
         assert!(d <= 1e-5 + 1e-4, "slabs np {np}: {d}");
     }
     // The slice pipeline does not take a cell range: one line, exit 2.
@@ -436,14 +441,15 @@ fn a_broadcast_volume_gives_the_same_image() {
     single(&scene, &want);
     let (_, a) = ocray::image_io::read_npy(&want).unwrap();
     for np in [2, 4] {
-        let out = dir.join(format!("bs{np}.npy")).display().to_string();
-        let mut args = vec!["render"];
-        args.extend(scene);
-        args.extend(["--threads", "1", "--cluster", "slabs", "--broadcast-volume", "-o", out.as_str()]);
-        let r = mpirun(np, &args, &[]);
-        assert_eq!(r.code, Some(0), "{}", r.stderr);
-        let (_, b) = ocray::image_io::read_npy(Path::new(&out)).unwrap();
-        let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        let out = dir.join(format!("bs{np}.npy"));
+        let b = cluster_image(
+            np,
+            &scene,
+            &["--cluster", "slabs", "--broadcast-volume"],
+            &out,
+            &format!("sent slabs np {np}"),
+        );
+        let d = max_diff(&a, &b);
         assert!(d <= 1e-5, "sent slabs np {np}: {d}");
     }
     let _ = std::fs::remove_dir_all(&dir);
@@ -476,7 +482,7 @@ fn repeated_frames_report_each_time_and_their_median() {
         assert_eq!(j["seconds"].as_f64(), Some(sorted[1]), "{mode}: the median of {t:?}");
         let (_, a) = ocray::image_io::read_npy(&want).unwrap();
         let (_, b) = ocray::image_io::read_npy(Path::new(&out)).unwrap();
-        let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        let d = max_diff(&a, &b);
         // Static and dynamic are bit-identical; slabs within SPEC 9.
         assert!(if mode == "slabs" { d <= 1e-5 } else { d == 0.0 }, "{mode}: {d}");
     }
