@@ -7,7 +7,9 @@
 //! volumes written here into a fresh temp folder, which is also the
 //! command's current directory (so a default `ocray.png` lands there).
 
-use std::io::{Read, Write};
+mod common;
+
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -118,15 +120,8 @@ fn ocray_in(dir: &Path, args: &[&str]) -> Run {
         .stderr(Stdio::piped())
         .spawn()
         .expect("start ocray");
-    let drain = |mut r: Box<dyn Read + Send>| {
-        std::thread::spawn(move || {
-            let mut s = Vec::new();
-            let _ = r.read_to_end(&mut s);
-            String::from_utf8_lossy(&s).into_owned()
-        })
-    };
-    let out = drain(Box::new(child.stdout.take().expect("stdout")));
-    let err = drain(Box::new(child.stderr.take().expect("stderr")));
+    let out = common::drain(child.stdout.take().expect("stdout"));
+    let err = common::drain(child.stderr.take().expect("stderr"));
     let start = Instant::now();
     let status = loop {
         if let Some(s) = child.try_wait().expect("wait for ocray") {

@@ -6,7 +6,8 @@
 //! non-zero exit, and no image.
 #![cfg(feature = "mpi")]
 
-use std::io::Read;
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::Mutex;
@@ -70,15 +71,8 @@ fn launch(np: usize, args: &[&str], env: &[(&str, &str)]) -> Option<Run> {
         .stderr(Stdio::piped())
         .spawn()
         .expect("mpirun (openmpi-bin) must be installed for the mpi feature's tests");
-    let read_all = |mut pipe: Box<dyn Read + Send>| {
-        std::thread::spawn(move || {
-            let mut s = String::new();
-            let _ = pipe.read_to_string(&mut s);
-            s
-        })
-    };
-    let out_reader = read_all(Box::new(child.stdout.take().expect("stdout is piped")));
-    let reader = read_all(Box::new(child.stderr.take().expect("stderr is piped")));
+    let out_reader = common::drain(child.stdout.take().expect("stdout is piped"));
+    let reader = common::drain(child.stderr.take().expect("stderr is piped"));
     let status = loop {
         if let Some(st) = child.try_wait().expect("wait for mpirun") {
             break st;

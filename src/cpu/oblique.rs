@@ -150,7 +150,16 @@ enum Lanes<'a> {
     Rays(&'a [u32]),
 }
 
-impl Lanes<'_> {
+impl<'a> Lanes<'a> {
+    /// Whole `live` groups, or the rays of `dense`.
+    fn of(whole: bool, live: &'a [u32], dense: &'a [u32]) -> Lanes<'a> {
+        if whole {
+            Lanes::Groups(live)
+        } else {
+            Lanes::Rays(dense)
+        }
+    }
+
     /// `dense[q] = per_ray[ray of lane q]`.
     fn load(&self, per_ray: &[f32], dense: &mut [f32]) {
         match self {
@@ -777,7 +786,7 @@ impl<'a> ObliqueJob<'a> {
             let m = sc.dense.len();
             fill(&mut sc.b0, m, 0.0);
             fill(&mut sc.b1, m, 0.0);
-            let lanes_of = if whole { Lanes::Groups(&sc.live) } else { Lanes::Rays(&sc.dense) };
+            let lanes_of = Lanes::of(whole, &sc.live, &sc.dense);
             lanes_of.load(&front.val, &mut sc.b0);
             // At N = 1 the exit value is not read (weight 0); unread taps
             // would leave an old value there.
@@ -816,7 +825,7 @@ impl<'a> ObliqueJob<'a> {
             for v in [&mut sc.dr, &mut sc.dg, &mut sc.db, &mut sc.dt] {
                 fill(v, m, 0.0);
             }
-            let lanes_of = if whole { Lanes::Groups(&sc.live) } else { Lanes::Rays(&sc.dense) };
+            let lanes_of = Lanes::of(whole, &sc.live, &sc.dense);
             for (acc, d) in [(&sc.ir, &mut sc.dr), (&sc.ig, &mut sc.dg), (&sc.ib, &mut sc.db), (&sc.tt, &mut sc.dt)] {
                 lanes_of.load(acc, d);
             }

@@ -128,3 +128,14 @@ pub fn stored_values(v: &ocray::volume::Volume) -> Vec<f64> {
         Voxels::F32(a) => a.iter().map(|&x| x as f64).collect(),
     }
 }
+
+/// Reads a child's pipe to its end on a thread of its own (so that a full
+/// stdout cannot block a child writing stderr); the text, lossily UTF-8.
+#[allow(dead_code)]
+pub fn drain(mut pipe: impl std::io::Read + Send + 'static) -> std::thread::JoinHandle<String> {
+    std::thread::spawn(move || {
+        let mut s = Vec::new();
+        let _ = pipe.read_to_end(&mut s);
+        String::from_utf8_lossy(&s).into_owned()
+    })
+}
