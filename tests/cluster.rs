@@ -8,6 +8,7 @@
 
 mod common;
 
+use std::os::unix::process::ExitStatusExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::Mutex;
@@ -31,6 +32,8 @@ struct Run {
     stdout: String,
     stderr: String,
     took: Duration,
+    /// `mpirun` died of a signal after its own crash report.
+    launcher_crashed: bool,
 }
 
 /// `mpirun --quiet --oversubscribe -np P ocray ARGS` (as root, OpenMPI's
@@ -43,15 +46,21 @@ struct Run {
 /// not a rank's), or `mpirun` may go on waiting for ranks that have all
 /// exited (a launch still running after [`MPIRUN_LIMIT`] is killed and run
 /// once more; a second such launch fails the test, so a rank that really
-/// hangs still does).
+/// hangs still does), or `mpirun` itself may die of a segfault in
+/// `PMIx_server_finalize` while it tears an aborted job down (a known
+/// OpenMPI fault, open-mpi/ompi#13650; run once more, likewise). A rank's
+/// own crash does not look like that: `mpirun` then exits with a code.
 fn mpirun(np: usize, args: &[&str], env: &[(&str, &str)]) -> Run {
-    for attempt in 0..2 {
-        if let Some(run) = launch(np, args, env) {
-            return run;
+    for attempt in 1..=2 {
+        match launch(np, args, env) {
+            Some(run) if run.launcher_crashed => {
+                eprintln!("mpirun {args:?} (attempt {attempt}) crashed itself: {}", run.stderr)
+            }
+            Some(run) => return run,
+            None => eprintln!("mpirun {args:?} (attempt {attempt}) still running after {MPIRUN_LIMIT:?}: killed"),
         }
-        eprintln!("mpirun {args:?} (attempt {}) still running after {MPIRUN_LIMIT:?}: killed", attempt + 1);
     }
-    panic!("mpirun {args:?} outlived {MPIRUN_LIMIT:?} twice");
+    panic!("mpirun {args:?} hung or crashed twice");
 }
 
 /// One `mpirun`; `None` when it outlives [`MPIRUN_LIMIT`] (killed).
@@ -93,7 +102,9 @@ fn launch(np: usize, args: &[&str], env: &[(&str, &str)]) -> Option<Run> {
         .map(|l| format!("{l}\n"))
         .collect();
     let stdout = out_reader.join().unwrap_or_default();
-    Some(Run { code: status.code(), stdout, stderr, took: t.elapsed() })
+    // Killed by a signal: only the launcher itself dies so (see above).
+    let launcher_crashed = status.signal().is_some() && stderr.contains("*** Process received signal ***");
+    Some(Run { code: status.code(), stdout, stderr, took: t.elapsed(), launcher_crashed })
 }
 
 /// mpirun jobs of the tests, one at a time.
