@@ -332,16 +332,26 @@ pub fn classic_fast(alpha: f32, exponent: f32) -> f32 {
     }
 }
 
-/// Newton steps the batched exact CTF solver takes from the quadratic fit.
+/// Newton steps the batched exact CTF solver takes from its start.
 const BATCH_STEPS: usize = 3;
 
-/// The exact CTF factor (cell length `l` in units) of many cells at once, f32: `alphas` holds
-/// the cells' opacities sample-major (`alphas[j·rays + i]` is sample j of
-/// cell i), `out[i]` receives cell i's `p`. Newton on the log form from the
-/// quadratic fit, a fixed number of steps across all cells so the loops
-/// vectorise; a cell that has not converged to f32 resolution by then (or
-/// left its bracket) is solved again by the safeguarded [`ctf_p_f32`].
-/// `scratch` needs `4·rays` values.
+/// Scratch values [`ctf_p_f32_batch`] needs per cell.
+pub const BATCH_SCRATCH: usize = 5;
+
+/// The exact CTF factor (cell length `l` in units) of many cells at once,
+/// f32: `alphas` holds the cells' opacities sample-major (`alphas[j·rays +
+/// i]` is sample j of cell i), `out[i]` receives cell i's `p`. `p` solves
+/// `1 - Π(1 - p·α_j) = A` with `A = 1 - (1 - α_1)^l` (the log form's
+/// equation, [`ctf_p_f32`], exponentiated): Newton from the root the cell
+/// would have if its opacities all equalled their mean (exact for a
+/// homogeneous cell), a fixed number of steps across all cells so the
+/// loops vectorise. The product and its slope come from one pass over the
+/// samples, without a log or a division per sample; `1 - Π` is
+/// accumulated as the over operator accumulates opacity, so that small
+/// opacities keep their precision. A cell that has not converged to f32
+/// resolution by then (or left its bracket) is solved again by the
+/// safeguarded [`ctf_p_f32`]. `scratch` needs [`BATCH_SCRATCH`]`·rays`
+/// values.
 pub fn ctf_p_f32_batch(alphas: &[f32], n: usize, l: f32, out: &mut [f32], scratch: &mut [f32]) {
     ctf_p_f32_batch_steps(alphas, n, l, out, scratch, BATCH_STEPS);
 }
@@ -351,52 +361,54 @@ pub fn ctf_p_f32_batch(alphas: &[f32], n: usize, l: f32, out: &mut [f32], scratc
 pub fn ctf_p_f32_batch_steps(alphas: &[f32], n: usize, l: f32, out: &mut [f32], scratch: &mut [f32], steps: usize) {
     let rays = out.len();
     let a = &alphas[..n * rays];
-    let (v, rest) = scratch.split_at_mut(rays);
-    let (d, rest) = rest.split_at_mut(rays);
+    let (prod, rest) = scratch.split_at_mut(rays);
+    let (slope, rest) = rest.split_at_mut(rays);
+    let (dev, rest) = rest.split_at_mut(rays);
     let (target, upper) = rest.split_at_mut(rays);
     let upper = &mut upper[..rays];
-    // Start: the rationalised quadratic root; bracket [0, 1/max α].
+    // Start: the homogeneous cell's root `(1 - (1 - α_1)^(l/N)) / mean α`;
+    // bracket [0, 1/max α].
     {
-        let (e1, e2) = (&mut *v, &mut *d);
+        let e1 = &mut *dev;
         e1.fill(0.0);
-        e2.fill(0.0);
         upper.fill(0.0);
         for j in 0..n {
             let aj = &a[j * rays..(j + 1) * rays];
             for i in 0..rays {
-                e2[i] = e1[i].mul_add(aj[i], e2[i]);
                 e1[i] += aj[i];
                 upper[i] = upper[i].max(aj[i]);
             }
         }
         let a1 = &a[..rays];
+        let (count, per_sample) = (n as f32, l / n as f32);
         for i in 0..rays {
-            let amax = upper[i];
-            upper[i] = 1.0 / amax;
+            upper[i] = 1.0 / upper[i];
             // A = 1 - (1 - α_1)^L (α_1 itself for L = 1, bit for bit).
             let big_a = if l == 1.0 { a1[i] } else { classic_fast(a1[i], l) };
-            let disc = e1[i] * e1[i] - 4.0 * e2[i] * big_a;
-            let q = if disc < 0.0 { e1[i] / (2.0 * e2[i]) } else { 2.0 * big_a / (e1[i] + disc.sqrt()) };
+            target[i] = big_a;
+            let q = classic_fast(a1[i], per_sample) * count / e1[i];
             let first = (big_a / e1[i]).min(upper[i]);
             out[i] = if q > 0.0 && q < upper[i] { q } else { first };
-            target[i] = if l == 1.0 { log1p_fast(-a1[i]) } else { l * log1p_fast(-a1[i]) };
         }
     }
     for step in 0..steps {
-        for i in 0..rays {
-            v[i] = -target[i];
-            d[i] = 0.0;
-        }
+        prod.fill(1.0);
+        slope.fill(0.0);
+        dev.fill(0.0);
         for j in 0..n {
             let aj = &a[j * rays..(j + 1) * rays];
             for i in 0..rays {
-                let pa = out[i] * aj[i];
-                v[i] += log1p_fast(-pa);
-                d[i] -= aj[i] / (1.0 - pa);
+                let x = out[i] * aj[i];
+                let g = 1.0 - x;
+                // d/dp of Π(1 - p·α_j), then Π itself and 1 - Π.
+                slope[i] = slope[i] * g - prod[i] * aj[i];
+                prod[i] *= g;
+                dev[i] += x * (1.0 - dev[i]);
             }
         }
         for i in 0..rays {
-            let next = out[i] - v[i] / d[i];
+            // p - (D - A) / D' with D = 1 - Π, D' = -slope.
+            let next = out[i] + (dev[i] - target[i]) / slope[i];
             // The last step's size says whether the cell has converged:
             // mark the ones that have not with a NaN for the fallback.
             let ok = next.is_finite() && next > 0.0 && next <= upper[i];
@@ -697,14 +709,17 @@ mod tests {
                     a[j * rays + i] = c[j] as f32;
                 }
             }
-            let mut out = vec![0.0f32; rays];
-            let mut scratch = vec![0.0f32; 4 * rays];
-            ctf_p_f32_batch(&a, n, 1.0, &mut out, &mut scratch);
-            for (i, c) in cells.iter().enumerate() {
-                let c64: Vec<f64> = (0..n).map(|j| a[j * rays + i] as f64).collect();
-                let p64 = ctf_p_f64(&c64, 1.0);
-                let got = out[i] as f64;
-                assert!((got - p64).abs() <= 2e-6 * p64.max(1e-30) + 1e-12, "n={n} {c:?}: {got} vs {p64}");
+            // Axis cells (l = 1) and the path lengths of oblique ones.
+            for l in [1.0f32, 0.45, 1.3, 1.73, 3.2] {
+                let mut out = vec![0.0f32; rays];
+                let mut scratch = vec![0.0f32; BATCH_SCRATCH * rays];
+                ctf_p_f32_batch(&a, n, l, &mut out, &mut scratch);
+                for (i, c) in cells.iter().enumerate() {
+                    let c64: Vec<f64> = (0..n).map(|j| a[j * rays + i] as f64).collect();
+                    let p64 = ctf_p_f64(&c64, l as f64);
+                    let got = out[i] as f64;
+                    assert!((got - p64).abs() <= 2e-6 * p64.max(1e-30) + 1e-12, "n={n} l={l} {c:?}: {got} vs {p64}");
+                }
             }
         }
     }

@@ -18,7 +18,7 @@ use super::bricks::{Bricks, BRICK};
 use super::classify::{transparent_runs, ScalarMap, TfSegments};
 use super::kernels::{composite, shade_light};
 use super::occupancy::Occupancy;
-use crate::correction::{classic_fast, ctf_p_f32_batch, ctf_quadratic_p_f32, Correction};
+use crate::correction::{classic_fast, ctf_p_f32_batch, ctf_quadratic_p_f32, Correction, BATCH_SCRATCH};
 use crate::render::camera::{bilinear, inside, tap, SLICE_EPS};
 use crate::render::{Normalise, Oblique, Region, RenderParams, ERT_THRESHOLD};
 use crate::shading::{gradient_component, Phong};
@@ -881,7 +881,7 @@ impl<'a> ObliqueJob<'a> {
             Correction::Ctf | Correction::CtfQuadratic => {
                 fill(&mut sc.p, m, 0.0);
                 if self.mode == Correction::Ctf {
-                    fill(&mut sc.cell, 4 * m, 0.0);
+                    fill(&mut sc.cell, BATCH_SCRATCH * m, 0.0);
                     ctf_p_f32_batch(&sc.sa[..n * m], n, l, &mut sc.p, &mut sc.cell);
                 } else {
                     fill(&mut sc.cell, n, 0.0);

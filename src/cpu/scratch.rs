@@ -56,7 +56,7 @@ impl Scratch {
         }
         reset(&mut self.tt, rays, 1.0);
         reset(&mut self.cross, rays, false);
-        reset(&mut self.ctf_scratch, 4 * rays, 0.0);
+        reset(&mut self.ctf_scratch, crate::correction::BATCH_SCRATCH * rays, 0.0);
         reset(&mut self.fidx, rays, 0);
         self.slabs.size(if shading { (width + 2) * (height + 2) } else { 0 });
     }

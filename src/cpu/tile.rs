@@ -7,7 +7,7 @@ use super::kernels::{composite, shade_composite, Accum};
 pub use super::scratch::Scratch;
 use super::scratch::Slabs;
 use crate::correction::{
-    classic_fast, ctf_p_f32, ctf_p_f32_batch, ctf_p_f32_batch_steps, ctf_quadratic_p_f32, Correction,
+    classic_fast, ctf_p_f32, ctf_p_f32_batch, ctf_p_f32_batch_steps, ctf_quadratic_p_f32, Correction, BATCH_SCRATCH,
 };
 use crate::render::{Normalise, Region, RenderParams, ViewGeometry, ERT_THRESHOLD};
 use crate::shading::{gradient_component, Phong};
@@ -895,7 +895,7 @@ pub fn ctf_pair_table(t: &IntTable, smin: i32, smax: i32, n: usize, mode: Correc
                     sa[j * span + b] = alpha(j, b);
                 }
             }
-            let mut scratch = vec![0.0f32; 4 * span];
+            let mut scratch = vec![0.0f32; BATCH_SCRATCH * span];
             ctf_p_f32_batch_steps(&sa, n, 1.0, row, &mut scratch, PAIR_STEPS);
         } else {
             let mut cell = vec![0.0f32; n];
