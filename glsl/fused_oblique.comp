@@ -4,7 +4,10 @@
 // ray's crossing is located in float64 (lib/camera.glsl), the slice
 // resampled bilinearly (value, and the bilinear lattice gradient where
 // shading), and each cell between two resampled slices is marched with
-// lib/sample_cell.glsl. Same maths as src/cpu/oblique.rs.
+// lib/sample_cell.glsl. Same maths as src/cpu/oblique.rs. A slab
+// (sort-last) marches only its view-order cells of the whole lattice's
+// set-up (`part`), reading a buffer of its own planes: the crossings and
+// the faces are the lattice's, the data by local plane.
 layout(constant_id = 0) const int SPEC_N = 1;
 layout(constant_id = 1) const int SPEC_MODE = 0;    // correction mode
 layout(constant_id = 2) const int SPEC_SHADING = 0; // 1: shading on
@@ -39,9 +42,11 @@ float s_at(int i) {
     return normalise(value_at(i));
 }
 
-// Lattice strides of x, y, z.
+// The volume buffer's strides of x, y, z (a slab's along a are its own).
 ivec3 strides3() {
-    return ivec3(1, dims.x, dims.x * dims.y);
+    ivec3 d = dims.xyz;
+    d[axes.x] = part.w;
+    return ivec3(1, d.x, d.x * d.y);
 }
 
 // The slice axes u, v and the principal axis a: strides, lengths and
@@ -69,9 +74,9 @@ float gradient_along(int i, float here, int q, int n, int st, float h) {
 }
 
 // SPEC 5's gradient of s at lattice point (u, v, m), in (u, v, a)
-// components.
+// components (one-sided at the lattice's faces, not a slab's).
 vec3 lattice_gradient(Axes ax, int u, int v, int m) {
-    int i = u * ax.stride.x + v * ax.stride.y + m * ax.stride.z;
+    int i = u * ax.stride.x + v * ax.stride.y + local_plane(m) * ax.stride.z;
     float here = s_at(i);
     return vec3(gradient_along(i, here, u, ax.len.x, ax.stride.x, ax.h.x),
                 gradient_along(i, here, v, ax.len.y, ax.stride.y, ax.h.y),
@@ -116,7 +121,7 @@ Resampled resample(int k, int c, int r) {
     ivec3 st = strides3();
     int su = st[axes.y], sv = st[axes.z];
     int du = nu > 1 ? su : 0, dv = nv > 1 ? sv : 0;
-    int b = plane_of(k) * st[axes.x] + iu * su + iv * sv;
+    int b = local_plane(plane_of(k)) * st[axes.x] + iu * su + iv * sv;
     float v00 = value_at(b), v10 = value_at(b + du), v01 = value_at(b + dv), v11 = value_at(b + du + dv);
     s.value = bilinear(v00, v10, v01, v11, s.f.x, s.f.y);
     s.lo = min(min(v00, v10), min(v01, v11));
@@ -151,15 +156,14 @@ void main() {
     const bool shading = SPEC_SHADING != 0;
     float thr = mode.w != 0 ? 1e-4 : 0.0;
     bool skipping = scaling.w != 0.0;
-    int slices = axes.w;
 
     vec3 I = vec3(0.0);
     float T = 1.0;
-    if (slices >= 2) {
-        Resampled s0 = resample(0, c, r);
+    if (part.x < part.y) {
+        Resampled s0 = resample(part.x, c, r);
         vec3 g0 = vec3(0.0);
         bool have_g0 = false;
-        for (int k = 0; k + 1 < slices; k++) {
+        for (int k = part.x; k < part.y; k++) {
             if (T < thr) {
                 break;
             }

@@ -387,20 +387,7 @@ fn oblique_slabs_composite_to_the_whole_render() {
         if !o.positive {
             parts.reverse();
         }
-        let composite: Vec<[f32; 4]> = (0..whole.len())
-            .map(|i| {
-                let (mut c, mut t) = ([0.0f32; 3], 1.0f32);
-                for part in &parts {
-                    let px = part[i];
-                    for k in 0..3 {
-                        c[k] = t.mul_add(px[k], c[k]);
-                    }
-                    t *= 1.0 - px[3];
-                }
-                [c[0], c[1], c[2], 1.0 - t]
-            })
-            .collect();
-        let d = max_diff(&composite, &whole);
+        let d = max_diff(&common::over(&parts), &whole);
         assert!(d <= 1e-5, "{dir:?}: slabs differ by {d}");
     }
 }

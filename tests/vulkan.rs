@@ -716,3 +716,193 @@ fn images_beyond_the_dispatch_and_binding_limits_render_in_bands() {
         }
     }
 }
+
+/// The conformance phantom (40×36×32 u8) and its TF.
+fn phantom() -> (ocray::volume::Volume, ocray::tf::TransferFunction) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/conformance");
+    let opts = ocray::volume::LoadOptions {
+        dims: Some([40, 36, 32]),
+        dtype: Some(ocray::volume::DType::U8),
+        ..Default::default()
+    };
+    let vol = ocray::volume::load(&root.join("volumes/phantom_40x36x32_u8.raw"), &opts).expect("phantom");
+    let tf = ocray::tf::load(&root.join("tfs/phantom.json"), 0.0, 255.0).expect("tf");
+    (vol, tf)
+}
+
+/// Oblique slabs of sort-last rendering on both pipelines: each slab
+/// volume (its cells' planes and one beside them on each side) placed in
+/// the whole lattice (`RenderParams::slab`), its view-order cells marched,
+/// gives the CPU's partial image of the same slab within 1e-5 (early
+/// termination off), and the partials composited front to back give the
+/// pipeline's whole render within 1e-5; for principal axes x, y and z,
+/// positive and negative, every correction, N 1–5. The whole lattice as
+/// one slab at plane 0 is the plain render bit for bit, and a slab
+/// without the ghost plane its gradients read is a parameter error.
+#[test]
+fn oblique_slabs_on_vulkan_match_the_cpu_and_composite_to_the_whole_render() {
+    use ocray::render::{Setup, SlabPlacement};
+    let (vol, tf) = phantom();
+    let dims = vol.dims();
+    let mut gpus = [("fused", backend_in(GpuMode::Fused)), ("slices", backend_in(GpuMode::Slices))];
+    let mut cpu = CpuBackend::new();
+    // Direction, N, correction, shading; the principal axis and whether the
+    // viewer looks along it.
+    let cases = [
+        ([1.0, 0.6, 2.0], 2, Correction::Ctf, true, 2, true),
+        ([0.4, -0.2, -1.0], 1, Correction::Classic, true, 2, false),
+        ([-0.3, 1.0, 0.4], 5, Correction::Classic, true, 1, true),
+        ([0.3, -1.0, 0.5], 3, Correction::CtfQuadratic, true, 1, false),
+        ([2.0, 0.5, -0.3], 4, Correction::None, false, 0, true),
+        ([-2.0, 0.5, 0.3], 3, Correction::Ctf, true, 0, false),
+    ];
+    for (dir, n, correction, shading, axis, positive) in cases {
+        let p =
+            RenderParams { oversample: n, correction, shading, ert: false, view: oblique(dir), ..Default::default() };
+        let Setup::Oblique(o) = ocray::render::prepare(&vol, &p).unwrap() else { panic!("{dir:?}: not oblique") };
+        assert_eq!((o.axis, o.positive), (axis, positive), "{dir:?}");
+        let slabs = common::slabs(&vol, axis, positive, true);
+        let wants: Vec<Vec<[f32; 4]>> = slabs
+            .iter()
+            .map(|s| {
+                let placed = Some(SlabPlacement { lattice: dims, plane0: s.plane0 });
+                let q = RenderParams { slab: placed, cells: Some(s.cells), ..p.clone() };
+                cpu.render(&s.vol, &tf, &q).unwrap().image.pixels
+            })
+            .collect();
+        for (name, gpu) in gpus.iter_mut() {
+            let whole = gpu.render(&vol, &tf, &p).unwrap().image.pixels;
+            assert!(whole.iter().any(|px| px[3] > 0.1), "{dir:?} {name}: an empty image");
+            let q = RenderParams { slab: Some(SlabPlacement { lattice: dims, plane0: 0 }), ..p.clone() };
+            assert!(gpu.render(&vol, &tf, &q).unwrap().image.pixels == whole, "{dir:?} {name}: one slab of all");
+            let mut parts = vec![];
+            for (s, want) in slabs.iter().zip(&wants) {
+                let placed = Some(SlabPlacement { lattice: dims, plane0: s.plane0 });
+                let q = RenderParams { slab: placed, cells: Some(s.cells), ..p.clone() };
+                let part = gpu.render(&s.vol, &tf, &q).unwrap().image.pixels;
+                let d = max_diff(&part, want);
+                println!("{dir:?} {name} cells {:?}: vs the CPU {d:e}", s.cells);
+                assert!(d <= 1e-5, "{dir:?} {name} cells {:?}: the slab differs from the CPU's by {d}", s.cells);
+                parts.push(part);
+                // Without either ghost plane its end cells' gradients read.
+                let hi = s.plane0 + s.vol.dims()[axis] - 1;
+                let short = [(s.plane0 > 0, s.plane0 + 1, hi), (hi + 1 < dims[axis], s.plane0, hi - 1)];
+                for (lo, hi) in short.into_iter().filter(|c| c.0).map(|c| (c.1, c.2)) {
+                    let cut = vol.crop(axis, lo, hi).unwrap();
+                    let q = RenderParams { slab: Some(SlabPlacement { lattice: dims, plane0: lo }), ..q.clone() };
+                    let e = gpu.render(&cut, &tf, &q).unwrap_err();
+                    assert!(matches!(e, ocray::render::RenderError::Params(_)), "{dir:?} {name}: {e}");
+                }
+            }
+            let d = max_diff(&common::over(&parts), &whole);
+            println!("{dir:?} {name}: slabs composited vs the whole render {d:e}");
+            assert!(d <= 1e-5, "{dir:?} {name}: the slabs composited differ from the whole render by {d}");
+        }
+    }
+}
+
+/// Axis slabs of sort-last rendering (each slab volume's own cells) on the
+/// slice pipeline, with the exact tables and per sample, and on the fused
+/// path: every axis view, each slab gives the CPU's partial image within
+/// 1e-5 (early termination off; the slice pipeline's tables the fused
+/// tables' bit for bit), and the partials composited front to back give
+/// the backend's whole render within 1e-5.
+#[test]
+fn axis_slabs_on_both_pipelines_match_the_cpu_and_composite_to_the_whole_render() {
+    let (vol, tf) = phantom();
+    let mut per_sample = backend_in(GpuMode::Slices);
+    per_sample.set_tables(false);
+    let mut gpus = [
+        ("fused", backend_in(GpuMode::Fused)),
+        ("slices", backend_in(GpuMode::Slices)),
+        ("per-sample slices", per_sample),
+    ];
+    let mut cpu = CpuBackend::new();
+    for (i, view) in View::ALL.into_iter().enumerate() {
+        let (n, correction, shading) = [(3, Correction::Ctf, true), (2, Correction::Classic, false)][i % 2];
+        let p =
+            RenderParams { oversample: n, correction, shading, ert: false, view: view.into(), ..Default::default() };
+        let slabs = common::slabs(&vol, view.axis(), view.positive(), false);
+        let wants: Vec<Vec<[f32; 4]>> = slabs
+            .iter()
+            .map(|s| cpu.render(&s.vol, &tf, &RenderParams { cells: Some(s.cells), ..p.clone() }).unwrap().image.pixels)
+            .collect();
+        let mut fused_parts: Vec<Vec<[f32; 4]>> = vec![];
+        for (name, gpu) in gpus.iter_mut() {
+            let whole = gpu.render(&vol, &tf, &p).unwrap().image.pixels;
+            assert!(whole.iter().any(|px| px[3] > 0.1), "{view} {name}: an empty image");
+            let mut parts = vec![];
+            for (j, (s, want)) in slabs.iter().zip(&wants).enumerate() {
+                let q = RenderParams { cells: Some(s.cells), ..p.clone() };
+                let part = gpu.render(&s.vol, &tf, &q).unwrap().image.pixels;
+                let d = max_diff(&part, want);
+                assert!(d <= 1e-5, "{view} {name} cells {:?}: the slab differs from the CPU's by {d}", s.cells);
+                if *name == "slices" {
+                    assert!(part == fused_parts[j], "{view} cells {:?}: slices and fused tables differ", s.cells);
+                }
+                parts.push(part);
+            }
+            let d = max_diff(&common::over(&parts), &whole);
+            println!("{view} {name}: slabs composited vs the whole render {d:e}");
+            assert!(d <= 1e-5, "{view} {name}: the slabs composited differ from the whole render by {d}");
+            if *name == "fused" {
+                fused_parts = parts;
+            }
+        }
+    }
+}
+
+/// A cell range on the slice pipeline under a `--gpu-memory` budget below
+/// the volume's size (batches of a few cells, the ring reused many times):
+/// it streams only the range's slices and the one beside each end that
+/// their gradients read, composites only its cells, and gives the fused
+/// path's image of the same cells within 1e-5; so does the range's slab
+/// volume (an oblique one placed in the lattice), axis and oblique views.
+#[test]
+fn cell_ranges_stream_only_their_slices_under_a_memory_budget() {
+    use ocray::render::SlabPlacement;
+    let cam = Camera { size: Some((64, 64)), ..Camera::new([0.2, -0.3, 1.0]) };
+    let cases = [
+        (ocray::volume::phantom::figure1([128, 128, 200]), ViewSpec::Axis(View::NegZ), 3u64 << 20),
+        (ocray::volume::phantom::figure1([64, 64, 400]), ViewSpec::Oblique(cam), 1 << 20),
+    ];
+    let tf = ocray::tf::preset("phantom").unwrap();
+    for (vol, view, budget) in cases {
+        assert!(budget < vol.len() as u64, "the budget must be below the volume's size");
+        let oblique = matches!(view, ViewSpec::Oblique(_));
+        let p = RenderParams { oversample: 2, ert: false, view, ..Default::default() };
+        let setup = ocray::render::prepare(&vol, &p).unwrap();
+        let (slices, cells) = (setup.cells() + 1, setup.cells());
+        let (c0, c1) = (cells / 3, 2 * cells / 3);
+        let q = RenderParams { cells: Some((c0, c1)), ..p.clone() };
+        let mut fused = backend_in(GpuMode::Fused);
+        let mut streamed = backend_in(GpuMode::Slices);
+        streamed.set_memory_budget(Some(budget));
+        let want = fused.render(&vol, &tf, &q).unwrap();
+        assert!(want.image.pixels.iter().any(|px| px[3] > 0.1), "{oblique}: an empty image");
+        let f = streamed.render(&vol, &tf, &q).unwrap();
+        let totals = f.profile.unwrap().totals();
+        let count = |s: &str| totals.iter().find(|t| t.stage == s).map(|t| t.count).unwrap_or(0);
+        assert_eq!(count("upload"), (c1 + 2).min(slices) - (c0 - 1), "{oblique}: slices streamed");
+        assert_eq!(count("composite"), c1 - c0, "{oblique}: cells composited");
+        let d = max_diff(&want.image.pixels, &f.image.pixels);
+        assert!(d <= 1e-5, "{oblique} cells {c0}..{c1}: streamed vs fused {d}");
+        // The range's slab volume: its planes c0 - 1 ..= c1 + 1 along the axis.
+        let (axis, positive) = match &setup {
+            ocray::render::Setup::Axis(_) => (2, false),
+            ocray::render::Setup::Oblique(o) => (o.axis, o.positive),
+        };
+        assert!(positive == oblique, "+z for the camera, -z for the axis view");
+        let len = vol.dims()[axis];
+        let (p0, p1) = if positive { (c0, c1) } else { (len - 1 - c1, len - 1 - c0) };
+        let slab = vol.crop(axis, p0 - 1, p1 + 1).unwrap();
+        let r = match oblique {
+            true => RenderParams { slab: Some(SlabPlacement { lattice: vol.dims(), plane0: p0 - 1 }), ..q.clone() },
+            // An axis slab's cells are its own: planes 1 ..= c1 - c0 + 1.
+            false => RenderParams { cells: Some((1, c1 - c0 + 1)), ..q.clone() },
+        };
+        let g = streamed.render(&slab, &tf, &r).unwrap();
+        let d = max_diff(&want.image.pixels, &g.image.pixels);
+        assert!(d <= 1e-5, "{oblique}: the slab volume streamed vs the whole volume's cells on fused {d}");
+    }
+}

@@ -16,6 +16,10 @@ layout(std140, set = 0, binding = OBLIQUE_PARAMS_BINDING) uniform Params {
     vec4 light;     // unit view direction d (x, y, z), unused
     ivec4 layout_;  // words per ring slot (slice pipeline), viewer looks along +a (1/0), unused, unused
     dvec4 steps;    // (u, v) per image column, (u, v) per image row
+    // The part the volume buffer holds (a slab of sort-last rendering, or
+    // the whole lattice): the view-order cells [x, y) to march, the lattice
+    // plane along a that is the buffer's first, the buffer's planes along a.
+    ivec4 part;
 };
 
 // Normalised, clamped scalar of a value (SPEC 1).
@@ -34,6 +38,12 @@ float scaled(float x) {
 // Lattice plane of view-order slice k (0 nearest the viewer).
 int plane_of(int k) {
     return layout_.y != 0 ? k : axes.w - 1 - k;
+}
+
+// The volume buffer's plane of lattice plane m (a slab holds planes
+// part.z .. part.z + part.w - 1).
+int local_plane(int m) {
+    return m - part.z;
 }
 
 #endif

@@ -92,9 +92,6 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
             }
         };
         let axis = slab_view_axis(&mut plan.params.view, dims, spacing).unwrap_or_else(|e| fail(&mpi, e));
-        if matches!(plan.params.view, ocray::render::ViewSpec::Oblique(_)) && a.opts.backend == "vulkan" {
-            fail(&mpi, CliError::input(ocray::gpu::OBLIQUE_SLABS));
-        }
         slab_axis = Some(axis);
         let slab = ocray::cluster::slab_of(dims[axis], rank, mpi.size());
         let slab_vol = match (&a.volume, whole) {

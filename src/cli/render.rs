@@ -42,7 +42,7 @@ pub struct RenderArgs {
     /// Write a Chrome trace-event file of the GPU stages (opens in Perfetto).
     #[arg(long, value_name = "FILE.json")]
     pub trace: Option<PathBuf>,
-    /// Render on the ranks of `mpirun`: static | static-interleaved | dynamic | slabs (sort-last: axis views and cameras, cameras on the CPU backend only) (feature `mpi`).
+    /// Render on the ranks of `mpirun`: static | static-interleaved | dynamic | slabs (sort-last: axis views and cameras) (feature `mpi`).
     #[arg(long, value_name = "MODE")]
     pub cluster: Option<String>,
     /// With --cluster: rank 0 reads the volume and sends it to the others (no shared file system).

@@ -25,10 +25,6 @@ use std::time::Instant;
 /// Largest N the shaders hold in registers (`MAX_N` in glsl/).
 pub const MAX_N: usize = 64;
 
-/// Why the Vulkan backend refuses an oblique view's slab (sort-last).
-pub const OBLIQUE_SLABS: &str =
-    "--cluster slabs renders oblique views on the CPU backend only (--backend cpu): the GPU's shaders take a slab's cells for axis views alone";
-
 pub(super) const STORAGE: vk::DescriptorType = vk::DescriptorType::STORAGE_BUFFER;
 pub(super) const UNIFORM: vk::DescriptorType = vk::DescriptorType::UNIFORM_BUFFER;
 
@@ -376,20 +372,11 @@ impl VulkanBackend {
         region: Region,
         start: Instant,
     ) -> Result<Frame, RenderError> {
-        // The fused shaders take a cell range (`Params.span_cells`) for
-        // axis views alone, and read the volume as the whole lattice.
-        if matches!(setup, Setup::Oblique(_)) && (p.cells.is_some() || p.slab.is_some()) {
-            return Err(RenderError::Params(OBLIQUE_SLABS.into()));
-        }
-        // A cell range (a slab of sort-last rendering) is the fused path's.
-        if p.cells.is_some() {
-            if self.mode == GpuMode::Slices || !self.fused_fits(vol, tf, setup, region, p.oversample) {
-                return Err(RenderError::Params(
-                    "a cell range (--cluster slabs) renders with --gpu-mode fused only, which must hold the slab"
-                        .into(),
-                ));
-            }
-            return self.render_fused(vol, tf, p, setup, region, start);
+        // An oblique view's volume must be the part of the lattice its
+        // cells need (a slab's planes and their gradients' neighbours):
+        // checked before the shaders index the buffer by it.
+        if let Setup::Oblique(o) = setup {
+            p.oblique_part(vol, o)?;
         }
         let use_slices = match self.mode {
             GpuMode::Slices => true,

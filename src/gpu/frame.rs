@@ -107,13 +107,16 @@ pub fn params(
 }
 
 /// The oblique shaders' `Params` block (`glsl/lib/oblique_params.glsl`);
-/// `words` is the ring slot size of the slice pipeline (0 for the fused
-/// path).
+/// `part` is the part of `o`'s lattice that `vol` holds
+/// ([`RenderParams::oblique_part`]: its first plane and the view-order
+/// cells to march); `words` is the ring slot size of the slice pipeline (0
+/// for the fused path).
 pub fn oblique_params(
     vol: &Volume,
     tf: &TransferFunction,
     p: &RenderParams,
     o: &Oblique,
+    part: (usize, (usize, usize)),
     region: Region,
     words: i32,
 ) -> Vec<u8> {
@@ -136,10 +139,13 @@ pub fn oblique_params(
     ];
     let layout = [[words, o.positive as i32, 0, 0]];
     let steps = [o.step_col[0], o.step_col[1], o.step_row[0], o.step_row[1]];
+    let (plane0, (k0, k1)) = part;
+    let held = [[k0 as i32, k1 as i32, plane0 as i32, vol.dims()[o.axis] as i32]];
     words_i32(&ints)
         .chain(words_f32(&floats))
         .chain(words_i32(&layout))
         .chain(steps.iter().flat_map(|v| v.to_le_bytes()))
+        .chain(words_i32(&held))
         .collect()
 }
 

@@ -168,8 +168,9 @@ impl VulkanBackend {
                 (shader, frame::params(vol, tf, p, geo, region, strides), None)
             }
             Setup::Oblique(o) => {
+                let part = p.oblique_part(vol, o)?;
                 let bases = frame::storage_buffer(&d, "bases", &frame::oblique_bases(o)).map_err(gpu)?;
-                (&FUSED_OBLIQUE, frame::oblique_params(vol, tf, p, o, region, 0), Some(bases))
+                (&FUSED_OBLIQUE, frame::oblique_params(vol, tf, p, o, part, region, 0), Some(bases))
             }
         };
         let mut params = Buffer::new(
@@ -288,13 +289,8 @@ impl VulkanBackend {
             })
             .collect();
         let seconds = start.elapsed().as_secs_f64();
-        let cells = match setup {
-            Setup::Axis(_) => {
-                let (c0, c1) = p.cell_range(setup.cells());
-                (c1 - c0) as u64
-            }
-            Setup::Oblique(_) => setup.cells() as u64,
-        };
+        let (c0, c1) = p.cell_range(setup.cells());
+        let cells = (c1 - c0) as u64;
         let stats = Stats { seconds, samples: cells * p.oversample as u64 * px, cells_skipped: 0, setup_seconds: 0.0 };
         let profile = Profile { device: d.info.name.clone(), wall_s: seconds, events };
         Ok(Frame { image, region, full_width: full_w, full_height: full_h, stats, profile: Some(profile) })

@@ -21,6 +21,12 @@
 //! slices and one classifies, corrects with the view's `L`, shades along
 //! the view direction and composites.
 //!
+//! A cell range (a slab of sort-last rendering: `RenderParams::cells`)
+//! streams only its cells' slices and, where shading, the slice beside
+//! each end that the end faces' gradients read; an oblique slab's volume
+//! holds only those planes of the lattice (`RenderParams::slab`), gathered
+//! by local plane.
+//!
 //! Cells are recorded in batches of B (submission overhead would dominate
 //! one submit per cell on a fast GPU). Each batch is two submissions: the
 //! uploads of its new slices (on the transfer queue where the device has
@@ -122,8 +128,11 @@ const OBLIQUE_COMPOSITE: Shader = Shader {
 
 /// Device memory of the slice pipeline for a frame, by batch size.
 struct Plan {
-    /// Slices in view order.
-    slices: usize,
+    /// The view-order cells to composite (a slab's, or all).
+    cells: (usize, usize),
+    /// The view-order slices `[s0, s1)` streamed: the cells' faces and,
+    /// where shading, the slice beside each end that its gradient reads.
+    streamed: (usize, usize),
     slot_bytes: u64,
     px: u64,
     /// The view's own buffers (intermediates, gradients, resampled
@@ -141,11 +150,21 @@ impl Plan {
             None => (p.oversample.max(2) as u64 - 1) * px * 4,
         };
         let size = vol.dtype().size() as u64;
+        let slices = match setup {
+            Setup::Axis(geo) => geo.depth.len,
+            Setup::Oblique(o) => o.slices(),
+        };
+        let cells = p.cell_range(slices.saturating_sub(1));
+        let streamed = if p.shading {
+            (cells.0.saturating_sub(1), (cells.1 + 2).min(slices))
+        } else {
+            (cells.0, (cells.1 + 1).min(slices))
+        };
         match setup {
             Setup::Axis(geo) => {
                 let plane = (geo.col.len * geo.row.len) as u64;
                 let grad = if p.shading { 2 * px * 16 } else { 16 };
-                Plan { slices: geo.depth.len, slot_bytes: (plane * size).div_ceil(4) * 4, px, view_bytes: inter + grad }
+                Plan { cells, streamed, slot_bytes: (plane * size).div_ceil(4) * 4, px, view_bytes: inter + grad }
             }
             Setup::Oblique(o) => {
                 let (nu, nv) = o.plane_dims();
@@ -154,7 +173,8 @@ impl Plan {
                 let resampled = 2 * px * 32;
                 let bases = o.slices() as u64 * 16;
                 Plan {
-                    slices: o.slices(),
+                    cells,
+                    streamed,
                     slot_bytes: (plane * size).div_ceil(4) * 4,
                     px,
                     view_bytes: inter + lattice_grad + resampled + bases + 128,
@@ -163,13 +183,30 @@ impl Plan {
         }
     }
 
+    /// 1 where the first cell's entry gradient reads the slice before it
+    /// (a slab's): batch 0 then brings B + 4 slices, and the ring holds one
+    /// more so that batch 1's uploads leave that slice alone.
+    fn ghost(&self) -> usize {
+        (self.streamed.0 < self.cells.0) as usize
+    }
+
+    /// Ring slots for batches of `b` cells.
+    fn ring(&self, b: usize) -> usize {
+        ring_slots(b) + self.ghost()
+    }
+
+    /// Slices one staging half holds for batches of `b` cells.
+    fn staged(&self, b: usize) -> usize {
+        b + 3 + self.ghost()
+    }
+
     /// Bytes for a batch of `b` cells: ring, the view's buffers,
     /// accumulation, its initial value and read-back, two staging halves.
     fn bytes(&self, b: usize, tf: &TransferFunction) -> u64 {
-        ring_slots(b) as u64 * self.slot_bytes
+        self.ring(b) as u64 * self.slot_bytes
             + self.view_bytes
             + 3 * self.px * 16
-            + 2 * (b as u64 + 3) * self.slot_bytes
+            + 2 * self.staged(b) as u64 * self.slot_bytes
             + frame::tf_bytes(tf)
             + 256
     }
@@ -246,8 +283,8 @@ impl Recorder<'_> {
 trait Steps {
     /// Writes view-order slice `k` into `out` (one ring slot's bytes).
     fn gather(&self, vol: &Volume, k: usize, out: &mut [u8]);
-    /// Records what precedes cell 0 (after the clear).
-    fn prologue(&self, rec: &mut Recorder<'_>, slot: &dyn Fn(usize) -> i32);
+    /// Records what precedes the first cell, `c0` (after the clear).
+    fn prologue(&self, rec: &mut Recorder<'_>, c0: usize, slot: &dyn Fn(usize) -> i32);
     /// Records cell `k`.
     fn cell(&self, rec: &mut Recorder<'_>, k: usize, slot: &dyn Fn(usize) -> i32);
 }
@@ -271,10 +308,12 @@ impl Steps for AxisSteps<'_> {
         gather(vol, (0..h).flat_map(|r| (0..w).map(move |c| geo.voxel(c, r, k))), out);
     }
 
-    fn prologue(&self, rec: &mut Recorder<'_>, slot: &dyn Fn(usize) -> i32) {
+    fn prologue(&self, rec: &mut Recorder<'_>, c0: usize, slot: &dyn Fn(usize) -> i32) {
         if self.p.shading && self.geo.depth.len > 1 {
-            let s = push([-1, slot(0), slot(1), 0], [0, 0, 0, 0]);
-            rec.stage("gradient", Some(0), |cmd| self.gradient.dispatch_push(cmd, self.groups, &s));
+            // A slab's first face has a slice before it (its ghost).
+            let prev = if c0 > 0 { slot(c0 - 1) } else { -1 };
+            let s = push([prev, slot(c0), slot(c0 + 1), 0], [c0 as i32, (c0 % 2) as i32, 0, 0]);
+            rec.stage("gradient", Some(c0), |cmd| self.gradient.dispatch_push(cmd, self.groups, &s));
         }
     }
 
@@ -307,6 +346,8 @@ impl Steps for AxisSteps<'_> {
 struct ObliqueSteps<'a> {
     o: &'a Oblique,
     p: &'a RenderParams,
+    /// The lattice plane that is the volume's first (a slab's; else 0).
+    plane0: usize,
     /// Work groups over the region's rays and over a lattice plane.
     groups: [u32; 3],
     plane_groups: [u32; 3],
@@ -338,17 +379,18 @@ impl ObliqueSteps<'_> {
 impl Steps for ObliqueSteps<'_> {
     fn gather(&self, vol: &Volume, k: usize, out: &mut [u8]) {
         let o = self.o;
-        let [x, y, _] = o.dims;
+        // The volume's strides and plane (a slab's own).
+        let [x, y, _] = vol.dims();
         let strides = [1, x, x * y];
         let (nu, nv) = o.plane_dims();
         let (su, sv) = (strides[o.plane_axes.0], strides[o.plane_axes.1]);
-        let base = o.plane(k) * strides[o.axis];
+        let base = (o.plane(k) - self.plane0) * strides[o.axis];
         gather(vol, (0..nv).flat_map(|v| (0..nu).map(move |u| base + u * su + v * sv)), out);
     }
 
-    fn prologue(&self, rec: &mut Recorder<'_>, slot: &dyn Fn(usize) -> i32) {
+    fn prologue(&self, rec: &mut Recorder<'_>, c0: usize, slot: &dyn Fn(usize) -> i32) {
         if self.o.slices() > 1 {
-            self.slice(rec, 0, slot);
+            self.slice(rec, c0, slot);
         }
     }
 
@@ -389,8 +431,8 @@ impl VulkanBackend {
         }
         let tables = tables && GpuTables::get(&mut self.exact, &self.device, vol, tf, p).map_err(gpu)?;
         let plan = Plan::new(vol, setup, region, p, tables.then(|| table_bytes(vol, p.oversample)));
-        let depth = plan.slices;
-        let cells = depth.saturating_sub(1);
+        let ((c0, c1), (s0, s1)) = (plan.cells, plan.streamed);
+        let cells = c1 - c0;
         let mut batch = MAX_BATCH.min(cells.max(1));
         if let Some(budget) = self.budget {
             while batch > 1 && plan.bytes(batch, tf) > budget {
@@ -400,9 +442,10 @@ impl VulkanBackend {
             if need > budget {
                 return Err(RenderError::Params(format!(
                     "--gpu-memory {} MiB is too small even for the slice pipeline: it needs {:.2} MiB \
-                     (5 ring slices of {:.2} MiB, the image's buffers, staging)",
+                     ({} ring slices of {:.2} MiB, the image's buffers, staging)",
                     budget >> 20,
                     need as f64 / 1048576.0,
+                    plan.ring(batch),
                     plan.slot_bytes as f64 / 1048576.0
                 )));
             }
@@ -412,7 +455,7 @@ impl VulkanBackend {
         let d = self.device.clone();
         let dev = &d.raw;
         let px = plan.px;
-        let ring_n = ring_slots(batch);
+        let ring_n = plan.ring(batch);
         let upload_family = d.transfer.map(|t| t.family).unwrap_or(d.family);
         let both = [d.family, upload_family];
         let usage_dev = vk::BufferUsageFlags::STORAGE_BUFFER
@@ -421,7 +464,7 @@ impl VulkanBackend {
         let words = (plan.slot_bytes / 4) as i32;
         let params_bytes = match setup {
             Setup::Axis(geo) => frame::params(vol, tf, p, geo, region, [words, 0, 0, 0]),
-            Setup::Oblique(o) => frame::oblique_params(vol, tf, p, o, region, words),
+            Setup::Oblique(o) => frame::oblique_params(vol, tf, p, o, p.oblique_part(vol, o)?, region, words),
         };
         let mut params = Buffer::new(
             &d,
@@ -455,7 +498,7 @@ impl VulkanBackend {
         let mut readback =
             Buffer::new(&d, "readback", px * 16, vk::BufferUsageFlags::TRANSFER_DST, MemoryLocation::GpuToCpu)
                 .map_err(gpu)?;
-        let staging_bytes = (batch as u64 + 3) * plan.slot_bytes;
+        let staging_bytes = plan.staged(batch) as u64 * plan.slot_bytes;
         let staging_usage = vk::BufferUsageFlags::TRANSFER_SRC;
         let mut staging = [
             Buffer::shared(&d, "staging 0", staging_bytes, staging_usage, MemoryLocation::CpuToGpu, &both)
@@ -530,6 +573,7 @@ impl VulkanBackend {
                 let s = ObliqueSteps {
                     o,
                     p,
+                    plane0: p.oblique_part(vol, o)?.0,
                     groups,
                     plane_groups: [nu.div_ceil(8) as u32, nv.div_ceil(8) as u32, 1],
                     gradient: pl.get(&OBLIQUE_GRADIENT, &[]).map_err(gpu)?,
@@ -550,7 +594,8 @@ impl VulkanBackend {
         // still use them: this guard, declared last, drops first and waits
         // for the device to go idle.
         let _idle = IdleOnDrop(&d);
-        let slot = |m: usize| (m % ring_n) as i32;
+        // Slices by their place in the streamed range.
+        let slot = |m: usize| ((m - s0) % ring_n) as i32;
 
         let mut events: Vec<Event> = vec![];
         let mut marks: [Marks; 2] = [vec![], vec![]];
@@ -575,11 +620,12 @@ impl VulkanBackend {
         let batches = cells.div_ceil(batch).max(1);
         for b in 0..batches {
             let h = b % 2;
-            let first = b * batch;
-            let last = ((b + 1) * batch).min(cells);
-            // The slices this batch brings: the first three and one per cell.
-            let lo = if b == 0 { 0 } else { first + 3 };
-            let uploads: Vec<usize> = (lo..(last + 3).min(depth)).collect();
+            let first = c0 + b * batch;
+            let last = (c0 + (b + 1) * batch).min(c1);
+            // The slices this batch brings: the first three (and a slab's
+            // ghost before them) and one per cell.
+            let lo = if b == 0 { s0 } else { first + 3 };
+            let uploads: Vec<usize> = (lo..(last + 3).min(s1)).collect();
 
             // Uploads: staging half h is free once batch b - 2's uploads ran.
             sp.uploads[h].wait().map_err(gpu)?;
@@ -636,7 +682,7 @@ impl VulkanBackend {
             let mut rec = Recorder { dev, cmd, ts, q: 0, marks: &mut marks[h] };
             if b == 0 {
                 rec.stage("clear", None, |cmd| copy(dev, cmd, &init, 0, &accum, 0, px * 16));
-                steps.prologue(&mut rec, &slot);
+                steps.prologue(&mut rec, c0, &slot);
             }
             for k in first..last {
                 steps.cell(&mut rec, k, &slot);

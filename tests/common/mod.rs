@@ -139,3 +139,63 @@ pub fn drain(mut pipe: impl std::io::Read + Send + 'static) -> std::thread::Join
         String::from_utf8_lossy(&s).into_owned()
     })
 }
+
+/// Partial images of slabs (alpha `1 − T`), front first, composited with
+/// the over operator `(I, T) = (I_front + T_front·I_back, T_front·T_back)`
+/// as rank 0 of `--cluster slabs` composites them.
+#[allow(dead_code)]
+pub fn over(parts: &[Vec<[f32; 4]>]) -> Vec<[f32; 4]> {
+    let len = parts.first().map_or(0, Vec::len);
+    (0..len)
+        .map(|i| {
+            let (mut c, mut t) = ([0.0f32; 3], 1.0f32);
+            for part in parts {
+                let px = part[i];
+                for k in 0..3 {
+                    c[k] = t.mul_add(px[k], c[k]);
+                }
+                t *= 1.0 - px[3];
+            }
+            [c[0], c[1], c[2], 1.0 - t]
+        })
+        .collect()
+}
+
+/// One slab of sort-last rendering (see [`slabs`]).
+#[allow(dead_code)]
+pub struct Slab {
+    /// The slab volume: its cells' planes and the one beside them on each
+    /// side (their gradients read it), cropped from the whole.
+    pub vol: ocray::volume::Volume,
+    /// The view-order cells to march: of the whole lattice for an oblique
+    /// view, of the slab volume for an axis view.
+    pub cells: (usize, usize),
+    /// The whole lattice's plane that is the slab volume's first.
+    pub plane0: usize,
+}
+
+/// `vol` cut along axis `a` into three slabs of whole cells, front first
+/// for a viewer looking along `+a` where `positive` (else along `−a`); the
+/// cells counted as an oblique view counts them (`oblique`: the whole
+/// lattice's) or as an axis view does (the slab volume's).
+#[allow(dead_code)]
+pub fn slabs(vol: &ocray::volume::Volume, a: usize, positive: bool, oblique: bool) -> Vec<Slab> {
+    let len = vol.dims()[a];
+    let cuts = [0, (len - 1) / 3, 2 * (len - 1) / 3 + 1, len - 1];
+    let mut out: Vec<Slab> = cuts
+        .windows(2)
+        .map(|w| {
+            let (c0, c1) = (w[0], w[1]);
+            let (lo, hi) = (c0.saturating_sub(1), (c1 + 1).min(len - 1));
+            let slab = vol.crop(a, lo, hi).expect("a slab of the volume");
+            // View order: from the viewer's side.
+            let (n, c0, c1) = if oblique { (len, c0, c1) } else { (hi - lo + 1, c0 - lo, c1 - lo) };
+            let cells = if positive { (c0, c1) } else { (n - 1 - c1, n - 1 - c0) };
+            Slab { vol: slab, cells, plane0: lo }
+        })
+        .collect();
+    if !positive {
+        out.reverse();
+    }
+    out
+}
