@@ -296,8 +296,9 @@ fn slabs_give_the_single_process_image_within_tolerance() {
 /// x, positive and negative directions, every correction, N up to 5,
 /// shading on, files read in slabs and one sent by rank 0: within 1e-5
 /// of the single-process image with early termination off (they differ
-/// by at most 1.5e-6), 1e-4·max|C| more with it on. Vulkan ranks refuse
-/// them with one line.
+/// by at most 1.5e-6), 1e-4·max|C| more with it on. Vulkan ranks (both
+/// pipelines, the validation layer on) give the single-process Vulkan
+/// image within 1e-5, principal axes z and x.
 #[test]
 fn oblique_slabs_give_the_single_process_image_within_tolerance() {
     let dir = temp("oblique_slabs");
@@ -350,27 +351,44 @@ fn oblique_slabs_give_the_single_process_image_within_tolerance() {
             assert!(d <= *tol, "scene {i} np {np}: slabs differ by {d}");
         }
     }
-    // Vulkan ranks refuse oblique slabs, with one line naming it.
-    let out = dir.join("v.npy").display().to_string();
-    let r = mpirun(
-        2,
-        &["render", &p, "--view-dir", "1,0.6,2", "--backend", "vulkan", "--cluster", "slabs", "-o", &out],
-        &[],
-    );
-    assert_eq!(r.code, Some(2), "{}", r.stderr);
-    assert_eq!(r.stderr.lines().count(), 1, "{}", r.stderr);
-    assert!(r.stderr.contains("CPU backend only"), "{}", r.stderr);
+    // Vulkan ranks render oblique slabs on both pipelines.
+    if !vulkan_usable() {
+        eprintln!("no Vulkan device: the Vulkan ranks skipped");
+        return;
+    }
+    for (i, view) in ["--view-dir=1,0.6,2", "--view-dir=-2,0.5,0.3"].into_iter().enumerate() {
+        for mode in ["fused", "slices"] {
+            let flags = "-N 3 --ert off --backend vulkan --validate --no-pipeline-cache --gpu-mode";
+            let scene: Vec<&str> =
+                [p.as_str(), "--tf", &ptf, view].into_iter().chain(flags.split(' ')).chain([mode]).collect();
+            let want = dir.join(format!("vulkan{i}_{mode}.npy"));
+            single(&scene, &want);
+            let (_, a) = ocray::image_io::read_npy(&want).unwrap();
+            for np in [2, 3] {
+                let out = dir.join(format!("v{i}_{mode}_{np}.npy"));
+                let what = format!("vulkan {view} {mode} np {np}");
+                let b = cluster_image(np, &scene, &["--cluster", "slabs"], &out, &what);
+                let d = max_diff(&a, &b);
+                assert!(d <= 1e-5, "{what}: slabs differ by {d}");
+            }
+        }
+    }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// True when a Vulkan device can render (else the Vulkan cases skip).
+fn vulkan_usable() -> bool {
+    ocray::gpu::describe_devices().map(|d| d.iter().any(|d| d.refusal.is_none())).unwrap_or(false)
 }
 
 /// Vulkan ranks (lavapipe here, validation on): static and dynamic give
 /// the single-process Vulkan image (regions are crops of it, so bit for
-/// bit), slabs (the fused path's cell range) within SPEC 9's tolerance,
-/// and the slice pipeline refuses a cell range with one line.
+/// bit), slabs within SPEC 9's tolerance of it on the fused path and of
+/// the single-process slice-pipeline image on the slice pipeline (its
+/// cell range streamed).
 #[test]
 fn vulkan_ranks_give_the_single_process_vulkan_image() {
-    let usable = ocray::gpu::describe_devices().map(|d| d.iter().any(|d| d.refusal.is_none())).unwrap_or(false);
-    if !usable {
+    if !vulkan_usable() {
         eprintln!("no Vulkan device: skipped");
         return;
     }
@@ -402,14 +420,18 @@ fn vulkan_ranks_give_the_single_process_vulkan_image() {
         let d = max_diff(&a, &b);
         assert!(d <= 1e-5 + 1e-4, "slabs np {np}: {d}");
     }
-    // The slice pipeline does not take a cell range: one line, exit 2.
-    let out = dir.join("slabs_slices.npy").display().to_string();
-    let mut args = vec!["render"];
-    args.extend(scene);
-    args.extend(["--gpu-mode", "slices", "--cluster", "slabs", "-o", out.as_str()]);
-    let r = mpirun(2, &args, &[]);
-    assert_eq!(r.code, Some(2), "{}", r.stderr);
-    assert_eq!(r.stderr.lines().count(), 1, "{}", r.stderr);
+    // The slice pipeline streams each rank's cell range: within SPEC 9's
+    // tolerance (ERT on) of its single-process image.
+    let slices: Vec<&str> = scene.iter().copied().chain(["--gpu-mode", "slices"]).collect();
+    let want = dir.join("single_slices.npy");
+    single(&slices, &want);
+    let (_, a) = ocray::image_io::read_npy(&want).unwrap();
+    for np in [2, 3] {
+        let out = dir.join(format!("slabs_slices{np}.npy"));
+        let b = cluster_image(np, &slices, &["--cluster", "slabs"], &out, &format!("slices slabs np {np}"));
+        let d = max_diff(&a, &b);
+        assert!(d <= 1e-5 + 1e-4, "slices slabs np {np}: {d}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 
