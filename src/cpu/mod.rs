@@ -48,6 +48,16 @@ pub struct CpuBackend {
     bricks: Option<(u64, Arc<bricks::Bricks>)>,
     /// The last oblique frame's lookup tables.
     oblique_tables: Option<(ObliqueKey, Arc<oblique::ObliqueTables>)>,
+    /// The last axis frame's per-value lookups (integer volumes).
+    luts: Option<(LutsKey, tile::Luts)>,
+}
+
+/// What an axis job's per-value lookups depend on.
+#[derive(Clone, Debug, PartialEq)]
+struct LutsKey {
+    table: TableKey,
+    shading: bool,
+    skipping: bool,
 }
 
 /// What the oblique march's tables depend on.
@@ -83,8 +93,11 @@ impl CpuBackend {
         CpuBackend::default()
     }
 
+    /// The q-table (and CTF pair table) of `key`: the cached one, or built
+    /// on the pool's threads.
     fn table(
         &mut self,
+        pool: &rayon::ThreadPool,
         key: TableKey,
         scaling: Option<Scaling>,
         norm: Normalise,
@@ -95,21 +108,24 @@ impl CpuBackend {
                 return Some(t.clone());
             }
         }
-        let t = Arc::new(IntTable::build(key.smin, key.smax, key.n, scaling, norm, tf, key.mode, 1.0)?);
-        // u8-sized value ranges also get a per-cell table of the CTF factor,
-        // indexed by the cell's two stored values.
-        let span = (key.smax as i64 - key.smin as i64 + 1) as usize;
-        let p = if exact::has_pairs(key.mode, key.n, span) {
-            Some(Arc::new(tile::ctf_pair_table(&t, key.smin, key.smax, key.n, key.mode)))
-        } else {
-            None
-        };
+        let (t, p) = pool.install(|| {
+            let t = Arc::new(IntTable::build(key.smin, key.smax, key.n, scaling, norm, tf, key.mode, 1.0)?);
+            // u8-sized value ranges also get a per-cell table of the CTF
+            // factor, indexed by the cell's two stored values.
+            let span = (key.smax as i64 - key.smin as i64 + 1) as usize;
+            let p = exact::has_pairs(key.mode, key.n, span)
+                .then(|| Arc::new(tile::ctf_pair_table(&t, key.smin, key.smax, key.n, key.mode)));
+            Some((t, p))
+        })?;
         self.cache = Some((key, (t.clone(), p.clone())));
         Some((t, p))
     }
 
+    /// The cell table of `key`: the cached one, or built on the pool's
+    /// threads.
     fn cells(
         &mut self,
+        pool: &rayon::ThreadPool,
         key: TableKey,
         scaling: Option<Scaling>,
         norm: Normalise,
@@ -121,7 +137,8 @@ impl CpuBackend {
                 return Some(c.clone());
             }
         }
-        let c = Arc::new(CellTable::build(key.smin, key.smax, key.n, scaling, norm, tf, key.mode, pairs)?);
+        let c =
+            Arc::new(pool.install(|| CellTable::build(key.smin, key.smax, key.n, scaling, norm, tf, key.mode, pairs))?);
         self.cell_cache = Some((key, c.clone()));
         Some(c)
     }
@@ -210,6 +227,7 @@ impl CpuBackend {
         let int_range = vol.integer_range();
         let mut tables = None;
         let mut cells = None;
+        let mut luts_key = None;
         if let Some((smin, smax)) = int_range {
             let key = TableKey {
                 smin,
@@ -223,15 +241,14 @@ impl CpuBackend {
             };
             // The per-sample tables: the main path, and for the cell path
             // the one cell per ray where early termination falls inside.
-            pool.install(|| {
-                tables = self.table(key.clone(), vol.scaling(), norm, tf);
-                if exact::has_cells(p.shading, (smax as i64 - smin as i64 + 1) as usize) {
-                    let pairs = tables.as_ref().and_then(|(_, p)| p.clone());
-                    cells = self
-                        .cells(key, vol.scaling(), norm, tf, pairs.as_deref().map(|v| v.as_slice()))
-                        .map(|c| (c, smin));
-                }
-            });
+            luts_key = Some(LutsKey { table: key.clone(), shading: p.shading, skipping: p.skipping });
+            tables = self.table(&pool, key.clone(), vol.scaling(), norm, tf);
+            if exact::has_cells(p.shading, (smax as i64 - smin as i64 + 1) as usize) {
+                let pairs = tables.as_ref().and_then(|(_, p)| p.clone());
+                cells = self
+                    .cells(&pool, key, vol.scaling(), norm, tf, pairs.as_deref().map(|v| v.as_slice()))
+                    .map(|c| (c, smin));
+            }
         }
         let classifier = match (cells, tables) {
             (Some((cells, smin)), Some((table, pairs))) => Classifier::Cells { cells, smin, table, pairs },
@@ -239,7 +256,11 @@ impl CpuBackend {
             (_, None) => Classifier::Float { seg: TfSegments::new(tf) },
         };
 
-        let job = TileJob::new(vol, tf, p, geo, norm, classifier);
+        let cached = self.luts.as_ref().filter(|(k, _)| Some(k) == luts_key.as_ref()).map(|(_, l)| l.clone());
+        let job = TileJob::new(vol, tf, p, geo, norm, classifier, cached);
+        if let Some(k) = luts_key {
+            self.luts = Some((k, job.luts()));
+        }
         let tiles: Vec<Region> = tiles_of(region, job.tile());
         let setup = start.elapsed().as_secs_f64();
         let done = march(&pool, vol, region, &tiles, &job);
@@ -299,28 +320,32 @@ trait March: Sync {
 /// one-shot render would fault in.
 fn march<J: March>(pool: &rayon::ThreadPool, vol: &Volume, region: Region, tiles: &[Region], job: &J) -> (Image, u64) {
     let image = std::sync::Mutex::new((Image::new(region.width, region.height), 0u64));
-    pool.install(|| {
-        tiles.par_iter().for_each_init(
-            || (J::Scratch::default(), Vec::new()),
-            |(sc, px), t| {
-                let skipped = match vol.voxels() {
-                    Voxels::U8(v) => job.run(v, *t, sc, px),
-                    Voxels::U16(v) => job.run(v, *t, sc, px),
-                    Voxels::I16(v) => job.run(v, *t, sc, px),
-                    Voxels::F32(v) => job.run(v, *t, sc, px),
-                };
-                // A lock poisoned by a panicking worker still holds whole
-                // rows; that panic reaches the caller through the pool.
-                let mut guard = image.lock().unwrap_or_else(|e| e.into_inner());
-                let (img, total) = &mut *guard;
-                *total += skipped;
-                for row in 0..t.height {
-                    let dst = (t.y - region.y + row) * region.width + (t.x - region.x);
-                    img.pixels[dst..dst + t.width].copy_from_slice(&px[row * t.width..(row + 1) * t.width]);
-                }
-            },
-        )
-    });
+    let one = |(sc, px): &mut (J::Scratch, Vec<[f32; 4]>), t: &Region| {
+        let skipped = match vol.voxels() {
+            Voxels::U8(v) => job.run(v, *t, sc, px),
+            Voxels::U16(v) => job.run(v, *t, sc, px),
+            Voxels::I16(v) => job.run(v, *t, sc, px),
+            Voxels::F32(v) => job.run(v, *t, sc, px),
+        };
+        // A lock poisoned by a panicking worker still holds whole rows;
+        // that panic reaches the caller through the pool.
+        let mut guard = image.lock().unwrap_or_else(|e| e.into_inner());
+        let (img, total) = &mut *guard;
+        *total += skipped;
+        for row in 0..t.height {
+            let dst = (t.y - region.y + row) * region.width + (t.x - region.x);
+            img.pixels[dst..dst + t.width].copy_from_slice(&px[row * t.width..(row + 1) * t.width]);
+        }
+    };
+    if pool.current_num_threads() == 1 || tiles.len() == 1 {
+        // One worker's work on the calling thread: handing it to the pool
+        // costs two thread switches, which is most of a small region's
+        // time (a dynamic cluster worker renders many one-tile regions).
+        let mut state = (J::Scratch::default(), Vec::new());
+        tiles.iter().for_each(|t| one(&mut state, t));
+    } else {
+        pool.install(|| tiles.par_iter().for_each_init(|| (J::Scratch::default(), Vec::new()), one));
+    }
     image.into_inner().unwrap_or_else(|e| e.into_inner())
 }
 

@@ -64,18 +64,31 @@ pub struct TileJob<'a> {
     classifier: Classifier,
     smin: i32,
     span: usize,
+    /// The per-stored-value lookups.
+    luts: Luts,
+}
+
+/// A job's lookups per stored integer value, which depend only on the TF,
+/// the normalisation and the shading and skipping switches: kept by the
+/// backend from frame to frame, as the tables are (a region of a few
+/// tiles, a dynamic cluster worker's, would spend more on them than on
+/// its rays).
+#[derive(Clone, Default)]
+pub struct Luts {
     /// Normalised scalar per stored integer value (from `.0`), for shading.
-    s_lut: Option<(i32, Vec<f32>)>,
+    s_lut: Option<(i32, Arc<Vec<f32>>)>,
     /// For integer volumes: per stored value v (from `.0`), the largest h
     /// such that the TF is transparent over all of `[v, h]` (below v: not
     /// even at v). The empty test per tile and cell is then one lookup.
-    zero_upto: Option<(i32, Vec<i32>)>,
+    zero_upto: Option<(i32, Arc<Vec<i32>>)>,
     /// Whether any stored value is transparent (else no cell can be).
     any_clear: bool,
 }
 
 impl<'a> TileJob<'a> {
-    /// Prepares a job.
+    /// Prepares a job; `luts`, where given, are [`TileJob::luts`] of an
+    /// earlier job with the same TF, normalisation, classifier kind,
+    /// shading and skipping.
     pub fn new(
         vol: &Volume,
         tf: &'a TransferFunction,
@@ -83,6 +96,7 @@ impl<'a> TileJob<'a> {
         geo: ViewGeometry,
         norm: Normalise,
         classifier: Classifier,
+        luts: Option<Luts>,
     ) -> TileJob<'a> {
         let (smin, span) = match &classifier {
             Classifier::Table { table, pairs } => {
@@ -96,7 +110,7 @@ impl<'a> TileJob<'a> {
             Classifier::Cells { cells, smin, .. } => (*smin, cells.span),
             Classifier::Float { .. } => (0, 0),
         };
-        TileJob {
+        let job = TileJob {
             tf,
             geo,
             norm,
@@ -111,12 +125,17 @@ impl<'a> TileJob<'a> {
             classifier,
             smin,
             span,
-            s_lut: None,
-            zero_upto: None,
-            any_clear: false,
+            luts: luts.clone().unwrap_or_default(),
+        };
+        match luts {
+            Some(_) => job,
+            None => job.with_s_lut(vol).with_zero_runs(vol),
         }
-        .with_s_lut(vol)
-        .with_zero_runs(vol)
+    }
+
+    /// The job's lookups, for the next job of the same settings.
+    pub fn luts(&self) -> Luts {
+        self.luts.clone()
     }
 
     /// Precomputes [`TileJob::zero_upto`] for integer ranges of up to 4097
@@ -129,9 +148,10 @@ impl<'a> TileJob<'a> {
         let Some((lo, hi)) = vol.integer_range() else {
             return self;
         };
-        self.zero_upto = super::exact::zero_runs(lo, hi, |a, b| self.empty_exact(a, b)).map(|runs| (lo, runs));
-        self.any_clear =
-            self.zero_upto.as_ref().is_some_and(|(lo, runs)| runs.iter().enumerate().any(|(k, &h)| h >= lo + k as i32));
+        let runs = super::exact::zero_runs(lo, hi, |a, b| self.empty_exact(a, b));
+        self.luts.any_clear =
+            runs.as_ref().is_some_and(|runs| runs.iter().enumerate().any(|(k, &h)| h >= lo + k as i32));
+        self.luts.zero_upto = runs.map(|runs| (lo, Arc::new(runs)));
         self
     }
 
@@ -144,7 +164,7 @@ impl<'a> TileJob<'a> {
     /// the shape never changes a pixel.)
     pub fn tile(&self) -> (usize, usize) {
         let (w, h) = super::TILE;
-        let skips = self.skipping && (self.any_clear || self.zero_upto.is_none());
+        let skips = self.skipping && (self.luts.any_clear || self.luts.zero_upto.is_none());
         let fits = !self.shading || 16 * self.n * 2 * w * h <= 16 << 10;
         if skips || !fits {
             (w, h)
@@ -165,7 +185,7 @@ impl<'a> TileJob<'a> {
             return self;
         }
         let lut = (lo..=hi).map(|x| self.s_of(self.value_f32(x as f32))).collect();
-        self.s_lut = Some((lo, lut));
+        self.luts.s_lut = Some((lo, Arc::new(lut)));
         self
     }
 
@@ -237,7 +257,7 @@ impl<'a> TileJob<'a> {
     /// the precomputed runs (`None` where there are none for `lo`).
     #[inline]
     fn clear_by_runs(&self, lo: i32, hi: i32) -> Option<bool> {
-        let (zlo, runs) = self.zero_upto.as_ref()?;
+        let (zlo, runs) = self.luts.zero_upto.as_ref()?;
         let k = usize::try_from(lo - zlo).ok()?;
         runs.get(k).map(|&h| h >= hi)
     }
@@ -251,7 +271,7 @@ impl<'a> TileJob<'a> {
         spans.clear();
         let thr = if self.ert { ERT_THRESHOLD } else { 0.0 };
         // No cell is clear where no stored value is transparent.
-        let runs = self.skipping && self.any_clear && self.zero_upto.is_some();
+        let runs = self.skipping && self.luts.any_clear && self.luts.zero_upto.is_some();
         let (v0i, v1i, tt) = (&v0i[..rays], &v1i[..rays], &tt[..rays]);
         // The common case in one vectorised pass: no ray stopped and no
         // cell can be clear.
@@ -341,7 +361,7 @@ impl<'a> TileJob<'a> {
                 self.map.s_of_stored(&data[b..b + dst.len()], dst);
                 continue;
             }
-            match &self.s_lut {
+            match &self.luts.s_lut {
                 Some((smin, lut)) => {
                     for (i, o) in dst.iter_mut().enumerate() {
                         let x = data[(base + i as isize * cs) as usize];
