@@ -64,28 +64,37 @@ impl Bricks {
     }
 }
 
-/// Min and max stored value per brick (bricks share their face points).
+/// Min and max stored value per brick (bricks share their face points):
+/// per row of bricks, the lines' elementwise range first (a loop along
+/// memory that vectorises), then each brick's five columns of it.
 fn ranges<T: Voxel>(data: &[T], dims: [usize; 3], count: [usize; 3]) -> Vec<(f32, f32)> {
     let [nx, ny, nz] = dims;
+    let lines = || (vec![0.0f32; nx], vec![0.0f32; nx]);
     (0..count[2] * count[1])
         .into_par_iter()
-        .flat_map_iter(|zy| {
+        .map_init(lines, |(lo, hi), zy| {
             let (bz, by) = (zy / count[1], zy % count[1]);
-            let mut out = vec![(f32::INFINITY, f32::NEG_INFINITY); count[0]];
+            lo.fill(f32::INFINITY);
+            hi.fill(f32::NEG_INFINITY);
             for z in bz * BRICK..=(bz * BRICK + BRICK).min(nz - 1) {
                 for y in by * BRICK..=(by * BRICK + BRICK).min(ny - 1) {
                     let line = &data[(z * ny + y) * nx..(z * ny + y + 1) * nx];
-                    for (bx, o) in out.iter_mut().enumerate() {
-                        let x1 = (bx * BRICK + BRICK).min(nx - 1);
-                        for v in &line[bx * BRICK..=x1] {
-                            let v = v.to_f32();
-                            o.0 = o.0.min(v);
-                            o.1 = o.1.max(v);
-                        }
+                    for ((l, h), v) in lo.iter_mut().zip(hi.iter_mut()).zip(line) {
+                        let v = v.to_f32();
+                        *l = l.min(v);
+                        *h = h.max(v);
                     }
                 }
             }
-            out
+            (0..count[0])
+                .map(|bx| {
+                    let (x0, x1) = (bx * BRICK, (bx * BRICK + BRICK).min(nx - 1));
+                    let l = lo[x0..=x1].iter().fold(f32::INFINITY, |a, &b| a.min(b));
+                    let h = hi[x0..=x1].iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
+                    (l, h)
+                })
+                .collect::<Vec<_>>()
         })
+        .flat_map_iter(|row| row)
         .collect()
 }

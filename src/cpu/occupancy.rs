@@ -42,35 +42,45 @@ impl Occupancy {
         let (su, sv, sa) = (strides[au], strides[av], strides[axis]);
         let plane_bits = (nu * nv).div_ceil(64) * 64;
         let mut words = vec![0u64; plane_bits / 64 * na];
-        words.par_chunks_mut(plane_bits / 64).enumerate().for_each(|(m, plane)| {
+        // Each worker's two range planes serve all its planes.
+        let planes = || (vec![0i32; nu * nv], vec![0i32; nu * nv]);
+        words.par_chunks_mut(plane_bits / 64).enumerate().for_each_init(planes, |(lo, hi), (m, plane)| {
             let next = (m + 1).min(na - 1);
             // Per point, the range over the two planes; then over three
-            // points along u; then along v.
-            let (mut lo, mut hi) = (vec![0i32; nu * nv], vec![0i32; nu * nv]);
+            // points along u; then along v. Rows as slices, so that the
+            // loops vectorise (along z the rows are contiguous).
             for v in 0..nv {
-                for u in 0..nu {
-                    let i = m * sa + v * sv + u * su;
-                    let (a, b) = (data[i].to_i32(), data[i + (next - m) * sa].to_i32());
-                    (lo[v * nu + u], hi[v * nu + u]) = (a.min(b), a.max(b));
+                let (a, b) = (m * sa + v * sv, next * sa + v * sv);
+                let (ra, rb) = (&data[a..=a + (nu - 1) * su], &data[b..=b + (nu - 1) * su]);
+                let (lr, hr) = (&mut lo[v * nu..(v + 1) * nu], &mut hi[v * nu..(v + 1) * nu]);
+                if su == 1 {
+                    for (((l, h), x), y) in lr.iter_mut().zip(hr.iter_mut()).zip(ra).zip(rb) {
+                        let (x, y) = (x.to_i32(), y.to_i32());
+                        (*l, *h) = (x.min(y), x.max(y));
+                    }
+                } else {
+                    for (((l, h), x), y) in
+                        lr.iter_mut().zip(hr.iter_mut()).zip(ra.iter().step_by(su)).zip(rb.iter().step_by(su))
+                    {
+                        let (x, y) = (x.to_i32(), y.to_i32());
+                        (*l, *h) = (x.min(y), x.max(y));
+                    }
                 }
-            }
-            for v in 0..nv {
-                window3(&mut lo[v * nu..(v + 1) * nu], i32::min);
-                window3(&mut hi[v * nu..(v + 1) * nu], i32::max);
+                window3(lr, i32::min);
+                window3(hr, i32::max);
             }
             // Along v row by row, so the loop runs along memory.
             for v in 0..nv {
                 let (b, c) = ((v + 1).min(nv - 1) * nu, (v + 2).min(nv - 1) * nu);
-                for u in v * nu..(v + 1) * nu {
-                    let k = u - v * nu;
-                    lo[u] = lo[u].min(lo[b + k]).min(lo[c + k]);
-                    hi[u] = hi[u].max(hi[b + k]).max(hi[c + k]);
+                let row = v * nu;
+                for k in 0..nu {
+                    lo[row + k] = lo[row + k].min(lo[b + k]).min(lo[c + k]);
+                    hi[row + k] = hi[row + k].max(hi[b + k]).max(hi[c + k]);
                 }
             }
-            for (p, (&l, &h)) in lo.iter().zip(&hi).enumerate() {
-                if !empty(l, h) {
-                    plane[p / 64] |= 1 << (p % 64);
-                }
+            // 64 points to a word, without a branch per point.
+            for (w, (l, h)) in plane.iter_mut().zip(lo.chunks(64).zip(hi.chunks(64))) {
+                *w = l.iter().zip(h).enumerate().fold(0u64, |acc, (b, (&l, &h))| acc | u64::from(!empty(l, h)) << b);
             }
         });
         Occupancy { nu, plane_bits, words }
@@ -127,7 +137,12 @@ fn slice_axes(axis: usize) -> (usize, usize) {
 /// (each step reads only later, unchanged values).
 fn window3(x: &mut [i32], f: fn(i32, i32) -> i32) {
     let n = x.len();
-    for i in 0..n {
+    // The interior without clipping (a loop that vectorises), then the
+    // last two points.
+    for i in 0..n.saturating_sub(2) {
+        x[i] = f(f(x[i], x[i + 1]), x[i + 2]);
+    }
+    for i in n.saturating_sub(2)..n {
         let (b, c) = (x[(i + 1).min(n - 1)], x[(i + 2).min(n - 1)]);
         x[i] = f(f(x[i], b), c);
     }
