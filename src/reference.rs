@@ -8,7 +8,7 @@ use crate::correction::correct_cell_f64;
 use crate::image::Image;
 use crate::render::camera::{prepare_general, SLICE_EPS};
 use crate::render::{
-    Backend, Frame, Normalise, Oblique, Region, RenderError, RenderParams, Setup, Stats, ViewGeometry,
+    Backend, Frame, LatticePart, Normalise, Oblique, Region, RenderError, RenderParams, Setup, Stats, ViewGeometry,
 };
 use crate::shading::{gradient_component_f64, shade_f64};
 use crate::tf::TransferFunction;
@@ -174,7 +174,7 @@ fn oblique_f64(
     tf: &TransferFunction,
     p: &RenderParams,
     o: &Oblique,
-    (plane0, (k0, k1)): (usize, (usize, usize)),
+    (plane0, (k0, k1)): LatticePart,
     region: Region,
     eps: f64,
 ) -> Image {

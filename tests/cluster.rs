@@ -134,6 +134,24 @@ fn max_diff(a: &[f32], b: &[f32]) -> f32 {
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max)
 }
 
+/// `--cluster slabs` (plus `extra(np)`) on each of `ranks` stays within
+/// `tol` of the single-process image of `scene`; files in `dir` named by
+/// `tag`.
+fn assert_slabs_match(dir: &Path, tag: &str, scene: &[&str], ranks: &[usize], tol: f32, extra: impl Fn(usize) -> bool) {
+    let want = dir.join(format!("{tag}_single.npy"));
+    single(scene, &want);
+    let (_, a) = ocray::image_io::read_npy(&want).unwrap();
+    for &np in ranks {
+        let out = dir.join(format!("{tag}_{np}.npy"));
+        let cluster: &[&str] =
+            if extra(np) { &["--cluster", "slabs", "--broadcast-volume"] } else { &["--cluster", "slabs"] };
+        let what = format!("{tag} np {np}");
+        let b = cluster_image(np, scene, cluster, &out, &what);
+        let d = max_diff(&a, &b);
+        assert!(d <= tol, "{what}: slabs differ by {d}");
+    }
+}
+
 fn single(args: &[&str], out: &Path) {
     let o = out.display().to_string();
     let mut a = vec!["render"];
@@ -273,15 +291,7 @@ fn slabs_give_the_single_process_image_within_tolerance() {
         (vec![&p, "--tf", &ptf, "-N", "5", "--view=+z"], 1e-5 + 1e-4),
     ];
     for (i, (scene, tol)) in scenes.iter().enumerate() {
-        let want = dir.join(format!("single{i}.npy"));
-        single(scene, &want);
-        let (_, a) = ocray::image_io::read_npy(&want).unwrap();
-        for np in 1..=4 {
-            let out = dir.join(format!("s{i}_{np}.npy"));
-            let b = cluster_image(np, scene, &["--cluster", "slabs"], &out, &format!("scene {i} np {np}"));
-            let d = max_diff(&a, &b);
-            assert!(d <= *tol, "scene {i} np {np}: slabs differ by {d}");
-        }
+        assert_slabs_match(&dir, &format!("scene{i}"), scene, &[1, 2, 3, 4], *tol, |_| false);
     }
     // A view of the patient is refused, with one line.
     let out = dir.join("o.npy").display().to_string();
@@ -331,25 +341,8 @@ fn oblique_slabs_give_the_single_process_image_within_tolerance() {
     ];
     for (i, (scene, ert, tol)) in scenes.iter().enumerate() {
         let scene: Vec<&str> = scene.iter().chain(ert.iter()).copied().collect();
-        let want = dir.join(format!("single{i}.npy"));
-        single(&scene, &want);
-        let (_, a) = ocray::image_io::read_npy(&want).unwrap();
-        for np in 1..=4 {
-            let out = dir.join(format!("s{i}_{np}.npy")).display().to_string();
-            let mut args = vec!["render"];
-            args.extend(scene.iter().copied());
-            args.extend(["--threads", "1", "--cluster", "slabs", "-o", out.as_str()]);
-            // Scene 2 also with the volume sent by rank 0.
-            if i == 2 && np == 3 {
-                args.push("--broadcast-volume");
-            }
-            let r = mpirun(np, &args, &[]);
-            assert_eq!(r.code, Some(0), "scene {i} np {np}: {}", r.stderr);
-            let (_, b) = ocray::image_io::read_npy(Path::new(&out)).unwrap();
-            assert_eq!(a.len(), b.len(), "scene {i} np {np}: another image size");
-            let d = max_diff(&a, &b);
-            assert!(d <= *tol, "scene {i} np {np}: slabs differ by {d}");
-        }
+        // Scene 2 at 3 ranks with the volume sent by rank 0.
+        assert_slabs_match(&dir, &format!("scene{i}"), &scene, &[1, 2, 3, 4], *tol, |np| i == 2 && np == 3);
     }
     // Vulkan ranks render oblique slabs on both pipelines.
     if !vulkan_usable() {
@@ -361,16 +354,7 @@ fn oblique_slabs_give_the_single_process_image_within_tolerance() {
             let flags = "-N 3 --ert off --backend vulkan --validate --no-pipeline-cache --gpu-mode";
             let scene: Vec<&str> =
                 [p.as_str(), "--tf", &ptf, view].into_iter().chain(flags.split(' ')).chain([mode]).collect();
-            let want = dir.join(format!("vulkan{i}_{mode}.npy"));
-            single(&scene, &want);
-            let (_, a) = ocray::image_io::read_npy(&want).unwrap();
-            for np in [2, 3] {
-                let out = dir.join(format!("v{i}_{mode}_{np}.npy"));
-                let what = format!("vulkan {view} {mode} np {np}");
-                let b = cluster_image(np, &scene, &["--cluster", "slabs"], &out, &what);
-                let d = max_diff(&a, &b);
-                assert!(d <= 1e-5, "{what}: slabs differ by {d}");
-            }
+            assert_slabs_match(&dir, &format!("vulkan{i}_{mode}"), &scene, &[2, 3], 1e-5, |_| false);
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
@@ -407,31 +391,12 @@ fn vulkan_ranks_give_the_single_process_vulkan_image() {
         assert_eq!(r.code, Some(0), "{mode}: {}", r.stderr);
         assert!(std::fs::read(&out).unwrap() == std::fs::read(&want).unwrap(), "{mode}: not the single-process image");
     }
-    // Slabs render on the fused path: within SPEC 9's tolerance (ERT on).
-    let (_, a) = ocray::image_io::read_npy(&want).unwrap();
-    for np in [2, 3] {
-        let out = dir.join(format!("slabs{np}.npy")).display().to_string();
-        let mut args = vec!["render"];
-        args.extend(scene);
-        args.extend(["--cluster", "slabs", "-o", out.as_str()]);
-        let r = mpirun(np, &args, &[]);
-        assert_eq!(r.code, Some(0), "slabs np {np}: {}", r.stderr);
-        let (_, b) = ocray::image_io::read_npy(Path::new(&out)).unwrap();
-        let d = max_diff(&a, &b);
-        assert!(d <= 1e-5 + 1e-4, "slabs np {np}: {d}");
-    }
-    // The slice pipeline streams each rank's cell range: within SPEC 9's
-    // tolerance (ERT on) of its single-process image.
+    // Slabs on the fused path, and on the slice pipeline (each rank's cell
+    // range streamed): within SPEC 9's tolerance (ERT on) of the
+    // single-process image of the same pipeline.
+    assert_slabs_match(&dir, "fused_slabs", &scene, &[2, 3], 1e-5 + 1e-4, |_| false);
     let slices: Vec<&str> = scene.iter().copied().chain(["--gpu-mode", "slices"]).collect();
-    let want = dir.join("single_slices.npy");
-    single(&slices, &want);
-    let (_, a) = ocray::image_io::read_npy(&want).unwrap();
-    for np in [2, 3] {
-        let out = dir.join(format!("slabs_slices{np}.npy"));
-        let b = cluster_image(np, &slices, &["--cluster", "slabs"], &out, &format!("slices slabs np {np}"));
-        let d = max_diff(&a, &b);
-        assert!(d <= 1e-5 + 1e-4, "slices slabs np {np}: {d}");
-    }
+    assert_slabs_match(&dir, "slices_slabs", &slices, &[2, 3], 1e-5 + 1e-4, |_| false);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

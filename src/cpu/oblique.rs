@@ -20,7 +20,7 @@ use super::kernels::{composite, shade_light};
 use super::occupancy::Occupancy;
 use crate::correction::{classic_fast, ctf_p_f32_batch, ctf_quadratic_p_f32, Correction, BATCH_SCRATCH};
 use crate::render::camera::{bilinear, inside, tap, SLICE_EPS};
-use crate::render::{Normalise, Oblique, Region, RenderParams, ERT_THRESHOLD};
+use crate::render::{LatticePart, Normalise, Oblique, Region, RenderParams, ERT_THRESHOLD};
 use crate::shading::{gradient_component, Phong};
 use crate::tf::TransferFunction;
 use crate::volume::{Volume, Voxel, Voxels};
@@ -299,7 +299,7 @@ impl<'a> ObliqueJob<'a> {
         tf: &'a TransferFunction,
         p: &RenderParams,
         o: &'a Oblique,
-        part: (usize, (usize, usize)),
+        part: LatticePart,
         norm: Normalise,
         bricks: Option<&'a Bricks>,
         cached: Option<Arc<ObliqueTables>>,

@@ -374,19 +374,21 @@ impl VulkanBackend {
     ) -> Result<Frame, RenderError> {
         // An oblique view's volume must be the part of the lattice its
         // cells need (a slab's planes and their gradients' neighbours):
-        // checked before the shaders index the buffer by it.
-        if let Setup::Oblique(o) = setup {
-            p.oblique_part(vol, o)?;
-        }
+        // checked before anything is uploaded, and handed to the pipeline
+        // that indexes the buffer by it.
+        let part = match setup {
+            Setup::Oblique(o) => Some(p.oblique_part(vol, o)?),
+            Setup::Axis(_) => None,
+        };
         let use_slices = match self.mode {
             GpuMode::Slices => true,
             GpuMode::Auto => !self.fused_fits(vol, tf, setup, region, p.oversample),
             GpuMode::Fused => false,
         };
         if use_slices {
-            self.render_slices(vol, tf, p, setup, region, start)
+            self.render_slices(vol, tf, p, (setup, part), region, start)
         } else {
-            self.render_fused(vol, tf, p, setup, region, start)
+            self.render_fused(vol, tf, p, (setup, part), region, start)
         }
     }
 

@@ -8,7 +8,7 @@ use super::tf_grid::TfGrid;
 use super::GpuError;
 use crate::correction::Correction;
 use crate::image::Image;
-use crate::render::{Oblique, Region, RenderParams, ViewGeometry};
+use crate::render::{LatticePart, Oblique, Region, RenderParams, ViewGeometry};
 use crate::tf::TransferFunction;
 use crate::volume::{Volume, Voxels};
 use ash::vk;
@@ -116,7 +116,7 @@ pub fn oblique_params(
     tf: &TransferFunction,
     p: &RenderParams,
     o: &Oblique,
-    part: (usize, (usize, usize)),
+    part: LatticePart,
     region: Region,
     words: i32,
 ) -> Vec<u8> {

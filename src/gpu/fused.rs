@@ -11,7 +11,7 @@ use super::pipeline::Shader;
 use super::tables::{table_bytes, GpuTables};
 use super::{shaders, GpuError};
 use crate::profile::{Event, Profile};
-use crate::render::{Frame, Region, RenderError, RenderParams, Setup, Stats};
+use crate::render::{Frame, LatticePart, Region, RenderError, RenderParams, Setup, Stats};
 use crate::tf::TransferFunction;
 use crate::volume::{Volume, Voxels};
 use ash::vk;
@@ -87,12 +87,15 @@ impl VulkanBackend {
     }
 
     /// Renders with the fused path.
+    ///
+    /// `part` is an oblique view's part of the lattice
+    /// ([`RenderParams::oblique_part`], checked by the caller).
     pub(super) fn render_fused(
         &mut self,
         vol: &Volume,
         tf: &TransferFunction,
         p: &RenderParams,
-        setup: &Setup,
+        (setup, part): (&Setup, Option<LatticePart>),
         region: Region,
         start: Instant,
     ) -> Result<Frame, RenderError> {
@@ -168,7 +171,8 @@ impl VulkanBackend {
                 (shader, frame::params(vol, tf, p, geo, region, strides), None)
             }
             Setup::Oblique(o) => {
-                let part = p.oblique_part(vol, o)?;
+                let part =
+                    part.ok_or_else(|| RenderError::Params("an oblique view without its lattice part".into()))?;
                 let bases = frame::storage_buffer(&d, "bases", &frame::oblique_bases(o)).map_err(gpu)?;
                 (&FUSED_OBLIQUE, frame::oblique_params(vol, tf, p, o, part, region, 0), Some(bases))
             }

@@ -49,7 +49,7 @@ use super::query::Timestamps;
 use super::tables::{table_bytes, GpuTables};
 use super::{frame, shaders, GpuError};
 use crate::profile::{Event, Profile};
-use crate::render::{Frame, Oblique, Region, RenderError, RenderParams, Setup, Stats, ViewGeometry};
+use crate::render::{Frame, LatticePart, Oblique, Region, RenderError, RenderParams, Setup, Stats, ViewGeometry};
 use crate::tf::TransferFunction;
 use crate::volume::{Volume, Voxels};
 use ash::vk;
@@ -407,16 +407,21 @@ impl Steps for ObliqueSteps<'_> {
 
 impl VulkanBackend {
     /// Renders with the slice pipeline (see the module docs).
+    ///
+    /// `part` is an oblique view's part of the lattice
+    /// ([`RenderParams::oblique_part`], checked by the caller).
     pub(super) fn render_slices(
         &mut self,
         vol: &Volume,
         tf: &TransferFunction,
         p: &RenderParams,
-        setup: &Setup,
+        (setup, part): (&Setup, Option<LatticePart>),
         region: Region,
         start: Instant,
     ) -> Result<Frame, RenderError> {
         let gpu = RenderError::from;
+        let oblique_part =
+            || part.ok_or_else(|| RenderError::Params("an oblique view without its lattice part".into()));
         let (full_w, full_h) = setup.image_size();
         // An axis view of an integer volume: the exact tables (unless
         // turned off, or a memory budget leaves no room for them even at
@@ -464,7 +469,7 @@ impl VulkanBackend {
         let words = (plan.slot_bytes / 4) as i32;
         let params_bytes = match setup {
             Setup::Axis(geo) => frame::params(vol, tf, p, geo, region, [words, 0, 0, 0]),
-            Setup::Oblique(o) => frame::oblique_params(vol, tf, p, o, p.oblique_part(vol, o)?, region, words),
+            Setup::Oblique(o) => frame::oblique_params(vol, tf, p, o, oblique_part()?, region, words),
         };
         let mut params = Buffer::new(
             &d,
@@ -573,7 +578,7 @@ impl VulkanBackend {
                 let s = ObliqueSteps {
                     o,
                     p,
-                    plane0: p.oblique_part(vol, o)?.0,
+                    plane0: oblique_part()?.0,
                     groups,
                     plane_groups: [nu.div_ceil(8) as u32, nv.div_ceil(8) as u32, 1],
                     gradient: pl.get(&OBLIQUE_GRADIENT, &[]).map_err(gpu)?,

@@ -13,5 +13,5 @@ pub use anatomy::{render_frame, Anatomical};
 pub use backend::Backend;
 pub use camera::{prepare, Camera, Oblique, Setup, ViewSpec};
 pub use frame::{Frame, Stats};
-pub use params::{Normalise, Region, RenderError, RenderParams, SlabPlacement, ERT_THRESHOLD};
+pub use params::{LatticePart, Normalise, Region, RenderError, RenderParams, SlabPlacement, ERT_THRESHOLD};
 pub use view::{AxisMap, View, ViewGeometry};

@@ -61,6 +61,11 @@ pub struct RenderParams {
     pub slab: Option<SlabPlacement>,
 }
 
+/// The part of an oblique view's lattice a volume renders
+/// ([`RenderParams::oblique_part`]): the lattice plane that is its first
+/// along the principal axis, and the view-order cells to march.
+pub type LatticePart = (usize, (usize, usize));
+
 /// Where a slab volume lies in the whole lattice (see
 /// [`RenderParams::slab`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -182,7 +187,7 @@ impl RenderParams {
     /// or 0), and the view-order cells to march. The volume must be that
     /// part of `o`'s lattice and hold the cells' planes and the ones beside
     /// them that their gradients read.
-    pub fn oblique_part(&self, vol: &Volume, o: &Oblique) -> Result<(usize, (usize, usize)), RenderError> {
+    pub fn oblique_part(&self, vol: &Volume, o: &Oblique) -> Result<LatticePart, RenderError> {
         let plane0 = self.slab.map_or(0, |s| s.plane0);
         let (a, d) = (o.axis, vol.dims());
         let (k0, k1) = self.cell_range(o.slices().saturating_sub(1));
