@@ -134,17 +134,17 @@ fn max_diff(a: &[f32], b: &[f32]) -> f32 {
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max)
 }
 
-/// `--cluster slabs` (plus `extra(np)`) on each of `ranks` stays within
-/// `tol` of the single-process image of `scene`; files in `dir` named by
-/// `tag`.
-fn assert_slabs_match(dir: &Path, tag: &str, scene: &[&str], ranks: &[usize], tol: f32, extra: impl Fn(usize) -> bool) {
+/// `--cluster slabs` (with `--broadcast-volume` where `sent(np)`) on each
+/// of `ranks` stays within `tol` of the single-process image of `scene`;
+/// files in `dir` named by `tag`.
+fn assert_slabs_match(dir: &Path, tag: &str, scene: &[&str], ranks: &[usize], tol: f32, sent: impl Fn(usize) -> bool) {
     let want = dir.join(format!("{tag}_single.npy"));
     single(scene, &want);
     let (_, a) = ocray::image_io::read_npy(&want).unwrap();
     for &np in ranks {
         let out = dir.join(format!("{tag}_{np}.npy"));
         let cluster: &[&str] =
-            if extra(np) { &["--cluster", "slabs", "--broadcast-volume"] } else { &["--cluster", "slabs"] };
+            if sent(np) { &["--cluster", "slabs", "--broadcast-volume"] } else { &["--cluster", "slabs"] };
         let what = format!("{tag} np {np}");
         let b = cluster_image(np, scene, cluster, &out, &what);
         let d = max_diff(&a, &b);
@@ -259,15 +259,7 @@ fn slabs_without_a_tf_use_the_whole_volumes_automatic_tf() {
         vec![&e, "-N", "2", "--view=+x", "--ert", "off"],
     ];
     for (i, scene) in scenes.iter().enumerate() {
-        let want = dir.join(format!("single{i}.npy"));
-        single(scene, &want);
-        let (_, a) = ocray::image_io::read_npy(&want).unwrap();
-        for np in 1..=4 {
-            let out = dir.join(format!("a{i}_{np}.npy"));
-            let b = cluster_image(np, scene, &["--cluster", "slabs"], &out, &format!("scene {i} np {np}"));
-            let d = max_diff(&a, &b);
-            assert!(d <= 1e-5, "scene {i} np {np}: slabs differ by {d}");
-        }
+        assert_slabs_match(&dir, &format!("scene{i}"), scene, &[1, 2, 3, 4], 1e-5, |_| false);
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -429,21 +421,7 @@ fn a_broadcast_volume_gives_the_same_image() {
     // Slabs sent by rank 0: each rank receives only its slab.
     let e = shared("data/engine_256x256x128_uint8.raw");
     let scene = [e.as_str(), "--tf-preset", "engine", "-N", "2", "--view=-z", "--ert", "off"];
-    let want = dir.join("single_slabs.npy");
-    single(&scene, &want);
-    let (_, a) = ocray::image_io::read_npy(&want).unwrap();
-    for np in [2, 4] {
-        let out = dir.join(format!("bs{np}.npy"));
-        let b = cluster_image(
-            np,
-            &scene,
-            &["--cluster", "slabs", "--broadcast-volume"],
-            &out,
-            &format!("sent slabs np {np}"),
-        );
-        let d = max_diff(&a, &b);
-        assert!(d <= 1e-5, "sent slabs np {np}: {d}");
-    }
+    assert_slabs_match(&dir, "sent_slabs", &scene, &[2, 4], 1e-5, |_| true);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
