@@ -283,10 +283,11 @@ pub fn log1p_fast(x: f32) -> f32 {
     }
 }
 
-/// `e^x - 1` in f32 from arithmetic and bit operations only (vectorises),
-/// accurate to a few ulp; -1 below -87.
+/// `x = k·ln 2 + r` with `|r| ≤ ln 2 / 2`: `2^k` (the smallest normal
+/// below `2^-126`), `e^r - 1` by its series, and `k`; `x` clamped to
+/// `[-87, 88]`.
 #[inline(always)]
-pub fn expm1_fast(x: f32) -> f32 {
+fn exp_parts(x: f32) -> (f32, f32, i32) {
     const LN2_HI: f32 = f32::from_bits(0x3f31_7180);
     const LN2_LO: f32 = f32::from_bits(0x3717_f7d1);
     // 1.5·2^23: adding and subtracting it rounds to the nearest integer.
@@ -294,8 +295,7 @@ pub fn expm1_fast(x: f32) -> f32 {
     let xc = x.clamp(-87.0, 88.0);
     let kr = xc * std::f32::consts::LOG2_E + ROUND;
     let k = kr - ROUND;
-    // x = k·ln 2 + r, |r| ≤ ln 2 / 2, and expm1(r) by its series (the
-    // r^9 term is below 2e-10·|r|).
+    // The r^9 term of the series is below 2e-10·|r|.
     let r = (-k).mul_add(LN2_LO, (-k).mul_add(LN2_HI, xc));
     let p = r + r
         * r
@@ -306,6 +306,14 @@ pub fn expm1_fast(x: f32) -> f32 {
     // saturating conversion, which does not vectorise.
     let ki = kr.to_bits() as i32 - ROUND.to_bits() as i32;
     let two_k = f32::from_bits(((ki + 127).max(1) << 23) as u32);
+    (two_k, p, ki)
+}
+
+/// `e^x - 1` in f32 from arithmetic and bit operations only (vectorises),
+/// accurate to a few ulp; -1 below -87.
+#[inline(always)]
+pub fn expm1_fast(x: f32) -> f32 {
+    let (two_k, p, ki) = exp_parts(x);
     // expm1(x) = 2^k·(expm1(r) + 1) - 1 = 2^k·expm1(r) + (2^k - 1).
     let out = if ki == 0 { p } else { two_k.mul_add(p, two_k - 1.0) };
     if x < -87.0 {
@@ -314,6 +322,19 @@ pub fn expm1_fast(x: f32) -> f32 {
         x
     } else {
         out
+    }
+}
+
+/// `e^x` in f32 like [`expm1_fast`] (vectorises), accurate to a few ulp
+/// relative, also where it is far below 1 (where `1 + expm1_fast` keeps
+/// only an absolute 6e-8); 0 below -87.
+#[inline(always)]
+pub fn exp_fast(x: f32) -> f32 {
+    let (two_k, p, _) = exp_parts(x);
+    if x < -87.0 {
+        0.0
+    } else {
+        two_k * (p + 1.0)
     }
 }
 
@@ -385,7 +406,17 @@ pub fn ctf_p_f32_batch_steps(alphas: &[f32], n: usize, l: f32, out: &mut [f32], 
             upper[i] = 1.0 / upper[i];
             // A = 1 - (1 - α_1)^L (α_1 itself for L = 1, bit for bit).
             let big_a = if l == 1.0 { a1[i] } else { classic_fast(a1[i], l) };
-            target[i] = big_a;
+            // The residual D - A where A < 1/2; where it is larger, the
+            // same residual as T - Π with the cell's transmittance T =
+            // (1 - α_1)^L taken directly: A rounds to 1 once T < 3e-8,
+            // while T and Π keep their relative precision there.
+            target[i] = if big_a < 0.5 {
+                big_a
+            } else {
+                // (A T below f32's normals counts as the smallest one, so
+                // that the sign still tells the two forms apart.)
+                -exp_fast(l * log1p_fast(-a1[i].clamp(0.0, 1.0))).max(f32::MIN_POSITIVE)
+            };
             let q = classic_fast(a1[i], per_sample) * count / e1[i];
             let first = (big_a / e1[i]).min(upper[i]);
             out[i] = if q > 0.0 && q < upper[i] { q } else { first };
@@ -407,8 +438,10 @@ pub fn ctf_p_f32_batch_steps(alphas: &[f32], n: usize, l: f32, out: &mut [f32], 
             }
         }
         for i in 0..rays {
-            // p - (D - A) / D' with D = 1 - Π, D' = -slope.
-            let next = out[i] + (dev[i] - target[i]) / slope[i];
+            // p - (D - A) / D' with D = 1 - Π, D' = -slope; where the
+            // target holds -T (A ≥ 1/2), D - A = T - Π.
+            let residual = if target[i] >= 0.0 { dev[i] - target[i] } else { -target[i] - prod[i] };
+            let next = out[i] + residual / slope[i];
             // The last step's size says whether the cell has converged:
             // mark the ones that have not with a NaN for the fallback.
             let ok = next.is_finite() && next > 0.0 && next <= upper[i];
@@ -685,6 +718,19 @@ mod tests {
     }
 
     #[test]
+    fn exp_fast_matches_libm_far_below_one_too() {
+        let mut x = -90.0f32;
+        while x < 10.0 {
+            let (a, b) = (exp_fast(x), x.exp());
+            let tol = if x < -87.0 { b } else { 4.0 * f32::EPSILON * b };
+            assert!((a - b).abs() <= tol, "x={x}: {a} vs {b}");
+            x += x.abs() * 7e-4 + 1e-7;
+        }
+        assert_eq!(exp_fast(0.0), 1.0);
+        assert_eq!(exp_fast(f32::NEG_INFINITY), 0.0);
+    }
+
+    #[test]
     fn classic_fast_matches_classic() {
         for n in [2.0f32, 3.0, 5.0, 16.0] {
             let mut a = 0.0f32;
@@ -701,7 +747,11 @@ mod tests {
     #[test]
     fn batched_ctf_matches_the_f64_root() {
         for n in [2usize, 3, 5, 8, 16] {
-            let cells: Vec<Vec<f64>> = cells(n, 400);
+            let mut cells: Vec<Vec<f64>> = cells(n, 400);
+            // Nearly opaque cells, whose transmittance at long paths is
+            // below what `1 - T` can hold in f32.
+            let mut st = 7u64;
+            cells.extend((0..100).map(|_| (0..n).map(|_| 0.9 + 0.0999 * lcg(&mut st)).collect::<Vec<f64>>()));
             let rays = cells.len();
             let mut a = vec![0.0f32; n * rays];
             for (i, c) in cells.iter().enumerate() {
@@ -710,7 +760,7 @@ mod tests {
                 }
             }
             // Axis cells (l = 1) and the path lengths of oblique ones.
-            for l in [1.0f32, 0.45, 1.3, 1.73, 3.2] {
+            for l in [1.0f32, 0.45, 1.3, 1.73, 3.2, 5.0, 12.0] {
                 let mut out = vec![0.0f32; rays];
                 let mut scratch = vec![0.0f32; BATCH_SCRATCH * rays];
                 ctf_p_f32_batch(&a, n, l, &mut out, &mut scratch);

@@ -32,7 +32,10 @@ float normalise(float v) {
 
 // A stored value with the NIfTI slope and intercept applied.
 float scaled(float x) {
-    return scaling.z != 0.0 ? scaling.x * x + scaling.y : x;
+    // precise: a multiply and an add, never fused (SPEC 1's f32 value, as
+    // the CPU and the tables round it).
+    precise float v = scaling.x * x + scaling.y;
+    return scaling.z != 0.0 ? v : x;
 }
 
 // Lattice plane of view-order slice k (0 nearest the viewer).

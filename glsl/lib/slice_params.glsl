@@ -45,7 +45,10 @@ int slice_index(int slot, int c, int r) {
 // Scaled value of pixel (c, r) of the slice in ring slot `slot`.
 float slice_value(int slot, int c, int r) {
     float x = voxel(slice_index(slot, c, r), geo.w);
-    return scaling.z != 0.0 ? scaling.x * x + scaling.y : x;
+    // precise: a multiply and an add, never fused (SPEC 1's f32 value, as
+    // the CPU and the tables round it).
+    precise float v = scaling.x * x + scaling.y;
+    return scaling.z != 0.0 ? v : x;
 }
 
 // Stored (unscaled) value of pixel (c, r) of an integer volume's slice.

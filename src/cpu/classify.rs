@@ -26,6 +26,25 @@ pub struct IntTable {
     pub rgba: Vec<[f32; 4]>,
 }
 
+/// The value of a tables' sample at stored position `x`: SPEC 1 makes a
+/// scaled lattice value the f32 `slope·stored + inter`, so a sample on a
+/// stored integer takes exactly that, and one between two takes their f64
+/// interpolation (the f64 line `slope·x + inter` differs from the f32
+/// values by their rounding, which decides the side of a `hi == lo` step:
+/// a volume whose scaled values are all `lo` once rendered transparent).
+fn sample_value(scaling: Option<Scaling>, x: f64) -> f64 {
+    let Some(s) = scaling else {
+        return x;
+    };
+    let a = x.floor();
+    let va = s.apply(a as f32) as f64;
+    if x == a {
+        return va;
+    }
+    let vb = s.apply((a + 1.0) as f32) as f64;
+    va + (vb - va) * (x - a)
+}
+
 impl IntTable {
     /// Builds the table for stored values in `[smin, smax]`, or `None`
     /// when it would exceed [`MAX_TABLE`].
@@ -48,11 +67,7 @@ impl IntTable {
         let mut t = IntTable { qmin: smin * n as i32, rgba: vec![[0.0; 4]; len] };
         let bake_classic = mode == Correction::Classic && !(n == 1 && l == 1.0);
         for q in 0..len {
-            let stored = smin as f64 + q as f64 / n as f64;
-            let v = match scaling {
-                Some(s) => s.slope as f64 * stored + s.inter as f64,
-                None => stored,
-            };
+            let v = sample_value(scaling, smin as f64 + q as f64 / n as f64);
             let rgba = tf.eval(norm.s_f64(v));
             let a = if bake_classic { classic_f64(rgba[3], l / n as f64) } else { rgba[3] };
             t.rgba[q] = [rgba[0] as f32, rgba[1] as f32, rgba[2] as f32, a as f32];
@@ -223,10 +238,7 @@ impl CellTable {
         if span > MAX_CELL_SPAN {
             return None;
         }
-        let value = |stored: f64| match scaling {
-            Some(s) => s.slope as f64 * stored + s.inter as f64,
-            None => stored,
-        };
+        let value = |stored: f64| sample_value(scaling, stored);
         // Sample j of the cell (v0, v1) lies at the numerator
         // q = (n - j)·(v0 - smin) + j·(v1 - smin), value smin + q / n (the
         // q-table's samples): classify each q once, with the per-sample

@@ -1,5 +1,9 @@
 //! Helpers shared by the integration tests.
 
+/// Random scenes for the differential tests.
+#[allow(dead_code)]
+pub mod random;
+
 use ocray::conformance::{load_cases, run_case};
 use ocray::render::Backend;
 use std::path::Path;
