@@ -88,11 +88,13 @@ impl<'a> Cell<'a> {
         let n = self.alphas.len();
         for j in 0..n {
             let w = j as f64 / n as f64;
-            let rgba = self.tf.eval(self.norm.s_f64((1.0 - w) * v0 + w * v1));
+            // v0 + w·(v1 - v0), not (1 - w)·v0 + w·v1: equal ends give
+            // exactly their value (which decides a `hi == lo` step).
+            let rgba = self.tf.eval(self.norm.s_f64(lerp(v0, v1, w)));
             self.alphas[j] = rgba[3];
             let rgb = [rgba[0], rgba[1], rgba[2]];
             self.cols[j] = if p.shading {
-                let g = [0, 1, 2].map(|c| (1.0 - w) * g0[c] + w * g1[c]);
+                let g = [0, 1, 2].map(|c| lerp(g0[c], g1[c], w));
                 shade_f64(rgb, g, light, &p.phong)
             } else {
                 rgb
@@ -221,16 +223,16 @@ fn oblique_f64(
             q[av] = b;
             q
         };
-        let wts = [(1.0 - fu) * (1.0 - fv), fu * (1.0 - fv), (1.0 - fu) * fv, fu * fv];
+        // Along u, then v, as lerps: four equal taps give exactly their
+        // value.
         let taps = [at(u0, v0), at(u1, v0), at(u0, v1), at(u1, v1)];
-        let value = taps.iter().zip(wts).map(|(q, wt)| wt * val(*q)).sum();
+        let bilinear = |x: [f64; 4]| lerp(lerp(x[0], x[1], fu), lerp(x[2], x[3], fu), fv);
+        let value = bilinear(taps.map(|q| val(q)));
         let mut g = [0.0; 3];
         if p.shading {
-            for (q, wt) in taps.iter().zip(wts) {
-                let gq = grad(*q);
-                for c in 0..3 {
-                    g[c] += wt * gq[c];
-                }
+            let gs = taps.map(|q| grad(q));
+            for (c, gc) in g.iter_mut().enumerate() {
+                *gc = bilinear(gs.map(|gq| gq[c]));
             }
         }
         Some((value, g))
@@ -283,4 +285,9 @@ impl Backend for ReferenceBackend {
         };
         Ok(Frame { image, region, full_width: w, full_height: h, stats, profile: None })
     }
+}
+
+/// `a + w·(b - a)`: exact at `w = 0` and where `a == b`.
+fn lerp(a: f64, b: f64, w: f64) -> f64 {
+    a + w * (b - a)
 }

@@ -11,29 +11,10 @@
 
 mod common;
 
-use common::random::{case, Case};
+use common::random::{case, hairline, max_diff, Case};
 use ocray::cpu::CpuBackend;
-use ocray::reference::{render_f64, render_f64_region, render_f64_with_bounds};
-use ocray::render::camera::SLICE_EPS;
-use ocray::render::{Backend, ViewSpec};
-
-fn max_diff(a: &[[f32; 4]], b: &[[f32; 4]]) -> f32 {
-    a.iter().zip(b).flat_map(|(x, y)| (0..4).map(move |k| (x[k] - y[k]).abs())).fold(0.0, f32::max)
-}
-
-/// True when moving every slice bound by ±1e-4 index units changes the f64
-/// image of an oblique case (SPEC 9: a cell a hair from the lattice's edge
-/// may switch in or out, so float32 and float64 need not agree there).
-fn hairline(c: &Case) -> bool {
-    if !matches!(c.params.view, ViewSpec::Oblique(_)) {
-        return false;
-    }
-    let mut p = c.params.clone();
-    p.ert = false;
-    let at = |eps: f64| render_f64_with_bounds(&c.vol, &c.tf, &p, eps).expect("reference render");
-    let base = at(SLICE_EPS);
-    [SLICE_EPS + 1e-4, SLICE_EPS - 1e-4].iter().any(|&e| max_diff(&base.pixels, &at(e).pixels) > 2.5e-6)
-}
+use ocray::reference::{render_f64, render_f64_region};
+use ocray::render::Backend;
 
 /// Renders case `c` and checks it; `Err` says what failed.
 fn check(cpu: &mut CpuBackend, c: &Case) -> Result<bool, String> {
@@ -80,6 +61,34 @@ fn check(cpu: &mut CpuBackend, c: &Case) -> Result<bool, String> {
             let src = (r.y + row) * whole.image.width + r.x;
             if frame.image.pixels[row * r.width..(row + 1) * r.width] != whole.image.pixels[src..src + r.width] {
                 return Err(format!("region row {row} is not the crop of the whole image"));
+            }
+        }
+    }
+    // Sort-last: two cell ranges composited front over back give the
+    // whole range (SPEC 9: with ERT the back one cannot know the front one
+    // ended the ray).
+    if c.params.region.is_none() {
+        let cells = c.params.setup(&c.vol).map_err(|e| format!("setup: {e}"))?.cells();
+        let (c0, c1) = c.params.cell_range(cells);
+        if c1 - c0 >= 2 {
+            let mid = (c0 + c1) / 2;
+            let mut part = |cells| {
+                let mut q = c.params.clone();
+                q.cells = Some(cells);
+                cpu.render(&c.vol, &c.tf, &q).map(|f| f.image.pixels).map_err(|e| format!("render: {e}"))
+            };
+            let (front, back) = (part((c0, mid))?, part((mid, c1))?);
+            let over: Vec<[f32; 4]> = front
+                .iter()
+                .zip(&back)
+                .map(|(f, b)| {
+                    let t = 1.0 - f[3];
+                    [f[0] + t * b[0], f[1] + t * b[1], f[2] + t * b[2], 1.0 - t * (1.0 - b[3])]
+                })
+                .collect();
+            let d = max_diff(&over, &frame.image.pixels);
+            if d > c.tolerance() {
+                return Err(format!("cells {c0}..{mid} over {mid}..{c1} differ from {c0}..{c1} by {d:.3e}"));
             }
         }
     }

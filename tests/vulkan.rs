@@ -906,3 +906,37 @@ fn cell_ranges_stream_only_their_slices_under_a_memory_budget() {
         assert!(d <= 1e-5, "{oblique}: the slab volume streamed vs the whole volume's cells on fused {d}");
     }
 }
+
+/// The random scenes of tests/random.rs (every stored type, TF, camera and
+/// setting) on both pipelines, with the tables and per sample: each within
+/// SPEC 9 of the CPU, away from hairline cells.
+#[test]
+fn random_scenes_match_the_cpu_on_both_pipelines() {
+    let (seed, cases) = common::random::schedule(20);
+    let mut cpu = CpuBackend::new();
+    let mut failed = vec![];
+    for (mode, tables) in
+        [(GpuMode::Fused, true), (GpuMode::Fused, false), (GpuMode::Slices, true), (GpuMode::Slices, false)]
+    {
+        let mut gpu = backend_in(mode);
+        gpu.set_tables(tables);
+        for &i in &cases {
+            // Each pipeline its own cases, the case number names them.
+            let i = i + 1000 * (2 * (mode == GpuMode::Slices) as usize + tables as usize);
+            let c = common::random::case(seed, i);
+            let want = cpu.render(&c.vol, &c.tf, &c.params).expect("cpu render").image;
+            let what = format!("{mode:?} tables {tables}, case {i} (seed {seed}): {}", c.describe());
+            match gpu.render(&c.vol, &c.tf, &c.params) {
+                Err(e) => failed.push(format!("{what}: {e}")),
+                Ok(f) if f.image.pixels.len() != want.pixels.len() => failed.push(format!("{what}: image size")),
+                Ok(f) => {
+                    let d = max_diff(&f.image.pixels, &want.pixels);
+                    if d > c.tolerance() && !common::random::hairline(&c) {
+                        failed.push(format!("{what}: Vulkan vs CPU {d:.3e} > {:.3e}", c.tolerance()));
+                    }
+                }
+            }
+        }
+    }
+    assert!(failed.is_empty(), "{} failed:\n{}", failed.len(), failed.join("\n"));
+}

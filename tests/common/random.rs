@@ -4,6 +4,8 @@
 //! failing case reproduces by its number.
 
 use ocray::correction::Correction;
+use ocray::reference::render_f64_with_bounds;
+use ocray::render::camera::SLICE_EPS;
 use ocray::render::{Camera, Region, RenderParams, View, ViewSpec, ERT_THRESHOLD};
 use ocray::shading::Phong;
 use ocray::tf::{ControlPoint, TransferFunction};
@@ -80,7 +82,7 @@ impl Case {
         let p = &self.params;
         format!(
             "{:?} {} spacing {:?} scaling {:?}, {} TF points, N={} {} shading {} ert {} skipping {} threads {:?}, \
-             window {:?}..{:?}, region {:?}, view {:?}",
+             window {:?}..{:?}, region {:?}, cells {:?}, view {:?}",
             self.vol.dims(),
             self.vol.dtype(),
             self.vol.spacing(),
@@ -95,6 +97,7 @@ impl Case {
             p.lo,
             p.hi,
             p.region,
+            p.cells,
             p.view
         )
     }
@@ -277,6 +280,17 @@ fn params(r: &mut Rng, vol: &Volume) -> RenderParams {
     if r.chance(0.15) {
         p.phong = Phong { ka: r.unit() as f32 * 0.5, kd: r.unit() as f32, ks: r.unit() as f32 * 0.5, shininess: 8.0 };
     }
+    // Sort-last: only a range of the view's cells (I and T before the
+    // background).
+    if r.chance(0.15) {
+        if let Ok(setup) = p.setup(vol) {
+            let cells = setup.cells();
+            if cells > 0 {
+                let c0 = r.int(0, cells - 1);
+                p.cells = Some((c0, r.int(c0 + 1, cells)));
+            }
+        }
+    }
     if r.chance(0.25) {
         if let Ok(setup) = p.setup(vol) {
             let (w, h) = setup.image_size();
@@ -285,4 +299,23 @@ fn params(r: &mut Rng, vol: &Volume) -> RenderParams {
         }
     }
     p
+}
+
+/// The largest difference of any channel of two images.
+pub fn max_diff(a: &[[f32; 4]], b: &[[f32; 4]]) -> f32 {
+    a.iter().zip(b).flat_map(|(x, y)| (0..4).map(move |k| (x[k] - y[k]).abs())).fold(0.0, f32::max)
+}
+
+/// True when moving every slice bound by ±1e-4 index units changes the f64
+/// image of an oblique case (SPEC 9: a cell a hair from the lattice's edge
+/// may switch in or out, so float32 and float64 need not agree there).
+pub fn hairline(c: &Case) -> bool {
+    if !matches!(c.params.view, ViewSpec::Oblique(_)) {
+        return false;
+    }
+    let mut p = c.params.clone();
+    p.ert = false;
+    let at = |eps: f64| render_f64_with_bounds(&c.vol, &c.tf, &p, eps).expect("reference render");
+    let base = at(SLICE_EPS);
+    [SLICE_EPS + 1e-4, SLICE_EPS - 1e-4].iter().any(|&e| max_diff(&base.pixels, &at(e).pixels) > 2.5e-6)
 }
