@@ -227,10 +227,10 @@ fn oblique_f64(
         // value.
         let taps = [at(u0, v0), at(u1, v0), at(u0, v1), at(u1, v1)];
         let bilinear = |x: [f64; 4]| lerp(lerp(x[0], x[1], fu), lerp(x[2], x[3], fu), fv);
-        let value = bilinear(taps.map(|q| val(q)));
+        let value = bilinear(taps.map(&val));
         let mut g = [0.0; 3];
         if p.shading {
-            let gs = taps.map(|q| grad(q));
+            let gs = taps.map(&grad);
             for (c, gc) in g.iter_mut().enumerate() {
                 *gc = bilinear(gs.map(|gq| gq[c]));
             }
