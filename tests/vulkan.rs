@@ -914,7 +914,7 @@ fn cell_ranges_stream_only_their_slices_under_a_memory_budget() {
 fn random_scenes_match_the_cpu_on_both_pipelines() {
     let (seed, cases) = common::random::schedule(20);
     let mut cpu = CpuBackend::new();
-    let mut failed = vec![];
+    let (mut failed, mut streamed, mut refused) = (vec![], 0, 0);
     for (mode, tables) in
         [(GpuMode::Fused, true), (GpuMode::Fused, false), (GpuMode::Slices, true), (GpuMode::Slices, false)]
     {
@@ -925,11 +925,18 @@ fn random_scenes_match_the_cpu_on_both_pipelines() {
             let i = i + 1000 * (2 * (mode == GpuMode::Slices) as usize + tables as usize);
             let c = common::random::case(seed, i);
             let want = cpu.render(&c.vol, &c.tf, &c.params).expect("cpu render").image;
-            let what = format!("{mode:?} tables {tables}, case {i} (seed {seed}): {}", c.describe());
+            // The slice pipeline, every third case, under a budget of a few
+            // slices: it streams them through a short ring.
+            let mut r = common::random::Rng::new(seed ^ 0x5EED, i);
+            let budget = (mode == GpuMode::Slices && r.chance(0.35)).then(|| r.int(4 << 10, 256 << 10) as u64);
+            gpu.set_memory_budget(budget);
+            let what = format!("{mode:?} tables {tables} budget {budget:?}, case {i} (seed {seed}): {}", c.describe());
             match gpu.render(&c.vol, &c.tf, &c.params) {
+                Err(e) if budget.is_some() && e.to_string().contains("too small") => refused += 1,
                 Err(e) => failed.push(format!("{what}: {e}")),
                 Ok(f) if f.image.pixels.len() != want.pixels.len() => failed.push(format!("{what}: image size")),
                 Ok(f) => {
+                    streamed += budget.is_some() as usize;
                     let d = max_diff(&f.image.pixels, &want.pixels);
                     if d > c.tolerance() && !common::random::hairline(&c) {
                         failed.push(format!("{what}: Vulkan vs CPU {d:.3e} > {:.3e}", c.tolerance()));
@@ -938,5 +945,7 @@ fn random_scenes_match_the_cpu_on_both_pipelines() {
             }
         }
     }
+    println!("{streamed} slice-pipeline cases streamed under a budget, {refused} budgets refused as too small");
     assert!(failed.is_empty(), "{} failed:\n{}", failed.len(), failed.join("\n"));
+    assert!(streamed > 0 || cases.len() < 10, "no case streamed under a budget");
 }
