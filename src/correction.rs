@@ -404,19 +404,27 @@ pub fn ctf_p_f32_batch_steps(alphas: &[f32], n: usize, l: f32, out: &mut [f32], 
         let (count, per_sample) = (n as f32, l / n as f32);
         for i in 0..rays {
             upper[i] = 1.0 / upper[i];
-            // A = 1 - (1 - α_1)^L (α_1 itself for L = 1, bit for bit).
-            let big_a = if l == 1.0 { a1[i] } else { classic_fast(a1[i], l) };
-            // The residual D - A where A < 1/2; where it is larger, the
-            // same residual as T - Π with the cell's transmittance T =
-            // (1 - α_1)^L taken directly: A rounds to 1 once T < 3e-8,
-            // while T and Π keep their relative precision there.
-            target[i] = if big_a < 0.5 {
-                big_a
+            // A = 1 - (1 - α_1)^L (α_1 itself for L = 1, bit for bit), as
+            // `classic_fast` takes it, and the transmittance T = 1 - A from
+            // the same logarithm (1 - α_1 is exact in f32 where α_1 ≥ 1/2).
+            let a = a1[i].clamp(0.0, 1.0);
+            let lg = log1p_fast(-a) * l;
+            let big_a = if l == 1.0 {
+                a1[i]
+            } else if a1[i] <= 0.0 {
+                0.0
+            } else if a1[i] >= 1.0 {
+                1.0
             } else {
-                // (A T below f32's normals counts as the smallest one, so
-                // that the sign still tells the two forms apart.)
-                -exp_fast(l * log1p_fast(-a1[i].clamp(0.0, 1.0))).max(f32::MIN_POSITIVE)
+                (-expm1_fast(lg)).clamp(0.0, 1.0)
             };
+            let t = if l == 1.0 { 1.0 - a } else { exp_fast(lg) };
+            // The residual D - A where A < 1/2; where it is larger, the
+            // same residual as T - Π with T taken directly: A rounds to 1
+            // once T < 3e-8, while T and Π keep their relative precision
+            // there. (A T below f32's normals counts as the smallest one,
+            // so that the sign still tells the two forms apart.)
+            target[i] = if big_a < 0.5 { big_a } else { -t.max(f32::MIN_POSITIVE) };
             let q = classic_fast(a1[i], per_sample) * count / e1[i];
             let first = (big_a / e1[i]).min(upper[i]);
             out[i] = if q > 0.0 && q < upper[i] { q } else { first };
