@@ -8,7 +8,7 @@ use super::tf_grid::TfGrid;
 use super::GpuError;
 use crate::correction::Correction;
 use crate::image::Image;
-use crate::render::{LatticePart, Oblique, Region, RenderParams, ViewGeometry};
+use crate::render::{LatticePart, Normalise, Oblique, Region, RenderParams, ViewGeometry};
 use crate::tf::TransferFunction;
 use crate::volume::{Volume, Voxels};
 use ash::vk;
@@ -66,7 +66,7 @@ fn shared_floats(vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> [[f32
     let scaling = vol.scaling();
     [
         [
-            lo as f32,
+            Normalise { lo, hi }.lo_f32(),
             if hi != lo { (1.0 / (hi - lo)) as f32 } else { 0.0 },
             (hi == lo) as i32 as f32,
             tf.points().len() as f32,

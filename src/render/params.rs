@@ -276,6 +276,20 @@ pub struct Normalise {
 }
 
 impl Normalise {
+    /// The f32 `lo` of a backend's map: for the `hi == lo` step rounded
+    /// toward −∞, the threshold `t` with `v > t` exactly where `v > lo` in
+    /// f64 for every f32 value `v` (nearest rounding would put the f32
+    /// values between `lo` and its rounding up on the wrong side of the
+    /// step); else rounded to nearest.
+    pub fn lo_f32(&self) -> f32 {
+        let t = self.lo as f32;
+        if self.hi == self.lo && (t as f64) > self.lo {
+            t.next_down()
+        } else {
+            t
+        }
+    }
+
     /// Unclamped `(v - lo) / (hi - lo)`; for `hi == lo` a step at `lo`
     /// (values above map to +1 or more, the rest to 0 or less).
     #[inline]

@@ -262,6 +262,12 @@ fn params(r: &mut Rng, vol: &Volume) -> RenderParams {
                 }
             })
             .find(|&(a, b)| (a - b).abs() > 0.0 && a.abs().max(b.abs()) <= WELL * (a - b).abs())
+    } else if r.chance(0.1) {
+        // The `hi == lo` step, at a voxel's value or a hair from it (an f64
+        // between two f32 values: the backends must compare as f64 does).
+        let v = vol.value_at(r.int(0, vol.len() - 1));
+        let lo = v + r.pick(&[0.0, -1e-9, 1e-9]) * v.abs().max(1e-3);
+        Some((lo, lo))
     } else {
         None
     };
