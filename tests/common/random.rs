@@ -152,7 +152,14 @@ fn volume(r: &mut Rng) -> Volume {
     if dims.iter().filter(|&&d| d > 1).count() < 2 {
         dims[r.int(0, 2)] = r.int(3, 9);
     }
-    let spacing = if r.chance(0.4) { [1.0; 3] } else { [r.range(0.5, 2.0), r.range(0.5, 2.0), r.range(0.5, 2.0)] };
+    let spacing = if r.chance(0.4) {
+        [1.0; 3]
+    } else if r.chance(0.8) {
+        [r.range(0.5, 2.0), r.range(0.5, 2.0), r.range(0.5, 2.0)]
+    } else {
+        // Strongly anisotropic, as thick-slice scans are.
+        [r.range(0.2, 5.0), r.range(0.2, 5.0), r.range(0.2, 5.0)]
+    };
     let len = dims.iter().product::<usize>();
     // A field in [0, 1]: a blob or two, noise, and a flat region of 0.
     let centres: Vec<[f64; 4]> = (0..r.int(1, 3))
@@ -262,9 +269,12 @@ fn params(r: &mut Rng, vol: &Volume) -> RenderParams {
                 }
             })
             .find(|&(a, b)| (a - b).abs() > 0.0 && a.abs().max(b.abs()) <= WELL * (a - b).abs())
-    } else if r.chance(0.1) {
+    } else if vol.scaling().is_none() && r.chance(0.1) {
         // The `hi == lo` step, at a voxel's value or a hair from it (an f64
         // between two f32 values: the backends must compare as f64 does).
+        // Not on scaled values: there a sample between two lattice values
+        // can equal a third one in exact arithmetic, and the f32 rounding
+        // of the three decides its side of the step (a hairline case).
         let v = vol.value_at(r.int(0, vol.len() - 1));
         let lo = v + r.pick(&[0.0, -1e-9, 1e-9]) * v.abs().max(1e-3);
         Some((lo, lo))
@@ -272,7 +282,7 @@ fn params(r: &mut Rng, vol: &Volume) -> RenderParams {
         None
     };
     let mut p = RenderParams {
-        oversample: r.pick(&[1, 1, 2, 3, 5, 8, 16]),
+        oversample: if r.chance(0.03) { r.pick(&[32, 64]) } else { r.pick(&[1, 1, 2, 3, 5, 8, 16]) },
         correction: r.pick(&Correction::ALL),
         shading: r.chance(0.5),
         ert: r.chance(0.5),
@@ -283,6 +293,15 @@ fn params(r: &mut Rng, vol: &Volume) -> RenderParams {
         threads: Some(r.pick(&[1, 2, 3])),
         ..RenderParams::default()
     };
+    // ctf-quadratic is ill-conditioned near its double root, which nearly
+    // opaque cells on long paths (L of 3 and more) reach: keep its cells
+    // to the default unit distance's lengths there.
+    if let (Correction::CtfQuadratic, ViewSpec::Oblique(cam)) = (p.correction, &mut p.view) {
+        let longest = vol.spacing().iter().copied().fold(0.0, f64::max);
+        if cam.unit_distance.is_some_and(|u| u < 0.8 * longest) {
+            cam.unit_distance = None;
+        }
+    }
     if r.chance(0.15) {
         p.phong = Phong { ka: r.unit() as f32 * 0.5, kd: r.unit() as f32, ks: r.unit() as f32 * 0.5, shininess: 8.0 };
     }
