@@ -20,7 +20,7 @@ layout(std430, set = 0, binding = 2) writeonly buffer Out { vec4 out_px[]; };
 #include "lib/sample_cell.glsl"
 
 float sample_value(int j, float v0, float v1, uint px) {
-    float w = float(j) / float(SPEC_N);
+    float w = div_rn(float(j), float(SPEC_N));
     return fma(w, v1 - v0, v0);
 }
 

@@ -18,6 +18,7 @@ layout(std430, set = 0, binding = 0) readonly buffer Volume { uint vol[]; };
 layout(std430, set = 0, binding = 1) readonly buffer TfPoints { vec4 tf_points[]; };
 layout(std430, set = 0, binding = 2) writeonly buffer Out { vec4 out_px[]; };
 #define OBLIQUE_PARAMS_BINDING 3
+#include "lib/math.glsl"
 #include "lib/oblique_params.glsl"
 // Per view-order slice k: (u, v) of pixel (0, 0)'s crossing.
 layout(std430, set = 0, binding = 4) readonly buffer Bases { dvec2 bases[]; };
@@ -30,7 +31,7 @@ layout(std430, set = 0, binding = 4) readonly buffer Bases { dvec2 bases[]; };
 
 // Sample j of the cell between two resampled crossings.
 float sample_value(int j, float v0, float v1, uint px) {
-    float w = float(j) / float(SPEC_N);
+    float w = div_rn(float(j), float(SPEC_N));
     return fma(w, v1 - v0, v0);
 }
 

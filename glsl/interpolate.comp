@@ -4,6 +4,7 @@
 // (texel fetches and fma, never a sampler: SPEC 3).
 // The work group's shape (src/gpu/backend.rs).
 layout(local_size_x_id = 8, local_size_y_id = 9) in;
+#include "lib/math.glsl"
 #include "lib/slice_params.glsl"
 
 layout(std430, set = 0, binding = 2) writeonly buffer Inter { float inter[]; }; // (N - 1) × region pixels
@@ -20,7 +21,7 @@ void main() {
     uint px = gid.y * uint(region.z) + gid.x;
     uint plane = uint(region.z * region.w);
     for (int j = 1; j < n; j++) {
-        float w = float(j) / float(n);
+        float w = div_rn(float(j), float(n));
         inter[uint(j - 1) * plane + px] = fma(w, v1 - v0, v0);
     }
 }

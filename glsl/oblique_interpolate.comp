@@ -4,6 +4,7 @@
 // path).
 layout(local_size_x = 8, local_size_y = 8) in;
 #define OBLIQUE_PARAMS_BINDING 0
+#include "lib/math.glsl"
 #include "lib/oblique_slices.glsl"
 layout(std430, set = 0, binding = 1) readonly buffer Resampled { vec4 res[]; };
 layout(std430, set = 0, binding = 2) writeonly buffer Inter { float inter[]; }; // (N - 1) × region pixels
@@ -19,7 +20,7 @@ void main() {
     float v1 = res[resampled_index(cell.z, px)].x;
     int n = mode.x;
     for (int j = 1; j < n; j++) {
-        float w = float(j) / float(n);
+        float w = div_rn(float(j), float(n));
         inter[uint(j - 1) * plane + px] = fma(w, v1 - v0, v0);
     }
 }

@@ -138,7 +138,7 @@ float correct_sample(int mode, float a, int n, float L, float p) {
         return a;
     }
     if (mode == MODE_CLASSIC) {
-        return classic_alpha(a, L / float(n));
+        return classic_alpha(a, div_rn(L, float(n)));
     }
     return clamp(p * a, 0.0, 1.0);
 }

@@ -65,7 +65,7 @@ void exact_samples(int n, int corr, bool shading, bool use_pairs, int v0, int v1
             break;
         }
         vec4 rgba = qtab[(n - j) * v0 + j * v1];
-        vec3 rgb = shading ? shade(rgba.rgb, lerp_gradient(g0, g1, float(j) / float(n)), phong, DEPTH_LIGHT) : rgba.rgb;
+        vec3 rgb = shading ? shade(rgba.rgb, lerp_gradient(g0, g1, div_rn(float(j), float(n))), phong, DEPTH_LIGHT) : rgba.rgb;
         over(I, T, correct_sample(mode, rgba.a, n, 1.0, p), rgb);
     }
 }

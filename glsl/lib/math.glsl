@@ -6,6 +6,19 @@
 #ifndef OCRAY_MATH_GLSL
 #define OCRAY_MATH_GLSL
 
+// a / b rounded as IEEE division rounds it, which the CPU's f32 maths
+// does: Vulkan lets a shader's division be 2.5 ulp off, enough to move a
+// sample value j/N of the way between two lattice values across a step of
+// the TF or of `hi == lo`. One correction from the exact residual (an fma)
+// rounds right but where a / b lies within a tiny fraction of an ulp of a
+// rounding boundary, which ratios of small integers never do.
+float div_rn(float a, float b) {
+    precise float q = a / b;
+    precise float r = fma(-q, b, a);
+    precise float out_q = fma(r, 1.0 / b, q);
+    return out_q;
+}
+
 // fdlibm's split of ln 2: e * LN2_HI is exact for |e| < 2^8.
 const float LN2_HI = 6.9313812256e-01;
 const float LN2_LO = 9.0580006145e-06;

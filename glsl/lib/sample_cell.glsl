@@ -48,7 +48,7 @@ void sample_cell(int n, int corr, bool shading, float v0, float v1, uint px, vec
             break;
         }
         vec4 rgba = tf_eval(normalise(sample_value(j, v0, v1, px)));
-        vec3 rgb = shading ? shade(rgba.rgb, lerp_gradient(g0, g1, float(j) / float(n)), phong, light) : rgba.rgb;
+        vec3 rgb = shading ? shade(rgba.rgb, lerp_gradient(g0, g1, div_rn(float(j), float(n))), phong, light) : rgba.rgb;
         over(I, T, correct_sample(corr, rgba.a, n, L, p), rgb);
     }
 }

@@ -275,6 +275,11 @@ fn params(r: &mut Rng, vol: &Volume) -> RenderParams {
         // Not on scaled values: there a sample between two lattice values
         // can equal a third one in exact arithmetic, and the f32 rounding
         // of the three decides its side of the step (a hairline case).
+        // N = 1 below: then every axis sample is a lattice value, exact in
+        // f32 (at N > 1 a sample j/N between two values can equal a voxel
+        // value in exact arithmetic, and its f32 rounding, which the
+        // per-sample GPU path has and the CPU's exact tables do not,
+        // decides the side).
         let v = vol.value_at(r.int(0, vol.len() - 1));
         let lo = v + r.pick(&[0.0, -1e-9, 1e-9]) * v.abs().max(1e-3);
         Some((lo, lo))
@@ -296,6 +301,9 @@ fn params(r: &mut Rng, vol: &Volume) -> RenderParams {
     // ctf-quadratic is ill-conditioned near its double root, which nearly
     // opaque cells on long paths (L of 3 and more) reach: keep its cells
     // to the default unit distance's lengths there.
+    if window.is_some_and(|(a, b)| a == b) {
+        p.oversample = 1;
+    }
     if let (Correction::CtfQuadratic, ViewSpec::Oblique(cam)) = (p.correction, &mut p.view) {
         let longest = vol.spacing().iter().copied().fold(0.0, f64::max);
         if cam.unit_distance.is_some_and(|u| u < 0.8 * longest) {
