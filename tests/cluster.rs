@@ -490,3 +490,80 @@ fn faults_end_the_job_with_one_line() {
     assert_eq!(r.code, Some(2), "{}", r.stderr);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The random scenes of tests/random.rs (tiny volumes of every stored type,
+/// any TF, window, camera and setting) as files, through `mpirun` in every
+/// mode and 1 to 4 ranks (more ranks than image rows or cells included):
+/// the single-process image, bit for bit, and within SPEC 9 for slabs.
+#[test]
+fn random_small_scenes_give_the_single_process_image() {
+    let (seed, cases) = common::random::schedule(8);
+    let dir = temp("random");
+    let modes = ["static", "static-interleaved", "dynamic", "slabs"];
+    for &i in &cases {
+        let mut c = common::random::case(seed, i);
+        if c.vol.scaling().is_some() {
+            // A raw file holds no slope and intercept.
+            continue;
+        }
+        (c.params.region, c.params.cells) = (None, None);
+        let d = c.vol.dims();
+        let raw = dir.join(format!("v{i}.raw"));
+        std::fs::write(&raw, c.vol.voxels().to_le_bytes()).unwrap();
+        let tf = dir.join(format!("tf{i}.json"));
+        let points: Vec<String> =
+            c.tf.points()
+                .iter()
+                .map(|p| format!("[{}, {}, {}, {}, {}]", p.s, p.rgba[0], p.rgba[1], p.rgba[2], p.rgba[3]))
+                .collect();
+        std::fs::write(&tf, format!("{{\"points\": [{}]}}", points.join(", "))).unwrap();
+        let p = &c.params;
+        let sp = c.vol.spacing();
+        let mut scene: Vec<String> = vec![raw.display().to_string(), "--dims".into()];
+        scene.extend(d.iter().map(|x| x.to_string()));
+        scene.extend(["--dtype".into(), c.vol.dtype().name().into(), "--spacing".into()]);
+        scene.extend(sp.iter().map(|x| x.to_string()));
+        scene.extend(["--tf".into(), tf.display().to_string(), "-N".into(), p.oversample.to_string()]);
+        scene.extend(["--correction".into(), p.correction.name().into()]);
+        let on = |b: bool| if b { "on" } else { "off" }.to_string();
+        scene.extend([
+            "--shading".into(),
+            on(p.shading),
+            "--ert".into(),
+            on(p.ert),
+            "--skipping".into(),
+            on(p.skipping),
+        ]);
+        if let (Some(lo), Some(hi)) = (p.lo, p.hi) {
+            scene.extend([format!("--lo={lo}"), format!("--hi={hi}")]);
+        }
+        let list = |v: [f64; 3]| format!("{},{},{}", v[0], v[1], v[2]);
+        match &p.view {
+            ocray::render::ViewSpec::Axis(v) => scene.extend(["--view".into(), v.name().into()]),
+            ocray::render::ViewSpec::Oblique(cam) => {
+                scene.push(format!("--view-dir={}", list(cam.dir)));
+                scene.extend(cam.up.map(|u| format!("--up={}", list(u))));
+                scene.extend(cam.size.map(|(w, h)| format!("--size={w},{h}")));
+                scene.extend(cam.pixel_spacing.map(|s| format!("--pixel-spacing={s}")));
+                scene.extend(cam.unit_distance.map(|u| format!("--opacity-unit-distance={u}")));
+            }
+            other => panic!("case {i}: a random scene has no {other:?}"),
+        }
+        let scene: Vec<&str> = scene.iter().map(|s| s.as_str()).collect();
+        let want = dir.join(format!("single{i}.npy"));
+        single(&scene, &want);
+        let (_, a) = ocray::image_io::read_npy(&want).unwrap();
+        let mut r = common::random::Rng::new(seed ^ 0xC1, i);
+        for mode in modes {
+            let np = r.int(1, 4);
+            let tile = r.pick(&["8", "16"]);
+            let out = dir.join(format!("c{i}_{mode}.npy"));
+            let what = format!("case {i} (seed {seed}) {mode} np {np} tile {tile}: {}", c.describe());
+            let b = cluster_image(np, &scene, &["--cluster", mode, "--tile", tile], &out, &what);
+            let tol = if mode == "slabs" { c.tolerance() } else { 0.0 };
+            let d = max_diff(&a, &b);
+            assert!(d <= tol, "{what}: differs from the single-process image by {d}");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
