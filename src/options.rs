@@ -155,7 +155,7 @@ impl ViewOptions {
             [("--pixel-spacing", self.pixel_spacing), ("--opacity-unit-distance", self.opacity_unit_distance)]
         {
             if let Some(v) = v.filter(|v| !(v.is_finite() && *v > 0.0)) {
-                return Err(format!("{name} {v}: must be a positive number"));
+                return Err(format!("{name} {v:?}: must be a positive number"));
             }
         }
         if let Some(a) = self.view.as_deref().and_then(|v| v.parse::<Anatomical>().ok()) {

@@ -88,7 +88,7 @@ impl CompareArgs {
         }
         if let Some(k) = self.scale {
             if !(k.is_finite() && k > 0.0) {
-                return Err(CliError::input(format!("--scale must be a positive number, got {k}")));
+                return Err(CliError::input(format!("--scale must be a positive number, got {k:?}")));
             }
         }
         self.opts.params(5, Correction::None)

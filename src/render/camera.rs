@@ -387,14 +387,14 @@ pub fn oblique(cam: &Camera, dims: [usize; 3], spacing: [f64; 3]) -> Result<Obli
     let pick = |v: DVec3| s[largest([0, 1, 2].map(|i| (v[i] / s[i]).abs()))];
     let (dc, dr) = match cam.pixel_spacing {
         Some(ps) if !(ps.is_finite() && ps > 0.0) => {
-            return Err(bad(format!("pixel spacing must be positive and finite, got {ps}")))
+            return Err(bad(format!("pixel spacing must be positive and finite, got {ps:?}")))
         }
         Some(ps) => (ps, ps),
         None => (pick(col), pick(down)),
     };
     let unit = match cam.unit_distance {
         Some(u) if !(u.is_finite() && u > 0.0) => {
-            return Err(bad(format!("opacity unit distance must be positive and finite, got {u}")))
+            return Err(bad(format!("opacity unit distance must be positive and finite, got {u:?}")))
         }
         Some(u) => u,
         None => s[a],
@@ -416,7 +416,7 @@ pub fn oblique(cam: &Camera, dims: [usize; 3], spacing: [f64; 3]) -> Result<Obli
     let count = |span: f64, step: f64| -> Result<usize, RenderError> {
         let n = (span / step + 1e-9).floor() + 1.0;
         if !(n.is_finite() && n <= (1u64 << 31) as f64) {
-            return Err(bad(format!("pixel spacing {step} gives an image of {n} pixels across")));
+            return Err(bad(format!("pixel spacing {step:?} gives an image of {n:.3e} pixels across")));
         }
         Ok(n as usize)
     };
