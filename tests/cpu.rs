@@ -171,3 +171,30 @@ fn n_zero_is_an_error() {
     let e = CpuBackend::new().render(&vol, &tf(), &RenderParams { oversample: 0, ..Default::default() });
     assert!(e.unwrap_err().to_string().contains("at least 1"));
 }
+
+/// A tiny volume at a huge N renders per sample (its 256² pair tables at
+/// N = 1000 would cost far more than its 12 rays), and matches the f64
+/// reference there in every correction.
+#[test]
+fn a_tiny_volume_at_a_huge_n_matches_the_reference() {
+    let mut st = 5u64;
+    let vox: Vec<u8> = (0..60).map(|_| (lcg(&mut st) * 255.0) as u8).collect();
+    let vol = ocray::volume::Volume::new([3, 4, 5], [1.0; 3], ocray::volume::Voxels::U8(vox)).unwrap();
+    let tf = ocray::tf::preset("grey-ramp").unwrap();
+    let mut cpu = CpuBackend::new();
+    for correction in Correction::ALL {
+        for shading in [false, true] {
+            let p = RenderParams { oversample: 1000, correction, shading, ert: false, ..Default::default() };
+            let a = cpu.render(&vol, &tf, &p).unwrap().image;
+            let b = ocray::reference::render_f64(&vol, &tf, &p).unwrap();
+            let d = a
+                .pixels
+                .iter()
+                .zip(&b.pixels)
+                .flat_map(|(x, y)| (0..4).map(move |k| (x[k] - y[k]).abs()))
+                .fold(0.0, f32::max);
+            let tol = if correction == Correction::Ctf { 2e-5 } else { 1e-5 };
+            assert!(d <= tol, "{correction} shading {shading}: {d}");
+        }
+    }
+}

@@ -13,16 +13,31 @@ use crate::volume::Volume;
 /// Largest stored range whose transparent runs are precomputed.
 pub const MAX_RUNS_SPAN: i32 = 4096;
 
+/// Whether the per-pair tables (CTF factors, composited cells) of a range
+/// of `span` stored values at N = `n` pay for themselves in a view of
+/// `ray_cells` ray-cells ([`crate::render::Setup::ray_cells`], the whole
+/// image's, so that every region and tile of it decides alike): their
+/// `span²·N` samples cost about what as many ray-cells' do, so they are
+/// built where that is small in itself (2^24 samples, about a tenth of a
+/// second) or no more than the view's ray-cells. (A 3×4×5 volume at
+/// N = 4096 once built 2.7·10^8 of them for 12 rays: minutes.)
+pub(crate) fn pairs_pay(span: usize, n: usize, ray_cells: u64) -> bool {
+    let entries = (span * span) as u64;
+    entries.saturating_mul(n as u64) <= 1 << 24 || entries <= ray_cells
+}
+
 /// Whether a range of `span` stored values gets the per-pair CTF factor
-/// table at N = `n` (the one rule for the CPU march and [`ExactTables`]).
-pub(crate) fn has_pairs(mode: Correction, n: usize, span: usize) -> bool {
-    mode.is_ctf() && n > 1 && span <= MAX_CELL_SPAN
+/// table at N = `n` (the one rule for the CPU march and [`ExactTables`]);
+/// `pay`: [`pairs_pay`].
+pub(crate) fn has_pairs(mode: Correction, n: usize, span: usize, pay: bool) -> bool {
+    mode.is_ctf() && n > 1 && span <= MAX_CELL_SPAN && pay
 }
 
 /// Whether a range of `span` stored values gets the pre-composited cell
-/// table (shading off: a shaded cell depends on more than its two values).
-pub(crate) fn has_cells(shading: bool, span: usize) -> bool {
-    !shading && span <= MAX_CELL_SPAN
+/// table (shading off: a shaded cell depends on more than its two values);
+/// `pay`: [`pairs_pay`].
+pub(crate) fn has_cells(shading: bool, span: usize, pay: bool) -> bool {
+    !shading && span <= MAX_CELL_SPAN && pay
 }
 
 /// The transparent runs of the stored range `[smin, smax]` (see
@@ -62,8 +77,9 @@ impl ExactTables {
         let n = p.oversample;
         let q = IntTable::build(smin, smax, n, vol.scaling(), norm, tf, p.correction, 1.0)?;
         let span = (smax as i64 - smin as i64 + 1) as usize;
-        let pairs = has_pairs(p.correction, n, span).then(|| ctf_pair_table(&q, smin, smax, n, p.correction));
-        let cells = if has_cells(p.shading, span) {
+        let pay = pairs_pay(span, n, p.setup(vol).ok()?.ray_cells());
+        let pairs = has_pairs(p.correction, n, span, pay).then(|| ctf_pair_table(&q, smin, smax, n, p.correction));
+        let cells = if has_cells(p.shading, span, pay) {
             CellTable::build(smin, smax, n, vol.scaling(), norm, tf, p.correction, pairs.as_deref())
                 .map(CellTable::pairs_layout)
         } else {
@@ -78,5 +94,22 @@ impl ExactTables {
             None
         };
         Some(ExactTables { smin, span, qtab: q.rgba, runs, pairs, cells })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::pairs_pay;
+
+    #[test]
+    fn pair_tables_are_built_where_they_pay() {
+        // The engine at any N: 65536 pairs against 8.3 million ray-cells.
+        assert!(pairs_pay(256, 4096, 256 * 256 * 127));
+        // A tiny volume: always at a moderate N, never at a huge one.
+        assert!(pairs_pay(256, 256, 12 * 4));
+        assert!(!pairs_pay(256, 257, 12 * 4));
+        assert!(!pairs_pay(256, 4096, 12 * 4));
+        // A narrow range always pays.
+        assert!(pairs_pay(16, 4096, 1));
     }
 }

@@ -85,6 +85,8 @@ struct TableKey {
     hi: u64,
     tf: TransferFunction,
     mode: Correction,
+    /// The per-pair tables pay for themselves ([`exact::pairs_pay`]).
+    pairs: bool,
 }
 
 impl CpuBackend {
@@ -113,7 +115,7 @@ impl CpuBackend {
             // u8-sized value ranges also get a per-cell table of the CTF
             // factor, indexed by the cell's two stored values.
             let span = (key.smax as i64 - key.smin as i64 + 1) as usize;
-            let p = exact::has_pairs(key.mode, key.n, span)
+            let p = exact::has_pairs(key.mode, key.n, span, key.pairs)
                 .then(|| Arc::new(tile::ctf_pair_table(&t, key.smin, key.smax, key.n, key.mode)));
             Some((t, p))
         })?;
@@ -229,6 +231,7 @@ impl CpuBackend {
         let mut cells = None;
         let mut luts_key = None;
         if let Some((smin, smax)) = int_range {
+            let span = (smax as i64 - smin as i64 + 1) as usize;
             let key = TableKey {
                 smin,
                 smax,
@@ -238,12 +241,13 @@ impl CpuBackend {
                 hi: hi.to_bits(),
                 tf: tf.clone(),
                 mode: p.correction,
+                pairs: exact::pairs_pay(span, n, setup.ray_cells()),
             };
             // The per-sample tables: the main path, and for the cell path
             // the one cell per ray where early termination falls inside.
             luts_key = Some(LutsKey { table: key.clone(), shading: p.shading, skipping: p.skipping });
             tables = self.table(&pool, key.clone(), vol.scaling(), norm, tf);
-            if exact::has_cells(p.shading, (smax as i64 - smin as i64 + 1) as usize) {
+            if exact::has_cells(p.shading, span, key.pairs) {
                 let pairs = tables.as_ref().and_then(|(_, p)| p.clone());
                 cells = self
                     .cells(&pool, key, vol.scaling(), norm, tf, pairs.as_deref().map(|v| v.as_slice()))

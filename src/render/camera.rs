@@ -268,6 +268,12 @@ impl Setup {
             Setup::Oblique(o) => o.slices().saturating_sub(1),
         }
     }
+
+    /// Ray-cells of the whole image (every region of it has the same).
+    pub fn ray_cells(&self) -> u64 {
+        let (w, h) = self.image_size();
+        w as u64 * h as u64 * self.cells() as u64
+    }
 }
 
 /// The set-up of `p.view` for `vol`; a camera that is exactly an axis view
