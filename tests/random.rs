@@ -5,7 +5,7 @@
 //! region is a crop of the whole image).
 //!
 //! The cases come from a fixed seed, so a failure names a case that
-//! reproduces: `OCRAY_RANDOM_CASES=K` runs K cases (default 160),
+//! reproduces: `OCRAY_RANDOM_CASES=K` runs K cases (default 2000),
 //! `OCRAY_RANDOM_SEED=S` starts from another seed, `OCRAY_RANDOM_CASE=I`
 //! runs case I alone.
 
@@ -97,7 +97,7 @@ fn check(cpu: &mut CpuBackend, c: &Case) -> Result<bool, String> {
 
 #[test]
 fn random_scenes_match_the_f64_reference_and_keep_the_cpu_exact() {
-    let (seed, cases) = common::random::schedule(160);
+    let (seed, cases) = common::random::schedule(2000);
     let mut cpu = CpuBackend::new();
     let (mut compared, mut hairlines, mut failed) = (0, 0, vec![]);
     for &i in &cases {
