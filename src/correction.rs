@@ -342,15 +342,25 @@ pub fn exp_fast(x: f32) -> f32 {
 /// over samples vectorise; agrees with [`classic_f32`] to a few ulp.
 #[inline(always)]
 pub fn classic_fast(alpha: f32, exponent: f32) -> f32 {
+    classic_fast_parts(alpha, exponent).0
+}
+
+/// [`classic_fast`]'s opacity `1 - (1 - α)^e` and the transmittance
+/// `(1 - α)^e` itself, from one logarithm ([`exp_fast`]: relative
+/// precision where the opacity rounds to 1).
+#[inline(always)]
+fn classic_fast_parts(alpha: f32, exponent: f32) -> (f32, f32) {
     let a = alpha.clamp(0.0, 1.0);
-    let v = (-expm1_fast(log1p_fast(-a) * exponent)).clamp(0.0, 1.0);
-    if alpha <= 0.0 {
+    let lg = log1p_fast(-a) * exponent;
+    let v = (-expm1_fast(lg)).clamp(0.0, 1.0);
+    let opacity = if alpha <= 0.0 {
         0.0
     } else if alpha >= 1.0 {
         1.0
     } else {
         v
-    }
+    };
+    (opacity, exp_fast(lg))
 }
 
 /// Newton steps the batched exact CTF solver takes from its start.
@@ -404,21 +414,10 @@ pub fn ctf_p_f32_batch_steps(alphas: &[f32], n: usize, l: f32, out: &mut [f32], 
         let (count, per_sample) = (n as f32, l / n as f32);
         for i in 0..rays {
             upper[i] = 1.0 / upper[i];
-            // A = 1 - (1 - α_1)^L (α_1 itself for L = 1, bit for bit), as
-            // `classic_fast` takes it, and the transmittance T = 1 - A from
-            // the same logarithm (1 - α_1 is exact in f32 where α_1 ≥ 1/2).
-            let a = a1[i].clamp(0.0, 1.0);
-            let lg = log1p_fast(-a) * l;
-            let big_a = if l == 1.0 {
-                a1[i]
-            } else if a1[i] <= 0.0 {
-                0.0
-            } else if a1[i] >= 1.0 {
-                1.0
-            } else {
-                (-expm1_fast(lg)).clamp(0.0, 1.0)
-            };
-            let t = if l == 1.0 { 1.0 - a } else { exp_fast(lg) };
+            // A = 1 - (1 - α_1)^L (α_1 itself for L = 1, bit for bit) and
+            // the transmittance T = (1 - α_1)^L (1 - α_1 is exact in f32
+            // where α_1 ≥ 1/2).
+            let (big_a, t) = if l == 1.0 { (a1[i], 1.0 - a1[i].clamp(0.0, 1.0)) } else { classic_fast_parts(a1[i], l) };
             // The residual D - A where A < 1/2; where it is larger, the
             // same residual as T - Π with T taken directly: A rounds to 1
             // once T < 3e-8, while T and Π keep their relative precision
