@@ -18,7 +18,6 @@ layout(std430, set = 0, binding = 0) readonly buffer Volume { uint vol[]; };
 layout(std430, set = 0, binding = 1) readonly buffer TfPoints { vec4 tf_points[]; };
 layout(std430, set = 0, binding = 2) writeonly buffer Out { vec4 out_px[]; };
 #define OBLIQUE_PARAMS_BINDING 3
-#include "lib/math.glsl"
 #include "lib/oblique_params.glsl"
 // Per view-order slice k: (u, v) of pixel (0, 0)'s crossing.
 layout(std430, set = 0, binding = 4) readonly buffer Bases { dvec2 bases[]; };

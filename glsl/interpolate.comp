@@ -4,7 +4,6 @@
 // (texel fetches and fma, never a sampler: SPEC 3).
 // The work group's shape (src/gpu/backend.rs).
 layout(local_size_x_id = 8, local_size_y_id = 9) in;
-#include "lib/math.glsl"
 #include "lib/slice_params.glsl"
 
 layout(std430, set = 0, binding = 2) writeonly buffer Inter { float inter[]; }; // (N - 1) × region pixels

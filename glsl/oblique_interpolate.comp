@@ -4,7 +4,6 @@
 // path).
 layout(local_size_x = 8, local_size_y = 8) in;
 #define OBLIQUE_PARAMS_BINDING 0
-#include "lib/math.glsl"
 #include "lib/oblique_slices.glsl"
 layout(std430, set = 0, binding = 1) readonly buffer Resampled { vec4 res[]; };
 layout(std430, set = 0, binding = 2) writeonly buffer Inter { float inter[]; }; // (N - 1) × region pixels

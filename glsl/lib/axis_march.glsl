@@ -33,10 +33,7 @@ float normalise(float v) {
 
 float value_at(int i) {
     float x = voxel(i, geo.w);
-    // precise: a multiply and an add, never fused (SPEC 1's f32 value, as
-    // the CPU and the tables round it).
-    precise float v = scaling.x * x + scaling.y;
-    return scaling.z != 0.0 ? v : x;
+    return apply_scaling(scaling, x);
 }
 
 float s_at(int c, int r, int m) {

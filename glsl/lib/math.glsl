@@ -19,6 +19,15 @@ float div_rn(float a, float b) {
     return out_q;
 }
 
+// A stored value with the NIfTI slope and intercept applied where
+// `scaling.z` is set (a Params block's row: slope, inter, on, ...):
+// precise, a multiply and an add, never fused (SPEC 1's f32 value, as the
+// CPU and the tables round it).
+float apply_scaling(vec4 scaling, float x) {
+    precise float v = scaling.x * x + scaling.y;
+    return scaling.z != 0.0 ? v : x;
+}
+
 // fdlibm's split of ln 2: e * LN2_HI is exact for |e| < 2^8.
 const float LN2_HI = 6.9313812256e-01;
 const float LN2_LO = 9.0580006145e-06;

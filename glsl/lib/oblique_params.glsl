@@ -3,6 +3,7 @@
 // OBLIQUE_PARAMS_BINDING.
 #ifndef OCRAY_OBLIQUE_PARAMS_GLSL
 #define OCRAY_OBLIQUE_PARAMS_GLSL
+#include "lib/math.glsl"
 
 layout(std140, set = 0, binding = OBLIQUE_PARAMS_BINDING) uniform Params {
     ivec4 dims;     // lattice X, Y, Z, dtype (0 u8, 1 u16, 2 i16, 3 f32)
@@ -32,10 +33,7 @@ float normalise(float v) {
 
 // A stored value with the NIfTI slope and intercept applied.
 float scaled(float x) {
-    // precise: a multiply and an add, never fused (SPEC 1's f32 value, as
-    // the CPU and the tables round it).
-    precise float v = scaling.x * x + scaling.y;
-    return scaling.z != 0.0 ? v : x;
+    return apply_scaling(scaling, x);
 }
 
 // Lattice plane of view-order slice k (0 nearest the viewer).

@@ -2,6 +2,7 @@
 // same block as glsl/fused.comp) and the per-dispatch push constants.
 #ifndef OCRAY_SLICE_PARAMS_GLSL
 #define OCRAY_SLICE_PARAMS_GLSL
+#include "lib/math.glsl"
 
 layout(std140, set = 0, binding = 0) uniform Params {
     ivec4 geo;      // image width, height, depth (slices), dtype (0 u8, 1 u16, 2 i16, 3 f32)
@@ -45,10 +46,7 @@ int slice_index(int slot, int c, int r) {
 // Scaled value of pixel (c, r) of the slice in ring slot `slot`.
 float slice_value(int slot, int c, int r) {
     float x = voxel(slice_index(slot, c, r), geo.w);
-    // precise: a multiply and an add, never fused (SPEC 1's f32 value, as
-    // the CPU and the tables round it).
-    precise float v = scaling.x * x + scaling.y;
-    return scaling.z != 0.0 ? v : x;
+    return apply_scaling(scaling, x);
 }
 
 // Stored (unscaled) value of pixel (c, r) of an integer volume's slice.
