@@ -27,12 +27,12 @@ fn check(cpu: &mut CpuBackend, c: &Case) -> Result<bool, String> {
     if frame.image.pixels.len() != want.pixels.len() {
         return Err("image size differs from the reference's".into());
     }
-    let compared = !hairline(c);
-    if compared {
-        let d = max_diff(&frame.image.pixels, &want.pixels);
-        if d > c.tolerance() {
-            return Err(format!("CPU vs f64 reference {d:.3e} > {:.3e}", c.tolerance()));
-        }
+    // The hairline check (three more reference renders) only where the
+    // images differ beyond the tolerance.
+    let d = max_diff(&frame.image.pixels, &want.pixels);
+    let compared = d <= c.tolerance() || !hairline(c);
+    if compared && d > c.tolerance() {
+        return Err(format!("CPU vs f64 reference {d:.3e} > {:.3e}", c.tolerance()));
     }
 
     // Exactness: skipping toggled, another thread count.
@@ -108,7 +108,7 @@ fn random_scenes_match_the_f64_reference_and_keep_the_cpu_exact() {
             Err(e) => failed.push(format!("case {i} (seed {seed}): {e}\n    {}", c.describe())),
         }
     }
-    println!("{compared} cases compared with the f64 reference, {hairlines} oblique cases with hairline cells");
+    println!("{compared} cases within tolerance of the f64 reference, {hairlines} oblique cases beyond it with hairline cells");
     assert!(failed.is_empty(), "{} of {} cases failed:\n{}", failed.len(), cases.len(), failed.join("\n"));
     assert!(hairlines * 10 <= cases.len(), "too many hairline cases: {hairlines} of {}", cases.len());
 }
