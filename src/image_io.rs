@@ -142,6 +142,10 @@ fn png_encoder<W: Write>(out: W, (w, h): (u32, u32), rgba: bool, sixteen: bool) 
     enc.set_color(if rgba { png::ColorType::Rgba } else { png::ColorType::Rgb });
     enc.set_depth(if sixteen { png::BitDepth::Sixteen } else { png::BitDepth::Eight });
     enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+    // fdeflate's fast mode: a one-shot render of the engine (256² px)
+    // took 24 ms as a whole process with the default level, 18-20 ms with
+    // this, for PNGs 5-25 % larger (the encoding took as long as the render).
+    enc.set_compression(png::Compression::Fast);
     enc
 }
 

@@ -357,11 +357,18 @@ pub(super) fn read_voxels(
     crate::input::check_memory(bytes, &format!("the volume ({kept} voxels of {dtype})"))
         .map_err(StreamError::Memory)?;
     let mut stream = Stream { r, n, sel, kept };
+    // One decode loop per type and byte order, each with its conversion
+    // inlined (through a function pointer it was a call per voxel, most of
+    // a raw volume's load time).
+    let little = endian == Endian::Little;
     Ok(match dtype {
-        DType::U8 => Voxels::U8(stream.decode(endian, |[b]| b, |[b]| b)?),
-        DType::U16 => Voxels::U16(stream.decode(endian, u16::from_le_bytes, u16::from_be_bytes)?),
-        DType::I16 => Voxels::I16(stream.decode(endian, i16::from_le_bytes, i16::from_be_bytes)?),
-        DType::F32 => Voxels::F32(stream.decode(endian, f32::from_le_bytes, f32::from_be_bytes)?),
+        DType::U8 => Voxels::U8(stream.decode(|[b]: [u8; 1]| b)?),
+        DType::U16 if little => Voxels::U16(stream.decode(u16::from_le_bytes)?),
+        DType::U16 => Voxels::U16(stream.decode(u16::from_be_bytes)?),
+        DType::I16 if little => Voxels::I16(stream.decode(i16::from_le_bytes)?),
+        DType::I16 => Voxels::I16(stream.decode(i16::from_be_bytes)?),
+        DType::F32 if little => Voxels::F32(stream.decode(f32::from_le_bytes)?),
+        DType::F32 => Voxels::F32(stream.decode(f32::from_be_bytes)?),
     })
 }
 
@@ -376,16 +383,7 @@ struct Stream<'a, R> {
 impl<R: Read> Stream<'_, R> {
     /// Decodes chunk by chunk into a pre-sized typed array, keeping the
     /// selected runs of each chunk.
-    fn decode<T, const S: usize>(
-        &mut self,
-        endian: Endian,
-        le: fn([u8; S]) -> T,
-        be: fn([u8; S]) -> T,
-    ) -> Result<Vec<T>, StreamError> {
-        let conv = match endian {
-            Endian::Little => le,
-            Endian::Big => be,
-        };
+    fn decode<T, const S: usize>(&mut self, conv: impl Fn([u8; S]) -> T) -> Result<Vec<T>, StreamError> {
         let (n, kept) = (self.n, self.kept);
         // The claim passed the memory check: reserve it exactly (growth by
         // doubling would ask for up to twice the volume); pages a short
