@@ -276,7 +276,9 @@ impl CellTable {
         // column, b = 0, stands for every v1.
         let (by_entry, cols) = (n == 1, if n == 1 { 1 } else { span });
         let mut rgba = vec![[0.0f32; 4]; span * cols];
-        rgba.par_chunks_mut(cols).enumerate().for_each(|(a, row)| {
+        // A job per row: rows differ widely in cost (CTF's transparent
+        // entries cost nothing), which rayon's default runs leave uneven.
+        rgba.par_chunks_mut(cols).with_max_len(1).enumerate().for_each(|(a, row)| {
             let span = cols;
             // The per-pair CTF factor the per-sample path uses (one
             // root per pair for both tables); 1 where nothing corrects

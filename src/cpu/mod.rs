@@ -27,7 +27,7 @@ use crate::render::{Backend, Frame, Normalise, Oblique, Region, RenderError, Ren
 use crate::tf::TransferFunction;
 use crate::volume::{Scaling, Volume, Voxel, Voxels};
 use rayon::prelude::*;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 use tile::{Classifier, TileJob};
 
@@ -317,14 +317,17 @@ trait March: Sync {
     fn run<T: Voxel>(&self, data: &[T], t: Region, sc: &mut Self::Scratch, px: &mut Vec<[f32; 4]>) -> u64;
 }
 
+/// A worker's scratch buffers and tile pixels, reused from tile to tile.
+type WorkerState<J> = (<J as March>::Scratch, Vec<[f32; 4]>);
+
 /// Runs `job` over `tiles` (of `region`) on the pool's workers, in the
 /// stored voxel type; returns the region's image and the ray-cells
 /// skipped. Each worker reuses one pixel buffer and copies each tile into
 /// the image as it finishes: no buffer per tile, whose fresh pages a
 /// one-shot render would fault in.
 fn march<J: March>(pool: &rayon::ThreadPool, vol: &Volume, region: Region, tiles: &[Region], job: &J) -> (Image, u64) {
-    let image = std::sync::Mutex::new((Image::new(region.width, region.height), 0u64));
-    let one = |(sc, px): &mut (J::Scratch, Vec<[f32; 4]>), t: &Region| {
+    let image = Mutex::new((Image::new(region.width, region.height), 0u64));
+    let one = |(sc, px): &mut WorkerState<J>, t: &Region| {
         let skipped = match vol.voxels() {
             Voxels::U8(v) => job.run(v, *t, sc, px),
             Voxels::U16(v) => job.run(v, *t, sc, px),
@@ -348,7 +351,21 @@ fn march<J: March>(pool: &rayon::ThreadPool, vol: &Volume, region: Region, tiles
         let mut state = (J::Scratch::default(), Vec::new());
         tiles.iter().for_each(|t| one(&mut state, t));
     } else {
-        pool.install(|| tiles.par_iter().for_each_init(|| (J::Scratch::default(), Vec::new()), one));
+        // One rayon job per tile: by default rayon cuts the tiles into a
+        // few runs that it never splits again, and a worker that finished
+        // its runs idled while another still marched a quarter of the
+        // image (an oblique engine frame: 21 ms, 18 ms so). Each worker
+        // keeps its own buffers from tile to tile.
+        let slots: Vec<Mutex<WorkerState<J>>> = (0..pool.current_num_threads()).map(|_| Mutex::default()).collect();
+        pool.install(|| {
+            tiles.par_iter().with_max_len(1).for_each(|t| {
+                let slot = rayon::current_thread_index().unwrap_or(0) % slots.len();
+                // Only this worker takes its slot; a poisoned one holds a
+                // panicking tile's buffers, which the next tile resizes.
+                let mut state = slots[slot].lock().unwrap_or_else(|e| e.into_inner());
+                one(&mut state, t);
+            })
+        });
     }
     image.into_inner().unwrap_or_else(|e| e.into_inner())
 }

@@ -896,7 +896,8 @@ const PAIR_STEPS: usize = 6;
 pub fn ctf_pair_table(t: &IntTable, smin: i32, smax: i32, n: usize, mode: Correction) -> Vec<f32> {
     let span = (smax - smin + 1) as usize;
     let mut out = vec![0.0f32; span * span];
-    out.par_chunks_mut(span).enumerate().for_each(|(a, row)| {
+    // A job per row: transparent entries make some rows free.
+    out.par_chunks_mut(span).with_max_len(1).enumerate().for_each(|(a, row)| {
         let v0 = smin + a as i32;
         let alpha = |j: usize, b: usize| {
             let q = (n - j) as i32 * v0 + j as i32 * (smin + b as i32) - t.qmin;
