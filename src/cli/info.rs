@@ -37,14 +37,21 @@ pub fn run(a: InfoArgs) -> CliResult<ExitCode> {
     let width = if hi > lo { (hi - lo) / BINS as f64 } else { 1.0 };
     let mut sum = 0.0f64;
     let mut zeros = 0u64;
-    for i in 0..vol.len() {
-        let v = vol.value_at(i);
-        sum += v;
+    let mut add = |v: f64, count: u64| {
+        sum += v * count as f64;
         if v == 0.0 {
-            zeros += 1;
+            zeros += count;
         }
-        let b = (((v - lo) / width) as usize).min(BINS - 1);
-        hist[b] += 1;
+        hist[(((v - lo) / width) as usize).min(BINS - 1)] += count;
+    };
+    match vol.stored_counts() {
+        // Integer volumes: each stored value once, with its count.
+        Some((smin, counts)) => {
+            for (k, &c) in counts.iter().enumerate().filter(|(_, &c)| c > 0) {
+                add(vol.apply_scaling((smin + k as i32) as f32) as f64, c);
+            }
+        }
+        None => (0..vol.len()).for_each(|i| add(vol.value_at(i), 1)),
     }
     let n = vol.len() as f64;
     if a.json {

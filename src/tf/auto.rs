@@ -11,7 +11,7 @@
 
 use super::{ControlPoint, TransferFunction};
 use crate::render::Normalise;
-use crate::volume::{Volume, Voxel, Voxels};
+use crate::volume::{count_stored, Volume, Voxels};
 use std::ops::Range;
 
 /// Bins of the histogram of `s` that [`auto_tf_of`] reads.
@@ -49,9 +49,9 @@ pub fn auto_histogram(vol: &Volume, norm: &Normalise, planes: Option<(usize, Ran
         let mut counts = vec![0u64; (smax - smin + 1) as usize];
         for r in runs() {
             match vol.voxels() {
-                Voxels::U8(v) => count_values(&v[r], smin, &mut counts),
-                Voxels::U16(v) => count_values(&v[r], smin, &mut counts),
-                Voxels::I16(v) => count_values(&v[r], smin, &mut counts),
+                Voxels::U8(v) => count_stored(&v[r], smin, &mut counts),
+                Voxels::U16(v) => count_stored(&v[r], smin, &mut counts),
+                Voxels::I16(v) => count_stored(&v[r], smin, &mut counts),
                 // Not integer: integer_range is None.
                 Voxels::F32(_) => {}
             }
@@ -65,40 +65,6 @@ pub fn auto_histogram(vol: &Volume, norm: &Normalise, planes: Option<(usize, Ran
         h[bin(norm, vol.value_at(i))] += 1;
     }
     h
-}
-
-/// Adds to `counts[x - smin]` one for every value `x` of `values` (all in
-/// `smin ..`, within `counts`). Up to 4096 values, four interleaved
-/// sub-histograms: consecutive voxels mostly share a value (air), and one
-/// counter per value made every increment wait for the one before
-/// (16 ms for the 8.7 million voxels of the MNI head, 5 ms so).
-fn count_values<T: Voxel>(values: &[T], smin: i32, counts: &mut [u64]) {
-    let span = counts.len();
-    if span > 4096 {
-        for x in values {
-            counts[(x.to_i32() - smin) as usize] += 1;
-        }
-        return;
-    }
-    let mut sub = vec![0u32; 4 * span];
-    // Each sub-counter sees at most a quarter of a chunk: no u32 overflow.
-    for chunk in values.chunks(1 << 30) {
-        let (quads, rest) = chunk.as_chunks::<4>();
-        for q in quads {
-            for (k, x) in q.iter().enumerate() {
-                sub[k * span + (x.to_i32() - smin) as usize] += 1;
-            }
-        }
-        for x in rest {
-            sub[(x.to_i32() - smin) as usize] += 1;
-        }
-        for part in sub.chunks_mut(span) {
-            for (c, p) in counts.iter_mut().zip(part.iter_mut()) {
-                *c += u64::from(*p);
-                *p = 0;
-            }
-        }
-    }
 }
 
 /// Otsu's threshold: the bin boundary that maximises the between-class
@@ -167,25 +133,6 @@ pub fn auto_tf_of(h: &[u64; AUTO_BINS], dims: [usize; 3]) -> Result<TransferFunc
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn the_interleaved_counts_equal_one_count_per_value() {
-        // Runs of equal values (the case the sub-histograms are for), odd
-        // lengths (the rest after the groups of four), narrow and wide spans.
-        for (len, smin, span) in [(0usize, 0i32, 1usize), (7, -3, 5), (1001, 100, 300), (4099, -1000, 5000)] {
-            let v: Vec<i16> = (0..len).map(|i| (smin + ((i / 5 * 7919) % span) as i32) as i16).collect();
-            let mut want = vec![0u64; span];
-            for &x in &v {
-                want[(x as i32 - smin) as usize] += 1;
-            }
-            let mut got = vec![0u64; span];
-            count_values(&v, smin, &mut got);
-            assert_eq!(got, want, "{len} values over {span}");
-            // Counts add up across calls, as over a volume's runs.
-            count_values(&v, smin, &mut got);
-            assert_eq!(got, want.iter().map(|c| 2 * c).collect::<Vec<_>>());
-        }
-    }
 
     #[test]
     fn otsu_splits_two_peaks() {
