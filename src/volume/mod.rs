@@ -165,29 +165,36 @@ pub trait Voxel: Copy + Send + Sync + 'static {
 }
 
 /// Adds to `counts[x - smin]` one for every value `x` of `values` (all in
-/// `smin ..`, within `counts`). Up to 4096 values, four interleaved
-/// sub-histograms: consecutive voxels mostly share a value (air), and one
-/// counter per value made every increment wait for the one before
-/// (16 ms for the 8.7 million voxels of the MNI head, 5 ms so).
+/// `smin ..`, within `counts`). Consecutive voxels mostly share a value
+/// (air), and one counter per value made every increment wait for the one
+/// before (16 ms for the 8.7 million voxels of the MNI head): up to 4096
+/// values, a group of eight equal voxels is one increment, the others go
+/// to four interleaved sub-histograms (3 ms).
 pub(crate) fn count_stored<T: Voxel>(values: &[T], smin: i32, counts: &mut [u64]) {
     let span = counts.len();
+    let at = |x: &T| (x.to_i32() - smin) as usize;
     if span > 4096 {
         for x in values {
-            counts[(x.to_i32() - smin) as usize] += 1;
+            counts[at(x)] += 1;
         }
         return;
     }
     let mut sub = vec![0u32; 4 * span];
-    // Each sub-counter sees at most a quarter of a chunk: no u32 overflow.
+    // No sub-counter sees more than a chunk's values: no u32 overflow.
     for chunk in values.chunks(1 << 30) {
-        let (quads, rest) = chunk.as_chunks::<4>();
-        for q in quads {
-            for (k, x) in q.iter().enumerate() {
-                sub[k * span + (x.to_i32() - smin) as usize] += 1;
+        let (groups, rest) = chunk.as_chunks::<8>();
+        for g in groups {
+            let first = g[0].to_i32();
+            if g.iter().all(|x| x.to_i32() == first) {
+                sub[(first - smin) as usize] += 8;
+            } else {
+                for (k, x) in g.iter().enumerate() {
+                    sub[(k % 4) * span + at(x)] += 1;
+                }
             }
         }
         for x in rest {
-            sub[(x.to_i32() - smin) as usize] += 1;
+            sub[at(x)] += 1;
         }
         for part in sub.chunks_mut(span) {
             for (c, p) in counts.iter_mut().zip(part.iter_mut()) {
@@ -549,10 +556,18 @@ mod tests {
 
     #[test]
     fn the_interleaved_counts_equal_one_count_per_value() {
-        // Runs of equal values (the case the sub-histograms are for), odd
-        // lengths (the rest after the groups of four), narrow and wide spans.
-        for (len, smin, span) in [(0usize, 0i32, 1usize), (7, -3, 5), (1001, 100, 300), (4099, -1000, 5000)] {
-            let v: Vec<i16> = (0..len).map(|i| (smin + ((i / 5 * 7919) % span) as i32) as i16).collect();
+        // Short and long runs of equal values (groups of eight that are
+        // and are not equal), odd lengths (a rest after the groups),
+        // narrow and wide spans.
+        let cases = [
+            (0usize, 0i32, 1usize, 5usize),
+            (7, -3, 5, 5),
+            (1001, 100, 300, 5),
+            (1001, 100, 300, 37),
+            (4099, -1000, 5000, 37),
+        ];
+        for (len, smin, span, run) in cases {
+            let v: Vec<i16> = (0..len).map(|i| (smin + ((i / run * 7919) % span) as i32) as i16).collect();
             let mut want = vec![0u64; span];
             for &x in &v {
                 want[(x as i32 - smin) as usize] += 1;
