@@ -168,7 +168,21 @@ impl CpuBackend {
             return Err(RenderError::Params(format!("threads must be between 1 and 1024, got {want}")));
         }
         if self.pool.as_ref().map(|(n, _)| *n) != Some(want) {
+            // One worker to a CPU where the pool covers every CPU this
+            // process may run on: unpinned, a woken worker was often queued
+            // behind the busy one on the CPU that woke it and started 2-4
+            // ms late (a one-shot engine frame, N = 1: median 5.9 -> 4.7
+            // ms). Fewer threads than CPUs leave the kernel to place them.
+            let cpus = core_affinity::get_core_ids().unwrap_or_default();
+            let pin = want > 1 && cpus.len() == want;
             let pool = rayon::ThreadPoolBuilder::new()
+                .start_handler(move |i| {
+                    if pin {
+                        // A refusal leaves the worker unpinned: only its
+                        // placement changes.
+                        core_affinity::set_for_current(cpus[i]);
+                    }
+                })
                 .num_threads(want)
                 .build()
                 .map_err(|source| RenderError::Threads { threads: want, source })?;
