@@ -338,24 +338,31 @@ type WorkerState<J> = (<J as March>::Scratch, Vec<[f32; 4]>);
 /// stored voxel type; returns the region's image and the ray-cells
 /// skipped. Each worker reuses one pixel buffer and copies each tile into
 /// the image as it finishes: no buffer per tile, whose fresh pages a
-/// one-shot render would fault in.
+/// one-shot render would fault in. The tiles lie in bands of rows (their
+/// height, from the region's top), each band its own lock: a copy that
+/// faults in the image's fresh pages holds up no other band (one lock for
+/// the image cost the workers 0.15-1 ms of waiting in a 4 ms one-shot).
 fn march<J: March>(pool: &rayon::ThreadPool, vol: &Volume, region: Region, tiles: &[Region], job: &J) -> (Image, u64) {
-    let image = Mutex::new((Image::new(region.width, region.height), 0u64));
+    let mut image = Image::new(region.width, region.height);
+    let band_rows = tiles.iter().map(|t| t.height).max().unwrap_or(1).max(1);
+    let bands: Vec<Mutex<&mut [[f32; 4]]>> =
+        image.pixels.chunks_mut(region.width.max(1) * band_rows).map(Mutex::new).collect();
+    let skipped = std::sync::atomic::AtomicU64::new(0);
     let one = |(sc, px): &mut WorkerState<J>, t: &Region| {
-        let skipped = match vol.voxels() {
+        let n = match vol.voxels() {
             Voxels::U8(v) => job.run(v, *t, sc, px),
             Voxels::U16(v) => job.run(v, *t, sc, px),
             Voxels::I16(v) => job.run(v, *t, sc, px),
             Voxels::F32(v) => job.run(v, *t, sc, px),
         };
+        skipped.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
+        let top = t.y - region.y;
         // A lock poisoned by a panicking worker still holds whole rows;
         // that panic reaches the caller through the pool.
-        let mut guard = image.lock().unwrap_or_else(|e| e.into_inner());
-        let (img, total) = &mut *guard;
-        *total += skipped;
+        let mut band = bands[top / band_rows].lock().unwrap_or_else(|e| e.into_inner());
         for row in 0..t.height {
-            let dst = (t.y - region.y + row) * region.width + (t.x - region.x);
-            img.pixels[dst..dst + t.width].copy_from_slice(&px[row * t.width..(row + 1) * t.width]);
+            let dst = (top % band_rows + row) * region.width + (t.x - region.x);
+            band[dst..dst + t.width].copy_from_slice(&px[row * t.width..(row + 1) * t.width]);
         }
     };
     if pool.current_num_threads() == 1 || tiles.len() == 1 {
@@ -381,7 +388,8 @@ fn march<J: March>(pool: &rayon::ThreadPool, vol: &Volume, region: Region, tiles
             })
         });
     }
-    image.into_inner().unwrap_or_else(|e| e.into_inner())
+    drop(bands);
+    (image, skipped.into_inner())
 }
 
 /// The region's frame from its image and counts.
