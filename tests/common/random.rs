@@ -286,6 +286,14 @@ fn params(r: &mut Rng, vol: &Volume) -> RenderParams {
     } else {
         None
     };
+    // The default window is the data's range: where that is narrow and far
+    // from 0 (a random field can span a sliver of its range, as in case
+    // 8005 of seed 8102: f32 values 66.6 .. 71.2), it reaches to 0 instead,
+    // as `WELL` asks. No draw of the generator, so no other case changes.
+    let window = window.or_else(|| {
+        let (a, b) = vol.default_lo_hi();
+        (b > a && a.abs().max(b.abs()) > WELL * (b - a)).then_some((a.min(0.0), b.max(0.0)))
+    });
     let mut p = RenderParams {
         oversample: if r.chance(0.03) { r.pick(&[32, 64]) } else { r.pick(&[1, 1, 2, 3, 5, 8, 16]) },
         correction: r.pick(&Correction::ALL),
