@@ -381,10 +381,16 @@ fn march<J: March>(pool: &rayon::ThreadPool, vol: &Volume, region: Region, tiles
         pool.install(|| {
             tiles.par_iter().with_max_len(1).for_each(|t| {
                 let slot = rayon::current_thread_index().unwrap_or(0) % slots.len();
-                // Only this worker takes its slot; a poisoned one holds a
-                // panicking tile's buffers, which the next tile resizes.
-                let mut state = slots[slot].lock().unwrap_or_else(|e| e.into_inner());
-                one(&mut state, t);
+                // Only this worker takes its slot. Should a tile ever wait
+                // on rayon inside (and so run another tile on this thread)
+                // the slot is taken: fresh buffers then, never a deadlock.
+                // A poisoned slot holds a panicking tile's buffers, which
+                // the next tile resizes.
+                match slots[slot].try_lock() {
+                    Ok(mut state) => one(&mut state, t),
+                    Err(std::sync::TryLockError::Poisoned(e)) => one(&mut e.into_inner(), t),
+                    Err(std::sync::TryLockError::WouldBlock) => one(&mut WorkerState::<J>::default(), t),
+                }
             })
         });
     }
