@@ -205,10 +205,12 @@ pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
     // Every output checked before anything renders; written all or none.
     let mut files = Outputs::check(&plan.planned, &a.inputs())?;
     let what = a.volume.as_ref().map_or("the built-in scene".to_string(), |p| p.display().to_string());
+    // The backend first: its worker threads start while the volume loads.
+    let mut backend = a.opts.backend()?;
+    backend.warm_up(&plan.params)?;
     let spinner = Spinner::start(format!("loading {what}"), a.quiet);
     let (vol, name) = a.load()?;
     drop(spinner);
-    let mut backend = a.opts.backend()?;
     let spinner = Spinner::start(format!("rendering on {}", backend.name()), a.quiet);
     let (frame, warnings) = a.render_into(&plan, &vol, backend.as_mut(), &mut files)?;
     drop(spinner);

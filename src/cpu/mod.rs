@@ -197,6 +197,10 @@ impl Backend for CpuBackend {
         "cpu"
     }
 
+    fn warm_up(&mut self, p: &RenderParams) -> Result<(), RenderError> {
+        self.pool(p.threads).map(|_| ())
+    }
+
     fn render(&mut self, vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Result<Frame, RenderError> {
         let setup = p.setup(vol)?;
         self.render_prepared(vol, tf, p, &setup)

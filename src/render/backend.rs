@@ -15,4 +15,12 @@ pub trait Backend: Send {
     fn take_warnings(&mut self) -> Vec<String> {
         vec![]
     }
+    /// Makes ahead what a first render with `params` would make before it
+    /// looks at a volume (the CPU backend's worker threads), so that a
+    /// caller can do it while it loads one, outside the timed render; a
+    /// render makes whatever is still missing.
+    fn warm_up(&mut self, params: &RenderParams) -> Result<(), RenderError> {
+        let _ = params;
+        Ok(())
+    }
 }
