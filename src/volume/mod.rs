@@ -169,7 +169,7 @@ pub trait Voxel: Copy + Send + Sync + 'static {
 /// (air), and one counter per value made every increment wait for the one
 /// before (16 ms for the 8.7 million voxels of the MNI head): up to 4096
 /// values, a group of eight equal voxels is one increment, the others go
-/// to four interleaved sub-histograms (3 ms).
+/// to four interleaved sub-histograms (3.5 ms).
 pub(crate) fn count_stored<T: Voxel>(values: &[T], smin: i32, counts: &mut [u64]) {
     let span = counts.len();
     let at = |x: &T| (x.to_i32() - smin) as usize;
