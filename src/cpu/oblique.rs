@@ -364,12 +364,15 @@ impl<'a> ObliqueJob<'a> {
             // Stored values outside the runs table never occur (it spans
             // the volume's range).
             let empty = |lo: i32, hi: i32| runs.get((lo - zlo) as usize).is_some_and(|&h| h >= hi);
+            // Every stored value is at least `zlo`, so a range that ends
+            // within the run starting there is transparent.
+            let clear_upto = runs.first().copied().filter(|&h| h >= *zlo).unwrap_or(i32::MIN);
             let axis = self.o.axis;
             Some(match vol.voxels() {
-                Voxels::U8(v) => Occupancy::build(v, dims, axis, empty),
-                Voxels::U16(v) => Occupancy::build(v, dims, axis, empty),
-                Voxels::I16(v) => Occupancy::build(v, dims, axis, empty),
-                Voxels::F32(v) => Occupancy::build(v, dims, axis, empty),
+                Voxels::U8(v) => Occupancy::build(v, dims, axis, clear_upto, empty),
+                Voxels::U16(v) => Occupancy::build(v, dims, axis, clear_upto, empty),
+                Voxels::I16(v) => Occupancy::build(v, dims, axis, clear_upto, empty),
+                Voxels::F32(v) => Occupancy::build(v, dims, axis, clear_upto, empty),
             })
         });
     }

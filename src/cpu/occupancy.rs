@@ -29,11 +29,13 @@ pub struct Occupancy {
 impl Occupancy {
     /// The bits of `data` (lattice `dims`, x fastest) for principal axis
     /// `axis`; `empty(lo, hi)` says whether the TF is transparent over the
-    /// stored values `lo ..= hi`.
+    /// stored values `lo ..= hi`, and every range with `hi <= clear_upto`
+    /// must be (`i32::MIN`: none is known to be).
     pub fn build<T: Voxel>(
         data: &[T],
         dims: [usize; 3],
         axis: usize,
+        clear_upto: i32,
         empty: impl Fn(i32, i32) -> bool + Sync,
     ) -> Occupancy {
         let (au, av) = slice_axes(axis);
@@ -78,9 +80,18 @@ impl Occupancy {
                     hi[row + k] = hi[row + k].max(hi[b + k]).max(hi[c + k]);
                 }
             }
-            // 64 points to a word, without a branch per point.
+            // 64 points to a word. A range up to `clear_upto` is
+            // transparent without a look-up: a vectorised test settles most
+            // of a volume (its air), and `empty` runs on the rest alone.
             for (w, (l, h)) in plane.iter_mut().zip(lo.chunks(64).zip(hi.chunks(64))) {
-                *w = l.iter().zip(h).enumerate().fold(0u64, |acc, (b, (&l, &h))| acc | u64::from(!empty(l, h)) << b);
+                let mut open = h.iter().enumerate().fold(0u64, |acc, (b, &h)| acc | u64::from(h > clear_upto) << b);
+                let mut bits = 0u64;
+                while open != 0 {
+                    let b = open.trailing_zeros() as usize;
+                    open &= open - 1;
+                    bits |= u64::from(!empty(l[b], h[b])) << b;
+                }
+                *w = bits;
             }
         });
         Occupancy { nu, plane_bits, words }
@@ -167,8 +178,13 @@ mod tests {
         // Transparent below 19.
         let empty = |_lo: i32, hi: i32| hi < 19;
         for axis in 0..3 {
-            let occ = Occupancy::build(&data, dims, axis, empty);
+            let occ = Occupancy::build(&data, dims, axis, i32::MIN, empty);
             assert_eq!(occ.bytes(), Occupancy::bytes_for(dims, axis));
+            // The shortcut (ranges up to 18 are transparent) sets the same
+            // bits, and a false one would show: with 20, points whose
+            // largest value is 19 or 20 would turn clear.
+            assert_eq!(Occupancy::build(&data, dims, axis, 18, empty).words, occ.words);
+            assert_ne!(Occupancy::build(&data, dims, axis, 20, empty).words, occ.words);
             let (au, av) = [(1, 2), (0, 2), (0, 1)][axis];
             for m in 0..dims[axis] {
                 for v in 0..dims[av] {
