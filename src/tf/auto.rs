@@ -11,7 +11,7 @@
 
 use super::{ControlPoint, TransferFunction};
 use crate::render::Normalise;
-use crate::volume::{count_stored, Volume, Voxels};
+use crate::volume::Volume;
 use std::ops::Range;
 
 /// Bins of the histogram of `s` that [`auto_tf_of`] reads.
@@ -45,17 +45,7 @@ pub fn auto_histogram(vol: &Volume, norm: &Normalise, planes: Option<(usize, Ran
     let (axis, planes) = planes.unwrap_or((2, 0..vol.dims()[2]));
     let runs = || runs(vol.dims(), axis.min(2), planes.clone());
     let mut h = [0u64; AUTO_BINS];
-    if let Some((smin, smax)) = vol.integer_range().filter(|(a, b)| b - a < 1 << 16) {
-        let mut counts = vec![0u64; (smax - smin + 1) as usize];
-        for r in runs() {
-            match vol.voxels() {
-                Voxels::U8(v) => count_stored(&v[r], smin, &mut counts),
-                Voxels::U16(v) => count_stored(&v[r], smin, &mut counts),
-                Voxels::I16(v) => count_stored(&v[r], smin, &mut counts),
-                // Not integer: integer_range is None.
-                Voxels::F32(_) => {}
-            }
-        }
+    if let Some((smin, counts)) = vol.stored_counts_over(runs()) {
         for (k, &c) in counts.iter().enumerate().filter(|(_, &c)| c > 0) {
             h[bin(norm, vol.apply_scaling((smin + k as i32) as f32) as f64)] += c;
         }
@@ -133,6 +123,7 @@ pub fn auto_tf_of(h: &[u64; AUTO_BINS], dims: [usize; 3]) -> Result<TransferFunc
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::volume::Voxels;
 
     #[test]
     fn otsu_splits_two_peaks() {

@@ -17,6 +17,7 @@ pub use io::{Endian, LoadError, LoadErrorKind, LoadOptions};
 pub use load::{frame_count, is_raw, lattice_dims, load, load_with_warnings};
 pub use orientation::Transform;
 
+use std::ops::Range;
 use std::sync::OnceLock;
 
 /// A stored voxel type.
@@ -170,7 +171,7 @@ pub trait Voxel: Copy + Send + Sync + 'static {
 /// before (16 ms for the 8.7 million voxels of the MNI head): up to 4096
 /// values, a group of eight equal voxels is one increment, the others go
 /// to four interleaved sub-histograms (3.5 ms).
-pub(crate) fn count_stored<T: Voxel>(values: &[T], smin: i32, counts: &mut [u64]) {
+fn count_stored<T: Voxel>(values: &[T], smin: i32, counts: &mut [u64]) {
     let span = counts.len();
     let at = |x: &T| (x.to_i32() - smin) as usize;
     if span > 4096 {
@@ -506,13 +507,21 @@ impl Volume {
     /// lowest stored value `smin` and how many voxels hold each value
     /// (`counts[x - smin]`): a histogram at any resolution from one pass.
     pub fn stored_counts(&self) -> Option<(i32, Vec<u64>)> {
+        self.stored_counts_over(std::iter::once(0..self.len()))
+    }
+
+    /// [`Volume::stored_counts`] over the voxels of the linear index
+    /// ranges `runs` alone.
+    pub fn stored_counts_over(&self, runs: impl Iterator<Item = Range<usize>>) -> Option<(i32, Vec<u64>)> {
         let (smin, smax) = self.integer_range().filter(|(a, b)| b - a < 1 << 16)?;
         let mut counts = vec![0u64; (smax - smin + 1) as usize];
-        match &self.voxels {
-            Voxels::U8(v) => count_stored(v, smin, &mut counts),
-            Voxels::U16(v) => count_stored(v, smin, &mut counts),
-            Voxels::I16(v) => count_stored(v, smin, &mut counts),
-            Voxels::F32(_) => return None,
+        for r in runs {
+            match &self.voxels {
+                Voxels::U8(v) => count_stored(&v[r], smin, &mut counts),
+                Voxels::U16(v) => count_stored(&v[r], smin, &mut counts),
+                Voxels::I16(v) => count_stored(&v[r], smin, &mut counts),
+                Voxels::F32(_) => return None,
+            }
         }
         Some((smin, counts))
     }
