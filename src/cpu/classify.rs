@@ -420,12 +420,7 @@ pub struct ScalarMap {
 impl ScalarMap {
     /// The map for `norm` and a volume's `scaling`.
     pub fn new(norm: Normalise, scaling: Option<Scaling>) -> ScalarMap {
-        ScalarMap {
-            lo: norm.lo_f32(),
-            inv: if norm.hi != norm.lo { (1.0 / (norm.hi - norm.lo)) as f32 } else { 0.0 },
-            step: norm.hi == norm.lo,
-            scaling,
-        }
+        ScalarMap { lo: norm.lo_f32(), inv: norm.inv_f32(), step: norm.hi == norm.lo, scaling }
     }
 
     /// True when values are scaled (NIfTI / DICOM slope and intercept).

@@ -63,14 +63,10 @@ pub fn groups(region: Region, shape: [u32; 2]) -> [u32; 3] {
 /// skipping) and the Phong coefficients.
 fn shared_floats(vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> [[f32; 4]; 3] {
     let (lo, hi) = p.lo_hi(vol);
+    let norm = Normalise { lo, hi };
     let scaling = vol.scaling();
     [
-        [
-            Normalise { lo, hi }.lo_f32(),
-            if hi != lo { (1.0 / (hi - lo)) as f32 } else { 0.0 },
-            (hi == lo) as i32 as f32,
-            tf.points().len() as f32,
-        ],
+        [norm.lo_f32(), norm.inv_f32(), (hi == lo) as i32 as f32, tf.points().len() as f32],
         [
             scaling.map(|s| s.slope).unwrap_or(1.0),
             scaling.map(|s| s.inter).unwrap_or(0.0),

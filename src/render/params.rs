@@ -290,6 +290,15 @@ impl Normalise {
         }
     }
 
+    /// The f32 `1 / (hi - lo)` of a backend's map (0 for the step).
+    pub fn inv_f32(&self) -> f32 {
+        if self.hi != self.lo {
+            (1.0 / (self.hi - self.lo)) as f32
+        } else {
+            0.0
+        }
+    }
+
     /// Unclamped `(v - lo) / (hi - lo)`; for `hi == lo` a step at `lo`
     /// (values above map to +1 or more, the rest to 0 or less).
     #[inline]
