@@ -863,6 +863,20 @@ fn bad_transfer_functions() {
 }
 
 #[test]
+fn a_bad_volume_is_named_before_a_bad_tf() {
+    // The TF of a u8 raw file is read before its voxels (to make the tables
+    // while they load); its error still waits for the volume's.
+    let dir = TempDir::new("tf-order");
+    let tf = dir.write("unsorted.json", br#"{"points": [[0.5, 0, 0, 0, 0], [0.2, 1, 1, 1, 1]]}"#);
+    let short = dir.write("short_16x12x10_uint8.raw", &ball_u8()[..1919]);
+    let line = render_error(&dir, &short, &["--tf", &tf], &["short_16x12x10_uint8.raw", "truncated"]);
+    assert!(!line.contains("unsorted.json"), "{line}");
+    // A good volume: the TF's error.
+    let vol = ball_raw(&dir);
+    render_error(&dir, &vol, &["--tf", &tf, "-N", "5", "--shading", "off"], &["unsorted.json", "sorted"]);
+}
+
+#[test]
 fn oversampling_zero_or_too_large() {
     let dir = TempDir::new("n0");
     let vol = ball_raw(&dir);

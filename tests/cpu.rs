@@ -5,9 +5,9 @@
 use ocray::correction::Correction;
 use ocray::cpu::CpuBackend;
 use ocray::reference::render_f64;
-use ocray::render::{Backend, Region, RenderParams, View};
+use ocray::render::{Backend, Camera, Region, RenderParams, View, ViewSpec};
 use ocray::tf::{ControlPoint, TransferFunction};
-use ocray::volume::{Volume, Voxels};
+use ocray::volume::{DType, Peek, Scaling, Volume, Voxels};
 
 fn lcg(st: &mut u64) -> f64 {
     *st = st.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
@@ -196,5 +196,75 @@ fn a_tiny_volume_at_a_huge_n_matches_the_reference() {
             let tol = if correction == Correction::Ctf { 2e-5 } else { 1e-5 };
             assert!(d <= tol, "{correction} shading {shading}: {d}");
         }
+    }
+}
+
+/// The peek of an unscaled u8 file.
+const U8_PEEK: Peek = Peek { dtype: DType::U8, scaling: None };
+
+#[test]
+fn tables_made_ahead_are_taken_and_change_no_bit() {
+    let tf = tf();
+    let vol = volume("u8", [70, 40, 24]);
+    for (mode, n, shading) in [
+        (Correction::Classic, 5, false),
+        (Correction::Ctf, 5, false),
+        (Correction::Ctf, 4, true),
+        (Correction::Classic, 1, false),
+        (Correction::None, 3, false),
+    ] {
+        for view in [View::PosZ, View::NegX] {
+            let p = RenderParams { oversample: n, correction: mode, shading, view: view.into(), ..Default::default() };
+            let mut fresh = CpuBackend::new();
+            let want = fresh.render(&vol, &tf, &p).unwrap();
+            assert_eq!(fresh.tables_built(), 1);
+            let mut ahead = CpuBackend::new();
+            ahead.prefetch(&U8_PEEK, &tf, &p);
+            let got = ahead.render(&vol, &tf, &p).unwrap();
+            assert!(got.image == want.image, "{mode} N={n} shading {shading} {view}: the image changed");
+            assert_eq!(ahead.tables_built(), 0, "{mode} N={n} {view}: the render built its own tables");
+        }
+    }
+}
+
+#[test]
+fn tables_made_ahead_for_something_else_are_not_taken() {
+    let tf = tf();
+    let other_tf = TransferFunction::from_points(vec![
+        ControlPoint { s: 0.0, rgba: [1.0, 0.0, 0.0, 0.0] },
+        ControlPoint { s: 1.0, rgba: [0.0, 1.0, 0.0, 0.5] },
+    ])
+    .unwrap();
+    let u8_vol = volume("u8", [40, 30, 20]);
+    let u16_vol = volume("u16", [40, 30, 20]);
+    let p = RenderParams { oversample: 5, correction: Correction::Ctf, shading: false, ..Default::default() };
+    let scaled = Peek { dtype: DType::U8, scaling: Some(Scaling { slope: 2.0, inter: 1.0 }) };
+    // (what was made ahead: peek, TF, parameters; the volume rendered)
+    let cases: Vec<(&str, Peek, &TransferFunction, RenderParams, &Volume)> = vec![
+        ("another TF", U8_PEEK, &other_tf, p.clone(), &u8_vol),
+        ("another N", U8_PEEK, &tf, RenderParams { oversample: 4, ..p.clone() }, &u8_vol),
+        ("another correction", U8_PEEK, &tf, RenderParams { correction: Correction::Classic, ..p.clone() }, &u8_vol),
+        ("another lo", U8_PEEK, &tf, RenderParams { lo: Some(10.0), ..p.clone() }, &u8_vol),
+        ("a u16 volume", U8_PEEK, &tf, p.clone(), &u16_vol),
+        ("a scaled peek (no default lo, hi)", scaled, &tf, p.clone(), &u8_vol),
+        ("one thread", U8_PEEK, &tf, RenderParams { threads: Some(1), ..p.clone() }, &u8_vol),
+        (
+            "an oblique view",
+            U8_PEEK,
+            &tf,
+            RenderParams { view: ViewSpec::Oblique(Camera::new([1.0, 0.6, 2.0])), ..p.clone() },
+            &u8_vol,
+        ),
+    ];
+    for (what, peek, ahead_tf, ahead_p, vol) in cases {
+        // The render's own parameters: `p`, or one thread where the case
+        // is about threads (what was made ahead differs only in the named way).
+        let render_p = RenderParams { threads: ahead_p.threads, ..p.clone() };
+        let want = CpuBackend::new().render(vol, &tf, &render_p).unwrap();
+        let mut be = CpuBackend::new();
+        be.prefetch(&peek, ahead_tf, &ahead_p);
+        let got = be.render(vol, &tf, &render_p).unwrap();
+        assert!(got.image == want.image, "{what}: the image changed");
+        assert_eq!(be.tables_built(), 1, "{what}: the render took tables made for something else");
     }
 }

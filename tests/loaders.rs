@@ -908,3 +908,37 @@ fn a_slab_of_planes_equals_the_crop_of_the_whole_volume() {
     let bad = LoadOptions { planes: Some((2, 10, 24)), ..Default::default() };
     assert!(load(&path, &bad).is_err());
 }
+
+#[test]
+fn peek_says_what_the_load_finds() {
+    // Every data file: where `peek` answers (raw by its name, NIfTI by its
+    // header), the loaded volume has that type and scaling.
+    let mut answered = vec![];
+    for entry in std::fs::read_dir(DATA).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().to_string();
+        if name.ends_with(".md") {
+            continue;
+        }
+        let opts = LoadOptions::default();
+        let Some(peek) = ocray::volume::peek(&path, &opts) else { continue };
+        let vol = load(&path, &opts).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!((peek.dtype, peek.scaling), (vol.dtype(), vol.scaling()), "{name}");
+        assert_eq!(peek.default_lo_hi().unwrap_or(vol.default_lo_hi()), vol.default_lo_hi(), "{name}");
+        answered.push(name);
+    }
+    answered.sort();
+    // A raw file by name, a u8 NIfTI, a scaled NIfTI (CT_AVM).
+    for name in ["engine_256x256x128_uint8.raw", "mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz", "CT_AVM.nii.gz"] {
+        assert!(answered.iter().any(|a| a == name), "no peek of {name}: {answered:?}");
+    }
+    assert!(ocray::volume::peek(&Path::new(DATA).join("tooth.nrrd"), &LoadOptions::default()).is_none());
+    assert!(ocray::volume::peek(&Path::new(DATA).join("mr_t1_sag_dicom"), &LoadOptions::default()).is_none());
+    // Options win over the name, as in the load.
+    let forced = LoadOptions { dtype: Some(DType::U16), dims: Some([256, 256, 64]), ..Default::default() };
+    let peek = ocray::volume::peek(&Path::new(DATA).join("engine_256x256x128_uint8.raw"), &forced).unwrap();
+    assert_eq!(peek.dtype, DType::U16);
+    assert_eq!(peek.default_lo_hi(), None);
+    // Nothing for a file that is not there.
+    assert!(ocray::volume::peek(&Path::new(DATA).join("absent_2x2x2_uint8.raw"), &LoadOptions::default()).is_none());
+}

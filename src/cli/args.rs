@@ -233,7 +233,16 @@ impl RenderOpts {
         default: &str,
         auto: impl FnOnce(&Normalise) -> Result<TransferFunction, TfError>,
     ) -> CliResult<(TransferFunction, Vec<String>)> {
-        let (lo, hi) = params.lo_hi(vol);
+        self.transfer_function_at(params.lo_hi(vol), default, auto)
+    }
+
+    /// [`RenderOpts::transfer_function_with`] for the volume's `(lo, hi)`.
+    pub fn transfer_function_at(
+        &self,
+        (lo, hi): (f64, f64),
+        default: &str,
+        auto: impl FnOnce(&Normalise) -> Result<TransferFunction, TfError>,
+    ) -> CliResult<(TransferFunction, Vec<String>)> {
         let opts = TfOptions {
             tf: self.tf.clone(),
             tf_name: self.tf_name.clone(),

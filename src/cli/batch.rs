@@ -340,7 +340,7 @@ fn run_job(
         return failed(job.index, &job, "the backend was not made".into());
     };
     let result = match &parsed {
-        Parsed::Render(a, plan) => a.render_into(plan, vol, backend.as_mut(), &mut files).map(|(frame, w)| {
+        Parsed::Render(a, plan) => a.render_into(plan, vol, backend.as_mut(), &mut files, None).map(|(frame, w)| {
             let name = job.volume.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "phantom".into());
             let summary = a.summary(plan, vol, &name, &frame, backend.name());
             (summary, frame.stats.seconds, frame.profile, w)

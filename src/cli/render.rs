@@ -61,6 +61,14 @@ pub struct RenderArgs {
     pub quiet: bool,
 }
 
+/// The TF read before the volume loaded ([`RenderArgs::prefetch`]).
+pub struct EarlyTf {
+    /// The `(lo, hi)` it was read for.
+    lo_hi: (f64, f64),
+    /// The TF and its warnings, or why it could not be read.
+    tf: CliResult<(TransferFunction, Vec<String>)>,
+}
+
 /// The most frames `--repeat` renders.
 const MAX_REPEAT: usize = 1000;
 
@@ -115,16 +123,46 @@ impl RenderArgs {
 
     /// Renders `vol` with `backend` and stages every planned output into
     /// `files` (committed by the caller); returns the frame and the
-    /// warnings (the TF's, then the render's).
+    /// warnings (the TF's, then the render's). `early`: the TF as
+    /// [`RenderArgs::prefetch`] read it, used where `vol`'s `(lo, hi)` is
+    /// the one it was read for.
     pub fn render_into(
         &self,
         plan: &Plan,
         vol: &Volume,
         backend: &mut dyn Backend,
         files: &mut Outputs,
+        early: Option<EarlyTf>,
     ) -> CliResult<(Frame, Vec<String>)> {
-        let tf = self.opts.transfer_function(vol, &plan.params, plan.default_tf)?;
+        let tf = match early {
+            Some(e) if e.lo_hi == plan.params.lo_hi(vol) => e.tf?,
+            _ => self.opts.transfer_function(vol, &plan.params, plan.default_tf)?,
+        };
         self.render_with(plan, vol, tf, backend, files)
+    }
+
+    /// Reads the TF before the volume where that needs no voxel (not
+    /// `auto`, and the file's header or name gives the volume's default
+    /// `(lo, hi)`: unscaled u8 raw or NIfTI), and has `backend` start
+    /// making what it can of it while the volume loads
+    /// ([`Backend::prefetch`]). The TF's errors wait in the result, so that
+    /// a bad volume is still reported first.
+    pub fn prefetch(&self, plan: &Plan, backend: &mut dyn Backend) -> Option<EarlyTf> {
+        let path = self.volume.as_ref()?;
+        let peek = ocray::volume::peek(path, &self.vol.options(path).ok()?)?;
+        let lo_hi = plan.params.lo_hi_with(peek.default_lo_hi()?);
+        let mut auto = false;
+        let tf = self.opts.transfer_function_at(lo_hi, plan.default_tf, |_| {
+            auto = true;
+            Err(ocray::tf::TfError::Format("the auto TF needs the voxels".into()))
+        });
+        if auto {
+            return None;
+        }
+        if let Ok((tf, _)) = &tf {
+            backend.prefetch(&peek, tf, &plan.params);
+        }
+        Some(EarlyTf { lo_hi, tf })
     }
 
     /// [`RenderArgs::render_into`] with the TF (and its warnings) chosen
@@ -205,14 +243,16 @@ pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
     // Every output checked before anything renders; written all or none.
     let mut files = Outputs::check(&plan.planned, &a.inputs())?;
     let what = a.volume.as_ref().map_or("the built-in scene".to_string(), |p| p.display().to_string());
-    // The backend first: its worker threads start while the volume loads.
+    // The backend first: its worker threads start, and make what they can
+    // of the TF, while the volume loads.
     let mut backend = a.opts.backend()?;
     backend.warm_up(&plan.params)?;
+    let early = a.prefetch(&plan, backend.as_mut());
     let spinner = Spinner::start(format!("loading {what}"), a.quiet);
     let (vol, name) = a.load()?;
     drop(spinner);
     let spinner = Spinner::start(format!("rendering on {}", backend.name()), a.quiet);
-    let (frame, warnings) = a.render_into(&plan, &vol, backend.as_mut(), &mut files)?;
+    let (frame, warnings) = a.render_into(&plan, &vol, backend.as_mut(), &mut files, early)?;
     drop(spinner);
     files.commit()?;
     print_warnings(&warnings);

@@ -23,9 +23,9 @@ pub use exact::{ExactTables, MAX_RUNS_SPAN};
 
 use crate::correction::Correction;
 use crate::image::Image;
-use crate::render::{Backend, Frame, Normalise, Oblique, Region, RenderError, RenderParams, Setup, Stats};
+use crate::render::{Backend, Frame, Normalise, Oblique, Region, RenderError, RenderParams, Setup, Stats, ViewSpec};
 use crate::tf::TransferFunction;
-use crate::volume::{Scaling, Volume, Voxel, Voxels};
+use crate::volume::{Peek, Scaling, Volume, Voxel, Voxels};
 use rayon::prelude::*;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
@@ -50,7 +50,14 @@ pub struct CpuBackend {
     oblique_tables: Option<(ObliqueKey, Arc<oblique::ObliqueTables>)>,
     /// The last axis frame's per-value lookups (integer volumes).
     luts: Option<(LutsKey, tile::Luts)>,
+    /// Tables being built ahead ([`Backend::prefetch`]), by key.
+    pending: Option<(TableKey, std::sync::mpsc::Receiver<Option<Built>>)>,
+    /// Integer tables the renders built themselves.
+    tables_built: usize,
 }
+
+/// The tables of a key made ahead: the q- and pair tables, the cell table.
+type Built = (Option<Tables>, Option<Arc<CellTable>>);
 
 /// What an axis job's per-value lookups depend on.
 #[derive(Clone, Debug, PartialEq)]
@@ -89,10 +96,76 @@ struct TableKey {
     pairs: bool,
 }
 
+/// The table key of an axis frame of integer values in `range` with
+/// `scaling`, normalised by `norm`, through `tf` with `p`, whose view has
+/// `ray_cells` ray-cells.
+fn key_of(
+    (smin, smax): (i32, i32),
+    scaling: Option<Scaling>,
+    norm: Normalise,
+    tf: &TransferFunction,
+    p: &RenderParams,
+    ray_cells: u64,
+) -> TableKey {
+    let span = (smax as i64 - smin as i64 + 1) as usize;
+    TableKey {
+        smin,
+        smax,
+        n: p.oversample,
+        scaling: scaling.map(|s| (s.slope.to_bits(), s.inter.to_bits())),
+        lo: norm.lo.to_bits(),
+        hi: norm.hi.to_bits(),
+        tf: tf.clone(),
+        mode: p.correction,
+        pairs: exact::pairs_pay(span, p.oversample, ray_cells),
+    }
+}
+
+/// The q-table of `key` and, for small ranges, the per-pair CTF factors,
+/// built on the calling worker's pool.
+fn build_tables(key: &TableKey, scaling: Option<Scaling>, norm: Normalise) -> Option<Tables> {
+    let t = Arc::new(IntTable::build(key.smin, key.smax, key.n, scaling, norm, &key.tf, key.mode, 1.0)?);
+    // u8-sized value ranges also get a per-cell table of the CTF factor,
+    // indexed by the cell's two stored values.
+    let span = (key.smax as i64 - key.smin as i64 + 1) as usize;
+    let p = exact::has_pairs(key.mode, key.n, span, key.pairs)
+        .then(|| Arc::new(tile::ctf_pair_table(&t, key.smin, key.smax, key.n, key.mode)));
+    Some((t, p))
+}
+
+/// The cell table of `key` (from its pair table, where it has one).
+fn build_cells(key: &TableKey, scaling: Option<Scaling>, norm: Normalise, pairs: Option<&[f32]>) -> Option<CellTable> {
+    CellTable::build(key.smin, key.smax, key.n, scaling, norm, &key.tf, key.mode, pairs)
+}
+
 impl CpuBackend {
     /// A new backend.
     pub fn new() -> CpuBackend {
         CpuBackend::default()
+    }
+
+    /// How many times a render built its integer tables itself (neither
+    /// kept from an earlier frame nor made ahead by [`Backend::prefetch`]).
+    pub fn tables_built(&self) -> usize {
+        self.tables_built
+    }
+
+    /// Takes the tables made ahead for `key` into the caches, waiting for
+    /// them where they are still being built; tables made for another key
+    /// are dropped.
+    fn take_prefetched(&mut self, key: &TableKey) {
+        let Some((k, built)) = self.pending.take() else { return };
+        if k != *key {
+            return;
+        }
+        if let Ok(Some((tables, cells))) = built.recv() {
+            if let Some(t) = tables {
+                self.cache = Some((k.clone(), t));
+            }
+            if let Some(c) = cells {
+                self.cell_cache = Some((k, c));
+            }
+        }
     }
 
     /// The q-table (and CTF pair table) of `key`: the cached one, or built
@@ -103,22 +176,14 @@ impl CpuBackend {
         key: TableKey,
         scaling: Option<Scaling>,
         norm: Normalise,
-        tf: &TransferFunction,
     ) -> Option<Tables> {
         if let Some((k, t)) = &self.cache {
             if *k == key {
                 return Some(t.clone());
             }
         }
-        let (t, p) = pool.install(|| {
-            let t = Arc::new(IntTable::build(key.smin, key.smax, key.n, scaling, norm, tf, key.mode, 1.0)?);
-            // u8-sized value ranges also get a per-cell table of the CTF
-            // factor, indexed by the cell's two stored values.
-            let span = (key.smax as i64 - key.smin as i64 + 1) as usize;
-            let p = exact::has_pairs(key.mode, key.n, span, key.pairs)
-                .then(|| Arc::new(tile::ctf_pair_table(&t, key.smin, key.smax, key.n, key.mode)));
-            Some((t, p))
-        })?;
+        self.tables_built += 1;
+        let (t, p) = pool.install(|| build_tables(&key, scaling, norm))?;
         self.cache = Some((key, (t.clone(), p.clone())));
         Some((t, p))
     }
@@ -131,7 +196,6 @@ impl CpuBackend {
         key: TableKey,
         scaling: Option<Scaling>,
         norm: Normalise,
-        tf: &TransferFunction,
         pairs: Option<&[f32]>,
     ) -> Option<Arc<CellTable>> {
         if let Some((k, c)) = &self.cell_cache {
@@ -139,8 +203,7 @@ impl CpuBackend {
                 return Some(c.clone());
             }
         }
-        let c =
-            Arc::new(pool.install(|| CellTable::build(key.smin, key.smax, key.n, scaling, norm, tf, key.mode, pairs))?);
+        let c = Arc::new(pool.install(|| build_cells(&key, scaling, norm, pairs))?);
         self.cell_cache = Some((key, c.clone()));
         Some(c)
     }
@@ -201,6 +264,55 @@ impl Backend for CpuBackend {
         self.pool(p.threads).map(|_| ())
     }
 
+    /// Builds an axis view's integer tables on a helper thread while the
+    /// caller loads the volume (they are most of a one-shot unshaded
+    /// frame's set-up: 0.6-1.3 ms of 4-5 ms for the engine at N = 5), where
+    /// `peek` gives every value they depend on: u8 without scaling, and
+    /// pair tables that pay for any view.
+    fn prefetch(&mut self, peek: &Peek, tf: &TransferFunction, p: &RenderParams) {
+        let (ViewSpec::Axis(_), Some(range), Some(default)) = (&p.view, peek.integer_range(), peek.default_lo_hi())
+        else {
+            return;
+        };
+        let (lo, hi) = p.lo_hi_with(default);
+        let norm = Normalise { lo, hi };
+        // With no view yet, 0 ray-cells: tables that pay only for a large
+        // view are left to the render.
+        let key = key_of(range, peek.scaling, norm, tf, p, 0);
+        let span = (range.1 as i64 - range.0 as i64 + 1) as usize;
+        let built = self.cache.as_ref().is_some_and(|(k, _)| *k == key);
+        // `--threads 1` asks for one thread in all.
+        if !key.pairs || built || p.check_scalars().is_err() || p.threads == Some(1) {
+            return;
+        }
+        // A thread of its own, unpinned, which the kernel runs on a CPU the
+        // load leaves free: split over the pinned workers, the build's last
+        // rows waited behind the load on its CPU, and the whole process
+        // took longer than without it (engine, N = 5, CTF: 22.5 against
+        // 21.4 ms; so 16.5 against 17.5 ms). Its parallel loops run on it
+        // alone.
+        let Ok(helper) = rayon::ThreadPoolBuilder::new().num_threads(1).build() else { return };
+        let cells = exact::has_cells(p.shading, span, true);
+        let (send, built) = std::sync::mpsc::sync_channel(1);
+        let (k, scaling) = (key.clone(), peek.scaling);
+        // The job runs to its end after `helper` is dropped here.
+        helper.spawn(move || {
+            // A panic in a spawned job would abort the process; caught, it
+            // leaves the render to build the tables (and meet it there).
+            let made = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                let tables = build_tables(&k, scaling, norm);
+                let cells = match (&tables, cells) {
+                    (Some((_, pairs)), true) => build_cells(&k, scaling, norm, pairs.as_deref().map(|v| v.as_slice())),
+                    _ => None,
+                };
+                (tables, cells.map(Arc::new))
+            }));
+            // The render may have moved on (another key): nobody listens.
+            let _ = send.send(made.ok());
+        });
+        self.pending = Some((key, built));
+    }
+
     fn render(&mut self, vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Result<Frame, RenderError> {
         let setup = p.setup(vol)?;
         self.render_prepared(vol, tf, p, &setup)
@@ -250,25 +362,16 @@ impl CpuBackend {
         let mut luts_key = None;
         if let Some((smin, smax)) = int_range {
             let span = (smax as i64 - smin as i64 + 1) as usize;
-            let key = TableKey {
-                smin,
-                smax,
-                n,
-                scaling: vol.scaling().map(|s| (s.slope.to_bits(), s.inter.to_bits())),
-                lo: lo.to_bits(),
-                hi: hi.to_bits(),
-                tf: tf.clone(),
-                mode: p.correction,
-                pairs: exact::pairs_pay(span, n, setup.ray_cells()),
-            };
+            let key = key_of((smin, smax), vol.scaling(), norm, tf, p, setup.ray_cells());
+            self.take_prefetched(&key);
             // The per-sample tables: the main path, and for the cell path
             // the one cell per ray where early termination falls inside.
             luts_key = Some(LutsKey { table: key.clone(), shading: p.shading, skipping: p.skipping });
-            tables = self.table(&pool, key.clone(), vol.scaling(), norm, tf);
+            tables = self.table(&pool, key.clone(), vol.scaling(), norm);
             if exact::has_cells(p.shading, span, key.pairs) {
                 let pairs = tables.as_ref().and_then(|(_, p)| p.clone());
                 cells = self
-                    .cells(&pool, key, vol.scaling(), norm, tf, pairs.as_deref().map(|v| v.as_slice()))
+                    .cells(&pool, key, vol.scaling(), norm, pairs.as_deref().map(|v| v.as_slice()))
                     .map(|c| (c, smin));
             }
         }

@@ -2,7 +2,7 @@
 
 use super::{Frame, RenderError, RenderParams};
 use crate::tf::TransferFunction;
-use crate::volume::Volume;
+use crate::volume::{Peek, Volume};
 
 /// One interface for every backend (CPU, Vulkan, cluster).
 pub trait Backend: Send {
@@ -22,5 +22,15 @@ pub trait Backend: Send {
     fn warm_up(&mut self, params: &RenderParams) -> Result<(), RenderError> {
         let _ = params;
         Ok(())
+    }
+    /// Starts making, while the caller loads a volume whose values `peek`
+    /// describes, what a first render of it through `tf` with `params`
+    /// would make before it looks at a voxel (the CPU backend's
+    /// classification tables, on its worker threads), and returns at once.
+    /// Only ahead of time: a render takes what was made only where its
+    /// volume, TF and parameters turn out to need exactly that, and makes
+    /// it itself otherwise.
+    fn prefetch(&mut self, peek: &Peek, tf: &TransferFunction, params: &RenderParams) {
+        let _ = (peek, tf, params);
     }
 }

@@ -213,7 +213,7 @@ impl RenderParams {
     }
 
     /// The checks that need no view.
-    fn check_scalars(&self) -> Result<(), RenderError> {
+    pub(crate) fn check_scalars(&self) -> Result<(), RenderError> {
         if self.oversample == 0 {
             return Err(RenderError::Params("oversampling N must be at least 1, got 0".into()));
         }
@@ -260,7 +260,11 @@ impl RenderParams {
 
     /// `(lo, hi)` in effect for `vol` (SPEC 1 defaults, user overrides).
     pub fn lo_hi(&self, vol: &Volume) -> (f64, f64) {
-        let (dlo, dhi) = vol.default_lo_hi();
+        self.lo_hi_with(vol.default_lo_hi())
+    }
+
+    /// [`RenderParams::lo_hi`] with `(dlo, dhi)` as the volume's default.
+    pub fn lo_hi_with(&self, (dlo, dhi): (f64, f64)) -> (f64, f64) {
         (self.lo.unwrap_or(dlo), self.hi.unwrap_or(dhi))
     }
 }

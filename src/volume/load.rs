@@ -1,7 +1,7 @@
 //! The table of formats: which loader reads a path.
 
 use super::io::{LoadError, LoadOptions};
-use super::Volume;
+use super::{Peek, Volume};
 use std::path::Path;
 
 /// The file formats `load` knows.
@@ -61,6 +61,26 @@ pub fn lattice_dims(path: &Path, opts: &LoadOptions) -> Result<[usize; 3], LoadE
         Reader::File(Format::Nrrd) => super::nrrd::dims(path),
         Reader::File(Format::Nifti) => super::nifti::dims(path),
         Reader::File(Format::MetaImage) => super::metaimage::dims(path),
+    }
+}
+
+/// What `load` will find of `path`'s values ([`Peek`]), from its header,
+/// name or options alone, for the formats that state them there (raw and
+/// NIfTI); `None` for the others and for anything `load` would refuse
+/// (which `load` then reports). A guess made ahead: a caller still takes
+/// the loaded volume's own type and scaling.
+pub fn peek(path: &Path, opts: &LoadOptions) -> Option<Peek> {
+    // `reader_of` lets a path that is not there through, for the loader
+    // to name.
+    if !std::fs::metadata(path).ok()?.is_file() {
+        return None;
+    }
+    match reader_of(path).ok()? {
+        Reader::File(Format::Raw) => {
+            super::raw::dims_and_type(path, opts).ok().map(|(_, dtype)| Peek { dtype, scaling: None })
+        }
+        Reader::File(Format::Nifti) => super::nifti::peek(path).ok(),
+        _ => None,
     }
 }
 

@@ -14,7 +14,7 @@ pub mod phantom;
 mod raw;
 
 pub use io::{Endian, LoadError, LoadErrorKind, LoadOptions};
-pub use load::{frame_count, is_raw, lattice_dims, load, load_with_warnings};
+pub use load::{frame_count, is_raw, lattice_dims, load, load_with_warnings, peek};
 pub use orientation::Transform;
 
 use std::ops::Range;
@@ -149,6 +149,12 @@ pub struct Scaling {
 }
 
 impl Scaling {
+    /// The scaling a volume keeps of `s`: none for the identity or a zero
+    /// slope (NIfTI's "no scaling").
+    pub fn effective(s: Option<Scaling>) -> Option<Scaling> {
+        s.filter(|s| !(s.slope == 1.0 && s.inter == 0.0) && s.slope != 0.0)
+    }
+
     /// `slope·stored + inter` in f32 (a multiply and an add: no fused
     /// multiply-add, so every backend rounds the same way).
     #[inline(always)]
@@ -321,7 +327,7 @@ impl Volume {
     /// Sets a value scaling (NIfTI `scl_slope` / `scl_inter`); values become
     /// `slope·stored + inter` in f32.
     pub fn with_scaling(mut self, scaling: Option<Scaling>) -> Volume {
-        self.scaling = scaling.filter(|s| !(s.slope == 1.0 && s.inter == 0.0) && s.slope != 0.0);
+        self.scaling = Scaling::effective(scaling);
         self.range = OnceLock::new();
         self
     }
@@ -530,7 +536,7 @@ impl Volume {
     /// `0..=255`, the range its tables cover); `None` for f32.
     pub fn integer_range(&self) -> Option<(i32, i32)> {
         match self.dtype() {
-            DType::U8 => Some((0, 255)),
+            DType::U8 => Peek::U8_RANGE,
             DType::U16 | DType::I16 => {
                 let (lo, hi) = self.stored_range();
                 Some((lo as i32, hi as i32))
@@ -551,11 +557,40 @@ impl Volume {
     /// SPEC 1's default normalisation: `0, 255` for unscaled u8, else the
     /// data's own minimum and maximum.
     pub fn default_lo_hi(&self) -> (f64, f64) {
-        if self.dtype() == DType::U8 && self.scaling.is_none() {
-            (0.0, 255.0)
+        Peek { dtype: self.dtype(), scaling: self.scaling }.default_lo_hi().unwrap_or_else(|| self.value_range())
+    }
+}
+
+/// What a volume file's header or name says of its values before a voxel
+/// is read ([`peek`]): enough for a caller to prepare a render while the
+/// voxels load.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Peek {
+    /// The stored type.
+    pub dtype: DType,
+    /// The scaling the volume will keep ([`Scaling::effective`]).
+    pub scaling: Option<Scaling>,
+}
+
+impl Peek {
+    /// A u8 volume's integer range: its tables cover every stored value.
+    const U8_RANGE: Option<(i32, i32)> = Some((0, 255));
+
+    /// [`Volume::integer_range`] where the type alone decides it (u8);
+    /// `None` where it takes the voxels (16 bits: their stored range) or
+    /// there is none (f32).
+    pub fn integer_range(&self) -> Option<(i32, i32)> {
+        if self.dtype == DType::U8 {
+            Peek::U8_RANGE
         } else {
-            self.value_range()
+            None
         }
+    }
+
+    /// [`Volume::default_lo_hi`] where it needs no voxel (unscaled u8:
+    /// `0, 255`); `None` where it is the data's own range.
+    pub fn default_lo_hi(&self) -> Option<(f64, f64)> {
+        (self.dtype == DType::U8 && self.scaling.is_none()).then_some((0.0, 255.0))
     }
 }
 

@@ -500,6 +500,11 @@ pub(super) fn frame_count(path: &Path) -> Result<usize, LoadError> {
     header_of(path).map(|h| h.frames)
 }
 
+/// The type and scaling the header states.
+pub(super) fn peek(path: &Path) -> Result<super::Peek, LoadError> {
+    header_of(path).map(|h| super::Peek { dtype: h.dtype, scaling: Scaling::effective(h.scaling) })
+}
+
 /// The lattice dims of a frame, as the header states them.
 pub(super) fn dims(path: &Path) -> Result<[usize; 3], LoadError> {
     header_of(path).map(|h| h.dims)
