@@ -2,18 +2,24 @@
 # One image per process against warm frames and batch jobs, interleaved in
 # one run: for every workload and setting,
 #   one-shot = the `seconds` of `ocray render --json` in a fresh process
-#              (median of ONESHOTS, default 5),
-#   warm     = ocray-bench's median frame (after its untimed first frame),
+#              (median of ONESHOTS per round, default 5),
+#   warm     = ocray-bench's median frame (FRAMES per round, default 5,
+#              after its untimed first frame),
 #   batch    = the median `seconds` of BATCH (default 6) identical jobs of
-#              one `ocray batch` (and its first job alone).
-# Writes bench/results/oneshot_BACKEND.jsonl and .md. Run on a quiet box.
-#   bench/oneshot.sh                 BACKEND=vulkan for lavapipe (slow: use WORKLOADS=engine CONFIGS=...)
+#              one `ocray batch` per round, its first job aside.
+# ROUNDS (default 3) rounds go over every setting in turn, and the medians
+# pool the rounds, so that a noisy minute of the host weighs on every
+# column alike. Writes bench/results/oneshot_BACKEND.jsonl and .md. Run on a
+# quiet box.
+#   bench/oneshot.sh                 BACKEND=vulkan for lavapipe (slow: use WORKLOADS=engine CONFIGS=... ROUNDS=1)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SHARED=${SHARED:-../shared}
 BACKEND=${BACKEND:-cpu}
 ONESHOTS=${ONESHOTS:-5}
+FRAMES=${FRAMES:-5}
 BATCH=${BATCH:-6}
+ROUNDS=${ROUNDS:-3}
 WORKLOADS=${WORKLOADS:-phantom engine mni dense}
 # N:correction:shading
 CONFIGS=${CONFIGS:-1:classic:off 5:classic:off 1:ctf:on 5:ctf:on 5:ctf:off 5:classic:on}
@@ -34,7 +40,9 @@ vol_tf() {
   esac
 }
 RES="$OUT/oneshot_${BACKEND}.jsonl"
-: > "$RES"
+RAW="$TMP/raw.jsonl"
+: > "$RAW"
+for round in $(seq "$ROUNDS"); do
 for w in $WORKLOADS; do
   read -r vol tf <<<"$(vol_tf "$w")"
   for c in $CONFIGS; do
@@ -49,9 +57,7 @@ for w in $WORKLOADS; do
       one+=("$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["seconds"])' "$TMP/r.json")")
       setup+=("$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1])).get("setup_seconds", 0))' "$TMP/r.json")")
     done
-    bench_w=$w
-    "$BIN/ocray-bench" --workload "$bench_w" -N "$n" --correction "$corr" --shading "$shad" --backend "$BACKEND" --frames 5 --json --shared "$SHARED" > "$TMP/w.json" 2>/dev/null
-    warm=$(python3 -c 'import json,sys; print(json.loads(open(sys.argv[1]).readline())["s_per_frame"])' "$TMP/w.json")
+    "$BIN/ocray-bench" --workload "$w" -N "$n" --correction "$corr" --shading "$shad" --backend "$BACKEND" --frames "$FRAMES" --json --shared "$SHARED" > "$TMP/w.json" 2>/dev/null
     python3 - "$vol" "$tf" "$n" "$corr" "$shad" "$BACKEND" "$BATCH" "$TMP" <<'PY'
 import json, sys
 import os
@@ -62,19 +68,35 @@ json.dump({"defaults": {"volume": vol, "tf": tf, "N": int(n), "correction": corr
            "jobs": jobs}, open(f"{tmp}/m.json", "w"))
 PY
     "$BIN/ocray" batch "$TMP/m.json" --summary "$TMP/s.json" -q > /dev/null
-    python3 - "$w" "$n" "$corr" "$shad" "$BACKEND" "$warm" "$TMP/s.json" "${setup[*]}" "${one[@]}" >> "$RES" <<'PY'
-import json, statistics, sys
+    python3 - "$w" "$n" "$corr" "$shad" "$BACKEND" "$TMP/w.json" "$TMP/s.json" "${setup[*]}" "${one[@]}" >> "$RAW" <<'PY'
+import json, sys
 w, n, corr, shad, backend, warm, summary, setup, *one = sys.argv[1:]
-jobs = json.load(open(summary))["jobs"]
-secs = [j["seconds"] for j in jobs]
+secs = [j["seconds"] for j in json.load(open(summary))["jobs"]]
 print(json.dumps({"workload": w, "N": int(n), "correction": corr, "shading": shad, "backend": backend,
-                  "oneshot_s": statistics.median(map(float, one)), "oneshot_all": [float(x) for x in one],
-                  "oneshot_setup_s": statistics.median(map(float, setup.split())),
-                  "warm_s": float(warm), "batch_first_s": secs[0], "batch_s": statistics.median(secs[1:] or secs)}))
+                  "oneshot_all": [float(x) for x in one], "setup_all": [float(x) for x in setup.split()],
+                  "warm_all": json.loads(open(warm).readline())["s_all"], "batch_first": secs[0], "batch_all": secs[1:] or secs}))
 PY
-    tail -1 "$RES" >&2
+    tail -1 "$RAW" >&2
   done
 done
+done
+# Pooled over the rounds, in the order the settings first ran.
+python3 - "$RAW" "$ROUNDS" > "$RES" <<'PY'
+import json, statistics, sys
+groups = {}
+for line in open(sys.argv[1]):
+    r = json.loads(line)
+    key = (r["workload"], r["N"], r["correction"], r["shading"], r["backend"])
+    g = groups.setdefault(key, {"one": [], "setup": [], "warm": [], "first": [], "batch": []})
+    g["one"] += r["oneshot_all"]; g["setup"] += r["setup_all"]; g["warm"] += r["warm_all"]
+    g["first"].append(r["batch_first"]); g["batch"] += r["batch_all"]
+med = statistics.median
+for (w, n, corr, shad, backend), g in groups.items():
+    print(json.dumps({"workload": w, "N": n, "correction": corr, "shading": shad, "backend": backend, "rounds": int(sys.argv[2]),
+                      "oneshot_s": med(g["one"]), "oneshot_all": g["one"], "oneshot_setup_s": med(g["setup"]),
+                      "warm_s": med(g["warm"]), "warm_all": g["warm"], "batch_first_s": med(g["first"]),
+                      "batch_s": med(g["batch"]), "batch_all": g["batch"]}))
+PY
 python3 - "$RES" > "${RES%.jsonl}.md" <<'PY'
 import json, sys
 rows = [json.loads(l) for l in open(sys.argv[1])]
