@@ -5,7 +5,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use crate::image::Image;
+use crate::image::{over_background, straight, Image};
 
 /// Why an image could not be written or read; the message names the path.
 #[derive(Debug, thiserror::Error)]
@@ -81,8 +81,31 @@ fn check_size(path: &Path, img: &Image) -> Result<(), ImageIoError> {
 /// false`), or RGBA with straight colour `I / (1 - T)` and alpha `1 - T`
 /// (SPEC 8), each channel quantised by [`quantize`]; and the channel count.
 pub fn png_bytes(img: &Image, background: [f32; 3], rgba: bool) -> (Vec<u8>, usize) {
-    let (pixels, channels) = if rgba { (img.straight(), 4) } else { (img.over_background(background), 3) };
-    (pixels.iter().flat_map(|p| p[..channels].iter().map(|&c| quantize(c))).collect(), channels)
+    let channels = if rgba { 4 } else { 3 };
+    (channel_bytes(img, background, rgba, 1, |c, out: &mut Vec<u8>| out.push(quantize(c))), channels)
+}
+
+/// The output channels of every pixel of `img` (RGB over `background`, or
+/// straight RGBA), each appended to the bytes by `put` (which appends
+/// `bytes_per_channel`). Pixel by pixel
+/// into one buffer of the final size: an output image of its own, and a
+/// buffer grown by doubling, were fresh pages to fault in for every file.
+fn channel_bytes(
+    img: &Image,
+    background: [f32; 3],
+    rgba: bool,
+    bytes_per_channel: usize,
+    put: impl Fn(f32, &mut Vec<u8>),
+) -> Vec<u8> {
+    let channels = if rgba { 4 } else { 3 };
+    let mut out = Vec::with_capacity(img.pixels.len() * channels * bytes_per_channel);
+    for p in &img.pixels {
+        let q = if rgba { straight(p) } else { over_background(p, background) };
+        for &c in &q[..channels] {
+            put(c, &mut out);
+        }
+    }
+    out
 }
 
 /// The image's size as a PNG's, or an error naming `path`.
@@ -119,8 +142,9 @@ pub fn write_png_depth(
     let bad = |problem: String| ImageIoError::BadImage { path: path.to_path_buf(), problem };
     let png_err = |e: png::EncodingError| bad(format!("cannot write PNG: {e}"));
     let bytes = if sixteen {
-        let (pixels, channels) = if rgba { (img.straight(), 4) } else { (img.over_background(background), 3) };
-        pixels.iter().flat_map(|p| p[..channels].iter().flat_map(|&c| quantize16(c).to_be_bytes())).collect()
+        channel_bytes(img, background, rgba, 2, |c, out: &mut Vec<u8>| {
+            out.extend_from_slice(&quantize16(c).to_be_bytes())
+        })
     } else {
         png_bytes(img, background, rgba).0
     };
