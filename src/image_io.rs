@@ -237,8 +237,8 @@ pub fn write_npy(path: &Path, img: &Image, background: [f32; 3]) -> Result<(), I
     check_size(path, img)?;
     let mut bytes = npy_header(&[img.height, img.width, 4]);
     bytes.reserve(img.pixels.len() * 16);
-    for p in img.over_background(background) {
-        for c in p {
+    for p in &img.pixels {
+        for c in over_background(p, background) {
             bytes.extend_from_slice(&c.to_le_bytes());
         }
     }
