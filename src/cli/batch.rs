@@ -6,7 +6,7 @@
 //! jobs). A job that fails is reported and the rest go on (exit 1).
 
 use super::compare::{stage_panel, CompareArgs};
-use super::outputs::{Kind, Outputs};
+use super::outputs::{Inputs, Kind, Outputs};
 use super::progress::Progress;
 use super::render::{Plan, RenderArgs};
 use super::{clap_line, CliError, CliResult};
@@ -196,10 +196,10 @@ fn prepare(a: &BatchArgs) -> CliResult<Vec<Ready>> {
         };
         input_files.extend(files.into_iter().map(Path::to_path_buf));
     }
-    let inputs: Vec<&Path> = input_files.iter().map(PathBuf::as_path).collect();
+    let inputs = Inputs::of(&input_files.iter().map(PathBuf::as_path).collect::<Vec<_>>());
     // The batch's own outputs, then each job's: one name, one writer.
     let own = own_outputs(a);
-    Outputs::check(&own, &inputs)?;
+    Outputs::check_against(&own, &inputs)?;
     let mut writers: HashMap<PathBuf, String> = HashMap::new();
     for (p, _) in &own {
         writers.insert(canonical(p), "the batch".into());
@@ -221,7 +221,7 @@ fn prepare(a: &BatchArgs) -> CliResult<Vec<Ready>> {
                 return Err(CliError::input(format!("{first} and {who} both write {}", o.display())));
             }
         }
-        let files = Outputs::check(&planned, &inputs).map_err(|e| prefixed(job.index, e))?;
+        let files = Outputs::check_against(&planned, &inputs).map_err(|e| prefixed(job.index, e))?;
         ready.push(Ready { job, parsed, files });
     }
     Ok(ready)

@@ -51,6 +51,18 @@ pub struct Outputs {
     staged: Vec<(PathBuf, PathBuf)>,
 }
 
+/// The files a command reads, by `(device, inode)` (missing ones left
+/// out).
+pub struct Inputs(Vec<(u64, u64)>);
+
+impl Inputs {
+    /// Looks up `paths` (each once, however often it is named).
+    pub fn of(paths: &[&Path]) -> Inputs {
+        let unique: std::collections::HashSet<&Path> = paths.iter().copied().collect();
+        Inputs(unique.into_iter().filter_map(identity).collect())
+    }
+}
+
 /// `(device, inode)` of an existing file.
 fn identity(path: &Path) -> Option<(u64, u64)> {
     std::fs::metadata(path).ok().map(|m| (m.dev(), m.ino()))
@@ -60,7 +72,14 @@ impl Outputs {
     /// Checks `outputs` against each other and against `inputs` (files the
     /// command reads; missing ones are ignored).
     pub fn check(outputs: &[(PathBuf, Kind)], inputs: &[&Path]) -> CliResult<Outputs> {
-        let inputs: Vec<(u64, u64)> = inputs.iter().filter_map(|p| identity(p)).collect();
+        Outputs::check_against(outputs, &Inputs::of(inputs))
+    }
+
+    /// [`Outputs::check`] against inputs already looked up (a batch looks
+    /// up its inputs once, not once per job: a stat per input and job made
+    /// its checks quadratic in the jobs).
+    pub fn check_against(outputs: &[(PathBuf, Kind)], inputs: &Inputs) -> CliResult<Outputs> {
+        let inputs = &inputs.0;
         let mut seen: Vec<(PathBuf, Option<(u64, u64)>)> = vec![];
         for (path, kind) in outputs {
             let bad = |why: &str| CliError::input(format!("{}: {why}", path.display()));
