@@ -281,16 +281,18 @@ impl Backend for CpuBackend {
         let key = key_of(range, peek.scaling, norm, tf, p, 0);
         let span = (range.1 as i64 - range.0 as i64 + 1) as usize;
         let built = self.cache.as_ref().is_some_and(|(k, _)| *k == key);
-        // `--threads 1` asks for one thread in all.
-        if !key.pairs || built || p.check_scalars().is_err() || p.threads == Some(1) {
+        // One thread in all (`--threads 1`, or one CPU): a helper would
+        // only take turns with the load.
+        let one = p.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())) == 1;
+        if !key.pairs || built || one || p.check_scalars().is_err() {
             return;
         }
         // A thread of its own, unpinned, which the kernel runs on a CPU the
-        // load leaves free: split over the pinned workers, the build's last
+        // load leaves free. Split over the pinned workers, the build's last
         // rows waited behind the load on its CPU, and the whole process
-        // took longer than without it (engine, N = 5, CTF: 22.5 against
-        // 21.4 ms; so 16.5 against 17.5 ms). Its parallel loops run on it
-        // alone.
+        // took longer than with no tables made ahead (the engine at N = 5,
+        // CTF: 22.5 against 21.4 ms); on a helper it takes less (16.5
+        // against 17.5 ms). Its parallel loops run on it alone.
         let Ok(helper) = rayon::ThreadPoolBuilder::new().num_threads(1).build() else { return };
         let cells = exact::has_cells(p.shading, span, true);
         let (send, built) = std::sync::mpsc::sync_channel(1);
