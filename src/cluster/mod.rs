@@ -476,18 +476,14 @@ impl Cluster {
 }
 
 /// A region's pixels as f32 words (r, g, b, a per pixel).
-fn words(px: &[[f32; 4]]) -> Vec<f32> {
-    px.iter().flatten().copied().collect()
-}
-
-/// Copies `px` (the pixels of `r`) into `img` (the pixels of `region`).
+/// Copies `px` (the pixels of `r`, four words each) into `img` (the
+/// pixels of `region`), row by row.
 fn place(img: &mut Image, region: Region, r: Region, px: &[f32]) {
-    for row in 0..r.height {
-        for col in 0..r.width {
-            let s = 4 * (row * r.width + col);
-            let d = (r.y - region.y + row) * region.width + (r.x - region.x + col);
-            img.pixels[d] = [px[s], px[s + 1], px[s + 2], px[s + 3]];
-        }
+    let (w, row_words) = (region.width * 4, r.width * 4);
+    let dst = img.pixels.as_flattened_mut();
+    for (row, src) in px.chunks_exact(row_words.max(1)).take(r.height).enumerate() {
+        let d = (r.y - region.y + row) * w + (r.x - region.x) * 4;
+        dst[d..d + row_words].copy_from_slice(src);
     }
 }
 
@@ -542,9 +538,11 @@ impl Cluster {
         share: &mut Share,
     ) -> Result<(), RenderError> {
         let (rank, size) = (self.mpi.rank(), self.mpi.size());
-        for r in self.static_regions(region, rank, size) {
+        let mine = self.static_regions(region, rank, size);
+        share.pixels.reserve_exact(mine.iter().map(|g| g.width * g.height * 4).sum());
+        for r in mine {
             let px = self.render_region(vol, tf, p, r, share)?;
-            share.pixels.extend(words(&px));
+            share.pixels.extend_from_slice(px.as_flattened());
         }
         let world = self.mpi.world();
         let root = world.process_at_rank(0);
@@ -557,17 +555,25 @@ impl Cluster {
                 })
                 .collect();
             let displs: Vec<i32> = counts.iter().scan(0, |acc, &c| Some(std::mem::replace(acc, *acc + c))).collect();
-            let mut all = vec![0f32; counts.iter().map(|&c| c as usize).sum()];
-            {
-                let mut part = PartitionMut::new(&mut all[..], counts, &displs[..]);
+            if self.mode == Mode::Static {
+                // The bands lie in the image in rank order, whole rows:
+                // straight into it (a buffer of its own and a copy cost
+                // rank 0 fresh pages and a pass over the image a frame).
+                let mut part = PartitionMut::new(img.pixels.as_flattened_mut(), counts, &displs[..]);
                 root.gather_varcount_into_root(&share.pixels[..], &mut part);
-            }
-            let mut at = 0;
-            for r in 0..size {
-                for g in self.static_regions(region, r, size) {
-                    let n = g.width * g.height * 4;
-                    place(img, region, g, &all[at..at + n]);
-                    at += n;
+            } else {
+                let mut all = vec![0f32; counts.iter().map(|&c| c as usize).sum()];
+                {
+                    let mut part = PartitionMut::new(&mut all[..], counts, &displs[..]);
+                    root.gather_varcount_into_root(&share.pixels[..], &mut part);
+                }
+                let mut at = 0;
+                for r in 0..size {
+                    for g in self.static_regions(region, r, size) {
+                        let n = g.width * g.height * 4;
+                        place(img, region, g, &all[at..at + n]);
+                        at += n;
+                    }
                 }
             }
         } else {
@@ -592,7 +598,7 @@ impl Cluster {
         if size == 1 {
             for t in tiles {
                 let px = self.render_region(vol, tf, p, t, share)?;
-                place(img, region, t, &words(&px));
+                place(img, region, t, px.as_flattened());
             }
             return Ok(());
         }
@@ -651,7 +657,7 @@ impl Cluster {
                 if t < 0 || t as usize >= tiles.len() {
                     break;
                 }
-                let px = words(&self.render_region(vol, tf, p, tiles[t as usize], share)?);
+                let px = self.render_region(vol, tf, p, tiles[t as usize], share)?.into_flattened();
                 let t1 = Instant::now();
                 master.send_with_tag(&px[..], TAG_PIXELS);
                 share.report.comm_s += t1.elapsed().as_secs_f64();
@@ -718,7 +724,7 @@ impl Cluster {
         if part.has_cells {
             mine = self.render_region(vol, tf, &part.params, region, share)?;
         }
-        share.pixels = words(&mine);
+        share.pixels = mine.into_flattened();
         let world = self.mpi.world();
         let root = world.process_at_rank(0);
         let t = self.mpi.wait_begin();
