@@ -34,9 +34,11 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
             CliError::Internal(m) => (1, m),
         };
         // Where every rank fails alike (a bad option, a missing file), rank
-        // 0's abort ends the others before they speak: one line.
+        // 0's abort ends the others before they speak: one line. (300 ms
+        // were too few on a busy host: rank 0 came to its error later and
+        // all three ranks of a test spoke.)
         if rank != 0 {
-            std::thread::sleep(std::time::Duration::from_millis(300));
+            std::thread::sleep(std::time::Duration::from_millis(1500));
         }
         complain!("error", "rank {rank}: {m}");
         mpi.abort(code)
