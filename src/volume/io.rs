@@ -362,6 +362,10 @@ pub(super) fn read_voxels(
     // a raw volume's load time).
     let little = endian == Endian::Little;
     Ok(match dtype {
+        // Every voxel kept: read straight into the volume's own bytes (a
+        // chunk buffer and a copy out of it were a tenth of a u8 raw
+        // file's load).
+        DType::U8 if kept == n => Voxels::U8(stream.whole_bytes()?),
         DType::U8 => Voxels::U8(stream.decode(|[b]: [u8; 1]| b)?),
         DType::U16 if little => Voxels::U16(stream.decode(u16::from_le_bytes)?),
         DType::U16 => Voxels::U16(stream.decode(u16::from_be_bytes)?),
@@ -381,6 +385,17 @@ struct Stream<'a, R> {
 }
 
 impl<R: Read> Stream<'_, R> {
+    /// All `n` bytes, read into the array itself. Its pages are the
+    /// allocator's zeroed ones, which the read fills as it goes.
+    fn whole_bytes(&mut self) -> Result<Vec<u8>, StreamError> {
+        let mut out: Vec<u8> = bytemuck::zeroed_vec(self.n);
+        let got = fill(self.r, &mut out).map_err(StreamError::Io)?;
+        if got < self.n {
+            return Err(StreamError::Short(got as u64));
+        }
+        Ok(out)
+    }
+
     /// Decodes chunk by chunk into a pre-sized typed array, keeping the
     /// selected runs of each chunk.
     fn decode<T, const S: usize>(&mut self, conv: impl Fn([u8; S]) -> T) -> Result<Vec<T>, StreamError> {
@@ -483,5 +498,11 @@ mod tests {
         // A short stream is still short by its bytes, whatever is kept.
         let e = read_voxels(&mut &bytes[..47], DType::F32, 12, Endian::Little, sel);
         assert!(matches!(e, Err(StreamError::Short(47))), "{e:?}");
+        // Every u8 voxel kept: read into the array itself, short or not.
+        let all = Select::planes(dims, 0, 0, 2);
+        let v = read_voxels(&mut &bytes[..12], DType::U8, 12, Endian::Little, all).ok();
+        assert!(matches!(v, Some(Voxels::U8(ref a)) if *a == bytes[..12]), "{v:?}");
+        let e = read_voxels(&mut &bytes[..11], DType::U8, 12, Endian::Little, all);
+        assert!(matches!(e, Err(StreamError::Short(11))), "{e:?}");
     }
 }
