@@ -212,6 +212,37 @@ fn count_stored<T: Voxel>(values: &[T], smin: i32, counts: &mut [u64]) {
     }
 }
 
+/// [`count_stored`] for u8 (stored value = index): eight bytes a word. A
+/// word of eight equal bytes is one increment; the others go byte by byte
+/// to eight interleaved sub-histograms, so that no byte waits for the
+/// increment before it (the generic loop's per-voxel compare and branch
+/// made an 8.4-million-voxel engine take 7 ms).
+fn count_u8(values: &[u8], counts: &mut [u64]) {
+    let mut sub = vec![[0u32; 256]; 8];
+    // No sub-counter sees more than a chunk's values: no u32 overflow.
+    for chunk in values.chunks(1 << 30) {
+        let (words, rest) = chunk.as_chunks::<8>();
+        for w in words {
+            if u64::from_le_bytes(*w) == u64::from(w[0]) * 0x0101_0101_0101_0101 {
+                sub[0][w[0] as usize] += 8;
+            } else {
+                for (k, &b) in w.iter().enumerate() {
+                    sub[k][b as usize] += 1;
+                }
+            }
+        }
+        for &b in rest {
+            sub[0][b as usize] += 1;
+        }
+        for part in sub.iter_mut() {
+            for (c, p) in counts.iter_mut().zip(part.iter_mut()) {
+                *c += u64::from(*p);
+                *p = 0;
+            }
+        }
+    }
+}
+
 /// The integer voxel types convert exactly both ways.
 macro_rules! integer_voxel {
     ($($t:ty),*) => {$(
@@ -500,8 +531,30 @@ impl Volume {
                     .chain(lanes)
                     .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), (l, h)| (lo.min(l), hi.max(h)))
             }
+            // Bytes in 32 lanes of their own type (through f32 the
+            // engine's 8.4 million took 1.9 ms).
+            fn mm_u8(v: &[u8]) -> (f32, f32) {
+                let (groups, rest) = v.as_chunks::<32>();
+                let (mut lo, mut hi) = ([u8::MAX; 32], [u8::MIN; 32]);
+                for g in groups {
+                    for k in 0..32 {
+                        lo[k] = lo[k].min(g[k]);
+                        hi[k] = hi[k].max(g[k]);
+                    }
+                }
+                let (lo, hi) = lo
+                    .iter()
+                    .chain(rest)
+                    .zip(hi.iter().chain(rest))
+                    .fold((u8::MAX, u8::MIN), |(a, b), (&l, &h)| (a.min(l), b.max(h)));
+                if v.is_empty() {
+                    (f32::INFINITY, f32::NEG_INFINITY)
+                } else {
+                    (f32::from(lo), f32::from(hi))
+                }
+            }
             match &self.voxels {
-                Voxels::U8(v) => mm(v),
+                Voxels::U8(v) => mm_u8(v),
                 Voxels::U16(v) => mm(v),
                 Voxels::I16(v) => mm(v),
                 Voxels::F32(v) => mm(v),
@@ -523,7 +576,8 @@ impl Volume {
         let mut counts = vec![0u64; (smax - smin + 1) as usize];
         for r in runs {
             match &self.voxels {
-                Voxels::U8(v) => count_stored(&v[r], smin, &mut counts),
+                // u8's integer range starts at 0: value = index.
+                Voxels::U8(v) => count_u8(&v[r], &mut counts),
                 Voxels::U16(v) => count_stored(&v[r], smin, &mut counts),
                 Voxels::I16(v) => count_stored(&v[r], smin, &mut counts),
                 Voxels::F32(_) => return None,
@@ -626,6 +680,24 @@ mod tests {
     }
 
     #[test]
+    fn the_u8_counts_equal_one_count_per_value() {
+        // Runs of equal bytes (words that are and are not uniform), odd
+        // lengths (a rest after the words), every value.
+        for (len, run) in [(0usize, 1usize), (7, 3), (1001, 1), (1001, 8), (4099, 37), (70000, 5)] {
+            let v: Vec<u8> = (0..len).map(|i| ((i / run * 7919) % 256) as u8).collect();
+            let mut want = vec![0u64; 256];
+            for &x in &v {
+                want[x as usize] += 1;
+            }
+            let mut got = vec![0u64; 256];
+            count_u8(&v, &mut got);
+            assert_eq!(got, want, "{len} values, runs of {run}");
+            count_u8(&v, &mut got);
+            assert_eq!(got, want.iter().map(|c| 2 * c).collect::<Vec<_>>());
+        }
+    }
+
+    #[test]
     fn stored_counts_and_the_range_see_every_voxel() {
         let v: Vec<u16> = (0..61u16).map(|i| 300 + (i * 37) % 50).collect();
         let vol = Volume::new([61, 1, 1], [1.0; 3], Voxels::U16(v.clone())).unwrap();
@@ -635,6 +707,15 @@ mod tests {
         assert_eq!(counts.iter().sum::<u64>(), 61);
         assert!(v.iter().all(|&x| counts[(x - 300) as usize] > 0));
         assert_eq!(vol.stored_range(), (300.0, 349.0));
+        // u8 in lanes of bytes: extremes in the whole groups and in the rest.
+        for (len, at_lo, at_hi) in [(1usize, 0usize, 0usize), (70, 3, 66), (70, 68, 5), (64, 63, 0)] {
+            let mut b: Vec<u8> = (0..len).map(|i| 100 + (i % 50) as u8).collect();
+            b[at_lo] = 7;
+            b[at_hi] = if at_hi == at_lo { 7 } else { 240 };
+            let want = (7.0, if at_hi == at_lo { 7.0 } else { 240.0 });
+            let vol = Volume::new([len, 1, 1], [1.0; 3], Voxels::U8(b)).unwrap();
+            assert_eq!(vol.stored_range(), want, "{len} {at_lo} {at_hi}");
+        }
         // f32 volumes have no counts; their range skips nothing.
         let f = Volume::new([17, 1, 1], [1.0; 3], Voxels::F32((0..17).map(|i| (i as f32 - 8.0).powi(2)).collect()));
         let f = f.unwrap();
