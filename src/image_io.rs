@@ -87,9 +87,9 @@ pub fn png_bytes(img: &Image, background: [f32; 3], rgba: bool) -> (Vec<u8>, usi
 
 /// The output channels of every pixel of `img` (RGB over `background`, or
 /// straight RGBA), each appended to the bytes by `put` (which appends
-/// `bytes_per_channel`). Pixel by pixel
-/// into one buffer of the final size: an output image of its own, and a
-/// buffer grown by doubling, were fresh pages to fault in for every file.
+/// `bytes_per_channel`). Pixel by pixel into one buffer of the final size:
+/// an output image of its own, and a buffer grown by doubling, were fresh
+/// pages to fault in for every file.
 fn channel_bytes(
     img: &Image,
     background: [f32; 3],
