@@ -369,10 +369,6 @@ pub const SLABS_VIEWS: &str =
 /// Rows per block of `static-interleaved`.
 pub const INTERLEAVE: usize = 8;
 
-/// Tiles a dynamic worker holds at once: the one it renders and the next,
-/// already in its mailbox.
-const AHEAD: usize = 2;
-
 /// Tags of the dynamic mode's messages.
 const TAG_TILE: i32 = 1;
 const TAG_PIXELS: i32 = 2;
@@ -609,40 +605,26 @@ impl Cluster {
         if rank == 0 {
             let world = self.mpi.world();
             let mut next = 0usize;
-            // The tiles each worker holds, in the order it renders them:
-            // AHEAD to each at the start, then the next to whichever
-            // returns one, so that a worker finds its next tile waiting
-            // instead of idling for the round trip (at 8x8 tiles one
-            // worker of the engine idled 0.9-1.4 ms a frame so).
-            let mut held: Vec<std::collections::VecDeque<usize>> = vec![Default::default(); size];
-            for _ in 0..AHEAD {
-                for (w, queue) in held.iter_mut().enumerate().skip(1) {
-                    if next < tiles.len() {
-                        world.process_at_rank(w as i32).send_with_tag(&(next as i32), TAG_TILE);
-                        share.report.bytes_sent += 4;
-                        queue.push_back(next);
-                        next += 1;
-                    }
+            let mut assigned: Vec<Option<usize>> = vec![None; size];
+            // One tile to every worker, then the next to whichever returns.
+            for (w, slot) in assigned.iter_mut().enumerate().skip(1) {
+                let t = if next < tiles.len() { next as i32 } else { -1 };
+                world.process_at_rank(w as i32).send_with_tag(&t, TAG_TILE);
+                share.report.bytes_sent += 4;
+                if t >= 0 {
+                    *slot = Some(next);
+                    next += 1;
                 }
             }
-            // A worker given nothing stops at once.
-            for (w, queue) in held.iter().enumerate().skip(1) {
-                if queue.is_empty() {
-                    world.process_at_rank(w as i32).send_with_tag(&-1i32, TAG_TILE);
-                    share.report.bytes_sent += 4;
-                }
-            }
-            let mut pending: usize = held.iter().map(|q| q.len()).sum();
+            let mut pending = assigned.iter().filter(|a| a.is_some()).count();
             while pending > 0 {
                 let t0 = self.mpi.wait_begin();
                 let (px, status) = world.any_process().receive_vec_with_tag::<f32>(TAG_PIXELS);
                 share.report.idle_s += self.mpi.wait_end(t0);
                 let w = status.source_rank() as usize;
-                // A worker renders its tiles in the order it got them.
-                let Some(done) = held.get_mut(w).and_then(|q| q.pop_front()) else {
+                let Some(done) = assigned.get(w).copied().flatten() else {
                     return Err(RenderError::Cluster(format!("rank {w} sent pixels for no tile")));
                 };
-                pending -= 1;
                 let t = tiles[done];
                 if px.len() != t.width * t.height * 4 {
                     return Err(RenderError::Cluster(format!(
@@ -653,17 +635,16 @@ impl Cluster {
                     )));
                 }
                 place(img, region, t, &px);
-                if next < tiles.len() {
-                    world.process_at_rank(w as i32).send_with_tag(&(next as i32), TAG_TILE);
-                    held[w].push_back(next);
-                    next += 1;
-                    pending += 1;
-                } else if held[w].is_empty() {
-                    world.process_at_rank(w as i32).send_with_tag(&-1i32, TAG_TILE);
-                } else {
-                    continue;
-                }
+                let reply = if next < tiles.len() { next as i32 } else { -1 };
+                world.process_at_rank(w as i32).send_with_tag(&reply, TAG_TILE);
                 share.report.bytes_sent += 4;
+                if reply >= 0 {
+                    assigned[w] = Some(next);
+                    next += 1;
+                } else {
+                    assigned[w] = None;
+                    pending -= 1;
+                }
             }
             share.report.comm_s = share.report.idle_s;
         } else {
