@@ -175,9 +175,26 @@ pub trait Voxel: Copy + Send + Sync + 'static {
 /// `smin ..`, within `counts`). Consecutive voxels mostly share a value
 /// (air), and one counter per value made every increment wait for the one
 /// before (16 ms for the 8.7 million voxels of the MNI head): up to 4096
-/// values, a group of eight equal voxels is one increment, the others go
-/// to four interleaved sub-histograms (3.5 ms).
+/// values, a group of eight equal voxels is one increment, tested without
+/// a branch per voxel (with one, the engine's 8.4 million u8 took 7 ms),
+/// and the others go to eight interleaved sub-histograms, so that no voxel
+/// waits for the increment before it.
 fn count_stored<T: Voxel>(values: &[T], smin: i32, counts: &mut [u64]) {
+    count_with(values, smin, counts, |g| {
+        let first = g[0].to_i32();
+        g.iter().fold(true, |same, x| same & (x.to_i32() == first))
+    })
+}
+
+/// [`count_stored`] of u8 voxels, whose groups are tested as one word each.
+fn count_u8(values: &[u8], counts: &mut [u64]) {
+    count_with(values, 0, counts, |g| u64::from_le_bytes(*g) == u64::from(g[0]) * 0x0101_0101_0101_0101)
+}
+
+/// [`count_stored`] with `same(g)` telling whether the eight values of `g`
+/// are equal.
+#[inline(always)]
+fn count_with<T: Voxel>(values: &[T], smin: i32, counts: &mut [u64], same: impl Fn(&[T; 8]) -> bool) {
     let span = counts.len();
     let at = |x: &T| (x.to_i32() - smin) as usize;
     if span > 4096 {
@@ -186,17 +203,16 @@ fn count_stored<T: Voxel>(values: &[T], smin: i32, counts: &mut [u64]) {
         }
         return;
     }
-    let mut sub = vec![0u32; 4 * span];
+    let mut sub = vec![0u32; 8 * span];
     // No sub-counter sees more than a chunk's values: no u32 overflow.
     for chunk in values.chunks(1 << 30) {
         let (groups, rest) = chunk.as_chunks::<8>();
         for g in groups {
-            let first = g[0].to_i32();
-            if g.iter().all(|x| x.to_i32() == first) {
-                sub[(first - smin) as usize] += 8;
+            if same(g) {
+                sub[at(&g[0])] += 8;
             } else {
                 for (k, x) in g.iter().enumerate() {
-                    sub[(k % 4) * span + at(x)] += 1;
+                    sub[k * span + at(x)] += 1;
                 }
             }
         }
@@ -204,37 +220,6 @@ fn count_stored<T: Voxel>(values: &[T], smin: i32, counts: &mut [u64]) {
             sub[at(x)] += 1;
         }
         for part in sub.chunks_mut(span) {
-            for (c, p) in counts.iter_mut().zip(part.iter_mut()) {
-                *c += u64::from(*p);
-                *p = 0;
-            }
-        }
-    }
-}
-
-/// [`count_stored`] for u8 (stored value = index): eight bytes a word. A
-/// word of eight equal bytes is one increment; the others go byte by byte
-/// to eight interleaved sub-histograms, so that no byte waits for the
-/// increment before it (the generic loop's per-voxel compare and branch
-/// made an 8.4-million-voxel engine take 7 ms).
-fn count_u8(values: &[u8], counts: &mut [u64]) {
-    let mut sub = vec![[0u32; 256]; 8];
-    // No sub-counter sees more than a chunk's values: no u32 overflow.
-    for chunk in values.chunks(1 << 30) {
-        let (words, rest) = chunk.as_chunks::<8>();
-        for w in words {
-            if u64::from_le_bytes(*w) == u64::from(w[0]) * 0x0101_0101_0101_0101 {
-                sub[0][w[0] as usize] += 8;
-            } else {
-                for (k, &b) in w.iter().enumerate() {
-                    sub[k][b as usize] += 1;
-                }
-            }
-        }
-        for &b in rest {
-            sub[0][b as usize] += 1;
-        }
-        for part in sub.iter_mut() {
             for (c, p) in counts.iter_mut().zip(part.iter_mut()) {
                 *c += u64::from(*p);
                 *p = 0;
@@ -512,52 +497,36 @@ impl Volume {
     /// Minimum and maximum stored value (before scaling), computed once.
     pub fn stored_range(&self) -> (f32, f32) {
         *self.stored.get_or_init(|| {
-            // Sixteen partial minima and maxima, so that the loop
-            // vectorises (one running pair made each voxel wait for the
-            // last). Plain comparisons skip a NaN as `f32::min` does.
-            fn mm<T: Voxel>(v: &[T]) -> (f32, f32) {
-                let (groups, rest) = v.as_chunks::<16>();
-                let (mut lo, mut hi) = ([f32::INFINITY; 16], [f32::NEG_INFINITY; 16]);
-                for g in groups {
-                    for k in 0..16 {
-                        let f = g[k].to_f32();
-                        lo[k] = if f < lo[k] { f } else { lo[k] };
-                        hi[k] = if f > hi[k] { f } else { hi[k] };
-                    }
-                }
-                let lanes = lo.iter().zip(&hi).map(|(&l, &h)| (l, h));
-                rest.iter()
-                    .map(|x| (x.to_f32(), x.to_f32()))
-                    .chain(lanes)
-                    .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), (l, h)| (lo.min(l), hi.max(h)))
-            }
-            // Bytes in 32 lanes of their own type (through f32 the
-            // engine's 8.4 million took 1.9 ms).
-            fn mm_u8(v: &[u8]) -> (f32, f32) {
+            // 32 partial minima and maxima in the stored type, so that
+            // the loop vectorises (one running pair made each voxel wait
+            // for the last; through f32 the engine's 8.4 million u8 took
+            // 1.9 ms). `(top, bottom)` start the lanes. Plain comparisons
+            // skip a NaN as `f32::min` does.
+            fn mm<T: Voxel + PartialOrd>(v: &[T], (top, bottom): (T, T)) -> (f32, f32) {
                 let (groups, rest) = v.as_chunks::<32>();
-                let (mut lo, mut hi) = ([u8::MAX; 32], [u8::MIN; 32]);
+                let (mut lo, mut hi) = ([top; 32], [bottom; 32]);
                 for g in groups {
                     for k in 0..32 {
-                        lo[k] = lo[k].min(g[k]);
-                        hi[k] = hi[k].max(g[k]);
+                        lo[k] = if g[k] < lo[k] { g[k] } else { lo[k] };
+                        hi[k] = if g[k] > hi[k] { g[k] } else { hi[k] };
                     }
                 }
                 let (lo, hi) = lo
                     .iter()
                     .chain(rest)
                     .zip(hi.iter().chain(rest))
-                    .fold((u8::MAX, u8::MIN), |(a, b), (&l, &h)| (a.min(l), b.max(h)));
+                    .fold((top, bottom), |(a, b), (&l, &h)| (if l < a { l } else { a }, if h > b { h } else { b }));
                 if v.is_empty() {
                     (f32::INFINITY, f32::NEG_INFINITY)
                 } else {
-                    (f32::from(lo), f32::from(hi))
+                    (lo.to_f32(), hi.to_f32())
                 }
             }
             match &self.voxels {
-                Voxels::U8(v) => mm_u8(v),
-                Voxels::U16(v) => mm(v),
-                Voxels::I16(v) => mm(v),
-                Voxels::F32(v) => mm(v),
+                Voxels::U8(v) => mm(v, (u8::MAX, u8::MIN)),
+                Voxels::U16(v) => mm(v, (u16::MAX, u16::MIN)),
+                Voxels::I16(v) => mm(v, (i16::MAX, i16::MIN)),
+                Voxels::F32(v) => mm(v, (f32::INFINITY, f32::NEG_INFINITY)),
             }
         })
     }
@@ -576,7 +545,7 @@ impl Volume {
         let mut counts = vec![0u64; (smax - smin + 1) as usize];
         for r in runs {
             match &self.voxels {
-                // u8's integer range starts at 0: value = index.
+                // u8's integer range starts at 0.
                 Voxels::U8(v) => count_u8(&v[r], &mut counts),
                 Voxels::U16(v) => count_stored(&v[r], smin, &mut counts),
                 Voxels::I16(v) => count_stored(&v[r], smin, &mut counts),
