@@ -26,7 +26,7 @@ pub trait Backend: Send {
     /// Starts making, while the caller loads a volume whose values `peek`
     /// describes, what a first render of it through `tf` with `params`
     /// would make before it looks at a voxel (the CPU backend's
-    /// classification tables, on its worker threads), and returns at once.
+    /// classification tables, on a helper thread), and returns at once.
     /// Only ahead of time: a render takes what was made only where its
     /// volume, TF and parameters turn out to need exactly that, and makes
     /// it itself otherwise.
