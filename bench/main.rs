@@ -116,6 +116,64 @@ struct Args {
     /// The `shared/` folder holding data/, conformance/ and peers/.
     #[arg(long, default_value = "../shared")]
     shared: PathBuf,
+    /// Also render the image as K equal row bands, each its own region (as
+    /// `--cluster static` splits it over K ranks), and report each band's
+    /// time and cells: the balance a static split of this frame can reach.
+    #[arg(long, value_name = "K")]
+    bands: Option<usize>,
+}
+
+/// One row band of [`bands`]: first row, rows, median seconds, and the
+/// ray-cells not skipped as empty.
+struct Band {
+    y0: usize,
+    rows: usize,
+    seconds: f64,
+    cells: u64,
+}
+
+/// The frame of `p` cut into `k` equal row bands as `--cluster static`
+/// cuts it (band r: rows h·r/k .. h·(r+1)/k), each rendered as a region
+/// `frames` times after a warm-up.
+fn bands(
+    backend: &mut dyn Backend,
+    vol: &Volume,
+    tf: &TransferFunction,
+    p: &RenderParams,
+    whole: &Frame,
+    k: usize,
+    frames: usize,
+) -> Result<Vec<Band>, String> {
+    let (w, h) = (whole.full_width, whole.full_height);
+    let mut out = vec![];
+    for r in 0..k {
+        let (y0, y1) = (h * r / k, h * (r + 1) / k);
+        let q = RenderParams {
+            region: Some(ocray::render::Region { x: 0, y: y0, width: w, height: y1 - y0 }),
+            ..p.clone()
+        };
+        let mut f = backend.render(vol, tf, &q).map_err(|e| e.to_string())?;
+        let mut times = vec![];
+        for _ in 0..frames {
+            f = backend.render(vol, tf, &q).map_err(|e| e.to_string())?;
+            times.push(f.stats.seconds);
+        }
+        let cells = f.stats.samples / p.oversample as u64 - f.stats.cells_skipped;
+        out.push(Band { y0, rows: y1 - y0, seconds: median(&times), cells });
+    }
+    Ok(out)
+}
+
+/// Max over mean of `xs`.
+fn imbalance(xs: impl Iterator<Item = f64> + Clone) -> f64 {
+    let n = xs.clone().count().max(1) as f64;
+    let max = xs.clone().fold(0.0, f64::max);
+    let mean = xs.sum::<f64>() / n;
+    if mean > 0.0 {
+        max / mean
+    } else {
+        1.0
+    }
 }
 
 /// The TF of the dense workload: opacity 0.002 at s = 0 rising to 0.004 at
@@ -338,6 +396,9 @@ fn run(a: &Args) -> Result<(), String> {
     if a.peak_mem && workloads.len() != 1 {
         return Err("--peak-mem measures one workload per process: give one --workload".into());
     }
+    if a.bands == Some(0) {
+        return Err("--bands must be at least 1".into());
+    }
     let threads = a.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
     let rss_start = proc_status("VmRSS:");
     let view: ViewSpec = match &a.view_dir {
@@ -406,6 +467,10 @@ fn run(a: &Args) -> Result<(), String> {
                     let samples = last.stats.samples;
                     let cells_total = samples / n as u64;
                     let skip_pct = 100.0 * last.stats.cells_skipped as f64 / cells_total.max(1) as f64;
+                    let cut = match a.bands {
+                        Some(k) => Some(bands(backend.as_mut(), &vol, &tf, &p, &last, k, a.frames)?),
+                        None => None,
+                    };
                     let chk = match (a.check && !a.peak_mem, &view) {
                         (false, _) => None,
                         (true, ViewSpec::Axis(_)) => Some(check(&vol, &tf, &p, &last, a.crop)),
@@ -442,6 +507,17 @@ fn run(a: &Args) -> Result<(), String> {
                             "gpu_stages": last.profile.as_ref().map(|p| p.to_json()["stages"].clone()),
                             "device": last.profile.as_ref().map(|p| p.device.clone()),
                         });
+                        if let Some(cut) = &cut {
+                            let t = imbalance(cut.iter().map(|b| b.seconds));
+                            o["bands"] = cut
+                                .iter()
+                                .map(|b| serde_json::json!({"y0": b.y0, "rows": b.rows, "s": b.seconds, "cells_not_skipped": b.cells}))
+                                .collect::<Vec<_>>()
+                                .into();
+                            o["band_imbalance_time"] = t.into();
+                            o["band_imbalance_cells"] = imbalance(cut.iter().map(|b| b.cells as f64)).into();
+                            o["static_efficiency_ceiling"] = (1.0 / t).into();
+                        }
                         if let Some((mx, mean, rays, secs)) = chk {
                             let tol = spec_tolerance(&tf, &p);
                             o["check_tol"] = tol.into();
@@ -476,6 +552,20 @@ fn run(a: &Args) -> Result<(), String> {
                             skip_pct,
                             c
                         );
+                        if let Some(cut) = &cut {
+                            let parts: Vec<String> = cut
+                                .iter()
+                                .map(|b| format!("rows {}+{}: {:.4} s, {} cells", b.y0, b.rows, b.seconds, b.cells))
+                                .collect();
+                            let t = imbalance(cut.iter().map(|b| b.seconds));
+                            println!(
+                                "    {} bands: {}; imbalance {t:.3} by time, {:.3} by cells; a static split's efficiency at most {:.1} %",
+                                cut.len(),
+                                parts.join("; "),
+                                imbalance(cut.iter().map(|b| b.cells as f64)),
+                                100.0 / t
+                            );
+                        }
                     }
                 }
             }

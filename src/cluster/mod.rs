@@ -539,10 +539,15 @@ impl Cluster {
     ) -> Result<(), RenderError> {
         let (rank, size) = (self.mpi.rank(), self.mpi.size());
         let mine = self.static_regions(region, rank, size);
-        share.pixels.reserve_exact(mine.iter().map(|g| g.width * g.height * 4).sum());
-        for r in mine {
-            let px = self.render_region(vol, tf, p, r, share)?;
-            share.pixels.extend_from_slice(px.as_flattened());
+        if let [r] = mine[..] {
+            // One band: its render's own buffer is what goes.
+            share.pixels = self.render_region(vol, tf, p, r, share)?.into_flattened();
+        } else {
+            share.pixels.reserve_exact(mine.iter().map(|g| g.width * g.height * 4).sum());
+            for r in mine {
+                let px = self.render_region(vol, tf, p, r, share)?;
+                share.pixels.extend_from_slice(px.as_flattened());
+            }
         }
         let world = self.mpi.world();
         let root = world.process_at_rank(0);
