@@ -131,6 +131,22 @@ struct Samples {
     tt: Vec<f32>,
 }
 
+/// Where one slice's lattice points lie in the volume and the lattice.
+struct PlaneAt {
+    /// Linear index of the slice's first point (the volume's own plane).
+    base: usize,
+    /// Linear-index steps along the plane's u and v axes.
+    su: usize,
+    sv: usize,
+    /// Points along u and v.
+    nu: usize,
+    nv: usize,
+    /// The whole lattice's plane.
+    plane: usize,
+    /// The plane is neither face of the lattice along the principal axis.
+    interior: bool,
+}
+
 /// Rays per group of the tile march's lanes.
 const LANES: usize = 8;
 
@@ -581,42 +597,74 @@ impl<'a> ObliqueJob<'a> {
     }
 
     /// The box index of lattice point `(u, v)` of slice `s.k`, its
-    /// gradient computed there if it was not yet.
+    /// gradient computed there if it was not yet. `at` is the slice's
+    /// [`PlaneAt`].
     #[inline(always)]
-    fn box_gradient<T: Voxel>(&self, data: &[T], s: &mut Resampled, u: usize, v: usize) -> usize {
+    fn box_gradient<T: Voxel>(&self, data: &[T], s: &mut Resampled, at: &PlaneAt, u: usize, v: usize) -> usize {
         let (u0, v0, gw, _) = s.gbox;
         let c = (v - v0) * gw + (u - u0);
         if !s.gdone[c] {
-            let o = self.o;
-            // The whole lattice's point (for the faces), the volume's index.
-            let mut p = [0usize; 3];
-            p[o.plane_axes.0] = u;
-            p[o.plane_axes.1] = v;
-            p[o.axis] = self.local_plane(s.k);
-            let i = p[0] * self.strides[0] + p[1] * self.strides[1] + p[2] * self.strides[2];
-            p[o.axis] = o.plane(s.k);
-            let g = self.lattice_gradient(data, i, p);
-            for (cache, g) in s.gcache.iter_mut().zip(g) {
-                cache[c] = g;
-            }
+            let i = at.base + u * at.su + v * at.sv;
+            let g = match (&self.tables.s_lut, at.interior && u > 0 && u < at.nu - 1 && v > 0 && v < at.nv - 1) {
+                // Inside the lattice with the table: the central
+                // differences spelled out (the general path's arithmetic).
+                (Some((lo, lut)), true) => {
+                    let (st, inv) = (self.strides, self.inv_2h);
+                    let sv = |j: usize| lut[(data[j].to_i32() - lo) as usize];
+                    [
+                        (sv(i + st[0]) - sv(i - st[0])) * inv[0],
+                        (sv(i + st[1]) - sv(i - st[1])) * inv[1],
+                        (sv(i + st[2]) - sv(i - st[2])) * inv[2],
+                    ]
+                }
+                _ => {
+                    // The whole lattice's point (for the faces).
+                    let o = self.o;
+                    let mut p = [0usize; 3];
+                    p[o.plane_axes.0] = u;
+                    p[o.plane_axes.1] = v;
+                    p[o.axis] = at.plane;
+                    self.lattice_gradient(data, i, p)
+                }
+            };
+            s.gcache[0][c] = g[0];
+            s.gcache[1][c] = g[1];
+            s.gcache[2][c] = g[2];
             s.gdone[c] = true;
         }
         c
     }
 
+    /// Where slice `s.k`'s lattice points lie, for [`ObliqueJob::box_gradient`].
+    fn plane_at(&self, s: &Resampled) -> PlaneAt {
+        let o = self.o;
+        let (nu, nv) = o.plane_dims();
+        let plane = o.plane(s.k);
+        PlaneAt {
+            base: self.local_plane(s.k) * self.strides[o.axis],
+            su: self.strides[o.plane_axes.0],
+            sv: self.strides[o.plane_axes.1],
+            nu,
+            nv,
+            plane,
+            interior: plane > 0 && plane + 1 < o.dims[o.axis],
+        }
+    }
+
     /// The gradient at ray `r`'s crossing of slice `s.k` (bilinear in the
     /// lattice gradients), computed once per ray and slice.
-    fn gradient_at<T: Voxel>(&self, data: &[T], s: &mut Resampled, r: usize) {
+    #[inline(always)]
+    fn gradient_at<T: Voxel>(&self, data: &[T], s: &mut Resampled, at: &PlaneAt, r: usize) {
         if s.grad_ok[r] {
             return;
         }
-        let (nu, nv) = self.o.plane_dims();
+        let (nu, nv) = (at.nu, at.nv);
         let (iu, iv) = (s.u[r] as usize, s.v[r] as usize);
         let (iu1, iv1) = ((iu + 1).min(nu - 1), (iv + 1).min(nv - 1));
-        let c00 = self.box_gradient(data, s, iu, iv);
-        let c10 = self.box_gradient(data, s, iu1, iv);
-        let c01 = self.box_gradient(data, s, iu, iv1);
-        let c11 = self.box_gradient(data, s, iu1, iv1);
+        let c00 = self.box_gradient(data, s, at, iu, iv);
+        let c10 = self.box_gradient(data, s, at, iu1, iv);
+        let c01 = self.box_gradient(data, s, at, iu, iv1);
+        let c11 = self.box_gradient(data, s, at, iu1, iv1);
         let (fu, fv) = (s.fu[r], s.fv[r]);
         for a in 0..3 {
             let g = &s.gcache[a];
@@ -808,14 +856,15 @@ impl<'a> ObliqueJob<'a> {
                 for g in sc.g0.iter_mut().chain(sc.g1.iter_mut()) {
                     fill(g, m, 0.0);
                 }
+                let (at0, at1) = (self.plane_at(front), self.plane_at(back));
                 for q in 0..m {
                     let r = sc.dense[q] as usize;
                     if !sc.on[r] {
                         continue;
                     }
-                    self.gradient_at(data, front, r);
+                    self.gradient_at(data, front, &at0, r);
                     if !one {
-                        self.gradient_at(data, back, r);
+                        self.gradient_at(data, back, &at1, r);
                     }
                     for a in 0..3 {
                         sc.g0[a][q] = front.grad[a][r];
