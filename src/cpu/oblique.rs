@@ -49,16 +49,16 @@ struct Resampled {
     have: Vec<bool>,
     /// The (u, v) part of the linear index of the brick holding the taps.
     brick: Vec<u32>,
-    /// Lattice gradients (x, y, z apart) of the slice over the box of the
-    /// tile's taps (corner `gbox.0, gbox.1`, size `gbox.2 × gbox.3`), each
-    /// computed once, when a ray first needs it: neighbouring rays share
-    /// taps.
-    gcache: [Vec<f32>; 3],
-    gdone: Vec<bool>,
+    /// Lattice gradients (x, y, z) of the slice over the box of the tile's
+    /// taps (corner `gbox.0, gbox.1`, size `gbox.2 × gbox.3`, row-major),
+    /// computed when rays first need them: neighbouring rays share taps.
+    gcache: Vec<[f32; 3]>,
     gbox: (usize, usize, usize, usize),
-    /// Gradient (x, y, z) per ray, valid where `grad_ok`.
-    grad: [Vec<f32>; 3],
-    grad_ok: Vec<bool>,
+    /// Per box row, the span of points `[lo, hi)` computed in `gcache`
+    /// (empty where `lo >= hi`).
+    done: Vec<(usize, usize)>,
+    /// Per box row, the span a cell's rays need.
+    want: Vec<(usize, usize)>,
 }
 
 impl Resampled {
@@ -75,12 +75,8 @@ impl Resampled {
         self.fv.resize(padded, 0.0);
         self.u.resize(padded, 0);
         self.v.resize(padded, 0);
-        self.grad_ok.resize(padded, false);
         self.have.resize(padded / LANES, false);
         self.brick.resize(padded, 0);
-        for g in self.grad.iter_mut() {
-            g.resize(padded, 0.0);
-        }
         self.inside[rays..].fill(false);
         self.base[rays..].fill(0);
         self.u[rays..].fill(0);
@@ -499,7 +495,6 @@ impl<'a> ObliqueJob<'a> {
         let (su, sv) = (self.strides[au], self.strides[av]);
         let plane = self.local_plane(k) * self.strides[o.axis];
         out.k = k;
-        out.grad_ok.fill(false);
         let w = t.width;
         let (mut umin, mut umax, mut vmin, mut vmax) = (usize::MAX, 0, usize::MAX, 0);
         let (base, sc, sr) = (o.base[k], o.step_col, o.step_row);
@@ -547,9 +542,9 @@ impl<'a> ObliqueJob<'a> {
         if self.shading {
             let (gw, gh) = ((umax + 2).min(nu) - umin, (vmax + 2).min(nv) - vmin);
             out.gbox = (umin, vmin, gw, gh);
-            fill(&mut out.gdone, gw * gh, false);
-            for g in out.gcache.iter_mut() {
-                g.resize(gw * gh, 0.0);
+            fill(&mut out.done, gh, (0, 0));
+            if out.gcache.len() < gw * gh {
+                out.gcache.resize(gw * gh, [0.0; 3]);
             }
         }
     }
@@ -596,20 +591,20 @@ impl<'a> ObliqueJob<'a> {
         }
     }
 
-    /// The box index of lattice point `(u, v)` of slice `s.k`, its
-    /// gradient computed there if it was not yet. `at` is the slice's
-    /// [`PlaneAt`].
-    #[inline(always)]
-    fn box_gradient<T: Voxel>(&self, data: &[T], s: &mut Resampled, at: &PlaneAt, u: usize, v: usize) -> usize {
+    /// The lattice gradients of slice `s.k` at box points `a..b` of box
+    /// row `row`; `at` is the slice's [`PlaneAt`].
+    fn gradient_row<T: Voxel>(&self, data: &[T], s: &mut Resampled, at: &PlaneAt, row: usize, a: usize, b: usize) {
         let (u0, v0, gw, _) = s.gbox;
-        let c = (v - v0) * gw + (u - u0);
-        if !s.gdone[c] {
+        let v = v0 + row;
+        let inner_row = at.interior && v > 0 && v + 1 < at.nv;
+        let (st, inv) = (self.strides, self.inv_2h);
+        for (x, g) in (a..b).zip(s.gcache[row * gw + a..row * gw + b].iter_mut()) {
+            let u = u0 + x;
             let i = at.base + u * at.su + v * at.sv;
-            let g = match (&self.tables.s_lut, at.interior && u > 0 && u < at.nu - 1 && v > 0 && v < at.nv - 1) {
+            *g = match (&self.tables.s_lut, inner_row && u > 0 && u + 1 < at.nu) {
                 // Inside the lattice with the table: the central
                 // differences spelled out (the general path's arithmetic).
                 (Some((lo, lut)), true) => {
-                    let (st, inv) = (self.strides, self.inv_2h);
                     let sv = |j: usize| lut[(data[j].to_i32() - lo) as usize];
                     [
                         (sv(i + st[0]) - sv(i - st[0])) * inv[0],
@@ -627,15 +622,74 @@ impl<'a> ObliqueJob<'a> {
                     self.lattice_gradient(data, i, p)
                 }
             };
-            s.gcache[0][c] = g[0];
-            s.gcache[1][c] = g[1];
-            s.gcache[2][c] = g[2];
-            s.gdone[c] = true;
         }
-        c
     }
 
-    /// Where slice `s.k`'s lattice points lie, for [`ObliqueJob::box_gradient`].
+    /// The gradients at slice `s.k`'s crossings of the rays `dense` (into
+    /// `g`, 0 where the ray does not take from the cell): bilinear in the
+    /// lattice gradients of the four taps. The lattice gradients the rays
+    /// need are computed first, once per slice, as a span of whole box rows
+    /// (a span per row grows to cover what each cell needs): the loops
+    /// hold no test per point or ray that would mispredict.
+    fn slice_gradients<T: Voxel>(
+        &self,
+        data: &[T],
+        s: &mut Resampled,
+        dense: &[u32],
+        on: &[bool],
+        g: &mut [Vec<f32>; 3],
+    ) {
+        let at = self.plane_at(s);
+        let (u0, v0, gw, gh) = s.gbox;
+        let (nu, nv) = (at.nu, at.nv);
+        fill(&mut s.want, gh, (usize::MAX, 0));
+        for &r in dense {
+            let r = r as usize;
+            let (iu, iv) = (s.u[r] as usize, s.v[r] as usize);
+            let (iu1, iv1) = ((iu + 1).min(nu - 1), (iv + 1).min(nv - 1));
+            let (lo, hi) = if on[r] { (iu - u0, iu1 + 1 - u0) } else { (usize::MAX, 0) };
+            for row in [iv - v0, iv1 - v0] {
+                let w = &mut s.want[row];
+                *w = (w.0.min(lo), w.1.max(hi));
+            }
+        }
+        for row in 0..gh {
+            let ((lo, hi), (dlo, dhi)) = (s.want[row], s.done[row]);
+            if lo >= hi {
+                continue;
+            }
+            if dlo >= dhi {
+                self.gradient_row(data, s, &at, row, lo, hi);
+                s.done[row] = (lo, hi);
+                continue;
+            }
+            // Keep the row's computed points one span: fill any gap too.
+            let (nlo, nhi) = (lo.min(dlo), hi.max(dhi));
+            if nlo < dlo {
+                self.gradient_row(data, s, &at, row, nlo, dlo);
+            }
+            if nhi > dhi {
+                self.gradient_row(data, s, &at, row, dhi, nhi);
+            }
+            s.done[row] = (nlo, nhi);
+        }
+        for (q, &r) in dense.iter().enumerate() {
+            let r = r as usize;
+            let (iu, iv) = (s.u[r] as usize, s.v[r] as usize);
+            let (iu1, iv1) = ((iu + 1).min(nu - 1), (iv + 1).min(nv - 1));
+            let c = |u: usize, v: usize| (v - v0) * gw + (u - u0);
+            let (p00, p10, p01, p11) =
+                (s.gcache[c(iu, iv)], s.gcache[c(iu1, iv)], s.gcache[c(iu, iv1)], s.gcache[c(iu1, iv1)]);
+            let (fu, fv, live) = (s.fu[r], s.fv[r], on[r]);
+            for a in 0..3 {
+                // A ray that takes nothing may read points never computed.
+                let x = bilinear(p00[a], p10[a], p01[a], p11[a], fu, fv);
+                g[a][q] = if live { x } else { 0.0 };
+            }
+        }
+    }
+
+    /// Where slice `s.k`'s lattice points lie, for [`ObliqueJob::gradient_row`].
     fn plane_at(&self, s: &Resampled) -> PlaneAt {
         let o = self.o;
         let (nu, nv) = o.plane_dims();
@@ -649,28 +703,6 @@ impl<'a> ObliqueJob<'a> {
             plane,
             interior: plane > 0 && plane + 1 < o.dims[o.axis],
         }
-    }
-
-    /// The gradient at ray `r`'s crossing of slice `s.k` (bilinear in the
-    /// lattice gradients), computed once per ray and slice.
-    #[inline(always)]
-    fn gradient_at<T: Voxel>(&self, data: &[T], s: &mut Resampled, at: &PlaneAt, r: usize) {
-        if s.grad_ok[r] {
-            return;
-        }
-        let (nu, nv) = (at.nu, at.nv);
-        let (iu, iv) = (s.u[r] as usize, s.v[r] as usize);
-        let (iu1, iv1) = ((iu + 1).min(nu - 1), (iv + 1).min(nv - 1));
-        let c00 = self.box_gradient(data, s, at, iu, iv);
-        let c10 = self.box_gradient(data, s, at, iu1, iv);
-        let c01 = self.box_gradient(data, s, at, iu, iv1);
-        let c11 = self.box_gradient(data, s, at, iu1, iv1);
-        let (fu, fv) = (s.fu[r], s.fv[r]);
-        for a in 0..3 {
-            let g = &s.gcache[a];
-            s.grad[a][r] = bilinear(g[c00], g[c10], g[c01], g[c11], fu, fv);
-        }
-        s.grad_ok[r] = true;
     }
 
     /// True when no ray of tile `t` can take a sample of cell `k`: its
@@ -856,21 +888,14 @@ impl<'a> ObliqueJob<'a> {
                 for g in sc.g0.iter_mut().chain(sc.g1.iter_mut()) {
                     fill(g, m, 0.0);
                 }
-                let (at0, at1) = (self.plane_at(front), self.plane_at(back));
-                for q in 0..m {
-                    let r = sc.dense[q] as usize;
-                    if !sc.on[r] {
-                        continue;
-                    }
-                    self.gradient_at(data, front, &at0, r);
-                    if !one {
-                        self.gradient_at(data, back, &at1, r);
-                    }
+                self.slice_gradients(data, front, &sc.dense[..m], &sc.on, &mut sc.g0);
+                if one {
+                    // At N = 1 only the entry gradient is read.
                     for a in 0..3 {
-                        sc.g0[a][q] = front.grad[a][r];
-                        // At N = 1 only the entry gradient is read.
-                        sc.g1[a][q] = if one { front.grad[a][r] } else { back.grad[a][r] };
+                        sc.g1[a][..m].copy_from_slice(&sc.g0[a][..m]);
                     }
+                } else {
+                    self.slice_gradients(data, back, &sc.dense[..m], &sc.on, &mut sc.g1);
                 }
                 shade_light(n, m, &sc.g0, &sc.g1, self.light, &self.phong, &mut sc.sr, &mut sc.sg, &mut sc.sb);
             }
