@@ -594,6 +594,50 @@ impl<'a> ObliqueJob<'a> {
     /// The lattice gradients of slice `s.k` at box points `a..b` of box
     /// row `row`; `at` is the slice's [`PlaneAt`].
     fn gradient_row<T: Voxel>(&self, data: &[T], s: &mut Resampled, at: &PlaneAt, row: usize, a: usize, b: usize) {
+        let (u0, v0, _, _) = s.gbox;
+        let v = v0 + row;
+        // Where u runs along x, the row's inner points are consecutive
+        // voxels and so are each of their six neighbours: runs of scalars.
+        if at.su == 1 && at.interior && v > 0 && v + 1 < at.nv {
+            let fa = a.max(usize::from(u0 == 0));
+            let fb = b.min(at.nu - 1 - u0);
+            if fa < fb {
+                self.gradient_points(data, s, at, row, a, fa);
+                self.gradient_run(data, s, at, row, fa, fb);
+                self.gradient_points(data, s, at, row, fb, b);
+                return;
+            }
+        }
+        self.gradient_points(data, s, at, row, a, b);
+    }
+
+    /// [`ObliqueJob::gradient_row`] for points `a..b` whose lattice points
+    /// lie inside the lattice along a u axis that is x: central
+    /// differences of runs of scalars (the arithmetic of
+    /// [`ObliqueJob::lattice_gradient`]: the scalar of a stored value is
+    /// the table's entry, the differences and their scaling the same).
+    fn gradient_run<T: Voxel>(&self, data: &[T], s: &mut Resampled, at: &PlaneAt, row: usize, a: usize, b: usize) {
+        const CHUNK: usize = 64;
+        let (u0, v0, gw, _) = s.gbox;
+        let (st, inv) = (self.strides, self.inv_2h);
+        let (mut plus, mut minus) = ([0f32; CHUNK], [0f32; CHUNK]);
+        for c0 in (a..b).step_by(CHUNK) {
+            let len = CHUNK.min(b - c0);
+            let i = at.base + (u0 + c0) + (v0 + row) * at.sv;
+            let out = &mut s.gcache[row * gw + c0..row * gw + c0 + len];
+            for axis in 0..3 {
+                let (p, m) = (&mut plus[..len], &mut minus[..len]);
+                self.map.s_of_stored(&data[i + st[axis]..i + st[axis] + len], p);
+                self.map.s_of_stored(&data[i - st[axis]..i - st[axis] + len], m);
+                for ((g, p), m) in out.iter_mut().zip(p.iter()).zip(m.iter()) {
+                    g[axis] = (p - m) * inv[axis];
+                }
+            }
+        }
+    }
+
+    /// [`ObliqueJob::gradient_row`] point by point.
+    fn gradient_points<T: Voxel>(&self, data: &[T], s: &mut Resampled, at: &PlaneAt, row: usize, a: usize, b: usize) {
         let (u0, v0, gw, _) = s.gbox;
         let v = v0 + row;
         let inner_row = at.interior && v > 0 && v + 1 < at.nv;
