@@ -691,8 +691,11 @@ impl<'a> ObliqueJob<'a> {
             let r = r as usize;
             let (iu, iv) = (s.u[r] as usize, s.v[r] as usize);
             let (iu1, iv1) = ((iu + 1).min(nu - 1), (iv + 1).min(nv - 1));
+            // A ray that takes nothing leaves the spans as they are; its
+            // taps (a padding lane's lie at the lattice's first point) may
+            // lie outside the box, so its rows are clamped into it.
             let (lo, hi) = if on[r] { (iu - u0, iu1 + 1 - u0) } else { (usize::MAX, 0) };
-            for row in [iv - v0, iv1 - v0] {
+            for row in [iv.wrapping_sub(v0).min(gh - 1), iv1.wrapping_sub(v0).min(gh - 1)] {
                 let w = &mut s.want[row];
                 *w = (w.0.min(lo), w.1.max(hi));
             }
@@ -721,7 +724,9 @@ impl<'a> ObliqueJob<'a> {
             let r = r as usize;
             let (iu, iv) = (s.u[r] as usize, s.v[r] as usize);
             let (iu1, iv1) = ((iu + 1).min(nu - 1), (iv + 1).min(nv - 1));
-            let c = |u: usize, v: usize| (v - v0) * gw + (u - u0);
+            // Clamped into the box for a ray that takes nothing (above).
+            let last = gw * gh - 1;
+            let c = |u: usize, v: usize| v.wrapping_sub(v0).wrapping_mul(gw).wrapping_add(u.wrapping_sub(u0)).min(last);
             let (p00, p10, p01, p11) =
                 (s.gcache[c(iu, iv)], s.gcache[c(iu1, iv)], s.gcache[c(iu, iv1)], s.gcache[c(iu1, iv1)]);
             let (fu, fv, live) = (s.fu[r], s.fv[r], on[r]);
