@@ -373,6 +373,7 @@ pub const INTERLEAVE: usize = 8;
 const TAG_TILE: i32 = 1;
 const TAG_PIXELS: i32 = 2;
 const TAG_SLAB: i32 = 3;
+const TAG_BLOCK: i32 = 4;
 
 /// The cluster backend: the ranks' backends behind one [`Backend`].
 pub struct Cluster {
@@ -553,36 +554,56 @@ impl Cluster {
         let root = world.process_at_rank(0);
         let t = self.mpi.wait_begin();
         share.report.bytes_sent = share.pixels.len() as u64 * 4;
-        if rank == 0 {
-            let counts: Vec<i32> = (0..size)
-                .map(|r| {
-                    self.static_regions(region, r, size).iter().map(|g| g.width * g.height * 4).sum::<usize>() as i32
-                })
-                .collect();
-            let displs: Vec<i32> = counts.iter().scan(0, |acc, &c| Some(std::mem::replace(acc, *acc + c))).collect();
-            if self.mode == Mode::Static {
+        match (self.mode, rank) {
+            (Mode::Static, 0) => {
                 // The bands lie in the image in rank order, whole rows:
                 // straight into it (a buffer of its own and a copy cost
                 // rank 0 fresh pages and a pass over the image a frame).
+                let counts: Vec<i32> = (0..size)
+                    .map(|r| {
+                        self.static_regions(region, r, size).iter().map(|g| g.width * g.height * 4).sum::<usize>()
+                            as i32
+                    })
+                    .collect();
+                let displs: Vec<i32> =
+                    counts.iter().scan(0, |acc, &c| Some(std::mem::replace(acc, *acc + c))).collect();
                 let mut part = PartitionMut::new(img.pixels.as_flattened_mut(), counts, &displs[..]);
                 root.gather_varcount_into_root(&share.pixels[..], &mut part);
-            } else {
-                let mut all = vec![0f32; counts.iter().map(|&c| c as usize).sum()];
-                {
-                    let mut part = PartitionMut::new(&mut all[..], counts, &displs[..]);
-                    root.gather_varcount_into_root(&share.pixels[..], &mut part);
-                }
-                let mut at = 0;
-                for r in 0..size {
-                    for g in self.static_regions(region, r, size) {
-                        let n = g.width * g.height * 4;
-                        place(img, region, g, &all[at..at + n]);
-                        at += n;
+            }
+            (Mode::Static, _) => root.gather_varcount_into(&share.pixels[..]),
+            (_, 0) => {
+                // Interleaved: block b of the image is rank b mod P's, a
+                // run of whole rows. Each other rank's blocks are received
+                // straight into their rows, rank 0's own copied there: one
+                // copy of each pixel (a gather into a buffer and a pass
+                // placing it took about 1 ms a frame on the engine).
+                let block = INTERLEAVE * region.width * 4;
+                let mut own = share.pixels.chunks(block);
+                mpi::request::scope(|scope| {
+                    let mut pending = vec![];
+                    for (b, dst) in img.pixels.as_flattened_mut().chunks_mut(block).enumerate() {
+                        match b % size {
+                            0 => dst.copy_from_slice(own.next().unwrap_or_default()),
+                            r => pending.push(
+                                world.process_at_rank(r as i32).immediate_receive_into_with_tag(scope, dst, TAG_BLOCK),
+                            ),
+                        }
                     }
+                    for q in pending {
+                        q.wait();
+                    }
+                });
+            }
+            _ => {
+                // One message a block, in order (the root's receives match
+                // them in order).
+                let mut at = 0;
+                for g in self.static_regions(region, rank, size) {
+                    let n = g.width * g.height * 4;
+                    root.send_with_tag(&share.pixels[at..at + n], TAG_BLOCK);
+                    at += n;
                 }
             }
-        } else {
-            root.gather_varcount_into(&share.pixels[..]);
         }
         share.report.comm_s += self.mpi.wait_end(t);
         Ok(())
