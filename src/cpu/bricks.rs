@@ -66,32 +66,35 @@ impl Bricks {
 
 /// Min and max stored value per brick (bricks share their face points):
 /// per row of bricks, the lines' elementwise range first (a loop along
-/// memory that vectorises), then each brick's five columns of it.
-fn ranges<T: Voxel>(data: &[T], dims: [usize; 3], count: [usize; 3]) -> Vec<(f32, f32)> {
+/// memory in the stored type, with plain comparisons so that it vectorises:
+/// voxels are never NaN, SPEC 1), then each brick's five columns of it.
+fn ranges<T: Voxel + PartialOrd>(data: &[T], dims: [usize; 3], count: [usize; 3]) -> Vec<(f32, f32)> {
     let [nx, ny, nz] = dims;
-    let lines = || (vec![0.0f32; nx], vec![0.0f32; nx]);
+    let lines = || (Vec::with_capacity(nx), Vec::with_capacity(nx));
     (0..count[2] * count[1])
         .into_par_iter()
-        .map_init(lines, |(lo, hi), zy| {
+        .map_init(lines, |(lo, hi): &mut (Vec<T>, Vec<T>), zy| {
             let (bz, by) = (zy / count[1], zy % count[1]);
-            lo.fill(f32::INFINITY);
-            hi.fill(f32::NEG_INFINITY);
-            for z in bz * BRICK..=(bz * BRICK + BRICK).min(nz - 1) {
-                for y in by * BRICK..=(by * BRICK + BRICK).min(ny - 1) {
-                    let line = &data[(z * ny + y) * nx..(z * ny + y + 1) * nx];
-                    for ((l, h), v) in lo.iter_mut().zip(hi.iter_mut()).zip(line) {
-                        let v = v.to_f32();
-                        *l = l.min(v);
-                        *h = h.max(v);
+            let line = |z: usize, y: usize| &data[(z * ny + y) * nx..(z * ny + y + 1) * nx];
+            let (z0, y0) = (bz * BRICK, by * BRICK);
+            lo.clear();
+            lo.extend_from_slice(line(z0, y0));
+            hi.clear();
+            hi.extend_from_slice(line(z0, y0));
+            for z in z0..=(z0 + BRICK).min(nz - 1) {
+                for y in y0..=(y0 + BRICK).min(ny - 1) {
+                    for ((l, h), &v) in lo.iter_mut().zip(hi.iter_mut()).zip(line(z, y)) {
+                        *l = if v < *l { v } else { *l };
+                        *h = if v > *h { v } else { *h };
                     }
                 }
             }
             (0..count[0])
                 .map(|bx| {
                     let (x0, x1) = (bx * BRICK, (bx * BRICK + BRICK).min(nx - 1));
-                    let l = lo[x0..=x1].iter().fold(f32::INFINITY, |a, &b| a.min(b));
-                    let h = hi[x0..=x1].iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
-                    (l, h)
+                    let l = lo[x0..=x1].iter().fold(lo[x0], |a, &b| if b < a { b } else { a });
+                    let h = hi[x0..=x1].iter().fold(hi[x0], |a, &b| if b > a { b } else { a });
+                    (l.to_f32(), h.to_f32())
                 })
                 .collect::<Vec<_>>()
         })

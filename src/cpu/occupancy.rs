@@ -73,12 +73,8 @@ impl Occupancy {
             }
             // Along v row by row, so the loop runs along memory.
             for v in 0..nv {
-                let (b, c) = ((v + 1).min(nv - 1) * nu, (v + 2).min(nv - 1) * nu);
-                let row = v * nu;
-                for k in 0..nu {
-                    lo[row + k] = lo[row + k].min(lo[b + k]).min(lo[c + k]);
-                    hi[row + k] = hi[row + k].max(hi[b + k]).max(hi[c + k]);
-                }
+                rows3(lo, nu, v, i32::min);
+                rows3(hi, nu, v, i32::max);
             }
             // 64 points to a word. A range up to `clear_upto` is
             // transparent without a look-up: a vectorised test settles most
@@ -135,6 +131,23 @@ impl Occupancy {
     }
 }
 
+/// Row `v` of `x` (rows of `nu` points) becomes `f` of itself and the next
+/// two rows, clipped at the last: the rows apart, so the loop vectorises.
+fn rows3(x: &mut [i32], nu: usize, v: usize, f: impl Fn(i32, i32) -> i32) {
+    let (head, rest) = x.split_at_mut((v + 1) * nu);
+    let row = &mut head[v * nu..];
+    // The last row has none after it (and f of a value with itself is the
+    // value); the one before it reads the last row twice.
+    let rows = rest.len() / nu.max(1);
+    if rows == 0 {
+        return;
+    }
+    let (b, c) = (&rest[..nu], &rest[(rows.min(2) - 1) * nu..rows.min(2) * nu]);
+    for ((x, &p), &q) in row.iter_mut().zip(b).zip(c) {
+        *x = f(f(*x, p), q);
+    }
+}
+
 /// The two lattice axes of a slice across `axis`, the faster first.
 fn slice_axes(axis: usize) -> (usize, usize) {
     match axis {
@@ -146,7 +159,7 @@ fn slice_axes(axis: usize) -> (usize, usize) {
 
 /// `x[i] = f(x[i], x[i + 1], x[i + 2])`, clipped at the end, in place
 /// (each step reads only later, unchanged values).
-fn window3(x: &mut [i32], f: fn(i32, i32) -> i32) {
+fn window3(x: &mut [i32], f: impl Fn(i32, i32) -> i32) {
     let n = x.len();
     // The interior without clipping (a loop that vectorises), then the
     // last two points.
@@ -173,8 +186,14 @@ mod tests {
     /// Every bit equals the test over its block, done point by point.
     #[test]
     fn bits_are_the_block_test() {
-        let dims = [7, 5, 6];
-        let data: Vec<u8> = (0..7 * 5 * 6).map(|i| ((i * 37 + i / 11) % 23) as u8).collect();
+        for dims in [[7, 5, 6], [37, 4, 3], [3, 1, 2]] {
+            bits_of(dims);
+        }
+    }
+
+    fn bits_of(dims: [usize; 3]) {
+        let n = dims.iter().product::<usize>();
+        let data: Vec<u8> = (0..n).map(|i| ((i * 37 + i / 11) % 23) as u8).collect();
         // Transparent below 19.
         let empty = |_lo: i32, hi: i32| hi < 19;
         for axis in 0..3 {
@@ -197,7 +216,7 @@ mod tests {
                                     p[axis] = (m + dm).min(dims[axis] - 1);
                                     p[au] = (u + du).min(dims[au] - 1);
                                     p[av] = (v + dv).min(dims[av] - 1);
-                                    hi = hi.max(data[p[0] + 7 * p[1] + 35 * p[2]] as i32);
+                                    hi = hi.max(data[p[0] + dims[0] * (p[1] + dims[1] * p[2])] as i32);
                                 }
                             }
                         }
