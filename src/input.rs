@@ -78,8 +78,18 @@ pub fn memory_available() -> Option<u64> {
     best
 }
 
-/// An error message when `bytes` more would exceed [`memory_available`].
+/// Claims below this many bytes are not checked by [`check_memory`].
+pub const CHECK_FROM_BYTES: u64 = 16 << 20;
+
+/// An error message when `bytes` more would exceed [`memory_available`]
+/// (claims of [`CHECK_FROM_BYTES`] and more).
 pub fn check_memory(bytes: u64, what: &str) -> Result<(), String> {
+    // Small claims pass unread: the look-up reads /proc and the cgroup's
+    // files (tens of µs), and every render checks its image, so a frame of
+    // many small regions (a cluster's tiles) paid it for each.
+    if bytes < CHECK_FROM_BYTES {
+        return Ok(());
+    }
     match memory_available() {
         Some(avail) if bytes > avail => Err(format!(
             "{what} needs {:.1} GiB of memory, {:.1} GiB available",
