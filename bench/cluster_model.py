@@ -23,6 +23,11 @@ def frame(mode, p, t1, image_px, tile=16, imbalance=1.1, alpha=20e-6, bw=1.25e9)
     if mode == "static":
         # One gather: the root receives every band (P - 1 messages).
         return t1 / p * imbalance + (p - 1) * alpha + image_bytes / bw
+    if mode == "interleaved":
+        # The root receives every other rank's 8-row blocks, a message each.
+        rows = round(image_px ** 0.5)
+        blocks = -(-rows // 8)
+        return t1 / p * imbalance + blocks * (p - 1) / p * alpha + image_bytes / bw
     # dynamic: the master handles a request and a reply per tile; workers
     # P - 1; the master's serial share is its messages.
     tiles = image_px / (tile * tile)
@@ -37,9 +42,10 @@ def main():
     print("Checked against this machine (shared-memory MPI: latency ~1 µs, ~5 GB/s):")
     base = {(r["volume"], r["correction"], r["mode"]): r["seconds"] for r in rows if r["ranks"] == 1}
     for r in rows:
-        if r["ranks"] == 2 and r["volume"] == "engine":
+        # The model covers the paper's modes (slabs gather P whole images).
+        if r["ranks"] == 2 and r["volume"] == "engine" and r["mode"] != "slabs":
             t1 = base[(r["volume"], r["correction"], r["mode"])]
-            mode = "dynamic" if r["mode"].startswith("dynamic") else "static"
+            mode = {"static": "static", "static-interleaved": "interleaved"}.get(r["mode"], "dynamic")
             tile = int(r["mode"].split(":")[1]) if ":" in r["mode"] else 16
             pred = frame(mode, 2, t1, 256 * 256, tile, r["imbalance"], 1e-6, 5e9)
             print(f"  {r['correction']:7} {r['mode']:18} P=2: predicted {pred:.4f} s, measured {r['seconds']:.4f} s")
