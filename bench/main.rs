@@ -145,6 +145,9 @@ fn bands(
     frames: usize,
 ) -> Result<Vec<Band>, String> {
     let (w, h) = (whole.full_width, whole.full_height);
+    if k > h {
+        return Err(format!("--bands {k}: more bands than the image's {h} rows"));
+    }
     let mut out = vec![];
     for r in 0..k {
         let (y0, y1) = (h * r / k, h * (r + 1) / k);
