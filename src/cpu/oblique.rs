@@ -8,9 +8,10 @@
 //! Skipping works at three levels, none of which changes a bit: a tile's
 //! cell whose crossings miss the lattice or touch only transparent bricks
 //! is not resampled at all; then only the rays whose cell is on both slices,
-//! still live (early termination) and not transparent over its eight taps
-//! are gathered into dense arrays, so the per-sample loops (structure of
-//! arrays, vectorised) run on those alone. Every ray's arithmetic is
+//! still live (early termination) and not proved transparent (by the
+//! occupancy bits; without them, by the bricks and the exact test over its
+//! eight taps) are gathered into dense arrays, so the per-sample loops
+//! (structure of arrays, vectorised) run on those alone. Every ray's arithmetic is
 //! independent of the tiling, so images are bit-identical for any thread
 //! count.
 
@@ -826,6 +827,12 @@ impl<'a> ObliqueJob<'a> {
         let one = n == 1;
         let occ = self.occupancy_bits();
         let bricks_too = self.skipping && occ.is_none();
+        // The exact test of a lane's taps where only the bricks stood in
+        // for it. Behind the occupancy bits it cleared few lanes (the
+        // engine along `1,0.6,2` at N = 1: 11 %) and cost more than they
+        // do: a lane transparent over its taps takes opacity 0 and leaves
+        // I and T bit for bit (N = 5: 10 % faster without it).
+        let exact = bricks_too;
         let last_brick = self.bricks.map_or(0, |b| b.count[self.o.axis] - 1);
         let mut skipped = 0u64;
         for k in self.cells.0..self.cells.1 {
@@ -866,8 +873,9 @@ impl<'a> ObliqueJob<'a> {
                 }
                 None => {}
             }
-            // The groups with a lane left: their taps, then the exact test
-            // over each lane's eight (four at N = 1).
+            // The groups with a lane left: their taps, then (without the
+            // occupancy bits) the exact test over each lane's eight (four
+            // at N = 1).
             sc.live.clear();
             let mut lanes = 0;
             for g in 0..padded / LANES {
@@ -879,7 +887,7 @@ impl<'a> ObliqueJob<'a> {
                 if !one {
                     self.gather_group(data, back, g);
                 }
-                if self.skipping {
+                if exact {
                     for (l, on) in on.iter_mut().enumerate() {
                         let r = g * LANES + l;
                         let (lo, hi) = if one {
