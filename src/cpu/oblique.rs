@@ -471,12 +471,7 @@ impl<'a> ObliqueJob<'a> {
         let dims = self.o.dims;
         let st = self.strides;
         if (0..3).all(|a| p[a] > 0 && p[a] + 1 < dims[a]) {
-            // The table looked up once, not per tap.
-            if let Some((lo, lut)) = &self.tables.s_lut {
-                let s = |j: usize| lut[(data[j].to_i32() - lo) as usize];
-                return std::array::from_fn(|a| (s(i + st[a]) - s(i - st[a])) * self.inv_2h[a]);
-            }
-            return std::array::from_fn(|a| (self.s_at(data, i + st[a]) - self.s_at(data, i - st[a])) * self.inv_2h[a]);
+            return self.inner_gradient(data, i);
         }
         let here = self.s_at(data, i);
         std::array::from_fn(|a| {
@@ -484,6 +479,33 @@ impl<'a> ObliqueJob<'a> {
             let next = (p[a] + 1 < dims[a]).then(|| self.s_at(data, i + st[a]));
             gradient_component(prev, here, next, self.o.spacing[a] as f32)
         })
+    }
+
+    /// [`ObliqueJob::lattice_gradient`] at a point inside the lattice:
+    /// central differences, spelled out per axis (closures over the axis
+    /// compiled to calls in the loops that run this per point), the table
+    /// looked up once, not per tap.
+    #[inline(always)]
+    fn inner_gradient<T: Voxel>(&self, data: &[T], i: usize) -> [f32; 3] {
+        let (st, inv) = (self.strides, self.inv_2h);
+        match &self.tables.s_lut {
+            Some((lo, lut)) => {
+                let s = |j: usize| lut[(data[j].to_i32() - lo) as usize];
+                [
+                    (s(i + st[0]) - s(i - st[0])) * inv[0],
+                    (s(i + st[1]) - s(i - st[1])) * inv[1],
+                    (s(i + st[2]) - s(i - st[2])) * inv[2],
+                ]
+            }
+            None => {
+                let s = |j: usize| self.s_at(data, j);
+                [
+                    (s(i + st[0]) - s(i - st[0])) * inv[0],
+                    (s(i + st[1]) - s(i - st[1])) * inv[1],
+                    (s(i + st[2]) - s(i - st[2])) * inv[2],
+                ]
+            }
+        }
     }
 
     /// Locates the crossings of the tile's rays with view-order slice `k`:
@@ -642,30 +664,19 @@ impl<'a> ObliqueJob<'a> {
         let (u0, v0, gw, _) = s.gbox;
         let v = v0 + row;
         let inner_row = at.interior && v > 0 && v + 1 < at.nv;
-        let (st, inv) = (self.strides, self.inv_2h);
         for (x, g) in (a..b).zip(s.gcache[row * gw + a..row * gw + b].iter_mut()) {
             let u = u0 + x;
             let i = at.base + u * at.su + v * at.sv;
-            *g = match (&self.tables.s_lut, inner_row && u > 0 && u + 1 < at.nu) {
-                // Inside the lattice with the table: the central
-                // differences spelled out (the general path's arithmetic).
-                (Some((lo, lut)), true) => {
-                    let sv = |j: usize| lut[(data[j].to_i32() - lo) as usize];
-                    [
-                        (sv(i + st[0]) - sv(i - st[0])) * inv[0],
-                        (sv(i + st[1]) - sv(i - st[1])) * inv[1],
-                        (sv(i + st[2]) - sv(i - st[2])) * inv[2],
-                    ]
-                }
-                _ => {
-                    // The whole lattice's point (for the faces).
-                    let o = self.o;
-                    let mut p = [0usize; 3];
-                    p[o.plane_axes.0] = u;
-                    p[o.plane_axes.1] = v;
-                    p[o.axis] = at.plane;
-                    self.lattice_gradient(data, i, p)
-                }
+            *g = if inner_row && u > 0 && u + 1 < at.nu {
+                self.inner_gradient(data, i)
+            } else {
+                // The whole lattice's point (for the faces).
+                let o = self.o;
+                let mut p = [0usize; 3];
+                p[o.plane_axes.0] = u;
+                p[o.plane_axes.1] = v;
+                p[o.axis] = at.plane;
+                self.lattice_gradient(data, i, p)
             };
         }
     }
