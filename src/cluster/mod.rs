@@ -476,7 +476,6 @@ impl Cluster {
     }
 }
 
-/// A region's pixels as f32 words (r, g, b, a per pixel).
 /// Copies `px` (the pixels of `r`, four words each) into `img` (the
 /// pixels of `region`), row by row.
 fn place(img: &mut Image, region: Region, r: Region, px: &[f32]) {
@@ -540,70 +539,82 @@ impl Cluster {
     ) -> Result<(), RenderError> {
         let (rank, size) = (self.mpi.rank(), self.mpi.size());
         let mine = self.static_regions(region, rank, size);
-        if let [r] = mine[..] {
-            // One band: its render's own buffer is what goes.
-            share.pixels = self.render_region(vol, tf, p, r, share)?.into_flattened();
-        } else {
-            share.pixels.reserve_exact(mine.iter().map(|g| g.width * g.height * 4).sum());
-            for r in mine {
-                let px = self.render_region(vol, tf, p, r, share)?;
-                share.pixels.extend_from_slice(px.as_flattened());
+        if self.mode == Mode::Static {
+            // One band (none where there are more ranks than rows): its
+            // render's own buffer is what goes.
+            if let Some(&r) = mine.first() {
+                share.pixels = self.render_region(vol, tf, p, r, share)?.into_flattened();
+            }
+            return self.gather_bands(region, img, share);
+        }
+        // Interleaved: rank 0 puts its blocks into the image as they come;
+        // the others keep theirs, each in its render's buffer, to send.
+        let mut blocks = vec![];
+        for r in mine {
+            let px = self.render_region(vol, tf, p, r, share)?;
+            if rank == 0 {
+                place(img, region, r, px.as_flattened());
+            } else {
+                blocks.push(px.into_flattened());
             }
         }
+        let world = self.mpi.world();
+        let t = self.mpi.wait_begin();
+        share.report.bytes_sent = blocks.iter().map(|b| b.len() as u64 * 4).sum();
+        if rank == 0 {
+            // Block b of the image is rank b mod P's, a run of whole rows:
+            // each other rank's blocks are received straight into their
+            // rows (a gather into a buffer and a pass placing it took about
+            // 1 ms a frame on the engine).
+            let block = INTERLEAVE * region.width * 4;
+            mpi::request::scope(|scope| {
+                let pending: Vec<_> = img
+                    .pixels
+                    .as_flattened_mut()
+                    .chunks_mut(block)
+                    .enumerate()
+                    .filter(|(b, _)| b % size != 0)
+                    .map(|(b, dst)| {
+                        world.process_at_rank((b % size) as i32).immediate_receive_into_with_tag(scope, dst, TAG_BLOCK)
+                    })
+                    .collect();
+                for q in pending {
+                    q.wait();
+                }
+            });
+        } else {
+            // One message a block, in order (the root's receives match
+            // them in order).
+            let root = world.process_at_rank(0);
+            for b in &blocks {
+                root.send_with_tag(&b[..], TAG_BLOCK);
+            }
+        }
+        share.report.comm_s += self.mpi.wait_end(t);
+        Ok(())
+    }
+
+    /// `static`: every rank's band gathered into rank 0's image.
+    fn gather_bands(&mut self, region: Region, img: &mut Image, share: &mut Share) -> Result<(), RenderError> {
+        let (rank, size) = (self.mpi.rank(), self.mpi.size());
         let world = self.mpi.world();
         let root = world.process_at_rank(0);
         let t = self.mpi.wait_begin();
         share.report.bytes_sent = share.pixels.len() as u64 * 4;
-        match (self.mode, rank) {
-            (Mode::Static, 0) => {
-                // The bands lie in the image in rank order, whole rows:
-                // straight into it (a buffer of its own and a copy cost
-                // rank 0 fresh pages and a pass over the image a frame).
-                let counts: Vec<i32> = (0..size)
-                    .map(|r| {
-                        self.static_regions(region, r, size).iter().map(|g| g.width * g.height * 4).sum::<usize>()
-                            as i32
-                    })
-                    .collect();
-                let displs: Vec<i32> =
-                    counts.iter().scan(0, |acc, &c| Some(std::mem::replace(acc, *acc + c))).collect();
-                let mut part = PartitionMut::new(img.pixels.as_flattened_mut(), counts, &displs[..]);
-                root.gather_varcount_into_root(&share.pixels[..], &mut part);
-            }
-            (Mode::Static, _) => root.gather_varcount_into(&share.pixels[..]),
-            (_, 0) => {
-                // Interleaved: block b of the image is rank b mod P's, a
-                // run of whole rows. Each other rank's blocks are received
-                // straight into their rows, rank 0's own copied there: one
-                // copy of each pixel (a gather into a buffer and a pass
-                // placing it took about 1 ms a frame on the engine).
-                let block = INTERLEAVE * region.width * 4;
-                let mut own = share.pixels.chunks(block);
-                mpi::request::scope(|scope| {
-                    let mut pending = vec![];
-                    for (b, dst) in img.pixels.as_flattened_mut().chunks_mut(block).enumerate() {
-                        match b % size {
-                            0 => dst.copy_from_slice(own.next().unwrap_or_default()),
-                            r => pending.push(
-                                world.process_at_rank(r as i32).immediate_receive_into_with_tag(scope, dst, TAG_BLOCK),
-                            ),
-                        }
-                    }
-                    for q in pending {
-                        q.wait();
-                    }
-                });
-            }
-            _ => {
-                // One message a block, in order (the root's receives match
-                // them in order).
-                let mut at = 0;
-                for g in self.static_regions(region, rank, size) {
-                    let n = g.width * g.height * 4;
-                    root.send_with_tag(&share.pixels[at..at + n], TAG_BLOCK);
-                    at += n;
-                }
-            }
+        if rank == 0 {
+            // The bands lie in the image in rank order, whole rows:
+            // straight into it (a buffer of its own and a copy cost rank 0
+            // fresh pages and a pass over the image a frame).
+            let counts: Vec<i32> = (0..size)
+                .map(|r| {
+                    self.static_regions(region, r, size).iter().map(|g| g.width * g.height * 4).sum::<usize>() as i32
+                })
+                .collect();
+            let displs: Vec<i32> = counts.iter().scan(0, |acc, &c| Some(std::mem::replace(acc, *acc + c))).collect();
+            let mut part = PartitionMut::new(img.pixels.as_flattened_mut(), counts, &displs[..]);
+            root.gather_varcount_into_root(&share.pixels[..], &mut part);
+        } else {
+            root.gather_varcount_into(&share.pixels[..]);
         }
         share.report.comm_s += self.mpi.wait_end(t);
         Ok(())
