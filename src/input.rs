@@ -79,10 +79,10 @@ pub fn memory_available() -> Option<u64> {
 }
 
 /// Claims below this many bytes are not checked by [`check_memory`].
-pub const CHECK_FROM_BYTES: u64 = 16 << 20;
+const CHECK_FROM_BYTES: u64 = 16 << 20;
 
 /// An error message when `bytes` more would exceed [`memory_available`]
-/// (claims of [`CHECK_FROM_BYTES`] and more).
+/// (claims of 16 MiB and more).
 pub fn check_memory(bytes: u64, what: &str) -> Result<(), String> {
     // Small claims pass unread: the look-up reads /proc and the cgroup's
     // files (tens of µs), and every render checks its image, so a frame of

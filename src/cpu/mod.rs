@@ -274,19 +274,21 @@ impl Backend for CpuBackend {
         else {
             return;
         };
+        // One thread in all (`--threads 1`, or one CPU): a helper would
+        // only take turns with the load.
+        let one = p.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())) == 1;
+        if one || p.check_scalars().is_err() {
+            return;
+        }
         let (lo, hi) = p.lo_hi_with(default);
         let norm = Normalise { lo, hi };
         // With no view yet, 0 ray-cells: tables that pay only for a large
         // view are left to the render.
         let key = key_of(range, peek.scaling, norm, tf, p, 0);
-        let span = (range.1 as i64 - range.0 as i64 + 1) as usize;
-        let built = self.cache.as_ref().is_some_and(|(k, _)| *k == key);
-        // One thread in all (`--threads 1`, or one CPU): a helper would
-        // only take turns with the load.
-        let one = p.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())) == 1;
-        if !key.pairs || built || one || p.check_scalars().is_err() {
+        if !key.pairs || self.cache.as_ref().is_some_and(|(k, _)| *k == key) {
             return;
         }
+        let span = (range.1 as i64 - range.0 as i64 + 1) as usize;
         // A thread of its own, unpinned, which the kernel runs on a CPU the
         // load leaves free. Split over the pinned workers, the build's last
         // rows waited behind the load on its CPU, and the whole process
