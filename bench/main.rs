@@ -49,6 +49,12 @@ enum OnOff {
     Off,
 }
 
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum IsaArg {
+    Best,
+    Baseline,
+}
+
 impl OnOff {
     fn get(self) -> bool {
         self == OnOff::On
@@ -100,6 +106,11 @@ struct Args {
     /// Backend: cpu or vulkan.
     #[arg(long, default_value = "cpu")]
     backend: String,
+    /// CPU: the march's instruction set, the widest this CPU has (best:
+    /// AVX-512 where present) or the build's baseline (x86-64-v3); the
+    /// images are the same bit for bit.
+    #[arg(long, value_enum, default_value = "best")]
+    isa: IsaArg,
     /// Vulkan pipeline: fused or slices.
     #[arg(long, default_value = "fused")]
     gpu_mode: String,
@@ -362,8 +373,19 @@ fn proc_status(key: &str) -> Option<u64> {
 
 const MIB: f64 = 1024.0 * 1024.0;
 
+/// The instruction set the CPU march ran in (null for other backends).
+fn isa_name(a: &Args) -> Option<&'static str> {
+    (a.backend == "cpu").then(|| match a.isa {
+        IsaArg::Best => ocray::cpu::Isa::best_available(),
+        IsaArg::Baseline => "baseline",
+    })
+}
+
 /// The backend `--backend` / `--gpu-mode` name.
 fn make_backend(a: &Args) -> Result<Box<dyn Backend>, String> {
+    if a.backend == "cpu" && a.isa == IsaArg::Baseline {
+        return Ok(Box::new(ocray::cpu::CpuBackend::with_isa(ocray::cpu::Isa::Baseline)));
+    }
     let gpu = GpuOptions { mode: Some(a.gpu_mode.clone()), no_tables: !a.gpu_tables.get(), ..GpuOptions::default() };
     ocray::backends::make_backend(&a.backend, &gpu).map_err(|e| e.to_string())
 }
@@ -496,6 +518,7 @@ fn run(a: &Args) -> Result<(), String> {
                             "skipping": a.skipping.get(),
                             "view": view.to_string(),
                             "threads": threads,
+                            "isa": isa_name(a),
                             "frames": a.frames,
                             "s_per_frame": med,
                             "s_min": min,

@@ -383,12 +383,14 @@ pub const BATCH_SCRATCH: usize = 5;
 /// resolution by then (or left its bracket) is solved again by the
 /// safeguarded [`ctf_p_f32`]. `scratch` needs [`BATCH_SCRATCH`]`·rays`
 /// values.
+#[inline(always)]
 pub fn ctf_p_f32_batch(alphas: &[f32], n: usize, l: f32, out: &mut [f32], scratch: &mut [f32]) {
     ctf_p_f32_batch_steps(alphas, n, l, out, scratch, BATCH_STEPS);
 }
 
 /// [`ctf_p_f32_batch`] with `steps` vectorised Newton steps before the
 /// scalar fallback (more steps leave fewer cells to it).
+#[inline(always)]
 pub fn ctf_p_f32_batch_steps(alphas: &[f32], n: usize, l: f32, out: &mut [f32], scratch: &mut [f32], steps: usize) {
     let rays = out.len();
     let a = &alphas[..n * rays];

@@ -3,7 +3,7 @@
 //! bound (SPEC 9).
 
 use ocray::correction::Correction;
-use ocray::cpu::CpuBackend;
+use ocray::cpu::{CpuBackend, Isa};
 use ocray::reference::render_f64;
 use ocray::render::{Backend, Camera, Region, RenderParams, View, ViewSpec};
 use ocray::tf::{ControlPoint, TransferFunction};
@@ -113,6 +113,39 @@ fn skipping_and_threads_never_change_a_bit() {
                 assert_eq!(b.stats.cells_skipped, 0);
                 assert!(a.image == b.image, "{kind} {mode}: skipping changed the image");
                 assert!(a.image == c.image && a.image == d.image, "{kind} {mode}: thread count changed the image");
+            }
+        }
+    }
+}
+
+/// The march's AVX-512 build and its baseline give the same bits, on axis
+/// and oblique views of every stored type (on a CPU without AVX-512 both
+/// run the baseline).
+#[test]
+fn the_instruction_set_never_changes_a_bit() {
+    eprintln!("best instruction set here: {}", Isa::best_available());
+    let tf = tf();
+    for kind in ["u8", "u16", "f32"] {
+        let vol = volume(kind, [70, 40, 24]);
+        for (mode, n) in
+            [(Correction::Classic, 4), (Correction::Ctf, 3), (Correction::CtfQuadratic, 2), (Correction::None, 1)]
+        {
+            for shading in [false, true] {
+                for view in [
+                    ViewSpec::Axis(View::PosZ),
+                    ViewSpec::Axis(View::NegX),
+                    ViewSpec::Oblique(Camera::new([1.0, 0.6, 2.0])),
+                    ViewSpec::Oblique(Camera::new([-2.0, 0.3, -0.5])),
+                ] {
+                    let p = RenderParams { oversample: n, correction: mode, shading, view, ..Default::default() };
+                    let a = CpuBackend::with_isa(Isa::Best).render(&vol, &tf, &p).unwrap();
+                    let b = CpuBackend::with_isa(Isa::Baseline).render(&vol, &tf, &p).unwrap();
+                    assert!(
+                        a.image == b.image,
+                        "{kind} {mode} N={n} shading {shading} {:?}: the instruction set changed the image",
+                        p.view
+                    );
+                }
             }
         }
     }

@@ -123,6 +123,7 @@ impl TfSegments {
     /// segments' bases and slopes gathered eight at a time
     /// ([`super::gather::gather_rgba`]), the evaluation.
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     pub fn classify(
         &self,
         map: &ScalarMap,

@@ -9,6 +9,7 @@
 
 /// `out[c][i] = tab[q[i]][c]` for every `i < q.len()`; every index must lie
 /// in the table.
+#[inline(always)]
 pub(super) fn gather_rgba(tab: &[[f32; 4]], q: &[u32], out: [&mut [f32]; 4]) {
     let [r, g, b, a] = out;
     let len = q.len();
@@ -23,6 +24,7 @@ pub(super) fn gather_rgba(tab: &[[f32; 4]], q: &[u32], out: [&mut [f32]; 4]) {
 /// The vectorised part of [`gather_rgba`]: whole groups of eight; returns
 /// how many samples it did.
 #[cfg(all(target_arch = "x86_64", target_feature = "avx"))]
+#[inline(always)]
 fn transposed(tab: &[[f32; 4]], q: &[u32], out: [&mut [f32]; 4]) -> usize {
     use safe_arch::{
         cast_to_m256_from_m256d, cast_to_m256d_from_m256, load_unaligned_m128, set_m128_m256, store_unaligned_m256,

@@ -54,6 +54,8 @@ pub struct CpuBackend {
     pending: Option<(TableKey, std::sync::mpsc::Receiver<Option<Built>>)>,
     /// Integer tables the renders built themselves.
     tables_built: usize,
+    /// The instruction set of the march.
+    isa: Isa,
 }
 
 /// The tables of a key made ahead: the q- and pair tables, the cell table.
@@ -142,6 +144,16 @@ impl CpuBackend {
     /// A new backend.
     pub fn new() -> CpuBackend {
         CpuBackend::default()
+    }
+
+    /// A new backend whose march runs in `isa`.
+    pub fn with_isa(isa: Isa) -> CpuBackend {
+        CpuBackend { isa, ..CpuBackend::default() }
+    }
+
+    /// The instruction set of the march.
+    pub fn isa(&self) -> Isa {
+        self.isa
     }
 
     /// How many times a render built its integer tables itself (neither
@@ -392,7 +404,7 @@ impl CpuBackend {
         }
         let tiles: Vec<Region> = tiles_of(region, job.tile());
         let setup = start.elapsed().as_secs_f64();
-        let done = march(&pool, vol, region, &tiles, &job);
+        let done = march((&pool, self.isa), vol, region, &tiles, &job);
 
         let (c0, c1) = p.cell_range(geo.depth.len.saturating_sub(1));
         Ok(assemble(region, done, c1 - c0, n, (full_w, full_h), (start, setup)))
@@ -426,7 +438,7 @@ impl CpuBackend {
         self.oblique_tables = Some((key, job.tables()));
         let tiles = tiles_of(region, OBLIQUE_TILE);
         let setup = start.elapsed().as_secs_f64();
-        let done = march(&pool, vol, region, &tiles, &job);
+        let done = march((&pool, self.isa), vol, region, &tiles, &job);
         let cells = part.1 .1 - part.1 .0;
         Ok(assemble(region, done, cells, p.oversample, (o.width, o.height), (start, setup)))
     }
@@ -442,6 +454,59 @@ trait March: Sync {
     fn run<T: Voxel>(&self, data: &[T], t: Region, sc: &mut Self::Scratch, px: &mut Vec<[f32; 4]>) -> u64;
 }
 
+/// The instruction set the CPU march runs in. The two give bit-identical
+/// images (the same IEEE operations, on wider vectors), so this is a
+/// matter of speed only.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Isa {
+    /// The widest this CPU has: the march compiled for AVX-512 (x86-64-v4)
+    /// where the CPU has it, the baseline elsewhere.
+    #[default]
+    Best,
+    /// The build's baseline (x86-64-v3) on any CPU.
+    Baseline,
+}
+
+impl Isa {
+    /// What [`Isa::Best`] runs on this CPU, in words.
+    pub fn best_available() -> &'static str {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512bw")
+            && std::arch::is_x86_feature_detected!("avx512cd")
+            && std::arch::is_x86_feature_detected!("avx512dq")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+        {
+            return "avx512";
+        }
+        "baseline"
+    }
+}
+
+/// One tile of `job` in `isa`.
+#[inline(always)]
+fn run_in<J: March, T: Voxel>(
+    isa: Isa,
+    job: &J,
+    data: &[T],
+    t: Region,
+    sc: &mut J::Scratch,
+    px: &mut Vec<[f32; 4]>,
+) -> u64 {
+    match isa {
+        Isa::Best => run_best(job, data, t, sc, px),
+        Isa::Baseline => job.run(data, t, sc, px),
+    }
+}
+
+/// A tile of `job` in the widest instruction set this CPU has. The marches
+/// are inlined into it (`#[inline(always)]` down to their inner loops), so
+/// that their loops vectorise for its features; detection runs once.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl"))]
+fn run_best<J: March, T: Voxel>(job: &J, data: &[T], t: Region, sc: &mut J::Scratch, px: &mut Vec<[f32; 4]>) -> u64 {
+    job.run(data, t, sc, px)
+}
+
 /// A worker's scratch buffers and tile pixels, reused from tile to tile.
 type WorkerState<J> = (<J as March>::Scratch, Vec<[f32; 4]>);
 
@@ -453,7 +518,13 @@ type WorkerState<J> = (<J as March>::Scratch, Vec<[f32; 4]>);
 /// height, from the region's top), each band its own lock: a copy that
 /// faults in the image's fresh pages holds up no other band (one lock for
 /// the image cost the workers 0.15-1 ms of waiting in a 4 ms one-shot).
-fn march<J: March>(pool: &rayon::ThreadPool, vol: &Volume, region: Region, tiles: &[Region], job: &J) -> (Image, u64) {
+fn march<J: March>(
+    (pool, isa): (&rayon::ThreadPool, Isa),
+    vol: &Volume,
+    region: Region,
+    tiles: &[Region],
+    job: &J,
+) -> (Image, u64) {
     let mut image = Image::new(region.width, region.height);
     let band_rows = tiles.iter().map(|t| t.height).max().unwrap_or(1).max(1);
     let bands: Vec<Mutex<&mut [[f32; 4]]>> =
@@ -461,10 +532,10 @@ fn march<J: March>(pool: &rayon::ThreadPool, vol: &Volume, region: Region, tiles
     let skipped = std::sync::atomic::AtomicU64::new(0);
     let one = |(sc, px): &mut WorkerState<J>, t: &Region| {
         let n = match vol.voxels() {
-            Voxels::U8(v) => job.run(v, *t, sc, px),
-            Voxels::U16(v) => job.run(v, *t, sc, px),
-            Voxels::I16(v) => job.run(v, *t, sc, px),
-            Voxels::F32(v) => job.run(v, *t, sc, px),
+            Voxels::U8(v) => run_in(isa, job, v, *t, sc, px),
+            Voxels::U16(v) => run_in(isa, job, v, *t, sc, px),
+            Voxels::I16(v) => run_in(isa, job, v, *t, sc, px),
+            Voxels::F32(v) => run_in(isa, job, v, *t, sc, px),
         };
         skipped.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
         let top = t.y - region.y;

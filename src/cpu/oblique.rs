@@ -466,7 +466,7 @@ impl<'a> ObliqueJob<'a> {
     /// and coordinates `p`. Inside the lattice, central differences with
     /// the reciprocal of `2h` (the last bit may differ from SPEC 5's
     /// division: far inside SPEC 9's tolerance); one-sided at the faces.
-    #[inline]
+    #[inline(always)]
     fn lattice_gradient<T: Voxel>(&self, data: &[T], i: usize, p: [usize; 3]) -> [f32; 3] {
         let dims = self.o.dims;
         let st = self.strides;
@@ -511,6 +511,7 @@ impl<'a> ObliqueJob<'a> {
     /// Locates the crossings of the tile's rays with view-order slice `k`:
     /// inside flags, taps and weights (the taps are gathered on demand, by
     /// [`ObliqueJob::gather`]).
+    #[inline(always)]
     fn locate(&self, t: Region, k: usize, out: &mut Resampled) {
         let o = self.o;
         let (nu, nv) = o.plane_dims();
@@ -616,6 +617,7 @@ impl<'a> ObliqueJob<'a> {
 
     /// The lattice gradients of slice `s.k` at box points `a..b` of box
     /// row `row`; `at` is the slice's [`PlaneAt`].
+    #[inline(always)]
     fn gradient_row<T: Voxel>(&self, data: &[T], s: &mut Resampled, at: &PlaneAt, row: usize, a: usize, b: usize) {
         let (u0, v0, _, _) = s.gbox;
         let v = v0 + row;
@@ -639,6 +641,7 @@ impl<'a> ObliqueJob<'a> {
     /// differences of runs of scalars (the arithmetic of
     /// [`ObliqueJob::lattice_gradient`]: the scalar of a stored value is
     /// the table's entry, the differences and their scaling the same).
+    #[inline(always)]
     fn gradient_run<T: Voxel>(&self, data: &[T], s: &mut Resampled, at: &PlaneAt, row: usize, a: usize, b: usize) {
         const CHUNK: usize = 64;
         let (u0, v0, gw, _) = s.gbox;
@@ -660,6 +663,7 @@ impl<'a> ObliqueJob<'a> {
     }
 
     /// [`ObliqueJob::gradient_row`] point by point.
+    #[inline(always)]
     fn gradient_points<T: Voxel>(&self, data: &[T], s: &mut Resampled, at: &PlaneAt, row: usize, a: usize, b: usize) {
         let (u0, v0, gw, _) = s.gbox;
         let v = v0 + row;
@@ -687,6 +691,7 @@ impl<'a> ObliqueJob<'a> {
     /// need are computed first, once per slice, as a span of whole box rows
     /// (a span per row grows to cover what each cell needs): the loops
     /// hold no test per point or ray that would mispredict.
+    #[inline(always)]
     fn slice_gradients<T: Voxel>(
         &self,
         data: &[T],
@@ -751,6 +756,7 @@ impl<'a> ObliqueJob<'a> {
     }
 
     /// Where slice `s.k`'s lattice points lie, for [`ObliqueJob::gradient_row`].
+    #[inline(always)]
     fn plane_at(&self, s: &Resampled) -> PlaneAt {
         let o = self.o;
         let (nu, nv) = o.plane_dims();
@@ -770,6 +776,7 @@ impl<'a> ObliqueJob<'a> {
     /// crossings miss a slice, or every brick their taps can touch is
     /// transparent. The crossings are affine in the pixel, so the tile's
     /// four corners bound them.
+    #[inline(always)]
     fn tile_cell_empty(&self, t: Region, k: usize) -> bool {
         let o = self.o;
         let (nu, nv) = o.plane_dims();
@@ -819,6 +826,7 @@ impl<'a> ObliqueJob<'a> {
     /// with some go whole through the per-sample passes, their other lanes
     /// with opacity 0 (which leaves I and T bit for bit). So those passes
     /// read and write whole vectors, with no per-ray compaction.
+    #[inline(always)]
     fn run_tile<T: Voxel>(&self, data: &[T], t: Region, scratch: &mut ObliqueScratch, px: &mut Vec<[f32; 4]>) -> u64 {
         let rays = t.width * t.height;
         let padded = rays.div_ceil(LANES) * LANES;
@@ -985,6 +993,7 @@ impl<'a> ObliqueJob<'a> {
     }
 
     /// Classifies the N samples of the `m` live rays' cells.
+    #[inline(always)]
     fn classify(&self, m: usize, sc: &mut Samples) {
         let n = self.n;
         for v in [&mut sc.sr, &mut sc.sg, &mut sc.sb, &mut sc.sa] {
@@ -1004,6 +1013,7 @@ impl<'a> ObliqueJob<'a> {
     }
 
     /// SPEC 4 with the view's `L` on every live ray's cell.
+    #[inline(always)]
     fn correct(&self, m: usize, sc: &mut Samples) {
         let (n, l) = (self.n, self.l);
         if n == 1 && l == 1.0 {
@@ -1056,6 +1066,7 @@ impl<'a> ObliqueJob<'a> {
 
 impl super::March for ObliqueJob<'_> {
     type Scratch = ObliqueScratch;
+    #[inline(always)]
     fn run<T: Voxel>(&self, data: &[T], t: Region, sc: &mut ObliqueScratch, px: &mut Vec<[f32; 4]>) -> u64 {
         self.run_tile(data, t, sc, px)
     }

@@ -108,6 +108,7 @@ impl Occupancy {
     /// the cell's lower plane, `[u0, v0, u1, v1]` every ray's lower taps in
     /// the two slices), unless its taps spread further than one block
     /// covers. Branch-free: most tiles mix both kinds.
+    #[inline(always)]
     pub fn clear(&self, plane: usize, taps: [&[u32]; 4], on: &mut [bool]) {
         let [u0, v0, u1, v1] = taps;
         let off = plane * self.plane_bits;
@@ -122,6 +123,7 @@ impl Occupancy {
 
     /// [`Occupancy::clear`] for N = 1, whose one sample is the entry
     /// slice's: the block at that slice's taps `(u, v)`.
+    #[inline(always)]
     pub fn clear_one(&self, plane: usize, u: &[u32], v: &[u32], on: &mut [bool]) {
         let off = plane * self.plane_bits;
         for (r, on) in on.iter_mut().enumerate() {
