@@ -110,25 +110,42 @@ impl Occupancy {
     /// covers. Branch-free: most tiles mix both kinds.
     #[inline(always)]
     pub fn clear(&self, plane: usize, taps: [&[u32]; 4], on: &mut [bool]) {
-        let [u0, v0, u1, v1] = taps;
+        let rays = on.len();
+        let [u0, v0, u1, v1] = taps.map(|t| &t[..rays]);
         let off = plane * self.plane_bits;
-        for (r, on) in on.iter_mut().enumerate() {
+        let halves: &[u32] = bytemuck::cast_slice(&self.words);
+        for r in 0..rays {
             let (lu, hu) = (u0[r].min(u1[r]), u0[r].max(u1[r]));
             let (lv, hv) = (v0[r].min(v1[r]), v0[r].max(v1[r]));
-            let p = off + lv as usize * self.nu + lu as usize;
             let far = (hu - lu > 1) | (hv - lv > 1);
-            *on &= (self.words[p / 64] >> (p % 64) & 1 != 0) | far;
+            on[r] &= Self::bit(halves, off + lv as usize * self.nu + lu as usize) | far;
         }
+    }
+
+    /// Bit `p` (of a point in the lattice), from the words as 32-bit
+    /// halves (the bits' order is the same on a little-endian CPU, and a
+    /// big-endian one takes the halves the other way round). A word past the end reads as 0 rather
+    /// than panicking, so that the loops over rays carry no bounds check
+    /// and vectorise (masked 32-bit gathers); a point of the lattice is
+    /// always in range.
+    #[inline(always)]
+    fn bit(halves: &[u32], p: usize) -> bool {
+        let i = p / 32;
+        let i = if cfg!(target_endian = "little") { i } else { i ^ 1 };
+        let w = halves.get(i).copied().unwrap_or(0);
+        w >> (p % 32) & 1 != 0
     }
 
     /// [`Occupancy::clear`] for N = 1, whose one sample is the entry
     /// slice's: the block at that slice's taps `(u, v)`.
     #[inline(always)]
     pub fn clear_one(&self, plane: usize, u: &[u32], v: &[u32], on: &mut [bool]) {
+        let rays = on.len();
+        let (u, v) = (&u[..rays], &v[..rays]);
         let off = plane * self.plane_bits;
-        for (r, on) in on.iter_mut().enumerate() {
-            let p = off + v[r] as usize * self.nu + u[r] as usize;
-            *on &= self.words[p / 64] >> (p % 64) & 1 != 0;
+        let halves: &[u32] = bytemuck::cast_slice(&self.words);
+        for r in 0..rays {
+            on[r] &= Self::bit(halves, off + v[r] as usize * self.nu + u[r] as usize);
         }
     }
 }
@@ -179,9 +196,9 @@ mod tests {
     use super::*;
 
     impl Occupancy {
-        fn bit(&self, m: usize, u: usize, v: usize) -> bool {
-            let p = m * self.plane_bits + v * self.nu + u;
-            self.words[p / 64] >> (p % 64) & 1 != 0
+        /// The bit of point `(u, v)` of plane `m`, read as the march reads it.
+        fn bit_at(&self, m: usize, u: usize, v: usize) -> bool {
+            Occupancy::bit(bytemuck::cast_slice(&self.words), m * self.plane_bits + v * self.nu + u)
         }
     }
 
@@ -222,7 +239,7 @@ mod tests {
                                 }
                             }
                         }
-                        assert_eq!(occ.bit(m, u, v), hi >= 19, "axis {axis} m {m} u {u} v {v}");
+                        assert_eq!(occ.bit_at(m, u, v), hi >= 19, "axis {axis} m {m} u {u} v {v}");
                     }
                 }
             }
