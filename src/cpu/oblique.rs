@@ -104,6 +104,8 @@ struct Samples {
     on: Vec<bool>,
     /// The ray of each dense lane of the per-sample passes.
     dense: Vec<u32>,
+    /// Whole groups: does the dense lane's ray take from the cell.
+    keep: Vec<bool>,
     b0: Vec<f32>,
     b1: Vec<f32>,
     g0: [Vec<f32>; 3],
@@ -954,9 +956,13 @@ impl<'a> ObliqueJob<'a> {
             self.correct(m, sc);
             if whole {
                 // Lanes that take nothing: opacity 0.
+                fill(&mut sc.keep, m, false);
+                for (k, &g) in sc.keep.chunks_exact_mut(LANES).zip(&sc.live) {
+                    k.copy_from_slice(&sc.on[g as usize * LANES..(g as usize + 1) * LANES]);
+                }
                 for j in 0..n {
-                    for (a, &r) in sc.sa[j * m..(j + 1) * m].iter_mut().zip(&sc.dense) {
-                        *a = if sc.on[r as usize] { *a } else { 0.0 };
+                    for (a, &k) in sc.sa[j * m..(j + 1) * m].iter_mut().zip(&sc.keep[..m]) {
+                        *a = if k { *a } else { 0.0 };
                     }
                 }
             }
