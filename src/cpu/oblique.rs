@@ -213,6 +213,15 @@ fn fill<T: Clone>(v: &mut Vec<T>, len: usize, x: T) {
     v.resize(len, x);
 }
 
+/// Makes `v` at least `len` long, keeping what it holds: for buffers whose
+/// first `len` values are written before they are read (a memset of them
+/// every cell was 3 % of a frame).
+fn grow<T: Clone + Default>(v: &mut Vec<T>, len: usize) {
+    if v.len() < len {
+        v.resize(len, T::default());
+    }
+}
+
 /// An integer-valued f32 of magnitude below 2^22 as i32, by its bits
 /// after adding 1.5·2^23 (whose ulp is 1): `x as i32` saturates, which
 /// costs a NaN and range check per value in the hot loop. Used only for
@@ -945,8 +954,8 @@ impl<'a> ObliqueJob<'a> {
                 }
             }
             let m = sc.dense.len();
-            fill(&mut sc.b0, m, 0.0);
-            fill(&mut sc.b1, m, 0.0);
+            grow(&mut sc.b0, m);
+            grow(&mut sc.b1, m);
             let lanes_of = Lanes::of(whole, &sc.live, &sc.dense);
             lanes_of.load(&front.val, &mut sc.b0);
             // At N = 1 the exit value is not read (weight 0); unread taps
@@ -956,7 +965,7 @@ impl<'a> ObliqueJob<'a> {
             self.correct(m, sc);
             if whole {
                 // Lanes that take nothing: opacity 0.
-                fill(&mut sc.keep, m, false);
+                grow(&mut sc.keep, m);
                 for (k, &g) in sc.keep.chunks_exact_mut(LANES).zip(&sc.live) {
                     k.copy_from_slice(&sc.on[g as usize * LANES..(g as usize + 1) * LANES]);
                 }
@@ -982,7 +991,7 @@ impl<'a> ObliqueJob<'a> {
                 shade_light(n, m, &sc.g0, &sc.g1, self.light, &self.phong, &mut sc.sr, &mut sc.sg, &mut sc.sb);
             }
             for v in [&mut sc.dr, &mut sc.dg, &mut sc.db, &mut sc.dt] {
-                fill(v, m, 0.0);
+                grow(v, m);
             }
             let lanes_of = Lanes::of(whole, &sc.live, &sc.dense);
             for (acc, d) in [(&sc.ir, &mut sc.dr), (&sc.ig, &mut sc.dg), (&sc.ib, &mut sc.db), (&sc.tt, &mut sc.dt)] {
@@ -1003,10 +1012,10 @@ impl<'a> ObliqueJob<'a> {
     fn classify(&self, m: usize, sc: &mut Samples) {
         let n = self.n;
         for v in [&mut sc.sr, &mut sc.sg, &mut sc.sb, &mut sc.sa] {
-            fill(v, n * m, 0.0);
+            grow(v, n * m);
         }
-        fill(&mut sc.s, m, 0.0);
-        fill(&mut sc.idx, m, 0);
+        grow(&mut sc.s, m);
+        grow(&mut sc.idx, m);
         self.seg.classify(
             &self.map,
             n,
@@ -1040,10 +1049,10 @@ impl<'a> ObliqueJob<'a> {
                 }
             }
             Correction::Ctf | Correction::CtfQuadratic => {
-                fill(&mut sc.p, m, 0.0);
+                grow(&mut sc.p, m);
                 if self.mode == Correction::Ctf {
-                    fill(&mut sc.cell, BATCH_SCRATCH * m, 0.0);
-                    ctf_p_f32_batch(&sc.sa[..n * m], n, l, &mut sc.p, &mut sc.cell);
+                    grow(&mut sc.cell, BATCH_SCRATCH * m);
+                    ctf_p_f32_batch(&sc.sa[..n * m], n, l, &mut sc.p[..m], &mut sc.cell);
                 } else {
                     fill(&mut sc.cell, n, 0.0);
                     for i in 0..m {
