@@ -585,9 +585,10 @@ impl<'a> ObliqueJob<'a> {
     }
 
     /// Gathers the four taps in slice `out.k` of group `g`'s rays: their
-    /// values and ranges (once per slice).
+    /// values and, with `RANGES` (the exact test's), their ranges (once per
+    /// slice).
     #[inline(always)]
-    fn gather_group<T: Voxel>(&self, data: &[T], out: &mut Resampled, g: usize) {
+    fn gather_group<T: Voxel, const RANGES: bool>(&self, data: &[T], out: &mut Resampled, g: usize) {
         if out.have[g] {
             return;
         }
@@ -602,8 +603,10 @@ impl<'a> ObliqueJob<'a> {
             // Plain comparisons: voxels are never NaN (SPEC 1).
             let min = |a: f32, b: f32| if a < b { a } else { b };
             let max = |a: f32, b: f32| if a > b { a } else { b };
-            lo[l] = min(min(x00, x10), min(x01, x11));
-            hi[l] = max(max(x00, x10), max(x01, x11));
+            if RANGES {
+                lo[l] = min(min(x00, x10), min(x01, x11));
+                hi[l] = max(max(x00, x10), max(x01, x11));
+            }
             let (v00, v10, v01, v11) = if self.map_scaled() {
                 (self.value_f32(x00), self.value_f32(x10), self.value_f32(x01), self.value_f32(x11))
             } else {
@@ -913,9 +916,16 @@ impl<'a> ObliqueJob<'a> {
                 if !on.iter().any(|&x| x) {
                     continue;
                 }
-                self.gather_group(data, front, g);
-                if !one {
-                    self.gather_group(data, back, g);
+                if exact {
+                    self.gather_group::<T, true>(data, front, g);
+                    if !one {
+                        self.gather_group::<T, true>(data, back, g);
+                    }
+                } else {
+                    self.gather_group::<T, false>(data, front, g);
+                    if !one {
+                        self.gather_group::<T, false>(data, back, g);
+                    }
                 }
                 if exact {
                     for (l, on) in on.iter_mut().enumerate() {
