@@ -7,7 +7,7 @@ use crate::shading::{specular_cut, specular_power, Phong, FLAT_GRADIENT};
 /// Blinn-Phong on every sample with the headlight along the unit vector
 /// `l` (gradients in the same components as `l`): oblique views.
 #[allow(clippy::too_many_arguments)]
-#[inline(always)]
+#[inline]
 pub(super) fn shade_light(
     n: usize,
     rays: usize,
@@ -71,7 +71,7 @@ fn shade_with(
 /// as scaling the opacities, [`shade`] and [`composite`] one after the
 /// other, without writing the samples out three times in between.
 #[allow(clippy::too_many_arguments)]
-#[inline(always)]
+#[inline]
 pub(super) fn shade_composite(
     n: usize,
     rays: usize,

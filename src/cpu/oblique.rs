@@ -477,7 +477,7 @@ impl<'a> ObliqueJob<'a> {
     /// and coordinates `p`. Inside the lattice, central differences with
     /// the reciprocal of `2h` (the last bit may differ from SPEC 5's
     /// division: far inside SPEC 9's tolerance); one-sided at the faces.
-    #[inline(always)]
+    #[inline]
     fn lattice_gradient<T: Voxel>(&self, data: &[T], i: usize, p: [usize; 3]) -> [f32; 3] {
         let dims = self.o.dims;
         let st = self.strides;
@@ -631,7 +631,6 @@ impl<'a> ObliqueJob<'a> {
 
     /// The lattice gradients of slice `s.k` at box points `a..b` of box
     /// row `row`; `at` is the slice's [`PlaneAt`].
-    #[inline(always)]
     fn gradient_row<T: Voxel>(&self, data: &[T], s: &mut Resampled, at: &PlaneAt, row: usize, a: usize, b: usize) {
         let (u0, v0, _, _) = s.gbox;
         let v = v0 + row;
@@ -655,7 +654,6 @@ impl<'a> ObliqueJob<'a> {
     /// differences of runs of scalars (the arithmetic of
     /// [`ObliqueJob::lattice_gradient`]: the scalar of a stored value is
     /// the table's entry, the differences and their scaling the same).
-    #[inline(always)]
     fn gradient_run<T: Voxel>(&self, data: &[T], s: &mut Resampled, at: &PlaneAt, row: usize, a: usize, b: usize) {
         const CHUNK: usize = 64;
         let (u0, v0, gw, _) = s.gbox;
@@ -677,7 +675,6 @@ impl<'a> ObliqueJob<'a> {
     }
 
     /// [`ObliqueJob::gradient_row`] point by point.
-    #[inline(always)]
     fn gradient_points<T: Voxel>(&self, data: &[T], s: &mut Resampled, at: &PlaneAt, row: usize, a: usize, b: usize) {
         let (u0, v0, gw, _) = s.gbox;
         let v = v0 + row;
@@ -705,7 +702,6 @@ impl<'a> ObliqueJob<'a> {
     /// need are computed first, once per slice, as a span of whole box rows
     /// (a span per row grows to cover what each cell needs): the loops
     /// hold no test per point or ray that would mispredict.
-    #[inline(always)]
     fn slice_gradients<T: Voxel>(
         &self,
         data: &[T],
@@ -770,7 +766,6 @@ impl<'a> ObliqueJob<'a> {
     }
 
     /// Where slice `s.k`'s lattice points lie, for [`ObliqueJob::gradient_row`].
-    #[inline(always)]
     fn plane_at(&self, s: &Resampled) -> PlaneAt {
         let o = self.o;
         let (nu, nv) = o.plane_dims();

@@ -203,7 +203,6 @@ impl<'a> TileJob<'a> {
 
     /// Loads slice `m` of the tile: stored integers (table path) or scaled
     /// floats, and returns the stored min and max.
-    #[inline(always)]
     fn load<T: Voxel>(&self, data: &[T], t: Region, m: usize, vi: &mut [i32], vf: &mut [f32]) -> (f32, f32) {
         let table = !matches!(self.classifier, Classifier::Float { .. });
         let cs = self.geo.col.stride;
@@ -250,7 +249,6 @@ impl<'a> TileJob<'a> {
 
     /// True when the TF is transparent over the stored range `[lo, hi]`:
     /// from the precomputed runs where there are, else evaluated.
-    #[inline(always)]
     fn empty(&self, lo: f32, hi: f32) -> bool {
         self.clear_by_runs(lo as i32, hi as i32).unwrap_or_else(|| self.empty_exact(lo, hi))
     }
@@ -269,7 +267,6 @@ impl<'a> TileJob<'a> {
     /// when each of its rays has stopped, or (skipping on) sees a cell over
     /// which the TF is transparent. Those rays' I and T would come out of
     /// the cell unchanged, bit for bit.
-    #[inline(always)]
     fn live_spans(&self, v0i: &[i32], v1i: &[i32], tt: &[f32], rays: usize, spans: &mut Vec<(usize, usize)>) {
         spans.clear();
         let thr = if self.ert { ERT_THRESHOLD } else { 0.0 };
@@ -382,7 +379,6 @@ impl<'a> TileJob<'a> {
 
     /// Gradients (column, row, depth components) of the tile's rays at
     /// lattice slice `m`, from the slabs of slices `m - 1 … m + 1`.
-    #[inline(always)]
     fn gradients<T: Voxel>(&self, data: &[T], t: Region, m: usize, slabs: &mut Slabs, g: &mut [Vec<f32>; 3]) {
         let geo = &self.geo;
         let (w, h, d) = (geo.col.len, geo.row.len, geo.depth.len);
@@ -576,7 +572,6 @@ impl<'a> TileJob<'a> {
     /// sample by sample instead, so termination is still checked before
     /// every sample (SPEC 6).
     #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
     fn composite_cells(
         &self,
         cells: &CellTable,
@@ -843,7 +838,6 @@ fn row_differences<const EXACT: bool>(
 /// gather ([`gather_rgba`]) of the rays in `spans`. (`min` never changes
 /// an index.)
 #[allow(clippy::too_many_arguments)]
-#[inline(always)]
 fn classify_soa(
     table: &IntTable,
     n: usize,
