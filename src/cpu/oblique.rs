@@ -714,16 +714,23 @@ impl<'a> ObliqueJob<'a> {
         let (u0, v0, gw, gh) = s.gbox;
         let (nu, nv) = (at.nu, at.nv);
         fill(&mut s.want, gh, (usize::MAX, 0));
+        // Sliced to their lengths, so that the clamped indices below need
+        // no bounds check.
+        let want = &mut s.want[..gh];
+        let (us, vs) = (&s.u[..], &s.v[..]);
         for &r in dense {
             let r = r as usize;
-            let (iu, iv) = (s.u[r] as usize, s.v[r] as usize);
+            let (iu, iv) = (us[r] as usize, vs[r] as usize);
             let (iu1, iv1) = ((iu + 1).min(nu - 1), (iv + 1).min(nv - 1));
             // A ray that takes nothing leaves the spans as they are; its
             // taps (a padding lane's lie at the lattice's first point) may
             // lie outside the box, so its rows are clamped into it.
-            let (lo, hi) = if on[r] { (iu - u0, iu1 + 1 - u0) } else { (usize::MAX, 0) };
+            // Without a branch (live and idle lanes mix, which
+            // mispredicted): an idle ray's span is (MAX, 0).
+            let idle = (!on[r] as usize).wrapping_neg();
+            let (lo, hi) = (iu.wrapping_sub(u0) | idle, (iu1 + 1).wrapping_sub(u0) & !idle);
             for row in [iv.wrapping_sub(v0).min(gh - 1), iv1.wrapping_sub(v0).min(gh - 1)] {
-                let w = &mut s.want[row];
+                let w = &mut want[row];
                 *w = (w.0.min(lo), w.1.max(hi));
             }
         }
@@ -747,15 +754,15 @@ impl<'a> ObliqueJob<'a> {
             }
             s.done[row] = (nlo, nhi);
         }
+        let gc = &s.gcache[..gw * gh];
+        let last = gc.len() - 1;
         for (q, &r) in dense.iter().enumerate() {
             let r = r as usize;
             let (iu, iv) = (s.u[r] as usize, s.v[r] as usize);
             let (iu1, iv1) = ((iu + 1).min(nu - 1), (iv + 1).min(nv - 1));
             // Clamped into the box for a ray that takes nothing (above).
-            let last = gw * gh - 1;
             let c = |u: usize, v: usize| v.wrapping_sub(v0).wrapping_mul(gw).wrapping_add(u.wrapping_sub(u0)).min(last);
-            let (p00, p10, p01, p11) =
-                (s.gcache[c(iu, iv)], s.gcache[c(iu1, iv)], s.gcache[c(iu, iv1)], s.gcache[c(iu1, iv1)]);
+            let (p00, p10, p01, p11) = (gc[c(iu, iv)], gc[c(iu1, iv)], gc[c(iu, iv1)], gc[c(iu1, iv1)]);
             let (fu, fv, live) = (s.fu[r], s.fv[r], on[r]);
             for a in 0..3 {
                 // A ray that takes nothing may read points never computed.
