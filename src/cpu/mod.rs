@@ -499,9 +499,13 @@ fn run_in<J: March, T: Voxel>(
     }
 }
 
-/// A tile of `job` in the widest instruction set this CPU has. The marches
-/// are inlined into it (`#[inline(always)]` down to their inner loops), so
-/// that their loops vectorise for its features; detection runs once.
+/// A tile of `job` in the widest instruction set this CPU has; detection
+/// runs once. The marches' tile loops are inlined into it, and the oblique
+/// march's inner loops with them (`#[inline(always)]`), so that those
+/// vectorise for its features. The shading loops and the axis march's
+/// inner loops stay functions of their own, in the baseline: forced inline
+/// they made the baseline copy slower (register pressure) and this one no
+/// faster.
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512cd+avx512dq+avx512vl"))]
 fn run_best<J: March, T: Voxel>(job: &J, data: &[T], t: Region, sc: &mut J::Scratch, px: &mut Vec<[f32; 4]>) -> u64 {
     job.run(data, t, sc, px)
