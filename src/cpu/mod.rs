@@ -151,11 +151,6 @@ impl CpuBackend {
         CpuBackend { isa, ..CpuBackend::default() }
     }
 
-    /// The instruction set of the march.
-    pub fn isa(&self) -> Isa {
-        self.isa
-    }
-
     /// How many times a render built its integer tables itself (neither
     /// kept from an earlier frame nor made ahead by [`Backend::prefetch`]).
     pub fn tables_built(&self) -> usize {
@@ -468,7 +463,9 @@ pub enum Isa {
 }
 
 impl Isa {
-    /// What [`Isa::Best`] runs on this CPU, in words.
+    /// What [`Isa::Best`] runs on this CPU, in words: the features of
+    /// `run_best`'s target (the attribute takes a literal, so they are
+    /// spelled twice).
     pub fn best_available() -> &'static str {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx512f")

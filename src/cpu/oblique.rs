@@ -585,13 +585,25 @@ impl<'a> ObliqueJob<'a> {
     }
 
     /// Gathers the four taps in slice `out.k` of group `g`'s rays: their
-    /// values and, with `RANGES` (the exact test's), their ranges (once per
+    /// values and, where `ranges` (the exact test's), their ranges (once per
     /// slice).
     #[inline(always)]
-    fn gather_group<T: Voxel, const RANGES: bool>(&self, data: &[T], out: &mut Resampled, g: usize) {
+    fn gather_group<T: Voxel>(&self, data: &[T], out: &mut Resampled, g: usize, ranges: bool) {
         if out.have[g] {
             return;
         }
+        // The choice made once per group, not per lane.
+        if ranges {
+            self.gather_lanes::<T, true>(data, out, g);
+        } else {
+            self.gather_lanes::<T, false>(data, out, g);
+        }
+        out.have[g] = true;
+    }
+
+    /// [`ObliqueJob::gather_group`]'s taps, with their ranges if `RANGES`.
+    #[inline(always)]
+    fn gather_lanes<T: Voxel, const RANGES: bool>(&self, data: &[T], out: &mut Resampled, g: usize) {
         let (du, dv) = self.tap_steps;
         let lanes = g * LANES..(g + 1) * LANES;
         let (base, fu, fv) = (&out.base[lanes.clone()], &out.fu[lanes.clone()], &out.fv[lanes.clone()]);
@@ -614,7 +626,6 @@ impl<'a> ObliqueJob<'a> {
             };
             val[l] = bilinear(v00, v10, v01, v11, fu[l], fv[l]);
         }
-        out.have[g] = true;
     }
 
     /// True when the brick holding ray `r`'s taps in slice `s` is
@@ -918,16 +929,9 @@ impl<'a> ObliqueJob<'a> {
                 if !on.iter().any(|&x| x) {
                     continue;
                 }
-                if exact {
-                    self.gather_group::<T, true>(data, front, g);
-                    if !one {
-                        self.gather_group::<T, true>(data, back, g);
-                    }
-                } else {
-                    self.gather_group::<T, false>(data, front, g);
-                    if !one {
-                        self.gather_group::<T, false>(data, back, g);
-                    }
+                self.gather_group(data, front, g, exact);
+                if !one {
+                    self.gather_group(data, back, g, exact);
                 }
                 if exact {
                     for (l, on) in on.iter_mut().enumerate() {
