@@ -50,10 +50,12 @@ struct Resampled {
     have: Vec<bool>,
     /// The (u, v) part of the linear index of the brick holding the taps.
     brick: Vec<u32>,
-    /// Lattice gradients (x, y, z) of the slice over the box of the tile's
-    /// taps (corner `gbox.0, gbox.1`, size `gbox.2 × gbox.3`, row-major),
-    /// computed when rays first need them: neighbouring rays share taps.
-    gcache: Vec<[f32; 3]>,
+    /// Lattice gradients of the slice, one array per component x, y, z,
+    /// over the box of the tile's taps (corner `gbox.0, gbox.1`, size
+    /// `gbox.2 × gbox.3`, row-major), computed when rays first need them:
+    /// neighbouring rays share taps. Apart by component, so that the loops
+    /// that write and read them vectorise.
+    gcache: [Vec<f32>; 3],
     gbox: (usize, usize, usize, usize),
     /// Per box row, the span of points `[lo, hi)` computed in `gcache`
     /// (empty where `lo >= hi`).
@@ -219,6 +221,59 @@ fn fill<T: Clone>(v: &mut Vec<T>, len: usize, x: T) {
 fn grow<T: Clone + Default>(v: &mut Vec<T>, len: usize) {
     if v.len() < len {
         v.resize(len, T::default());
+    }
+}
+
+/// `g[a][q]`: the gradient at the crossing of ray `dense[q]`, bilinear in
+/// the lattice gradients `gc` (box `gbox`, computed wherever the ray takes
+/// from the cell) of its four taps, 0 where it takes nothing (`on`);
+/// `taps`: every ray's lower taps and weights along u and v, on a plane of
+/// `nu × nv` points. Every index is clamped into its array, so the loop
+/// has no bounds check and vectorises (gathers).
+#[allow(clippy::type_complexity)]
+fn bilinear_gradients(
+    gc: &[Vec<f32>; 3],
+    (u0, v0, gw, gh): (usize, usize, usize, usize),
+    (nu, nv): (usize, usize),
+    (us, vs, fus, fvs): (&[u32], &[u32], &[f32], &[f32]),
+    dense: &[u32],
+    on: &[bool],
+    g: &mut [Vec<f32>; 3],
+) {
+    let points = gw * gh;
+    let (gx, gy, gz) = (&gc[0][..points], &gc[1][..points], &gc[2][..points]);
+    let rays = us.len();
+    let (us, vs, fus, fvs, on) = (&us[..rays], &vs[..rays], &fus[..rays], &fvs[..rays], &on[..rays]);
+    let m = dense.len();
+    let [ox, oy, oz] = g;
+    let (ox, oy, oz) = (&mut ox[..m], &mut oy[..m], &mut oz[..m]);
+    // 32-bit index arithmetic (the box is small), so that the gathers take
+    // 16 lanes.
+    let (last, last_ray) = ((points - 1) as u32, (rays - 1) as u32);
+    let (u0, v0, gw32) = (u0 as u32, v0 as u32, gw as u32);
+    let (nu1, nv1) = ((nu - 1) as u32, (nv - 1) as u32);
+    for q in 0..m {
+        let r = dense[q].min(last_ray) as usize;
+        let (iu, iv) = (us[r], vs[r]);
+        // The upper tap, clamped at the plane's last point (as `tap`).
+        let du = u32::from(iu < nu1);
+        let dv = if iv < nv1 { gw32 } else { 0 };
+        // Wrapped and clamped into the box for a ray that takes nothing:
+        // its taps may lie outside the box.
+        let c00 = iv.wrapping_sub(v0).wrapping_mul(gw32).wrapping_add(iu.wrapping_sub(u0));
+        let [c00, c10, c01, c11] =
+            [c00, c00.wrapping_add(du), c00.wrapping_add(dv), c00.wrapping_add(du + dv)].map(|c| c.min(last) as usize);
+        let (fu, fv, live) = (fus[r], fvs[r], on[r]);
+        // A ray that takes nothing may read points never computed.
+        let lerp = |c: &[f32]| {
+            let x = bilinear(c[c00], c[c10], c[c01], c[c11], fu, fv);
+            if live {
+                x
+            } else {
+                0.0
+            }
+        };
+        (ox[q], oy[q], oz[q]) = (lerp(gx), lerp(gy), lerp(gz));
     }
 }
 
@@ -578,8 +633,8 @@ impl<'a> ObliqueJob<'a> {
             let (gw, gh) = ((umax + 2).min(nu) - umin, (vmax + 2).min(nv) - vmin);
             out.gbox = (umin, vmin, gw, gh);
             fill(&mut out.done, gh, (0, 0));
-            if out.gcache.len() < gw * gh {
-                out.gcache.resize(gw * gh, [0.0; 3]);
+            for g in out.gcache.iter_mut() {
+                grow(g, gw * gh);
             }
         }
     }
@@ -673,13 +728,13 @@ impl<'a> ObliqueJob<'a> {
         for c0 in (a..b).step_by(CHUNK) {
             let len = CHUNK.min(b - c0);
             let i = at.base + (u0 + c0) + (v0 + row) * at.sv;
-            let out = &mut s.gcache[row * gw + c0..row * gw + c0 + len];
             for axis in 0..3 {
+                let out = &mut s.gcache[axis][row * gw + c0..row * gw + c0 + len];
                 let (p, m) = (&mut plus[..len], &mut minus[..len]);
                 self.map.s_of_stored(&data[i + st[axis]..i + st[axis] + len], p);
                 self.map.s_of_stored(&data[i - st[axis]..i - st[axis] + len], m);
                 for ((g, p), m) in out.iter_mut().zip(p.iter()).zip(m.iter()) {
-                    g[axis] = (p - m) * inv[axis];
+                    *g = (p - m) * inv[axis];
                 }
             }
         }
@@ -690,10 +745,10 @@ impl<'a> ObliqueJob<'a> {
         let (u0, v0, gw, _) = s.gbox;
         let v = v0 + row;
         let inner_row = at.interior && v > 0 && v + 1 < at.nv;
-        for (x, g) in (a..b).zip(s.gcache[row * gw + a..row * gw + b].iter_mut()) {
+        for x in a..b {
             let u = u0 + x;
             let i = at.base + u * at.su + v * at.sv;
-            *g = if inner_row && u > 0 && u + 1 < at.nu {
+            let g = if inner_row && u > 0 && u + 1 < at.nu {
                 self.inner_gradient(data, i)
             } else {
                 // The whole lattice's point (for the faces).
@@ -704,45 +759,57 @@ impl<'a> ObliqueJob<'a> {
                 p[o.axis] = at.plane;
                 self.lattice_gradient(data, i, p)
             };
+            for (c, g) in s.gcache.iter_mut().zip(g) {
+                c[row * gw + x] = g;
+            }
         }
     }
 
     /// The gradients at slice `s.k`'s crossings of the rays `dense` (into
-    /// `g`, 0 where the ray does not take from the cell): bilinear in the
-    /// lattice gradients of the four taps. The lattice gradients the rays
-    /// need are computed first, once per slice, as a span of whole box rows
-    /// (a span per row grows to cover what each cell needs): the loops
-    /// hold no test per point or ray that would mispredict.
+    /// `g`, 0 where the ray does not take from the cell; `live`: the groups
+    /// with a ray that does): bilinear in the lattice gradients of the four
+    /// taps. The lattice gradients the rays need are computed first, once
+    /// per slice, as a span of whole box rows (a span per row grows to
+    /// cover what each cell needs): the loops hold no test per point or
+    /// ray that would mispredict.
+    #[allow(clippy::too_many_arguments)]
     fn slice_gradients<T: Voxel>(
         &self,
         data: &[T],
         s: &mut Resampled,
+        live: &[u32],
         dense: &[u32],
         on: &[bool],
         g: &mut [Vec<f32>; 3],
     ) {
         let at = self.plane_at(s);
-        let (u0, v0, gw, gh) = s.gbox;
+        let (u0, v0, _, gh) = s.gbox;
         let (nu, nv) = (at.nu, at.nv);
         fill(&mut s.want, gh, (usize::MAX, 0));
-        // Sliced to their lengths, so that the clamped indices below need
-        // no bounds check.
         let want = &mut s.want[..gh];
-        let (us, vs) = (&s.u[..], &s.v[..]);
-        for &r in dense {
-            let r = r as usize;
-            let (iu, iv) = (us[r] as usize, vs[r] as usize);
-            let (iu1, iv1) = ((iu + 1).min(nu - 1), (iv + 1).min(nv - 1));
-            // A ray that takes nothing leaves the spans as they are; its
-            // taps (a padding lane's lie at the lattice's first point) may
-            // lie outside the box, so its rows are clamped into it.
-            // Without a branch (live and idle lanes mix, which
-            // mispredicted): an idle ray's span is (MAX, 0).
-            let idle = (!on[r] as usize).wrapping_neg();
-            let (lo, hi) = (iu.wrapping_sub(u0) | idle, (iu1 + 1).wrapping_sub(u0) & !idle);
-            for row in [iv.wrapping_sub(v0).min(gh - 1), iv1.wrapping_sub(v0).min(gh - 1)] {
-                let w = &mut want[row];
-                *w = (w.0.min(lo), w.1.max(hi));
+        // Per live group, the box of its live rays' taps, as a span of
+        // each box row it covers: a group's neighbouring rays share most
+        // rows, so this computes few points more than their union, at a
+        // few updates per group instead of two per ray.
+        for &gi in live {
+            let lanes = gi as usize * LANES..(gi as usize + 1) * LANES;
+            let (us, vs, ons) = (&s.u[lanes.clone()], &s.v[lanes.clone()], &on[lanes]);
+            // An idle lane (whose taps may lie outside the box) counts as
+            // an empty box, without a branch.
+            let (mut ulo, mut uhi, mut vlo, mut vhi) = (u32::MAX, 0, u32::MAX, 0);
+            for l in 0..LANES {
+                let idle = (!ons[l] as u32).wrapping_neg();
+                (ulo, uhi) = (ulo.min(us[l] | idle), uhi.max(us[l] & !idle));
+                (vlo, vhi) = (vlo.min(vs[l] | idle), vhi.max(vs[l] & !idle));
+            }
+            if ulo > uhi {
+                continue;
+            }
+            // The live rays' taps lie in the box (it spans all the tile's).
+            let (a, b) = (ulo as usize - u0, (uhi as usize + 1).min(nu - 1) + 1 - u0);
+            let (r0, r1) = (vlo as usize - v0, (vhi as usize + 1).min(nv - 1) - v0);
+            for w in &mut want[r0..=r1] {
+                *w = (w.0.min(a), w.1.max(b));
             }
         }
         for row in 0..gh {
@@ -765,22 +832,7 @@ impl<'a> ObliqueJob<'a> {
             }
             s.done[row] = (nlo, nhi);
         }
-        let gc = &s.gcache[..gw * gh];
-        let last = gc.len() - 1;
-        for (q, &r) in dense.iter().enumerate() {
-            let r = r as usize;
-            let (iu, iv) = (s.u[r] as usize, s.v[r] as usize);
-            let (iu1, iv1) = ((iu + 1).min(nu - 1), (iv + 1).min(nv - 1));
-            // Clamped into the box for a ray that takes nothing (above).
-            let c = |u: usize, v: usize| v.wrapping_sub(v0).wrapping_mul(gw).wrapping_add(u.wrapping_sub(u0)).min(last);
-            let (p00, p10, p01, p11) = (gc[c(iu, iv)], gc[c(iu1, iv)], gc[c(iu, iv1)], gc[c(iu1, iv1)]);
-            let (fu, fv, live) = (s.fu[r], s.fv[r], on[r]);
-            for a in 0..3 {
-                // A ray that takes nothing may read points never computed.
-                let x = bilinear(p00[a], p10[a], p01[a], p11[a], fu, fv);
-                g[a][q] = if live { x } else { 0.0 };
-            }
-        }
+        bilinear_gradients(&s.gcache, s.gbox, (nu, nv), (&s.u, &s.v, &s.fu, &s.fv), dense, on, g);
     }
 
     /// Where slice `s.k`'s lattice points lie, for [`ObliqueJob::gradient_row`].
@@ -995,14 +1047,14 @@ impl<'a> ObliqueJob<'a> {
                 for g in sc.g0.iter_mut().chain(sc.g1.iter_mut()) {
                     fill(g, m, 0.0);
                 }
-                self.slice_gradients(data, front, &sc.dense[..m], &sc.on, &mut sc.g0);
+                self.slice_gradients(data, front, &sc.live, &sc.dense[..m], &sc.on, &mut sc.g0);
                 if one {
                     // At N = 1 only the entry gradient is read.
                     for a in 0..3 {
                         sc.g1[a][..m].copy_from_slice(&sc.g0[a][..m]);
                     }
                 } else {
-                    self.slice_gradients(data, back, &sc.dense[..m], &sc.on, &mut sc.g1);
+                    self.slice_gradients(data, back, &sc.live, &sc.dense[..m], &sc.on, &mut sc.g1);
                 }
                 shade_light(n, m, &sc.g0, &sc.g1, self.light, &self.phong, &mut sc.sr, &mut sc.sg, &mut sc.sb);
             }
