@@ -25,6 +25,7 @@ use crate::render::{LatticePart, Normalise, Oblique, Region, RenderParams, ERT_T
 use crate::shading::{gradient_component, Phong};
 use crate::tf::TransferFunction;
 use crate::volume::{Volume, Voxel, Voxels};
+use glam::Vec3A;
 use std::sync::{Arc, OnceLock};
 
 /// One resampled slice of a tile.
@@ -50,12 +51,12 @@ struct Resampled {
     have: Vec<bool>,
     /// The (u, v) part of the linear index of the brick holding the taps.
     brick: Vec<u32>,
-    /// Lattice gradients of the slice, one array per component x, y, z,
-    /// over the box of the tile's taps (corner `gbox.0, gbox.1`, size
-    /// `gbox.2 × gbox.3`, row-major), computed when rays first need them:
-    /// neighbouring rays share taps. Apart by component, so that the loops
-    /// that write and read them vectorise.
-    gcache: [Vec<f32>; 3],
+    /// Lattice gradients of the slice over the box of the tile's taps
+    /// (corner `gbox.0, gbox.1`, size `gbox.2 × gbox.3`, row-major),
+    /// computed when rays first need them: neighbouring rays share taps.
+    /// A SIMD vector each, so that a ray reads a tap's gradient in one load
+    /// and interpolates its components together.
+    gcache: Vec<Vec3A>,
     gbox: (usize, usize, usize, usize),
     /// Per box row, the span of points `[lo, hi)` computed in `gcache`
     /// (empty where `lo >= hi`).
@@ -228,11 +229,11 @@ fn grow<T: Clone + Default>(v: &mut Vec<T>, len: usize) {
 /// the lattice gradients `gc` (box `gbox`, computed wherever the ray takes
 /// from the cell) of its four taps, 0 where it takes nothing (`on`);
 /// `taps`: every ray's lower taps and weights along u and v, on a plane of
-/// `nu × nv` points. Every index is clamped into its array, so the loop
-/// has no bounds check and vectorises (gathers).
+/// `nu × nv` points. A tap's gradient is one load, its components
+/// interpolated together.
 #[allow(clippy::type_complexity)]
 fn bilinear_gradients(
-    gc: &[Vec<f32>; 3],
+    gc: &[Vec3A],
     (u0, v0, gw, gh): (usize, usize, usize, usize),
     (nu, nv): (usize, usize),
     (us, vs, fus, fvs): (&[u32], &[u32], &[f32], &[f32]),
@@ -240,40 +241,26 @@ fn bilinear_gradients(
     on: &[bool],
     g: &mut [Vec<f32>; 3],
 ) {
-    let points = gw * gh;
-    let (gx, gy, gz) = (&gc[0][..points], &gc[1][..points], &gc[2][..points]);
-    let rays = us.len();
-    let (us, vs, fus, fvs, on) = (&us[..rays], &vs[..rays], &fus[..rays], &fvs[..rays], &on[..rays]);
-    let m = dense.len();
+    let gc = &gc[..gw * gh];
+    let last = gc.len() - 1;
     let [ox, oy, oz] = g;
-    let (ox, oy, oz) = (&mut ox[..m], &mut oy[..m], &mut oz[..m]);
-    // 32-bit index arithmetic (the box is small), so that the gathers take
-    // 16 lanes.
-    let (last, last_ray) = ((points - 1) as u32, (rays - 1) as u32);
-    let (u0, v0, gw32) = (u0 as u32, v0 as u32, gw as u32);
-    let (nu1, nv1) = ((nu - 1) as u32, (nv - 1) as u32);
-    for q in 0..m {
-        let r = dense[q].min(last_ray) as usize;
-        let (iu, iv) = (us[r], vs[r]);
-        // The upper tap, clamped at the plane's last point (as `tap`).
-        let du = u32::from(iu < nu1);
-        let dv = if iv < nv1 { gw32 } else { 0 };
-        // Wrapped and clamped into the box for a ray that takes nothing:
-        // its taps may lie outside the box.
-        let c00 = iv.wrapping_sub(v0).wrapping_mul(gw32).wrapping_add(iu.wrapping_sub(u0));
-        let [c00, c10, c01, c11] =
-            [c00, c00.wrapping_add(du), c00.wrapping_add(dv), c00.wrapping_add(du + dv)].map(|c| c.min(last) as usize);
+    for (q, &r) in dense.iter().enumerate() {
+        let r = r as usize;
+        let (iu, iv) = (us[r] as usize, vs[r] as usize);
+        let (iu1, iv1) = ((iu + 1).min(nu - 1), (iv + 1).min(nv - 1));
+        // Clamped into the box for a ray that takes nothing: its taps may
+        // lie outside the box.
+        let c = |u: usize, v: usize| v.wrapping_sub(v0).wrapping_mul(gw).wrapping_add(u.wrapping_sub(u0)).min(last);
+        let (p00, p10, p01, p11) = (gc[c(iu, iv)], gc[c(iu1, iv)], gc[c(iu, iv1)], gc[c(iu1, iv1)]);
         let (fu, fv, live) = (fus[r], fvs[r], on[r]);
+        // `bilinear`'s operations, on the three components at once.
+        let (fu, fv) = (Vec3A::splat(fu), Vec3A::splat(fv));
+        let a = fu.mul_add(p10 - p00, p00);
+        let b = fu.mul_add(p11 - p01, p01);
+        let x = fv.mul_add(b - a, a);
         // A ray that takes nothing may read points never computed.
-        let lerp = |c: &[f32]| {
-            let x = bilinear(c[c00], c[c10], c[c01], c[c11], fu, fv);
-            if live {
-                x
-            } else {
-                0.0
-            }
-        };
-        (ox[q], oy[q], oz[q]) = (lerp(gx), lerp(gy), lerp(gz));
+        let x = if live { x } else { Vec3A::ZERO };
+        (ox[q], oy[q], oz[q]) = (x.x, x.y, x.z);
     }
 }
 
@@ -633,9 +620,7 @@ impl<'a> ObliqueJob<'a> {
             let (gw, gh) = ((umax + 2).min(nu) - umin, (vmax + 2).min(nv) - vmin);
             out.gbox = (umin, vmin, gw, gh);
             fill(&mut out.done, gh, (0, 0));
-            for g in out.gcache.iter_mut() {
-                grow(g, gw * gh);
-            }
+            grow(&mut out.gcache, gw * gh);
         }
     }
 
@@ -724,18 +709,22 @@ impl<'a> ObliqueJob<'a> {
         const CHUNK: usize = 64;
         let (u0, v0, gw, _) = s.gbox;
         let (st, inv) = (self.strides, self.inv_2h);
-        let (mut plus, mut minus) = ([0f32; CHUNK], [0f32; CHUNK]);
+        let (mut plus, mut minus, mut d) = ([0f32; CHUNK], [0f32; CHUNK], [[0f32; CHUNK]; 3]);
         for c0 in (a..b).step_by(CHUNK) {
             let len = CHUNK.min(b - c0);
             let i = at.base + (u0 + c0) + (v0 + row) * at.sv;
             for axis in 0..3 {
-                let out = &mut s.gcache[axis][row * gw + c0..row * gw + c0 + len];
                 let (p, m) = (&mut plus[..len], &mut minus[..len]);
                 self.map.s_of_stored(&data[i + st[axis]..i + st[axis] + len], p);
                 self.map.s_of_stored(&data[i - st[axis]..i - st[axis] + len], m);
-                for ((g, p), m) in out.iter_mut().zip(p.iter()).zip(m.iter()) {
+                for ((g, p), m) in d[axis][..len].iter_mut().zip(p.iter()).zip(m.iter()) {
                     *g = (p - m) * inv[axis];
                 }
+            }
+            let out = &mut s.gcache[row * gw + c0..row * gw + c0 + len];
+            let [dx, dy, dz] = &d;
+            for (((g, &x), &y), &z) in out.iter_mut().zip(&dx[..len]).zip(&dy[..len]).zip(&dz[..len]) {
+                *g = Vec3A::new(x, y, z);
             }
         }
     }
@@ -759,9 +748,7 @@ impl<'a> ObliqueJob<'a> {
                 p[o.axis] = at.plane;
                 self.lattice_gradient(data, i, p)
             };
-            for (c, g) in s.gcache.iter_mut().zip(g) {
-                c[row * gw + x] = g;
-            }
+            s.gcache[row * gw + x] = Vec3A::from_array(g);
         }
     }
 
