@@ -151,6 +151,8 @@ struct PlaneAt {
 
 /// Rays per group of the tile march's lanes.
 const LANES: usize = 8;
+// The live-group scan reads a group's lane bits as one u64.
+const _: () = assert!(LANES == 8);
 
 /// `on[r]`: ray `r`'s crossings lie on both slices of a cell and it has not
 /// terminated.
@@ -961,18 +963,18 @@ impl<'a> ObliqueJob<'a> {
             // The groups with a lane left: their taps, then (without the
             // occupancy bits) the exact test over each lane's eight (four
             // at N = 1).
-            sc.live.clear();
-            let mut lanes = 0;
-            for g in 0..padded / LANES {
-                let on = &mut sc.on[g * LANES..(g + 1) * LANES];
-                if !on.iter().any(|&x| x) {
-                    continue;
-                }
-                self.gather_group(data, front, g, exact);
-                if !one {
-                    self.gather_group(data, back, g, exact);
-                }
-                if exact {
+            let (groups, mut lanes) = (padded / LANES, 0);
+            if exact {
+                sc.live.clear();
+                for g in 0..groups {
+                    let on = &mut sc.on[g * LANES..(g + 1) * LANES];
+                    if !on.iter().any(|&x| x) {
+                        continue;
+                    }
+                    self.gather_group(data, front, g, exact);
+                    if !one {
+                        self.gather_group(data, back, g, exact);
+                    }
                     for (l, on) in on.iter_mut().enumerate() {
                         let r = g * LANES + l;
                         let (lo, hi) = if one {
@@ -984,11 +986,30 @@ impl<'a> ObliqueJob<'a> {
                         };
                         *on &= !(*on && self.empty(lo, hi));
                     }
+                    let count = on.iter().filter(|&&x| x).count();
+                    if count > 0 {
+                        sc.live.push(g as u32);
+                        lanes += count;
+                    }
                 }
-                let count = on.iter().filter(|&&x| x).count();
-                if count > 0 {
-                    sc.live.push(g as u32);
-                    lanes += count;
+            } else {
+                // The live groups without a branch per group (live and dead
+                // ones mix, which mispredicted): a group's eight lane bits
+                // as one word, each lane a byte of 0 or 1.
+                fill(&mut sc.live, groups, 0);
+                let (bits, mut found): (&[u8], _) = (bytemuck::cast_slice(&sc.on[..padded]), 0);
+                for (g, w) in bits.chunks_exact(LANES).enumerate() {
+                    let w = u64::from_le_bytes(w.try_into().unwrap_or_default());
+                    sc.live[found] = g as u32;
+                    found += usize::from(w != 0);
+                    lanes += w.count_ones() as usize;
+                }
+                sc.live.truncate(found);
+                for &g in &sc.live {
+                    self.gather_group(data, front, g as usize, false);
+                    if !one {
+                        self.gather_group(data, back, g as usize, false);
+                    }
                 }
             }
             skipped += (rays - lanes) as u64;
