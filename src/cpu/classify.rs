@@ -88,14 +88,21 @@ pub struct TfSegments {
     pub base: Vec<[f32; 4]>,
     /// Slope per channel.
     pub slope: Vec<[f32; 4]>,
+    /// For at most eight segments, the tables as eight-lane rows: base R,
+    /// G, B, A, slope R, G, B, A, start (padded with the last segment),
+    /// looked up by a permutation within a register instead of a gather.
+    regs: Option<Box<SegmentRegs>>,
 }
+
+/// [`TfSegments`]'s tables as rows of eight lanes.
+pub(super) type SegmentRegs = [[f32; 8]; 9];
 
 impl TfSegments {
     /// Segments of `tf`: one constant segment before the first point, one
     /// per pair of points, one constant after the last.
     pub fn new(tf: &TransferFunction) -> TfSegments {
         let pts = tf.points();
-        let mut seg = TfSegments { breaks: vec![], start: vec![], base: vec![], slope: vec![] };
+        let mut seg = TfSegments { breaks: vec![], start: vec![], base: vec![], slope: vec![], regs: None };
         let to32 = |c: [f64; 4]| [c[0] as f32, c[1] as f32, c[2] as f32, c[3] as f32];
         // Slope 0, so any finite start gives the first point's value.
         seg.start.push(0.0);
@@ -111,6 +118,21 @@ impl TfSegments {
                 sl = std::array::from_fn(|c| ((pts[i + 1].rgba[c] - pts[i].rgba[c]) / w) as f32);
             }
             seg.slope.push(sl);
+        }
+        if seg.base.len() <= 8 {
+            let last = seg.base.len() - 1;
+            let row = |f: &dyn Fn(usize) -> f32| std::array::from_fn(|l| f(l.min(last)));
+            seg.regs = Some(Box::new([
+                row(&|i| seg.base[i][0]),
+                row(&|i| seg.base[i][1]),
+                row(&|i| seg.base[i][2]),
+                row(&|i| seg.base[i][3]),
+                row(&|i| seg.slope[i][0]),
+                row(&|i| seg.slope[i][1]),
+                row(&|i| seg.slope[i][2]),
+                row(&|i| seg.slope[i][3]),
+                row(&|i| seg.start[i]),
+            ]));
         }
         seg
     }
@@ -156,7 +178,17 @@ impl TfSegments {
             for i in idx.iter_mut() {
                 *i = (*i).min(last);
             }
-            for c0 in (0..rays).step_by(CHUNK) {
+            // Small tables: the whole groups of eight in registers.
+            let done = match &self.regs {
+                Some(regs) => super::gather::eval_in_registers(
+                    regs,
+                    idx,
+                    s,
+                    [&mut sr[o..o + rays], &mut sg[o..o + rays], &mut sb[o..o + rays], &mut sa[o..o + rays]],
+                ),
+                None => 0,
+            };
+            for c0 in (done..rays).step_by(CHUNK) {
                 let len = CHUNK.min(rays - c0);
                 let (q, s) = (&idx[c0..c0 + len], &s[c0..c0 + len]);
                 let (r, g, b, a) = (

@@ -63,6 +63,53 @@ fn transposed(_: &[[f32; 4]], _: &[u32], _: [&mut [f32]; 4]) -> usize {
     0
 }
 
+/// `out[c][i] = slope[q][c]·(s[i] - start[q]) + base[q][c]` (fused) with
+/// `q = q[i]`, for the segment tables `regs` ([`super::classify::TfSegments`]
+/// of at most eight segments): each table is one register, looked up by a
+/// lane permutation. Returns how many values it did (whole groups of
+/// eight; the caller does the rest), the same bits as the scalar
+/// evaluation.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+#[inline(always)]
+pub(super) fn eval_in_registers(
+    regs: &super::classify::SegmentRegs,
+    q: &[u32],
+    s: &[f32],
+    out: [&mut [f32]; 4],
+) -> usize {
+    use safe_arch::{
+        fused_mul_add_m256, load_unaligned_m256, m256i, shuffle_av_f32_all_m256, store_unaligned_m256, sub_m256,
+    };
+    let t: [_; 9] = std::array::from_fn(|k| load_unaligned_m256(&regs[k]));
+    let [r, g, b, a] = out;
+    let (qs, _) = q.as_chunks::<8>();
+    let (ss, _) = s.as_chunks::<8>();
+    let (rs, _) = r.as_chunks_mut::<8>();
+    let (gs, _) = g.as_chunks_mut::<8>();
+    let (bs, _) = b.as_chunks_mut::<8>();
+    let (as_, _) = a.as_chunks_mut::<8>();
+    let mut done = 0;
+    for (((((q, s), r), g), b), a) in qs.iter().zip(ss).zip(rs).zip(gs).zip(bs).zip(as_) {
+        // Indices below eight: the permutation reads their low three bits.
+        let i = m256i::from(q.map(|x| x as i32));
+        let d = sub_m256(load_unaligned_m256(s), shuffle_av_f32_all_m256(t[8], i));
+        let ch =
+            |c: usize| fused_mul_add_m256(shuffle_av_f32_all_m256(t[4 + c], i), d, shuffle_av_f32_all_m256(t[c], i));
+        store_unaligned_m256(r, ch(0));
+        store_unaligned_m256(g, ch(1));
+        store_unaligned_m256(b, ch(2));
+        store_unaligned_m256(a, ch(3));
+        done += 8;
+    }
+    done
+}
+
+/// Without AVX2 and FMA the portable loops do everything.
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma")))]
+pub(super) fn eval_in_registers(_: &super::classify::SegmentRegs, _: &[u32], _: &[f32], _: [&mut [f32]; 4]) -> usize {
+    0
+}
+
 /// Asks the cache for the line holding `x` ahead of its use (a hint: no
 /// effect on results; nothing where the target has no prefetch).
 #[inline(always)]
@@ -76,6 +123,33 @@ pub(super) fn prefetch<T>(x: &T) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn segments_in_registers_give_the_scalar_evaluation_bit_for_bit() {
+        let mut regs = [[0f32; 8]; 9];
+        for (k, row) in regs.iter_mut().enumerate() {
+            for (l, x) in row.iter_mut().enumerate() {
+                *x = ((k * 13 + l * 7) % 11) as f32 / 7.0 - 0.6;
+            }
+        }
+        let len = 37;
+        let q: Vec<u32> = (0..len).map(|i| ((i * 5 + 3) % 8) as u32).collect();
+        let s: Vec<f32> = (0..len).map(|i| (i as f32 * 0.37).sin()).collect();
+        let mut ch = [vec![f32::NAN; len], vec![f32::NAN; len], vec![f32::NAN; len], vec![f32::NAN; len]];
+        let [r, g, b, a] = &mut ch;
+        let done = eval_in_registers(&regs, &q, &s, [r, g, b, a]);
+        // Whole groups of eight where the target has AVX2 and FMA.
+        assert!(done == 0 || done == len / 8 * 8, "did {done}");
+        for i in 0..done {
+            let k = q[i] as usize;
+            let d = s[i] - regs[8][k];
+            for c in 0..4 {
+                let want = regs[4 + c][k].mul_add(d, regs[c][k]);
+                assert_eq!(ch[c][i].to_bits(), want.to_bits(), "value {i} channel {c}");
+            }
+        }
+        assert!(ch[0][done..].iter().all(|x| x.is_nan()), "wrote past the whole groups");
+    }
 
     #[test]
     fn the_transposed_gather_copies_every_entry_to_its_channels() {
