@@ -88,14 +88,19 @@ pub struct TfSegments {
     pub base: Vec<[f32; 4]>,
     /// Slope per channel.
     pub slope: Vec<[f32; 4]>,
-    /// For at most eight segments, the tables as eight-lane rows: base R,
-    /// G, B, A, slope R, G, B, A, start (padded with the last segment),
-    /// looked up by a permutation within a register instead of a gather.
-    regs: Option<Box<SegmentRegs>>,
+    /// For at most [`REG_SEGMENTS`] segments, the tables as rows of lanes
+    /// (base R, G, B, A, slope R, G, B, A, start; padded with the last
+    /// segment) and the segment count, looked up by permutations within
+    /// registers instead of a gather.
+    regs: Option<(Box<SegmentRegs>, usize)>,
 }
 
-/// [`TfSegments`]'s tables as rows of eight lanes.
-pub(super) type SegmentRegs = [[f32; 8]; 9];
+/// The most segments [`TfSegments`] looks up in registers: two registers
+/// of eight lanes per table (a TF of up to 15 points).
+pub(super) const REG_SEGMENTS: usize = 16;
+
+/// [`TfSegments`]'s tables as rows of [`REG_SEGMENTS`] lanes.
+pub(super) type SegmentRegs = [[f32; REG_SEGMENTS]; 9];
 
 impl TfSegments {
     /// Segments of `tf`: one constant segment before the first point, one
@@ -119,20 +124,23 @@ impl TfSegments {
             }
             seg.slope.push(sl);
         }
-        if seg.base.len() <= 8 {
+        if seg.base.len() <= REG_SEGMENTS {
             let last = seg.base.len() - 1;
             let row = |f: &dyn Fn(usize) -> f32| std::array::from_fn(|l| f(l.min(last)));
-            seg.regs = Some(Box::new([
-                row(&|i| seg.base[i][0]),
-                row(&|i| seg.base[i][1]),
-                row(&|i| seg.base[i][2]),
-                row(&|i| seg.base[i][3]),
-                row(&|i| seg.slope[i][0]),
-                row(&|i| seg.slope[i][1]),
-                row(&|i| seg.slope[i][2]),
-                row(&|i| seg.slope[i][3]),
-                row(&|i| seg.start[i]),
-            ]));
+            seg.regs = Some((
+                Box::new([
+                    row(&|i| seg.base[i][0]),
+                    row(&|i| seg.base[i][1]),
+                    row(&|i| seg.base[i][2]),
+                    row(&|i| seg.base[i][3]),
+                    row(&|i| seg.slope[i][0]),
+                    row(&|i| seg.slope[i][1]),
+                    row(&|i| seg.slope[i][2]),
+                    row(&|i| seg.slope[i][3]),
+                    row(&|i| seg.start[i]),
+                ]),
+                seg.base.len(),
+            ));
         }
         seg
     }
@@ -180,8 +188,9 @@ impl TfSegments {
             }
             // Small tables: the whole groups of eight in registers.
             let done = match &self.regs {
-                Some(regs) => super::gather::eval_in_registers(
+                Some((regs, count)) => super::gather::eval_in_registers(
                     regs,
+                    *count,
                     idx,
                     s,
                     [&mut sr[o..o + rays], &mut sg[o..o + rays], &mut sb[o..o + rays], &mut sa[o..o + rays]],
@@ -511,6 +520,63 @@ impl ScalarMap {
             }
         } else {
             self.ramp(v)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::Normalise;
+    use crate::tf::ControlPoint;
+
+    /// A TF of `points` points with uneven spacing and values.
+    fn tf_of(points: usize) -> TransferFunction {
+        let pts = (0..points)
+            .map(|i| {
+                let s = if points == 1 { 0.5 } else { (i as f64 / (points - 1) as f64).powf(1.3) };
+                let c = |k: usize| ((i * 7 + k * 3) % 10) as f64 / 9.0;
+                ControlPoint { s, rgba: [c(0), c(1), c(2), c(3)] }
+            })
+            .collect();
+        TransferFunction::from_points(pts).expect("a valid TF")
+    }
+
+    #[test]
+    fn classify_gives_eval_bit_for_bit_for_any_number_of_segments() {
+        // 7 and 15 points fill the one- and two-register tables; 20 points
+        // take the gathers.
+        for points in [1, 2, 6, 7, 8, 12, 15, 16, 20] {
+            let seg = TfSegments::new(&tf_of(points));
+            let map = ScalarMap::new(Normalise { lo: 0.0, hi: 100.0 }, None);
+            let rays = 53;
+            let v0: Vec<f32> = (0..rays).map(|i| (i as f32 * 1.93) % 107.0 - 3.0).collect();
+            let v1: Vec<f32> = (0..rays).map(|i| (i as f32 * 3.17) % 104.0).collect();
+            for n in [1, 3] {
+                let (mut s, mut idx) = (vec![0.0; rays], vec![0u32; rays]);
+                let mut out = [
+                    vec![f32::NAN; n * rays],
+                    vec![f32::NAN; n * rays],
+                    vec![f32::NAN; n * rays],
+                    vec![f32::NAN; n * rays],
+                ];
+                let [r, g, b, a] = &mut out;
+                seg.classify(&map, n, &v0, &v1, &mut s, &mut idx, [r, g, b, a]);
+                for j in 0..n {
+                    let w = j as f32 / n as f32;
+                    for i in 0..rays {
+                        let want = seg.eval(map.s(w.mul_add(v1[i] - v0[i], v0[i])));
+                        for c in 0..4 {
+                            let got = out[c][j * rays + i];
+                            assert_eq!(
+                                got.to_bits(),
+                                want[c].to_bits(),
+                                "{points} points, N {n}, sample {j} of ray {i}, channel {c}"
+                            );
+                        }
+                    }
+                }
+            }
         }
     }
 }

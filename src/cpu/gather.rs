@@ -64,23 +64,31 @@ fn transposed(_: &[[f32; 4]], _: &[u32], _: [&mut [f32]; 4]) -> usize {
 }
 
 /// `out[c][i] = slope[q][c]·(s[i] - start[q]) + base[q][c]` (fused) with
-/// `q = q[i]`, for the segment tables `regs` ([`super::classify::TfSegments`]
-/// of at most eight segments): each table is one register, looked up by a
-/// lane permutation. Returns how many values it did (whole groups of
-/// eight; the caller does the rest), the same bits as the scalar
+/// `q = q[i] < count`, for the segment tables `regs`
+/// ([`super::classify::TfSegments`]): each table is one register of eight
+/// lanes (two, blended by the index's bit 3, above eight segments), looked
+/// up by a lane permutation. Returns how many values it did (whole groups
+/// of eight; the caller does the rest), the same bits as the scalar
 /// evaluation.
 #[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
 #[inline(always)]
 pub(super) fn eval_in_registers(
     regs: &super::classify::SegmentRegs,
+    count: usize,
     q: &[u32],
     s: &[f32],
     out: [&mut [f32]; 4],
 ) -> usize {
     use safe_arch::{
-        fused_mul_add_m256, load_unaligned_m256, m256i, shuffle_av_f32_all_m256, store_unaligned_m256, sub_m256,
+        blend_varying_m256, cast_to_m256_from_m256i, fused_mul_add_m256, load_unaligned_m256, m256, m256i,
+        shl_imm_u32_m256i, shuffle_av_f32_all_m256, store_unaligned_m256, sub_m256,
     };
-    let t: [_; 9] = std::array::from_fn(|k| load_unaligned_m256(&regs[k]));
+    let half = |k: usize, h: usize| {
+        let row: &[f32; 8] = regs[k][8 * h..8 * h + 8].try_into().unwrap_or(&[0.0; 8]);
+        load_unaligned_m256(row)
+    };
+    let (lo, hi): ([m256; 9], [m256; 9]) = (std::array::from_fn(|k| half(k, 0)), std::array::from_fn(|k| half(k, 1)));
+    let two = count > 8;
     let [r, g, b, a] = out;
     let (qs, _) = q.as_chunks::<8>();
     let (ss, _) = s.as_chunks::<8>();
@@ -90,11 +98,20 @@ pub(super) fn eval_in_registers(
     let (as_, _) = a.as_chunks_mut::<8>();
     let mut done = 0;
     for (((((q, s), r), g), b), a) in qs.iter().zip(ss).zip(rs).zip(gs).zip(bs).zip(as_) {
-        // Indices below eight: the permutation reads their low three bits.
+        // The permutation reads an index's low three bits; bit 3, moved to
+        // the sign, picks the upper register.
         let i = m256i::from(q.map(|x| x as i32));
-        let d = sub_m256(load_unaligned_m256(s), shuffle_av_f32_all_m256(t[8], i));
-        let ch =
-            |c: usize| fused_mul_add_m256(shuffle_av_f32_all_m256(t[4 + c], i), d, shuffle_av_f32_all_m256(t[c], i));
+        let upper = cast_to_m256_from_m256i(shl_imm_u32_m256i::<28>(i));
+        let at = |k: usize| {
+            let x = shuffle_av_f32_all_m256(lo[k], i);
+            if two {
+                blend_varying_m256(x, shuffle_av_f32_all_m256(hi[k], i), upper)
+            } else {
+                x
+            }
+        };
+        let d = sub_m256(load_unaligned_m256(s), at(8));
+        let ch = |c: usize| fused_mul_add_m256(at(4 + c), d, at(c));
         store_unaligned_m256(r, ch(0));
         store_unaligned_m256(g, ch(1));
         store_unaligned_m256(b, ch(2));
@@ -106,7 +123,13 @@ pub(super) fn eval_in_registers(
 
 /// Without AVX2 and FMA the portable loops do everything.
 #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma")))]
-pub(super) fn eval_in_registers(_: &super::classify::SegmentRegs, _: &[u32], _: &[f32], _: [&mut [f32]; 4]) -> usize {
+pub(super) fn eval_in_registers(
+    _: &super::classify::SegmentRegs,
+    _: usize,
+    _: &[u32],
+    _: &[f32],
+    _: [&mut [f32]; 4],
+) -> usize {
     0
 }
 
@@ -126,29 +149,32 @@ mod tests {
 
     #[test]
     fn segments_in_registers_give_the_scalar_evaluation_bit_for_bit() {
-        let mut regs = [[0f32; 8]; 9];
-        for (k, row) in regs.iter_mut().enumerate() {
-            for (l, x) in row.iter_mut().enumerate() {
-                *x = ((k * 13 + l * 7) % 11) as f32 / 7.0 - 0.6;
+        use crate::cpu::classify::REG_SEGMENTS;
+        for count in [1, 2, 7, 8, 9, 15, 16] {
+            let mut regs = [[f32::NAN; REG_SEGMENTS]; 9];
+            for (k, row) in regs.iter_mut().enumerate() {
+                for (l, x) in row.iter_mut().enumerate().take(count) {
+                    *x = ((k * 13 + l * 7) % 11) as f32 / 7.0 - 0.6;
+                }
             }
-        }
-        let len = 37;
-        let q: Vec<u32> = (0..len).map(|i| ((i * 5 + 3) % 8) as u32).collect();
-        let s: Vec<f32> = (0..len).map(|i| (i as f32 * 0.37).sin()).collect();
-        let mut ch = [vec![f32::NAN; len], vec![f32::NAN; len], vec![f32::NAN; len], vec![f32::NAN; len]];
-        let [r, g, b, a] = &mut ch;
-        let done = eval_in_registers(&regs, &q, &s, [r, g, b, a]);
-        // Whole groups of eight where the target has AVX2 and FMA.
-        assert!(done == 0 || done == len / 8 * 8, "did {done}");
-        for i in 0..done {
-            let k = q[i] as usize;
-            let d = s[i] - regs[8][k];
-            for c in 0..4 {
-                let want = regs[4 + c][k].mul_add(d, regs[c][k]);
-                assert_eq!(ch[c][i].to_bits(), want.to_bits(), "value {i} channel {c}");
+            let len = 37;
+            let q: Vec<u32> = (0..len).map(|i| ((i * 5 + 3) % count) as u32).collect();
+            let s: Vec<f32> = (0..len).map(|i| (i as f32 * 0.37).sin()).collect();
+            let mut ch = [vec![f32::NAN; len], vec![f32::NAN; len], vec![f32::NAN; len], vec![f32::NAN; len]];
+            let [r, g, b, a] = &mut ch;
+            let done = eval_in_registers(&regs, count, &q, &s, [r, g, b, a]);
+            // Whole groups of eight where the target has AVX2 and FMA.
+            assert!(done == 0 || done == len / 8 * 8, "{count} segments: did {done}");
+            for i in 0..done {
+                let k = q[i] as usize;
+                let d = s[i] - regs[8][k];
+                for c in 0..4 {
+                    let want = regs[4 + c][k].mul_add(d, regs[c][k]);
+                    assert_eq!(ch[c][i].to_bits(), want.to_bits(), "{count} segments: value {i} channel {c}");
+                }
             }
+            assert!(ch[0][done..].iter().all(|x| x.is_nan()), "wrote past the whole groups");
         }
-        assert!(ch[0][done..].iter().all(|x| x.is_nan()), "wrote past the whole groups");
     }
 
     #[test]
