@@ -1020,14 +1020,23 @@ impl<'a> ObliqueJob<'a> {
             // than gathering the rest apart); above, only the lanes that
             // take from the cell, as the per-sample work dominates.
             let whole = n <= 2;
-            sc.dense.clear();
-            for &g in &sc.live {
-                let rs = g as usize * LANES..(g as usize + 1) * LANES;
-                if whole {
-                    sc.dense.extend(rs.map(|r| r as u32));
-                } else {
-                    sc.dense.extend(rs.filter(|&r| sc.on[r]).map(|r| r as u32));
+            if whole {
+                sc.dense.clear();
+                for &g in &sc.live {
+                    sc.dense.extend(g * LANES as u32..(g + 1) * LANES as u32);
                 }
+            } else {
+                // Compacted without a branch per lane (they mispredicted):
+                // every lane is written, the count moves on where it is on.
+                fill(&mut sc.dense, sc.live.len() * LANES, 0);
+                let mut m = 0;
+                for &g in &sc.live {
+                    for r in g * LANES as u32..(g + 1) * LANES as u32 {
+                        sc.dense[m] = r;
+                        m += usize::from(sc.on[r as usize]);
+                    }
+                }
+                sc.dense.truncate(m);
             }
             let m = sc.dense.len();
             grow(&mut sc.b0, m);
