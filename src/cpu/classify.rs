@@ -177,35 +177,35 @@ impl TfSegments {
             for i in 0..rays {
                 s[i] = map.s(w.mul_add(v1[i] - v0[i], v0[i]));
             }
-            idx.fill(0);
-            for &b in &self.breaks {
-                for i in 0..rays {
-                    idx[i] += (s[i] >= b) as u32;
-                }
-            }
-            for i in idx.iter_mut() {
-                *i = (*i).min(last);
-            }
-            // Small tables: the whole groups of eight in registers.
+            // Small tables: the whole groups of eight in registers, their
+            // segments counted there too; the rest through the index pass
+            // and the gathers.
             let done = match &self.regs {
                 Some((regs, count)) => super::gather::eval_in_registers(
                     regs,
                     *count,
-                    idx,
+                    &self.breaks,
                     s,
                     [&mut sr[o..o + rays], &mut sg[o..o + rays], &mut sb[o..o + rays], &mut sa[o..o + rays]],
                 ),
                 None => 0,
             };
-            for c0 in (done..rays).step_by(CHUNK) {
-                let len = CHUNK.min(rays - c0);
+            let (s, idx) = (&s[done..], &mut idx[done..]);
+            idx.fill(0);
+            for &b in &self.breaks {
+                for (i, &s) in idx.iter_mut().zip(s) {
+                    *i += (s >= b) as u32;
+                }
+            }
+            for i in idx.iter_mut() {
+                *i = (*i).min(last);
+            }
+            for c0 in (0..rays - done).step_by(CHUNK) {
+                let len = CHUNK.min(rays - done - c0);
                 let (q, s) = (&idx[c0..c0 + len], &s[c0..c0 + len]);
-                let (r, g, b, a) = (
-                    &mut sr[o + c0..o + c0 + len],
-                    &mut sg[o + c0..o + c0 + len],
-                    &mut sb[o + c0..o + c0 + len],
-                    &mut sa[o + c0..o + c0 + len],
-                );
+                let at = o + done + c0;
+                let (r, g, b, a) =
+                    (&mut sr[at..at + len], &mut sg[at..at + len], &mut sb[at..at + len], &mut sa[at..at + len]);
                 super::gather::gather_rgba(&self.base, q, [&mut *r, &mut *g, &mut *b, &mut *a]);
                 let (kr, kg, kb, ka, st) =
                     (&mut kr[..len], &mut kg[..len], &mut kb[..len], &mut ka[..len], &mut st[..len]);
