@@ -266,6 +266,54 @@ fn bilinear_gradients(
     }
 }
 
+/// [`bilinear_gradients`] where the dense lanes are whole groups, `live`
+/// (lane `q` is ray `live[q / 8]·8 + q % 8`): a group's taps are
+/// contiguous, so their indices are worked out eight at a time.
+#[allow(clippy::type_complexity)]
+fn bilinear_gradients_of_groups(
+    gc: &[Vec3A],
+    (u0, v0, gw, gh): (usize, usize, usize, usize),
+    (nu, nv): (usize, usize),
+    (us, vs, fus, fvs): (&[u32], &[u32], &[f32], &[f32]),
+    live: &[u32],
+    on: &[bool],
+    g: &mut [Vec<f32>; 3],
+) {
+    let gc = &gc[..gw * gh];
+    let last = gc.len() - 1;
+    let [ox, oy, oz] = g;
+    let (ox, oy, oz) = (&mut ox[..live.len() * LANES], &mut oy[..live.len() * LANES], &mut oz[..live.len() * LANES]);
+    for (k, &gi) in live.iter().enumerate() {
+        let lanes = gi as usize * LANES..(gi as usize + 1) * LANES;
+        let (u, v, fu, fv, on) =
+            (&us[lanes.clone()], &vs[lanes.clone()], &fus[lanes.clone()], &fvs[lanes.clone()], &on[lanes]);
+        // The lower tap's index in the box and the steps to the upper ones
+        // (0 at the plane's last point, as `tap` clamps), as wrapping
+        // arithmetic: a ray that takes nothing may have taps outside it.
+        let c00: [usize; LANES] = std::array::from_fn(|l| {
+            (v[l] as usize).wrapping_sub(v0).wrapping_mul(gw).wrapping_add((u[l] as usize).wrapping_sub(u0))
+        });
+        let du: [usize; LANES] = std::array::from_fn(|l| usize::from((u[l] as usize) + 1 < nu));
+        let dv: [usize; LANES] = std::array::from_fn(|l| if (v[l] as usize) + 1 < nv { gw } else { 0 });
+        let (ox, oy, oz) = (
+            &mut ox[k * LANES..(k + 1) * LANES],
+            &mut oy[k * LANES..(k + 1) * LANES],
+            &mut oz[k * LANES..(k + 1) * LANES],
+        );
+        for l in 0..LANES {
+            let c = |d: usize| c00[l].wrapping_add(d).min(last);
+            let (p00, p10, p01, p11) = (gc[c(0)], gc[c(du[l])], gc[c(dv[l])], gc[c(du[l] + dv[l])]);
+            let (fu, fv) = (Vec3A::splat(fu[l]), Vec3A::splat(fv[l]));
+            let a = fu.mul_add(p10 - p00, p00);
+            let b = fu.mul_add(p11 - p01, p01);
+            let x = fv.mul_add(b - a, a);
+            // A ray that takes nothing may read points never computed.
+            let x = if on[l] { x } else { Vec3A::ZERO };
+            (ox[l], oy[l], oz[l]) = (x.x, x.y, x.z);
+        }
+    }
+}
+
 /// An integer-valued f32 of magnitude below 2^22 as i32, by its bits
 /// after adding 1.5·2^23 (whose ulp is 1): `x as i32` saturates, which
 /// costs a NaN and range check per value in the hot loop. Used only for
@@ -821,7 +869,14 @@ impl<'a> ObliqueJob<'a> {
             }
             s.done[row] = (nlo, nhi);
         }
-        bilinear_gradients(&s.gcache, s.gbox, (nu, nv), (&s.u, &s.v, &s.fu, &s.fv), dense, on, g);
+        let taps = (&s.u[..], &s.v[..], &s.fu[..], &s.fv[..]);
+        // Whole groups (where every lane of the live groups is dense, the
+        // dense lanes are those groups' in order, whatever the mode).
+        if dense.len() == live.len() * LANES {
+            bilinear_gradients_of_groups(&s.gcache, s.gbox, (nu, nv), taps, live, on, g);
+        } else {
+            bilinear_gradients(&s.gcache, s.gbox, (nu, nv), taps, dense, on, g);
+        }
     }
 
     /// Where slice `s.k`'s lattice points lie, for [`ObliqueJob::gradient_row`].
