@@ -447,6 +447,14 @@ pub fn transparent_runs(lo: i32, hi: i32, empty: impl Fn(f32, f32) -> bool) -> V
     runs
 }
 
+/// What runs with [`ScalarMap::with_stored`]'s map.
+pub(super) trait StoredUser<T> {
+    /// What it returns.
+    type Out;
+    /// Runs with `s_of`, a stored value's scalar.
+    fn run(self, s_of: impl Fn(T) -> f32 + Copy) -> Self::Out;
+}
+
 /// A stored value to its normalised scalar in f32 (SPEC 1), the one map the
 /// tile marches share: `scaled = slope·stored + inter`, then
 /// `s = clamp((scaled - lo)·(1 / (hi - lo)), 0, 1)`, or the step at `lo`
@@ -490,22 +498,28 @@ impl ScalarMap {
     /// branches on the map taken once so that the loop vectorises.
     #[inline]
     pub fn s_of_stored<T: Voxel>(&self, src: &[T], dst: &mut [f32]) {
+        struct Fill<'a, T>(&'a [T], &'a mut [f32]);
+        impl<T: Voxel> StoredUser<T> for Fill<'_, T> {
+            type Out = ();
+            #[inline(always)]
+            fn run(self, s_of: impl Fn(T) -> f32 + Copy) {
+                for (o, &x) in self.1.iter_mut().zip(self.0) {
+                    *o = s_of(x);
+                }
+            }
+        }
+        self.with_stored(Fill(src, dst))
+    }
+
+    /// Runs `user` with the map from a stored value to its scalar as a
+    /// function without branches (they are taken here, once), so that the
+    /// loops it runs vectorise.
+    #[inline(always)]
+    pub(super) fn with_stored<T: Voxel, U: StoredUser<T>>(&self, user: U) -> U::Out {
         match (self.step, self.scaling) {
-            (false, None) => {
-                for (o, x) in dst.iter_mut().zip(src) {
-                    *o = self.ramp(x.to_f32());
-                }
-            }
-            (false, Some(sc)) => {
-                for (o, x) in dst.iter_mut().zip(src) {
-                    *o = self.ramp(sc.apply(x.to_f32()));
-                }
-            }
-            (true, _) => {
-                for (o, x) in dst.iter_mut().zip(src) {
-                    *o = self.s(self.value(x.to_f32()));
-                }
-            }
+            (false, None) => user.run(move |x: T| self.ramp(x.to_f32())),
+            (false, Some(sc)) => user.run(move |x: T| self.ramp(sc.apply(x.to_f32()))),
+            (true, _) => user.run(move |x: T| self.s(self.value(x.to_f32()))),
         }
     }
 

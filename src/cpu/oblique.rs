@@ -16,7 +16,7 @@
 //! count.
 
 use super::bricks::{Bricks, BRICK};
-use super::classify::{transparent_runs, ScalarMap, TfSegments};
+use super::classify::{transparent_runs, ScalarMap, StoredUser, TfSegments};
 use super::kernels::{composite, shade_light};
 use super::occupancy::Occupancy;
 use crate::correction::{classic_fast, ctf_p_f32_batch, ctf_quadratic_p_f32, Correction, BATCH_SCRATCH};
@@ -756,6 +756,64 @@ impl<'a> ObliqueJob<'a> {
     /// [`ObliqueJob::lattice_gradient`]: the scalar of a stored value is
     /// the table's entry, the differences and their scaling the same).
     fn gradient_run<T: Voxel>(&self, data: &[T], s: &mut Resampled, at: &PlaneAt, row: usize, a: usize, b: usize) {
+        const W: usize = 8;
+        let (u0, v0, gw, _) = s.gbox;
+        let (st, inv) = (self.strides, self.inv_2h);
+        // The box row's inner points, [lo, hi) (a..b lies within them).
+        let (lo, hi) = (usize::from(u0 == 0), gw.min(at.nu - 1 - u0));
+        if hi < lo + W {
+            return self.gradient_chunks(data, s, at, row, a, b);
+        }
+        // Blocks of W inner points, the last moved back to end at `hi`:
+        // spans are short, and the vectorised loops over a run of any
+        // length spent most of their time in their remainders. The points
+        // computed beyond a..b are inner ones too, given the same values
+        // as by any other block.
+        struct Blocks<'a, T> {
+            data: &'a [T],
+            gc: &'a mut [Vec3A],
+            // Linear index of the box row's point 0, and its first inner one.
+            i0: usize,
+            lo_hi: (usize, usize),
+            a_b: (usize, usize),
+            st: [usize; 3],
+            inv: [f32; 3],
+        }
+        impl<T: Voxel> StoredUser<T> for Blocks<'_, T> {
+            type Out = ();
+            #[inline(always)]
+            fn run(self, s_of: impl Fn(T) -> f32 + Copy) {
+                let ((_, hi), (a, b), st) = (self.lo_hi, self.a_b, self.st);
+                let mut x = a;
+                while x < b {
+                    let c0 = x.min(hi - W);
+                    let i = self.i0 + c0;
+                    let d: [[f32; W]; 3] = std::array::from_fn(|axis| {
+                        let (p, m) =
+                            (&self.data[i + st[axis]..i + st[axis] + W], &self.data[i - st[axis]..i - st[axis] + W]);
+                        std::array::from_fn(|l| (s_of(p[l]) - s_of(m[l])) * self.inv[axis])
+                    });
+                    for (l, g) in self.gc[c0..c0 + W].iter_mut().enumerate() {
+                        *g = Vec3A::new(d[0][l], d[1][l], d[2][l]);
+                    }
+                    x = c0 + W;
+                }
+            }
+        }
+        self.map.with_stored(Blocks {
+            data,
+            gc: &mut s.gcache[row * gw..(row + 1) * gw],
+            i0: at.base + u0 + (v0 + row) * at.sv,
+            lo_hi: (lo, hi),
+            a_b: (a, b),
+            st,
+            inv,
+        });
+    }
+
+    /// [`ObliqueJob::gradient_run`] for a box row of fewer than eight
+    /// inner points: runs of up to 64.
+    fn gradient_chunks<T: Voxel>(&self, data: &[T], s: &mut Resampled, at: &PlaneAt, row: usize, a: usize, b: usize) {
         const CHUNK: usize = 64;
         let (u0, v0, gw, _) = s.gbox;
         let (st, inv) = (self.strides, self.inv_2h);
