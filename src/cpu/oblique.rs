@@ -1174,19 +1174,18 @@ impl<'a> ObliqueJob<'a> {
                 }
             }
             if self.shading {
+                // Every dense lane's gradient is written.
                 for g in sc.g0.iter_mut().chain(sc.g1.iter_mut()) {
-                    fill(g, m, 0.0);
+                    grow(g, m);
                 }
                 self.slice_gradients(data, front, &sc.live, &sc.dense[..m], &sc.on, &mut sc.g0);
-                if one {
-                    // At N = 1 only the entry gradient is read.
-                    for a in 0..3 {
-                        sc.g1[a][..m].copy_from_slice(&sc.g0[a][..m]);
-                    }
-                } else {
+                if !one {
                     self.slice_gradients(data, back, &sc.live, &sc.dense[..m], &sc.on, &mut sc.g1);
                 }
-                shade_light(n, m, &sc.g0, &sc.g1, self.light, &self.phong, &mut sc.sr, &mut sc.sg, &mut sc.sb);
+                // At N = 1 only the entry gradient is read (at weight 0 the
+                // exit one is the entry one's, bit for bit).
+                let g1 = if one { &sc.g0 } else { &sc.g1 };
+                shade_light(n, m, &sc.g0, g1, self.light, &self.phong, &mut sc.sr, &mut sc.sg, &mut sc.sb);
             }
             for v in [&mut sc.dr, &mut sc.dg, &mut sc.db, &mut sc.dt] {
                 grow(v, m);
