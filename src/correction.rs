@@ -367,7 +367,7 @@ fn classic_fast_parts(alpha: f32, exponent: f32) -> (f32, f32) {
 const BATCH_STEPS: usize = 3;
 
 /// Scratch values [`ctf_p_f32_batch`] needs per cell.
-pub const BATCH_SCRATCH: usize = 5;
+pub const BATCH_SCRATCH: usize = 3;
 
 /// The exact CTF factor (cell length `l` in units) of many cells at once,
 /// f32: `alphas` holds the cells' opacities sample-major (`alphas[j·rays +
@@ -388,15 +388,66 @@ pub fn ctf_p_f32_batch(alphas: &[f32], n: usize, l: f32, out: &mut [f32], scratc
     ctf_p_f32_batch_steps(alphas, n, l, out, scratch, BATCH_STEPS);
 }
 
+/// Cells [`newton_step`] takes together.
+const NEWTON_LANES: usize = 16;
+
+/// One Newton step of [`ctf_p_f32_batch_steps`] on the cells `range`
+/// (a multiple of `W` long), `W` at a time: `out` holds their `p`, a NaN
+/// where the step fails or (the `last` step) has not converged.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn newton_step<const W: usize>(
+    a: &[f32],
+    rays: usize,
+    n: usize,
+    range: std::ops::Range<usize>,
+    out: &mut [f32],
+    target: &[f32],
+    upper: &[f32],
+    last: bool,
+) {
+    let start = range.start;
+    let (outs, _) = out[range.clone()].as_chunks_mut::<W>();
+    let (targets, _) = target[range.clone()].as_chunks::<W>();
+    let (uppers, _) = upper[range.clone()].as_chunks::<W>();
+    for (k, ((p, target), upper)) in outs.iter_mut().zip(targets).zip(uppers).enumerate() {
+        let (mut prod, mut slope, mut dev) = ([1f32; W], [0f32; W], [0f32; W]);
+        let i = start + k * W;
+        for j in 0..n {
+            let (aj, _) = a[j * rays + i..j * rays + i + W].as_chunks::<W>();
+            let Some(aj) = aj.first() else {
+                return;
+            };
+            for l in 0..W {
+                let x = p[l] * aj[l];
+                let g = 1.0 - x;
+                // d/dp of Π(1 - p·α_j), then Π itself and 1 - Π.
+                slope[l] = slope[l] * g - prod[l] * aj[l];
+                prod[l] *= g;
+                dev[l] += x * (1.0 - dev[l]);
+            }
+        }
+        for l in 0..W {
+            // p - (D - A) / D' with D = 1 - Π, D' = -slope; where the
+            // target holds -T (A ≥ 1/2), D - A = T - Π.
+            let residual = if target[l] >= 0.0 { dev[l] - target[l] } else { -target[l] - prod[l] };
+            let next = p[l] + residual / slope[l];
+            // The last step's size says whether the cell has converged:
+            // mark the ones that have not with a NaN for the fallback.
+            let ok = next.is_finite() && next > 0.0 && next <= upper[l];
+            let converged = (next - p[l]).abs() <= 4e-7 * next;
+            p[l] = if !ok || (last && !converged) { f32::NAN } else { next };
+        }
+    }
+}
+
 /// [`ctf_p_f32_batch`] with `steps` vectorised Newton steps before the
 /// scalar fallback (more steps leave fewer cells to it).
 #[inline(always)]
 pub fn ctf_p_f32_batch_steps(alphas: &[f32], n: usize, l: f32, out: &mut [f32], scratch: &mut [f32], steps: usize) {
     let rays = out.len();
     let a = &alphas[..n * rays];
-    let (prod, rest) = scratch.split_at_mut(rays);
-    let (slope, rest) = rest.split_at_mut(rays);
-    let (dev, rest) = rest.split_at_mut(rays);
+    let (dev, rest) = scratch.split_at_mut(rays);
     let (target, upper) = rest.split_at_mut(rays);
     let upper = &mut upper[..rays];
     // Start: the homogeneous cell's root `(1 - (1 - α_1)^(l/N)) / mean α`;
@@ -431,32 +482,14 @@ pub fn ctf_p_f32_batch_steps(alphas: &[f32], n: usize, l: f32, out: &mut [f32], 
             out[i] = if q > 0.0 && q < upper[i] { q } else { first };
         }
     }
+    // Sixteen cells at a time with their products in registers across the
+    // N samples (the passes over arrays per sample were loads and stores
+    // for every sample); the last few one at a time, the same arithmetic.
+    let whole = rays / NEWTON_LANES * NEWTON_LANES;
     for step in 0..steps {
-        prod.fill(1.0);
-        slope.fill(0.0);
-        dev.fill(0.0);
-        for j in 0..n {
-            let aj = &a[j * rays..(j + 1) * rays];
-            for i in 0..rays {
-                let x = out[i] * aj[i];
-                let g = 1.0 - x;
-                // d/dp of Π(1 - p·α_j), then Π itself and 1 - Π.
-                slope[i] = slope[i] * g - prod[i] * aj[i];
-                prod[i] *= g;
-                dev[i] += x * (1.0 - dev[i]);
-            }
-        }
-        for i in 0..rays {
-            // p - (D - A) / D' with D = 1 - Π, D' = -slope; where the
-            // target holds -T (A ≥ 1/2), D - A = T - Π.
-            let residual = if target[i] >= 0.0 { dev[i] - target[i] } else { -target[i] - prod[i] };
-            let next = out[i] + residual / slope[i];
-            // The last step's size says whether the cell has converged:
-            // mark the ones that have not with a NaN for the fallback.
-            let ok = next.is_finite() && next > 0.0 && next <= upper[i];
-            let converged = (next - out[i]).abs() <= 4e-7 * next;
-            out[i] = if !ok || (step + 1 == steps && !converged) { f32::NAN } else { next };
-        }
+        let last = step + 1 == steps;
+        newton_step::<NEWTON_LANES>(a, rays, n, 0..whole, out, target, upper, last);
+        newton_step::<1>(a, rays, n, whole..rays, out, target, upper, last);
     }
     let a1 = &a[..rays];
     let mut cell = vec![0.0f32; n];
