@@ -350,8 +350,20 @@ pub fn classic_fast(alpha: f32, exponent: f32) -> f32 {
 /// precision where the opacity rounds to 1).
 #[inline(always)]
 fn classic_fast_parts(alpha: f32, exponent: f32) -> (f32, f32) {
-    let a = alpha.clamp(0.0, 1.0);
-    let lg = log1p_fast(-a) * exponent;
+    classic_fast_from_log(alpha, ln_transmittance(alpha), exponent)
+}
+
+/// `ln(1 - α)` of the clamped opacity, as [`classic_fast`] takes it.
+#[inline(always)]
+fn ln_transmittance(alpha: f32) -> f32 {
+    log1p_fast(-alpha.clamp(0.0, 1.0))
+}
+
+/// [`classic_fast_parts`] from `ln(1 - α)` ([`ln_transmittance`]), so that
+/// one logarithm serves several exponents.
+#[inline(always)]
+fn classic_fast_from_log(alpha: f32, ln_t: f32, exponent: f32) -> (f32, f32) {
+    let lg = ln_t * exponent;
     let v = (-expm1_fast(lg)).clamp(0.0, 1.0);
     let opacity = if alpha <= 0.0 {
         0.0
@@ -470,14 +482,17 @@ pub fn ctf_p_f32_batch_steps(alphas: &[f32], n: usize, l: f32, out: &mut [f32], 
             // A = 1 - (1 - α_1)^L (α_1 itself for L = 1, bit for bit) and
             // the transmittance T = (1 - α_1)^L (1 - α_1 is exact in f32
             // where α_1 ≥ 1/2).
-            let (big_a, t) = if l == 1.0 { (a1[i], 1.0 - a1[i].clamp(0.0, 1.0)) } else { classic_fast_parts(a1[i], l) };
+            // One logarithm for both exponents.
+            let ln_t = ln_transmittance(a1[i]);
+            let (big_a, t) =
+                if l == 1.0 { (a1[i], 1.0 - a1[i].clamp(0.0, 1.0)) } else { classic_fast_from_log(a1[i], ln_t, l) };
             // The residual D - A where A < 1/2; where it is larger, the
             // same residual as T - Π with T taken directly: A rounds to 1
             // once T < 3e-8, while T and Π keep their relative precision
             // there. (A T below f32's normals counts as the smallest one,
             // so that the sign still tells the two forms apart.)
             target[i] = if big_a < 0.5 { big_a } else { -t.max(f32::MIN_POSITIVE) };
-            let q = classic_fast(a1[i], per_sample) * count / e1[i];
+            let q = classic_fast_from_log(a1[i], ln_t, per_sample).0 * count / e1[i];
             let first = (big_a / e1[i]).min(upper[i]);
             out[i] = if q > 0.0 && q < upper[i] { q } else { first };
         }
