@@ -253,16 +253,26 @@ fn bilinear_gradients(
         // Clamped into the box for a ray that takes nothing: its taps may
         // lie outside the box.
         let c = |u: usize, v: usize| v.wrapping_sub(v0).wrapping_mul(gw).wrapping_add(u.wrapping_sub(u0)).min(last);
-        let (p00, p10, p01, p11) = (gc[c(iu, iv)], gc[c(iu1, iv)], gc[c(iu, iv1)], gc[c(iu1, iv1)]);
-        let (fu, fv, live) = (fus[r], fvs[r], on[r]);
-        // `bilinear`'s operations, on the three components at once.
-        let (fu, fv) = (Vec3A::splat(fu), Vec3A::splat(fv));
-        let a = fu.mul_add(p10 - p00, p00);
-        let b = fu.mul_add(p11 - p01, p01);
-        let x = fv.mul_add(b - a, a);
-        // A ray that takes nothing may read points never computed.
-        let x = if live { x } else { Vec3A::ZERO };
+        let x = lerp_gradients(gc, [c(iu, iv), c(iu1, iv), c(iu, iv1), c(iu1, iv1)], fus[r], fvs[r], on[r]);
         (ox[q], oy[q], oz[q]) = (x.x, x.y, x.z);
+    }
+}
+
+/// The gradient bilinear in the lattice gradients `gc[taps]` (lower,
+/// along u, along v, both) with weights `fu, fv`: [`bilinear`]'s
+/// operations on the three components at once; 0 where the ray takes
+/// nothing (`live` false: it may have read points never computed).
+#[inline(always)]
+fn lerp_gradients(gc: &[Vec3A], taps: [usize; 4], fu: f32, fv: f32, live: bool) -> Vec3A {
+    let [p00, p10, p01, p11] = taps.map(|c| gc[c]);
+    let (fu, fv) = (Vec3A::splat(fu), Vec3A::splat(fv));
+    let a = fu.mul_add(p10 - p00, p00);
+    let b = fu.mul_add(p11 - p01, p01);
+    let x = fv.mul_add(b - a, a);
+    if live {
+        x
+    } else {
+        Vec3A::ZERO
     }
 }
 
@@ -302,13 +312,7 @@ fn bilinear_gradients_of_groups(
         );
         for l in 0..LANES {
             let c = |d: usize| c00[l].wrapping_add(d).min(last);
-            let (p00, p10, p01, p11) = (gc[c(0)], gc[c(du[l])], gc[c(dv[l])], gc[c(du[l] + dv[l])]);
-            let (fu, fv) = (Vec3A::splat(fu[l]), Vec3A::splat(fv[l]));
-            let a = fu.mul_add(p10 - p00, p00);
-            let b = fu.mul_add(p11 - p01, p01);
-            let x = fv.mul_add(b - a, a);
-            // A ray that takes nothing may read points never computed.
-            let x = if on[l] { x } else { Vec3A::ZERO };
+            let x = lerp_gradients(gc, [c(0), c(du[l]), c(dv[l]), c(du[l] + dv[l])], fu[l], fv[l], on[l]);
             (ox[l], oy[l], oz[l]) = (x.x, x.y, x.z);
         }
     }
