@@ -776,9 +776,10 @@ impl<'a> ObliqueJob<'a> {
         struct Blocks<'a, T> {
             data: &'a [T],
             gc: &'a mut [Vec3A],
-            // Linear index of the box row's point 0, and its first inner one.
+            // Linear index of the box row's point 0; the end of its inner
+            // points; the points asked for.
             i0: usize,
-            lo_hi: (usize, usize),
+            hi: usize,
             a_b: (usize, usize),
             st: [usize; 3],
             inv: [f32; 3],
@@ -787,7 +788,7 @@ impl<'a> ObliqueJob<'a> {
             type Out = ();
             #[inline(always)]
             fn run(self, s_of: impl Fn(T) -> f32 + Copy) {
-                let ((_, hi), (a, b), st) = (self.lo_hi, self.a_b, self.st);
+                let (hi, (a, b), st) = (self.hi, self.a_b, self.st);
                 let mut x = a;
                 while x < b {
                     let c0 = x.min(hi - W);
@@ -808,7 +809,7 @@ impl<'a> ObliqueJob<'a> {
             data,
             gc: &mut s.gcache[row * gw..(row + 1) * gw],
             i0: at.base + u0 + (v0 + row) * at.sv,
-            lo_hi: (lo, hi),
+            hi,
             a_b: (a, b),
             st,
             inv,
