@@ -426,6 +426,7 @@ fn newton_step<const W: usize>(
         let (mut prod, mut slope, mut dev) = ([1f32; W], [0f32; W], [0f32; W]);
         let i = start + k * W;
         for j in 0..n {
+            // One chunk: the slice is W long.
             let (aj, _) = a[j * rays + i..j * rays + i + W].as_chunks::<W>();
             let Some(aj) = aj.first() else {
                 return;
