@@ -90,9 +90,9 @@ pub struct TfSegments {
     pub slope: Vec<[f32; 4]>,
     /// For at most [`REG_SEGMENTS`] segments, the tables as rows of lanes
     /// (base R, G, B, A, slope R, G, B, A, start; padded with the last
-    /// segment) and the segment count, looked up by permutations within
-    /// registers instead of a gather.
-    regs: Option<(Box<SegmentRegs>, usize)>,
+    /// segment), looked up by permutations within registers instead of a
+    /// gather.
+    regs: Option<Box<SegmentRegs>>,
 }
 
 /// The most segments [`TfSegments`] looks up in registers: two registers
@@ -126,21 +126,12 @@ impl TfSegments {
         }
         if seg.base.len() <= REG_SEGMENTS {
             let last = seg.base.len() - 1;
-            let row = |f: &dyn Fn(usize) -> f32| std::array::from_fn(|l| f(l.min(last)));
-            seg.regs = Some((
-                Box::new([
-                    row(&|i| seg.base[i][0]),
-                    row(&|i| seg.base[i][1]),
-                    row(&|i| seg.base[i][2]),
-                    row(&|i| seg.base[i][3]),
-                    row(&|i| seg.slope[i][0]),
-                    row(&|i| seg.slope[i][1]),
-                    row(&|i| seg.slope[i][2]),
-                    row(&|i| seg.slope[i][3]),
-                    row(&|i| seg.start[i]),
-                ]),
-                seg.base.len(),
-            ));
+            let entry = |k: usize, i: usize| match k {
+                0..4 => seg.base[i][k],
+                4..8 => seg.slope[i][k - 4],
+                _ => seg.start[i],
+            };
+            seg.regs = Some(Box::new(std::array::from_fn(|k| std::array::from_fn(|l| entry(k, l.min(last))))));
         }
         seg
     }
@@ -181,9 +172,9 @@ impl TfSegments {
             // segments counted there too; the rest through the index pass
             // and the gathers.
             let done = match &self.regs {
-                Some((regs, count)) => super::gather::eval_in_registers(
+                Some(regs) => super::gather::eval_in_registers(
                     regs,
-                    *count,
+                    self.base.len(),
                     &self.breaks,
                     s,
                     [&mut sr[o..o + rays], &mut sg[o..o + rays], &mut sb[o..o + rays], &mut sa[o..o + rays]],

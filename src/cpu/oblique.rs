@@ -765,8 +765,10 @@ impl<'a> ObliqueJob<'a> {
         let (st, inv) = (self.strides, self.inv_2h);
         // The box row's inner points, [lo, hi) (a..b lies within them).
         let (lo, hi) = (usize::from(u0 == 0), gw.min(at.nu - 1 - u0));
+        // A box row of fewer inner points: point by point (the same
+        // arithmetic, so the same values).
         if hi < lo + W {
-            return self.gradient_chunks(data, s, at, row, a, b);
+            return self.gradient_points(data, s, at, row, a, b);
         }
         // Blocks of W inner points, the last moved back to end at `hi`:
         // spans are short, and the vectorised loops over a run of any
@@ -814,32 +816,6 @@ impl<'a> ObliqueJob<'a> {
             st,
             inv,
         });
-    }
-
-    /// [`ObliqueJob::gradient_run`] for a box row of fewer than eight
-    /// inner points: runs of up to 64.
-    fn gradient_chunks<T: Voxel>(&self, data: &[T], s: &mut Resampled, at: &PlaneAt, row: usize, a: usize, b: usize) {
-        const CHUNK: usize = 64;
-        let (u0, v0, gw, _) = s.gbox;
-        let (st, inv) = (self.strides, self.inv_2h);
-        let (mut plus, mut minus, mut d) = ([0f32; CHUNK], [0f32; CHUNK], [[0f32; CHUNK]; 3]);
-        for c0 in (a..b).step_by(CHUNK) {
-            let len = CHUNK.min(b - c0);
-            let i = at.base + (u0 + c0) + (v0 + row) * at.sv;
-            for axis in 0..3 {
-                let (p, m) = (&mut plus[..len], &mut minus[..len]);
-                self.map.s_of_stored(&data[i + st[axis]..i + st[axis] + len], p);
-                self.map.s_of_stored(&data[i - st[axis]..i - st[axis] + len], m);
-                for ((g, p), m) in d[axis][..len].iter_mut().zip(p.iter()).zip(m.iter()) {
-                    *g = (p - m) * inv[axis];
-                }
-            }
-            let out = &mut s.gcache[row * gw + c0..row * gw + c0 + len];
-            let [dx, dy, dz] = &d;
-            for (((g, &x), &y), &z) in out.iter_mut().zip(&dx[..len]).zip(&dy[..len]).zip(&dz[..len]) {
-                *g = Vec3A::new(x, y, z);
-            }
-        }
     }
 
     /// [`ObliqueJob::gradient_row`] point by point.
