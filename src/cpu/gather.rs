@@ -63,6 +63,67 @@ fn transposed(_: &[[f32; 4]], _: &[u32], _: [&mut [f32]; 4]) -> usize {
     0
 }
 
+/// `tab[q[i]][c] = from[c][i]` for every `i < q.len()`, the inverse of
+/// [`gather_rgba`] (a repeated index takes its last lane); every index
+/// must lie in the table.
+#[inline(always)]
+pub(super) fn scatter_rgba(tab: &mut [[f32; 4]], q: &[u32], from: [&[f32]; 4]) {
+    let len = q.len();
+    let [r, g, b, a] = from.map(|c| &c[..len]);
+    let done = scattered(tab, q, [r, g, b, a]);
+    for i in done..len {
+        tab[q[i] as usize] = [r[i], g[i], b[i], a[i]];
+    }
+}
+
+/// The vectorised part of [`scatter_rgba`]: whole groups of eight,
+/// transposed in registers and stored an entry at a time, in lane order;
+/// returns how many it did.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx"))]
+#[inline(always)]
+fn scattered(tab: &mut [[f32; 4]], q: &[u32], from: [&[f32]; 4]) -> usize {
+    use safe_arch::{
+        cast_to_m128_from_m256, cast_to_m256_from_m256d, cast_to_m256d_from_m256, extract_m128_from_m256,
+        load_unaligned_m256, store_unaligned_m128, unpack_hi_m256, unpack_hi_m256d, unpack_lo_m256, unpack_lo_m256d,
+    };
+    let [r, g, b, a] = from;
+    let (qs, _) = q.as_chunks::<8>();
+    let (rs, _) = r.as_chunks::<8>();
+    let (gs, _) = g.as_chunks::<8>();
+    let (bs, _) = b.as_chunks::<8>();
+    let (as_, _) = a.as_chunks::<8>();
+    for ((((q, r), g), b), a) in qs.iter().zip(rs).zip(gs).zip(bs).zip(as_) {
+        let (r, g, b, a) =
+            (load_unaligned_m256(r), load_unaligned_m256(g), load_unaligned_m256(b), load_unaligned_m256(a));
+        // [r0 g0 r1 g1 | r4 g4 r5 g5], [r2 g2 r3 g3 | r6 g6 r7 g7], and
+        // the same for b and a.
+        let t0 = cast_to_m256d_from_m256(unpack_lo_m256(r, g));
+        let t1 = cast_to_m256d_from_m256(unpack_hi_m256(r, g));
+        let t2 = cast_to_m256d_from_m256(unpack_lo_m256(b, a));
+        let t3 = cast_to_m256d_from_m256(unpack_hi_m256(b, a));
+        // Entries l and l + 4 in the low and high halves.
+        let e = [
+            cast_to_m256_from_m256d(unpack_lo_m256d(t0, t2)),
+            cast_to_m256_from_m256d(unpack_hi_m256d(t0, t2)),
+            cast_to_m256_from_m256d(unpack_lo_m256d(t1, t3)),
+            cast_to_m256_from_m256d(unpack_hi_m256d(t1, t3)),
+        ];
+        for (l, x) in e.iter().enumerate() {
+            store_unaligned_m128(&mut tab[q[l] as usize], cast_to_m128_from_m256(*x));
+        }
+        for (l, x) in e.iter().enumerate() {
+            store_unaligned_m128(&mut tab[q[l + 4] as usize], extract_m128_from_m256::<1>(*x));
+        }
+    }
+    qs.len() * 8
+}
+
+/// Without AVX the portable loop does everything.
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx")))]
+fn scattered(_: &mut [[f32; 4]], _: &[u32], _: [&[f32]; 4]) -> usize {
+    0
+}
+
 /// `out[c][i] = slope[q][c]·(s[i] - start[q]) + base[q][c]` (fused), `q`
 /// the segment of `s[i]` (how many `breaks` are at or below it, at most
 /// `count - 1`), for the segment tables `regs`
@@ -161,6 +222,26 @@ pub(super) fn prefetch<T>(x: &T) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn scatter_is_the_inverse_of_gather() {
+        for len in [0usize, 3, 8, 13, 40] {
+            // Distinct entries, in a scrambled order.
+            let q: Vec<u32> = (0..len as u32).map(|i| (i * 7 + 3) % 41).collect();
+            let from: [Vec<f32>; 4] = std::array::from_fn(|c| (0..len).map(|i| (i * 4 + c) as f32 + 0.5).collect());
+            let mut tab = vec![[-1.0f32; 4]; 41];
+            scatter_rgba(&mut tab, &q, [&from[0], &from[1], &from[2], &from[3]]);
+            for (i, &e) in q.iter().enumerate() {
+                assert_eq!(tab[e as usize], [0, 1, 2, 3].map(|c| from[c][i]), "len {len} lane {i}");
+            }
+            let untouched = tab.iter().enumerate().filter(|(e, _)| !q.contains(&(*e as u32)));
+            assert!(untouched.clone().all(|(_, x)| *x == [-1.0; 4]), "len {len}");
+            let mut back: [Vec<f32>; 4] = std::array::from_fn(|_| vec![0.0; len]);
+            let [r, g, b, a] = &mut back;
+            gather_rgba(&tab, &q, [r, g, b, a]);
+            assert_eq!(back, from, "len {len}");
+        }
+    }
 
     #[test]
     fn segments_in_registers_give_the_scalar_evaluation_bit_for_bit() {

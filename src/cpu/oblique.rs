@@ -17,6 +17,7 @@
 
 use super::bricks::{Bricks, BRICK};
 use super::classify::{transparent_runs, ScalarMap, StoredUser, TfSegments};
+use super::gather::{gather_rgba, scatter_rgba};
 use super::kernels::{composite, shade_light};
 use super::occupancy::Occupancy;
 use crate::correction::{classic_fast, ctf_p_f32_batch, ctf_quadratic_p_f32, Correction, BATCH_SCRATCH};
@@ -131,6 +132,10 @@ struct Samples {
     ig: Vec<f32>,
     ib: Vec<f32>,
     tt: Vec<f32>,
+    /// Per ray `[I_r, I_g, I_b, T]`, where only the live lanes go on (N >
+    /// 2): a lane's accumulators are one load and one store there, `T`
+    /// also kept in `tt` for the tests.
+    acc: Vec<[f32; 4]>,
 }
 
 /// Where one slice's lattice points lie in the volume and the lattice.
@@ -1003,6 +1008,7 @@ impl<'a> ObliqueJob<'a> {
         // Padding lanes count as terminated, for the early-termination test.
         fill(&mut sc.tt, padded, 0.0);
         sc.tt[..rays].fill(1.0);
+        fill(&mut sc.acc, rays, [0.0, 0.0, 0.0, 1.0]);
         fill(&mut sc.on, padded, false);
         let thr = if self.ert { ERT_THRESHOLD } else { 0.0 };
         let one = n == 1;
@@ -1171,17 +1177,39 @@ impl<'a> ObliqueJob<'a> {
             for v in [&mut sc.dr, &mut sc.dg, &mut sc.db, &mut sc.dt] {
                 grow(v, m);
             }
-            let lanes_of = Lanes::of(whole, &sc.live, &sc.dense);
-            for (acc, d) in [(&sc.ir, &mut sc.dr), (&sc.ig, &mut sc.dg), (&sc.ib, &mut sc.db), (&sc.tt, &mut sc.dt)] {
-                lanes_of.load(acc, d);
+            if whole {
+                let lanes_of = Lanes::Groups(&sc.live);
+                for (acc, d) in [(&sc.ir, &mut sc.dr), (&sc.ig, &mut sc.dg), (&sc.ib, &mut sc.db), (&sc.tt, &mut sc.dt)]
+                {
+                    lanes_of.load(acc, d);
+                }
+            } else {
+                gather_rgba(
+                    &sc.acc,
+                    &sc.dense[..m],
+                    [&mut sc.dr[..m], &mut sc.dg[..m], &mut sc.db[..m], &mut sc.dt[..m]],
+                );
             }
             composite(n, m, self.ert, &sc.sr, &sc.sg, &sc.sb, &sc.sa, &mut sc.dr, &mut sc.dg, &mut sc.db, &mut sc.dt);
-            for (acc, d) in [(&mut sc.ir, &sc.dr), (&mut sc.ig, &sc.dg), (&mut sc.ib, &sc.db), (&mut sc.tt, &sc.dt)] {
-                lanes_of.store(d, acc);
+            if whole {
+                let lanes_of = Lanes::Groups(&sc.live);
+                for (acc, d) in [(&mut sc.ir, &sc.dr), (&mut sc.ig, &sc.dg), (&mut sc.ib, &sc.db), (&mut sc.tt, &sc.dt)]
+                {
+                    lanes_of.store(d, acc);
+                }
+            } else {
+                scatter_rgba(&mut sc.acc, &sc.dense[..m], [&sc.dr, &sc.dg, &sc.db, &sc.dt]);
+                for (&r, &t) in sc.dense[..m].iter().zip(&sc.dt) {
+                    sc.tt[r as usize] = t;
+                }
             }
         }
         px.clear();
-        px.extend((0..rays).map(|i| [sc.ir[i], sc.ig[i], sc.ib[i], 1.0 - sc.tt[i]]));
+        if n <= 2 {
+            px.extend((0..rays).map(|i| [sc.ir[i], sc.ig[i], sc.ib[i], 1.0 - sc.tt[i]]));
+        } else {
+            px.extend(sc.acc[..rays].iter().map(|&[r, g, b, t]| [r, g, b, 1.0 - t]));
+        }
         skipped
     }
 
