@@ -700,6 +700,17 @@ impl<'a> ObliqueJob<'a> {
         out.have[g] = true;
     }
 
+    /// [`ObliqueJob::gather_group`] without ranges for each of the groups
+    /// `live`. A function of its own: the loop is scalar, and inlined into
+    /// the march it ran short of registers (reloads from the stack on
+    /// every lane).
+    #[inline(never)]
+    fn gather_groups<T: Voxel>(&self, data: &[T], out: &mut Resampled, live: &[u32]) {
+        for &g in live {
+            self.gather_group(data, out, g as usize, false);
+        }
+    }
+
     /// [`ObliqueJob::gather_group`]'s taps, with their ranges if `RANGES`.
     #[inline(always)]
     fn gather_lanes<T: Voxel, const RANGES: bool>(&self, data: &[T], out: &mut Resampled, g: usize) {
@@ -1105,11 +1116,9 @@ impl<'a> ObliqueJob<'a> {
                     lanes += w.count_ones() as usize;
                 }
                 sc.live.truncate(found);
-                for &g in &sc.live {
-                    self.gather_group(data, front, g as usize, false);
-                    if !one {
-                        self.gather_group(data, back, g as usize, false);
-                    }
+                self.gather_groups(data, front, &sc.live);
+                if !one {
+                    self.gather_groups(data, back, &sc.live);
                 }
             }
             skipped += (rays - lanes) as u64;
