@@ -268,8 +268,10 @@ pub fn log1p_fast(x: f32) -> f32 {
     let f = m - 1.0;
     let z = f / (2.0 + f);
     let z2 = z * z;
-    let poly =
-        1.0 + z2 * (1.0 / 3.0 + z2 * (1.0 / 5.0 + z2 * (1.0 / 7.0 + z2 * (1.0 / 9.0 + z2 * (1.0 / 11.0 + z2 / 13.0)))));
+    // Horner's rule with fused steps, as in `exp_parts`.
+    let poly = [1.0 / 11.0, 1.0 / 9.0, 1.0 / 7.0, 1.0 / 5.0, 1.0 / 3.0, 1.0]
+        .iter()
+        .fold(1.0f32 / 13.0, |q, &c| z2.mul_add(q, c));
     let fe = e as f32;
     let r = fe * LN2_HI + (2.0 * z * poly + (fe * LN2_LO + c));
     if u > 0.0 {
@@ -297,11 +299,12 @@ fn exp_parts(x: f32) -> (f32, f32, i32) {
     let k = kr - ROUND;
     // The r^9 term of the series is below 2e-10·|r|.
     let r = (-k).mul_add(LN2_LO, (-k).mul_add(LN2_HI, xc));
-    let p = r + r
-        * r
-        * (0.5
-            + r * (1.0 / 6.0
-                + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0 + r * (1.0 / 40320.0)))))));
+    // Horner's rule with fused steps: half the operations and half the
+    // latency of separate products and sums, and each step rounds once.
+    let q = [1.0 / 5040.0, 1.0 / 720.0, 1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5]
+        .iter()
+        .fold(1.0f32 / 40320.0, |q, &c| r.mul_add(q, c));
+    let p = (r * r).mul_add(q, r);
     // k from the bits of kr (its ulp is 1): `k as i32` would be a
     // saturating conversion, which does not vectorise.
     let ki = kr.to_bits() as i32 - ROUND.to_bits() as i32;
