@@ -510,16 +510,23 @@ pub fn ctf_p_f32_batch_steps(alphas: &[f32], n: usize, l: f32, out: &mut [f32], 
         newton_step::<NEWTON_LANES>(a, rays, n, 0..whole, out, target, upper, last);
         newton_step::<1>(a, rays, n, whole..rays, out, target, upper, last);
     }
-    let a1 = &a[..rays];
-    let mut cell = vec![0.0f32; n];
-    for i in 0..rays {
-        if a1[i] <= 0.0 {
-            out[i] = 0.0;
-        } else if a1[i] >= 1.0 || out[i].is_nan() {
-            for j in 0..n {
-                cell[j] = a[j * rays + i];
+    // A transparent entry sample: p = 0 (a select, so the loop vectorises).
+    // Then the cells opaque at entry or not converged, which are rare, go
+    // to the safeguarded solver.
+    let (a1, out) = (&a[..rays], &mut out[..rays]);
+    for (p, &a0) in out.iter_mut().zip(a1) {
+        *p = if a0 <= 0.0 { 0.0 } else { *p };
+    }
+    let retry = |a0: f32, p: f32| a0 >= 1.0 || p.is_nan();
+    if a1.iter().zip(out.iter()).fold(false, |any, (&a0, &p)| any | retry(a0, p)) {
+        let mut cell = vec![0.0f32; n];
+        for i in 0..rays {
+            if retry(a1[i], out[i]) {
+                for j in 0..n {
+                    cell[j] = a[j * rays + i];
+                }
+                out[i] = ctf_p_f32(&cell, l);
             }
-            out[i] = ctf_p_f32(&cell, l);
         }
     }
 }

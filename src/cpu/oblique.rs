@@ -1138,11 +1138,14 @@ impl<'a> ObliqueJob<'a> {
                 // Compacted without a branch per lane (they mispredicted):
                 // every lane is written, the count moves on where it is on.
                 fill(&mut sc.dense, sc.live.len() * LANES, 0);
-                let mut m = 0;
+                let (dense, on, mut m) = (&mut sc.dense[..], &sc.on[..], 0);
                 for &g in &sc.live {
-                    for r in g * LANES as u32..(g + 1) * LANES as u32 {
-                        sc.dense[m] = r;
-                        m += usize::from(sc.on[r as usize]);
+                    let g = g as usize * LANES;
+                    // The group's lanes as one slice: one bounds check for
+                    // the eight.
+                    for (r, &on) in (g..).zip(&on[g..g + LANES]) {
+                        dense[m] = r as u32;
+                        m += usize::from(on);
                     }
                 }
                 sc.dense.truncate(m);
@@ -1277,11 +1280,10 @@ impl<'a> ObliqueJob<'a> {
                         sc.p[i] = ctf_quadratic_p_f32(&sc.cell, l);
                     }
                 }
-                for i in 0..m {
-                    // A transparent entry sample: p = 0 (SPEC 4).
-                    if sc.sa[i] <= 0.0 {
-                        sc.p[i] = 0.0;
-                    }
+                // A transparent entry sample: p = 0 (SPEC 4). Branch-free,
+                // so the loop vectorises.
+                for (p, &a0) in sc.p[..m].iter_mut().zip(&sc.sa[..m]) {
+                    *p = if a0 <= 0.0 { 0.0 } else { *p };
                 }
                 for j in 0..n {
                     let a = &mut sc.sa[j * m..(j + 1) * m];
