@@ -1019,10 +1019,17 @@ impl<'a> ObliqueJob<'a> {
         // Padding lanes count as terminated, for the early-termination test.
         fill(&mut sc.tt, padded, 0.0);
         sc.tt[..rays].fill(1.0);
-        fill(&mut sc.acc, rays, [0.0, 0.0, 0.0, 1.0]);
         fill(&mut sc.on, padded, false);
         let thr = if self.ert { ERT_THRESHOLD } else { 0.0 };
         let one = n == 1;
+        // Up to N = 2 whole groups go on (their idle lanes cost less than
+        // gathering the rest apart); above, only the lanes that take from
+        // the cell, as the per-sample work dominates, with their
+        // accumulators in `acc`.
+        let whole = n <= 2;
+        if !whole {
+            fill(&mut sc.acc, rays, [0.0, 0.0, 0.0, 1.0]);
+        }
         let occ = self.occupancy_bits();
         let bricks_too = self.skipping && occ.is_none();
         // The exact test of a lane's taps where only the bricks stood in
@@ -1125,10 +1132,6 @@ impl<'a> ObliqueJob<'a> {
             if sc.live.is_empty() {
                 continue;
             }
-            // Up to N = 2 whole groups go on (their idle lanes cost less
-            // than gathering the rest apart); above, only the lanes that
-            // take from the cell, as the per-sample work dominates.
-            let whole = n <= 2;
             if whole {
                 sc.dense.clear();
                 for &g in &sc.live {
@@ -1217,7 +1220,7 @@ impl<'a> ObliqueJob<'a> {
             }
         }
         px.clear();
-        if n <= 2 {
+        if whole {
             px.extend((0..rays).map(|i| [sc.ir[i], sc.ig[i], sc.ib[i], 1.0 - sc.tt[i]]));
         } else {
             px.extend(sc.acc[..rays].iter().map(|&[r, g, b, t]| [r, g, b, 1.0 - t]));
