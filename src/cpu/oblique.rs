@@ -1158,9 +1158,11 @@ impl<'a> ObliqueJob<'a> {
             grow(&mut sc.b1, m);
             let lanes_of = Lanes::of(whole, &sc.live, &sc.dense);
             lanes_of.load(&front.val, &mut sc.b0);
-            // At N = 1 the exit value is not read (weight 0); unread taps
-            // would leave an old value there.
-            lanes_of.load(if one { &front.val } else { &back.val }, &mut sc.b1);
+            // At N = 1 the exit value has weight 0 (its taps are not
+            // read): the entry value stands for it, bit for bit.
+            if !one {
+                lanes_of.load(&back.val, &mut sc.b1);
+            }
             self.classify(m, sc);
             self.correct(m, sc);
             if whole {
@@ -1241,7 +1243,7 @@ impl<'a> ObliqueJob<'a> {
             &self.map,
             n,
             &sc.b0[..m],
-            &sc.b1[..m],
+            if n == 1 { &sc.b0[..m] } else { &sc.b1[..m] },
             &mut sc.s[..m],
             &mut sc.idx[..m],
             [&mut sc.sr, &mut sc.sg, &mut sc.sb, &mut sc.sa],
