@@ -200,21 +200,14 @@ impl<'a> Lanes<'a> {
             }
         }
     }
+}
 
-    /// `per_ray[ray of lane q] = dense[q]`.
-    fn store(&self, dense: &[f32], per_ray: &mut [f32]) {
-        match self {
-            Lanes::Groups(gs) => {
-                for (d, &g) in dense.chunks_exact(LANES).zip(gs.iter()) {
-                    per_ray[g as usize * LANES..(g as usize + 1) * LANES].copy_from_slice(d);
-                }
-            }
-            Lanes::Rays(rs) => {
-                for (d, &r) in dense.iter().zip(rs.iter()) {
-                    per_ray[r as usize] = *d;
-                }
-            }
-        }
+/// `per_ray[ray of lane q] = dense[q]` for whole groups `live` (lane `q`
+/// is ray `live[q / 8]·8 + q % 8`): the other mode keeps its lanes'
+/// accumulators in [`Samples::acc`].
+fn store_groups(live: &[u32], dense: &[f32], per_ray: &mut [f32]) {
+    for (d, &g) in dense.chunks_exact(LANES).zip(live) {
+        per_ray[g as usize * LANES..(g as usize + 1) * LANES].copy_from_slice(d);
     }
 }
 
@@ -1209,10 +1202,9 @@ impl<'a> ObliqueJob<'a> {
             }
             composite(n, m, self.ert, &sc.sr, &sc.sg, &sc.sb, &sc.sa, &mut sc.dr, &mut sc.dg, &mut sc.db, &mut sc.dt);
             if whole {
-                let lanes_of = Lanes::Groups(&sc.live);
                 for (acc, d) in [(&mut sc.ir, &sc.dr), (&mut sc.ig, &sc.dg), (&mut sc.ib, &sc.db), (&mut sc.tt, &sc.dt)]
                 {
-                    lanes_of.store(d, acc);
+                    store_groups(&sc.live, d, acc);
                 }
             } else {
                 scatter_rgba(&mut sc.acc, &sc.dense[..m], [&sc.dr, &sc.dg, &sc.db, &sc.dt]);
@@ -1284,11 +1276,12 @@ impl<'a> ObliqueJob<'a> {
                         }
                         sc.p[i] = ctf_quadratic_p_f32(&sc.cell, l);
                     }
-                }
-                // A transparent entry sample: p = 0 (SPEC 4). Branch-free,
-                // so the loop vectorises.
-                for (p, &a0) in sc.p[..m].iter_mut().zip(&sc.sa[..m]) {
-                    *p = if a0 <= 0.0 { 0.0 } else { *p };
+                    // A transparent entry sample: p = 0 (SPEC 4; the
+                    // batched exact solve applies it itself). Branch-free,
+                    // so the loop vectorises.
+                    for (p, &a0) in sc.p[..m].iter_mut().zip(&sc.sa[..m]) {
+                        *p = if a0 <= 0.0 { 0.0 } else { *p };
+                    }
                 }
                 for j in 0..n {
                     let a = &mut sc.sa[j * m..(j + 1) * m];
