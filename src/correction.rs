@@ -396,8 +396,8 @@ pub const BATCH_SCRATCH: usize = 3;
 /// accumulated as the over operator accumulates opacity, so that small
 /// opacities keep their precision. A cell that has not converged to f32
 /// resolution by then (or left its bracket) is solved again by the
-/// safeguarded [`ctf_p_f32`]. `scratch` needs [`BATCH_SCRATCH`]`·rays`
-/// values.
+/// safeguarded [`ctf_p_f32`]. A cell whose entry sample is transparent
+/// gets `p = 0` (SPEC 4). `scratch` needs [`BATCH_SCRATCH`]`·rays` values.
 #[inline(always)]
 pub fn ctf_p_f32_batch(alphas: &[f32], n: usize, l: f32, out: &mut [f32], scratch: &mut [f32]) {
     ctf_p_f32_batch_steps(alphas, n, l, out, scratch, BATCH_STEPS);
@@ -463,13 +463,14 @@ fn newton_step<const W: usize>(
 pub fn ctf_p_f32_batch_steps(alphas: &[f32], n: usize, l: f32, out: &mut [f32], scratch: &mut [f32], steps: usize) {
     let rays = out.len();
     let a = &alphas[..n * rays];
-    let (dev, rest) = scratch.split_at_mut(rays);
+    // Per cell: the sum of its opacities, the residual's target, the
+    // bracket's upper end.
+    let (e1, rest) = scratch.split_at_mut(rays);
     let (target, upper) = rest.split_at_mut(rays);
     let upper = &mut upper[..rays];
     // Start: the homogeneous cell's root `(1 - (1 - α_1)^(l/N)) / mean α`;
     // bracket [0, 1/max α].
     {
-        let e1 = &mut *dev;
         e1.fill(0.0);
         upper.fill(0.0);
         for j in 0..n {
