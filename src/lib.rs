@@ -21,5 +21,6 @@ pub mod profile;
 pub mod reference;
 pub mod render;
 pub mod shading;
+pub mod tables;
 pub mod tf;
 pub mod volume;

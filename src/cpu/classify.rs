@@ -1,80 +1,11 @@
-//! Classification for the CPU renderer: the exact value → RGBA maps used by
-//! the tile march.
-//!
-//! Integer volumes use a table: the N samples of a cell between stored
-//! values `v0` and `v1` have the values `((N-j)·v0 + j·v1)/N`, so the
-//! integer `q = (N-j)·v0 + j·v1` indexes a table of RGBA evaluated once in
-//! f64 (exactly SPEC 2's TF, no lookup-table approximation). Float volumes
-//! evaluate the TF per sample, segment by segment.
+//! Classification of float samples for the CPU renderer: a TF as segments
+//! evaluated per sample in f32, segment by segment (SPEC 2 exactly, no
+//! lookup-table approximation), small TFs looked up within registers.
+//! Integer volumes use the exact tables of [`crate::tables`] instead.
 
-use crate::correction::{classic_f64, Correction};
-use crate::render::Normalise;
+use super::gather::gather_rgba;
+use super::scalar::ScalarMap;
 use crate::tf::TransferFunction;
-use crate::volume::{Scaling, Voxel};
-
-/// Largest table (entries) the integer path builds; beyond it the float
-/// path is used.
-pub const MAX_TABLE: usize = 1 << 20;
-
-/// RGBA per integer sample numerator `q`, structure of arrays.
-#[derive(Debug)]
-pub struct IntTable {
-    /// `N · stored_min`: subtracted from `q`.
-    pub qmin: i32,
-    /// RGBA per numerator, together so a lookup touches one cache line;
-    /// the opacity is corrected for `classic`, raw otherwise.
-    pub rgba: Vec<[f32; 4]>,
-}
-
-/// The value of a tables' sample at stored position `x`: SPEC 1 makes a
-/// scaled lattice value the f32 `slope·stored + inter`, so a sample on a
-/// stored integer takes exactly that, and one between two takes their f64
-/// interpolation (the f64 line `slope·x + inter` differs from the f32
-/// values by their rounding, which decides the side of a `hi == lo` step:
-/// a volume whose scaled values are all `lo` once rendered transparent).
-fn sample_value(scaling: Option<Scaling>, x: f64) -> f64 {
-    let Some(s) = scaling else {
-        return x;
-    };
-    let a = x.floor();
-    let va = s.apply(a as f32) as f64;
-    if x == a {
-        return va;
-    }
-    let vb = s.apply((a + 1.0) as f32) as f64;
-    va + (vb - va) * (x - a)
-}
-
-impl IntTable {
-    /// Builds the table for stored values in `[smin, smax]`, or `None`
-    /// when it would exceed [`MAX_TABLE`].
-    #[allow(clippy::too_many_arguments)]
-    pub fn build(
-        smin: i32,
-        smax: i32,
-        n: usize,
-        scaling: Option<Scaling>,
-        norm: Normalise,
-        tf: &TransferFunction,
-        mode: Correction,
-        l: f64,
-    ) -> Option<IntTable> {
-        let len = (smax as i64 - smin as i64) * n as i64 + 1;
-        if len <= 0 || len as usize > MAX_TABLE {
-            return None;
-        }
-        let len = len as usize;
-        let mut t = IntTable { qmin: smin * n as i32, rgba: vec![[0.0; 4]; len] };
-        let bake_classic = mode == Correction::Classic && !(n == 1 && l == 1.0);
-        for q in 0..len {
-            let v = sample_value(scaling, smin as f64 + q as f64 / n as f64);
-            let rgba = tf.eval(norm.s_f64(v));
-            let a = if bake_classic { classic_f64(rgba[3], l / n as f64) } else { rgba[3] };
-            t.rgba[q] = [rgba[0] as f32, rgba[1] as f32, rgba[2] as f32, a as f32];
-        }
-        Some(t)
-    }
-}
 
 /// A TF as segments for per-sample evaluation in f32: segment `i` starts at
 /// `start[i]` with value `base[i]` and slope `slope[i]` per channel.
@@ -172,7 +103,7 @@ impl TfSegments {
             // segments counted there too; the rest through the index pass
             // and the gathers.
             let done = match &self.regs {
-                Some(regs) => super::gather::eval_in_registers(
+                Some(regs) => eval_in_registers(
                     regs,
                     self.base.len(),
                     &self.breaks,
@@ -197,10 +128,10 @@ impl TfSegments {
                 let at = o + done + c0;
                 let (r, g, b, a) =
                     (&mut sr[at..at + len], &mut sg[at..at + len], &mut sb[at..at + len], &mut sa[at..at + len]);
-                super::gather::gather_rgba(&self.base, q, [&mut *r, &mut *g, &mut *b, &mut *a]);
+                gather_rgba(&self.base, q, [&mut *r, &mut *g, &mut *b, &mut *a]);
                 let (kr, kg, kb, ka, st) =
                     (&mut kr[..len], &mut kg[..len], &mut kb[..len], &mut ka[..len], &mut st[..len]);
-                super::gather::gather_rgba(&self.slope, q, [&mut *kr, &mut *kg, &mut *kb, &mut *ka]);
+                gather_rgba(&self.slope, q, [&mut *kr, &mut *kg, &mut *kb, &mut *ka]);
                 for i in 0..len {
                     st[i] = self.start[q[i] as usize];
                 }
@@ -228,305 +159,76 @@ impl TfSegments {
     }
 }
 
-/// Whole cells pre-composited, for unshaded integer volumes whose stored
-/// range spans at most 256 values: the N samples of a cell depend only on
-/// its two stored values, so a table indexed by the pair holds the cell's
-/// colour `I` and transparency `T`, composited and corrected in f64. A ray
-/// then does one lookup and one composite per cell instead of N. At N = 1
-/// a cell is its entry sample alone, so the table has one entry per `v0`.
-#[derive(Debug)]
-pub struct CellTable {
-    /// Number of stored values (`smax - smin + 1`); the index of a cell is
-    /// `(v0 - smin)·span + (v1 - smin)`, or `v0 - smin` where
-    /// [`CellTable::by_entry`].
-    pub span: usize,
-    /// N = 1: one entry per entry value (every `v1` gives the same cell).
-    pub by_entry: bool,
-    /// Composited colour and opacity `1 - T` of each cell, together so a
-    /// lookup touches one cache line. Opacity rather than `T` so that
-    /// `T - T·a` rounds once.
-    pub rgba: Vec<[f32; 4]>,
-}
-
-/// Largest stored range (values) the cell table covers.
-pub const MAX_CELL_SPAN: usize = 256;
-
-impl CellTable {
-    /// Builds the table, or `None` for ranges wider than [`MAX_CELL_SPAN`].
-    /// `pairs`, where given, is [`super::tile::ctf_pair_table`] of the same
-    /// range: the CTF modes take their per-cell factor from it.
-    #[allow(clippy::too_many_arguments)]
-    pub fn build(
-        smin: i32,
-        smax: i32,
-        n: usize,
-        scaling: Option<Scaling>,
-        norm: Normalise,
-        tf: &TransferFunction,
-        mode: Correction,
-        pairs: Option<&[f32]>,
-    ) -> Option<CellTable> {
-        use rayon::prelude::*;
-        let span = (smax as i64 - smin as i64 + 1) as usize;
-        if span > MAX_CELL_SPAN {
-            return None;
+/// `out[c][i] = slope[q][c]·(s[i] - start[q]) + base[q][c]` (fused), `q`
+/// the segment of `s[i]` (how many `breaks` are at or below it, at most
+/// `count - 1`), for the segment tables `regs`
+/// ([`TfSegments`]): the segment counted in registers,
+/// each table one register of eight lanes (two, blended by the index's
+/// bit 3, above eight segments) looked up by a lane permutation. Returns
+/// how many values it did (whole groups of eight; the caller does the
+/// rest), the same bits as the scalar evaluation.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+#[inline(always)]
+fn eval_in_registers(regs: &SegmentRegs, count: usize, breaks: &[f32], s: &[f32], out: [&mut [f32]; 4]) -> usize {
+    use safe_arch::{
+        blend_varying_m256, cast_to_m256_from_m256i, cast_to_m256i_from_m256, cmp_op, cmp_op_mask_m256,
+        fused_mul_add_m256, load_unaligned_m256, m256, min_i32_m256i, set_splat_i32_m256i, set_splat_m256,
+        shl_imm_u32_m256i, shuffle_av_f32_all_m256, store_unaligned_m256, sub_i32_m256i, sub_m256, zeroed_m256i,
+    };
+    // Segments past the tables (count - 1 breaks at most) are not ours.
+    if breaks.len() >= REG_SEGMENTS || count == 0 {
+        return 0;
+    }
+    let nb = breaks.len();
+    let bv: [m256; REG_SEGMENTS] = std::array::from_fn(|k| set_splat_m256(breaks.get(k).copied().unwrap_or(0.0)));
+    let top = set_splat_i32_m256i(count as i32 - 1);
+    let half = |k: usize, h: usize| {
+        let row: &[f32; 8] = regs[k][8 * h..8 * h + 8].try_into().unwrap_or(&[0.0; 8]);
+        load_unaligned_m256(row)
+    };
+    let (lo, hi): ([m256; 9], [m256; 9]) = (std::array::from_fn(|k| half(k, 0)), std::array::from_fn(|k| half(k, 1)));
+    let two = count > 8;
+    let [r, g, b, a] = out;
+    let (ss, _) = s.as_chunks::<8>();
+    let (rs, _) = r.as_chunks_mut::<8>();
+    let (gs, _) = g.as_chunks_mut::<8>();
+    let (bs, _) = b.as_chunks_mut::<8>();
+    let (as_, _) = a.as_chunks_mut::<8>();
+    let mut done = 0;
+    for ((((s, r), g), b), a) in ss.iter().zip(rs).zip(gs).zip(bs).zip(as_) {
+        let s = load_unaligned_m256(s);
+        // Each break at or below s adds one (its mask is -1).
+        let mut i = zeroed_m256i();
+        for b in &bv[..nb] {
+            i = sub_i32_m256i(i, cast_to_m256i_from_m256(cmp_op_mask_m256::<{ cmp_op!(GreaterEqualOrdered) }>(s, *b)));
         }
-        let value = |stored: f64| sample_value(scaling, stored);
-        // Sample j of the cell (v0, v1) lies at the numerator
-        // q = (n - j)·(v0 - smin) + j·(v1 - smin), value smin + q / n (the
-        // q-table's samples): classify each q once, with the per-sample
-        // classic correction baked in, instead of once per pair and sample.
-        let len = (span - 1) * n + 1;
-        let bake_classic = mode == Correction::Classic && n > 1;
-        let samples: Vec<[f64; 4]> = (0..len)
-            .into_par_iter()
-            .map(|q| {
-                let c = tf.eval(norm.s_f64(value(smin as f64 + q as f64 / n as f64)));
-                let a = if bake_classic { crate::correction::classic_f64(c[3], 1.0 / n as f64) } else { c[3] };
-                [c[0], c[1], c[2], a]
-            })
-            .collect();
-        // Channel-major, so a row's cells load their samples as strided
-        // vectors.
-        let channel = |k: usize| samples.iter().map(|c| c[k]).collect::<Vec<f64>>();
-        let (sr, sg, sb, sa) = (channel(0), channel(1), channel(2), channel(3));
-        // decimated[j][r][c][k] = channel c of sample r + j·k (j ≥ 1,
-        // r < j): n²·span values in all, so that each (row, sample) reads
-        // its cells' samples contiguously.
-        let decimated: Vec<Vec<[Vec<f64>; 4]>> = (0..n)
-            .map(|j| {
-                (0..j)
-                    .map(|r| {
-                        let take = |c: &Vec<f64>| c.iter().skip(r).step_by(j).copied().collect::<Vec<f64>>();
-                        [take(&sr), take(&sg), take(&sb), take(&sa)]
-                    })
-                    .collect()
-            })
-            .collect();
-        let per_cell = mode.is_ctf() && n > 1;
-        let ones = vec![1.0f32; span];
-        // At N = 1 sample 0 alone (q = v0 - smin) makes the cell: one
-        // column, b = 0, stands for every v1.
-        let (by_entry, cols) = (n == 1, if n == 1 { 1 } else { span });
-        let mut rgba = vec![[0.0f32; 4]; span * cols];
-        // A job per row: rows differ widely in cost (CTF's transparent
-        // entries cost nothing), which rayon's default runs leave uneven.
-        rgba.par_chunks_mut(cols).with_max_len(1).enumerate().for_each(|(a, row)| {
-            let span = cols;
-            // The per-pair CTF factor the per-sample path uses (one
-            // root per pair for both tables); 1 where nothing corrects
-            // per cell (multiplying by it changes no bit).
-            // CTF with a transparent entry sample corrects the whole cell
-            // to 0: the row stays as made, all zero.
-            if per_cell && sa[n * a] <= 0.0 {
-                return;
-            }
-            let factor = match pairs {
-                Some(p) if per_cell => &p[a * span..(a + 1) * span],
-                None if per_cell => {
-                    row.copy_from_slice(&cell_row_solved(&samples, a, span, n, mode));
-                    return;
-                }
-                _ => &ones[..],
-            };
-            let (mut ir, mut ig, mut ib, mut t) =
-                (vec![0.0f64; span], vec![0.0; span], vec![0.0; span], vec![1.0; span]);
-            let factor = &factor[..span];
-            for j in 0..n {
-                let base = (n - j) * a;
-                if j == 0 {
-                    // Every cell of the row enters at the same sample.
-                    let (cr, cg, cb, ca) = (sr[base], sg[base], sb[base], sa[base]);
-                    for b in 0..span {
-                        let alpha = (f64::from(factor[b]) * ca).clamp(0.0, 1.0);
-                        let w = t[b] * alpha;
-                        ir[b] += w * cr;
-                        ig[b] += w * cg;
-                        ib[b] += w * cb;
-                        t[b] *= 1.0 - alpha;
-                    }
-                    continue;
-                }
-                // Sample j of cell b is q = base + j·b: the decimated
-                // channels of stride j and residue base mod j hold the
-                // row's samples contiguously, so this loop vectorises.
-                let d = &decimated[j][base % j];
-                let k0 = base / j;
-                let (cr, cg, cb, ca) =
-                    (&d[0][k0..k0 + span], &d[1][k0..k0 + span], &d[2][k0..k0 + span], &d[3][k0..k0 + span]);
-                composite_row(factor, [cr, cg, cb, ca], &mut ir, &mut ig, &mut ib, &mut t);
-            }
-            for (b, out) in row.iter_mut().enumerate() {
-                *out = [ir[b] as f32, ig[b] as f32, ib[b] as f32, (1.0 - t[b]) as f32];
-            }
-        });
-        let out = CellTable { span, by_entry, rgba };
-        Some(out)
-    }
-}
-
-impl CellTable {
-    /// The table as `span × span` cells indexed `(v0 - smin)·span + (v1 -
-    /// smin)` (what the GPU's shaders index at every N).
-    pub fn pairs_layout(self) -> Vec<[f32; 4]> {
-        if !self.by_entry {
-            return self.rgba;
-        }
-        let span = self.span;
-        (0..span * span).map(|i| self.rgba[i / span]).collect()
-    }
-}
-
-/// Composites one sample of every cell of a cell-table row (sample `b` of
-/// `samples` for cell `b`, its opacity scaled by `factor[b]`), in f64. Its
-/// own function, so that the accumulators are arguments LLVM knows apart
-/// from the samples and the loop vectorises.
-#[inline]
-fn composite_row(factor: &[f32], samples: [&[f64]; 4], ir: &mut [f64], ig: &mut [f64], ib: &mut [f64], t: &mut [f64]) {
-    let [cr, cg, cb, ca] = samples;
-    let span = factor.len();
-    let (cr, cg, cb, ca) = (&cr[..span], &cg[..span], &cb[..span], &ca[..span]);
-    let (ir, ig, ib, t) = (&mut ir[..span], &mut ig[..span], &mut ib[..span], &mut t[..span]);
-    for b in 0..span {
-        let alpha = (f64::from(factor[b]) * ca[b]).clamp(0.0, 1.0);
-        let w = t[b] * alpha;
-        ir[b] += w * cr[b];
-        ig[b] += w * cg[b];
-        ib[b] += w * cb[b];
-        t[b] *= 1.0 - alpha;
-    }
-}
-
-/// One row (`v0 = smin + a`) of the cell table, each cell's correction
-/// solved in f64 (where no pair table gives the CTF factor).
-fn cell_row_solved(samples: &[[f64; 4]], a: usize, span: usize, n: usize, mode: Correction) -> Vec<[f32; 4]> {
-    let mut alphas = vec![0.0f64; n];
-    (0..span)
-        .map(|b| {
-            for (j, alpha) in alphas.iter_mut().enumerate() {
-                *alpha = samples[(n - j) * a + j * b][3];
-            }
-            crate::correction::correct_cell_f64(mode, &mut alphas, 1.0);
-            let (mut i, mut t) = ([0.0f64; 3], 1.0f64);
-            for (j, alpha) in alphas.iter().enumerate() {
-                let c = &samples[(n - j) * a + j * b];
-                for k in 0..3 {
-                    i[k] += t * alpha * c[k];
-                }
-                t *= 1.0 - alpha;
-            }
-            [i[0] as f32, i[1] as f32, i[2] as f32, (1.0 - t) as f32]
-        })
-        .collect()
-}
-
-/// Per stored value `v` in `lo..=hi`, the largest `h` such that the TF is
-/// transparent over all of `[v, h]` (`v - 1` where it is not even at `v`),
-/// given `empty(a, b)` for the stored range `[a, b]`. Transparency over
-/// `[v, h]` implies it over `[v + 1, h]`, so one pointer sweeps the range:
-/// O(range) evaluations. The empty test per cell is then one lookup.
-pub fn transparent_runs(lo: i32, hi: i32, empty: impl Fn(f32, f32) -> bool) -> Vec<i32> {
-    let mut runs = Vec::with_capacity((hi - lo + 1) as usize);
-    let mut h = lo - 1;
-    for v in lo..=hi {
-        h = h.max(v - 1);
-        while h < hi && empty(v as f32, (h + 1) as f32) {
-            h += 1;
-        }
-        runs.push(h);
-    }
-    runs
-}
-
-/// What runs with [`ScalarMap::with_stored`]'s map.
-pub(super) trait StoredUser<T> {
-    /// What it returns.
-    type Out;
-    /// Runs with `s_of`, a stored value's scalar.
-    fn run(self, s_of: impl Fn(T) -> f32 + Copy) -> Self::Out;
-}
-
-/// A stored value to its normalised scalar in f32 (SPEC 1), the one map the
-/// tile marches share: `scaled = slope·stored + inter`, then
-/// `s = clamp((scaled - lo)·(1 / (hi - lo)), 0, 1)`, or the step at `lo`
-/// where `hi == lo`.
-#[derive(Clone, Copy, Debug)]
-pub struct ScalarMap {
-    lo: f32,
-    inv: f32,
-    step: bool,
-    scaling: Option<Scaling>,
-}
-
-impl ScalarMap {
-    /// The map for `norm` and a volume's `scaling`.
-    pub fn new(norm: Normalise, scaling: Option<Scaling>) -> ScalarMap {
-        ScalarMap { lo: norm.lo_f32(), inv: norm.inv_f32(), step: norm.hi == norm.lo, scaling }
-    }
-
-    /// True when values are scaled (NIfTI / DICOM slope and intercept).
-    #[inline(always)]
-    pub fn scaled(&self) -> bool {
-        self.scaling.is_some()
-    }
-
-    /// The scaled value of a stored one.
-    #[inline(always)]
-    pub fn value(&self, x: f32) -> f32 {
-        match self.scaling {
-            Some(s) => s.apply(x),
-            None => x,
-        }
-    }
-
-    /// The linear part of [`ScalarMap::s`] (no step): `(v - lo)·inv`, clamped.
-    #[inline(always)]
-    fn ramp(&self, v: f32) -> f32 {
-        ((v - self.lo) * self.inv).clamp(0.0, 1.0)
-    }
-
-    /// `dst[i] = s(value(src[i]))` for a run of stored voxels, the
-    /// branches on the map taken once so that the loop vectorises.
-    #[inline]
-    pub fn s_of_stored<T: Voxel>(&self, src: &[T], dst: &mut [f32]) {
-        struct Fill<'a, T>(&'a [T], &'a mut [f32]);
-        impl<T: Voxel> StoredUser<T> for Fill<'_, T> {
-            type Out = ();
-            #[inline(always)]
-            fn run(self, s_of: impl Fn(T) -> f32 + Copy) {
-                for (o, &x) in self.1.iter_mut().zip(self.0) {
-                    *o = s_of(x);
-                }
-            }
-        }
-        self.with_stored(Fill(src, dst))
-    }
-
-    /// Runs `user` with the map from a stored value to its scalar as a
-    /// function without branches (they are taken here, once), so that the
-    /// loops it runs vectorise.
-    #[inline(always)]
-    pub(super) fn with_stored<T: Voxel, U: StoredUser<T>>(&self, user: U) -> U::Out {
-        match (self.step, self.scaling) {
-            (false, None) => user.run(move |x: T| self.ramp(x.to_f32())),
-            (false, Some(sc)) => user.run(move |x: T| self.ramp(sc.apply(x.to_f32()))),
-            (true, _) => user.run(move |x: T| self.s(self.value(x.to_f32()))),
-        }
-    }
-
-    /// The normalised, clamped scalar of a (scaled) value.
-    #[inline(always)]
-    pub fn s(&self, v: f32) -> f32 {
-        if self.step {
-            if v > self.lo {
-                1.0
+        let i = min_i32_m256i(i, top);
+        // The permutation reads an index's low three bits; bit 3, moved to
+        // the sign, picks the upper register.
+        let upper = cast_to_m256_from_m256i(shl_imm_u32_m256i::<28>(i));
+        let at = |k: usize| {
+            let x = shuffle_av_f32_all_m256(lo[k], i);
+            if two {
+                blend_varying_m256(x, shuffle_av_f32_all_m256(hi[k], i), upper)
             } else {
-                0.0
+                x
             }
-        } else {
-            self.ramp(v)
-        }
+        };
+        let d = sub_m256(s, at(8));
+        let ch = |c: usize| fused_mul_add_m256(at(4 + c), d, at(c));
+        store_unaligned_m256(r, ch(0));
+        store_unaligned_m256(g, ch(1));
+        store_unaligned_m256(b, ch(2));
+        store_unaligned_m256(a, ch(3));
+        done += 8;
     }
+    done
+}
+
+/// Without AVX2 and FMA the portable loops do everything.
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma")))]
+fn eval_in_registers(_: &SegmentRegs, _: usize, _: &[f32], _: &[f32], _: [&mut [f32]; 4]) -> usize {
+    0
 }
 
 #[cfg(test)]
@@ -582,6 +284,39 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn segments_in_registers_give_the_scalar_evaluation_bit_for_bit() {
+        for count in [1, 2, 7, 8, 9, 15, 16] {
+            let mut regs = [[f32::NAN; REG_SEGMENTS]; 9];
+            for (k, row) in regs.iter_mut().enumerate() {
+                for (l, x) in row.iter_mut().enumerate().take(count) {
+                    *x = ((k * 13 + l * 7) % 11) as f32 / 7.0 - 0.6;
+                }
+            }
+            // count - 1 rising breaks in (-1, 1), one of them hit exactly.
+            let breaks: Vec<f32> = (1..count).map(|k| (k as f32 / count as f32) * 1.8 - 0.9).collect();
+            let len = 37;
+            let mut s: Vec<f32> = (0..len).map(|i| (i as f32 * 0.37).sin()).collect();
+            if let Some(&b) = breaks.first() {
+                s[3] = b;
+            }
+            let mut ch = [vec![f32::NAN; len], vec![f32::NAN; len], vec![f32::NAN; len], vec![f32::NAN; len]];
+            let [r, g, b, a] = &mut ch;
+            let done = eval_in_registers(&regs, count, &breaks, &s, [r, g, b, a]);
+            // Whole groups of eight where the target has AVX2 and FMA.
+            assert!(done == 0 || done == len / 8 * 8, "{count} segments: did {done}");
+            for i in 0..done {
+                let k = breaks.iter().filter(|&&b| s[i] >= b).count();
+                let d = s[i] - regs[8][k];
+                for c in 0..4 {
+                    let want = regs[4 + c][k].mul_add(d, regs[c][k]);
+                    assert_eq!(ch[c][i].to_bits(), want.to_bits(), "{count} segments: value {i} channel {c}");
+                }
+            }
+            assert!(ch[0][done..].iter().all(|x| x.is_nan()), "wrote past the whole groups");
         }
     }
 }

@@ -124,91 +124,6 @@ fn scattered(_: &mut [[f32; 4]], _: &[u32], _: [&[f32]; 4]) -> usize {
     0
 }
 
-/// `out[c][i] = slope[q][c]·(s[i] - start[q]) + base[q][c]` (fused), `q`
-/// the segment of `s[i]` (how many `breaks` are at or below it, at most
-/// `count - 1`), for the segment tables `regs`
-/// ([`super::classify::TfSegments`]): the segment counted in registers,
-/// each table one register of eight lanes (two, blended by the index's
-/// bit 3, above eight segments) looked up by a lane permutation. Returns
-/// how many values it did (whole groups of eight; the caller does the
-/// rest), the same bits as the scalar evaluation.
-#[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
-#[inline(always)]
-pub(super) fn eval_in_registers(
-    regs: &super::classify::SegmentRegs,
-    count: usize,
-    breaks: &[f32],
-    s: &[f32],
-    out: [&mut [f32]; 4],
-) -> usize {
-    use super::classify::REG_SEGMENTS;
-    use safe_arch::{
-        blend_varying_m256, cast_to_m256_from_m256i, cast_to_m256i_from_m256, cmp_op, cmp_op_mask_m256,
-        fused_mul_add_m256, load_unaligned_m256, m256, min_i32_m256i, set_splat_i32_m256i, set_splat_m256,
-        shl_imm_u32_m256i, shuffle_av_f32_all_m256, store_unaligned_m256, sub_i32_m256i, sub_m256, zeroed_m256i,
-    };
-    // Segments past the tables (count - 1 breaks at most) are not ours.
-    if breaks.len() >= REG_SEGMENTS || count == 0 {
-        return 0;
-    }
-    let nb = breaks.len();
-    let bv: [m256; REG_SEGMENTS] = std::array::from_fn(|k| set_splat_m256(breaks.get(k).copied().unwrap_or(0.0)));
-    let top = set_splat_i32_m256i(count as i32 - 1);
-    let half = |k: usize, h: usize| {
-        let row: &[f32; 8] = regs[k][8 * h..8 * h + 8].try_into().unwrap_or(&[0.0; 8]);
-        load_unaligned_m256(row)
-    };
-    let (lo, hi): ([m256; 9], [m256; 9]) = (std::array::from_fn(|k| half(k, 0)), std::array::from_fn(|k| half(k, 1)));
-    let two = count > 8;
-    let [r, g, b, a] = out;
-    let (ss, _) = s.as_chunks::<8>();
-    let (rs, _) = r.as_chunks_mut::<8>();
-    let (gs, _) = g.as_chunks_mut::<8>();
-    let (bs, _) = b.as_chunks_mut::<8>();
-    let (as_, _) = a.as_chunks_mut::<8>();
-    let mut done = 0;
-    for ((((s, r), g), b), a) in ss.iter().zip(rs).zip(gs).zip(bs).zip(as_) {
-        let s = load_unaligned_m256(s);
-        // Each break at or below s adds one (its mask is -1).
-        let mut i = zeroed_m256i();
-        for b in &bv[..nb] {
-            i = sub_i32_m256i(i, cast_to_m256i_from_m256(cmp_op_mask_m256::<{ cmp_op!(GreaterEqualOrdered) }>(s, *b)));
-        }
-        let i = min_i32_m256i(i, top);
-        // The permutation reads an index's low three bits; bit 3, moved to
-        // the sign, picks the upper register.
-        let upper = cast_to_m256_from_m256i(shl_imm_u32_m256i::<28>(i));
-        let at = |k: usize| {
-            let x = shuffle_av_f32_all_m256(lo[k], i);
-            if two {
-                blend_varying_m256(x, shuffle_av_f32_all_m256(hi[k], i), upper)
-            } else {
-                x
-            }
-        };
-        let d = sub_m256(s, at(8));
-        let ch = |c: usize| fused_mul_add_m256(at(4 + c), d, at(c));
-        store_unaligned_m256(r, ch(0));
-        store_unaligned_m256(g, ch(1));
-        store_unaligned_m256(b, ch(2));
-        store_unaligned_m256(a, ch(3));
-        done += 8;
-    }
-    done
-}
-
-/// Without AVX2 and FMA the portable loops do everything.
-#[cfg(not(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma")))]
-pub(super) fn eval_in_registers(
-    _: &super::classify::SegmentRegs,
-    _: usize,
-    _: &[f32],
-    _: &[f32],
-    _: [&mut [f32]; 4],
-) -> usize {
-    0
-}
-
 /// Asks the cache for the line holding `x` ahead of its use (a hint: no
 /// effect on results; nothing where the target has no prefetch).
 #[inline(always)]
@@ -240,40 +155,6 @@ mod tests {
             let [r, g, b, a] = &mut back;
             gather_rgba(&tab, &q, [r, g, b, a]);
             assert_eq!(back, from, "len {len}");
-        }
-    }
-
-    #[test]
-    fn segments_in_registers_give_the_scalar_evaluation_bit_for_bit() {
-        use crate::cpu::classify::REG_SEGMENTS;
-        for count in [1, 2, 7, 8, 9, 15, 16] {
-            let mut regs = [[f32::NAN; REG_SEGMENTS]; 9];
-            for (k, row) in regs.iter_mut().enumerate() {
-                for (l, x) in row.iter_mut().enumerate().take(count) {
-                    *x = ((k * 13 + l * 7) % 11) as f32 / 7.0 - 0.6;
-                }
-            }
-            // count - 1 rising breaks in (-1, 1), one of them hit exactly.
-            let breaks: Vec<f32> = (1..count).map(|k| (k as f32 / count as f32) * 1.8 - 0.9).collect();
-            let len = 37;
-            let mut s: Vec<f32> = (0..len).map(|i| (i as f32 * 0.37).sin()).collect();
-            if let Some(&b) = breaks.first() {
-                s[3] = b;
-            }
-            let mut ch = [vec![f32::NAN; len], vec![f32::NAN; len], vec![f32::NAN; len], vec![f32::NAN; len]];
-            let [r, g, b, a] = &mut ch;
-            let done = eval_in_registers(&regs, count, &breaks, &s, [r, g, b, a]);
-            // Whole groups of eight where the target has AVX2 and FMA.
-            assert!(done == 0 || done == len / 8 * 8, "{count} segments: did {done}");
-            for i in 0..done {
-                let k = breaks.iter().filter(|&&b| s[i] >= b).count();
-                let d = s[i] - regs[8][k];
-                for c in 0..4 {
-                    let want = regs[4 + c][k].mul_add(d, regs[c][k]);
-                    assert_eq!(ch[c][i].to_bits(), want.to_bits(), "{count} segments: value {i} channel {c}");
-                }
-            }
-            assert!(ch[0][done..].iter().all(|x| x.is_nan()), "wrote past the whole groups");
         }
     }
 

@@ -10,20 +10,20 @@
 
 mod bricks;
 mod classify;
-mod exact;
 mod gather;
 mod kernels;
 mod oblique;
 mod occupancy;
+mod scalar;
 mod scratch;
 mod tile;
 
-pub use classify::{CellTable, IntTable, TfSegments, MAX_CELL_SPAN, MAX_TABLE};
-pub use exact::{ExactTables, MAX_RUNS_SPAN};
+pub use classify::TfSegments;
 
 use crate::correction::Correction;
 use crate::image::Image;
 use crate::render::{Backend, Frame, Normalise, Oblique, Region, RenderError, RenderParams, Setup, Stats, ViewSpec};
+use crate::tables::{self, CellTable, IntTable};
 use crate::tf::TransferFunction;
 use crate::volume::{Peek, Scaling, Volume, Voxel, Voxels};
 use rayon::prelude::*;
@@ -94,7 +94,7 @@ struct TableKey {
     hi: u64,
     tf: TransferFunction,
     mode: Correction,
-    /// The per-pair tables pay for themselves ([`exact::pairs_pay`]).
+    /// The per-pair tables pay for themselves ([`tables::pairs_pay`]).
     pairs: bool,
 }
 
@@ -119,7 +119,7 @@ fn key_of(
         hi: norm.hi.to_bits(),
         tf: tf.clone(),
         mode: p.correction,
-        pairs: exact::pairs_pay(span, p.oversample, ray_cells),
+        pairs: tables::pairs_pay(span, p.oversample, ray_cells),
     }
 }
 
@@ -130,8 +130,8 @@ fn build_tables(key: &TableKey, scaling: Option<Scaling>, norm: Normalise) -> Op
     // u8-sized value ranges also get a per-cell table of the CTF factor,
     // indexed by the cell's two stored values.
     let span = (key.smax as i64 - key.smin as i64 + 1) as usize;
-    let p = exact::has_pairs(key.mode, key.n, span, key.pairs)
-        .then(|| Arc::new(tile::ctf_pair_table(&t, key.smin, key.smax, key.n, key.mode)));
+    let p = tables::has_pairs(key.mode, key.n, span, key.pairs)
+        .then(|| Arc::new(tables::ctf_pair_table(&t, key.smin, key.smax, key.n, key.mode)));
     Some((t, p))
 }
 
@@ -303,7 +303,7 @@ impl Backend for CpuBackend {
         // CTF: 22.5 against 21.4 ms); on a helper it takes less (16.5
         // against 17.5 ms). Its parallel loops run on it alone.
         let Ok(helper) = rayon::ThreadPoolBuilder::new().num_threads(1).build() else { return };
-        let cells = exact::has_cells(p.shading, span, true);
+        let cells = tables::has_cells(p.shading, span, true);
         let (send, built) = std::sync::mpsc::sync_channel(1);
         let (k, scaling) = (key.clone(), peek.scaling);
         // The job runs to its end after `helper` is dropped here.
@@ -379,7 +379,7 @@ impl CpuBackend {
             // the one cell per ray where early termination falls inside.
             luts_key = Some(LutsKey { table: key.clone(), shading: p.shading, skipping: p.skipping });
             tables = self.table(&pool, key.clone(), vol.scaling(), norm);
-            if exact::has_cells(p.shading, span, key.pairs) {
+            if tables::has_cells(p.shading, span, key.pairs) {
                 let pairs = tables.as_ref().and_then(|(_, p)| p.clone());
                 cells = self
                     .cells(&pool, key, vol.scaling(), norm, pairs.as_deref().map(|v| v.as_slice()))

@@ -16,14 +16,16 @@
 //! count.
 
 use super::bricks::{Bricks, BRICK};
-use super::classify::{transparent_runs, ScalarMap, StoredUser, TfSegments};
+use super::classify::TfSegments;
 use super::gather::{gather_rgba, scatter_rgba};
 use super::kernels::{composite, shade_light};
 use super::occupancy::Occupancy;
+use super::scalar::{ScalarMap, StoredUser};
 use crate::correction::{classic_fast, ctf_p_f32_batch, ctf_quadratic_p_f32, Correction, BATCH_SCRATCH};
 use crate::render::camera::{bilinear, inside, tap, SLICE_EPS};
 use crate::render::{LatticePart, Normalise, Oblique, Region, RenderParams, ERT_THRESHOLD};
 use crate::shading::{gradient_component, Phong};
+use crate::tables::transparent_runs;
 use crate::tf::TransferFunction;
 use crate::volume::{Volume, Voxel, Voxels};
 use glam::Vec3A;

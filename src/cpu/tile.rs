@@ -1,19 +1,18 @@
 //! One tile of rays marched cell by cell (the inner loops of the CPU
 //! renderer). Buffers are structure-of-arrays over the tile's rays.
 
-use super::classify::{CellTable, IntTable, ScalarMap, TfSegments};
+use super::classify::TfSegments;
 use super::gather::{gather_rgba, prefetch};
 use super::kernels::{composite, shade_composite, Accum};
+use super::scalar::ScalarMap;
 pub use super::scratch::Scratch;
 use super::scratch::Slabs;
-use crate::correction::{
-    classic_fast, ctf_p_f32, ctf_p_f32_batch, ctf_p_f32_batch_steps, ctf_quadratic_p_f32, Correction, BATCH_SCRATCH,
-};
+use crate::correction::{classic_fast, ctf_cell_factor_f32, ctf_p_f32_batch, Correction};
 use crate::render::{Normalise, Region, RenderParams, ViewGeometry, ERT_THRESHOLD};
 use crate::shading::{gradient_component, Phong};
+use crate::tables::{zero_runs, CellTable, IntTable};
 use crate::tf::TransferFunction;
 use crate::volume::{Volume, Voxel};
-use rayon::prelude::*;
 use std::sync::Arc;
 
 /// How samples become RGBA.
@@ -148,7 +147,7 @@ impl<'a> TileJob<'a> {
         let Some((lo, hi)) = vol.integer_range() else {
             return self;
         };
-        let runs = super::exact::zero_runs(lo, hi, |a, b| self.empty_exact(a, b));
+        let runs = zero_runs(lo, hi, |a, b| self.empty_exact(a, b));
         self.luts.any_clear =
             runs.as_ref().is_some_and(|runs| runs.iter().enumerate().any(|(k, &h)| h >= lo + k as i32));
         self.luts.zero_upto = runs.map(|runs| (lo, Arc::new(runs)));
@@ -647,7 +646,7 @@ impl<'a> TileJob<'a> {
                     if cell[0] <= 0.0 {
                         0.0
                     } else {
-                        cell_factor(self.mode, &cell)
+                        ctf_cell_factor_f32(self.mode, &cell)
                     }
                 }
             }
@@ -758,7 +757,7 @@ impl<'a> TileJob<'a> {
                         for j in 0..n {
                             cell[j] = sa[j * rays + i];
                         }
-                        p[i] = cell_factor(self.mode, &cell);
+                        p[i] = ctf_cell_factor_f32(self.mode, &cell);
                     }
                 }
             }
@@ -874,63 +873,8 @@ fn push_span(spans: &mut Vec<(usize, usize)>, a: usize, b: usize) {
     }
 }
 
-/// The CTF factor of one cell (exact or quadratic), L = 1.
-#[inline]
-fn cell_factor(mode: Correction, cell: &[f32]) -> f32 {
-    if mode == Correction::Ctf {
-        ctf_p_f32(cell, 1.0)
-    } else {
-        ctf_quadratic_p_f32(cell, 1.0)
-    }
-}
-
 /// How many slices ahead of the one it loads the march prefetches.
 const PREFETCH_AHEAD: usize = 3;
-
-/// Vectorised Newton steps of the pair table's solve: a table is built
-/// once, so a few more steps than a frame's rays take (3) leave almost no
-/// cell to the slow scalar fallback.
-const PAIR_STEPS: usize = 6;
-
-/// The CTF factor for every pair of stored values `(v0, v1)` of a small
-/// integer range, by the per-ray path's f32 maths.
-pub fn ctf_pair_table(t: &IntTable, smin: i32, smax: i32, n: usize, mode: Correction) -> Vec<f32> {
-    let span = (smax - smin + 1) as usize;
-    let mut out = vec![0.0f32; span * span];
-    // A job per row: transparent entries make some rows free.
-    out.par_chunks_mut(span).with_max_len(1).enumerate().for_each(|(a, row)| {
-        let v0 = smin + a as i32;
-        let alpha = |j: usize, b: usize| {
-            let q = (n - j) as i32 * v0 + j as i32 * (smin + b as i32) - t.qmin;
-            t.rgba[q as usize][3]
-        };
-        // α_1 = α(v0) = 0: CTF's factor is 0 for the whole row (already so).
-        if alpha(0, 0) <= 0.0 {
-            return;
-        }
-        if mode == Correction::Ctf {
-            // A row's cells at once, as the per-ray path solves its rays
-            // (`ctf_p_f32_batch`, sample-major): vectorised Newton steps.
-            let mut sa = vec![0.0f32; n * span];
-            for j in 0..n {
-                for b in 0..span {
-                    sa[j * span + b] = alpha(j, b);
-                }
-            }
-            let mut scratch = vec![0.0f32; BATCH_SCRATCH * span];
-            ctf_p_f32_batch_steps(&sa, n, 1.0, row, &mut scratch, PAIR_STEPS);
-        } else {
-            let mut cell = vec![0.0f32; n];
-            for (b, slot) in row.iter_mut().enumerate() {
-                for (j, c) in cell.iter_mut().enumerate() {
-                    *c = alpha(j, b);
-                }
-                *slot = if cell[0] <= 0.0 { 0.0 } else { cell_factor(mode, &cell) };
-            }
-        }
-    });
-    out
-}
 
 impl super::March for TileJob<'_> {
     type Scratch = Scratch;

@@ -1,5 +1,5 @@
 //! The CPU's exact classification tables on the device (`--gpu-tables on`,
-//! the default): built by [`crate::cpu::ExactTables`] once per (volume, TF,
+//! the default): built by [`crate::tables::ExactTables`] once per (volume, TF,
 //! normalisation, N, correction, shading, skipping) and kept between
 //! frames, read by `glsl/fused_tables.comp` (fused path) and
 //! `glsl/composite_tables.comp` (slice pipeline) through
@@ -9,8 +9,8 @@ use super::device::Device;
 use super::frame::{storage_buffer, words_f32};
 use super::memory::Buffer;
 use super::GpuError;
-use crate::cpu::ExactTables;
 use crate::render::RenderParams;
+use crate::tables::ExactTables;
 use crate::tf::TransferFunction;
 use crate::volume::Volume;
 use std::sync::Arc;
@@ -62,7 +62,7 @@ pub(super) fn table_bytes(vol: &Volume, n: usize) -> u64 {
     match vol.integer_range() {
         Some((a, b)) => {
             let span = (b as i64 - a as i64 + 1) as u64;
-            let cells = if span <= crate::cpu::MAX_CELL_SPAN as u64 { span * span * 20 } else { 0 };
+            let cells = if span <= crate::tables::MAX_CELL_SPAN as u64 { span * span * 20 } else { 0 };
             ((span - 1) * n as u64 + 1) * 16 + span * 4 + cells
         }
         None => 0,

@@ -1,17 +1,15 @@
-//! The exact classification tables of an integer volume as plain arrays,
-//! for backends that keep their own copy (the Vulkan backend uploads them):
-//! the same tables, built by the same code and under the same conditions,
-//! as the CPU renderer's axis-view march uses.
+//! The exact tables of one render as plain arrays, and the rules for which
+//! of them a view gets: the CPU march and the backends that keep their own
+//! copy (the Vulkan backend uploads them) decide alike.
 
-use super::classify::{transparent_runs, CellTable, IntTable, MAX_CELL_SPAN};
-use super::tile::ctf_pair_table;
+use super::cells::{CellTable, MAX_CELL_SPAN};
+use super::pairs::ctf_pair_table;
+use super::qtable::IntTable;
+use super::runs::zero_runs;
 use crate::correction::Correction;
 use crate::render::{Normalise, RenderParams};
 use crate::tf::TransferFunction;
 use crate::volume::Volume;
-
-/// Largest stored range whose transparent runs are precomputed.
-pub const MAX_RUNS_SPAN: i32 = 4096;
 
 /// Whether the per-pair tables (CTF factors, composited cells) of a range
 /// of `span` stored values at N = `n` pay for themselves in a view of
@@ -38,13 +36,6 @@ pub(crate) fn has_pairs(mode: Correction, n: usize, span: usize, pay: bool) -> b
 /// `pay`: [`pairs_pay`].
 pub(crate) fn has_cells(shading: bool, span: usize, pay: bool) -> bool {
     !shading && span <= MAX_CELL_SPAN && pay
-}
-
-/// The transparent runs of the stored range `[smin, smax]` (see
-/// [`transparent_runs`]) where it is small enough, `empty(a, b)` telling
-/// whether the TF is transparent over `[a, b]`.
-pub(crate) fn zero_runs(smin: i32, smax: i32, empty: impl Fn(f32, f32) -> bool) -> Option<Vec<i32>> {
-    (smax - smin <= MAX_RUNS_SPAN).then(|| transparent_runs(smin, smax, empty))
 }
 
 /// The tables of one (volume range, TF, normalisation, N, correction,
