@@ -314,7 +314,7 @@ impl TfOptions {
         hi: f64,
         default: &str,
     ) -> Result<(TransferFunction, Vec<String>), TfChoiceError> {
-        self.transfer_function_with(lo, hi, default, |norm| tf::auto_tf(vol, norm))
+        self.transfer_function_with(lo, hi, default, |norm| crate::render::auto_tf(vol, norm))
     }
 
     /// [`TfOptions::transfer_function`] with `auto` making the `auto` TF
@@ -359,7 +359,7 @@ impl TfOptions {
 /// ocray's own (in s), or 3D Slicer's (in data values, mapped with `lo,
 /// hi`; any case); else the message listing the names.
 pub fn tf_preset(name: &str, vol: &Volume, lo: f64, hi: f64) -> Result<TransferFunction, TfChoiceError> {
-    tf_preset_with(name, lo, hi, |norm| tf::auto_tf(vol, norm))
+    tf_preset_with(name, lo, hi, |norm| crate::render::auto_tf(vol, norm))
 }
 
 /// [`tf_preset`] with `auto` making the `auto` TF under a normalisation

@@ -530,14 +530,14 @@ fn the_automatic_tf_hides_the_background_and_shows_the_object() {
     let v: Vec<u8> = (0..n).map(|i| if i % 10 < 7 { 8 + (i % 5) as u8 } else { 150 + (i % 81) as u8 }).collect();
     let vol = Volume::new([20, 20, 20], [1.0; 3], Voxels::U8(v)).unwrap();
     let norm = Normalise { lo: 0.0, hi: 255.0 };
-    let t = ocray::tf::auto_tf(&vol, &norm).unwrap();
+    let t = ocray::render::auto_tf(&vol, &norm).unwrap();
     for bg in 8..=12 {
         assert_eq!(t.eval(bg as f64 / 255.0)[3], 0.0, "background {bg} is transparent");
     }
     assert!(t.eval(200.0 / 255.0)[3] > 0.0 && t.eval(230.0 / 255.0)[3] > t.eval(160.0 / 255.0)[3]);
     // A one-valued volume still gets a valid TF.
     let flat = Volume::new([4, 4, 4], [1.0; 3], Voxels::U8(vec![7; 64])).unwrap();
-    ocray::tf::auto_tf(&flat, &norm).unwrap();
+    ocray::render::auto_tf(&flat, &norm).unwrap();
 }
 
 #[test]

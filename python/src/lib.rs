@@ -59,7 +59,7 @@ fn error(py: Python<'_>, kind: Kind, msg: impl Into<String>) -> PyErr {
 fn render_error(py: Python<'_>, e: RenderError) -> PyErr {
     let kind = match &e {
         RenderError::Params(_) => Kind::Input,
-        RenderError::Gpu(_) => Kind::Gpu,
+        RenderError::Backend(b) if b.backend() == "vulkan" => Kind::Gpu,
         _ => Kind::Internal,
     };
     error(py, kind, e.to_string())

@@ -221,7 +221,7 @@ impl RenderOpts {
         params: &RenderParams,
         default: &str,
     ) -> CliResult<(TransferFunction, Vec<String>)> {
-        self.transfer_function_with(vol, params, default, |norm| ocray::tf::auto_tf(vol, norm))
+        self.transfer_function_with(vol, params, default, |norm| ocray::render::auto_tf(vol, norm))
     }
 
     /// [`RenderOpts::transfer_function`] with `auto` making the `auto` TF

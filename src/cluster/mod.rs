@@ -264,7 +264,7 @@ impl Mpi {
     ) -> Result<TransferFunction, TfError> {
         let slab = slab_of(dims[axis], self.rank(), self.size());
         let own = slab.owned.0 - slab.planes.0..slab.owned.1 - slab.planes.0;
-        let mine = tf::auto_histogram(vol, norm, Some((axis, own)));
+        let mine = crate::render::normalised_histogram(vol, norm, Some((axis, own)));
         let mut sum = [0u64; tf::AUTO_BINS];
         let t = self.wait_begin();
         self.world().all_reduce_into(&mine[..], &mut sum[..], mpi::collective::SystemOperation::sum());

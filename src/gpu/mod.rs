@@ -85,6 +85,23 @@ impl DeviceChoice {
     }
 }
 
+impl crate::render::BackendFault for GpuError {
+    fn is_user_fixable(&self) -> bool {
+        GpuError::is_user_fixable(self)
+    }
+
+    fn backend(&self) -> &'static str {
+        "vulkan"
+    }
+}
+
+/// A Vulkan failure reaches the backend trait as its own kind of fault.
+impl From<GpuError> for crate::render::RenderError {
+    fn from(e: GpuError) -> Self {
+        crate::render::RenderError::Backend(Box::new(e))
+    }
+}
+
 impl GpuError {
     /// True for what the machine's set-up lacks (no driver, a refused
     /// device): the user's to fix (exit 2); a failed call, a validation

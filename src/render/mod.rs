@@ -6,6 +6,7 @@ pub mod anatomy;
 mod backend;
 pub mod camera;
 mod frame;
+mod histogram;
 mod params;
 mod view;
 
@@ -13,5 +14,8 @@ pub use anatomy::{render_frame, Anatomical};
 pub use backend::Backend;
 pub use camera::{prepare, Camera, Oblique, Setup, ViewSpec};
 pub use frame::{Frame, Stats};
-pub use params::{LatticePart, Normalise, Region, RenderError, RenderParams, SlabPlacement, ERT_THRESHOLD};
+pub use histogram::{auto_tf, normalised_histogram};
+pub use params::{
+    BackendFault, LatticePart, Normalise, Region, RenderError, RenderParams, SlabPlacement, ERT_THRESHOLD,
+};
 pub use view::{AxisMap, View, ViewGeometry};

@@ -110,11 +110,12 @@ pub enum RenderError {
     /// A parameter is out of range (the user's input).
     #[error("{0}")]
     Params(String),
-    /// The Vulkan backend failed or refused: by its kind, the machine's
-    /// set-up (no driver, a device without a feature: the user's to fix)
-    /// or a fault (a failed call, a validation message).
-    #[error(transparent)]
-    Gpu(#[from] crate::gpu::GpuError),
+    /// A backend failed or refused in its own way (the Vulkan backend: no
+    /// driver, a device without a feature, a failed call, a validation
+    /// message); [`BackendFault::is_user_fixable`] tells the set-up the
+    /// user can fix from a fault.
+    #[error("{0}")]
+    Backend(Box<dyn BackendFault>),
     /// The cluster's ranks disagree or one failed (an internal fault).
     #[error("cluster: {0}")]
     Cluster(String),
@@ -129,12 +130,22 @@ pub enum RenderError {
     },
 }
 
+/// A backend's own error as [`RenderError::Backend`] carries it, so that the
+/// backend trait and its error know no backend.
+pub trait BackendFault: std::error::Error + Send + Sync + 'static {
+    /// True for what the machine's set-up lacks (no driver, a refused
+    /// device): the user's to fix, exit 2; a fault is exit 1.
+    fn is_user_fixable(&self) -> bool;
+    /// The backend's name as `--backend` spells it (`vulkan`).
+    fn backend(&self) -> &'static str;
+}
+
 impl RenderError {
     /// True when the user can fix it (bad input or set-up): exit 2.
     pub fn is_user_fixable(&self) -> bool {
         match self {
             RenderError::Params(_) => true,
-            RenderError::Gpu(g) => g.is_user_fixable(),
+            RenderError::Backend(b) => b.is_user_fixable(),
             RenderError::Threads { .. } | RenderError::Cluster(_) => false,
         }
     }

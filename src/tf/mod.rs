@@ -6,7 +6,7 @@ mod auto;
 mod parse;
 mod presets;
 
-pub use auto::{auto_histogram, auto_tf, auto_tf_of, AUTO_BINS};
+pub use auto::{auto_tf_of, AUTO_BINS};
 pub use parse::{
     load, load_as, load_preset_names, load_with, load_with_warnings, parse_str, parse_str_as, parse_str_with,
     parse_str_with_warnings, preset_names, to_json, validate, TfError, TfRead, TfValues,
