@@ -5,19 +5,22 @@
 # volumes, +z.
 # T is rank 0's render time of the frame (communication included), the
 # median of FRAMES warm frames of one mpirun (`--repeat`). Ranks beyond the cores are oversubscribed (and
-# marked so). Writes bench/results/cluster.{jsonl,md} and cluster.png.
+# marked so). Writes bench/results/cluster.$ISA.jsonl (machine record
+# first) and the speed-up plot cluster.$ISA.png, and rewrites the tables of
+# docs/performance.md. The plot needs matplotlib: a venv in
+# ${XDG_CACHE_HOME:-~/.cache}/ocray-paper, made once (PyPI).
 #   bench/cluster.sh          RANKS="1 2 3 4" FRAMES=7
 set -euo pipefail
 cd "$(dirname "$0")/.."
+. bench/lib/machine.sh
 SHARED=${SHARED:-../shared}
 RANKS=${RANKS:-1 2 3 4}
 FRAMES=${FRAMES:-7}
 CORES=$(nproc)
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 cargo build --release --features mpi -q
-OUT=bench/results
-RES=$OUT/cluster.jsonl
-: > "$RES"
+BIN=${CARGO_TARGET_DIR:-target}/release
+RES=$(results_open cluster command="bench/cluster.sh" ranks="$RANKS" frames="$FRAMES")
 TMP=$(mktemp -d)
 trap 'rm -rf "$TMP"' EXIT
 VOLS=("engine $SHARED/data/engine_256x256x128_uint8.raw --tf $SHARED/peers/tfs/engine.json"
@@ -33,7 +36,7 @@ for v in "${VOLS[@]}"; do
         # One mpirun, FRAMES warm frames (the ranks keep their backends);
         # its median, as the paper times frames of a running renderer, not
         # process starts (which on this VM vary by ±40 %).
-        mpirun --quiet --oversubscribe -np "$p" target/release/ocray render "${vargs[@]}" -N 5 --correction "$corr" \
+        mpirun --quiet --oversubscribe -np "$p" "$BIN/ocray" render "${vargs[@]}" -N 5 --correction "$corr" \
           --threads 1 --cluster "$m" --tile "${tile:-16}" --repeat "$FRAMES" --json -o "$TMP/o.png" > "$TMP/r.json"
         mapfile -t times < <(python3 -c 'import json,sys; print(*json.load(open(sys.argv[1]))["repeat_seconds"], sep="\n")' "$TMP/r.json")
         python3 - "$name" "$corr" "$mode" "$p" "$CORES" "$TMP/r.json" "${times[@]}" >> "$RES" <<'PY'
@@ -50,38 +53,29 @@ PY
     done
   done
 done
+results_close cluster
 VENV=${XDG_CACHE_HOME:-$HOME/.cache}/ocray-paper
 if [ ! -x "$VENV/bin/python" ]; then python3 -m venv "$VENV"; "$VENV/bin/pip" install -q -r bench/paper/requirements.txt; fi
-"$VENV/bin/python" - "$RES" "$OUT/cluster.md" "$OUT/cluster.png" <<'PY'
+"$VENV/bin/python" - "$(results_file cluster)" "$BENCH_RESULTS/cluster.$ISA.png" <<'PY'
 import json, sys
 import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
-rows = [json.loads(l) for l in open(sys.argv[1])]
-base = {}
+rows = [r for r in map(json.loads, open(sys.argv[1])) if "machine" not in r]
+base = {(r["volume"], r["correction"], r["mode"]): r["seconds"] for r in rows if r["ranks"] == 1}
 for r in rows:
-    if r["ranks"] == 1:
-        base[(r["volume"], r["correction"], r["mode"])] = r["seconds"]
-md = ["| volume | correction | mode | ranks | seconds | speed-up | efficiency | imbalance | bytes |",
-      "|---|---|---|---:|---:|---:|---:|---:|---:|"]
-for r in rows:
-    t1 = base[(r["volume"], r["correction"], r["mode"])]
-    sp = t1 / r["seconds"]
-    workers = r["ranks"] - 1 if r["mode"].startswith("dynamic") and r["ranks"] > 1 else r["ranks"]
-    r["speedup"], r["eff"] = sp, sp / workers
-    md.append(f"| {r['volume']} | {r['correction']} | {r['mode']} | {r['ranks']}{' (oversubscribed)' if r['oversubscribed'] else ''} | "
-              f"{r['seconds']:.4f} | {sp:.2f} | {100 * r['eff']:.0f} % | {r['imbalance']:.2f} | {r['bytes']:,} |")
-open(sys.argv[2], "w").write("\n".join(md) + "\n")
+    r["speedup"] = base[(r["volume"], r["correction"], r["mode"])] / r["seconds"]
 fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+top = max(r["ranks"] for r in rows)
 for ax, corr in zip(axes, ["classic", "ctf"]):
     for key in sorted({(r["volume"], r["mode"]) for r in rows}):
         pts = [(r["ranks"], r["speedup"]) for r in rows if (r["volume"], r["mode"]) == key and r["correction"] == corr]
         ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", ms=3, label=f"{key[0]} {key[1]}")
-    ax.plot([1, 4], [1, 4], color="grey", ls="--", lw=1)
+    ax.plot([1, top], [1, top], color="grey", ls="--", lw=1)
     ax.set_title(f"speed-up, {corr}, N = 5 (ranks > cores oversubscribed)")
     ax.set_xlabel("ranks")
     ax.legend(fontsize=6)
 fig.tight_layout()
-fig.savefig(sys.argv[3], dpi=100)
-print("\n".join(md))
+fig.savefig(sys.argv[2], dpi=100)
 PY
+results_tables cluster

@@ -1,16 +1,27 @@
-"""A model of ocray's cluster modes (bench/README.md, "Cluster model"):
+"""A model of ocray's cluster modes (docs/performance.md, "Cluster model"):
 the time of a frame on P ranks from the single-rank time, the load
 imbalance, the messages and bytes, a network's latency and bandwidth, and
-the master's serial share. Prints the checks against bench/results/
-cluster.jsonl and the predictions for 24, 64 and 256 ranks.
+the master's serial share. Prints the checks against a bench/cluster.sh
+result file (default: the latest of bench/results/cluster.*.jsonl) and the
+predictions for 24, 64 and 256 ranks.
 
-    python3 bench/cluster_model.py
+    python3 bench/cluster_model.py [bench/results/cluster.ISA.jsonl]
 """
+import glob
 import json
+import math
 import os
+import sys
 
-# Measured here (bench/results/cluster.jsonl, engine, N = 5, --threads 1).
-HERE = os.path.join(os.path.dirname(__file__), "results", "cluster.jsonl")
+
+def latest_result():
+    """The cluster result file whose machine record is the newest."""
+    files = glob.glob(os.path.join(os.path.dirname(__file__), "results", "cluster.*.jsonl"))
+
+    def date(p):
+        with open(p) as f:
+            return json.loads(f.readline()).get("machine", {}).get("date", "")
+    return max(files, key=date) if files else None
 # Per-voxel single-thread cost at N = 5 from the engine's 1-rank static frame.
 ENGINE_VOXELS = 256 * 256 * 128
 
@@ -25,7 +36,7 @@ def frame(mode, p, t1, image_px, tile=16, imbalance=1.1, alpha=20e-6, bw=1.25e9)
         return t1 / p * imbalance + (p - 1) * alpha + image_bytes / bw
     if mode == "interleaved":
         # The root receives every other rank's 8-row blocks, a message each.
-        rows = round(image_px ** 0.5)
+        rows = math.isqrt(image_px)
         blocks = -(-rows // 8)
         return t1 / p * imbalance + blocks * (p - 1) / p * alpha + image_bytes / bw
     # dynamic: the master handles a request and a reply per tile; workers
@@ -38,8 +49,9 @@ def frame(mode, p, t1, image_px, tile=16, imbalance=1.1, alpha=20e-6, bw=1.25e9)
 
 
 def main():
-    rows = [json.loads(l) for l in open(HERE)] if os.path.exists(HERE) else []
-    print("Checked against this machine (shared-memory MPI: latency ~1 µs, ~5 GB/s):")
+    here = sys.argv[1] if len(sys.argv) > 1 else latest_result()
+    rows = [r for r in map(json.loads, open(here)) if "machine" not in r] if here else []
+    print(f"Checked against {here} (shared-memory MPI: latency ~1 µs, ~5 GB/s):")
     base = {(r["volume"], r["correction"], r["mode"]): r["seconds"] for r in rows if r["ranks"] == 1}
     for r in rows:
         # The model covers the paper's modes (slabs gather P whole images).

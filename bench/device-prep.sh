@@ -2,7 +2,9 @@
 # Prepares a GPU run through the device tool (see bench/README.md): builds
 # the release binaries here, strips them into .device/bin, copies the data
 # the run needs into .device/shared (../shared does not travel), and
-# downloads the Vulkan loader and validation layer packages into .gl/.
+# records the commit in .device/git (the device machine's copy of the tree
+# has no git; bench/lib/machine.sh reads it there), and downloads the Vulkan
+# loader and validation layer packages into .gl/.
 # Then run bench/device.sh there with carry [".device", ".gl"].
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -14,6 +16,7 @@ strip -o .device/bin/ocray-bench target/release/ocray-bench
 rm -rf .device/shared/conformance .device/shared/peers/tfs
 cp -r "$SHARED/conformance" .device/shared/
 cp -r "$SHARED/peers/tfs" .device/shared/peers/
+echo "$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- . ':!bench/results' ':!docs/performance.md' || echo ' (dirty)')" > .device/git
 for f in phantom_256x256x256_uint8.raw engine_256x256x128_uint8.raw mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz; do
   cp "$SHARED/data/$f" .device/shared/data/
 done

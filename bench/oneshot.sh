@@ -2,30 +2,30 @@
 # One image per process against warm frames and batch jobs, interleaved in
 # one run: for every workload and setting,
 #   one-shot = the `seconds` of `ocray render --json` in a fresh process
-#              (median of ONESHOTS per round, default 5),
-#   warm     = ocray-bench's median frame (FRAMES per round, default 5,
+#              (median of ONESHOTS per repeat, default 5),
+#   warm     = ocray-bench's median frame (FRAMES per repeat, default 5,
 #              after its untimed first frame),
 #   batch    = the median `seconds` of BATCH (default 6) identical jobs of
-#              one `ocray batch` per round, its first job aside.
-# ROUNDS (default 3) rounds go over every setting in turn, and the medians
-# pool the rounds, so that a noisy minute of the host weighs on every
-# column alike. Writes bench/results/oneshot_BACKEND.jsonl and .md. Run on a
+#              one `ocray batch` per repeat, its first job aside.
+# REPEATS (default 3) repeats go over every setting in turn, and the medians
+# pool the repeats, so that a noisy minute of the host weighs on every
+# column alike. Writes bench/results/oneshot_BACKEND.$ISA.jsonl (machine
+# record first) and rewrites the tables of docs/performance.md. Run on a
 # quiet box.
-#   bench/oneshot.sh                 BACKEND=vulkan for lavapipe (slow: use WORKLOADS=engine CONFIGS=... ROUNDS=1)
+#   bench/oneshot.sh                 BACKEND=vulkan for lavapipe (slow: use WORKLOADS=engine CONFIGS=... REPEATS=1)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+. bench/lib/machine.sh
 SHARED=${SHARED:-../shared}
 BACKEND=${BACKEND:-cpu}
 ONESHOTS=${ONESHOTS:-5}
 FRAMES=${FRAMES:-5}
 BATCH=${BATCH:-6}
-ROUNDS=${ROUNDS:-3}
+REPEATS=${REPEATS:-3}
 WORKLOADS=${WORKLOADS:-phantom engine mni dense}
 # N:correction:shading
 CONFIGS=${CONFIGS:-1:classic:off 5:classic:off 1:ctf:on 5:ctf:on 5:ctf:off 5:classic:on}
-OUT=bench/results
-BIN=target/release
-mkdir -p "$OUT"
+BIN=${CARGO_TARGET_DIR:-target}/release
 TMP=$(mktemp -d)
 trap 'rm -rf "$TMP"' EXIT
 cat > "$TMP/dense.json" <<'JSON'
@@ -39,10 +39,13 @@ vol_tf() {
     dense) echo "$SHARED/data/phantom_256x256x256_uint8.raw $TMP/dense.json" ;;
   esac
 }
-RES="$OUT/oneshot_${BACKEND}.jsonl"
+extra=()
+if [ "$BACKEND" = vulkan ]; then extra=(vulkan_device="$("$BIN/ocray" devices 2> /dev/null | head -n1 || true)"); fi
+RES=$(results_open "oneshot_$BACKEND" command="bench/oneshot.sh" backend="$BACKEND" repeats="$REPEATS" \
+  oneshots="$ONESHOTS" frames="$FRAMES" batch="$BATCH" workloads="$WORKLOADS" configs="$CONFIGS" "${extra[@]}")
 RAW="$TMP/raw.jsonl"
 : > "$RAW"
-for round in $(seq "$ROUNDS"); do
+for repeat in $(seq "$REPEATS"); do
 for w in $WORKLOADS; do
   read -r vol tf <<<"$(vol_tf "$w")"
   for c in $CONFIGS; do
@@ -57,7 +60,7 @@ for w in $WORKLOADS; do
       one+=("$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["seconds"])' "$TMP/r.json")")
       setup+=("$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1])).get("setup_seconds", 0))' "$TMP/r.json")")
     done
-    "$BIN/ocray-bench" --workload "$w" -N "$n" --correction "$corr" --shading "$shad" --backend "$BACKEND" --frames "$FRAMES" --json --shared "$SHARED" > "$TMP/w.json" 2>/dev/null
+    "$BIN/ocray-bench" --workload "$w" -N "$n" --correction "$corr" --shading "$shad" --backend "$BACKEND" --frames "$FRAMES" "${ISA_ARGS[@]}" --json --shared "$SHARED" > "$TMP/w.json" 2>/dev/null
     python3 - "$vol" "$tf" "$n" "$corr" "$shad" "$BACKEND" "$BATCH" "$TMP" <<'PY'
 import json, sys
 import os
@@ -80,8 +83,8 @@ PY
   done
 done
 done
-# Pooled over the rounds, in the order the settings first ran.
-python3 - "$RAW" "$ROUNDS" > "$RES" <<'PY'
+# Pooled over the repeats, in the order the settings first ran.
+python3 - "$RAW" "$REPEATS" >> "$RES" <<'PY'
 import json, statistics, sys
 groups = {}
 for line in open(sys.argv[1]):
@@ -92,18 +95,10 @@ for line in open(sys.argv[1]):
     g["first"].append(r["batch_first"]); g["batch"] += r["batch_all"]
 med = statistics.median
 for (w, n, corr, shad, backend), g in groups.items():
-    print(json.dumps({"workload": w, "N": n, "correction": corr, "shading": shad, "backend": backend, "rounds": int(sys.argv[2]),
+    print(json.dumps({"workload": w, "N": n, "correction": corr, "shading": shad, "backend": backend, "repeats": int(sys.argv[2]),
                       "oneshot_s": med(g["one"]), "oneshot_all": g["one"], "oneshot_setup_s": med(g["setup"]),
                       "warm_s": med(g["warm"]), "warm_all": g["warm"], "batch_first_s": med(g["first"]),
                       "batch_s": med(g["batch"]), "batch_all": g["batch"]}))
 PY
-python3 - "$RES" > "${RES%.jsonl}.md" <<'PY'
-import json, sys
-rows = [json.loads(l) for l in open(sys.argv[1])]
-print("| workload | N | correction | shading | one-shot s | of it set-up s | warm s | one-shot / warm | batch first s | batch s | batch / warm |")
-print("|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|")
-for r in rows:
-    print(f"| {r['workload']} | {r['N']} | {r['correction']} | {r['shading']} | {r['oneshot_s']:.4f} | {r.get('oneshot_setup_s', 0):.4f} | {r['warm_s']:.4f} | "
-          f"{r['oneshot_s']/r['warm_s']:.2f} | {r['batch_first_s']:.4f} | {r['batch_s']:.4f} | {r['batch_s']/r['warm_s']:.2f} |")
-PY
-cat "${RES%.jsonl}.md"
+results_close "oneshot_$BACKEND"
+results_tables "oneshot_$BACKEND"

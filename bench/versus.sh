@@ -8,10 +8,12 @@
 #   one-shot = the `seconds` of `ocray render --json` in a fresh process
 #              (median of ONESHOTS, default 5),
 #   warm     = ocray-bench's median frame (after its untimed first frame).
-# Writes bench/results/versus.jsonl and versus.md (ratios = peer / ocray,
-# against the goals >= 10x VTK and >= 3x VolPack). Run on a quiet box.
+# Writes bench/results/versus.$ISA.jsonl (machine record first; ratios =
+# peer / ocray in docs/performance.md). Run on a quiet box.
+#   WORKLOADS, NS, SHADINGS narrow the run; OCRAY_ISA as in bench/lib/machine.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+. bench/lib/machine.sh
 SHARED=${SHARED:-../shared}
 FRAMES=${FRAMES:-5}
 ONESHOTS=${ONESHOTS:-5}
@@ -20,8 +22,6 @@ NS=${NS:-1 5}
 SHADINGS=${SHADINGS:-off on}
 V=${OCRAY_PEERS_HOME:-$HOME/.cache/ocray-peers}
 BIN=${CARGO_TARGET_DIR:-target}/release
-OUT=bench/results
-mkdir -p "$OUT"
 TMP=$(mktemp -d)
 trap 'rm -rf "$TMP"' EXIT
 "$SHARED/peers/setup.sh" > /dev/null
@@ -33,9 +33,7 @@ vol_tf() {
   esac
 }
 json_field() { python3 -c 'import json,sys; print(json.loads(open(sys.argv[1]).readline())[sys.argv[2]])' "$1" "$2"; }
-RES="$OUT/versus.jsonl"
-: > "$RES"
-echo "loadavg at start: $(cut -d' ' -f1-3 /proc/loadavg)" > "$OUT/versus_machine.txt"
+RES=$(results_open versus command="bench/versus.sh" frames="$FRAMES" oneshots="$ONESHOTS")
 for w in $WORKLOADS; do
   read -r vol tf <<<"$(vol_tf "$w")"
   for n in $NS; do
@@ -57,7 +55,7 @@ for w in $WORKLOADS; do
         one+=("$(json_field "$TMP/r.json" seconds)")
       done
       "$BIN/ocray-bench" --workload "$w" -N "$n" --correction classic --shading "$shad" --frames "$FRAMES" \
-        --json --shared "$SHARED" > "$TMP/w.json" 2>/dev/null
+        "${ISA_ARGS[@]}" --json --shared "$SHARED" > "$TMP/w.json" 2>/dev/null
       warm=$(json_field "$TMP/w.json" s_per_frame)
       python3 - "$w" "$n" "$shad" "$vtk" "$vp" "$warm" "${one[@]}" >> "$RES" <<'PY'
 import json, statistics, sys
@@ -71,20 +69,5 @@ PY
     done
   done
 done
-echo "loadavg at end: $(cut -d' ' -f1-3 /proc/loadavg)" >> "$OUT/versus_machine.txt"
-python3 - "$RES" > "$OUT/versus.md" <<'PY'
-import json, sys
-rows = [json.loads(l) for l in open(sys.argv[1])]
-def met(x, goal):
-    return f"{x:.1f}× {'✓' if x >= goal else '✗'}"
-print("| workload | N | shading | VTK s | VolPack s | ocray one-shot s | ocray warm s "
-      "| VTK / one-shot (≥ 10×) | VTK / warm (≥ 10×) | VolPack / one-shot (≥ 3×) | VolPack / warm (≥ 3×) |")
-print("|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
-for r in rows:
-    vp = r["volpack_s"]
-    print(f"| {r['workload']} | {r['N']} | {r['shading']} | {r['vtk_s']:.4f} | {'' if vp is None else f'{vp:.4f}'} "
-          f"| {r['oneshot_s']:.4f} | {r['warm_s']:.4f} | {met(r['vtk_s'] / r['oneshot_s'], 10)} "
-          f"| {met(r['vtk_s'] / r['warm_s'], 10)} | {'' if vp is None else met(vp / r['oneshot_s'], 3)} "
-          f"| {'' if vp is None else met(vp / r['warm_s'], 3)} |")
-PY
-cat "$OUT/versus.md"
+results_close versus
+results_tables versus
