@@ -51,7 +51,7 @@ def frame(mode, p, t1, image_px, tile=16, imbalance=1.1, alpha=20e-6, bw=1.25e9)
 def main():
     here = sys.argv[1] if len(sys.argv) > 1 else latest_result()
     rows = [r for r in map(json.loads, open(here)) if "machine" not in r] if here else []
-    print(f"Checked against {here} (shared-memory MPI: latency ~1 µs, ~5 GB/s):")
+    print(f"Checked against {os.path.relpath(here) if here else None} (shared-memory MPI: latency ~1 µs, ~5 GB/s):")
     base = {(r["volume"], r["correction"], r["mode"]): r["seconds"] for r in rows if r["ranks"] == 1}
     for r in rows:
         # The model covers the paper's modes (slabs gather P whole images).

@@ -328,7 +328,7 @@ BENCHMARKS = [
 ]
 
 WHAT = {
-    "versus": "`bench/versus.sh`. Classic correction, +z, 2 threads (VolPack: 1). VTK fixed point: median of 5 frames; "
+    "versus": "`bench/versus.sh`. Classic correction, +z, all cores (VolPack: one). VTK fixed point: median of 5 frames; "
               "VolPack unshaded only (its harness does not shade); one-shot: median `seconds` of 5 fresh `ocray render "
               "--json` processes; warm: `ocray-bench`'s median frame. Ratios = peer ÷ ocray, within this one run.",
     "axis": "`bench/run.sh` (step `cpu`): `ocray-bench --workload all`, +z, ERT and skipping on, all cores. "
