@@ -40,369 +40,42 @@
 //! gathers batch b + 1's slices while the GPU runs batch b. Timestamps
 //! surround every stage of every cell.
 
-use super::backend::{Streams, VulkanBackend, STORAGE, UNIFORM};
+mod plan;
+mod steps;
+
+use plan::Plan;
+use steps::{
+    AxisSteps, Marks, ObliqueSteps, Recorder, Steps, BOTTOM, COMPOSITE, COMPOSITE_TABLES, GRADIENT, INTERPOLATE,
+    OBLIQUE_COMPOSITE, OBLIQUE_GRADIENT, OBLIQUE_INTERPOLATE, OBLIQUE_RESAMPLE,
+};
+
+use super::backend::{Streams, VulkanBackend};
 use super::command::Timeline;
 use super::device::IdleOnDrop;
 use super::memory::Buffer;
-use super::pipeline::{Compute, Shader};
+use super::pipeline::Shader;
 use super::query::Timestamps;
 use super::tables::{table_bytes, GpuTables};
-use super::{frame, shaders, GpuError};
+use super::{frame, GpuError};
 use crate::profile::{Event, Profile};
-use crate::render::{Frame, LatticePart, Oblique, Region, RenderError, RenderParams, Setup, Stats, ViewGeometry};
+use crate::render::{Frame, LatticePart, Region, RenderError, RenderParams, Setup, Stats};
 use crate::tf::TransferFunction;
-use crate::volume::{Volume, Voxels};
+use crate::volume::Volume;
 use ash::vk;
 use gpu_allocator::MemoryLocation;
 use std::time::Instant;
 
 /// Most cells recorded per command buffer.
 const MAX_BATCH: usize = 32;
-/// Slots in the slice ring for batches of `b` cells.
-fn ring_slots(b: usize) -> usize {
-    2 * b + 3
-}
 /// Timestamps per batch: up to 8 per cell (four stages) and a few for the
 /// prologue / readback.
 const QUERIES: u32 = (8 * MAX_BATCH + 16) as u32;
-/// Push-constant bytes (two ivec4).
-const PUSH: u32 = 32;
-/// Push-constant bytes of the exact-table composite (three ivec4: the
-/// tables' range last).
-const PUSH_TABLES: u32 = 48;
-
-/// `glsl/gradient.comp`: parameters, ring, gradient slots.
-const GRADIENT: Shader =
-    Shader { name: "gradient", spirv: shaders::GRADIENT, kinds: &[UNIFORM, STORAGE, STORAGE], push: PUSH };
-/// `glsl/interpolate.comp`: parameters, ring, intermediates.
-const INTERPOLATE: Shader =
-    Shader { name: "interpolate", spirv: shaders::INTERPOLATE, kinds: &[UNIFORM, STORAGE, STORAGE], push: PUSH };
-/// `glsl/composite.comp`: parameters, ring, intermediates, gradients,
-/// accumulation, TF.
-const COMPOSITE: Shader = Shader {
-    name: "composite",
-    spirv: shaders::COMPOSITE,
-    kinds: &[UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE],
-    push: PUSH,
-};
-/// `glsl/composite_tables.comp`: parameters, ring, gradients,
-/// accumulation, q-table, transparent runs, CTF pair factors,
-/// pre-composited cells.
-const COMPOSITE_TABLES: Shader = Shader {
-    name: "composite_tables",
-    spirv: shaders::COMPOSITE_TABLES,
-    kinds: &[UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE],
-    push: PUSH_TABLES,
-};
-/// `glsl/oblique_gradient.comp`: parameters, ring, lattice gradients.
-const OBLIQUE_GRADIENT: Shader = Shader {
-    name: "oblique_gradient",
-    spirv: shaders::OBLIQUE_GRADIENT,
-    kinds: &[UNIFORM, STORAGE, STORAGE],
-    push: PUSH,
-};
-/// `glsl/oblique_resample.comp`: parameters, ring, lattice gradients,
-/// per-slice bases, resampled slices.
-const OBLIQUE_RESAMPLE: Shader = Shader {
-    name: "oblique_resample",
-    spirv: shaders::OBLIQUE_RESAMPLE,
-    kinds: &[UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE],
-    push: PUSH,
-};
-/// `glsl/oblique_interpolate.comp`: parameters, resampled slices,
-/// intermediates.
-const OBLIQUE_INTERPOLATE: Shader = Shader {
-    name: "oblique_interpolate",
-    spirv: shaders::OBLIQUE_INTERPOLATE,
-    kinds: &[UNIFORM, STORAGE, STORAGE],
-    push: PUSH,
-};
-/// `glsl/oblique_composite.comp`: parameters, resampled slices,
-/// intermediates, accumulation, TF.
-const OBLIQUE_COMPOSITE: Shader = Shader {
-    name: "oblique_composite",
-    spirv: shaders::OBLIQUE_COMPOSITE,
-    kinds: &[UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE],
-    push: PUSH,
-};
-
-/// Device memory of the slice pipeline for a frame, by batch size.
-struct Plan {
-    /// The view-order cells to composite (a slab's, or all).
-    cells: (usize, usize),
-    /// The view-order slices `[s0, s1)` streamed: the cells' faces and,
-    /// where shading, the slice beside each end that its gradient reads.
-    streamed: (usize, usize),
-    slot_bytes: u64,
-    px: u64,
-    /// The view's own buffers (intermediates, gradients, resampled
-    /// slices, bases).
-    view_bytes: u64,
-}
-
-impl Plan {
-    /// `tables`: the exact tables' bytes where an axis view uses them (it
-    /// then writes no intermediate slices).
-    fn new(vol: &Volume, setup: &Setup, region: Region, p: &RenderParams, tables: Option<u64>) -> Plan {
-        let px = (region.width * region.height) as u64;
-        let inter = match tables {
-            Some(t) => 16 + t,
-            None => (p.oversample.max(2) as u64 - 1) * px * 4,
-        };
-        let size = vol.dtype().size() as u64;
-        let slices = match setup {
-            Setup::Axis(geo) => geo.depth.len,
-            Setup::Oblique(o) => o.slices(),
-        };
-        let cells = p.cell_range(slices.saturating_sub(1));
-        let streamed = if p.shading {
-            (cells.0.saturating_sub(1), (cells.1 + 2).min(slices))
-        } else {
-            (cells.0, (cells.1 + 1).min(slices))
-        };
-        match setup {
-            Setup::Axis(geo) => {
-                let plane = (geo.col.len * geo.row.len) as u64;
-                let grad = if p.shading { 2 * px * 16 } else { 16 };
-                Plan { cells, streamed, slot_bytes: (plane * size).div_ceil(4) * 4, px, view_bytes: inter + grad }
-            }
-            Setup::Oblique(o) => {
-                let (nu, nv) = o.plane_dims();
-                let plane = (nu * nv) as u64;
-                let lattice_grad = if p.shading { plane * 16 } else { 16 };
-                let resampled = 2 * px * 32;
-                let bases = o.slices() as u64 * 16;
-                Plan {
-                    cells,
-                    streamed,
-                    slot_bytes: (plane * size).div_ceil(4) * 4,
-                    px,
-                    view_bytes: inter + lattice_grad + resampled + bases + 128,
-                }
-            }
-        }
-    }
-
-    /// 1 where the first cell's entry gradient reads the slice before it
-    /// (a slab's): batch 0 then brings B + 4 slices, and the ring holds one
-    /// more so that batch 1's uploads leave that slice alone.
-    fn ghost(&self) -> usize {
-        (self.streamed.0 < self.cells.0) as usize
-    }
-
-    /// Ring slots for batches of `b` cells.
-    fn ring(&self, b: usize) -> usize {
-        ring_slots(b) + self.ghost()
-    }
-
-    /// Slices one staging half holds for batches of `b` cells.
-    fn staged(&self, b: usize) -> usize {
-        b + 3 + self.ghost()
-    }
-
-    /// Bytes for a batch of `b` cells: ring, the view's buffers,
-    /// accumulation, its initial value and read-back, two staging halves.
-    fn bytes(&self, b: usize, tf: &TransferFunction) -> u64 {
-        self.ring(b) as u64 * self.slot_bytes
-            + self.view_bytes
-            + 3 * self.px * 16
-            + 2 * self.staged(b) as u64 * self.slot_bytes
-            + frame::tf_bytes(tf)
-            + 256
-    }
-}
-
-/// Writes the voxels at linear indices `idx`, in the stored type and
-/// little-endian, into `out`.
-fn gather(vol: &Volume, idx: impl Iterator<Item = usize>, out: &mut [u8]) {
-    match vol.voxels() {
-        Voxels::U8(d) => out.iter_mut().zip(idx).for_each(|(o, i)| *o = d[i]),
-        Voxels::U16(d) => out.chunks_exact_mut(2).zip(idx).for_each(|(o, i)| o.copy_from_slice(&d[i].to_le_bytes())),
-        Voxels::I16(d) => out.chunks_exact_mut(2).zip(idx).for_each(|(o, i)| o.copy_from_slice(&d[i].to_le_bytes())),
-        Voxels::F32(d) => out.chunks_exact_mut(4).zip(idx).for_each(|(o, i)| o.copy_from_slice(&d[i].to_le_bytes())),
-    }
-}
-
-/// Push constants: ring slots (k - 1, k, k + 1, -) and (index, out slot, gradient slot of k, -).
-fn push(slots: [i32; 4], cell: [i32; 4]) -> Vec<u8> {
-    frame::words_i32(&[slots, cell]).collect()
-}
-
-/// A barrier between any two of the pipeline's steps (compute and transfer,
-/// reads and writes): the steps depend on each other in sequence.
-fn step_barrier(d: &ash::Device, cmd: vk::CommandBuffer) {
-    let stages = vk::PipelineStageFlags::COMPUTE_SHADER | vk::PipelineStageFlags::TRANSFER;
-    let mb = [vk::MemoryBarrier::default()
-        .src_access_mask(vk::AccessFlags::SHADER_WRITE | vk::AccessFlags::TRANSFER_WRITE)
-        .dst_access_mask(
-            vk::AccessFlags::SHADER_READ
-                | vk::AccessFlags::SHADER_WRITE
-                | vk::AccessFlags::TRANSFER_READ
-                | vk::AccessFlags::TRANSFER_WRITE,
-        )];
-    // SAFETY: recording into a buffer in the recording state.
-    unsafe { d.cmd_pipeline_barrier(cmd, stages, stages, vk::DependencyFlags::empty(), &mb, &[], &[]) };
-}
 
 /// Records a copy of `size` bytes.
 fn copy(d: &ash::Device, cmd: vk::CommandBuffer, src: &Buffer, src_off: u64, dst: &Buffer, dst_off: u64, size: u64) {
     let region = [vk::BufferCopy { src_offset: src_off, dst_offset: dst_off, size }];
     // SAFETY: recording a copy between two live buffers, within their sizes.
     unsafe { d.cmd_copy_buffer(cmd, src.raw, dst.raw, &region) };
-}
-
-/// Stage names and their cell (or slice) index, in timestamp order.
-type Marks = Vec<(&'static str, Option<usize>)>;
-
-const BOTTOM: vk::PipelineStageFlags = vk::PipelineStageFlags::BOTTOM_OF_PIPE;
-
-/// Records stages into one compute command buffer, each between two
-/// timestamps and followed by a barrier.
-struct Recorder<'a> {
-    dev: &'a ash::Device,
-    cmd: vk::CommandBuffer,
-    ts: &'a Timestamps,
-    q: u32,
-    marks: &'a mut Marks,
-}
-
-impl Recorder<'_> {
-    /// Records `f` as stage `stage` of cell (or slice) `cell`.
-    fn stage(&mut self, stage: &'static str, cell: Option<usize>, f: impl FnOnce(vk::CommandBuffer)) {
-        self.ts.write(self.cmd, self.q, BOTTOM);
-        f(self.cmd);
-        self.ts.write(self.cmd, self.q + 1, BOTTOM);
-        self.q += 2;
-        self.marks.push((stage, cell));
-        step_barrier(self.dev, self.cmd);
-    }
-}
-
-/// What an axis and an oblique frame do differently in the slice
-/// pipeline: which voxels a slice holds and what is dispatched.
-trait Steps {
-    /// Writes view-order slice `k` into `out` (one ring slot's bytes).
-    fn gather(&self, vol: &Volume, k: usize, out: &mut [u8]);
-    /// Records what precedes the first cell, `c0` (after the clear).
-    fn prologue(&self, rec: &mut Recorder<'_>, c0: usize, slot: &dyn Fn(usize) -> i32);
-    /// Records cell `k`.
-    fn cell(&self, rec: &mut Recorder<'_>, k: usize, slot: &dyn Fn(usize) -> i32);
-}
-
-/// SPEC 3: slices are image planes.
-struct AxisSteps<'a> {
-    geo: ViewGeometry,
-    p: &'a RenderParams,
-    groups: [u32; 3],
-    /// The exact tables' push constants (lowest value, span) where the
-    /// composite uses them.
-    tables: Option<[i32; 4]>,
-    gradient: &'a Compute,
-    interpolate: &'a Compute,
-    composite: &'a Compute,
-}
-
-impl Steps for AxisSteps<'_> {
-    fn gather(&self, vol: &Volume, k: usize, out: &mut [u8]) {
-        let (w, h, geo) = (self.geo.col.len, self.geo.row.len, &self.geo);
-        gather(vol, (0..h).flat_map(|r| (0..w).map(move |c| geo.voxel(c, r, k))), out);
-    }
-
-    fn prologue(&self, rec: &mut Recorder<'_>, c0: usize, slot: &dyn Fn(usize) -> i32) {
-        if self.p.shading && self.geo.depth.len > 1 {
-            // A slab's first face has a slice before it (its ghost).
-            let prev = if c0 > 0 { slot(c0 - 1) } else { -1 };
-            let s = push([prev, slot(c0), slot(c0 + 1), 0], [c0 as i32, (c0 % 2) as i32, 0, 0]);
-            rec.stage("gradient", Some(c0), |cmd| self.gradient.dispatch_push(cmd, self.groups, &s));
-        }
-    }
-
-    fn cell(&self, rec: &mut Recorder<'_>, k: usize, slot: &dyn Fn(usize) -> i32) {
-        let (p, depth) = (self.p, self.geo.depth.len);
-        // The exact tables classify from the faces: no intermediates.
-        let intermediates = p.oversample > 1 && self.tables.is_none();
-        if p.shading || intermediates {
-            rec.stage("interpolate", Some(k), |cmd| {
-                if p.shading {
-                    let next = if k + 2 < depth { slot(k + 2) } else { -1 };
-                    let s = push([slot(k), slot(k + 1), next, 0], [(k + 1) as i32, ((k + 1) % 2) as i32, 0, 0]);
-                    self.gradient.dispatch_push(cmd, self.groups, &s);
-                }
-                if intermediates {
-                    let s = push([-1, slot(k), slot(k + 1), 0], [k as i32, 0, 0, 0]);
-                    self.interpolate.dispatch_push(cmd, self.groups, &s);
-                }
-            });
-        }
-        let mut s = push([-1, slot(k), slot(k + 1), 0], [k as i32, 0, (k % 2) as i32, 0]);
-        if let Some(t) = self.tables {
-            s.extend(frame::words_i32(&[t]));
-        }
-        rec.stage("composite", Some(k), |cmd| self.composite.dispatch_push(cmd, self.groups, &s));
-    }
-}
-
-/// SPEC 7: slices are lattice planes, resampled onto the rays.
-struct ObliqueSteps<'a> {
-    o: &'a Oblique,
-    p: &'a RenderParams,
-    /// The lattice plane that is the volume's first (a slab's; else 0).
-    plane0: usize,
-    /// Work groups over the region's rays and over a lattice plane.
-    groups: [u32; 3],
-    plane_groups: [u32; 3],
-    gradient: &'a Compute,
-    resample: &'a Compute,
-    interpolate: &'a Compute,
-    composite: &'a Compute,
-}
-
-impl ObliqueSteps<'_> {
-    /// Records the lattice gradients (where shading) and the resampling
-    /// of view-order slice `k`.
-    fn slice(&self, rec: &mut Recorder<'_>, k: usize, slot: &dyn Fn(usize) -> i32) {
-        let o = self.o;
-        if self.p.shading {
-            // The lattice neighbours m - 1 and m + 1 of plane m, by view order.
-            let m = o.plane(k);
-            let view = |mm: usize| if o.positive { mm } else { o.slices() - 1 - mm };
-            let prev = if m > 0 { slot(view(m - 1)) } else { -1 };
-            let next = if m + 1 < o.slices() { slot(view(m + 1)) } else { -1 };
-            let s = push([prev, slot(k), next, 0], [k as i32, 0, 0, 0]);
-            rec.stage("gradient", Some(k), |cmd| self.gradient.dispatch_push(cmd, self.plane_groups, &s));
-        }
-        let s = push([-1, slot(k), -1, 0], [k as i32, (k % 2) as i32, 0, 0]);
-        rec.stage("resample", Some(k), |cmd| self.resample.dispatch_push(cmd, self.groups, &s));
-    }
-}
-
-impl Steps for ObliqueSteps<'_> {
-    fn gather(&self, vol: &Volume, k: usize, out: &mut [u8]) {
-        let o = self.o;
-        // The volume's strides and plane (a slab's own).
-        let [x, y, _] = vol.dims();
-        let strides = [1, x, x * y];
-        let (nu, nv) = o.plane_dims();
-        let (su, sv) = (strides[o.plane_axes.0], strides[o.plane_axes.1]);
-        let base = (o.plane(k) - self.plane0) * strides[o.axis];
-        gather(vol, (0..nv).flat_map(|v| (0..nu).map(move |u| base + u * su + v * sv)), out);
-    }
-
-    fn prologue(&self, rec: &mut Recorder<'_>, c0: usize, slot: &dyn Fn(usize) -> i32) {
-        if self.o.slices() > 1 {
-            self.slice(rec, c0, slot);
-        }
-    }
-
-    fn cell(&self, rec: &mut Recorder<'_>, k: usize, slot: &dyn Fn(usize) -> i32) {
-        self.slice(rec, k + 1, slot);
-        // Resampled slot of slice k, of slice k + 1.
-        let s = push([-1, -1, -1, 0], [k as i32, (k % 2) as i32, ((k + 1) % 2) as i32, 0]);
-        if self.p.oversample > 1 {
-            rec.stage("interpolate", Some(k), |cmd| self.interpolate.dispatch_push(cmd, self.groups, &s));
-        }
-        rec.stage("composite", Some(k), |cmd| self.composite.dispatch_push(cmd, self.groups, &s));
-    }
 }
 
 impl VulkanBackend {

@@ -1,0 +1,257 @@
+//! The slice pipeline's recorded stages: one dispatch per stage of a cell
+//! (gradients, intermediates, composite; the oblique resample), each
+//! between GPU timestamps, for axis and oblique views alike.
+
+use crate::gpu::backend::{STORAGE, UNIFORM};
+use crate::gpu::pipeline::{Compute, Shader};
+use crate::gpu::query::Timestamps;
+use crate::gpu::{frame, shaders};
+use crate::render::{Oblique, RenderParams, ViewGeometry};
+use crate::volume::Volume;
+use ash::vk;
+
+use super::plan::gather;
+
+/// Push-constant bytes (two ivec4).
+const PUSH: u32 = 32;
+
+/// Push-constant bytes of the exact-table composite (three ivec4: the
+/// tables' range last).
+const PUSH_TABLES: u32 = 48;
+
+/// `glsl/gradient.comp`: parameters, ring, gradient slots.
+pub(super) const GRADIENT: Shader =
+    Shader { name: "gradient", spirv: shaders::GRADIENT, kinds: &[UNIFORM, STORAGE, STORAGE], push: PUSH };
+
+/// `glsl/interpolate.comp`: parameters, ring, intermediates.
+pub(super) const INTERPOLATE: Shader =
+    Shader { name: "interpolate", spirv: shaders::INTERPOLATE, kinds: &[UNIFORM, STORAGE, STORAGE], push: PUSH };
+
+/// `glsl/composite.comp`: parameters, ring, intermediates, gradients,
+/// accumulation, TF.
+pub(super) const COMPOSITE: Shader = Shader {
+    name: "composite",
+    spirv: shaders::COMPOSITE,
+    kinds: &[UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE],
+    push: PUSH,
+};
+
+/// `glsl/composite_tables.comp`: parameters, ring, gradients,
+/// accumulation, q-table, transparent runs, CTF pair factors,
+/// pre-composited cells.
+pub(super) const COMPOSITE_TABLES: Shader = Shader {
+    name: "composite_tables",
+    spirv: shaders::COMPOSITE_TABLES,
+    kinds: &[UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE],
+    push: PUSH_TABLES,
+};
+
+/// `glsl/oblique_gradient.comp`: parameters, ring, lattice gradients.
+pub(super) const OBLIQUE_GRADIENT: Shader = Shader {
+    name: "oblique_gradient",
+    spirv: shaders::OBLIQUE_GRADIENT,
+    kinds: &[UNIFORM, STORAGE, STORAGE],
+    push: PUSH,
+};
+
+/// `glsl/oblique_resample.comp`: parameters, ring, lattice gradients,
+/// per-slice bases, resampled slices.
+pub(super) const OBLIQUE_RESAMPLE: Shader = Shader {
+    name: "oblique_resample",
+    spirv: shaders::OBLIQUE_RESAMPLE,
+    kinds: &[UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE],
+    push: PUSH,
+};
+
+/// `glsl/oblique_interpolate.comp`: parameters, resampled slices,
+/// intermediates.
+pub(super) const OBLIQUE_INTERPOLATE: Shader = Shader {
+    name: "oblique_interpolate",
+    spirv: shaders::OBLIQUE_INTERPOLATE,
+    kinds: &[UNIFORM, STORAGE, STORAGE],
+    push: PUSH,
+};
+
+/// `glsl/oblique_composite.comp`: parameters, resampled slices,
+/// intermediates, accumulation, TF.
+pub(super) const OBLIQUE_COMPOSITE: Shader = Shader {
+    name: "oblique_composite",
+    spirv: shaders::OBLIQUE_COMPOSITE,
+    kinds: &[UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE],
+    push: PUSH,
+};
+
+/// Push constants: ring slots (k - 1, k, k + 1, -) and (index, out slot, gradient slot of k, -).
+pub(super) fn push(slots: [i32; 4], cell: [i32; 4]) -> Vec<u8> {
+    frame::words_i32(&[slots, cell]).collect()
+}
+
+/// A barrier between any two of the pipeline's steps (compute and transfer,
+/// reads and writes): the steps depend on each other in sequence.
+fn step_barrier(d: &ash::Device, cmd: vk::CommandBuffer) {
+    let stages = vk::PipelineStageFlags::COMPUTE_SHADER | vk::PipelineStageFlags::TRANSFER;
+    let mb = [vk::MemoryBarrier::default()
+        .src_access_mask(vk::AccessFlags::SHADER_WRITE | vk::AccessFlags::TRANSFER_WRITE)
+        .dst_access_mask(
+            vk::AccessFlags::SHADER_READ
+                | vk::AccessFlags::SHADER_WRITE
+                | vk::AccessFlags::TRANSFER_READ
+                | vk::AccessFlags::TRANSFER_WRITE,
+        )];
+    // SAFETY: recording into a buffer in the recording state.
+    unsafe { d.cmd_pipeline_barrier(cmd, stages, stages, vk::DependencyFlags::empty(), &mb, &[], &[]) };
+}
+
+/// Stage names and their cell (or slice) index, in timestamp order.
+pub(super) type Marks = Vec<(&'static str, Option<usize>)>;
+
+pub(super) const BOTTOM: vk::PipelineStageFlags = vk::PipelineStageFlags::BOTTOM_OF_PIPE;
+
+/// Records stages into one compute command buffer, each between two
+/// timestamps and followed by a barrier.
+pub(super) struct Recorder<'a> {
+    pub(super) dev: &'a ash::Device,
+    pub(super) cmd: vk::CommandBuffer,
+    pub(super) ts: &'a Timestamps,
+    pub(super) q: u32,
+    pub(super) marks: &'a mut Marks,
+}
+
+impl Recorder<'_> {
+    /// Records `f` as stage `stage` of cell (or slice) `cell`.
+    pub(super) fn stage(&mut self, stage: &'static str, cell: Option<usize>, f: impl FnOnce(vk::CommandBuffer)) {
+        self.ts.write(self.cmd, self.q, BOTTOM);
+        f(self.cmd);
+        self.ts.write(self.cmd, self.q + 1, BOTTOM);
+        self.q += 2;
+        self.marks.push((stage, cell));
+        step_barrier(self.dev, self.cmd);
+    }
+}
+
+/// What an axis and an oblique frame do differently in the slice
+/// pipeline: which voxels a slice holds and what is dispatched.
+pub(super) trait Steps {
+    /// Writes view-order slice `k` into `out` (one ring slot's bytes).
+    fn gather(&self, vol: &Volume, k: usize, out: &mut [u8]);
+    /// Records what precedes the first cell, `c0` (after the clear).
+    fn prologue(&self, rec: &mut Recorder<'_>, c0: usize, slot: &dyn Fn(usize) -> i32);
+    /// Records cell `k`.
+    fn cell(&self, rec: &mut Recorder<'_>, k: usize, slot: &dyn Fn(usize) -> i32);
+}
+
+/// SPEC 3: slices are image planes.
+pub(super) struct AxisSteps<'a> {
+    pub(super) geo: ViewGeometry,
+    pub(super) p: &'a RenderParams,
+    pub(super) groups: [u32; 3],
+    /// The exact tables' push constants (lowest value, span) where the
+    /// composite uses them.
+    pub(super) tables: Option<[i32; 4]>,
+    pub(super) gradient: &'a Compute,
+    pub(super) interpolate: &'a Compute,
+    pub(super) composite: &'a Compute,
+}
+
+impl Steps for AxisSteps<'_> {
+    fn gather(&self, vol: &Volume, k: usize, out: &mut [u8]) {
+        let (w, h, geo) = (self.geo.col.len, self.geo.row.len, &self.geo);
+        gather(vol, (0..h).flat_map(|r| (0..w).map(move |c| geo.voxel(c, r, k))), out);
+    }
+
+    fn prologue(&self, rec: &mut Recorder<'_>, c0: usize, slot: &dyn Fn(usize) -> i32) {
+        if self.p.shading && self.geo.depth.len > 1 {
+            // A slab's first face has a slice before it (its ghost).
+            let prev = if c0 > 0 { slot(c0 - 1) } else { -1 };
+            let s = push([prev, slot(c0), slot(c0 + 1), 0], [c0 as i32, (c0 % 2) as i32, 0, 0]);
+            rec.stage("gradient", Some(c0), |cmd| self.gradient.dispatch_push(cmd, self.groups, &s));
+        }
+    }
+
+    fn cell(&self, rec: &mut Recorder<'_>, k: usize, slot: &dyn Fn(usize) -> i32) {
+        let (p, depth) = (self.p, self.geo.depth.len);
+        // The exact tables classify from the faces: no intermediates.
+        let intermediates = p.oversample > 1 && self.tables.is_none();
+        if p.shading || intermediates {
+            rec.stage("interpolate", Some(k), |cmd| {
+                if p.shading {
+                    let next = if k + 2 < depth { slot(k + 2) } else { -1 };
+                    let s = push([slot(k), slot(k + 1), next, 0], [(k + 1) as i32, ((k + 1) % 2) as i32, 0, 0]);
+                    self.gradient.dispatch_push(cmd, self.groups, &s);
+                }
+                if intermediates {
+                    let s = push([-1, slot(k), slot(k + 1), 0], [k as i32, 0, 0, 0]);
+                    self.interpolate.dispatch_push(cmd, self.groups, &s);
+                }
+            });
+        }
+        let mut s = push([-1, slot(k), slot(k + 1), 0], [k as i32, 0, (k % 2) as i32, 0]);
+        if let Some(t) = self.tables {
+            s.extend(frame::words_i32(&[t]));
+        }
+        rec.stage("composite", Some(k), |cmd| self.composite.dispatch_push(cmd, self.groups, &s));
+    }
+}
+
+/// SPEC 7: slices are lattice planes, resampled onto the rays.
+pub(super) struct ObliqueSteps<'a> {
+    pub(super) o: &'a Oblique,
+    pub(super) p: &'a RenderParams,
+    /// The lattice plane that is the volume's first (a slab's; else 0).
+    pub(super) plane0: usize,
+    /// Work groups over the region's rays and over a lattice plane.
+    pub(super) groups: [u32; 3],
+    pub(super) plane_groups: [u32; 3],
+    pub(super) gradient: &'a Compute,
+    pub(super) resample: &'a Compute,
+    pub(super) interpolate: &'a Compute,
+    pub(super) composite: &'a Compute,
+}
+
+impl ObliqueSteps<'_> {
+    /// Records the lattice gradients (where shading) and the resampling
+    /// of view-order slice `k`.
+    pub(super) fn slice(&self, rec: &mut Recorder<'_>, k: usize, slot: &dyn Fn(usize) -> i32) {
+        let o = self.o;
+        if self.p.shading {
+            // The lattice neighbours m - 1 and m + 1 of plane m, by view order.
+            let m = o.plane(k);
+            let view = |mm: usize| if o.positive { mm } else { o.slices() - 1 - mm };
+            let prev = if m > 0 { slot(view(m - 1)) } else { -1 };
+            let next = if m + 1 < o.slices() { slot(view(m + 1)) } else { -1 };
+            let s = push([prev, slot(k), next, 0], [k as i32, 0, 0, 0]);
+            rec.stage("gradient", Some(k), |cmd| self.gradient.dispatch_push(cmd, self.plane_groups, &s));
+        }
+        let s = push([-1, slot(k), -1, 0], [k as i32, (k % 2) as i32, 0, 0]);
+        rec.stage("resample", Some(k), |cmd| self.resample.dispatch_push(cmd, self.groups, &s));
+    }
+}
+
+impl Steps for ObliqueSteps<'_> {
+    fn gather(&self, vol: &Volume, k: usize, out: &mut [u8]) {
+        let o = self.o;
+        // The volume's strides and plane (a slab's own).
+        let [x, y, _] = vol.dims();
+        let strides = [1, x, x * y];
+        let (nu, nv) = o.plane_dims();
+        let (su, sv) = (strides[o.plane_axes.0], strides[o.plane_axes.1]);
+        let base = (o.plane(k) - self.plane0) * strides[o.axis];
+        gather(vol, (0..nv).flat_map(|v| (0..nu).map(move |u| base + u * su + v * sv)), out);
+    }
+
+    fn prologue(&self, rec: &mut Recorder<'_>, c0: usize, slot: &dyn Fn(usize) -> i32) {
+        if self.o.slices() > 1 {
+            self.slice(rec, c0, slot);
+        }
+    }
+
+    fn cell(&self, rec: &mut Recorder<'_>, k: usize, slot: &dyn Fn(usize) -> i32) {
+        self.slice(rec, k + 1, slot);
+        // Resampled slot of slice k, of slice k + 1.
+        let s = push([-1, -1, -1, 0], [k as i32, (k % 2) as i32, ((k + 1) % 2) as i32, 0]);
+        if self.p.oversample > 1 {
+            rec.stage("interpolate", Some(k), |cmd| self.interpolate.dispatch_push(cmd, self.groups, &s));
+        }
+        rec.stage("composite", Some(k), |cmd| self.composite.dispatch_push(cmd, self.groups, &s));
+    }
+}
