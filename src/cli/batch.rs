@@ -8,7 +8,7 @@
 use super::compare::{stage_panel, CompareArgs};
 use super::outputs::{Inputs, Kind, Outputs};
 use super::progress::Progress;
-use super::render::{Plan, RenderArgs};
+use super::render_args::{Plan, RenderArgs};
 use super::{clap_line, CliError, CliResult};
 use clap::{Args, CommandFactory, FromArgMatches, Parser};
 use ocray::manifest::{self, Job, JobCommand, Options, Takes};

@@ -3,7 +3,7 @@
 //! the whole job: that rank prints one line naming itself and calls
 //! `MPI_Abort` with ocray's exit code (2 for bad input, 1 otherwise).
 
-use super::render::RenderArgs;
+use super::render_args::RenderArgs;
 use super::{CliError, CliResult};
 use std::process::ExitCode;
 

@@ -33,6 +33,7 @@ mod info;
 mod outputs;
 mod progress;
 mod render;
+mod render_args;
 mod turntable;
 
 use clap::{Parser, Subcommand};
@@ -154,7 +155,7 @@ struct Cli {
 enum Command {
     /// Render a volume (or, with none, the built-in Figure 1 phantom) to PNG / .npy.
     #[command(after_help = EXAMPLES)]
-    Render(Box<render::RenderArgs>),
+    Render(Box<render_args::RenderArgs>),
     /// Print a volume's dims, type, spacing, value range and histogram.
     Info(info::InfoArgs),
     /// The paper's Figures 5 and 7 in one picture: none, classic, CTF and |classic - CTF|.
@@ -244,7 +245,12 @@ pub fn main() -> ExitCode {
         }
     };
     let result = match cli.command {
-        Command::Render(a) => render::run(*a),
+        // `--cluster` (every rank of an mpirun) and one process are two
+        // commands that share only the arguments.
+        Command::Render(a) => match a.cluster.clone() {
+            Some(mode) => cluster::run(*a, &mode),
+            None => render::run(*a),
+        },
         Command::Info(a) => info::run(a),
         Command::Compare(a) => compare::run(*a),
         Command::Batch(a) => batch::run(a),
