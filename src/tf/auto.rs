@@ -12,7 +12,7 @@
 use super::{ControlPoint, TransferFunction};
 
 /// Bins of the histogram of `s` that [`auto_tf_of`] reads (the caller
-/// counts it: `crate::render::normalised_histogram`).
+/// counts it: the renderer's `normalised_histogram`).
 pub const AUTO_BINS: usize = 256;
 
 /// Otsu's threshold: the bin boundary that maximises the between-class
