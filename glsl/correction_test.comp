@@ -1,6 +1,6 @@
 #version 450
 // Runs glsl/lib/correction.glsl on a table of cells, so a test can compare
-// it with src/correction.rs on the same inputs.
+// it with src/correction/ on the same inputs.
 #define MAX_N 64
 layout(local_size_x = 64) in;
 layout(std430, set = 0, binding = 0) buffer Cells { float cells[]; }; // count * n opacities, corrected in place

@@ -4,7 +4,7 @@
 // ray's crossing is located in float64 (lib/camera.glsl), the slice
 // resampled bilinearly (value, and the bilinear lattice gradient where
 // shading), and each cell between two resampled slices is marched with
-// lib/sample_cell.glsl. Same maths as src/cpu/oblique.rs. A slab
+// lib/sample_cell.glsl. Same maths as src/cpu/oblique/. A slab
 // (sort-last) marches only its view-order cells of the whole lattice's
 // set-up (`part`), reading a buffer of its own planes: the crossings and
 // the faces are the lattice's, the data by local plane.

@@ -3,7 +3,7 @@
 // slots.y) onto the region's rays: the float64 crossing, whether it lies
 // on the slice, the bilinear value, the taps' value range, and (where
 // shading) the bilinear lattice gradient. Same maths as
-// glsl/fused_oblique.comp and src/cpu/oblique.rs.
+// glsl/fused_oblique.comp and src/cpu/oblique/.
 layout(local_size_x = 8, local_size_y = 8) in;
 #define OBLIQUE_PARAMS_BINDING 0
 #include "lib/oblique_slices.glsl"

@@ -4,7 +4,7 @@
 #define OCRAY_COMPOSITE_GLSL
 
 // (I, T) over one sample of opacity a and colour rgb: one rounding per
-// channel and for T (see src/cpu/tile.rs).
+// channel and for T (see src/cpu/kernels.rs).
 void over(inout vec3 I, inout float T, float a, vec3 rgb) {
     float wt = T * a;
     I = vec3(fma(wt, rgb.r, I.r), fma(wt, rgb.g, I.g), fma(wt, rgb.b, I.b));

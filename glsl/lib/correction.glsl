@@ -1,4 +1,4 @@
-// Opacity correction (SPEC 4), mirroring src/correction.rs (f32 path).
+// Opacity correction (SPEC 4), mirroring src/correction/ (the f32 path: solve.rs, fast.rs).
 // Cells are passed as the first n entries of a float[MAX_N] array, entry
 // sample first; L is the cell's length in unit steps (1 for axis views,
 // SPEC 7's L for oblique ones).

@@ -1,5 +1,5 @@
 // One cell of an axis-view ray of an integer volume by the CPU's exact
-// tables (src/cpu/exact.rs builds them, src/gpu/tables.rs keeps them),
+// tables (src/tables/ builds them, src/gpu/tables.rs keeps them),
 // shared by glsl/fused_tables.comp and glsl/composite_tables.comp. v0, v1
 // are the cell's stored face values less the range's lowest, smin: sample
 // j is classified by the q-table at the numerator (N - j)·v0 + j·v1
@@ -29,7 +29,7 @@ bool exact_empty(int v0, int v1, int smin) {
 }
 
 // Composites the whole pre-composited cell unless early termination falls
-// inside it (then false: sample by sample), as src/cpu/tile.rs does.
+// inside it (then false: sample by sample), as src/cpu/tile/cells.rs does.
 bool exact_whole_cell(int v0, int v1, int span, float thr, inout vec3 I, inout float T) {
     vec4 cell = cells[v0 * span + v1];
     float after = fma(-T, cell.a, T);

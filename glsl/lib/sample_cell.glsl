@@ -1,7 +1,7 @@
 // One cell of a ray by the paper's per-sample path, shared by the axis
 // views' glsl/fused.comp and glsl/composite.comp and the oblique views'
 // glsl/fused_oblique.comp and glsl/oblique_composite.comp (SPEC 7; mirrors
-// src/cpu/oblique.rs): the TF at each of the N samples, the correction
+// src/cpu/oblique/): the TF at each of the N samples, the correction
 // with the cell's length L (1 for axis views), Phong shading along the
 // light `light` with the gradient interpolated between the faces,
 // compositing front to back with early termination before every sample. Sample by sample: no array of the cell's colours;

@@ -1,7 +1,7 @@
 //! The Vulkan backend's state and entry points: the device, the pipeline
 //! cache, the command buffers both pipelines record into, and the choice
 //! between the fused path (`fused.rs`) and the slice pipeline
-//! (`slices.rs`). Those two add `impl VulkanBackend` blocks and import from
+//! (`slices/`). Those two add `impl VulkanBackend` blocks and import from
 //! here, never from each other.
 
 use super::cache::PipelineCache;
