@@ -2,7 +2,7 @@
 //! case rendered by a backend and compared with its float64 image.
 
 use crate::correction::Correction;
-use crate::image_io::read_npy;
+use crate::image_io::read_npy_capped;
 use crate::render::{Backend, Camera, RenderParams, View, ViewSpec};
 use crate::tf::{self, TfValues};
 use crate::volume::{self, DType, LoadOptions};
@@ -154,8 +154,15 @@ fn compare(backend: &mut dyn Backend, base: &Path, case: &Case) -> Result<f64, S
     let (tf, _warnings) =
         tf::load_as(&base.join(&case.tf), Some(values), case.lo, case.hi).map_err(|e| e.to_string())?;
     let params = case_params(case)?;
+    // The expected image first, bounded by the case's own size (float64
+    // RGBA and a generous header): a FIFO, a device or a huge file is a
+    // broken case, refused before anything is rendered.
+    let max = (case.image_width as u64)
+        .saturating_mul(case.image_height as u64)
+        .saturating_mul(4 * 8)
+        .saturating_add(1 << 20);
+    let (shape, want) = read_npy_capped(&base.join(&case.expected), max).map_err(|e| e.to_string())?;
     let frame = backend.render(&vol, &tf, &params).map_err(|e| e.to_string())?;
-    let (shape, want) = read_npy(&base.join(&case.expected)).map_err(|e| e.to_string())?;
     // A non-finite expected value would make every comparison false (NaN)
     // and so pass any image: it is a broken case, not a pass.
     if let Some(i) = want.iter().position(|w| !w.is_finite()) {

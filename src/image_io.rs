@@ -246,9 +246,17 @@ pub fn write_npy(path: &Path, img: &Image, background: [f32; 3]) -> Result<(), I
 }
 
 /// Reads a NumPy `.npy` file of little-endian `<f4` or `<f8` (converted to
-/// f32), C order, header version 1, 2 or 3: its shape and its values.
+/// f32), C order, header version 1, 2 or 3: its shape and its values. Only
+/// a regular file is read (a FIFO would block, a device never end).
 pub fn read_npy(path: &Path) -> Result<(Vec<usize>, Vec<f32>), ImageIoError> {
-    let bytes = std::fs::read(path).map_err(|source| ImageIoError::Io { path: path.to_path_buf(), source })?;
+    read_npy_capped(path, u64::MAX)
+}
+
+/// [`read_npy`] of a file of at most `max` bytes (an expected image whose
+/// size the caller knows), refused unread beyond it.
+pub fn read_npy_capped(path: &Path, max: u64) -> Result<(Vec<usize>, Vec<f32>), ImageIoError> {
+    let bytes =
+        crate::input::read_capped(path, max).map_err(|source| ImageIoError::Io { path: path.to_path_buf(), source })?;
     parse_npy(&bytes).map_err(|problem| ImageIoError::Npy { path: path.to_path_buf(), problem })
 }
 

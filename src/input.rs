@@ -38,10 +38,20 @@ pub fn open_regular(path: &Path) -> io::Result<File> {
 /// Reads a regular file of at most `max` bytes.
 pub fn read_capped(path: &Path, max: u64) -> io::Result<Vec<u8>> {
     let f = open_regular(path)?;
+    let too_large = || io::Error::new(io::ErrorKind::InvalidData, format!("larger than {} MiB", max >> 20));
+    // A regular file's length is known: refuse it unread, and reserve it
+    // fallibly (the file, not this process, chose the size).
+    let len = f.metadata()?.len();
+    if len > max {
+        return Err(too_large());
+    }
     let mut out = Vec::new();
-    f.take(max + 1).read_to_end(&mut out)?;
+    out.try_reserve_exact(usize::try_from(len).unwrap_or(usize::MAX)).map_err(|_| {
+        io::Error::new(io::ErrorKind::OutOfMemory, format!("not enough memory for the file: {} MiB", len >> 20))
+    })?;
+    f.take(max.saturating_add(1)).read_to_end(&mut out)?;
     if out.len() as u64 > max {
-        return Err(io::Error::new(io::ErrorKind::InvalidData, format!("larger than {} MiB", max >> 20)));
+        return Err(too_large());
     }
     Ok(out)
 }
@@ -52,9 +62,10 @@ pub fn read_text(path: &Path, max: u64) -> io::Result<String> {
 }
 
 /// Bytes of memory this process may still use: `MemAvailable` from
-/// `/proc/meminfo`, or the cgroup's `memory.max` less its current use where
-/// lower; `OCRAY_MEMORY_MIB` caps it (for tests and shared machines).
-/// `None` where none of these is known.
+/// `/proc/meminfo`, or the cgroup's `memory.max` less its current use, or
+/// the address-space limit (`ulimit -v`, `prlimit --as`) less the address
+/// space in use, whichever is lowest; `OCRAY_MEMORY_MIB` caps it (for tests
+/// and shared machines). `None` where none of these is known.
 pub fn memory_available() -> Option<u64> {
     let mut best: Option<u64> = None;
     let mut take = |v: u64| best = Some(best.map_or(v, |b| b.min(v)));
@@ -72,10 +83,35 @@ pub fn memory_available() -> Option<u64> {
     if let (Some(max), Some(cur)) = (read("/sys/fs/cgroup/memory.max"), read("/sys/fs/cgroup/memory.current")) {
         take(max.saturating_sub(cur));
     }
+    if let Some(left) = address_space_left() {
+        take(left);
+    }
     if let Some(mib) = std::env::var("OCRAY_MEMORY_MIB").ok().and_then(|v| v.trim().parse::<u64>().ok()) {
         take(mib.saturating_mul(1 << 20));
     }
     best
+}
+
+/// `bytes` for a message: GiB with one decimal from 1 GiB, whole MiB below.
+fn size(bytes: u64) -> String {
+    if bytes >= 1 << 30 {
+        format!("{:.1} GiB", bytes as f64 / (1u64 << 30) as f64)
+    } else {
+        format!("{} MiB", bytes.div_ceil(1 << 20))
+    }
+}
+
+/// The address space this process may still map under its soft
+/// `RLIMIT_AS` (from `/proc/self/limits`), less what it maps now (`VmSize`
+/// of `/proc/self/status`); `None` without a limit. An allocation past it
+/// fails however much memory the machine has.
+fn address_space_left() -> Option<u64> {
+    let limits = std::fs::read_to_string("/proc/self/limits").ok()?;
+    let soft = limits.lines().find(|l| l.starts_with("Max address space"))?.split_whitespace().nth(3)?;
+    let limit = soft.parse::<u64>().ok()?; // "unlimited" does not parse: no limit
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let kib = status.lines().find(|l| l.starts_with("VmSize:"))?.split_whitespace().nth(1)?.parse::<u64>().ok()?;
+    Some(limit.saturating_sub(kib.saturating_mul(1024)))
 }
 
 /// Claims below this many bytes are not checked by [`check_memory`].
@@ -91,11 +127,9 @@ pub fn check_memory(bytes: u64, what: &str) -> Result<(), String> {
         return Ok(());
     }
     match memory_available() {
-        Some(avail) if bytes > avail => Err(format!(
-            "{what} needs {:.1} GiB of memory, {:.1} GiB available",
-            bytes as f64 / (1u64 << 30) as f64,
-            avail as f64 / (1u64 << 30) as f64
-        )),
+        Some(avail) if bytes > avail => {
+            Err(format!("{what} needs {} of memory, {} available", size(bytes), size(avail)))
+        }
         _ => Ok(()),
     }
 }

@@ -942,3 +942,31 @@ fn peek_says_what_the_load_finds() {
     // Nothing for a file that is not there.
     assert!(ocray::volume::peek(&Path::new(DATA).join("absent_2x2x2_uint8.raw"), &LoadOptions::default()).is_none());
 }
+
+/// A MetaImage whose `CompressedDataSize` disagrees with its zlib stream
+/// (VTK's `frogtissue.mhd` has a short one) loads the whole stream and says
+/// that the header was wrong; a right one says nothing.
+#[test]
+fn a_wrong_compressed_data_size_is_a_warning_and_the_whole_stream_is_read() {
+    let dir = TempDir::new("loaders-csize");
+    let voxels: Vec<u8> = (0..4 * 3 * 2).map(|i| i as u8 * 7).collect();
+    let mut z = flate2::write::ZlibEncoder::new(Vec::new(), Compression::default());
+    z.write_all(&voxels).unwrap();
+    let stream = z.finish().unwrap();
+    for (said, warns) in [(stream.len() / 2, true), (stream.len(), false)] {
+        let mut mha = format!(
+            "ObjectType = Image\nNDims = 3\nDimSize = 4 3 2\nElementType = MET_UCHAR\nCompressedData = True\n\
+             CompressedDataSize = {said}\nElementDataFile = LOCAL\n"
+        )
+        .into_bytes();
+        mha.extend(&stream);
+        let path = dir.join("c.mha");
+        std::fs::write(&path, mha).unwrap();
+        let (vol, warnings) = ocray::volume::load_with_warnings(&path, &LoadOptions::default()).unwrap();
+        assert!(matches!(vol.voxels(), Voxels::U8(v) if *v == voxels), "CompressedDataSize {said}");
+        assert_eq!(warnings.len(), usize::from(warns), "{warnings:?}");
+        if warns {
+            assert!(warnings[0].contains("CompressedDataSize") && warnings[0].contains("c.mha"), "{warnings:?}");
+        }
+    }
+}

@@ -9,13 +9,27 @@
 use super::{CliError, CliResult};
 use std::os::unix::fs::{FileTypeExt, MetadataExt};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 use std::sync::Mutex;
 
-/// Temporary files in flight, removed by the signal handler.
+/// Temporary files in flight, removed by the signal handler. Held by
+/// [`Outputs::commit`] for all its renames, so that a signal waits for the
+/// whole commit instead of stopping it half way.
 static IN_FLIGHT: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 
-/// Installs the SIGINT / SIGTERM handler (once): remove the temporary
-/// files, exit 128 + the signal.
+/// True from the end of a commit until the next [`Outputs::check`]: every
+/// output checked so far is in place, so the run has succeeded.
+static COMMITTED: AtomicBool = AtomicBool::new(false);
+
+/// A signal that arrived while [`COMMITTED`] (0: none), acted on by the
+/// next [`Outputs::check`] (a batch's next job) instead of exiting with
+/// outputs in place.
+static DEFERRED: AtomicI32 = AtomicI32::new(0);
+
+/// Installs the SIGINT / SIGTERM handler (once): before a commit, remove the
+/// temporary files and exit 128 + the signal (exit 130 / 143 means nothing
+/// was written); during a commit, wait for it; after it, let the run end
+/// (it has succeeded) and stop before the next outputs instead.
 fn install_signal_handler() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
@@ -24,11 +38,14 @@ fn install_signal_handler() {
             return;
         };
         std::thread::spawn(move || {
-            if let Some(sig) = signals.forever().next() {
-                if let Ok(files) = IN_FLIGHT.lock() {
-                    for f in files.iter() {
-                        let _ = std::fs::remove_file(f);
-                    }
+            for sig in signals.forever() {
+                let files = IN_FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
+                if COMMITTED.load(Ordering::SeqCst) {
+                    DEFERRED.store(sig, Ordering::SeqCst);
+                    continue;
+                }
+                for f in files.iter() {
+                    let _ = std::fs::remove_file(f);
                 }
                 std::process::exit(128 + sig);
             }
@@ -127,6 +144,16 @@ impl Outputs {
             seen.push((canon, id));
         }
         install_signal_handler();
+        // New outputs: an interruption from here on stops the run; one that
+        // came after the last commit stops it now, before anything is made.
+        {
+            let _guard = IN_FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
+            let sig = DEFERRED.swap(0, Ordering::SeqCst);
+            if sig != 0 {
+                std::process::exit(128 + sig);
+            }
+            COMMITTED.store(false, Ordering::SeqCst);
+        }
         Ok(Outputs { finals: outputs.iter().map(|(p, _)| p.clone()).collect(), staged: vec![] })
     }
 
@@ -157,29 +184,35 @@ impl Outputs {
         Ok(())
     }
 
-    /// Renames every staged file into place.
+    /// Renames every staged file into place, SIGINT and SIGTERM held off
+    /// until all are (the handler waits for the list's lock held here).
     pub fn commit(mut self) -> CliResult<()> {
         let staged = std::mem::take(&mut self.staged);
+        let mut in_flight = IN_FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
         for (i, (tmp, dst)) in staged.iter().enumerate() {
             if let Err(e) = std::fs::rename(tmp, dst) {
                 // Put nothing more in place; remove what is left.
                 for (t, _) in &staged[i..] {
                     let _ = std::fs::remove_file(t);
                 }
-                forget(&staged);
+                forget_in(&mut in_flight, &staged);
                 return Err(CliError::input(format!("{}: {e}", dst.display())));
             }
         }
-        forget(&staged);
+        forget_in(&mut in_flight, &staged);
+        COMMITTED.store(true, Ordering::SeqCst);
         Ok(())
     }
 }
 
 /// Drops `staged` temporaries from the signal handler's list.
 fn forget(staged: &[(PathBuf, PathBuf)]) {
-    if let Ok(mut f) = IN_FLIGHT.lock() {
-        f.retain(|p| !staged.iter().any(|(t, _)| t == p));
-    }
+    forget_in(&mut IN_FLIGHT.lock().unwrap_or_else(|e| e.into_inner()), staged);
+}
+
+/// [`forget`] with the list's lock held.
+fn forget_in(in_flight: &mut Vec<PathBuf>, staged: &[(PathBuf, PathBuf)]) {
+    in_flight.retain(|p| !staged.iter().any(|(t, _)| t == p));
 }
 
 impl Drop for Outputs {

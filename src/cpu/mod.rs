@@ -37,6 +37,21 @@ pub const TILE: (usize, usize) = (32, 8);
 /// The oblique march's tile.
 pub const OBLIQUE_TILE: (usize, usize) = (32, 16);
 
+/// Bytes per ray and sample of a worker's per-sample buffers (the four
+/// channels and, in the oblique march, the scalars, indices, cell opacities
+/// and factors: at most eight f32 arrays of `rays·N`).
+const SAMPLE_BUFFER_BYTES: u64 = 8 * 4;
+
+/// Checks that the workers' per-sample buffers at N = `n` (each worker's
+/// tile of at most `rays` rays) fit in the memory left, so that a large N
+/// is an error naming it, not an allocation abort mid-frame.
+fn check_sample_buffers(n: usize, rays: usize, workers: usize) -> Result<(), RenderError> {
+    let bytes =
+        (rays as u64).saturating_mul(n as u64).saturating_mul(SAMPLE_BUFFER_BYTES).saturating_mul(workers as u64);
+    crate::input::check_memory(bytes, &format!("N = {n} (the workers' per-sample buffers)"))
+        .map_err(RenderError::Params)
+}
+
 /// The CPU backend. Keeps its classification tables between calls, so
 /// repeated frames with the same TF and settings skip the set-up.
 #[derive(Default)]
@@ -367,6 +382,7 @@ impl CpuBackend {
 
         // Integer volumes use the exact q-table when it is small enough.
         let pool = self.pool(p.threads)?;
+        check_sample_buffers(n, 2 * TILE.0 * TILE.1, pool.current_num_threads())?;
         let int_range = vol.integer_range();
         let mut tables = None;
         let mut cells = None;
@@ -428,6 +444,7 @@ impl CpuBackend {
         let cached = self.oblique_tables.as_ref().filter(|(k, _)| *k == key).map(|(_, t)| t.clone());
         let part = p.oblique_part(vol, o)?;
         let pool = self.pool(p.threads)?;
+        check_sample_buffers(p.oversample, OBLIQUE_TILE.0 * OBLIQUE_TILE.1, pool.current_num_threads())?;
         let job = pool
             .install(|| oblique::ObliqueJob::new(vol, tf, p, o, part, Normalise { lo, hi }, bricks.as_deref(), cached));
         self.oblique_tables = Some((key, job.tables()));

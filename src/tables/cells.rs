@@ -30,8 +30,23 @@ pub struct CellTable {
 /// Largest stored range (values) the cell table covers.
 pub const MAX_CELL_SPAN: usize = 256;
 
+/// Most memory a cell table's build may take: its decimated copies of the
+/// samples hold about `32·N·((span - 1)·N + 1)` bytes, N² in all (a 256-value
+/// range at N = 4096 would be 137 GB). Up to N = 181 fits at any span; above
+/// it the march classifies sample by sample (the per-sample tables).
+pub const MAX_CELL_BUILD_BYTES: u64 = 256 << 20;
+
+/// The bytes [`CellTable::build`] allocates for a range of `span` values at
+/// N = `n` (the samples, their channels and the decimated copies).
+pub fn cell_build_bytes(span: usize, n: usize) -> u64 {
+    let len = (span.max(1) as u64 - 1).saturating_mul(n as u64).saturating_add(1);
+    // samples (32 B) + channels (32 B) + decimated copies (about 32·(n-1) B) per sample.
+    len.saturating_mul(32).saturating_mul(n as u64 + 1)
+}
+
 impl CellTable {
-    /// Builds the table, or `None` for ranges wider than [`MAX_CELL_SPAN`].
+    /// Builds the table, or `None` for ranges wider than [`MAX_CELL_SPAN`]
+    /// or where the build would take more than [`MAX_CELL_BUILD_BYTES`].
     /// `pairs`, where given, is [`super::ctf_pair_table`] of the same
     /// range: the CTF modes take their per-cell factor from it.
     #[allow(clippy::too_many_arguments)]
@@ -47,7 +62,7 @@ impl CellTable {
     ) -> Option<CellTable> {
         use rayon::prelude::*;
         let span = (smax as i64 - smin as i64 + 1) as usize;
-        if span > MAX_CELL_SPAN {
+        if span > MAX_CELL_SPAN || cell_build_bytes(span, n) > MAX_CELL_BUILD_BYTES {
             return None;
         }
         let value = |stored: f64| sample_value(scaling, stored);

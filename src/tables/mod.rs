@@ -11,7 +11,7 @@ mod pairs;
 mod qtable;
 mod runs;
 
-pub use cells::{CellTable, MAX_CELL_SPAN};
+pub use cells::{cell_build_bytes, CellTable, MAX_CELL_BUILD_BYTES, MAX_CELL_SPAN};
 pub use exact::ExactTables;
 pub(crate) use exact::{has_cells, has_pairs, pairs_pay};
 pub use pairs::ctf_pair_table;

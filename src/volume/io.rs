@@ -388,7 +388,11 @@ impl<R: Read> Stream<'_, R> {
     /// All `n` bytes, read into the array itself. Its pages are the
     /// allocator's zeroed ones, which the read fills as it goes.
     fn whole_bytes(&mut self) -> Result<Vec<u8>, StreamError> {
-        let mut out: Vec<u8> = bytemuck::zeroed_vec(self.n);
+        // Fallible: the claim passed the memory check, but an address-space
+        // limit or overcommit can still refuse it, which is an error here,
+        // not an abort.
+        let mut out: Vec<u8> = bytemuck::allocation::try_zeroed_vec(self.n)
+            .map_err(|()| StreamError::Memory(format!("not enough memory for the volume: {} MiB", self.n >> 20)))?;
         let got = fill(self.r, &mut out).map_err(StreamError::Io)?;
         if got < self.n {
             return Err(StreamError::Short(got as u64));
@@ -404,7 +408,9 @@ impl<R: Read> Stream<'_, R> {
         // doubling would ask for up to twice the volume); pages a short
         // stream never fills are never touched.
         let mut out = Vec::new();
-        out.try_reserve_exact(kept).map_err(|e| StreamError::Memory(format!("cannot reserve {kept} voxels: {e}")))?;
+        out.try_reserve_exact(kept).map_err(|_| {
+            StreamError::Memory(format!("not enough memory for the volume: {} MiB", kept.saturating_mul(S) >> 20))
+        })?;
         let total = n.saturating_mul(S);
         // CHUNK is a multiple of every voxel size, so chunks hold whole voxels.
         let mut buf = vec![0u8; CHUNK.min(total).max(S)];

@@ -131,7 +131,7 @@ fn load_format(path: &Path, opts: &LoadOptions, warnings: &mut Vec<String>) -> R
         Reader::File(Format::Raw) => super::raw::load(path, opts),
         Reader::File(Format::Nrrd) => super::nrrd::load(path, opts),
         Reader::File(Format::Nifti) => super::nifti::load(path, opts),
-        Reader::File(Format::MetaImage) => super::metaimage::load(path, opts),
+        Reader::File(Format::MetaImage) => super::metaimage::load(path, opts, warnings),
     }
 }
 

@@ -45,6 +45,9 @@ struct Header {
     element: Element,
     endian: Endian,
     compressed: bool,
+    /// `CompressedDataSize`: the bytes of the zlib stream, as the header
+    /// states them (only compared: the whole stream is read).
+    compressed_size: Option<u64>,
     spacing: [f64; 3],
     /// Direction of index axis a: `direction[a]` (LPS, unit length).
     direction: [DVec3; 3],
@@ -200,6 +203,10 @@ fn parse_header(r: &mut impl BufRead) -> Result<Header, String> {
         Some(v) => parse_bool("CompressedData", v)?,
         None => false,
     };
+    let compressed_size = match get("CompressedDataSize") {
+        Some(v) => Some(v.parse::<u64>().map_err(|_| format!("bad MetaImage CompressedDataSize '{v}'"))?),
+        None => None,
+    };
     let spacing = match any(&["ElementSpacing", "ElementSize"]) {
         Some((k, v)) => pad3(&exactly::<f64>(k, v, ndims)?, 1.0),
         None => [1.0; 3],
@@ -270,7 +277,19 @@ fn parse_header(r: &mut impl BufRead) -> Result<Header, String> {
         _ if !file.is_empty() => (Data::Files(vec![file.to_string()]), n),
         _ => return Err("MetaImage ElementDataFile is empty".into()),
     };
-    Ok(Header { dims, element, endian, compressed, spacing, direction, offset, header_size, data, per_file })
+    Ok(Header {
+        dims,
+        element,
+        endian,
+        compressed,
+        compressed_size,
+        spacing,
+        direction,
+        offset,
+        header_size,
+        data,
+        per_file,
+    })
 }
 
 impl Header {
@@ -293,7 +312,8 @@ impl Header {
 
 /// Reads one file's (or the local part's) `count` voxels from `r`, keeping
 /// those `sel` selects: decompresses, then checks nothing follows them.
-fn read_part(r: impl BufRead, h: &Header, count: usize, sel: Select) -> Result<Voxels, String> {
+/// Also returns the bytes a zlib stream took (`None` for raw or gzip data).
+fn read_part(r: impl BufRead, h: &Header, count: usize, sel: Select) -> Result<(Voxels, Option<u64>), String> {
     let dtype = h.read_type();
     let expected = byte_count(Path::new(""), count, dtype).map_err(|e| e.message())?;
     let decode = |mut r: &mut dyn Read, what: &str| -> Result<Voxels, String> {
@@ -314,12 +334,14 @@ fn read_part(r: impl BufRead, h: &Header, count: usize, sel: Select) -> Result<V
         // MetaIO writes zlib streams; gzip ones (1f 8b) are read too.
         let gz = r.fill_buf().map_err(|e| format!("cannot read the data: {e}"))?.starts_with(&[0x1f, 0x8b]);
         if gz {
-            decode(&mut MultiGzDecoder::new(r), "corrupt compressed data: ")
+            Ok((decode(&mut MultiGzDecoder::new(r), "corrupt compressed data: ")?, None))
         } else {
-            decode(&mut ZlibDecoder::new(r), "corrupt compressed data: ")
+            let mut z = ZlibDecoder::new(r);
+            let v = decode(&mut z, "corrupt compressed data: ")?;
+            Ok((v, Some(z.total_in())))
         }
     } else {
-        decode(&mut { r }, "cannot read the data: ")
+        Ok((decode(&mut { r }, "cannot read the data: ")?, None))
     }
 }
 
@@ -357,14 +379,21 @@ pub(super) fn dims(path: &Path) -> Result<[usize; 3], LoadError> {
     read_header(path).map(|(h, _)| h.dims)
 }
 
-/// Loads a MetaImage volume (`.mha` or `.mhd`).
-pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
+/// Loads a MetaImage volume (`.mha` or `.mhd`); a `CompressedDataSize`
+/// that disagrees with the zlib stream is a warning (VTK reads only that
+/// many bytes and leaves zeros; the whole stream is read here).
+pub(super) fn load(path: &Path, opts: &LoadOptions, warnings: &mut Vec<String>) -> Result<Volume, LoadError> {
     let (h, reader) = read_header(path)?;
     let (slab, sel) = slab_dims(path, h.dims, opts)?;
+    // The bytes of the one zlib stream (a header's CompressedDataSize is
+    // that stream's; several data files have one each).
+    let mut took = None;
     let voxels = match &h.data {
         Data::Local => {
             // The reader stands just after the ElementDataFile line.
-            read_part(reader, &h, h.per_file, sel).map_err(|m| LoadError::new(path, m))?
+            let (v, t) = read_part(reader, &h, h.per_file, sel).map_err(|m| LoadError::new(path, m))?;
+            took = t;
+            v
         }
         Data::Files(names) => {
             let files: Vec<PathBuf> = names.iter().map(|n| detached::resolve(path, n)).collect();
@@ -372,11 +401,21 @@ pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError>
                 detached::check_external(path, f, opts)?;
             }
             detached::read_parts(&files, h.per_file, sel, |f, sel| {
-                read_part(open_data(f, &h, h.per_file)?, &h, h.per_file, sel)
+                let (v, t) = read_part(open_data(f, &h, h.per_file)?, &h, h.per_file, sel)?;
+                took = if files.len() == 1 { t } else { None };
+                Ok(v)
             })
             .map_err(|m| LoadError::new(path, m))?
         }
     };
+    if let (Some(said), Some(took)) = (h.compressed_size, took) {
+        if said != took {
+            warnings.push(format!(
+                "{}: the header's CompressedDataSize is {said} bytes, the zlib stream {took}: read the whole stream",
+                path.display()
+            ));
+        }
+    }
     let voxels = match (h.element, voxels) {
         (Element::I8, Voxels::U8(v)) => Voxels::I16(v.into_iter().map(|b| b as i8 as i16).collect()),
         (_, v) => v,
