@@ -6,6 +6,8 @@ set -euo pipefail
 
 PACKAGES=(
   build-essential pkg-config
+  # prlimit (util-linux; tests/limits.rs runs commands under an address-space limit)
+  util-linux
   # Vulkan (lavapipe software driver, loader, validation layer, shader tools)
   mesa-vulkan-drivers libvulkan-dev vulkan-validationlayers
   libshaderc-dev glslang-dev spirv-tools
