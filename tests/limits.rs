@@ -60,17 +60,7 @@ fn ocray(dir: &Path, as_bytes: Option<u64>, args: &[&str]) -> Run {
         .spawn()
         .expect("start ocray (prlimit is util-linux's)");
     let err = common::drain(child.stderr.take().expect("stderr"));
-    let status = loop {
-        if let Some(s) = child.try_wait().expect("wait") {
-            break s;
-        }
-        if start.elapsed() > HANG {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("ocray {args:?} hung for more than {HANG:?}");
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    };
+    let status = common::wait_or_kill(&mut child, HANG, &format!("ocray {args:?}"));
     Run { code: status.code(), stderr: err.join().expect("stderr"), seconds: start.elapsed().as_secs_f64() }
 }
 

@@ -144,6 +144,28 @@ pub fn drain(mut pipe: impl std::io::Read + Send + 'static) -> std::thread::Join
     })
 }
 
+/// Waits for `child`, polling; one still running after `hang` is killed
+/// and fails the test (`what` names it).
+#[allow(dead_code)]
+pub fn wait_or_kill(
+    child: &mut std::process::Child,
+    hang: std::time::Duration,
+    what: &str,
+) -> std::process::ExitStatus {
+    let start = std::time::Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().expect("wait for the child") {
+            return s;
+        }
+        if start.elapsed() > hang {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{what} hung for more than {hang:?}");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+}
+
 /// Partial images of slabs (alpha `1 − T`), front first, composited with
 /// the over operator `(I, T) = (I_front + T_front·I_back, T_front·T_back)`
 /// as rank 0 of `--cluster slabs` composites them.
