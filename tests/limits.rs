@@ -125,7 +125,14 @@ fn huge_claims_under_an_address_space_limit_are_one_line() {
             run.input_error(&[&name, "memory"]);
             assert!(run.seconds < 20.0, "{args:?} took {} s", run.seconds);
         }
-        assert!(!dir.0.as_path().join("x.png").exists() && !dir.0.as_path().join("c.png").exists());
+        assert!(!dir.0.join("x.png").exists() && !dir.0.join("c.png").exists());
+    }
+    // Raw: the claim is the command line's, refused by the file's size.
+    std::fs::write(dir.0.join("small.raw"), [0u8; 4096]).unwrap();
+    let dims = ["--dims", "2048", "2048", "1024", "--dtype", "u8"];
+    for cmd in ["info", "render", "compare"] {
+        let run = ocray(dir.0.as_path(), Some(LIMIT), &[&[cmd, "small.raw"][..], &dims].concat());
+        run.input_error(&["small.raw", "4294967296 bytes"]);
     }
 }
 
@@ -133,11 +140,11 @@ fn huge_claims_under_an_address_space_limit_are_one_line() {
 fn a_conformance_case_with_a_huge_volume_fails_cleanly() {
     let dir = common::TempDir::new("limits-suite");
     // A raw volume whose case claims 2048 x 2048 x 1024 u8 over a tiny file.
-    std::fs::write(dir.0.as_path().join("v.raw"), [0u8; 64]).unwrap();
+    std::fs::write(dir.0.join("v.raw"), [0u8; 64]).unwrap();
     let tf = r#"{"points": [[0, 0, 0, 0, 0], [1, 1, 1, 1, 1]]}"#;
-    std::fs::write(dir.0.as_path().join("tf.json"), tf).unwrap();
+    std::fs::write(dir.0.join("tf.json"), tf).unwrap();
     suite(dir.0.as_path(), "v.raw", [2048, 2048, 1024], "e.npy");
-    std::fs::write(dir.0.as_path().join("e.npy"), [0u8; 16]).unwrap();
+    std::fs::write(dir.0.join("e.npy"), [0u8; 16]).unwrap();
     let run = ocray(dir.0.as_path(), Some(LIMIT), &["conformance", "cases.json", "--backend", "cpu"]);
     assert!(!run.stderr.contains("panicked"), "{run:#?}");
     assert_eq!(run.code, Some(1), "a failing case is exit 1: {run:#?}");
@@ -157,11 +164,11 @@ fn suite(dir: &Path, volume: &str, dims: [usize; 3], expected: &str) {
 #[test]
 fn an_expected_image_that_is_a_fifo_or_a_device_fails_its_case_at_once() {
     let dir = common::TempDir::new("limits-fifo");
-    std::fs::write(dir.0.as_path().join("v.raw"), [9u8; 4 * 4 * 4]).unwrap();
-    std::fs::write(dir.0.as_path().join("tf.json"), r#"{"points": [[0, 0, 0, 0, 0], [1, 1, 1, 1, 1]]}"#).unwrap();
-    let fifo = dir.0.as_path().join("fifo.npy");
+    std::fs::write(dir.0.join("v.raw"), [9u8; 4 * 4 * 4]).unwrap();
+    std::fs::write(dir.0.join("tf.json"), r#"{"points": [[0, 0, 0, 0, 0], [1, 1, 1, 1, 1]]}"#).unwrap();
+    let fifo = dir.0.join("fifo.npy");
     assert!(Command::new("mkfifo").arg(&fifo).status().expect("mkfifo").success());
-    std::os::unix::fs::symlink("/dev/zero", dir.0.as_path().join("zero.npy")).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", dir.0.join("zero.npy")).unwrap();
     for (expected, why) in [("fifo.npy", "fifo"), ("zero.npy", "device")] {
         suite(dir.0.as_path(), "v.raw", [4, 4, 4], expected);
         let run = ocray(dir.0.as_path(), Some(LIMIT), &["conformance", "cases.json", "--backend", "cpu"]);
@@ -182,7 +189,7 @@ fn an_expected_image_that_is_a_fifo_or_a_device_fails_its_case_at_once() {
 #[test]
 fn a_huge_n_over_a_tiny_volume_names_n_and_its_memory() {
     let dir = common::TempDir::new("limits-n");
-    std::fs::write(dir.0.as_path().join("tiny_64x64x8_uint8.raw"), vec![100u8; 64 * 64 * 8]).unwrap();
+    std::fs::write(dir.0.join("tiny_64x64x8_uint8.raw"), vec![100u8; 64 * 64 * 8]).unwrap();
     let base = ["render", "tiny_64x64x8_uint8.raw", "--threads", "2", "--shading", "off", "-o", "t.png"];
     // The smallest limit (in 20 MB steps) under which N = 1 renders: the
     // workers' buffers at N = 4096 (about 130 MB) cannot fit beside it.
@@ -190,7 +197,7 @@ fn a_huge_n_over_a_tiny_volume_names_n_and_its_memory() {
         .map(|k| k * 20_000_000)
         .find(|&b| ocray(dir.0.as_path(), Some(b), &[&base[..], &["-N", "1"]].concat()).code == Some(0))
         .expect("N = 1 renders under some limit below 800 MB");
-    std::fs::remove_file(dir.0.as_path().join("t.png")).unwrap();
+    std::fs::remove_file(dir.0.join("t.png")).unwrap();
     for shading in ["off", "on"] {
         let mut args = base.to_vec();
         args[5] = shading;
@@ -198,7 +205,7 @@ fn a_huge_n_over_a_tiny_volume_names_n_and_its_memory() {
         let run = ocray(dir.0.as_path(), Some(limit), &args);
         run.input_error(&["N = 4096", "memory"]);
         assert!(run.seconds < 20.0, "{} s", run.seconds);
-        assert!(!dir.0.as_path().join("t.png").exists());
+        assert!(!dir.0.join("t.png").exists());
     }
 }
 
@@ -226,12 +233,12 @@ fn an_interrupted_render_writes_all_or_nothing() {
     let args = ["render", &vol, "--shading", "off", "-N", "1", "-o", "big.png", "-o", "big.npy"];
     let whole = ocray(dir.0.as_path(), None, &args);
     assert_eq!(whole.code, Some(0), "{whole:#?}");
-    let npy_len = std::fs::metadata(dir.0.as_path().join("big.npy")).unwrap().len();
-    let png = std::fs::read(dir.0.as_path().join("big.png")).unwrap();
+    let npy_len = std::fs::metadata(dir.0.join("big.npy")).unwrap().len();
+    let png = std::fs::read(dir.0.join("big.png")).unwrap();
     let (mut stopped, mut finished) = (0, 0);
     for k in 1..=12 {
         for f in ["big.png", "big.npy"] {
-            let _ = std::fs::remove_file(dir.0.as_path().join(f));
+            let _ = std::fs::remove_file(dir.0.join(f));
         }
         let mut child = Command::new(BIN)
             .args(args)
@@ -244,7 +251,7 @@ fn an_interrupted_render_writes_all_or_nothing() {
         std::thread::sleep(Duration::from_secs_f64(whole.seconds * k as f64 / 10.0));
         let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
         let status = child.wait().unwrap();
-        let (p, n) = (dir.0.as_path().join("big.png"), dir.0.as_path().join("big.npy"));
+        let (p, n) = (dir.0.join("big.png"), dir.0.join("big.npy"));
         match status.code() {
             Some(130) => {
                 stopped += 1;
