@@ -366,3 +366,46 @@ fn metaimage_2d_is_one_slice() {
     assert_eq!(t[1], [-0.5, 0.0, 0.0, -2.0]);
     assert_eq!(t[2], [0.0, 0.0, 1.0, 0.0]);
 }
+
+/// `sources` names every file a load reads, from the headers alone: the
+/// header and its data files (one, a list, a pattern), both halves of a
+/// NIfTI pair given by either, a series folder's DICOM files, a DICOMDIR
+/// and the files of its folder.
+#[test]
+fn sources_name_every_file_a_load_reads() {
+    let f = |name: &str| Path::new(FIXTURES).join(name);
+    let sources = |p: PathBuf| ocray::volume::sources(&p).unwrap_or_else(|e| panic!("{e}"));
+    let nrrd_slices = || (0..3).map(|i| f(&format!("nrrd_slice{i:03}.raw")));
+    assert_eq!(sources(f("nrrd_raw_u16_lps.nrrd")), [f("nrrd_raw_u16_lps.nrrd")]);
+    let list: Vec<PathBuf> = std::iter::once(f("nrrd_list.nhdr")).chain(nrrd_slices()).collect();
+    assert_eq!(sources(f("nrrd_list.nhdr")), list);
+    let pattern: Vec<PathBuf> = std::iter::once(f("nrrd_pattern.nhdr")).chain(nrrd_slices()).collect();
+    assert_eq!(sources(f("nrrd_pattern.nhdr")), pattern);
+    assert_eq!(sources(f("mi_u16.mhd")), [f("mi_u16.mhd"), f("mi_u16.raw")]);
+    let list: Vec<PathBuf> =
+        std::iter::once(f("mi_list.mhd")).chain((0..3).map(|i| f(&format!("mi_slice{i}.raw")))).collect();
+    assert_eq!(sources(f("mi_list.mhd")), list);
+    assert_eq!(sources(f("mi_char.mha")), [f("mi_char.mha")]);
+    let pair = [f("nifti1_pair_f32.hdr"), f("nifti1_pair_f32.img")];
+    assert_eq!(sources(f("nifti1_pair_f32.hdr")), pair);
+    assert_eq!(sources(f("nifti1_pair_f32.img")), pair);
+    assert_eq!(sources(f("nifti1_sform_i16.nii")), [f("nifti1_sform_i16.nii")]);
+    let rle: Vec<PathBuf> = (1..=3).map(|i| f(&format!("dicom/rle/im00{i}.dcm"))).collect();
+    assert_eq!(sources(f("dicom/rle")), rle);
+    // Every series of a folder: each has its header read.
+    assert_eq!(sources(f("dicom/two_series")).len(), 5);
+    let dd = sources(f("dicom/dicomdir/DICOMDIR"));
+    assert_eq!(dd.len(), 4, "{dd:?}");
+    assert_eq!(dd[0], f("dicom/dicomdir/DICOMDIR"));
+    assert!(dd[1..].iter().all(|p| p.starts_with(f("dicom/dicomdir/PT000000"))), "{dd:?}");
+    // A data file not there is listed (the load names it); a header that
+    // cannot be read is the load's own error.
+    let dir = TempDir::new("sources");
+    let h = dir.join("h.nhdr");
+    std::fs::write(&h, "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata file: gone.raw\n")
+        .unwrap();
+    assert_eq!(sources(h.clone()), [h.clone(), dir.join("gone.raw")]);
+    std::fs::write(&h, "NRRD0004\ntype: double\n").unwrap();
+    let (a, b) = (ocray::volume::sources(&h).unwrap_err(), load(&h, &LoadOptions::default()).unwrap_err());
+    assert_eq!(a.to_string(), b.to_string());
+}

@@ -2,7 +2,7 @@
 
 use super::io::{LoadError, LoadOptions};
 use super::{Peek, Volume};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The file formats `load` knows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -61,6 +61,25 @@ pub fn lattice_dims(path: &Path, opts: &LoadOptions) -> Result<[usize; 3], LoadE
         Reader::File(Format::Nrrd) => super::nrrd::dims(path),
         Reader::File(Format::Nifti) => super::nifti::dims(path),
         Reader::File(Format::MetaImage) => super::metaimage::dims(path),
+    }
+}
+
+/// Every file `load` reads for `path`, from its header alone (no voxel
+/// is read): the file itself (for a folder, the DICOM files in it), a
+/// NRRD or MetaImage header's data files (one, a list or a pattern, all
+/// of them, whichever planes a load keeps), both halves of a NIfTI
+/// `.hdr` / `.img` pair, the files of the folder a DICOMDIR indexes.
+/// For a caller that writes files, to check before loading that none is
+/// an input. An error is one `load` gives as well (the same header read
+/// the same way), before any voxel; a missing data file is listed, not
+/// refused (the load names it).
+pub fn sources(path: &Path) -> Result<Vec<PathBuf>, LoadError> {
+    match reader_of(path)? {
+        Reader::DicomFolder | Reader::DicomFile => super::dicom::sources(path),
+        Reader::File(Format::Raw) => Ok(vec![path.to_path_buf()]),
+        Reader::File(Format::Nrrd) => super::nrrd::sources(path),
+        Reader::File(Format::Nifti) => super::nifti::sources(path),
+        Reader::File(Format::MetaImage) => super::metaimage::sources(path),
     }
 }
 

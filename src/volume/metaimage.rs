@@ -357,6 +357,17 @@ pub(super) fn dims(path: &Path) -> Result<[usize; 3], LoadError> {
     read_header(path).map(|(h, _)| h.dims)
 }
 
+/// The files a load of `path` reads: the header and its
+/// `ElementDataFile`s (every one it names, whichever planes are loaded).
+pub(super) fn sources(path: &Path) -> Result<Vec<PathBuf>, LoadError> {
+    let (h, _) = read_header(path)?;
+    let mut files = vec![path.to_path_buf()];
+    if let Data::Files(names) = &h.data {
+        files.extend(names.iter().map(|n| detached::resolve(path, n)));
+    }
+    Ok(files)
+}
+
 /// Loads a MetaImage volume (`.mha` or `.mhd`).
 pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {
     let (h, reader) = read_header(path)?;

@@ -14,7 +14,7 @@ pub mod phantom;
 mod raw;
 
 pub use io::{Endian, LoadError, LoadErrorKind, LoadOptions};
-pub use load::{frame_count, is_raw, lattice_dims, load, load_with_warnings, peek};
+pub use load::{frame_count, is_raw, lattice_dims, load, load_with_warnings, peek, sources};
 pub use orientation::Transform;
 
 use std::ops::Range;

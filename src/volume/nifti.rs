@@ -440,6 +440,13 @@ fn files_of(path: &Path) -> Result<(PathBuf, Option<PathBuf>), String> {
     Ok((path.to_path_buf(), None))
 }
 
+/// The files a load of `path` reads: the file itself, or both halves of
+/// a `.hdr` / `.img` pair (given by either).
+pub(super) fn sources(path: &Path) -> Result<Vec<PathBuf>, LoadError> {
+    let (hdr, img) = files_of(path).map_err(|m| LoadError::new(path, m))?;
+    Ok(std::iter::once(hdr).chain(img).collect())
+}
+
 /// Reads the header (from the `.hdr` of a pair) and the chosen frame's
 /// voxels of `opts.planes`; also the dims of those planes.
 fn read(path: &Path, opts: &LoadOptions) -> Result<(Header, [usize; 3], super::Voxels), String> {

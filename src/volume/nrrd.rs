@@ -484,6 +484,14 @@ pub(super) fn dims(path: &Path) -> Result<[usize; 3], LoadError> {
     read_layout(path).map(|(_, l)| l.dims)
 }
 
+/// The files a load of `path` reads: the header and its detached data
+/// files (every one the header names, whichever planes are loaded).
+pub(super) fn sources(path: &Path) -> Result<Vec<PathBuf>, LoadError> {
+    let (header, layout) = read_layout(path)?;
+    let data = data_files(path, &header, &layout).map_err(|m| LoadError::new(path, m))?;
+    Ok(std::iter::once(path.to_path_buf()).chain(data.into_iter().flat_map(|(files, _)| files)).collect())
+}
+
 /// Loads a NRRD volume; spacing from `spacings` or the lengths of the
 /// `space directions` vectors (1 where absent).
 pub(super) fn load(path: &Path, opts: &LoadOptions) -> Result<Volume, LoadError> {

@@ -33,8 +33,8 @@ pub(super) use open::{sniff, Layout};
 use super::io::{LoadError, LoadOptions};
 use super::Volume;
 use assemble::assemble;
-use series::{file_series, folder_series};
-use std::path::Path;
+use series::{dicomdir_folder, file_series, folder_files, folder_series};
+use std::path::{Path, PathBuf};
 
 /// Loads a folder tree as one series.
 pub(super) fn load_series(dir: &Path, opts: &LoadOptions, warnings: &mut Vec<String>) -> Result<Volume, LoadError> {
@@ -54,4 +54,18 @@ pub(super) fn dims(path: &Path, opts: &LoadOptions) -> Result<[usize; 3], LoadEr
         if path.is_dir() { (path.to_path_buf(), folder_series(path, opts)?) } else { file_series(path, opts)? };
     let first = headers.first().ok_or_else(|| LoadError::new(&path, "holds no DICOM images"))?;
     Ok([first.cols, first.rows, headers.iter().map(|h| h.frames).sum()])
+}
+
+/// The files a load of `path` reads: a file alone; for a folder, or a
+/// DICOMDIR and the folder it indexes, every DICOM file in the tree (each
+/// has its header read, whichever series is loaded).
+pub(super) fn sources(path: &Path) -> Result<Vec<PathBuf>, LoadError> {
+    if path.is_dir() {
+        return folder_files(path);
+    }
+    let mut files = vec![path.to_path_buf()];
+    if let Some(dir) = dicomdir_folder(path) {
+        files.extend(folder_files(dir)?);
+    }
+    Ok(files)
 }

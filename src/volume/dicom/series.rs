@@ -13,12 +13,10 @@ const MAX_DEPTH: usize = 16;
 /// The headers of the series in a folder tree (`opts.series` picks one of
 /// several).
 pub(super) fn folder_series(dir: &Path, opts: &LoadOptions) -> Result<Vec<Header>, LoadError> {
-    let mut files = Vec::new();
-    scan(dir, 0, &mut files)?;
+    let files = folder_files(dir)?;
     if files.is_empty() {
         return Err(LoadError::new(dir, "is a folder with no DICOM files (none has 'DICM' or a DICOM header)"));
     }
-    files.sort();
     let headers = files.iter().map(|f| read_header(f)).collect::<Result<Vec<_>, _>>()?;
     pick_series(dir, headers, opts)
 }
@@ -26,12 +24,27 @@ pub(super) fn folder_series(dir: &Path, opts: &LoadOptions) -> Result<Vec<Header
 /// The header of one DICOM file, or for a DICOMDIR (which names no pixels
 /// itself) those of the folder it indexes; and the path errors name.
 pub(super) fn file_series(path: &Path, opts: &LoadOptions) -> Result<(PathBuf, Vec<Header>), LoadError> {
-    if path.file_name().is_some_and(|n| n.eq_ignore_ascii_case("DICOMDIR")) {
-        let dir = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if let Some(dir) = dicomdir_folder(path) {
         return Ok((dir.to_path_buf(), folder_series(dir, opts)?));
     }
     let header = read_header(path)?;
     Ok((path.to_path_buf(), pick_series(path, vec![header], opts)?))
+}
+
+/// The DICOM files of a folder tree (DICOMDIR files left out), sorted:
+/// every one has its header read, whichever series is loaded.
+pub(super) fn folder_files(dir: &Path) -> Result<Vec<PathBuf>, LoadError> {
+    let mut files = Vec::new();
+    scan(dir, 0, &mut files)?;
+    files.sort();
+    Ok(files)
+}
+
+/// The folder a DICOMDIR indexes, for a path named DICOMDIR.
+pub(super) fn dicomdir_folder(path: &Path) -> Option<&Path> {
+    path.file_name()
+        .is_some_and(|n| n.eq_ignore_ascii_case("DICOMDIR"))
+        .then(|| path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new(".")))
 }
 
 /// Collects the DICOM files under `dir` (symbolic links to folders are not
