@@ -5,6 +5,8 @@
 //! animated PNG and its first frame against `ocray render`; the pipeline
 //! cache file.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -178,6 +180,68 @@ fn invalid_manifests_render_nothing() {
             std::fs::read_dir(&dir.0).unwrap().filter_map(|e| e.ok()).map(|e| e.file_name()).collect();
         assert_eq!(written, vec![std::ffi::OsString::from("m.json")], "{manifest}");
     }
+}
+
+/// Asserts that `args` is refused as writing onto an input: exit 2, one
+/// line naming the output and the input (`needles`), nothing in `dir`
+/// changed or added.
+fn refused_onto_an_input(dir: &TempDir, args: &[&str], needles: &[&str]) {
+    let before = common::snapshot(&dir.0);
+    let r = ocray(dir, args, &[]);
+    assert_eq!(r.code, Some(2), "{args:?}: {} {}", r.stdout, r.stderr);
+    assert_eq!(r.stderr.lines().count(), 1, "{}", r.stderr);
+    assert!(r.stderr.starts_with("ocray: error: "), "{}", r.stderr);
+    for n in ["one of the inputs"].iter().chain(needles) {
+        assert!(r.stderr.contains(n), "{n}: {}", r.stderr);
+    }
+    assert!(common::snapshot(&dir.0) == before, "{args:?} changed or added a file");
+}
+
+/// A detached NRRD header `name` of 8x8x8 u8 voxels in `data` (written).
+fn detached_nrrd(dir: &TempDir, name: &str, data: &str) -> String {
+    let voxels: Vec<u8> = (0..512).map(|i| (i / 2) as u8).collect();
+    std::fs::write(dir.join(data), voxels).unwrap();
+    let header = format!("NRRD0004\ntype: uchar\ndimension: 3\nsizes: 8 8 8\nencoding: raw\ndata file: {data}\n");
+    std::fs::write(dir.join(name), header).unwrap();
+    dir.arg(name)
+}
+
+/// `--summary` onto the manifest, directly or through a hard link.
+#[test]
+fn the_summary_never_overwrites_the_manifest() {
+    let dir = TempDir::new("onto-manifest");
+    let engine = shared("conformance/volumes/engine_48x40x32_u8.raw");
+    let manifest = serde_json::json!({"jobs": [{"volume": engine, "output": "a.png"}]});
+    std::fs::write(dir.join("m.json"), manifest.to_string()).unwrap();
+    refused_onto_an_input(&dir, &["batch", "m.json", "--summary", "m.json"], &["m.json"]);
+    std::fs::hard_link(dir.join("m.json"), dir.join("s.json")).unwrap();
+    refused_onto_an_input(&dir, &["batch", "m.json", "--summary", "s.json"], &["s.json", "m.json"]);
+}
+
+/// A job's output onto another job's data file, whichever job runs
+/// first: the whole manifest is refused before any job renders.
+#[test]
+fn no_job_writes_a_file_another_job_reads() {
+    let dir = TempDir::new("onto-job");
+    let h = detached_nrrd(&dir, "h.nrrd", "data.png");
+    let engine = shared("conformance/volumes/engine_48x40x32_u8.raw");
+    let reader = serde_json::json!({"volume": h, "output": "h.png"});
+    let writer = serde_json::json!({"volume": engine, "output": "data.png"});
+    for jobs in [[reader.clone(), writer.clone()], [writer, reader]] {
+        std::fs::write(dir.join("m.json"), serde_json::json!({ "jobs": jobs }).to_string()).unwrap();
+        refused_onto_an_input(&dir, &["batch", "m.json"], &["data.png", "read for", "h.nrrd"]);
+    }
+}
+
+/// A turntable's frame, animation or profile onto its volume's data file.
+#[test]
+fn a_turntable_never_writes_its_volumes_data_file() {
+    let dir = TempDir::new("onto-turn");
+    std::fs::create_dir(dir.join("tt")).unwrap();
+    let h = detached_nrrd(&dir, "h.nrrd", "tt/turntable.png");
+    refused_onto_an_input(&dir, &["turntable", &h, "--frames", "2", "-o", "tt"], &["turntable.png", "h.nrrd"]);
+    let h = detached_nrrd(&dir, "f.nrrd", "tt/frame_0001.png");
+    refused_onto_an_input(&dir, &["turntable", &h, "--frames", "2", "-o", "tt"], &["frame_0001.png", "f.nrrd"]);
 }
 
 /// Decodes every frame of an (A)PNG as 8-bit bytes.

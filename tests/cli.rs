@@ -1385,6 +1385,157 @@ fn sigterm_exits_143_and_leaves_the_earlier_file() {
 }
 
 // ---------------------------------------------------------------------------
+// No output lands on any file a load reads: a header's data files, a
+// NIfTI pair's other half, a series' DICOM files, the TF file.
+
+/// Asserts that `args` is refused as writing onto an input: exit 2, one
+/// line naming the output and the input (`needles`), and every file in
+/// `dir` as it was, none added.
+fn refused_onto_an_input(dir: &TempDir, args: &[&str], needles: &[&str]) {
+    let before = common::snapshot(dir.path());
+    let mut all = vec!["one of the inputs"];
+    all.extend_from_slice(needles);
+    ocray(dir, args).input_error(&all);
+    assert!(common::snapshot(dir.path()) == before, "{args:?} changed or added a file");
+}
+
+/// 8x8x8 u8 voxels (a ramp), for the detached headers.
+const DATA: [u8; 512] = {
+    let mut d = [0u8; 512];
+    let mut i = 0;
+    while i < 512 {
+        d[i] = (i / 2) as u8;
+        i += 1;
+    }
+    d
+};
+
+#[test]
+fn a_detached_nrrd_data_file_is_never_an_output() {
+    let dir = TempDir::new("onto-nrrd");
+    dir.write("data.png", &DATA);
+    let h =
+        dir.write("h.nrrd", b"NRRD0004\ntype: uchar\ndimension: 3\nsizes: 8 8 8\nencoding: raw\ndata file: data.png\n");
+    // Directly, by its name from the current folder.
+    refused_onto_an_input(&dir, &["render", &h, "-o", "data.png"], &["data.png", "read for", "h.nrrd"]);
+    // Through a hard link and a symbolic link to it.
+    std::fs::hard_link(dir.join("data.png"), dir.join("hard.png")).unwrap();
+    refused_onto_an_input(&dir, &["render", &h, "-o", "hard.png"], &["hard.png", "data.png"]);
+    std::os::unix::fs::symlink("data.png", dir.join("sym.npy")).unwrap();
+    refused_onto_an_input(&dir, &["render", &h, "-o", "ok.png", "-o", "sym.npy"], &["sym.npy", "link", "data.png"]);
+    // The header names it through a link: the file behind it is guarded.
+    std::os::unix::fs::symlink("data.png", dir.join("via.raw")).unwrap();
+    let h2 =
+        dir.write("h2.nrrd", b"NRRD0004\ntype: uchar\ndimension: 3\nsizes: 8 8 8\nencoding: raw\ndata file: via.raw\n");
+    refused_onto_an_input(&dir, &["render", &h2, "-o", "data.png"], &["data.png", "via.raw"]);
+    // `--profile` and `--trace` onto a data file (checked before the
+    // backend is made, so this needs no GPU).
+    dir.write("d.json", &DATA);
+    let h3 =
+        dir.write("h3.nhdr", b"NRRD0004\ntype: uchar\ndimension: 3\nsizes: 8 8 8\nencoding: raw\ndata file: d.json\n");
+    for flag in ["--profile", "--trace"] {
+        let args = ["render", &h3, "--backend", "vulkan", flag, "d.json", "-o", "ok.png"];
+        refused_onto_an_input(&dir, &args, &["d.json", "read for", "h3.nhdr"]);
+    }
+}
+
+#[test]
+fn listed_and_patterned_data_files_are_never_outputs() {
+    let dir = TempDir::new("onto-lists");
+    for z in 0..8 {
+        dir.write(&format!("s{z}.png"), &DATA[z * 64..(z + 1) * 64]);
+    }
+    let list = dir.write(
+        "list.nhdr",
+        b"NRRD0004\ntype: uchar\ndimension: 3\nsizes: 8 8 8\nencoding: raw\ndata file: LIST\ns0.png\ns1.png\ns2.png\ns3.png\ns4.png\ns5.png\ns6.png\ns7.png\n",
+    );
+    refused_onto_an_input(&dir, &["render", &list, "-o", "s5.png"], &["s5.png", "list.nhdr"]);
+    let pattern = dir.write(
+        "pat.nhdr",
+        b"NRRD0004\ntype: uchar\ndimension: 3\nsizes: 8 8 8\nencoding: raw\ndata file: s%d.png 0 7 1\n",
+    );
+    refused_onto_an_input(&dir, &["render", &pattern, "-o", "s7.png"], &["s7.png", "pat.nhdr"]);
+    // A data file as the second of two outputs: neither is written.
+    refused_onto_an_input(&dir, &["render", &pattern, "-o", "a.png", "-o", "s0.png"], &["s0.png", "pat.nhdr"]);
+}
+
+#[test]
+fn metaimage_data_files_are_never_outputs() {
+    let dir = TempDir::new("onto-mhd");
+    dir.write("m.npy", &DATA);
+    let head = "ObjectType = Image\nNDims = 3\nDimSize = 8 8 8\nElementType = MET_UCHAR\n";
+    let one = dir.write("one.mhd", format!("{head}ElementDataFile = m.npy\n").as_bytes());
+    refused_onto_an_input(&dir, &["render", &one, "-o", "m.npy"], &["m.npy", "one.mhd"]);
+    for z in 0..8 {
+        dir.write(&format!("z{z}.png"), &DATA[z * 64..(z + 1) * 64]);
+    }
+    let names: String = (0..8).map(|z| format!("z{z}.png\n")).collect();
+    let list = dir.write("list.mhd", format!("{head}ElementDataFile = LIST\n{names}").as_bytes());
+    refused_onto_an_input(&dir, &["render", &list, "-o", "z3.png"], &["z3.png", "list.mhd"]);
+    let pattern = dir.write("pat.mhd", format!("{head}ElementDataFile = z%d.png 0 7 1\n").as_bytes());
+    refused_onto_an_input(&dir, &["render", &pattern, "-o", "z6.png"], &["z6.png", "pat.mhd"]);
+}
+
+#[test]
+fn the_other_half_of_a_nifti_pair_is_never_an_output() {
+    let dir = TempDir::new("onto-pair");
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures");
+    std::fs::copy(fixtures.join("nifti1_pair_f32.hdr"), dir.join("pair.hdr")).unwrap();
+    std::fs::copy(fixtures.join("nifti1_pair_f32.img"), dir.join("pair.img")).unwrap();
+    // The names a pair's halves have are no image names: through links.
+    std::fs::hard_link(dir.join("pair.img"), dir.join("img.png")).unwrap();
+    std::fs::hard_link(dir.join("pair.hdr"), dir.join("hdr.png")).unwrap();
+    refused_onto_an_input(&dir, &["render", &dir.arg("pair.hdr"), "-o", "img.png"], &["img.png", "pair.img"]);
+    refused_onto_an_input(&dir, &["render", &dir.arg("pair.img"), "-o", "hdr.png"], &["hdr.png", "pair.hdr"]);
+}
+
+#[test]
+fn the_files_of_a_dicom_series_are_never_outputs() {
+    let dir = TempDir::new("onto-dicom");
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/dicom");
+    // A series folder; one slice named like an image (the scan goes by
+    // the content, not the name).
+    std::fs::create_dir(dir.join("series")).unwrap();
+    for (from, to) in [("im001.dcm", "im001.dcm"), ("im002.dcm", "im002.png"), ("im003.dcm", "im003.dcm")] {
+        std::fs::copy(fixtures.join("rle").join(from), dir.join("series").join(to)).unwrap();
+    }
+    let series = dir.arg("series");
+    refused_onto_an_input(&dir, &["render", &series, "-o", "series/im002.png"], &["im002.png", "read for", "series"]);
+    std::fs::hard_link(dir.join("series/im003.dcm"), dir.join("slice.npy")).unwrap();
+    refused_onto_an_input(&dir, &["render", &series, "-o", "slice.npy"], &["slice.npy", "im003.dcm"]);
+    // A DICOMDIR given as the volume: the files of the folder it indexes.
+    let copy = Command::new("cp").arg("-r").arg(fixtures.join("dicomdir")).arg(dir.path()).status().unwrap();
+    assert!(copy.success());
+    let mut slices = vec![];
+    let mut stack = vec![dir.join("dicomdir/PT000000")];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(d).unwrap().flatten() {
+            if e.path().is_dir() {
+                stack.push(e.path());
+            } else {
+                slices.push(e.path());
+            }
+        }
+    }
+    slices.sort();
+    let slice = slices.first().expect("a file under the DICOMDIR");
+    std::fs::hard_link(slice, dir.join("dd.png")).unwrap();
+    let shown = slice.file_name().unwrap().to_str().unwrap();
+    refused_onto_an_input(&dir, &["render", &dir.arg("dicomdir/DICOMDIR"), "-o", "dd.png"], &["dd.png", shown]);
+}
+
+#[test]
+fn the_tf_file_is_never_an_output() {
+    let dir = TempDir::new("onto-tf");
+    let vol = ball_raw(&dir);
+    // A TF's format is in its content: any name reads.
+    let tf = dir.write("colours.png", br#"{"points": [[0, 0, 0, 0, 0], [1, 1, 1, 1, 0.5]]}"#);
+    refused_onto_an_input(&dir, &["render", &vol, "--tf", &tf, "-o", "colours.png"], &["colours.png"]);
+    std::fs::hard_link(dir.join("colours.png"), dir.join("hard.npy")).unwrap();
+    refused_onto_an_input(&dir, &["render", &vol, "--tf", &tf, "-o", "hard.npy"], &["hard.npy", "colours.png"]);
+}
+
+// ---------------------------------------------------------------------------
 // Inputs that never end.
 
 #[test]

@@ -6,7 +6,8 @@
 //! jobs). A job that fails is reported and the rest go on (exit 1).
 
 use super::compare::{stage_panel, CompareArgs};
-use super::outputs::{Inputs, Kind, Outputs};
+use super::inputs::Inputs;
+use super::outputs::{Kind, Outputs};
 use super::progress::Progress;
 use super::render_args::{Plan, RenderArgs};
 use super::{clap_line, CliError, CliResult};
@@ -169,9 +170,10 @@ fn message(e: &CliError) -> String {
     }
 }
 
-/// Checks the whole manifest: every job's options and outputs, and that
-/// no two jobs (nor the batch's own files) write one file.
-fn prepare(a: &BatchArgs) -> CliResult<Vec<Ready>> {
+/// Checks the whole manifest: every job's options and outputs, that no
+/// two jobs (nor the batch's own files) write one file and that none
+/// writes a file any job reads; returns the jobs and those inputs.
+fn prepare(a: &BatchArgs) -> CliResult<(Vec<Ready>, Inputs)> {
     let text = ocray::input::read_text(&a.manifest, 16 << 20)
         .map_err(|e| CliError::input(format!("{}: {e}", a.manifest.display())))?;
     let base = match a.manifest.parent() {
@@ -187,19 +189,20 @@ fn prepare(a: &BatchArgs) -> CliResult<Vec<Ready>> {
         ocray::backends::check_backend(&o.backend, &o.gpu.options())
             .map_err(|e| CliError::input(format!("job {}: {e}", job.index)))?;
     }
-    // Every file any job reads: no job may write one.
-    let mut input_files: Vec<PathBuf> = vec![a.manifest.clone()];
+    // Every file any job reads (its volume's data files too): no job may
+    // write one, whichever runs first, so the whole manifest is refused
+    // before any job renders.
+    let mut inputs = Inputs::default();
+    inputs.file(&a.manifest);
     for p in &parsed {
-        let files = match p {
-            Parsed::Render(r, _) => r.inputs(),
-            Parsed::Compare(c, _) => c.inputs(),
-        };
-        input_files.extend(files.into_iter().map(Path::to_path_buf));
+        match p {
+            Parsed::Render(r, _) => r.read_into(&mut inputs),
+            Parsed::Compare(c, _) => c.read_into(&mut inputs),
+        }
     }
-    let inputs = Inputs::of(&input_files.iter().map(PathBuf::as_path).collect::<Vec<_>>());
     // The batch's own outputs, then each job's: one name, one writer.
     let own = own_outputs(a);
-    Outputs::check_against(&own, &inputs)?;
+    Outputs::check(&own, &inputs)?;
     let mut writers: HashMap<PathBuf, String> = HashMap::new();
     for (p, _) in &own {
         writers.insert(canonical(p), "the batch".into());
@@ -221,10 +224,10 @@ fn prepare(a: &BatchArgs) -> CliResult<Vec<Ready>> {
                 return Err(CliError::input(format!("{first} and {who} both write {}", o.display())));
             }
         }
-        let files = Outputs::check_against(&planned, &inputs).map_err(|e| prefixed(job.index, e))?;
+        let files = Outputs::check(&planned, &inputs).map_err(|e| prefixed(job.index, e))?;
         ready.push(Ready { job, parsed, files });
     }
-    Ok(ready)
+    Ok((ready, inputs))
 }
 
 /// The batch's own files: `--summary`, `--profile`, `--trace`.
@@ -251,7 +254,7 @@ type VolumeKey = (Option<PathBuf>, String);
 /// Runs `ocray batch`.
 pub fn run(a: BatchArgs) -> CliResult<ExitCode> {
     let start = Instant::now();
-    let mut ready = prepare(&a)?;
+    let (mut ready, inputs) = prepare(&a)?;
     let total = ready.len();
     // One volume resident at a time: jobs grouped by volume (and how it
     // is read), groups in the order they first appear.
@@ -306,7 +309,7 @@ pub fn run(a: BatchArgs) -> CliResult<ExitCode> {
         loaded,
         start.elapsed().as_secs_f64()
     );
-    write_batch_files(&a, &outcomes, loaded, start.elapsed().as_secs_f64())?;
+    write_batch_files(&a, &inputs, &outcomes, loaded, start.elapsed().as_secs_f64())?;
     Ok(if failed_count == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
@@ -401,12 +404,18 @@ fn print_table(outcomes: &[Outcome]) {
 }
 
 /// `--summary`, `--profile`, `--trace`: written all or none.
-fn write_batch_files(a: &BatchArgs, outcomes: &[Outcome], loaded: usize, seconds: f64) -> CliResult<()> {
+fn write_batch_files(
+    a: &BatchArgs,
+    inputs: &Inputs,
+    outcomes: &[Outcome],
+    loaded: usize,
+    seconds: f64,
+) -> CliResult<()> {
     let own = own_outputs(a);
     if own.is_empty() {
         return Ok(());
     }
-    let mut files = Outputs::check(&own, &[a.manifest.as_path()])?;
+    let mut files = Outputs::check(&own, inputs)?;
     let mut i = 0;
     if a.summary.is_some() {
         let jobs: Vec<Value> = outcomes

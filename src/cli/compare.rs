@@ -5,6 +5,7 @@
 
 use super::args::{RenderOpts, VolumeArgs};
 use super::font::{draw_text, text_height, text_width};
+use super::inputs::Inputs;
 use super::outputs::{Kind, Outputs};
 use super::{CliError, CliResult};
 use clap::Args;
@@ -94,9 +95,20 @@ impl CompareArgs {
         self.opts.params(5, Correction::None)
     }
 
-    /// The files this comparison reads.
-    pub fn inputs(&self) -> Vec<&Path> {
-        std::iter::once(self.volume.as_path()).chain(self.opts.tf.iter().map(|p| p.as_path())).collect()
+    /// Adds the files this comparison reads: the volume with every file
+    /// its header points to, the TF file.
+    pub fn read_into(&self, inputs: &mut Inputs) {
+        inputs.volume(&self.volume);
+        if let Some(tf) = &self.opts.tf {
+            inputs.file(tf);
+        }
+    }
+
+    /// The files this comparison reads ([`CompareArgs::read_into`]).
+    pub fn inputs(&self) -> Inputs {
+        let mut inputs = Inputs::default();
+        self.read_into(&mut inputs);
+        inputs
     }
 
     /// Renders the three modes of `vol` with `backend` and composes the

@@ -30,6 +30,7 @@ mod compare;
 mod conformance;
 mod font;
 mod info;
+mod inputs;
 mod outputs;
 mod progress;
 mod render;

@@ -1,11 +1,12 @@
 //! The files a command writes, all or none: every output path is checked
 //! before anything is rendered (a known extension, an existing folder, not
-//! a folder, FIFO, device or link, not any input file nor another output),
-//! each is written to a temporary file beside its final name, and all are
-//! renamed into place only once every one is complete. A failure, a full
-//! disk or SIGINT / SIGTERM (exit 130 / 143) leaves every earlier file as
-//! it was and no temporary file behind.
+//! a folder, FIFO, device or link, not any file the command reads nor
+//! another output), each is written to a temporary file beside its final
+//! name, and all are renamed into place only once every one is complete.
+//! A failure, a full disk or SIGINT / SIGTERM (exit 130 / 143) leaves
+//! every earlier file as it was and no temporary file behind.
 
+use super::inputs::Inputs;
 use super::{CliError, CliResult};
 use std::os::unix::fs::{FileTypeExt, MetadataExt};
 use std::path::{Path, PathBuf};
@@ -51,35 +52,11 @@ pub struct Outputs {
     staged: Vec<(PathBuf, PathBuf)>,
 }
 
-/// The files a command reads, by `(device, inode)` (missing ones left
-/// out).
-pub struct Inputs(Vec<(u64, u64)>);
-
-impl Inputs {
-    /// Looks up `paths` (each once, however often it is named).
-    pub fn of(paths: &[&Path]) -> Inputs {
-        let unique: std::collections::HashSet<&Path> = paths.iter().copied().collect();
-        Inputs(unique.into_iter().filter_map(identity).collect())
-    }
-}
-
-/// `(device, inode)` of an existing file.
-fn identity(path: &Path) -> Option<(u64, u64)> {
-    std::fs::metadata(path).ok().map(|m| (m.dev(), m.ino()))
-}
-
 impl Outputs {
-    /// Checks `outputs` against each other and against `inputs` (files the
-    /// command reads; missing ones are ignored).
-    pub fn check(outputs: &[(PathBuf, Kind)], inputs: &[&Path]) -> CliResult<Outputs> {
-        Outputs::check_against(outputs, &Inputs::of(inputs))
-    }
-
-    /// [`Outputs::check`] against inputs already looked up (a batch looks
-    /// up its inputs once, not once per job: a stat per input and job made
-    /// its checks quadratic in the jobs).
-    pub fn check_against(outputs: &[(PathBuf, Kind)], inputs: &Inputs) -> CliResult<Outputs> {
-        let inputs = &inputs.0;
+    /// Checks `outputs` against each other and against `inputs` (every
+    /// file the command reads, looked up once: a batch checks each job's
+    /// outputs against the same inputs, not a stat per input and job).
+    pub fn check(outputs: &[(PathBuf, Kind)], inputs: &Inputs) -> CliResult<Outputs> {
         let mut seen: Vec<(PathBuf, Option<(u64, u64)>)> = vec![];
         for (path, kind) in outputs {
             let bad = |why: &str| CliError::input(format!("{}: {why}", path.display()));
@@ -99,6 +76,13 @@ impl Outputs {
             if !parent.is_dir() {
                 return Err(bad("its folder does not exist"));
             }
+            // Before the refusal of links below: a link to an input is
+            // reported as the input it would overwrite.
+            if let Some(input) = std::fs::metadata(path).ok().and_then(|m| inputs.named((m.dev(), m.ino()))) {
+                let link = std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink());
+                let what = if link { "is a symbolic link to" } else { "is" };
+                return Err(bad(&format!("{what} one of the inputs ({input}): ocray never overwrites an input")));
+            }
             let id = match std::fs::symlink_metadata(path) {
                 Ok(m) => {
                     let t = m.file_type();
@@ -115,9 +99,6 @@ impl Outputs {
                 }
                 Err(_) => None,
             };
-            if id.is_some_and(|i| inputs.contains(&i)) {
-                return Err(bad("is one of the inputs: ocray never overwrites an input"));
-            }
             // The same file twice: by inode where it exists, else by name
             // in the (canonical) folder.
             let canon = parent.canonicalize().unwrap_or(parent.clone()).join(name);

@@ -3,6 +3,7 @@
 //! cluster and batch all use them, so that none imports another.
 
 use super::args::{default_scene, RenderOpts, VolumeArgs};
+use super::inputs::Inputs;
 use super::outputs::{Kind, Outputs};
 use super::{CliError, CliResult};
 use clap::Args;
@@ -11,7 +12,7 @@ use ocray::image_io::write_image_depth;
 use ocray::render::{Backend, Frame, RenderParams};
 use ocray::tf::TransferFunction;
 use ocray::volume::Volume;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Arguments of `ocray render`.
 #[derive(Args, Debug)]
@@ -108,9 +109,22 @@ impl RenderArgs {
         Ok(Plan { params, images, planned, default_tf })
     }
 
-    /// The files this render reads (never to be overwritten).
-    pub fn inputs(&self) -> Vec<&Path> {
-        self.volume.iter().chain(self.opts.tf.iter()).map(|p| p.as_path()).collect()
+    /// Adds the files this render reads (never to be overwritten): the
+    /// volume with every file its header points to, the TF file.
+    pub fn read_into(&self, inputs: &mut Inputs) {
+        if let Some(v) = &self.volume {
+            inputs.volume(v);
+        }
+        if let Some(tf) = &self.opts.tf {
+            inputs.file(tf);
+        }
+    }
+
+    /// The files this render reads ([`RenderArgs::read_into`]).
+    pub fn inputs(&self) -> Inputs {
+        let mut inputs = Inputs::default();
+        self.read_into(&mut inputs);
+        inputs
     }
 
     /// The volume (or the built-in scene) and its name for summaries.

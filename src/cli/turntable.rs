@@ -3,6 +3,7 @@
 //! animated PNG whose frames are exactly those PNGs.
 
 use super::args::{print_warnings, RenderOpts, VolumeArgs};
+use super::inputs::Inputs;
 use super::outputs::{Kind, Outputs};
 use super::progress::Progress;
 use super::{CliError, CliResult};
@@ -12,7 +13,7 @@ use ocray::image_io::{png_bytes, write_apng};
 use ocray::profile::Profile;
 use ocray::render::camera::oblique;
 use ocray::render::{Camera, ViewSpec};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -122,7 +123,14 @@ pub fn run(a: TurntableArgs) -> CliResult<ExitCode> {
         (0..a.frames).map(|i| (a.output.join(format!("frame_{i:04}.png")), Kind::Image)).collect();
     planned.push((a.output.join("turntable.png"), Kind::Image));
     planned.extend(a.profile.iter().chain(a.trace.iter()).map(|p| (p.clone(), Kind::Json)));
-    let inputs: Vec<&Path> = a.volume.iter().chain(o.tf.iter()).map(|p| p.as_path()).collect();
+    // The volume with every file its header points to, the TF file.
+    let mut inputs = Inputs::default();
+    if let Some(v) = &a.volume {
+        inputs.volume(v);
+    }
+    if let Some(tf) = &o.tf {
+        inputs.file(tf);
+    }
     let (vol, default_tf) = match &a.volume {
         Some(p) => (a.vol.load(p)?, "auto"),
         None => (super::args::default_scene(), "phantom"),

@@ -203,3 +203,27 @@ pub fn slabs(vol: &ocray::volume::Volume, a: usize, positive: bool, oblique: boo
     }
     out
 }
+
+/// Every file and folder under `root` with its bytes (a symbolic link
+/// with its target's name, a folder with `/`), to show that a refused command changed and added
+/// nothing.
+#[allow(dead_code)]
+pub fn snapshot(root: &Path) -> std::collections::BTreeMap<std::path::PathBuf, Vec<u8>> {
+    fn walk(p: &Path, out: &mut std::collections::BTreeMap<std::path::PathBuf, Vec<u8>>) {
+        let m = std::fs::symlink_metadata(p).expect("stat");
+        if m.file_type().is_symlink() {
+            out.insert(p.to_path_buf(), std::fs::read_link(p).expect("link").into_os_string().into_encoded_bytes());
+        } else if m.is_dir() {
+            // A folder counts too (a command must not leave an empty one).
+            out.insert(p.to_path_buf(), b"/".to_vec());
+            for e in std::fs::read_dir(p).expect("read folder").flatten() {
+                walk(&e.path(), out);
+            }
+        } else {
+            out.insert(p.to_path_buf(), std::fs::read(p).expect("read"));
+        }
+    }
+    let mut out = std::collections::BTreeMap::new();
+    walk(root, &mut out);
+    out
+}
