@@ -15,8 +15,10 @@
 //!
 //! One file per step: `series` finds a series' files (the folder walk,
 //! DICOMDIR, `--series`); `open` recognises a file's layout and opens it;
-//! `lengths` checks a data set's element lengths before dicom-rs
-//! allocates them; `syntax` names and refuses transfer syntaxes; `header`
+//! `lengths` walks every element header (file meta group, data set,
+//! sequences and items, pixel data fragments) and checks each length
+//! before dicom-rs allocates it; `syntax` names and refuses transfer
+//! syntaxes; `header`
 //! reads and checks one file's header; `assemble` checks, orders and
 //! spaces the slices into a volume; `pixels` decodes the pixel data into it.
 

@@ -2,7 +2,7 @@
 //! or data set) and opening it with dicom-object, supplying what the file
 //! lacks.
 
-use super::lengths::check_lengths;
+use super::lengths::{check_lengths, short_length, Encoding, Start};
 use super::syntax::{check_syntax, NATIVE};
 use crate::volume::io::LoadError;
 use dicom_dictionary_std::tags;
@@ -84,26 +84,28 @@ pub(super) fn open(path: &Path, header_only: bool) -> Result<DefaultDicomObject,
         Layout::Meta => 0,
         Layout::BareImplicit | Layout::BareExplicit => u64::MAX,
     };
-    let meta = if meta_at == u64::MAX {
-        MetaScan { syntax: None, missing_length: None, data_at: 0 }
-    } else {
-        scan_meta(path, meta_at)
-    };
+    let meta =
+        if meta_at == u64::MAX { MetaScan { syntax: None, missing_length: None } } else { scan_meta(path, meta_at) };
     // A syntax ocray refuses is named before dicom-object misreads the data
     // set in it.
     if let Some(ts) = &meta.syntax {
         check_syntax(path, ts)?;
     }
-    // Deflated data sets are compressed: their lengths are dicom-rs' to check.
-    let deflated = meta.syntax.as_deref() == Some(NATIVE[2]);
-    if header_only && !deflated {
-        let (at, explicit) = match layout {
-            Layout::BareImplicit => (0, false),
-            Layout::BareExplicit => (0, true),
-            _ => (meta.data_at, meta.syntax.as_deref() != Some(NATIVE[0])),
-        };
-        check_lengths(path, at, explicit)?;
-    }
+    // Every element length is checked before dicom-rs allocates it, in
+    // both passes (the file may have changed between them).
+    let (start, encoding) = match layout {
+        Layout::BareImplicit => (Start::Bare, Encoding::Implicit),
+        Layout::BareExplicit => (Start::Bare, Encoding::Explicit),
+        _ => {
+            let encoding = match meta.syntax.as_deref() {
+                Some(ts) if ts == NATIVE[0] => Encoding::Implicit,
+                Some(ts) if ts == NATIVE[2] => Encoding::Deflated,
+                _ => Encoding::Explicit,
+            };
+            (Start::Meta { at: meta_at, group_length: meta.missing_length }, encoding)
+        }
+    };
+    check_lengths(path, start, encoding)?;
     match layout {
         // The standard case: dicom-object reads the file itself.
         Layout::Preamble | Layout::Magic if meta.missing_length.is_none() => {
@@ -147,12 +149,10 @@ pub(super) fn open(path: &Path, header_only: bool) -> Result<DefaultDicomObject,
 struct MetaScan {
     syntax: Option<String>,
     missing_length: Option<u32>,
-    /// Where the data set begins (past the meta group).
-    data_at: u64,
 }
 
 fn scan_meta(path: &Path, at: u64) -> MetaScan {
-    let mut scan = MetaScan { syntax: None, missing_length: None, data_at: at };
+    let mut scan = MetaScan { syntax: None, missing_length: None };
     let mut head = Vec::new();
     let Ok(mut f) = std::fs::File::open(path) else { return scan };
     if std::io::copy(&mut (&mut f).take(at), &mut std::io::sink()).is_err()
@@ -167,8 +167,11 @@ fn scan_meta(path: &Path, at: u64) -> MetaScan {
             break;
         }
         has_length |= elem == 0x0000 && pos == 0;
-        // Explicit VR Little Endian, always, in the meta group.
-        let (header, len) = if matches!(&h[4..6], b"OB" | b"OW" | b"OF" | b"SQ" | b"UT" | b"UN") {
+        // Explicit VR Little Endian, always, in the meta group; the header
+        // sizes as dicom-object reads them, so that the group length
+        // supplied adds up as it counts.
+        let vr = dicom_core::VR::from_binary([h[4], h[5]]).unwrap_or(dicom_core::VR::UN);
+        let (header, len) = if !short_length(vr) {
             let Some(l) = head.get(pos + 8..pos + 12) else { break };
             (12, u32::from_le_bytes([l[0], l[1], l[2], l[3]]) as usize)
         } else {
@@ -185,6 +188,5 @@ fn scan_meta(path: &Path, at: u64) -> MetaScan {
     if !has_length && total > 0 {
         scan.missing_length = u32::try_from(total).ok();
     }
-    scan.data_at = at.saturating_add(total as u64);
     scan
 }
