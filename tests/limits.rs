@@ -252,7 +252,11 @@ fn an_interrupted_render_writes_all_or_nothing() {
         let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
         let status = child.wait().unwrap();
         let (p, n) = (dir.0.join("big.png"), dir.0.join("big.npy"));
-        match status.code() {
+        // Killed by the signal itself: it came before the handler was made
+        // (with the outputs), so nothing can have been written either.
+        use std::os::unix::process::ExitStatusExt;
+        let code = status.code().or_else(|| (status.signal() == Some(2)).then_some(130));
+        match code {
             Some(130) => {
                 stopped += 1;
                 assert!(!p.exists() && !n.exists(), "exit 130 after {k}/10 of the run, yet outputs exist");
