@@ -450,6 +450,37 @@ fn deflated_data_sets_are_checked_as_they_inflate() {
     corrupt("deflated.dcm", &bytes, &["(0700,150E)", "claims 1294814544 bytes, only 6 left in the inflated data set"]);
 }
 
+/// Found by the fuzzer: dicom-parser reads `len / 4` tags of an AT value
+/// but counts `len` bytes read, so (0072,0060) AT of length 2 leaves it 2
+/// bytes behind, and its next header, (524D,0009) from the bytes "MR" and
+/// the next element's tag, claims `claim`, which the walk (reading a
+/// (0009,0000) of `claim >> 16` bytes there) never saw.
+fn desynchronised(claim: u32) -> Vec<u8> {
+    let next = [0x0009u16.to_le_bytes(), [0, 0]].concat();
+    let value = vec![0; (claim >> 16) as usize];
+    let before =
+        [element(false, (0x72, 0x60), "AT", b"MR"), next, (claim >> 16).to_le_bytes().to_vec(), value].concat();
+    image(IMPLICIT, &[], &before, &PIXELS, &[])
+}
+
+#[test]
+fn binary_values_of_a_partial_length_are_refused() {
+    corrupt(
+        "at.dcm",
+        &desynchronised(UNDER_CAP),
+        &["(0072,0060)", "has length 2, not a whole number of 4-byte AT values"],
+    );
+    // OW pixel data of an odd length (dicom-rs reads it as 16-bit words).
+    let bytes = image(EXPLICIT, &[], &[], &PIXELS[..7], &[]);
+    corrupt("odd.dcm", &bytes, &["(7FE0,0010)", "has length 7, not a whole number of 2-byte OW values"]);
+    // A basic offset table that is not whole 4-byte offsets.
+    let mut bytes = std::fs::read(Path::new(FIXTURES).join("j2k.dcm")).unwrap_or_else(|e| panic!("{e}"));
+    let table = at(&bytes, &[0xE0, 0x7F, 0x10, 0x00, b'O', b'B', 0, 0, 0xFF, 0xFF, 0xFF, 0xFF]) + 12;
+    let len = u32::from_le_bytes(bytes[table + 4..table + 8].try_into().unwrap_or_default());
+    bytes[table + 4..table + 8].copy_from_slice(&(len + 2).to_le_bytes());
+    corrupt("table.dcm", &bytes, &["basic offset table (FFFE,E000)", "not a whole number of 4-byte offsets"]);
+}
+
 /// Sequences nested `depth` deep, each of defined length with one item,
 /// the innermost holding one element; written from the outside in (each
 /// level's length is the 20 bytes of the headers below it plus that
@@ -549,6 +580,7 @@ fn corrupt_lengths_fail_in_one_line_in_little_memory_under_a_cap() {
         ("after.dcm", after_the_pixel_data(), "(0700,150E)"),
         ("nested.dcm", nested_claim(UNDER_CAP), "(0028,1053)"),
         ("implicit.dcm", image(IMPLICIT, &[], &undefined_nesting(false, UNDER_CAP), &PIXELS, &[]), "(0008,1155)"),
+        ("at.dcm", desynchronised(UNDER_CAP), "(0072,0060)"),
         (
             "meta.dcm",
             image(EXPLICIT, &[header(true, (2, 0x102), "OB", UNDER_CAP), vec![0; 10]].concat(), &[], &PIXELS, &[]),

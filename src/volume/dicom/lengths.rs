@@ -18,7 +18,11 @@
 //! The walk follows the structure dicom-rs reads (`DataSetReader` and
 //! `FileMetaTable::read_from`): where dicom-rs would stop with an error of
 //! its own before it reads any further value, the walk stops too and
-//! leaves the error to dicom-rs.
+//! leaves the error to dicom-rs. Where dicom-rs would lose its place (a
+//! binary value whose length is not a whole number of values: it reads the
+//! whole values only, and its next header from the bytes left over) the
+//! file is refused, since the walk could no longer vouch for what dicom-rs
+//! reads next.
 
 use crate::volume::io::LoadError;
 use dicom_core::dictionary::{DataDictionary, DataDictionaryEntry};
@@ -203,8 +207,9 @@ struct Header {
     tag: Tag,
     /// Where the header begins.
     at: u64,
-    /// A sequence by its VR (explicit) or the dictionary (implicit).
-    sequence: bool,
+    /// The VR dicom-rs reads the value as: the file's (explicit VR, UN
+    /// where unknown or an item tag) or the dictionary's (implicit VR).
+    vr: VR,
     len: u32,
 }
 
@@ -225,13 +230,27 @@ pub(super) fn short_length(vr: VR) -> bool {
     matches!(vr, AE | AS | AT | CS | DA | DS | DT | FL | FD | IS | LO | LT | PN | SH | SL | SS | ST | TM | UI | UL | US)
 }
 
-/// Whether implicit VR reads `tag` as a sequence: dicom-rs' rule (the
-/// standard dictionary; pixel and overlay data are OW).
-fn implicit_sequence(tag: Tag) -> bool {
+/// The VR implicit VR reads `tag` as: dicom-rs' rule (the standard
+/// dictionary, UN where it has no entry; pixel and overlay data are OW).
+fn implicit_vr(tag: Tag) -> VR {
     if tag == PIXEL_DATA || (tag.0 >> 8 == 0x60 && tag.1 == 0x3000) {
-        return false;
+        return VR::OW;
     }
-    StandardDataDictionary.by_tag(tag).map(|e| e.vr().relaxed()) == Some(VR::SQ)
+    StandardDataDictionary.by_tag(tag).map(|e| e.vr().relaxed()).unwrap_or(VR::UN)
+}
+
+/// The size of one value of a binary VR. dicom-parser reads `len / size`
+/// whole values of these but counts `len` bytes read, so a length that is
+/// not a multiple leaves it reading its next header from the wrong byte,
+/// past any check made here.
+fn value_size(vr: VR) -> u32 {
+    use VR::*;
+    match vr {
+        US | OW | SS => 2,
+        AT | FL | OF | SL | OL | UL => 4,
+        FD | OD | SV | OV | UV => 8,
+        _ => 1,
+    }
 }
 
 impl<R: Input> Walk<R> {
@@ -252,10 +271,10 @@ impl<R: Input> Walk<R> {
         let tag = Tag(u16::from_le_bytes([b[0], b[1]]), u16::from_le_bytes([b[2], b[3]]));
         let long = u32::from_le_bytes([b[4], b[5], b[6], b[7]]);
         if !self.explicit {
-            return Ok(Header { tag, at, sequence: implicit_sequence(tag), len: long });
+            return Ok(Header { tag, at, vr: implicit_vr(tag), len: long });
         }
         if tag.0 == 0xFFFE {
-            return Ok(Header { tag, at, sequence: false, len: long });
+            return Ok(Header { tag, at, vr: VR::UN, len: long });
         }
         let vr = VR::from_binary([b[4], b[5]]).unwrap_or(VR::UN);
         let len = if short_length(vr) {
@@ -265,7 +284,7 @@ impl<R: Input> Walk<R> {
             self.read(&mut l)?;
             u32::from_le_bytes(l)
         };
-        Ok(Header { tag, at, sequence: vr == VR::SQ, len })
+        Ok(Header { tag, at, vr, len })
     }
 
     /// An item header (tag and length, no VR), inside a sequence or
@@ -275,7 +294,7 @@ impl<R: Input> Walk<R> {
         let mut b = [0u8; 8];
         self.read(&mut b)?;
         let tag = Tag(u16::from_le_bytes([b[0], b[1]]), u16::from_le_bytes([b[2], b[3]]));
-        Ok(Header { tag, at, sequence: false, len: u32::from_le_bytes([b[4], b[5], b[6], b[7]]) })
+        Ok(Header { tag, at, vr: VR::UN, len: u32::from_le_bytes([b[4], b[5], b[6], b[7]]) })
     }
 
     /// The bytes left before `bound` (and the end of the source).
@@ -304,6 +323,18 @@ impl<R: Input> Walk<R> {
         Err(Stop::Refused(format!(
             "{what} {} at byte {} claims {} bytes, only {left} left in {}",
             h.tag, h.at, h.len, bound.within
+        )))
+    }
+
+    /// Refuses a length that is not a whole number of `size`-byte `units`
+    /// (see [`value_size`]).
+    fn whole(&self, h: &Header, what: &str, size: u32, units: fmt::Arguments) -> Result<(), Stop> {
+        if h.len.is_multiple_of(size) {
+            return Ok(());
+        }
+        Err(Stop::Refused(format!(
+            "{what} {} at byte {} has length {}, not a whole number of {size}-byte {units}",
+            h.tag, h.at, h.len
         )))
     }
 
@@ -361,7 +392,7 @@ impl<R: Input> Walk<R> {
             }
             let h = self.header()?;
             self.inside(&h, "element", bound)?;
-            if h.sequence {
+            if h.vr == VR::SQ {
                 self.sequence(&h, bound, depth + 1)?;
             } else if h.tag == ITEM_END {
                 // Closes an item; outside any, dicom-rs skips it.
@@ -374,6 +405,7 @@ impl<R: Input> Walk<R> {
                 // dicom-rs reads any other undefined length as a sequence.
                 self.sequence(&h, bound, depth + 1)?;
             } else {
+                self.whole(&h, "element", value_size(h.vr), format_args!("{} values", h.vr))?;
                 self.value(&h, "element", bound)?;
             }
         }
@@ -414,8 +446,10 @@ impl<R: Input> Walk<R> {
         }
     }
 
-    /// Encapsulated pixel data: the offset table and the fragments, each a
-    /// defined-length item, up to the sequence delimiter.
+    /// Encapsulated pixel data: the basic offset table and the fragments,
+    /// each a defined-length item, up to the sequence delimiter. dicom-rs
+    /// reads the table as 4-byte offsets (`len / 4` of them, as with the
+    /// binary VRs).
     fn fragments(&mut self, pixels: &Header, bound: Bound, depth: usize) -> Result<(), Stop> {
         if depth > MAX_NESTING {
             return Err(Stop::Refused(format!(
@@ -423,16 +457,22 @@ impl<R: Input> Walk<R> {
                 pixels.tag, pixels.at
             )));
         }
+        let mut first = true;
         loop {
             let h = self.item_header()?;
             self.inside(&h, "pixel data fragment", bound)?;
             match h.tag {
                 // An undefined fragment length: dicom-rs refuses it.
                 ITEM if h.len == UNDEFINED => return Err(Stop::End),
+                ITEM if first => {
+                    self.whole(&h, "basic offset table", 4, format_args!("offsets"))?;
+                    self.value(&h, "basic offset table", bound)?;
+                }
                 ITEM => self.value(&h, "pixel data fragment", bound)?,
                 SEQUENCE_END => return Ok(()),
                 _ => return Err(Stop::End),
             }
+            first = false;
         }
     }
 }
