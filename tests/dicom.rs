@@ -607,3 +607,19 @@ fn corrupt_lengths_fail_in_one_line_in_little_memory_under_a_cap() {
         assert!(peak < 100, "{name}: peak resident memory {peak} MiB");
     }
 }
+
+/// Found by the fuzzer: JPEG 2000 pixel data larger than Rows x Columns
+/// say makes dicom-rs' adapter index past its buffer and panic. ocray turns
+/// the panic into its error, and the panic's own report must not reach
+/// stderr: one line, exit 2.
+#[test]
+fn a_decoder_panic_is_one_line_of_error() {
+    let mut bytes = std::fs::read(Path::new(FIXTURES).join("j2k.dcm")).unwrap_or_else(|e| panic!("{e}"));
+    let rows = at(&bytes, &[0x28, 0x00, 0x10, 0x00, b'U', b'S']) + 8;
+    bytes[rows] -= 1;
+    let path = written("rows.dcm", &bytes);
+    let (status, stderr, _) = capped_info(&path);
+    assert_eq!(status.code(), Some(2), "{status:?}, stderr {stderr}");
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("rows.dcm") && stderr.contains("the decoder failed (range end index"), "{stderr}");
+}

@@ -75,6 +75,39 @@ pub(super) fn read_pixels(path: &Path, headers: &[Header], slices: &[Slice], sel
     })
 }
 
+thread_local! {
+    /// Set while [`quietly`] runs a decoder on this thread.
+    static QUIET: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs a third-party decoder, its panic turned into `Err` with the panic's
+/// message (first line). The panic hook stays silent for it: its report
+/// (several lines, a backtrace where asked for) would break the one-line
+/// error, and under the fuzzer, whose hook aborts, would end a run on a
+/// panic ocray handles. Any other panic reaches the hook as before.
+fn quietly<T>(f: impl FnOnce() -> T) -> Result<T, String> {
+    static HOOK: std::sync::Once = std::sync::Once::new();
+    HOOK.call_once(|| {
+        let prev = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !QUIET.with(|q| q.get()) {
+                prev(info)
+            }
+        }));
+    });
+    QUIET.with(|q| q.set(true));
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    QUIET.with(|q| q.set(false));
+    result.map_err(|payload| {
+        let text = match (payload.downcast_ref::<&str>(), payload.downcast_ref::<String>()) {
+            (Some(s), _) => s.to_string(),
+            (_, Some(s)) => s.clone(),
+            _ => "a panic".to_string(),
+        };
+        text.lines().next().unwrap_or("").to_string()
+    })
+}
+
 fn try_zeroed<T: Clone + Default>(n: usize) -> Option<Vec<T>> {
     let mut v = Vec::new();
     v.try_reserve_exact(n).ok()?;
@@ -137,8 +170,8 @@ fn frame_data<'a>(
     }
     // A decoder's panic on corrupt data (a bug there) becomes an error, not
     // a crash.
-    let decoded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| obj.decode_pixel_data_frame(frame as u32)))
-        .map_err(|_| corrupt("the decoder failed".into()))?
+    let decoded = quietly(|| obj.decode_pixel_data_frame(frame as u32))
+        .map_err(|why| corrupt(format!("the decoder failed ({why})")))?
         .map_err(|e| err(format!("cannot decode frame {} ({}): {}", frame + 1, syntax_name(&h.syntax), chain(&e))))?;
     if decoded.bits_allocated() != h.bits || decoded.samples_per_pixel() != 1 {
         return Err(err(format!(
