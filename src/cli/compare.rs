@@ -98,17 +98,12 @@ impl CompareArgs {
     /// Adds the files this comparison reads: the volume with every file
     /// its header points to, the TF file.
     pub fn read_into(&self, inputs: &mut Inputs) {
-        inputs.volume(&self.volume);
-        if let Some(tf) = &self.opts.tf {
-            inputs.file(tf);
-        }
+        inputs.render(Some(&self.volume), self.opts.tf.as_deref());
     }
 
     /// The files this comparison reads ([`CompareArgs::read_into`]).
     pub fn inputs(&self) -> Inputs {
-        let mut inputs = Inputs::default();
-        self.read_into(&mut inputs);
-        inputs
+        Inputs::of_render(Some(&self.volume), self.opts.tf.as_deref())
     }
 
     /// Renders the three modes of `vol` with `backend` and composes the

@@ -46,6 +46,24 @@ impl Inputs {
         }
     }
 
+    /// Adds what a render or a comparison reads: its volume (none for the
+    /// built-in scene) and its TF file (none for a preset).
+    pub fn render(&mut self, volume: Option<&Path>, tf: Option<&Path>) {
+        if let Some(v) = volume {
+            self.volume(v);
+        }
+        if let Some(t) = tf {
+            self.file(t);
+        }
+    }
+
+    /// [`Inputs::render`] into a new set.
+    pub fn of_render(volume: Option<&Path>, tf: Option<&Path>) -> Inputs {
+        let mut inputs = Inputs::default();
+        inputs.render(volume, tf);
+        inputs
+    }
+
     /// Records `path` under `name` (the first name given a file is kept).
     fn add(&mut self, path: &Path, name: String) {
         if let Ok(m) = std::fs::metadata(path) {

@@ -112,19 +112,12 @@ impl RenderArgs {
     /// Adds the files this render reads (never to be overwritten): the
     /// volume with every file its header points to, the TF file.
     pub fn read_into(&self, inputs: &mut Inputs) {
-        if let Some(v) = &self.volume {
-            inputs.volume(v);
-        }
-        if let Some(tf) = &self.opts.tf {
-            inputs.file(tf);
-        }
+        inputs.render(self.volume.as_deref(), self.opts.tf.as_deref());
     }
 
     /// The files this render reads ([`RenderArgs::read_into`]).
     pub fn inputs(&self) -> Inputs {
-        let mut inputs = Inputs::default();
-        self.read_into(&mut inputs);
-        inputs
+        Inputs::of_render(self.volume.as_deref(), self.opts.tf.as_deref())
     }
 
     /// The volume (or the built-in scene) and its name for summaries.

@@ -124,13 +124,7 @@ pub fn run(a: TurntableArgs) -> CliResult<ExitCode> {
     planned.push((a.output.join("turntable.png"), Kind::Image));
     planned.extend(a.profile.iter().chain(a.trace.iter()).map(|p| (p.clone(), Kind::Json)));
     // The volume with every file its header points to, the TF file.
-    let mut inputs = Inputs::default();
-    if let Some(v) = &a.volume {
-        inputs.volume(v);
-    }
-    if let Some(tf) = &o.tf {
-        inputs.file(tf);
-    }
+    let inputs = Inputs::of_render(a.volume.as_deref(), o.tf.as_deref());
     let (vol, default_tf) = match &a.volume {
         Some(p) => (a.vol.load(p)?, "auto"),
         None => (super::args::default_scene(), "phantom"),
