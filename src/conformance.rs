@@ -3,14 +3,18 @@
 
 use crate::correction::Correction;
 use crate::image_io::read_npy_capped;
-use crate::render::{Backend, Camera, RenderParams, View, ViewSpec};
+use crate::render::rays::DEFAULT_FOV;
+use crate::render::{Backend, Blend, Camera, Cuts, Pinhole, Projection, RenderParams, View, ViewSpec};
 use crate::tf::{self, TfValues};
 use crate::volume::{self, DType, LoadOptions};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
-/// One case of `cases.json`.
+/// One case of `cases.json`. A key the runner does not know is an error
+/// (a backend that skipped it would only show up as a wrong image); the
+/// informative keys of the suites' READMEs are read and ignored.
 #[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Case {
     /// Case name.
     pub name: String,
@@ -53,6 +57,27 @@ pub struct Case {
     /// Opacity unit distance (oblique cases).
     #[serde(default)]
     pub unit_distance: Option<f64>,
+    /// `orthographic` (default) or `perspective` (SPEC 10).
+    #[serde(default)]
+    pub projection: Option<String>,
+    /// The eye (perspective; null: SPEC 10's default eye).
+    #[serde(default)]
+    pub eye: Option<[f64; 3]>,
+    /// The look-at point (with an eye; null: the box centre).
+    #[serde(default)]
+    pub look_at: Option<[f64; 3]>,
+    /// Vertical field of view, degrees (null: 30).
+    #[serde(default)]
+    pub fov: Option<f64>,
+    /// Crop box `[x0, x1, y0, y1, z0, z1]`, index units (SPEC 11).
+    #[serde(default)]
+    pub crop: Option<[f64; 6]>,
+    /// Clip planes `[px, py, pz, nx, ny, nz]` (SPEC 11).
+    #[serde(default)]
+    pub clip_planes: Vec<[f64; 6]>,
+    /// `composite` (default), `mip`, `minip` or `average` (SPEC 12).
+    #[serde(default)]
+    pub blend: Option<String>,
     /// Background colour.
     pub background: [f32; 3],
     /// Normalisation low end.
@@ -67,6 +92,35 @@ pub struct Case {
     pub image_height: usize,
     /// Max absolute difference per channel.
     pub tolerance: f64,
+    /// Informative only (the suites' READMEs): read and ignored.
+    #[serde(default, rename = "f32_reference_drift")]
+    _f32_reference_drift: serde::de::IgnoredAny,
+    #[serde(default, rename = "f32_drift")]
+    _f32_drift: serde::de::IgnoredAny,
+    #[serde(default, rename = "geometry")]
+    _geometry: serde::de::IgnoredAny,
+    #[serde(default, rename = "boundary_sensitivity")]
+    _boundary_sensitivity: serde::de::IgnoredAny,
+    #[serde(default, rename = "mean_alpha")]
+    _mean_alpha: serde::de::IgnoredAny,
+    #[serde(default, rename = "max_alpha")]
+    _max_alpha: serde::de::IgnoredAny,
+    #[serde(default, rename = "min_alpha")]
+    _min_alpha: serde::de::IgnoredAny,
+    #[serde(default, rename = "view_dir_nominal")]
+    _view_dir_nominal: serde::de::IgnoredAny,
+    #[serde(default, rename = "eye_nominal")]
+    _eye_nominal: serde::de::IgnoredAny,
+    #[serde(default, rename = "crop_nominal")]
+    _crop_nominal: serde::de::IgnoredAny,
+    #[serde(default, rename = "clip_planes_nominal")]
+    _clip_planes_nominal: serde::de::IgnoredAny,
+    #[serde(default, rename = "min_margin")]
+    _min_margin: serde::de::IgnoredAny,
+    #[serde(default, rename = "nudges")]
+    _nudges: serde::de::IgnoredAny,
+    #[serde(default, rename = "rays_near_bounds")]
+    _rays_near_bounds: serde::de::IgnoredAny,
 }
 
 #[derive(Deserialize)]
@@ -115,13 +169,40 @@ pub fn case_params(case: &Case) -> Result<RenderParams, String> {
         background: case.background,
         lo: Some(case.lo),
         hi: Some(case.hi),
+        projection: case_projection(case)?,
+        cuts: Cuts { crop: case.crop, planes: case.clip_planes.clone(), slab: None },
+        blend: case.blend.as_deref().map_or(Ok(Blend::Composite), str::parse)?,
         ..RenderParams::default()
     })
 }
 
+/// The projection of a case (`eye`, `look_at` and `fov` only in
+/// perspective).
+fn case_projection(case: &Case) -> Result<Projection, String> {
+    match case.projection.as_deref() {
+        None | Some("orthographic") => {
+            if case.eye.is_some() || case.look_at.is_some() || case.fov.is_some() {
+                return Err(format!("case {}: eye, look_at and fov are for perspective cases", case.name));
+            }
+            Ok(Projection::Orthographic)
+        }
+        Some("perspective") => Ok(Projection::Perspective(Pinhole {
+            fov: case.fov.unwrap_or(DEFAULT_FOV),
+            eye: case.eye,
+            look_at: case.look_at,
+        })),
+        Some(other) => Err(format!("case {}: unknown projection '{other}'", case.name)),
+    }
+}
+
 /// The view of a case: `view` (axis) or `view_dir` and its options.
 fn case_view(case: &Case) -> Result<ViewSpec, String> {
-    match (&case.view, case.view_dir) {
+    // A perspective case with an eye has no direction of its own.
+    let dir = match (case.view_dir, case.eye) {
+        (None, Some(_)) => Some([0.0, 0.0, 1.0]),
+        (d, _) => d,
+    };
+    match (&case.view, dir) {
         (Some(v), None) => Ok(ViewSpec::Axis(v.parse::<View>()?)),
         (None, Some(dir)) => Ok(ViewSpec::Oblique(Camera {
             dir,

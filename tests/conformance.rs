@@ -1,5 +1,5 @@
-//! Every conformance case of `../shared/conformance/` (axis and oblique)
-//! on the CPU backend and the f64 reference.
+//! Every conformance case of `../shared/conformance/` (axis, oblique
+//! and views) on the CPU backend and the f64 reference.
 
 mod common;
 
@@ -18,4 +18,14 @@ fn all_oblique_conformance_cases_pass_on_cpu() {
 #[test]
 fn all_oblique_conformance_cases_pass_on_the_f64_reference() {
     common::assert_oblique_conformance(&mut ocray::reference::ReferenceBackend);
+}
+
+#[test]
+fn all_views_conformance_cases_pass_on_cpu() {
+    common::assert_views_conformance(&mut CpuBackend::new());
+}
+
+#[test]
+fn all_views_conformance_cases_pass_on_the_f64_reference() {
+    common::assert_views_conformance(&mut ocray::reference::ReferenceBackend);
 }

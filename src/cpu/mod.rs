@@ -14,6 +14,7 @@ mod gather;
 mod kernels;
 mod oblique;
 mod occupancy;
+mod rays;
 mod scalar;
 mod scratch;
 mod tile;
@@ -375,6 +376,7 @@ impl CpuBackend {
         let geo = match setup {
             Setup::Axis(g) => *g,
             Setup::Oblique(o) => return self.render_oblique(vol, tf, p, o, region, start),
+            Setup::Rays(r) => return self.render_rays(vol, tf, p, r, region, start),
         };
         let (lo, hi) = p.lo_hi(vol);
         let norm = Normalise { lo, hi };
@@ -453,6 +455,28 @@ impl CpuBackend {
         let done = march((&pool, self.isa), vol, region, &tiles, &job);
         let cells = part.1 .1 - part.1 .0;
         Ok(assemble(region, done, cells, p.oversample, (o.width, o.height), (start, setup)))
+    }
+}
+
+impl CpuBackend {
+    /// The per-ray march (SPEC 10–12) over `region`'s tiles.
+    fn render_rays(
+        &mut self,
+        vol: &Volume,
+        tf: &TransferFunction,
+        p: &RenderParams,
+        r: &crate::render::RaySetup,
+        region: Region,
+        start: Instant,
+    ) -> Result<Frame, RenderError> {
+        let (lo, hi) = p.lo_hi(vol);
+        let pool = self.pool(p.threads)?;
+        let job = pool.install(|| rays::RaysJob::new(vol, tf, p, r, Normalise { lo, hi }));
+        let tiles = tiles_of(region, OBLIQUE_TILE);
+        let setup = start.elapsed().as_secs_f64();
+        let done = march((&pool, self.isa), vol, region, &tiles, &job);
+        let cells = r.o.slices().saturating_sub(1);
+        Ok(assemble(region, done, cells, p.oversample, r.image_size(), (start, setup)))
     }
 }
 

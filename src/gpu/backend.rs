@@ -379,6 +379,7 @@ impl VulkanBackend {
         let part = match setup {
             Setup::Oblique(o) => Some(p.oblique_part(vol, o)?),
             Setup::Axis(_) => None,
+            Setup::Rays(_) => return Err(per_ray_unsupported()),
         };
         let use_slices = match self.mode {
             GpuMode::Slices => true,
@@ -450,4 +451,11 @@ impl Backend for VulkanBackend {
     fn take_warnings(&mut self) -> Vec<String> {
         std::mem::take(&mut self.warnings)
     }
+}
+
+/// The views the Vulkan pipelines cannot march yet.
+pub(super) fn per_ray_unsupported() -> RenderError {
+    RenderError::Params(
+        "the vulkan backend cannot render perspective views, cuts or projection modes yet; use --backend cpu".into(),
+    )
 }

@@ -64,6 +64,7 @@ fn fused_need(vol: &Volume, tf: &TransferFunction, setup: &Setup, region: Region
     let px = (region.width * region.height) as u64;
     let extra = match setup {
         Setup::Oblique(o) => 256 + o.slices() as u64 * 16,
+        Setup::Rays(r) => 256 + r.o.slices() as u64 * 16,
         Setup::Axis(_) => 128 + table_bytes(vol, n),
     };
     storage_bytes(vol.voxels()) as u64 + 2 * px * 16 + frame::tf_bytes(tf) + extra
@@ -176,6 +177,7 @@ impl VulkanBackend {
                 let bases = frame::storage_buffer(&d, "bases", &frame::oblique_bases(o)).map_err(gpu)?;
                 (&FUSED_OBLIQUE, frame::oblique_params(vol, tf, p, o, part, region, 0), Some(bases))
             }
+            Setup::Rays(_) => return Err(super::backend::per_ray_unsupported()),
         };
         let mut params = Buffer::new(
             &d,
@@ -206,7 +208,7 @@ impl VulkanBackend {
         // Axis views: the work-group shape chosen for the view; oblique: 8 × 8.
         let shape = match setup {
             Setup::Axis(_) => self.workgroup_for(setup, false),
-            Setup::Oblique(_) => [8, 8],
+            Setup::Oblique(_) | Setup::Rays(_) => [8, 8],
         };
         if matches!(setup, Setup::Axis(_)) {
             key = frame::shaped(&key, shape);

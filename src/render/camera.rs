@@ -250,6 +250,9 @@ pub enum Setup {
     Axis(ViewGeometry),
     /// SPEC 7.
     Oblique(Oblique),
+    /// SPEC 10–12: a perspective view, or any view with cuts or a
+    /// projection mode, marched ray by ray.
+    Rays(Box<super::rays::RaySetup>),
 }
 
 impl Setup {
@@ -258,6 +261,7 @@ impl Setup {
         match self {
             Setup::Axis(g) => g.image_size(),
             Setup::Oblique(o) => (o.width, o.height),
+            Setup::Rays(r) => r.image_size(),
         }
     }
 
@@ -266,6 +270,7 @@ impl Setup {
         match self {
             Setup::Axis(g) => g.depth.len.saturating_sub(1),
             Setup::Oblique(o) => o.slices().saturating_sub(1),
+            Setup::Rays(r) => r.o.slices().saturating_sub(1),
         }
     }
 
@@ -280,6 +285,9 @@ impl Setup {
 /// (direction `±e_a`, default down, pixel spacing, size and unit distance)
 /// takes the axis fast path.
 pub fn prepare(vol: &Volume, p: &RenderParams) -> Result<Setup, RenderError> {
+    if p.per_ray() {
+        return prepare_rays(vol, p);
+    }
     match &p.view {
         ViewSpec::Anatomical(..) => prepare(vol, &resolved_unmirrored(vol, p)?),
         ViewSpec::Axis(v) => Ok(Setup::Axis(ViewGeometry::new(*v, vol.dims(), vol.spacing()))),
@@ -299,6 +307,9 @@ pub fn prepare(vol: &Volume, p: &RenderParams) -> Result<Setup, RenderError> {
 /// Like [`prepare`], but a camera always gets the oblique set-up (to test
 /// the general path against the axis one).
 pub fn prepare_general(vol: &Volume, p: &RenderParams) -> Result<Setup, RenderError> {
+    if p.per_ray() {
+        return prepare_rays(vol, p);
+    }
     match &p.view {
         ViewSpec::Anatomical(..) => prepare_general(vol, &resolved_unmirrored(vol, p)?),
         ViewSpec::Axis(v) => Ok(Setup::Axis(ViewGeometry::new(*v, vol.dims(), vol.spacing()))),
@@ -307,6 +318,22 @@ pub fn prepare_general(vol: &Volume, p: &RenderParams) -> Result<Setup, RenderEr
             Ok(Setup::Oblique(oblique(cam, dims, vol.spacing())?))
         }
     }
+}
+
+/// SPEC 10–12's set-up of `p`'s view (an axis view as its SPEC 7 camera).
+fn prepare_rays(vol: &Volume, p: &RenderParams) -> Result<Setup, RenderError> {
+    let cam = match &p.view {
+        ViewSpec::Anatomical(..) => return prepare_rays(vol, &resolved_unmirrored(vol, p)?),
+        ViewSpec::Axis(v) => Camera::of_view(*v),
+        ViewSpec::Oblique(c) => c.clone(),
+    };
+    if p.slab.is_some() || p.cells.is_some() {
+        return Err(RenderError::Params(
+            "sort-last slabs of a perspective view, a cut view or a projection mode are not supported".into(),
+        ));
+    }
+    let r = super::rays::ray_setup(&cam, &p.projection, &p.cuts, p.blend, vol.dims(), vol.spacing())?;
+    Ok(Setup::Rays(Box::new(r)))
 }
 
 /// An anatomical view's parameters, where its picture needs no mirror (a

@@ -8,6 +8,7 @@ pub mod camera;
 mod frame;
 mod histogram;
 mod params;
+pub mod rays;
 mod view;
 
 pub use anatomy::{render_frame, Anatomical};
@@ -18,4 +19,5 @@ pub use histogram::{auto_tf, normalised_histogram};
 pub use params::{
     BackendFault, LatticePart, Normalise, Region, RenderError, RenderParams, SlabPlacement, ERT_THRESHOLD,
 };
+pub use rays::{Blend, Cuts, Pinhole, Projection, RayPlan, RaySetup};
 pub use view::{AxisMap, View, ViewGeometry};

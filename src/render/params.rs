@@ -2,6 +2,7 @@
 //! and the render errors.
 
 use super::camera::{prepare, Oblique, Setup, ViewSpec};
+use super::rays::{Blend, Cuts, Projection};
 use super::view::View;
 use crate::correction::Correction;
 use crate::shading::Phong;
@@ -59,6 +60,12 @@ pub struct RenderParams {
     /// volume is the whole lattice. Axis slabs need none: their set-up
     /// does not depend on the depth.
     pub slab: Option<SlabPlacement>,
+    /// Orthographic (SPEC 7) or perspective (SPEC 10).
+    pub projection: Projection,
+    /// The crop box and clip planes (SPEC 11).
+    pub cuts: Cuts,
+    /// The projection mode (SPEC 12).
+    pub blend: Blend,
 }
 
 /// The part of an oblique view's lattice a volume renders
@@ -94,6 +101,9 @@ impl Default for RenderParams {
             threads: None,
             cells: None,
             slab: None,
+            projection: Projection::Orthographic,
+            cuts: Cuts::default(),
+            blend: Blend::Composite,
         }
     }
 }
@@ -152,6 +162,12 @@ impl RenderError {
 }
 
 impl RenderParams {
+    /// True when the view is marched ray by ray (SPEC 10–12): a perspective
+    /// view, cuts or a projection mode other than composite.
+    pub fn per_ray(&self) -> bool {
+        self.projection != Projection::Orthographic || !self.cuts.is_empty() || self.blend != Blend::Composite
+    }
+
     /// Checks the parameters against the volume; returns the image size.
     pub fn validate(&self, vol: &Volume) -> Result<(usize, usize), RenderError> {
         self.setup(vol).map(|s| s.image_size())

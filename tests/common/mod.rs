@@ -21,6 +21,12 @@ pub fn assert_oblique_conformance(backend: &mut dyn Backend) {
     assert_suite(backend, "oblique/cases.json", 25);
 }
 
+/// Every views case (SPEC 10–12) of `../shared/conformance/views/`.
+#[allow(dead_code)]
+pub fn assert_views_conformance(backend: &mut dyn Backend) {
+    assert_suite(backend, "views/cases.json", 31);
+}
+
 /// Runs the suite `../shared/conformance/<suite>` (`count` cases).
 fn assert_suite(backend: &mut dyn Backend, suite: &str, count: usize) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/conformance").join(suite);

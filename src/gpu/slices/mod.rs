@@ -143,6 +143,7 @@ impl VulkanBackend {
         let params_bytes = match setup {
             Setup::Axis(geo) => frame::params(vol, tf, p, geo, region, [words, 0, 0, 0]),
             Setup::Oblique(o) => frame::oblique_params(vol, tf, p, o, oblique_part()?, region, words),
+            Setup::Rays(_) => return Err(super::backend::per_ray_unsupported()),
         };
         let mut params = Buffer::new(
             &d,
@@ -199,6 +200,7 @@ impl VulkanBackend {
         };
         let shaders: Vec<(&Shader, &[u32])> = match setup {
             Setup::Axis(_) => vec![(&GRADIENT, &plain), (&INTERPOLATE, &plain), (composite, &composite_key)],
+            Setup::Rays(_) => return Err(super::backend::per_ray_unsupported()),
             Setup::Oblique(_) => vec![
                 (&OBLIQUE_GRADIENT, &[]),
                 (&OBLIQUE_RESAMPLE, &[]),
@@ -240,6 +242,7 @@ impl VulkanBackend {
                 view_buffers.push(grad);
                 Box::new(s)
             }
+            Setup::Rays(_) => return Err(super::backend::per_ray_unsupported()),
             Setup::Oblique(o) => {
                 let (nu, nv) = o.plane_dims();
                 let lgrad_bytes = if p.shading { (nu * nv) as u64 * 16 } else { 16 };

@@ -40,6 +40,7 @@ impl Plan {
         let slices = match setup {
             Setup::Axis(geo) => geo.depth.len,
             Setup::Oblique(o) => o.slices(),
+            Setup::Rays(r) => r.o.slices(),
         };
         let cells = p.cell_range(slices.saturating_sub(1));
         let streamed = if p.shading {
@@ -53,7 +54,12 @@ impl Plan {
                 let grad = if p.shading { 2 * px * 16 } else { 16 };
                 Plan { cells, streamed, slot_bytes: (plane * size).div_ceil(4) * 4, px, view_bytes: inter + grad }
             }
-            Setup::Oblique(o) => {
+            Setup::Oblique(_) | Setup::Rays(_) => {
+                let o = match setup {
+                    Setup::Rays(r) => &r.o,
+                    Setup::Oblique(o) => o,
+                    Setup::Axis(_) => return Plan { cells, streamed, slot_bytes: 0, px, view_bytes: 0 },
+                };
                 let (nu, nv) = o.plane_dims();
                 let plane = (nu * nv) as u64;
                 let lattice_grad = if p.shading { plane * 16 } else { 16 };

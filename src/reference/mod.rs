@@ -14,6 +14,8 @@ use crate::shading::{gradient_component_f64, shade_f64};
 use crate::tf::TransferFunction;
 use crate::volume::Volume;
 
+mod rays;
+
 /// Renders the whole image (the region is ignored) in f64.
 pub fn render_f64(vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Result<Image, RenderError> {
     let mut full = p.clone();
@@ -54,6 +56,7 @@ pub fn render_f64_with_bounds(
             Ok(image)
         }
         Setup::Oblique(o) => Ok(oblique_f64(vol, tf, p, &o, p.oblique_part(vol, &o)?, region, eps)),
+        Setup::Rays(r) => Ok(rays::rays_f64(vol, tf, p, &r, region, eps)),
     }
 }
 
@@ -65,11 +68,14 @@ struct Cell<'a> {
     norm: Normalise,
     alphas: Vec<f64>,
     cols: Vec<[f64; 3]>,
+    /// Per sample: kept by the cuts (SPEC 11); a removed one is transparent
+    /// before the correction.
+    kept: Vec<bool>,
 }
 
 impl<'a> Cell<'a> {
     fn new(tf: &'a TransferFunction, norm: Normalise, n: usize) -> Cell<'a> {
-        Cell { tf, norm, alphas: vec![0.0; n], cols: vec![[0.0; 3]; n] }
+        Cell { tf, norm, alphas: vec![0.0; n], cols: vec![[0.0; 3]; n], kept: vec![true; n] }
     }
 
     /// Composites the cell from `(value, gradient)` at its entry and exit
@@ -91,7 +97,7 @@ impl<'a> Cell<'a> {
             // v0 + w·(v1 - v0), not (1 - w)·v0 + w·v1: equal ends give
             // exactly their value (which decides a `hi == lo` step).
             let rgba = self.tf.eval(self.norm.s_f64(lerp(v0, v1, w)));
-            self.alphas[j] = rgba[3];
+            self.alphas[j] = if self.kept[j] { rgba[3] } else { 0.0 };
             let rgb = [rgba[0], rgba[1], rgba[2]];
             self.cols[j] = if p.shading {
                 let g = [0, 1, 2].map(|c| lerp(g0[c], g1[c], w));
@@ -182,61 +188,9 @@ fn oblique_f64(
 ) -> Image {
     let (lo, hi) = p.lo_hi(vol);
     let norm = Normalise { lo, hi };
-    let dims = o.dims;
-    let sp = vol.spacing();
+    let lattice = Lattice { vol, o, norm, plane0, eps, shading: p.shading };
     let n = p.oversample;
-    let val = |mut q: [usize; 3]| {
-        q[o.axis] -= plane0;
-        vol.value_at(vol.index(q[0], q[1], q[2])) as f32 as f64
-    };
-    let s_at = |q: [usize; 3]| norm.s_f64(val(q));
-    let grad = |q: [usize; 3]| -> [f64; 3] {
-        let here = s_at(q);
-        std::array::from_fn(|a| {
-            let moved = |delta: isize| {
-                let mut r = q;
-                r[a] = (q[a] as isize + delta) as usize;
-                s_at(r)
-            };
-            gradient_component_f64((q[a] > 0).then(|| moved(-1)), here, (q[a] + 1 < dims[a]).then(|| moved(1)), sp[a])
-        })
-    };
-    let (au, av) = o.plane_axes;
-    let (nu, nv) = o.plane_dims();
-    // Value and gradient at a crossing of plane m, or None off the slice.
-    let resample = |m: usize, (u, v): (f64, f64)| -> Option<(f64, [f64; 3])> {
-        let on = |x: f64, len: usize| x >= -eps && x <= (len - 1) as f64 + eps;
-        if !(on(u, nu) && on(v, nv)) {
-            return None;
-        }
-        let split = |x: f64, len: usize| {
-            let x = x.clamp(0.0, (len - 1) as f64);
-            let i0 = (x.floor() as usize).min(len.saturating_sub(2));
-            (i0, (i0 + 1).min(len - 1), x - i0 as f64)
-        };
-        let (u0, u1, fu) = split(u, nu);
-        let (v0, v1, fv) = split(v, nv);
-        let at = |a: usize, b: usize| {
-            let mut q = [0usize; 3];
-            q[o.axis] = m;
-            q[au] = a;
-            q[av] = b;
-            q
-        };
-        // Along u, then v, as lerps: four equal taps give exactly their
-        // value.
-        let taps = [at(u0, v0), at(u1, v0), at(u0, v1), at(u1, v1)];
-        let bilinear = |x: [f64; 4]| lerp(lerp(x[0], x[1], fu), lerp(x[2], x[3], fu), fv);
-        let value = bilinear(taps.map(&val));
-        let mut g = [0.0; 3];
-        if p.shading {
-            let gs = taps.map(&grad);
-            for (c, gc) in g.iter_mut().enumerate() {
-                *gc = bilinear(gs.map(|gq| gq[c]));
-            }
-        }
-        Some((value, g))
-    };
+    let resample = |m: usize, uv: (f64, f64)| lattice.resample(m, uv);
     let light = o.dir.to_array();
     let mut img = Image::new(region.width, region.height);
     let mut cell = Cell::new(tf, norm, n);
@@ -259,6 +213,87 @@ fn oblique_f64(
         }
     }
     img
+}
+
+/// The f64 lattice of a view: values, SPEC 5 gradients and the bilinear
+/// resampling of a slice at a crossing.
+///
+/// `vol` is the part of `o`'s lattice from plane `plane0` along the
+/// principal axis ([`RenderParams::oblique_part`]): points are the whole
+/// lattice's (its faces bound the gradients), read at their plane minus
+/// `plane0`.
+struct Lattice<'a> {
+    vol: &'a Volume,
+    o: &'a Oblique,
+    norm: Normalise,
+    plane0: usize,
+    /// How far off a slice a crossing still counts as on it.
+    eps: f64,
+    shading: bool,
+}
+
+impl Lattice<'_> {
+    fn val(&self, mut q: [usize; 3]) -> f64 {
+        q[self.o.axis] -= self.plane0;
+        self.vol.value_at(self.vol.index(q[0], q[1], q[2])) as f32 as f64
+    }
+
+    fn s_at(&self, q: [usize; 3]) -> f64 {
+        self.norm.s_f64(self.val(q))
+    }
+
+    fn grad(&self, q: [usize; 3]) -> [f64; 3] {
+        let here = self.s_at(q);
+        let (dims, sp) = (self.o.dims, self.vol.spacing());
+        std::array::from_fn(|a| {
+            let moved = |delta: isize| {
+                let mut r = q;
+                r[a] = (q[a] as isize + delta) as usize;
+                self.s_at(r)
+            };
+            gradient_component_f64((q[a] > 0).then(|| moved(-1)), here, (q[a] + 1 < dims[a]).then(|| moved(1)), sp[a])
+        })
+    }
+
+    /// Value and gradient at a crossing `(u, v)` of plane `m`, or `None`
+    /// off the slice.
+    fn resample(&self, m: usize, (u, v): (f64, f64)) -> Option<(f64, [f64; 3])> {
+        let o = self.o;
+        let (au, av) = o.plane_axes;
+        let (nu, nv) = o.plane_dims();
+        let eps = self.eps;
+        let on = |x: f64, len: usize| x >= -eps && x <= (len - 1) as f64 + eps;
+        if !(on(u, nu) && on(v, nv)) {
+            return None;
+        }
+        let split = |x: f64, len: usize| {
+            let x = x.clamp(0.0, (len - 1) as f64);
+            let i0 = (x.floor() as usize).min(len.saturating_sub(2));
+            (i0, (i0 + 1).min(len - 1), x - i0 as f64)
+        };
+        let (u0, u1, fu) = split(u, nu);
+        let (v0, v1, fv) = split(v, nv);
+        let at = |a: usize, b: usize| {
+            let mut q = [0usize; 3];
+            q[o.axis] = m;
+            q[au] = a;
+            q[av] = b;
+            q
+        };
+        // Along u, then v, as lerps: four equal taps give exactly their
+        // value.
+        let taps = [at(u0, v0), at(u1, v0), at(u0, v1), at(u1, v1)];
+        let bilinear = |x: [f64; 4]| lerp(lerp(x[0], x[1], fu), lerp(x[2], x[3], fu), fv);
+        let value = bilinear(taps.map(|q| self.val(q)));
+        let mut g = [0.0; 3];
+        if self.shading {
+            let gs = taps.map(|q| self.grad(q));
+            for (c, gc) in g.iter_mut().enumerate() {
+                *gc = bilinear(gs.map(|gq| gq[c]));
+            }
+        }
+        Some((value, g))
+    }
 }
 
 /// The f64 evaluation as a backend (`--backend reference`): slow, for
