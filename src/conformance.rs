@@ -170,7 +170,7 @@ pub fn case_params(case: &Case) -> Result<RenderParams, String> {
         lo: Some(case.lo),
         hi: Some(case.hi),
         projection: case_projection(case)?,
-        cuts: Cuts { crop: case.crop, planes: case.clip_planes.clone(), slab: None },
+        cuts: Cuts { crop: case.crop, planes: case.clip_planes.clone(), ..Cuts::default() },
         blend: case.blend.as_deref().map_or(Ok(Blend::Composite), str::parse)?,
         ..RenderParams::default()
     })

@@ -10,7 +10,12 @@ use std::path::{Path, PathBuf};
 
 /// Keys whose values are lists themselves: for these only a list of lists
 /// expands a job.
-const LIST_VALUED: [&str; 7] = ["output", "dims", "spacing", "background", "view-dir", "up", "size"];
+const LIST_VALUED: [&str; 11] =
+    ["output", "dims", "spacing", "background", "view-dir", "up", "size", "eye", "look-at", "crop", "crop-ras"];
+
+/// Keys whose values are lists of lists (`clip`: a list of planes, each a
+/// list of six numbers): only a list of those expands a job.
+const LISTS_VALUED: [&str; 1] = ["clip"];
 
 /// Options of which a job gives one: each group's members exclude each other.
 const RIVALS: [&[&[&str]]; 3] = [
@@ -44,6 +49,9 @@ pub enum Takes {
     One,
     /// Several values (`--dims X Y Z`).
     Many,
+    /// One value each time it is given (`--clip P --clip Q`): a list of
+    /// lists gives it once per inner list.
+    Repeated,
 }
 
 /// The options a command accepts: long name (or one-letter short name,
@@ -142,7 +150,17 @@ fn expand(fields: &Map<String, Value>) -> Result<Vec<Map<String, Value>>, String
     let mut jobs = vec![Map::new()];
     for (k, v) in fields {
         let choices: Vec<&Value> = match v {
+            // No planes at all is a job's own choice (`"clip": []`).
+            Value::Array(items) if items.is_empty() && LISTS_VALUED.contains(&k.as_str()) => vec![v],
             Value::Array(items) if items.is_empty() => return Err(format!("field '{k}' is an empty list")),
+            Value::Array(items) if LISTS_VALUED.contains(&k.as_str()) => {
+                let nested = |x: &Value| x.as_array().is_some_and(|a| !a.is_empty() && a.iter().all(Value::is_array));
+                if items.iter().all(nested) {
+                    items.iter().collect()
+                } else {
+                    vec![v]
+                }
+            }
             Value::Array(items) if !LIST_VALUED.contains(&k.as_str()) => items.iter().collect(),
             // A list of lists of a list-valued key expands over its lists
             // (for `output`, a list of strings is one job's outputs).
@@ -340,6 +358,15 @@ fn build(index: usize, fields: Map<String, Value>, base: &Path, options: &dyn Op
                     }
                 }
             }
+            Takes::Repeated => {
+                let each: Vec<&Value> = match v {
+                    Value::Array(items) if items.iter().all(Value::is_array) => items.iter().collect(),
+                    other => vec![other],
+                };
+                for x in each {
+                    args.push(OsString::from(format!("--{long}={}", joined(k, x)?)));
+                }
+            }
             Takes::One => {
                 let mut text = joined(k, v)?;
                 if k == "tf" {
@@ -363,6 +390,8 @@ mod tests {
                 "N" | "oversample" => Some(("oversample".into(), Takes::One)),
                 "correction" | "view" | "view-dir" | "tf" => Some((key.into(), Takes::One)),
                 "dims" => Some((key.into(), Takes::Many)),
+                "clip" => Some((key.into(), Takes::Repeated)),
+                "eye" | "crop" => Some((key.into(), Takes::One)),
                 "rgba" => Some((key.into(), Takes::Flag)),
                 _ => None,
             }
@@ -394,6 +423,24 @@ mod tests {
         let args: Vec<String> = j[1].args.iter().map(|a| a.to_string_lossy().into_owned()).collect();
         assert_eq!(args[1], "/m/v/e.raw");
         assert!(args.contains(&"--correction=classic".to_string()) && args.contains(&"--oversample=2".to_string()));
+    }
+
+    #[test]
+    fn clip_planes_expand_only_over_lists_of_lists_of_planes() {
+        let one = jobs(r#"{"jobs": [{"output": "o.png", "clip": [1, 2, 3, 0, 0, 1]}]}"#).unwrap();
+        assert_eq!(one.len(), 1);
+        assert!(one[0].args.contains(&"--clip=1,2,3,0,0,1".into()));
+        let two = jobs(r#"{"jobs": [{"output": "o.png", "clip": [[1, 2, 3, 0, 0, 1], [0, 0, 0, 1, 0, 0]]}]}"#).unwrap();
+        assert_eq!(two.len(), 1);
+        assert_eq!(two[0].args.iter().filter(|a| a.to_string_lossy().starts_with("--clip=")).count(), 2);
+        let sweep = jobs(
+            r#"{"jobs": [{"output": "o{index}.png", "clip": [[[1, 2, 3, 0, 0, 1]], [[1, 2, 5, 0, 0, 1], [0, 0, 0, 1, 0, 0]]], "eye": [[1, 2, 3], [4, 5, 6]], "crop": [0, 9, 0, 9, 0, 9]}]}"#,
+        )
+        .unwrap();
+        assert_eq!(sweep.len(), 4);
+        assert!(sweep[3].args.contains(&"--eye=4,5,6".into()) && sweep[3].args.contains(&"--crop=0,9,0,9,0,9".into()));
+        let none = jobs(r#"{"jobs": [{"output": "o.png", "clip": []}]}"#).unwrap();
+        assert!(!none[0].args.iter().any(|a| a.to_string_lossy().starts_with("--clip")));
     }
 
     #[test]

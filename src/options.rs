@@ -6,7 +6,10 @@
 //! so a mistake reads the same wherever it was made.
 
 use crate::correction::Correction;
-use crate::render::{Anatomical, Camera, Frame, Normalise, RenderParams, View, ViewSpec};
+use crate::render::rays::DEFAULT_FOV;
+use crate::render::{
+    Anatomical, Blend, Camera, Cuts, Frame, Normalise, Pinhole, Projection, RenderParams, View, ViewSpec,
+};
 use crate::tf::{self, TfError, TransferFunction};
 use crate::volume::{DType, Endian, LoadOptions, Volume};
 use std::path::{Path, PathBuf};
@@ -106,6 +109,14 @@ pub struct ViewOptions {
     pub pixel_spacing: Option<f64>,
     /// Physical length over which a TF opacity applies.
     pub opacity_unit_distance: Option<f64>,
+    /// `orthographic` (default) or `perspective` (SPEC 10).
+    pub projection: Option<String>,
+    /// Vertical field of view, degrees (perspective; default 30).
+    pub fov: Option<f64>,
+    /// The eye, physical (perspective).
+    pub eye: Option<[f64; 3]>,
+    /// The point the eye looks at (with an eye; default the box centre).
+    pub look_at: Option<[f64; 3]>,
 }
 
 /// `x,y,z` as the command line writes a vector.
@@ -114,6 +125,57 @@ fn vec3_text(v: [f64; 3]) -> String {
 }
 
 impl ViewOptions {
+    /// The projection, with the combinations SPEC 10 allows: an eye, a
+    /// look-at point and a field of view only in perspective; an eye
+    /// instead of a direction, a look-at point only with an eye; no pixel
+    /// spacing in perspective.
+    pub fn projection(&self) -> Result<Projection, String> {
+        let direction =
+            self.view.is_some() || self.view_dir.is_some() || self.azimuth.is_some() || self.elevation.is_some();
+        for (name, v) in [("--eye", self.eye), ("--look-at", self.look_at)] {
+            if let Some(v) = v.filter(|v| v.iter().any(|c| !c.is_finite())) {
+                return Err(format!("{name} '{}': expected X,Y,Z, three finite numbers", vec3_text(v)));
+            }
+        }
+        match self.projection.as_deref().unwrap_or("orthographic") {
+            "orthographic" => {
+                let given: Vec<&str> = [
+                    (self.eye.is_some(), "--eye"),
+                    (self.look_at.is_some(), "--look-at"),
+                    (self.fov.is_some(), "--fov"),
+                ]
+                .iter()
+                .filter(|(g, _)| *g)
+                .map(|(_, n)| *n)
+                .collect();
+                if !given.is_empty() {
+                    let verb = if given.len() == 1 { "needs" } else { "need" };
+                    return Err(format!("{} {verb} --projection perspective", given.join(", ")));
+                }
+                Ok(Projection::Orthographic)
+            }
+            "perspective" => {
+                if self.pixel_spacing.is_some() {
+                    return Err("--pixel-spacing is for orthographic views; a perspective view takes --fov".into());
+                }
+                if self.eye.is_some() && direction {
+                    return Err("--eye gives the view direction (toward --look-at or the box centre): drop --view, \
+                         --view-dir and --azimuth/--elevation"
+                        .into());
+                }
+                if self.look_at.is_some() && self.eye.is_none() {
+                    return Err("--look-at needs --eye".into());
+                }
+                let fov = self.fov.unwrap_or(DEFAULT_FOV);
+                if !(fov.is_finite() && fov > 0.0 && fov < 160.0) {
+                    return Err(format!("--fov {fov}: must lie in (0, 160) degrees"));
+                }
+                Ok(Projection::Perspective(Pinhole { fov, eye: self.eye, look_at: self.look_at }))
+            }
+            other => Err(format!("--projection '{other}': use orthographic or perspective")),
+        }
+    }
+
     /// The view: an axis view where nothing else is asked, else a camera.
     pub fn view_spec(&self) -> Result<ViewSpec, String> {
         let angles = self.azimuth.is_some() || self.elevation.is_some();
@@ -220,6 +282,18 @@ pub struct RenderOptions {
     pub hi: Option<f64>,
     /// Worker threads; `None` for all cores.
     pub threads: Option<usize>,
+    /// Crop box `[x0, x1, y0, y1, z0, z1]`, lattice index units.
+    pub crop: Option<[f64; 6]>,
+    /// Crop box in the file's RAS millimetres `[r0, r1, a0, a1, s0, s1]`.
+    pub crop_ras: Option<[f64; 6]>,
+    /// Clip planes `[px, py, pz, nx, ny, nz]` (physical point and normal;
+    /// the side the normal points to is kept).
+    pub clip: Vec<[f64; 6]>,
+    /// A slab of this thickness about the look-at point (or the box
+    /// centre), perpendicular to the view.
+    pub slab: Option<f64>,
+    /// `composite` (default), `mip`, `minip` or `average`.
+    pub blend: Option<String>,
 }
 
 impl Default for RenderOptions {
@@ -235,6 +309,11 @@ impl Default for RenderOptions {
             lo: None,
             hi: None,
             threads: None,
+            crop: None,
+            crop_ras: None,
+            clip: vec![],
+            slab: None,
+            blend: None,
         }
     }
 }
@@ -258,6 +337,16 @@ impl RenderOptions {
         if oversample == 0 {
             return Err("-N must be at least 1, got 0".into());
         }
+        let projection = self.view.projection()?;
+        if self.crop_ras.is_some() && !self.clip.is_empty() {
+            return Err("--crop-ras becomes six clip planes: it does not combine with --clip".into());
+        }
+        let cuts = Cuts { crop: self.crop, planes: self.clip.clone(), slab: self.slab, crop_ras: self.crop_ras };
+        cuts.validate()?;
+        let blend = match &self.blend {
+            Some(b) => b.parse::<Blend>().map_err(|e| format!("--blend: {e}"))?,
+            None => Blend::Composite,
+        };
         Ok(RenderParams {
             oversample,
             correction,
@@ -269,6 +358,9 @@ impl RenderOptions {
             lo: self.lo,
             hi: self.hi,
             threads: self.threads,
+            projection,
+            cuts,
+            blend,
             ..RenderParams::default()
         })
     }

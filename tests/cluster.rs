@@ -567,3 +567,57 @@ fn random_small_scenes_give_the_single_process_image() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// SPEC 10–12 views on the ranks: a perspective view, a cut view (crop
+/// box and an oblique clip plane), a perspective MIP from an eye inside
+/// the volume whose rays cross the planes both ways (a wide field along a
+/// diagonal), and a thin-slab average. The image-splitting modes give the
+/// single-process image bit for bit; slabs (each pixel's partials in its
+/// own ray's order, the projection modes by their raw reductions) within
+/// SPEC 9's 1e-5.
+#[test]
+fn per_ray_views_in_every_mode() {
+    let p = shared("conformance/volumes/phantom_40x36x32_u8.raw");
+    let tf = shared("conformance/tfs/phantom.json");
+    let common = [p.as_str(), "--tf", tf.as_str(), "--ert", "off"];
+    let scenes: [(&str, &[&str]); 4] = [
+        ("persp", &["-N", "3", "--projection", "perspective", "--view-dir", "1,0.6,2"]),
+        (
+            "cut",
+            &[
+                "-N",
+                "2",
+                "--view-dir=-0.3,1,0.4",
+                "--crop",
+                "3.5,35.2,2.5,30.5,1.5,28.5",
+                "--clip",
+                "20,18,16,1,0.3,-0.5",
+            ],
+        ),
+        (
+            "mip_inside",
+            &[
+                "-N",
+                "2",
+                "--blend",
+                "mip",
+                "--projection",
+                "perspective",
+                "--eye",
+                "5,5,16",
+                "--look-at",
+                "30,31,17",
+                "--fov",
+                "120",
+            ],
+        ),
+        ("slab_average", &["-N", "3", "--blend", "average", "--slab", "9.5", "--view", "+x"]),
+    ];
+    let dir = temp("per_ray_slabs");
+    for (tag, extra) in scenes {
+        let scene: Vec<&str> = common.iter().chain(extra.iter()).copied().collect();
+        assert_all_modes(&format!("per_ray_{tag}"), &scene);
+        assert_slabs_match(&dir, tag, &scene, &[1, 2, 3, 4], 1e-5, |np| np == 3);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -891,6 +891,7 @@ fn cell_ranges_stream_only_their_slices_under_a_memory_budget() {
         let (axis, positive) = match &setup {
             ocray::render::Setup::Axis(_) => (2, false),
             ocray::render::Setup::Oblique(o) => (o.axis, o.positive),
+            ocray::render::Setup::Rays(r) => (r.o.axis, r.o.positive),
         };
         assert!(positive == oblique, "+z for the camera, -z for the axis view");
         let len = vol.dims()[axis];

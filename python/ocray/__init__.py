@@ -105,6 +105,8 @@ class Renderer:
                window=None, level=None, N=1, correction="ctf", shading=True,
                ert=True, skipping=True, view=None, view_dir=None, azimuth=None, elevation=None,
                up=None, size=None, pixel_spacing=None, opacity_unit_distance=None,
+               projection=None, fov=None, eye=None, look_at=None, crop=None, crop_ras=None,
+               clip=None, slab=None, blend=None,
                background=(0.0, 0.0, 0.0), lo=None, hi=None, threads=None, spacing=None):
         """Renders ``volume`` and returns the ``(H, W, 4)`` float32 image.
 
@@ -122,7 +124,14 @@ class Renderer:
         one (anterior, posterior, left, right, superior, inferior),
         ``view_dir`` (x, y, z) or ``azimuth``
         and ``elevation`` in degrees, ``up`` (x, y, z), ``size`` (W, H),
-        ``pixel_spacing``, ``opacity_unit_distance``, ``background``
+        ``pixel_spacing``, ``opacity_unit_distance``, ``projection``
+        (orthographic|perspective) with ``fov`` in degrees, ``eye`` and
+        ``look_at`` (x, y, z, physical), ``crop`` (x0, x1, y0, y1, z0, z1)
+        in index units or ``crop_ras`` (r0, r1, a0, a1, s0, s1) in the
+        file's RAS millimetres, ``clip`` a list of planes (px, py, pz, nx,
+        ny, nz; the side the normal points to is kept), ``slab`` a
+        thickness about the look-at point, ``blend``
+        (composite|mip|minip|average), ``background``
         (r, g, b), ``lo`` and ``hi`` the values mapped to s = 0 and 1,
         ``threads``. The result holds colour ``I + T*background`` and alpha
         ``1 - T`` before clamping, exactly as the CLI's ``.npy``; warnings
@@ -135,6 +144,8 @@ class Renderer:
             "view_dir": view_dir, "azimuth": azimuth, "elevation": elevation, "up": up,
             "size": size, "pixel_spacing": pixel_spacing,
             "opacity_unit_distance": opacity_unit_distance, "background": background,
+            "projection": projection, "fov": fov, "eye": eye, "look_at": look_at,
+            "crop": crop, "crop_ras": crop_ras, "clip": clip, "slab": slab, "blend": blend,
             "lo": lo, "hi": hi, "threads": self.threads if threads is None else threads,
             "spacing": spacing,
         }

@@ -399,11 +399,20 @@ impl Backend {
                 size: get(opts, "size")?,
                 pixel_spacing: get(opts, "pixel_spacing")?,
                 opacity_unit_distance: get(opts, "opacity_unit_distance")?,
+                projection: get(opts, "projection")?,
+                fov: get(opts, "fov")?,
+                eye: get(opts, "eye")?,
+                look_at: get(opts, "look_at")?,
             },
             background: get(opts, "background")?.unwrap_or([0.0; 3]),
             lo: get(opts, "lo")?,
             hi: get(opts, "hi")?,
             threads: get(opts, "threads")?,
+            crop: get(opts, "crop")?,
+            crop_ras: get(opts, "crop_ras")?,
+            clip: get(opts, "clip")?.unwrap_or_default(),
+            slab: get(opts, "slab")?,
+            blend: get(opts, "blend")?,
         };
         // The CLI's defaults for a volume file: N = 1, CTF.
         let params = options.params(1, Correction::Ctf).map_err(|m| error(py, Kind::Input, m))?;

@@ -79,6 +79,18 @@ CASES = {
                        ["--tf-preset", "engine", "--azimuth", "30", "--elevation=-20",
                         "--up", "0,0,1", "--size", "70,60", "--pixel-spacing", "1.5",
                         "--opacity-unit-distance", "2"]),
+    "perspective": ({"tf_preset": "engine", "N": 2, "projection": "perspective", "fov": 40,
+                     "view_dir": (1, 0.6, 2)},
+                    ["--tf-preset", "engine", "-N", "2", "--projection", "perspective", "--fov", "40",
+                     "--view-dir", "1,0.6,2"]),
+    "eye-cut-mip": ({"tf_preset": "engine", "N": 3, "projection": "perspective", "eye": (150, -40, 30),
+                     "look_at": (48, 40, 24), "crop": (5, 90.5, 0, 70, 3, 40),
+                     "clip": [(48, 40, 24, 1, 0.2, 0)], "blend": "mip"},
+                    ["--tf-preset", "engine", "-N", "3", "--projection", "perspective",
+                     "--eye", "150,-40,30", "--look-at", "48,40,24", "--crop", "5,90.5,0,70,3,40",
+                     "--clip", "48,40,24,1,0.2,0", "--blend", "mip"]),
+    "slab-average": ({"tf_preset": "engine", "slab": 12, "blend": "average", "view": "+x"},
+                     ["--tf-preset", "engine", "--slab", "12", "--blend", "average", "--view", "+x"]),
 }
 
 
@@ -198,6 +210,15 @@ def test_renderer_keeps_its_backend(engine_crop, backend):
     ({"threads": 0}, ["--threads", "0"]),
     ({"background": (0, 0, 2)}, ["--background", "0,0,2"]),
     ({"pixel_spacing": -1}, ["--pixel-spacing=-1"]),
+    ({"eye": (1, 2, 3)}, ["--eye", "1,2,3"]),
+    ({"projection": "perspective", "look_at": (1, 2, 3)}, ["--projection", "perspective", "--look-at", "1,2,3"]),
+    ({"projection": "perspective", "fov": 170}, ["--projection", "perspective", "--fov", "170"]),
+    ({"projection": "fisheye"}, ["--projection", "fisheye"]),
+    ({"crop": (3, 2, 0, 1, 0, 1)}, ["--crop", "3,2,0,1,0,1"]),
+    ({"clip": [(0, 0, 0, 0, 0, 0)]}, ["--clip", "0,0,0,0,0,0"]),
+    ({"blend": "max"}, ["--blend", "max"]),
+    ({"crop_ras": (0, 1, 0, 1, 0, 1), "clip": [(0, 0, 0, 1, 0, 0)]},
+     ["--crop-ras", "0,1,0,1,0,1", "--clip", "0,0,0,1,0,0"]),
 ])
 def test_bad_options_raise_the_cli_message(engine_crop, kwargs, args):
     path, crop = engine_crop

@@ -157,6 +157,34 @@ pub struct RenderOpts {
     /// Physical length over which a TF opacity applies (default: the principal axis's spacing).
     #[arg(long, value_name = "U", allow_hyphen_values = true)]
     pub opacity_unit_distance: Option<f64>,
+    /// Projection: orthographic (default) or perspective (SPEC 10: a pinhole eye, per-ray opacity).
+    #[arg(long, value_name = "orthographic|perspective")]
+    pub projection: Option<String>,
+    /// Vertical field of view in degrees, perspective (default 30).
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub fov: Option<f64>,
+    /// The eye, physical position (perspective; default: the whole box in view along the direction).
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub eye: Option<String>,
+    /// The point the eye looks at (with --eye; default the box centre).
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub look_at: Option<String>,
+    /// Crop box in lattice index units (SPEC 11): samples outside are transparent.
+    #[arg(long, value_name = "X0,X1,Y0,Y1,Z0,Z1", allow_hyphen_values = true)]
+    pub crop: Option<String>,
+    /// Crop box in the file's RAS millimetres (needs a file that states its orientation).
+    #[arg(long, value_name = "R0,R1,A0,A1,S0,S1", allow_hyphen_values = true)]
+    pub crop_ras: Option<String>,
+    /// Clip plane through a physical point, keeping the side its normal points to (repeatable, at most 6).
+    #[arg(long, value_name = "PX,PY,PZ,NX,NY,NZ", allow_hyphen_values = true)]
+    pub clip: Vec<String>,
+    /// Thin slab: keep this physical thickness about the look-at point (or the box centre),
+    /// perpendicular to the view (two clip planes; for thin-slab MIP).
+    #[arg(long, value_name = "MM", allow_hyphen_values = true)]
+    pub slab: Option<f64>,
+    /// Projection mode (SPEC 12): composite|mip|minip|average.
+    #[arg(long, value_name = "MODE")]
+    pub blend: Option<String>,
     /// Background colour, three numbers in [0, 1].
     #[arg(long, value_name = "R,G,B", default_value = "0,0,0")]
     pub background: String,
@@ -190,6 +218,11 @@ impl RenderOpts {
             lo: self.lo,
             hi: self.hi,
             threads: self.threads,
+            crop: self.crop.as_deref().map(|t| parse_six("--crop", "X0,X1,Y0,Y1,Z0,Z1", t)).transpose()?,
+            crop_ras: self.crop_ras.as_deref().map(|t| parse_six("--crop-ras", "R0,R1,A0,A1,S0,S1", t)).transpose()?,
+            clip: self.clip.iter().map(|t| parse_six("--clip", "PX,PY,PZ,NX,NY,NZ", t)).collect::<CliResult<_>>()?,
+            slab: self.slab,
+            blend: self.blend.clone(),
         };
         opts.params(default_n, default_mode).map_err(CliError::input)
     }
@@ -206,6 +239,10 @@ impl RenderOpts {
             size: self.size.as_deref().map(parse_size).transpose()?,
             pixel_spacing: self.pixel_spacing,
             opacity_unit_distance: self.opacity_unit_distance,
+            projection: self.projection.clone(),
+            fov: self.fov,
+            eye: self.eye.as_deref().map(|t| parse_vec3("--eye", t)).transpose()?,
+            look_at: self.look_at.as_deref().map(|t| parse_vec3("--look-at", t)).transpose()?,
         })
     }
 
@@ -373,6 +410,20 @@ pub fn parse_size(text: &str) -> CliResult<(usize, usize)> {
         return Err(bad());
     }
     Ok((w, h))
+}
+
+/// Parses six comma-separated finite numbers (`what` names them).
+pub fn parse_six(name: &str, what: &str, text: &str) -> CliResult<[f64; 6]> {
+    let bad = || CliError::input(format!("{name} '{text}': expected {what}, six finite numbers"));
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != 6 {
+        return Err(bad());
+    }
+    let mut out = [0.0f64; 6];
+    for (o, p) in out.iter_mut().zip(parts) {
+        *o = p.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(bad)?;
+    }
+    Ok(out)
 }
 
 /// Parses `R,G,B` with each in [0, 1].

@@ -80,8 +80,9 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
                 let opts = a.vol.options(p).unwrap_or_else(|e| fail(&mpi, e));
                 let d = ocray::volume::lattice_dims(p, &opts).unwrap_or_else(|e| fail(&mpi, e.into()));
                 let s = match plan.params.view {
-                    // An axis view's slabs need no spacing.
-                    ocray::render::ViewSpec::Axis(_) => [1.0; 3],
+                    // An axis view's slabs need no spacing (a per-ray one's
+                    // rays do).
+                    ocray::render::ViewSpec::Axis(_) if !plan.params.per_ray() => [1.0; 3],
                     _ => lattice_spacing(p, &opts).unwrap_or_else(|e| fail(&mpi, e)),
                 };
                 (None, p.display().to_string(), d, s)
@@ -93,7 +94,7 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
                 (Some(v), name, d, s)
             }
         };
-        let axis = slab_view_axis(&mut plan.params.view, dims, spacing).unwrap_or_else(|e| fail(&mpi, e));
+        let axis = slab_view_axis(&mut plan.params, dims, spacing).unwrap_or_else(|e| fail(&mpi, e));
         slab_axis = Some(axis);
         let slab = ocray::cluster::slab_of(dims[axis], rank, mpi.size());
         let slab_vol = match (&a.volume, whole) {
@@ -275,8 +276,19 @@ fn lattice_spacing(p: &std::path::Path, opts: &ocray::volume::LoadOptions) -> Cl
 /// camera that is exactly an axis view becomes that view, as one process
 /// renders it by the axis path.
 #[cfg(feature = "mpi")]
-fn slab_view_axis(view: &mut ocray::render::ViewSpec, dims: [usize; 3], spacing: [f64; 3]) -> CliResult<usize> {
-    use ocray::render::{camera, ViewSpec};
+fn slab_view_axis(params: &mut ocray::render::RenderParams, dims: [usize; 3], spacing: [f64; 3]) -> CliResult<usize> {
+    use ocray::render::{camera, rays, ViewSpec};
+    if params.per_ray() {
+        // A per-ray view's principal axis, from its set-up on the lattice.
+        let cam = match &params.view {
+            ViewSpec::Axis(v) => camera::Camera::of_view(*v),
+            ViewSpec::Oblique(c) => c.clone(),
+            ViewSpec::Anatomical(..) => return Err(CliError::input(ocray::cluster::SLABS_VIEWS)),
+        };
+        let r = rays::ray_setup(&cam, &params.projection, &params.cuts, params.blend, dims, spacing)?;
+        return Ok(r.o.axis);
+    }
+    let view = &mut params.view;
     match view {
         ViewSpec::Axis(v) => Ok(v.axis()),
         ViewSpec::Oblique(cam) => {

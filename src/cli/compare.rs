@@ -92,7 +92,14 @@ impl CompareArgs {
                 return Err(CliError::input(format!("--scale must be a positive number, got {k:?}")));
             }
         }
-        self.opts.params(5, Correction::None)
+        let params = self.opts.params(5, Correction::None)?;
+        if params.blend != ocray::render::Blend::Composite {
+            return Err(CliError::input(format!(
+                "compare sets the correction per panel; --blend {} has none to compare (drop --blend)",
+                params.blend
+            )));
+        }
+        Ok(params)
     }
 
     /// Adds the files this comparison reads: the volume with every file

@@ -225,6 +225,7 @@ impl RenderArgs {
             "ert": params.ert,
             "skipping": params.skipping,
             "view": params.view.to_string(),
+            "camera": ocray::render::camera_json(vol, params).ok(),
             "background": params.background,
             "backend": backend,
             "threads": params.threads,

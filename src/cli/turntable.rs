@@ -91,8 +91,10 @@ pub fn frame_direction(axis: Axis, azimuth0: f64, elevation: f64, i: usize, k: u
 /// Runs `ocray turntable`.
 pub fn run(a: TurntableArgs) -> CliResult<ExitCode> {
     let o = &a.opts;
-    if o.view.is_some() || o.view_dir.is_some() || o.up.is_some() {
-        return Err(CliError::input("turntable sets the view itself: drop --view, --view-dir and --up"));
+    if o.view.is_some() || o.view_dir.is_some() || o.up.is_some() || o.eye.is_some() || o.look_at.is_some() {
+        return Err(CliError::input(
+            "turntable sets the view itself: drop --view, --view-dir, --up, --eye and --look-at",
+        ));
     }
     if !(1..=MAX_FRAMES).contains(&a.frames) {
         return Err(CliError::input(format!("--frames {}: must be between 1 and {MAX_FRAMES}", a.frames)));
@@ -135,7 +137,10 @@ pub fn run(a: TurntableArgs) -> CliResult<ExitCode> {
 
     // One camera per frame; one pixel spacing, unit distance and size for all.
     let smallest = vol.spacing().iter().copied().fold(f64::INFINITY, f64::min);
-    let camera = |i: usize| Camera {
+    // In perspective the eye orbits at its default distance (SPEC 10), the
+    // image size the orthographic frames' (a pixel spacing has no meaning).
+    let perspective = params.projection != ocray::render::Projection::Orthographic;
+    let ortho_camera = |i: usize| Camera {
         dir: frame_direction(a.axis, a0, e, i, a.frames),
         up: Some({
             let mut up = [0.0; 3];
@@ -151,10 +156,18 @@ pub fn run(a: TurntableArgs) -> CliResult<ExitCode> {
         None => {
             let mut size = (1, 1);
             for i in 0..a.frames {
-                let ob = oblique(&camera(i), vol.dims(), vol.spacing()).map_err(CliError::from)?;
+                let ob = oblique(&ortho_camera(i), vol.dims(), vol.spacing()).map_err(CliError::from)?;
                 size = (size.0.max(ob.width), size.1.max(ob.height));
             }
             size
+        }
+    };
+    let camera = |i: usize| {
+        let c = ortho_camera(i);
+        if perspective {
+            Camera { pixel_spacing: None, ..c }
+        } else {
+            c
         }
     };
     let channels = if a.rgba { 4 } else { 3 };

@@ -281,7 +281,7 @@ impl Backend for Cluster {
         let mut img = Image::new(if root { region.width } else { 0 }, if root { region.height } else { 0 });
         let mut share = Share::default();
         match (&part, self.mode) {
-            (Some(part), _) => self.render_slabs(vol, tf, part, region, &mut img, &mut share)?,
+            (Some(part), _) => self.render_slabs(vol, tf, part, &setup, region, &mut img, &mut share)?,
             (None, Mode::Dynamic) => self.render_dynamic(vol, tf, p, region, &mut img, &mut share)?,
             _ => self.render_static(vol, tf, p, region, &mut img, &mut share)?,
         }

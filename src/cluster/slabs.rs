@@ -4,7 +4,7 @@
 
 use super::{Cluster, Share};
 use crate::image::Image;
-use crate::render::{Region, RenderError, RenderParams, SlabPlacement};
+use crate::render::{Blend, Region, RenderError, RenderParams, Setup, SlabPlacement};
 use crate::tf::TransferFunction;
 use crate::volume::Volume;
 use mpi::traits::*;
@@ -36,7 +36,7 @@ pub fn slab_of(len: usize, r: usize, p: usize) -> Slab {
 
 /// The views `slabs` renders.
 pub const SLABS_VIEWS: &str =
-    "--cluster slabs renders axis views (--view ±x|±y|±z) and cameras (--view-dir, --azimuth/--elevation) only";
+    "--cluster slabs renders axis views (--view ±x|±y|±z) and cameras (--view-dir, --azimuth/--elevation, --eye) only";
 
 /// A slab rank's part of a frame.
 pub(super) struct SlabPart {
@@ -58,6 +58,24 @@ impl Cluster {
     pub(super) fn slab_part(&self, vol: &Volume, p: &RenderParams) -> Result<SlabPart, RenderError> {
         let lattice = self.lattice.ok_or_else(|| RenderError::Cluster("slabs without the lattice's dims".into()))?;
         let mut q = p.clone();
+        let (rank, size) = (self.mpi.rank(), self.mpi.size());
+        if p.per_ray() {
+            // Rays need not share an order: the slab's lattice cells, each
+            // pixel's partials combined in its own ray's order.
+            let probe = RenderParams { slab: Some(SlabPlacement { lattice, plane0: 0 }), cells: None, ..p.clone() };
+            let axis = match crate::render::prepare(vol, &probe)? {
+                crate::render::Setup::Rays(r) => r.o.axis,
+                _ => return Err(RenderError::Cluster("a per-ray view without its rays".into())),
+            };
+            let slab = slab_of(lattice[axis], rank, size);
+            q.slab = Some(SlabPlacement { lattice, plane0: slab.planes.0 });
+            let has_cells = slab.cells.1 > slab.cells.0;
+            if has_cells {
+                q.cells = Some(slab.cells);
+            }
+            q.partial = p.blend != crate::render::Blend::Composite;
+            return Ok(SlabPart { params: q, has_cells, positive: true });
+        }
         let (axis, positive) = match &p.view {
             crate::render::ViewSpec::Axis(v) => (v.axis(), v.positive()),
             crate::render::ViewSpec::Oblique(cam) => {
@@ -66,7 +84,6 @@ impl Cluster {
             }
             crate::render::ViewSpec::Anatomical(..) => return Err(RenderError::Params(SLABS_VIEWS.into())),
         };
-        let (rank, size) = (self.mpi.rank(), self.mpi.size());
         let slab = slab_of(lattice[axis], rank, size);
         // The slab's cells along the axis, from the first plane of the
         // volume they are counted in.
@@ -91,11 +108,13 @@ impl Cluster {
     /// the rank counts of one machine or a small cluster one gather beats
     /// binary swap's log P rounds) and composites them in view order,
     /// `(I, T) = (I_front + T_front·I_back, T_front·T_back)`.
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn render_slabs(
         &mut self,
         vol: &Volume,
         tf: &TransferFunction,
         part: &SlabPart,
+        setup: &Setup,
         region: Region,
         img: &mut Image,
         share: &mut Share,
@@ -115,13 +134,27 @@ impl Cluster {
             let mut all = vec![0f32; share.pixels.len() * size];
             root.gather_into_root(&share.pixels[..], &mut all[..]);
             share.report.comm_s += self.mpi.wait_end(t);
-            // Front to back: the viewer sees rank 0's slab first on a
-            // positive view, the last rank's on a negative one.
-            let order: Vec<usize> = if part.positive { (0..size).collect() } else { (0..size).rev().collect() };
             let n = share.pixels.len();
+            let rays = match setup {
+                Setup::Rays(r) => Some(r),
+                _ => None,
+            };
+            if let Some(r) = rays.filter(|r| r.blend != Blend::Composite) {
+                combine_projections(r.blend, tf, &all, n, &mut img.pixels);
+                return Ok(());
+            }
+            // Front to back: the viewer sees rank 0's slab first on a
+            // positive view, the last rank's on a negative one; a per-ray
+            // view's pixel in its own ray's order.
+            let up: Vec<usize> = (0..size).collect();
+            let down: Vec<usize> = (0..size).rev().collect();
             for (i, out) in img.pixels.iter_mut().enumerate() {
+                let positive = match rays {
+                    Some(r) => r.step(region.x + i % region.width.max(1), region.y + i / region.width.max(1)) > 0,
+                    None => part.positive,
+                };
                 let (mut ir, mut ig, mut ib, mut t) = (0.0f32, 0.0f32, 0.0f32, 1.0f32);
-                for &r in &order {
+                for &r in if positive { &up } else { &down } {
                     let c = &all[r * n + 4 * i..r * n + 4 * i + 4];
                     ir = t.mul_add(c[0], ir);
                     ig = t.mul_add(c[1], ig);
@@ -135,6 +168,39 @@ impl Cluster {
             share.report.comm_s += self.mpi.wait_end(t);
         }
         Ok(())
+    }
+}
+
+/// The pixels of a projection mode from every rank's raw partials
+/// (`[s* or sum, count, 0, 0]`, `n` words a rank): the largest, the
+/// smallest or the mean over the ranks that have a sample, classified as
+/// one process classifies it (SPEC 12).
+fn combine_projections(blend: Blend, tf: &TransferFunction, all: &[f32], n: usize, out: &mut [[f32; 4]]) {
+    let seg = crate::cpu::TfSegments::new(tf);
+    let ranks = all.len() / n.max(1);
+    for (i, px) in out.iter_mut().enumerate() {
+        let (mut best, mut sum, mut count) = (None::<f32>, 0.0f64, 0.0f64);
+        for r in 0..ranks {
+            let c = &all[r * n + 4 * i..r * n + 4 * i + 2];
+            if c[1] == 0.0 {
+                continue;
+            }
+            sum += c[0] as f64;
+            count += c[1] as f64;
+            best = Some(match (best, blend) {
+                (None, _) => c[0],
+                (Some(b), Blend::Minip) => b.min(c[0]),
+                (Some(b), _) => b.max(c[0]),
+            });
+        }
+        *px = match best {
+            None => [0.0; 4],
+            Some(b) => {
+                let v = if blend == Blend::Average { (sum / count) as f32 } else { b };
+                let c = seg.eval(v.clamp(0.0, 1.0));
+                [c[3] * c[0], c[3] * c[1], c[3] * c[2], c[3]]
+            }
+        };
     }
 }
 

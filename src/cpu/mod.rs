@@ -471,11 +471,12 @@ impl CpuBackend {
     ) -> Result<Frame, RenderError> {
         let (lo, hi) = p.lo_hi(vol);
         let pool = self.pool(p.threads)?;
-        let job = pool.install(|| rays::RaysJob::new(vol, tf, p, r, Normalise { lo, hi }));
+        let part = p.rays_part(vol, r)?;
+        let job = pool.install(|| rays::RaysJob::new(vol, tf, p, r, part, Normalise { lo, hi }));
         let tiles = tiles_of(region, OBLIQUE_TILE);
         let setup = start.elapsed().as_secs_f64();
         let done = march((&pool, self.isa), vol, region, &tiles, &job);
-        let cells = r.o.slices().saturating_sub(1);
+        let cells = part.1 .1 - part.1 .0;
         Ok(assemble(region, done, cells, p.oversample, r.image_size(), (start, setup)))
     }
 }

@@ -19,10 +19,10 @@
 
 use super::classify::TfSegments;
 use super::scalar::ScalarMap;
-use crate::correction::{correct_cell_f32, Correction};
+use crate::correction::{classic_fast, correct_cell_f32, Correction};
 use crate::render::camera::{bilinear, inside, tap};
 use crate::render::rays::{RayPlan, RaySetup};
-use crate::render::{Blend, Normalise, Region, RenderParams, ERT_THRESHOLD};
+use crate::render::{Blend, LatticePart, Normalise, Region, RenderParams, ERT_THRESHOLD};
 use crate::shading::{gradient_component, shade_light, Phong};
 use crate::tables::transparent_runs;
 use crate::tf::TransferFunction;
@@ -65,8 +65,16 @@ pub struct RaysJob<'a> {
     ert: bool,
     skipping: bool,
     blend: Blend,
-    /// The volume's strides of x, y, z.
+    /// The volume's strides of x, y, z (a slab's own, for a slab).
     strides: [usize; 3],
+    /// The whole lattice's plane that is the volume's first along the
+    /// principal axis (0 but for a slab): the rays, crossings and the
+    /// gradients' faces are the lattice's, the data the volume's.
+    plane0: usize,
+    /// The lattice cells (between planes `c` and `c + 1`) to march.
+    cells: (usize, usize),
+    /// Write the raw reductions of the projection modes (sort-last).
+    partial: bool,
     spacing: [f32; 3],
     /// Integer volumes (skipping): per stored value v (from `.0`), the
     /// largest h with the TF transparent over all of `[v, h]`.
@@ -74,12 +82,14 @@ pub struct RaysJob<'a> {
 }
 
 impl<'a> RaysJob<'a> {
-    /// Prepares a job for `r` on `vol`.
+    /// Prepares a job for `r` on `vol`, the lattice's part `part`
+    /// ([`RenderParams::rays_part`]).
     pub fn new(
         vol: &Volume,
         tf: &'a TransferFunction,
         p: &RenderParams,
         r: &'a RaySetup,
+        part: LatticePart,
         norm: Normalise,
     ) -> RaysJob<'a> {
         let [x, y, _] = vol.dims();
@@ -96,6 +106,9 @@ impl<'a> RaysJob<'a> {
             skipping: p.skipping,
             blend: r.blend,
             strides: [1, x, x * y],
+            plane0: part.0,
+            cells: part.1,
+            partial: p.partial,
             spacing: r.o.spacing.map(|h| h as f32),
             zero_upto: None,
         };
@@ -137,7 +150,9 @@ impl<'a> RaysJob<'a> {
     /// SPEC 5's gradient at lattice point `q` (x, y, z).
     fn lattice_gradient<T: Voxel>(&self, data: &[T], q: [usize; 3]) -> [f32; 3] {
         let dims = self.r.o.dims;
-        let i = q[0] * self.strides[0] + q[1] * self.strides[1] + q[2] * self.strides[2];
+        let mut local = q;
+        local[self.r.o.axis] -= self.plane0;
+        let i = local[0] * self.strides[0] + local[1] * self.strides[1] + local[2] * self.strides[2];
         let here = self.s_at(data, i);
         std::array::from_fn(|a| {
             let st = self.strides[a];
@@ -164,7 +179,7 @@ impl<'a> RaysJob<'a> {
         let (su, sv) = (self.strides[au], self.strides[av]);
         let du = if nu > 1 { su } else { 0 };
         let dv = if nv > 1 { sv } else { 0 };
-        let b = m * self.strides[o.axis] + iu * su + iv * sv;
+        let b = (m - self.plane0) * self.strides[o.axis] + iu * su + iv * sv;
         let raw = [data[b].to_f32(), data[b + du].to_f32(), data[b + dv].to_f32(), data[b + du + dv].to_f32()];
         let val = raw.map(|x| self.map.value(x));
         let (lo, hi) = min_max(raw);
@@ -192,14 +207,29 @@ impl<'a> RaysJob<'a> {
         (a.min(b), a.max(b))
     }
 
+    /// The ray's cells `[k0, k1)` to march: those that can keep a sample,
+    /// within the lattice cells of the part (a ray's cells between planes
+    /// `c0` and `c1` are consecutive).
+    fn march_cells(&self, plan: &RayPlan) -> (usize, usize) {
+        let (k0, k1) = plan.kept_cells();
+        let (c0, c1) = (self.cells.0 as isize, self.cells.1 as isize);
+        let m0 = plan.m0 as isize;
+        // Cell k's lower plane: m0 + k (step +1) or m0 - k - 1 (step -1).
+        let (lo, hi) = if plan.step > 0 { (c0 - m0, c1 - m0) } else { (m0 - c1, m0 - c0) };
+        let clamp = |x: isize| x.clamp(0, plan.cells as isize) as usize;
+        let (a, b) = (k0.max(clamp(lo)), k1.min(clamp(hi)));
+        (a, b.max(a))
+    }
+
     /// One ray's pixel.
     fn ray<T: Voxel>(&self, data: &[T], i: usize, j: usize, sc: &mut RaysScratch) -> [f32; 4] {
         let plan = self.r.plan(i, j);
-        let (k0, k1) = plan.kept_cells();
+        let (k0, k1) = self.march_cells(&plan);
         let n = self.n;
         let cut = !self.r.cuts.is_empty();
         let light = plan.light.to_array().map(|x| x as f32);
         let l = plan.l as f32;
+        let exponent = l / n as f32;
         let thr = if self.ert { ERT_THRESHOLD } else { 0.0 };
         let (mut acc, mut t) = ([0.0f32; 3], 1.0f32);
         let (mut best, mut sum, mut count) = (None::<f32>, 0.0f64, 0usize);
@@ -236,7 +266,14 @@ impl<'a> RaysJob<'a> {
             }
             let kept = |jj: usize| !cut || plan.keeps(k, jj, n);
             if self.blend != Blend::Composite {
-                for jj in (0..n).filter(|&jj| kept(jj)) {
+                // Values are monotone along a cell (and so are their
+                // scalars, in float32 too): the extremes are at its first
+                // and last sample, where the cell keeps all of them.
+                let ends = [0, n - 1];
+                let all = matches!(self.blend, Blend::Mip | Blend::Minip) && (!cut || (kept(0) && kept(n - 1)));
+                let samples: &mut dyn Iterator<Item = usize> =
+                    if all { &mut ends.into_iter() } else { &mut (0..n).filter(|&jj| kept(jj)) };
+                for jj in samples {
                     let w = jj as f32 / n as f32;
                     let s = self.map.s(w.mul_add(c1.value - c0.value, c0.value));
                     sum += s as f64;
@@ -270,7 +307,14 @@ impl<'a> RaysJob<'a> {
                     rgb
                 };
             }
-            correct_cell_f32(self.mode, &mut sc.alphas, l);
+            match self.mode {
+                Correction::Classic if n > 1 || l != 1.0 => {
+                    for a in sc.alphas.iter_mut() {
+                        *a = classic_fast(*a, exponent);
+                    }
+                }
+                _ => correct_cell_f32(self.mode, &mut sc.alphas, l),
+            }
             for jj in 0..n {
                 if t < thr {
                     break 'cells;
@@ -284,6 +328,8 @@ impl<'a> RaysJob<'a> {
         }
         match self.blend {
             Blend::Composite => [acc[0], acc[1], acc[2], 1.0 - t],
+            Blend::Average if self.partial => [sum as f32, count as f32, 0.0, 0.0],
+            _ if self.partial => [best.unwrap_or(0.0), count as f32, 0.0, 0.0],
             _ if count == 0 => [0.0; 4],
             blend => {
                 let v = if blend == Blend::Average { (sum / count as f64) as f32 } else { best.unwrap_or(0.0) };

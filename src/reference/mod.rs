@@ -56,7 +56,7 @@ pub fn render_f64_with_bounds(
             Ok(image)
         }
         Setup::Oblique(o) => Ok(oblique_f64(vol, tf, p, &o, p.oblique_part(vol, &o)?, region, eps)),
-        Setup::Rays(r) => Ok(rays::rays_f64(vol, tf, p, &r, region, eps)),
+        Setup::Rays(r) => Ok(rays::rays_f64(vol, tf, p, &r, p.rays_part(vol, &r)?, region, eps)),
     }
 }
 

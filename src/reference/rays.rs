@@ -5,7 +5,7 @@
 use super::{lerp, Cell, Lattice};
 use crate::image::Image;
 use crate::render::rays::{IndexCuts, RaySetup};
-use crate::render::{Blend, Normalise, Region, RenderParams};
+use crate::render::{Blend, LatticePart, Normalise, Region, RenderParams};
 use crate::tf::TransferFunction;
 use crate::volume::Volume;
 use glam::DVec3;
@@ -16,19 +16,22 @@ fn kept(cuts: &IndexCuts, q: DVec3) -> bool {
     in_box && cuts.planes.iter().all(|(n, off)| DVec3::from_array(*n).dot(q) - off >= 0.0)
 }
 
-/// Renders `region` of the per-ray view `r`.
+/// Renders `region` of the per-ray view `r`; `vol` is the part `(plane0,
+/// cells)` of its lattice ([`RenderParams::rays_part`]): the cells between
+/// lattice planes `c` and `c + 1` for `c` in `cells`.
 pub(super) fn rays_f64(
     vol: &Volume,
     tf: &TransferFunction,
     p: &RenderParams,
     r: &RaySetup,
+    (plane0, (c0, c1)): LatticePart,
     region: Region,
     eps: f64,
 ) -> Image {
     let (lo, hi) = p.lo_hi(vol);
     let norm = Normalise { lo, hi };
     let o = &r.o;
-    let lattice = Lattice { vol, o, norm, plane0: 0, eps, shading: p.shading && r.blend == Blend::Composite };
+    let lattice = Lattice { vol, o, norm, plane0, eps, shading: p.shading && r.blend == Blend::Composite };
     let n = p.oversample;
     let s = DVec3::from_array(o.spacing);
     let a = o.axis;
@@ -46,6 +49,9 @@ pub(super) fn rays_f64(
             let (mut best, mut sum, mut count) = (None::<f64>, 0.0f64, 0usize);
             'cells: for k in 0..plan.cells {
                 let (m0, m1) = (plan.plane(k), plan.plane(k + 1));
+                if !(c0..c1).contains(&m0.min(m1)) {
+                    continue;
+                }
                 let (q0, q1) = (cross(m0), cross(m1));
                 let (Some((b0, g0)), Some((b1, g1))) =
                     (lattice.resample(m0, (q0[au], q0[av])), lattice.resample(m1, (q1[au], q1[av])))
@@ -76,6 +82,8 @@ pub(super) fn rays_f64(
             let px = &mut img.pixels[(j - region.y) * region.width + (i - region.x)];
             *px = match r.blend {
                 Blend::Composite => [acc[0] as f32, acc[1] as f32, acc[2] as f32, (1.0 - t) as f32],
+                Blend::Average if p.partial => [sum as f32, count as f32, 0.0, 0.0],
+                _ if p.partial => [best.unwrap_or(0.0) as f32, count as f32, 0.0, 0.0],
                 _ if count == 0 => [0.0; 4],
                 blend => {
                     let v = if blend == Blend::Average { sum / count as f64 } else { best.unwrap_or(0.0) };

@@ -327,12 +327,21 @@ fn prepare_rays(vol: &Volume, p: &RenderParams) -> Result<Setup, RenderError> {
         ViewSpec::Axis(v) => Camera::of_view(*v),
         ViewSpec::Oblique(c) => c.clone(),
     };
-    if p.slab.is_some() || p.cells.is_some() {
-        return Err(RenderError::Params(
-            "sort-last slabs of a perspective view, a cut view or a projection mode are not supported".into(),
-        ));
+    // A slab's rays are the whole lattice's.
+    let dims = p.slab.map_or(vol.dims(), |s| s.lattice);
+    let mut r = super::rays::ray_setup(&cam, &p.projection, &p.cuts, p.blend, dims, vol.spacing())?;
+    if let Some(b) = p.cuts.crop_ras {
+        let t = vol.transform().ok_or_else(|| {
+            RenderError::Params(
+                "--crop-ras: the volume's file states no orientation in the patient (raw files have none); use --crop"
+                    .into(),
+            )
+        })?;
+        // A slab's transform is of its own indices: shift its planes to the
+        // lattice's.
+        let (a, plane0) = (r.o.axis, p.slab.map_or(0, |s| s.plane0) as f64);
+        r.cuts.planes.extend(super::rays::ras_box_planes(t.m, b).into_iter().map(|(n, off)| (n, off + n[a] * plane0)));
     }
-    let r = super::rays::ray_setup(&cam, &p.projection, &p.cuts, p.blend, vol.dims(), vol.spacing())?;
     Ok(Setup::Rays(Box::new(r)))
 }
 

@@ -9,6 +9,7 @@ mod frame;
 mod histogram;
 mod params;
 pub mod rays;
+mod report;
 mod view;
 
 pub use anatomy::{render_frame, Anatomical};
@@ -20,4 +21,5 @@ pub use params::{
     BackendFault, LatticePart, Normalise, Region, RenderError, RenderParams, SlabPlacement, ERT_THRESHOLD,
 };
 pub use rays::{Blend, Cuts, Pinhole, Projection, RayPlan, RaySetup};
+pub use report::camera_json;
 pub use view::{AxisMap, View, ViewGeometry};

@@ -2,7 +2,7 @@
 //! and the render errors.
 
 use super::camera::{prepare, Oblique, Setup, ViewSpec};
-use super::rays::{Blend, Cuts, Projection};
+use super::rays::{Blend, Cuts, Projection, RaySetup};
 use super::view::View;
 use crate::correction::Correction;
 use crate::shading::Phong;
@@ -52,7 +52,9 @@ pub struct RenderParams {
     /// (cell c lies between the c-th and the (c+1)-th slice from the
     /// viewer), for sort-last rendering of slabs: an axis view counts the
     /// slab volume's own cells, an oblique view with `slab` the whole
-    /// lattice's; `None` for every cell.
+    /// lattice's; a per-ray view ([`RenderParams::per_ray`], whose rays
+    /// need not share an order) the whole lattice's cells between planes
+    /// `c` and `c + 1` along the principal axis; `None` for every cell.
     pub cells: Option<(usize, usize)>,
     /// An oblique view of a slab volume (sort-last rendering): where the
     /// volume lies in the whole lattice, whose set-up the view takes (its
@@ -66,6 +68,11 @@ pub struct RenderParams {
     pub cuts: Cuts,
     /// The projection mode (SPEC 12).
     pub blend: Blend,
+    /// Sort-last partials of a projection mode: each pixel holds the raw
+    /// reduction of the rendered cells, `[s*, count, 0, 0]` (`mip`,
+    /// `minip`; `s*` 0 where the count is 0) or `[sum, count, 0, 0]`
+    /// (`average`), not the TF colour, so that slabs combine exactly.
+    pub partial: bool,
 }
 
 /// The part of an oblique view's lattice a volume renders
@@ -104,6 +111,7 @@ impl Default for RenderParams {
             projection: Projection::Orthographic,
             cuts: Cuts::default(),
             blend: Blend::Composite,
+            partial: false,
         }
     }
 }
@@ -231,6 +239,30 @@ impl RenderParams {
             )));
         }
         Ok((plane0, (k0, k1)))
+    }
+
+    /// The part of per-ray view `r` that `vol` renders: the whole
+    /// lattice's plane that is the volume's first along the principal axis
+    /// (`slab`'s, or 0), and the lattice cells (between planes `c` and `c +
+    /// 1`) to march. The volume must hold the cells' planes and the ones
+    /// beside them that their gradients read.
+    pub fn rays_part(&self, vol: &Volume, r: &RaySetup) -> Result<LatticePart, RenderError> {
+        let o = &r.o;
+        let plane0 = self.slab.map_or(0, |s| s.plane0);
+        let (a, d) = (o.axis, vol.dims());
+        let (c0, c1) = self.cell_range(o.slices().saturating_sub(1));
+        let fits = (0..3).all(|i| i == a || d[i] == o.dims[i]) && plane0 + d[a] <= o.dims[a];
+        let holds = c0 >= c1 || {
+            let (lo, hi) = (c0.saturating_sub(1), (c1 + 1).min(o.dims[a] - 1));
+            lo >= plane0 && hi < plane0 + d[a]
+        };
+        if !(fits && holds) {
+            return Err(RenderError::Params(format!(
+                "a {}x{}x{} volume from plane {plane0} is not the part of the {}x{}x{} lattice that cells {c0}..{c1} need",
+                d[0], d[1], d[2], o.dims[0], o.dims[1], o.dims[2]
+            )));
+        }
+        Ok((plane0, (c0, c1)))
     }
 
     /// The region to render: `region`, or the whole image of `setup`.

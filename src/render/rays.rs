@@ -131,12 +131,16 @@ pub struct Cuts {
     /// (perspective with one) or the box centre, perpendicular to the view
     /// direction: two more planes, made when the view is set up.
     pub slab: Option<f64>,
+    /// A box in the file's RAS millimetres `[r0, r1, a0, a1, s0, s1]`: six
+    /// planes through the volume's index-to-RAS transform, made when the
+    /// view is set up.
+    pub crop_ras: Option<[f64; 6]>,
 }
 
 impl Cuts {
     /// True when nothing is cut.
     pub fn is_empty(&self) -> bool {
-        self.crop.is_none() && self.planes.is_empty() && self.slab.is_none()
+        self.crop.is_none() && self.planes.is_empty() && self.slab.is_none() && self.crop_ras.is_none()
     }
 
     /// SPEC 11's errors: an empty or non-finite box, a zero or non-finite
@@ -152,7 +156,18 @@ impl Cuts {
                 }
             }
         }
-        let count = self.planes.len() + if self.slab.is_some() { 2 } else { 0 };
+        if let Some(c) = self.crop_ras {
+            if c.iter().any(|x| !x.is_finite()) {
+                return Err("--crop-ras bounds must be finite".into());
+            }
+            for (axis, b) in ["R", "A", "S"].iter().zip(c.chunks(2)) {
+                if b[0] > b[1] {
+                    return Err(format!("--crop-ras: the box is empty along {axis} ({} > {})", b[0], b[1]));
+                }
+            }
+        }
+        let count =
+            self.planes.len() + if self.slab.is_some() { 2 } else { 0 } + if self.crop_ras.is_some() { 6 } else { 0 };
         if count > MAX_PLANES {
             return Err(format!("at most {MAX_PLANES} clip planes, got {count} (--clip, --crop-ras and --slab count)"));
         }
@@ -171,6 +186,20 @@ impl Cuts {
         }
         Ok(())
     }
+}
+
+/// The six index-space planes of a RAS box `[r0, r1, a0, a1, s0, s1]`
+/// through the index-to-RAS transform `m` (rows: R, A, S): `R ≥ r0` is
+/// `row_R·(q, 1) - r0 ≥ 0`, and so on.
+pub fn ras_box_planes(m: glam::DMat4, b: [f64; 6]) -> Vec<([f64; 3], f64)> {
+    let mut out = vec![];
+    for c in 0..3 {
+        let row = m.row(c);
+        let n = DVec3::new(row.x, row.y, row.z);
+        out.push((n.to_array(), b[2 * c] - row.w));
+        out.push(((-n).to_array(), row.w - b[2 * c + 1]));
+    }
+    out
 }
 
 fn join(v: &[f64]) -> String {
@@ -331,6 +360,16 @@ impl RaySetup {
                 let y = (j as f64 + 0.5 - h / 2.0) * p.tau;
                 (self.o.dir + x * self.o.col + y * self.o.down).normalize()
             }
+        }
+    }
+
+    /// +1 or -1: the way pixel `(i, j)`'s ray crosses the planes (its
+    /// plan's `step`, without the rest of the plan).
+    pub fn step(&self, i: usize, j: usize) -> isize {
+        if self.direction(i, j)[self.o.axis] < 0.0 {
+            -1
+        } else {
+            1
         }
     }
 
@@ -525,19 +564,43 @@ mod tests {
 
     #[test]
     fn an_eye_inside_marches_only_the_planes_in_front() {
-        let pin = Projection::Perspective(Pinhole { fov: 60.0, eye: Some([10.0, 9.0, 7.5]), look_at: None });
         let mut c = Camera::new([0.0, 0.0, 1.0]);
         c.size = Some((8, 8));
-        let r = ray_setup(&c, &pin, &Cuts::default(), Blend::Composite, [20, 18, 16], [1.0; 3]).unwrap();
-        // d points from the eye to the centre (9.5, 8.5, 7.5): along -x.
-        assert_eq!(r.o.axis, 0);
-        let p = r.plan(4, 4);
-        assert_eq!((p.m0, p.step, p.cells), (9, -1, 9));
-        let on =
-            Projection::Perspective(Pinhole { fov: 60.0, eye: Some([10.0, 9.0, 7.5]), look_at: Some([2.0, 9.0, 7.5]) });
-        let r = ray_setup(&c, &on, &Cuts::default(), Blend::Composite, [20, 18, 16], [1.0; 3]).unwrap();
-        // An eye on plane 10 counts it as in front.
-        assert_eq!(r.plan(4, 4).m0, 10);
+        let at = |eye: [f64; 3], look_at: Option<[f64; 3]>| {
+            let pin = Projection::Perspective(Pinhole { fov: 60.0, eye: Some(eye), look_at });
+            let r = ray_setup(&c, &pin, &Cuts::default(), Blend::Composite, [20, 18, 16], [1.0; 3]).unwrap();
+            assert_eq!(r.o.axis, 0);
+            let p = r.plan(4, 4);
+            (p.m0, p.step, p.cells)
+        };
+        // Toward the centre (9.5, 8.5, 7.5): along -x, planes 10 .. 0.
+        assert_eq!(at([10.3, 8.5, 7.5], None), (10, -1, 10));
+        // Along +x from plane 10: an eye on a plane counts it as in front.
+        assert_eq!(at([10.0, 8.5, 7.5], Some([15.0, 8.5, 7.5])), (10, 1, 9));
+        assert_eq!(at([10.0001, 8.5, 7.5], Some([15.0, 8.5, 7.5])), (11, 1, 8));
+        // Beyond the last plane, looking away: nothing in front.
+        assert_eq!(at([25.0, 8.5, 7.5], Some([30.0, 8.5, 7.5])).2, 0);
+    }
+
+    #[test]
+    fn a_wide_field_along_a_diagonal_crosses_the_planes_both_ways() {
+        // The cluster tests' per-ray MIP scene.
+        let pin = Projection::Perspective(Pinhole {
+            fov: 120.0,
+            eye: Some([5.0, 5.0, 16.0]),
+            look_at: Some([30.0, 31.0, 17.0]),
+        });
+        let r = ray_setup(&Camera::new([0.0, 0.0, 1.0]), &pin, &Cuts::default(), Blend::Mip, [40, 36, 32], [1.0; 3])
+            .unwrap();
+        let (w, h) = r.image_size();
+        let steps: Vec<isize> =
+            (0..h).flat_map(|j| (0..w).map(move |i| (i, j))).map(|(i, j)| r.plan(i, j).step).collect();
+        assert!(steps.contains(&1) && steps.contains(&-1));
+        for j in 0..h {
+            for i in 0..w {
+                assert_eq!(r.step(i, j), r.plan(i, j).step);
+            }
+        }
     }
 
     #[test]
