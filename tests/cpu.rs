@@ -301,3 +301,62 @@ fn tables_made_ahead_for_something_else_are_not_taken() {
         assert_eq!(be.tables_built(), 1, "{what}: the render took tables made for something else");
     }
 }
+
+/// The axis projections' column march gives the per-ray march's image
+/// (forced by a slab placement that is the whole lattice): bit for bit for
+/// `mip` and `minip` of integer volumes, within float32 rounding for
+/// floats and for `average`; with and
+/// without a crop box, every axis view, every voxel type, an inverted
+/// ramp (`hi < lo`) and N = 1 and 3; and the f64 reference within SPEC 9.
+#[test]
+fn axis_projections_match_the_per_ray_march() {
+    use ocray::render::{Blend, Cuts, SlabPlacement};
+    let tf = tf();
+    let mut be = CpuBackend::new();
+    for kind in ["u8", "u16", "i16", "f32"] {
+        let vol = volume(kind, [11, 9, 7]);
+        let (lo, hi) = vol.default_lo_hi();
+        for view in View::ALL {
+            for (n, blend) in
+                [(1, Blend::Mip), (3, Blend::Mip), (3, Blend::Minip), (2, Blend::Average), (1, Blend::Average)]
+            {
+                for (crop, flip) in [(None, false), (Some([1.5, 8.2, 0.0, 6.6, 1.2, 5.5]), false), (None, true)] {
+                    let p = RenderParams {
+                        oversample: n,
+                        view: ViewSpec::Axis(view),
+                        blend,
+                        cuts: Cuts { crop, ..Cuts::default() },
+                        lo: flip.then_some(hi),
+                        hi: flip.then_some(lo),
+                        ..RenderParams::default()
+                    };
+                    let fast = be.render(&vol, &tf, &p).unwrap();
+                    let placed =
+                        RenderParams { slab: Some(SlabPlacement { lattice: vol.dims(), plane0: 0 }), ..p.clone() };
+                    let rays = be.render(&vol, &tf, &placed).unwrap();
+                    let d = max_diff(&fast.image.pixels, &rays.image.pixels);
+                    let what = format!("{kind} {view} N={n} {blend} crop {crop:?} flip {flip}");
+                    // A float volume's per-ray crossings may miss the lattice
+                    // point by 1e-15 (a weight of 1 - 1e-15 rounds to 1, and
+                    // v0 + (v1 - v0) to an ulp off v1); integers are exact.
+                    if blend == Blend::Average || kind == "f32" {
+                        assert!(d <= 1e-6, "{what}: {d}");
+                    } else {
+                        if fast.image.pixels != rays.image.pixels {
+                            let i = (0..fast.image.pixels.len())
+                                .find(|&i| fast.image.pixels[i] != rays.image.pixels[i])
+                                .unwrap();
+                            panic!(
+                                "{what}: {d} at {i} ({}x{}): {:?} vs {:?}",
+                                fast.image.width, fast.image.height, fast.image.pixels[i], rays.image.pixels[i]
+                            );
+                        }
+                    }
+                    let want = render_f64(&vol, &tf, &p).unwrap();
+                    let e = max_diff(&fast.image.pixels, &want.pixels);
+                    assert!(e <= 1e-5, "{what}: {e} from the f64 reference");
+                }
+            }
+        }
+    }
+}

@@ -139,7 +139,12 @@ fn the_reported_camera_reproduces_the_image() {
         let list = |k: &str| common::f64s(&cam[k]).iter().map(|x| format!("{x:?}")).collect::<Vec<_>>().join(",");
         let b = dir.join("b.npy").display().to_string();
         let mut again = vec!["render".to_string(), p.clone(), "--tf".into(), tf.clone(), "-N".into(), "2".into()];
-        again.extend(["-o".into(), b.clone(), format!("--up={}", list("up")), format!("--size={},{}", cam["size"][0], cam["size"][1])]);
+        again.extend([
+            "-o".into(),
+            b.clone(),
+            format!("--up={}", list("up")),
+            format!("--size={},{}", cam["size"][0], cam["size"][1]),
+        ]);
         if cam["projection"] == "perspective" {
             again.extend(["--projection".into(), "perspective".into(), format!("--eye={}", list("eye"))]);
             again.extend([format!("--look-at={}", list("look_at")), format!("--fov={}", cam["fov"])]);

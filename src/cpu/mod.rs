@@ -14,6 +14,7 @@ mod gather;
 mod kernels;
 mod oblique;
 mod occupancy;
+mod project;
 mod rays;
 mod scalar;
 mod scratch;
@@ -472,7 +473,22 @@ impl CpuBackend {
         let (lo, hi) = p.lo_hi(vol);
         let pool = self.pool(p.threads)?;
         let part = p.rays_part(vol, r)?;
-        let job = pool.install(|| rays::RaysJob::new(vol, tf, p, r, part, Normalise { lo, hi }));
+        let norm = Normalise { lo, hi };
+        // A projection along an axis: the column march.
+        let axis = crate::render::camera::axis_equivalent(&r.o).filter(|_| p.cells.is_none() && p.slab.is_none());
+        if let Some(view) = axis {
+            let geo = crate::render::ViewGeometry::new(view, vol.dims(), vol.spacing());
+            let map = scalar::ScalarMap::new(norm, vol.scaling());
+            if let Some(job) = project::ProjectJob::new(r, geo, tf, map, p.oversample, p.partial) {
+                // Whole rows: the slices' rows are read contiguously.
+                let tiles = tiles_of(region, (region.width, 2));
+                let setup = start.elapsed().as_secs_f64();
+                let done = march((&pool, self.isa), vol, region, &tiles, &job);
+                let cells = r.o.slices().saturating_sub(1);
+                return Ok(assemble(region, done, cells, p.oversample, r.image_size(), (start, setup)));
+            }
+        }
+        let job = pool.install(|| rays::RaysJob::new(vol, tf, p, r, part, norm));
         let tiles = tiles_of(region, OBLIQUE_TILE);
         let setup = start.elapsed().as_secs_f64();
         let done = march((&pool, self.isa), vol, region, &tiles, &job);
