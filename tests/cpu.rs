@@ -354,7 +354,88 @@ fn axis_projections_match_the_per_ray_march() {
                     }
                     let want = render_f64(&vol, &tf, &p).unwrap();
                     let e = max_diff(&fast.image.pixels, &want.pixels);
-                    assert!(e <= 1e-5, "{what}: {e} from the f64 reference");
+                    if e > 1e-5 {
+                        let i = (0..want.pixels.len())
+                            .max_by(|&a, &b| {
+                                let d = |i: usize| {
+                                    (0..4)
+                                        .map(|c| (fast.image.pixels[i][c] - want.pixels[i][c]).abs())
+                                        .fold(0.0f32, f32::max)
+                                };
+                                d(a).total_cmp(&d(b))
+                            })
+                            .unwrap();
+                        panic!(
+                            "{what}: {e} from the f64 reference at {i} (w {}): {:?} vs {:?}",
+                            want.width, fast.image.pixels[i], want.pixels[i]
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// An axis view through a crop box (the axis march between the cells the
+/// box cuts, the per-ray march on those) gives the per-ray march's image
+/// (forced by a whole-lattice slab placement) within float32 rounding, and
+/// the f64 reference's within SPEC 9: every axis view, boxes that cut cells
+/// at both ends, one thinner than a cell, one outside the lattice.
+#[test]
+fn axis_crops_match_the_per_ray_march() {
+    use ocray::render::{Cuts, SlabPlacement};
+    let tf = tf();
+    let mut be = CpuBackend::new();
+    let boxes = [
+        [1.5, 8.2, 0.0, 6.6, 1.2, 5.5],
+        [0.0, 10.0, 2.3, 8.0, 2.1, 2.6],
+        [-3.0, 4.4, -1.0, 20.0, 0.0, 6.0],
+        [20.0, 30.0, 0.0, 8.0, 0.0, 6.0],
+    ];
+    for kind in ["u8", "i16"] {
+        let vol = volume(kind, [11, 9, 7]);
+        for view in View::ALL {
+            for (n, correction, shading) in [
+                (1, Correction::Ctf, true),
+                (3, Correction::Classic, false),
+                (4, Correction::Ctf, true),
+                (2, Correction::CtfQuadratic, false),
+            ] {
+                for crop in boxes {
+                    let p = RenderParams {
+                        oversample: n,
+                        correction,
+                        shading,
+                        ert: false,
+                        view: ViewSpec::Axis(view),
+                        cuts: Cuts { crop: Some(crop), ..Cuts::default() },
+                        ..RenderParams::default()
+                    };
+                    let fast = be.render(&vol, &tf, &p).unwrap();
+                    let placed =
+                        RenderParams { slab: Some(SlabPlacement { lattice: vol.dims(), plane0: 0 }), ..p.clone() };
+                    let rays = be.render(&vol, &tf, &placed).unwrap();
+                    let what = format!("{kind} {view} N={n} {correction} crop {crop:?}");
+                    let d = max_diff(&fast.image.pixels, &rays.image.pixels);
+                    assert!(d <= 2e-6, "{what}: {d} from the per-ray march");
+                    let want = render_f64(&vol, &tf, &p).unwrap();
+                    let e = max_diff(&fast.image.pixels, &want.pixels);
+                    if e > 1e-5 {
+                        let i = (0..want.pixels.len())
+                            .max_by(|&a, &b| {
+                                let d = |i: usize| {
+                                    (0..4)
+                                        .map(|c| (fast.image.pixels[i][c] - want.pixels[i][c]).abs())
+                                        .fold(0.0f32, f32::max)
+                                };
+                                d(a).total_cmp(&d(b))
+                            })
+                            .unwrap();
+                        panic!(
+                            "{what}: {e} from the f64 reference at {i} (w {}): {:?} vs {:?}",
+                            want.width, fast.image.pixels[i], want.pixels[i]
+                        );
+                    }
                 }
             }
         }

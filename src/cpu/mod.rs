@@ -19,6 +19,7 @@ mod rays;
 mod scalar;
 mod scratch;
 mod tile;
+mod views;
 
 pub use classify::TfSegments;
 
@@ -459,47 +460,9 @@ impl CpuBackend {
     }
 }
 
-impl CpuBackend {
-    /// The per-ray march (SPEC 10–12) over `region`'s tiles.
-    fn render_rays(
-        &mut self,
-        vol: &Volume,
-        tf: &TransferFunction,
-        p: &RenderParams,
-        r: &crate::render::RaySetup,
-        region: Region,
-        start: Instant,
-    ) -> Result<Frame, RenderError> {
-        let (lo, hi) = p.lo_hi(vol);
-        let pool = self.pool(p.threads)?;
-        let part = p.rays_part(vol, r)?;
-        let norm = Normalise { lo, hi };
-        // A projection along an axis: the column march.
-        let axis = crate::render::camera::axis_equivalent(&r.o).filter(|_| p.cells.is_none() && p.slab.is_none());
-        if let Some(view) = axis {
-            let geo = crate::render::ViewGeometry::new(view, vol.dims(), vol.spacing());
-            let map = scalar::ScalarMap::new(norm, vol.scaling());
-            if let Some(job) = project::ProjectJob::new(r, geo, tf, map, p.oversample, p.partial) {
-                // Whole rows: the slices' rows are read contiguously.
-                let tiles = tiles_of(region, (region.width, 2));
-                let setup = start.elapsed().as_secs_f64();
-                let done = march((&pool, self.isa), vol, region, &tiles, &job);
-                let cells = r.o.slices().saturating_sub(1);
-                return Ok(assemble(region, done, cells, p.oversample, r.image_size(), (start, setup)));
-            }
-        }
-        let job = pool.install(|| rays::RaysJob::new(vol, tf, p, r, part, norm));
-        let tiles = tiles_of(region, OBLIQUE_TILE);
-        let setup = start.elapsed().as_secs_f64();
-        let done = march((&pool, self.isa), vol, region, &tiles, &job);
-        let cells = part.1 .1 - part.1 .0;
-        Ok(assemble(region, done, cells, p.oversample, r.image_size(), (start, setup)))
-    }
-}
-
 /// A tile march (axis or oblique): renders one tile of rays with a
 /// worker's scratch buffers.
-trait March: Sync {
+pub(crate) trait March: Sync {
     /// Per-worker buffers, reused from tile to tile.
     type Scratch: Default + Send;
     /// Renders tile `t` into `px` (its pixels, row by row); returns the

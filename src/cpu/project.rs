@@ -23,6 +23,64 @@ use crate::render::rays::RaySetup;
 use crate::render::{Blend, Region, ViewGeometry};
 use crate::volume::Voxel;
 
+/// What a crop box keeps of an axis view: a rectangle of rays, each
+/// keeping the same samples.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AxisCut {
+    /// The kept rays: image columns `[c0, c1)`, rows `[r0, r1)`.
+    pub rect: (usize, usize, usize, usize),
+    /// The view-order cells kept whole, `[k0, k1)` (empty: `(0, 0)`).
+    pub whole: (usize, usize),
+    /// The cells the box cuts through: `(k, j0, j1)`, samples `[j0, j1)`
+    /// kept, in view order.
+    pub cut: Vec<(usize, usize, usize)>,
+}
+
+impl AxisCut {
+    /// The cut of crop box `b` (index units, per axis `[lo, hi]`) on the
+    /// axis view `geo` at N = `n`; a sample is kept where its cell
+    /// coordinate `c = k + j/N` lies in the box's interval along the depth
+    /// (as [`crate::render::RayPlan::keeps`] tests it).
+    pub fn of(geo: &ViewGeometry, b: [[f64; 2]; 3], n: usize) -> AxisCut {
+        let cells = geo.depth.len.saturating_sub(1);
+        // A lattice coordinate's kept range on an axis of `len` points,
+        // as image indices (reversed where the image runs backwards).
+        let span = |axis: usize, len: usize, reverse: bool| -> (usize, usize) {
+            let (lo, hi) = (b[axis][0].max(0.0).ceil(), b[axis][1].min((len - 1) as f64).floor());
+            if lo > hi {
+                return (0, 0);
+            }
+            let (lo, hi) = (lo as usize, hi as usize);
+            if reverse {
+                (len - 1 - hi, len - lo)
+            } else {
+                (lo, hi + 1)
+            }
+        };
+        let (c0, c1) = span(geo.col.axis, geo.col.len, geo.col.stride < 0);
+        let (r0, r1) = span(geo.row.axis, geo.row.len, false);
+        let (d, last) = (geo.depth.axis, (geo.depth.len - 1) as f64);
+        let (lo, hi) = if geo.depth.stride > 0 { (b[d][0], b[d][1]) } else { (last - b[d][1], last - b[d][0]) };
+        let keeps = |k: usize, j: usize| {
+            let c = k as f64 + j as f64 / n as f64;
+            c >= lo && c <= hi
+        };
+        let (mut k0, mut k1, mut cut) = (cells, 0, vec![]);
+        for k in 0..cells {
+            let kept: Vec<usize> = (0..n).filter(|&j| keeps(k, j)).collect();
+            match kept.len() {
+                0 => {}
+                m if m == n => {
+                    k0 = k0.min(k);
+                    k1 = k1.max(k + 1);
+                }
+                _ => cut.push((k, kept[0], kept[kept.len() - 1] + 1)),
+            }
+        }
+        AxisCut { rect: (c0, c1, r0, r1), whole: if k0 < k1 { (k0, k1) } else { (0, 0) }, cut }
+    }
+}
+
 /// Per-worker scratch: the tile row's running values.
 #[derive(Default)]
 pub struct ProjectScratch {
@@ -75,44 +133,10 @@ impl ProjectJob {
             rect: (0, w, 0, h),
             partial,
         };
-        let Some(b) = r.cuts.crop else { return Some(job) };
-        // A lattice coordinate's kept range on an axis of `len` points,
-        // as image indices (reversed where the image runs backwards).
-        let span = |axis: usize, len: usize, reverse: bool| -> (usize, usize) {
-            let (lo, hi) = (b[axis][0].max(0.0).ceil(), b[axis][1].min((len - 1) as f64).floor());
-            if lo > hi {
-                return (0, 0);
-            }
-            let (lo, hi) = (lo as usize, hi as usize);
-            if reverse {
-                (len - 1 - hi, len - lo)
-            } else {
-                (lo, hi + 1)
-            }
-        };
-        let (c0, c1) = span(geo.col.axis, geo.col.len, geo.col.stride < 0);
-        let (r0, r1) = span(geo.row.axis, geo.row.len, false);
-        job.rect = (c0, c1, r0, r1);
-        // The kept interval of the cell coordinate c = k + j/N.
-        let (d, last) = (geo.depth.axis, (geo.depth.len - 1) as f64);
-        let (lo, hi) = if geo.depth.stride > 0 { (b[d][0], b[d][1]) } else { (last - b[d][1], last - b[d][0]) };
-        let keeps = |k: usize, j: usize| {
-            let c = k as f64 + j as f64 / n as f64;
-            c >= lo && c <= hi
-        };
-        let (mut k0, mut k1) = (cells, 0);
-        for k in 0..cells {
-            let kept: Vec<usize> = (0..n).filter(|&j| keeps(k, j)).collect();
-            match kept.len() {
-                0 => {}
-                m if m == n => {
-                    k0 = k0.min(k);
-                    k1 = k1.max(k + 1);
-                }
-                _ => job.cut.push((k, kept[0], kept[kept.len() - 1] + 1)),
-            }
+        if let Some(b) = r.cuts.crop {
+            let cut = AxisCut::of(&job.geo, b, n);
+            (job.rect, job.whole, job.cut) = (cut.rect, cut.whole, cut.cut);
         }
-        job.whole = if k0 < k1 { (k0, k1) } else { (0, 0) };
         Some(job)
     }
 

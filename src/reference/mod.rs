@@ -258,6 +258,12 @@ impl Lattice<'_> {
     /// Value and gradient at a crossing `(u, v)` of plane `m`, or `None`
     /// off the slice.
     fn resample(&self, m: usize, (u, v): (f64, f64)) -> Option<(f64, [f64; 3])> {
+        // A crossing within 1e-9 of a lattice line is on it (the views
+        // oracle's reading): `j·0.8 / 0.8` is `j` only up to an ulp, and a
+        // weight of 1 - 1e-16 would put a sample a hair off a value the TF
+        // may step at.
+        let snap = |x: f64| if (x - x.round()).abs() <= 1e-9 { x.round() } else { x };
+        let (u, v) = (snap(u), snap(v));
         let o = self.o;
         let (au, av) = o.plane_axes;
         let (nu, nv) = o.plane_dims();
