@@ -221,113 +221,129 @@ impl<'a> RaysJob<'a> {
         (a, b.max(a))
     }
 
-    /// One ray's pixel.
-    fn ray<T: Voxel>(&self, data: &[T], i: usize, j: usize, sc: &mut RaysScratch) -> [f32; 4] {
+    /// A ray's state at its start.
+    fn start(&self, i: usize, j: usize) -> RayState {
         let plan = self.r.plan(i, j);
         let (k0, k1) = self.march_cells(&plan);
-        let n = self.n;
-        let cut = !self.r.cuts.is_empty();
-        let light = plan.light.to_array().map(|x| x as f32);
         let l = plan.l as f32;
-        let exponent = l / n as f32;
+        RayState {
+            plan,
+            cells: (k0, k1),
+            light: plan.light.to_array().map(|x| x as f32),
+            l,
+            exponent: l / self.n as f32,
+            acc: [0.0; 3],
+            t: 1.0,
+            best: None,
+            sum: 0.0,
+            count: 0,
+            next: None,
+            done: k0 >= k1,
+        }
+    }
+
+    /// Cell `k` of the ray `st` (within its cells, not done).
+    #[inline]
+    fn cell<T: Voxel>(&self, data: &[T], st: &mut RayState, k: usize, sc: &mut RaysScratch) {
+        let n = self.n;
         let thr = if self.ert { ERT_THRESHOLD } else { 0.0 };
-        let (mut acc, mut t) = ([0.0f32; 3], 1.0f32);
-        let (mut best, mut sum, mut count) = (None::<f32>, 0.0f64, 0usize);
-        sc.alphas.resize(n, 0.0);
-        sc.cols.resize(n, [0.0; 3]);
-        let mut next: Option<(usize, Crossing)> = None;
-        'cells: for k in k0..k1 {
-            if t < thr {
-                break;
-            }
-            let c0 = match next {
-                Some((kk, c)) if kk == k => c,
-                _ => self.crossing(data, &plan, k),
+        if st.t < thr {
+            st.done = true;
+            return;
+        }
+        let plan = &st.plan;
+        let c0 = match st.next {
+            Some((kk, c)) if kk == k => c,
+            _ => self.crossing(data, plan, k),
+        };
+        if !c0.inside {
+            st.next = None;
+            return;
+        }
+        let c1 = self.crossing(data, plan, k + 1);
+        st.next = Some((k + 1, c1));
+        if !c1.inside {
+            return;
+        }
+        if self.skipping {
+            let skip = match (self.blend, st.best) {
+                (Blend::Composite, _) => self.empty(c0.lo.min(c1.lo), c0.hi.max(c1.hi)),
+                (Blend::Mip, Some(b)) => self.s_range(&c0, &c1).1 + SKIP_MARGIN < b,
+                (Blend::Minip, Some(b)) => self.s_range(&c0, &c1).0 - SKIP_MARGIN > b,
+                _ => false,
             };
-            if !c0.inside {
-                next = None;
-                continue;
-            }
-            let c1 = self.crossing(data, &plan, k + 1);
-            next = Some((k + 1, c1));
-            if !c1.inside {
-                continue;
-            }
-            if self.skipping {
-                let skip = match (self.blend, best) {
-                    (Blend::Composite, _) => self.empty(c0.lo.min(c1.lo), c0.hi.max(c1.hi)),
-                    (Blend::Mip, Some(b)) => self.s_range(&c0, &c1).1 + SKIP_MARGIN < b,
-                    (Blend::Minip, Some(b)) => self.s_range(&c0, &c1).0 - SKIP_MARGIN > b,
-                    _ => false,
-                };
-                if skip {
-                    continue;
-                }
-            }
-            let kept = |jj: usize| !cut || plan.keeps(k, jj, n);
-            if self.blend != Blend::Composite {
-                // Values are monotone along a cell (and so are their
-                // scalars, in float32 too): the extremes are at its first
-                // and last sample, where the cell keeps all of them.
-                let ends = [0, n - 1];
-                let all = matches!(self.blend, Blend::Mip | Blend::Minip) && (!cut || (kept(0) && kept(n - 1)));
-                let samples: &mut dyn Iterator<Item = usize> =
-                    if all { &mut ends.into_iter() } else { &mut (0..n).filter(|&jj| kept(jj)) };
-                for jj in samples {
-                    let w = jj as f32 / n as f32;
-                    let s = self.map.s(w.mul_add(c1.value - c0.value, c0.value));
-                    sum += s as f64;
-                    count += 1;
-                    best = Some(match (best, self.blend) {
-                        (None, _) => s,
-                        (Some(b), Blend::Minip) => b.min(s),
-                        (Some(b), _) => b.max(s),
-                    });
-                }
-                let done = match (self.blend, best) {
-                    (Blend::Mip, Some(b)) => b >= 1.0,
-                    (Blend::Minip, Some(b)) => b <= 0.0,
-                    _ => false,
-                };
-                if done && self.skipping {
-                    break 'cells;
-                }
-                continue;
-            }
-            for jj in 0..n {
-                let w = jj as f32 / n as f32;
-                let s = self.map.s(w.mul_add(c1.value - c0.value, c0.value));
-                let rgba = self.seg.eval(s);
-                sc.alphas[jj] = if kept(jj) { rgba[3] } else { 0.0 };
-                let rgb = [rgba[0], rgba[1], rgba[2]];
-                sc.cols[jj] = if self.shading {
-                    let g = std::array::from_fn(|x| w.mul_add(c1.grad[x] - c0.grad[x], c0.grad[x]));
-                    shade_light(rgb, g, light, &self.phong)
-                } else {
-                    rgb
-                };
-            }
-            match self.mode {
-                Correction::Classic if n > 1 || l != 1.0 => {
-                    for a in sc.alphas.iter_mut() {
-                        *a = classic_fast(*a, exponent);
-                    }
-                }
-                _ => correct_cell_f32(self.mode, &mut sc.alphas, l),
-            }
-            for jj in 0..n {
-                if t < thr {
-                    break 'cells;
-                }
-                let a = sc.alphas[jj];
-                for (x, c) in acc.iter_mut().zip(sc.cols[jj]) {
-                    *x = (t * a).mul_add(c, *x);
-                }
-                t *= 1.0 - a;
+            if skip {
+                return;
             }
         }
+        let cut = !self.r.cuts.is_empty();
+        let kept = |jj: usize| !cut || plan.keeps(k, jj, n);
+        if self.blend != Blend::Composite {
+            // Values are monotone along a cell (and so are their scalars,
+            // in float32 too): the extremes are at its first and last
+            // sample, where the cell keeps all of them.
+            let ends = [0, n - 1];
+            let all = matches!(self.blend, Blend::Mip | Blend::Minip) && (!cut || (kept(0) && kept(n - 1)));
+            let samples: &mut dyn Iterator<Item = usize> =
+                if all { &mut ends.into_iter() } else { &mut (0..n).filter(|&jj| kept(jj)) };
+            for jj in samples {
+                let w = jj as f32 / n as f32;
+                let s = self.map.s(w.mul_add(c1.value - c0.value, c0.value));
+                st.sum += s as f64;
+                st.count += 1;
+                st.best = Some(match (st.best, self.blend) {
+                    (None, _) => s,
+                    (Some(b), Blend::Minip) => b.min(s),
+                    (Some(b), _) => b.max(s),
+                });
+            }
+            let done = match (self.blend, st.best) {
+                (Blend::Mip, Some(b)) => b >= 1.0,
+                (Blend::Minip, Some(b)) => b <= 0.0,
+                _ => false,
+            };
+            st.done = done && self.skipping;
+            return;
+        }
+        for jj in 0..n {
+            let w = jj as f32 / n as f32;
+            let s = self.map.s(w.mul_add(c1.value - c0.value, c0.value));
+            let rgba = self.seg.eval(s);
+            sc.alphas[jj] = if kept(jj) { rgba[3] } else { 0.0 };
+            let rgb = [rgba[0], rgba[1], rgba[2]];
+            sc.cols[jj] = if self.shading {
+                let g = std::array::from_fn(|x| w.mul_add(c1.grad[x] - c0.grad[x], c0.grad[x]));
+                shade_light(rgb, g, st.light, &self.phong)
+            } else {
+                rgb
+            };
+        }
+        match self.mode {
+            Correction::Classic if n > 1 || st.l != 1.0 => {
+                for a in sc.alphas.iter_mut() {
+                    *a = classic_fast(*a, st.exponent);
+                }
+            }
+            _ => correct_cell_f32(self.mode, &mut sc.alphas, st.l),
+        }
+        for jj in 0..n {
+            if st.t < thr {
+                st.done = true;
+                return;
+            }
+            let a = sc.alphas[jj];
+            for (x, c) in st.acc.iter_mut().zip(sc.cols[jj]) {
+                *x = (st.t * a).mul_add(c, *x);
+            }
+            st.t *= 1.0 - a;
+        }
+    }
+
+    /// A finished ray's pixel.
+    fn pixel(&self, st: &RayState) -> [f32; 4] {
+        let (best, sum, count) = (st.best, st.sum, st.count);
         match self.blend {
-            Blend::Composite => [acc[0], acc[1], acc[2], 1.0 - t],
+            Blend::Composite => [st.acc[0], st.acc[1], st.acc[2], 1.0 - st.t],
             Blend::Average if self.partial => [sum as f32, count as f32, 0.0, 0.0],
             _ if self.partial => [best.unwrap_or(0.0), count as f32, 0.0, 0.0],
             _ if count == 0 => [0.0; 4],
@@ -340,6 +356,26 @@ impl<'a> RaysJob<'a> {
     }
 }
 
+/// One ray of a tile, marched in step with the others.
+struct RayState {
+    plan: RayPlan,
+    /// Its cells to march, `[k0, k1)`.
+    cells: (usize, usize),
+    light: [f32; 3],
+    l: f32,
+    /// `L / N` (the classic correction's exponent).
+    exponent: f32,
+    acc: [f32; 3],
+    t: f32,
+    best: Option<f32>,
+    sum: f64,
+    count: usize,
+    /// The crossing of the next cell's entry plane, where resampled.
+    next: Option<(usize, Crossing)>,
+    /// Terminated (early termination, or a projection that cannot change).
+    done: bool,
+}
+
 /// The smallest and largest of four values (never NaN).
 #[inline]
 fn min_max(v: [f32; 4]) -> (f32, f32) {
@@ -349,13 +385,25 @@ fn min_max(v: [f32; 4]) -> (f32, f32) {
 impl super::March for RaysJob<'_> {
     type Scratch = RaysScratch;
     fn run<T: Voxel>(&self, data: &[T], t: Region, sc: &mut RaysScratch, px: &mut Vec<[f32; 4]>) -> u64 {
-        px.clear();
-        for j in t.y..t.y + t.height {
-            for i in t.x..t.x + t.width {
-                let p = self.ray(data, i, j, sc);
-                px.push(p);
+        // The tile's rays cell by cell, in step: each cell's slices are
+        // read by all of them at once (one ray after the other went
+        // through the whole depth between neighbours' reads, and waited on
+        // memory). Each ray's arithmetic is its own, in its own order.
+        let mut rays: Vec<RayState> = (t.y..t.y + t.height)
+            .flat_map(|j| (t.x..t.x + t.width).map(move |i| (i, j)))
+            .map(|(i, j)| self.start(i, j))
+            .collect();
+        sc.alphas.resize(self.n, 0.0);
+        sc.cols.resize(self.n, [0.0; 3]);
+        let last = rays.iter().map(|r| r.cells.1).max().unwrap_or(0);
+        let first = rays.iter().map(|r| r.cells.0).min().unwrap_or(0);
+        for k in first..last {
+            for st in rays.iter_mut().filter(|st| !st.done && (st.cells.0..st.cells.1).contains(&k)) {
+                self.cell(data, st, k, sc);
             }
         }
+        px.clear();
+        px.extend(rays.iter().map(|st| self.pixel(st)));
         0
     }
 }
