@@ -441,3 +441,43 @@ fn axis_crops_match_the_per_ray_march() {
         }
     }
 }
+
+/// Per-ray views (perspective from inside the volume, cuts, every
+/// projection mode) are bit-identical for any thread count and region.
+#[test]
+fn per_ray_views_are_bit_identical_for_any_thread_count() {
+    use ocray::render::{Blend, Cuts, Pinhole, Projection};
+    let tf = tf();
+    let vol = volume("u16", [23, 19, 17]);
+    let inside = Pinhole { fov: 100.0, eye: Some([4.0, 3.0, 8.0]), look_at: Some([18.0, 16.0, 9.0]) };
+    for blend in Blend::ALL {
+        let p = RenderParams {
+            oversample: 3,
+            projection: Projection::Perspective(inside.clone()),
+            cuts: Cuts {
+                crop: Some([1.5, 20.0, 0.0, 17.2, 0.5, 15.0]),
+                planes: vec![[10.0, 9.0, 8.0, 1.0, -0.3, 0.2]],
+                ..Cuts::default()
+            },
+            blend,
+            ..RenderParams::default()
+        };
+        let mut be = CpuBackend::new();
+        let one = be.render(&vol, &tf, &RenderParams { threads: Some(1), ..p.clone() }).unwrap();
+        for threads in [2, 3] {
+            let f = be.render(&vol, &tf, &RenderParams { threads: Some(threads), ..p.clone() }).unwrap();
+            assert!(f.image.pixels == one.image.pixels, "{blend}: {threads} threads");
+        }
+        let r = Region { x: 3, y: 5, width: 11, height: 7 };
+        let part = be.render(&vol, &tf, &RenderParams { region: Some(r), ..p.clone() }).unwrap();
+        for row in 0..r.height {
+            let w = one.image.width;
+            let want = &one.image.pixels[(r.y + row) * w + r.x..(r.y + row) * w + r.x + r.width];
+            assert!(&part.image.pixels[row * r.width..(row + 1) * r.width] == want, "{blend}: region row {row}");
+        }
+        let want = render_f64(&vol, &tf, &RenderParams { ert: false, ..p.clone() }).unwrap();
+        let got = be.render(&vol, &tf, &RenderParams { ert: false, ..p.clone() }).unwrap();
+        let d = max_diff(&got.image.pixels, &want.pixels);
+        assert!(d <= 2e-5, "{blend}: {d} from the f64 reference");
+    }
+}

@@ -311,3 +311,23 @@ fn the_turntable_orbits_a_perspective_eye() {
     let frame1 = image::open(dir.join("tt/frame_0001.png")).expect("frame 1").to_rgb8();
     assert!(frame1 != frame0);
 }
+
+/// `ocray conformance` refuses a case with a key it does not know (a
+/// backend that skipped it would only show as a wrong image).
+#[test]
+fn conformance_refuses_unknown_keys() {
+    let dir = TempDir::new("views-keys");
+    let path = shared("conformance/views/cases.json");
+    let mut suite: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let base = Path::new(&path).parent().unwrap();
+    let case = &mut suite["cases"][0];
+    for key in ["volume", "tf", "expected"] {
+        let rel = case[key].as_str().unwrap().to_string();
+        case[key] = serde_json::json!(base.join(rel).display().to_string());
+    }
+    case["blnd"] = serde_json::json!("mip");
+    suite["cases"] = serde_json::json!([case.clone()]);
+    let cases = dir.join("cases.json");
+    std::fs::write(&cases, suite.to_string()).unwrap();
+    input_error(&dir, &["conformance", &cases.display().to_string(), "--backend", "cpu"], "unknown field `blnd`");
+}
