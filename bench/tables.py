@@ -307,11 +307,50 @@ def paper(rows):
     return out[:-1]
 
 
+def views(rows):
+    # ocray: the best of a repeat's processes, then the median over repeats;
+    # VTK: the median over repeats of its medians.
+    best, vtk = {}, {}
+    for r in rows:
+        k = (r["bench"], r["workload"], r["variant"])
+        if r["renderer"] == "ocray":
+            best.setdefault(k, {}).setdefault(r["repeat"], []).append(r["seconds"])
+        else:
+            vtk.setdefault(k, []).append(r["s_per_frame"])
+    o = {k: med([min(v) for v in reps.values()]) for k, reps in best.items()}
+    t = {k: med(v) for k, v in vtk.items()}
+    out = ["*MIP along +z (goal: VTK / ocray ≥ 5)*", ""]
+    body = []
+    for w in ["engine", "mni"]:
+        for n in [1, 5]:
+            k = ("mip", w, f"N{n}")
+            if k in o:
+                body.append([w, n, s4(o[k]), s4(t.get(k)), ratio(t.get(k), o[k])])
+    out += table(["workload", "N", "ocray s", "VTK s", "VTK / ocray"], body)
+    out += ["", "*Perspective, the engine along `1,0.6,2`, fov 30, N = 5, classic (goals: perspective / orthographic ≤ 1.3, VTK / ocray ≥ 4)*", ""]
+    body = []
+    for sh in ["off", "on"]:
+        p, q = o.get(("persp", "engine", f"perspective-{sh}")), o.get(("persp", "engine", f"orthographic-{sh}"))
+        v = t.get(("persp", "engine", f"perspective-{sh}"))
+        if p is not None:
+            body.append([sh, s4(p), s4(q), DASH if q is None else f"{p / q:.2f}", s4(v), ratio(v, p)])
+    out += table(["shading", "perspective s", "orthographic s", "perspective / orthographic", "VTK perspective s", "VTK / ocray"], body)
+    out += ["", "*The engine along +z, N = 5, `--crop 0,127.3,0,255,0,127` (goal: cropped / whole ≤ 0.6)*", ""]
+    body = []
+    for c in ["classic", "ctf"]:
+        a, b = o.get(("crop", "engine", f"cropped-{c}")), o.get(("crop", "engine", f"whole-{c}"))
+        if a is not None:
+            body.append([c, s4(a), s4(b), DASH if not b else f"{a / b:.2f}"])
+    out += table(["correction", "cropped s", "whole s", "cropped / whole"], body)
+    return out
+
+
 # (name, title, renderer), in the order of the page; what each measures in WHAT.
 BENCHMARKS = [
     ("versus", "ocray against VTK and VolPack, side by side", versus),
     ("axis", "Every axis-view configuration", axis),
     ("oblique", "Oblique views against VTK", oblique),
+    ("views", "Perspective, crop and MIP against VTK", views),
     ("key", "The key comparison, interleaved repeats", key),
     ("peers", "The peers alone", peers),
     ("oneshot_cpu", "One image per process, warm frames and batch jobs (CPU)", oneshot),
@@ -336,6 +375,9 @@ WHAT = {
     "oblique": "`bench/oblique.sh`: the view `1,0.6,2`, VTK fixed point with the same direction, image size and samples "
                "per ray, interleaved with ocray in repeats; medians over the repeats. Warm = `ocray-bench`, one-shot = "
                "`ocray render --json` in a fresh process; max diff on the central 64×64 rays.",
+    "views": "`bench/views.sh`: ocray = the fastest of three fresh `ocray render --json` processes, the median over "
+             "interleaved repeats; VTK fixed point (`vtk_peer.py --blend mip`, `--perspective 30`) its render-only "
+             "median, same image size and samples per ray.",
     "key": "`bench/run.sh` (step `key`): N = 5, classic, shading off, +z; ocray, VTK fixed point and VolPack "
            "interleaved; the median of the repeats' medians and their range.",
     "peers": "`bench/run.sh` (step `peers`): the four peers of `../shared/peers/run.sh` (classic, shading off, +z), "
