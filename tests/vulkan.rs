@@ -1,13 +1,16 @@
 //! The Vulkan backend on lavapipe (or whatever device is best), always with
-//! the validation layer: conformance, CPU vs GPU, GLSL vs Rust correction,
-//! timestamps and the profile / trace files.
+//! the validation layer: conformance (axis, oblique and per-ray views), CPU
+//! vs GPU, GLSL vs Rust correction, TF segments and ray plans, timestamps
+//! and the profile / trace files.
 
 mod common;
 
 use ocray::correction::{correct_cell_f32, Correction};
 use ocray::cpu::CpuBackend;
 use ocray::gpu::{DeviceChoice, GpuMode, VulkanBackend};
-use ocray::render::{Backend, Camera, Region, RenderParams, View, ViewSpec};
+use ocray::render::{
+    Backend, Blend, Camera, Cuts, Pinhole, Projection, RaySetup, Region, RenderParams, View, ViewSpec,
+};
 use ocray::tf::ControlPoint;
 use std::path::Path;
 
@@ -891,6 +894,7 @@ fn cell_ranges_stream_only_their_slices_under_a_memory_budget() {
         let (axis, positive) = match &setup {
             ocray::render::Setup::Axis(_) => (2, false),
             ocray::render::Setup::Oblique(o) => (o.axis, o.positive),
+            ocray::render::Setup::Rays(_) => unreachable!("neither view is per-ray"),
         };
         assert!(positive == oblique, "+z for the camera, -z for the axis view");
         let len = vol.dims()[axis];
@@ -948,4 +952,339 @@ fn random_scenes_match_the_cpu_on_both_pipelines() {
     println!("{streamed} slice-pipeline cases streamed under a budget, {refused} budgets refused as too small");
     assert!(failed.is_empty(), "{} failed:\n{}", failed.len(), failed.join("\n"));
     assert!(streamed > 0 || cases.len() < 10, "no case streamed under a budget");
+}
+
+// ---- SPEC 10–12: perspective views, crop box and clip planes, projection modes.
+
+#[test]
+fn all_views_conformance_cases_pass_on_vulkan_fused() {
+    common::assert_views_conformance(&mut backend_in(GpuMode::Fused));
+}
+
+#[test]
+fn all_views_conformance_cases_pass_on_vulkan_slices() {
+    common::assert_views_conformance(&mut backend_in(GpuMode::Slices));
+}
+
+/// A pinhole at `eye` (or the default eye) with field `fov`.
+fn perspective(fov: f64, eye: Option<[f64; 3]>, look_at: Option<[f64; 3]>) -> Projection {
+    Projection::Perspective(Pinhole { fov, eye, look_at })
+}
+
+/// The set-up of a per-ray view of a lattice of `dims` (unit spacing
+/// unless given).
+fn ray_setup(cam: &Camera, proj: &Projection, cuts: &Cuts, blend: Blend, dims: [usize; 3], s: [f64; 3]) -> RaySetup {
+    ocray::render::rays::ray_setup(cam, proj, cuts, blend, dims, s).expect("a per-ray view")
+}
+
+/// An eye at `eye` inside a lattice 16 planes deep along z, looking
+/// obliquely with a 120° field: the rays on one side cross the z planes the
+/// other way (r_z < 0).
+fn reversed_view(eye: [f64; 3]) -> (Camera, Projection) {
+    let cam = Camera { size: Some((24, 16)), ..Camera::new([0.0, 0.0, 1.0]) };
+    (cam, perspective(120.0, Some(eye), Some([eye[0] + 1.0, eye[1] + 0.1, eye[2] + 1.2])))
+}
+
+/// [`reversed_view`] from the centre of a 20×18×16 lattice.
+const REVERSED_EYE: [f64; 3] = [9.5, 8.5, 7.3];
+
+/// `glsl/lib/rays.glsl`'s plans are `RaySetup::plan`'s to ~1e-12: a
+/// perspective view from the default eye, an eye inside the lattice with
+/// rays that cross the planes both ways, an orthographic view with a crop
+/// box and clip planes, and a perspective one with cuts: every pixel.
+#[test]
+fn glsl_ray_plans_match_rust() {
+    let mut be = backend();
+    let cuts = Cuts {
+        crop: Some([2.5, 30.2, 1.7, 27.0, 3.1, 20.9]),
+        planes: vec![[10.0, 9.0, 8.0, 0.3, -0.5, 0.8], [15.0, 15.0, 15.0, -1.0, -0.2, 0.1]],
+        slab: None,
+    };
+    let (rev_cam, rev) = reversed_view(REVERSED_EYE);
+    let setups = [
+        ray_setup(
+            &Camera::new([0.6, 0.25, 1.5]),
+            &perspective(30.0, None, None),
+            &Cuts::default(),
+            Blend::Composite,
+            [40, 36, 32],
+            [1.0, 1.0, 1.5],
+        ),
+        ray_setup(&rev_cam, &rev, &Cuts::default(), Blend::Composite, [20, 18, 16], [1.0; 3]),
+        ray_setup(
+            &Camera::new([1.0, -0.6, 0.3]),
+            &Projection::Orthographic,
+            &cuts,
+            Blend::Mip,
+            [33, 29, 25],
+            [1.0, 0.9, 1.2],
+        ),
+        ray_setup(
+            &Camera::new([-0.3, 1.0, 0.4]),
+            &perspective(50.0, None, None),
+            &cuts,
+            Blend::Average,
+            [33, 29, 25],
+            [1.0; 3],
+        ),
+    ];
+    let mut steps = std::collections::BTreeSet::new();
+    for (n, r) in setups.iter().enumerate() {
+        let (w, h) = r.image_size();
+        let pixels: Vec<(usize, usize)> = (0..h).flat_map(|j| (0..w).map(move |i| (i, j))).collect();
+        let gpu = be.ray_plans(r, &pixels).expect("GLSL plans");
+        let close = |a: f64, b: f64| a == b || (a - b).abs() <= 1e-12 * b.abs().max(1.0);
+        let close3 = |a: glam::DVec3, b: glam::DVec3| (0..3).all(|c| close(a[c], b[c]));
+        for (&(i, j), (g, kept)) in pixels.iter().zip(&gpu) {
+            let want = r.plan(i, j);
+            let what = format!("set-up {n} pixel ({i}, {j}): glsl {g:?}, rust {want:?}");
+            assert_eq!((g.m0, g.step, g.cells), (want.m0, want.step, want.cells), "{what}");
+            assert!(close3(g.q0, want.q0) && close3(g.dq, want.dq), "{what}");
+            assert!(close3(g.light, want.light) && close(g.l, want.l), "{what}");
+            assert!(close(g.keep.0, want.keep.0) && close(g.keep.1, want.keep.1), "{what}");
+            assert_eq!(*kept, want.kept_cells(), "{what}");
+            if n == 1 {
+                steps.insert((want.step, want.cells));
+            }
+        }
+    }
+    // The eye inside: rays of both orders.
+    assert!(steps.iter().any(|s| s.0 == 1 && s.1 > 0) && steps.iter().any(|s| s.0 == -1 && s.1 > 0), "{steps:?}");
+}
+
+/// The engine's per-ray views compared, CPU against both pipelines, on a
+/// band of rows across the whole width.
+fn cpu_vs_vulkan_rays(views: &[(&str, RenderParams)]) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let vol = ocray::volume::load(&root.join("../shared/data/engine_256x256x128_uint8.raw"), &Default::default())
+        .expect("volume");
+    let (lo, hi) = vol.default_lo_hi();
+    let tf = ocray::tf::load(&root.join("../shared/peers/tfs/engine.json"), lo, hi).expect("tf");
+    let mut fused = backend_in(GpuMode::Fused);
+    let mut slices = backend_in(GpuMode::Slices);
+    let mut cpu = CpuBackend::new();
+    for (name, p) in views {
+        let (w, h) = image_size(&vol, p);
+        let band = Region { x: 0, y: h / 2 - 8, width: w, height: 16 };
+        let p = RenderParams { region: Some(band), ..p.clone() };
+        if name.contains("both orders") {
+            let Ok(ocray::render::Setup::Rays(r)) = ocray::render::prepare(&vol, &p) else { panic!("a per-ray view") };
+            let steps: std::collections::BTreeSet<isize> = (band.y..band.y + band.height)
+                .flat_map(|j| (0..w).map(move |i| (i, j)))
+                .map(|(i, j)| r.plan(i, j))
+                .filter(|plan| plan.cells > 0)
+                .map(|plan| plan.step)
+                .collect();
+            assert_eq!(steps.len(), 2, "{name}: rays of one plane order only");
+        }
+        let a = cpu.render(&vol, &tf, &p).unwrap();
+        assert!(a.image.pixels.iter().any(|px| px[3] > 0.05), "{name}: an empty band");
+        // SPEC 9 between backends; with ERT, plus 1e-4·max|C| (max|C| ≤ 1.2 shaded).
+        let tol = if p.ert && p.blend == Blend::Composite { 1e-5 + 1.2e-4 } else { 1e-5 };
+        for (mode, gpu) in [("fused", &mut fused), ("slices", &mut slices)] {
+            let b = gpu.render(&vol, &tf, &p).unwrap();
+            let d = max_diff(&a.image.pixels, &b.image.pixels);
+            assert!(d <= tol, "{name} {mode}: {d}");
+        }
+    }
+}
+
+#[test]
+fn cpu_and_vulkan_agree_on_perspective_views_of_the_engine() {
+    let view = ViewSpec::Oblique(Camera::new([1.0, 0.6, 2.0]));
+    let base = RenderParams { oversample: 4, correction: Correction::Ctf, view, ..Default::default() };
+    // An eye inside the engine with a wide field: rays of both plane orders.
+    let inside = RenderParams {
+        projection: perspective(140.0, Some([120.0, 110.0, 60.0]), Some([200.0, 130.0, 90.0])),
+        view: ViewSpec::Oblique(Camera { size: Some((200, 120)), ..Camera::new([0.0, 0.0, 1.0]) }),
+        correction: Correction::Classic,
+        oversample: 3,
+        ert: false,
+        ..base.clone()
+    };
+    cpu_vs_vulkan_rays(&[
+        ("default eye", RenderParams { projection: perspective(30.0, None, None), ert: false, ..base.clone() }),
+        ("default eye, ERT", RenderParams { projection: perspective(45.0, None, None), ert: true, ..base.clone() }),
+        ("eye inside, both orders", inside),
+    ]);
+}
+
+#[test]
+fn cpu_and_vulkan_agree_on_cut_views_and_projection_modes_of_the_engine() {
+    let view = ViewSpec::Oblique(Camera::new([0.45, -1.0, 0.3]));
+    let base = RenderParams { oversample: 3, correction: Correction::Classic, ert: false, view, ..Default::default() };
+    let cuts = Cuts {
+        crop: Some([20.3, 230.6, 10.2, 240.7, 5.4, 120.1]),
+        planes: vec![[128.0, 128.0, 64.0, 0.6, 0.3, -0.7]],
+        slab: None,
+    };
+    cpu_vs_vulkan_rays(&[
+        ("clipped", RenderParams { cuts: cuts.clone(), correction: Correction::Ctf, ..base.clone() }),
+        ("mip", RenderParams { blend: Blend::Mip, ..base.clone() }),
+        (
+            "perspective minip, clipped",
+            RenderParams {
+                blend: Blend::Minip,
+                cuts: cuts.clone(),
+                // The engine's air is transparent: a low `lo` puts the
+                // smallest values where the TF has opacity.
+                lo: Some(-1000.0),
+                projection: perspective(40.0, None, None),
+                ..base.clone()
+            },
+        ),
+        (
+            "perspective average",
+            RenderParams {
+                blend: Blend::Average,
+                projection: perspective(35.0, None, None),
+                lo: Some(-300.0),
+                ..base.clone()
+            },
+        ),
+    ]);
+}
+
+/// Per-ray skipping (transparent composite cells, mip / minip cells that
+/// cannot change the running value) never changes a bit, on either
+/// pipeline.
+#[test]
+fn per_ray_gpu_skipping_never_changes_a_bit() {
+    let vol = ocray::volume::phantom::figure1([40, 36, 32]);
+    let tf = ocray::tf::preset("phantom").unwrap();
+    for mode in [GpuMode::Fused, GpuMode::Slices] {
+        let mut be = backend_in(mode);
+        for blend in Blend::ALL {
+            let p = RenderParams {
+                oversample: 3,
+                correction: Correction::Ctf,
+                view: oblique([0.5, 1.0, 0.4]),
+                projection: perspective(40.0, None, None),
+                blend,
+                ..Default::default()
+            };
+            let on = be.render(&vol, &tf, &p).unwrap();
+            let off = be.render(&vol, &tf, &RenderParams { skipping: false, ..p.clone() }).unwrap();
+            assert!(on.image == off.image, "{mode:?} {blend}: skipping changed the image");
+        }
+    }
+}
+
+/// The slice pipeline's profile of a perspective frame: a timestamp pair
+/// around its plans, every slice's upload, gradients and resampling, every
+/// cell's interpolation and composite; with rays of both plane orders a
+/// second sweep, each ray composited in one of them.
+#[test]
+fn slice_pipeline_profile_of_a_perspective_frame_has_every_stage() {
+    let vol = ocray::volume::phantom::figure1([20, 18, 16]);
+    let tf = ocray::tf::preset("phantom").unwrap();
+    let mut be = backend_in(GpuMode::Slices);
+    let count = |prof: &ocray::profile::Profile, s: &str| {
+        prof.totals().iter().find(|t| t.stage == s).map(|t| t.count).unwrap_or(0)
+    };
+    let p = RenderParams {
+        oversample: 3,
+        view: oblique([0.3, 0.2, -1.0]),
+        projection: perspective(30.0, None, None),
+        ..Default::default()
+    };
+    let prof = be.render(&vol, &tf, &p).unwrap().profile.unwrap();
+    // 16 slices, 15 cells, one sweep.
+    for (stage, n) in [
+        ("clear", 1),
+        ("plan", 1),
+        ("upload", 16),
+        ("gradient", 16),
+        ("resample", 16),
+        ("interpolate", 15),
+        ("composite", 15),
+        ("readback", 1),
+    ] {
+        assert_eq!(count(&prof, stage), n, "{stage}");
+    }
+    assert!(prof.events.iter().all(|e| e.duration_ns > 0.0), "zero-length stage");
+    let sum: f64 = prof.totals().iter().map(|t| t.total_s).sum();
+    assert!(sum <= prof.wall_s, "stages {sum} s > wall {} s", prof.wall_s);
+
+    // The eye inside, both orders: each sweep from the eye's planes on.
+    let (cam, proj) = reversed_view(REVERSED_EYE);
+    let p = RenderParams {
+        oversample: 2,
+        view: ViewSpec::Oblique(cam.clone()),
+        projection: proj.clone(),
+        blend: Blend::Mip,
+        ..Default::default()
+    };
+    let r = ray_setup(&cam, &proj, &Cuts::default(), Blend::Mip, vol.dims(), [1.0; 3]);
+    let (w, h) = r.image_size();
+    let mut sweeps = std::collections::BTreeMap::new();
+    for j in 0..h {
+        for i in 0..w {
+            let plan = r.plan(i, j);
+            if plan.cells > 0 {
+                sweeps.insert(plan.step, plan.cells);
+            }
+        }
+    }
+    assert_eq!(sweeps.len(), 2, "{sweeps:?}");
+    let prof = be.render(&vol, &tf, &p).unwrap().profile.unwrap();
+    assert_eq!(count(&prof, "composite"), sweeps.values().sum::<usize>());
+    assert_eq!(count(&prof, "plan"), 1);
+    assert_eq!(count(&prof, "resolve"), 1);
+    let want = CpuBackend::new().render(&vol, &tf, &p).unwrap();
+    assert!(want.image.pixels.iter().any(|px| px[3] > 0.05), "an empty image");
+    let fused = backend_in(GpuMode::Fused).render(&vol, &tf, &p).unwrap();
+    let got = be.render(&vol, &tf, &p).unwrap();
+    assert!(
+        got.image == fused.image,
+        "slices and fused differ by {}",
+        max_diff(&got.image.pixels, &fused.image.pixels)
+    );
+    assert!(max_diff(&want.image.pixels, &got.image.pixels) <= 1e-5);
+}
+
+/// A per-ray view streamed under ever smaller memory budgets (so ever
+/// smaller batches: the ring starts afresh at each sweep's first batch,
+/// several batches a sweep) gives the fused image bit for bit, with rays
+/// of both plane orders and the eye inside (each sweep from the eye's
+/// planes, its ghost slice before them where shading); a budget too small
+/// even for one cell a batch is refused with what it needs.
+#[test]
+fn per_ray_streaming_under_small_budgets_matches_the_fused_image() {
+    let vol = ocray::volume::phantom::figure1([96, 90, 16]);
+    let tf = ocray::tf::preset("phantom").unwrap();
+    let (cam, proj) = reversed_view([44.0, 42.0, 7.3]);
+    let mut fused = backend_in(GpuMode::Fused);
+    let mut slices = backend_in(GpuMode::Slices);
+    for blend in [Blend::Composite, Blend::Mip] {
+        let p = RenderParams {
+            oversample: 2,
+            view: ViewSpec::Oblique(cam.clone()),
+            projection: proj.clone(),
+            blend,
+            ..Default::default()
+        };
+        let want = fused.render(&vol, &tf, &p).unwrap();
+        assert!(want.image.pixels.iter().any(|px| px[3] > 0.05), "{blend}: an empty image");
+        let (mut budget, mut rendered) = (1u64 << 20, 0);
+        loop {
+            slices.set_memory_budget(Some(budget));
+            match slices.render(&vol, &tf, &p) {
+                Ok(f) => {
+                    assert!(
+                        f.image == want.image,
+                        "{blend} budget {budget}: {}",
+                        max_diff(&f.image.pixels, &want.image.pixels)
+                    );
+                    rendered += 1;
+                }
+                Err(e) => {
+                    assert!(e.to_string().contains("too small"), "{e}");
+                    break;
+                }
+            }
+            budget = budget * 9 / 10;
+        }
+        assert!(rendered >= 5, "{blend}: only {rendered} budgets rendered");
+    }
 }

@@ -10,14 +10,15 @@ use super::device::Device;
 use super::frame::words_i32;
 use super::instance::Instance;
 use super::memory::Buffer;
-use super::pipeline::{Compute, Pipelines};
+use super::pipeline::{Compute, Pipelines, Shader};
 use super::query::Timestamps;
 use super::{shaders, DeviceChoice, GpuError};
 use crate::correction::Correction;
-use crate::render::{Backend, Frame, Region, RenderError, RenderParams, Setup};
+use crate::render::{Backend, Blend, Frame, RayPlan, RaySetup, Region, RenderError, RenderParams, Setup};
 use crate::tf::TransferFunction;
 use crate::volume::Volume;
 use ash::vk;
+use glam::DVec3;
 use gpu_allocator::MemoryLocation;
 use std::sync::Arc;
 use std::time::Instant;
@@ -301,6 +302,43 @@ impl VulkanBackend {
         Ok(m[..values.len() * 4].chunks_exact(4).map(|c| i32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
     }
 
+    /// Runs `glsl/lib/rays.glsl`'s `ray_plan` (`glsl/ray_plan_test.comp`)
+    /// on `pixels` of `r`: per pixel the plan, all of it float64, and its
+    /// kept cells; the GLSL side of the GLSL-vs-Rust plan test. Built on
+    /// first use (it needs shaderFloat64).
+    pub fn ray_plans(&mut self, r: &RaySetup, pixels: &[(usize, usize)]) -> Result<Vec<PlannedRay>, GpuError> {
+        if pixels.is_empty() {
+            return Ok(vec![]);
+        }
+        if !self.device.info.shader_float64 {
+            return Err(GpuError::Other("ray plans need shaderFloat64".into()));
+        }
+        let d = self.device.clone();
+        let rays = super::frame::uniform_buffer(&d, "ray params", &super::frame::ray_params(r))?;
+        let mut words: Vec<i32> = vec![pixels.len() as i32, 0, 0, 0];
+        words.extend(pixels.iter().flat_map(|&(i, j)| [i as i32, j as i32]));
+        let bytes: Vec<u8> = words.iter().flat_map(|x| x.to_le_bytes()).collect();
+        let input = super::frame::storage_buffer(&d, "pixels", &bytes)?;
+        let usage = vk::BufferUsageFlags::STORAGE_BUFFER;
+        let mut out = Buffer::new(&d, "plans", pixels.len() as u64 * 128, usage, MemoryLocation::GpuToCpu)?;
+        self.pipelines.ensure(&d, &RAY_PLAN_TEST, &[])?;
+        let pipe = self.pipelines.get(&RAY_PLAN_TEST, &[])?;
+        pipe.bind(&[&rays, &input, &out]);
+        self.commands.begin()?;
+        let cmd = self.commands.cmd;
+        pipe.dispatch(cmd, [pixels.len().div_ceil(64) as u32, 1, 1]);
+        barrier(
+            &d,
+            cmd,
+            (vk::PipelineStageFlags::COMPUTE_SHADER, vk::AccessFlags::SHADER_WRITE),
+            (vk::PipelineStageFlags::HOST, vk::AccessFlags::HOST_READ),
+        );
+        self.commands.submit_and_wait()?;
+        self.check_messages()?;
+        let m = out.mapped()?;
+        Ok(m[..pixels.len() * 128].chunks_exact(128).map(decode_plan).collect())
+    }
+
     /// Checks the frame, then renders it with the pipeline the mode (and,
     /// for `Auto`, the memory budget) picks.
     fn render_gpu(&mut self, vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> Result<Frame, RenderError> {
@@ -312,15 +350,15 @@ impl VulkanBackend {
                 p.oversample
             )));
         }
-        if matches!(setup, Setup::Oblique(_)) && !self.device.info.shader_float64 {
+        if matches!(setup, Setup::Oblique(_) | Setup::Rays(_)) && !self.device.info.shader_float64 {
             return Err(RenderError::Params(format!(
-                "oblique views need the shaderFloat64 feature (float64 slice crossings), which the Vulkan device \
-                 '{}' lacks; use --backend cpu or an axis view",
+                "oblique, perspective and cut views and the projection modes need the shaderFloat64 feature \
+                 (float64 slice crossings), which the Vulkan device '{}' lacks; use --backend cpu or an axis view",
                 self.device.info.name
             )));
         }
         let region = p.region_in(&setup);
-        let bands = self.bands(region, p.oversample);
+        let bands = self.bands(region, p.oversample, matches!(setup, Setup::Rays(_)));
         if bands.len() == 1 {
             return self.render_region(vol, tf, p, &setup, region, start);
         }
@@ -378,8 +416,15 @@ impl VulkanBackend {
         // that indexes the buffer by it.
         let part = match setup {
             Setup::Oblique(o) => Some(p.oblique_part(vol, o)?),
-            Setup::Axis(_) => None,
-            Setup::Rays(_) => return Err(per_ray_unsupported()),
+            Setup::Axis(_) | Setup::Rays(_) => None,
+        };
+        let effective;
+        let p = match setup {
+            Setup::Rays(r) => {
+                effective = ray_effective(p, r);
+                &effective
+            }
+            _ => p,
         };
         let use_slices = match self.mode {
             GpuMode::Slices => true,
@@ -398,9 +443,11 @@ impl VulkanBackend {
     /// `maxComputeWorkGroupCount` groups) and one binding
     /// (`maxStorageBufferRange`; the largest per-pixel buffer is the slice
     /// pipeline's N − 1 intermediates, or its two gradient slots) can hold.
-    fn bands(&self, region: Region, n: usize) -> Vec<Region> {
+    /// `rays`: a per-ray view, whose slice pipeline keeps 96 bytes of plan
+    /// a ray in one binding.
+    fn bands(&self, region: Region, n: usize, rays: bool) -> Vec<Region> {
         let info = &self.device.info;
-        let per_px = (16u64).max(4 * (n.max(2) as u64 - 1)).max(32);
+        let per_px = (16u64).max(4 * (n.max(2) as u64 - 1)).max(if rays { 96 } else { 32 });
         let max_px = (info.max_storage_buffer_range / per_px).max(1);
         // The oblique shaders' 8 × 8, the axis views' chosen shapes: at least 1.
         let [sx, sy] = self.workgroup.map(|[x, y]| [x.min(8), y.min(8)]).unwrap_or([1, 1]);
@@ -453,9 +500,37 @@ impl Backend for VulkanBackend {
     }
 }
 
-/// The views the Vulkan pipelines cannot march yet.
-pub(super) fn per_ray_unsupported() -> RenderError {
-    RenderError::Params(
-        "the vulkan backend cannot render perspective views, cuts or projection modes yet; use --backend cpu".into(),
-    )
+/// A ray's plan as `glsl/ray_plan_test.comp` computes it, and its kept
+/// cells.
+pub type PlannedRay = (RayPlan, (usize, usize));
+
+/// `glsl/ray_plan_test.comp`: ray set-up, pixels, plans.
+const RAY_PLAN_TEST: Shader =
+    Shader { name: "ray_plan_test", spirv: shaders::RAY_PLAN_TEST, kinds: &[UNIFORM, STORAGE, STORAGE], push: 0 };
+
+/// One plan of `glsl/ray_plan_test.comp` (128 bytes: q0 and the kept
+/// interval's lower end, dq and its upper end, the light and L, as
+/// float64; m0, step, cells; the kept cells).
+fn decode_plan(b: &[u8]) -> PlannedRay {
+    let f = |i: usize| f64::from_le_bytes(b[8 * i..8 * i + 8].try_into().unwrap_or_default());
+    let n = |i: usize| i32::from_le_bytes(b[96 + 4 * i..100 + 4 * i].try_into().unwrap_or_default());
+    let plan = RayPlan {
+        m0: n(0) as usize,
+        step: n(1) as isize,
+        cells: n(2) as usize,
+        q0: DVec3::new(f(0), f(1), f(2)),
+        dq: DVec3::new(f(4), f(5), f(6)),
+        l: f(11),
+        light: DVec3::new(f(8), f(9), f(10)),
+        keep: (f(3), f(7)),
+    };
+    (plan, (n(4) as usize, n(5) as usize))
+}
+
+/// A per-ray view's parameters as its shaders take them: shading and
+/// early ray termination only for `composite` (SPEC 12: the projection
+/// modes have neither), so no gradient is taken for a projection mode.
+pub(super) fn ray_effective(p: &RenderParams, r: &RaySetup) -> RenderParams {
+    let composite = r.blend == Blend::Composite;
+    RenderParams { shading: p.shading && composite, ert: p.ert && composite, ..p.clone() }
 }

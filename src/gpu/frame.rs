@@ -8,10 +8,12 @@ use super::tf_grid::TfGrid;
 use super::GpuError;
 use crate::correction::Correction;
 use crate::image::Image;
+use crate::render::rays::{RaySetup, MAX_PLANES};
 use crate::render::{LatticePart, Normalise, Oblique, Region, RenderParams, ViewGeometry};
 use crate::tf::TransferFunction;
 use crate::volume::{Volume, Voxels};
 use ash::vk;
+use glam::DVec3;
 use gpu_allocator::MemoryLocation;
 use std::sync::Arc;
 
@@ -41,6 +43,19 @@ pub fn dtype_code(v: &Voxels) -> i32 {
 pub fn spec_constants(p: &RenderParams) -> [u32; 3] {
     let mode = Correction::ALL.iter().position(|m| *m == p.correction).unwrap_or(0) as u32;
     [p.oversample as u32, mode, p.shading as u32]
+}
+
+/// The per-ray shaders' specialization constants: [`spec_constants`] and
+/// the projection mode (`Blend::code`).
+pub fn ray_spec_constants(p: &RenderParams, r: &RaySetup) -> [u32; 4] {
+    let [n, mode, shading] = spec_constants(p);
+    [n, mode, shading, r.blend.code() as u32]
+}
+
+/// What the per-ray shaders take of the oblique `Params` block's lattice
+/// part: the whole lattice (a per-ray view has no slabs).
+pub fn ray_part(r: &RaySetup) -> LatticePart {
+    (0, (0, r.o.slices().saturating_sub(1)))
 }
 
 /// `key` (a pipeline's specialization constants 0..) with the work-group
@@ -145,6 +160,34 @@ pub fn oblique_params(
         .collect()
 }
 
+/// The per-ray shaders' `RayParams` block (`glsl/lib/rays.glsl`, std140:
+/// the float64 rows first): SPEC 10's camera, SPEC 11's cuts in index
+/// space, everything `RaySetup::plan` reads, so the shaders plan each ray
+/// as the CPU does.
+pub fn ray_params(r: &RaySetup) -> Vec<u8> {
+    let o = &r.o;
+    let (eye, tau) = r.pinhole.map_or((DVec3::ZERO, 0.0), |p| (p.eye, p.tau));
+    let v = |a: DVec3, w: f64| [a.x, a.y, a.z, w];
+    let mut rows: Vec<[f64; 4]> = vec![
+        v(o.dir, tau),
+        v(o.col, o.unit),
+        v(o.down, 0.0),
+        v(eye, 0.0),
+        [o.spacing[0], o.spacing[1], o.spacing[2], o.l],
+        [o.origin.0, o.origin.1, o.pixel.0, o.pixel.1],
+    ];
+    let crop = r.cuts.crop.unwrap_or_default();
+    rows.extend(crop.iter().map(|b| [b[0], b[1], 0.0, 0.0]));
+    rows.extend((0..MAX_PLANES).map(|i| r.cuts.planes.get(i).map_or([0.0; 4], |(n, off)| [n[0], n[1], n[2], *off])));
+    let [x, y, z] = o.dims.map(|d| d as i32);
+    let ints = [
+        [x, y, z, o.axis as i32],
+        [o.width as i32, o.height as i32, r.is_perspective() as i32, o.positive as i32],
+        [r.cuts.crop.is_some() as i32, r.cuts.planes.len().min(MAX_PLANES) as i32, 0, 0],
+    ];
+    rows.iter().flatten().flat_map(|x| x.to_le_bytes()).chain(words_i32(&ints)).collect()
+}
+
 /// Bytes of an oblique view's per-slice bases (`dvec2` per view-order
 /// slice, std430).
 pub fn oblique_bases(o: &Oblique) -> Vec<u8> {
@@ -153,8 +196,21 @@ pub fn oblique_bases(o: &Oblique) -> Vec<u8> {
 
 /// A host-visible storage buffer holding `bytes`.
 pub fn storage_buffer(device: &Arc<Device>, name: &str, bytes: &[u8]) -> Result<Buffer, GpuError> {
-    let mut b =
-        Buffer::new(device, name, bytes.len() as u64, vk::BufferUsageFlags::STORAGE_BUFFER, MemoryLocation::CpuToGpu)?;
+    host_buffer(device, name, bytes, vk::BufferUsageFlags::STORAGE_BUFFER)
+}
+
+/// A host-visible uniform buffer holding `bytes`.
+pub fn uniform_buffer(device: &Arc<Device>, name: &str, bytes: &[u8]) -> Result<Buffer, GpuError> {
+    host_buffer(device, name, bytes, vk::BufferUsageFlags::UNIFORM_BUFFER)
+}
+
+fn host_buffer(
+    device: &Arc<Device>,
+    name: &str,
+    bytes: &[u8],
+    usage: vk::BufferUsageFlags,
+) -> Result<Buffer, GpuError> {
+    let mut b = Buffer::new(device, name, bytes.len() as u64, usage, MemoryLocation::CpuToGpu)?;
     b.write(bytes)?;
     Ok(b)
 }

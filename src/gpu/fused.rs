@@ -1,7 +1,8 @@
 //! The Vulkan backend's fused fast path: the volume resident in a storage
 //! buffer in its stored type, one dispatch marching every ray through all
-//! cells with `glsl/fused.comp` (axis views) or `glsl/fused_oblique.comp`
-//! (SPEC 7), timestamps around every stage.
+//! cells with `glsl/fused.comp` (axis views), `glsl/fused_oblique.comp`
+//! (SPEC 7) or `glsl/fused_rays.comp` (SPEC 10–12: perspective, cuts,
+//! projection modes), timestamps around every stage.
 
 use super::backend::{VulkanBackend, STORAGE, UNIFORM};
 use super::command::barrier;
@@ -29,6 +30,13 @@ const FUSED_TABLES: Shader = Shader {
     spirv: shaders::FUSED_TABLES,
     kinds: &[STORAGE, STORAGE, STORAGE, UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE],
     push: 16,
+};
+/// `glsl/fused_rays.comp`: volume, TF, image, parameters, ray set-up.
+const FUSED_RAYS: Shader = Shader {
+    name: "fused_rays",
+    spirv: shaders::FUSED_RAYS,
+    kinds: &[STORAGE, STORAGE, STORAGE, UNIFORM, UNIFORM],
+    push: 0,
 };
 /// `glsl/fused_oblique.comp`: volume, TF, image, parameters, per-slice
 /// bases.
@@ -64,7 +72,8 @@ fn fused_need(vol: &Volume, tf: &TransferFunction, setup: &Setup, region: Region
     let px = (region.width * region.height) as u64;
     let extra = match setup {
         Setup::Oblique(o) => 256 + o.slices() as u64 * 16,
-        Setup::Rays(r) => 256 + r.o.slices() as u64 * 16,
+        // The two parameter blocks (frame::oblique_params, frame::ray_params).
+        Setup::Rays(_) => 1024,
         Setup::Axis(_) => 128 + table_bytes(vol, n),
     };
     storage_bytes(vol.voxels()) as u64 + 2 * px * 16 + frame::tf_bytes(tf) + extra
@@ -90,7 +99,9 @@ impl VulkanBackend {
     /// Renders with the fused path.
     ///
     /// `part` is an oblique view's part of the lattice
-    /// ([`RenderParams::oblique_part`], checked by the caller).
+    /// ([`RenderParams::oblique_part`], checked by the caller); a per-ray
+    /// view's `p` has shading and early termination off for the
+    /// projection modes ([`super::backend::ray_effective`]).
     pub(super) fn render_fused(
         &mut self,
         vol: &Volume,
@@ -164,6 +175,8 @@ impl VulkanBackend {
         let tables = matches!(setup, Setup::Axis(_))
             && self.use_tables
             && GpuTables::get(&mut self.exact, &d, vol, tf, p).map_err(gpu)?;
+        // A per-ray view its ray set-up (a uniform block at binding 4).
+        let mut key = frame::spec_constants(p).to_vec();
         let (shader, param_bytes, bases) = match setup {
             Setup::Axis(geo) => {
                 let strides =
@@ -177,7 +190,11 @@ impl VulkanBackend {
                 let bases = frame::storage_buffer(&d, "bases", &frame::oblique_bases(o)).map_err(gpu)?;
                 (&FUSED_OBLIQUE, frame::oblique_params(vol, tf, p, o, part, region, 0), Some(bases))
             }
-            Setup::Rays(_) => return Err(super::backend::per_ray_unsupported()),
+            Setup::Rays(r) => {
+                let rays = frame::uniform_buffer(&d, "ray params", &frame::ray_params(r)).map_err(gpu)?;
+                key = frame::ray_spec_constants(p, r).to_vec();
+                (&FUSED_RAYS, frame::oblique_params(vol, tf, p, &r.o, frame::ray_part(r), region, 0), Some(rays))
+            }
         };
         let mut params = Buffer::new(
             &d,
@@ -201,7 +218,6 @@ impl VulkanBackend {
                 .map_err(gpu)?;
         let volume = &self.resident.as_ref().ok_or_else(|| gpu(GpuError::Other("no resident volume".into())))?.1;
         let exact = if tables { self.exact.as_ref() } else { None };
-        let mut key = frame::spec_constants(p).to_vec();
         if let Some(t) = exact {
             key.extend(t.flags);
         }

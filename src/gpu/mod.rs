@@ -24,7 +24,7 @@ mod slices;
 mod tables;
 mod tf_grid;
 
-pub use backend::{GpuMode, PipelineCacheFile, VulkanBackend};
+pub use backend::{GpuMode, PipelineCacheFile, PlannedRay, VulkanBackend};
 pub use device::{describe_devices, DeviceInfo};
 pub use tf_grid::{segment_by_search, TfGrid};
 

@@ -6,6 +6,10 @@ pub const FUSED: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/fused.spv"));
 pub const FUSED_TABLES: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/fused_tables.spv"));
 /// `glsl/fused_oblique.comp`: the resident-volume march of an oblique view.
 pub const FUSED_OBLIQUE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/fused_oblique.spv"));
+/// `glsl/fused_rays.comp`: the resident-volume march of a per-ray view (SPEC 10–12).
+pub const FUSED_RAYS: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/fused_rays.spv"));
+/// `glsl/ray_plan_test.comp`: `glsl/lib/rays.glsl`'s ray plans of a list of pixels.
+pub const RAY_PLAN_TEST: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/ray_plan_test.spv"));
 /// `glsl/tf_segment_test.comp`: `glsl/lib/tf.glsl`'s segment lookup on a table of values.
 pub const TF_SEGMENT_TEST: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/tf_segment_test.spv"));
 /// `glsl/correction_test.comp`: `glsl/lib/correction.glsl` on a table of cells.
@@ -26,3 +30,11 @@ pub const OBLIQUE_RESAMPLE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/ob
 pub const OBLIQUE_INTERPOLATE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/oblique_interpolate.spv"));
 /// `glsl/oblique_composite.comp`: oblique slice pipeline, classify, correct, shade and composite a cell.
 pub const OBLIQUE_COMPOSITE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/oblique_composite.spv"));
+/// `glsl/rays_plan.comp`: per-ray slice pipeline, the plans of a frame's rays.
+pub const RAYS_PLAN: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/rays_plan.spv"));
+/// `glsl/rays_resample.comp`: per-ray slice pipeline, one slice resampled through each ray's crossing.
+pub const RAYS_RESAMPLE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/rays_resample.spv"));
+/// `glsl/rays_composite.comp`: per-ray slice pipeline, a cell of each ray composited or reduced.
+pub const RAYS_COMPOSITE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/rays_composite.spv"));
+/// `glsl/rays_resolve.comp`: per-ray slice pipeline, a projection mode's reductions to pixels.
+pub const RAYS_RESOLVE: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/rays_resolve.spv"));

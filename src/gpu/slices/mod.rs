@@ -21,6 +21,12 @@
 //! slices and one classifies, corrects with the view's `L`, shades along
 //! the view direction and composites.
 //!
+//! Per-ray views (SPEC 10–12: perspective, cuts, projection modes): as
+//! oblique views, but each slice is resampled through every ray's own
+//! crossing from its plan (computed once a frame on the device), in one
+//! sweep of the planes per direction the region's rays cross them in
+//! (`rays.rs`).
+//!
 //! A cell range (a slab of sort-last rendering: `RenderParams::cells`)
 //! streams only its cells' slices and, where shading, the slice beside
 //! each end that the end faces' gradients read; an oblique slab's volume
@@ -41,6 +47,7 @@
 //! surround every stage of every cell.
 
 mod plan;
+mod rays;
 mod steps;
 
 use plan::Plan;
@@ -68,7 +75,8 @@ use std::time::Instant;
 /// Most cells recorded per command buffer.
 const MAX_BATCH: usize = 32;
 /// Timestamps per batch: up to 8 per cell (four stages) and a few for the
-/// prologue / readback.
+/// clear, a per-ray view's plans, the prologue, a projection mode's
+/// resolve and the readback.
 const QUERIES: u32 = (8 * MAX_BATCH + 16) as u32;
 
 /// Records a copy of `size` bytes.
@@ -82,7 +90,9 @@ impl VulkanBackend {
     /// Renders with the slice pipeline (see the module docs).
     ///
     /// `part` is an oblique view's part of the lattice
-    /// ([`RenderParams::oblique_part`], checked by the caller).
+    /// ([`RenderParams::oblique_part`], checked by the caller); a per-ray
+    /// view's `p` has shading and early termination off for the
+    /// projection modes ([`super::backend::ray_effective`]).
     pub(super) fn render_slices(
         &mut self,
         vol: &Volume,
@@ -109,9 +119,7 @@ impl VulkanBackend {
         }
         let tables = tables && GpuTables::get(&mut self.exact, &self.device, vol, tf, p).map_err(gpu)?;
         let plan = Plan::new(vol, setup, region, p, tables.then(|| table_bytes(vol, p.oversample)));
-        let ((c0, c1), (s0, s1)) = (plan.cells, plan.streamed);
-        let cells = c1 - c0;
-        let mut batch = MAX_BATCH.min(cells.max(1));
+        let mut batch = MAX_BATCH.min(plan.most_cells().max(1));
         if let Some(budget) = self.budget {
             while batch > 1 && plan.bytes(batch, tf) > budget {
                 batch /= 2;
@@ -143,8 +151,11 @@ impl VulkanBackend {
         let params_bytes = match setup {
             Setup::Axis(geo) => frame::params(vol, tf, p, geo, region, [words, 0, 0, 0]),
             Setup::Oblique(o) => frame::oblique_params(vol, tf, p, o, oblique_part()?, region, words),
-            Setup::Rays(_) => return Err(super::backend::per_ray_unsupported()),
+            Setup::Rays(r) => frame::oblique_params(vol, tf, p, &r.o, frame::ray_part(r), region, words),
         };
+        // A projection mode's accumulation holds its reduction (all zero to
+        // begin with) and then its pixels, alpha a; composite: (I, T).
+        let reduces = matches!(setup, Setup::Rays(r) if r.blend != crate::render::Blend::Composite);
         let mut params = Buffer::new(
             &d,
             "params",
@@ -172,7 +183,8 @@ impl VulkanBackend {
         let mut init =
             Buffer::new(&d, "accumulation init", px * 16, vk::BufferUsageFlags::TRANSFER_SRC, MemoryLocation::CpuToGpu)
                 .map_err(gpu)?;
-        let init_bytes: Vec<u8> = frame::words_f32(&vec![[0.0, 0.0, 0.0, 1.0]; px as usize]).collect();
+        let first = if reduces { [0.0; 4] } else { [0.0, 0.0, 0.0, 1.0] };
+        let init_bytes: Vec<u8> = frame::words_f32(&vec![first; px as usize]).collect();
         init.write(&init_bytes).map_err(gpu)?;
         let mut readback =
             Buffer::new(&d, "readback", px * 16, vk::BufferUsageFlags::TRANSFER_DST, MemoryLocation::GpuToCpu)
@@ -198,18 +210,20 @@ impl VulkanBackend {
             Some(t) => (&COMPOSITE_TABLES, frame::shaped(&[key.as_slice(), &t.flags].concat(), shape)),
             None => (&COMPOSITE, frame::shaped(&key, shape)),
         };
-        let shaders: Vec<(&Shader, &[u32])> = match setup {
-            Setup::Axis(_) => vec![(&GRADIENT, &plain), (&INTERPOLATE, &plain), (composite, &composite_key)],
-            Setup::Rays(_) => return Err(super::backend::per_ray_unsupported()),
+        let shaders: Vec<(&Shader, Vec<u32>)> = match setup {
+            Setup::Axis(_) => {
+                vec![(&GRADIENT, plain.clone()), (&INTERPOLATE, plain.clone()), (composite, composite_key.clone())]
+            }
+            Setup::Rays(r) => rays::ray_shaders(r, p),
             Setup::Oblique(_) => vec![
-                (&OBLIQUE_GRADIENT, &[]),
-                (&OBLIQUE_RESAMPLE, &[]),
-                (&OBLIQUE_INTERPOLATE, &[]),
-                (&OBLIQUE_COMPOSITE, &key),
+                (&OBLIQUE_GRADIENT, vec![]),
+                (&OBLIQUE_RESAMPLE, vec![]),
+                (&OBLIQUE_INTERPOLATE, vec![]),
+                (&OBLIQUE_COMPOSITE, key.to_vec()),
             ],
         };
         for (shader, spec) in shaders {
-            self.pipelines.ensure(&d, shader, spec).map_err(gpu)?;
+            self.pipelines.ensure(&d, shader, &spec).map_err(gpu)?;
         }
         if self.streams.is_none() {
             self.streams = Some(Streams::new(&d, QUERIES).map_err(gpu)?);
@@ -220,7 +234,9 @@ impl VulkanBackend {
         let axis_groups = frame::groups(region, shape);
         // The view's own buffers; they live until the frame is read back.
         let mut view_buffers: Vec<Buffer> = vec![];
-        let steps: Box<dyn Steps> = match setup {
+        // One set of steps per sweep (one but for a per-ray view whose
+        // rays cross the planes both ways).
+        let sweeps: Vec<Box<dyn Steps + '_>> = match setup {
             Setup::Axis(geo) => {
                 let grad_bytes = if p.shading { 2 * px * 16 } else { 16 };
                 let grad = Buffer::new(&d, "gradients", grad_bytes, usage_dev, MemoryLocation::GpuOnly).map_err(gpu)?;
@@ -240,9 +256,12 @@ impl VulkanBackend {
                     None => s.composite.bind(&[&params, &ring, &inter, &grad, &accum, &tf_buf]),
                 }
                 view_buffers.push(grad);
-                Box::new(s)
+                vec![Box::new(s)]
             }
-            Setup::Rays(_) => return Err(super::backend::per_ray_unsupported()),
+            Setup::Rays(r) => {
+                let shared = rays::Shared { params: &params, ring: &ring, inter: &inter, accum: &accum, tf: &tf_buf };
+                rays::ray_steps(&d, pl, (r, p), &plan, region, shared, &mut view_buffers).map_err(gpu)?
+            }
             Setup::Oblique(o) => {
                 let (nu, nv) = o.plane_dims();
                 let lgrad_bytes = if p.shading { (nu * nv) as u64 * 16 } else { 16 };
@@ -255,19 +274,21 @@ impl VulkanBackend {
                     o,
                     p,
                     plane0: oblique_part()?.0,
+                    sweep: plan.sweeps[0],
                     groups,
                     plane_groups: [nu.div_ceil(8) as u32, nv.div_ceil(8) as u32, 1],
                     gradient: pl.get(&OBLIQUE_GRADIENT, &[]).map_err(gpu)?,
                     resample: pl.get(&OBLIQUE_RESAMPLE, &[]).map_err(gpu)?,
                     interpolate: pl.get(&OBLIQUE_INTERPOLATE, &[]).map_err(gpu)?,
                     composite: pl.get(&OBLIQUE_COMPOSITE, &key).map_err(gpu)?,
+                    rays: None,
                 };
                 s.gradient.bind(&[&params, &ring, &lgrad]);
                 s.resample.bind(&[&params, &ring, &lgrad, &bases, &resampled]);
                 s.interpolate.bind(&[&params, &resampled, &inter]);
                 s.composite.bind(&[&params, &resampled, &inter, &accum, &tf_buf]);
                 view_buffers.extend([lgrad, resampled, bases]);
-                Box::new(s)
+                vec![Box::new(s)]
             }
         };
         // From here on an early return (a `?` in the batch loop) must not
@@ -275,8 +296,6 @@ impl VulkanBackend {
         // still use them: this guard, declared last, drops first and waits
         // for the device to go idle.
         let _idle = IdleOnDrop(&d);
-        // Slices by their place in the streamed range.
-        let slot = |m: usize| ((m - s0) % ring_n) as i32;
 
         let mut events: Vec<Event> = vec![];
         let mut marks: [Marks; 2] = [vec![], vec![]];
@@ -298,14 +317,32 @@ impl VulkanBackend {
             }
             Ok(())
         };
-        let batches = cells.div_ceil(batch).max(1);
-        for b in 0..batches {
+        // Every batch: its sweep and its cells [first, last); a frame with
+        // no cell at all still has one (the clear and the readback).
+        let mut list: Vec<(usize, usize, usize)> = vec![];
+        for (si, sw) in plan.sweeps.iter().enumerate() {
+            let mut first = sw.cells.0;
+            while first < sw.cells.1 {
+                let last = (first + batch).min(sw.cells.1);
+                list.push((si, first, last));
+                first = last;
+            }
+        }
+        if list.is_empty() {
+            list.push((0, plan.sweeps[0].cells.0, plan.sweeps[0].cells.0));
+        }
+        let batches = list.len();
+        for (b, &(si, first, last)) in list.iter().enumerate() {
             let h = b % 2;
-            let first = c0 + b * batch;
-            let last = (c0 + (b + 1) * batch).min(c1);
+            let (steps, sw) = (&sweeps[si], plan.sweeps[si]);
+            let ((c0, c1), (s0, s1)) = (sw.cells, sw.streamed);
+            // A sweep's first batch: the ring starts afresh.
+            let opens = b == 0 || list[b - 1].0 != si;
+            // Slices by their place in the sweep's streamed range.
+            let slot = |m: usize| ((m - s0) % ring_n) as i32;
             // The slices this batch brings: the first three (and a slab's
             // ghost before them) and one per cell.
-            let lo = if b == 0 { s0 } else { first + 3 };
+            let lo = if opens { s0 } else { first + 3 };
             let uploads: Vec<usize> = (lo..(last + 3).min(s1)).collect();
 
             // Uploads: staging half h is free once batch b - 2's uploads ran.
@@ -347,9 +384,12 @@ impl VulkanBackend {
                     upload_marks[h].push(("upload", Some(m)));
                 }
             }
-            // The slots these slices overwrite were last read by batch b - 2.
+            // The slots these slices overwrite were last read by batch b - 2;
+            // a sweep's first batch overwrites any, so it waits for all
+            // batches before it (timeline value: batches computed).
+            let done = if opens { b } else { b.saturating_sub(1) };
             let waits: Vec<_> =
-                if b >= 2 { vec![(computed.raw, (b - 1) as u64, vk::PipelineStageFlags::TRANSFER)] } else { vec![] };
+                if done > 0 { vec![(computed.raw, done as u64, vk::PipelineStageFlags::TRANSFER)] } else { vec![] };
             up.submit_sync(&waits, &[(uploaded.raw, (b + 1) as u64)]).map_err(gpu)?;
 
             // Cells: compute command buffer h is free once batch b - 2 ran.
@@ -363,12 +403,16 @@ impl VulkanBackend {
             let mut rec = Recorder { dev, cmd, ts, q: 0, marks: &mut marks[h] };
             if b == 0 {
                 rec.stage("clear", None, |cmd| copy(dev, cmd, &init, 0, &accum, 0, px * 16));
+                steps.start(&mut rec);
+            }
+            if opens && c0 < c1 {
                 steps.prologue(&mut rec, c0, &slot);
             }
             for k in first..last {
                 steps.cell(&mut rec, k, &slot);
             }
             if b + 1 == batches {
+                steps.finish(&mut rec);
                 rec.ts.write(cmd, rec.q, BOTTOM);
                 copy(dev, cmd, &accum, 0, &readback, 0, px * 16);
                 rec.ts.write(cmd, rec.q + 1, BOTTOM);
@@ -406,10 +450,11 @@ impl VulkanBackend {
         drop(view_buffers);
         self.check_messages().map_err(gpu)?;
         events.sort_by(|a, b| a.start_ns.total_cmp(&b.start_ns));
-        let image = frame::decode(readback.mapped().map_err(gpu)?, region.width, region.height, true);
+        let image = frame::decode(readback.mapped().map_err(gpu)?, region.width, region.height, !reduces);
         let seconds = start.elapsed().as_secs_f64();
-        let stats =
-            Stats { seconds, samples: cells as u64 * p.oversample as u64 * px, cells_skipped: 0, setup_seconds: 0.0 };
+        let (c0, c1) = p.cell_range(setup.cells());
+        let samples = (c1 - c0) as u64 * p.oversample as u64 * px;
+        let stats = Stats { seconds, samples, cells_skipped: 0, setup_seconds: 0.0 };
         let profile = Profile { device: d.info.name.clone(), wall_s: seconds, events };
         Ok(Frame { image, region, full_width: full_w, full_height: full_h, stats, profile: Some(profile) })
     }

@@ -4,7 +4,7 @@
 //! one slice's voxels.
 
 use crate::gpu::frame;
-use crate::render::{Region, RenderParams, Setup};
+use crate::render::{RaySetup, Region, RenderParams, Setup};
 use crate::tf::TransferFunction;
 use crate::volume::{Volume, Voxels};
 
@@ -13,17 +13,98 @@ fn ring_slots(b: usize) -> usize {
     2 * b + 3
 }
 
-/// Device memory of the slice pipeline for a frame, by batch size.
-pub(super) struct Plan {
-    /// The view-order cells to composite (a slab's, or all).
+/// One pass of the slices through the ring: view-order slice `k` is
+/// lattice plane `k` where `positive`, else `n_a - 1 - k`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) struct Sweep {
+    /// The order the planes stream in (an axis view's: `true`).
+    pub(super) positive: bool,
+    /// The view-order cells to composite (a slab's, or all; a per-ray
+    /// sweep's: those of its rays).
     pub(super) cells: (usize, usize),
     /// The view-order slices `[s0, s1)` streamed: the cells' faces and,
     /// where shading, the slice beside each end that its gradient reads.
     pub(super) streamed: (usize, usize),
+}
+
+impl Sweep {
+    /// The sweep of `cells` of `slices` in the order `positive`.
+    fn of(positive: bool, cells: (usize, usize), slices: usize, shading: bool) -> Sweep {
+        let streamed = if shading {
+            (cells.0.saturating_sub(1), (cells.1 + 2).min(slices))
+        } else {
+            (cells.0, (cells.1 + 1).min(slices))
+        };
+        Sweep { positive, cells, streamed }
+    }
+
+    /// Lattice plane of view-order slice `k` of `slices`.
+    pub(super) fn plane(&self, k: usize, slices: usize) -> usize {
+        if self.positive {
+            k
+        } else {
+            slices - 1 - k
+        }
+    }
+}
+
+/// The sweeps of a per-ray view's `region`. Every ray of one sign of
+/// `r_a` has the same first plane and cell count (its plan depends on the
+/// eye and that sign only), so a sweep per sign in its rays' order, over
+/// their planes, serves them all: the central direction's sign first, the
+/// other only where some ray of the region crosses the planes the other
+/// way (a wide field of view; `r_a` is affine in the pixel before it is
+/// normalised, so the region's corners say). A sign whose corner rays are
+/// all too near the slices to be planned sweeps the whole lattice (each
+/// ray then finds its own cells). At least one sweep (maybe of no cells),
+/// so a frame always has one.
+pub(super) fn ray_sweeps(r: &RaySetup, region: Region, shading: bool) -> Vec<Sweep> {
+    let o = &r.o;
+    let (a, n) = (o.axis, o.slices());
+    let (x1, y1) = (region.x + region.width.max(1) - 1, region.y + region.height.max(1) - 1);
+    let corners = [(region.x, region.y), (x1, region.y), (region.x, y1), (x1, y1)];
+    let mut out = vec![];
+    for positive in [o.positive, !o.positive] {
+        let of_sign: Vec<(usize, usize)> = corners
+            .into_iter()
+            .filter(|&(i, j)| {
+                let ra = r.direction(i, j)[a];
+                if positive {
+                    ra > 0.0
+                } else {
+                    ra < 0.0
+                }
+            })
+            .collect();
+        if of_sign.is_empty() {
+            continue;
+        }
+        let planned = of_sign.iter().map(|&(i, j)| r.plan(i, j)).find(|p| p.cells > 0);
+        let (m0, cells) = match planned {
+            Some(p) => (p.m0, p.cells),
+            // A corner ray well off the slices with no cells: no ray of
+            // this sign has any (the eye is past the lattice that way).
+            None if of_sign.iter().any(|&(i, j)| r.direction(i, j)[a].abs() >= 1e-6) => continue,
+            None => (if positive { 0 } else { n - 1 }, n.saturating_sub(1)),
+        };
+        let k0 = if positive { m0 } else { n - 1 - m0 };
+        out.push(Sweep::of(positive, (k0, k0 + cells), n, shading));
+    }
+    if out.is_empty() {
+        out.push(Sweep { positive: o.positive, cells: (0, 0), streamed: (0, 0) });
+    }
+    out
+}
+
+/// Device memory of the slice pipeline for a frame, by batch size.
+pub(super) struct Plan {
+    /// The passes of the slices through the ring: one, or for a per-ray
+    /// view one per direction its rays cross the planes in.
+    pub(super) sweeps: Vec<Sweep>,
     pub(super) slot_bytes: u64,
     pub(super) px: u64,
     /// The view's own buffers (intermediates, gradients, resampled
-    /// slices, bases).
+    /// slices, bases, ray plans).
     pub(super) view_bytes: u64,
 }
 
@@ -37,50 +118,53 @@ impl Plan {
             None => (p.oversample.max(2) as u64 - 1) * px * 4,
         };
         let size = vol.dtype().size() as u64;
-        let slices = match setup {
-            Setup::Axis(geo) => geo.depth.len,
-            Setup::Oblique(o) => o.slices(),
-            Setup::Rays(r) => r.o.slices(),
-        };
-        let cells = p.cell_range(slices.saturating_sub(1));
-        let streamed = if p.shading {
-            (cells.0.saturating_sub(1), (cells.1 + 2).min(slices))
-        } else {
-            (cells.0, (cells.1 + 1).min(slices))
-        };
-        match setup {
+        let (o, positive) = match setup {
             Setup::Axis(geo) => {
+                let cells = p.cell_range(geo.depth.len.saturating_sub(1));
                 let plane = (geo.col.len * geo.row.len) as u64;
                 let grad = if p.shading { 2 * px * 16 } else { 16 };
-                Plan { cells, streamed, slot_bytes: (plane * size).div_ceil(4) * 4, px, view_bytes: inter + grad }
-            }
-            Setup::Oblique(_) | Setup::Rays(_) => {
-                let o = match setup {
-                    Setup::Rays(r) => &r.o,
-                    Setup::Oblique(o) => o,
-                    Setup::Axis(_) => return Plan { cells, streamed, slot_bytes: 0, px, view_bytes: 0 },
-                };
-                let (nu, nv) = o.plane_dims();
-                let plane = (nu * nv) as u64;
-                let lattice_grad = if p.shading { plane * 16 } else { 16 };
-                let resampled = 2 * px * 32;
-                let bases = o.slices() as u64 * 16;
-                Plan {
-                    cells,
-                    streamed,
+                return Plan {
+                    sweeps: vec![Sweep::of(true, cells, geo.depth.len, p.shading)],
                     slot_bytes: (plane * size).div_ceil(4) * 4,
                     px,
-                    view_bytes: inter + lattice_grad + resampled + bases + 128,
-                }
+                    view_bytes: inter + grad,
+                };
             }
+            Setup::Oblique(o) => (o, o.positive),
+            Setup::Rays(r) => (&r.o, r.o.positive),
+        };
+        let sweeps = match setup {
+            Setup::Rays(r) => ray_sweeps(r, region, p.shading),
+            _ => vec![Sweep::of(positive, p.cell_range(o.slices().saturating_sub(1)), o.slices(), p.shading)],
+        };
+        let (nu, nv) = o.plane_dims();
+        let plane = (nu * nv) as u64;
+        let lattice_grad = if p.shading { plane * 16 } else { 16 };
+        let resampled = 2 * px * 32;
+        // Oblique: the per-slice bases; per-ray: the plans and the set-up.
+        let view = match setup {
+            Setup::Rays(_) => px * 96 + 1024,
+            _ => o.slices() as u64 * 16,
+        };
+        Plan {
+            sweeps,
+            slot_bytes: (plane * size).div_ceil(4) * 4,
+            px,
+            view_bytes: inter + lattice_grad + resampled + view + 128,
         }
     }
 
-    /// 1 where the first cell's entry gradient reads the slice before it
-    /// (a slab's): batch 0 then brings B + 4 slices, and the ring holds one
-    /// more so that batch 1's uploads leave that slice alone.
+    /// The most cells of one sweep.
+    pub(super) fn most_cells(&self) -> usize {
+        self.sweeps.iter().map(|s| s.cells.1 - s.cells.0).max().unwrap_or(0)
+    }
+
+    /// 1 where a sweep's first cell's entry gradient reads the slice before
+    /// it (a slab's, or a per-ray sweep's that starts at the eye): its
+    /// first batch then brings B + 4 slices, and the ring holds one more so
+    /// that the next batch's uploads leave that slice alone.
     pub(super) fn ghost(&self) -> usize {
-        (self.streamed.0 < self.cells.0) as usize
+        self.sweeps.iter().any(|s| s.streamed.0 < s.cells.0) as usize
     }
 
     /// Ring slots for batches of `b` cells.

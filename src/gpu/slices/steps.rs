@@ -1,6 +1,8 @@
 //! The slice pipeline's recorded stages: one dispatch per stage of a cell
-//! (gradients, intermediates, composite; the oblique resample), each
-//! between GPU timestamps, for axis and oblique views alike.
+//! (gradients, intermediates, composite; the oblique and per-ray
+//! resample), each between GPU timestamps, for axis, oblique and per-ray
+//! views alike (a per-ray view adds its plans and a projection mode's
+//! resolve, once a frame).
 
 use crate::gpu::backend::{STORAGE, UNIFORM};
 use crate::gpu::pipeline::{Compute, Shader};
@@ -10,7 +12,7 @@ use crate::render::{Oblique, RenderParams, ViewGeometry};
 use crate::volume::Volume;
 use ash::vk;
 
-use super::plan::gather;
+use super::plan::{gather, Sweep};
 
 /// Push-constant bytes (two ivec4).
 const PUSH: u32 = 32;
@@ -81,6 +83,32 @@ pub(super) const OBLIQUE_COMPOSITE: Shader = Shader {
     push: PUSH,
 };
 
+/// `glsl/rays_plan.comp`: parameters, ray set-up, plans.
+pub(super) const RAYS_PLAN: Shader =
+    Shader { name: "rays_plan", spirv: shaders::RAYS_PLAN, kinds: &[UNIFORM, UNIFORM, STORAGE], push: 0 };
+
+/// `glsl/rays_resample.comp`: parameters, ring, lattice gradients, plans,
+/// resampled slices.
+pub(super) const RAYS_RESAMPLE: Shader = Shader {
+    name: "rays_resample",
+    spirv: shaders::RAYS_RESAMPLE,
+    kinds: &[UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE],
+    push: PUSH,
+};
+
+/// `glsl/rays_composite.comp`: parameters, resampled slices,
+/// intermediates, accumulation, TF, plans.
+pub(super) const RAYS_COMPOSITE: Shader = Shader {
+    name: "rays_composite",
+    spirv: shaders::RAYS_COMPOSITE,
+    kinds: &[UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE],
+    push: PUSH,
+};
+
+/// `glsl/rays_resolve.comp`: parameters, accumulation, TF.
+pub(super) const RAYS_RESOLVE: Shader =
+    Shader { name: "rays_resolve", spirv: shaders::RAYS_RESOLVE, kinds: &[UNIFORM, STORAGE, STORAGE], push: 0 };
+
 /// Push constants: ring slots (k - 1, k, k + 1, -) and (index, out slot, gradient slot of k, -).
 pub(super) fn push(slots: [i32; 4], cell: [i32; 4]) -> Vec<u8> {
     frame::words_i32(&[slots, cell]).collect()
@@ -138,6 +166,12 @@ pub(super) trait Steps {
     fn prologue(&self, rec: &mut Recorder<'_>, c0: usize, slot: &dyn Fn(usize) -> i32);
     /// Records cell `k`.
     fn cell(&self, rec: &mut Recorder<'_>, k: usize, slot: &dyn Fn(usize) -> i32);
+    /// Records what precedes every sweep (the frame's first batch, after
+    /// the clear).
+    fn start(&self, _rec: &mut Recorder<'_>) {}
+    /// Records what follows the last cell of every sweep (before the
+    /// read-back).
+    fn finish(&self, _rec: &mut Recorder<'_>) {}
 }
 
 /// SPEC 3: slices are image planes.
@@ -193,12 +227,16 @@ impl Steps for AxisSteps<'_> {
     }
 }
 
-/// SPEC 7: slices are lattice planes, resampled onto the rays.
+/// SPEC 7 (and SPEC 10–12): slices are lattice planes, resampled onto the
+/// rays.
 pub(super) struct ObliqueSteps<'a> {
     pub(super) o: &'a Oblique,
     pub(super) p: &'a RenderParams,
     /// The lattice plane that is the volume's first (a slab's; else 0).
     pub(super) plane0: usize,
+    /// The order the planes stream in (the view's; a per-ray sweep's),
+    /// pushed to the shaders as the sweep's plane step (cell.w, ±1).
+    pub(super) sweep: Sweep,
     /// Work groups over the region's rays and over a lattice plane.
     pub(super) groups: [u32; 3],
     pub(super) plane_groups: [u32; 3],
@@ -206,23 +244,43 @@ pub(super) struct ObliqueSteps<'a> {
     pub(super) resample: &'a Compute,
     pub(super) interpolate: &'a Compute,
     pub(super) composite: &'a Compute,
+    /// A per-ray view's frame stages.
+    pub(super) rays: Option<RayStages<'a>>,
+}
+
+/// A per-ray view's stages outside the cells: the plans of the region's
+/// rays before the first sweep, a projection mode's resolve after the
+/// last.
+pub(super) struct RayStages<'a> {
+    pub(super) plan: &'a Compute,
+    pub(super) resolve: Option<&'a Compute>,
 }
 
 impl ObliqueSteps<'_> {
+    /// The sweep's plane step, +1 or -1.
+    fn step(&self) -> i32 {
+        if self.sweep.positive {
+            1
+        } else {
+            -1
+        }
+    }
+
     /// Records the lattice gradients (where shading) and the resampling
     /// of view-order slice `k`.
     pub(super) fn slice(&self, rec: &mut Recorder<'_>, k: usize, slot: &dyn Fn(usize) -> i32) {
-        let o = self.o;
+        let n = self.o.slices();
         if self.p.shading {
-            // The lattice neighbours m - 1 and m + 1 of plane m, by view order.
-            let m = o.plane(k);
-            let view = |mm: usize| if o.positive { mm } else { o.slices() - 1 - mm };
+            // The lattice neighbours m - 1 and m + 1 of plane m, by view
+            // order (the map is its own inverse).
+            let m = self.sweep.plane(k, n);
+            let view = |mm: usize| self.sweep.plane(mm, n);
             let prev = if m > 0 { slot(view(m - 1)) } else { -1 };
-            let next = if m + 1 < o.slices() { slot(view(m + 1)) } else { -1 };
+            let next = if m + 1 < n { slot(view(m + 1)) } else { -1 };
             let s = push([prev, slot(k), next, 0], [k as i32, 0, 0, 0]);
             rec.stage("gradient", Some(k), |cmd| self.gradient.dispatch_push(cmd, self.plane_groups, &s));
         }
-        let s = push([-1, slot(k), -1, 0], [k as i32, (k % 2) as i32, 0, 0]);
+        let s = push([-1, slot(k), -1, 0], [k as i32, (k % 2) as i32, 0, self.step()]);
         rec.stage("resample", Some(k), |cmd| self.resample.dispatch_push(cmd, self.groups, &s));
     }
 }
@@ -235,7 +293,7 @@ impl Steps for ObliqueSteps<'_> {
         let strides = [1, x, x * y];
         let (nu, nv) = o.plane_dims();
         let (su, sv) = (strides[o.plane_axes.0], strides[o.plane_axes.1]);
-        let base = (o.plane(k) - self.plane0) * strides[o.axis];
+        let base = (self.sweep.plane(k, o.slices()) - self.plane0) * strides[o.axis];
         gather(vol, (0..nv).flat_map(|v| (0..nu).map(move |u| base + u * su + v * sv)), out);
     }
 
@@ -248,10 +306,22 @@ impl Steps for ObliqueSteps<'_> {
     fn cell(&self, rec: &mut Recorder<'_>, k: usize, slot: &dyn Fn(usize) -> i32) {
         self.slice(rec, k + 1, slot);
         // Resampled slot of slice k, of slice k + 1.
-        let s = push([-1, -1, -1, 0], [k as i32, (k % 2) as i32, ((k + 1) % 2) as i32, 0]);
+        let s = push([-1, -1, -1, 0], [k as i32, (k % 2) as i32, ((k + 1) % 2) as i32, self.step()]);
         if self.p.oversample > 1 {
             rec.stage("interpolate", Some(k), |cmd| self.interpolate.dispatch_push(cmd, self.groups, &s));
         }
         rec.stage("composite", Some(k), |cmd| self.composite.dispatch_push(cmd, self.groups, &s));
+    }
+
+    fn start(&self, rec: &mut Recorder<'_>) {
+        if let Some(r) = &self.rays {
+            rec.stage("plan", None, |cmd| r.plan.dispatch(cmd, self.groups));
+        }
+    }
+
+    fn finish(&self, rec: &mut Recorder<'_>) {
+        if let Some(resolve) = self.rays.as_ref().and_then(|r| r.resolve) {
+            rec.stage("resolve", None, |cmd| resolve.dispatch(cmd, self.groups));
+        }
     }
 }
