@@ -18,6 +18,7 @@ layout(constant_id = 0) const int SPEC_N = 1;
 layout(constant_id = 1) const int SPEC_MODE = 0;    // correction mode
 layout(constant_id = 2) const int SPEC_SHADING = 0; // 1: shading on (composite only)
 layout(constant_id = 3) const int SPEC_BLEND = 0;   // 0 composite, 1 mip, 2 minip, 3 average
+layout(constant_id = 4) const int SPEC_PARTIAL = 0; // 1: sort-last partials of a projection mode
 #define MAX_N SPEC_N
 layout(local_size_x = 8, local_size_y = 8) in;
 
@@ -117,5 +118,6 @@ void main() {
         g0 = g1;
         have_g0 = shading;
     }
-    out_px[gid.y * uint(region.z) + gid.x] = blend == BLEND_COMPOSITE ? vec4(I, 1.0 - T) : reduction_pixel(blend, red);
+    out_px[gid.y * uint(region.z) + gid.x] =
+        blend == BLEND_COMPOSITE ? vec4(I, 1.0 - T) : reduction_out(blend, red, SPEC_PARTIAL != 0);
 }

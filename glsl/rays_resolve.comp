@@ -3,6 +3,7 @@
 // modes only: each ray's reduction (glsl/rays_composite.comp) to its pixel
 // TF(s*) as (a·r, a·g, a·b, a), in place.
 layout(constant_id = 3) const int SPEC_BLEND = 1; // 1 mip, 2 minip, 3 average
+layout(constant_id = 4) const int SPEC_PARTIAL = 0; // 1: sort-last partials, not pixels
 layout(local_size_x = 8, local_size_y = 8) in;
 #define OBLIQUE_PARAMS_BINDING 0
 #include "lib/oblique_slices.glsl"
@@ -23,5 +24,5 @@ void main() {
         return;
     }
     uint px = gid.y * uint(region.z) + gid.x;
-    accum[px] = floatBitsToUint(reduction_pixel(SPEC_BLEND, reduction_load(accum[px])));
+    accum[px] = floatBitsToUint(reduction_out(SPEC_BLEND, reduction_load(accum[px]), SPEC_PARTIAL != 0));
 }

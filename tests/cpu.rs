@@ -481,3 +481,56 @@ fn per_ray_views_are_bit_identical_for_any_thread_count() {
         assert!(d <= 2e-5, "{blend}: {d} from the f64 reference");
     }
 }
+
+/// A perspective view whose rays all cross the planes in order (the eye
+/// before the lattice) takes the oblique march with per-ray crossings, `L`
+/// and light: within float32 rounding of the per-ray march (forced by a
+/// whole-lattice slab placement) and SPEC 9 of the f64 reference, every
+/// correction, N = 1, 3 and 5, shading off and on, three voxel types.
+#[test]
+fn perspective_by_the_oblique_march_matches_the_per_ray_march() {
+    use ocray::render::{Pinhole, Projection, SlabPlacement};
+    let tf = tf();
+    let mut be = CpuBackend::new();
+    let eyes = [
+        (Some([1.0, 0.6, 2.0]), Pinhole { fov: 40.0, eye: None, look_at: None }),
+        (Some([-0.3, 1.0, -0.2]), Pinhole { fov: 25.0, eye: None, look_at: None }),
+        (None, Pinhole { fov: 50.0, eye: Some([30.0, -12.0, 4.0]), look_at: Some([9.0, 8.0, 6.0]) }),
+    ];
+    for kind in ["u8", "u16", "f32"] {
+        let vol = volume(kind, [19, 17, 13]);
+        for (dir, pin) in &eyes {
+            for (n, correction, shading) in [
+                (1, Correction::Ctf, true),
+                (3, Correction::Classic, false),
+                (5, Correction::Ctf, true),
+                (3, Correction::CtfQuadratic, true),
+                (2, Correction::None, false),
+            ] {
+                let view = ViewSpec::Oblique(Camera::new(dir.unwrap_or([0.0, 0.0, 1.0])));
+                let p = RenderParams {
+                    oversample: n,
+                    correction,
+                    shading,
+                    ert: false,
+                    view,
+                    projection: Projection::Perspective(pin.clone()),
+                    ..RenderParams::default()
+                };
+                let fast = be.render(&vol, &tf, &p).unwrap();
+                let placed = RenderParams { slab: Some(SlabPlacement { lattice: vol.dims(), plane0: 0 }), ..p.clone() };
+                let rays = be.render(&vol, &tf, &placed).unwrap();
+                let what = format!("{kind} {dir:?} {pin:?} N={n} {correction} shading {shading}");
+                let d = max_diff(&fast.image.pixels, &rays.image.pixels);
+                assert!(d <= 2e-6, "{what}: {d} from the per-ray march");
+                let want = render_f64(&vol, &tf, &p).unwrap();
+                let e = max_diff(&fast.image.pixels, &want.pixels);
+                let tol = if correction == Correction::Ctf { 2e-5 } else { 1e-5 };
+                assert!(e <= tol, "{what}: {e} from the f64 reference");
+                let mean_alpha: f32 =
+                    fast.image.pixels.iter().map(|p| p[3]).sum::<f32>() / fast.image.pixels.len() as f32;
+                assert!(mean_alpha > 0.01, "{what}: an empty picture proves nothing");
+            }
+        }
+    }
+}

@@ -999,6 +999,7 @@ fn glsl_ray_plans_match_rust() {
         crop: Some([2.5, 30.2, 1.7, 27.0, 3.1, 20.9]),
         planes: vec![[10.0, 9.0, 8.0, 0.3, -0.5, 0.8], [15.0, 15.0, 15.0, -1.0, -0.2, 0.1]],
         slab: None,
+        crop_ras: None,
     };
     let (rev_cam, rev) = reversed_view(REVERSED_EYE);
     let setups = [
@@ -1117,6 +1118,7 @@ fn cpu_and_vulkan_agree_on_cut_views_and_projection_modes_of_the_engine() {
         crop: Some([20.3, 230.6, 10.2, 240.7, 5.4, 120.1]),
         planes: vec![[128.0, 128.0, 64.0, 0.6, 0.3, -0.7]],
         slab: None,
+        crop_ras: None,
     };
     cpu_vs_vulkan_rays(&[
         ("clipped", RenderParams { cuts: cuts.clone(), correction: Correction::Ctf, ..base.clone() }),
@@ -1286,5 +1288,44 @@ fn per_ray_streaming_under_small_budgets_matches_the_fused_image() {
             budget = budget * 9 / 10;
         }
         assert!(rendered >= 5, "{blend}: only {rendered} budgets rendered");
+    }
+}
+
+/// Sort-last partials of the projection modes (`RenderParams::partial`:
+/// `[s*, count]`, `[sum, count]`) from both pipelines are the CPU's: the
+/// counts exactly, the values within SPEC 9 (sums relative to their size).
+#[test]
+fn projection_partials_match_the_cpu() {
+    use ocray::render::{Blend, Projection};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let vol = ocray::volume::load(&root.join("../shared/data/engine_256x256x128_uint8.raw"), &Default::default())
+        .expect("volume");
+    let (lo, hi) = vol.default_lo_hi();
+    let tf = ocray::tf::load(&root.join("../shared/peers/tfs/engine.json"), lo, hi).expect("tf");
+    let mut cpu = CpuBackend::new();
+    for blend in [Blend::Mip, Blend::Minip, Blend::Average] {
+        for projection in [Projection::Orthographic, Projection::Perspective(Default::default())] {
+            let view = ViewSpec::Oblique(Camera::new([1.0, 0.6, 2.0]));
+            let p = RenderParams {
+                oversample: 3,
+                view,
+                blend,
+                projection: projection.clone(),
+                partial: true,
+                ..Default::default()
+            };
+            let (w, h) = image_size(&vol, &p);
+            let p = RenderParams { region: Some(Region { x: 0, y: h / 2 - 4, width: w, height: 8 }), ..p };
+            let a = cpu.render(&vol, &tf, &p).unwrap();
+            assert!(a.image.pixels.iter().any(|px| px[1] > 0.0), "{blend}: no samples");
+            for mode in [GpuMode::Fused, GpuMode::Slices] {
+                let b = backend_in(mode).render(&vol, &tf, &p).unwrap();
+                for (x, y) in a.image.pixels.iter().zip(&b.image.pixels) {
+                    assert_eq!(x[1], y[1], "{blend} {mode:?} {projection:?}: counts");
+                    let tol = 1e-5 + 1e-6 * x[0].abs();
+                    assert!((x[0] - y[0]).abs() <= tol, "{blend} {mode:?} {projection:?}: {} vs {}", x[0], y[0]);
+                }
+            }
+        }
     }
 }

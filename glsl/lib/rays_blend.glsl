@@ -73,6 +73,19 @@ vec4 reduction_pixel(int blend, Reduction red) {
     return vec4(c.a * c.r, c.a * c.g, c.a * c.b, c.a);
 }
 
+// Sort-last partials (RenderParams::partial): the raw reduction,
+// (s* or 0 where nothing was kept, count, 0, 0) for mip and minip and
+// (sum, count, 0, 0) for average, combined across slabs on the CPU.
+vec4 reduction_partial(int blend, Reduction red) {
+    float v = blend == BLEND_AVERAGE ? float(red.sum) : (red.count == 0u ? 0.0 : red.best);
+    return vec4(v, float(red.count), 0.0, 0.0);
+}
+
+// The output of a ray: its pixel, or its partial where `partial`.
+vec4 reduction_out(int blend, Reduction red, bool partial) {
+    return partial ? reduction_partial(blend, red) : reduction_pixel(blend, red);
+}
+
 // The reduction in an accumulation slot (bits, so nothing on the way
 // rounds or flushes): (best, count, sum low word, sum high word).
 Reduction reduction_load(uvec4 slot) {

@@ -84,10 +84,23 @@ fn newton_step<const W: usize>(
     }
 }
 
+/// [`ctf_p_f32_batch`] with each cell's own length `ls[i]` (a perspective
+/// view's rays each have their own `L`).
+#[inline(always)]
+pub fn ctf_p_f32_batch_each(alphas: &[f32], n: usize, ls: &[f32], out: &mut [f32], scratch: &mut [f32]) {
+    batch(alphas, n, |i| ls[i], out, scratch, BATCH_STEPS);
+}
+
 /// [`ctf_p_f32_batch`] with `steps` vectorised Newton steps before the
 /// scalar fallback (more steps leave fewer cells to it).
 #[inline(always)]
 pub fn ctf_p_f32_batch_steps(alphas: &[f32], n: usize, l: f32, out: &mut [f32], scratch: &mut [f32], steps: usize) {
+    batch(alphas, n, |_| l, out, scratch, steps);
+}
+
+/// The batched solve with cell `i`'s length `len(i)`.
+#[inline(always)]
+fn batch(alphas: &[f32], n: usize, len: impl Fn(usize) -> f32, out: &mut [f32], scratch: &mut [f32], steps: usize) {
     let rays = out.len();
     let a = &alphas[..n * rays];
     // Per cell: the sum of its opacities, the residual's target, the
@@ -108,8 +121,10 @@ pub fn ctf_p_f32_batch_steps(alphas: &[f32], n: usize, l: f32, out: &mut [f32], 
             }
         }
         let a1 = &a[..rays];
-        let (count, per_sample) = (n as f32, l / n as f32);
+        let count = n as f32;
         for i in 0..rays {
+            let l = len(i);
+            let per_sample = l / count;
             upper[i] = 1.0 / upper[i];
             // A = 1 - (1 - α_1)^L (α_1 itself for L = 1, bit for bit) and
             // the transmittance T = (1 - α_1)^L (1 - α_1 is exact in f32
@@ -153,7 +168,7 @@ pub fn ctf_p_f32_batch_steps(alphas: &[f32], n: usize, l: f32, out: &mut [f32], 
                 for j in 0..n {
                     cell[j] = a[j * rays + i];
                 }
-                out[i] = ctf_p_f32(&cell, l);
+                out[i] = ctf_p_f32(&cell, len(i));
             }
         }
     }
@@ -185,6 +200,9 @@ mod tests {
                 let mut out = vec![0.0f32; rays];
                 let mut scratch = vec![0.0f32; BATCH_SCRATCH * rays];
                 ctf_p_f32_batch(&a, n, l, &mut out, &mut scratch);
+                let mut each = vec![0.0f32; rays];
+                ctf_p_f32_batch_each(&a, n, &vec![l; rays], &mut each, &mut scratch);
+                assert!(each == out, "n={n} l={l}: per-cell lengths differ from one length");
                 for (i, c) in cells.iter().enumerate() {
                     let c64: Vec<f64> = (0..n).map(|j| a[j * rays + i] as f64).collect();
                     let p64 = ctf_p_f64(&c64, l as f64);

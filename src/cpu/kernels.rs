@@ -19,7 +19,45 @@ pub(super) fn shade_light(
     sg: &mut [f32],
     sb: &mut [f32],
 ) {
-    let dot = move |gx: f32, gy: f32, gz: f32| gx.mul_add(l[0], gy.mul_add(l[1], gz * l[2])).abs();
+    let dot = move |_: usize, gx: f32, gy: f32, gz: f32| gx.mul_add(l[0], gy.mul_add(l[1], gz * l[2])).abs();
+    shade_dot(n, rays, g0, g1, ph, sr, sg, sb, dot);
+}
+
+/// [`shade_light`] with each ray's own light and view direction
+/// (`lights[c][i]`, component `c` of ray `i`'s unit vector): perspective.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub(super) fn shade_lights(
+    n: usize,
+    rays: usize,
+    g0: &[Vec<f32>; 3],
+    g1: &[Vec<f32>; 3],
+    lights: [&[f32]; 3],
+    ph: &Phong,
+    sr: &mut [f32],
+    sg: &mut [f32],
+    sb: &mut [f32],
+) {
+    let [lx, ly, lz] = lights.map(|l| &l[..rays]);
+    let dot = move |i: usize, gx: f32, gy: f32, gz: f32| gx.mul_add(lx[i], gy.mul_add(ly[i], gz * lz[i])).abs();
+    shade_dot(n, rays, g0, g1, ph, sr, sg, sb, dot);
+}
+
+/// Blinn-Phong on every sample with `dot(i, g)` = `|n·l|·|g|` of ray `i`,
+/// the specular power specialised for the default shininess.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn shade_dot(
+    n: usize,
+    rays: usize,
+    g0: &[Vec<f32>; 3],
+    g1: &[Vec<f32>; 3],
+    ph: &Phong,
+    sr: &mut [f32],
+    sg: &mut [f32],
+    sb: &mut [f32],
+    dot: impl Fn(usize, f32, f32, f32) -> f32,
+) {
     if ph.shininess == 20.0 {
         shade_with(n, rays, g0, g1, ph, sr, sg, sb, |d| specular_power(d, 20.0, specular_cut(20.0)), dot);
     } else {
@@ -40,7 +78,7 @@ fn shade_with(
     sg: &mut [f32],
     sb: &mut [f32],
     pow: impl Fn(f32) -> f32,
-    dot: impl Fn(f32, f32, f32) -> f32,
+    dot: impl Fn(usize, f32, f32, f32) -> f32,
 ) {
     let flat = ph.ka + ph.kd;
     let (g0x, g0y, g0z) = (&g0[0][..rays], &g0[1][..rays], &g0[2][..rays]);
@@ -54,7 +92,7 @@ fn shade_with(
             let gy = w.mul_add(g1y[i] - g0y[i], g0y[i]);
             let gz = w.mul_add(g1z[i] - g0z[i], g0z[i]);
             let len = (gx * gx + gy * gy + gz * gz).sqrt();
-            let d = (dot(gx, gy, gz) / len).min(1.0);
+            let d = (dot(i, gx, gy, gz) / len).min(1.0);
             let (diff, spec) =
                 if len < FLAT_GRADIENT { (flat, 0.0) } else { (ph.kd.mul_add(d, ph.ka), ph.ks * pow(d)) };
             r[i] = r[i].mul_add(diff, spec);

@@ -2,7 +2,7 @@
 //! along an axis, an axis view's crop box by the axis march between the
 //! cells the box cuts, and the per-ray march for everything else.
 
-use super::{assemble, march, project, rays, scalar, tiles_of, CpuBackend, OBLIQUE_TILE};
+use super::{assemble, march, oblique, project, rays, scalar, tiles_of, CpuBackend, ObliqueKey, OBLIQUE_TILE};
 use crate::image::Image;
 use crate::render::{
     Blend, Cuts, Frame, Normalise, RaySetup, Region, RenderError, RenderParams, Setup, Stats, ViewGeometry,
@@ -45,6 +45,9 @@ impl CpuBackend {
         {
             let geo = ViewGeometry::new(view, vol.dims(), vol.spacing());
             return self.render_axis_crop(vol, tf, p, r, (geo, crop), region, start);
+        }
+        if oblique::marches_in_order(r) && p.cells.is_none() && p.slab.is_none() {
+            return self.render_perspective(vol, tf, p, r, region, start);
         }
         let job = pool.install(|| rays::RaysJob::new(vol, tf, p, r, part, norm));
         let tiles = tiles_of(region, OBLIQUE_TILE);
@@ -125,5 +128,40 @@ impl CpuBackend {
         stats.samples = (cells * n * region.width * region.height) as u64;
         stats.seconds = start.elapsed().as_secs_f64();
         Ok(Frame { image, region, full_width: w, full_height: h, stats, profile: None })
+    }
+
+    /// A perspective view whose rays all cross the planes in order from
+    /// the first: the oblique march with each ray's own crossings, `L` and
+    /// light ([`oblique::marches_in_order`]).
+    fn render_perspective(
+        &mut self,
+        vol: &Volume,
+        tf: &TransferFunction,
+        p: &RenderParams,
+        r: &RaySetup,
+        region: Region,
+        start: Instant,
+    ) -> Result<Frame, RenderError> {
+        let (lo, hi) = p.lo_hi(vol);
+        let bricks = if p.skipping { Some(self.bricks_of(vol, p.threads)?) } else { None };
+        let key = ObliqueKey {
+            volume: vol.id(),
+            tf: tf.clone(),
+            lo: lo.to_bits(),
+            hi: hi.to_bits(),
+            shading: p.shading,
+            skipping: p.skipping,
+        };
+        let cached = self.oblique_tables.as_ref().filter(|(k, _)| *k == key).map(|(_, t)| t.clone());
+        let pool = self.pool(p.threads)?;
+        super::check_sample_buffers(p.oversample, OBLIQUE_TILE.0 * OBLIQUE_TILE.1, pool.current_num_threads())?;
+        let norm = Normalise { lo, hi };
+        let job = pool.install(|| oblique::ObliqueJob::perspective(vol, tf, p, r, norm, bricks.as_deref(), cached));
+        self.oblique_tables = Some((key, job.tables()));
+        let tiles = tiles_of(region, OBLIQUE_TILE);
+        let setup = start.elapsed().as_secs_f64();
+        let done = march((&pool, self.isa), vol, region, &tiles, &job);
+        let cells = r.o.slices().saturating_sub(1);
+        Ok(assemble(region, done, cells, p.oversample, r.image_size(), (start, setup)))
     }
 }

@@ -416,6 +416,15 @@ impl VulkanBackend {
         // that indexes the buffer by it.
         let part = match setup {
             Setup::Oblique(o) => Some(p.oblique_part(vol, o)?),
+            // The per-ray shaders march the whole lattice: a slab's cells
+            // of a per-ray view are the CPU's.
+            Setup::Rays(_) if p.slab.is_some() || p.cells.is_some() => {
+                return Err(RenderError::Params(
+                    "sort-last slabs of a perspective, cut or projection view run on the CPU backend \
+                     (--backend cpu)"
+                        .into(),
+                ))
+            }
             Setup::Axis(_) | Setup::Rays(_) => None,
         };
         let effective;

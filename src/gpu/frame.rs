@@ -45,11 +45,11 @@ pub fn spec_constants(p: &RenderParams) -> [u32; 3] {
     [p.oversample as u32, mode, p.shading as u32]
 }
 
-/// The per-ray shaders' specialization constants: [`spec_constants`] and
-/// the projection mode (`Blend::code`).
-pub fn ray_spec_constants(p: &RenderParams, r: &RaySetup) -> [u32; 4] {
+/// The per-ray shaders' specialization constants: [`spec_constants`], the
+/// projection mode (`Blend::code`) and whether to write sort-last partials.
+pub fn ray_spec_constants(p: &RenderParams, r: &RaySetup) -> [u32; 5] {
     let [n, mode, shading] = spec_constants(p);
-    [n, mode, shading, r.blend.code() as u32]
+    [n, mode, shading, r.blend.code() as u32, p.partial as u32]
 }
 
 /// What the per-ray shaders take of the oblique `Params` block's lattice

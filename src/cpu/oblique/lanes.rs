@@ -25,6 +25,9 @@ pub(super) struct Samples {
     pub(super) idx: Vec<u32>,
     pub(super) cell: Vec<f32>,
     pub(super) p: Vec<f32>,
+    /// A perspective view's per-lane cell length and light direction.
+    pub(super) lane_l: Vec<f32>,
+    pub(super) lane_light: [Vec<f32>; 3],
     /// Dense I and T of the live rays.
     pub(super) dr: Vec<f32>,
     pub(super) dg: Vec<f32>,

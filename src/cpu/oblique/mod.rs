@@ -17,8 +17,12 @@
 
 mod gradients;
 mod lanes;
+mod perspective;
 mod resample;
 mod skip;
+
+pub use perspective::marches_in_order;
+use perspective::PerRay;
 
 use lanes::{fill, grow, reaching, store_groups, Lanes, Samples, LANES};
 use resample::Resampled;
@@ -26,10 +30,12 @@ use resample::Resampled;
 use super::bricks::{Bricks, BRICK};
 use super::classify::TfSegments;
 use super::gather::{gather_rgba, scatter_rgba};
-use super::kernels::{composite, shade_light};
+use super::kernels::{composite, shade_light, shade_lights};
 use super::occupancy::Occupancy;
 use super::scalar::ScalarMap;
-use crate::correction::{classic_fast, ctf_p_f32_batch, ctf_quadratic_p_f32, Correction, BATCH_SCRATCH};
+use crate::correction::{
+    classic_fast, ctf_p_f32_batch, ctf_p_f32_batch_each, ctf_quadratic_p_f32, Correction, BATCH_SCRATCH,
+};
 use crate::render::{LatticePart, Normalise, Oblique, Region, RenderParams, ERT_THRESHOLD};
 use crate::shading::Phong;
 use crate::tables::transparent_runs;
@@ -42,6 +48,8 @@ use std::sync::{Arc, OnceLock};
 pub struct ObliqueScratch {
     slices: [Resampled; 2],
     bufs: Samples,
+    /// A perspective tile's per-ray geometry.
+    per_ray: PerRay,
 }
 
 // The live-group scan reads a group's lane bits as one u64.
@@ -110,6 +118,9 @@ pub struct ObliqueJob<'a> {
     /// Linear-index steps to the taps one along u and one along v (0 on
     /// an axis of one point).
     tap_steps: (usize, usize),
+    /// A perspective view ([`marches_in_order`]): each ray's own
+    /// crossings, `L` and light.
+    rays: Option<&'a crate::render::RaySetup>,
 }
 
 impl<'a> ObliqueJob<'a> {
@@ -152,12 +163,31 @@ impl<'a> ObliqueJob<'a> {
                 let (nu, nv) = o.plane_dims();
                 (if nu > 1 { strides[o.plane_axes.0] } else { 0 }, if nv > 1 { strides[o.plane_axes.1] } else { 0 })
             },
+            rays: None,
         };
         match cached {
             Some(t) => job.tables = t,
             None => job.build_tables(vol),
         }
         job.occupancy(vol);
+        job
+    }
+
+    /// The job for perspective view `r` ([`marches_in_order`]) on the
+    /// whole of `vol`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn perspective(
+        vol: &Volume,
+        tf: &'a TransferFunction,
+        p: &RenderParams,
+        r: &'a crate::render::RaySetup,
+        norm: Normalise,
+        bricks: Option<&'a Bricks>,
+        cached: Option<Arc<ObliqueTables>>,
+    ) -> ObliqueJob<'a> {
+        let cells = r.o.slices().saturating_sub(1);
+        let mut job = ObliqueJob::new(vol, tf, p, &r.o, (0, (0, cells)), norm, bricks, cached);
+        job.rays = Some(r);
         job
     }
 
@@ -284,12 +314,16 @@ impl<'a> ObliqueJob<'a> {
         // I and T bit for bit (N = 5: 10 % faster without it).
         let exact = bricks_too;
         let last_brick = self.bricks.map_or(0, |b| b.count[self.o.axis] - 1);
+        if let Some(r) = self.pinhole() {
+            scratch.per_ray.fill(r, t, padded);
+        }
+        let per = self.rays.map(|_| &scratch.per_ray);
         let mut skipped = 0u64;
         for k in self.cells.0..self.cells.1 {
             if self.ert && k % 4 == 0 && sc.tt.iter().all(|&x| x < ERT_THRESHOLD) {
                 break;
             }
-            if self.tile_cell_empty(t, k) {
+            if self.tile_cell_empty(t, k, per) {
                 skipped += rays as u64;
                 continue;
             }
@@ -298,10 +332,10 @@ impl<'a> ObliqueJob<'a> {
             let [s0, s1] = &mut scratch.slices;
             let (front, back) = if k % 2 == 0 { (s0, s1) } else { (s1, s0) };
             if front.k != k {
-                self.locate(t, k, front);
+                self.locate(t, k, front, per);
             }
             if back.k != k + 1 {
-                self.locate(t, k + 1, back);
+                self.locate(t, k + 1, back, per);
             }
             // Lane bits: on both slices, not terminated, and (skipping)
             // not proved transparent by the occupancy bits or the bricks.
@@ -409,6 +443,10 @@ impl<'a> ObliqueJob<'a> {
                 lanes_of.load(&back.val, &mut sc.b1);
             }
             self.classify(m, sc);
+            if let Some(per) = per {
+                grow(&mut sc.lane_l, m);
+                Lanes::of(whole, &sc.live, &sc.dense).load(&per.l, &mut sc.lane_l);
+            }
             self.correct(m, sc);
             if whole {
                 // Lanes that take nothing: opacity 0.
@@ -434,7 +472,19 @@ impl<'a> ObliqueJob<'a> {
                 // At N = 1 only the entry gradient is read (at weight 0 the
                 // exit one is the entry one's, bit for bit).
                 let g1 = if one { &sc.g0 } else { &sc.g1 };
-                shade_light(n, m, &sc.g0, g1, self.light, &self.phong, &mut sc.sr, &mut sc.sg, &mut sc.sb);
+                match per {
+                    Some(per) => {
+                        let lanes_of = Lanes::of(whole, &sc.live, &sc.dense);
+                        for (c, lane) in sc.lane_light.iter_mut().enumerate() {
+                            grow(lane, m);
+                            lanes_of.load(&per.light[c], lane);
+                        }
+                        let [x, y, z] = &sc.lane_light;
+                        let lights = [&x[..m], &y[..m], &z[..m]];
+                        shade_lights(n, m, &sc.g0, g1, lights, &self.phong, &mut sc.sr, &mut sc.sg, &mut sc.sb);
+                    }
+                    None => shade_light(n, m, &sc.g0, g1, self.light, &self.phong, &mut sc.sr, &mut sc.sg, &mut sc.sb),
+                }
             }
             for v in [&mut sc.dr, &mut sc.dg, &mut sc.db, &mut sc.dt] {
                 grow(v, m);
@@ -494,15 +544,26 @@ impl<'a> ObliqueJob<'a> {
         );
     }
 
-    /// SPEC 4 with the view's `L` on every live ray's cell.
+    /// SPEC 4 with the view's `L` (a perspective view's: each lane's own,
+    /// `sc.lane_l`) on every live ray's cell.
     #[inline(always)]
     fn correct(&self, m: usize, sc: &mut Samples) {
         let (n, l) = (self.n, self.l);
-        if n == 1 && l == 1.0 {
+        let each = self.rays.is_some();
+        if !each && n == 1 && l == 1.0 {
             return;
         }
+        let ls = &sc.lane_l;
         match self.mode {
             Correction::None => {}
+            Correction::Classic if each => {
+                let count = n as f32;
+                for j in 0..n {
+                    for (a, &li) in sc.sa[j * m..(j + 1) * m].iter_mut().zip(&ls[..m]) {
+                        *a = classic_fast(*a, li / count);
+                    }
+                }
+            }
             Correction::Classic => {
                 let e = l / n as f32;
                 for a in sc.sa[..n * m].iter_mut() {
@@ -511,22 +572,27 @@ impl<'a> ObliqueJob<'a> {
             }
             // One sample: every correction is 1 - (1 - α)^L.
             Correction::Ctf | Correction::CtfQuadratic if n == 1 => {
-                for a in sc.sa[..m].iter_mut() {
-                    *a = classic_fast(*a, l);
+                for (i, a) in sc.sa[..m].iter_mut().enumerate() {
+                    *a = classic_fast(*a, if each { ls[i] } else { l });
                 }
             }
             Correction::Ctf | Correction::CtfQuadratic => {
                 grow(&mut sc.p, m);
                 if self.mode == Correction::Ctf {
                     grow(&mut sc.cell, BATCH_SCRATCH * m);
-                    ctf_p_f32_batch(&sc.sa[..n * m], n, l, &mut sc.p[..m], &mut sc.cell);
+                    if each {
+                        ctf_p_f32_batch_each(&sc.sa[..n * m], n, &ls[..m], &mut sc.p[..m], &mut sc.cell);
+                    } else {
+                        ctf_p_f32_batch(&sc.sa[..n * m], n, l, &mut sc.p[..m], &mut sc.cell);
+                    }
                 } else {
                     fill(&mut sc.cell, n, 0.0);
+                    #[allow(clippy::needless_range_loop)] // i indexes sa sample-major too
                     for i in 0..m {
                         for j in 0..n {
                             sc.cell[j] = sc.sa[j * m + i];
                         }
-                        sc.p[i] = ctf_quadratic_p_f32(&sc.cell, l);
+                        sc.p[i] = ctf_quadratic_p_f32(&sc.cell, if each { ls[i] } else { l });
                     }
                     // A transparent entry sample: p = 0 (SPEC 4; the
                     // batched exact solve applies it itself). Branch-free,

@@ -9,6 +9,7 @@ use crate::volume::Voxel;
 use glam::Vec3A;
 
 use super::lanes::{fill, grow, LANES};
+use super::perspective::PerRay;
 use super::ObliqueJob;
 
 /// One resampled slice of a tile.
@@ -131,7 +132,7 @@ impl<'a> ObliqueJob<'a> {
     /// inside flags, taps and weights (the taps are gathered on demand, by
     /// [`ObliqueJob::gather`]).
     #[inline(always)]
-    pub(super) fn locate(&self, t: Region, k: usize, out: &mut Resampled) {
+    pub(super) fn locate(&self, t: Region, k: usize, out: &mut Resampled, per: Option<&PerRay>) {
         let o = self.o;
         let (nu, nv) = o.plane_dims();
         let (au, av) = o.plane_axes;
@@ -152,8 +153,11 @@ impl<'a> ObliqueJob<'a> {
             let bases = &mut out.base[o0..o0 + w];
             for c in 0..w {
                 let i = (t.x + c) as f64;
-                let u = i.mul_add(sc[0], j.mul_add(sr[0], base[0]));
-                let v = i.mul_add(sc[1], j.mul_add(sr[1], base[1]));
+                let (u, v) = match per {
+                    // Each ray's own crossing (perspective).
+                    Some(p) => p.crossing(o0 + c, k),
+                    None => (i.mul_add(sc[0], j.mul_add(sr[0], base[0])), i.mul_add(sc[1], j.mul_add(sr[1], base[1]))),
+                };
                 ins[c] = inside(u, nu) & inside(v, nv);
                 let (iu, fu) = tap(u, nu);
                 let (iv, fv) = tap(v, nv);

@@ -4,6 +4,7 @@
 use crate::render::camera::SLICE_EPS;
 use crate::render::Region;
 
+use super::perspective::PerRay;
 use super::resample::{small_int, Resampled};
 use super::ObliqueJob;
 
@@ -46,7 +47,7 @@ impl<'a> ObliqueJob<'a> {
     /// transparent. The crossings are affine in the pixel, so the tile's
     /// four corners bound them.
     #[inline(always)]
-    pub(super) fn tile_cell_empty(&self, t: Region, k: usize) -> bool {
+    pub(super) fn tile_cell_empty(&self, t: Region, k: usize, per: Option<&PerRay>) -> bool {
         let o = self.o;
         let (nu, nv) = o.plane_dims();
         let (mut umin, mut umax, mut vmin, mut vmax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
@@ -54,9 +55,18 @@ impl<'a> ObliqueJob<'a> {
         // At N = 1 a cell's one sample is its entry face's value: only
         // slice k's taps matter (slice k + 1 need only be reached).
         let used: &[usize] = if self.n == 1 { &[k] } else { &[k, k + 1] };
+        // A perspective tile's crossings of a plane are a projective image
+        // of its pixels (the rays' components along the axis keep their
+        // sign): its corners bound them too.
+        let w = t.width;
+        let corners =
+            [(t.x, t.y, 0), (x1, t.y, w - 1), (t.x, y1, (t.height - 1) * w), (x1, y1, (t.height - 1) * w + w - 1)];
         for &kk in used {
-            for (i, j) in [(t.x, t.y), (x1, t.y), (t.x, y1), (x1, y1)] {
-                let (u, v) = o.crossing(kk, i, j);
+            for (i, j, q) in corners {
+                let (u, v) = match per {
+                    Some(p) => p.crossing(q, kk),
+                    None => o.crossing(kk, i, j),
+                };
                 umin = umin.min(u);
                 umax = umax.max(u);
                 vmin = vmin.min(v);
