@@ -87,10 +87,10 @@ impl Options for ClapOptions {
         let long = arg.get_long()?.to_string();
         let takes = if !arg.get_action().takes_values() {
             Takes::Flag
-        } else if matches!(arg.get_action(), clap::ArgAction::Append) {
-            Takes::Repeated
         } else if arg.get_num_args().is_some_and(|r| r.max_values() > 1) {
             Takes::Many
+        } else if matches!(arg.get_action(), clap::ArgAction::Append) {
+            Takes::Repeated
         } else {
             Takes::One
         };

@@ -425,16 +425,15 @@ impl CpuBackend {
         Ok(assemble(region, done, c1 - c0, n, (full_w, full_h), (start, setup)))
     }
 
-    /// The oblique march (SPEC 7) over `region`'s tiles.
-    fn render_oblique(
+    /// What an oblique march reuses: the volume's bricks (skipping), and the
+    /// key and cached lookup tables of this volume, TF and normalisation.
+    #[allow(clippy::type_complexity)]
+    fn oblique_inputs(
         &mut self,
         vol: &Volume,
         tf: &TransferFunction,
         p: &RenderParams,
-        o: &Oblique,
-        region: Region,
-        start: Instant,
-    ) -> Result<Frame, RenderError> {
+    ) -> Result<(Option<Arc<bricks::Bricks>>, ObliqueKey, Option<Arc<oblique::ObliqueTables>>), RenderError> {
         let (lo, hi) = p.lo_hi(vol);
         let bricks = if p.skipping { Some(self.bricks_of(vol, p.threads)?) } else { None };
         let key = ObliqueKey {
@@ -446,6 +445,21 @@ impl CpuBackend {
             skipping: p.skipping,
         };
         let cached = self.oblique_tables.as_ref().filter(|(k, _)| *k == key).map(|(_, t)| t.clone());
+        Ok((bricks, key, cached))
+    }
+
+    /// The oblique march (SPEC 7) over `region`'s tiles.
+    fn render_oblique(
+        &mut self,
+        vol: &Volume,
+        tf: &TransferFunction,
+        p: &RenderParams,
+        o: &Oblique,
+        region: Region,
+        start: Instant,
+    ) -> Result<Frame, RenderError> {
+        let (lo, hi) = p.lo_hi(vol);
+        let (bricks, key, cached) = self.oblique_inputs(vol, tf, p)?;
         let part = p.oblique_part(vol, o)?;
         let pool = self.pool(p.threads)?;
         check_sample_buffers(p.oversample, OBLIQUE_TILE.0 * OBLIQUE_TILE.1, pool.current_num_threads())?;

@@ -2,7 +2,7 @@
 //! along an axis, an axis view's crop box by the axis march between the
 //! cells the box cuts, and the per-ray march for everything else.
 
-use super::{assemble, march, oblique, project, rays, scalar, tiles_of, CpuBackend, ObliqueKey, OBLIQUE_TILE};
+use super::{assemble, march, oblique, project, rays, scalar, tiles_of, CpuBackend, OBLIQUE_TILE};
 use crate::image::Image;
 use crate::render::{
     Blend, Cuts, Frame, Normalise, RaySetup, Region, RenderError, RenderParams, Setup, Stats, ViewGeometry,
@@ -143,16 +143,7 @@ impl CpuBackend {
         start: Instant,
     ) -> Result<Frame, RenderError> {
         let (lo, hi) = p.lo_hi(vol);
-        let bricks = if p.skipping { Some(self.bricks_of(vol, p.threads)?) } else { None };
-        let key = ObliqueKey {
-            volume: vol.id(),
-            tf: tf.clone(),
-            lo: lo.to_bits(),
-            hi: hi.to_bits(),
-            shading: p.shading,
-            skipping: p.skipping,
-        };
-        let cached = self.oblique_tables.as_ref().filter(|(k, _)| *k == key).map(|(_, t)| t.clone());
+        let (bricks, key, cached) = self.oblique_inputs(vol, tf, p)?;
         let pool = self.pool(p.threads)?;
         super::check_sample_buffers(p.oversample, OBLIQUE_TILE.0 * OBLIQUE_TILE.1, pool.current_num_threads())?;
         let norm = Normalise { lo, hi };
