@@ -282,15 +282,19 @@ impl<'a> RaysJob<'a> {
             // Values are monotone along a cell (and so are their scalars,
             // in float32 too): the extremes are at its first and last
             // sample, where the cell keeps all of them.
+            // (The count is of every kept sample, the ends standing for all.)
             let ends = [0, n - 1];
             let all = matches!(self.blend, Blend::Mip | Blend::Minip) && (!cut || (kept(0) && kept(n - 1)));
             let samples: &mut dyn Iterator<Item = usize> =
-                if all { &mut ends.into_iter() } else { &mut (0..n).filter(|&jj| kept(jj)) };
+                if all { &mut ends[..n.min(2)].iter().copied() } else { &mut (0..n).filter(|&jj| kept(jj)) };
+            if all {
+                st.count += n;
+            }
             for jj in samples {
                 let w = jj as f32 / n as f32;
                 let s = self.map.s(w.mul_add(c1.value - c0.value, c0.value));
                 st.sum += s as f64;
-                st.count += 1;
+                st.count += usize::from(!all);
                 st.best = Some(match (st.best, self.blend) {
                     (None, _) => s,
                     (Some(b), Blend::Minip) => b.min(s),
