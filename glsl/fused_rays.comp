@@ -61,7 +61,9 @@ void main() {
     bool skipping = scaling.w != 0.0;
 
     RayPlan plan = ray_plan(c, r);
-    ivec2 span = ray_kept_cells(plan);
+    // Its cells that can keep a sample, within the lattice cells of the
+    // part the buffer holds (a slab's, read by local plane; or all).
+    ivec2 span = ray_cells_within(plan, ray_kept_cells(plan), part.x, part.y);
     vec3 light = vec3(plan.light);
     float L = float(plan.l);
     vec3 I = vec3(0.0);

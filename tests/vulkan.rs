@@ -1291,9 +1291,23 @@ fn per_ray_streaming_under_small_budgets_matches_the_fused_image() {
     }
 }
 
+/// What a projection partial's count says: `average`'s is its number of
+/// kept samples; a `mip` or `minip` count only says whether the ray kept
+/// a sample at all (rank 0 combines only the partials that did), and the
+/// backends' differ (the CPU reduces a fully kept cell by its two end
+/// samples, the shaders by all N).
+fn counted(blend: Blend, count: f32) -> f32 {
+    if blend == Blend::Average {
+        count
+    } else {
+        (count > 0.0) as u8 as f32
+    }
+}
+
 /// Sort-last partials of the projection modes (`RenderParams::partial`:
 /// `[s*, count]`, `[sum, count]`) from both pipelines are the CPU's: the
-/// counts exactly, the values within SPEC 9 (sums relative to their size).
+/// counts exactly (`mip` / `minip`: whether there is one, [`counted`]), the
+/// values within SPEC 9 (sums relative to their size).
 #[test]
 fn projection_partials_match_the_cpu() {
     use ocray::render::{Blend, Projection};
@@ -1321,9 +1335,224 @@ fn projection_partials_match_the_cpu() {
             for mode in [GpuMode::Fused, GpuMode::Slices] {
                 let b = backend_in(mode).render(&vol, &tf, &p).unwrap();
                 for (x, y) in a.image.pixels.iter().zip(&b.image.pixels) {
-                    assert_eq!(x[1], y[1], "{blend} {mode:?} {projection:?}: counts");
+                    assert_eq!(counted(blend, x[1]), counted(blend, y[1]), "{blend} {mode:?} {projection:?}: counts");
                     let tol = 1e-5 + 1e-6 * x[0].abs();
                     assert!((x[0] - y[0]).abs() <= tol, "{blend} {mode:?} {projection:?}: {} vs {}", x[0], y[0]);
+                }
+            }
+        }
+    }
+}
+
+/// Sort-last slabs of per-ray views on both pipelines: the engine cut into
+/// three slabs along the view's principal axis (each slab volume its cells'
+/// planes and the ghost beside each end, placed in the whole lattice by
+/// `RenderParams::slab`, its lattice cells in `RenderParams::cells`): a
+/// perspective view from the default eye, one from an eye inside the
+/// volume with rays crossing the planes both ways, a clipped orthographic
+/// view, and projection partials (`partial`: an orthographic clipped MIP,
+/// a perspective average). Each slab gives the CPU's partial within 1e-5
+/// (counts exactly, [`counted`]); the composite partials composited per pixel in its
+/// own ray's order give the pipeline's whole render within 1e-5 (early
+/// termination off), the projection partials combine as rank 0 does to the
+/// whole one (counts and sums add up, maxima give its maximum); the whole lattice as one slab
+/// is the plain render bit for bit, and a slab without a ghost plane its
+/// gradients read is a parameter error.
+#[test]
+fn per_ray_slabs_on_vulkan_match_the_cpu_and_composite_to_the_whole_render() {
+    use ocray::render::{Setup, SlabPlacement};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let vol = ocray::volume::load(&root.join("../shared/data/engine_256x256x128_uint8.raw"), &Default::default())
+        .expect("volume");
+    let (lo, hi) = vol.default_lo_hi();
+    let tf = ocray::tf::load(&root.join("../shared/peers/tfs/engine.json"), lo, hi).expect("tf");
+    let dims = vol.dims();
+    let mut gpus = [("fused", backend_in(GpuMode::Fused)), ("slices", backend_in(GpuMode::Slices))];
+    let mut cpu = CpuBackend::new();
+    let base = RenderParams {
+        oversample: 3,
+        correction: Correction::Ctf,
+        ert: false,
+        view: ViewSpec::Oblique(Camera::new([1.0, 0.6, 2.0])),
+        ..Default::default()
+    };
+    let cuts = Cuts {
+        crop: Some([20.3, 230.6, 10.2, 240.7, 5.4, 120.1]),
+        planes: vec![[128.0, 128.0, 64.0, 0.6, 0.3, -0.7]],
+        slab: None,
+        crop_ras: None,
+    };
+    let views = [
+        ("default eye", RenderParams { projection: perspective(30.0, None, None), ..base.clone() }),
+        (
+            "eye inside, both orders",
+            RenderParams {
+                projection: perspective(140.0, Some([120.0, 110.0, 60.0]), Some([200.0, 130.0, 90.0])),
+                view: ViewSpec::Oblique(Camera { size: Some((200, 120)), ..Camera::new([0.0, 0.0, 1.0]) }),
+                correction: Correction::Classic,
+                ..base.clone()
+            },
+        ),
+        (
+            "clipped",
+            RenderParams {
+                view: ViewSpec::Oblique(Camera::new([0.45, -1.0, 0.3])),
+                cuts: cuts.clone(),
+                oversample: 2,
+                ..base.clone()
+            },
+        ),
+        (
+            "clipped mip partials",
+            RenderParams {
+                view: ViewSpec::Oblique(Camera::new([-0.45, 1.0, -0.3])),
+                cuts: cuts.clone(),
+                blend: Blend::Mip,
+                partial: true,
+                ..base.clone()
+            },
+        ),
+        (
+            "perspective average partials",
+            RenderParams {
+                blend: Blend::Average,
+                projection: perspective(35.0, None, None),
+                lo: Some(-300.0),
+                partial: true,
+                ..base.clone()
+            },
+        ),
+    ];
+    for (vi, (name, p)) in views.iter().enumerate() {
+        let (w, h) = image_size(&vol, p);
+        let band = Region { x: 0, y: h / 2 - 4, width: w, height: 8 };
+        let p = RenderParams { region: Some(band), ..p.clone() };
+        let Ok(Setup::Rays(r)) = ocray::render::prepare(&vol, &p) else { panic!("{name}: a per-ray view") };
+        let axis = r.o.axis;
+        let steps: Vec<isize> =
+            (0..band.width * band.height).map(|i| r.step(band.x + i % band.width, band.y + i / band.width)).collect();
+        if name.contains("both orders") {
+            assert!(steps.contains(&1) && steps.contains(&-1), "{name}: rays of one plane order only");
+        }
+        // Three slabs of lattice cells along the principal axis, each with
+        // the ghost plane beside each end.
+        let len = dims[axis];
+        // Inside: the eye (x = 120) in the middle slab, from which rays go
+        // both ways into the slabs beside it.
+        let ends = if vi == 1 { [0, 116, 135, len - 1] } else { [0, (len - 1) / 3, 2 * (len - 1) / 3 + 1, len - 1] };
+        let slabs: Vec<(ocray::volume::Volume, RenderParams)> = ends
+            .windows(2)
+            .map(|e| {
+                let (lo, hi) = (e[0].saturating_sub(1), (e[1] + 1).min(len - 1));
+                let placed = Some(SlabPlacement { lattice: dims, plane0: lo });
+                (vol.crop(axis, lo, hi).unwrap(), RenderParams { slab: placed, cells: Some((e[0], e[1])), ..p.clone() })
+            })
+            .collect();
+        let wants: Vec<Vec<[f32; 4]>> =
+            slabs.iter().map(|(v, q)| cpu.render(v, &tf, q).unwrap().image.pixels).collect();
+        let composite = p.blend == Blend::Composite;
+        for (mode, gpu) in gpus.iter_mut() {
+            let whole = gpu.render(&vol, &tf, &p).unwrap().image.pixels;
+            let seen = |px: &[f32; 4]| if composite { px[3] > 0.05 } else { px[1] > 0.0 };
+            assert!(whole.iter().any(seen), "{name} {mode}: an empty band");
+            if vi == 0 {
+                let q = RenderParams { slab: Some(SlabPlacement { lattice: dims, plane0: 0 }), ..p.clone() };
+                assert!(gpu.render(&vol, &tf, &q).unwrap().image.pixels == whole, "{name} {mode}: one slab of all");
+                // The middle slab without its first ghost plane.
+                let (v, q) = &slabs[1];
+                let plane0 = q.slab.unwrap().plane0;
+                let cut = vol.crop(axis, plane0 + 1, plane0 + v.dims()[axis] - 1).unwrap();
+                let q = RenderParams { slab: Some(SlabPlacement { lattice: dims, plane0: plane0 + 1 }), ..q.clone() };
+                let e = gpu.render(&cut, &tf, &q).unwrap_err();
+                assert!(matches!(e, ocray::render::RenderError::Params(_)), "{name} {mode}: {e}");
+            }
+            let mut parts = vec![];
+            for ((v, q), want) in slabs.iter().zip(&wants) {
+                let frame = gpu.render(v, &tf, q).unwrap();
+                let cells = q.cells.unwrap();
+                if *mode == "slices" && vi == 0 {
+                    // One sweep from outside the lattice: only the slab's
+                    // cells, their planes and the ghost beside each end.
+                    let totals = frame.profile.unwrap().totals();
+                    let count = |s: &str| totals.iter().find(|t| t.stage == s).map(|t| t.count).unwrap_or(0);
+                    assert_eq!(count("upload"), v.dims()[axis], "{name} cells {cells:?}: planes streamed");
+                    assert_eq!(count("composite"), cells.1 - cells.0, "{name} cells {cells:?}: cells composited");
+                }
+                if vi == 1 {
+                    let alpha = |sgn: isize| {
+                        frame
+                            .image
+                            .pixels
+                            .iter()
+                            .zip(&steps)
+                            .filter(|(_, &st)| st == sgn)
+                            .map(|(px, _)| px[3])
+                            .fold(0.0f32, f32::max)
+                    };
+                    // Rays back from the eye reach the first slab, both
+                    // ways see the eye's slab, forward ones the last.
+                    let (fwd, back) = (alpha(1), alpha(-1));
+                    let seen = [(0.0, 0.01), (0.1, 0.1), (0.1, 0.0)][parts.len()];
+                    assert!(
+                        fwd >= seen.0 && back >= seen.1,
+                        "{mode} cells {cells:?}: alpha {fwd} ahead, {back} behind"
+                    );
+                }
+                let part = frame.image.pixels;
+                if composite {
+                    let d = max_diff(&part, want);
+                    println!("{name} {mode} cells {cells:?}: vs the CPU {d:e}");
+                    assert!(d <= 1e-5, "{name} {mode} cells {cells:?}: the slab differs from the CPU's by {d}");
+                } else {
+                    for (x, y) in want.iter().zip(&part) {
+                        assert_eq!(
+                            counted(p.blend, x[1]),
+                            counted(p.blend, y[1]),
+                            "{name} {mode} cells {cells:?}: counts"
+                        );
+                        let tol = 1e-5 + 1e-6 * x[0].abs();
+                        assert!((x[0] - y[0]).abs() <= tol, "{name} {mode} cells {cells:?}: {} vs {}", x[0], y[0]);
+                    }
+                }
+                parts.push(part);
+            }
+            if composite {
+                // Front to back in each pixel's own ray's order.
+                let mut d = 0.0f32;
+                for (i, want) in whole.iter().enumerate() {
+                    let order: Vec<&Vec<[f32; 4]>> =
+                        if steps[i] > 0 { parts.iter().collect() } else { parts.iter().rev().collect() };
+                    let (mut c, mut t) = ([0.0f32; 3], 1.0f32);
+                    for part in order {
+                        for k in 0..3 {
+                            c[k] = t.mul_add(part[i][k], c[k]);
+                        }
+                        t *= 1.0 - part[i][3];
+                    }
+                    let got = [c[0], c[1], c[2], 1.0 - t];
+                    d = (0..4).map(|k| (got[k] - want[k]).abs()).fold(d, f32::max);
+                }
+                println!("{name} {mode}: slabs composited vs the whole render {d:e}");
+                assert!(d <= 1e-5, "{name} {mode}: the slabs composited differ from the whole render by {d}");
+            } else {
+                for (i, want) in whole.iter().enumerate() {
+                    let count: f32 = parts.iter().map(|part| counted(p.blend, part[i][1])).sum();
+                    let count = if p.blend == Blend::Average { count } else { count.min(1.0) };
+                    assert_eq!(count, counted(p.blend, want[1]), "{name} {mode}: the slabs' counts vs the whole one's");
+                    // rank 0's combination: the slabs' maxima (those with a
+                    // sample), their sums within float64 rounding.
+                    if p.blend == Blend::Average {
+                        let sum: f32 = parts.iter().map(|part| part[i][0]).sum();
+                        let d = (sum - want[0]).abs();
+                        assert!(
+                            d <= 1e-5 + 1e-6 * want[0].abs(),
+                            "{name} {mode}: the slabs' sums vs the whole one's {d}"
+                        );
+                    } else if want[1] > 0.0 {
+                        let best =
+                            parts.iter().filter(|part| part[i][1] > 0.0).map(|part| part[i][0]).fold(0.0, f32::max);
+                        assert_eq!(best, want[0], "{name} {mode}: the slabs' maxima vs the whole one's");
+                    }
                 }
             }
         }

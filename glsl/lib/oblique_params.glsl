@@ -18,7 +18,8 @@ layout(std140, set = 0, binding = OBLIQUE_PARAMS_BINDING) uniform Params {
     ivec4 layout_;  // words per ring slot (slice pipeline), viewer looks along +a (1/0), unused, unused
     dvec4 steps;    // (u, v) per image column, (u, v) per image row
     // The part the volume buffer holds (a slab of sort-last rendering, or
-    // the whole lattice): the view-order cells [x, y) to march, the lattice
+    // the whole lattice): the cells [x, y) to march (oblique: view order;
+    // per-ray: lattice cells, between planes c and c + 1), the lattice
     // plane along a that is the buffer's first, the buffer's planes along a.
     ivec4 part;
 };

@@ -53,6 +53,16 @@ ivec2 ray_kept_cells(RayPlan p) {
     return ivec2(k0, max(k1, k0));
 }
 
+// The cells of `span` whose lower plane min(m, m + step) lies in the
+// lattice cells [c0, c1) (a sort-last slab's, or all): a ray's cells
+// between two planes are consecutive. src/cpu/rays.rs `march_cells`.
+ivec2 ray_cells_within(RayPlan p, ivec2 span, int c0, int c1) {
+    ivec2 r = p.step > 0 ? ivec2(c0 - p.m0, c1 - p.m0) : ivec2(p.m0 - c1, p.m0 - c0);
+    r = clamp(r, ivec2(0), ivec2(p.cells));
+    int a = max(span.x, r.x), b = min(span.y, r.y);
+    return ivec2(a, max(a, b));
+}
+
 // The samples [x, y) of cell k that the cuts keep (convex: one run), by
 // `ray_keeps` sample by sample; a cell inside the kept interval keeps all
 // (k + j/N < k + 1 for every j < N in float64).

@@ -410,22 +410,15 @@ impl VulkanBackend {
         region: Region,
         start: Instant,
     ) -> Result<Frame, RenderError> {
-        // An oblique view's volume must be the part of the lattice its
-        // cells need (a slab's planes and their gradients' neighbours):
-        // checked before anything is uploaded, and handed to the pipeline
-        // that indexes the buffer by it.
+        // An oblique or per-ray view's volume must be the part of the
+        // lattice its cells need (a slab's planes and their gradients'
+        // neighbours): checked before anything is uploaded, and handed to
+        // the pipeline that indexes the buffer by it (and, per ray, marches
+        // only the slab's lattice cells).
         let part = match setup {
             Setup::Oblique(o) => Some(p.oblique_part(vol, o)?),
-            // The per-ray shaders march the whole lattice: a slab's cells
-            // of a per-ray view are the CPU's.
-            Setup::Rays(_) if p.slab.is_some() || p.cells.is_some() => {
-                return Err(RenderError::Params(
-                    "sort-last slabs of a perspective, cut or projection view run on the CPU backend \
-                     (--backend cpu)"
-                        .into(),
-                ))
-            }
-            Setup::Axis(_) | Setup::Rays(_) => None,
+            Setup::Rays(r) => Some(p.rays_part(vol, r)?),
+            Setup::Axis(_) => None,
         };
         let effective;
         let p = match setup {

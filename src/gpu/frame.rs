@@ -52,12 +52,6 @@ pub fn ray_spec_constants(p: &RenderParams, r: &RaySetup) -> [u32; 5] {
     [n, mode, shading, r.blend.code() as u32, p.partial as u32]
 }
 
-/// What the per-ray shaders take of the oblique `Params` block's lattice
-/// part: the whole lattice (a per-ray view has no slabs).
-pub fn ray_part(r: &RaySetup) -> LatticePart {
-    (0, (0, r.o.slices().saturating_sub(1)))
-}
-
 /// `key` (a pipeline's specialization constants 0..) with the work-group
 /// shape as constants 8 and 9 (`local_size_x_id = 8, local_size_y_id = 9`
 /// in glsl/); the constants between are unused (zero).
@@ -120,7 +114,8 @@ pub fn params(
 /// The oblique shaders' `Params` block (`glsl/lib/oblique_params.glsl`);
 /// `part` is the part of `o`'s lattice that `vol` holds
 /// ([`RenderParams::oblique_part`]: its first plane and the view-order
-/// cells to march); `words` is the ring slot size of the slice pipeline (0
+/// cells to march; a per-ray view's [`RenderParams::rays_part`], whose
+/// cells are lattice cells); `words` is the ring slot size of the slice pipeline (0
 /// for the fused path).
 pub fn oblique_params(
     vol: &Volume,

@@ -98,8 +98,9 @@ impl VulkanBackend {
 
     /// Renders with the fused path.
     ///
-    /// `part` is an oblique view's part of the lattice
-    /// ([`RenderParams::oblique_part`], checked by the caller); a per-ray
+    /// `part` is an oblique or per-ray view's part of the lattice
+    /// ([`RenderParams::oblique_part`], [`RenderParams::rays_part`],
+    /// checked by the caller); a per-ray
     /// view's `p` has shading and early termination off for the
     /// projection modes ([`super::backend::ray_effective`]).
     pub(super) fn render_fused(
@@ -193,7 +194,8 @@ impl VulkanBackend {
             Setup::Rays(r) => {
                 let rays = frame::uniform_buffer(&d, "ray params", &frame::ray_params(r)).map_err(gpu)?;
                 key = frame::ray_spec_constants(p, r).to_vec();
-                (&FUSED_RAYS, frame::oblique_params(vol, tf, p, &r.o, frame::ray_part(r), region, 0), Some(rays))
+                let part = part.ok_or_else(|| RenderError::Params("a per-ray view without its lattice part".into()))?;
+                (&FUSED_RAYS, frame::oblique_params(vol, tf, p, &r.o, part, region, 0), Some(rays))
             }
         };
         let mut params = Buffer::new(

@@ -89,8 +89,9 @@ fn copy(d: &ash::Device, cmd: vk::CommandBuffer, src: &Buffer, src_off: u64, dst
 impl VulkanBackend {
     /// Renders with the slice pipeline (see the module docs).
     ///
-    /// `part` is an oblique view's part of the lattice
-    /// ([`RenderParams::oblique_part`], checked by the caller); a per-ray
+    /// `part` is an oblique or per-ray view's part of the lattice
+    /// ([`RenderParams::oblique_part`], [`RenderParams::rays_part`],
+    /// checked by the caller); a per-ray
     /// view's `p` has shading and early termination off for the
     /// projection modes ([`super::backend::ray_effective`]).
     pub(super) fn render_slices(
@@ -104,7 +105,7 @@ impl VulkanBackend {
     ) -> Result<Frame, RenderError> {
         let gpu = RenderError::from;
         let oblique_part =
-            || part.ok_or_else(|| RenderError::Params("an oblique view without its lattice part".into()));
+            || part.ok_or_else(|| RenderError::Params("an oblique or per-ray view without its lattice part".into()));
         let (full_w, full_h) = setup.image_size();
         // An axis view of an integer volume: the exact tables (unless
         // turned off, or a memory budget leaves no room for them even at
@@ -151,7 +152,7 @@ impl VulkanBackend {
         let params_bytes = match setup {
             Setup::Axis(geo) => frame::params(vol, tf, p, geo, region, [words, 0, 0, 0]),
             Setup::Oblique(o) => frame::oblique_params(vol, tf, p, o, oblique_part()?, region, words),
-            Setup::Rays(r) => frame::oblique_params(vol, tf, p, &r.o, frame::ray_part(r), region, words),
+            Setup::Rays(r) => frame::oblique_params(vol, tf, p, &r.o, oblique_part()?, region, words),
         };
         // A projection mode's accumulation holds its reduction (all zero to
         // begin with) and then its pixels, alpha a; composite: (I, T).
@@ -260,7 +261,8 @@ impl VulkanBackend {
             }
             Setup::Rays(r) => {
                 let shared = rays::Shared { params: &params, ring: &ring, inter: &inter, accum: &accum, tf: &tf_buf };
-                rays::ray_steps(&d, pl, (r, p), &plan, region, shared, &mut view_buffers).map_err(gpu)?
+                let plane0 = oblique_part()?.0;
+                rays::ray_steps(&d, pl, (r, p, plane0), &plan, region, shared, &mut view_buffers).map_err(gpu)?
             }
             Setup::Oblique(o) => {
                 let (nu, nv) = o.plane_dims();

@@ -56,9 +56,12 @@ impl Sweep {
 /// way (a wide field of view; `r_a` is affine in the pixel before it is
 /// normalised, so the region's corners say). A sign whose corner rays are
 /// all too near the slices to be planned sweeps the whole lattice (each
-/// ray then finds its own cells). At least one sweep (maybe of no cells),
-/// so a frame always has one.
-pub(super) fn ray_sweeps(r: &RaySetup, region: Region, shading: bool) -> Vec<Sweep> {
+/// ray then finds its own cells). Each sweep keeps only the cells within
+/// the lattice cells `[c0, c1)` (a sort-last slab's, or all), so it
+/// streams only the slab's planes (and, where shading, the ghost beside
+/// each end); a sweep left with none is dropped. At least one sweep (maybe
+/// of no cells), so a frame always has one.
+pub(super) fn ray_sweeps(r: &RaySetup, region: Region, (c0, c1): (usize, usize), shading: bool) -> Vec<Sweep> {
     let o = &r.o;
     let (a, n) = (o.axis, o.slices());
     let (x1, y1) = (region.x + region.width.max(1) - 1, region.y + region.height.max(1) - 1);
@@ -88,7 +91,13 @@ pub(super) fn ray_sweeps(r: &RaySetup, region: Region, shading: bool) -> Vec<Swe
             None => (if positive { 0 } else { n - 1 }, n.saturating_sub(1)),
         };
         let k0 = if positive { m0 } else { n - 1 - m0 };
-        out.push(Sweep::of(positive, (k0, k0 + cells), n, shading));
+        // Lattice cell c is view cell c (positive) or n - 2 - c.
+        let (v0, v1) = if positive { (c0, c1) } else { ((n - 1).saturating_sub(c1), (n - 1).saturating_sub(c0)) };
+        let (a, b) = (k0.max(v0), (k0 + cells).min(v1));
+        if a >= b {
+            continue;
+        }
+        out.push(Sweep::of(positive, (a, b), n, shading));
     }
     if out.is_empty() {
         out.push(Sweep { positive: o.positive, cells: (0, 0), streamed: (0, 0) });
@@ -134,7 +143,7 @@ impl Plan {
             Setup::Rays(r) => (&r.o, r.o.positive),
         };
         let sweeps = match setup {
-            Setup::Rays(r) => ray_sweeps(r, region, p.shading),
+            Setup::Rays(r) => ray_sweeps(r, region, p.cell_range(o.slices().saturating_sub(1)), p.shading),
             _ => vec![Sweep::of(positive, p.cell_range(o.slices().saturating_sub(1)), o.slices(), p.shading)],
         };
         let (nu, nv) = o.plane_dims();

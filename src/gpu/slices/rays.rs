@@ -63,13 +63,14 @@ pub(super) struct Shared<'b> {
 }
 
 /// The steps of each sweep of `plan` (the pipelines of [`ray_shaders`]
-/// built); the frame's own buffers (lattice gradients, resampled slices,
+/// built; `plane0`: the lattice plane that is the volume's first, a
+/// slab's or 0); the frame's own buffers (lattice gradients, resampled slices,
 /// plans, the ray set-up) go to `keep`, which must outlive the frame's
 /// work.
 pub(super) fn ray_steps<'a>(
     d: &Arc<Device>,
     pl: &'a Pipelines,
-    (r, p): (&'a RaySetup, &'a RenderParams),
+    (r, p, plane0): (&'a RaySetup, &'a RenderParams, usize),
     plan: &Plan,
     region: Region,
     shared: Shared<'_>,
@@ -110,7 +111,7 @@ pub(super) fn ray_steps<'a>(
             Box::new(ObliqueSteps {
                 o,
                 p,
-                plane0: 0,
+                plane0,
                 sweep,
                 groups,
                 plane_groups: [nu.div_ceil(8) as u32, nv.div_ceil(8) as u32, 1],
