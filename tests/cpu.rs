@@ -534,3 +534,55 @@ fn perspective_by_the_oblique_march_matches_the_per_ray_march() {
         }
     }
 }
+
+/// Cut views (crop boxes, clip planes) by the oblique march with per-ray
+/// kept intervals, orthographic and perspective: within float32 rounding of
+/// the per-ray march and SPEC 9 of the f64 reference.
+#[test]
+fn cut_views_by_the_oblique_march_match_the_per_ray_march() {
+    use ocray::render::{Cuts, Pinhole, Projection, SlabPlacement};
+    let tf = tf();
+    let mut be = CpuBackend::new();
+    let cuts = [
+        Cuts { crop: Some([2.5, 15.2, 1.7, 14.0, 2.1, 11.3]), ..Cuts::default() },
+        Cuts { planes: vec![[9.0, 8.0, 7.0, 1.0, -0.4, 0.3]], ..Cuts::default() },
+        Cuts {
+            crop: Some([0.0, 12.6, 3.3, 16.0, 0.0, 12.0]),
+            planes: vec![[9.0, 8.0, 7.0, -0.2, 0.1, 1.0], [4.0, 4.0, 4.0, 1.0, 1.0, 0.0]],
+            ..Cuts::default()
+        },
+    ];
+    for kind in ["u8", "f32"] {
+        let vol = volume(kind, [19, 17, 13]);
+        for projection in
+            [Projection::Orthographic, Projection::Perspective(Pinhole { fov: 35.0, eye: None, look_at: None })]
+        {
+            for cut in &cuts {
+                for (n, correction, shading) in
+                    [(1, Correction::Ctf, true), (3, Correction::Classic, false), (4, Correction::Ctf, true)]
+                {
+                    let p = RenderParams {
+                        oversample: n,
+                        correction,
+                        shading,
+                        ert: false,
+                        view: ViewSpec::Oblique(Camera::new([1.0, 0.6, 2.0])),
+                        projection: projection.clone(),
+                        cuts: cut.clone(),
+                        ..RenderParams::default()
+                    };
+                    let fast = be.render(&vol, &tf, &p).unwrap();
+                    let placed =
+                        RenderParams { slab: Some(SlabPlacement { lattice: vol.dims(), plane0: 0 }), ..p.clone() };
+                    let rays = be.render(&vol, &tf, &placed).unwrap();
+                    let what = format!("{kind} {projection:?} {cut:?} N={n} {correction}");
+                    let d = max_diff(&fast.image.pixels, &rays.image.pixels);
+                    assert!(d <= 2e-6, "{what}: {d} from the per-ray march");
+                    let want = render_f64(&vol, &tf, &p).unwrap();
+                    let e = max_diff(&fast.image.pixels, &want.pixels);
+                    assert!(e <= 2e-5, "{what}: {e} from the f64 reference");
+                }
+            }
+        }
+    }
+}

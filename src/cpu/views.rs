@@ -47,7 +47,7 @@ impl CpuBackend {
             return self.render_axis_crop(vol, tf, p, r, (geo, crop), region, start);
         }
         if oblique::marches_in_order(r) && p.cells.is_none() && p.slab.is_none() {
-            return self.render_perspective(vol, tf, p, r, region, start);
+            return self.render_in_order(vol, tf, p, r, region, start);
         }
         let job = pool.install(|| rays::RaysJob::new(vol, tf, p, r, part, norm));
         let tiles = tiles_of(region, OBLIQUE_TILE);
@@ -130,10 +130,10 @@ impl CpuBackend {
         Ok(Frame { image, region, full_width: w, full_height: h, stats, profile: None })
     }
 
-    /// A perspective view whose rays all cross the planes in order from
-    /// the first: the oblique march with each ray's own crossings, `L` and
-    /// light ([`oblique::marches_in_order`]).
-    fn render_perspective(
+    /// A per-ray view whose rays all cross the planes in order from the
+    /// first: the oblique march with each ray's own crossings, `L`, light
+    /// and cuts ([`oblique::marches_in_order`]).
+    fn render_in_order(
         &mut self,
         vol: &Volume,
         tf: &TransferFunction,
@@ -147,7 +147,7 @@ impl CpuBackend {
         let pool = self.pool(p.threads)?;
         super::check_sample_buffers(p.oversample, OBLIQUE_TILE.0 * OBLIQUE_TILE.1, pool.current_num_threads())?;
         let norm = Normalise { lo, hi };
-        let job = pool.install(|| oblique::ObliqueJob::perspective(vol, tf, p, r, norm, bricks.as_deref(), cached));
+        let job = pool.install(|| oblique::ObliqueJob::per_ray(vol, tf, p, r, norm, bricks.as_deref(), cached));
         self.oblique_tables = Some((key, job.tables()));
         let tiles = tiles_of(region, OBLIQUE_TILE);
         let setup = start.elapsed().as_secs_f64();

@@ -25,9 +25,11 @@ pub(super) struct Samples {
     pub(super) idx: Vec<u32>,
     pub(super) cell: Vec<f32>,
     pub(super) p: Vec<f32>,
-    /// A perspective view's per-lane cell length and light direction.
+    /// A per-ray view's per-lane cell length and light direction.
     pub(super) lane_l: Vec<f32>,
     pub(super) lane_light: [Vec<f32>; 3],
+    /// A cut view's per-lane kept interval of `k + j/N`.
+    pub(super) lane_keep: [Vec<f64>; 2],
     /// Dense I and T of the live rays.
     pub(super) dr: Vec<f32>,
     pub(super) dg: Vec<f32>,
@@ -74,7 +76,7 @@ impl<'a> Lanes<'a> {
     }
 
     /// `dense[q] = per_ray[ray of lane q]`.
-    pub(super) fn load(&self, per_ray: &[f32], dense: &mut [f32]) {
+    pub(super) fn load<T: Copy>(&self, per_ray: &[T], dense: &mut [T]) {
         match self {
             Lanes::Groups(gs) => {
                 for (d, &g) in dense.chunks_exact_mut(LANES).zip(gs.iter()) {

@@ -173,10 +173,10 @@ impl<'a> ObliqueJob<'a> {
         job
     }
 
-    /// The job for perspective view `r` ([`marches_in_order`]) on the
+    /// The job for per-ray view `r` ([`marches_in_order`]) on the
     /// whole of `vol`.
     #[allow(clippy::too_many_arguments)]
-    pub fn perspective(
+    pub fn per_ray(
         vol: &Volume,
         tf: &'a TransferFunction,
         p: &RenderParams,
@@ -345,6 +345,11 @@ impl<'a> ObliqueJob<'a> {
             // 4b ..= 4b + 4), not a brick past it.
             let plane_part = (plane_lo / BRICK).min(last_brick) * self.brick_stride[self.o.axis];
             reaching(&front.inside, &back.inside, &sc.tt, thr, &mut sc.on);
+            if let Some(per) = per.filter(|p| p.cut) {
+                for (q, on) in sc.on[..rays].iter_mut().enumerate() {
+                    *on &= per.may_keep(q, k);
+                }
+            }
             match occ {
                 Some(occ) if one => occ.clear_one(self.local_plane(k), &front.u, &front.v, &mut sc.on),
                 Some(occ) => occ.clear(plane_lo, [&front.u, &front.v, &back.u, &back.v], &mut sc.on),
@@ -446,6 +451,9 @@ impl<'a> ObliqueJob<'a> {
             if let Some(per) = per {
                 grow(&mut sc.lane_l, m);
                 Lanes::of(whole, &sc.live, &sc.dense).load(&per.l, &mut sc.lane_l);
+                if per.cut {
+                    self.cut_samples(k, m, per, whole, sc);
+                }
             }
             self.correct(m, sc);
             if whole {
@@ -542,6 +550,25 @@ impl<'a> ObliqueJob<'a> {
             &mut sc.idx[..m],
             [&mut sc.sr, &mut sc.sg, &mut sc.sb, &mut sc.sa],
         );
+    }
+
+    /// SPEC 11: the samples of cell `k` outside each lane's kept interval
+    /// made transparent, before the correction.
+    #[inline(always)]
+    fn cut_samples(&self, k: usize, m: usize, per: &PerRay, whole: bool, sc: &mut Samples) {
+        let n = self.n;
+        for (b, lane) in sc.lane_keep.iter_mut().enumerate() {
+            grow(lane, m);
+            Lanes::of(whole, &sc.live, &sc.dense).load(&per.keep[b], lane);
+        }
+        let [lo, hi] = &sc.lane_keep;
+        for j in 0..n {
+            // RayPlan::keeps' test.
+            let c = k as f64 + j as f64 / n as f64;
+            for ((a, &lo), &hi) in sc.sa[j * m..(j + 1) * m].iter_mut().zip(&lo[..m]).zip(&hi[..m]) {
+                *a = if c >= lo && c <= hi { *a } else { 0.0 };
+            }
+        }
     }
 
     /// SPEC 4 with the view's `L` (a perspective view's: each lane's own,
