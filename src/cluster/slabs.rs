@@ -195,11 +195,7 @@ fn combine_projections(blend: Blend, tf: &TransferFunction, all: &[f32], n: usiz
         }
         *px = match best {
             None => [0.0; 4],
-            Some(b) => {
-                let v = if blend == Blend::Average { (sum / count) as f32 } else { b };
-                let c = seg.eval(v.clamp(0.0, 1.0));
-                [c[3] * c[0], c[3] * c[1], c[3] * c[2], c[3]]
-            }
+            Some(b) => seg.projection_pixel(if blend == Blend::Average { (sum / count) as f32 } else { b }),
         };
     }
 }

@@ -146,6 +146,15 @@ impl TfSegments {
         }
     }
 
+    /// SPEC 12's pixel of a projection mode's value `v`: `TF(v)` with its
+    /// colour weighted by its own opacity, `(a·r, a·g, a·b, a)` (over the
+    /// background it is `a·rgb + (1 - a)·background`).
+    #[inline]
+    pub fn projection_pixel(&self, v: f32) -> [f32; 4] {
+        let c = self.eval(v.clamp(0.0, 1.0));
+        [c[3] * c[0], c[3] * c[1], c[3] * c[2], c[3]]
+    }
+
     /// RGBA at `s` (already clamped to `[0, 1]`).
     #[inline]
     pub fn eval(&self, s: f32) -> [f32; 4] {

@@ -66,6 +66,8 @@ pub struct CpuBackend {
     bricks: Option<(u64, Arc<bricks::Bricks>)>,
     /// The last oblique frame's lookup tables.
     oblique_tables: Option<(ObliqueKey, Arc<oblique::ObliqueTables>)>,
+    /// The last per-ray frame's runs table (integer volumes, skipping).
+    rays_runs: Option<(ObliqueKey, Arc<rays::Runs>)>,
     /// The last axis frame's per-value lookups (integer volumes).
     luts: Option<(LutsKey, tile::Luts)>,
     /// Tables being built ahead ([`Backend::prefetch`]), by key.
@@ -96,6 +98,21 @@ struct ObliqueKey {
     hi: u64,
     shading: bool,
     skipping: bool,
+}
+
+impl ObliqueKey {
+    /// The key of `p`'s frame of `vol` through `tf`.
+    fn of(vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> ObliqueKey {
+        let (lo, hi) = p.lo_hi(vol);
+        ObliqueKey {
+            volume: vol.id(),
+            tf: tf.clone(),
+            lo: lo.to_bits(),
+            hi: hi.to_bits(),
+            shading: p.shading,
+            skipping: p.skipping,
+        }
+    }
 }
 
 /// The q-table and, for small ranges, the per-pair CTF factors.
@@ -434,16 +451,8 @@ impl CpuBackend {
         tf: &TransferFunction,
         p: &RenderParams,
     ) -> Result<(Option<Arc<bricks::Bricks>>, ObliqueKey, Option<Arc<oblique::ObliqueTables>>), RenderError> {
-        let (lo, hi) = p.lo_hi(vol);
         let bricks = if p.skipping { Some(self.bricks_of(vol, p.threads)?) } else { None };
-        let key = ObliqueKey {
-            volume: vol.id(),
-            tf: tf.clone(),
-            lo: lo.to_bits(),
-            hi: hi.to_bits(),
-            shading: p.shading,
-            skipping: p.skipping,
-        };
+        let key = ObliqueKey::of(vol, tf, p);
         let cached = self.oblique_tables.as_ref().filter(|(k, _)| *k == key).map(|(_, t)| t.clone());
         Ok((bricks, key, cached))
     }

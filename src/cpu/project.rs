@@ -242,8 +242,7 @@ impl ProjectJob {
         if self.partial {
             return [v, count as f32, 0.0, 0.0];
         }
-        let c = self.seg.eval(v.clamp(0.0, 1.0));
-        [c[3] * c[0], c[3] * c[1], c[3] * c[2], c[3]]
+        self.seg.projection_pixel(v)
     }
 }
 

@@ -27,6 +27,7 @@ use crate::shading::{gradient_component, shade_light, Phong};
 use crate::tables::transparent_runs;
 use crate::tf::TransferFunction;
 use crate::volume::{Volume, Voxel};
+use std::sync::Arc;
 
 /// A margin on normalised scalars that covers float32 interpolation
 /// overshooting its taps by an ulp or two (`mip` / `minip` skipping).
@@ -37,6 +38,8 @@ const SKIP_MARGIN: f32 = 1e-6;
 pub struct RaysScratch {
     alphas: Vec<f32>,
     cols: Vec<[f32; 3]>,
+    /// The tile's rays.
+    rays: Vec<RayState>,
 }
 
 /// A ray's crossing of one plane, resampled.
@@ -78,12 +81,17 @@ pub struct RaysJob<'a> {
     spacing: [f32; 3],
     /// Integer volumes (skipping): per stored value v (from `.0`), the
     /// largest h with the TF transparent over all of `[v, h]`.
-    zero_upto: Option<(i32, Vec<i32>)>,
+    zero_upto: Option<Arc<Runs>>,
 }
+
+/// Per stored value v (from `.0`), the largest h with the TF transparent
+/// over all of `[v, h]` ([`transparent_runs`]).
+pub type Runs = (i32, Vec<i32>);
 
 impl<'a> RaysJob<'a> {
     /// Prepares a job for `r` on `vol`, the lattice's part `part`
-    /// ([`RenderParams::rays_part`]).
+    /// ([`RenderParams::rays_part`]); `cached`: the runs table of an earlier
+    /// frame of the same volume, TF and normalisation.
     pub fn new(
         vol: &Volume,
         tf: &'a TransferFunction,
@@ -91,6 +99,7 @@ impl<'a> RaysJob<'a> {
         r: &'a RaySetup,
         part: LatticePart,
         norm: Normalise,
+        cached: Option<Arc<Runs>>,
     ) -> RaysJob<'a> {
         let [x, y, _] = vol.dims();
         let mut job = RaysJob {
@@ -114,10 +123,17 @@ impl<'a> RaysJob<'a> {
         };
         if job.skipping && job.blend == Blend::Composite {
             if let Some((lo, hi)) = vol.integer_range().filter(|(lo, hi)| hi - lo <= 1 << 16) {
-                job.zero_upto = Some((lo, transparent_runs(lo, hi, |a, b| job.empty_exact(a, b))));
+                job.zero_upto = cached
+                    .filter(|c| c.0 == lo)
+                    .or_else(|| Some(Arc::new((lo, transparent_runs(lo, hi, |a, b| job.empty_exact(a, b))))));
             }
         }
         job
+    }
+
+    /// The runs table this job built or was given, for the next frame.
+    pub fn runs(&self) -> Option<Arc<Runs>> {
+        self.zero_upto.clone()
     }
 
     /// True when the TF is transparent over the scaled values `[lo, hi]`,
@@ -132,7 +148,7 @@ impl<'a> RaysJob<'a> {
     /// (stored values, unscaled).
     #[inline]
     fn empty(&self, lo: f32, hi: f32) -> bool {
-        if let Some((zlo, runs)) = &self.zero_upto {
+        if let Some((zlo, runs)) = self.zero_upto.as_deref() {
             let i = lo as i32 - zlo;
             if i >= 0 && (i as usize) < runs.len() {
                 return runs[i as usize] >= hi as i32;
@@ -353,8 +369,7 @@ impl<'a> RaysJob<'a> {
             _ if count == 0 => [0.0; 4],
             blend => {
                 let v = if blend == Blend::Average { (sum / count as f64) as f32 } else { best.unwrap_or(0.0) };
-                let c = self.seg.eval(v.clamp(0.0, 1.0));
-                [c[3] * c[0], c[3] * c[1], c[3] * c[2], c[3]]
+                self.seg.projection_pixel(v)
             }
         }
     }
@@ -393,10 +408,13 @@ impl super::March for RaysJob<'_> {
         // read by all of them at once (one ray after the other went
         // through the whole depth between neighbours' reads, and waited on
         // memory). Each ray's arithmetic is its own, in its own order.
-        let mut rays: Vec<RayState> = (t.y..t.y + t.height)
-            .flat_map(|j| (t.x..t.x + t.width).map(move |i| (i, j)))
-            .map(|(i, j)| self.start(i, j))
-            .collect();
+        let mut rays = std::mem::take(&mut sc.rays);
+        rays.clear();
+        rays.extend(
+            (t.y..t.y + t.height)
+                .flat_map(|j| (t.x..t.x + t.width).map(move |i| (i, j)))
+                .map(|(i, j)| self.start(i, j)),
+        );
         sc.alphas.resize(self.n, 0.0);
         sc.cols.resize(self.n, [0.0; 3]);
         let last = rays.iter().map(|r| r.cells.1).max().unwrap_or(0);
@@ -408,6 +426,7 @@ impl super::March for RaysJob<'_> {
         }
         px.clear();
         px.extend(rays.iter().map(|st| self.pixel(st)));
+        sc.rays = rays;
         0
     }
 }

@@ -2,7 +2,7 @@
 //! along an axis, an axis view's crop box by the axis march between the
 //! cells the box cuts, and the per-ray march for everything else.
 
-use super::{assemble, march, oblique, project, rays, scalar, tiles_of, CpuBackend, OBLIQUE_TILE};
+use super::{assemble, march, oblique, project, rays, scalar, tiles_of, CpuBackend, ObliqueKey, OBLIQUE_TILE};
 use crate::image::Image;
 use crate::render::{
     Blend, Cuts, Frame, Normalise, RaySetup, Region, RenderError, RenderParams, Setup, Stats, ViewGeometry,
@@ -49,7 +49,7 @@ impl CpuBackend {
         if oblique::marches_in_order(r) && p.cells.is_none() && p.slab.is_none() {
             return self.render_in_order(vol, tf, p, r, region, start);
         }
-        let job = pool.install(|| rays::RaysJob::new(vol, tf, p, r, part, norm));
+        let job = self.rays_job(vol, tf, p, r, part)?;
         let tiles = tiles_of(region, OBLIQUE_TILE);
         let setup = start.elapsed().as_secs_f64();
         let done = march((&pool, self.isa), vol, region, &tiles, &job);
@@ -84,23 +84,21 @@ impl CpuBackend {
         let cells = geo.depth.len.saturating_sub(1);
         if x0 < x1 && y0 < y1 {
             let sub = Region { x: x0, y: y0, width: x1 - x0, height: y1 - y0 };
-            let (lo, hi) = p.lo_hi(vol);
             let pool = self.pool(p.threads)?;
             // The parts in view order: the cut cells in front, the whole
             // cells, the cut cells behind.
             let mut parts: Vec<Vec<[f32; 4]>> = vec![];
             let cut_cell = |be: &mut CpuBackend, k: usize, stats: &mut Stats| {
                 let lattice_cell = if geo.depth.stride > 0 { k } else { cells - 1 - k };
-                let job =
-                    rays::RaysJob::new(vol, tf, p, r, (0, (lattice_cell, lattice_cell + 1)), Normalise { lo, hi });
+                let job = be.rays_job(vol, tf, p, r, (0, (lattice_cell, lattice_cell + 1)))?;
                 let (img, skipped) = march((&pool, be.isa), vol, sub, &tiles_of(sub, OBLIQUE_TILE), &job);
                 stats.cells_skipped += skipped;
-                img.pixels
+                Ok::<_, RenderError>(img.pixels)
             };
             let (front, back): (Vec<_>, Vec<_>) =
                 cut.cut.iter().partition(|c| cut.whole.0 >= cut.whole.1 || c.0 < cut.whole.0);
             for &&(k, ..) in &front {
-                parts.push(cut_cell(self, k, &mut stats));
+                parts.push(cut_cell(self, k, &mut stats)?);
             }
             if cut.whole.0 < cut.whole.1 {
                 let q = RenderParams { cuts: Cuts::default(), region: Some(sub), cells: Some(cut.whole), ..p.clone() };
@@ -109,7 +107,7 @@ impl CpuBackend {
                 parts.push(f.image.pixels);
             }
             for &&(k, ..) in &back {
-                parts.push(cut_cell(self, k, &mut stats));
+                parts.push(cut_cell(self, k, &mut stats)?);
             }
             for (q, px) in (0..sub.width * sub.height).map(|q| (q, (q / sub.width, q % sub.width))) {
                 let (mut acc, mut t) = ([0.0f32; 3], 1.0f32);
@@ -154,5 +152,27 @@ impl CpuBackend {
         let done = march((&pool, self.isa), vol, region, &tiles, &job);
         let cells = r.o.slices().saturating_sub(1);
         Ok(assemble(region, done, cells, p.oversample, r.image_size(), (start, setup)))
+    }
+
+    /// The per-ray march's job, with the runs table kept from the last
+    /// frame of the same volume, TF and normalisation (a 16-bit volume's is
+    /// 65536 exact TF tests).
+    fn rays_job<'a>(
+        &mut self,
+        vol: &Volume,
+        tf: &'a TransferFunction,
+        p: &RenderParams,
+        r: &'a RaySetup,
+        part: crate::render::LatticePart,
+    ) -> Result<rays::RaysJob<'a>, RenderError> {
+        let (lo, hi) = p.lo_hi(vol);
+        let key = ObliqueKey::of(vol, tf, p);
+        let cached = self.rays_runs.as_ref().filter(|(k, _)| *k == key).map(|(_, t)| t.clone());
+        let pool = self.pool(p.threads)?;
+        let job = pool.install(|| rays::RaysJob::new(vol, tf, p, r, part, Normalise { lo, hi }, cached));
+        if let Some(runs) = job.runs() {
+            self.rays_runs = Some((key, runs));
+        }
+        Ok(job)
     }
 }
