@@ -138,9 +138,40 @@ pub fn write_png_depth(
     rgba: bool,
     sixteen: bool,
 ) -> Result<(), ImageIoError> {
-    let (w, h) = png_size(path, img)?;
-    let bad = |problem: String| ImageIoError::BadImage { path: path.to_path_buf(), problem };
-    let png_err = |e: png::EncodingError| bad(format!("cannot write PNG: {e}"));
+    png_size(path, img)?;
+    let file = std::fs::File::create(path).map_err(|source| ImageIoError::Io { path: path.to_path_buf(), source })?;
+    let mut out = std::io::BufWriter::new(file);
+    encode_png(&mut out, img, background, rgba, sixteen).map_err(|e| match e {
+        PngError::Io(source) => ImageIoError::Io { path: path.to_path_buf(), source },
+        PngError::Encode(problem) => ImageIoError::BadImage { path: path.to_path_buf(), problem },
+    })?;
+    out.flush().map_err(|source| ImageIoError::Io { path: path.to_path_buf(), source })
+}
+
+/// Why [`encode_png`] failed: the writer, or the encoder.
+#[derive(Debug, thiserror::Error)]
+pub enum PngError {
+    /// The writer failed.
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+    /// The image cannot be a PNG (no pixels, too large) or the encoder failed.
+    #[error("{0}")]
+    Encode(String),
+}
+
+/// The PNG [`write_png_depth`] writes, into `out`: the same bytes, so that
+/// a PNG served over the network is the file `ocray render` writes.
+pub fn encode_png<W: Write>(
+    out: W,
+    img: &Image,
+    background: [f32; 3],
+    rgba: bool,
+    sixteen: bool,
+) -> Result<(), PngError> {
+    let (w, h) = match (u32::try_from(img.width), u32::try_from(img.height)) {
+        (Ok(w), Ok(h)) if w > 0 && h > 0 && img.pixels.len() == img.width * img.height => (w, h),
+        _ => return Err(PngError::Encode(format!("a PNG cannot be {} × {} pixels", img.width, img.height))),
+    };
     let bytes = if sixteen {
         channel_bytes(img, background, rgba, 2, |c, out: &mut Vec<u8>| {
             out.extend_from_slice(&quantize16(c).to_be_bytes())
@@ -148,15 +179,29 @@ pub fn write_png_depth(
     } else {
         png_bytes(img, background, rgba).0
     };
-    let file = std::fs::File::create(path).map_err(|source| ImageIoError::Io { path: path.to_path_buf(), source })?;
-    let mut out = std::io::BufWriter::new(file);
-    {
-        let enc = png_encoder(&mut out, (w, h), rgba, sixteen);
-        let mut writer = enc.write_header().map_err(png_err)?;
-        writer.write_image_data(&bytes).map_err(png_err)?;
-        writer.finish().map_err(png_err)?;
-    }
-    out.flush().map_err(|source| ImageIoError::Io { path: path.to_path_buf(), source })
+    let png_err = |e: png::EncodingError| match e {
+        png::EncodingError::IoError(e) => PngError::Io(e),
+        other => PngError::Encode(format!("cannot write PNG: {other}")),
+    };
+    let enc = png_encoder(out, (w, h), rgba, sixteen);
+    let mut writer = enc.write_header().map_err(png_err)?;
+    writer.write_image_data(&bytes).map_err(png_err)?;
+    writer.finish().map_err(png_err)
+}
+
+/// A baseline JPEG of the RGB over `background` ([`png_bytes`]' colours)
+/// at `quality` (1–100): the viewer's reduced frames while dragging.
+pub fn encode_jpeg(img: &Image, background: [f32; 3], quality: u8) -> Result<Vec<u8>, PngError> {
+    let (w, h) = match (u32::try_from(img.width), u32::try_from(img.height)) {
+        (Ok(w), Ok(h)) if w > 0 && h > 0 && w <= 65535 && h <= 65535 => (w, h),
+        _ => return Err(PngError::Encode(format!("a JPEG cannot be {} × {} pixels", img.width, img.height))),
+    };
+    let rgb = png_bytes(img, background, false).0;
+    let mut out = Vec::new();
+    let mut enc = image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, quality.clamp(1, 100));
+    enc.encode(&rgb, w, h, image::ExtendedColorType::Rgb8)
+        .map_err(|e| PngError::Encode(format!("cannot write JPEG: {e}")))?;
+    Ok(out)
 }
 
 /// A PNG encoder for `w × h` RGB (RGBA where `rgba`) at 8 or 16 bits,
@@ -235,6 +280,12 @@ fn npy_header(shape: &[usize]) -> Vec<u8> {
 /// colour `I + T·background` and alpha `1 - T`, unclamped (SPEC 8).
 pub fn write_npy(path: &Path, img: &Image, background: [f32; 3]) -> Result<(), ImageIoError> {
     check_size(path, img)?;
+    std::fs::write(path, npy_bytes(img, background))
+        .map_err(|source| ImageIoError::Io { path: path.to_path_buf(), source })
+}
+
+/// The bytes of the `.npy` file [`write_npy`] writes.
+pub fn npy_bytes(img: &Image, background: [f32; 3]) -> Vec<u8> {
     let mut bytes = npy_header(&[img.height, img.width, 4]);
     bytes.reserve(img.pixels.len() * 16);
     for p in &img.pixels {
@@ -242,7 +293,7 @@ pub fn write_npy(path: &Path, img: &Image, background: [f32; 3]) -> Result<(), I
             bytes.extend_from_slice(&c.to_le_bytes());
         }
     }
-    std::fs::write(path, bytes).map_err(|source| ImageIoError::Io { path: path.to_path_buf(), source })
+    bytes
 }
 
 /// Reads a NumPy `.npy` file of little-endian `<f4` or `<f8` (converted to

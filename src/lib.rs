@@ -23,4 +23,5 @@ pub mod render;
 pub mod shading;
 pub mod tables;
 pub mod tf;
+pub mod view;
 pub mod volume;

@@ -447,6 +447,66 @@ impl TfOptions {
     }
 }
 
+/// Parses `X,Y,Z` (finite numbers) for option `name`, as the command line
+/// writes a vector.
+pub fn parse_vec3(name: &str, text: &str) -> Result<[f64; 3], String> {
+    let bad = || format!("{name} '{text}': expected X,Y,Z, three finite numbers");
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != 3 {
+        return Err(bad());
+    }
+    let mut out = [0.0f64; 3];
+    for (o, p) in out.iter_mut().zip(parts) {
+        *o = p.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(bad)?;
+    }
+    Ok(out)
+}
+
+/// Parses `W,H` (positive pixel counts) for `--size`.
+pub fn parse_size(text: &str) -> Result<(usize, usize), String> {
+    let bad = || format!("--size '{text}': expected W,H, two positive whole numbers");
+    let (w, h) = text.split_once(',').ok_or_else(bad)?;
+    let w: usize = w.trim().parse().map_err(|_| bad())?;
+    let h: usize = h.trim().parse().map_err(|_| bad())?;
+    if w == 0 || h == 0 {
+        return Err(bad());
+    }
+    Ok((w, h))
+}
+
+/// Parses six comma-separated finite numbers for option `name` (`what`
+/// names them).
+pub fn parse_six(name: &str, what: &str, text: &str) -> Result<[f64; 6], String> {
+    let bad = || format!("{name} '{text}': expected {what}, six finite numbers");
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != 6 {
+        return Err(bad());
+    }
+    let mut out = [0.0f64; 6];
+    for (o, p) in out.iter_mut().zip(parts) {
+        *o = p.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(bad)?;
+    }
+    Ok(out)
+}
+
+/// Parses `R,G,B` with each in [0, 1] (`--background`).
+pub fn parse_rgb(text: &str) -> Result<[f32; 3], String> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    let bad = || format!("--background '{text}': expected R,G,B with each in [0, 1]");
+    if parts.len() != 3 {
+        return Err(bad());
+    }
+    let mut out = [0.0f32; 3];
+    for (o, p) in out.iter_mut().zip(parts) {
+        let v: f32 = p.parse().map_err(|_| bad())?;
+        if !(0.0..=1.0).contains(&v) {
+            return Err(bad());
+        }
+        *o = v;
+    }
+    Ok(out)
+}
+
 /// The built-in TF called `name` for `vol`: `auto` (from its histogram),
 /// ocray's own (in s), or 3D Slicer's (in data values, mapped with `lo,
 /// hi`; any case); else the message listing the names.

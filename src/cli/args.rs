@@ -384,64 +384,22 @@ pub fn print_warnings(warnings: &[String]) {
 
 /// Parses `X,Y,Z` (finite numbers) for option `name`.
 pub fn parse_vec3(name: &str, text: &str) -> CliResult<[f64; 3]> {
-    let bad = || CliError::input(format!("{name} '{text}': expected X,Y,Z, three finite numbers"));
-    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-    if parts.len() != 3 {
-        return Err(bad());
-    }
-    let mut out = [0.0f64; 3];
-    for (o, p) in out.iter_mut().zip(parts) {
-        let v: f64 = p.parse().map_err(|_| bad())?;
-        if !v.is_finite() {
-            return Err(bad());
-        }
-        *o = v;
-    }
-    Ok(out)
+    ocray::options::parse_vec3(name, text).map_err(CliError::input)
 }
 
 /// Parses `W,H` (positive pixel counts) for `--size`.
 pub fn parse_size(text: &str) -> CliResult<(usize, usize)> {
-    let bad = || CliError::input(format!("--size '{text}': expected W,H, two positive whole numbers"));
-    let (w, h) = text.split_once(',').ok_or_else(bad)?;
-    let w: usize = w.trim().parse().map_err(|_| bad())?;
-    let h: usize = h.trim().parse().map_err(|_| bad())?;
-    if w == 0 || h == 0 {
-        return Err(bad());
-    }
-    Ok((w, h))
+    ocray::options::parse_size(text).map_err(CliError::input)
 }
 
 /// Parses six comma-separated finite numbers (`what` names them).
 pub fn parse_six(name: &str, what: &str, text: &str) -> CliResult<[f64; 6]> {
-    let bad = || CliError::input(format!("{name} '{text}': expected {what}, six finite numbers"));
-    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-    if parts.len() != 6 {
-        return Err(bad());
-    }
-    let mut out = [0.0f64; 6];
-    for (o, p) in out.iter_mut().zip(parts) {
-        *o = p.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(bad)?;
-    }
-    Ok(out)
+    ocray::options::parse_six(name, what, text).map_err(CliError::input)
 }
 
 /// Parses `R,G,B` with each in [0, 1].
 pub fn parse_rgb(text: &str) -> CliResult<[f32; 3]> {
-    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-    let bad = || CliError::input(format!("--background '{text}': expected R,G,B with each in [0, 1]"));
-    if parts.len() != 3 {
-        return Err(bad());
-    }
-    let mut out = [0.0f32; 3];
-    for (o, p) in out.iter_mut().zip(parts) {
-        let v: f32 = p.parse().map_err(|_| bad())?;
-        if !(0.0..=1.0).contains(&v) {
-            return Err(bad());
-        }
-        *o = v;
-    }
-    Ok(out)
+    ocray::options::parse_rgb(text).map_err(CliError::input)
 }
 
 /// The built-in default scene: the paper's Figure 1 phantom, 256³.

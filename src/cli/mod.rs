@@ -36,6 +36,7 @@ mod progress;
 mod render;
 mod render_args;
 mod turntable;
+mod view;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -142,6 +143,7 @@ Examples:
   ocray info ../shared/data/tooth.nrrd
   ocray compare ../shared/data/mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz --tf-preset mri-brain -N 5 -o panel.png
   ocray conformance ../shared/conformance/cases.json --backend cpu
+  ocray view ../shared/data/engine_256x256x128_uint8.raw --tf-preset engine --view-dir=1,0.6,2
   ocray presets";
 
 /// ocray: a headless volume ray caster with exact opacity correction.
@@ -171,6 +173,8 @@ enum Command {
     Presets(PresetsArgs),
     /// List the Vulkan devices with their limits and timestamp support.
     Devices(ListArgs),
+    /// Serve interactive views of volumes to a web browser (prints the URL; see docs/viewer.md).
+    View(Box<view::ViewArgs>),
 }
 
 /// Options of the listing commands.
@@ -237,7 +241,7 @@ pub fn main() -> ExitCode {
             if matches!(e.kind(), ErrorKind::MissingSubcommand | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand) {
                 complain!(
                     "error",
-                    "a command is needed: render, batch, turntable, info, compare, conformance, presets or devices (see --help)"
+                    "a command is needed: render, batch, turntable, view, info, compare, conformance, presets or devices (see --help)"
                 );
                 return ExitCode::from(2);
             }
@@ -259,6 +263,7 @@ pub fn main() -> ExitCode {
         Command::Conformance(a) => conformance::run(a),
         Command::Devices(l) => list_devices(l.json),
         Command::Presets(a) => list_presets(a),
+        Command::View(a) => view::run(*a),
     };
     match result {
         Ok(code) => {
