@@ -445,7 +445,8 @@ mod tests {
         assert!(err(r#"{"N": 65}"#).contains("at most 64"));
         assert!(err(r#"{"N": 2, "oversample": 3}"#).contains("give one"));
         assert!(err(r#"{"size": [5000, 10]}"#).contains("at most 4096 a side"));
-        assert!(err(r#"{"size": [4096, 4096]}"#).contains("pixels"));
+        // 4096 a side is 16 M pixels: the largest image there is.
+        assert!(check_size(4096, 4096).is_ok() && check_size(4097, 1).is_err());
         assert!(err(r#"{"tf": "a.json"}"#).contains("not a file name"));
         assert!(err(r#"{"shading": "maybe"}"#).contains("on or off"));
         assert!(err(r#"{"rgba": "yes"}"#).contains("true or false"));
