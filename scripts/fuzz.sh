@@ -15,9 +15,9 @@ cd "$(dirname "$0")/.."
 SECONDS_EACH=${1:-60}
 RUNS=${2:-1000000}
 SHARED=${SHARED:-../shared}
-TARGETS=${TARGETS:-raw nrrd nifti dicom tf conformance manifest}
+TARGETS=${TARGETS:-raw nrrd nifti dicom tf conformance manifest view_request}
 command -v cargo-fuzz >/dev/null || { echo "fuzz.sh: cargo install cargo-fuzz first" >&2; exit 2; }
-for t in raw nrrd nifti dicom tf conformance manifest; do mkdir -p "fuzz/corpus/$t"; done
+for t in raw nrrd nifti dicom tf conformance manifest view_request; do mkdir -p "fuzz/corpus/$t"; done
 mkdir -p fuzz/logs
 # Seeds: the first KiB of each data file (headers), whole conformance
 # volumes, TFs and suites. raw and nifti take a leading byte that picks
@@ -38,6 +38,7 @@ cp "$SHARED"/conformance/tfs/*.json "$SHARED"/peers/tfs/*.json fuzz/corpus/tf/ 2
 cp "$SHARED"/conformance/cases.json fuzz/corpus/conformance/axis.json
 cp "$SHARED"/conformance/oblique/cases.json fuzz/corpus/conformance/oblique.json
 cp examples/*.json fuzz/corpus/manifest/
+for f in "$SHARED"/peers/tfs/*.json; do [ -f "$f" ] && printf '{"tf": %s, "view-dir": [1, 0.6, 2], "N": 5, "clip": [1, 2, 3, 0, 0, 1]}' "$(cat "$f")" > "fuzz/corpus/view_request/seed-$((i++))"; done
 # libFuzzer's memory limits. The DICOM target also caps every single
 # allocation: dicom-rs allocates an element's claimed length before it
 # reads it, which ocray's length walk must prevent (an address-space cap

@@ -13,6 +13,8 @@ keeps its backend (Vulkan device, uploaded volume, tables) between renders.
 Errors carry the CLI's one-line messages.
 """
 
+import html as _html
+import json as _json
 import os
 import warnings as _warnings
 
@@ -28,6 +30,8 @@ __all__ = [
     "load",
     "render",
     "presets",
+    "view",
+    "Viewer",
 ]
 
 
@@ -162,3 +166,108 @@ def render(volume, *, backend="cpu", gpu_mode=None, **options):
     ``Renderer`` instead (a Vulkan device opens once).
     """
     return Renderer(backend, gpu_mode=gpu_mode).render(volume, **options)
+
+
+def _start_value(key, value):
+    """A keyword's value as a request key's (docs/viewer.md)."""
+    if key == "tf":
+        if isinstance(value, (str, os.PathLike)):
+            with open(os.fspath(value), encoding="utf-8") as f:
+                return _json.load(f)
+        if isinstance(value, (list, tuple)) and value and isinstance(value[0], (list, tuple)):
+            return {"points": [list(p) for p in value]}
+        return value
+    if isinstance(value, tuple):
+        return [list(v) if isinstance(v, tuple) else v for v in value]
+    if isinstance(value, list):
+        return [list(v) if isinstance(v, tuple) else v for v in value]
+    return value
+
+
+class Viewer:
+    """A running viewer: ``ocray view``'s server in background threads.
+
+    ``url`` is the page's address with its token (behind a proxy, the
+    ``base_url`` path with it); in Jupyter the object shows the page
+    inline. ``stop()`` ends it (also on ``with`` exit).
+    """
+
+    def __init__(self, native, base_url, height):
+        self._native = native
+        self._height = height
+        token = native.url.split("?token=", 1)[1]
+        if base_url:
+            prefix = base_url.format(port=native.port)
+            if not prefix.endswith("/"):
+                prefix += "/"
+            self.url = prefix + "?token=" + token
+        else:
+            self.url = native.url
+
+    @property
+    def port(self):
+        """The port the server listens on."""
+        return self._native.port
+
+    def stop(self):
+        """Stops serving; open pages lose their connection."""
+        self._native.stop()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+
+    def __repr__(self):
+        return f"<ocray.Viewer {self.url}>"
+
+    def _repr_html_(self):
+        src = _html.escape(self.url, quote=True)
+        return (f'<iframe src="{src}" width="100%" height="{int(self._height)}" '
+                f'style="border:0" allow="clipboard-write"></iframe>')
+
+
+def view(*volumes, backend="cpu", host="127.0.0.1", port=0, token=None, base_url=None,
+         allow_origin=None, gpu_mode=None, device=None, threads=None, height=720, spacing=None,
+         **options):
+    """Serves ``volumes`` to a browser as ``ocray view`` does; returns a ``Viewer``.
+
+    Each volume is a file name (loaded as ``load`` loads it), a ``Volume``
+    or a 3-D NumPy array (with ``spacing``). The other keywords are
+    ``Renderer.render``'s, the page's starting view (``tf`` a file, a dict
+    or a list of points). ``host`` (default the loopback), ``port`` (0: a
+    free one) and ``token`` (default random) are the server's; ``base_url``
+    is the path the page is reached under behind a proxy, ``{port}``
+    filled in (jupyter-server-proxy: ``"/proxy/{port}/"``), and
+    ``allow_origin`` the proxy's origin (``"https://hub.example.org"``),
+    whose pages may then use the server. ``height`` is the inline frame's
+    in Jupyter.
+    """
+    if not volumes:
+        raise InputError("view needs a volume (a file name, an ocray.Volume or a NumPy array)")
+    vols, names, paths = [], [], []
+    for i, v in enumerate(volumes):
+        if isinstance(v, (str, os.PathLike)):
+            vols.append(load(v))
+            names.append(os.path.basename(os.fspath(v)))
+            paths.append(os.fspath(v))
+        elif isinstance(v, Volume):
+            vols.append(v)
+            names.append(f"volume {i}")
+            paths.append("")
+        else:
+            vols.append(Volume(v, spacing))
+            names.append(f"array {i}")
+            paths.append("")
+    start = {}
+    for k, v in options.items():
+        if v is None:
+            continue
+        start[k if k == "N" else k.replace("_", "-")] = _start_value(k, v)
+    origins = [] if allow_origin is None else (
+        [allow_origin] if isinstance(allow_origin, str) else list(allow_origin))
+    native = _ocray.Viewer(vols, names, paths, _json.dumps(start), str(host), int(port), token,
+                           "/", origins, backend, gpu_mode, None if device is None else str(device),
+                           threads)
+    return Viewer(native, base_url, height)

@@ -436,11 +436,104 @@ impl Backend {
     }
 }
 
+/// A running viewer (`ocray view`'s server) in this process's background
+/// threads.
+#[pyclass(frozen, module = "ocray._ocray")]
+struct Viewer {
+    inner: Mutex<Option<ocray::view::Viewer>>,
+    url: String,
+    port: u16,
+}
+
+#[pymethods]
+impl Viewer {
+    /// Serves `volumes` (named `names`, from files `paths`, "" for arrays)
+    /// with the starting view `start` (request keys as JSON text) on a new
+    /// backend `backend`.
+    #[new]
+    #[pyo3(signature = (volumes, names, paths, start, host, port, token, base_url, allow_origins, backend, gpu_mode, device, threads))]
+    #[allow(clippy::too_many_arguments)] // `ocray view`'s options, one each
+    fn new(
+        py: Python<'_>,
+        volumes: Vec<PyRef<'_, Volume>>,
+        names: Vec<String>,
+        paths: Vec<String>,
+        start: String,
+        host: String,
+        port: u16,
+        token: Option<String>,
+        base_url: String,
+        allow_origins: Vec<String>,
+        backend: String,
+        gpu_mode: Option<String>,
+        device: Option<String>,
+        threads: Option<usize>,
+    ) -> PyResult<Viewer> {
+        let start: serde_json::Map<String, serde_json::Value> =
+            serde_json::from_str(&start).map_err(|e| error(py, Kind::Input, format!("the starting view: {e}")))?;
+        let host: std::net::IpAddr = host
+            .trim_start_matches('[')
+            .trim_end_matches(']')
+            .parse()
+            .map_err(|_| error(py, Kind::Input, format!("host '{host}': not an IP address")))?;
+        let token = match token {
+            Some(t) => t,
+            None => ocray::view::random_token().map_err(|e| error(py, Kind::Internal, e.to_string()))?,
+        };
+        let served: Vec<ocray::view::frames::Served> = volumes
+            .iter()
+            .zip(names.into_iter().zip(paths))
+            .enumerate()
+            .map(|(i, (v, (name, path)))| ocray::view::frames::Served {
+                id: i.to_string(),
+                name,
+                path,
+                volume: v.inner.clone(),
+                default_n: 1,
+                default_tf: "auto",
+            })
+            .collect();
+        let gpu = GpuOptions { device, mode: gpu_mode, ..GpuOptions::default() };
+        let backend = py.allow_threads(|| ocray::backends::make_backend(&backend, &gpu)).map_err(|e| match e {
+            BackendError::Input(m) => error(py, Kind::Input, m),
+            BackendError::Gpu(g) => error(py, Kind::Gpu, g.to_string()),
+        })?;
+        let config = ocray::view::ViewConfig { host, port, token, base_url, start, threads, allow_origins };
+        let viewer = py.allow_threads(|| ocray::view::Viewer::start(config, served, backend)).map_err(|e| match e {
+            ocray::view::ViewError::Runtime(e) => error(py, Kind::Internal, e.to_string()),
+            other => error(py, Kind::Input, other.to_string()),
+        })?;
+        let (url, port) = (viewer.url().to_string(), viewer.addr().port());
+        Ok(Viewer { inner: Mutex::new(Some(viewer)), url, port })
+    }
+
+    /// The page's URL with its token.
+    #[getter]
+    fn url(&self) -> &str {
+        &self.url
+    }
+
+    /// The port it listens on.
+    #[getter]
+    fn port(&self) -> u16 {
+        self.port
+    }
+
+    /// Stops serving (again: nothing).
+    fn stop(&self, py: Python<'_>) {
+        let viewer = self.inner.lock().unwrap_or_else(|p| p.into_inner()).take();
+        if let Some(v) = viewer {
+            py.allow_threads(|| v.stop());
+        }
+    }
+}
+
 /// The module `ocray._ocray`.
 #[pymodule]
 fn _ocray(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Volume>()?;
     m.add_class::<Backend>()?;
+    m.add_class::<Viewer>()?;
     m.add_function(wrap_pyfunction!(load, m)?)?;
     m.add_function(wrap_pyfunction!(presets, m)?)?;
     Ok(())

@@ -34,6 +34,10 @@ pub struct ViewArgs {
     /// The path the server is reached under behind a proxy (the printed URL's; default /).
     #[arg(long, value_name = "PATH", default_value = "/")]
     pub base_url: String,
+    /// An origin (scheme://host[:port]) besides the server's own whose pages may use it, and whose
+    /// host passes the Host check: a proxy in front of it (repeatable).
+    #[arg(long, value_name = "ORIGIN")]
+    pub allow_origin: Vec<String>,
 }
 
 /// Most bytes of a `--tf` file the starting view inlines (a request body's cap).
@@ -147,7 +151,23 @@ pub fn run(a: ViewArgs) -> CliResult<ExitCode> {
     use signal_hook::consts::{SIGINT, SIGTERM};
     let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM])
         .map_err(|e| CliError::Internal(format!("cannot handle signals: {e}")))?;
-    let config = ViewConfig { host, port: a.port, token, base_url: a.base_url.clone(), start, threads: a.opts.threads };
+    for o in &a.allow_origin {
+        if !(o.starts_with("http://") || o.starts_with("https://")) || o.trim_end_matches('/').matches('/').count() != 2
+        {
+            return Err(CliError::input(format!(
+                "--allow-origin '{o}': expected scheme://host[:port], e.g. https://hub.example.org"
+            )));
+        }
+    }
+    let config = ViewConfig {
+        host,
+        port: a.port,
+        token,
+        base_url: a.base_url.clone(),
+        start,
+        threads: a.opts.threads,
+        allow_origins: a.allow_origin.clone(),
+    };
     let viewer = Viewer::start(config, volumes, backend).map_err(|e| match e {
         ViewError::Runtime(_) => CliError::Internal(e.to_string()),
         other => CliError::input(other.to_string()),
@@ -167,4 +187,42 @@ pub fn run(a: ViewArgs) -> CliResult<ExitCode> {
     let sig = signals.forever().next().unwrap_or(SIGTERM);
     viewer.stop();
     Ok(ExitCode::from((128 + sig) as u8))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::render_args::RenderArgs;
+    use clap::{CommandFactory, Parser};
+    use ocray::view::request::{Kind, LOAD_KEYS, RENDER_KEYS, SERVER_KEYS};
+
+    #[derive(Parser)]
+    struct Render {
+        #[command(flatten)]
+        args: RenderArgs,
+    }
+
+    /// Every option of `ocray render` is a request key (taking its values
+    /// as the option does), a server's or a load option, or `output`; and
+    /// every request key is an option of `ocray render`.
+    #[test]
+    fn the_request_keys_are_render_s_options() {
+        let cmd = Render::command();
+        for arg in cmd.get_arguments() {
+            let Some(long) = arg.get_long() else { continue };
+            if let Some((_, kind)) = RENDER_KEYS.iter().find(|(k, _)| *k == long) {
+                let flag = !arg.get_action().takes_values();
+                let repeated = matches!(arg.get_action(), clap::ArgAction::Append);
+                assert_eq!(flag, *kind == Kind::Flag, "--{long}");
+                assert_eq!(repeated, *kind == Kind::Planes, "--{long}");
+            } else {
+                assert!(SERVER_KEYS.contains(&long) || LOAD_KEYS.contains(&long) || long == "output", "--{long}");
+            }
+        }
+        for (k, _) in RENDER_KEYS {
+            assert!(cmd.get_arguments().any(|a| a.get_long() == Some(k)), "{k} is not an option of ocray render");
+        }
+        for k in SERVER_KEYS.iter().chain(LOAD_KEYS.iter()) {
+            assert!(cmd.get_arguments().any(|a| a.get_long() == Some(k)), "{k} is not an option of ocray render");
+        }
+    }
 }

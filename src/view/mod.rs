@@ -41,6 +41,10 @@ pub struct ViewConfig {
     pub start: Map<String, Value>,
     /// The CPU backend's worker threads (`None`: every core).
     pub threads: Option<usize>,
+    /// Origins (`scheme://host[:port]`) besides the server's own whose
+    /// pages may open the WebSocket, and whose hosts pass the `Host` check:
+    /// a proxy in front of the server (jupyter-server-proxy).
+    pub allow_origins: Vec<String>,
 }
 
 /// Why the server could not start.
@@ -131,6 +135,7 @@ impl Viewer {
         let app = server::App::new(
             config.token.clone(),
             is_loopback(config.host),
+            config.allow_origins.clone(),
             Arc::clone(&scheduler),
             info,
             config.start,

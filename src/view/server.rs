@@ -20,6 +20,8 @@ use std::time::Instant;
 pub struct App {
     token: Arc<str>,
     loopback: bool,
+    /// Extra origins (a proxy's), lower case, without a trailing slash.
+    origins: Arc<Vec<String>>,
     pub(super) scheduler: Arc<Scheduler>,
     info: Arc<Value>,
     start: Arc<Map<String, Value>>,
@@ -30,11 +32,26 @@ impl App {
     pub fn new(
         token: String,
         loopback: bool,
+        origins: Vec<String>,
         scheduler: Arc<Scheduler>,
         info: Value,
         start: Map<String, Value>,
     ) -> App {
-        App { token: token.into(), loopback, scheduler, info: Arc::new(info), start: Arc::new(start) }
+        let origins = origins.iter().map(|o| o.trim_end_matches('/').to_ascii_lowercase()).collect();
+        App {
+            token: token.into(),
+            loopback,
+            origins: Arc::new(origins),
+            scheduler,
+            info: Arc::new(info),
+            start: Arc::new(start),
+        }
+    }
+
+    /// Whether `host` (a `Host` header) is one of the allowed origins' hosts.
+    fn proxy_host(&self, host: &str) -> bool {
+        let host = host.to_ascii_lowercase();
+        self.origins.iter().any(|o| o.split_once("://").map_or(o.as_str(), |(_, h)| h) == host)
     }
 }
 
@@ -120,7 +137,7 @@ fn check_host(app: &App, headers: &HeaderMap) -> Result<(), Response> {
         return Ok(());
     }
     match headers.get(header::HOST).and_then(|h| h.to_str().ok()) {
-        Some(h) if loopback_host(h) => Ok(()),
+        Some(h) if loopback_host(h) || app.proxy_host(h) => Ok(()),
         Some(_) => Err(error(403, "this server answers only requests addressed to a loopback name (DNS rebinding)")),
         None => Err(error(403, "a request needs a Host header")),
     }
@@ -328,7 +345,10 @@ async fn websocket(State(app): State<App>, req: Request<Body>) -> Response {
     if let Some(origin) = parts.headers.get(header::ORIGIN) {
         let host = parts.headers.get(header::HOST).and_then(|h| h.to_str().ok()).unwrap_or("");
         let own = [format!("http://{host}"), format!("https://{host}")];
-        if !origin.to_str().is_ok_and(|o| own.iter().any(|x| x.eq_ignore_ascii_case(o))) {
+        let allowed = |o: &str| {
+            own.iter().any(|x| x.eq_ignore_ascii_case(o)) || app.origins.iter().any(|x| x.eq_ignore_ascii_case(o))
+        };
+        if !origin.to_str().is_ok_and(allowed) {
             return error(403, "a WebSocket from another site's page is refused (Origin is not this server's)");
         }
     }
