@@ -17,6 +17,9 @@ pub const MAX_CLIENTS: usize = 64;
 /// The frame time reduced frames aim at, seconds (about 30 frames a second).
 const DRAG_TARGET: f64 = 0.030;
 
+/// The steps of a reduced frame's scale.
+const DRAG_STEP: f64 = 0.125;
+
 /// Where an answer goes.
 pub enum Reply {
     /// An HTTP request waiting for its one answer.
@@ -74,15 +77,23 @@ impl DragControl {
         }
     }
 
-    /// Moves the scale toward the one whose frame would take
-    /// [`DRAG_TARGET`], from a frame at `scale` that took `seconds`
-    /// (time grows with the pixels, the square of the scale).
+    /// Moves the scale one step of [`DRAG_STEP`] toward the one whose
+    /// frame would take [`DRAG_TARGET`], from a frame at `scale` that took
+    /// `seconds` (time grows with the pixels, the square of the scale),
+    /// when it took more than 30 % longer or shorter. Few sizes and few
+    /// changes: a new size is a new set-up of the backend's tables (20 ms
+    /// for the engine on two cores), which a scale moving every frame would
+    /// pay every frame.
     pub fn tune(&mut self, scale: f64, seconds: f64) {
-        if seconds <= 0.0 {
+        if seconds <= 0.0 || (0.7..=1.3).contains(&(seconds / DRAG_TARGET)) {
             return;
         }
-        let wanted = (scale * (DRAG_TARGET / seconds).sqrt()).clamp(0.5, 1.0);
-        self.scale = (0.5 * self.scale + 0.5 * wanted).clamp(0.5, 1.0);
+        let wanted = scale * (DRAG_TARGET / seconds).sqrt();
+        let step = if wanted > self.scale { DRAG_STEP } else { -DRAG_STEP };
+        if (wanted - self.scale).abs() >= DRAG_STEP / 2.0 {
+            self.scale = ((self.scale + step) / DRAG_STEP).round() * DRAG_STEP;
+        }
+        self.scale = self.scale.clamp(0.5, 1.0);
     }
 }
 
@@ -252,5 +263,11 @@ mod tests {
         d.tune(0.75, 0.005);
         assert!(d.scale > 0.75 && d.scale <= 1.0);
         assert!(matches!(d.quality(false), Quality::Still));
+        // Near the target the size stays; it moves in steps of 1/8.
+        let mut d = DragControl::default();
+        d.tune(0.75, 0.033);
+        assert_eq!(d.scale, 0.75);
+        d.tune(0.75, 0.060);
+        assert_eq!(d.scale, 0.625);
     }
 }

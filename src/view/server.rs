@@ -79,6 +79,12 @@ pub async fn serve(listener: tokio::net::TcpListener, app: App, stop: tokio::syn
         .fallback(|| async { error(404, "no such path (see docs/viewer.md)") })
         .method_not_allowed_fallback(|| async { error(405, "this path does not take that method") })
         .with_state(app);
+    use axum::serve::ListenerExt as _;
+    // Frames go out as a header and an image: without TCP_NODELAY, Nagle
+    // and the client's delayed ACK hold the image up to 40 ms.
+    let listener = listener.tap_io(|tcp| {
+        let _ = tcp.set_nodelay(true);
+    });
     let _ = axum::serve(listener, router)
         .with_graceful_shutdown(async {
             let _ = stop.await;
