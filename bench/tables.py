@@ -345,12 +345,44 @@ def views(rows):
     return out
 
 
+def viewer(rows):
+    by = {r["bench"]: r for r in rows}
+    out = ["*The engine along `1,0.6,2`, CPU backend (goals: one client dragging ≥ 20 frames/s with round trips ≤ 50 ms "
+           "median and ≤ 100 ms at the 99th percentile; eight clients dragging ≥ 3 frames/s each; a still ≤ 1.5 × "
+           "`ocray render`'s render time plus its PNG encoding)*", ""]
+    body = []
+    for b, what in [("drag1", "1 client dragging, N = 1"), ("drag8", "8 clients dragging, N = 1"),
+                    ("still", "1 client, stills at N = 5"), ("load16-ws", "load: 8 WebSocket clients dragging"),
+                    ("load16-http", "load: 8 HTTP clients, stills N = 1")]:
+        r = by.get(b)
+        if r is None:
+            continue
+        pc = r["per_client"]
+        fps = [c["fps"] for c in pc]
+        errors = sum(len(c["errors"]) for c in pc)
+        size = f"{med([c['mean_width'] for c in pc]):.0f} × {med([c['mean_height'] for c in pc]):.0f}"
+        body.append([what, f"{min(fps):.1f} – {max(fps):.1f}", f"{med([c['rtt_median_ms'] for c in pc]):.1f}",
+                     f"{max(c['rtt_p99_ms'] for c in pc):.1f}", size, errors])
+    out += table(["clients", "frames/s (each)", "round trip median ms", "p99 ms", "frame px", "errors"], body)
+    r = by.get("still")
+    if r is not None:
+        c = r["per_client"][0]
+        base = r["render_seconds"] * 1e3 + c["encode_ms"]
+        out += ["", f"Still: round trip {c['rtt_median_ms']:.1f} ms median against `ocray render`'s {r['render_seconds'] * 1e3:.1f} ms "
+                f"render + {c['encode_ms']:.1f} ms PNG encoding = {base:.1f} ms: **{c['rtt_median_ms'] / base:.2f} ×** (goal ≤ 1.5)."]
+    r = by.get("load16-ws")
+    if r is not None and "server_hwm_kib" in r:
+        out += ["", f"Load: the server's peak resident memory {r['server_hwm_kib'] / 1024:.0f} MiB (the engine is 8 MiB)."]
+    return out
+
+
 # (name, title, renderer), in the order of the page; what each measures in WHAT.
 BENCHMARKS = [
     ("versus", "ocray against VTK and VolPack, side by side", versus),
     ("axis", "Every axis-view configuration", axis),
     ("oblique", "Oblique views against VTK", oblique),
     ("views", "Perspective, crop and MIP against VTK", views),
+    ("viewer", "The viewer (`ocray view`): frames and round trips", viewer),
     ("key", "The key comparison, interleaved repeats", key),
     ("peers", "The peers alone", peers),
     ("oneshot_cpu", "One image per process, warm frames and batch jobs (CPU)", oneshot),
@@ -378,6 +410,9 @@ WHAT = {
     "views": "`bench/views.sh`: ocray = the fastest of three fresh `ocray render --json` processes, the median over "
              "interleaved repeats; VTK fixed point (`vtk_peer.py --blend mip`, `--perspective 30`) its render-only "
              "median, same image size and samples per ray.",
+    "viewer": "`bench/viewer.sh`: `ocray view` on the engine and the load generator `ocray-viewer-load` on the same "
+              "machine; each client sends a state, waits for its frame and decodes it (one in flight), the view turning "
+              "3° a state; frames/s over the run; round trip = state sent to image decoded.",
     "key": "`bench/run.sh` (step `key`): N = 5, classic, shading off, +z; ocray, VTK fixed point and VolPack "
            "interleaved; the median of the repeats' medians and their range.",
     "peers": "`bench/run.sh` (step `peers`): the four peers of `../shared/peers/run.sh` (classic, shading off, +z), "

@@ -31,6 +31,9 @@ struct Args {
     /// drag (reduced frames), still (full-quality PNGs over the WebSocket) or http (POST /api/render).
     #[arg(long, default_value = "drag")]
     mode: String,
+    /// Keep the state's view (no turning): the same frame again and again.
+    #[arg(long)]
+    fixed: bool,
 }
 
 /// What one client measured.
@@ -53,6 +56,9 @@ fn percentile(v: &mut [f64], p: f64) -> f64 {
 /// The state for frame `k` of client `c`: the base keys, turned.
 fn state(base: &Map<String, Value>, c: usize, k: usize) -> Value {
     let mut s = base.clone();
+    if FIXED.load(std::sync::atomic::Ordering::Relaxed) {
+        return Value::Object(s);
+    }
     s.remove("view-dir");
     s.insert("azimuth".into(), json!(((c * 37 + k * 3) % 360) as f64));
     s.insert("elevation".into(), json!(25.0));
@@ -144,8 +150,12 @@ fn http_client(host: &str, token: &str, base: &Map<String, Value>, c: usize, unt
     out
 }
 
+/// `--fixed`: states keep the base view.
+static FIXED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
 fn main() -> ExitCode {
     let a = Args::parse();
+    FIXED.store(a.fixed, std::sync::atomic::Ordering::Relaxed);
     let Some(rest) = a.url.strip_prefix("http://") else {
         eprintln!("ocray-viewer-load: the URL must be http://HOST:PORT/?token=T");
         return ExitCode::from(2);

@@ -102,14 +102,18 @@ struct Client {
     pending: Option<Job>,
     busy: bool,
     drag: DragControl,
+    /// The tick at which it joined or was last served: the ready client
+    /// with the oldest goes next, so a newcomer (every HTTP request is one)
+    /// waits behind those already waiting.
+    turn: u64,
 }
 
 #[derive(Default)]
 struct State {
     clients: BTreeMap<u64, Client>,
     next_id: u64,
-    /// The client served last: the next is the first after it.
-    cursor: u64,
+    /// Counts joins and services.
+    tick: u64,
     stopping: bool,
 }
 
@@ -134,8 +138,10 @@ impl Scheduler {
             return None;
         }
         s.next_id += 1;
+        s.tick += 1;
         let id = s.next_id;
-        s.clients.insert(id, Client::default());
+        let turn = s.tick;
+        s.clients.insert(id, Client { turn, ..Client::default() });
         Some(id)
     }
 
@@ -172,21 +178,27 @@ impl Scheduler {
     }
 
     /// Waits for the next job, round robin over the clients with a state
-    /// waiting and no frame being written; `None` once stopped.
+    /// waiting and no frame being written (the one served longest ago, or
+    /// joined longest ago, first); `None` once stopped.
     pub fn next(&self) -> Option<(u64, Job, DragControl)> {
         let mut s = self.lock();
         loop {
             if s.stopping {
                 return None;
             }
-            let ready = |(id, c): (&u64, &Client)| (c.pending.is_some() && !c.busy).then_some(*id);
-            let after = s.clients.range(s.cursor + 1..).find_map(ready);
-            let pick = after.or_else(|| s.clients.range(..=s.cursor).find_map(ready));
+            let pick = s
+                .clients
+                .iter()
+                .filter(|(_, c)| c.pending.is_some() && !c.busy)
+                .min_by_key(|(_, c)| c.turn)
+                .map(|(id, _)| *id);
             if let Some(id) = pick {
-                s.cursor = id;
+                s.tick += 1;
+                let tick = s.tick;
                 if let Some(c) = s.clients.get_mut(&id) {
                     if let Some(job) = c.pending.take() {
                         c.busy = true;
+                        c.turn = tick;
                         return Some((id, job, c.drag));
                     }
                 }
@@ -227,6 +239,22 @@ mod tests {
         s.submit(b, job().0);
         assert_eq!(s.next().unwrap().0, a);
         assert_eq!(s.next().unwrap().0, b);
+    }
+
+    #[test]
+    fn newcomers_wait_behind_those_already_waiting() {
+        let s = Scheduler::default();
+        let a = s.join().unwrap();
+        s.submit(a, job().0);
+        s.next().unwrap();
+        s.written(a);
+        s.submit(a, job().0);
+        // Requests that join after a's state: a still goes first.
+        for _ in 0..3 {
+            let h = s.join().unwrap();
+            s.submit(h, job().0);
+        }
+        assert_eq!(s.next().unwrap().0, a);
     }
 
     #[test]
