@@ -13,7 +13,7 @@ venv="$root/target/pyvenv"
 if [ ! -x "$venv/bin/python" ]; then
   python3 -m venv "$venv"
 fi
-"$venv/bin/python" -m pip install -q --disable-pip-version-check 'maturin>=1.5,<2' numpy pytest
+"$venv/bin/python" -m pip install -q --disable-pip-version-check 'maturin>=1.5,<2' numpy pytest playwright
 # The root's target folder: the third-party crates the root build compiled
 # are reused (same release profile).
 export CARGO_TARGET_DIR="$root/target"

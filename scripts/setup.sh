@@ -15,6 +15,8 @@ PACKAGES=(
   libopenmpi-dev openmpi-bin libclang-dev
   # The Python module (scripts/python-tests.sh: a venv, pyo3's headers)
   python3-venv python3-dev python3-pip
+  # The viewer's browser test (python/tests/test_viewer_browser.py: Playwright drives this Chromium, never a downloaded one)
+  chromium
 )
 
 missing=()
