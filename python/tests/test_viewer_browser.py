@@ -159,8 +159,8 @@ def render_command(pg, tmp_path):
         # The page's download link: the SPEC JSON of POST api/tf.
         link = pg.page.locator("#tf-download")
         link.wait_for(state="visible")
-        pg.page.wait_for_function("() => document.getElementById('tf-download').href.startsWith('blob:')")
-        text = pg.js("async () => (await fetch(document.getElementById('tf-download').href)).text()")
+        pg.page.wait_for_function("() => document.getElementById('tf-download').href.startsWith('blob:') && ocray.tfFile")
+        text = pg.js("ocray.tfFile")
         assert "points" in json.loads(text)
         tf = tmp_path / "ocray-tf.json"
         tf.write_text(text)
@@ -168,6 +168,25 @@ def render_command(pg, tmp_path):
     p = subprocess.run([*argv, "--quiet"], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, f"{command}: {p.stderr}"
     return out.read_bytes()
+
+
+def render_manifest(pg, tmp_path):
+    """Runs the page's batch manifest (the volume made absolute, the TF
+    file and the output in tmp_path) with `ocray batch`; returns the PNG."""
+    manifest = json.loads(pg.page.input_value("#manifest"))
+    assert manifest == pg.js("ocray.manifest")
+    (job,) = manifest["jobs"]
+    assert job["output"] == "ocray.png"
+    job["volume"] = str((ROOT / job["volume"]).resolve())
+    if "tf" in job:
+        assert job["tf"] == "ocray-tf.json"
+        assert (tmp_path / "ocray-tf.json").exists()
+    path = tmp_path / "manifest.json"
+    path.write_text(json.dumps(manifest))
+    (tmp_path / "ocray.png").unlink(missing_ok=True)
+    p = subprocess.run([str(CLI), "batch", str(path), "--quiet"], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, f"{manifest}: {p.stdout} {p.stderr}"
+    return (tmp_path / "ocray.png").read_bytes()
 
 
 def drag(pg, dx, dy, steps=8):
@@ -206,8 +225,10 @@ def test_drag_and_still_is_ocray_render(page, tmp_path):
     assert page.js("ocray.lastStill.state") == state
     assert still != first
 
-    # Bit for bit what `ocray render` writes for the page's command line.
+    # Bit for bit what `ocray render` writes for the page's command line,
+    # and what `ocray batch` writes for its manifest.
     assert render_command(page, tmp_path) == still
+    assert render_manifest(page, tmp_path) == still
     page.assert_clean()
 
 
