@@ -16,6 +16,7 @@ writes the screenshot. The server is stopped with SIGTERM at the end.
 """
 
 import argparse
+import os
 import re
 import shutil
 import signal
@@ -35,7 +36,13 @@ def main():
     ap.add_argument("--height", type=int, default=800)
     a = ap.parse_args()
 
-    from playwright.sync_api import sync_playwright
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        venv = ROOT / "target" / "pyvenv" / "bin" / "python"
+        if venv.exists() and Path(sys.executable) != venv:
+            os.execv(str(venv), [str(venv), __file__, *sys.argv[1:]])
+        sys.exit("viewer-screenshot: no playwright: run scripts/python-tests.sh once (it makes target/pyvenv)")
 
     for path, what in ((a.ocray, "run `cargo build --release`"), (a.chromium, "install Debian's chromium (scripts/setup.sh)")):
         if not Path(path).exists():

@@ -243,6 +243,17 @@ def test_correction_changes_image(page, tmp_path):
     page.assert_clean()
 
 
+def test_server_error_is_shown(page):
+    page.wait_still()
+    page.js("ocray.patch({'N': 1000})")
+    page.page.wait_for_function("() => ocray.error !== ''", timeout=STILL_MS)
+    assert "N" in page.js("ocray.error") and page.page.locator("#message").is_visible()
+    page.js("ocray.patch({'N': 1})")
+    page.wait_still()
+    assert page.js("ocray.error") == ""
+    page.assert_clean()
+
+
 def test_side_by_side(page):
     # At N = 1 classic and ctf may agree; at N = 4 the three differ.
     page.page.fill("#N", "4")
