@@ -251,7 +251,7 @@ def view(*volumes, backend="cpu", host="127.0.0.1", port=0, token=None, base_url
         if isinstance(v, (str, os.PathLike)):
             vols.append(load(v))
             names.append(os.path.basename(os.fspath(v)))
-            paths.append(os.fspath(v))
+            paths.append(os.path.abspath(os.fspath(v)))
         elif isinstance(v, Volume):
             vols.append(v)
             names.append(f"volume {i}")

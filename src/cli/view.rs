@@ -66,9 +66,10 @@ fn start_keys(o: &RenderOpts) -> CliResult<Map<String, Value>> {
         ("level", num(o.level)),
         ("N", o.oversample.map(|n| json!(n))),
         ("correction", text(&o.correction)),
-        ("shading", Some(onoff(o.shading))),
-        ("ert", Some(onoff(o.ert))),
-        ("skipping", Some(onoff(o.skipping))),
+        // The defaults (on, black) are left out: a request's are the same.
+        ("shading", (o.shading == OnOff::Off).then(|| onoff(o.shading))),
+        ("ert", (o.ert == OnOff::Off).then(|| onoff(o.ert))),
+        ("skipping", (o.skipping == OnOff::Off).then(|| onoff(o.skipping))),
         ("view", text(&o.view)),
         ("view-dir", text(&o.view_dir)),
         ("azimuth", num(o.azimuth)),
@@ -85,7 +86,7 @@ fn start_keys(o: &RenderOpts) -> CliResult<Map<String, Value>> {
         ("crop-ras", text(&o.crop_ras)),
         ("slab", num(o.slab)),
         ("blend", text(&o.blend)),
-        ("background", Some(json!(o.background))),
+        ("background", (o.background.trim() != "0,0,0").then(|| json!(o.background))),
         ("lo", num(o.lo)),
     ];
     for (k, v) in fields {
@@ -121,7 +122,8 @@ fn load(a: &ViewArgs) -> CliResult<Vec<Served>> {
             Ok(Served {
                 id: i.to_string(),
                 name: p.file_name().map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into_owned()),
-                path: p.display().to_string(),
+                // Absolute: "Copy command" and a manifest job work from anywhere.
+                path: std::fs::canonicalize(p).unwrap_or_else(|_| p.clone()).display().to_string(),
                 volume: Arc::new(a.vol.load(p)?),
                 default_n: 1,
                 default_tf: "auto",

@@ -217,9 +217,24 @@ async fn page(State(app): State<App>, headers: HeaderMap) -> Response {
             (header::CONTENT_SECURITY_POLICY, HeaderValue::from_static(csp)),
             (header::REFERRER_POLICY, HeaderValue::from_static("no-referrer")),
         ],
-        super::PAGE,
+        page_text(),
     )
         .into_response()
+}
+
+/// The page: the built-in one, or the file `$OCRAY_VIEW_PAGE` names (read
+/// at each request; the operator's choice, for working on the page without
+/// a rebuild).
+fn page_text() -> String {
+    match std::env::var_os("OCRAY_VIEW_PAGE") {
+        Some(p) => std::fs::read_to_string(&p).unwrap_or_else(|e| {
+            format!(
+                "<!doctype html><title>ocray view</title><p>OCRAY_VIEW_PAGE: {}: {e}</p>",
+                super::one_line(&p.to_string_lossy()).replace('<', "&lt;")
+            )
+        }),
+        None => super::PAGE.to_string(),
+    }
 }
 
 /// `GET /api/volumes`.
