@@ -3,7 +3,7 @@
 //! [`Renderer`] owns the backend, so renders run one at a time, and keeps
 //! the TFs it made (an `auto` TF reads the whole histogram) between frames.
 
-use super::request::{check_size, Format, Request};
+use super::request::{check_frame_bytes, check_size, Format, Request};
 use crate::correction::Correction;
 use crate::image_io::{encode_jpeg, encode_png, npy_bytes};
 use crate::render::{camera_json, render_frame, Backend, RenderParams};
@@ -184,6 +184,10 @@ impl Renderer {
         let camera = camera_json(&vol, &params).map_err(|e| ApiError::bad(e.to_string()))?;
         let (w, h) = size_of(&camera);
         check_size(w, h).map_err(ApiError::bad)?;
+        if quality == Quality::Still {
+            let format = req.format.unwrap_or(Format::Png);
+            check_frame_bytes(w, h, format, req.rgba, req.png16).map_err(ApiError::bad)?;
+        }
         let scale = match quality {
             Quality::Still => 1.0,
             Quality::Drag { scale, .. } => scale.clamp(0.5, 1.0),

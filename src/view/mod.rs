@@ -9,6 +9,7 @@
 //! or drops it, to end.
 
 pub mod frames;
+mod listen;
 pub mod request;
 pub mod schedule;
 mod server;

@@ -79,12 +79,7 @@ pub async fn serve(listener: tokio::net::TcpListener, app: App, stop: tokio::syn
         .fallback(|| async { error(404, "no such path (see docs/viewer.md)") })
         .method_not_allowed_fallback(|| async { error(405, "this path does not take that method") })
         .with_state(app);
-    use axum::serve::ListenerExt as _;
-    // Frames go out as a header and an image: without TCP_NODELAY, Nagle
-    // and the client's delayed ACK hold the image up to 40 ms.
-    let listener = listener.tap_io(|tcp| {
-        let _ = tcp.set_nodelay(true);
-    });
+    let listener = super::listen::Capped::new(listener);
     let _ = axum::serve(listener, router)
         .with_graceful_shutdown(async {
             let _ = stop.await;
@@ -297,7 +292,7 @@ async fn render(State(app): State<App>, headers: HeaderMap, uri: Uri, body: Body
             if let Some(setup) = r.timings.first_mut() {
                 setup.1 += decode_ms;
             }
-            let mut resp = (StatusCode::OK, r.bytes.clone()).into_response();
+            let mut resp = (StatusCode::OK, std::mem::take(&mut r.bytes)).into_response();
             let h = resp.headers_mut();
             let put = |h: &mut HeaderMap, k: &'static str, v: String| {
                 if let Ok(v) = HeaderValue::from_str(&v) {
