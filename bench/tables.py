@@ -363,6 +363,11 @@ def viewer(rows):
         size = f"{med([c['mean_width'] for c in pc]):.0f} × {med([c['mean_height'] for c in pc]):.0f}"
         body.append([what, f"{min(fps):.1f} – {max(fps):.1f}", f"{med([c['rtt_median_ms'] for c in pc]):.1f}",
                      f"{max(c['rtt_p99_ms'] for c in pc):.1f}", size, errors])
+    r = by.get("browser")
+    if r is not None:
+        body.append([f"headless Chromium dragging, N = 1 ({r.get('chromium', '')})", f"{r['fps']:.1f}",
+                     f"{r['rtt_median_ms']:.1f}", f"{r['rtt_p99_ms']:.1f}",
+                     f"{r['mean_width']:.0f} × {r['mean_height']:.0f}", len(r["errors"])])
     out += table(["clients", "frames/s (each)", "round trip median ms", "p99 ms", "frame px", "errors"], body)
     r = by.get("still")
     if r is not None:

@@ -13,11 +13,14 @@
 #           encode time of the same PNG)
 #   load16  8 WebSocket clients dragging and 8 HTTP clients posting stills
 #           at once for LOAD_SECONDS, with the server's peak resident memory
+#   browser the drag in headless Chromium (bench/viewer_browser.py: mouse
+#           events at 60 a second, round trips from the page's own clock;
+#           needs target/pyvenv with playwright, scripts/python-tests.sh)
 # Writes bench/results/viewer.$ISA.jsonl (machine record first) and
 # rewrites the tables of docs/performance.md.
 #
 # Environment: SHARED (../shared), SECONDS_EACH (20), LOAD_SECONDS (60),
-# SKIP (steps to skip: build drag1 drag8 still load16).
+# SKIP (steps to skip: build drag1 drag8 still load16 browser).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . bench/lib/machine.sh
@@ -73,6 +76,15 @@ if ! skip load16; then
   hwm=$(awk '/VmHWM/ {print $2}' "/proc/$SERVER/status")
   sed "s/^{/{\"bench\": \"load16-ws\", \"server_hwm_kib\": $hwm, /" "$TMP/ws" >> "$J"
   sed "s/^{/{\"bench\": \"load16-http\", \"server_hwm_kib\": $hwm, /" "$TMP/http" >> "$J"
+fi
+if ! skip browser; then
+  if [ -x target/pyvenv/bin/python ] && target/pyvenv/bin/python -c "import playwright" 2>/dev/null; then
+    log "browser"
+    target/pyvenv/bin/python bench/viewer_browser.py --seconds "$SECONDS_EACH" --ocray "$TARGET/release/ocray" \
+      --shared "$SHARED" >> "$J" || log "the browser step failed"
+  else
+    log "browser: no target/pyvenv with playwright (run scripts/python-tests.sh once); skipped"
+  fi
 fi
 results_close viewer
 python3 bench/tables.py >&2 || log "tables.py failed"

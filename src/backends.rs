@@ -76,11 +76,28 @@ fn gpu_settings(gpu: &GpuOptions) -> Result<(GpuMode, Option<u64>), BackendError
     Ok((mode, budget))
 }
 
+/// The CPU march's instruction set as `$OCRAY_ISA` asks: `avx2` (or
+/// `baseline`) the build's baseline copy on any CPU, so that a bench on an
+/// AVX-512 machine can time what an AVX2-only one runs; `avx512` (or
+/// `best`) or unset, the widest this CPU has. The images are the same.
+pub fn cpu_isa() -> Result<crate::cpu::Isa, BackendError> {
+    match std::env::var("OCRAY_ISA").ok().as_deref() {
+        None | Some("") | Some("best") | Some("avx512") => Ok(crate::cpu::Isa::Best),
+        Some("avx2") | Some("baseline") => Ok(crate::cpu::Isa::Baseline),
+        Some(other) => {
+            Err(BackendError::Input(format!("OCRAY_ISA '{}': use avx2 or avx512", crate::view::one_line(other))))
+        }
+    }
+}
+
 /// Checks a backend name and its options without opening any device (a
 /// batch checks every job so before it renders).
 pub fn check_backend(name: &str, gpu: &GpuOptions) -> Result<(), BackendError> {
     if !BACKENDS.contains(&name) {
         return Err(BackendError::Input(format!("unknown backend '{name}': use cpu, vulkan or reference")));
+    }
+    if name == "cpu" {
+        cpu_isa()?;
     }
     gpu_settings(gpu)?;
     gpu.workgroup.as_deref().map(parse_workgroup).transpose().map(|_| ())
@@ -91,7 +108,7 @@ pub fn check_backend(name: &str, gpu: &GpuOptions) -> Result<(), BackendError> {
 pub fn make_backend(name: &str, gpu: &GpuOptions) -> Result<Box<dyn Backend>, BackendError> {
     check_backend(name, gpu)?;
     match name {
-        "cpu" => Ok(Box::new(crate::cpu::CpuBackend::new())),
+        "cpu" => Ok(Box::new(crate::cpu::CpuBackend::with_isa(cpu_isa()?))),
         "reference" => Ok(Box::new(crate::reference::ReferenceBackend)),
         _ => {
             let (mode, budget) = gpu_settings(gpu)?;

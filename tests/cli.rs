@@ -1782,3 +1782,37 @@ fn load_warnings_wait_for_success_and_a_failure_prints_one_line() {
     assert!(run.stderr.contains("warning") && run.stderr.contains("uneven slice spacing"), "{run:#?}");
     ocray(&dir, &["render", uneven, "-o", "u.png"]).input_error(&["uneven", "--allow-uneven"]);
 }
+
+/// `OCRAY_ISA` picks the CPU march's copy: the same image, `isa` in the
+/// summary; anything else is refused in one line.
+#[test]
+fn ocray_isa_picks_the_march_s_copy_and_nothing_else() {
+    let dir = TempDir::new("isa");
+    let vol = ball_raw(&dir);
+    let run_with = |isa: &str, out: &str| {
+        let o = Command::new(BIN)
+            .args(["render", vol.as_str(), "--view-dir=1,0.6,2", "-N", "2", "--json", "-o", out])
+            .env("OCRAY_ISA", isa)
+            .stdin(Stdio::null())
+            .output()
+            .unwrap();
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stdout).into_owned(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+        )
+    };
+    let (a, b) = (dir.arg("a.npy"), dir.arg("b.npy"));
+    let (code, out, _) = run_with("avx2", &a);
+    assert_eq!(code, Some(0));
+    let s: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(s["isa"], "avx2");
+    let (code, out, _) = run_with("", &b);
+    assert_eq!(code, Some(0));
+    let best: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert!(best["isa"] == "avx2" || best["isa"] == "avx512", "{best}");
+    assert!(std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(), "the copies gave different images");
+    let (code, _, err) = run_with("sse9", &a);
+    assert_eq!(code, Some(2));
+    assert!(err.trim().lines().count() == 1 && err.contains("OCRAY_ISA 'sse9'"), "{err}");
+}

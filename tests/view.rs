@@ -586,3 +586,25 @@ fn sixteen_clients_at_once_are_all_served_in_order_and_none_loses_its_latest_sta
     drop(deaf);
     assert_eq!(post(p, "/api/render", &json!({"tf-preset": "engine"})).status, 200);
 }
+
+#[test]
+fn the_vulkan_backend_serves_ocray_render_s_pngs_with_its_gpu_timestamps() {
+    let dir = TempDir::new("view-vulkan");
+    let vol = shared(&format!("data/{HEAD}"));
+    let s = Server::start(&[&vol, "--backend", "vulkan", "--validate"]);
+    for (req, args) in [
+        (json!({"tf-preset": "ct-bone", "N": 2}), vec!["--tf-preset=ct-bone", "-N", "2"]),
+        (
+            json!({"tf-preset": "ct-bone", "view-dir": [1, 0.6, 2], "correction": "classic"}),
+            vec!["--tf-preset=ct-bone", "--view-dir=1,0.6,2", "--correction=classic"],
+        ),
+    ] {
+        let a = post(s.port, "/api/render", &req);
+        assert_eq!(a.status, 200, "{req}: {}", String::from_utf8_lossy(&a.body));
+        let mut args: Vec<String> = args.into_iter().map(String::from).collect();
+        args.extend(["--backend".into(), "vulkan".into(), "--validate".into()]);
+        assert!(a.body == render_png(&dir.0, &vol, &args), "{req}: not ocray render --backend vulkan's PNG");
+        let timing = a.header("server-timing").unwrap();
+        assert!(timing.contains("gpu-") && timing.contains("render;dur="), "{timing}");
+    }
+}

@@ -15,8 +15,8 @@
 # rule for its AVX-512 copy, src/cpu/mod.rs), else avx2. ISA_ARGS is the
 # matching ocray-bench flag (--isa baseline for avx2, --isa best for
 # avx512), so that a forced avx2 run on an AVX-512 CPU times the baseline
-# copy. `ocray render` has no such flag: its one-shot figures follow
-# OCRAY_ISA only where the renderer reads that variable.
+# copy. `ocray render` (and `batch`, `view`, ...) read OCRAY_ISA
+# themselves (src/backends.rs `cpu_isa`), so the scripts export it.
 #
 # Environment: OCRAY_ISA (above); BENCH_RESULTS, the folder of the result
 # files (default bench/results); OCRAY_GIT, the commit to record where the
@@ -55,9 +55,11 @@ bench_isa() {
 ISA=$(bench_isa) || { return 1 2>/dev/null || exit 1; }
 if [ "$ISA" = avx2 ]; then ISA_ARGS=(--isa baseline); else ISA_ARGS=(--isa best); fi
 if [ "$ISA" = avx2 ] && bench_has_avx512; then
-  echo "machine.sh: ISA avx2 forced on an AVX-512 CPU: ocray-bench runs --isa baseline;" \
-    "one-shot 'ocray render' times follow OCRAY_ISA only where the renderer reads it" >&2
+  echo "machine.sh: ISA avx2 forced on an AVX-512 CPU: ocray-bench runs --isa baseline," \
+    "ocray render the baseline copy (OCRAY_ISA=avx2)" >&2
 fi
+# `ocray` itself reads it (its CPU backend's copy of the march).
+export OCRAY_ISA=$ISA
 
 # The commit, read once when sourced (the run's own result files would make
 # the tree dirty later).

@@ -228,6 +228,7 @@ impl RenderArgs {
             "camera": ocray::render::camera_json(vol, params).ok(),
             "background": params.background,
             "backend": backend,
+            "isa": (backend == "cpu").then(|| ocray::backends::cpu_isa().map(|i| i.name()).ok()).flatten(),
             "threads": params.threads,
             "width": frame.image.width,
             "height": frame.image.height,

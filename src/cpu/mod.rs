@@ -507,6 +507,15 @@ pub enum Isa {
 }
 
 impl Isa {
+    /// What this runs on this CPU, as the result files name it: `avx512`
+    /// or `avx2` (the baseline, x86-64-v3).
+    pub fn name(self) -> &'static str {
+        match (self, Isa::best_available()) {
+            (Isa::Best, "avx512") => "avx512",
+            _ => "avx2",
+        }
+    }
+
     /// What [`Isa::Best`] runs on this CPU, in words: the features of
     /// `run_best`'s target (the attribute takes a literal, so they are
     /// spelled twice).

@@ -184,9 +184,8 @@ impl Renderer {
         let camera = camera_json(&vol, &params).map_err(|e| ApiError::bad(e.to_string()))?;
         let (w, h) = size_of(&camera);
         check_size(w, h).map_err(ApiError::bad)?;
-        if quality == Quality::Still {
-            let format = req.format.unwrap_or(Format::Png);
-            check_frame_bytes(w, h, format, req.rgba, req.png16).map_err(ApiError::bad)?;
+        if quality == Quality::Still && req.format == Some(Format::Npy) {
+            check_frame_bytes(w.saturating_mul(h).saturating_mul(16), (w, h), Format::Npy).map_err(ApiError::bad)?;
         }
         let scale = match quality {
             Quality::Still => 1.0,
@@ -229,6 +228,7 @@ impl Renderer {
             },
         };
         let bytes = bytes.map_err(|e| ApiError::internal(e.to_string()))?;
+        check_frame_bytes(bytes.len(), (frame.image.width, frame.image.height), format).map_err(ApiError::bad)?;
         timings.push(("encode".into(), t.elapsed().as_secs_f64() * 1e3));
         Ok(Rendered {
             format,

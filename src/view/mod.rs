@@ -93,8 +93,9 @@ pub fn is_loopback(ip: IpAddr) -> bool {
     }
 }
 
-/// A message as one printable line, at most 500 characters.
-pub(crate) fn one_line(msg: &str) -> String {
+/// A message as one printable line (control characters as spaces), at
+/// most 500 characters.
+pub fn one_line(msg: &str) -> String {
     let mut out: String = msg.chars().map(|c| if c.is_control() { ' ' } else { c }).take(500).collect();
     if msg.chars().count() > 500 {
         out.push('…');

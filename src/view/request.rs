@@ -337,18 +337,13 @@ pub fn check_size(w: usize, h: usize) -> Result<(), String> {
     Ok(())
 }
 
-/// Checks that the file of a `w × h` frame in `format` cannot exceed
-/// [`MAX_FRAME_BYTES`] (a PNG's worst case is its raw channels).
-pub fn check_frame_bytes(w: usize, h: usize, format: Format, rgba: bool, png16: bool) -> Result<(), String> {
-    let per_pixel = match format {
-        Format::Npy => 16,
-        Format::Jpeg => 3,
-        Format::Png => (if rgba { 4 } else { 3 }) * (if png16 { 2 } else { 1 }),
-    };
-    let bytes = w.saturating_mul(h).saturating_mul(per_pixel);
+/// Checks a frame's file of `bytes` bytes (a `w × h` image in `format`)
+/// against [`MAX_FRAME_BYTES`]: before rendering for `.npy`, whose size is
+/// known, after encoding for PNG and JPEG, which compress.
+pub fn check_frame_bytes(bytes: usize, (w, h): (usize, usize), format: Format) -> Result<(), String> {
     if bytes > MAX_FRAME_BYTES {
         return Err(format!(
-            "an image of {w} × {h} pixels as {} can take {} MiB; at most {} MiB a frame: ask for fewer pixels",
+            "an image of {w} × {h} pixels as {} takes {} MiB; at most {} MiB a frame: ask for fewer pixels",
             format.name(),
             bytes >> 20,
             MAX_FRAME_BYTES >> 20
@@ -470,9 +465,8 @@ mod tests {
         assert!(err(r#"{"size": [5000, 10]}"#).contains("at most 4096 a side"));
         // 4096 a side is 16 M pixels: the largest image there is.
         assert!(check_size(4096, 4096).is_ok() && check_size(4097, 1).is_err());
-        assert!(check_frame_bytes(4096, 4096, Format::Png, true, false).is_ok());
-        assert!(check_frame_bytes(4096, 4096, Format::Npy, false, false).unwrap_err().contains("fewer pixels"));
-        assert!(check_frame_bytes(4096, 4096, Format::Png, true, true).is_err());
+        assert!(check_frame_bytes(48 << 20, (4096, 4096), Format::Png).is_ok());
+        assert!(check_frame_bytes(256 << 20, (4096, 4096), Format::Npy).unwrap_err().contains("fewer pixels"));
         assert!(err(r#"{"tf": "a.json"}"#).contains("not a file name"));
         assert!(err(r#"{"shading": "maybe"}"#).contains("on or off"));
         assert!(err(r#"{"rgba": "yes"}"#).contains("true or false"));
