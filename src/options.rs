@@ -450,12 +450,18 @@ impl TfOptions {
 /// Parses `X,Y,Z` (finite numbers) for option `name`, as the command line
 /// writes a vector.
 pub fn parse_vec3(name: &str, text: &str) -> Result<[f64; 3], String> {
-    let bad = || format!("{name} '{text}': expected X,Y,Z, three finite numbers");
+    parse_finite(name, "X,Y,Z", "three", text)
+}
+
+/// `K` comma-separated finite numbers for option `name` (`what` names
+/// them, `count` says how many in words).
+fn parse_finite<const K: usize>(name: &str, what: &str, count: &str, text: &str) -> Result<[f64; K], String> {
+    let bad = || format!("{name} '{text}': expected {what}, {count} finite numbers");
     let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-    if parts.len() != 3 {
+    if parts.len() != K {
         return Err(bad());
     }
-    let mut out = [0.0f64; 3];
+    let mut out = [0.0f64; K];
     for (o, p) in out.iter_mut().zip(parts) {
         *o = p.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(bad)?;
     }
@@ -477,16 +483,7 @@ pub fn parse_size(text: &str) -> Result<(usize, usize), String> {
 /// Parses six comma-separated finite numbers for option `name` (`what`
 /// names them).
 pub fn parse_six(name: &str, what: &str, text: &str) -> Result<[f64; 6], String> {
-    let bad = || format!("{name} '{text}': expected {what}, six finite numbers");
-    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-    if parts.len() != 6 {
-        return Err(bad());
-    }
-    let mut out = [0.0f64; 6];
-    for (o, p) in out.iter_mut().zip(parts) {
-        *o = p.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(bad)?;
-    }
-    Ok(out)
+    parse_finite(name, what, "six", text)
 }
 
 /// Parses `R,G,B` with each in [0, 1] (`--background`).

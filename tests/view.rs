@@ -224,6 +224,20 @@ fn a_non_loopback_address_warns_that_the_token_is_the_only_protection() {
     let _ = child.wait();
 }
 
+/// A WebSocket upgrade of `/api/ws` with the token and `Origin: origin`.
+fn upgrade_from(p: u16, origin: &str) -> tungstenite::http::Request<()> {
+    tungstenite::http::Request::builder()
+        .uri(format!("ws://127.0.0.1:{p}/api/ws?token={TOKEN}"))
+        .header("Host", format!("127.0.0.1:{p}"))
+        .header("Origin", origin)
+        .header("Connection", "Upgrade")
+        .header("Upgrade", "websocket")
+        .header("Sec-WebSocket-Version", "13")
+        .header("Sec-WebSocket-Key", tungstenite::handshake::client::generate_key())
+        .body(())
+        .unwrap()
+}
+
 #[test]
 fn the_token_the_host_and_the_origin_are_checked() {
     let s = Server::start(&[&shared(&format!("data/{HEAD}"))]);
@@ -254,31 +268,12 @@ fn the_token_the_host_and_the_origin_are_checked() {
     s2.read_to_string(&mut raw).unwrap();
     assert!(raw.starts_with("HTTP/1.1 403"), "{raw}");
     assert_eq!(http(p, "GET", "/", &["Host: localhost.evil.example"], b"").status, 403);
-    // A WebSocket from another site's page.
-    let req = tungstenite::http::Request::builder()
-        .uri(format!("ws://127.0.0.1:{p}/api/ws?token={TOKEN}"))
-        .header("Host", format!("127.0.0.1:{p}"))
-        .header("Origin", "http://evil.example")
-        .header("Connection", "Upgrade")
-        .header("Upgrade", "websocket")
-        .header("Sec-WebSocket-Version", "13")
-        .header("Sec-WebSocket-Key", tungstenite::handshake::client::generate_key())
-        .body(())
-        .unwrap();
-    match tungstenite::connect(req) {
+    // A WebSocket from another site's page, and from the page's own.
+    match tungstenite::connect(upgrade_from(p, "http://evil.example")) {
         Err(tungstenite::Error::Http(r)) => assert_eq!(r.status(), 403),
         other => panic!("a foreign Origin was let in: {:?}", other.map(|_| ())),
     }
-    let own = tungstenite::http::Request::builder()
-        .uri(format!("ws://127.0.0.1:{p}/api/ws?token={TOKEN}"))
-        .header("Host", format!("127.0.0.1:{p}"))
-        .header("Origin", format!("http://127.0.0.1:{p}"))
-        .header("Connection", "Upgrade")
-        .header("Upgrade", "websocket")
-        .header("Sec-WebSocket-Version", "13")
-        .header("Sec-WebSocket-Key", tungstenite::handshake::client::generate_key())
-        .body(())
-        .unwrap();
+    let own = upgrade_from(p, &format!("http://127.0.0.1:{p}"));
     assert!(tungstenite::connect(own).is_ok(), "the page's own origin");
 }
 
