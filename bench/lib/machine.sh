@@ -58,7 +58,13 @@ if [ "$ISA" = avx2 ] && bench_has_avx512; then
   echo "machine.sh: ISA avx2 forced on an AVX-512 CPU: ocray-bench runs --isa baseline," \
     "ocray render the baseline copy (OCRAY_ISA=avx2)" >&2
 fi
-# `ocray` itself reads it (its CPU backend's copy of the march).
+# Whether the user chose the ISA (kept for the scripts this one starts,
+# which see OCRAY_ISA set below); then `ocray` itself reads OCRAY_ISA (its
+# CPU backend's copy of the march).
+if [ -z "${OCRAY_ISA_FORCED:-}" ]; then
+  if [ -n "${OCRAY_ISA:-}" ]; then OCRAY_ISA_FORCED=true; else OCRAY_ISA_FORCED=false; fi
+  export OCRAY_ISA_FORCED
+fi
 export OCRAY_ISA=$ISA
 
 # The commit, read once when sourced (the run's own result files would make
@@ -118,7 +124,7 @@ machine_record() {
   printf '{"machine": {'
   printf '"cpu": %s, ' "$(bench_json_str "$(bench_cpu_model)")"
   printf '"isa": "%s", ' "$ISA"
-  printf '"isa_forced": %s, ' "$([ -n "${OCRAY_ISA:-}" ] && echo true || echo false)"
+  printf '"isa_forced": %s, ' "$OCRAY_ISA_FORCED"
   printf '"cpu_flags": %s, ' "$(bench_json_str "$(bench_cpu_flags)")"
   printf '"cores": %s, ' "$(nproc)"
   printf '"mem_gib": %s, ' "$(bench_mem_gib)"
