@@ -381,6 +381,36 @@ def viewer(rows):
     return out
 
 
+def clinical(rows):
+    best, vtk, mem = {}, {}, {}
+    for r in rows:
+        if r.get("memory"):
+            mem[r["variant"]] = r
+        elif r["renderer"] == "ocray":
+            best.setdefault((r["N"], r["variant"]), {}).setdefault(r["repeat"], []).append(r["seconds"])
+        else:
+            vtk.setdefault(r["N"], []).append(r["s_per_frame"])
+    o = {k: med([min(v) for v in reps.values()]) for k, reps in best.items()}
+    t = {k: med(v) for k, v in vtk.items()}
+    out = ["*The CT head upsampled to 511×511×225 i16, a bone TF, +z, shading off (goal: VTK / ocray ≥ 10 for both "
+           "corrections at N = 1 and 5)*", ""]
+    body = []
+    for n in [1, 5]:
+        for c in ["classic", "ctf"]:
+            if (n, c) in o:
+                body.append([n, c, s4(o[(n, c)]), s4(t.get(n)), ratio(t.get(n), o[(n, c)])])
+    out += table(["N", "correction", "ocray s", "VTK (classic) s", "VTK / ocray"], body)
+    if mem:
+        out += ["", "*Resident memory of one render, N = 5 (goal: ≤ volume + 10 % + 32 MiB)*", ""]
+        body = []
+        for c, r in sorted(mem.items()):
+            vol = r["volume_bytes"] / 2**20
+            rss = r["max_rss_kib"] / 1024
+            body.append([c, f"{vol:.0f}", f"{rss:.0f}", f"{vol * 1.1 + 32:.0f}", "yes" if rss <= vol * 1.1 + 32 else "**no**"])
+        out += table(["correction", "volume MiB", "max RSS MiB", "goal MiB", "met?"], body)
+    return out
+
+
 # (name, title, renderer), in the order of the page; what each measures in WHAT.
 BENCHMARKS = [
     ("versus", "ocray against VTK and VolPack, side by side", versus),
@@ -388,6 +418,7 @@ BENCHMARKS = [
     ("oblique", "Oblique views against VTK", oblique),
     ("views", "Perspective, crop and MIP against VTK", views),
     ("viewer", "The viewer (`ocray view`): frames and round trips", viewer),
+    ("clinical", "A clinical-size CT against VTK", clinical),
     ("key", "The key comparison, interleaved repeats", key),
     ("peers", "The peers alone", peers),
     ("oneshot_cpu", "One image per process, warm frames and batch jobs (CPU)", oneshot),
@@ -418,6 +449,10 @@ WHAT = {
     "viewer": "`bench/viewer.sh`: `ocray view` on the engine and the load generator `ocray-viewer-load` on the same "
               "machine; each client sends a state, waits for its frame and decodes it (one in flight), the view turning "
               "3° a state; frames/s over the run; round trip = state sent to image decoded.",
+    "clinical": "`bench/clinical.sh`: the CT head upsampled linearly to 511×511×225 int16 minus 1024 "
+                "(`bench/clinical_volume.py`), `bench/clinical_bone.json` over `--lo -1024 --hi 2248`; ocray = the fastest "
+                "of three fresh `ocray render --json` processes, the median over interleaved repeats; VTK fixed point its "
+                "render-only median (classic: it has no CTF).",
     "key": "`bench/run.sh` (step `key`): N = 5, classic, shading off, +z; ocray, VTK fixed point and VolPack "
            "interleaved; the median of the repeats' medians and their range.",
     "peers": "`bench/run.sh` (step `peers`): the four peers of `../shared/peers/run.sh` (classic, shading off, +z), "
