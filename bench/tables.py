@@ -30,7 +30,7 @@ RESULTS = os.path.join(ROOT, "bench", "results")
 DOC = os.path.join(ROOT, "docs", "performance.md")
 BEGIN = "<!-- tables:begin -->"
 END = "<!-- tables:end -->"
-ISA_ORDER = ["avx512", "avx2"]
+ISA_ORDER = ["avx512", "avx2", "avx2-forced"]
 WORKLOADS = ["phantom", "engine", "mni", "dense", "head"]
 CORRECTIONS = ["none", "classic", "ctf-quadratic", "ctf"]
 DASH = "–"
@@ -504,7 +504,7 @@ def load():
 
 
 def machine_line(isa, m):
-    label = {"avx2": "AVX2", "avx512": "AVX-512"}.get(isa, isa)
+    label = {"avx2": "AVX2", "avx2-forced": "AVX2", "avx512": "AVX-512"}.get(isa, isa)
     if m.get("isa_forced"):
         label += ", forced"
     cpu = m.get("cpu", "?") + (f" ({m['cpu_detail']})" if m.get("cpu_detail") else "")

@@ -1,6 +1,7 @@
 # Sourced by the bench scripts (bash): the instruction set a run uses, the
 # machine record that heads every result file, and the writing of
-# bench/results/NAME.$ISA.jsonl.
+# bench/results/NAME.$ISA.jsonl (NAME.avx2-forced.jsonl for avx2 forced on an
+# AVX-512 CPU).
 #
 #   . bench/lib/machine.sh           (from the repository root)
 #   J=$(results_open NAME [key=value ...])   # a part file, its first line the machine record
@@ -141,7 +142,11 @@ machine_record() {
 }
 
 # The final file of benchmark $1 for this run's instruction set.
-results_file() { echo "$BENCH_RESULTS/$1.$ISA.jsonl"; }
+# A forced avx2 run on an AVX-512 CPU writes NAME.avx2-forced.jsonl, so
+# that it never replaces an AVX2-only machine's NAME.avx2.jsonl.
+ISA_TAG=$ISA
+if [ "$ISA" = avx2 ] && bench_has_avx512; then ISA_TAG=avx2-forced; fi
+results_file() { echo "$BENCH_RESULTS/$1.$ISA_TAG.jsonl"; }
 
 # Starts benchmark $1's part file with the machine record (extra key=value
 # pairs after the name) and prints its path.
@@ -149,7 +154,7 @@ results_open() {
   local name=$1 part
   shift
   mkdir -p "$BENCH_RESULTS"
-  part="$BENCH_RESULTS/$name.$ISA.jsonl.part"
+  part="$BENCH_RESULTS/$name.$ISA_TAG.jsonl.part"
   machine_record "$@" > "$part"
   echo "$part"
 }
@@ -158,7 +163,7 @@ results_open() {
 # then the part file onto results/NAME.$ISA.jsonl.
 results_close() {
   local name=$1 part final head
-  part="$BENCH_RESULTS/$name.$ISA.jsonl.part"
+  part="$BENCH_RESULTS/$name.$ISA_TAG.jsonl.part"
   final=$(results_file "$name")
   head=$(head -n1 "$part")
   {
