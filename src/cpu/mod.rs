@@ -390,6 +390,17 @@ impl CpuBackend {
         setup: &Setup,
     ) -> Result<Frame, RenderError> {
         let start = Instant::now();
+        // One sample a cell: every correction is classic's 1 - (1 - α)^L
+        // (SPEC 4), the same bits, and classic's tables (the correction
+        // folded into the classification) are the fastest way there: the
+        // engine along 1,0.6,2 at N = 1 took 1.5x classic's time as CTF.
+        let normalised;
+        let p = if p.oversample == 1 && matches!(p.correction, Correction::Ctf | Correction::CtfQuadratic) {
+            normalised = RenderParams { correction: Correction::Classic, ..p.clone() };
+            &normalised
+        } else {
+            p
+        };
         let (full_w, full_h) = setup.image_size();
         let region = p.region_in(setup);
         let geo = match setup {
