@@ -15,19 +15,11 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . bench/lib/machine.sh
-SHARED=${SHARED:-../shared}
+. bench/lib/peers.sh
 FRAMES=${FRAMES:-3}
 REPEATS=${REPEATS:-3}
-SKIP=${SKIP:-}
-TARGET=${CARGO_TARGET_DIR:-target}
-V=${OCRAY_PEERS_HOME:-$HOME/.cache/ocray-peers}
-TMP=$(mktemp -d)
-trap 'rm -rf "$TMP"' EXIT
-skip() { [[ " $SKIP " == *" $1 "* ]]; }
-log() { echo "clinical.sh: $*" >&2; }
 
-skip build || cargo build --release --bin ocray >&2
-skip setup || "$SHARED/peers/setup.sh" >&2
+prepare ocray
 DATA="$TARGET/bench-data"
 VOL="$DATA/cthead-up_511x511x225_int16.raw"
 mkdir -p "$DATA"

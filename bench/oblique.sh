@@ -16,20 +16,12 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . bench/lib/machine.sh
-SHARED=${SHARED:-../shared}
+. bench/lib/peers.sh
 FRAMES=${FRAMES:-5}
 REPEATS=${REPEATS:-3}
 DIR=${DIR:-1,0.6,2}
-SKIP=${SKIP:-}
-TARGET=${CARGO_TARGET_DIR:-target}
-V=${OCRAY_PEERS_HOME:-$HOME/.cache/ocray-peers}
-TMP=$(mktemp -d)
-trap 'rm -rf "$TMP"' EXIT
-skip() { [[ " $SKIP " == *" $1 "* ]]; }
-log() { echo "oblique.sh: $*" >&2; }
 
-skip build || cargo build --release --bin ocray --bin ocray-bench >&2
-skip setup || "$SHARED/peers/setup.sh" >&2
+prepare ocray ocray-bench
 
 vol_of() {
   case $1 in

@@ -15,19 +15,11 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . bench/lib/machine.sh
-SHARED=${SHARED:-../shared}
+. bench/lib/peers.sh
 FRAMES=${FRAMES:-5}
 REPEATS=${REPEATS:-3}
-SKIP=${SKIP:-}
-TARGET=${CARGO_TARGET_DIR:-target}
-V=${OCRAY_PEERS_HOME:-$HOME/.cache/ocray-peers}
-TMP=$(mktemp -d)
-trap 'rm -rf "$TMP"' EXIT
-skip() { [[ " $SKIP " == *" $1 "* ]]; }
-log() { echo "views.sh: $*" >&2; }
 
-skip build || cargo build --release --bin ocray >&2
-skip setup || "$SHARED/peers/setup.sh" >&2
+prepare ocray
 
 ENGINE="$SHARED/data/engine_256x256x128_uint8.raw"
 ETF="$SHARED/peers/tfs/engine.json"

@@ -84,9 +84,7 @@ pub fn cpu_isa() -> Result<crate::cpu::Isa, BackendError> {
     match std::env::var("OCRAY_ISA").ok().as_deref() {
         None | Some("") | Some("best") | Some("avx512") => Ok(crate::cpu::Isa::Best),
         Some("avx2") | Some("baseline") => Ok(crate::cpu::Isa::Baseline),
-        Some(other) => {
-            Err(BackendError::Input(format!("OCRAY_ISA '{}': use avx2 or avx512", crate::view::one_line(other))))
-        }
+        Some(other) => Err(BackendError::Input(format!("OCRAY_ISA '{}': use avx2 or avx512", crate::one_line(other)))),
     }
 }
 

@@ -25,3 +25,27 @@ pub mod tables;
 pub mod tf;
 pub mod view;
 pub mod volume;
+
+/// Longest message [`one_line`] keeps, in characters.
+const MAX_LINE: usize = 1000;
+
+/// A message as one printable line: control characters (a newline in a
+/// file name, raw header bytes) escaped, at most 1000 characters. The CLI's
+/// errors and the viewer's `{"error": ...}` answers are such lines.
+pub fn one_line(msg: &str) -> String {
+    let mut out = String::with_capacity(msg.len().min(MAX_LINE + 16));
+    for (n, c) in msg.chars().enumerate() {
+        if n == MAX_LINE {
+            out.push_str("… (cut)");
+            break;
+        }
+        match c {
+            '\n' => out.push_str("\\n"),
+            '\r' => out.push_str("\\r"),
+            '\t' => out.push_str("\\t"),
+            c if c.is_control() => out.push_str(&format!("\\x{:02x}", c as u32)),
+            c => out.push(c),
+        }
+    }
+    out
+}

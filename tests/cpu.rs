@@ -58,6 +58,20 @@ fn tf() -> TransferFunction {
     .unwrap()
 }
 
+/// Asserts `got` within `tol` of the f64 reference `want` in every
+/// channel, naming the worst pixel.
+fn assert_near_reference(what: &str, got: &ocray::image::Image, want: &ocray::image::Image, tol: f32) {
+    let e = max_diff(&got.pixels, &want.pixels);
+    if e > tol {
+        let d = |i: usize| (0..4).map(|c| (got.pixels[i][c] - want.pixels[i][c]).abs()).fold(0.0f32, f32::max);
+        let i = (0..want.pixels.len()).max_by(|&a, &b| d(a).total_cmp(&d(b))).unwrap_or(0);
+        panic!(
+            "{what}: {e} from the f64 reference at {i} (w {}): {:?} vs {:?}",
+            want.width, got.pixels[i], want.pixels[i]
+        );
+    }
+}
+
 fn max_diff(a: &[[f32; 4]], b: &[[f32; 4]]) -> f32 {
     assert_eq!(a.len(), b.len());
     a.iter().zip(b).flat_map(|(x, y)| (0..4).map(move |c| (x[c] - y[c]).abs())).fold(0.0, f32::max)
@@ -352,24 +366,7 @@ fn axis_projections_match_the_per_ray_march() {
                             );
                         }
                     }
-                    let want = render_f64(&vol, &tf, &p).unwrap();
-                    let e = max_diff(&fast.image.pixels, &want.pixels);
-                    if e > 1e-5 {
-                        let i = (0..want.pixels.len())
-                            .max_by(|&a, &b| {
-                                let d = |i: usize| {
-                                    (0..4)
-                                        .map(|c| (fast.image.pixels[i][c] - want.pixels[i][c]).abs())
-                                        .fold(0.0f32, f32::max)
-                                };
-                                d(a).total_cmp(&d(b))
-                            })
-                            .unwrap();
-                        panic!(
-                            "{what}: {e} from the f64 reference at {i} (w {}): {:?} vs {:?}",
-                            want.width, fast.image.pixels[i], want.pixels[i]
-                        );
-                    }
+                    assert_near_reference(&what, &fast.image, &render_f64(&vol, &tf, &p).unwrap(), 1e-5);
                 }
             }
         }
@@ -418,24 +415,7 @@ fn axis_crops_match_the_per_ray_march() {
                     let what = format!("{kind} {view} N={n} {correction} crop {crop:?}");
                     let d = max_diff(&fast.image.pixels, &rays.image.pixels);
                     assert!(d <= 2e-6, "{what}: {d} from the per-ray march");
-                    let want = render_f64(&vol, &tf, &p).unwrap();
-                    let e = max_diff(&fast.image.pixels, &want.pixels);
-                    if e > 1e-5 {
-                        let i = (0..want.pixels.len())
-                            .max_by(|&a, &b| {
-                                let d = |i: usize| {
-                                    (0..4)
-                                        .map(|c| (fast.image.pixels[i][c] - want.pixels[i][c]).abs())
-                                        .fold(0.0f32, f32::max)
-                                };
-                                d(a).total_cmp(&d(b))
-                            })
-                            .unwrap();
-                        panic!(
-                            "{what}: {e} from the f64 reference at {i} (w {}): {:?} vs {:?}",
-                            want.width, fast.image.pixels[i], want.pixels[i]
-                        );
-                    }
+                    assert_near_reference(&what, &fast.image, &render_f64(&vol, &tf, &p).unwrap(), 1e-5);
                 }
             }
         }

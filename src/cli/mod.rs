@@ -90,28 +90,7 @@ impl From<ocray::backends::BackendError> for CliError {
 /// Result of a command.
 pub type CliResult<T> = Result<T, CliError>;
 
-/// Longest message [`one_line`] keeps, in characters.
-const MAX_LINE: usize = 1000;
-
-/// A message as one printable line: control characters (a newline in a
-/// file name, raw header bytes) escaped, at most [`MAX_LINE`] characters.
-pub fn one_line(msg: &str) -> String {
-    let mut out = String::with_capacity(msg.len().min(MAX_LINE + 16));
-    for (n, c) in msg.chars().enumerate() {
-        if n == MAX_LINE {
-            out.push_str("… (cut)");
-            break;
-        }
-        match c {
-            '\n' => out.push_str("\\n"),
-            '\r' => out.push_str("\\r"),
-            '\t' => out.push_str("\\t"),
-            c if c.is_control() => out.push_str(&format!("\\x{:02x}", c as u32)),
-            c => out.push(c),
-        }
-    }
-    out
-}
+pub use ocray::one_line;
 
 /// A clap error as one line: its first line, without clap's own "error: "
 /// prefix and the usage block.

@@ -152,10 +152,20 @@ impl Renderer {
     /// The request's TF (made once per volume, normalisation and choice).
     pub fn tf(&mut self, req: &Request) -> Result<(Arc<TransferFunction>, Vec<String>), ApiError> {
         let (index, served) = self.served(req)?;
-        let params = self.params(req, served)?;
+        let lo_hi = self.params(req, served)?.lo_hi(&served.volume);
+        self.tf_at(index, lo_hi, req)
+    }
+
+    /// The request's TF on volume `index` under the normalisation `lo, hi`.
+    fn tf_at(
+        &mut self,
+        index: usize,
+        (lo, hi): (f64, f64),
+        req: &Request,
+    ) -> Result<(Arc<TransferFunction>, Vec<String>), ApiError> {
+        let served = &self.volumes[index];
         let vol = Arc::clone(&served.volume);
         let default_tf = served.default_tf;
-        let (lo, hi) = params.lo_hi(&vol);
         let key = (index, [lo.to_bits(), hi.to_bits()], format!("{:?}", req.tf));
         if let Some((_, tf)) = self.tfs.iter().find(|(k, _)| *k == key) {
             return Ok((Arc::clone(tf), vec![]));
@@ -178,9 +188,10 @@ impl Renderer {
     /// Renders and encodes one request.
     pub fn render(&mut self, req: &Request, quality: Quality) -> Result<Rendered, ApiError> {
         let start = Instant::now();
-        let (_, served) = self.served(req)?;
+        let (index, served) = self.served(req)?;
         let vol = Arc::clone(&served.volume);
         let mut params = self.params(req, served)?;
+        let lo_hi = params.lo_hi(&vol);
         let camera = camera_json(&vol, &params).map_err(|e| ApiError::bad(e.to_string()))?;
         let (w, h) = size_of(&camera);
         check_size(w, h).map_err(ApiError::bad)?;
@@ -194,7 +205,7 @@ impl Renderer {
         if scale < 1.0 {
             params = self.reduced(req, served, &camera, scale)?;
         }
-        let (tf, mut warnings) = self.tf(req)?;
+        let (tf, mut warnings) = self.tf_at(index, lo_hi, req)?;
         let setup = start.elapsed().as_secs_f64();
         let frame = render_frame(self.backend.as_mut(), &vol, &tf, &params).map_err(|e| {
             if e.is_user_fixable() {

@@ -93,15 +93,7 @@ pub fn is_loopback(ip: IpAddr) -> bool {
     }
 }
 
-/// A message as one printable line (control characters as spaces), at
-/// most 500 characters.
-pub fn one_line(msg: &str) -> String {
-    let mut out: String = msg.chars().map(|c| if c.is_control() { ' ' } else { c }).take(500).collect();
-    if msg.chars().count() > 500 {
-        out.push('…');
-    }
-    out
-}
+pub use crate::one_line;
 
 impl Viewer {
     /// Binds `config`'s address, checks that the starting view renders

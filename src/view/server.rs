@@ -144,38 +144,13 @@ fn check_host(app: &App, headers: &HeaderMap) -> Result<(), Response> {
     }
 }
 
-/// A query parameter's value, percent-decoded.
+/// A query parameter's value, percent-decoded (`+` as a space).
 fn query_param(uri: &Uri, name: &str) -> Option<String> {
     let q = uri.query()?;
     q.split('&').find_map(|kv| {
         let (k, v) = kv.split_once('=').unwrap_or((kv, ""));
-        (k == name).then(|| percent_decode(v))
+        (k == name).then(|| percent_encoding::percent_decode_str(&v.replace('+', " ")).decode_utf8_lossy().into_owned())
     })
-}
-
-/// `%xx` and `+` decoded (invalid escapes kept as they are).
-fn percent_decode(s: &str) -> String {
-    let b = s.as_bytes();
-    let mut out = Vec::with_capacity(b.len());
-    let mut i = 0;
-    while i < b.len() {
-        match b[i] {
-            b'%' if i + 2 < b.len() => {
-                match std::str::from_utf8(&b[i + 1..i + 3]).ok().and_then(|h| u8::from_str_radix(h, 16).ok()) {
-                    Some(x) => {
-                        out.push(x);
-                        i += 3;
-                        continue;
-                    }
-                    None => out.push(b'%'),
-                }
-            }
-            b'+' => out.push(b' '),
-            c => out.push(c),
-        }
-        i += 1;
-    }
-    String::from_utf8_lossy(&out).into_owned()
 }
 
 /// Compares in time independent of where the strings differ.
@@ -220,15 +195,15 @@ async fn page(State(app): State<App>, headers: HeaderMap) -> Response {
 /// The page: the built-in one, or the file `$OCRAY_VIEW_PAGE` names (read
 /// at each request; the operator's choice, for working on the page without
 /// a rebuild).
-fn page_text() -> String {
+fn page_text() -> std::borrow::Cow<'static, str> {
     match std::env::var_os("OCRAY_VIEW_PAGE") {
-        Some(p) => std::fs::read_to_string(&p).unwrap_or_else(|e| {
+        Some(p) => std::borrow::Cow::Owned(std::fs::read_to_string(&p).unwrap_or_else(|e| {
             format!(
                 "<!doctype html><title>ocray view</title><p>OCRAY_VIEW_PAGE: {}: {e}</p>",
                 super::one_line(&p.to_string_lossy()).replace('<', "&lt;")
             )
-        }),
-        None => super::PAGE.to_string(),
+        })),
+        None => std::borrow::Cow::Borrowed(super::PAGE),
     }
 }
 
