@@ -92,7 +92,11 @@ impl<'a> TileJob<'a> {
             let update = live & !crosses;
             cross[i] = crosses;
             any_cross |= crosses;
-            let w = if update { t } else { 0.0 };
+            // t·1 or t·0 (+0: t is finite and non-negative), not a
+            // select: LLVM split a select here into two predicated FMAs
+            // with masked loads and stores, whose store-to-load forwarding
+            // stalled the loop (38 % of its time on one FMA).
+            let w = t * f32::from(u8::from(update));
             ir[i] = w.mul_add(cr[i], ir[i]);
             ig[i] = w.mul_add(cg[i], ig[i]);
             ib[i] = w.mul_add(cb[i], ib[i]);
