@@ -115,8 +115,11 @@ fn skipping_and_threads_never_change_a_bit() {
         for (mode, n) in
             [(Correction::Classic, 4), (Correction::Ctf, 4), (Correction::Ctf, 2), (Correction::Classic, 1)]
         {
-            for shading in [false, true] {
-                let base = RenderParams { oversample: n, correction: mode, shading, ..Default::default() };
+            // Every view: the bricks the march skips are found along each
+            // axis, either way.
+            for (shading, view) in [false, true].into_iter().flat_map(|s| View::ALL.map(|v| (s, v))) {
+                let base =
+                    RenderParams { oversample: n, correction: mode, shading, view: view.into(), ..Default::default() };
                 let a = CpuBackend::new().render(&vol, &tf, &base).unwrap();
                 let b = CpuBackend::new().render(&vol, &tf, &RenderParams { skipping: false, ..base.clone() }).unwrap();
                 let c =
@@ -125,8 +128,11 @@ fn skipping_and_threads_never_change_a_bit() {
                     CpuBackend::new().render(&vol, &tf, &RenderParams { threads: Some(3), ..base.clone() }).unwrap();
                 assert!(a.stats.cells_skipped > 0, "the test volume should have empty cells");
                 assert_eq!(b.stats.cells_skipped, 0);
-                assert!(a.image == b.image, "{kind} {mode}: skipping changed the image");
-                assert!(a.image == c.image && a.image == d.image, "{kind} {mode}: thread count changed the image");
+                assert!(a.image == b.image, "{kind} {mode} {view}: skipping changed the image");
+                assert!(
+                    a.image == c.image && a.image == d.image,
+                    "{kind} {mode} {view}: thread count changed the image"
+                );
             }
         }
     }

@@ -347,7 +347,7 @@ fn run_job(
     let result = match &parsed {
         Parsed::Render(a, plan) => a.render_into(plan, vol, backend.as_mut(), &mut files, None).map(|(frame, w)| {
             let name = job.volume.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "phantom".into());
-            let summary = a.summary(plan, vol, &name, &frame, backend.name());
+            let summary = a.summary(plan, vol, &name, &frame, backend.name(), None);
             (summary, frame.stats.seconds, frame.profile, w)
         }),
         Parsed::Compare(c, params) => c.panel(params, vol, backend.as_mut()).and_then(|(panel, w)| {

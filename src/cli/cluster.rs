@@ -195,7 +195,7 @@ pub fn run(a: RenderArgs, mode: &str) -> CliResult<ExitCode> {
     let imbalance = if mean > 0.0 { max / mean } else { 1.0 };
     let s = &frame.stats;
     if a.json {
-        let mut summary = a.summary(&plan, &vol, &name, &frame, cluster.name());
+        let mut summary = a.summary(&plan, &vol, &name, &frame, cluster.name(), None);
         summary["dims"] = serde_json::json!(full_dims);
         if a.repeat > 1 {
             summary["repeat_seconds"] = serde_json::json!(times);

@@ -20,6 +20,10 @@ pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
     let early = a.prefetch(&plan, backend.as_mut());
     let spinner = Spinner::start(format!("loading {what}"), a.quiet);
     let (vol, name) = a.load()?;
+    // What the backend keeps per volume, timed apart from the render.
+    let index = std::time::Instant::now();
+    backend.index(&vol, &plan.params)?;
+    let index_seconds = index.elapsed().as_secs_f64();
     drop(spinner);
     let spinner = Spinner::start(format!("rendering on {}", backend.name()), a.quiet);
     let (frame, warnings) = a.render_into(&plan, &vol, backend.as_mut(), &mut files, early)?;
@@ -28,7 +32,7 @@ pub fn run(a: RenderArgs) -> CliResult<ExitCode> {
     print_warnings(&warnings);
     let (params, s) = (&plan.params, &frame.stats);
     if a.json {
-        say!("{}", a.summary(&plan, &vol, &name, &frame, backend.name()));
+        say!("{}", a.summary(&plan, &vol, &name, &frame, backend.name(), Some(index_seconds)));
     } else {
         let d = vol.dims();
         say!(

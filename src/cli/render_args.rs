@@ -205,8 +205,18 @@ impl RenderArgs {
         Ok((frame, warnings))
     }
 
-    /// The settings and results as `render --json` prints them.
-    pub fn summary(&self, plan: &Plan, vol: &Volume, name: &str, frame: &Frame, backend: &str) -> serde_json::Value {
+    /// The settings and results as `render --json` prints them;
+    /// `index_seconds`, where given, is [`ocray::render::Backend::index`]'s
+    /// time before the render.
+    pub fn summary(
+        &self,
+        plan: &Plan,
+        vol: &Volume,
+        name: &str,
+        frame: &Frame,
+        backend: &str,
+        index_seconds: Option<f64>,
+    ) -> serde_json::Value {
         let params = &plan.params;
         let s = &frame.stats;
         let (lo, hi) = params.lo_hi(vol);
@@ -237,6 +247,7 @@ impl RenderArgs {
             "samples_per_s": s.samples_per_second(),
             "cells_skipped": s.cells_skipped,
             "setup_seconds": s.setup_seconds,
+            "index_seconds": index_seconds,
             "outputs": plan.images.iter().map(|o| o.display().to_string()).collect::<Vec<_>>(),
             "gpu": frame.profile.as_ref().map(|p| p.to_json()["stages"].clone()),
         })

@@ -64,40 +64,107 @@ impl Bricks {
     }
 }
 
-/// Min and max stored value per brick (bricks share their face points):
-/// per row of bricks, the lines' elementwise range first (a loop along
-/// memory in the stored type, with plain comparisons so that it vectorises:
-/// voxels are never NaN, SPEC 1), then each brick's five columns of it.
+/// Min and max stored value per brick (bricks share their face points).
+/// One task per slab of bricks along z walks its five planes' lines in
+/// memory order (each plane one long stream, which the prefetchers
+/// follow; a brick row's 25 short lines at a time ran at a third of the
+/// speed): each line's elementwise range over the planes, folded into the
+/// brick row it belongs to (a row on a brick boundary into both), each
+/// finished brick row then reduced per brick. Plain comparisons, so that
+/// the loops vectorise (voxels are never NaN, SPEC 1).
 fn ranges<T: Voxel + PartialOrd>(data: &[T], dims: [usize; 3], count: [usize; 3]) -> Vec<(f32, f32)> {
     let [nx, ny, nz] = dims;
-    let lines = || (Vec::with_capacity(nx), Vec::with_capacity(nx));
-    (0..count[2] * count[1])
+    let fold = |lo: &mut [T], hi: &mut [T], l: &[T], h: &[T]| {
+        for (((a, b), &x), &y) in lo.iter_mut().zip(hi.iter_mut()).zip(l).zip(h) {
+            *a = if x < *a { x } else { *a };
+            *b = if y > *b { y } else { *b };
+        }
+    };
+    let finish = |lo: &[T], hi: &[T], out: &mut Vec<(f32, f32)>| {
+        out.extend((0..count[0]).map(|bx| {
+            let (x0, x1) = (bx * BRICK, (bx * BRICK + BRICK).min(nx - 1));
+            let l = lo[x0..=x1].iter().fold(lo[x0], |a, &b| if b < a { b } else { a });
+            let h = hi[x0..=x1].iter().fold(hi[x0], |a, &b| if b > a { b } else { a });
+            (l.to_f32(), h.to_f32())
+        }));
+    };
+    (0..count[2])
         .into_par_iter()
-        .map_init(lines, |(lo, hi): &mut (Vec<T>, Vec<T>), zy| {
-            let (bz, by) = (zy / count[1], zy % count[1]);
-            let line = |z: usize, y: usize| &data[(z * ny + y) * nx..(z * ny + y + 1) * nx];
-            let (z0, y0) = (bz * BRICK, by * BRICK);
-            lo.clear();
-            lo.extend_from_slice(line(z0, y0));
-            hi.clear();
-            hi.extend_from_slice(line(z0, y0));
-            for z in z0..=(z0 + BRICK).min(nz - 1) {
-                for y in y0..=(y0 + BRICK).min(ny - 1) {
-                    for ((l, h), &v) in lo.iter_mut().zip(hi.iter_mut()).zip(line(z, y)) {
-                        *l = if v < *l { v } else { *l };
-                        *h = if v > *h { v } else { *h };
+        .map_init(
+            || (Vec::new(), Vec::new()),
+            |(zl, zh): &mut (Vec<T>, Vec<T>), bz| {
+                let (z0, z1) = (bz * BRICK, (bz * BRICK + BRICK).min(nz - 1));
+                let plane = |z: usize| &data[z * ny * nx..(z + 1) * ny * nx];
+                let mut out = Vec::with_capacity(count[1] * count[0]);
+                // The planes' elementwise range, one long stream per plane
+                // (into buffers kept by the worker: fresh ones were page
+                // faults for every slab).
+                zl.clear();
+                zl.extend_from_slice(plane(z0));
+                zh.clear();
+                zh.extend_from_slice(plane(z0));
+                for z in z0 + 1..=z1 {
+                    fold(zl, zh, plane(z), plane(z));
+                }
+                let (mut rl, mut rh) = (Vec::with_capacity(nx), Vec::with_capacity(nx));
+                for by in 0..count[1] {
+                    let (y0, y1) = (by * BRICK, (by * BRICK + BRICK).min(ny - 1));
+                    rl.clear();
+                    rl.extend_from_slice(&zl[y0 * nx..(y0 + 1) * nx]);
+                    rh.clear();
+                    rh.extend_from_slice(&zh[y0 * nx..(y0 + 1) * nx]);
+                    for y in y0 + 1..=y1 {
+                        fold(&mut rl, &mut rh, &zl[y * nx..(y + 1) * nx], &zh[y * nx..(y + 1) * nx]);
                     }
+                    finish(&rl, &rh, &mut out);
+                }
+                out
+            },
+        )
+        .flat_map_iter(|rows| rows)
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each brick's range by brute force over its points.
+    fn brute(data: &[i16], dims: [usize; 3], count: [usize; 3]) -> Vec<(f32, f32)> {
+        let mut out = vec![];
+        let pts = |b: usize, n: usize| b * BRICK..=(b * BRICK + BRICK).min(n - 1);
+        for bz in 0..count[2] {
+            for by in 0..count[1] {
+                for bx in 0..count[0] {
+                    let (mut lo, mut hi) = (i16::MAX, i16::MIN);
+                    for z in pts(bz, dims[2]) {
+                        for y in pts(by, dims[1]) {
+                            for x in pts(bx, dims[0]) {
+                                let v = data[(z * dims[1] + y) * dims[0] + x];
+                                lo = lo.min(v);
+                                hi = hi.max(v);
+                            }
+                        }
+                    }
+                    out.push((lo as f32, hi as f32));
                 }
             }
-            (0..count[0])
-                .map(|bx| {
-                    let (x0, x1) = (bx * BRICK, (bx * BRICK + BRICK).min(nx - 1));
-                    let l = lo[x0..=x1].iter().fold(lo[x0], |a, &b| if b < a { b } else { a });
-                    let h = hi[x0..=x1].iter().fold(hi[x0], |a, &b| if b > a { b } else { a });
-                    (l.to_f32(), h.to_f32())
+        }
+        out
+    }
+
+    #[test]
+    fn ranges_match_brute_force_for_every_remainder() {
+        let mut seed = 7u32;
+        for dims in [[1, 1, 1], [1, 6, 2], [5, 5, 5], [9, 4, 13], [6, 9, 8], [17, 12, 3], [2, 21, 6]] {
+            let data: Vec<i16> = (0..dims.iter().product())
+                .map(|_| {
+                    seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                    (seed >> 16) as i16
                 })
-                .collect::<Vec<_>>()
-        })
-        .flat_map_iter(|row| row)
-        .collect()
+                .collect();
+            let count = dims.map(bricks_along);
+            assert_eq!(ranges(&data, dims, count), brute(&data, dims, count), "dims {dims:?}");
+        }
+    }
 }

@@ -70,6 +70,9 @@ pub struct CpuBackend {
     rays_runs: Option<(ObliqueKey, Arc<rays::Runs>)>,
     /// The last axis frame's per-value lookups (integer volumes).
     luts: Option<(LutsKey, tile::Luts)>,
+    /// The last axis frame's transparent-brick flags, by volume id and the
+    /// lookups' key.
+    brick_flags: Option<((u64, LutsKey), Arc<Vec<bool>>)>,
     /// Tables being built ahead ([`Backend::prefetch`]), by key.
     pending: Option<(TableKey, std::sync::mpsc::Receiver<Option<Built>>)>,
     /// Integer tables the renders built themselves.
@@ -306,6 +309,16 @@ impl Backend for CpuBackend {
         self.pool(p.threads).map(|_| ())
     }
 
+    /// The volume's bricks, which every skipping march uses: the axis march
+    /// for the integer volumes whose TF has transparent runs, the oblique
+    /// and per-ray marches for all.
+    fn index(&mut self, vol: &Volume, p: &RenderParams) -> Result<(), RenderError> {
+        if p.skipping {
+            self.bricks_of(vol, p.threads)?;
+        }
+        Ok(())
+    }
+
     /// Builds an axis view's integer tables on a helper thread while the
     /// caller loads the volume (they are most of a one-shot unshaded
     /// frame's set-up: 0.6-1.3 ms of 4-5 ms for the engine at N = 5), where
@@ -441,9 +454,19 @@ impl CpuBackend {
         };
 
         let cached = self.luts.as_ref().filter(|(k, _)| Some(k) == luts_key.as_ref()).map(|(_, l)| l.clone());
-        let job = TileJob::new(vol, tf, p, geo, norm, classifier, cached);
+        let mut job = TileJob::new(vol, tf, p, geo, norm, classifier, cached);
         if let Some(k) = luts_key {
-            self.luts = Some((k, job.luts()));
+            self.luts = Some((k.clone(), job.luts()));
+            if job.skips_bricks() {
+                let bricks = self.bricks_of(vol, p.threads)?;
+                let key = (vol.id(), k);
+                let flags = match &self.brick_flags {
+                    Some((k, f)) if *k == key => f.clone(),
+                    _ => Arc::new(pool.install(|| bricks.flags(|lo, hi| job.empty(lo, hi)))),
+                };
+                self.brick_flags = Some((key, flags.clone()));
+                job = job.with_bricks(tile::BrickFlags { bricks, flags });
+            }
         }
         let tiles: Vec<Region> = tiles_of(region, job.tile());
         let setup = start.elapsed().as_secs_f64();

@@ -26,6 +26,9 @@ pub struct Scratch {
     pub(super) fidx: Vec<u32>,
     /// Rays of the cell that take something from it (shaded table path).
     pub(super) spans: Vec<(usize, usize)>,
+    /// Per brick along the depth axis, whether the tile's rays cross only
+    /// transparent bricks there.
+    pub(super) clear_bricks: Vec<bool>,
 }
 
 /// Sets `v` to `len` copies of `value`, reusing its allocation.

@@ -23,6 +23,16 @@ pub trait Backend: Send {
         let _ = params;
         Ok(())
     }
+    /// Makes what renders of `vol` with `params` need that depends on the
+    /// volume alone (the CPU backend's brick ranges, for empty-space
+    /// skipping), so that a caller can do it once, after the load and
+    /// outside a timed render, as a peer builds its min-max volume in an
+    /// untimed first frame; a render makes it itself where this was not
+    /// called.
+    fn index(&mut self, vol: &Volume, params: &RenderParams) -> Result<(), RenderError> {
+        let _ = (vol, params);
+        Ok(())
+    }
     /// Starts making, while the caller loads a volume whose values `peek`
     /// describes, what a first render of it through `tf` with `params`
     /// would make before it looks at a voxel (the CPU backend's

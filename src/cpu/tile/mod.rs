@@ -6,6 +6,7 @@ mod gradients;
 mod skip;
 
 use cells::classify_soa;
+pub use skip::BrickFlags;
 
 use super::classify::TfSegments;
 use super::gather::prefetch;
@@ -70,6 +71,8 @@ pub struct TileJob<'a> {
     span: usize,
     /// The per-stored-value lookups.
     luts: Luts,
+    /// Transparent bricks, skipped without loading their slices.
+    bricks: Option<BrickFlags>,
 }
 
 /// A job's lookups per stored integer value, which depend only on the TF,
@@ -130,6 +133,7 @@ impl<'a> TileJob<'a> {
             smin,
             span,
             luts: luts.clone().unwrap_or_default(),
+            bricks: None,
         };
         match luts {
             Some(_) => job,
@@ -272,10 +276,29 @@ impl<'a> TileJob<'a> {
             let [vi0, vi1] = &mut sc.vi;
             let [vf0, vf1] = &mut sc.vf;
             let (c0, c1) = self.cells;
-            let mut range0 = self.load(data, t, c0, vi0, vf0);
+            let end = c1.min(depth - 1);
+            // Runs of cells in transparent bricks are passed over before
+            // their slices are loaded.
+            let bricks = self.clear_depth_bricks(t, &mut sc.clear_bricks);
+            let mut m = if bricks { self.past_clear_bricks(c0, end, &sc.clear_bricks) } else { c0 };
+            skipped += (rays * (m - c0)) as u64;
+            let mut range0 = self.load(data, t, m, vi0, vf0);
             let mut cur = 0usize; // which of the pair holds slice m
             let mut grad_slice: Option<usize> = None; // slice held by grad[cur]
-            for m in c0..c1.min(depth - 1) {
+            while m < end {
+                if bricks {
+                    let next = self.past_clear_bricks(m, end, &sc.clear_bricks);
+                    if next > m {
+                        skipped += (rays * (next - m)) as u64;
+                        m = next;
+                        if m == end {
+                            break;
+                        }
+                        let (vi, vf) = if cur == 1 { (&mut *vi1, &mut *vf1) } else { (&mut *vi0, &mut *vf0) };
+                        range0 = self.load(data, t, m, vi, vf);
+                        grad_slice = None;
+                    }
+                }
                 let nxt = 1 - cur;
                 let range1 = {
                     let (vi, vf) = if nxt == 1 { (&mut *vi1, &mut *vf1) } else { (&mut *vi0, &mut *vf0) };
@@ -289,9 +312,11 @@ impl<'a> TileJob<'a> {
                 // At N = 1 a cell is its entry sample alone: only slice m's
                 // values can make it visible.
                 let (lo, hi) = if n == 1 { range0 } else { (range0.0.min(range1.0), range0.1.max(range1.1)) };
-                if self.skipping && self.empty(lo, hi) {
-                    skipped += rays as u64;
-                } else {
+                'cell: {
+                    if self.skipping && self.empty(lo, hi) {
+                        skipped += rays as u64;
+                        break 'cell;
+                    }
                     let (v0i, v1i, v0f, v1f) = if cur == 0 {
                         (&vi0[..], &vi1[..], &vf0[..], &vf1[..])
                     } else {
@@ -301,9 +326,7 @@ impl<'a> TileJob<'a> {
                         let acc = Accum { ir: &mut sc.ir, ig: &mut sc.ig, ib: &mut sc.ib, tt: &mut sc.tt };
                         let gathered = [&mut sc.sr[..], &mut sc.sg[..], &mut sc.sb[..], &mut sc.sa[..]];
                         self.composite_cells(cells, v0i, v1i, acc, &mut sc.cross, &mut sc.fidx, gathered);
-                        range0 = range1;
-                        cur = nxt;
-                        continue;
+                        break 'cell;
                     }
                     let ctf = self.mode.is_ctf() && n > 1;
                     // Shaded integer volumes classify only the rays that take
@@ -337,18 +360,14 @@ impl<'a> TileJob<'a> {
                             n, rays, self.ert, &sc.sr, &sc.sg, &sc.sb, &sc.sa, &mut sc.ir, &mut sc.ig, &mut sc.ib,
                             &mut sc.tt,
                         );
-                        range0 = range1;
-                        cur = nxt;
-                        continue;
+                        break 'cell;
                     }
                     let mut factors = false;
                     if let Some(table) = table {
                         self.live_spans(v0i, v1i, &sc.tt, rays, &mut sc.spans);
                         if sc.spans.is_empty() {
                             // Every ray has stopped or sees a transparent cell.
-                            range0 = range1;
-                            cur = nxt;
-                            continue;
+                            break 'cell;
                         }
                         let ch = [&mut sc.sr[..], &mut sc.sg[..], &mut sc.sb[..], &mut sc.sa[..]];
                         classify_soa(table, n, v0i, v1i, rays, &sc.spans, &mut sc.fidx, ch);
@@ -368,6 +387,7 @@ impl<'a> TileJob<'a> {
                 }
                 range0 = range1;
                 cur = nxt;
+                m += 1;
             }
         }
         sc.slabs = slabs;

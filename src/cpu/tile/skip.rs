@@ -1,12 +1,35 @@
 //! Empty-space skipping in the axis march: which cells the TF makes
 //! transparent (by the transparent runs where the range allows, else by
-//! the TF's exact maximum opacity), and the spans of rays still to march.
+//! the TF's exact maximum opacity), the runs of a tile's cells that lie in
+//! transparent bricks (skipped before their slices are loaded), and the
+//! spans of rays still to march.
 
 use super::{Classifier, TileJob};
-use crate::render::ERT_THRESHOLD;
+use crate::cpu::bricks::{Bricks, BRICK};
+use crate::render::{AxisMap, Region, ERT_THRESHOLD};
 use crate::tables::zero_runs;
 use crate::volume::Volume;
 use std::sync::Arc;
+
+/// The volume's bricks and, for one TF and normalisation, a flag per
+/// brick: whether the TF is transparent over its range.
+#[derive(Clone)]
+pub struct BrickFlags {
+    /// The volume's bricks.
+    pub bricks: Arc<Bricks>,
+    /// [`Bricks::flags`] of [`TileJob::empty`].
+    pub flags: Arc<Vec<bool>>,
+}
+
+/// The lattice points `lo..=hi` along `am`'s volume axis that the view
+/// indices `v0..v1` cover.
+fn points(am: &AxisMap, v0: usize, v1: usize) -> (usize, usize) {
+    if am.stride > 0 {
+        (v0, v1 - 1)
+    } else {
+        (am.len - v1, am.len - 1 - v0)
+    }
+}
 
 /// Appends rays `a..b` to `spans`, merged with the last span where they
 /// follow it.
@@ -35,9 +58,69 @@ impl<'a> TileJob<'a> {
         self
     }
 
+    /// Whether the march can skip whole bricks: skipping on and some
+    /// stored value transparent, with the transparent runs that make the
+    /// per-brick test one lookup (integer ranges of up to 4097 values).
+    pub fn skips_bricks(&self) -> bool {
+        self.skipping && self.luts.any_clear && self.luts.zero_upto.is_some()
+    }
+
+    /// Marches with `b`'s transparent bricks skipped.
+    pub fn with_bricks(mut self, b: BrickFlags) -> TileJob<'a> {
+        self.bricks = Some(b);
+        self
+    }
+
+    /// Per brick along the depth axis (volume order), whether every brick
+    /// that holds a lattice point of tile `t`'s rays there is transparent,
+    /// into `out`; false when there are no bricks or none is.
+    pub(super) fn clear_depth_bricks(&self, t: Region, out: &mut Vec<bool>) -> bool {
+        out.clear();
+        let Some(BrickFlags { bricks, flags }) = &self.bricks else {
+            return false;
+        };
+        let c = bricks.count;
+        let stride = [1, c[0], c[0] * c[1]];
+        let geo = &self.geo;
+        // The tile's bricks across the rays, per image axis.
+        let across = |am: &AxisMap, v0: usize, len: usize| {
+            let (lo, hi) = points(am, v0, v0 + len);
+            let last = c[am.axis] - 1;
+            ((lo / BRICK).min(last)..=(hi / BRICK).min(last), stride[am.axis])
+        };
+        let (cols, sc) = across(&geo.col, t.x, t.width);
+        let (rows, sr) = across(&geo.row, t.y, t.height);
+        let sd = stride[geo.depth.axis];
+        let mut any = false;
+        out.extend((0..c[geo.depth.axis]).map(|d| {
+            let clear = rows.clone().all(|r| cols.clone().all(|k| flags[d * sd + r * sr + k * sc]));
+            any |= clear;
+            clear
+        }));
+        any
+    }
+
+    /// The first cell from `m` on (before `end`) that does not lie in a
+    /// brick `clear` marks (`m` itself where it does not): the cells of
+    /// brick `b` along the depth axis lie between its points `4b ..= 4b + 4`.
+    #[inline]
+    pub(super) fn past_clear_bricks(&self, mut m: usize, end: usize, clear: &[bool]) -> usize {
+        let d = &self.geo.depth;
+        while m < end {
+            // The cell's lower lattice point along the volume axis.
+            let lower = if d.stride > 0 { m } else { d.len - 2 - m };
+            let b = lower / BRICK;
+            if !clear[b] {
+                break;
+            }
+            m = if d.stride > 0 { (b + 1) * BRICK } else { d.len - 1 - b * BRICK };
+        }
+        m.min(end)
+    }
+
     /// True when the TF is transparent over the stored range `[lo, hi]`:
     /// from the precomputed runs where there are, else evaluated.
-    pub(super) fn empty(&self, lo: f32, hi: f32) -> bool {
+    pub(crate) fn empty(&self, lo: f32, hi: f32) -> bool {
         self.clear_by_runs(lo as i32, hi as i32).unwrap_or_else(|| self.empty_exact(lo, hi))
     }
 
