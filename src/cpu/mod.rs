@@ -72,7 +72,7 @@ pub struct CpuBackend {
     luts: Option<(LutsKey, tile::Luts)>,
     /// The last axis frame's transparent-brick flags, by volume id and the
     /// lookups' key.
-    brick_flags: Option<((u64, LutsKey), Arc<Vec<bool>>)>,
+    brick_flags: Option<(BrickFlagsKey, Arc<Vec<bool>>)>,
     /// Tables being built ahead ([`Backend::prefetch`]), by key.
     pending: Option<(TableKey, std::sync::mpsc::Receiver<Option<Built>>)>,
     /// Integer tables the renders built themselves.
@@ -83,6 +83,9 @@ pub struct CpuBackend {
 
 /// The tables of a key made ahead: the q- and pair tables, the cell table.
 type Built = (Option<Tables>, Option<Arc<CellTable>>);
+
+/// What an axis frame's brick flags depend on: the volume and the lookups.
+type BrickFlagsKey = (u64, LutsKey);
 
 /// What an axis job's per-value lookups depend on.
 #[derive(Clone, Debug, PartialEq)]
