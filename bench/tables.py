@@ -122,10 +122,11 @@ def versus(rows):
     out = []
     for r in rows:
         vp = r.get("volpack_s")
-        out.append([r["workload"], r["N"], r["shading"], s4(r["vtk_s"]), s4(vp), s4(r["oneshot_s"]), s4(r["warm_s"]),
+        out.append([r["workload"], r["N"], r["shading"], s4(r["vtk_s"]), s4(vp), s4(r["oneshot_s"]),
+                    s4(r.get("index_s")), s4(r["warm_s"]),
                     ratio(r["vtk_s"], r["oneshot_s"]), ratio(r["vtk_s"], r["warm_s"]),
                     ratio(vp, r["oneshot_s"]), ratio(vp, r["warm_s"])])
-    return table(["workload", "N", "shading", "VTK s", "VolPack s", "ocray one-shot s", "ocray warm s",
+    return table(["workload", "N", "shading", "VTK s", "VolPack s", "ocray one-shot s", "ocray index s", "ocray warm s",
                   "VTK / one-shot", "VTK / warm", "VolPack / one-shot", "VolPack / warm"], out)
 
 
@@ -382,12 +383,14 @@ def viewer(rows):
 
 
 def clinical(rows):
-    best, vtk, mem = {}, {}, {}
+    best, vtk, mem, index = {}, {}, {}, []
     for r in rows:
         if r.get("memory"):
             mem[r["variant"]] = r
         elif r["renderer"] == "ocray":
             best.setdefault((r["N"], r["variant"]), {}).setdefault(r["repeat"], []).append(r["seconds"])
+            if r.get("index_seconds") is not None:
+                index.append(r["index_seconds"])
         else:
             vtk.setdefault(r["N"], []).append(r["s_per_frame"])
     o = {k: med([min(v) for v in reps.values()]) for k, reps in best.items()}
@@ -400,6 +403,9 @@ def clinical(rows):
             if (n, c) in o:
                 body.append([n, c, s4(o[(n, c)]), s4(t.get(n)), ratio(t.get(n), o[(n, c)])])
     out += table(["N", "correction", "ocray s", "VTK (classic) s", "VTK / ocray"], body)
+    if index:
+        out += ["", f"ocray's bricks (`index_seconds`: built once per volume after the load, outside `seconds`, as VTK "
+                f"builds its min-max volume in an untimed first frame): median {med(index):.4f} s."]
     if mem:
         out += ["", "*Resident memory of one render, N = 5 (goal: ≤ volume + 10 % + 32 MiB)*", ""]
         body = []

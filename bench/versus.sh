@@ -46,24 +46,29 @@ for w in $WORKLOADS; do
         JSON=1 FRAMES=$FRAMES PEERS=volpack "$SHARED/peers/run.sh" "$vol" "$n" "$tf" > "$TMP/vp.json"
         vp=$(json_field "$TMP/vp.json" s_per_frame)
       fi
-      one=()
+      one=() idx=()
       for _ in $(seq "$ONESHOTS"); do
         # To a file, parsed after: a reader beside the render would share
         # the cores with it.
         "$BIN/ocray" render "$vol" --tf "$tf" -N "$n" --correction classic --shading "$shad" \
           --json -o "$TMP/o.png" > "$TMP/r.json"
         one+=("$(json_field "$TMP/r.json" seconds)")
+        idx+=("$(json_field "$TMP/r.json" index_seconds)")
       done
       "$BIN/ocray-bench" --workload "$w" -N "$n" --correction classic --shading "$shad" --frames "$FRAMES" \
         "${ISA_ARGS[@]}" --json --shared "$SHARED" > "$TMP/w.json" 2>/dev/null
       warm=$(json_field "$TMP/w.json" s_per_frame)
-      python3 - "$w" "$n" "$shad" "$vtk" "$vp" "$warm" "${one[@]}" >> "$RES" <<'PY'
+      python3 - "$w" "$n" "$shad" "$vtk" "$vp" "$warm" "$(IFS=,; echo "${idx[*]}")" "${one[@]}" >> "$RES" <<'PY'
 import json, statistics, sys
-w, n, shad, vtk, vp, warm, *one = sys.argv[1:]
+w, n, shad, vtk, vp, warm, idx, *one = sys.argv[1:]
+# index_s: the volume's bricks, built after the load and outside `seconds`
+# (ocray's Backend::index), as VTK builds its min-max volume in an untimed
+# first frame.
+idx = [float(x) for x in idx.split(",") if x not in ("", "None")]
 print(json.dumps({"workload": w, "N": int(n), "correction": "classic", "shading": shad,
                   "vtk_s": float(vtk), "volpack_s": None if vp == "null" else float(vp),
                   "oneshot_s": statistics.median(map(float, one)), "oneshot_all": [float(x) for x in one],
-                  "warm_s": float(warm)}))
+                  "index_s": statistics.median(idx) if idx else None, "warm_s": float(warm)}))
 PY
       tail -1 "$RES" >&2
     done
