@@ -30,8 +30,9 @@ pub fn ctf_p_f32_batch(alphas: &[f32], n: usize, l: f32, out: &mut [f32], scratc
     ctf_p_f32_batch_steps(alphas, n, l, out, scratch, BATCH_STEPS);
 }
 
-/// Cells [`newton_step`] takes together.
-const NEWTON_LANES: usize = 16;
+/// Cells [`newton_step`] takes together (a batch of a multiple of it
+/// runs no cell alone).
+pub const NEWTON_LANES: usize = 16;
 
 /// One Newton step of [`ctf_p_f32_batch_steps`] on the cells `range`
 /// (a multiple of `W` long), `W` at a time: `out` holds their `p`, a NaN

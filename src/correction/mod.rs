@@ -12,7 +12,7 @@ mod solve;
 #[cfg(test)]
 mod test_cells;
 
-pub use batch::{ctf_p_f32_batch, ctf_p_f32_batch_each, ctf_p_f32_batch_steps, BATCH_SCRATCH};
+pub use batch::{ctf_p_f32_batch, ctf_p_f32_batch_each, ctf_p_f32_batch_steps, BATCH_SCRATCH, NEWTON_LANES};
 pub use fast::{classic_fast, exp_fast, expm1_fast, log1p_fast};
 pub use solve::{
     classic_f32, classic_f64, ctf_cell_factor_f32, ctf_p_f32, ctf_p_f64, ctf_quadratic_p_f32, ctf_quadratic_p_f64,

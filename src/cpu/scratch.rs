@@ -21,14 +21,38 @@ pub struct Scratch {
     pub(super) tt: Vec<f32>,
     pub(super) cross: Vec<bool>,
     pub(super) p: Vec<f32>,
-    pub(super) ctf_scratch: Vec<f32>,
+    pub(super) ctf_scratch: CtfScratch,
     pub(super) fs: Vec<f32>,
     pub(super) fidx: Vec<u32>,
+    /// The live rays of a sparse unshaded cell, packed.
+    pub(super) packed: super::tile::Packed,
     /// Rays of the cell that take something from it (shaded table path).
     pub(super) spans: Vec<(usize, usize)>,
     /// Per brick along the depth axis, whether the tile's rays cross only
     /// transparent bricks there.
     pub(super) clear_bricks: Vec<bool>,
+}
+
+/// The batched CTF solve's buffers: its own scratch, and the opacities,
+/// indices and factors of the cells it solves, packed.
+#[derive(Default)]
+pub struct CtfScratch {
+    pub(super) solve: Vec<f32>,
+    pub(super) alphas: Vec<f32>,
+    pub(super) cells: Vec<u32>,
+    pub(super) p: Vec<f32>,
+}
+
+impl CtfScratch {
+    /// Sizes the buffers for `rays` cells of N = `n`, with room for a
+    /// packed batch padded to whole groups of lanes.
+    fn prepare(&mut self, rays: usize, n: usize) {
+        let padded = rays + crate::correction::NEWTON_LANES;
+        reset(&mut self.solve, crate::correction::BATCH_SCRATCH * padded, 0.0);
+        reset(&mut self.alphas, n * padded, 0.0);
+        reset(&mut self.p, padded, 0.0);
+        self.cells.clear();
+    }
 }
 
 /// Sets `v` to `len` copies of `value`, reusing its allocation.
@@ -59,7 +83,7 @@ impl Scratch {
         }
         reset(&mut self.tt, rays, 1.0);
         reset(&mut self.cross, rays, false);
-        reset(&mut self.ctf_scratch, crate::correction::BATCH_SCRATCH * rays, 0.0);
+        self.ctf_scratch.prepare(rays, n);
         reset(&mut self.fidx, rays, 0);
         self.slabs.size(if shading { (width + 2) * (height + 2) } else { 0 });
     }

@@ -4,9 +4,10 @@
 //! table.
 
 use super::{Classifier, TileJob};
-use crate::correction::{classic_fast, ctf_cell_factor_f32, ctf_p_f32_batch, Correction};
+use crate::correction::{classic_fast, ctf_cell_factor_f32, ctf_p_f32_batch, Correction, NEWTON_LANES as LANES};
 use crate::cpu::gather::gather_rgba;
 use crate::cpu::kernels::Accum;
+use crate::cpu::scratch::CtfScratch;
 use crate::render::ERT_THRESHOLD;
 use crate::tables::{CellTable, IntTable};
 
@@ -198,7 +199,7 @@ impl<'a> TileJob<'a> {
         rays: usize,
         sa: &mut [f32],
         p: &mut [f32],
-        scratch: &mut [f32],
+        scratch: &mut CtfScratch,
     ) {
         self.ctf_factors(v0i, v1i, rays, &[(0, rays)], sa, p, scratch);
         let p = &p[..rays];
@@ -221,7 +222,7 @@ impl<'a> TileJob<'a> {
         spans: &[(usize, usize)],
         sa: &[f32],
         p: &mut [f32],
-        scratch: &mut [f32],
+        scratch: &mut CtfScratch,
     ) {
         let n = self.n;
         let p = &mut p[..rays];
@@ -238,7 +239,44 @@ impl<'a> TileJob<'a> {
                     }
                 }
             }
-            _ if self.mode == Correction::Ctf => ctf_p_f32_batch(&sa[..n * rays], n, 1.0, p, scratch),
+            _ if self.mode == Correction::Ctf => {
+                // Only the cells whose entry sample is visible are solved
+                // (the rest get p = 0 below), packed, and padded with
+                // copies of the first to whole groups of the solve's lanes
+                // (a partial group goes one cell at a time). Each cell's
+                // solve is its own lane's arithmetic, so packing never
+                // changes a bit.
+                let CtfScratch { solve, alphas, cells, p: packed } = scratch;
+                // Branch-free: each ray's index is written, and kept where
+                // its entry sample is visible (which rays are is data, and
+                // a branch on it mispredicted half the time).
+                cells.resize(rays, 0);
+                let mut k = 0;
+                for &(a, b) in spans {
+                    for (i, &a0) in sa.iter().enumerate().take(b).skip(a) {
+                        cells[k] = i as u32;
+                        k += usize::from(a0 > 0.0);
+                    }
+                }
+                cells.truncate(k);
+                if k == rays {
+                    ctf_p_f32_batch(&sa[..n * rays], n, 1.0, p, solve);
+                } else if k > 0 {
+                    let kp = k.next_multiple_of(LANES);
+                    for j in 0..n {
+                        let (from, to) = (&sa[j * rays..(j + 1) * rays], &mut alphas[j * kp..(j + 1) * kp]);
+                        for (o, &i) in to.iter_mut().zip(cells.iter()) {
+                            *o = from[i as usize];
+                        }
+                        let first = to[0];
+                        to[k..].fill(first);
+                    }
+                    ctf_p_f32_batch(&alphas[..n * kp], n, 1.0, &mut packed[..kp], solve);
+                    for (&i, &v) in cells.iter().zip(packed.iter()) {
+                        p[i as usize] = v;
+                    }
+                }
+            }
             _ => {
                 let mut cell = vec![0.0f32; n];
                 for &(a, b) in spans {

@@ -3,9 +3,11 @@
 
 mod cells;
 mod gradients;
+mod packed;
 mod skip;
 
 use cells::classify_soa;
+pub use packed::Packed;
 pub use skip::BrickFlags;
 
 use super::classify::TfSegments;
@@ -337,6 +339,19 @@ impl<'a> TileJob<'a> {
                         Classifier::Table { table, .. } if self.shading => Some(table),
                         _ => None,
                     };
+                    if !self.shading {
+                        let w = packed::Work {
+                            samples: [&mut sc.sr[..], &mut sc.sg[..], &mut sc.sb[..], &mut sc.sa[..]],
+                            fidx: &mut sc.fidx,
+                            p: &mut sc.p,
+                            ctf: &mut sc.ctf_scratch,
+                            packed: &mut sc.packed,
+                            acc: Accum { ir: &mut sc.ir, ig: &mut sc.ig, ib: &mut sc.ib, tt: &mut sc.tt },
+                        };
+                        if self.composite_packed(v0i, v1i, rays, w) {
+                            break 'cell;
+                        }
+                    }
                     if table.is_none() {
                         self.classify(
                             v0i,
