@@ -417,6 +417,27 @@ def clinical(rows):
     return out
 
 
+def ctf(rows):
+    by = {}
+    for r in rows:
+        by.setdefault((r["workload"], r["N"], r["shading"]), {}).setdefault(r["repeat"], {})[r["correction"]] = r
+    order = {"cthead": 0, "t2w": 1, "clinical": 2}
+    body = []
+    for k in sorted(by, key=lambda k: (order.get(k[0], 9), k[1], k[2])):
+        reps = [v for v in by[k].values() if "classic" in v and "ctf" in v]
+        if not reps:
+            continue
+        cb, fb = med([v["classic"]["batch_s"] for v in reps]), med([v["ctf"]["batch_s"] for v in reps])
+        co, fo = med([v["classic"]["oneshot_s"] for v in reps]), med([v["ctf"]["oneshot_s"] for v in reps])
+        rb = med([v["ctf"]["batch_s"] / v["classic"]["batch_s"] for v in reps])
+        ro = med([v["ctf"]["oneshot_s"] / v["classic"]["oneshot_s"] for v in reps])
+        body.append([k[0], k[1], k[2], s4(cb), s4(fb), f"{rb:.2f}" + ("" if rb <= 1.5 else " (**no**)"),
+                     s4(co), s4(fo), f"{ro:.2f}"])
+    return ["*CTF / classic within each repeat, median over repeats (goal: ≤ 1.5)*", ""] + table(
+        ["workload", "N", "shading", "classic batch s", "CTF batch s", "CTF / classic (batch)", "classic one-shot s",
+         "CTF one-shot s", "CTF / classic (one-shot)"], body)
+
+
 # (name, title, renderer), in the order of the page; what each measures in WHAT.
 BENCHMARKS = [
     ("versus", "ocray against VTK and VolPack, side by side", versus),
@@ -425,6 +446,7 @@ BENCHMARKS = [
     ("views", "Perspective, crop and MIP against VTK", views),
     ("viewer", "The viewer (`ocray view`): frames and round trips", viewer),
     ("clinical", "A clinical-size CT against VTK", clinical),
+    ("ctf", "CTF against classic on wide integer ranges", ctf),
     ("key", "The key comparison, interleaved repeats", key),
     ("peers", "The peers alone", peers),
     ("oneshot_cpu", "One image per process, warm frames and batch jobs (CPU)", oneshot),
@@ -459,6 +481,10 @@ WHAT = {
                 "(`bench/clinical_volume.py`), `bench/clinical_bone.json` over `--lo -1024 --hi 2248`; ocray = the fastest "
                 "of three fresh `ocray render --json` processes, the median over interleaved repeats; VTK fixed point its "
                 "render-only median (classic: it has no CTF).",
+    "ctf": "`bench/ctf.sh`: the CT head (u16, `ct-bone`), the T2w MRI (i16, `mri-brain`) and `bench/clinical.sh`'s "
+           "CT (i16, its bone TF), +z; batch = the median `seconds` of one `ocray batch` of identical jobs (its first "
+           "apart), one-shot = the fastest of three fresh `ocray render --json` processes; classic and CTF in turn, "
+           "in repeats.",
     "key": "`bench/run.sh` (step `key`): N = 5, classic, shading off, +z; ocray, VTK fixed point and VolPack "
            "interleaved; the median of the repeats' medians and their range.",
     "peers": "`bench/run.sh` (step `peers`): the four peers of `../shared/peers/run.sh` (classic, shading off, +z), "
