@@ -118,6 +118,44 @@ fn big_index_of(x: f64) -> usize {
     ((x + TWO52).to_bits() & ((1u64 << 52) - 1)) as usize
 }
 
+/// One row's outputs of [`ObliqueJob::locate`].
+struct RowOut<'r> {
+    us: &'r mut [u32],
+    vs: &'r mut [u32],
+    ins: &'r mut [bool],
+    fus: &'r mut [f32],
+    fvs: &'r mut [f32],
+    bases: &'r mut [usize],
+}
+
+/// The inside flags, taps and weights of one row's crossings `crossing(c)`
+/// on a slice of `nu × nv` points whose strides (as f64) and plane offset
+/// are `(su, sv, plane)`.
+#[inline(always)]
+fn locate_row(
+    out: RowOut,
+    (nu, nv): (usize, usize),
+    (suf, svf, planef): (f64, f64, f64),
+    crossing: impl Fn(usize) -> (f64, f64),
+) {
+    let RowOut { us, vs, ins, fus, fvs, bases } = out;
+    let w = us.len();
+    let (vs, ins, fus, fvs, bases) = (&mut vs[..w], &mut ins[..w], &mut fus[..w], &mut fvs[..w], &mut bases[..w]);
+    for c in 0..w {
+        let (u, v) = crossing(c);
+        ins[c] = inside(u, nu) & inside(v, nv);
+        let (iu, fu) = tap(u, nu);
+        let (iv, fv) = tap(v, nv);
+        fus[c] = fu;
+        fvs[c] = fv;
+        us[c] = index_of(iu);
+        vs[c] = index_of(iv);
+        // The linear index in f64 (exact: integers below 2^53), so this
+        // loop has no integer multiply by lane.
+        bases[c] = big_index_of(iu.mul_add(suf, iv.mul_add(svf, planef)));
+    }
+}
+
 impl<'a> ObliqueJob<'a> {
     /// Normalised scalar of the voxel at linear index `i`.
     #[inline]
@@ -151,23 +189,16 @@ impl<'a> ObliqueJob<'a> {
             let (us, vs) = (&mut out.u[o0..o0 + w], &mut out.v[o0..o0 + w]);
             let (ins, fus, fvs) = (&mut out.inside[o0..o0 + w], &mut out.fu[o0..o0 + w], &mut out.fv[o0..o0 + w]);
             let bases = &mut out.base[o0..o0 + w];
-            for c in 0..w {
-                let i = (t.x + c) as f64;
-                let (u, v) = match per {
-                    // Each ray's own crossing (perspective).
-                    Some(p) => p.crossing(o0 + c, k),
-                    None => (i.mul_add(sc[0], j.mul_add(sr[0], base[0])), i.mul_add(sc[1], j.mul_add(sr[1], base[1]))),
-                };
-                ins[c] = inside(u, nu) & inside(v, nv);
-                let (iu, fu) = tap(u, nu);
-                let (iv, fv) = tap(v, nv);
-                fus[c] = fu;
-                fvs[c] = fv;
-                us[c] = index_of(iu);
-                vs[c] = index_of(iv);
-                // The linear index in f64 (exact: integers below 2^53), so
-                // this loop has no integer multiply by lane.
-                bases[c] = big_index_of(iu.mul_add(suf, iv.mul_add(svf, planef)));
+            let row_out = RowOut { us, vs, ins, fus, fvs, bases };
+            // One loop per kind of crossing: a match inside kept the loop
+            // from vectorising (the orthographic rows ran scalar f64).
+            match per {
+                // Each ray's own crossing (perspective).
+                Some(p) => locate_row(row_out, (nu, nv), (suf, svf, planef), |c| p.crossing(o0 + c, k)),
+                None => locate_row(row_out, (nu, nv), (suf, svf, planef), |c| {
+                    let i = (t.x + c) as f64;
+                    (i.mul_add(sc[0], j.mul_add(sr[0], base[0])), i.mul_add(sc[1], j.mul_add(sr[1], base[1])))
+                }),
             }
         }
         // The bricks of the taps, where the occupancy bits do not stand in.
