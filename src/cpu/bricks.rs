@@ -18,8 +18,23 @@ pub struct Bricks {
     /// Bricks along x, y, z.
     pub count: [usize; 3],
     /// Smallest and largest stored value of each brick's lattice points
-    /// (brick `b` along an axis holds points `8b ..= 8b + 8`).
-    pub range: Vec<(f32, f32)>,
+    /// (brick `b` along an axis holds points `4b ..= 4b + 4`), in the
+    /// volume's own type: 1/32 of the volume's size whatever the type.
+    range: Ranges,
+}
+
+/// Per-brick ranges in the stored type.
+#[derive(Debug)]
+enum Ranges {
+    U8(Vec<(u8, u8)>),
+    U16(Vec<(u16, u16)>),
+    I16(Vec<(i16, i16)>),
+    F32(Vec<(f32, f32)>),
+}
+
+/// [`Bricks::flags`] over one type's ranges.
+fn flags_of<T: Voxel>(range: &[(T, T)], empty: impl Fn(f32, f32) -> bool + Sync) -> Vec<bool> {
+    range.par_iter().map(|&(lo, hi)| empty(lo.to_f32(), hi.to_f32())).collect()
 }
 
 fn bricks_along(n: usize) -> usize {
@@ -32,17 +47,22 @@ impl Bricks {
         let dims = vol.dims();
         let count = dims.map(bricks_along);
         let range = match vol.voxels() {
-            Voxels::U8(v) => ranges(v, dims, count),
-            Voxels::U16(v) => ranges(v, dims, count),
-            Voxels::I16(v) => ranges(v, dims, count),
-            Voxels::F32(v) => ranges(v, dims, count),
+            Voxels::U8(v) => Ranges::U8(ranges(v, dims, count)),
+            Voxels::U16(v) => Ranges::U16(ranges(v, dims, count)),
+            Voxels::I16(v) => Ranges::I16(ranges(v, dims, count)),
+            Voxels::F32(v) => Ranges::F32(ranges(v, dims, count)),
         };
         Bricks { count, range }
     }
 
     /// One flag per brick: `empty(lo, hi)` over its range.
     pub fn flags(&self, empty: impl Fn(f32, f32) -> bool + Sync) -> Vec<bool> {
-        self.range.par_iter().map(|&(lo, hi)| empty(lo, hi)).collect()
+        match &self.range {
+            Ranges::U8(r) => flags_of(r, empty),
+            Ranges::U16(r) => flags_of(r, empty),
+            Ranges::I16(r) => flags_of(r, empty),
+            Ranges::F32(r) => flags_of(r, empty),
+        }
     }
 
     /// True when every brick that holds a lattice point of the box
@@ -72,7 +92,7 @@ impl Bricks {
 /// brick row it belongs to (a row on a brick boundary into both), each
 /// finished brick row then reduced per brick. Plain comparisons, so that
 /// the loops vectorise (voxels are never NaN, SPEC 1).
-fn ranges<T: Voxel + PartialOrd>(data: &[T], dims: [usize; 3], count: [usize; 3]) -> Vec<(f32, f32)> {
+fn ranges<T: Voxel + PartialOrd>(data: &[T], dims: [usize; 3], count: [usize; 3]) -> Vec<(T, T)> {
     let [nx, ny, nz] = dims;
     let fold = |lo: &mut [T], hi: &mut [T], l: &[T], h: &[T]| {
         for (((a, b), &x), &y) in lo.iter_mut().zip(hi.iter_mut()).zip(l).zip(h) {
@@ -80,12 +100,12 @@ fn ranges<T: Voxel + PartialOrd>(data: &[T], dims: [usize; 3], count: [usize; 3]
             *b = if y > *b { y } else { *b };
         }
     };
-    let finish = |lo: &[T], hi: &[T], out: &mut Vec<(f32, f32)>| {
+    let finish = |lo: &[T], hi: &[T], out: &mut Vec<(T, T)>| {
         out.extend((0..count[0]).map(|bx| {
             let (x0, x1) = (bx * BRICK, (bx * BRICK + BRICK).min(nx - 1));
             let l = lo[x0..=x1].iter().fold(lo[x0], |a, &b| if b < a { b } else { a });
             let h = hi[x0..=x1].iter().fold(hi[x0], |a, &b| if b > a { b } else { a });
-            (l.to_f32(), h.to_f32())
+            (l, h)
         }));
     };
     (0..count[2])
@@ -130,7 +150,7 @@ mod tests {
     use super::*;
 
     /// Each brick's range by brute force over its points.
-    fn brute(data: &[i16], dims: [usize; 3], count: [usize; 3]) -> Vec<(f32, f32)> {
+    fn brute(data: &[i16], dims: [usize; 3], count: [usize; 3]) -> Vec<(i16, i16)> {
         let mut out = vec![];
         let pts = |b: usize, n: usize| b * BRICK..=(b * BRICK + BRICK).min(n - 1);
         for bz in 0..count[2] {
@@ -146,7 +166,7 @@ mod tests {
                             }
                         }
                     }
-                    out.push((lo as f32, hi as f32));
+                    out.push((lo, hi));
                 }
             }
         }
