@@ -460,7 +460,7 @@ impl CpuBackend {
         let mut job = TileJob::new(vol, tf, p, geo, norm, classifier, cached);
         if let Some(k) = luts_key {
             self.luts = Some((k.clone(), job.luts()));
-            if job.skips_bricks() {
+            if job.has_clear_runs() {
                 let bricks = self.bricks_of(vol, p.threads)?;
                 let key = (vol.id(), k);
                 let flags = match &self.brick_flags {

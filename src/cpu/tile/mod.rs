@@ -280,10 +280,10 @@ impl<'a> TileJob<'a> {
             let (c0, c1) = self.cells;
             let end = c1.min(depth - 1);
             // Runs of cells in transparent bricks are passed over before
-            // their slices are loaded.
+            // their slices are loaded (the loop's first step does that from
+            // c0 too).
             let bricks = self.clear_depth_bricks(t, &mut sc.clear_bricks);
-            let mut m = if bricks { self.past_clear_bricks(c0, end, &sc.clear_bricks) } else { c0 };
-            skipped += (rays * (m - c0)) as u64;
+            let mut m = c0;
             let mut range0 = self.load(data, t, m, vi0, vf0);
             let mut cur = 0usize; // which of the pair holds slice m
             let mut grad_slice: Option<usize> = None; // slice held by grad[cur]

@@ -58,10 +58,11 @@ impl<'a> TileJob<'a> {
         self
     }
 
-    /// Whether the march can skip whole bricks: skipping on and some
-    /// stored value transparent, with the transparent runs that make the
-    /// per-brick test one lookup (integer ranges of up to 4097 values).
-    pub fn skips_bricks(&self) -> bool {
+    /// Whether cells can be found clear by one lookup each: skipping on and
+    /// some stored value transparent, with the transparent runs (integer
+    /// ranges of up to 4097 values). Then the march skips whole bricks, and
+    /// groups of rays in shaded cells.
+    pub fn has_clear_runs(&self) -> bool {
         self.skipping && self.luts.any_clear && self.luts.zero_upto.is_some()
     }
 
@@ -149,7 +150,7 @@ impl<'a> TileJob<'a> {
         spans.clear();
         let thr = if self.ert { ERT_THRESHOLD } else { 0.0 };
         // No cell is clear where no stored value is transparent.
-        let runs = self.skipping && self.luts.any_clear && self.luts.zero_upto.is_some();
+        let runs = self.has_clear_runs();
         let (v0i, v1i, tt) = (&v0i[..rays], &v1i[..rays], &tt[..rays]);
         // The common case in one vectorised pass: no ray stopped and no
         // cell can be clear.
