@@ -9,6 +9,8 @@
 layout(constant_id = 0) const int SPEC_N = 1;
 layout(constant_id = 1) const int SPEC_MODE = 0;    // correction mode
 layout(constant_id = 2) const int SPEC_SHADING = 0; // 1: shading on
+// 1: shaded cells read the gradient volume (glsl/gradient_volume.comp)
+layout(constant_id = 6) const int SPEC_GRADVOL = 0;
 #define MAX_N SPEC_N
 // The work group's shape, chosen per view (src/gpu/backend.rs).
 layout(local_size_x_id = 8, local_size_y_id = 9) in;
@@ -16,6 +18,11 @@ layout(local_size_x_id = 8, local_size_y_id = 9) in;
 layout(std430, set = 0, binding = 0) readonly buffer Volume { uint vol[]; };
 layout(std430, set = 0, binding = 1) readonly buffer TfPoints { vec4 tf_points[]; };
 layout(std430, set = 0, binding = 2) writeonly buffer Out { vec4 out_px[]; };
+// The gradient volume's components (16-byte placeholders without it).
+layout(std430, set = 0, binding = 4) readonly buffer GradX { float gx[]; };
+layout(std430, set = 0, binding = 5) readonly buffer GradY { float gy[]; };
+layout(std430, set = 0, binding = 6) readonly buffer GradZ { float gz[]; };
+#define GRADIENT_VOLUME
 #include "lib/axis_march.glsl"
 #include "lib/sample_cell.glsl"
 
@@ -55,7 +62,13 @@ void main() {
         }
         vec3 g1 = vec3(0.0);
         if (shading) {
-            face_gradients(c, r, m, !have_g0, g0, g1, s_m, s_m1);
+            if (SPEC_GRADVOL != 0) {
+                int i = base + m * strides.z;
+                g0 = have_g0 ? g0 : view_gradient(i);
+                g1 = view_gradient(i + strides.z);
+            } else {
+                face_gradients(c, r, m, !have_g0, g0, g1, s_m, s_m1);
+            }
         }
         sample_cell(SPEC_N, SPEC_MODE, shading, v0, v1, 0u, g0, g1, phong, 1.0, DEPTH_LIGHT, thr, I, T);
         v0 = v1;

@@ -9,6 +9,8 @@ layout(constant_id = 2) const int SPEC_SHADING = 0; // 1: shading on
 layout(constant_id = 3) const int SPEC_PAIRS = 0;   // 1: CTF factor from the pair table
 layout(constant_id = 4) const int SPEC_CELLS = 0;   // 1: pre-composited cells (unshaded)
 layout(constant_id = 5) const int SPEC_RUNS = 0;    // 1: transparent runs (skipping)
+// 1: shaded cells read the gradient volume (glsl/gradient_volume.comp)
+layout(constant_id = 6) const int SPEC_GRADVOL = 0;
 #define MAX_N SPEC_N
 // The work group's shape, chosen per view (src/gpu/backend.rs).
 layout(local_size_x_id = 8, local_size_y_id = 9) in;
@@ -23,6 +25,11 @@ layout(std430, set = 0, binding = 7) readonly buffer Cells { vec4 cells[]; };
 // smin (the range's lowest stored value), span (values in the range).
 layout(push_constant) uniform Tables { ivec4 tab; };
 
+// The gradient volume's components (16-byte placeholders without it).
+layout(std430, set = 0, binding = 8) readonly buffer GradX { float gx[]; };
+layout(std430, set = 0, binding = 9) readonly buffer GradY { float gy[]; };
+layout(std430, set = 0, binding = 10) readonly buffer GradZ { float gz[]; };
+#define GRADIENT_VOLUME
 #include "lib/axis_march.glsl"
 #include "lib/exact_cell.glsl"
 
@@ -65,7 +72,13 @@ void main() {
         }
         vec3 g1 = vec3(0.0);
         if (shading) {
-            face_gradients(c, r, m, !have_g0, g0, g1, s_m, s_m1);
+            if (SPEC_GRADVOL != 0) {
+                int i = base + m * strides.z;
+                g0 = have_g0 ? g0 : view_gradient(i);
+                g1 = view_gradient(i + strides.z);
+            } else {
+                face_gradients(c, r, m, !have_g0, g0, g1, s_m, s_m1);
+            }
         }
         exact_samples(SPEC_N, SPEC_MODE, shading, SPEC_PAIRS != 0, v0, v1, span, g0, g1, phong, thr, I, T);
         v0 = v1;

@@ -1558,3 +1558,52 @@ fn per_ray_slabs_on_vulkan_match_the_cpu_and_composite_to_the_whole_render() {
         }
     }
 }
+
+/// The fused path's gradient volume (shaded axis views) gives the
+/// cell-by-cell central differences' image bit for bit: every axis view
+/// both ways, with the exact tables and per sample, an 8-bit, a 16-bit and
+/// a float volume; it is computed on the first shaded frame, kept for the
+/// next and computed again for a new normalisation.
+#[test]
+fn the_gradient_volume_gives_the_per_cell_gradients_bits() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let sets = [
+        ("../shared/data/engine_256x256x128_uint8.raw", "../shared/peers/tfs/engine.json"),
+        ("../shared/data/headsq_64x64x93_uint16.raw", "../shared/peers/tfs/engine.json"),
+        ("../shared/data/hydrogen3d_64x64x64_float32.raw", "../shared/conformance/tfs/ramp.json"),
+    ];
+    let stages = |f: &ocray::render::Frame| -> Vec<String> {
+        f.profile.as_ref().unwrap().totals().into_iter().map(|t| t.stage).collect()
+    };
+    for (path, tf) in sets {
+        let vol = ocray::volume::load(&root.join(path), &Default::default()).expect("volume");
+        let (lo, hi) = vol.default_lo_hi();
+        let tf = ocray::tf::load(&root.join(tf), lo, hi).expect("tf");
+        for tables in [true, false] {
+            let mut with = backend_in(GpuMode::Fused);
+            let mut without = backend_in(GpuMode::Fused);
+            with.set_tables(tables);
+            without.set_tables(tables);
+            without.set_gradient_volume(false);
+            for (i, view) in View::ALL.into_iter().enumerate() {
+                let base = RenderParams { view: ViewSpec::Axis(view), shading: true, ..Default::default() };
+                let (w, h) = image_size(&vol, &base);
+                let p = RenderParams { region: Some(Region { x: 0, y: h / 2 - 4, width: w, height: 8 }), ..base };
+                let a = with.render(&vol, &tf, &p).unwrap();
+                let b = without.render(&vol, &tf, &p).unwrap();
+                assert!(a.image.pixels.iter().any(|px| px[3] > 0.01), "{path} {view:?}: an empty band");
+                assert!(
+                    a.image == b.image,
+                    "{path} {view:?} tables {tables}: differs by {}",
+                    max_diff(&a.image.pixels, &b.image.pixels)
+                );
+                let computed = stages(&a).contains(&"gradients".to_string());
+                assert_eq!(computed, i == 0, "{path}: computed once for the volume, {:?}", stages(&a));
+                assert!(!stages(&b).contains(&"gradients".to_string()));
+            }
+            let p = RenderParams { shading: true, hi: Some(hi * 0.5 + lo * 0.5), ..Default::default() };
+            let again = with.render(&vol, &tf, &p).unwrap();
+            assert!(stages(&again).contains(&"gradients".to_string()), "a new normalisation: new gradients");
+        }
+    }
+}

@@ -1,7 +1,9 @@
 // The axis-view march's parameters and lattice helpers, shared by
 // fused.comp (the paper's per-sample path) and fused_tables.comp (the
-// CPU's exact tables). The includer declares `uint vol[]` and, for the
-// TF functions, `vec4 tf_points[]`.
+// CPU's exact tables) and glsl/gradient_volume.comp. The includer declares
+// `uint vol[]` and, for the TF functions, `vec4 tf_points[]`; a march
+// reading the gradient volume (`view_gradient`) defines GRADIENT_VOLUME and
+// declares `float gx[], gy[], gz[]`.
 #ifndef OCRAY_AXIS_MARCH_GLSL
 #define OCRAY_AXIS_MARCH_GLSL
 
@@ -14,7 +16,8 @@ layout(std140, set = 0, binding = 3) uniform Params {
     vec4 scaling;   // slope, inter, scaled (1/0), skipping (1/0)
     vec4 phong;     // ka, kd, ks, shininess
     vec4 spacing;   // column, row, depth spacing
-    ivec4 span_cells; // the cells [x, y) to composite, view order (a slab's, or all)
+    ivec4 span_cells; // the cells [x, y) to composite, view order (a slab's, or all);
+                      // z: the view's gradient components (`view_gradient`)
 };
 
 #include "lib/tf_buffer.glsl"
@@ -74,5 +77,24 @@ void face_gradients(int c, int r, int m, bool fresh, inout vec3 g0, out vec3 g1,
     s_m1 = s_m2;
 }
 
+#ifdef GRADIENT_VOLUME
+// The gradient at lattice point i in the view's (column, row, depth)
+// components from the gradient volume's lattice ones: span_cells.z holds,
+// per view component k, the lattice axis (bits 2k, 2k + 1) and whether the
+// view runs against it (bit 6 + k). Against the axis, every difference
+// `gradient_along` takes is the lattice one's with its operands swapped,
+// and so exactly its negation (round to nearest is symmetric): the same
+// bits as `face_gradients`.
+vec3 view_gradient(int i) {
+    vec3 l = vec3(gx[i], gy[i], gz[i]);
+    int map = span_cells.z;
+    vec3 g;
+    for (int k = 0; k < 3; k++) {
+        float v = l[(map >> (2 * k)) & 3];
+        g[k] = ((map >> (6 + k)) & 1) != 0 ? -v : v;
+    }
+    return g;
+}
+#endif
 
 #endif

@@ -34,6 +34,10 @@ pub(super) const UNIFORM: vk::DescriptorType = vk::DescriptorType::UNIFORM_BUFFE
 pub struct VulkanBackend {
     // Field order is drop order: everything before the device.
     pub(super) resident: Option<(u64, Buffer)>,
+    /// The gradient volume of the resident volume (shaded fused axis views).
+    pub(super) gradients: Option<super::gradients::GradientVolume>,
+    /// Whether shaded fused axis views use a gradient volume where it fits.
+    pub(super) use_gradients: bool,
     /// The exact tables of the last axis frame of an integer volume.
     pub(super) exact: Option<super::tables::GpuTables>,
     /// Whether axis views of integer volumes use the exact tables.
@@ -146,6 +150,8 @@ impl VulkanBackend {
         pipelines.cache = cache.raw;
         let b = VulkanBackend {
             resident: None,
+            gradients: None,
+            use_gradients: true,
             exact: None,
             use_tables: true,
             workgroup: None,
@@ -176,6 +182,18 @@ impl VulkanBackend {
     /// and the correction per sample, as the paper does.
     pub fn set_tables(&mut self, on: bool) {
         self.use_tables = on;
+    }
+
+    /// Whether a shaded axis view on the fused path computes the volume's
+    /// gradients once into a gradient volume (12 bytes a voxel, kept
+    /// between frames; on by default, used where it fits
+    /// `maxStorageBufferRange` and the memory budget) or takes the central
+    /// differences cell by cell. The images are the same bit for bit.
+    pub fn set_gradient_volume(&mut self, on: bool) {
+        self.use_gradients = on;
+        if !on {
+            self.gradients = None;
+        }
     }
 
     /// Forces the work-group shape (columns × rows of invocations) of the

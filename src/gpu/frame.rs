@@ -105,9 +105,10 @@ pub fn params(
     ];
     let [n0, n1, n2] = shared_floats(vol, tf, p);
     let floats = [n0, n1, n2, [geo.col.spacing as f32, geo.row.spacing as f32, geo.depth.spacing as f32, 0.0]];
-    // The cells to composite, view order (a slab's, or all).
+    // The cells to composite, view order (a slab's, or all), and how the
+    // gradient volume's components map to the view's.
     let (c0, c1) = p.cell_range(geo.depth.len.saturating_sub(1));
-    let cells = [[c0 as i32, c1 as i32, 0, 0]];
+    let cells = [[c0 as i32, c1 as i32, super::gradients::view_map(geo), 0]];
     words_i32(&ints).chain(words_f32(&floats)).chain(words_i32(&cells)).collect()
 }
 

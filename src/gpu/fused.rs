@@ -7,6 +7,7 @@
 use super::backend::{VulkanBackend, STORAGE, UNIFORM};
 use super::command::barrier;
 use super::frame;
+use super::gradients::{component_bytes, GradientVolume, Key, GRADIENT_VOLUME};
 use super::memory::Buffer;
 use super::pipeline::Shader;
 use super::tables::{table_bytes, GpuTables};
@@ -19,16 +20,22 @@ use ash::vk;
 use gpu_allocator::MemoryLocation;
 use std::time::Instant;
 
-/// `glsl/fused.comp`: volume, TF, image, parameters.
-const FUSED: Shader =
-    Shader { name: "fused", spirv: shaders::FUSED, kinds: &[STORAGE, STORAGE, STORAGE, UNIFORM], push: 0 };
+/// `glsl/fused.comp`: volume, TF, image, parameters, the gradient
+/// volume's three components.
+const FUSED: Shader = Shader {
+    name: "fused",
+    spirv: shaders::FUSED,
+    kinds: &[STORAGE, STORAGE, STORAGE, UNIFORM, STORAGE, STORAGE, STORAGE],
+    push: 0,
+};
 /// `glsl/fused_tables.comp`: volume, TF, image, parameters, q-table,
-/// transparent runs, CTF pair factors, pre-composited cells; the range's
-/// lowest value and size as push constants.
+/// transparent runs, CTF pair factors, pre-composited cells, the gradient
+/// volume's three components; the range's lowest value and size as push
+/// constants.
 const FUSED_TABLES: Shader = Shader {
     name: "fused_tables",
     spirv: shaders::FUSED_TABLES,
-    kinds: &[STORAGE, STORAGE, STORAGE, UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE],
+    kinds: &[STORAGE, STORAGE, STORAGE, UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE],
     push: 16,
 };
 /// `glsl/fused_rays.comp`: volume, TF, image, parameters, ray set-up.
@@ -94,6 +101,31 @@ impl VulkanBackend {
         bytes <= self.device.info.max_storage_buffer_range
             && vol.len() < i32::MAX as usize
             && self.budget.is_none_or(|b| fused_need(vol, tf, setup, region, n) <= b)
+    }
+
+    /// Whether this frame's march reads a gradient volume: a shaded axis
+    /// view with `set_gradient_volume` on, each component within the
+    /// device's buffer range and all within the memory budget (`need`: the
+    /// frame's other bytes). Leaves `self.gradients` holding buffers for
+    /// this volume and normalisation (computed or not) where it does; an
+    /// allocation that fails means cell-by-cell gradients, not an error.
+    fn gradient_volume(&mut self, vol: &Volume, setup: &Setup, p: &RenderParams, need: u64) -> bool {
+        let bytes = component_bytes(vol);
+        let wanted = self.use_gradients
+            && p.shading
+            && matches!(setup, Setup::Axis(_))
+            && bytes <= self.device.info.max_storage_buffer_range
+            && self.budget.is_none_or(|b| need + 3 * bytes <= b);
+        let key = Key::new(vol, p);
+        if !wanted {
+            return false;
+        }
+        if self.gradients.as_ref().is_some_and(|g| g.key == key) {
+            return true;
+        }
+        self.gradients = None;
+        self.gradients = GradientVolume::new(&self.device, key, bytes).ok();
+        self.gradients.is_some()
     }
 
     /// Renders with the fused path.
@@ -171,6 +203,13 @@ impl VulkanBackend {
 
         // The TF as (s, 0, 0, 0), (r, g, b, a) pairs; the parameters (std140).
         let tf_buf = frame::tf_buffer(&d, tf).map_err(gpu)?;
+        // A shaded axis view: the gradient volume, computed this frame
+        // unless kept from one before.
+        let gradients = self.gradient_volume(vol, setup, p, fused_need);
+        let gradient_pass = match (&self.gradients, gradients) {
+            (Some(g), true) if !g.built => Some(GRADIENT_VOLUME),
+            _ => None,
+        };
         // An oblique view also gets its per-slice bases (float64); an axis
         // view of an integer volume the exact tables (unless turned off).
         let tables = matches!(setup, Setup::Axis(_))
@@ -229,15 +268,41 @@ impl VulkanBackend {
             Setup::Oblique(_) | Setup::Rays(_) => [8, 8],
         };
         if matches!(setup, Setup::Axis(_)) {
+            key.resize(6, 0);
+            key.push(gradients as u32);
             key = frame::shaped(&key, shape);
         }
         self.pipelines.ensure(&d, shader, &key).map_err(gpu)?;
         let fused = self.pipelines.get(shader, &key).map_err(gpu)?;
+        // Every axis march binds three gradient buffers (placeholders
+        // without the gradient volume).
+        let placeholder = match &self.gradients {
+            Some(_) if gradients => None,
+            _ => Some(frame::storage_buffer(&d, "no gradients", &[0u8; 16]).map_err(gpu)?),
+        };
+        let grads: [&Buffer; 3] = match (&placeholder, &self.gradients) {
+            (None, Some(g)) => [&g.x, &g.y, &g.z],
+            (Some(ph), _) => [ph, ph, ph],
+            (None, None) => return Err(gpu(GpuError::Other("no gradient buffers".into()))),
+        };
         match (&bases, exact) {
             (Some(b), _) => fused.bind(&[volume, &tf_buf, &out, &params, b]),
-            (None, Some(t)) => fused.bind(&[volume, &tf_buf, &out, &params, &t.qtab, &t.runs, &t.pairs, &t.cells]),
-            (None, None) => fused.bind(&[volume, &tf_buf, &out, &params]),
+            (None, Some(t)) => fused.bind(&[
+                volume, &tf_buf, &out, &params, &t.qtab, &t.runs, &t.pairs, &t.cells, grads[0], grads[1], grads[2],
+            ]),
+            (None, None) => fused.bind(&[volume, &tf_buf, &out, &params, grads[0], grads[1], grads[2]]),
         }
+        // The gradient pass's own parameters (the lattice in its order).
+        let mut pass_params = None;
+        if let (Some(shader), Some(g)) = (&gradient_pass, &self.gradients) {
+            self.pipelines.ensure(&d, shader, &[]).map_err(gpu)?;
+            let (bytes, groups) = super::gradients::pass(vol, tf, p);
+            let pb = frame::uniform_buffer(&d, "gradient params", &bytes).map_err(gpu)?;
+            let pass = self.pipelines.get(shader, &[]).map_err(gpu)?;
+            pass.bind(&[volume, &tf_buf, &g.x, &pb, &g.y, &g.z]);
+            pass_params = Some((pb, groups));
+        }
+        let fused = self.pipelines.get(shader, &key).map_err(gpu)?;
         let push: Vec<u8> = exact.map(|t| t.push.iter().flat_map(|x| x.to_le_bytes()).collect()).unwrap_or_default();
 
         // Record: [upload] → march → readback, a timestamp around each.
@@ -260,6 +325,19 @@ impl VulkanBackend {
                 &d,
                 cmd,
                 (vk::PipelineStageFlags::TRANSFER, vk::AccessFlags::TRANSFER_WRITE),
+                (vk::PipelineStageFlags::COMPUTE_SHADER, vk::AccessFlags::SHADER_READ),
+            );
+        }
+        if let (Some(shader), Some((_, groups))) = (&gradient_pass, &pass_params) {
+            ts.write(cmd, q, bottom);
+            self.pipelines.get(shader, &[]).map_err(gpu)?.dispatch(cmd, *groups);
+            ts.write(cmd, q + 1, bottom);
+            marks.push("gradients");
+            q += 2;
+            barrier(
+                &d,
+                cmd,
+                (vk::PipelineStageFlags::COMPUTE_SHADER, vk::AccessFlags::SHADER_WRITE),
                 (vk::PipelineStageFlags::COMPUTE_SHADER, vk::AccessFlags::SHADER_READ),
             );
         }
@@ -292,10 +370,18 @@ impl VulkanBackend {
             (vk::PipelineStageFlags::TRANSFER, vk::AccessFlags::TRANSFER_WRITE),
             (vk::PipelineStageFlags::HOST, vk::AccessFlags::HOST_READ),
         );
-        self.commands.submit_and_wait().map_err(gpu)?;
+        if let Err(e) = self.commands.submit_and_wait() {
+            // Unknown contents from here on.
+            self.gradients = None;
+            return Err(gpu(e));
+        }
         if let Some(r) = self.resident.as_mut() {
             r.0 = vol.id();
         }
+        if let (Some(g), true) = (self.gradients.as_mut(), gradient_pass.is_some()) {
+            g.built = true;
+        }
+        drop(pass_params);
         drop(staging);
         let times = self.timestamps.read_ns(q).map_err(gpu)?;
         self.check_messages().map_err(gpu)?;

@@ -15,6 +15,7 @@ mod command;
 mod device;
 mod frame;
 mod fused;
+mod gradients;
 mod instance;
 mod memory;
 mod pipeline;

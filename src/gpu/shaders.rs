@@ -14,6 +14,8 @@ pub const RAY_PLAN_TEST: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/ray_p
 pub const TF_SEGMENT_TEST: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/tf_segment_test.spv"));
 /// `glsl/correction_test.comp`: `glsl/lib/correction.glsl` on a table of cells.
 pub const CORRECTION_TEST: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/correction_test.spv"));
+/// `glsl/gradient_volume.comp`: the fused path's gradient volume (shaded axis views).
+pub const GRADIENT_VOLUME: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/gradient_volume.spv"));
 /// `glsl/gradient.comp`: slice pipeline, gradients of one lattice slice.
 pub const GRADIENT: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/gradient.spv"));
 /// `glsl/interpolate.comp`: slice pipeline, the N - 1 intermediate slices of a cell.

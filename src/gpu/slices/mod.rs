@@ -139,6 +139,7 @@ impl VulkanBackend {
         }
         // The slice path never needs the whole volume resident.
         self.resident = None;
+        self.gradients = None;
         let d = self.device.clone();
         let dev = &d.raw;
         let px = plan.px;
