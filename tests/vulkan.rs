@@ -111,8 +111,9 @@ fn slice_pipeline_tables_match_the_fused_tables_the_cpu_and_the_per_sample_slice
         let c = per_sample.render(vol, tf, p).unwrap();
         let stages: Vec<String> = b.profile.unwrap().totals().into_iter().map(|t| t.stage).collect();
         assert!(stages.contains(&"composite".to_string()), "{stages:?}");
-        let interpolates = stages.contains(&"interpolate".to_string());
-        assert_eq!(interpolates, shading, "tables: no intermediate slices, {stages:?}");
+        // One composite dispatch a batch: no gradient or intermediate slices.
+        let per_cell = ["interpolate", "gradient"].iter().any(|s| stages.contains(&s.to_string()));
+        assert!(!per_cell, "tables: the batched composite only, {stages:?}");
         assert!(a.image.pixels.iter().any(|px| px[3] > 0.05), "{path}: an empty band");
         assert!(
             b.image == f.image,
@@ -379,11 +380,13 @@ fn profile_has_every_stage_within_wall_time_and_trace_parses() {
     let prof = f.profile.expect("a GPU frame has a profile");
     let totals = prof.totals();
     let names: Vec<&str> = totals.iter().map(|t| t.stage.as_str()).collect();
-    assert_eq!(names, ["upload", "march", "readback"]);
+    // Shaded: the gradient volume is computed once.
+    assert_eq!(names, ["upload", "gradients", "march", "readback"]);
     assert!(totals.iter().all(|t| t.total_s > 0.0 && t.count == 1), "{totals:?}");
     let sum: f64 = totals.iter().map(|t| t.total_s).sum();
     assert!(sum <= prof.wall_s, "stages {sum} s > wall {} s", prof.wall_s);
-    // A second frame of the same volume does not upload again.
+    // A second frame of the same volume neither uploads nor computes the
+    // gradients again.
     let f2 = be.render(&vol, &tf, &p).unwrap();
     let names2: Vec<String> = f2.profile.unwrap().totals().into_iter().map(|t| t.stage).collect();
     assert_eq!(names2, ["march", "readback"]);
@@ -391,7 +394,7 @@ fn profile_has_every_stage_within_wall_time_and_trace_parses() {
     // The trace is Chrome trace-event JSON: complete events in microseconds.
     let trace: serde_json::Value = serde_json::from_str(&prof.to_trace().to_string()).unwrap();
     let events = trace["traceEvents"].as_array().unwrap();
-    assert_eq!(events.len(), 3);
+    assert_eq!(events.len(), 4);
     for e in events {
         assert_eq!(e["ph"], "X");
         assert!(e["ts"].as_f64().unwrap() >= 0.0 && e["dur"].as_f64().unwrap() > 0.0);
@@ -422,7 +425,15 @@ fn n_above_the_shader_limit_is_refused() {
 fn slice_pipeline_profile_has_every_stage_of_every_cell() {
     let vol = ocray::volume::phantom::figure1([40, 36, 30]);
     let tf = ocray::tf::preset("phantom").unwrap();
+    // The exact tables: one composite dispatch for the batch of 29 cells.
+    let mut batched = backend_in(GpuMode::Slices);
+    let f = batched.render(&vol, &tf, &RenderParams { oversample: 4, ..Default::default() }).unwrap();
+    let stages: Vec<(String, usize)> = f.profile.unwrap().totals().into_iter().map(|t| (t.stage, t.count)).collect();
+    let want = [("upload", 30), ("clear", 1), ("composite", 1), ("readback", 1)];
+    assert_eq!(stages, want.map(|(s, n)| (s.to_string(), n)));
+    // The paper's per-sample pipeline: every stage of every cell.
     let mut be = backend_in(GpuMode::Slices);
+    be.set_tables(false);
     let f = be.render(&vol, &tf, &RenderParams { oversample: 4, ..Default::default() }).unwrap();
     let prof = f.profile.unwrap();
     let totals = prof.totals();
@@ -884,10 +895,19 @@ fn cell_ranges_stream_only_their_slices_under_a_memory_budget() {
         let want = fused.render(&vol, &tf, &q).unwrap();
         assert!(want.image.pixels.iter().any(|px| px[3] > 0.1), "{oblique}: an empty image");
         let f = streamed.render(&vol, &tf, &q).unwrap();
+        let f_events = f.profile.as_ref().unwrap().events.clone();
         let totals = f.profile.unwrap().totals();
         let count = |s: &str| totals.iter().find(|t| t.stage == s).map(|t| t.count).unwrap_or(0);
         assert_eq!(count("upload"), (c1 + 2).min(slices) - (c0 - 1), "{oblique}: slices streamed");
-        assert_eq!(count("composite"), c1 - c0, "{oblique}: cells composited");
+        if oblique {
+            assert_eq!(count("composite"), c1 - c0, "{oblique}: cells composited");
+        } else {
+            // The batched composite: batches from c0 on, each within the range.
+            let firsts: Vec<usize> =
+                f_events.iter().filter(|e| e.stage == "composite").filter_map(|e| e.cell).collect();
+            assert!(firsts.len() > 1 && firsts[0] == c0, "batches {firsts:?} of cells {c0}..{c1}");
+            assert!(firsts.windows(2).all(|w| w[0] < w[1]) && firsts.iter().all(|&k| k < c1), "{firsts:?}");
+        }
         let d = max_diff(&want.image.pixels, &f.image.pixels);
         assert!(d <= 1e-5, "{oblique} cells {c0}..{c1}: streamed vs fused {d}");
         // The range's slab volume: its planes c0 - 1 ..= c1 + 1 along the axis.

@@ -6,10 +6,11 @@
 //! writes the gradients of the next lattice slice, one the N - 1
 //! intermediate slices, and one classifies, corrects, shades and
 //! composites into the accumulation buffer. With the exact tables (an
-//! integer volume, `--gpu-tables on`) the composite reads the same device
-//! tables as the fused path (`glsl/composite_tables.comp`): each sample is
-//! classified from the cell's two stored face values, so there are no
-//! intermediate slices to write.
+//! integer volume, `--gpu-tables on`) one dispatch composites a whole
+//! batch of cells (`glsl/composite_tables.comp`), reading the same device
+//! tables as the fused path: each sample is classified from the cell's two
+//! stored face values, so there are no intermediate slices, and the face
+//! gradients come from the ring's slices for the shaded cells only.
 //!
 //! Oblique views (SPEC 7, the shear-image order): slices are the lattice
 //! planes `a = m` in their own (u, v) order, uploaded in view order; per
@@ -41,10 +42,12 @@
 //! uploaded", and the uploads of batch b wait for "batch b - 2 computed",
 //! the last reader of the ring slots they overwrite. The ring holds 2B + 3
 //! slices (the paper's three in use plus one being filled, per cell of two
-//! batches), so the uploads of the next batch overlap the current batch's
+//! batches; one more where a batch reads the slice before its first cell),
+//! so the uploads of the next batch overlap the current batch's
 //! compute. Staging and command buffers are double-buffered, so the host
 //! gathers batch b + 1's slices while the GPU runs batch b. Timestamps
-//! surround every stage of every cell.
+//! surround every stage of every cell (of every batch, for the batched
+//! composite).
 
 mod plan;
 mod rays;
@@ -240,13 +243,14 @@ impl VulkanBackend {
         // rays cross the planes both ways).
         let sweeps: Vec<Box<dyn Steps + '_>> = match setup {
             Setup::Axis(geo) => {
-                let grad_bytes = if p.shading { 2 * px * 16 } else { 16 };
+                let grad_bytes = if p.shading && exact.is_none() { 2 * px * 16 } else { 16 };
                 let grad = Buffer::new(&d, "gradients", grad_bytes, usage_dev, MemoryLocation::GpuOnly).map_err(gpu)?;
                 let s = AxisSteps {
                     geo: *geo,
                     p,
                     groups: axis_groups,
                     tables: exact.map(|t| t.push),
+                    ring: ring_n,
                     gradient: pl.get(&GRADIENT, &plain).map_err(gpu)?,
                     interpolate: pl.get(&INTERPOLATE, &plain).map_err(gpu)?,
                     composite: pl.get(composite, &composite_key).map_err(gpu)?,
@@ -254,7 +258,7 @@ impl VulkanBackend {
                 s.gradient.bind(&[&params, &ring, &grad]);
                 s.interpolate.bind(&[&params, &ring, &inter]);
                 match exact {
-                    Some(t) => s.composite.bind(&[&params, &ring, &grad, &accum, &t.qtab, &t.runs, &t.pairs, &t.cells]),
+                    Some(t) => s.composite.bind(&[&params, &ring, &accum, &t.qtab, &t.runs, &t.pairs, &t.cells]),
                     None => s.composite.bind(&[&params, &ring, &inter, &grad, &accum, &tf_buf]),
                 }
                 view_buffers.push(grad);
@@ -411,9 +415,7 @@ impl VulkanBackend {
             if opens && c0 < c1 {
                 steps.prologue(&mut rec, c0, &slot);
             }
-            for k in first..last {
-                steps.cell(&mut rec, k, &slot);
-            }
+            steps.cells(&mut rec, (first, last), &slot);
             if b + 1 == batches {
                 steps.finish(&mut rec);
                 rec.ts.write(cmd, rec.q, BOTTOM);

@@ -115,6 +115,10 @@ pub(super) struct Plan {
     /// The view's own buffers (intermediates, gradients, resampled
     /// slices, bases, ray plans).
     pub(super) view_bytes: u64,
+    /// An axis view with the exact tables: one dispatch composites a
+    /// batch, and any of its cells' entry gradients may read the slice
+    /// before it (the batch's first cell's: the batch before's last).
+    pub(super) batched: bool,
 }
 
 impl Plan {
@@ -131,12 +135,14 @@ impl Plan {
             Setup::Axis(geo) => {
                 let cells = p.cell_range(geo.depth.len.saturating_sub(1));
                 let plane = (geo.col.len * geo.row.len) as u64;
-                let grad = if p.shading { 2 * px * 16 } else { 16 };
+                // The batched composite takes its gradients from the ring.
+                let grad = if p.shading && tables.is_none() { 2 * px * 16 } else { 16 };
                 return Plan {
                     sweeps: vec![Sweep::of(true, cells, geo.depth.len, p.shading)],
                     slot_bytes: (plane * size).div_ceil(4) * 4,
                     px,
                     view_bytes: inter + grad,
+                    batched: tables.is_some(),
                 };
             }
             Setup::Oblique(o) => (o, o.positive),
@@ -160,6 +166,7 @@ impl Plan {
             slot_bytes: (plane * size).div_ceil(4) * 4,
             px,
             view_bytes: inter + lattice_grad + resampled + view + 128,
+            batched: false,
         }
     }
 
@@ -176,9 +183,12 @@ impl Plan {
         self.sweeps.iter().any(|s| s.streamed.0 < s.cells.0) as usize
     }
 
-    /// Ring slots for batches of `b` cells.
+    /// Ring slots for batches of `b` cells: one more where a batch may read
+    /// the slice before its first cell (a sweep's first batch with a ghost,
+    /// or every batch of the batched composite), so that the next batch's
+    /// uploads, which may overlap its compute, leave that slice alone.
     pub(super) fn ring(&self, b: usize) -> usize {
-        ring_slots(b) + self.ghost()
+        ring_slots(b) + (self.ghost() == 1 || self.batched) as usize
     }
 
     /// Slices one staging half holds for batches of `b` cells.

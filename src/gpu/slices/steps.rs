@@ -18,7 +18,7 @@ use super::plan::{gather, Sweep};
 const PUSH: u32 = 32;
 
 /// Push-constant bytes of the exact-table composite (three ivec4: the
-/// tables' range last).
+/// ring, the batch's cells, the tables' range).
 const PUSH_TABLES: u32 = 48;
 
 /// `glsl/gradient.comp`: parameters, ring, gradient slots.
@@ -38,13 +38,12 @@ pub(super) const COMPOSITE: Shader = Shader {
     push: PUSH,
 };
 
-/// `glsl/composite_tables.comp`: parameters, ring, gradients,
-/// accumulation, q-table, transparent runs, CTF pair factors,
-/// pre-composited cells.
+/// `glsl/composite_tables.comp`: parameters, ring, accumulation, q-table,
+/// transparent runs, CTF pair factors, pre-composited cells.
 pub(super) const COMPOSITE_TABLES: Shader = Shader {
     name: "composite_tables",
     spirv: shaders::COMPOSITE_TABLES,
-    kinds: &[UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE],
+    kinds: &[UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE],
     push: PUSH_TABLES,
 };
 
@@ -166,6 +165,13 @@ pub(super) trait Steps {
     fn prologue(&self, rec: &mut Recorder<'_>, c0: usize, slot: &dyn Fn(usize) -> i32);
     /// Records cell `k`.
     fn cell(&self, rec: &mut Recorder<'_>, k: usize, slot: &dyn Fn(usize) -> i32);
+    /// Records the cells `[first, last)` of a batch (whose slices the ring
+    /// holds): by default one cell after another.
+    fn cells(&self, rec: &mut Recorder<'_>, (first, last): (usize, usize), slot: &dyn Fn(usize) -> i32) {
+        for k in first..last {
+            self.cell(rec, k, slot);
+        }
+    }
     /// Records what precedes every sweep (the frame's first batch, after
     /// the clear).
     fn start(&self, _rec: &mut Recorder<'_>) {}
@@ -180,8 +186,10 @@ pub(super) struct AxisSteps<'a> {
     pub(super) p: &'a RenderParams,
     pub(super) groups: [u32; 3],
     /// The exact tables' push constants (lowest value, span) where the
-    /// composite uses them.
+    /// composite uses them: it then composites a batch in one dispatch.
     pub(super) tables: Option<[i32; 4]>,
+    /// The ring's slots.
+    pub(super) ring: usize,
     pub(super) gradient: &'a Compute,
     pub(super) interpolate: &'a Compute,
     pub(super) composite: &'a Compute,
@@ -194,7 +202,8 @@ impl Steps for AxisSteps<'_> {
     }
 
     fn prologue(&self, rec: &mut Recorder<'_>, c0: usize, slot: &dyn Fn(usize) -> i32) {
-        if self.p.shading && self.geo.depth.len > 1 {
+        // The batched composite takes its own entry gradients.
+        if self.p.shading && self.geo.depth.len > 1 && self.tables.is_none() {
             // A slab's first face has a slice before it (its ghost).
             let prev = if c0 > 0 { slot(c0 - 1) } else { -1 };
             let s = push([prev, slot(c0), slot(c0 + 1), 0], [c0 as i32, (c0 % 2) as i32, 0, 0]);
@@ -224,6 +233,21 @@ impl Steps for AxisSteps<'_> {
             s.extend(frame::words_i32(&[t]));
         }
         rec.stage("composite", Some(k), |cmd| self.composite.dispatch_push(cmd, self.groups, &s));
+    }
+
+    fn cells(&self, rec: &mut Recorder<'_>, (first, last): (usize, usize), slot: &dyn Fn(usize) -> i32) {
+        let Some(t) = self.tables else {
+            for k in first..last {
+                self.cell(rec, k, slot);
+            }
+            return;
+        };
+        if first == last {
+            return;
+        }
+        let mut s = push([slot(first), self.ring as i32, 0, 0], [first as i32, last as i32, 0, 0]);
+        s.extend(frame::words_i32(&[t]));
+        rec.stage("composite", Some(first), |cmd| self.composite.dispatch_push(cmd, self.groups, &s));
     }
 }
 
