@@ -417,6 +417,24 @@ def clinical(rows):
     return out
 
 
+def lavapipe_vtk(rows):
+    """ocray's Vulkan pipelines and VTK's GPU mapper per repeat; the median ratio over repeats."""
+    by = {}
+    for r in rows:
+        run = "vtk" if r.get("renderer") == "vtk-gpu" else r.get("run")
+        if run and "s_per_frame" in r:
+            by.setdefault((r["workload"], r["N"], shading(r)), {}).setdefault(r["repeat"], {})[run] = r["s_per_frame"]
+    out = []
+    for k in sorted(by, key=lambda k: (wkey(k[0]), k[1], k[2])):
+        reps = by[k].values()
+        cells = [s4(med([v["vtk"] for v in reps if "vtk" in v]))]
+        for run in ["fused", "slices"]:
+            both = [v for v in reps if "vtk" in v and run in v]
+            cells += [s4(med([v[run] for v in both])), f"{med([v['vtk'] / v[run] for v in both]):.1f}×" if both else DASH]
+        out.append(list(k) + cells)
+    return table(["workload", "N", "shading", "VTK GPU s", "fused s", "VTK / fused", "slices s", "VTK / slices"], out)
+
+
 def ctf(rows):
     by = {}
     for r in rows:
@@ -455,6 +473,7 @@ BENCHMARKS = [
     ("check", "Accuracy against the f64 reference", check),
     ("lavapipe", "Vulkan on lavapipe beside the CPU, axis views", lavapipe),
     ("lavapipe_oblique", "Vulkan on lavapipe beside the CPU, oblique view", lavapipe),
+    ("lavapipe_vtk", "Vulkan on lavapipe against VTK's GPU mapper on llvmpipe", lavapipe_vtk),
     ("cluster_goal", "Cluster efficiency at P = 2", cluster_goal),
     ("cluster", "Cluster speed-up, every mode", cluster),
     ("paper", "The paper's Tables 1 and 2", paper),
@@ -501,6 +520,10 @@ WHAT = {
                 "(`--gpu-tables on`) and the paper's per-sample pipeline (`off`), beside the CPU backend in the same "
                 "run; no validation layer. Lavapipe runs on the same cores: these say nothing about a GPU.",
     "lavapipe_oblique": "`bench/lavapipe.sh` (step `oblique`): the engine along `1,0.6,2`, classic, CPU, fused and slices.",
+    "lavapipe_vtk": "`bench/lavapipe_vtk.sh`: ocray's Vulkan backend on lavapipe (`ocray-bench --backend vulkan`, "
+                    "the exact tables, median frame) and VTK's `vtkOpenGLGPUVolumeRayCastMapper` on llvmpipe "
+                    "(`vtk_peer.py --mapper gpu`, render-only median): the same LLVM software driver on the same cores; "
+                    "interleaved in repeats, ratios VTK ÷ ocray within each repeat, median over repeats.",
     "cluster_goal": "`bench/cluster_goal.sh`: the engine, N = 5, shading on, each rank `--threads 1`; P = 1 and 2 "
                     "alternated in repeats, each the median of 7 warm frames (`render --repeat`); the fastest repeat, "
                     "and the median repeat's efficiency. Efficiency = T(1) / (W·T(2)), W the ranks that render "
