@@ -24,6 +24,13 @@ layout(std430, set = 0, binding = 4) readonly buffer Bases { dvec2 bases[]; };
 
 #include "lib/tf_buffer.glsl"
 
+// 1: shaded crossings read the gradient volume (glsl/gradient_volume.comp;
+// 16-byte placeholders without it)
+layout(constant_id = 6) const int SPEC_GRADVOL = 0;
+layout(std430, set = 0, binding = 5) readonly buffer GradX { float gx[]; };
+layout(std430, set = 0, binding = 6) readonly buffer GradY { float gy[]; };
+layout(std430, set = 0, binding = 7) readonly buffer GradZ { float gz[]; };
+#define GRADIENT_VOLUME
 #include "lib/resident_slices.glsl"
 #include "lib/sample_cell.glsl"
 

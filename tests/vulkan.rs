@@ -1627,3 +1627,64 @@ fn the_gradient_volume_gives_the_per_cell_gradients_bits() {
         }
     }
 }
+
+/// Oblique and per-ray views (perspective, a crop box) of the whole
+/// lattice read their crossings' gradients from the gradient volume: the
+/// lattice gradients' image bit for bit, and a sort-last slab, whose
+/// gradients are the whole lattice's, takes them tap by tap.
+#[test]
+fn oblique_and_per_ray_views_read_the_gradient_volume_bit_for_bit() {
+    use ocray::render::{Cuts, Projection, SlabPlacement};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let vol = ocray::volume::load(&root.join("../shared/data/engine_256x256x128_uint8.raw"), &Default::default())
+        .expect("volume");
+    let (lo, hi) = vol.default_lo_hi();
+    let tf = ocray::tf::load(&root.join("../shared/peers/tfs/engine.json"), lo, hi).expect("tf");
+    let stages = |f: &ocray::render::Frame| -> Vec<String> {
+        f.profile.as_ref().unwrap().totals().into_iter().map(|t| t.stage).collect()
+    };
+    let crop = Cuts { crop: Some([20.0, 230.0, 0.0, 255.0, 20.0, 110.0]), ..Default::default() };
+    let views = [
+        (Projection::Orthographic, Cuts::default(), [1.0, 0.6, 2.0]),
+        (Projection::Perspective(Default::default()), Cuts::default(), [0.2, -0.4, -1.0]),
+        (Projection::Orthographic, crop, [-0.3, 1.0, 0.2]),
+    ];
+    let mut with = backend_in(GpuMode::Fused);
+    let mut without = backend_in(GpuMode::Fused);
+    without.set_gradient_volume(false);
+    for (projection, cuts, dir) in views {
+        let base = RenderParams {
+            oversample: 2,
+            shading: true,
+            view: ViewSpec::Oblique(Camera::new(dir)),
+            projection: projection.clone(),
+            cuts,
+            ..Default::default()
+        };
+        let (w, h) = image_size(&vol, &base);
+        let p = RenderParams { region: Some(Region { x: 0, y: h / 2 - 4, width: w, height: 8 }), ..base };
+        let a = with.render(&vol, &tf, &p).unwrap();
+        let b = without.render(&vol, &tf, &p).unwrap();
+        assert!(a.image.pixels.iter().any(|px| px[3] > 0.01), "{dir:?}: an empty band");
+        assert!(
+            a.image == b.image,
+            "{dir:?} {projection:?}: differs by {}",
+            max_diff(&a.image.pixels, &b.image.pixels)
+        );
+        assert!(!stages(&b).contains(&"gradients".to_string()));
+    }
+    // A slab of planes 40..=80 along z placed in the lattice: no gradient volume.
+    let slab = vol.crop(2, 40, 80).unwrap();
+    let cam = Camera { size: Some((64, 64)), ..Camera::new([0.2, -0.3, 1.0]) };
+    let p = RenderParams {
+        shading: true,
+        view: ViewSpec::Oblique(cam),
+        cells: Some((41, 79)),
+        slab: Some(SlabPlacement { lattice: vol.dims(), plane0: 40 }),
+        ..Default::default()
+    };
+    let mut fresh = backend_in(GpuMode::Fused);
+    let a = fresh.render(&slab, &tf, &p).unwrap();
+    assert!(!stages(&a).contains(&"gradients".to_string()), "a slab: {:?}", stages(&a));
+    assert!(a.image == without.render(&slab, &tf, &p).unwrap().image);
+}

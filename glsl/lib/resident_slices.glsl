@@ -3,7 +3,9 @@
 // per-ray (glsl/fused_rays.comp) marches: the inside test, the taps, the
 // bilinear value and the taps' range, and the bilinear lattice gradient
 // (SPEC 5, 7). Same maths as src/cpu/oblique/ and src/cpu/rays.rs. The
-// includer declares `uint vol[]` and includes lib/oblique_params.glsl.
+// includer declares `uint vol[]` and includes lib/oblique_params.glsl; one
+// that defines GRADIENT_VOLUME declares `float gx[], gy[], gz[]` and
+// SPEC_GRADVOL (1: the whole lattice's gradients are in them).
 #ifndef OCRAY_RESIDENT_SLICES_GLSL
 #define OCRAY_RESIDENT_SLICES_GLSL
 #include "lib/volume.glsl"
@@ -114,6 +116,17 @@ vec3 resampled_gradient_at(Resampled s, int m) {
     Axes ax = slice_axes();
     int u0 = s.tap.x, v0 = s.tap.y;
     int u1 = min(u0 + 1, ax.len.x - 1), v1 = min(v0 + 1, ax.len.y - 1);
+#ifdef GRADIENT_VOLUME
+    // The whole lattice resident: its gradients read from the gradient
+    // volume, already in (x, y, z) components (the same differences, and
+    // the bilinear weights act per component).
+    if (SPEC_GRADVOL != 0) {
+        int b = local_plane(m) * ax.stride.z;
+        ivec4 i = b + ivec4(u0, u1, u0, u1) * ax.stride.x + ivec4(v0, v0, v1, v1) * ax.stride.y;
+        return bilinear3(vec3(gx[i.x], gy[i.x], gz[i.x]), vec3(gx[i.y], gy[i.y], gz[i.y]),
+                         vec3(gx[i.z], gy[i.z], gz[i.z]), vec3(gx[i.w], gy[i.w], gz[i.w]), s.f.x, s.f.y);
+    }
+#endif
     vec3 g00 = lattice_gradient(ax, u0, v0, m);
     vec3 g10 = lattice_gradient(ax, u1, v0, m);
     vec3 g01 = lattice_gradient(ax, u0, v1, m);

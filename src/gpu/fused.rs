@@ -38,19 +38,20 @@ const FUSED_TABLES: Shader = Shader {
     kinds: &[STORAGE, STORAGE, STORAGE, UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE, STORAGE],
     push: 16,
 };
-/// `glsl/fused_rays.comp`: volume, TF, image, parameters, ray set-up.
+/// `glsl/fused_rays.comp`: volume, TF, image, parameters, ray set-up, the
+/// gradient volume's three components.
 const FUSED_RAYS: Shader = Shader {
     name: "fused_rays",
     spirv: shaders::FUSED_RAYS,
-    kinds: &[STORAGE, STORAGE, STORAGE, UNIFORM, UNIFORM],
+    kinds: &[STORAGE, STORAGE, STORAGE, UNIFORM, UNIFORM, STORAGE, STORAGE, STORAGE],
     push: 0,
 };
 /// `glsl/fused_oblique.comp`: volume, TF, image, parameters, per-slice
-/// bases.
+/// bases, the gradient volume's three components.
 const FUSED_OBLIQUE: Shader = Shader {
     name: "fused_oblique",
     spirv: shaders::FUSED_OBLIQUE,
-    kinds: &[STORAGE, STORAGE, STORAGE, UNIFORM, STORAGE],
+    kinds: &[STORAGE, STORAGE, STORAGE, UNIFORM, STORAGE, STORAGE, STORAGE, STORAGE],
     push: 0,
 };
 
@@ -103,17 +104,21 @@ impl VulkanBackend {
             && self.budget.is_none_or(|b| fused_need(vol, tf, setup, region, n) <= b)
     }
 
-    /// Whether this frame's march reads a gradient volume: a shaded axis
-    /// view with `set_gradient_volume` on, each component within the
+    /// Whether this frame's march reads a gradient volume: a shaded view
+    /// (an oblique or per-ray one of the whole lattice) with
+    /// `set_gradient_volume` on, each component within the
     /// device's buffer range and all within the memory budget (`need`: the
     /// frame's other bytes). Leaves `self.gradients` holding buffers for
     /// this volume and normalisation (computed or not) where it does; an
     /// allocation that fails means cell-by-cell gradients, not an error.
     fn gradient_volume(&mut self, vol: &Volume, setup: &Setup, p: &RenderParams, need: u64) -> bool {
         let bytes = component_bytes(vol);
+        // An axis view's volume is its lattice (a slab's own); an oblique
+        // or per-ray view's gradients are one-sided at the whole lattice's
+        // faces, so a slab volume takes them cell by cell.
         let wanted = self.use_gradients
             && p.shading
-            && matches!(setup, Setup::Axis(_))
+            && (matches!(setup, Setup::Axis(_)) || p.slab.is_none())
             && bytes <= self.device.info.max_storage_buffer_range
             && self.budget.is_none_or(|b| need + 3 * bytes <= b);
         let key = Key::new(vol, p);
@@ -267,9 +272,9 @@ impl VulkanBackend {
             Setup::Axis(_) => self.workgroup_for(setup, false),
             Setup::Oblique(_) | Setup::Rays(_) => [8, 8],
         };
+        key.resize(6, 0);
+        key.push(gradients as u32);
         if matches!(setup, Setup::Axis(_)) {
-            key.resize(6, 0);
-            key.push(gradients as u32);
             key = frame::shaped(&key, shape);
         }
         self.pipelines.ensure(&d, shader, &key).map_err(gpu)?;
@@ -286,7 +291,7 @@ impl VulkanBackend {
             (None, None) => return Err(gpu(GpuError::Other("no gradient buffers".into()))),
         };
         match (&bases, exact) {
-            (Some(b), _) => fused.bind(&[volume, &tf_buf, &out, &params, b]),
+            (Some(b), _) => fused.bind(&[volume, &tf_buf, &out, &params, b, grads[0], grads[1], grads[2]]),
             (None, Some(t)) => fused.bind(&[
                 volume, &tf_buf, &out, &params, &t.qtab, &t.runs, &t.pairs, &t.cells, grads[0], grads[1], grads[2],
             ]),

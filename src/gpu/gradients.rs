@@ -4,7 +4,8 @@
 //! axis-view cell reads its exit face's gradient in three loads instead of
 //! fetching five voxels and taking the differences (`view_gradient` in
 //! `glsl/lib/axis_march.glsl` maps the lattice components to the view's,
-//! bit for bit). One f32 buffer per component (12 bytes a voxel in all),
+//! bit for bit), and an oblique or per-ray crossing its four taps' in
+//! twelve instead of 28 fetches (`glsl/lib/resident_slices.glsl`). One f32 buffer per component (12 bytes a voxel in all),
 //! so that each stays within `maxStorageBufferRange` for four times the
 //! voxels a single vec4 buffer would hold.
 
