@@ -685,10 +685,11 @@ fn oblique_slice_pipeline_profile_has_every_stage_of_every_slice_and_cell() {
     assert!(prof.events.iter().all(|e| e.duration_ns > 0.0), "zero-length stage");
     let sum: f64 = totals.iter().map(|t| t.total_s).sum();
     assert!(sum <= prof.wall_s, "stages {sum} s > wall {} s", prof.wall_s);
-    // And the fused path's stages are the axis path's.
+    // And the fused path's stages are the axis path's (shaded: the
+    // gradient volume first).
     let f = backend_in(GpuMode::Fused).render(&vol, &tf, &p).unwrap();
     let names: Vec<String> = f.profile.unwrap().totals().into_iter().map(|t| t.stage).collect();
-    assert_eq!(names, ["upload", "march", "readback"]);
+    assert_eq!(names, ["upload", "gradients", "march", "readback"]);
 }
 
 /// A 16×12×10 ball, values 0..200.
