@@ -18,15 +18,22 @@ layout(std430, set = 0, binding = 5) writeonly buffer GradZ { float gz[]; };
 
 void main() {
     // Params in the lattice's order (src/gpu/gradients.rs): columns x,
-    // rows y, depth z, origin 0.
-    int c = int(gl_GlobalInvocationID.x), r = int(gl_GlobalInvocationID.y), m = int(gl_GlobalInvocationID.z);
-    if (c >= geo.x || r >= geo.y || m >= geo.z) {
+    // rows y, depth z, origin 0. One invocation a column of z, carrying s
+    // at z - 1, z and z + 1 from one point to the next (five fetches a
+    // point, not seven, and few work groups: a CPU device pays for each).
+    int c = int(gl_GlobalInvocationID.x), r = int(gl_GlobalInvocationID.y);
+    if (c >= geo.x || r >= geo.y) {
         return;
     }
-    float here = s_at(c, r, m);
-    vec3 g = gradient_along(c, r, m, s_depth(c, r, m - 1), here, s_depth(c, r, m + 1));
-    int i = c * strides.x + r * strides.y + m * strides.z;
-    gx[i] = g.x;
-    gy[i] = g.y;
-    gz[i] = g.z;
+    float before = 0.0, here = s_at(c, r, 0);
+    for (int m = 0; m < geo.z; m++) {
+        float after = s_depth(c, r, m + 1);
+        vec3 g = gradient_along(c, r, m, before, here, after);
+        int i = c * strides.x + r * strides.y + m * strides.z;
+        gx[i] = g.x;
+        gy[i] = g.y;
+        gz[i] = g.z;
+        before = here;
+        here = after;
+    }
 }

@@ -325,6 +325,11 @@ fn quadratic_slack(cell: &[f32], l: f32) -> f32 {
     (dd / (2.0 * d.sqrt() * (e1 + d.sqrt()))).min(1.0) as f32
 }
 
+/// A GPU frame's stages, in the order they first appear.
+fn stage_names(f: &ocray::render::Frame) -> Vec<String> {
+    f.profile.as_ref().unwrap().totals().into_iter().map(|t| t.stage).collect()
+}
+
 fn max_diff(a: &[[f32; 4]], b: &[[f32; 4]]) -> f32 {
     a.iter().zip(b).flat_map(|(x, y)| (0..4).map(move |c| (x[c] - y[c]).abs())).fold(0.0, f32::max)
 }
@@ -1593,9 +1598,6 @@ fn the_gradient_volume_gives_the_per_cell_gradients_bits() {
         ("../shared/data/headsq_64x64x93_uint16.raw", "../shared/peers/tfs/engine.json"),
         ("../shared/data/hydrogen3d_64x64x64_float32.raw", "../shared/conformance/tfs/ramp.json"),
     ];
-    let stages = |f: &ocray::render::Frame| -> Vec<String> {
-        f.profile.as_ref().unwrap().totals().into_iter().map(|t| t.stage).collect()
-    };
     for (path, tf) in sets {
         let vol = ocray::volume::load(&root.join(path), &Default::default()).expect("volume");
         let (lo, hi) = vol.default_lo_hi();
@@ -1618,13 +1620,13 @@ fn the_gradient_volume_gives_the_per_cell_gradients_bits() {
                     "{path} {view:?} tables {tables}: differs by {}",
                     max_diff(&a.image.pixels, &b.image.pixels)
                 );
-                let computed = stages(&a).contains(&"gradients".to_string());
-                assert_eq!(computed, i == 0, "{path}: computed once for the volume, {:?}", stages(&a));
-                assert!(!stages(&b).contains(&"gradients".to_string()));
+                let computed = stage_names(&a).contains(&"gradients".to_string());
+                assert_eq!(computed, i == 0, "{path}: computed once for the volume, {:?}", stage_names(&a));
+                assert!(!stage_names(&b).contains(&"gradients".to_string()));
             }
             let p = RenderParams { shading: true, hi: Some(hi * 0.5 + lo * 0.5), ..Default::default() };
             let again = with.render(&vol, &tf, &p).unwrap();
-            assert!(stages(&again).contains(&"gradients".to_string()), "a new normalisation: new gradients");
+            assert!(stage_names(&again).contains(&"gradients".to_string()), "a new normalisation: new gradients");
         }
     }
 }
@@ -1641,9 +1643,6 @@ fn oblique_and_per_ray_views_read_the_gradient_volume_bit_for_bit() {
         .expect("volume");
     let (lo, hi) = vol.default_lo_hi();
     let tf = ocray::tf::load(&root.join("../shared/peers/tfs/engine.json"), lo, hi).expect("tf");
-    let stages = |f: &ocray::render::Frame| -> Vec<String> {
-        f.profile.as_ref().unwrap().totals().into_iter().map(|t| t.stage).collect()
-    };
     let crop = Cuts { crop: Some([20.0, 230.0, 0.0, 255.0, 20.0, 110.0]), ..Default::default() };
     let views = [
         (Projection::Orthographic, Cuts::default(), [1.0, 0.6, 2.0]),
@@ -1672,7 +1671,7 @@ fn oblique_and_per_ray_views_read_the_gradient_volume_bit_for_bit() {
             "{dir:?} {projection:?}: differs by {}",
             max_diff(&a.image.pixels, &b.image.pixels)
         );
-        assert!(!stages(&b).contains(&"gradients".to_string()));
+        assert!(!stage_names(&b).contains(&"gradients".to_string()));
     }
     // A slab of planes 40..=80 along z placed in the lattice: no gradient volume.
     let slab = vol.crop(2, 40, 80).unwrap();
@@ -1686,6 +1685,6 @@ fn oblique_and_per_ray_views_read_the_gradient_volume_bit_for_bit() {
     };
     let mut fresh = backend_in(GpuMode::Fused);
     let a = fresh.render(&slab, &tf, &p).unwrap();
-    assert!(!stages(&a).contains(&"gradients".to_string()), "a slab: {:?}", stages(&a));
+    assert!(!stage_names(&a).contains(&"gradients".to_string()), "a slab: {:?}", stage_names(&a));
     assert!(a.image == without.render(&slab, &tf, &p).unwrap().image);
 }

@@ -318,63 +318,41 @@ impl VulkanBackend {
         ts.reset(cmd);
         let mut marks: Vec<&'static str> = vec![];
         let mut q = 0u32;
-        if let Some(s) = &staging {
+        use vk::{AccessFlags as A, PipelineStageFlags as S};
+        // Each stage between two timestamps, then a barrier to what reads
+        // its writes.
+        let mut stage = |name: &'static str, record: &dyn Fn(vk::CommandBuffer), src: (S, A), dst: (S, A)| {
             ts.write(cmd, q, bottom);
+            record(cmd);
+            ts.write(cmd, q + 1, bottom);
+            marks.push(name);
+            q += 2;
+            barrier(&d, cmd, src, dst);
+        };
+        let (transfer_write, compute_write) = ((S::TRANSFER, A::TRANSFER_WRITE), (S::COMPUTE_SHADER, A::SHADER_WRITE));
+        if let Some(s) = &staging {
             let region = [vk::BufferCopy { src_offset: 0, dst_offset: 0, size: s.size.min(volume.size) }];
             // SAFETY: recording a copy between two live buffers of this device.
-            unsafe { d.raw.cmd_copy_buffer(cmd, s.raw, volume.raw, &region) };
-            ts.write(cmd, q + 1, bottom);
-            marks.push("upload");
-            q += 2;
-            barrier(
-                &d,
-                cmd,
-                (vk::PipelineStageFlags::TRANSFER, vk::AccessFlags::TRANSFER_WRITE),
-                (vk::PipelineStageFlags::COMPUTE_SHADER, vk::AccessFlags::SHADER_READ),
-            );
+            let upload = |cmd| unsafe { d.raw.cmd_copy_buffer(cmd, s.raw, volume.raw, &region) };
+            stage("upload", &upload, transfer_write, (S::COMPUTE_SHADER, A::SHADER_READ));
         }
         if let (Some(shader), Some((_, groups))) = (&gradient_pass, &pass_params) {
-            ts.write(cmd, q, bottom);
-            self.pipelines.get(shader, &[]).map_err(gpu)?.dispatch(cmd, *groups);
-            ts.write(cmd, q + 1, bottom);
-            marks.push("gradients");
-            q += 2;
-            barrier(
-                &d,
-                cmd,
-                (vk::PipelineStageFlags::COMPUTE_SHADER, vk::AccessFlags::SHADER_WRITE),
-                (vk::PipelineStageFlags::COMPUTE_SHADER, vk::AccessFlags::SHADER_READ),
-            );
+            let pass = self.pipelines.get(shader, &[]).map_err(gpu)?;
+            stage("gradients", &|cmd| pass.dispatch(cmd, *groups), compute_write, (S::COMPUTE_SHADER, A::SHADER_READ));
         }
-        ts.write(cmd, q, bottom);
         let groups = frame::groups(region, shape);
-        if push.is_empty() {
-            fused.dispatch(cmd, groups);
-        } else {
-            fused.dispatch_push(cmd, groups, &push);
-        }
-        ts.write(cmd, q + 1, bottom);
-        marks.push("march");
-        q += 2;
-        barrier(
-            &d,
-            cmd,
-            (vk::PipelineStageFlags::COMPUTE_SHADER, vk::AccessFlags::SHADER_WRITE),
-            (vk::PipelineStageFlags::TRANSFER, vk::AccessFlags::TRANSFER_READ),
-        );
-        ts.write(cmd, q, bottom);
+        let march = |cmd| {
+            if push.is_empty() {
+                fused.dispatch(cmd, groups);
+            } else {
+                fused.dispatch_push(cmd, groups, &push);
+            }
+        };
+        stage("march", &march, compute_write, (S::TRANSFER, A::TRANSFER_READ));
         let copy = [vk::BufferCopy { src_offset: 0, dst_offset: 0, size: px * 16 }];
         // SAFETY: recording a copy between two live buffers of this device.
-        unsafe { d.raw.cmd_copy_buffer(cmd, out.raw, readback.raw, &copy) };
-        ts.write(cmd, q + 1, bottom);
-        marks.push("readback");
-        q += 2;
-        barrier(
-            &d,
-            cmd,
-            (vk::PipelineStageFlags::TRANSFER, vk::AccessFlags::TRANSFER_WRITE),
-            (vk::PipelineStageFlags::HOST, vk::AccessFlags::HOST_READ),
-        );
+        let read = |cmd| unsafe { d.raw.cmd_copy_buffer(cmd, out.raw, readback.raw, &copy) };
+        stage("readback", &read, transfer_write, (S::HOST, A::HOST_READ));
         if let Err(e) = self.commands.submit_and_wait() {
             // Unknown contents from here on.
             self.gradients = None;

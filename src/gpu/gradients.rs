@@ -87,14 +87,14 @@ fn lattice(vol: &Volume) -> ViewGeometry {
     ViewGeometry { col: map(0, x), row: map(1, y), depth: map(2, z), origin: 0 }
 }
 
-/// The gradient pass's parameter block and work groups (64 lattice points
-/// along x a group, one row and plane).
+/// The gradient pass's parameter block and work groups (64 columns of z
+/// along x a group, one row).
 pub(super) fn pass(vol: &Volume, tf: &TransferFunction, p: &RenderParams) -> (Vec<u8>, [u32; 3]) {
     let geo = lattice(vol);
-    let [x, y, z] = vol.dims();
+    let [x, y, _] = vol.dims();
     let region = Region { x: 0, y: 0, width: x, height: y };
     let strides = [1, x as i32, (x * y) as i32, 0];
-    (frame::params(vol, tf, p, &geo, region, strides), [x.div_ceil(64) as u32, y as u32, z as u32])
+    (frame::params(vol, tf, p, &geo, region, strides), [x.div_ceil(64) as u32, y as u32, 1])
 }
 
 /// `span_cells.z` of a view's `Params`: per view component k (column,
