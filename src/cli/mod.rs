@@ -270,6 +270,7 @@ fn list_devices(json: bool) -> CliResult<ExitCode> {
                 serde_json::json!({
                     "index": d.index, "name": d.name, "kind": d.kind, "api": d.api,
                     "max_storage_buffer_range": d.max_storage_buffer_range,
+                    "device_local_bytes": d.device_local_bytes,
                     "max_workgroup_invocations": d.max_workgroup_invocations,
                     "timestamp_bits": d.timestamp_bits, "timestamp_period_ns": d.timestamp_period,
                     "transfer_queue": d.transfer_queue, "shader_float64": d.shader_float64,

@@ -21,6 +21,8 @@ pub struct DeviceInfo {
     pub api: String,
     /// Largest storage buffer range, bytes.
     pub max_storage_buffer_range: u64,
+    /// Size of the largest device-local memory heap, bytes.
+    pub device_local_bytes: u64,
     /// Largest compute work group size (invocations).
     pub max_workgroup_invocations: u32,
     /// Most work groups one dispatch may have along x and y.
@@ -102,6 +104,14 @@ pub fn list(instance: &Instance) -> Result<Vec<DeviceInfo>, GpuError> {
             let f = unsafe { instance.raw.get_physical_device_features(pd) };
             (f.shader_float64 == vk::TRUE, false, false)
         };
+        // SAFETY: `pd` comes from this instance.
+        let mem = unsafe { instance.raw.get_physical_device_memory_properties(pd) };
+        let device_local_bytes = mem.memory_heaps[..mem.memory_heap_count as usize]
+            .iter()
+            .filter(|h| h.flags.contains(vk::MemoryHeapFlags::DEVICE_LOCAL))
+            .map(|h| h.size)
+            .max()
+            .unwrap_or(0);
         let l = &props.limits;
         let refusal = if compute.is_none() {
             Some("no compute queue".to_string())
@@ -129,6 +139,7 @@ pub fn list(instance: &Instance) -> Result<Vec<DeviceInfo>, GpuError> {
                 vk::api_version_patch(props.api_version)
             ),
             max_storage_buffer_range: l.max_storage_buffer_range as u64,
+            device_local_bytes,
             max_workgroup_invocations: l.max_compute_work_group_invocations,
             max_workgroup_count: [l.max_compute_work_group_count[0], l.max_compute_work_group_count[1]],
             timestamp_period: l.timestamp_period,

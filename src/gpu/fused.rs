@@ -107,7 +107,8 @@ impl VulkanBackend {
     /// Whether this frame's march reads a gradient volume: a shaded view
     /// (an oblique or per-ray one of the whole lattice) with
     /// `set_gradient_volume` on, each component within the
-    /// device's buffer range and all within the memory budget (`need`: the
+    /// device's buffer range, all within a quarter of its largest
+    /// device-local heap and within the memory budget (`need`: the
     /// frame's other bytes). Leaves `self.gradients` holding buffers for
     /// this volume and normalisation (computed or not) where it does; an
     /// allocation that fails means cell-by-cell gradients, not an error.
@@ -120,6 +121,9 @@ impl VulkanBackend {
             && p.shading
             && (matches!(setup, Setup::Axis(_)) || p.slab.is_none())
             && bytes <= self.device.info.max_storage_buffer_range
+            // At most a quarter of the device's memory, so that it never
+            // crowds out the frame's own buffers or another process's.
+            && 3 * bytes <= self.device.info.device_local_bytes / 4
             && self.budget.is_none_or(|b| need + 3 * bytes <= b);
         let key = Key::new(vol, p);
         if !wanted {
