@@ -1624,6 +1624,10 @@ fn the_gradient_volume_gives_the_per_cell_gradients_bits() {
                 assert_eq!(computed, i == 0, "{path}: computed once for the volume, {:?}", stage_names(&a));
                 assert!(!stage_names(&b).contains(&"gradients".to_string()));
             }
+            // An unshaded frame keeps them; a new normalisation computes them again.
+            with.render(&vol, &tf, &RenderParams { shading: false, ..Default::default() }).unwrap();
+            let kept = with.render(&vol, &tf, &RenderParams { shading: true, ..Default::default() }).unwrap();
+            assert!(!stage_names(&kept).contains(&"gradients".to_string()), "kept: {:?}", stage_names(&kept));
             let p = RenderParams { shading: true, hi: Some(hi * 0.5 + lo * 0.5), ..Default::default() };
             let again = with.render(&vol, &tf, &p).unwrap();
             assert!(stage_names(&again).contains(&"gradients".to_string()), "a new normalisation: new gradients");

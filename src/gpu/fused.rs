@@ -106,34 +106,35 @@ impl VulkanBackend {
 
     /// Whether this frame's march reads a gradient volume: a shaded view
     /// (an oblique or per-ray one of the whole lattice) with
-    /// `set_gradient_volume` on, each component within the
-    /// device's buffer range, all within a quarter of its largest
-    /// device-local heap and within the memory budget (`need`: the
-    /// frame's other bytes). Leaves `self.gradients` holding buffers for
-    /// this volume and normalisation (computed or not) where it does; an
-    /// allocation that fails means cell-by-cell gradients, not an error.
+    /// `set_gradient_volume` on, each component within the device's buffer
+    /// range, all within a quarter of its largest device-local heap and
+    /// within the memory budget (`need`: the frame's other bytes). Leaves
+    /// `self.gradients` holding buffers for this volume and normalisation
+    /// (computed or not) where it does; an allocation that fails means
+    /// cell-by-cell gradients, not an error. Another volume's or
+    /// normalisation's gradients, or ones that no longer fit, are freed; an
+    /// unshaded frame of the same volume keeps them.
     fn gradient_volume(&mut self, vol: &Volume, setup: &Setup, p: &RenderParams, need: u64) -> bool {
         let bytes = component_bytes(vol);
-        // An axis view's volume is its lattice (a slab's own); an oblique
-        // or per-ray view's gradients are one-sided at the whole lattice's
-        // faces, so a slab volume takes them cell by cell.
-        let wanted = self.use_gradients
-            && p.shading
-            && (matches!(setup, Setup::Axis(_)) || p.slab.is_none())
-            && bytes <= self.device.info.max_storage_buffer_range
+        let fits = bytes <= self.device.info.max_storage_buffer_range
             // At most a quarter of the device's memory, so that it never
             // crowds out the frame's own buffers or another process's.
             && 3 * bytes <= self.device.info.device_local_bytes / 4
             && self.budget.is_none_or(|b| need + 3 * bytes <= b);
         let key = Key::new(vol, p);
-        if !wanted {
+        if !fits || self.gradients.as_ref().is_some_and(|g| g.key != key) {
+            self.gradients = None;
+        }
+        // An axis view's volume is its lattice (a slab's own); an oblique
+        // or per-ray view's gradients are one-sided at the whole lattice's
+        // faces, so a slab volume takes them cell by cell.
+        let wanted = self.use_gradients && p.shading && (matches!(setup, Setup::Axis(_)) || p.slab.is_none());
+        if !(wanted && fits) {
             return false;
         }
-        if self.gradients.as_ref().is_some_and(|g| g.key == key) {
-            return true;
+        if self.gradients.is_none() {
+            self.gradients = GradientVolume::new(&self.device, key, bytes).ok();
         }
-        self.gradients = None;
-        self.gradients = GradientVolume::new(&self.device, key, bytes).ok();
         self.gradients.is_some()
     }
 
@@ -212,8 +213,8 @@ impl VulkanBackend {
 
         // The TF as (s, 0, 0, 0), (r, g, b, a) pairs; the parameters (std140).
         let tf_buf = frame::tf_buffer(&d, tf).map_err(gpu)?;
-        // A shaded axis view: the gradient volume, computed this frame
-        // unless kept from one before.
+        // A shaded view: the gradient volume, computed this frame unless
+        // kept from one before.
         let gradients = self.gradient_volume(vol, setup, p, fused_need);
         let gradient_pass = match (&self.gradients, gradients) {
             (Some(g), true) if !g.built => Some(GRADIENT_VOLUME),
