@@ -24,12 +24,7 @@ REPEATS=${REPEATS:-3}
 prepare ocray ocray-bench
 DEVICE=$("$TARGET/release/ocray" devices 2> /dev/null | head -n1 || true)
 
-vol_of() {
-  case $1 in
-    engine) echo "$SHARED/data/engine_256x256x128_uint8.raw $SHARED/peers/tfs/engine.json" ;;
-    mni) echo "$SHARED/data/mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz $SHARED/peers/tfs/brain.json" ;;
-  esac
-}
+. bench/lib/workloads.sh
 
 J=$(results_open lavapipe_vtk command="bench/lavapipe_vtk.sh" vulkan_device="${DEVICE:-unknown}" frames="$FRAMES" \
   repeats="$REPEATS")

@@ -23,12 +23,7 @@ DIR=${DIR:-1,0.6,2}
 
 prepare ocray ocray-bench
 
-vol_of() {
-  case $1 in
-    engine) echo "$SHARED/data/engine_256x256x128_uint8.raw $SHARED/peers/tfs/engine.json" ;;
-    mni) echo "$SHARED/data/mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz $SHARED/peers/tfs/brain.json" ;;
-  esac
-}
+. bench/lib/workloads.sh
 
 J=$(results_open oblique command="bench/oblique.sh" dir="$DIR" frames="$FRAMES" repeats="$REPEATS")
 for repeat in $(seq "$REPEATS"); do

@@ -31,12 +31,11 @@ trap 'rm -rf "$TMP"' EXIT
 cat > "$TMP/dense.json" <<'JSON'
 {"points": [[0.0, 0.2, 0.3, 0.8, 0.002], [0.5, 0.9, 0.9, 0.9, 0.003], [1.0, 1.0, 0.5, 0.2, 0.004]]}
 JSON
+. bench/lib/workloads.sh
 vol_tf() {
   case $1 in
-    phantom) echo "$SHARED/data/phantom_256x256x256_uint8.raw $SHARED/conformance/tfs/phantom.json" ;;
-    engine) echo "$SHARED/data/engine_256x256x128_uint8.raw $SHARED/peers/tfs/engine.json" ;;
-    mni) echo "$SHARED/data/mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz $SHARED/peers/tfs/brain.json" ;;
     dense) echo "$SHARED/data/phantom_256x256x256_uint8.raw $TMP/dense.json" ;;
+    *) vol_of "$1" ;;
   esac
 }
 extra=()

@@ -35,13 +35,7 @@ trap 'rm -rf "$TMP"' EXIT
 skip() { [[ " $SKIP " == *" $1 "* ]]; }
 log() { echo "run.sh: $*" >&2; }
 
-vol_of() {
-  case $1 in
-    phantom) echo "$SHARED/data/phantom_256x256x256_uint8.raw $SHARED/conformance/tfs/phantom.json" ;;
-    engine) echo "$SHARED/data/engine_256x256x128_uint8.raw $SHARED/peers/tfs/engine.json" ;;
-    mni) echo "$SHARED/data/mni_icbm152_t1_tal_nlin_sym_09a_converted.nii.gz $SHARED/peers/tfs/brain.json" ;;
-  esac
-}
+. bench/lib/workloads.sh
 
 if ! skip build; then
   log "building release"

@@ -28,6 +28,7 @@ layout(std430, set = 0, binding = 5) readonly buffer Pairs { float pairs[]; };
 layout(std430, set = 0, binding = 6) readonly buffer Cells { vec4 cells[]; };
 
 #include "lib/exact_cell.glsl"
+#include "lib/slice_gradient.glsl"
 
 // Push constants: slots.x the ring slot of the batch's first cell's near
 // face, slots.y the ring's slots; cell.x, cell.y the batch's cells [x, y).
@@ -35,21 +36,6 @@ layout(std430, set = 0, binding = 6) readonly buffer Cells { vec4 cells[]; };
 // lane on a CPU device).
 int next_slot(int slot) {
     return slot + 1 == slots.y ? 0 : slot + 1;
-}
-
-float s_of(int slot, int c, int r) {
-    return normalise(slice_value(slot, c, r));
-}
-
-// SPEC 5's gradient at slice m (in ring slot `slot`) of the ray (c, r),
-// given s at slices m - 1, m and m + 1 (glsl/gradient.comp's, and the
-// fused march's, differences).
-vec3 ring_gradient(int m, int slot, int c, int r, float before, float here, float after) {
-    bool pc = c > 0, nc = c + 1 < geo.x, pr = r > 0, nr = r + 1 < geo.y;
-    return vec3(
-        gradient_component(pc, pc ? s_of(slot, c - 1, r) : 0.0, here, nc, nc ? s_of(slot, c + 1, r) : 0.0, spacing.x),
-        gradient_component(pr, pr ? s_of(slot, c, r - 1) : 0.0, here, nr, nr ? s_of(slot, c, r + 1) : 0.0, spacing.y),
-        gradient_component(m > 0, before, here, m + 1 < geo.z, after, spacing.z));
 }
 
 void main() {
@@ -92,13 +78,13 @@ void main() {
         vec3 g1 = vec3(0.0);
         if (shading) {
             if (!have_g0) {
-                s_k = s_of(sk, c, r);
-                s_k1 = s_of(sk1, c, r);
-                float before = k > 0 ? s_of(sk == 0 ? slots.y - 1 : sk - 1, c, r) : 0.0;
-                g0 = ring_gradient(k, sk, c, r, before, s_k, s_k1);
+                s_k = slice_s(sk, c, r);
+                s_k1 = slice_s(sk1, c, r);
+                float before = k > 0 ? slice_s(sk == 0 ? slots.y - 1 : sk - 1, c, r) : 0.0;
+                g0 = slice_gradient(sk, c, r, k > 0, before, s_k, true, s_k1);
             }
-            float s_k2 = k + 2 < geo.z ? s_of(next_slot(sk1), c, r) : 0.0;
-            g1 = ring_gradient(k + 1, sk1, c, r, s_k, s_k1, s_k2);
+            float s_k2 = k + 2 < geo.z ? slice_s(next_slot(sk1), c, r) : 0.0;
+            g1 = slice_gradient(sk1, c, r, true, s_k, s_k1, k + 2 < geo.z, s_k2);
             s_k = s_k1;
             s_k1 = s_k2;
         }

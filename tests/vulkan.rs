@@ -1585,6 +1585,27 @@ fn per_ray_slabs_on_vulkan_match_the_cpu_and_composite_to_the_whole_render() {
     }
 }
 
+/// Renders a band of 8 rows across `p`'s image with and without the
+/// gradient volume (`without` has it off): not empty, the same bits, and
+/// no gradient pass without it. Returns the frame with it.
+fn same_band_with_and_without(
+    with: &mut VulkanBackend,
+    without: &mut VulkanBackend,
+    vol: &ocray::volume::Volume,
+    tf: &ocray::tf::TransferFunction,
+    p: RenderParams,
+    what: &str,
+) -> ocray::render::Frame {
+    let (w, h) = image_size(vol, &p);
+    let p = RenderParams { region: Some(Region { x: 0, y: h / 2 - 4, width: w, height: 8 }), ..p };
+    let a = with.render(vol, tf, &p).unwrap();
+    let b = without.render(vol, tf, &p).unwrap();
+    assert!(a.image.pixels.iter().any(|px| px[3] > 0.01), "{what}: an empty band");
+    assert!(a.image == b.image, "{what}: differs by {}", max_diff(&a.image.pixels, &b.image.pixels));
+    assert!(!stage_names(&b).contains(&"gradients".to_string()), "{what}: a gradient pass without it");
+    a
+}
+
 /// The fused path's gradient volume (shaded axis views) gives the
 /// cell-by-cell central differences' image bit for bit: every axis view
 /// both ways, with the exact tables and per sample, an 8-bit, a 16-bit and
@@ -1609,20 +1630,17 @@ fn the_gradient_volume_gives_the_per_cell_gradients_bits() {
             without.set_tables(tables);
             without.set_gradient_volume(false);
             for (i, view) in View::ALL.into_iter().enumerate() {
-                let base = RenderParams { view: ViewSpec::Axis(view), shading: true, ..Default::default() };
-                let (w, h) = image_size(&vol, &base);
-                let p = RenderParams { region: Some(Region { x: 0, y: h / 2 - 4, width: w, height: 8 }), ..base };
-                let a = with.render(&vol, &tf, &p).unwrap();
-                let b = without.render(&vol, &tf, &p).unwrap();
-                assert!(a.image.pixels.iter().any(|px| px[3] > 0.01), "{path} {view:?}: an empty band");
-                assert!(
-                    a.image == b.image,
-                    "{path} {view:?} tables {tables}: differs by {}",
-                    max_diff(&a.image.pixels, &b.image.pixels)
+                let p = RenderParams { view: ViewSpec::Axis(view), shading: true, ..Default::default() };
+                let a = same_band_with_and_without(
+                    &mut with,
+                    &mut without,
+                    &vol,
+                    &tf,
+                    p,
+                    &format!("{path} {view:?} tables {tables}"),
                 );
                 let computed = stage_names(&a).contains(&"gradients".to_string());
                 assert_eq!(computed, i == 0, "{path}: computed once for the volume, {:?}", stage_names(&a));
-                assert!(!stage_names(&b).contains(&"gradients".to_string()));
             }
             // An unshaded frame keeps them; a new normalisation computes them again.
             with.render(&vol, &tf, &RenderParams { shading: false, ..Default::default() }).unwrap();
@@ -1657,7 +1675,7 @@ fn oblique_and_per_ray_views_read_the_gradient_volume_bit_for_bit() {
     let mut without = backend_in(GpuMode::Fused);
     without.set_gradient_volume(false);
     for (projection, cuts, dir) in views {
-        let base = RenderParams {
+        let p = RenderParams {
             oversample: 2,
             shading: true,
             view: ViewSpec::Oblique(Camera::new(dir)),
@@ -1665,17 +1683,7 @@ fn oblique_and_per_ray_views_read_the_gradient_volume_bit_for_bit() {
             cuts,
             ..Default::default()
         };
-        let (w, h) = image_size(&vol, &base);
-        let p = RenderParams { region: Some(Region { x: 0, y: h / 2 - 4, width: w, height: 8 }), ..base };
-        let a = with.render(&vol, &tf, &p).unwrap();
-        let b = without.render(&vol, &tf, &p).unwrap();
-        assert!(a.image.pixels.iter().any(|px| px[3] > 0.01), "{dir:?}: an empty band");
-        assert!(
-            a.image == b.image,
-            "{dir:?} {projection:?}: differs by {}",
-            max_diff(&a.image.pixels, &b.image.pixels)
-        );
-        assert!(!stage_names(&b).contains(&"gradients".to_string()));
+        same_band_with_and_without(&mut with, &mut without, &vol, &tf, p, &format!("{dir:?} {projection:?}"));
     }
     // A slab of planes 40..=80 along z placed in the lattice: no gradient volume.
     let slab = vol.crop(2, 40, 80).unwrap();

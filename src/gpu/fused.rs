@@ -216,10 +216,7 @@ impl VulkanBackend {
         // A shaded view: the gradient volume, computed this frame unless
         // kept from one before.
         let gradients = self.gradient_volume(vol, setup, p, fused_need);
-        let gradient_pass = match (&self.gradients, gradients) {
-            (Some(g), true) if !g.built => Some(GRADIENT_VOLUME),
-            _ => None,
-        };
+        let compute_gradients = gradients && self.gradients.as_ref().is_some_and(|g| !g.built);
         // An oblique view also gets its per-slice bases (float64); an axis
         // view of an integer volume the exact tables (unless turned off).
         let tables = matches!(setup, Setup::Axis(_))
@@ -284,16 +281,12 @@ impl VulkanBackend {
         }
         self.pipelines.ensure(&d, shader, &key).map_err(gpu)?;
         let fused = self.pipelines.get(shader, &key).map_err(gpu)?;
-        // Every axis march binds three gradient buffers (placeholders
-        // without the gradient volume).
-        let placeholder = match &self.gradients {
-            Some(_) if gradients => None,
-            _ => Some(frame::storage_buffer(&d, "no gradients", &[0u8; 16]).map_err(gpu)?),
-        };
-        let grads: [&Buffer; 3] = match (&placeholder, &self.gradients) {
-            (None, Some(g)) => [&g.x, &g.y, &g.z],
-            (Some(ph), _) => [ph, ph, ph],
-            (None, None) => return Err(gpu(GpuError::Other("no gradient buffers".into()))),
+        // Every march binds three gradient buffers (placeholders without
+        // the gradient volume).
+        let placeholder = frame::storage_buffer(&d, "no gradients", &[0u8; 16]).map_err(gpu)?;
+        let grads: [&Buffer; 3] = match &self.gradients {
+            Some(g) if gradients => [&g.x, &g.y, &g.z],
+            _ => [&placeholder; 3],
         };
         match (&bases, exact) {
             (Some(b), _) => fused.bind(&[volume, &tf_buf, &out, &params, b, grads[0], grads[1], grads[2]]),
@@ -304,11 +297,11 @@ impl VulkanBackend {
         }
         // The gradient pass's own parameters (the lattice in its order).
         let mut pass_params = None;
-        if let (Some(shader), Some(g)) = (&gradient_pass, &self.gradients) {
-            self.pipelines.ensure(&d, shader, &[]).map_err(gpu)?;
+        if let (true, Some(g)) = (compute_gradients, &self.gradients) {
+            self.pipelines.ensure(&d, &GRADIENT_VOLUME, &[]).map_err(gpu)?;
             let (bytes, groups) = super::gradients::pass(vol, tf, p);
             let pb = frame::uniform_buffer(&d, "gradient params", &bytes).map_err(gpu)?;
-            let pass = self.pipelines.get(shader, &[]).map_err(gpu)?;
+            let pass = self.pipelines.get(&GRADIENT_VOLUME, &[]).map_err(gpu)?;
             pass.bind(&[volume, &tf_buf, &g.x, &pb, &g.y, &g.z]);
             pass_params = Some((pb, groups));
         }
@@ -341,8 +334,8 @@ impl VulkanBackend {
             let upload = |cmd| unsafe { d.raw.cmd_copy_buffer(cmd, s.raw, volume.raw, &region) };
             stage("upload", &upload, transfer_write, (S::COMPUTE_SHADER, A::SHADER_READ));
         }
-        if let (Some(shader), Some((_, groups))) = (&gradient_pass, &pass_params) {
-            let pass = self.pipelines.get(shader, &[]).map_err(gpu)?;
+        if let Some((_, groups)) = &pass_params {
+            let pass = self.pipelines.get(&GRADIENT_VOLUME, &[]).map_err(gpu)?;
             stage("gradients", &|cmd| pass.dispatch(cmd, *groups), compute_write, (S::COMPUTE_SHADER, A::SHADER_READ));
         }
         let groups = frame::groups(region, shape);
@@ -366,7 +359,7 @@ impl VulkanBackend {
         if let Some(r) = self.resident.as_mut() {
             r.0 = vol.id();
         }
-        if let (Some(g), true) = (self.gradients.as_mut(), gradient_pass.is_some()) {
+        if let (Some(g), true) = (self.gradients.as_mut(), compute_gradients) {
             g.built = true;
         }
         drop(pass_params);

@@ -55,8 +55,8 @@ mod steps;
 
 use plan::Plan;
 use steps::{
-    AxisSteps, Marks, ObliqueSteps, Recorder, Steps, BOTTOM, COMPOSITE, COMPOSITE_TABLES, GRADIENT, INTERPOLATE,
-    OBLIQUE_COMPOSITE, OBLIQUE_GRADIENT, OBLIQUE_INTERPOLATE, OBLIQUE_RESAMPLE,
+    AxisCells, AxisSteps, Marks, ObliqueSteps, Recorder, Steps, BOTTOM, COMPOSITE, COMPOSITE_TABLES, GRADIENT,
+    INTERPOLATE, OBLIQUE_COMPOSITE, OBLIQUE_GRADIENT, OBLIQUE_INTERPOLATE, OBLIQUE_RESAMPLE,
 };
 
 use super::backend::{Streams, VulkanBackend};
@@ -216,6 +216,8 @@ impl VulkanBackend {
             None => (&COMPOSITE, frame::shaped(&key, shape)),
         };
         let shaders: Vec<(&Shader, Vec<u32>)> = match setup {
+            // The batched composite needs no per-cell stages.
+            Setup::Axis(_) if exact.is_some() => vec![(composite, composite_key.clone())],
             Setup::Axis(_) => {
                 vec![(&GRADIENT, plain.clone()), (&INTERPOLATE, plain.clone()), (composite, composite_key.clone())]
             }
@@ -245,22 +247,22 @@ impl VulkanBackend {
             Setup::Axis(geo) => {
                 let grad_bytes = if p.shading && exact.is_none() { 2 * px * 16 } else { 16 };
                 let grad = Buffer::new(&d, "gradients", grad_bytes, usage_dev, MemoryLocation::GpuOnly).map_err(gpu)?;
-                let s = AxisSteps {
-                    geo: *geo,
-                    p,
-                    groups: axis_groups,
-                    tables: exact.map(|t| t.push),
-                    ring: ring_n,
-                    gradient: pl.get(&GRADIENT, &plain).map_err(gpu)?,
-                    interpolate: pl.get(&INTERPOLATE, &plain).map_err(gpu)?,
-                    composite: pl.get(composite, &composite_key).map_err(gpu)?,
+                let composite = pl.get(composite, &composite_key).map_err(gpu)?;
+                let cells = match exact {
+                    Some(t) => {
+                        composite.bind(&[&params, &ring, &accum, &t.qtab, &t.runs, &t.pairs, &t.cells]);
+                        AxisCells::Batched { tables: t.push, ring: ring_n }
+                    }
+                    None => {
+                        let gradient = pl.get(&GRADIENT, &plain).map_err(gpu)?;
+                        let interpolate = pl.get(&INTERPOLATE, &plain).map_err(gpu)?;
+                        gradient.bind(&[&params, &ring, &grad]);
+                        interpolate.bind(&[&params, &ring, &inter]);
+                        composite.bind(&[&params, &ring, &inter, &grad, &accum, &tf_buf]);
+                        AxisCells::PerCell { gradient, interpolate }
+                    }
                 };
-                s.gradient.bind(&[&params, &ring, &grad]);
-                s.interpolate.bind(&[&params, &ring, &inter]);
-                match exact {
-                    Some(t) => s.composite.bind(&[&params, &ring, &accum, &t.qtab, &t.runs, &t.pairs, &t.cells]),
-                    None => s.composite.bind(&[&params, &ring, &inter, &grad, &accum, &tf_buf]),
-                }
+                let s = AxisSteps { geo: *geo, p, groups: axis_groups, cells, composite };
                 view_buffers.push(grad);
                 vec![Box::new(s)]
             }

@@ -167,10 +167,8 @@ pub(super) trait Steps {
     fn cell(&self, rec: &mut Recorder<'_>, k: usize, slot: &dyn Fn(usize) -> i32);
     /// Records the cells `[first, last)` of a batch (whose slices the ring
     /// holds): by default one cell after another.
-    fn cells(&self, rec: &mut Recorder<'_>, (first, last): (usize, usize), slot: &dyn Fn(usize) -> i32) {
-        for k in first..last {
-            self.cell(rec, k, slot);
-        }
+    fn cells(&self, rec: &mut Recorder<'_>, cells: (usize, usize), slot: &dyn Fn(usize) -> i32) {
+        cell_by_cell(self, rec, cells, slot);
     }
     /// Records what precedes every sweep (the frame's first batch, after
     /// the clear).
@@ -180,18 +178,35 @@ pub(super) trait Steps {
     fn finish(&self, _rec: &mut Recorder<'_>) {}
 }
 
+/// The cells `[first, last)` one after another.
+fn cell_by_cell<S: Steps + ?Sized>(
+    steps: &S,
+    rec: &mut Recorder<'_>,
+    (first, last): (usize, usize),
+    slot: &dyn Fn(usize) -> i32,
+) {
+    for k in first..last {
+        steps.cell(rec, k, slot);
+    }
+}
+
+/// How an axis view's cells are composited.
+pub(super) enum AxisCells<'a> {
+    /// The paper's three dispatches a cell: the next slice's gradients,
+    /// the intermediate slices, the composite (`glsl/composite.comp`).
+    PerCell { gradient: &'a Compute, interpolate: &'a Compute },
+    /// One dispatch a batch with the exact tables
+    /// (`glsl/composite_tables.comp`): their push constants (lowest value,
+    /// span) and the ring's slots.
+    Batched { tables: [i32; 4], ring: usize },
+}
+
 /// SPEC 3: slices are image planes.
 pub(super) struct AxisSteps<'a> {
     pub(super) geo: ViewGeometry,
     pub(super) p: &'a RenderParams,
     pub(super) groups: [u32; 3],
-    /// The exact tables' push constants (lowest value, span) where the
-    /// composite uses them: it then composites a batch in one dispatch.
-    pub(super) tables: Option<[i32; 4]>,
-    /// The ring's slots.
-    pub(super) ring: usize,
-    pub(super) gradient: &'a Compute,
-    pub(super) interpolate: &'a Compute,
+    pub(super) cells: AxisCells<'a>,
     pub(super) composite: &'a Compute,
 }
 
@@ -203,50 +218,47 @@ impl Steps for AxisSteps<'_> {
 
     fn prologue(&self, rec: &mut Recorder<'_>, c0: usize, slot: &dyn Fn(usize) -> i32) {
         // The batched composite takes its own entry gradients.
-        if self.p.shading && self.geo.depth.len > 1 && self.tables.is_none() {
+        let AxisCells::PerCell { gradient, .. } = self.cells else { return };
+        if self.p.shading && self.geo.depth.len > 1 {
             // A slab's first face has a slice before it (its ghost).
             let prev = if c0 > 0 { slot(c0 - 1) } else { -1 };
             let s = push([prev, slot(c0), slot(c0 + 1), 0], [c0 as i32, (c0 % 2) as i32, 0, 0]);
-            rec.stage("gradient", Some(c0), |cmd| self.gradient.dispatch_push(cmd, self.groups, &s));
+            rec.stage("gradient", Some(c0), |cmd| gradient.dispatch_push(cmd, self.groups, &s));
         }
     }
 
     fn cell(&self, rec: &mut Recorder<'_>, k: usize, slot: &dyn Fn(usize) -> i32) {
+        let AxisCells::PerCell { gradient, interpolate } = self.cells else {
+            return self.cells(rec, (k, k + 1), slot);
+        };
         let (p, depth) = (self.p, self.geo.depth.len);
-        // The exact tables classify from the faces: no intermediates.
-        let intermediates = p.oversample > 1 && self.tables.is_none();
+        let intermediates = p.oversample > 1;
         if p.shading || intermediates {
             rec.stage("interpolate", Some(k), |cmd| {
                 if p.shading {
                     let next = if k + 2 < depth { slot(k + 2) } else { -1 };
                     let s = push([slot(k), slot(k + 1), next, 0], [(k + 1) as i32, ((k + 1) % 2) as i32, 0, 0]);
-                    self.gradient.dispatch_push(cmd, self.groups, &s);
+                    gradient.dispatch_push(cmd, self.groups, &s);
                 }
                 if intermediates {
                     let s = push([-1, slot(k), slot(k + 1), 0], [k as i32, 0, 0, 0]);
-                    self.interpolate.dispatch_push(cmd, self.groups, &s);
+                    interpolate.dispatch_push(cmd, self.groups, &s);
                 }
             });
         }
-        let mut s = push([-1, slot(k), slot(k + 1), 0], [k as i32, 0, (k % 2) as i32, 0]);
-        if let Some(t) = self.tables {
-            s.extend(frame::words_i32(&[t]));
-        }
+        let s = push([-1, slot(k), slot(k + 1), 0], [k as i32, 0, (k % 2) as i32, 0]);
         rec.stage("composite", Some(k), |cmd| self.composite.dispatch_push(cmd, self.groups, &s));
     }
 
     fn cells(&self, rec: &mut Recorder<'_>, (first, last): (usize, usize), slot: &dyn Fn(usize) -> i32) {
-        let Some(t) = self.tables else {
-            for k in first..last {
-                self.cell(rec, k, slot);
-            }
-            return;
+        let AxisCells::Batched { tables, ring } = self.cells else {
+            return cell_by_cell(self, rec, (first, last), slot);
         };
         if first == last {
             return;
         }
-        let mut s = push([slot(first), self.ring as i32, 0, 0], [first as i32, last as i32, 0, 0]);
-        s.extend(frame::words_i32(&[t]));
+        let mut s = push([slot(first), ring as i32, 0, 0], [first as i32, last as i32, 0, 0]);
+        s.extend(frame::words_i32(&[tables]));
         rec.stage("composite", Some(first), |cmd| self.composite.dispatch_push(cmd, self.groups, &s));
     }
 }
